@@ -1,0 +1,90 @@
+# locoqp C++ core. Three static libraries, one per stage of the pipeline, each with its own Python
+# extension module:
+#   locoqp_solver   (Eigen, ProxQP fallback)  -> locoqp._solver
+#   locoqp_planning (Eigen)                   -> locoqp._planning
+#   locoqp_control  (Pinocchio, solver, planning) -> locoqp._control
+# Pinocchio headers are included by locoqp_control's sources only: they compile slowly.
+cmake_minimum_required(VERSION 3.18)
+project(locoqp LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
+
+# The C++ dependencies come from wheels (cmeel prefix inside site-packages), never from the system.
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -m cmeel cmake
+  OUTPUT_VARIABLE LOCOQP_CMEEL_PREFIX OUTPUT_STRIP_TRAILING_WHITESPACE
+  ERROR_QUIET RESULT_VARIABLE _cmeel_rc)
+if(NOT _cmeel_rc EQUAL 0 OR NOT EXISTS "${LOCOQP_CMEEL_PREFIX}")
+  message(FATAL_ERROR "locoqp: could not find the cmeel prefix (pip install pin cmeel-eigen cmeel-urdfdom-headers proxsuite)")
+endif()
+list(PREPEND CMAKE_PREFIX_PATH "${LOCOQP_CMEEL_PREFIX}")
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+  OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
+
+find_package(nanobind CONFIG REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+
+# Developers: -DLOCOQP_DEV_OUTPUT_DIR=<repo>/python/locoqp puts the modules beside the Python sources,
+# so that PYTHONPATH=python runs the tests against a plain cmake build.
+set(LOCOQP_DEV_OUTPUT_DIR "" CACHE PATH "Where to write the extension modules in a development build")
+
+set(LOCOQP_WARNINGS -Wall -Wextra -Wno-unused-parameter)
+
+function(locoqp_add_module name)
+  nanobind_add_module(${name} NB_STATIC ${ARGN})
+  target_compile_options(${name} PRIVATE ${LOCOQP_WARNINGS})
+  if(LOCOQP_DEV_OUTPUT_DIR)
+    set_target_properties(${name} PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${LOCOQP_DEV_OUTPUT_DIR}")
+  endif()
+  # Installed in site-packages/locoqp/: the wheels' shared libraries are in site-packages/cmeel.prefix/lib.
+  set_target_properties(${name} PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib")
+  install(TARGETS ${name} LIBRARY DESTINATION locoqp)
+endfunction()
+
+# ---- solver ---------------------------------------------------------------------------------------
+file(GLOB LOCOQP_SOLVER_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/solver/*.cpp")
+if(LOCOQP_SOLVER_SOURCES)
+  # ProxQP's dense solver is header-only: its headers come from the proxsuite wheel. Its CMake package
+  # would also demand cereal (serialization), which the fallback does not use.
+  if(NOT EXISTS "${LOCOQP_CMEEL_PREFIX}/include/proxsuite/proxqp/dense/dense.hpp")
+    message(FATAL_ERROR "locoqp: ProxQP headers not found under ${LOCOQP_CMEEL_PREFIX}/include (pip install proxsuite)")
+  endif()
+  add_library(locoqp_solver STATIC ${LOCOQP_SOLVER_SOURCES})
+  target_include_directories(locoqp_solver PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/cpp/include")
+  target_link_libraries(locoqp_solver PUBLIC Eigen3::Eigen)
+  target_include_directories(locoqp_solver SYSTEM PRIVATE "${LOCOQP_CMEEL_PREFIX}/include")
+  target_compile_options(locoqp_solver PRIVATE ${LOCOQP_WARNINGS})
+  locoqp_add_module(_solver cpp/bindings/solver_module.cpp)
+  target_link_libraries(_solver PRIVATE locoqp_solver)
+endif()
+
+# ---- planning -------------------------------------------------------------------------------------
+file(GLOB LOCOQP_PLANNING_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/planning/*.cpp")
+if(LOCOQP_PLANNING_SOURCES)
+  add_library(locoqp_planning STATIC ${LOCOQP_PLANNING_SOURCES})
+  target_include_directories(locoqp_planning PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/cpp/include")
+  target_link_libraries(locoqp_planning PUBLIC Eigen3::Eigen)
+  target_compile_options(locoqp_planning PRIVATE ${LOCOQP_WARNINGS})
+  locoqp_add_module(_planning cpp/bindings/planning_module.cpp)
+  target_link_libraries(_planning PRIVATE locoqp_planning)
+endif()
+
+# ---- control --------------------------------------------------------------------------------------
+file(GLOB LOCOQP_CONTROL_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/control/*.cpp")
+if(LOCOQP_CONTROL_SOURCES)
+  find_package(pinocchio REQUIRED)
+  add_library(locoqp_control STATIC ${LOCOQP_CONTROL_SOURCES})
+  target_include_directories(locoqp_control PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/cpp/include")
+  target_link_libraries(locoqp_control PUBLIC locoqp_solver locoqp_planning Eigen3::Eigen PRIVATE pinocchio::pinocchio)
+  target_compile_options(locoqp_control PRIVATE ${LOCOQP_WARNINGS})
+  locoqp_add_module(_control cpp/bindings/control_module.cpp)
+  target_link_libraries(_control PRIVATE locoqp_control)
+endif()

@@ -1,0 +1,51 @@
+"""locoqp: humanoid balance and walking by a whole-body QP, after Kuindersma, Permenter and Tedrake (ICRA 2014).
+
+The pipeline, one subpackage per stage:
+
+    planning (footsteps -> ZMP reference -> ZMP LQR plan)
+      -> control (whole-body QP each tick)
+        -> solver (warm-started active-set QP)
+          -> simulation (MuJoCo plant)
+
+``robots`` loads the robot descriptions that every stage shares, ``scenarios`` puts the stages together
+and ``cli`` is the ``locoqp`` command.
+
+The top-level names are loaded on first use, so that ``import locoqp`` stays cheap (Pinocchio and MuJoCo
+are imported only by the stages that need them).
+"""
+
+from importlib import import_module as _import_module
+
+__version__ = "0.1.0"
+
+# public name -> subpackage that defines it
+_EXPORTS = {
+    "QpSolver": "locoqp.solver",
+    "QpSettings": "locoqp.solver",
+    "QpResult": "locoqp.solver",
+    "QpStatus": "locoqp.solver",
+    "QpPath": "locoqp.solver",
+    "BlockDiagonalHessian": "locoqp.solver",
+    "ZmpPlanner": "locoqp.planning",
+    "ZmpPlan": "locoqp.planning",
+    "Robot": "locoqp.robots",
+    "RobotConfigError": "locoqp.robots",
+    "Plant": "locoqp.simulation",
+    "BalanceController": "locoqp.control",
+    "WholeBodyController": "locoqp.control",
+}
+
+__all__ = sorted(_EXPORTS) + ["__version__"]
+
+
+def __getattr__(name):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'locoqp' has no attribute {name!r}")
+    value = getattr(_import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return __all__
