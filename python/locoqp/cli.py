@@ -1,0 +1,239 @@
+"""The ``locoqp`` command line.
+
+    locoqp run SCENARIO [--robot NAME|CONFIG.toml] [--duration S] [--steps N] [--speed M/S]
+                        [--goal X,Y,YAW] [--seed N] [--video FILE.mp4] [--plots DIR] [--json FILE]
+                        [--viewer] [--record-qps FILE.npz]
+    locoqp bench solvers [--qps FILE.npz] [--out DIR]
+    locoqp list
+
+Errors in the invocation (unknown scenario, robot or option, a goal that cannot be reached) print one
+line to stderr and exit with code 2, without a traceback. Ctrl-C stops the run and still writes what
+was asked for (JSON, plots, recorded QPs) from the ticks simulated so far; the exit code is then 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+
+class UsageError(Exception):
+    """A bad invocation: reported in one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own errors: one line, exit 2
+        raise UsageError(message)
+
+
+def _parse_goal(text: str):
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise UsageError(f"--goal expects X,Y,YAW (metres, metres, radians), got {text!r}")
+    try:
+        return tuple(float(p) for p in parts)
+    except ValueError:
+        raise UsageError(f"--goal expects three numbers X,Y,YAW, got {text!r}") from None
+
+
+def _positive(name):
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} expects a number, got {text!r}") from None
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"{name} must be positive, got {text!r}")
+        return value
+
+    return parse
+
+
+def _build_parser(scenario_names) -> argparse.ArgumentParser:
+    parser = _Parser(prog="locoqp", description="Humanoid balance and walking by a whole-body QP (Kuindersma et al. 2014).")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    sub.required = True
+
+    run = sub.add_parser("run", help="run a scenario in MuJoCo")
+    run.add_argument("scenario", help="one of: " + ", ".join(scenario_names))
+    run.add_argument("--robot", default="talos", help="built-in robot name (talos, atlas) or a robot TOML file")
+    run.add_argument("--duration", type=_positive("--duration"), help="simulated time (s)")
+    run.add_argument("--steps", type=int, help="number of footsteps (walking scenarios)")
+    run.add_argument("--speed", type=_positive("--speed"), help="forward speed (m/s) for walking scenarios")
+    run.add_argument("--goal", help="goal pose X,Y,YAW (m, m, rad) for walking scenarios")
+    run.add_argument("--seed", type=int, default=0, help="random seed (terrain, noise)")
+    run.add_argument("--video", help="write an MP4 rendered offscreen, camera following the robot")
+    run.add_argument("--plots", help="write PNG figures into this folder")
+    run.add_argument("--json", help="write the run's metrics (schema locoqp.run/1) to this file")
+    run.add_argument("--viewer", action="store_true", help="show the live MuJoCo viewer (needs a display)")
+    run.add_argument("--record-qps", help="record every tick's QP into this .npz file")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    bench = sub.add_parser("bench", help="benchmarks")
+    bench_sub = bench.add_subparsers(dest="bench", parser_class=_Parser)
+    bench_sub.required = True
+    solvers = bench_sub.add_parser("solvers", help="locoqp's QP solver against peer solvers on controller QP sequences")
+    solvers.add_argument("--qps", help="recorded QP sequence (.npz from locoqp run --record-qps); default: record fresh ones")
+    solvers.add_argument("--out", default="bench/results", help="output folder for the markdown table and the PNG")
+    solvers.add_argument("--solvers", help="comma-separated subset of solvers")
+    solvers.add_argument("--repeats", type=int, default=3, help="timing repetitions per QP")
+
+    sub.add_parser("list", help="list scenarios and robots")
+    return parser
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr, drawn at most 10 times a second."""
+
+    def __init__(self, total: float, label: str, enabled: bool = True):
+        self.total = max(float(total), 1e-9)
+        self.label = label
+        self.enabled = enabled and sys.stderr.isatty()
+        self._last = 0.0
+        self._start = time.perf_counter()
+
+    def update(self, done: float) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self._last < 0.1 and done < self.total:
+            return
+        self._last = now
+        frac = min(done / self.total, 1.0)
+        width = 30
+        bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
+        elapsed = now - self._start
+        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+        sys.stderr.write(f"\r{self.label} [{bar}] {frac * 100:5.1f}%  {elapsed:5.1f}s elapsed, {eta:5.1f}s left")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _summary_table(metrics: dict) -> str:
+    def fmt(v, unit=""):
+        if v is None:
+            return "-"
+        if isinstance(v, bool):
+            return "yes" if v else "no"
+        if isinstance(v, float):
+            return f"{v:.4g}{unit}"
+        return f"{v}{unit}"
+
+    st = metrics["solve_time_us"]
+    ct = metrics["control_step_time_us"]
+    rows = [
+        ("robot / scenario", f"{metrics['robot']} / {metrics['scenario']}"),
+        ("fell", fmt(metrics["fell"])),
+        ("sim time / wall time", f"{fmt(metrics['sim_time_s'], ' s')} / {fmt(metrics['wall_time_s'], ' s')} "
+                                 f"(x{fmt(metrics['real_time_factor'])} real time)"),
+        ("distance", fmt(metrics["distance_m"], " m")),
+        ("steps completed / planned", f"{metrics['steps_completed']} / {metrics['steps_planned']}"),
+        ("goal error", fmt(metrics["goal_error_m"], " m")),
+        ("ZMP / COM tracking RMS", f"{fmt(metrics['zmp_tracking_rms_m'], ' m')} / {fmt(metrics['com_tracking_rms_m'], ' m')}"),
+        ("QP solve (median/p99/max)", f"{fmt(st['median'])} / {fmt(st['p99'])} / {fmt(st['max'])} us"),
+        ("control step (median/p99/max)", f"{fmt(ct['median'])} / {fmt(ct['p99'])} / {fmt(ct['max'])} us"),
+        ("warm-start ticks", f"{metrics['warm_start_fraction'] * 100:.1f} %"),
+        ("fallback solver / safe fallback", f"{metrics['fallback_count']} / {metrics['safe_fallback_count']}"),
+        ("torque limit violations", str(metrics["torque_limit_violations"])),
+    ]
+    if metrics.get("largest_recovered_push_Ns"):
+        pushes = ", ".join(f"{k} {v:.0f}" for k, v in metrics["largest_recovered_push_Ns"].items())
+        rows.append(("largest recovered push (N s)", pushes))
+    width = max(len(r[0]) for r in rows)
+    return "\n".join(f"  {k.ljust(width)}  {v}" for k, v in rows)
+
+
+def _cmd_run(args) -> int:
+    from locoqp import scenarios
+
+    if args.scenario not in scenarios.SCENARIOS:
+        raise UsageError(f"unknown scenario {args.scenario!r}; expected one of: {', '.join(scenarios.SCENARIOS)}")
+    options = scenarios.ScenarioOptions(
+        robot=args.robot,
+        duration_s=args.duration,
+        steps=args.steps,
+        speed_mps=args.speed,
+        goal=_parse_goal(args.goal) if args.goal else None,
+        seed=args.seed,
+        video_path=args.video,
+        viewer=args.viewer,
+        record_qps_path=args.record_qps,
+    )
+    for path_arg, suffix in ((args.video, ".mp4"), (args.record_qps, ".npz"), (args.json, ".json")):
+        if path_arg and not path_arg.endswith(suffix):
+            raise UsageError(f"expected a {suffix} file name, got {path_arg!r}")
+    bar = ProgressBar(1.0, f"{args.scenario} ({args.robot})", enabled=not args.quiet)
+    try:
+        result = scenarios.run_scenario(args.scenario, options, progress=bar.update)
+    finally:
+        bar.close()
+    metrics = result.metrics.to_dict()
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(metrics, indent=2) + "\n")
+    if args.plots:
+        from locoqp.reports.plots import write_plots
+
+        write_plots(result.log, args.plots)
+    print(_summary_table(metrics))
+    if result.interrupted:
+        print("interrupted: the results above cover the ticks simulated so far", file=sys.stderr)
+        return 130
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    if args.bench == "solvers":
+        from locoqp.benchmarks import solvers
+
+        return solvers.run(qps_path=args.qps, out_dir=args.out, solver_names=args.solvers, repeats=args.repeats)
+    raise UsageError(f"unknown benchmark {args.bench!r}")
+
+
+def _cmd_list(args) -> int:
+    from locoqp import scenarios
+    from locoqp.robots import builtin_robot_names
+
+    print("scenarios:")
+    for name, spec in scenarios.SCENARIOS.items():
+        print(f"  {name:10s} {spec.description}")
+    print("robots: " + ", ".join(builtin_robot_names()) + " (or a path to a robot TOML file)")
+    return 0
+
+
+def main(argv=None) -> int:
+    try:
+        from locoqp import scenarios
+
+        names = list(scenarios.SCENARIOS)
+    except ImportError:  # pragma: no cover - a broken install is reported by the command itself
+        names = []
+    parser = _build_parser(names)
+    try:
+        args = parser.parse_args(argv)
+        handler = {"run": _cmd_run, "bench": _cmd_bench, "list": _cmd_list}[args.command]
+        return handler(args)
+    except UsageError as exc:
+        print(f"locoqp: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("locoqp: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # errors that name a bad input: one line, exit 2
+        from locoqp.errors import LocoqpInputError
+
+        if isinstance(exc, LocoqpInputError):
+            print(f"locoqp: error: {exc}", file=sys.stderr)
+            return 2
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())
