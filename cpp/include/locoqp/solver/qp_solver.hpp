@@ -1,0 +1,194 @@
+#pragma once
+/// @file
+/// Warm-started active-set solver for strictly convex QPs with a block-diagonal Hessian:
+///
+///     minimize    1/2 z' W z + g' z
+///     subject to  A z  = b        (n_eq rows)
+///                 P z <= f        (n_ineq rows; f_i = +inf: row absent)
+///                 lb <= z <= ub   (handled natively, not as rows; +-inf: side absent)
+///
+/// W is a BlockDiagonalHessian (dense, diagonal or diag(d) + U'QU blocks), strictly positive definite.
+///
+/// Method (Kuindersma, Permenter, Tedrake, ICRA 2014, eqs. 20-21, then Goldfarb and Idnani 1983):
+///  1. Warm start: the active set of the previous solve is taken as a guess. Active bounds eliminate
+///     their variables; with R = [equality rows; active inequality rows] restricted to the free
+///     variables, the KKT system is solved through the Schur complement S = R W_FF^-1 R'
+///     (W^-1 applied block by block, by the inversion lemma for low-rank blocks). If the point is
+///     primal feasible and its multipliers are nonnegative it is returned: path WarmStart, one
+///     factorization and one solve.
+///  2. Otherwise a dual active-set method of the Goldfarb-Idnani family continues from that set:
+///     negative multipliers are dropped, then the most violated constraint is added with a
+///     step-length rule that keeps the multipliers nonnegative (dropping blocking constraints).
+///     It terminates for every strictly convex QP. The Cholesky factor of S is updated (row append,
+///     row deletion, rank-one updates when a bound fixes or frees a variable), never refactored.
+///     Linearly dependent, duplicate and zero rows and infinite bounds are handled; an infeasible
+///     problem is detected and reported (status Infeasible, no point claimed optimal).
+///  3. After max_iterations, ProxQP (dense) is run if use_fallback: path Fallback.
+///
+/// Every returned point has its KKT residuals computed; status Optimal is reported only if they are
+/// within tolerance (see QpResult).
+///
+/// Real-time use: construct with a capacity; every solve() of a problem within capacity (any n,
+/// n_eq, n_ineq up to it, changing from call to call) performs no heap allocation on the
+/// active-set paths (the ProxQP fallback allocates).
+
+#include <Eigen/Core>
+
+#include <memory>
+
+#include "locoqp/solver/block_diagonal_hessian.hpp"
+
+namespace locoqp {
+
+/// Which algorithm runs after the warm-start guess is rejected.
+enum class QpMethod {
+  ActiveSet,  ///< default: dual active-set method (Goldfarb-Idnani family), terminates
+  PaperLoop,  ///< the paper's loop: add all violated rows, drop all negative multipliers, repeat.
+              ///< Can cycle; for comparison only (IterationLimit -> fallback when it does).
+};
+
+/// Outcome of a solve.
+enum class QpStatus {
+  Optimal,           ///< KKT conditions hold within the tolerances (scaled, see QpResult)
+  Infeasible,        ///< the constraints have no common point (z is the last iterate, not a solution)
+  IterationLimit,    ///< max_iterations reached and no fallback (or the fallback did not converge)
+  NumericalFailure,  ///< factorization broke down or the final KKT check failed
+  InvalidInput,      ///< bad shapes or values: solve() threw std::invalid_argument
+};
+
+/// Which computation produced the returned point.
+enum class QpPath {
+  None,       ///< no solve happened (invalid input)
+  WarmStart,  ///< the guessed active set was optimal after one KKT solve (the fast path)
+  ActiveSet,  ///< active-set iterations (or the PaperLoop iterations)
+  Fallback,   ///< ProxQP
+};
+
+const char* toString(QpStatus status);
+const char* toString(QpPath path);
+const char* toString(QpMethod method);
+
+/// Solver settings (documented defaults).
+struct QpSettings {
+  /// Active-set iterations (one constraint added or dropped each) before the fallback runs.
+  int max_iterations = 500;
+  /// Scaled primal KKT residual accepted as optimal (see QpResult::primal_residual).
+  double primal_tolerance = 1e-9;
+  /// Scaled dual KKT residual accepted as optimal (see QpResult::dual_residual).
+  double dual_tolerance = 1e-9;
+  /// Relative pivot below which an added row (or bound) counts as linearly dependent on the
+  /// active ones: delta < dependency_tolerance * n' W^-1 n.
+  double dependency_tolerance = 1e-10;
+  /// Run ProxQP when the active-set method hits max_iterations or fails numerically.
+  bool use_fallback = true;
+  /// Tolerance passed to ProxQP (absolute eps); its answer is still checked with the tolerances above.
+  double fallback_tolerance = 1e-10;
+  int fallback_max_iterations = 10000;
+  QpMethod method = QpMethod::ActiveSet;
+  /// Start from the previous solve's active set (the paper's warm start). Off: from the equalities only.
+  bool warm_start = true;
+  /// Measure solve_time_s (steady clock, two reads per solve).
+  bool measure_time = true;
+};
+
+/// Result of a solve. Vectors are views into the solver's preallocated storage, valid until the next
+/// solve() (no allocation). Sign convention (Lagrangian
+///   L = 1/2 z'Wz + g'z + y_eq'(Az - b) + y_ineq'(Pz - f) + y_bound'z + const):
+///   stationarity   W z + g + A' y_eq + P' y_ineq + y_bound = 0
+///   y_ineq >= 0;   y_bound[j] > 0 only at an active upper bound, < 0 only at an active lower bound.
+/// Scaled residuals (infinity norms):
+///   primal_residual = max(|Az - b|, (Pz - f)_+, (lb - z)_+, (z - ub)_+)
+///                     / (1 + max(|Az|, |b|, |Pz|, |z|))          [|f| is not used: it may hold huge finite values]
+///   dual_residual   = |Wz + g + A'y_eq + P'y_ineq + y_bound|
+///                     / (1 + max(|Wz|, |g|, |A'y_eq|, |P'y_ineq|, |y_bound|))
+///   complementarity = max over rows and bounds with a nonzero multiplier of |slack| / (1 + max(|Az|,|b|,|Pz|,|z|))
+/// Optimal <=> primal_residual <= primal_tolerance, dual_residual <= dual_tolerance,
+///             complementarity <= primal_tolerance, and the multiplier signs above hold exactly.
+class QpResult {
+ public:
+  Eigen::Map<const Eigen::VectorXd> z() const { return {z_.data(), n_}; }
+  Eigen::Map<const Eigen::VectorXd> yEq() const { return {y_eq_.data(), n_eq_}; }
+  Eigen::Map<const Eigen::VectorXd> yIneq() const { return {y_ineq_.data(), n_ineq_}; }
+  Eigen::Map<const Eigen::VectorXd> yBound() const { return {y_bound_.data(), n_}; }
+  /// Active set: inequality row i is in the final working set.
+  bool ineqActive(int i) const { return ineq_state_[i] != 0; }
+  /// Bound of variable j in the final working set: -1 at lower, +1 at upper, 0 free.
+  int boundState(int j) const { return bound_state_[j]; }
+  Eigen::Map<const Eigen::Matrix<signed char, Eigen::Dynamic, 1>> ineqState() const { return {ineq_state_.data(), n_ineq_}; }
+  Eigen::Map<const Eigen::Matrix<signed char, Eigen::Dynamic, 1>> boundStates() const { return {bound_state_.data(), n_}; }
+  int numActiveIneq() const { return num_active_ineq_; }
+  int numActiveBounds() const { return num_active_bounds_; }
+
+  int n() const { return n_; }
+  int nEq() const { return n_eq_; }
+  int nIneq() const { return n_ineq_; }
+
+  QpStatus status = QpStatus::InvalidInput;
+  QpPath path = QpPath::None;
+  int iterations = 0;             ///< active-set iterations (0 on the warm-start path) or ProxQP's
+  int factorizations = 0;         ///< full Schur-complement factorizations (1 on the warm-start path)
+  double primal_residual = 0.0;   ///< scaled, see above
+  double dual_residual = 0.0;     ///< scaled, see above
+  double complementarity = 0.0;   ///< scaled, see above
+  double objective = 0.0;         ///< 1/2 z'Wz + g'z
+  double solve_time_s = 0.0;      ///< wall time of solve() (s)
+  const char* message = "";       ///< static string: why the status is not Optimal ("" if Optimal)
+
+ private:
+  friend class QpSolver;
+  friend struct QpSolverImpl;
+  int n_ = 0, n_eq_ = 0, n_ineq_ = 0;
+  int num_active_ineq_ = 0, num_active_bounds_ = 0;
+  Eigen::VectorXd z_, y_eq_, y_ineq_, y_bound_;  // capacity-sized
+  Eigen::Matrix<signed char, Eigen::Dynamic, 1> ineq_state_, bound_state_;
+};
+
+struct QpSolverImpl;
+
+class QpSolver {
+ public:
+  /// Preallocates every workspace for problems with n <= max_variables, n_eq <= max_equalities,
+  /// n_ineq <= max_inequalities. Throws std::invalid_argument on negative sizes.
+  QpSolver(int max_variables, int max_equalities, int max_inequalities,
+           const QpSettings& settings = QpSettings());
+  ~QpSolver();
+  QpSolver(QpSolver&&) noexcept;
+  QpSolver& operator=(QpSolver&&) noexcept;
+  QpSolver(const QpSolver&) = delete;
+  QpSolver& operator=(const QpSolver&) = delete;
+
+  /// Solves the QP in the file comment. Shapes: W.size() = g.size() = n; A is n_eq x n (0 rows, or
+  /// an empty 0 x 0 matrix, when there are no equalities), b has n_eq entries; P is n_ineq x n,
+  /// f has n_ineq entries (+inf entries are absent rows); lb, ub have n entries or are empty
+  /// (+-inf entries are absent sides). lb_j = ub_j fixes z_j.
+  /// Throws std::invalid_argument (naming the argument) for bad shapes, sizes above capacity,
+  /// NaN or inf in W, g, A, b, P (f may hold +inf), NaN in f, lb, ub, or lb = +inf / ub = -inf.
+  /// lb > ub (finite) is reported as Infeasible, not thrown. status is InvalidInput after a throw.
+  const QpResult& solve(const BlockDiagonalHessian& W, const Eigen::Ref<const Eigen::VectorXd>& g,
+                        const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::VectorXd>& b,
+                        const Eigen::Ref<const Eigen::MatrixXd>& P, const Eigen::Ref<const Eigen::VectorXd>& f,
+                        const Eigen::Ref<const Eigen::VectorXd>& lb, const Eigen::Ref<const Eigen::VectorXd>& ub);
+
+  /// Forgets the warm start: the next solve starts from the equality constraints only.
+  void reset();
+
+  /// Replaces the warm-start guess: inequality rows `active_ineq` (indices into P) and bound states
+  /// (`bound_state[j]` in {-1, 0, +1}, length n, or empty for none). Used by the next solve only if
+  /// its sizes fit; a wrong guess costs iterations, never correctness.
+  void setWarmStart(const Eigen::Ref<const Eigen::VectorXi>& active_ineq,
+                    const Eigen::Ref<const Eigen::VectorXi>& bound_state);
+
+  const QpResult& result() const;
+  const QpSettings& settings() const;
+  /// Throws std::invalid_argument for a non-positive tolerance or iteration count.
+  void setSettings(const QpSettings& settings);
+
+  int maxVariables() const;
+  int maxEqualities() const;
+  int maxInequalities() const;
+
+ private:
+  std::unique_ptr<QpSolverImpl> impl_;
+};
+
+}  // namespace locoqp
