@@ -1,0 +1,391 @@
+"""The robot config file (TOML): schema, parsing and validation of the file itself.
+
+A robot is a URDF plus one TOML file. Paths in the file are relative to the TOML file, or
+``package://<pkg>/...`` URIs resolved against the package directories (see :func:`resolve_path`).
+Every key is checked: an unknown key, a missing required key or a value of the wrong type or range is a
+:class:`RobotConfigError` naming the file and the field. Checks that need the URDF (frames and joints
+exist, masses are positive, the nominal pose stands) are done by :class:`locoqp.robots.Robot`.
+
+Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the default shown)::
+
+    [robot]
+    name        = "atlas"                  # str
+    urdf        = "atlas.urdf"             # path or package:// URI
+    root_link   = "pelvis"                 # the URDF root link: gets the free-flyer (floating base) joint
+    package_dirs = []                      # ? extra folders to resolve package:// URIs against
+
+    [feet.left] / [feet.right]             # both required
+    frame          = "l_foot"              # a URDF link or frame name
+    contact_points = [[x, y, z], ...]      # >= 1 points in that frame, m (the QP's point contacts)
+
+    [contact]
+    mu = 0.8                               # Coulomb friction coefficient, > 0
+
+    [nominal]                              # the standing configuration; unnamed joints are 0
+    joints      = { name = value, ... }    # ? joint values, rad
+    srdf        = "package://.../x.srdf"   # ? take joint values from this SRDF group_state ...
+    srdf_state  = "half_sitting"           # ? ... of this name (joints = {...} then overrides single values)
+    com_height  = 0.95                     # ? COM height reference for walking, m (default: the nominal pose's)
+    # The base is always placed so that the lowest contact point is at z = 0 (feet on flat ground).
+
+    [actuation]
+    joints        = "all"                  # ? "all" movable joints, or a list of names (others are passive)
+    [actuation.torque_limits]              # ? overrides of the URDF effort: name = limit | [lower, upper]
+    l_leg_kny = [-300.0, 220.0]
+
+    [gains]                                # controller starting point (all ? with the defaults below)
+    com_kp = 40.0, com_kd = 12.0           # COM / ZMP-LQR fallback PD, 1/s^2, 1/s
+    posture_kp = 40.0, posture_kd = 12.0   # joint posture task, 1/s^2, 1/s
+    pelvis_kp = 100.0, pelvis_kd = 20.0    # pelvis orientation task
+    torso_kp = 100.0, torso_kd = 20.0      # torso orientation task
+    swing_kp = 400.0, swing_kd = 40.0      # swing foot task
+    pd_kp = 2000.0, pd_kd = 50.0           # joint-space PD (N m/rad, N m s/rad) used without the QP
+    [gains.weights]                        # QP cost weights (all ? )
+    com = 1.0, posture = 0.001, pelvis = 1.0, torso = 1.0, swing = 10.0, force = 1e-5, torque = 1e-6
+    [gains.pd_scale]                       # ? per-joint multipliers of pd_kp/pd_kd: name = factor
+
+    [walking]                              # step limits and default timing (all ?)
+    max_step_length = 0.4, max_step_width = 0.4, min_step_width = 0.15, nominal_step_width = 0.25
+    max_step_yaw = 0.4, max_step_height = 0.15, swing_height = 0.05
+    single_support_s = 0.8, double_support_s = 0.4
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import sys
+from dataclasses import dataclass, field
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+class RobotConfigError(ValueError):
+    """A robot config file or its URDF is invalid. The message names the file, the field and what was expected."""
+
+
+@dataclass(frozen=True)
+class FootConfig:
+    frame: str
+    contact_points: tuple  # ((x, y, z), ...) in the foot frame, m
+
+
+@dataclass(frozen=True)
+class Gains:
+    com_kp: float = 40.0
+    com_kd: float = 12.0
+    posture_kp: float = 40.0
+    posture_kd: float = 12.0
+    pelvis_kp: float = 100.0
+    pelvis_kd: float = 20.0
+    torso_kp: float = 100.0
+    torso_kd: float = 20.0
+    swing_kp: float = 400.0
+    swing_kd: float = 40.0
+    pd_kp: float = 2000.0
+    pd_kd: float = 50.0
+    weights: dict = field(
+        default_factory=lambda: {
+            "com": 1.0,
+            "posture": 1e-3,
+            "pelvis": 1.0,
+            "torso": 1.0,
+            "swing": 10.0,
+            "force": 1e-5,
+            "torque": 1e-6,
+        }
+    )
+    pd_scale: dict = field(default_factory=dict)  # joint name -> multiplier of pd_kp and pd_kd
+
+
+@dataclass(frozen=True)
+class WalkingLimits:
+    max_step_length: float = 0.4
+    max_step_width: float = 0.4
+    min_step_width: float = 0.15
+    nominal_step_width: float = 0.25
+    max_step_yaw: float = 0.4
+    max_step_height: float = 0.15
+    swing_height: float = 0.05
+    single_support_s: float = 0.8
+    double_support_s: float = 0.4
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The parsed TOML file (paths resolved, types and ranges checked; nothing checked against the URDF yet)."""
+
+    path: pathlib.Path
+    name: str
+    urdf_path: pathlib.Path
+    root_link: str
+    package_dirs: tuple
+    feet: dict  # "left"/"right" -> FootConfig
+    mu: float
+    nominal_joints: dict
+    srdf_path: pathlib.Path | None
+    srdf_state: str | None
+    com_height: float | None
+    actuated: tuple | None  # None = all movable joints
+    torque_limits: dict  # name -> (lower, upper)
+    gains: Gains
+    walking: WalkingLimits
+
+
+def default_package_dirs() -> list[pathlib.Path]:
+    """Folders searched for ``package://<pkg>/...``: ``<prefix>/share`` of each cmeel prefix on sys.path
+    (where example-robot-data installs), then ``$ROS_PACKAGE_PATH``."""
+    import os
+
+    dirs = []
+    for p in sys.path:
+        share = pathlib.Path(p) / "cmeel.prefix" / "share"
+        if share.is_dir() and share not in dirs:
+            dirs.append(share)
+    for p in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+        if p:
+            dirs.append(pathlib.Path(p))
+    return dirs
+
+
+def resolve_path(value: str, base_dir: pathlib.Path, package_dirs, where: str) -> pathlib.Path:
+    """A path from the config: absolute, relative to ``base_dir``, or ``package://pkg/rest`` looked up as
+    ``<dir>/pkg/rest`` in ``package_dirs``. Raises RobotConfigError (naming ``where``) if it does not exist."""
+    if value.startswith("package://"):
+        rest = value[len("package://") :].lstrip("/")
+        for d in package_dirs:
+            cand = pathlib.Path(d) / rest
+            if cand.exists():
+                return cand.resolve()
+        raise RobotConfigError(
+            f"{where}: {value!r} not found in the package directories "
+            f"{[str(d) for d in package_dirs]} (is the package installed, e.g. example-robot-data?)"
+        )
+    p = pathlib.Path(value)
+    if not p.is_absolute():
+        p = base_dir / p
+    if not p.exists():
+        raise RobotConfigError(f"{where}: file {str(p)!r} does not exist")
+    return p.resolve()
+
+
+class _Table:
+    """A TOML table whose keys are consumed one by one; `finish` reports any key left (unknown)."""
+
+    def __init__(self, data, where: str, file: pathlib.Path):
+        if not isinstance(data, dict):
+            raise RobotConfigError(f"{file}: [{where}] must be a table, got {type(data).__name__}")
+        self.data = dict(data)
+        self.where = where
+        self.file = file
+
+    def _name(self, key):
+        return f"{self.file}: {self.where}.{key}" if self.where else f"{self.file}: {key}"
+
+    def error(self, key, msg):
+        return RobotConfigError(f"{self._name(key)}: {msg}")
+
+    def has(self, key):
+        return key in self.data
+
+    def take(self, key, kind, default=..., *, positive=False, nonnegative=False):
+        if key not in self.data:
+            if default is ...:
+                raise self.error(key, f"missing required key (expected {kind.__name__ if isinstance(kind, type) else kind})")
+            return default
+        value = self.data.pop(key)
+        if kind is float:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise self.error(key, f"expected a number, got {value!r}")
+            value = float(value)
+            if not math.isfinite(value):
+                raise self.error(key, f"expected a finite number, got {value!r}")
+            if positive and not value > 0:
+                raise self.error(key, f"expected a positive number, got {value!r}")
+            if nonnegative and not value >= 0:
+                raise self.error(key, f"expected a non-negative number, got {value!r}")
+        elif kind is str:
+            if not isinstance(value, str) or not value:
+                raise self.error(key, f"expected a non-empty string, got {value!r}")
+        elif kind is dict:
+            if not isinstance(value, dict):
+                raise self.error(key, f"expected a table, got {value!r}")
+        elif kind is list:
+            if not isinstance(value, list):
+                raise self.error(key, f"expected a list, got {value!r}")
+        return value
+
+    def sub(self, key, required=True):
+        if key not in self.data:
+            if required:
+                raise self.error(key, "missing required table")
+            return _Table({}, f"{self.where}.{key}" if self.where else key, self.file)
+        value = self.data.pop(key)
+        return _Table(value, f"{self.where}.{key}" if self.where else key, self.file)
+
+    def finish(self, allowed=None):
+        if self.data:
+            keys = ", ".join(sorted(self.data))
+            hint = f" (allowed: {', '.join(sorted(allowed))})" if allowed else ""
+            raise RobotConfigError(f"{self.file}: unknown key(s) in [{self.where or 'top level'}]: {keys}{hint}")
+
+
+def _number_table(t: _Table, what: str, positive=False) -> dict:
+    out = {}
+    for key in list(t.data):
+        out[key] = t.take(key, float, positive=positive)
+    return out
+
+
+def _point(value, t: _Table, key, i):
+    if (
+        not isinstance(value, list)
+        or len(value) != 3
+        or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in value)
+    ):
+        raise t.error(key, f"point {i} must be [x, y, z] (3 finite numbers, m), got {value!r}")
+    return tuple(float(x) for x in value)
+
+
+def parse_config(path: str | pathlib.Path) -> RobotConfig:
+    """Parse and check a robot TOML file (see the module docstring for the schema)."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise RobotConfigError(f"robot config {str(path)!r} does not exist (expected a .toml file or a built-in name)")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise RobotConfigError(f"{path}: not valid TOML: {e}") from None
+    path = path.resolve()
+    base = path.parent
+    top = _Table(data, "", path)
+
+    rob = top.sub("robot")
+    name = rob.take("name", str)
+    extra_dirs = rob.take("package_dirs", list, [])
+    pkg_dirs = []
+    for d in extra_dirs:
+        if not isinstance(d, str):
+            raise rob.error("package_dirs", f"expected a list of folder paths, got {d!r}")
+        p = pathlib.Path(d)
+        pkg_dirs.append(p if p.is_absolute() else base / p)
+    pkg_dirs += default_package_dirs()
+    urdf_path = resolve_path(rob.take("urdf", str), base, pkg_dirs, f"{path}: robot.urdf")
+    root_link = rob.take("root_link", str)
+    rob.finish({"name", "urdf", "root_link", "package_dirs"})
+
+    feet_t = top.sub("feet")
+    feet = {}
+    for side in ("left", "right"):
+        ft = feet_t.sub(side)
+        frame = ft.take("frame", str)
+        pts = ft.take("contact_points", list)
+        if len(pts) == 0:
+            raise ft.error("contact_points", "a foot needs at least one contact point [x, y, z] in its frame (m), got []")
+        pts = tuple(_point(p, ft, "contact_points", i) for i, p in enumerate(pts))
+        ft.finish({"frame", "contact_points"})
+        feet[side] = FootConfig(frame, pts)
+    feet_t.finish({"left", "right"})
+
+    ct = top.sub("contact")
+    mu = ct.take("mu", float, positive=True)
+    ct.finish({"mu"})
+
+    nt = top.sub("nominal", required=False)
+    joints_t = nt.sub("joints", required=False)
+    nominal_joints = _number_table(joints_t, "nominal.joints")
+    srdf_path = None
+    srdf_state = None
+    if nt.has("srdf"):
+        srdf_path = resolve_path(nt.take("srdf", str), base, pkg_dirs, f"{path}: nominal.srdf")
+        srdf_state = nt.take("srdf_state", str)
+    elif nt.has("srdf_state"):
+        raise nt.error("srdf_state", "given without nominal.srdf (the SRDF file to read it from)")
+    com_height = nt.take("com_height", float, None, positive=True)
+    nt.finish({"joints", "srdf", "srdf_state", "com_height"})
+
+    at = top.sub("actuation", required=False)
+    actuated = None
+    if at.has("joints"):
+        value = at.data["joints"]
+        if value == "all":
+            at.take("joints", str)
+        else:
+            value = at.take("joints", list)
+            if not value or not all(isinstance(v, str) for v in value):
+                raise at.error("joints", f'expected "all" or a non-empty list of joint names, got {value!r}')
+            if len(set(value)) != len(value):
+                raise at.error("joints", "joint names repeat")
+            actuated = tuple(value)
+    tl = at.sub("torque_limits", required=False)
+    torque_limits = {}
+    for key in list(tl.data):
+        v = tl.data.pop(key)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            if not v > 0:
+                raise tl.error(key, f"a symmetric torque limit must be positive (N m), got {v!r}")
+            torque_limits[key] = (-float(v), float(v))
+        elif (
+            isinstance(v, list)
+            and len(v) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+        ):
+            lo, hi = float(v[0]), float(v[1])
+            if not (lo < hi) or not (lo <= 0.0 <= hi):
+                raise tl.error(key, f"expected [lower, upper] with lower < upper and lower <= 0 <= upper (N m), got {v!r}")
+            torque_limits[key] = (lo, hi)
+        else:
+            raise tl.error(key, f"expected a positive number or [lower, upper] (N m), got {v!r}")
+    at.finish({"joints", "torque_limits"})
+
+    gt = top.sub("gains", required=False)
+    defaults = Gains()
+    gvals = {}
+    for key in ("com_kp", "com_kd", "posture_kp", "posture_kd", "pelvis_kp", "pelvis_kd", "torso_kp", "torso_kd",
+                "swing_kp", "swing_kd", "pd_kp", "pd_kd"):
+        gvals[key] = gt.take(key, float, getattr(defaults, key), nonnegative=True)
+    wt = gt.sub("weights", required=False)
+    weights = dict(defaults.weights)
+    for key in list(wt.data):
+        if key not in weights:
+            raise wt.error(key, f"unknown QP weight (allowed: {', '.join(sorted(weights))})")
+        weights[key] = wt.take(key, float, nonnegative=True)
+    st = gt.sub("pd_scale", required=False)
+    pd_scale = _number_table(st, "gains.pd_scale", positive=True)
+    gt.finish(set(gvals) | {"weights", "pd_scale"})
+    gains = Gains(**gvals, weights=weights, pd_scale=pd_scale)
+
+    wk = top.sub("walking", required=False)
+    wdef = WalkingLimits()
+    wvals = {k: wk.take(k, float, getattr(wdef, k), positive=(k != "max_step_height" and k != "min_step_width"),
+                        nonnegative=True)
+             for k in WalkingLimits.__dataclass_fields__}
+    wk.finish(set(WalkingLimits.__dataclass_fields__))
+    walking = WalkingLimits(**wvals)
+    if walking.min_step_width > walking.max_step_width:
+        raise RobotConfigError(f"{path}: walking.min_step_width ({walking.min_step_width}) > walking.max_step_width ({walking.max_step_width})")
+    if not walking.min_step_width <= walking.nominal_step_width <= walking.max_step_width:
+        raise RobotConfigError(f"{path}: walking.nominal_step_width must lie in [min_step_width, max_step_width]")
+
+    top.finish({"robot", "feet", "contact", "nominal", "actuation", "gains", "walking"})
+    return RobotConfig(
+        path=path,
+        name=name,
+        urdf_path=urdf_path,
+        root_link=root_link,
+        package_dirs=tuple(pkg_dirs),
+        feet=feet,
+        mu=mu,
+        nominal_joints=nominal_joints,
+        srdf_path=srdf_path,
+        srdf_state=srdf_state,
+        com_height=com_height,
+        actuated=actuated,
+        torque_limits=torque_limits,
+        gains=gains,
+        walking=walking,
+    )

@@ -1,0 +1,395 @@
+"""`Robot`: a humanoid described by a URDF (for Pinocchio) and a TOML config (see `locoqp.robots.config`).
+
+Conventions (Pinocchio's, used by every locoqp stage):
+- q (nq,) = [p_WB (3), quat_WB (x, y, z, w), joint positions in Pinocchio's joint order];
+- v (nv,) = [v_B (3), w_B (3) -- the base's linear and angular velocity in the base (local) frame, joint rates];
+- W is the world frame (z up, flat ground at z = 0), B the root link frame.
+- The actuated joints are listed in v-order; torques ``tau`` (nu,) are in that order everywhere.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import RobotConfig, RobotConfigError, parse_config
+
+DATA_DIR = pathlib.Path(__file__).resolve().parent / "data"
+
+# Contact points must be within this height of the ground in the nominal pose (m).
+_FLAT_FEET_TOL_M = 5e-3
+
+
+def builtin_robots() -> list[str]:
+    """Names accepted by `Robot.load` besides a path: folders ``data/<name>/<name>.toml``."""
+    return sorted(p.name for p in DATA_DIR.iterdir() if (p / f"{p.name}.toml").is_file())
+
+
+@dataclass(frozen=True)
+class Foot:
+    """One foot: a Pinocchio frame and its contact points.
+
+    contact_points_F (n, 3): points in the foot frame F, m. The QP applies point contact forces at these.
+    """
+
+    side: str
+    frame: str
+    frame_id: int
+    contact_points_F: np.ndarray
+
+    @property
+    def sole_center_F(self) -> np.ndarray:
+        """Centroid of the contact points in the foot frame (m): the point footstep plans place."""
+        return self.contact_points_F.mean(axis=0)
+
+
+def _resolve_package_uris(text: str, package_dirs) -> str:
+    """Replace ``package://pkg/rest`` by an absolute path when ``<dir>/pkg/rest`` exists (else keep it)."""
+
+    def repl(m):
+        rest = m.group(1).lstrip("/")
+        for d in package_dirs:
+            cand = pathlib.Path(d) / rest
+            if cand.exists():
+                return str(cand.resolve())
+        return m.group(0)
+
+    return re.sub(r"package://([^\"'\s<>]+)", repl, text)
+
+
+def _resolve_relative_meshes(root: ET.Element, base: pathlib.Path) -> None:
+    for mesh in root.iter("mesh"):
+        fn = mesh.get("filename")
+        if fn and "://" not in fn and not pathlib.Path(fn).is_absolute():
+            mesh.set("filename", str((base / fn).resolve()))
+
+
+def _check_urdf_inertias(root: ET.Element, urdf_path) -> None:
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        name = link.get("name")
+        mass_el = inertial.find("mass")
+        try:
+            mass = float(mass_el.get("value")) if mass_el is not None else 0.0
+        except (TypeError, ValueError):
+            raise RobotConfigError(f"{urdf_path}: link {name!r}: <mass value> is not a number") from None
+        if not np.isfinite(mass) or mass < 0.0:
+            raise RobotConfigError(f"{urdf_path}: link {name!r} has mass {mass} kg (expected a finite mass >= 0)")
+        inertia = inertial.find("inertia")
+        if inertia is not None:
+            try:
+                ixx, ixy, ixz, iyy, iyz, izz = (float(inertia.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
+            except ValueError:
+                raise RobotConfigError(f"{urdf_path}: link {name!r}: <inertia> has a non-numeric entry") from None
+            I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+            if not np.all(np.isfinite(I)) or np.linalg.eigvalsh(I).min() < -1e-9 * max(1.0, np.abs(I).max()):
+                raise RobotConfigError(
+                    f"{urdf_path}: link {name!r} has an inertia matrix that is not positive semi-definite "
+                    f"(eigenvalues {np.linalg.eigvalsh(I)})"
+                )
+
+
+def _urdf_root_link(root: ET.Element, urdf_path) -> str:
+    links = [l.get("name") for l in root.findall("link")]
+    children = {j.find("child").get("link") for j in root.findall("joint") if j.find("child") is not None}
+    roots = [l for l in links if l not in children]
+    if len(roots) != 1:
+        raise RobotConfigError(f"{urdf_path}: expected exactly one root link (a tree), found {roots}")
+    return roots[0]
+
+
+def _srdf_state(srdf_path, state: str) -> dict:
+    try:
+        root = ET.parse(srdf_path).getroot()
+    except ET.ParseError as e:
+        raise RobotConfigError(f"{srdf_path}: not valid XML: {e}") from None
+    names = []
+    for gs in root.iter("group_state"):
+        names.append(gs.get("name"))
+        if gs.get("name") == state:
+            out = {}
+            for j in gs.findall("joint"):
+                vals = j.get("value", "").split()
+                if len(vals) == 1:
+                    out[j.get("name")] = float(vals[0])
+            return out
+    raise RobotConfigError(f"{srdf_path}: no group_state named {state!r} (found {names}) for nominal.srdf_state")
+
+
+def _convex_hull_2d(pts: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (Andrew's monotone chain) of 2D points."""
+    P = sorted(map(tuple, np.round(pts, 12)))
+    if len(P) <= 2:
+        return np.array(P)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in P:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(P):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def point_in_convex_polygon(p, hull: np.ndarray, margin: float = 0.0) -> bool:
+    """True if the 2D point p is inside the CCW convex polygon `hull`, at least `margin` (m) from its edges."""
+    if len(hull) < 3:
+        return False
+    for i in range(len(hull)):
+        a, b = hull[i], hull[(i + 1) % len(hull)]
+        e = b - a
+        n = np.array([-e[1], e[0]]) / np.linalg.norm(e)  # inward normal for CCW
+        if (p - a) @ n < margin:
+            return False
+    return True
+
+
+class Robot:
+    """A humanoid robot: Pinocchio model (free-flyer root) + the config's feet, limits, nominal pose and gains.
+
+    Load with ``Robot.load("talos")``, ``Robot.load("atlas")`` or ``Robot.load("path/to/robot.toml")``.
+
+    Attributes (shapes with nq, nv, nu = number of actuated joints):
+        name, config (RobotConfig), urdf_path, urdf_xml (str, package:// and relative mesh paths made absolute),
+        model (pinocchio.Model), nq, nv, nu, mass_kg,
+        joint_names: movable joints (not the root) in Pinocchio order,
+        actuated_joint_names (nu,), actuated_v_indices (nu,) into v, actuated_q_indices (nu,) into q,
+        torque_lower, torque_upper (nu,) N m (asymmetric allowed),
+        q_lower, q_upper (nu,) rad, velocity_limit (nu,) rad/s  (of the actuated joints),
+        feet: {"left": Foot, "right": Foot}, mu, q_nominal (nq,), com_nominal_W (3,), com_height_m,
+        gains (Gains), walking (WalkingLimits), root_link.
+    """
+
+    def __init__(self, config: RobotConfig):
+        import pinocchio as pin
+
+        self.config = config
+        self.name = config.name
+        self.urdf_path = config.urdf_path
+        self.root_link = config.root_link
+        upath = config.urdf_path
+        try:
+            tree = ET.parse(upath)
+        except ET.ParseError as e:
+            raise RobotConfigError(f"{upath}: not valid URDF XML: {e}") from None
+        root = tree.getroot()
+        if root.tag != "robot":
+            raise RobotConfigError(f"{upath}: root element is <{root.tag}>, expected <robot>")
+        _check_urdf_inertias(root, upath)
+        urdf_root = _urdf_root_link(root, upath)
+        if urdf_root != config.root_link:
+            raise RobotConfigError(
+                f"{config.path}: robot.root_link is {config.root_link!r} but the root link of {upath.name} is "
+                f"{urdf_root!r} (the floating base must be the URDF root)"
+            )
+        _resolve_relative_meshes(root, upath.parent)
+        xml = ET.tostring(root, encoding="unicode")
+        self.urdf_xml = _resolve_package_uris(xml, config.package_dirs)
+        try:
+            model = pin.buildModelFromXML(self.urdf_xml, pin.JointModelFreeFlyer())
+        except Exception as e:  # pinocchio raises RuntimeError/ValueError with its own text
+            raise RobotConfigError(f"{upath}: Pinocchio could not build a model: {e}") from None
+        self.model = model
+        self.nq, self.nv = model.nq, model.nv
+        self.mass_kg = float(sum(model.inertias[j].mass for j in range(1, model.njoints)))
+
+        # every body moved by a joint must carry mass (else the dynamics are singular)
+        for j in range(1, model.njoints):
+            if not model.inertias[j].mass > 0.0:
+                raise RobotConfigError(
+                    f"{upath}: joint {model.names[j]!r} moves a body of non-positive mass "
+                    f"({model.inertias[j].mass} kg, including links fixed to it); every moving link needs mass > 0"
+                )
+        for j in range(2, model.njoints):
+            if model.joints[j].nq != 1 or model.joints[j].nv != 1:
+                raise RobotConfigError(
+                    f"{upath}: joint {model.names[j]!r} has nq={model.joints[j].nq}, nv={model.joints[j].nv}; "
+                    "only 1-DOF revolute/prismatic joints are supported (use 'revolute' with limits instead of 'continuous')"
+                )
+        self.joint_names = [model.names[j] for j in range(2, model.njoints)]
+        name_to_jid = {model.names[j]: j for j in range(2, model.njoints)}
+
+        # feet
+        self.feet = {}
+        for side, fc in config.feet.items():
+            if not model.existFrame(fc.frame):
+                raise RobotConfigError(
+                    f"{config.path}: feet.{side}.frame {fc.frame!r} is not a link or frame of {upath.name}"
+                )
+            self.feet[side] = Foot(side, fc.frame, model.getFrameId(fc.frame), np.array(fc.contact_points, dtype=float))
+        if self.feet["left"].frame == self.feet["right"].frame:
+            raise RobotConfigError(f"{config.path}: feet.left.frame and feet.right.frame are the same frame")
+        self.mu = config.mu
+
+        # actuation
+        if config.actuated is None:
+            act = list(self.joint_names)
+        else:
+            for n in config.actuated:
+                if n not in name_to_jid:
+                    raise RobotConfigError(f"{config.path}: actuation.joints: {n!r} is not a movable joint of {upath.name}")
+            act = [n for n in self.joint_names if n in set(config.actuated)]  # v-order
+        self.actuated_joint_names = act
+        jids = [name_to_jid[n] for n in act]
+        self.actuated_v_indices = np.array([model.joints[j].idx_v for j in jids], dtype=int)
+        self.actuated_q_indices = np.array([model.joints[j].idx_q for j in jids], dtype=int)
+        self.nu = len(act)
+        for n in config.torque_limits:
+            if n not in act:
+                raise RobotConfigError(f"{config.path}: actuation.torque_limits.{n}: not an actuated joint")
+        lo, hi = np.empty(self.nu), np.empty(self.nu)
+        for i, n in enumerate(act):
+            if n in config.torque_limits:
+                lo[i], hi[i] = config.torque_limits[n]
+            else:
+                e = float(model.effortLimit[self.actuated_v_indices[i]])
+                if not (np.isfinite(e) and e > 0):
+                    raise RobotConfigError(
+                        f"{upath}: joint {n!r} has no positive effort limit ({e}); set actuation.torque_limits.{n} in {config.path.name}"
+                    )
+                lo[i], hi[i] = -e, e
+        self.torque_lower, self.torque_upper = lo, hi
+        self.q_lower = np.array(model.lowerPositionLimit[self.actuated_q_indices])
+        self.q_upper = np.array(model.upperPositionLimit[self.actuated_q_indices])
+        self.velocity_limit = np.array(model.velocityLimit[self.actuated_v_indices])
+        for n in config.gains.pd_scale:
+            if n not in act:
+                raise RobotConfigError(f"{config.path}: gains.pd_scale.{n}: not an actuated joint")
+        self.gains = config.gains
+        self.walking = config.walking
+
+        # nominal pose
+        values = {}
+        if config.srdf_path is not None:
+            srdf = _srdf_state(config.srdf_path, config.srdf_state)
+            # An SRDF may describe a larger robot (e.g. with grippers): joints absent from this model are skipped.
+            values.update({k: v for k, v in srdf.items() if k in name_to_jid})
+        for n, val in config.nominal_joints.items():
+            if n not in name_to_jid:
+                raise RobotConfigError(f"{config.path}: nominal.joints.{n}: not a movable joint of {upath.name}")
+            values[n] = val
+        q = pin.neutral(model)
+        for n, val in values.items():
+            j = name_to_jid[n]
+            lo_q, hi_q = model.lowerPositionLimit[model.joints[j].idx_q], model.upperPositionLimit[model.joints[j].idx_q]
+            if not (lo_q - 1e-9 <= val <= hi_q + 1e-9):
+                raise RobotConfigError(
+                    f"{config.path}: nominal value of {n!r} is {val} rad, outside its limits [{lo_q}, {hi_q}]"
+                )
+            q[model.joints[j].idx_q] = val
+        q[:3] = 0.0
+        q[3:7] = [0.0, 0.0, 0.0, 1.0]
+        data = model.createData()
+        P = self._contact_points_world(q, data)
+        z = np.concatenate([P["left"][:, 2], P["right"][:, 2]])
+        q[2] = -z.min()
+        P = self._contact_points_world(q, data)
+        for side in ("left", "right"):
+            h = P[side][:, 2]
+            if h.max() > _FLAT_FEET_TOL_M:
+                raise RobotConfigError(
+                    f"{config.path}: in the nominal pose the {side} foot is not flat on the ground: its contact "
+                    f"points are {np.round(h, 4).tolist()} m above it (tolerance {_FLAT_FEET_TOL_M} m); fix nominal.joints"
+                )
+        self.q_nominal = q
+        self.com_nominal_W = np.array(pin.centerOfMass(model, data, q))
+        hull = _convex_hull_2d(np.vstack([P["left"][:, :2], P["right"][:, :2]]))
+        if not point_in_convex_polygon(self.com_nominal_W[:2], hull):
+            raise RobotConfigError(
+                f"{config.path}: in the nominal pose the COM (x, y) = {np.round(self.com_nominal_W[:2], 4).tolist()} m "
+                "is outside the support polygon of the contact points; fix nominal.joints or the contact points"
+            )
+        self.com_height_m = float(config.com_height if config.com_height is not None else self.com_nominal_W[2])
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def load(cls, name_or_path: str | pathlib.Path) -> "Robot":
+        """A built-in robot by name (see `builtin_robots()`), or a robot TOML file by path."""
+        s = str(name_or_path)
+        cand = DATA_DIR / s / f"{s}.toml"
+        if "/" not in s and "\\" not in s and not s.endswith(".toml"):
+            if cand.is_file():
+                return cls(parse_config(cand))
+            raise RobotConfigError(f"unknown robot {s!r}: expected one of {builtin_robots()} or a path to a .toml file")
+        return cls(parse_config(s))
+
+    # ------------------------------------------------------------------ helpers
+    def _contact_points_world(self, q, data=None):
+        import pinocchio as pin
+
+        data = data or self.model.createData()
+        pin.framesForwardKinematics(self.model, data, q)
+        out = {}
+        for side, foot in self.feet.items():
+            M = data.oMf[foot.frame_id]
+            out[side] = foot.contact_points_F @ M.rotation.T + M.translation
+        return out
+
+    def contact_points_world(self, q) -> dict:
+        """{"left": (n, 3), "right": (n, 3)}: the contact points in the world frame at configuration q (m)."""
+        return self._contact_points_world(np.asarray(q, dtype=float))
+
+    def actuated_joint_index(self, name: str) -> int:
+        """Index of an actuated joint in tau (raises KeyError naming the joint)."""
+        try:
+            return self.actuated_joint_names.index(name)
+        except ValueError:
+            raise KeyError(f"{name!r} is not an actuated joint of {self.name}") from None
+
+    def pd_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint-space PD gains (nu,) each: Kp N m/rad, Kd N m s/rad (gains.pd_kp/kd times gains.pd_scale)."""
+        scale = np.array([self.gains.pd_scale.get(n, 1.0) for n in self.actuated_joint_names])
+        return self.gains.pd_kp * scale, self.gains.pd_kd * scale
+
+    def description(self) -> dict:
+        """Everything the controller needs, as plain Python/NumPy values (no Pinocchio objects)."""
+        g = self.gains
+        return {
+            "name": self.name,
+            "urdf_xml": self.urdf_xml,
+            "root_link": self.root_link,
+            "nq": self.nq,
+            "nv": self.nv,
+            "mass_kg": self.mass_kg,
+            "feet": {
+                side: {
+                    "frame": f.frame,
+                    "contact_points_F": f.contact_points_F.copy(),
+                    "sole_center_F": f.sole_center_F,
+                }
+                for side, f in self.feet.items()
+            },
+            "mu": self.mu,
+            "actuated_joint_names": list(self.actuated_joint_names),
+            "actuated_v_indices": self.actuated_v_indices.copy(),
+            "actuated_q_indices": self.actuated_q_indices.copy(),
+            "torque_lower": self.torque_lower.copy(),
+            "torque_upper": self.torque_upper.copy(),
+            "q_lower": self.q_lower.copy(),
+            "q_upper": self.q_upper.copy(),
+            "velocity_limit": self.velocity_limit.copy(),
+            "q_nominal": self.q_nominal.copy(),
+            "com_height_m": self.com_height_m,
+            "gains": {
+                **{k: getattr(g, k) for k in g.__dataclass_fields__ if k not in ("weights", "pd_scale")},
+                "weights": dict(g.weights),
+                "pd_kp": self.pd_gains()[0],
+                "pd_kd": self.pd_gains()[1],
+            },
+            "walking": {k: getattr(self.walking, k) for k in self.walking.__dataclass_fields__},
+        }
+
+    def __repr__(self):
+        return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, nu={self.nu}, mass={self.mass_kg:.3f} kg)"
