@@ -1,0 +1,94 @@
+"""State estimate handed to the controller: ground truth, or truth plus seeded white noise and constant bias.
+
+All quantities in Pinocchio's conventions (see `locoqp.simulation.state`). Orientation noise/bias is a
+rotation vector (rad) applied in the base frame: R_meas = R_true exp([n]x). Joint entries are scalars
+(same for every joint) or arrays over the nv - 6 joints in Pinocchio's v-order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class StateNoise:
+    """Standard deviations (white, per measurement) and constant biases. Units: m, rad, m/s, rad/s."""
+
+    seed: int = 0
+    joint_position_std: float = 0.0
+    joint_velocity_std: float = 0.0
+    base_position_std: float = 0.0
+    base_orientation_std: float = 0.0
+    base_linear_velocity_std: float = 0.0
+    base_angular_velocity_std: float = 0.0
+    joint_position_bias: object = 0.0
+    joint_velocity_bias: object = 0.0
+    base_position_bias: tuple = (0.0, 0.0, 0.0)
+    base_orientation_bias: tuple = (0.0, 0.0, 0.0)
+    base_linear_velocity_bias: tuple = (0.0, 0.0, 0.0)
+    base_angular_velocity_bias: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        for k in ("joint_position_std", "joint_velocity_std", "base_position_std", "base_orientation_std",
+                  "base_linear_velocity_std", "base_angular_velocity_std"):
+            v = getattr(self, k)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"StateNoise.{k}: expected a finite standard deviation >= 0, got {v!r}")
+
+
+def _rotvec_to_quat_xyzw(r):
+    a = np.linalg.norm(r)
+    if a < 1e-12:
+        return np.array([0.5 * r[0], 0.5 * r[1], 0.5 * r[2], 1.0]) / np.sqrt(1 + 0.25 * a * a)
+    s = np.sin(0.5 * a) / a
+    return np.array([r[0] * s, r[1] * s, r[2] * s, np.cos(0.5 * a)])
+
+
+def quat_mul_xyzw(a, b):
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ])
+
+
+class StateEstimator:
+    """measure(q, v) -> (q_meas, v_meas). With ``noise=None`` it returns copies of the truth."""
+
+    def __init__(self, nq: int, nv: int, noise: StateNoise | None = None):
+        self.nq, self.nv = nq, nv
+        self.noise = noise
+        self.rng = np.random.default_rng(noise.seed if noise else 0)
+        nj = nv - 6
+        if noise is not None:
+            for k in ("joint_position_bias", "joint_velocity_bias"):
+                b = np.broadcast_to(np.asarray(getattr(noise, k), dtype=float), (nj,)) if np.ndim(getattr(noise, k)) == 0 else np.asarray(getattr(noise, k), dtype=float)
+                if b.shape != (nj,) or not np.all(np.isfinite(b)):
+                    raise ValueError(f"StateNoise.{k}: expected a scalar or {nj} finite values, got shape {b.shape}")
+            self._jpb = np.broadcast_to(np.asarray(noise.joint_position_bias, dtype=float), (nj,)).copy()
+            self._jvb = np.broadcast_to(np.asarray(noise.joint_velocity_bias, dtype=float), (nj,)).copy()
+
+    @property
+    def ground_truth(self) -> bool:
+        return self.noise is None
+
+    def measure(self, q: np.ndarray, v: np.ndarray):
+        if self.noise is None:
+            return q.copy(), v.copy()
+        n, g = self.noise, self.rng
+        nj = self.nv - 6
+        qm, vm = q.copy(), v.copy()
+        qm[0:3] += np.asarray(n.base_position_bias) + n.base_position_std * g.standard_normal(3)
+        r = np.asarray(n.base_orientation_bias, dtype=float) + n.base_orientation_std * g.standard_normal(3)
+        quat = quat_mul_xyzw(q[3:7], _rotvec_to_quat_xyzw(r))
+        qm[3:7] = quat / np.linalg.norm(quat)
+        qm[7:] += self._jpb + n.joint_position_std * g.standard_normal(nj)
+        vm[0:3] += np.asarray(n.base_linear_velocity_bias) + n.base_linear_velocity_std * g.standard_normal(3)
+        vm[3:6] += np.asarray(n.base_angular_velocity_bias) + n.base_angular_velocity_std * g.standard_normal(3)
+        vm[6:] += self._jvb + n.joint_velocity_std * g.standard_normal(nj)
+        return qm, vm

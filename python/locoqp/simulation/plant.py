@@ -1,0 +1,328 @@
+"""`Plant`: a `Robot` simulated by MuJoCo, seen through Pinocchio's conventions.
+
+    plant = Plant(Robot.load("atlas"), terrain=Terrain.flat(), dt_sim=0.001, control_dt=0.001)
+    plant.reset()                      # nominal pose, feet on the ground
+    q, v = plant.state()               # Pinocchio convention (see locoqp.simulation.state)
+    plant.step(tau)                    # tau (nu,) N m in robot.actuated_joint_names order, held for control_dt
+    plant.foot_contacts()["left"].normal_force_N, plant.cop_W(), plant.com_W()
+
+Torques beyond the robot's limits saturate at the actuators (as a real drive would);
+`plant.last_saturated` tells which did. Non-finite or wrongly shaped torques raise ValueError.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .disturbances import Drag, Payload, Push
+from .estimation import StateEstimator, StateNoise
+from .scene import FREE_JOINT, ContactOptions, build_spec, locate_frame
+from .state import StateMap
+from .terrain import Terrain
+
+
+@dataclass(frozen=True)
+class FootContact:
+    """Measured contact of one foot (world frame W).
+
+    force_W (3,) N: total contact force on the foot; normal_force_N: its component along the contact normals
+    (sum over contacts); cop_W (3,) m: centre of pressure of the normal forces (None when not in contact);
+    n_contacts: number of active MuJoCo contacts.
+    """
+
+    force_W: np.ndarray
+    normal_force_N: float
+    cop_W: np.ndarray | None
+    n_contacts: int
+
+    @property
+    def in_contact(self) -> bool:
+        return self.n_contacts > 0 and self.normal_force_N > 0.0
+
+
+class Plant:
+    """MuJoCo simulation of a robot (see the module docstring).
+
+    Args:
+        robot: a `locoqp.robots.Robot`.
+        terrain: a `Terrain` (default flat ground).
+        dt_sim: simulation time step, s (<= 0.001 recommended).
+        control_dt: period of `step` (torques held constant), s; a multiple of dt_sim (default dt_sim).
+        integrator: "implicitfast" (default), "rk4", "euler" or "implicit".
+        noise: `StateNoise` for `state()`; None = ground truth.
+        payloads: `Payload`s welded to links (not in the robot's Pinocchio model).
+        disturbances: `Push` and `Drag` objects (more can be added with `add_disturbance`).
+        contact: `ContactOptions` of the feet.
+        collide_body_with_terrain: the URDF's collision geoms touch the terrain (never each other).
+        visual_meshes: load the URDF's meshes (visuals only; False is faster to build).
+    """
+
+    def __init__(self, robot, terrain: Terrain | None = None, dt_sim: float = 0.001, control_dt: float | None = None,
+                 integrator: str = "implicitfast", noise: StateNoise | None = None, payloads=(), disturbances=(),
+                 contact: ContactOptions | None = None, collide_body_with_terrain: bool = True,
+                 visual_meshes: bool = True):
+        import mujoco
+
+        if not (np.isfinite(dt_sim) and 0 < dt_sim <= 0.01):
+            raise ValueError(f"dt_sim must be in (0, 0.01] s, got {dt_sim}")
+        control_dt = dt_sim if control_dt is None else control_dt
+        n_sub = control_dt / dt_sim
+        if not (np.isfinite(n_sub) and n_sub >= 1 - 1e-9 and abs(n_sub - round(n_sub)) < 1e-6):
+            raise ValueError(f"control_dt ({control_dt} s) must be a positive multiple of dt_sim ({dt_sim} s)")
+        self.robot = robot
+        self.terrain = terrain or Terrain.flat()
+        self.dt_sim = float(dt_sim)
+        self.control_dt = float(control_dt)
+        self.n_substeps = int(round(n_sub))
+        for p in payloads:
+            if not isinstance(p, Payload):
+                raise ValueError(f"payloads: expected Payload objects, got {p!r}")
+        self.payloads = tuple(payloads)
+        self.spec, foot_geom_names = build_spec(robot, self.terrain, contact, self.payloads, dt_sim, integrator,
+                                                collide_body_with_terrain, visual_meshes)
+        self.model = self.spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.map = StateMap(robot.model, self.model, FREE_JOINT)
+        m = self.model
+        self.root_body_id = int(m.jnt_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, FREE_JOINT)])
+        # actuators by name, robot order
+        self.actuator_ids = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{n}_motor") for n in robot.actuated_joint_names]
+        )
+        if np.any(self.actuator_ids < 0):
+            raise RuntimeError("actuator lookup failed")
+        self._ctrl_lo = m.actuator_ctrlrange[self.actuator_ids, 0].copy()
+        self._ctrl_hi = m.actuator_ctrlrange[self.actuator_ids, 1].copy()
+        self.foot_geom_ids = {
+            side: np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in names])
+            for side, names in foot_geom_names.items()
+        }
+        self._geom_side = np.full(m.ngeom, -1, dtype=int)
+        for k, side in enumerate(("left", "right")):
+            self._geom_side[self.foot_geom_ids[side]] = k
+        self._robot_geom = np.zeros(m.ngeom, dtype=bool)
+        root_id = self.root_body_id
+        for g in range(m.ngeom):
+            b = m.geom_bodyid[g]
+            while b > 0 and b != root_id:
+                b = m.body_parentid[b]
+            self._robot_geom[g] = b == root_id
+        self.estimator = StateEstimator(robot.nq, robot.nv, noise)
+        self._pushes, self._drags = [], []
+        for d in disturbances:
+            self.add_disturbance(d)
+        self.time_offset = 0.0
+        self.last_saturated = np.zeros(robot.nu, dtype=bool)
+        self._meas_cache = None
+        self._cf = np.zeros(6)
+        self.reset()
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def time(self) -> float:
+        """Simulation time, s."""
+        return float(self.data.time)
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Mass of the simulated robot including payloads, kg."""
+        return float(self.model.body_subtreemass[self.root_body_id])
+
+    def _mj_body_for(self, link: str):
+        import mujoco
+
+        jname, R_JF, p_JF = locate_frame(self.robot, link)
+        body = self.robot.root_link if jname in ("root_joint", "universe") else None
+        if body is None:
+            jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, jname)
+            return int(self.model.jnt_bodyid[jid]), R_JF, p_JF
+        return self.root_body_id, R_JF, p_JF
+
+    def add_disturbance(self, d) -> None:
+        """Add a `Push` or `Drag` (payloads are given at construction: they change the model)."""
+        if isinstance(d, Push):
+            bid, R, p = self._mj_body_for(d.body)
+            self._pushes.append((d, bid, R @ np.asarray(d.point_m, dtype=float) + p, np.asarray(d.force_N, dtype=float)))
+        elif isinstance(d, Drag):
+            ids = sorted({self._mj_body_for(b)[0] for b in d.bodies})
+            self._drags.append((d, np.array(ids)))
+        elif isinstance(d, Payload):
+            raise ValueError("a Payload changes the model: pass it as Plant(..., payloads=[...])")
+        else:
+            raise ValueError(f"expected a Push or Drag, got {d!r}")
+
+    # ------------------------------------------------------------------ state
+    def reset(self, q: np.ndarray | None = None, v: np.ndarray | None = None, height_offset_m: float = 0.0) -> None:
+        """Set the state (Pinocchio conventions; default the robot's nominal pose at rest), time 0.
+
+        height_offset_m raises the base (e.g. 0.02 for a drop test)."""
+        import mujoco
+
+        q = self.robot.q_nominal.copy() if q is None else np.array(q, dtype=float)
+        v = np.zeros(self.robot.nv) if v is None else np.array(v, dtype=float)
+        if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"reset: q must be {self.robot.nq} finite values, got shape {q.shape}")
+        if v.shape != (self.robot.nv,) or not np.all(np.isfinite(v)):
+            raise ValueError(f"reset: v must be {self.robot.nv} finite values, got shape {v.shape}")
+        nrm = np.linalg.norm(q[3:7])
+        if not abs(nrm - 1.0) < 1e-6:
+            raise ValueError(f"reset: the base quaternion q[3:7] (x, y, z, w) must have unit norm, got {nrm}")
+        q[2] += height_offset_m
+        mujoco.mj_resetData(self.model, self.data)
+        self.map.q_pin_to_mj(q, self.data.qpos)
+        self.map.v_pin_to_mj(q, v, self.data.qvel)
+        mujoco.mj_forward(self.model, self.data)
+        self._meas_cache = None
+
+    def true_state(self):
+        """(q, v): the simulator's exact state in Pinocchio's conventions."""
+        d = self.data
+        return self.map.q_mj_to_pin(d.qpos), self.map.v_mj_to_pin(d.qpos, d.qvel)
+
+    def state(self):
+        """(q, v) as the controller sees it: ground truth, or with the configured noise and bias.
+
+        The noise is drawn once per simulation step: calling state() twice in a step returns the same values."""
+        key = self.data.time
+        if self._meas_cache is not None and self._meas_cache[0] == key:
+            q, v = self._meas_cache[1]
+            return q.copy(), v.copy()
+        q, v = self.true_state()
+        meas = self.estimator.measure(q, v)
+        self._meas_cache = (key, meas)
+        return meas[0].copy(), meas[1].copy()
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, tau: np.ndarray) -> None:
+        """Apply joint torques tau (nu,) N m (robot.actuated_joint_names order) for control_dt."""
+        import mujoco
+
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.robot.nu,):
+            raise ValueError(f"step: tau must have shape ({self.robot.nu},) (actuated joints), got {tau.shape}")
+        if not np.all(np.isfinite(tau)):
+            bad = [self.robot.actuated_joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
+            raise ValueError(f"step: non-finite torque for {bad}")
+        self.last_saturated = (tau < self._ctrl_lo) | (tau > self._ctrl_hi)
+        self.data.ctrl[self.actuator_ids] = tau
+        m, d = self.model, self.data
+        has_dist = bool(self._pushes or self._drags)
+        for _ in range(self.n_substeps):
+            if has_dist:
+                self._apply_disturbances()
+            mujoco.mj_step(m, d)
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            raise FloatingPointError(f"simulation diverged at t = {d.time:.4f} s (non-finite state)")
+
+    def _apply_disturbances(self):
+        import mujoco
+
+        m, d = self.model, self.data
+        d.xfrc_applied[:] = 0.0
+        t = d.time
+        if self._pushes:
+            mujoco.mj_kinematics(m, d)
+            for push, bid, p_B, f_W in self._pushes:
+                if push.active(t):
+                    p_W = d.xpos[bid] + d.xmat[bid].reshape(3, 3) @ p_B
+                    d.xfrc_applied[bid, 0:3] += f_W
+                    d.xfrc_applied[bid, 3:6] += np.cross(p_W - d.xipos[bid], f_W)
+        if self._drags:
+            if not self._pushes:
+                mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_comVel(m, d)
+            vel = np.zeros(6)
+            for drag, ids in self._drags:
+                for bid in ids:
+                    if d.xipos[bid, 2] < drag.below_height_m:
+                        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, int(bid), vel, 0)
+                        d.xfrc_applied[bid, 0:3] += -drag.damping_Ns_per_m * vel[3:6]
+
+    # ------------------------------------------------------------------ measurements
+    def com_W(self) -> np.ndarray:
+        """Centre of mass of the simulated robot (with payloads) in the world frame, m (at the current state)."""
+        import mujoco
+
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        return self.data.subtree_com[self.root_body_id].copy()
+
+    def contacts(self):
+        """List of (geom_robot, geom_other, pos_W, force_on_robot_W, normal_W) for every robot-terrain contact."""
+        import mujoco
+
+        m, d = self.model, self.data
+        out = []
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = c.geom1, c.geom2
+            r1, r2 = self._robot_geom[g1], self._robot_geom[g2]
+            if r1 == r2:
+                continue
+            mujoco.mj_contactForce(m, d, i, self._cf)
+            frame = c.frame.reshape(3, 3)
+            f_W = frame.T @ self._cf[:3]  # force of geom1 on geom2, world frame
+            n_W = frame[0].copy()
+            if r2:
+                out.append((g2, g1, c.pos.copy(), f_W, n_W))
+            else:
+                out.append((g1, g2, c.pos.copy(), -f_W, -n_W))
+        return out
+
+    def foot_contacts(self) -> dict:
+        """{"left": FootContact, "right": FootContact} measured from MuJoCo's contact forces."""
+        acc = {s: [np.zeros(3), 0.0, np.zeros(3), 0] for s in ("left", "right")}
+        for g_robot, _, pos, f_W, n_W in self.contacts():
+            k = self._geom_side[g_robot]
+            if k < 0:
+                continue
+            a = acc["left" if k == 0 else "right"]
+            fn = float(f_W @ n_W)
+            a[0] += f_W
+            a[1] += fn
+            a[2] += fn * pos
+            a[3] += 1
+        out = {}
+        for s, (f, fn, mom, n) in acc.items():
+            out[s] = FootContact(f, fn, mom / fn if fn > 1e-9 else None, n)
+        return out
+
+    def non_foot_contact_force_N(self) -> float:
+        """Total magnitude of contact forces on robot geoms other than the foot contacts, N."""
+        return float(sum(np.linalg.norm(f) for g, _, _, f, _ in self.contacts() if self._geom_side[g] < 0))
+
+    def cop_W(self) -> np.ndarray | None:
+        """Centre of pressure of all foot normal forces (the ZMP on flat ground), world frame, m; None if airborne."""
+        fc = self.foot_contacts()
+        fn = fc["left"].normal_force_N + fc["right"].normal_force_N
+        if fn <= 1e-9:
+            return None
+        mom = sum(c.normal_force_N * c.cop_W for c in fc.values() if c.cop_W is not None)
+        return mom / fn
+
+    def mass_matrix(self) -> np.ndarray:
+        """MuJoCo's joint-space mass matrix at the current state, in Pinocchio's coordinates (nv, nv)."""
+        import mujoco
+
+        mujoco.mj_forward(self.model, self.data)
+        M = np.zeros((self.model.nv, self.model.nv))
+        mujoco.mj_fullM(self.model, M, self.data.qM)
+        q, _ = self.true_state()
+        return self.map.mass_matrix_mj_to_pin(q, M)
+
+    # ------------------------------------------------------------------ viewing
+    def renderer(self, width: int = 640, height: int = 480):
+        """A `locoqp.simulation.rendering.PlantRenderer` (offscreen; MUJOCO_GL=egl works headless)."""
+        from .rendering import PlantRenderer
+
+        return PlantRenderer(self, width, height)
+
+    def launch_viewer(self):
+        """Open MuJoCo's passive viewer (needs a display); call ``handle.sync()`` after steps."""
+        from .rendering import launch_viewer
+
+        return launch_viewer(self)

@@ -1,0 +1,218 @@
+"""Build the MuJoCo model of a `Robot` in a terrain, programmatically with MjSpec, from the robot's URDF.
+
+What the scene contains:
+- the URDF (MuJoCo's URDF importer; static links fused into their parent), a free joint named ``root`` on
+  the root link;
+- a torque motor per actuated joint (in the robot's actuated order, named ``<joint>_motor``), with
+  ``ctrlrange`` = the robot's (possibly asymmetric) torque limits, and the joint's ``actfrcrange`` set to the
+  same so that MuJoCo's URDF effort clamp agrees;
+- foot contacts: per config contact point p_F a sphere of radius r whose lowest point is p_F when the sole is
+  flat (center p_F + r z_F), condim 3, the config's friction, priority 1 so its friction/solref win;
+- the URDF's own collision geoms are disabled, except (optionally) against the terrain so a fall lands
+  on the body instead of passing through the floor; no self-collision at all;
+- terrain (ground plane and pieces), a light, a tracking-friendly visual setup;
+- payloads (`Payload`) welded to links.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from .terrain import CONTACT_BODY, CONTACT_FEET, Terrain
+
+FREE_JOINT = "root"
+
+
+@dataclass(frozen=True)
+class ContactOptions:
+    """Contact model of the feet (MuJoCo soft contacts; see MuJoCo's solref/solimp docs).
+
+    sphere_radius_m: radius of the foot contact spheres; solref (timeconst s, dampratio); solimp (5 values);
+    torsional/rolling friction of the spheres; cone "pyramidal" or "elliptic".
+    """
+
+    sphere_radius_m: float = 0.005
+    solref: tuple = (0.004, 1.0)
+    solimp: tuple = (0.95, 0.99, 0.001, 0.5, 2.0)
+    torsional_friction: float = 0.0
+    rolling_friction: float = 0.0
+    cone: str = "pyramidal"
+
+
+def _quat_wxyz_from_R(R):
+    import mujoco
+
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.asarray(R, dtype=float).ravel())
+    return q
+
+
+def locate_frame(robot, name: str):
+    """(pinocchio parent joint name, R_JF, p_JF) for a link/frame of the robot.
+
+    The MuJoCo body of a Pinocchio joint has the joint's frame (the child link frame of that URDF joint),
+    so this places a point of any link, fused or not, in a MuJoCo body.
+    """
+    m = robot.model
+    if not m.existFrame(name):
+        raise ValueError(f"{name!r} is not a link or frame of robot {robot.name!r}")
+    f = m.frames[m.getFrameId(name)]
+    return m.names[f.parentJoint], np.array(f.placement.rotation), np.array(f.placement.translation)
+
+
+def _mj_body_of_joint(spec_or_model_names, robot, joint_name):
+    """Body name in the MuJoCo spec that carries a Pinocchio joint (root_joint -> the root link)."""
+    if joint_name == "root_joint" or joint_name == "universe":
+        return robot.root_link
+    return spec_or_model_names[joint_name]
+
+
+def _urdf_for_mujoco(xml: str, strip_meshes: bool) -> str:
+    if strip_meshes:
+        # drop every <visual>/<collision> whose geometry is a mesh
+        xml = re.sub(r"<(visual|collision)\b[^>]*>(?:(?!</\1>).)*?<mesh\b(?:(?!</\1>).)*?</\1>", "", xml, flags=re.S)
+    tag = '<mujoco><compiler strippath="false" discardvisual="false" balanceinertia="true" fusestatic="true"/></mujoco>'
+    out, n = re.subn(r"(<robot\b[^>]*>)", lambda m: m.group(1) + tag, xml, count=1)
+    if n != 1:
+        raise ValueError("URDF has no <robot> element")
+    return out
+
+
+def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | None = None, payloads=(),
+               dt_sim: float = 0.001, integrator: str = "implicitfast", collide_body_with_terrain: bool = True,
+               visual_meshes: bool = True, offscreen_size=(1280, 720)):
+    """The MjSpec of the scene (not compiled). See the module docstring."""
+    import mujoco
+
+    terrain = terrain or Terrain.flat()
+    contact = contact or ContactOptions()
+    try:
+        spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(robot.urdf_xml, strip_meshes=not visual_meshes))
+    except Exception as e:
+        if not visual_meshes:
+            raise
+        # e.g. .dae meshes (unsupported by MuJoCo): fall back to a model without meshes
+        import warnings
+
+        warnings.warn(f"MuJoCo could not load the meshes of {robot.name} ({e}); building the plant without meshes")
+        spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(robot.urdf_xml, strip_meshes=True))
+
+    spec.modelname = f"locoqp_{robot.name}"
+    spec.option.timestep = dt_sim
+    integrators = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+                   "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT, "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+    if integrator not in integrators:
+        raise ValueError(f"integrator must be one of {sorted(integrators)}, got {integrator!r}")
+    spec.option.integrator = integrators[integrator]
+    cones = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+    if contact.cone not in cones:
+        raise ValueError(f"ContactOptions.cone must be one of {sorted(cones)}, got {contact.cone!r}")
+    spec.option.cone = cones[contact.cone]
+    spec.visual.global_.offwidth = int(offscreen_size[0])
+    spec.visual.global_.offheight = int(offscreen_size[1])
+
+    root = spec.worldbody.first_body()
+    if root is None or root.name != robot.root_link:
+        raise ValueError(f"MuJoCo's root body is {getattr(root, 'name', None)!r}, expected {robot.root_link!r}")
+    fj = root.add_freejoint()
+    fj.name = FREE_JOINT
+
+    # robot geoms: visuals stay visual (group 1); collisions only against the terrain (optional), and
+    # never for the foot bodies: their contact with the ground is the config's contact points only
+    foot_bodies = set()
+    for foot in robot.feet.values():
+        jname = locate_frame(robot, foot.frame)[0]
+        foot_bodies.add(robot.root_link if jname == "root_joint" else spec.joint(jname).parent.name)
+    for body in spec.bodies:
+        for g in body.geoms:
+            if g.contype == 0 and g.conaffinity == 0:
+                g.group = 1
+                continue
+            g.contype = CONTACT_BODY if (collide_body_with_terrain and body.name not in foot_bodies) else 0
+            g.conaffinity = 0
+            g.group = 3
+            g.rgba = [0.8, 0.3, 0.3, 0.0]  # invisible in renders by default
+
+    # joints carrying a pinocchio joint: mujoco body names
+    joint_body = {}
+    for body in spec.bodies:
+        for j in body.joints:
+            joint_body[j.name] = body.name
+
+    # actuators (robot order) and actuator force ranges
+    for name, lo, hi in zip(robot.actuated_joint_names, robot.torque_lower, robot.torque_upper):
+        j = spec.joint(name)
+        if j is None:
+            raise ValueError(f"actuated joint {name!r} is missing from the MuJoCo model")
+        j.actfrcrange = [float(lo), float(hi)]
+        j.actfrclimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        a = spec.add_actuator()
+        a.name = f"{name}_motor"
+        a.target = name
+        a.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        a.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        a.biastype = mujoco.mjtBias.mjBIAS_NONE
+        a.gainprm[0] = 1.0
+        a.ctrlrange = [float(lo), float(hi)]
+        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+
+    # foot contact spheres
+    r = contact.sphere_radius_m
+    if not r > 0:
+        raise ValueError(f"ContactOptions.sphere_radius_m must be positive, got {r}")
+    friction = [robot.mu, contact.torsional_friction, contact.rolling_friction]
+    foot_geoms = {}
+    for side, foot in robot.feet.items():
+        jname, R_JF, p_JF = locate_frame(robot, foot.frame)
+        body = spec.body(_mj_body_of_joint(joint_body, robot, jname))
+        names = []
+        for i, p_F in enumerate(foot.contact_points_F):
+            g = body.add_geom()
+            g.name = f"{side}_foot_contact_{i}"
+            g.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            g.size = [r, 0, 0]
+            g.pos = (R_JF @ (p_F + np.array([0.0, 0.0, r])) + p_JF).tolist()
+            g.contype = CONTACT_FEET
+            g.conaffinity = 0
+            g.condim = 3
+            g.priority = 1
+            g.friction = friction
+            g.solref = list(contact.solref)
+            g.solimp = list(contact.solimp)
+            g.rgba = [0.9, 0.1, 0.1, 1.0]
+            g.group = 2
+            g.mass = 0.0
+            names.append(g.name)
+        foot_geoms[side] = names
+
+    # payloads
+    for k, pl in enumerate(payloads):
+        jname, R_JF, p_JF = locate_frame(robot, pl.body)
+        parent = spec.body(_mj_body_of_joint(joint_body, robot, jname))
+        b = parent.add_body()
+        b.name = f"payload_{k}"
+        b.pos = (R_JF @ np.asarray(pl.offset_m, dtype=float) + p_JF).tolist()
+        b.quat = _quat_wxyz_from_R(R_JF).tolist()
+        b.mass = float(pl.mass_kg)
+        b.inertia = pl.inertia_diag()
+        b.explicitinertial = True
+        g = b.add_geom()
+        g.type = mujoco.mjtGeom.mjGEOM_BOX
+        g.size = [0.5 * s for s in pl.size_m]
+        g.contype = 0
+        g.conaffinity = 0
+        g.mass = 0.0
+        g.rgba = [0.2, 0.5, 0.9, 0.8]
+        g.group = 1
+
+    terrain.add_to_spec(spec, friction)
+    light = spec.worldbody.add_light()
+    light.pos = [0, 0, 6]
+    light.dir = [0, 0, -1]
+    light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    light.diffuse = [0.7, 0.7, 0.7]
+    light.castshadow = True
+    return spec, foot_geoms

@@ -1,0 +1,120 @@
+"""State conversion between Pinocchio's and MuJoCo's conventions, with the joint maps built by name.
+
+Pinocchio (free flyer):  q = [p_WB, quat_WB (x, y, z, w), joints],  v = [v_B in B, w_B in B, joint rates].
+MuJoCo (free joint):   qpos = [p_WB, quat_WB (w, x, y, z), joints], qvel = [v_B in W, w_B in B, joint rates].
+
+Both place the base frame B at the root link frame, so with R_WB the base orientation:
+    qvel[0:3] = R_WB v[0:3],   qvel[3:6] = v[3:6],
+i.e. qvel = T v with T = blockdiag(R_WB, I_3, P) (P the joint permutation), and the joint-space mass matrices
+relate by M_pin = T^T M_mj T (same kinetic energy). Joint order differs between the two models (MuJoCo
+orders bodies depth-first as the URDF lists them, Pinocchio its own way): everything maps by joint name.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_xyzw_to_rotation(qxyzw: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (x, y, z, w); normalizes first."""
+    x, y, z, w = np.asarray(qxyzw, dtype=float) / np.linalg.norm(qxyzw)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+class StateMap:
+    """Index maps between a Pinocchio free-flyer model and a MuJoCo model with a free joint on the root.
+
+    pin_q[i] <-> mj_qpos[j] for the 1-DOF joints: ``pin_q_idx[k]`` <-> ``mj_qpos_idx[k]``; likewise
+    ``pin_v_idx[k]`` <-> ``mj_dof_idx[k]``. Built from joint names; raises ValueError naming any joint
+    missing from either model.
+    """
+
+    def __init__(self, pin_model, mj_model, free_joint_name: str):
+        import mujoco
+
+        jid = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, free_joint_name)
+        if jid < 0 or mj_model.jnt_type[jid] != mujoco.mjtJoint.mjJNT_FREE:
+            raise ValueError(f"MuJoCo model has no free joint named {free_joint_name!r}")
+        self.mj_free_qadr = int(mj_model.jnt_qposadr[jid])
+        self.mj_free_dadr = int(mj_model.jnt_dofadr[jid])
+        names = [pin_model.names[j] for j in range(2, pin_model.njoints)]
+        pin_q, pin_v, mj_q, mj_v = [], [], [], []
+        for j, n in zip(range(2, pin_model.njoints), names):
+            mid = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, n)
+            if mid < 0:
+                raise ValueError(f"joint {n!r} of the Pinocchio model is missing from the MuJoCo model")
+            pin_q.append(pin_model.joints[j].idx_q)
+            pin_v.append(pin_model.joints[j].idx_v)
+            mj_q.append(int(mj_model.jnt_qposadr[mid]))
+            mj_v.append(int(mj_model.jnt_dofadr[mid]))
+        if mj_model.nq != pin_model.nq or mj_model.nv != pin_model.nv:
+            raise ValueError(
+                f"model sizes differ: Pinocchio nq={pin_model.nq}, nv={pin_model.nv}; MuJoCo nq={mj_model.nq}, nv={mj_model.nv}"
+            )
+        self.joint_names = names
+        self.pin_q_idx = np.array(pin_q, dtype=int)
+        self.pin_v_idx = np.array(pin_v, dtype=int)
+        self.mj_qpos_idx = np.array(mj_q, dtype=int)
+        self.mj_dof_idx = np.array(mj_v, dtype=int)
+        self.nq, self.nv = pin_model.nq, pin_model.nv
+        # full velocity permutation: v_mj[perm_v_mj] = v_pin[perm_v_pin] (base part handled by R)
+        self._base_d = np.arange(self.mj_free_dadr, self.mj_free_dadr + 6)
+
+    # -- configuration
+    def q_pin_to_mj(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        out = np.empty(self.nq) if out is None else out
+        a = self.mj_free_qadr
+        out[a : a + 3] = q[0:3]
+        out[a + 3] = q[6]
+        out[a + 4 : a + 7] = q[3:6]
+        out[self.mj_qpos_idx] = q[self.pin_q_idx]
+        return out
+
+    def q_mj_to_pin(self, qpos: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        out = np.empty(self.nq) if out is None else out
+        a = self.mj_free_qadr
+        out[0:3] = qpos[a : a + 3]
+        out[3:6] = qpos[a + 4 : a + 7]
+        out[6] = qpos[a + 3]
+        out[self.pin_q_idx] = qpos[self.mj_qpos_idx]
+        return out
+
+    # -- velocity (needs the orientation)
+    def v_pin_to_mj(self, q_pin: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        out = np.empty(self.nv) if out is None else out
+        R_WB = quat_xyzw_to_rotation(q_pin[3:7])
+        a = self.mj_free_dadr
+        out[a : a + 3] = R_WB @ v[0:3]
+        out[a + 3 : a + 6] = v[3:6]
+        out[self.mj_dof_idx] = v[self.pin_v_idx]
+        return out
+
+    def v_mj_to_pin(self, qpos: np.ndarray, qvel: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        out = np.empty(self.nv) if out is None else out
+        a, qa = self.mj_free_dadr, self.mj_free_qadr
+        w, x, y, z = qpos[qa + 3 : qa + 7]
+        R_WB = quat_xyzw_to_rotation(np.array([x, y, z, w]))
+        out[0:3] = R_WB.T @ qvel[a : a + 3]
+        out[3:6] = qvel[a + 3 : a + 6]
+        out[self.pin_v_idx] = qvel[self.mj_dof_idx]
+        return out
+
+    def velocity_map(self, q_pin: np.ndarray) -> np.ndarray:
+        """T (nv, nv) with qvel = T v_pin at configuration q_pin."""
+        T = np.zeros((self.nv, self.nv))
+        a = self.mj_free_dadr
+        T[a : a + 3, 0:3] = quat_xyzw_to_rotation(q_pin[3:7])
+        T[a + 3 : a + 6, 3:6] = np.eye(3)
+        T[self.mj_dof_idx, self.pin_v_idx] = 1.0
+        return T
+
+    def mass_matrix_mj_to_pin(self, q_pin: np.ndarray, M_mj: np.ndarray) -> np.ndarray:
+        """M_pin = T^T M_mj T (see the module docstring)."""
+        T = self.velocity_map(q_pin)
+        return T.T @ M_mj @ T
