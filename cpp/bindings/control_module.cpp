@@ -1,0 +1,230 @@
+// Python bindings of the whole-body controller (locoqp._control). No Pinocchio header here: the model
+// and the dynamics are behind RobotModel / RobotDynamics.
+//
+// ZmpPlanSample and ZmpPlan are bound by locoqp._planning (import it first; locoqp.control does).
+// Enums of the solver are returned as their names (strings) so that no type is bound twice.
+
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/stl/pair.h>
+#include <nanobind/stl/shared_ptr.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+
+#include <cstdlib>
+#include <cstdint>
+#include <stdexcept>
+
+#if defined(__GLIBC__)
+#include <mcheck.h>
+#endif
+
+#include "locoqp/control/robot_dynamics.hpp"
+#include "locoqp/control/robot_model.hpp"
+#include "locoqp/control/whole_body_controller.hpp"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using namespace locoqp;
+
+namespace {
+
+/// Runs `n` identical ticks in C++ (no Python between them). With glibc's mtrace (LD_PRELOAD of
+/// libc_malloc_debug.so and MALLOC_TRACE set) tracing only these ticks when `trace` is true; the
+/// first tick runs before tracing starts (warm start established). Returns the tick times (s).
+Eigen::VectorXd runTicks(WholeBodyController& c, int n, double t, const Eigen::VectorXd& q, const Eigen::VectorXd& v,
+                         std::uint32_t mask, const ZmpPlanSample& plan, const Eigen::VectorXd& q_des,
+                         const Eigen::VectorXd& v_des, const Eigen::VectorXd& a_des, bool trace) {
+  if (n < 1) throw std::invalid_argument("n must be >= 1");
+  Eigen::VectorXd times(n);  // allocated before tracing starts
+  c.step(t, q, v, mask, plan, q_des, v_des, a_des);
+#if defined(__GLIBC__)
+  if (trace) mtrace();
+#endif
+  for (int i = 0; i < n; ++i) times[i] = c.step(t, q, v, mask, plan, q_des, v_des, a_des).time_total_s;
+#if defined(__GLIBC__)
+  if (trace) muntrace();
+#endif
+  return times;
+}
+
+}  // namespace
+
+NB_MODULE(_control, m) {
+  m.doc() = "locoqp whole-body QP controller (C++ core on Pinocchio)";
+
+  nb::class_<RobotModel>(m, "RobotModel", "Rigid-body model from URDF XML with a free flyer, plus contact points")
+      .def("__init__",
+           [](RobotModel* self, const std::string& xml, const std::vector<std::pair<std::string, Eigen::MatrixXd>>& bodies) {
+             // placement construction through a temporary spec list
+             std::vector<ContactBodySpec> specs;
+             for (const auto& [frame, points] : bodies) {
+               if (points.cols() != 3)
+                 throw std::invalid_argument("RobotModel: contact points of '" + frame + "' must be an (n, 3) array");
+               ContactBodySpec s;
+               s.frame_name = frame;
+               for (Eigen::Index i = 0; i < points.rows(); ++i) s.p_FP_m.emplace_back(points.row(i).transpose());
+               specs.push_back(std::move(s));
+             }
+             new (self) RobotModel(xml, std::move(specs));
+           },
+           "urdf_xml"_a, "contact_bodies"_a,
+           "contact_bodies: list of (frame name, (n, 3) points in that frame, m)")
+      .def_prop_ro("nq", &RobotModel::nq)
+      .def_prop_ro("nv", &RobotModel::nv)
+      .def_prop_ro("na", &RobotModel::na)
+      .def_prop_ro("total_mass_kg", &RobotModel::total_mass_kg)
+      .def_prop_ro("gravity_W_mps2", &RobotModel::gravity_W_mps2)
+      .def_prop_ro("num_contact_bodies", &RobotModel::num_contact_bodies)
+      .def_prop_ro("num_contact_points", &RobotModel::num_contact_points)
+      .def("contact_point_offset", &RobotModel::contact_point_offset, "body"_a)
+      .def_prop_ro("actuated_joint_names", &RobotModel::actuated_joint_names)
+      .def_prop_ro("lower_position_limit", &RobotModel::lower_position_limit)
+      .def_prop_ro("upper_position_limit", &RobotModel::upper_position_limit)
+      .def_prop_ro("effort_limit", &RobotModel::effort_limit)
+      .def("neutral_configuration", &RobotModel::neutral_configuration);
+
+  nb::class_<RobotDynamics>(m, "RobotDynamics", "H, C, contact and COM Jacobians at a state (world frame)")
+      .def(nb::init<std::shared_ptr<const RobotModel>>(), "model"_a)
+      .def("update", &RobotDynamics::update, "q"_a, "v"_a)
+      .def_prop_ro("mass_matrix", &RobotDynamics::mass_matrix)
+      .def_prop_ro("nonlinear_effects", &RobotDynamics::nonlinear_effects)
+      .def_prop_ro("contact_jacobian", &RobotDynamics::contact_jacobian)
+      .def_prop_ro("contact_bias_acceleration", &RobotDynamics::contact_bias_acceleration)
+      .def_prop_ro("contact_velocity", &RobotDynamics::contact_velocity)
+      .def_prop_ro("contact_positions", [](const RobotDynamics& d) { return Eigen::MatrixXd(d.contact_positions().transpose()); },
+                   "(Np, 3) contact point positions in W (m)")
+      .def_prop_ro("com_position", &RobotDynamics::com_position)
+      .def_prop_ro("com_velocity", &RobotDynamics::com_velocity)
+      .def_prop_ro("com_bias_acceleration", &RobotDynamics::com_bias_acceleration)
+      .def_prop_ro("com_jacobian", [](const RobotDynamics& d) { return Eigen::MatrixXd(d.com_jacobian()); })
+      .def("contact_body_rotation", &RobotDynamics::contact_body_rotation, "body"_a)
+      .def("contact_body_position", &RobotDynamics::contact_body_position, "body"_a)
+      .def("difference",
+           [](const RobotDynamics& d, const Eigen::VectorXd& q0, const Eigen::VectorXd& q1) {
+             Eigen::VectorXd dv(d.model().nv());
+             d.difference(q0, q1, dv);
+             return dv;
+           },
+           "q0"_a, "q1"_a)
+      .def("generalized_gravity",
+           [](RobotDynamics& d, const Eigen::VectorXd& q) {
+             Eigen::VectorXd g(d.model().nv());
+             d.generalized_gravity(q, g);
+             return g;
+           },
+           "q"_a)
+      .def("inverse_dynamics",
+           [](RobotDynamics& d, const Eigen::VectorXd& q, const Eigen::VectorXd& v, const Eigen::VectorXd& a) {
+             Eigen::VectorXd tau(d.model().nv());
+             d.inverse_dynamics(q, v, a, tau);
+             return tau;
+           },
+           "q"_a, "v"_a, "a"_a);
+
+  nb::class_<QpSettings>(m, "ControllerQpSettings", "Solver settings used by the controller (locoqp.QpSettings fields)")
+      .def(nb::init<>())
+      .def_rw("max_iterations", &QpSettings::max_iterations)
+      .def_rw("primal_tolerance", &QpSettings::primal_tolerance)
+      .def_rw("dual_tolerance", &QpSettings::dual_tolerance)
+      .def_rw("dependency_tolerance", &QpSettings::dependency_tolerance)
+      .def_rw("use_fallback", &QpSettings::use_fallback)
+      .def_rw("fallback_tolerance", &QpSettings::fallback_tolerance)
+      .def_rw("fallback_max_iterations", &QpSettings::fallback_max_iterations)
+      .def_rw("warm_start", &QpSettings::warm_start)
+      .def_rw("measure_time", &QpSettings::measure_time);
+
+  using P = WholeBodyControllerParams;
+  nb::class_<P>(m, "WholeBodyControllerParams", "Weights, gains and limits of the whole-body QP")
+      .def_static("defaults", &P::defaults, "model"_a)
+      .def("validate", &P::validate, "model"_a)
+      .def_rw("posture_weight", &P::posture_weight)
+      .def_rw("kp", &P::kp)
+      .def_rw("kd", &P::kd)
+      .def_rw("force_weight", &P::force_weight)
+      .def_rw("slack_weight", &P::slack_weight)
+      .def_rw("slack_bound_mps2", &P::slack_bound_mps2)
+      .def_rw("contact_velocity_gain", &P::contact_velocity_gain)
+      .def_rw("friction_coefficient", &P::friction_coefficient)
+      .def_rw("tau_min", &P::tau_min)
+      .def_rw("tau_max", &P::tau_max)
+      .def_rw("q_min", &P::q_min)
+      .def_rw("q_max", &P::q_max)
+      .def_rw("torque_limit_tolerance_Nm", &P::torque_limit_tolerance_Nm)
+      .def_rw("fallback_kp", &P::fallback_kp)
+      .def_rw("fallback_kd", &P::fallback_kd)
+      .def_rw("fallback_hold_ticks", &P::fallback_hold_ticks)
+      .def_rw("qp", &P::qp);
+
+  nb::class_<TickInfo>(m, "TickInfo", "Diagnostics of one control tick (times in s)")
+      .def_prop_ro("status", [](const TickInfo& i) { return std::string(toString(i.status)); })
+      .def_prop_ro("qp_status", [](const TickInfo& i) { return std::string(toString(i.qp_status)); })
+      .def_prop_ro("qp_path", [](const TickInfo& i) { return std::string(toString(i.qp_path)); })
+      .def_prop_ro("qp_message", [](const TickInfo& i) { return std::string(i.qp_message ? i.qp_message : ""); })
+      .def_ro("qp_iterations", &TickInfo::qp_iterations)
+      .def_ro("active_inequalities", &TickInfo::active_inequalities)
+      .def_ro("active_bounds", &TickInfo::active_bounds)
+      .def_prop_ro("active_set_size", [](const TickInfo& i) { return i.active_inequalities + i.active_bounds; })
+      .def_ro("primal_residual", &TickInfo::primal_residual)
+      .def_ro("dual_residual", &TickInfo::dual_residual)
+      .def_ro("complementarity", &TickInfo::complementarity)
+      .def_ro("objective", &TickInfo::objective)
+      .def_ro("active_set_reset", &TickInfo::active_set_reset)
+      .def_ro("num_active_points", &TickInfo::num_active_points)
+      .def_ro("contact_mask", &TickInfo::contact_mask)
+      .def_ro("torque_violation_Nm", &TickInfo::torque_violation_Nm)
+      .def_ro("time_model_update_s", &TickInfo::time_model_update_s)
+      .def_ro("time_qp_build_s", &TickInfo::time_qp_build_s)
+      .def_ro("time_solve_s", &TickInfo::time_solve_s)
+      .def_ro("time_total_s", &TickInfo::time_total_s)
+      .def("__repr__", [](const TickInfo& i) {
+        return std::string("TickInfo(status=") + toString(i.status) + ", qp_path=" + toString(i.qp_path) +
+               ", qp_iterations=" + std::to_string(i.qp_iterations) + ", time_total_us=" +
+               std::to_string(i.time_total_s * 1e6) + ")";
+      });
+
+  nb::class_<WholeBodyController>(m, "WholeBodyControllerCore", "The C++ whole-body QP controller")
+      .def(nb::init<std::shared_ptr<const RobotModel>, const WholeBodyControllerParams&>(), "model"_a, "params"_a)
+      .def("step",
+           [](WholeBodyController& c, double t, const Eigen::VectorXd& q, const Eigen::VectorXd& v, std::uint32_t mask,
+              const ZmpPlanSample& plan, const Eigen::VectorXd& q_des, const Eigen::VectorXd& v_des,
+              const Eigen::VectorXd& a_des) {
+             c.step(t, q, v, mask, plan, q_des, v_des, a_des);
+             return c.tau();
+           },
+           "t"_a, "q"_a, "v"_a, "contact_mask"_a, "plan"_a, "q_des"_a, "v_des"_a, "a_des"_a,
+           "One tick with a ZMP plan sample; returns tau (na,)")
+      .def("step_plan",
+           [](WholeBodyController& c, double t, const Eigen::VectorXd& q, const Eigen::VectorXd& v, std::uint32_t mask,
+              const ZmpPlan& plan, const Eigen::VectorXd& q_des, const Eigen::VectorXd& v_des,
+              const Eigen::VectorXd& a_des) {
+             c.step(t, q, v, mask, plan, q_des, v_des, a_des);
+             return c.tau();
+           },
+           "t"_a, "q"_a, "v"_a, "contact_mask"_a, "plan"_a, "q_des"_a, "v_des"_a, "a_des"_a,
+           "One tick, sampling a C++ ZmpPlan at t; returns tau (na,)")
+      .def("reset", &WholeBodyController::reset)
+      .def("set_params", &WholeBodyController::setParams, "params"_a)
+      .def_prop_ro("params", &WholeBodyController::params)
+      .def_prop_ro("tau", &WholeBodyController::tau)
+      .def_prop_ro("q_ddot", &WholeBodyController::q_ddot)
+      .def_prop_ro("contact_forces", [](const WholeBodyController& c) { return Eigen::MatrixXd(c.contact_forces().transpose()); },
+                   "(Np, 3) contact forces in W (N)")
+      .def_prop_ro("info", &WholeBodyController::info, nb::rv_policy::copy)
+      .def_prop_ro("friction_basis", [](const WholeBodyController& c) { return Eigen::MatrixXd(c.frictionBasis()); })
+      .def_prop_ro("num_variables", &WholeBodyController::numVariables)
+      .def_prop_ro("num_equalities", &WholeBodyController::numEqualities)
+      .def("qp_hessian", [](const WholeBodyController& c) { return c.qpHessian().toDense(); })
+      .def("qp_gradient", [](const WholeBodyController& c) { return Eigen::VectorXd(c.qpGradient()); })
+      .def("qp_equalities", [](const WholeBodyController& c) {
+        return std::make_pair(Eigen::MatrixXd(c.qpEqualityMatrix()), Eigen::VectorXd(c.qpEqualityVector()));
+      })
+      .def("qp_inequalities", [](const WholeBodyController& c) {
+        return std::make_pair(c.qpInequalityMatrix(), c.qpInequalityVector());
+      })
+      .def("qp_bounds", [](const WholeBodyController& c) { return std::make_pair(c.qpLowerBound(), c.qpUpperBound()); })
+      .def("qp_solution", [](const WholeBodyController& c) { return Eigen::VectorXd(c.qpResult().z()); })
+      .def("_run_ticks", &runTicks, "n"_a, "t"_a, "q"_a, "v"_a, "contact_mask"_a, "plan"_a, "q_des"_a, "v_des"_a,
+           "a_des"_a, "trace"_a = false,
+           "Run n identical ticks in C++; returns their total times (s). trace: glibc mtrace around them.");
+}

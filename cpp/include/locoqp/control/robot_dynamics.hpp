@@ -1,0 +1,78 @@
+#pragma once
+/// @file
+/// Everything the whole-body QP needs from rigid-body dynamics at one state, as plain Eigen results.
+///
+/// At a state (q, v) (Pinocchio conventions, see robot_model.hpp), update() computes, in the world
+/// frame W (z up, flat ground assumed by the controller, not here):
+///   H(q)               joint-space inertia matrix, nv x nv, symmetric (both triangles filled)
+///   C(q, v)            nonlinear effects (Coriolis, centrifugal, gravity), nv:  H q_ddot + C = B tau + J' lambda
+///   J_WP               translational Jacobian of each contact point P (fixed in its body frame F),
+///                      world-aligned (v_WP = J_WP v, in W), stacked: rows 3k..3k+2 for point k, 3 Np x nv
+///   (J_WP_dot v)       classical acceleration of each point at zero q_ddot (m/s^2, in W), 3 Np
+///   J_WP v             velocity of each point (m/s, in W), 3 Np
+///   p_WP               position of each point (m), 3 x Np
+///   p_WCom, v_WCom     centre of mass position (m) and velocity (m/s) in W
+///   J_WCom             COM Jacobian (v_WCom = J_WCom v), 3 x nv
+///   (J_WCom_dot v)     COM acceleration at zero q_ddot (m/s^2), in W
+///   R_WF, p_WF         pose of each contact body frame
+/// All buffers are allocated at construction: update() does not allocate.
+
+#include <Eigen/Core>
+
+#include <memory>
+#include <vector>
+
+#include "locoqp/control/robot_model.hpp"
+
+namespace locoqp {
+
+class RobotDynamics {
+ public:
+  explicit RobotDynamics(std::shared_ptr<const RobotModel> model);
+  ~RobotDynamics();
+  RobotDynamics(const RobotDynamics&) = delete;
+  RobotDynamics& operator=(const RobotDynamics&) = delete;
+
+  const RobotModel& model() const { return *model_; }
+
+  /// Recomputes every quantity below at (q, v). Throws std::invalid_argument naming q or v when a size
+  /// is wrong or an entry is not finite; the quaternion q[3:7] must have a norm within 1e-3 of 1.
+  void update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v);
+
+  const Eigen::MatrixXd& mass_matrix() const { return H_; }
+  const Eigen::VectorXd& nonlinear_effects() const { return C_; }
+  const Eigen::MatrixXd& contact_jacobian() const { return J_; }
+  const Eigen::VectorXd& contact_bias_acceleration() const { return Jdot_v_; }
+  const Eigen::VectorXd& contact_velocity() const { return J_v_; }
+  const Eigen::Matrix3Xd& contact_positions() const { return p_WP_; }
+  const Eigen::Vector3d& com_position() const { return p_WCom_; }
+  const Eigen::Vector3d& com_velocity() const { return v_WCom_; }
+  const Eigen::Vector3d& com_bias_acceleration() const { return Jcom_dot_v_; }
+  const Eigen::Matrix3Xd& com_jacobian() const { return J_com_; }
+  const Eigen::Matrix3d& contact_body_rotation(int i) const { return R_WF_.at(i); }
+  const Eigen::Vector3d& contact_body_position(int i) const { return p_WF_.at(i); }
+
+  /// dv = q1 (-) q0: the tangent vector that moves q0 to q1 in unit time (pinocchio::difference; the
+  /// base part is the SE(3) log expressed in the base frame of q0). No allocation.
+  void difference(const Eigen::Ref<const Eigen::VectorXd>& q0, const Eigen::Ref<const Eigen::VectorXd>& q1,
+                  Eigen::Ref<Eigen::VectorXd> dv) const;
+  /// Generalized gravity forces g(q) (nv), i.e. C(q, 0). Uses the workspace: call after reading the
+  /// results of update() that you need (it does not change them, except internal scratch).
+  void generalized_gravity(const Eigen::Ref<const Eigen::VectorXd>& q, Eigen::Ref<Eigen::VectorXd> g);
+  /// Inverse dynamics tau_total = H a + C for a full generalized force (nv), for tests and oracles.
+  void inverse_dynamics(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v,
+                        const Eigen::Ref<const Eigen::VectorXd>& a, Eigen::Ref<Eigen::VectorXd> tau);
+
+ private:
+  struct Impl;
+  std::shared_ptr<const RobotModel> model_;
+  std::unique_ptr<Impl> impl_;
+  Eigen::MatrixXd H_, J_;
+  Eigen::VectorXd C_, Jdot_v_, J_v_;
+  Eigen::Matrix3Xd p_WP_, J_com_;
+  Eigen::Vector3d p_WCom_, v_WCom_, Jcom_dot_v_;
+  std::vector<Eigen::Matrix3d> R_WF_;
+  std::vector<Eigen::Vector3d> p_WF_;
+};
+
+}  // namespace locoqp

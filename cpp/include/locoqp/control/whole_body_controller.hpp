@@ -1,0 +1,196 @@
+#pragma once
+/// @file
+/// The whole-body QP of Kuindersma, Permenter and Tedrake, "An Efficiently Solvable Quadratic Program
+/// for Stabilizing Dynamic Locomotion" (ICRA 2014), section 3 (QP 1), solved every control tick by
+/// locoqp's warm-started active-set solver.
+///
+/// Decision vector (n = nv + 7 Np, Np = all contact points of the model, active or not):
+///   z = [q_ddot (nv);  beta (4 per point);  eta (3 per point)]
+/// Contact force of point k (N, in W): lambda_k = V_k beta_k, V_k's columns the unit edges
+/// (n + mu t_i) / sqrt(1 + mu^2) of the friction pyramid, n = +z of W (flat horizontal ground),
+/// t_i = +-x, +-y of W. The pyramid is inscribed in the Coulomb cone |lambda_t| <= mu lambda_n.
+///
+/// Cost (minimized; x = [c_xy; c_dot_xy] the measured COM state, u = J_com,xy q_ddot + (J_com_dot v)_xy
+/// the COM acceleration, both in W; the plan sample gives S, s1, x_bar_origin, y_d, Q, R, z, z_ddot):
+///   V(x, u) = y_bar' Q y_bar + u' R u + 2 x_bar' S (A x_bar + B u) + s1' (A x_bar + B u),
+///             x_bar = x - x_bar_origin, y_bar = c_xy + D u - y_d, D = -z / (z_ddot + g)
+///   + sum_i w_i (q_ddot_des,i - q_ddot_i)^2,
+///       q_ddot_des = a_des + Kp (q_des (-) q) - Kd (v - v_des)   ((-): pinocchio::difference)
+///   + eps |beta|^2 + w_eta |eta|^2
+/// As 1/2 z' W z + g' z, W = blkdiag(diag(2 w) + U' (2 Q_u) U,  2 eps I,  2 w_eta I) with U = J_com,xy
+/// (2 x nv) and Q_u = D'QD + R: the solver inverts the q_ddot block with a 2x2 system only.
+///
+/// Constraints (rows built for the active contact points only):
+///   H_f q_ddot + C_f = J_f' V beta                        6 floating-base rows (equalities)
+///   J_k q_ddot + J_k_dot v = -alpha J_k v + eta_k          3 per active point (equalities)
+///   tau_min <= H_a q_ddot + C_a - J_a' V beta <= tau_max   2 na rows P z <= f
+///   beta >= 0 (active points), beta = 0 (inactive)         bounds
+///   |eta| <= eta_max (active), eta = 0 (inactive)          bounds
+///   q_ddot_i <= 0 at an upper position limit, >= 0 at a lower one   bounds
+/// The torque is tau = H_a q_ddot + C_a - J_a' V beta (the actuated rows; B = [0; I]).
+///
+/// Warm start: the solver keeps the previous tick's active set; it is reset when the contact set changes.
+///
+/// Safe fallback: when the QP is not solved to Optimal (or its torque leaves the limits by more than
+/// torque_limit_tolerance_Nm), the tick returns
+///   - status FallbackLastTorque: the last optimal tau, if one was computed with the same contact set
+///     within fallback_hold_ticks ticks;
+///   - otherwise status FallbackGravityPd: tau = g_a(q) + diag(H_aa) (Kp_fb e_a - Kd_fb v_a), with
+///     e = q_des (-) q, g the generalized gravity (a joint-space PD about q_des with gravity
+///     compensation as if the base were fixed: a best effort, not a balance controller);
+/// both saturated to [tau_min, tau_max]. TickInfo says so; it is never silent.
+///
+/// Real time: every buffer is sized at construction for all contact points of the model; step()
+/// performs no heap allocation (checked by tests/test_control_allocation.py), except when the
+/// solver's ProxQP fallback runs.
+
+#include <Eigen/Core>
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+
+#include "locoqp/control/robot_dynamics.hpp"
+#include "locoqp/control/robot_model.hpp"
+#include "locoqp/planning/zmp_plan.hpp"
+#include "locoqp/planning/zmp_plan_sample.hpp"
+#include "locoqp/solver/block_diagonal_hessian.hpp"
+#include "locoqp/solver/qp_solver.hpp"
+
+namespace locoqp {
+
+/// Weights, gains and limits of the whole-body QP. Vectors indexed like v have nv entries, like tau
+/// na = nv - 6, like q nq. defaults() fills every field from the model.
+struct WholeBodyControllerParams {
+  Eigen::VectorXd posture_weight;  ///< w (nv, > 0): weight of (q_ddot_des - q_ddot)^2 per dof
+  Eigen::VectorXd kp;              ///< Kp (nv, 1/s^2)
+  Eigen::VectorXd kd;              ///< Kd (nv, 1/s)
+  double force_weight = 1e-8;      ///< eps on |beta|^2 (N^-2)
+  double slack_weight = 10.0;      ///< w_eta on |eta|^2 ((m/s^2)^-2)
+  double slack_bound_mps2 = 1.0;   ///< eta_max (m/s^2)
+  double contact_velocity_gain = 5.0;  ///< alpha (1/s) of the no-slip rows
+  double friction_coefficient = 0.7;   ///< mu of the friction pyramid
+  Eigen::VectorXd tau_min;         ///< (na, N m or N)
+  Eigen::VectorXd tau_max;         ///< (na)
+  Eigen::VectorXd q_min;           ///< position limits (nq); -inf: none
+  Eigen::VectorXd q_max;           ///< (nq); +inf: none
+  /// An Optimal QP whose torque exceeds a limit by more than this is treated as a failure (N m).
+  double torque_limit_tolerance_Nm = 1e-6;
+  double fallback_kp = 100.0;      ///< Kp_fb of the gravity-PD fallback (1/s^2)
+  double fallback_kd = 20.0;       ///< Kd_fb (1/s)
+  int fallback_hold_ticks = 50;    ///< how long the last optimal torque may be held
+  QpSettings qp;                   ///< solver settings
+
+  /// Defaults: w = 1e-3 on joints, 1e-2 on the base height and orientation, 1e-5 on base x and y;
+  /// Kp = 100, Kd = 20; torque limits +-effort from the URDF; position limits from the URDF.
+  static WholeBodyControllerParams defaults(const RobotModel& model);
+  /// Throws std::invalid_argument naming the first field with a wrong size or value.
+  void validate(const RobotModel& model) const;
+};
+
+enum class ControllerStatus {
+  Optimal,             ///< tau from the QP solution
+  FallbackLastTorque,  ///< QP failed: the last optimal tau (saturated)
+  FallbackGravityPd,   ///< QP failed and no recent optimal tau: gravity compensation + PD (saturated)
+};
+const char* toString(ControllerStatus status);
+
+/// Diagnostics of one tick (times in seconds, steady clock).
+struct TickInfo {
+  ControllerStatus status = ControllerStatus::FallbackGravityPd;
+  QpStatus qp_status = QpStatus::InvalidInput;
+  QpPath qp_path = QpPath::None;
+  const char* qp_message = "";
+  int qp_iterations = 0;
+  int active_inequalities = 0;  ///< torque-limit rows in the final active set
+  int active_bounds = 0;        ///< bounds in the final active set (incl. the fixed inactive-point variables)
+  double primal_residual = 0.0, dual_residual = 0.0, complementarity = 0.0;
+  double objective = 0.0;
+  bool active_set_reset = false;   ///< the contact set changed: the warm start was reset
+  int num_active_points = 0;
+  std::uint32_t contact_mask = 0;
+  double torque_violation_Nm = 0.0;  ///< largest limit violation of the QP torque before saturation
+  double time_model_update_s = 0.0;
+  double time_qp_build_s = 0.0;
+  double time_solve_s = 0.0;
+  double time_total_s = 0.0;
+};
+
+class WholeBodyController {
+ public:
+  /// Throws std::invalid_argument if params do not fit the model.
+  WholeBodyController(std::shared_ptr<const RobotModel> model, const WholeBodyControllerParams& params);
+  ~WholeBodyController();
+
+  /// One control tick. q (nq), v (nv): measured state. contact_mask: bit i set = contact body i of the
+  /// model is in contact. plan: the ZMP plan at t. q_des (nq), v_des, a_des (nv): posture reference.
+  /// Throws std::invalid_argument for wrong sizes, non-finite entries or bits beyond the model's
+  /// contact bodies. Returns the tick's diagnostics; tau(), q_ddot(), contact_forces() hold the output.
+  const TickInfo& step(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
+                       const Eigen::Ref<const Eigen::VectorXd>& v, std::uint32_t contact_mask,
+                       const ZmpPlanSample& plan, const Eigen::Ref<const Eigen::VectorXd>& q_des,
+                       const Eigen::Ref<const Eigen::VectorXd>& v_des, const Eigen::Ref<const Eigen::VectorXd>& a_des);
+  /// Same, sampling `plan` at t_s in place (no allocation).
+  const TickInfo& step(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
+                       const Eigen::Ref<const Eigen::VectorXd>& v, std::uint32_t contact_mask,
+                       const ZmpPlan& plan, const Eigen::Ref<const Eigen::VectorXd>& q_des,
+                       const Eigen::Ref<const Eigen::VectorXd>& v_des, const Eigen::Ref<const Eigen::VectorXd>& a_des);
+
+  /// Forget the warm start (the next tick solves from the equalities only).
+  void reset();
+
+  const Eigen::VectorXd& tau() const { return tau_; }        ///< na, within [tau_min, tau_max]
+  const Eigen::VectorXd& q_ddot() const { return qdd_; }     ///< nv (zero after a fallback tick)
+  const Eigen::Matrix3Xd& contact_forces() const { return lambda_; }  ///< 3 x Np, in W (N); 0 if inactive
+  const TickInfo& info() const { return info_; }
+  const RobotModel& model() const { return *model_; }
+  const RobotDynamics& dynamics() const { return dyn_; }
+  const WholeBodyControllerParams& params() const { return params_; }
+  /// Replaces the weights and gains (validated; no structural change). Resets the warm start.
+  void setParams(const WholeBodyControllerParams& params);
+
+  // ---- the last QP, for tests and oracles (1/2 z'Wz + g'z, A z = b, P z <= f, lb <= z <= ub) -----
+  int numVariables() const { return n_; }
+  int numEqualities() const { return n_eq_; }
+  const BlockDiagonalHessian& qpHessian() const { return W_; }
+  Eigen::Map<const Eigen::VectorXd> qpGradient() const { return {g_.data(), n_}; }
+  Eigen::Block<const Eigen::MatrixXd> qpEqualityMatrix() const { return A_.topRows(n_eq_); }
+  Eigen::VectorBlock<const Eigen::VectorXd> qpEqualityVector() const { return b_.head(n_eq_); }
+  const Eigen::MatrixXd& qpInequalityMatrix() const { return P_; }
+  const Eigen::VectorXd& qpInequalityVector() const { return f_; }
+  const Eigen::VectorXd& qpLowerBound() const { return lb_; }
+  const Eigen::VectorXd& qpUpperBound() const { return ub_; }
+  const QpResult& qpResult() const { return solver_.result(); }
+  /// Friction-pyramid basis of one point (3 x 4, columns unit vectors, in W).
+  const Eigen::Matrix<double, 3, 4>& frictionBasis() const { return V_; }
+
+ private:
+  void checkInputs(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v,
+                   std::uint32_t contact_mask, const Eigen::Ref<const Eigen::VectorXd>& q_des,
+                   const Eigen::Ref<const Eigen::VectorXd>& v_des, const Eigen::Ref<const Eigen::VectorXd>& a_des) const;
+  void buildQp(const ZmpPlanSample& plan, const Eigen::Ref<const Eigen::VectorXd>& q,
+               const Eigen::Ref<const Eigen::VectorXd>& v, const Eigen::Ref<const Eigen::VectorXd>& q_des,
+               const Eigen::Ref<const Eigen::VectorXd>& v_des, const Eigen::Ref<const Eigen::VectorXd>& a_des);
+  void fallback(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v,
+                const Eigen::Ref<const Eigen::VectorXd>& q_des);
+
+  std::shared_ptr<const RobotModel> model_;
+  WholeBodyControllerParams params_;
+  RobotDynamics dyn_;
+  QpSolver solver_;
+  BlockDiagonalHessian W_;
+  int block_qdd_ = 0, block_beta_ = 0, block_eta_ = 0;
+  int nq_ = 0, nv_ = 0, na_ = 0, np_ = 0, n_ = 0, n_eq_ = 0;
+  Eigen::Matrix<double, 3, 4> V_;
+  Eigen::VectorXd g_, b_, f_, lb_, ub_;
+  Eigen::MatrixXd A_, P_, G_;  // G = J' V (nv x 4 Np)
+  Eigen::VectorXd dq_, qdd_des_, tau_, qdd_, tau_last_good_, grav_;
+  Eigen::Matrix3Xd lambda_;
+  std::uint32_t contact_mask_ = 0, last_good_mask_ = 0;
+  bool have_mask_ = false;
+  long ticks_since_good_ = -1;  // -1: no optimal tick yet
+  ZmpPlanSample sample_;
+  TickInfo info_;
+};
+
+}  // namespace locoqp

@@ -1,0 +1,158 @@
+// All Pinocchio algorithms of the control tick, in one translation unit.
+#include "locoqp/control/robot_dynamics.hpp"
+
+#include <pinocchio/algorithm/center-of-mass.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "robot_model_impl.hpp"
+
+namespace locoqp {
+
+struct RobotDynamics::Impl {
+  explicit Impl(const pinocchio::Model& model)
+      : data(model), a_zero(Eigen::VectorXd::Zero(model.nv)), J6(Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, model.nv)) {}
+  pinocchio::Data data;
+  Eigen::VectorXd a_zero;
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J6;
+};
+
+namespace {
+
+void check_vector(const char* what, const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Index expected) {
+  if (x.size() != expected) {
+    std::ostringstream msg;
+    msg << "RobotDynamics: " << what << " has " << x.size() << " entries, expected " << expected;
+    throw std::invalid_argument(msg.str());
+  }
+  if (!x.allFinite()) {
+    std::ostringstream msg;
+    msg << "RobotDynamics: " << what << " has a non-finite entry (NaN or inf)";
+    throw std::invalid_argument(msg.str());
+  }
+}
+
+void check_configuration(const Eigen::Ref<const Eigen::VectorXd>& q, Eigen::Index nq, const char* what = "q") {
+  check_vector(what, q, nq);
+  const double norm = q.segment<4>(3).norm();
+  if (std::abs(norm - 1.0) > 1e-3) {
+    std::ostringstream msg;
+    msg << "RobotDynamics: " << what << "[3:7] (base quaternion x, y, z, w) has norm " << norm << ", expected 1";
+    throw std::invalid_argument(msg.str());
+  }
+}
+
+Eigen::Matrix3d skew(const Eigen::Vector3d& r) {
+  Eigen::Matrix3d S;
+  S << 0, -r.z(), r.y(), r.z(), 0, -r.x(), -r.y(), r.x(), 0;
+  return S;
+}
+
+}  // namespace
+
+RobotDynamics::RobotDynamics(std::shared_ptr<const RobotModel> model) : model_(std::move(model)) {
+  if (!model_) throw std::invalid_argument("RobotDynamics: model is null");
+  const pinocchio::Model& m = model_->impl().model;
+  impl_ = std::make_unique<Impl>(m);
+  const int nv = m.nv;
+  const int np = model_->num_contact_points();
+  H_.setZero(nv, nv);
+  C_.setZero(nv);
+  J_.setZero(3 * np, nv);
+  Jdot_v_.setZero(3 * np);
+  J_v_.setZero(3 * np);
+  p_WP_.setZero(3, np);
+  J_com_.setZero(3, nv);
+  p_WCom_.setZero();
+  v_WCom_.setZero();
+  Jcom_dot_v_.setZero();
+  R_WF_.assign(model_->num_contact_bodies(), Eigen::Matrix3d::Identity());
+  p_WF_.assign(model_->num_contact_bodies(), Eigen::Vector3d::Zero());
+}
+
+RobotDynamics::~RobotDynamics() = default;
+
+void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v) {
+  const pinocchio::Model& m = model_->impl().model;
+  pinocchio::Data& d = impl_->data;
+  check_configuration(q, m.nq);
+  check_vector("v", v, m.nv);
+
+  // C(q, v): one RNEA pass with zero acceleration.
+  pinocchio::nonLinearEffects(m, d, q, v);
+  C_ = d.nle;
+  // Placements, velocities and the bias accelerations (q_ddot = 0) of every joint.
+  pinocchio::forwardKinematics(m, d, q, v, impl_->a_zero);
+  // H(q); in the WORLD convention it also fills the joint Jacobians data.J and data.Ag (momentum
+  // matrix about the world origin, whose linear rows are m J_com).
+  pinocchio::crba(m, d, q, pinocchio::Convention::WORLD);
+  H_ = d.M;
+  H_.triangularView<Eigen::StrictlyLower>() = H_.transpose();
+  pinocchio::centerOfMass(m, d, pinocchio::ACCELERATION, false);
+  p_WCom_ = d.com[0];
+  v_WCom_ = d.vcom[0];
+  Jcom_dot_v_ = d.acom[0];
+  J_com_ = d.Ag.topRows<3>() / d.mass[0];
+
+  for (int b = 0; b < model_->num_contact_bodies(); ++b) {
+    const pinocchio::FrameIndex f = model_->impl().contact_frame_ids[b];
+    const pinocchio::Frame& frame = m.frames[f];
+    const pinocchio::SE3 X_WF = d.oMi[frame.parentJoint] * frame.placement;
+    d.oMf[f] = X_WF;
+    R_WF_[b] = X_WF.rotation();
+    p_WF_[b] = X_WF.translation();
+    impl_->J6.setZero();
+    pinocchio::getFrameJacobian(m, d, f, pinocchio::LOCAL_WORLD_ALIGNED, impl_->J6);
+    const pinocchio::Motion v_F = pinocchio::getFrameVelocity(m, d, f, pinocchio::LOCAL_WORLD_ALIGNED);
+    const pinocchio::Motion a_F = pinocchio::getFrameClassicalAcceleration(m, d, f, pinocchio::LOCAL_WORLD_ALIGNED);
+    const Eigen::Vector3d w = v_F.angular();
+    const ContactBodySpec& body = model_->contact_body(b);
+    const int offset = model_->contact_point_offset(b);
+    for (std::size_t k = 0; k < body.p_FP_m.size(); ++k) {
+      const int row = 3 * (offset + static_cast<int>(k));
+      const Eigen::Vector3d r = R_WF_[b] * body.p_FP_m[k];  // p_FP expressed in W
+      p_WP_.col(offset + k) = p_WF_[b] + r;
+      // v_P = v_F + w x r  ->  J_P = J_lin - [r]x J_ang.
+      J_.middleRows<3>(row).noalias() = impl_->J6.topRows<3>();
+      J_.middleRows<3>(row).noalias() -= skew(r) * impl_->J6.bottomRows<3>();
+      J_v_.segment<3>(row) = v_F.linear() + w.cross(r);
+      // a_P = a_F + alpha x r + w x (w x r), at q_ddot = 0.
+      Jdot_v_.segment<3>(row) = a_F.linear() + a_F.angular().cross(r) + w.cross(w.cross(r));
+    }
+  }
+}
+
+void RobotDynamics::difference(const Eigen::Ref<const Eigen::VectorXd>& q0, const Eigen::Ref<const Eigen::VectorXd>& q1,
+                               Eigen::Ref<Eigen::VectorXd> dv) const {
+  const pinocchio::Model& m = model_->impl().model;
+  check_configuration(q0, m.nq, "q0");
+  check_configuration(q1, m.nq, "q1");
+  if (dv.size() != m.nv) throw std::invalid_argument("RobotDynamics::difference: dv must have nv entries");
+  pinocchio::difference(m, q0, q1, dv);
+}
+
+void RobotDynamics::generalized_gravity(const Eigen::Ref<const Eigen::VectorXd>& q, Eigen::Ref<Eigen::VectorXd> g) {
+  const pinocchio::Model& m = model_->impl().model;
+  check_configuration(q, m.nq);
+  if (g.size() != m.nv) throw std::invalid_argument("RobotDynamics::generalized_gravity: g must have nv entries");
+  g = pinocchio::computeGeneralizedGravity(m, impl_->data, q);
+}
+
+void RobotDynamics::inverse_dynamics(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v,
+                                     const Eigen::Ref<const Eigen::VectorXd>& a, Eigen::Ref<Eigen::VectorXd> tau) {
+  const pinocchio::Model& m = model_->impl().model;
+  check_configuration(q, m.nq);
+  check_vector("v", v, m.nv);
+  check_vector("a", a, m.nv);
+  if (tau.size() != m.nv) throw std::invalid_argument("RobotDynamics::inverse_dynamics: tau must have nv entries");
+  tau = pinocchio::rnea(m, impl_->data, q, v, a);
+}
+
+}  // namespace locoqp

@@ -1,0 +1,402 @@
+// The whole-body QP (see whole_body_controller.hpp for the formulation). No Pinocchio header here:
+// the dynamics come from RobotDynamics as plain Eigen matrices.
+#include "locoqp/control/whole_body_controller.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+namespace locoqp {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+using Clock = std::chrono::steady_clock;
+
+double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+[[noreturn]] void fail(const std::string& what) { throw std::invalid_argument("WholeBodyController: " + what); }
+
+void checkSize(const char* name, Eigen::Index size, Eigen::Index expected) {
+  if (size != expected) {
+    std::ostringstream msg;
+    msg << name << " has " << size << " entries, expected " << expected;
+    fail(msg.str());
+  }
+}
+
+void checkFinite(const char* name, const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Index expected) {
+  checkSize(name, x.size(), expected);
+  if (!x.allFinite()) fail(std::string(name) + " has a non-finite entry (NaN or inf)");
+}
+
+void checkNoNan(const char* name, const Eigen::VectorXd& x, Eigen::Index expected) {
+  checkSize(name, x.size(), expected);
+  if (x.hasNaN()) fail(std::string("params.") + name + " has a NaN entry");
+}
+
+}  // namespace
+
+const char* toString(ControllerStatus status) {
+  switch (status) {
+    case ControllerStatus::Optimal: return "Optimal";
+    case ControllerStatus::FallbackLastTorque: return "FallbackLastTorque";
+    case ControllerStatus::FallbackGravityPd: return "FallbackGravityPd";
+  }
+  return "?";
+}
+
+// ---- params ---------------------------------------------------------------------------------------
+
+WholeBodyControllerParams WholeBodyControllerParams::defaults(const RobotModel& model) {
+  WholeBodyControllerParams p;
+  const int nv = model.nv();
+  p.posture_weight = Eigen::VectorXd::Constant(nv, 1e-3);
+  p.posture_weight.head<2>().setConstant(1e-5);
+  p.posture_weight.segment<4>(2).setConstant(1e-2);
+  p.kp = Eigen::VectorXd::Constant(nv, 100.0);
+  p.kd = Eigen::VectorXd::Constant(nv, 20.0);
+  p.tau_max = model.effort_limit();
+  for (Eigen::Index i = 0; i < p.tau_max.size(); ++i) {
+    if (!(p.tau_max[i] > 0.0)) p.tau_max[i] = kInf;  // effort 0 or missing in the URDF: no limit
+  }
+  p.tau_min = -p.tau_max;
+  p.q_min = model.lower_position_limit();
+  p.q_max = model.upper_position_limit();
+  return p;
+}
+
+void WholeBodyControllerParams::validate(const RobotModel& model) const {
+  const int nv = model.nv(), na = model.na(), nq = model.nq();
+  checkSize("params.posture_weight", posture_weight.size(), nv);
+  checkSize("params.kp", kp.size(), nv);
+  checkSize("params.kd", kd.size(), nv);
+  if (!posture_weight.allFinite() || (posture_weight.array() <= 0.0).any())
+    fail("params.posture_weight must be finite and > 0 in every entry");
+  if (!kp.allFinite() || (kp.array() < 0.0).any()) fail("params.kp must be finite and >= 0");
+  if (!kd.allFinite() || (kd.array() < 0.0).any()) fail("params.kd must be finite and >= 0");
+  if (!(force_weight > 0.0) || !std::isfinite(force_weight)) fail("params.force_weight must be finite and > 0");
+  if (!(slack_weight > 0.0) || !std::isfinite(slack_weight)) fail("params.slack_weight must be finite and > 0");
+  if (!(slack_bound_mps2 >= 0.0) || !std::isfinite(slack_bound_mps2)) fail("params.slack_bound_mps2 must be finite and >= 0");
+  if (!(contact_velocity_gain >= 0.0) || !std::isfinite(contact_velocity_gain))
+    fail("params.contact_velocity_gain must be finite and >= 0");
+  if (!(friction_coefficient > 0.0) || !std::isfinite(friction_coefficient))
+    fail("params.friction_coefficient must be finite and > 0");
+  checkNoNan("tau_min", tau_min, na);
+  checkNoNan("tau_max", tau_max, na);
+  for (int i = 0; i < na; ++i) {
+    if (!(tau_min[i] <= tau_max[i]) || tau_min[i] == kInf || tau_max[i] == -kInf) {
+      std::ostringstream msg;
+      msg << "params.tau_min[" << i << "] = " << tau_min[i] << " and tau_max[" << i << "] = " << tau_max[i]
+          << " (joint '" << model.actuated_joint_names()[i] << "') do not form an interval";
+      fail(msg.str());
+    }
+  }
+  checkNoNan("q_min", q_min, nq);
+  checkNoNan("q_max", q_max, nq);
+  if (!(torque_limit_tolerance_Nm >= 0.0)) fail("params.torque_limit_tolerance_Nm must be >= 0");
+  if (!(fallback_kp >= 0.0) || !std::isfinite(fallback_kp)) fail("params.fallback_kp must be finite and >= 0");
+  if (!(fallback_kd >= 0.0) || !std::isfinite(fallback_kd)) fail("params.fallback_kd must be finite and >= 0");
+  if (fallback_hold_ticks < 0) fail("params.fallback_hold_ticks must be >= 0");
+}
+
+// ---- controller -----------------------------------------------------------------------------------
+
+WholeBodyController::WholeBodyController(std::shared_ptr<const RobotModel> model, const WholeBodyControllerParams& params)
+    : model_(model ? std::move(model) : throw std::invalid_argument("WholeBodyController: model is null")),
+      params_((params.validate(*model_), params)),
+      dyn_(model_),
+      solver_(model_->nv() + 7 * model_->num_contact_points(), 6 + 3 * model_->num_contact_points(), 2 * model_->na(),
+              params.qp) {
+  nq_ = model_->nq();
+  nv_ = model_->nv();
+  na_ = model_->na();
+  np_ = model_->num_contact_points();
+  n_ = nv_ + 7 * np_;
+  block_qdd_ = W_.addLowRankPlusDiagonalBlock(nv_, 2);
+  block_beta_ = W_.addDiagonalBlock(4 * np_);
+  block_eta_ = W_.addDiagonalBlock(3 * np_);
+  g_.setZero(n_);
+  A_.setZero(6 + 3 * np_, n_);
+  b_.setZero(6 + 3 * np_);
+  P_.setZero(2 * na_, n_);
+  f_.setZero(2 * na_);
+  lb_.setZero(n_);
+  ub_.setZero(n_);
+  G_.setZero(nv_, 4 * np_);
+  dq_.setZero(nv_);
+  qdd_des_.setZero(nv_);
+  tau_.setZero(na_);
+  qdd_.setZero(nv_);
+  tau_last_good_.setZero(na_);
+  grav_.setZero(nv_);
+  lambda_.setZero(3, np_);
+  setParams(params);
+}
+
+WholeBodyController::~WholeBodyController() = default;
+
+void WholeBodyController::setParams(const WholeBodyControllerParams& params) {
+  params.validate(*model_);
+  solver_.setSettings(params.qp);
+  params_ = params;
+  const double mu = params_.friction_coefficient;
+  const double s = 1.0 / std::sqrt(1.0 + mu * mu);
+  V_ << mu, -mu, 0, 0,  //
+      0, 0, mu, -mu,    //
+      1, 1, 1, 1;
+  V_ *= s;
+  reset();
+}
+
+void WholeBodyController::reset() {
+  solver_.reset();
+  have_mask_ = false;
+  ticks_since_good_ = -1;
+}
+
+void WholeBodyController::checkInputs(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v,
+                                      std::uint32_t contact_mask, const Eigen::Ref<const Eigen::VectorXd>& q_des,
+                                      const Eigen::Ref<const Eigen::VectorXd>& v_des,
+                                      const Eigen::Ref<const Eigen::VectorXd>& a_des) const {
+  checkFinite("q", q, nq_);
+  checkFinite("v", v, nv_);
+  checkFinite("q_des", q_des, nq_);
+  checkFinite("v_des", v_des, nv_);
+  checkFinite("a_des", a_des, nv_);
+  const int nb = model_->num_contact_bodies();
+  if (nb < 32 && (contact_mask >> nb) != 0u) {
+    std::ostringstream msg;
+    msg << "contact_mask = " << contact_mask << " has bits set beyond the model's " << nb << " contact bodies";
+    fail(msg.str());
+  }
+}
+
+namespace {
+
+void checkPlan(const ZmpPlanSample& p, double gravity) {
+  if (!p.S.allFinite() || !p.s1.allFinite() || !p.x_bar_origin.allFinite() || !p.y_d.allFinite() ||
+      !p.Q.allFinite() || !p.R.allFinite())
+    fail("plan sample has a non-finite entry in S, s1, x_bar_origin, y_d, Q or R");
+  if (!(p.com_height_m > 0.0) || !std::isfinite(p.com_height_m)) fail("plan.com_height_m must be finite and > 0");
+  if (!(p.com_height_ddot_mps2 + gravity > 0.0) || !std::isfinite(p.com_height_ddot_mps2))
+    fail("plan.com_height_ddot_mps2 + g must be > 0 (the COM-ZMP model needs a pushing ground)");
+}
+
+}  // namespace
+
+void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<const Eigen::VectorXd>& q,
+                                  const Eigen::Ref<const Eigen::VectorXd>& v, const Eigen::Ref<const Eigen::VectorXd>& q_des,
+                                  const Eigen::Ref<const Eigen::VectorXd>& v_des,
+                                  const Eigen::Ref<const Eigen::VectorXd>& a_des) {
+  const Eigen::MatrixXd& H = dyn_.mass_matrix();
+  const Eigen::VectorXd& C = dyn_.nonlinear_effects();
+  const Eigen::MatrixXd& J = dyn_.contact_jacobian();
+  const Eigen::VectorXd& Jdv = dyn_.contact_bias_acceleration();
+  const Eigen::VectorXd& Jv = dyn_.contact_velocity();
+  const Eigen::Matrix3Xd& Jcom = dyn_.com_jacobian();
+  const Eigen::Vector3d& com = dyn_.com_position();
+  const Eigen::Vector3d& vcom = dyn_.com_velocity();
+  const Eigen::Vector3d& acom0 = dyn_.com_bias_acceleration();
+  const int nbeta = 4 * np_, neta = 3 * np_;
+  const int o_beta = nv_, o_eta = nv_ + nbeta;
+
+  // Posture: q_ddot_des = a_des + Kp (q_des (-) q) - Kd (v - v_des).
+  dyn_.difference(q, q_des, dq_);
+  qdd_des_ = a_des + params_.kp.cwiseProduct(dq_) - params_.kd.cwiseProduct(v - v_des);
+
+  // COM-ZMP Lyapunov cost in u = U q_ddot + u0:  u' Q_u u + l' u + const.
+  const double gravity = -model_->gravity_W_mps2().z();
+  const double dz = -plan.com_height_m / (plan.com_height_ddot_mps2 + gravity);
+  const Eigen::Matrix2d Qu = dz * dz * plan.Q + plan.R;
+  Eigen::Vector4d x_bar;
+  x_bar << com.x(), com.y(), vcom.x(), vcom.y();
+  x_bar -= plan.x_bar_origin;
+  const Eigen::Vector2d e = com.head<2>() - plan.y_d;  // C x - y_d
+  const Eigen::Vector2d u0 = acom0.head<2>();
+  const Eigen::Vector2d l = 2.0 * dz * (plan.Q * e) + 2.0 * (plan.S * x_bar).tail<2>() + plan.s1.tail<2>();
+  const Eigen::Vector2d lin_u = 2.0 * Qu * u0 + l;
+
+  W_.diagonal(block_qdd_) = 2.0 * params_.posture_weight;
+  W_.lowRankU(block_qdd_) = Jcom.topRows<2>();
+  W_.lowRankQ(block_qdd_) = 2.0 * Qu;
+  W_.diagonal(block_beta_).setConstant(2.0 * params_.force_weight);
+  W_.diagonal(block_eta_).setConstant(2.0 * params_.slack_weight);
+  g_.head(nv_).noalias() = Jcom.topRows<2>().transpose() * lin_u;
+  g_.head(nv_) -= 2.0 * params_.posture_weight.cwiseProduct(qdd_des_);
+  g_.tail(nbeta + neta).setZero();
+
+  // Contact rows and bounds.
+  A_.setZero();
+  lb_.head(nv_).setConstant(-kInf);
+  ub_.head(nv_).setConstant(kInf);
+  n_eq_ = 6;
+  int num_active = 0;
+  const double alpha = params_.contact_velocity_gain;
+  for (int body = 0; body < model_->num_contact_bodies(); ++body) {
+    const bool active = (contact_mask_ >> body) & 1u;
+    const int first = model_->contact_point_offset(body);
+    const int count = static_cast<int>(model_->contact_body(body).p_FP_m.size());
+    for (int k = first; k < first + count; ++k) {
+      if (active) {
+        G_.middleCols<4>(4 * k).noalias() = J.middleRows<3>(3 * k).transpose() * V_;
+        A_.block(n_eq_, 0, 3, nv_) = J.middleRows<3>(3 * k);
+        A_.block<3, 3>(n_eq_, o_eta + 3 * k) = -Eigen::Matrix3d::Identity();
+        b_.segment<3>(n_eq_) = -Jdv.segment<3>(3 * k) - alpha * Jv.segment<3>(3 * k);
+        n_eq_ += 3;
+        lb_.segment<4>(o_beta + 4 * k).setZero();
+        ub_.segment<4>(o_beta + 4 * k).setConstant(kInf);
+        lb_.segment<3>(o_eta + 3 * k).setConstant(-params_.slack_bound_mps2);
+        ub_.segment<3>(o_eta + 3 * k).setConstant(params_.slack_bound_mps2);
+        ++num_active;
+      } else {
+        G_.middleCols<4>(4 * k).setZero();
+        lb_.segment<4>(o_beta + 4 * k).setZero();
+        ub_.segment<4>(o_beta + 4 * k).setZero();
+        lb_.segment<3>(o_eta + 3 * k).setZero();
+        ub_.segment<3>(o_eta + 3 * k).setZero();
+      }
+    }
+  }
+  info_.num_active_points = num_active;
+
+  // Floating-base rows: H_f q_ddot - J_f' V beta = -C_f.
+  A_.topLeftCorner(6, nv_) = H.topRows<6>();
+  A_.block(0, o_beta, 6, nbeta) = -G_.topRows<6>();
+  b_.head<6>() = -C.head<6>();
+
+  // Torque rows: tau = H_a q_ddot + C_a - G_a beta within [tau_min, tau_max].
+  P_.block(0, 0, na_, nv_) = H.bottomRows(na_);
+  P_.block(0, o_beta, na_, nbeta) = -G_.bottomRows(na_);
+  P_.bottomRows(na_) = -P_.topRows(na_);
+  f_.head(na_) = params_.tau_max - C.tail(na_);
+  f_.tail(na_) = C.tail(na_) - params_.tau_min;
+
+  // Joint position limits: no acceleration further into a limit that is reached.
+  const Eigen::VectorXi& qi = model_->actuated_q_index();
+  for (int i = 0; i < na_; ++i) {
+    const double qj = q[qi[i]];
+    if (qj >= params_.q_max[qi[i]]) ub_[6 + i] = 0.0;
+    if (qj <= params_.q_min[qi[i]]) lb_[6 + i] = 0.0;
+  }
+}
+
+const TickInfo& WholeBodyController::step(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
+                                          const Eigen::Ref<const Eigen::VectorXd>& v, std::uint32_t contact_mask,
+                                          const ZmpPlan& plan, const Eigen::Ref<const Eigen::VectorXd>& q_des,
+                                          const Eigen::Ref<const Eigen::VectorXd>& v_des,
+                                          const Eigen::Ref<const Eigen::VectorXd>& a_des) {
+  try {
+    plan.sample(t_s, sample_);
+  } catch (const std::out_of_range& e) {
+    fail(std::string("t_s is outside the ZMP plan: ") + e.what());
+  }
+  return step(t_s, q, v, contact_mask, sample_, q_des, v_des, a_des);
+}
+
+const TickInfo& WholeBodyController::step(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
+                                          const Eigen::Ref<const Eigen::VectorXd>& v, std::uint32_t contact_mask,
+                                          const ZmpPlanSample& plan, const Eigen::Ref<const Eigen::VectorXd>& q_des,
+                                          const Eigen::Ref<const Eigen::VectorXd>& v_des,
+                                          const Eigen::Ref<const Eigen::VectorXd>& a_des) {
+  const Clock::time_point t0 = Clock::now();
+  if (!std::isfinite(t_s)) fail("t_s must be finite");
+  checkInputs(q, v, contact_mask, q_des, v_des, a_des);
+  checkPlan(plan, -model_->gravity_W_mps2().z());
+
+  info_ = TickInfo();
+  info_.contact_mask = contact_mask;
+  if (!have_mask_ || contact_mask != contact_mask_) {
+    solver_.reset();
+    info_.active_set_reset = have_mask_;
+    contact_mask_ = contact_mask;
+    have_mask_ = true;
+  }
+
+  dyn_.update(q, v);
+  const Clock::time_point t1 = Clock::now();
+  buildQp(plan, q, v, q_des, v_des, a_des);
+  const Clock::time_point t2 = Clock::now();
+
+  const QpResult* res = nullptr;
+  const char* solve_error = nullptr;
+  try {
+    res = &solver_.solve(W_, g_, A_.topRows(n_eq_), b_.head(n_eq_), P_, f_, lb_, ub_);
+  } catch (const std::invalid_argument&) {
+    solve_error = "the solver rejected the QP data (invalid_argument)";
+  }
+  const Clock::time_point t3 = Clock::now();
+
+  bool ok = false;
+  if (res != nullptr) {
+    info_.qp_status = res->status;
+    info_.qp_path = res->path;
+    info_.qp_message = res->message;
+    info_.qp_iterations = res->iterations;
+    info_.active_inequalities = res->numActiveIneq();
+    info_.active_bounds = res->numActiveBounds();
+    info_.primal_residual = res->primal_residual;
+    info_.dual_residual = res->dual_residual;
+    info_.complementarity = res->complementarity;
+    info_.objective = res->objective;
+    if (res->status == QpStatus::Optimal) {
+      const auto z = res->z();
+      qdd_ = z.head(nv_);
+      tau_.noalias() = dyn_.mass_matrix().bottomRows(na_) * qdd_;
+      tau_ += dyn_.nonlinear_effects().tail(na_);
+      tau_.noalias() -= G_.bottomRows(na_) * z.segment(nv_, 4 * np_);
+      double violation = 0.0;
+      for (int i = 0; i < na_; ++i) {
+        violation = std::max({violation, tau_[i] - params_.tau_max[i], params_.tau_min[i] - tau_[i]});
+      }
+      info_.torque_violation_Nm = violation;
+      if (violation <= params_.torque_limit_tolerance_Nm) {
+        ok = true;
+        tau_ = tau_.cwiseMax(params_.tau_min).cwiseMin(params_.tau_max);
+        for (int k = 0; k < np_; ++k) lambda_.col(k).noalias() = V_ * z.segment<4>(nv_ + 4 * k);
+      } else {
+        info_.qp_message = "the QP torque exceeds the limits by more than torque_limit_tolerance_Nm";
+      }
+    }
+  } else {
+    info_.qp_message = solve_error;
+  }
+
+  if (ok) {
+    info_.status = ControllerStatus::Optimal;
+    tau_last_good_ = tau_;
+    last_good_mask_ = contact_mask_;
+    ticks_since_good_ = 0;
+  } else {
+    fallback(q, v, q_des);
+  }
+  const Clock::time_point t4 = Clock::now();
+  info_.time_model_update_s = seconds(t0, t1);
+  info_.time_qp_build_s = seconds(t1, t2);
+  info_.time_solve_s = seconds(t2, t3);
+  info_.time_total_s = seconds(t0, t4);
+  return info_;
+}
+
+void WholeBodyController::fallback(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v,
+                                   const Eigen::Ref<const Eigen::VectorXd>& q_des) {
+  qdd_.setZero();
+  lambda_.setZero();
+  if (ticks_since_good_ >= 0) ++ticks_since_good_;
+  if (ticks_since_good_ >= 0 && ticks_since_good_ <= params_.fallback_hold_ticks && last_good_mask_ == contact_mask_) {
+    info_.status = ControllerStatus::FallbackLastTorque;
+    tau_ = tau_last_good_;
+  } else {
+    info_.status = ControllerStatus::FallbackGravityPd;
+    dyn_.generalized_gravity(q, grav_);
+    dyn_.difference(q, q_des, dq_);
+    tau_ = grav_.tail(na_) + dyn_.mass_matrix().diagonal().tail(na_).cwiseProduct(
+                                 params_.fallback_kp * dq_.tail(na_) - params_.fallback_kd * v.tail(na_));
+  }
+  tau_ = tau_.cwiseMax(params_.tau_min).cwiseMin(params_.tau_max);
+}
+
+}  // namespace locoqp

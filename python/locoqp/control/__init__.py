@@ -1,0 +1,19 @@
+"""Control: the whole-body QP of Kuindersma, Permenter and Tedrake (ICRA 2014), one solve per tick.
+
+* :class:`WholeBodyController`: the QP controller (C++ core ``locoqp._control`` on Pinocchio, solved by
+  locoqp's own warm-started active-set solver) for any contact set, ZMP plan and posture reference.
+* :class:`BalanceController`: standing balance: the infinite-horizon ZMP LQR about the support-polygon
+  centre, both feet in contact, the robot's nominal pose as the posture reference.
+
+    >>> from locoqp.robots import Robot
+    >>> from locoqp.control import BalanceController
+    >>> robot = Robot.load("talos")
+    >>> ctrl = BalanceController(robot)
+    >>> tau = ctrl.step(t, q, v)          # q, v in Pinocchio's conventions
+    >>> ctrl.last_info.qp_path            # 'WarmStart', 'ActiveSet' or 'Fallback'
+"""
+
+from .balance import BalanceController
+from .whole_body import ControllerError, TickInfo, WholeBodyController
+
+__all__ = ["WholeBodyController", "BalanceController", "TickInfo", "ControllerError"]

@@ -1,0 +1,178 @@
+"""`WholeBodyController`: Python face of the C++ whole-body QP (see whole_body_controller.hpp).
+
+Shapes: q (nq,), v (nv,) in Pinocchio's conventions (base quaternion x, y, z, w; base twist in the
+base frame); tau (nu,) in ``robot.actuated_joint_names`` order; contact forces (N, 3) in the world frame
+W, N = 4 points per foot, left foot first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import locoqp._planning as _planning  # binds ZmpPlanSample / ZmpPlan, which locoqp._control takes
+from locoqp import _control
+
+TickInfo = _control.TickInfo
+
+
+class ControllerError(ValueError):
+    """Bad controller input or configuration (the message names the argument)."""
+
+
+FOOT_ORDER = ("left", "right")
+
+
+def _vec(name, x, n):
+    a = np.ascontiguousarray(x, dtype=float)
+    if a.shape != (n,):
+        raise ControllerError(f"{name}: expected shape ({n},), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        bad = np.flatnonzero(~np.isfinite(a))[:5].tolist()
+        raise ControllerError(f"{name}: non-finite entries at indices {bad}")
+    return a
+
+
+class WholeBodyController:
+    """The whole-body QP controller for a `locoqp.robots.Robot`.
+
+    Gains and weights (defaults from ``robot.gains``, see `locoqp.robots.config.Gains`):
+        joint_kp, joint_kd: posture PD on the joints (1/s^2, 1/s); default gains.posture_kp / posture_kd.
+        base_kp, base_kd: posture PD on the floating base (pelvis); default gains.pelvis_kp / pelvis_kd.
+        joint_weight: w of (q_ddot_des - q_ddot)^2 on the joints; default gains.weights["posture"].
+        base_height_weight, base_orientation_weight: w on the base's z and angular dofs.
+        base_xy_weight: w on the base's x, y dofs (small: the COM LQR owns the horizontal motion).
+        force_weight: eps on |beta|^2. slack_weight, slack_bound: w_eta and eta_max (m/s^2).
+        contact_velocity_gain: alpha (1/s) of the no-slip rows J q_ddot + J_dot v = -alpha J v + eta.
+        mu: friction coefficient of the pyramid; default robot.mu.
+        qp_settings: dict of solver settings (``locoqp.QpSettings`` field names).
+    Torque limits are robot.torque_lower / torque_upper, position limits robot.q_lower / q_upper.
+    """
+
+    def __init__(self, robot, *, joint_kp=None, joint_kd=None, base_kp=None, base_kd=None, joint_weight=None,
+                 base_height_weight=1e-2, base_orientation_weight=1e-2, base_xy_weight=1e-5,
+                 force_weight=1e-8, slack_weight=10.0, slack_bound=1.0, contact_velocity_gain=5.0, mu=None,
+                 qp_settings=None):
+        if robot.nu != robot.nv - 6 or not np.array_equal(robot.actuated_v_indices, np.arange(6, robot.nv)):
+            raise ControllerError(
+                f"{robot.name}: the whole-body controller needs every joint actuated "
+                f"(nu = {robot.nu}, nv - 6 = {robot.nv - 6})")
+        self.robot = robot
+        bodies = [(robot.feet[s].frame, np.asarray(robot.feet[s].contact_points_F, dtype=float)) for s in FOOT_ORDER]
+        self.model = _control.RobotModel(robot.urdf_xml, bodies)
+        if list(self.model.actuated_joint_names) != list(robot.actuated_joint_names):
+            raise ControllerError(f"{robot.name}: joint order of the controller model differs from the robot's")
+        self.points_per_foot = [len(b[1]) for b in bodies]
+        g = robot.gains
+        nv = robot.nv
+        p = _control.WholeBodyControllerParams.defaults(self.model)
+        jw = g.weights.get("posture", 1e-3) if joint_weight is None else joint_weight
+        w = np.full(nv, float(jw))
+        w[0:2] = base_xy_weight
+        w[2] = base_height_weight
+        w[3:6] = base_orientation_weight
+        p.posture_weight = w
+        kp = np.full(nv, float(g.posture_kp if joint_kp is None else joint_kp))
+        kd = np.full(nv, float(g.posture_kd if joint_kd is None else joint_kd))
+        kp[:6] = g.pelvis_kp if base_kp is None else base_kp
+        kd[:6] = g.pelvis_kd if base_kd is None else base_kd
+        p.kp, p.kd = kp, kd
+        p.force_weight = force_weight
+        p.slack_weight = slack_weight
+        p.slack_bound_mps2 = slack_bound
+        p.contact_velocity_gain = contact_velocity_gain
+        p.friction_coefficient = float(robot.mu if mu is None else mu)
+        p.tau_min = np.asarray(robot.torque_lower, dtype=float)
+        p.tau_max = np.asarray(robot.torque_upper, dtype=float)
+        q_min = np.array(p.q_min)
+        q_max = np.array(p.q_max)
+        q_min[robot.actuated_q_indices] = robot.q_lower
+        q_max[robot.actuated_q_indices] = robot.q_upper
+        p.q_min, p.q_max = q_min, q_max
+        if qp_settings:
+            s = p.qp
+            for k, val in dict(qp_settings).items():
+                if not hasattr(s, k):
+                    raise ControllerError(f"qp_settings: unknown setting {k!r}")
+                setattr(s, k, val)
+            p.qp = s
+        try:
+            self._core = _control.WholeBodyControllerCore(self.model, p)
+        except ValueError as e:
+            raise ControllerError(str(e)) from None
+        self._zeros_v = np.zeros(nv)
+
+    # ------------------------------------------------------------------ ticks
+    def contact_mask(self, contacts) -> int:
+        """Bit mask of the feet in contact: from an int, names ("left", "right") or a {name: bool} dict."""
+        if isinstance(contacts, (int, np.integer)):
+            return int(contacts)
+        if isinstance(contacts, dict):
+            contacts = [k for k, on in contacts.items() if on]
+        mask = 0
+        for name in contacts:
+            if name not in FOOT_ORDER:
+                raise ControllerError(f"contacts: unknown foot {name!r}, expected one of {FOOT_ORDER}")
+            mask |= 1 << FOOT_ORDER.index(name)
+        return mask
+
+    def step(self, t, q, v, contacts, plan, q_des, v_des=None, a_des=None) -> np.ndarray:
+        """One control tick; returns tau (nu,), always within the torque limits.
+
+        contacts: feet in contact (see `contact_mask`). plan: a `locoqp.planning.ZmpPlan` (sampled at t in
+        C++), a ``locoqp._planning.ZmpPlan`` or a ``locoqp._planning.ZmpPlanSample``.
+        q_des (nq,), v_des, a_des (nv,, default zero): the posture reference.
+        Raises ControllerError for wrong shapes or non-finite values.
+        """
+        r = self.robot
+        q = _vec("q", q, r.nq)
+        v = _vec("v", v, r.nv)
+        q_des = _vec("q_des", q_des, r.nq)
+        v_des = self._zeros_v if v_des is None else _vec("v_des", v_des, r.nv)
+        a_des = self._zeros_v if a_des is None else _vec("a_des", a_des, r.nv)
+        mask = self.contact_mask(contacts)
+        cpp_plan = getattr(plan, "cpp", plan)
+        try:
+            if isinstance(cpp_plan, _planning.ZmpPlanSample):
+                return self._core.step(float(t), q, v, mask, cpp_plan, q_des, v_des, a_des)
+            if isinstance(cpp_plan, _planning.ZmpPlan):
+                return self._core.step_plan(float(t), q, v, mask, cpp_plan, q_des, v_des, a_des)
+        except ValueError as e:
+            raise ControllerError(str(e)) from None
+        raise ControllerError(f"plan: expected a ZmpPlan or ZmpPlanSample, got {type(plan).__name__}")
+
+    def reset(self) -> None:
+        """Forget the warm start and the last good torque."""
+        self._core.reset()
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def last_info(self) -> TickInfo:
+        """Diagnostics of the last tick: status ('Optimal', 'FallbackLastTorque', 'FallbackGravityPd'),
+        qp_status, qp_path ('WarmStart', 'ActiveSet', 'Fallback'), qp_iterations, active_set_size,
+        residuals, times (time_model_update_s, time_qp_build_s, time_solve_s, time_total_s)."""
+        return self._core.info
+
+    @property
+    def tau(self) -> np.ndarray:
+        return self._core.tau
+
+    @property
+    def q_ddot(self) -> np.ndarray:
+        """Generalized accelerations of the last QP solution (nv,); zero after a fallback tick."""
+        return self._core.q_ddot
+
+    @property
+    def contact_forces(self) -> np.ndarray:
+        """(N, 3) contact force at each point in W (N), left foot's points first; zero when not in contact."""
+        return self._core.contact_forces
+
+    def foot_forces(self) -> dict:
+        """{"left": (4, 3), "right": (4, 3)} contact forces per foot (W, N)."""
+        f = self.contact_forces
+        n0 = self.points_per_foot[0]
+        return {"left": f[:n0], "right": f[n0:]}
+
+    @property
+    def core(self):
+        """The C++ controller (``locoqp._control.WholeBodyControllerCore``), e.g. for the QP matrices."""
+        return self._core
