@@ -143,12 +143,6 @@ NB_MODULE(_planning, m) {
            },
            "times"_a, "zmp_knots"_a, "x0"_a, "height_times"_a, "height"_a, "height_dot"_a, "height_ddot"_a,
            nb::call_guard<nb::gil_scoped_release>())
-      .def("plan_with_constant_height_numeric",
-           [](const ZmpPlanner& pl, const Eigen::VectorXd& times, const KnotMat& knots, const Eigen::Vector4d& x0) {
-             return pl.plan(times, Eigen::Matrix2Xd(knots.transpose()), x0,
-                            locoqp::ComHeightTrajectory(pl.comHeight()));
-           },
-           "times"_a, "zmp_knots"_a, "x0"_a, nb::call_guard<nb::gil_scoped_release>())
       .def("balance",
            [](const ZmpPlanner& pl, const Eigen::Vector2d& k, std::optional<Eigen::Vector4d> x0, double t0) {
              return x0 ? pl.balance(k, *x0, t0) : pl.balance(k, t0);
