@@ -1,0 +1,672 @@
+"""Footstep planning: from a goal pose, a velocity command or an explicit list of steps to timed footholds.
+
+A footstep plan is a time-ordered list of :class:`Footstep` (which foot, where it lands in the world
+frame W, its yaw / pitch / roll, when it lifts off and touches down) plus the two initial foot poses.
+Timing is a fixed pattern::
+
+    t_start | initial double support | SS step 0 | DS | SS step 1 | DS | ... | SS step N-1 | final DS | t_end
+
+(SS = single support = the step's swing, DS = double support). This is what the ZMP reference
+(``locoqp.planning.zmp_reference``) needs: foot positions, yaw, side and the support timings.
+
+Planning (:class:`FootstepPlanner`):
+
+* The motion of a "body" frame B (midway between the feet, yaw of the feet) is split into phases:
+  turn in place toward the goal when it lies far off the current heading, walk a cubic Hermite curve
+  from the start pose to the goal (straight when the headings agree), turn in place to the goal yaw.
+  Short or sideways/backward goals are a single omnidirectional phase.
+* Walking phases alternate feet, one step per body pose; the foot lands at B_k (+/-) half the nominal
+  width. Omnidirectional phases (turns in place, side steps) step in pairs: the *opening* foot
+  (the one on the side of the motion) steps first, then the other foot closes next to it, so the
+  stance never narrows below the nominal width.
+* Every step is checked in the stance foot's frame against :class:`StepLimits` (forward / backward
+  length, width, yaw change, height change). A phase that violates a length/width/yaw limit is re-split
+  into more steps; one that cannot be fixed (height change, no flat foothold, too many steps) raises
+  :class:`FootstepPlanningError` naming the goal and the limit.
+* Terrain (``height_fn(x, y) -> z``, numpy-vectorized, world frame, m): at each foothold the footprint
+  (the foot polygon inflated by an edge margin, sampled on a grid) is fitted with a plane. The foot
+  takes the plane's height, pitch and roll when the samples lie within ``flatness_tolerance_m`` of it
+  and the tilt is within limits; otherwise the foothold is shifted (along the foot, then sideways, by
+  up to ``max_foothold_shift_m``) to the nearest flat spot, or the step is refused.
+
+Frames and units: world frame W (z up), positions in m, angles in rad. A foot frame F has its origin at
+the sole, x forward, z normal to the sole; ``R_WF = Rz(yaw) Ry(pitch) Rx(roll)``.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, replace
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+HeightFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+class FootstepPlanningError(ValueError):
+    """A goal, command or step list that cannot be planned within the limits. The message names the goal
+    (or step) and the limit; ``limit`` holds the limit's field name (``None`` if not a single limit)."""
+
+    def __init__(self, message: str, limit: str | None = None):
+        super().__init__(message)
+        self.limit = limit
+
+
+class Side(str, enum.Enum):
+    LEFT = "left"
+    RIGHT = "right"
+
+    @property
+    def other(self) -> "Side":
+        return Side.RIGHT if self is Side.LEFT else Side.LEFT
+
+    @property
+    def sign(self) -> float:
+        """+1 for the left foot (lies at +y of the body), -1 for the right."""
+        return 1.0 if self is Side.LEFT else -1.0
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def rotation_zyx(yaw: float, pitch: float = 0.0, roll: float = 0.0) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (3x3)."""
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cr, sr = math.cos(roll), math.sin(roll)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class StepLimits:
+    """Per-robot step limits and timing (m, rad, s). Lengths are measured in the stance foot's frame:
+    ``forward`` along its x axis, ``width`` the lateral distance to the swing foot (positive on the swing
+    foot's own side). Defaults are Talos-sized; see :meth:`talos` and :meth:`atlas`.
+    """
+
+    max_step_length_m: float = 0.30  # swing foot ahead of the stance foot
+    max_step_back_m: float = 0.15  # swing foot behind the stance foot
+    nominal_step_width_m: float = 0.17
+    min_step_width_m: float = 0.13
+    max_step_width_m: float = 0.35
+    max_step_yaw_rad: float = 0.35  # |yaw(swing) - yaw(stance)|
+    max_step_up_m: float = 0.15
+    max_step_down_m: float = 0.15
+    max_foot_pitch_rad: float = 0.35
+    max_foot_roll_rad: float = 0.2
+    # footprint: the sole polygon in the foot frame, (n, 2) m, e.g. the contact points' x-y
+    foot_polygon: tuple = ((0.10, 0.065), (0.10, -0.065), (-0.10, -0.065), (-0.10, 0.065))
+    foothold_edge_margin_m: float = 0.02  # footprint inflated by this before the flatness check
+    flatness_tolerance_m: float = 0.005  # max distance of footprint samples from their fitted plane
+    max_foothold_shift_m: float = 0.15  # how far a foothold may move to find a flat spot
+    max_steps: int = 200
+    single_support_s: float = 0.8
+    double_support_s: float = 0.2
+    initial_double_support_s: float = 1.0  # first shift of the weight onto the first stance foot
+    final_double_support_s: float = 1.0  # settle at the end
+    swing_height_m: float = 0.05  # swing apex above the higher foothold on flat ground
+    swing_clearance_m: float = 0.03  # least clearance of the swing sole above terrain between footholds
+
+    def __post_init__(self):
+        for name in (
+            "max_step_length_m", "max_step_width_m", "min_step_width_m", "nominal_step_width_m",
+            "max_step_yaw_rad", "single_support_s", "swing_height_m",
+        ):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"StepLimits.{name} must be finite and > 0, got {v}")
+        for name in (
+            "max_step_back_m", "max_step_up_m", "max_step_down_m", "max_foot_pitch_rad", "max_foot_roll_rad",
+            "foothold_edge_margin_m", "flatness_tolerance_m", "max_foothold_shift_m", "double_support_s",
+            "initial_double_support_s", "final_double_support_s", "swing_clearance_m",
+        ):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"StepLimits.{name} must be finite and >= 0, got {v}")
+        if not self.min_step_width_m <= self.nominal_step_width_m <= self.max_step_width_m:
+            raise ValueError(
+                "StepLimits: expected min_step_width_m <= nominal_step_width_m <= max_step_width_m, got "
+                f"{self.min_step_width_m}, {self.nominal_step_width_m}, {self.max_step_width_m}"
+            )
+        poly = np.asarray(self.foot_polygon, dtype=float)
+        if poly.ndim != 2 or poly.shape[1] != 2 or poly.shape[0] < 3:
+            raise ValueError(f"StepLimits.foot_polygon must be (n >= 3, 2) points, got shape {poly.shape}")
+
+    @property
+    def step_duration_s(self) -> float:
+        return self.single_support_s + self.double_support_s
+
+    @classmethod
+    def talos(cls, **overrides) -> "StepLimits":
+        """Talos-sized limits (feet 0.17 m apart in half-sitting, sole about 0.20 x 0.13 m)."""
+        return cls(**overrides)
+
+    @classmethod
+    def from_robot(cls, robot, **overrides) -> "StepLimits":
+        """From a ``locoqp.robots.Robot``: its ``[walking]`` config (lengths, widths, yaw, step height for up
+        and down, swing height, timing) and its sole polygon (the left foot's contact points, x-y, about
+        their centroid: footsteps place the sole centre). Other fields keep their defaults."""
+        w = robot.walking
+        pts = np.asarray(robot.feet["left"].contact_points_F, dtype=float)
+        c = pts.mean(axis=0)
+        poly = pts[:, :2] - c[:2]
+        ang = np.arctan2(poly[:, 1], poly[:, 0])
+        poly = poly[np.argsort(ang)]
+        base = dict(
+            max_step_length_m=w.max_step_length, max_step_width_m=w.max_step_width, min_step_width_m=w.min_step_width,
+            nominal_step_width_m=w.nominal_step_width, max_step_yaw_rad=w.max_step_yaw, max_step_up_m=w.max_step_height,
+            max_step_down_m=w.max_step_height, swing_height_m=w.swing_height, single_support_s=w.single_support_s,
+            double_support_s=w.double_support_s, foot_polygon=tuple((float(a), float(b)) for a, b in poly),
+        )
+        base.update(overrides)
+        return cls(**base)
+
+    @classmethod
+    def atlas(cls, **overrides) -> "StepLimits":
+        """Atlas-sized limits (wider stance, sole about 0.26 x 0.13 m)."""
+        base = dict(
+            max_step_length_m=0.35, max_step_back_m=0.15, nominal_step_width_m=0.26, min_step_width_m=0.20,
+            max_step_width_m=0.42, max_step_yaw_rad=0.35, max_step_up_m=0.18, max_step_down_m=0.18,
+            foot_polygon=((0.17, 0.065), (0.17, -0.065), (-0.09, -0.065), (-0.09, 0.065)),
+        )
+        base.update(overrides)
+        return cls(**base)
+
+
+@dataclass(frozen=True, eq=False)
+class FootPose:
+    """Where a foot is (or will be) placed: sole frame F in the world frame W."""
+
+    side: Side
+    position: np.ndarray  # p_WF, (3,), m
+    yaw: float = 0.0  # rad
+    pitch: float = 0.0  # rad, positive = toes down
+    roll: float = 0.0  # rad, positive = left edge up
+
+    def __post_init__(self):
+        object.__setattr__(self, "side", Side(self.side))
+        p = np.asarray(self.position, dtype=float).reshape(-1)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"FootPose.position must be 3 finite numbers (m), got {self.position!r}")
+        p.setflags(write=False)
+        object.__setattr__(self, "position", p)
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """R_WF (3x3)."""
+        return rotation_zyx(self.yaw, self.pitch, self.roll)
+
+    def transform(self) -> np.ndarray:
+        """X_WF as a 4x4 homogeneous matrix."""
+        X = np.eye(4)
+        X[:3, :3] = self.rotation
+        X[:3, 3] = self.position
+        return X
+
+    def polygon_world(self, polygon: np.ndarray) -> np.ndarray:
+        """Foot polygon points (n, 2) in F mapped to W, (n, 3)."""
+        poly = np.asarray(polygon, dtype=float)
+        pts = np.column_stack([poly, np.zeros(len(poly))])
+        return self.position + pts @ self.rotation.T
+
+
+@dataclass(frozen=True, eq=False)
+class Footstep(FootPose):
+    """One step: the foot ``side`` lifts off at ``t_liftoff_s`` from ``start`` and touches down at
+    ``t_touchdown_s`` at (position, yaw, pitch, roll). ``index`` is its place in the plan."""
+
+    t_liftoff_s: float = 0.0
+    t_touchdown_s: float = 0.0
+    start: FootPose | None = None
+    index: int = 0
+
+    @property
+    def swing_duration_s(self) -> float:
+        return self.t_touchdown_s - self.t_liftoff_s
+
+    def pose(self) -> FootPose:
+        return FootPose(self.side, self.position, self.yaw, self.pitch, self.roll)
+
+
+@dataclass(frozen=True)
+class SupportPhase:
+    """A time interval with a constant set of planned contacts. ``swing`` is the step in flight (SS) or None (DS)."""
+
+    t_begin_s: float
+    t_end_s: float
+    stance: tuple  # tuple of FootPose on the ground during the phase
+    swing: Footstep | None
+
+
+@dataclass(frozen=True, eq=False)
+class FootstepPlan:
+    """Timed footsteps. Times in s; ``steps`` sorted by time; feet never both in the air."""
+
+    initial_left: FootPose
+    initial_right: FootPose
+    steps: tuple  # tuple[Footstep, ...]
+    t_start_s: float
+    limits: StepLimits
+
+    @property
+    def t_end_s(self) -> float:
+        if not self.steps:
+            return self.t_start_s + self.limits.initial_double_support_s + self.limits.final_double_support_s
+        return self.steps[-1].t_touchdown_s + self.limits.final_double_support_s
+
+    @property
+    def final_left(self) -> FootPose:
+        return self._last_pose(Side.LEFT, len(self.steps))
+
+    @property
+    def final_right(self) -> FootPose:
+        return self._last_pose(Side.RIGHT, len(self.steps))
+
+    def _last_pose(self, side: Side, upto: int) -> FootPose:
+        for s in reversed(self.steps[:upto]):
+            if s.side is side:
+                return s.pose()
+        return self.initial_left if side is Side.LEFT else self.initial_right
+
+    def phases(self) -> list:
+        """The plan as a list of :class:`SupportPhase` covering [t_start_s, t_end_s]."""
+        out = []
+        t = self.t_start_s
+        feet = {Side.LEFT: self.initial_left, Side.RIGHT: self.initial_right}
+        for s in self.steps:
+            if s.t_liftoff_s > t:
+                out.append(SupportPhase(t, s.t_liftoff_s, (feet[Side.LEFT], feet[Side.RIGHT]), None))
+            out.append(SupportPhase(s.t_liftoff_s, s.t_touchdown_s, (feet[s.side.other],), s))
+            feet[s.side] = s.pose()
+            t = s.t_touchdown_s
+        out.append(SupportPhase(t, self.t_end_s, (feet[Side.LEFT], feet[Side.RIGHT]), None))
+        return out
+
+    def step_in_flight(self, t: float) -> Footstep | None:
+        """The step whose swing contains t (t_liftoff <= t < t_touchdown), else None."""
+        for s in self.steps:
+            if s.t_liftoff_s <= t < s.t_touchdown_s:
+                return s
+            if s.t_liftoff_s > t:
+                break
+        return None
+
+    def in_contact(self, side: Side, t: float) -> bool:
+        """The plan's contact state of a foot at time t."""
+        s = self.step_in_flight(t)
+        return s is None or s.side is not Side(side)
+
+    def foot_pose_at(self, side: Side, t: float) -> FootPose:
+        """The foot's last planned contact pose at t (for a swinging foot: where it lifted off)."""
+        side = Side(side)
+        n = 0
+        for i, s in enumerate(self.steps):
+            if s.t_touchdown_s <= t:
+                n = i + 1
+        return self._last_pose(side, n)
+
+
+# ------------------------------------------------------------------------------------------------
+# planner
+
+
+@dataclass
+class _Body:
+    x: float
+    y: float
+    yaw: float
+
+
+class FootstepPlanner:
+    """Plans footsteps within :class:`StepLimits` on a terrain ``height_fn(x, y) -> z`` (flat z = 0 if None).
+
+    All three entry points take the current foot poses and return a :class:`FootstepPlan` starting at
+    ``t_start_s``; they raise :class:`FootstepPlanningError` when the request cannot be met.
+    """
+
+    def __init__(self, limits: StepLimits | None = None, height_fn: HeightFn | None = None):
+        self.limits = limits if limits is not None else StepLimits()
+        self.height_fn = height_fn
+        poly = np.asarray(self.limits.foot_polygon, dtype=float)
+        self._poly = poly
+        # footprint samples: the polygon inflated by the edge margin, on a grid over its bounding box
+        lo, hi = poly.min(axis=0), poly.max(axis=0)
+        m = self.limits.foothold_edge_margin_m
+        ux = np.linspace(lo[0] - m, hi[0] + m, 5)
+        uy = np.linspace(lo[1] - m, hi[1] + m, 3)
+        gx, gy = np.meshgrid(ux, uy)
+        self._samples = np.column_stack([gx.ravel(), gy.ravel()])
+        self._fit_matrix = np.column_stack([np.ones(len(self._samples)), self._samples])
+        self._fit_pinv = np.linalg.pinv(self._fit_matrix)
+
+    # ---------------------------------------------------------------- terrain
+    def terrain_height(self, x, y):
+        if self.height_fn is None:
+            return np.zeros(np.broadcast(np.asarray(x), np.asarray(y)).shape)
+        z = np.asarray(self.height_fn(np.asarray(x, dtype=float), np.asarray(y, dtype=float)), dtype=float)
+        if not np.all(np.isfinite(z)):
+            raise FootstepPlanningError(f"terrain height_fn returned a non-finite height near ({np.mean(x):.3f}, {np.mean(y):.3f})")
+        return z
+
+    def _fit(self, x: float, y: float, yaw: float):
+        """Plane fit of the footprint at (x, y, yaw): (z, pitch, roll, max residual)."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        u, v = self._samples[:, 0], self._samples[:, 1]
+        wx = x + c * u - s * v
+        wy = y + s * u + c * v
+        z = self.terrain_height(wx, wy).reshape(-1)
+        coef = self._fit_pinv @ z  # z ~ a + b u + c v in the yawed frame
+        resid = float(np.max(np.abs(self._fit_matrix @ coef - z)))
+        a, b, cc = coef
+        pitch = -math.atan(b)
+        roll = math.atan(cc * math.cos(pitch))
+        return float(a), pitch, roll, resid
+
+    def foothold(self, side: Side, x: float, y: float, yaw: float, shift: bool = True, what: str = "step") -> FootPose:
+        """A foothold at (x, y, yaw) on the terrain: height, pitch and roll from the footprint's plane.
+        Shifts it to the nearest flat spot if ``shift`` (else refuses)."""
+        L = self.limits
+        offsets = [(0.0, 0.0)]
+        if shift and L.max_foothold_shift_m > 0:
+            d = np.arange(0.01, L.max_foothold_shift_m + 1e-9, 0.01)
+            cand = [(s * di, 0.0) for di in d for s in (-1.0, 1.0)]  # along the foot first
+            cand += [(0.0, s * di) for di in d for s in (-1.0, 1.0)]
+            cand += [(sx * di, sy * dj) for di in d for dj in d for sx in (-1.0, 1.0) for sy in (-1.0, 1.0)]
+            cand.sort(key=lambda o: math.hypot(*o))
+            offsets += cand
+        c, s = math.cos(yaw), math.sin(yaw)
+        worst = None
+        for du, dv in offsets:
+            px, py = x + c * du - s * dv, y + s * du + c * dv
+            z, pitch, roll, resid = self._fit(px, py, yaw)
+            ok = resid <= L.flatness_tolerance_m and abs(pitch) <= L.max_foot_pitch_rad and abs(roll) <= L.max_foot_roll_rad
+            if ok:
+                return FootPose(side, np.array([px, py, z]), yaw, pitch, roll)
+            if worst is None:
+                worst = (resid, pitch, roll)
+        resid, pitch, roll = worst
+        if resid > L.flatness_tolerance_m:
+            why, limit = f"footprint deviates {resid:.3f} m from a plane (flatness_tolerance_m={L.flatness_tolerance_m})", "flatness_tolerance_m"
+        elif abs(pitch) > L.max_foot_pitch_rad:
+            why, limit = f"slope pitch {pitch:.3f} rad exceeds max_foot_pitch_rad={L.max_foot_pitch_rad}", "max_foot_pitch_rad"
+        else:
+            why, limit = f"slope roll {roll:.3f} rad exceeds max_foot_roll_rad={L.max_foot_roll_rad}", "max_foot_roll_rad"
+        reach = f" or anywhere within max_foothold_shift_m={L.max_foothold_shift_m}" if shift else ""
+        raise FootstepPlanningError(f"{what}: no flat foothold for the {side.value} foot at ({x:.3f}, {y:.3f}){reach}: {why}", limit)
+
+    # ---------------------------------------------------------------- checks
+    def check_step(self, stance: FootPose, swing: FootPose, what: str = "step") -> None:
+        """Raises FootstepPlanningError if placing ``swing`` while standing on ``stance`` breaks a limit."""
+        L = self.limits
+        if swing.side is stance.side:
+            raise FootstepPlanningError(f"{what}: swing and stance foot are both {swing.side.value}")
+        c, s = math.cos(stance.yaw), math.sin(stance.yaw)
+        d = swing.position - stance.position
+        fwd = c * d[0] + s * d[1]
+        lat = (-s * d[0] + c * d[1]) * swing.side.sign
+        dyaw = wrap_angle(swing.yaw - stance.yaw)
+        dz = d[2]
+        tol = 1e-9
+        if fwd > L.max_step_length_m + tol:
+            raise FootstepPlanningError(f"{what}: step length {fwd:.3f} m > max_step_length_m={L.max_step_length_m}", "max_step_length_m")
+        if -fwd > L.max_step_back_m + tol:
+            raise FootstepPlanningError(f"{what}: backward step {-fwd:.3f} m > max_step_back_m={L.max_step_back_m}", "max_step_back_m")
+        if lat > L.max_step_width_m + tol:
+            raise FootstepPlanningError(f"{what}: step width {lat:.3f} m > max_step_width_m={L.max_step_width_m}", "max_step_width_m")
+        if lat < L.min_step_width_m - tol:
+            raise FootstepPlanningError(f"{what}: step width {lat:.3f} m < min_step_width_m={L.min_step_width_m}", "min_step_width_m")
+        if abs(dyaw) > L.max_step_yaw_rad + tol:
+            raise FootstepPlanningError(f"{what}: yaw change {dyaw:.3f} rad exceeds max_step_yaw_rad={L.max_step_yaw_rad}", "max_step_yaw_rad")
+        if dz > L.max_step_up_m + tol:
+            raise FootstepPlanningError(f"{what}: step up {dz:.3f} m > max_step_up_m={L.max_step_up_m}", "max_step_up_m")
+        if -dz > L.max_step_down_m + tol:
+            raise FootstepPlanningError(f"{what}: step down {-dz:.3f} m > max_step_down_m={L.max_step_down_m}", "max_step_down_m")
+
+    # ---------------------------------------------------------------- timing
+    def _timed(self, left: FootPose, right: FootPose, poses: Sequence[FootPose], t_start_s: float) -> FootstepPlan:
+        L = self.limits
+        feet = {Side.LEFT: left, Side.RIGHT: right}
+        steps = []
+        t = t_start_s + L.initial_double_support_s
+        for i, p in enumerate(poses):
+            steps.append(Footstep(p.side, p.position, p.yaw, p.pitch, p.roll, t, t + L.single_support_s, feet[p.side], i))
+            feet[p.side] = p
+            t += L.single_support_s + L.double_support_s
+        return FootstepPlan(left, right, tuple(steps), t_start_s, L)
+
+    # ---------------------------------------------------------------- explicit steps
+    def plan_steps(self, left: FootPose, right: FootPose, steps: Iterable, t_start_s: float = 0.0,
+                   use_terrain: bool = True) -> FootstepPlan:
+        """Validates and times an explicit list of steps. Each item is a FootPose, or (side, x, y, yaw)
+        [+ z]. Without z (or with ``use_terrain``) the height, pitch and roll come from the terrain; a
+        foothold that is not flat is refused (not moved: explicit steps are the user's intent)."""
+        left, right = self._initial(left, Side.LEFT), self._initial(right, Side.RIGHT)
+        feet = {Side.LEFT: left, Side.RIGHT: right}
+        out = []
+        for i, item in enumerate(steps):
+            what = f"explicit step {i}"
+            if isinstance(item, FootPose):
+                side, x, y, yaw, z = item.side, item.position[0], item.position[1], item.yaw, item.position[2]
+                pose = item.pose() if isinstance(item, Footstep) else item
+            else:
+                if len(item) not in (4, 5):
+                    raise FootstepPlanningError(f"{what}: expected (side, x, y, yaw[, z]), got {item!r}")
+                side, x, y, yaw = Side(item[0]), float(item[1]), float(item[2]), float(item[3])
+                z = float(item[4]) if len(item) == 5 else None
+                pose = None
+            if use_terrain or pose is None:
+                fh = self.foothold(side, x, y, yaw, shift=False, what=what)
+                if z is not None and not use_terrain:
+                    fh = replace(fh, position=np.array([x, y, z]))
+                pose = fh
+            self.check_step(feet[side.other], pose, what)
+            feet[side] = pose
+            out.append(pose)
+        return self._timed(left, right, out, t_start_s)
+
+    # ---------------------------------------------------------------- velocity command
+    def plan_velocity(self, left: FootPose, right: FootPose, vx_mps: float, vy_mps: float, yaw_rate_radps: float,
+                      n_steps: int, t_start_s: float = 0.0) -> FootstepPlan:
+        """Steps that move the body at a constant velocity (vx, vy in the body frame, m/s; yaw rate rad/s)
+        for ``n_steps`` steps, then a closing step that brings the feet side by side.
+        Mostly forward/backward commands alternate feet; mostly sideways or turning ones step in pairs
+        (opening foot first), at one body increment per pair. Refuses a command beyond the limits."""
+        if n_steps < 1:
+            raise FootstepPlanningError(f"plan_velocity: n_steps must be >= 1, got {n_steps}")
+        L = self.limits
+        left, right = self._initial(left, Side.LEFT), self._initial(right, Side.RIGHT)
+        T = L.step_duration_s
+        b0 = self._body(left, right)
+        dx, dy, dth = vx_mps * T, vy_mps * T, yaw_rate_radps * T
+        what = f"velocity command (vx={vx_mps}, vy={vy_mps}, yaw_rate={yaw_rate_radps})"
+        pairs = abs(dx) < max(abs(dy), abs(dth) * L.nominal_step_width_m)
+        bodies = []
+        b = _Body(b0.x, b0.y, b0.yaw)
+        n_body = (n_steps + 1) // 2 if pairs else n_steps
+        k = 2.0 if pairs else 1.0
+        for _ in range(n_body):
+            c, s = math.cos(b.yaw), math.sin(b.yaw)
+            b = _Body(b.x + k * (c * dx - s * dy), b.y + k * (s * dx + c * dy), b.yaw + k * dth)
+            bodies.append(b)
+        first = self._opening_side(dy, dth) if pairs else (Side.LEFT if (dth > 0 or (dth == 0 and dy > 0)) else Side.RIGHT)
+        poses = self._place(left, right, b0, bodies, pairs, first, shift=True, what=what)
+        return self._timed(left, right, poses, t_start_s)
+
+    # ---------------------------------------------------------------- goal pose
+    def plan_to_goal(self, left: FootPose, right: FootPose, goal, t_start_s: float = 0.0,
+                     omni_radius_m: float | None = None, max_curve_heading_rad: float = 1.0) -> FootstepPlan:
+        """Steps that bring the body frame (midway between the feet, their mean yaw) to ``goal = (x, y, yaw)``
+        (world, m, rad), feet side by side at the nominal width at the end.
+
+        Goals within ``omni_radius_m`` (default: two step lengths) are reached by one omnidirectional phase
+        (side steps, back steps, turns in place). Farther goals: turn in place toward the goal if it lies
+        more than ``max_curve_heading_rad`` off the current heading, walk a curve (cubic Hermite from the
+        current heading to the goal heading), turn in place to the goal yaw if needed.
+        """
+        L = self.limits
+        left, right = self._initial(left, Side.LEFT), self._initial(right, Side.RIGHT)
+        gx, gy, gyaw = (float(v) for v in goal)
+        what = f"goal (x={gx:.3f}, y={gy:.3f}, yaw={gyaw:.3f})"
+        if not all(math.isfinite(v) for v in (gx, gy, gyaw)):
+            raise FootstepPlanningError(f"{what}: goal must be finite")
+        b0 = self._body(left, right)
+        if omni_radius_m is None:
+            omni_radius_m = 2.0 * L.max_step_length_m
+        dxw, dyw = gx - b0.x, gy - b0.y
+        dist = math.hypot(dxw, dyw)
+        heading = math.atan2(dyw, dxw) if dist > 1e-9 else b0.yaw
+        poses: list = []
+        feet = {Side.LEFT: left, Side.RIGHT: right}
+        cur = b0
+
+        def run_phase(make_bodies, pairs, first, n_min):
+            nonlocal cur
+            last_err = None
+            retryable = ("max_step_length_m", "max_step_back_m", "max_step_width_m", "min_step_width_m",
+                         "max_step_yaw_rad", "flatness_tolerance_m")
+            n0 = max(1, n_min)
+            for n in range(n0, min(L.max_steps, n0 + 30) + 1):
+                bodies = make_bodies(n)
+                try:
+                    ph = self._place(feet[Side.LEFT], feet[Side.RIGHT], cur, bodies, pairs, first, shift=True, what=what)
+                except FootstepPlanningError as e:
+                    if e.limit in retryable:
+                        last_err = e
+                        continue
+                    raise
+                if len(poses) + len(ph) > L.max_steps:
+                    break
+                for p in ph:
+                    feet[p.side] = p
+                poses.extend(ph)
+                cur = bodies[-1]
+                return
+            if last_err is not None and last_err.limit == "flatness_tolerance_m":
+                raise last_err
+            raise FootstepPlanningError(
+                f"{what} is unreachable within max_steps={L.max_steps}" + (f" (last violation: {last_err})" if last_err else ""),
+                "max_steps",
+            )
+
+        def omni(target: _Body):
+            dx, dy = target.x - cur.x, target.y - cur.y
+            c, s = math.cos(cur.yaw), math.sin(cur.yaw)
+            lx, ly = c * dx + s * dy, -s * dx + c * dy  # in the current body frame
+            dth = wrap_angle(target.yaw - cur.yaw)
+            if math.hypot(lx, ly) < 1e-6 and abs(dth) < 1e-6:
+                return
+            lat_cap = 0.9 * (L.max_step_width_m - L.nominal_step_width_m)
+            n_min = max(
+                math.ceil(abs(lx) / (0.9 * (L.max_step_length_m if lx > 0 else max(L.max_step_back_m, 1e-3)))),
+                math.ceil(abs(ly) / max(lat_cap, 1e-3)),
+                math.ceil(abs(dth) / (0.9 * L.max_step_yaw_rad)),
+            )
+            start = _Body(cur.x, cur.y, cur.yaw)
+
+            def make(n):
+                return [_Body(start.x + dx * k / n, start.y + dy * k / n, start.yaw + dth * k / n) for k in range(1, n + 1)]
+
+            run_phase(make, True, self._opening_side(ly, dth), n_min)
+
+        def curve(h0: float, hg: float):
+            p0, p1 = np.array([cur.x, cur.y]), np.array([gx, gy])
+            d = float(np.linalg.norm(p1 - p0))
+            t0, t1 = d * np.array([math.cos(h0), math.sin(h0)]), d * np.array([math.cos(hg), math.sin(hg)])
+            u = np.linspace(0.0, 1.0, 401)[:, None]
+            h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
+            pts = h00 * p0 + h10 * t0 + h01 * p1 + h11 * t1
+            dh00, dh10, dh01, dh11 = 6 * u**2 - 6 * u, 3 * u**2 - 4 * u + 1, -6 * u**2 + 6 * u, 3 * u**2 - 2 * u
+            tan = dh00 * p0 + dh10 * t0 + dh01 * p1 + dh11 * t1
+            yaw = np.unwrap(np.arctan2(tan[:, 1], tan[:, 0]))
+            yaw += cur.yaw - yaw[0] + wrap_angle(h0 - cur.yaw)  # continuous with the current yaw
+            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+            total_turn = float(np.sum(np.abs(np.diff(yaw))))
+            n_min = max(math.ceil(arc[-1] / (0.9 * L.max_step_length_m)), math.ceil(total_turn / (0.9 * L.max_step_yaw_rad)))
+
+            def make(n):
+                sk = arc[-1] * np.arange(1, n + 1) / n
+                xs, ys, ths = np.interp(sk, arc, pts[:, 0]), np.interp(sk, arc, pts[:, 1]), np.interp(sk, arc, yaw)
+                return [_Body(float(a), float(b), float(c)) for a, b, c in zip(xs, ys, ths)]
+
+            turn = wrap_angle(hg - h0)
+            if abs(turn) > 1e-3:
+                first = Side.LEFT if turn > 0 else Side.RIGHT
+            else:
+                first = Side.LEFT if wrap_angle(heading - cur.yaw) > 0 else Side.RIGHT
+            run_phase(make, False, first, n_min)
+
+        if dist <= omni_radius_m:
+            omni(_Body(gx, gy, b0.yaw + wrap_angle(gyaw - b0.yaw)))
+        else:
+            h0 = b0.yaw if abs(wrap_angle(heading - b0.yaw)) <= max_curve_heading_rad else heading
+            hg = gyaw if abs(wrap_angle(gyaw - heading)) <= max_curve_heading_rad else heading
+            if abs(wrap_angle(h0 - b0.yaw)) > 1e-6:
+                omni(_Body(cur.x, cur.y, cur.yaw + wrap_angle(h0 - cur.yaw)))
+            curve(h0, hg)
+            if abs(wrap_angle(gyaw - cur.yaw)) > 1e-6:
+                omni(_Body(cur.x, cur.y, cur.yaw + wrap_angle(gyaw - cur.yaw)))
+        return self._timed(left, right, poses, t_start_s)
+
+    # ---------------------------------------------------------------- helpers
+    @staticmethod
+    def _opening_side(lateral: float, dyaw: float) -> Side:
+        if abs(lateral) > 1e-6:
+            return Side.LEFT if lateral > 0 else Side.RIGHT
+        return Side.LEFT if dyaw >= 0 else Side.RIGHT
+
+    def _initial(self, pose: FootPose, side: Side) -> FootPose:
+        if not isinstance(pose, FootPose):
+            raise FootstepPlanningError(f"initial {side.value} foot must be a FootPose, got {type(pose).__name__}")
+        if pose.side is not side:
+            raise FootstepPlanningError(f"initial {side.value} foot pose has side {pose.side.value}")
+        return pose
+
+    @staticmethod
+    def _body(left: FootPose, right: FootPose) -> _Body:
+        m = 0.5 * (left.position + right.position)
+        yaw = right.yaw + 0.5 * wrap_angle(left.yaw - right.yaw)
+        return _Body(float(m[0]), float(m[1]), yaw)
+
+    def _place(self, left, right, b_start, bodies, pairs: bool, first: Side, shift: bool, what: str) -> list:
+        """Footholds for a sequence of body poses (see the module doc), each checked against the limits.
+        Ends with the feet side by side at the last body pose."""
+        L = self.limits
+        w2 = 0.5 * L.nominal_step_width_m
+        feet = {Side.LEFT: left, Side.RIGHT: right}
+        out = []
+
+        def put(side: Side, b: _Body):
+            c, s = math.cos(b.yaw), math.sin(b.yaw)
+            x, y = b.x - s * side.sign * w2, b.y + c * side.sign * w2
+            k = len(out)
+            p = self.foothold(side, x, y, b.yaw, shift=shift, what=f"{what}, step {k}")
+            self.check_step(feet[side.other], p, f"{what}, step {k} ({side.value})")
+            feet[side] = p
+            out.append(p)
+
+        if pairs:
+            for b in bodies:
+                put(first, b)
+                put(first.other, b)
+        else:
+            side = first
+            for b in bodies:
+                put(side, b)
+                side = side.other
+            put(side, bodies[-1])  # close: feet side by side
+        return out
+
+
+def initial_feet(p_left, yaw_left: float, p_right, yaw_right: float) -> tuple:
+    """(left, right) FootPose from positions (3,) and yaws (pitch and roll zero)."""
+    return FootPose(Side.LEFT, p_left, yaw_left), FootPose(Side.RIGHT, p_right, yaw_right)

@@ -1,0 +1,175 @@
+"""Swing-foot trajectories: the sole frame F from lift-off to touch-down, C2, clearing the terrain.
+
+With tau = (t - t_liftoff) / T in [0, 1] (T = swing duration, s) and the footholds X_WF0 = (R0, p0),
+X_WF1 = (R1, p1) (world frame W, m):
+
+    s(tau)   = 10 tau^3 - 15 tau^4 + 6 tau^5                (minimum jerk: s, s', s'' = 0, 0, 0 / 1, 0, 0)
+    b(tau)   = 64 tau^3 (1 - tau)^3                         (bump: b = b' = b'' = 0 at both ends, b(1/2) = 1)
+    p_xy     = p0_xy + (p1_xy - p0_xy) s(tau)
+    p_z      = p0_z + (p1_z - p0_z) s(tau) + h b(tau)
+    R_WF     = R0 exp(s(tau) [w]x),  w = log(R0' R1)        (geodesic on SO(3))
+
+so position and orientation are polynomial in t (C-infinity inside, C2 at the ends with zero velocity
+and acceleration at lift-off and touch-down). The world-frame angular velocity is R0 w s'(tau) / T and
+its derivative R0 w s''(tau) / T^2 (the axis R0 w is fixed in W).
+
+The bump amplitude h (m, above the chord between the footholds) is the larger of
+``swing_height_m + |p1_z - p0_z| / 2`` (apex ``swing_height_m`` above the higher foothold) and the
+least h that keeps every sampled sole point (the foot polygon, with the interpolated orientation) at
+least ``clearance_m * b(tau)`` above the terrain along the path (the margin is full at the apex and
+fades at the footholds, where the sole rests on the ground). Samples with b(tau) < 0.1 (the first and
+last ~12 % of the swing, when the foot has moved less than 2 % of the step) are on the footholds and
+not checked.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .footsteps import FootPose, HeightFn
+
+_S = np.polynomial.Polynomial([0, 0, 0, 10, -15, 6])
+_B = np.polynomial.Polynomial([0, 0, 0, 1]) * np.polynomial.Polynomial([1, -1]) ** 3 * 64.0
+_S1, _S2 = _S.deriv(1), _S.deriv(2)
+_B1, _B2 = _B.deriv(1), _B.deriv(2)
+_MAX_APEX_M = 1.0
+
+
+def _skew(w):
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _exp3(w: np.ndarray) -> np.ndarray:
+    th = float(np.linalg.norm(w))
+    K = _skew(w)
+    if th < 1e-9:
+        return np.eye(3) + K
+    return np.eye(3) + (math.sin(th) / th) * K + ((1.0 - math.cos(th)) / th**2) * (K @ K)
+
+
+def _log3(R: np.ndarray) -> np.ndarray:
+    c = max(-1.0, min(1.0, 0.5 * (np.trace(R) - 1.0)))
+    th = math.acos(c)
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if th < 1e-9:
+        return 0.5 * v
+    if th > math.pi - 1e-6:
+        # near pi: axis from the symmetric part
+        A = 0.5 * (R + np.eye(3))
+        axis = np.sqrt(np.maximum(np.diag(A), 0.0))
+        i = int(np.argmax(axis))
+        axis = A[:, i] / max(axis[i], 1e-12)
+        axis /= np.linalg.norm(axis)
+        return th * axis
+    return th / (2.0 * math.sin(th)) * v
+
+
+@dataclass(frozen=True)
+class SwingSample:
+    """The swing foot's desired sole frame at one time (world frame, LOCAL_WORLD_ALIGNED velocities)."""
+
+    position: np.ndarray  # p_WF (3,), m
+    velocity: np.ndarray  # v_WF (3,), m/s
+    acceleration: np.ndarray  # a_WF (3,), m/s^2 (second derivative of p_WF)
+    rotation: np.ndarray  # R_WF (3, 3)
+    angular_velocity: np.ndarray  # w_WF in W (3,), rad/s
+    angular_acceleration: np.ndarray  # dw_WF/dt in W (3,), rad/s^2
+
+
+class SwingTrajectory:
+    """Sole trajectory of one step (see the module doc). Held at the start pose before lift-off and at
+    the touch-down pose after touch-down, with zero velocity and acceleration."""
+
+    def __init__(self, start: FootPose, end: FootPose, t_liftoff_s: float, t_touchdown_s: float,
+                 height_fn: HeightFn | None = None, foot_polygon=None, swing_height_m: float = 0.05,
+                 clearance_m: float = 0.03, n_samples: int = 60):
+        if not (math.isfinite(t_liftoff_s) and math.isfinite(t_touchdown_s) and t_touchdown_s > t_liftoff_s):
+            raise ValueError(f"SwingTrajectory: expected finite t_liftoff_s < t_touchdown_s, got {t_liftoff_s}, {t_touchdown_s}")
+        if not (swing_height_m >= 0 and clearance_m >= 0):
+            raise ValueError(f"SwingTrajectory: swing_height_m and clearance_m must be >= 0, got {swing_height_m}, {clearance_m}")
+        self.start, self.end = start, end
+        self.t0, self.t1 = float(t_liftoff_s), float(t_touchdown_s)
+        self.T = self.t1 - self.t0
+        self.p0 = np.array(start.position, dtype=float)
+        self.dp = np.array(end.position, dtype=float) - self.p0
+        self.R0 = start.rotation
+        self.w_rel = _log3(self.R0.T @ end.rotation)
+        self.w_world = self.R0 @ self.w_rel  # fixed rotation axis * angle, in W
+        self.R1 = end.rotation
+        h = swing_height_m + 0.5 * abs(self.dp[2])
+        self.required_apex_m = 0.0
+        self.min_clearance_m = math.inf
+        if height_fn is not None:
+            poly = np.asarray(foot_polygon if foot_polygon is not None else ((0.1, 0.065), (0.1, -0.065), (-0.1, -0.065), (-0.1, 0.065)), dtype=float)
+            # polygon corners and edge midpoints
+            pts = np.vstack([poly, 0.5 * (poly + np.roll(poly, -1, axis=0))])
+            pts3 = np.column_stack([pts, np.zeros(len(pts))])
+            tau = np.linspace(0.0, 1.0, n_samples + 2)[1:-1]
+            b = _B(tau)
+            keep = b >= 0.1
+            tau, b = tau[keep], b[keep]
+            s = _S(tau)
+            corners = np.empty((len(tau), len(pts), 3))
+            for i, si in enumerate(s):
+                R = self.R0 @ _exp3(si * self.w_rel)
+                corners[i] = self.p0 + si * self.dp + pts3 @ R.T  # without the bump
+            ground = np.asarray(height_fn(corners[..., 0], corners[..., 1]), dtype=float).reshape(corners.shape[:2])
+            if not np.all(np.isfinite(ground)):
+                raise ValueError("SwingTrajectory: terrain height_fn returned a non-finite height along the swing path")
+            need = ((ground - corners[..., 2]).max(axis=1) + clearance_m * b) / b
+            self.required_apex_m = float(max(need.max(), 0.0))
+            h = max(h, self.required_apex_m)
+            if h > _MAX_APEX_M:
+                raise ValueError(
+                    f"SwingTrajectory: clearing the terrain between ({self.p0[0]:.3f}, {self.p0[1]:.3f}) and "
+                    f"({end.position[0]:.3f}, {end.position[1]:.3f}) needs a bump of {h:.3f} m > {_MAX_APEX_M} m"
+                )
+            self.min_clearance_m = float(np.min(corners[..., 2] + h * b[:, None] - ground))
+        self.apex_height_m = float(h)
+
+    # -------------------------------------------------------------------------------------------
+    def _tau(self, t: float) -> float:
+        return min(1.0, max(0.0, (t - self.t0) / self.T))
+
+    def sample(self, t: float) -> SwingSample:
+        """Desired sole pose, velocity and acceleration at time t (s)."""
+        tau = self._tau(t)
+        inside = 0.0 < tau < 1.0
+        s = _S(tau)
+        p = self.p0 + s * self.dp
+        p[2] += self.apex_height_m * _B(tau)
+        R = self.R0 @ _exp3(s * self.w_rel)
+        if not inside:
+            z = np.zeros(3)
+            return SwingSample(p, z, z.copy(), R, z.copy(), z.copy())
+        T = self.T
+        s1, s2 = _S1(tau) / T, _S2(tau) / T**2
+        v = s1 * self.dp
+        a = s2 * self.dp
+        v[2] += self.apex_height_m * _B1(tau) / T
+        a[2] += self.apex_height_m * _B2(tau) / T**2
+        return SwingSample(p, v, a, R, s1 * self.w_world, s2 * self.w_world)
+
+    def positions(self, ts) -> np.ndarray:
+        """Vectorized sole positions (n, 3) at times ts."""
+        tau = np.clip((np.asarray(ts, dtype=float) - self.t0) / self.T, 0.0, 1.0)
+        p = self.p0 + _S(tau)[:, None] * self.dp
+        p[:, 2] += self.apex_height_m * _B(tau)
+        return p
+
+    def velocities(self, ts) -> np.ndarray:
+        tau = np.clip((np.asarray(ts, dtype=float) - self.t0) / self.T, 0.0, 1.0)
+        v = (_S1(tau) / self.T)[:, None] * self.dp
+        v[:, 2] += self.apex_height_m * _B1(tau) / self.T
+        return v
+
+    def accelerations(self, ts) -> np.ndarray:
+        tau = np.clip((np.asarray(ts, dtype=float) - self.t0) / self.T, 0.0, 1.0)
+        a = (_S2(tau) / self.T**2)[:, None] * self.dp
+        a[:, 2] += self.apex_height_m * _B2(tau) / self.T**2
+        inside = (tau > 0) & (tau < 1)
+        a[~inside] = 0.0
+        return a
