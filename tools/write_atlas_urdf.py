@@ -141,6 +141,24 @@ def visuals():
 MATERIALS = {"orange": "0.91 0.44 0.03 1", "dark": "0.2 0.2 0.22 1", "grey": "0.6 0.6 0.62 1"}
 
 
+def physical_inertia(inertia):
+    """The inertia with its principal moments raised, if needed, to satisfy the triangle inequality
+    I1 + I2 >= I3 (a real body's inertia does). Only the reference's head violates it
+    (0.00142 + 0.00208 < 0.00397 kg m^2); MuJoCo would silently replace it, Pinocchio would keep it, and
+    the controller's model and the plant would disagree. Returns the 6 entries and whether it changed."""
+    import numpy as np
+
+    ixx, ixy, ixz, iyy, iyz, izz = inertia
+    I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    w, V = np.linalg.eigh(I)  # ascending
+    deficit = w[2] - (w[0] + w[1])
+    if deficit <= 0:
+        return inertia, False
+    w = w + np.array([0.5, 0.5, 0.0]) * deficit * 1.02
+    J = V @ np.diag(w) @ V.T
+    return (J[0, 0], J[0, 1], J[0, 2], J[1, 1], J[1, 2], J[2, 2]), True
+
+
 def _f(x):
     return repr(float(x))
 
@@ -191,8 +209,11 @@ def write_urdf():
         lines.append(f'  <material name="{name}"><color rgba="{rgba}"/></material>')
     for link in links:
         mass, com, inertia = LINKS[link]
-        ixx, ixy, ixz, iyy, iyz, izz = inertia
+        inertia, changed = physical_inertia(inertia)
+        ixx, ixy, ixz, iyy, iyz, izz = (round(x, 12) for x in inertia)
         lines.append(f'  <link name="{link}">')
+        if changed:
+            lines.append("    <!-- inertia: principal moments raised to satisfy I1 + I2 >= I3 (see tools/write_atlas_urdf.py) -->")
         lines.append("    <inertial>")
         lines.append(f'      <origin xyz="{_v(com)}" rpy="0 0 0"/>')
         lines.append(f'      <mass value="{_f(mass)}"/>')

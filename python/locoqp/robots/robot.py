@@ -93,6 +93,12 @@ def _check_urdf_inertias(root: ET.Element, urdf_path) -> None:
                     f"{urdf_path}: link {name!r} has an inertia matrix that is not positive semi-definite "
                     f"(eigenvalues {np.linalg.eigvalsh(I)})"
                 )
+            w = np.linalg.eigvalsh(I)
+            if w[0] + w[1] < w[2] * (1 - 1e-6) - 1e-12:
+                raise RobotConfigError(
+                    f"{urdf_path}: link {name!r} has principal moments of inertia {w} that violate the triangle "
+                    "inequality I1 + I2 >= I3 (no rigid body has them; simulators would silently change them)"
+                )
 
 
 def _urdf_root_link(root: ET.Element, urdf_path) -> str:

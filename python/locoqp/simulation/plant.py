@@ -24,6 +24,18 @@ from .state import StateMap
 from .terrain import Terrain
 
 
+def full_mass_matrix(m, d) -> np.ndarray:
+    """MuJoCo's dense mass matrix (nv, nv) in MuJoCo's coordinates (after mj_forward or mj_crb)."""
+    import mujoco
+
+    M = np.zeros((m.nv, m.nv))
+    if hasattr(d, "qM"):  # mujoco < 4
+        mujoco.mj_fullM(m, M, d.qM)
+    else:
+        mujoco.mj_fullM(m, d, M)
+    return M
+
+
 @dataclass(frozen=True)
 class FootContact:
     """Measured contact of one foot (world frame W).
@@ -309,8 +321,7 @@ class Plant:
         import mujoco
 
         mujoco.mj_forward(self.model, self.data)
-        M = np.zeros((self.model.nv, self.model.nv))
-        mujoco.mj_fullM(self.model, M, self.data.qM)
+        M = full_mass_matrix(self.model, self.data)
         q, _ = self.true_state()
         return self.map.mass_matrix_mj_to_pin(q, M)
 

@@ -74,7 +74,7 @@ def _urdf_for_mujoco(xml: str, strip_meshes: bool) -> str:
     if strip_meshes:
         # drop every <visual>/<collision> whose geometry is a mesh
         xml = re.sub(r"<(visual|collision)\b[^>]*>(?:(?!</\1>).)*?<mesh\b(?:(?!</\1>).)*?</\1>", "", xml, flags=re.S)
-    tag = '<mujoco><compiler strippath="false" discardvisual="false" balanceinertia="true" fusestatic="true"/></mujoco>'
+    tag = '<mujoco><compiler strippath="false" discardvisual="false" balanceinertia="false" fusestatic="true"/></mujoco>'
     out, n = re.subn(r"(<robot\b[^>]*>)", lambda m: m.group(1) + tag, xml, count=1)
     if n != 1:
         raise ValueError("URDF has no <robot> element")

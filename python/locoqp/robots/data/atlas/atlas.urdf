@@ -22,7 +22,7 @@
     <inertial>
       <origin xyz="-0.0112984 -3.15366e-06 0.0746835" rpy="0 0 0"/>
       <mass value="2.409"/>
-      <inertia ixx="0.0039092" ixy="-5.04491e-08" ixz="-0.000342157" iyy="0.00341694" iyz="4.87119e-07" izz="0.00174492"/>
+      <inertia ixx="0.0039092" ixy="-5.0449e-08" ixz="-0.000342157" iyy="0.00341694" iyz="4.87119e-07" izz="0.00174492"/>
     </inertial>
     <visual>
       <origin xyz="0.0 0.0 0.08" rpy="0.0 0.0 0.0"/>
@@ -127,10 +127,11 @@
     </visual>
   </link>
   <link name="head">
+    <!-- inertia: principal moments raised to satisfy I1 + I2 >= I3 (see tools/write_atlas_urdf.py) -->
     <inertial>
       <origin xyz="-0.075493 3.3383e-05 0.02774" rpy="0 0 0"/>
       <mass value="1.477574"/>
-      <inertia ixx="0.0036053766" ixy="-1.5797e-06" ixz="-0.00089293" iyy="0.002080106" iyz="-6.8415e-07" izz="0.001782985"/>
+      <inertia ixx="0.00363973159" ixy="-1.437899e-06" ixz="-0.000808787669" iyy="0.002320543093" iyz="-7.42047e-07" izz="0.001989067298"/>
     </inertial>
     <visual>
       <origin xyz="-0.06 0.0 0.03" rpy="0.0 0.0 0.0"/>
@@ -214,7 +215,7 @@
     <inertial>
       <origin xyz="0.00529262 -0.00344732 0.00313046" rpy="0 0 0"/>
       <mass value="0.648"/>
-      <inertia ixx="0.00074276" ixy="-3.79607e-08" ixz="-2.79549e-05" iyy="0.000688179" iyz="-3.2735e-08" izz="0.00041242"/>
+      <inertia ixx="0.00074276" ixy="-3.7961e-08" ixz="-2.79549e-05" iyy="0.000688179" iyz="-3.2735e-08" izz="0.00041242"/>
     </inertial>
     <visual>
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
@@ -290,7 +291,7 @@
     <inertial>
       <origin xyz="0.00529262 0.00344732 0.00313046" rpy="0 0 0"/>
       <mass value="0.648"/>
-      <inertia ixx="0.00074276" ixy="3.79607e-08" ixz="-2.79549e-05" iyy="0.000688179" iyz="3.2735e-08" izz="0.00041242"/>
+      <inertia ixx="0.00074276" ixy="3.7961e-08" ixz="-2.79549e-05" iyy="0.000688179" iyz="3.2735e-08" izz="0.00041242"/>
     </inertial>
     <visual>
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
