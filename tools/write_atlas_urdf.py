@@ -5,7 +5,8 @@ The figures (link masses, centres of mass and inertias; joint origins, axes, pos
 limits and damping) are those of the Atlas v3 description the reference paper's controller ran on
 (Kuindersma, Permenter, Tedrake, ICRA 2014): Drake's ``examples/Atlas/urdf/atlas_minimal_contact.urdf``
 (BSD 3-Clause), typed in here as data. The visuals are our own primitive shapes (no meshes), and each foot
-gets a collision box whose four bottom corners are the reference's four foot contact points.
+gets a collision box whose four bottom corners are the reference's four foot contact points; the other
+links use their visual primitives as collision shapes.
 
 Torque limits: the URDF ``effort`` written here is the reference's symmetric, conservative bound
 (min(|effort_min|, effort_max)); the asymmetric ``effort_min``/``effort_max`` figures, which standard URDF
@@ -227,6 +228,13 @@ def write_urdf():
             lines.append(f"      <geometry>{_geometry(kind, size)}</geometry>")
             lines.append(f'      <material name="{mat}"/>')
             lines.append("    </visual>")
+        if not link.endswith("_foot"):
+            # the same primitives as collision shapes (the simulator lets them touch the terrain in a fall)
+            for kind, size, xyz, rpy, mat in vis.get(link, []):
+                lines.append("    <collision>")
+                lines.append(f'      <origin xyz="{_v(xyz)}" rpy="{_v(rpy)}"/>')
+                lines.append(f"      <geometry>{_geometry(kind, size)}</geometry>")
+                lines.append("    </collision>")
         if link.endswith("_foot"):
             # collision box whose four bottom corners are the contact points
             sx = FOOT_CONTACT_X[1] - FOOT_CONTACT_X[0]

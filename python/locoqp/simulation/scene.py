@@ -71,9 +71,11 @@ def _mj_body_of_joint(spec_or_model_names, robot, joint_name):
 
 
 def _urdf_for_mujoco(xml: str, strip_meshes: bool) -> str:
-    if strip_meshes:
-        # drop every <visual>/<collision> whose geometry is a mesh
-        xml = re.sub(r"<(visual|collision)\b[^>]*>(?:(?!</\1>).)*?<mesh\b(?:(?!</\1>).)*?</\1>", "", xml, flags=re.S)
+    if strip_meshes == "visual" or strip_meshes is True:
+        # drop every <visual> whose geometry is a mesh (collision meshes stay: a fall lands on them)
+        xml = re.sub(r"<visual\b[^>]*>(?:(?!</visual>).)*?<mesh\b(?:(?!</visual>).)*?</visual>", "", xml, flags=re.S)
+    if strip_meshes is True:
+        xml = re.sub(r"<collision\b[^>]*>(?:(?!</collision>).)*?<mesh\b(?:(?!</collision>).)*?</collision>", "", xml, flags=re.S)
     tag = '<mujoco><compiler strippath="false" discardvisual="false" balanceinertia="false" fusestatic="true"/></mujoco>'
     out, n = re.subn(r"(<robot\b[^>]*>)", lambda m: m.group(1) + tag, xml, count=1)
     if n != 1:
@@ -90,7 +92,7 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
     terrain = terrain or Terrain.flat()
     contact = contact or ContactOptions()
     try:
-        spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(robot.urdf_xml, strip_meshes=not visual_meshes))
+        spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(robot.urdf_xml, strip_meshes=False if visual_meshes else "visual"))
     except Exception as e:
         if not visual_meshes:
             raise

@@ -17,6 +17,10 @@
       <geometry><box size="0.22 0.3 0.16"/></geometry>
       <material name="grey"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><box size="0.22 0.3 0.16"/></geometry>
+    </collision>
   </link>
   <link name="ltorso">
     <inertial>
@@ -29,6 +33,10 @@
       <geometry><sphere radius="0.06"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.08" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
   </link>
   <link name="mtorso">
     <inertial>
@@ -41,6 +49,10 @@
       <geometry><sphere radius="0.06"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.03" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
   </link>
   <link name="utorso">
     <inertial>
@@ -53,6 +65,10 @@
       <geometry><box size="0.34 0.42 0.46"/></geometry>
       <material name="orange"/>
     </visual>
+    <collision>
+      <origin xyz="-0.04 0.0 0.3" rpy="0.0 0.0 0.0"/>
+      <geometry><box size="0.34 0.42 0.46"/></geometry>
+    </collision>
   </link>
   <link name="l_clav">
     <inertial>
@@ -65,6 +81,10 @@
       <geometry><cylinder radius="0.055" length="0.16"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.07 0.1" rpy="0.9424777960769379 0.0 0.0"/>
+      <geometry><cylinder radius="0.055" length="0.16"/></geometry>
+    </collision>
   </link>
   <link name="l_scap">
     <inertial>
@@ -77,6 +97,10 @@
       <geometry><cylinder radius="0.055" length="0.187"/></geometry>
       <material name="orange"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0935 0.0" rpy="1.5707963267948966 0.0 0.0"/>
+      <geometry><cylinder radius="0.055" length="0.187"/></geometry>
+    </collision>
   </link>
   <link name="l_uarm">
     <inertial>
@@ -89,6 +113,10 @@
       <geometry><cylinder radius="0.05" length="0.119"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.06 0.0" rpy="1.5707963267948966 0.0 0.0"/>
+      <geometry><cylinder radius="0.05" length="0.119"/></geometry>
+    </collision>
   </link>
   <link name="l_larm">
     <inertial>
@@ -101,6 +129,10 @@
       <geometry><cylinder radius="0.048" length="0.187"/></geometry>
       <material name="orange"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0935 0.0" rpy="1.5707963267948966 0.0 0.0"/>
+      <geometry><cylinder radius="0.048" length="0.187"/></geometry>
+    </collision>
   </link>
   <link name="l_farm">
     <inertial>
@@ -113,6 +145,10 @@
       <geometry><cylinder radius="0.045" length="0.119"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.06 0.0" rpy="1.5707963267948966 0.0 0.0"/>
+      <geometry><cylinder radius="0.045" length="0.119"/></geometry>
+    </collision>
   </link>
   <link name="l_hand">
     <inertial>
@@ -125,6 +161,10 @@
       <geometry><box size="0.09 0.2 0.05"/></geometry>
       <material name="grey"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.14 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><box size="0.09 0.2 0.05"/></geometry>
+    </collision>
   </link>
   <link name="head">
     <!-- inertia: principal moments raised to satisfy I1 + I2 >= I3 (see tools/write_atlas_urdf.py) -->
@@ -138,6 +178,10 @@
       <geometry><box size="0.16 0.16 0.16"/></geometry>
       <material name="grey"/>
     </visual>
+    <collision>
+      <origin xyz="-0.06 0.0 0.03" rpy="0.0 0.0 0.0"/>
+      <geometry><box size="0.16 0.16 0.16"/></geometry>
+    </collision>
   </link>
   <link name="r_clav">
     <inertial>
@@ -150,6 +194,10 @@
       <geometry><cylinder radius="0.055" length="0.16"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 -0.07 0.1" rpy="-0.9424777960769379 0.0 0.0"/>
+      <geometry><cylinder radius="0.055" length="0.16"/></geometry>
+    </collision>
   </link>
   <link name="r_scap">
     <inertial>
@@ -162,6 +210,10 @@
       <geometry><cylinder radius="0.055" length="0.187"/></geometry>
       <material name="orange"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 -0.0935 0.0" rpy="1.5707963267948966 0.0 0.0"/>
+      <geometry><cylinder radius="0.055" length="0.187"/></geometry>
+    </collision>
   </link>
   <link name="r_uarm">
     <inertial>
@@ -174,6 +226,10 @@
       <geometry><cylinder radius="0.05" length="0.119"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 -0.06 0.0" rpy="1.5707963267948966 0.0 0.0"/>
+      <geometry><cylinder radius="0.05" length="0.119"/></geometry>
+    </collision>
   </link>
   <link name="r_larm">
     <inertial>
@@ -186,6 +242,10 @@
       <geometry><cylinder radius="0.048" length="0.187"/></geometry>
       <material name="orange"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 -0.0935 0.0" rpy="1.5707963267948966 0.0 0.0"/>
+      <geometry><cylinder radius="0.048" length="0.187"/></geometry>
+    </collision>
   </link>
   <link name="r_farm">
     <inertial>
@@ -198,6 +258,10 @@
       <geometry><cylinder radius="0.045" length="0.119"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 -0.06 0.0" rpy="1.5707963267948966 0.0 0.0"/>
+      <geometry><cylinder radius="0.045" length="0.119"/></geometry>
+    </collision>
   </link>
   <link name="r_hand">
     <inertial>
@@ -210,6 +274,10 @@
       <geometry><box size="0.09 0.2 0.05"/></geometry>
       <material name="grey"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 -0.14 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><box size="0.09 0.2 0.05"/></geometry>
+    </collision>
   </link>
   <link name="l_uglut">
     <inertial>
@@ -222,6 +290,10 @@
       <geometry><sphere radius="0.05"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
   </link>
   <link name="l_lglut">
     <inertial>
@@ -234,6 +306,10 @@
       <geometry><sphere radius="0.055"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.02 0.0 -0.03" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.055"/></geometry>
+    </collision>
   </link>
   <link name="l_uleg">
     <inertial>
@@ -246,6 +322,10 @@
       <geometry><cylinder radius="0.075" length="0.374"/></geometry>
       <material name="orange"/>
     </visual>
+    <collision>
+      <origin xyz="-0.025 0.0 -0.187" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.075" length="0.374"/></geometry>
+    </collision>
   </link>
   <link name="l_lleg">
     <inertial>
@@ -258,6 +338,10 @@
       <geometry><cylinder radius="0.06" length="0.422"/></geometry>
       <material name="grey"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 -0.211" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.06" length="0.422"/></geometry>
+    </collision>
   </link>
   <link name="l_talus">
     <inertial>
@@ -270,6 +354,10 @@
       <geometry><sphere radius="0.035"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.035"/></geometry>
+    </collision>
   </link>
   <link name="l_foot">
     <inertial>
@@ -298,6 +386,10 @@
       <geometry><sphere radius="0.05"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
   </link>
   <link name="r_lglut">
     <inertial>
@@ -310,6 +402,10 @@
       <geometry><sphere radius="0.055"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.02 0.0 -0.03" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.055"/></geometry>
+    </collision>
   </link>
   <link name="r_uleg">
     <inertial>
@@ -322,6 +418,10 @@
       <geometry><cylinder radius="0.075" length="0.374"/></geometry>
       <material name="orange"/>
     </visual>
+    <collision>
+      <origin xyz="-0.025 0.0 -0.187" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.075" length="0.374"/></geometry>
+    </collision>
   </link>
   <link name="r_lleg">
     <inertial>
@@ -334,6 +434,10 @@
       <geometry><cylinder radius="0.06" length="0.422"/></geometry>
       <material name="grey"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 -0.211" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.06" length="0.422"/></geometry>
+    </collision>
   </link>
   <link name="r_talus">
     <inertial>
@@ -346,6 +450,10 @@
       <geometry><sphere radius="0.035"/></geometry>
       <material name="dark"/>
     </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.035"/></geometry>
+    </collision>
   </link>
   <link name="r_foot">
     <inertial>
