@@ -40,7 +40,7 @@ void ZmpPlan::fillCommon(double t_s, ZmpPlanSample& out) const {
 
 void ZmpPlan::sample(double t_s, ZmpPlanSample& out) const {
   if (!std::isfinite(t_s) || t_s < t_start_)
-    throw std::out_of_range("ZmpPlan::sample: t = " + std::to_string(t_s) + " s is outside the plan (starts at " +
+    throw std::invalid_argument("t: ZmpPlan::sample at t = " + std::to_string(t_s) + " s is outside the plan (starts at " +
                             std::to_string(t_start_) + " s)");
   fillCommon(t_s, out);
   if (t_s >= t_final_) {

@@ -30,7 +30,7 @@ class ZmpPlan {
  public:
   enum class Kind { kClosedForm, kNumeric, kBalance };
 
-  /// Fills `out` with the plan at time t_s (s). Allocation-free. Throws std::out_of_range when t_s is
+  /// Fills `out` with the plan at time t_s (s). Allocation-free. Throws std::invalid_argument when t_s is
   /// not finite or before startTime() (the plan is undefined there; nothing is clamped).
   void sample(double t_s, ZmpPlanSample& out) const;
 
