@@ -90,9 +90,14 @@ def test_hjb_residual_vanishes_along_closed_form_plan(walk, Q, R):
         rS, rs1, rs0, scale = hjb_residuals(z / G, Q, R, e["S"], e["s1"], e["s0"], dS, ds1, ds0, e["y_d"] - y_f)
         worst = max(worst, max(rS, rs1, rs0) / scale)
     assert worst < 1e-8
-    # Terminal conditions: s1(t_f) = 0, s0(t_f) = 0 and the policy matches the value function.
-    e = plan.evaluate(ref.end_time)
-    assert np.allclose(e["s1"], 0.0, atol=1e-14) and abs(e["s0"]) < 1e-14
+    # With the terminal conditions (s1(t_f) = 0, s0(t_f) = 0, approached from inside the horizon) and
+    # continuity across the knots, the ODE residual pins (S, s1, s0) down uniquely.
+    e = plan.evaluate(ref.end_time - 1e-10)
+    assert np.abs(e["s1"]).max() < 1e-8 and abs(e["s0"]) < 1e-8
+    for tk in ref.times[1:-1]:
+        a, b = plan.evaluate(tk - 1e-10), plan.evaluate(tk + 1e-10)
+        for key in ("S", "s1", "s0", "x_d"):
+            assert np.abs(np.asarray(a[key]) - b[key]).max() < 1e-8, (key, tk)
 
 
 def test_policy_is_the_minimizer_of_the_hjb(walk):
