@@ -272,3 +272,22 @@ def test_torques_saturate_at_the_asymmetric_limits():
     assert plant.last_saturated[i] and plant.last_saturated.sum() == 1
     jid = mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_JOINT, "l_leg_kny")
     assert plant.data.qfrc_actuator[plant.model.jnt_dofadr[jid]] == pytest.approx(-300.0)
+
+
+@pytest.mark.parametrize("integrator", ["implicitfast", "rk4"])
+def test_control_period_is_a_whole_number_of_sim_steps(integrator):
+    robot = Robot.load("atlas")
+    plant = Plant(robot, dt_sim=0.0005, control_dt=0.002, integrator=integrator, visual_meshes=False)
+    assert plant.n_substeps == 4
+    stand_pd(plant, robot, 0.1)
+    assert plant.time == pytest.approx(0.1)
+    q, _ = plant.true_state()
+    assert abs(q[2] - robot.q_nominal[2]) < 0.02
+    with pytest.raises(ValueError, match=r"control_dt .* must be a positive multiple of dt_sim"):
+        Plant(robot, dt_sim=0.001, control_dt=0.0015, visual_meshes=False)
+
+
+def test_unknown_disturbance_body_is_named():
+    robot = Robot.load("atlas")
+    with pytest.raises(ValueError, match=r"'l_wing' is not a link or frame of robot 'atlas'"):
+        Plant(robot, visual_meshes=False, disturbances=[Push((1.0, 0.0, 0.0), "l_wing", 0.0, 0.1)])

@@ -198,6 +198,8 @@ class Plant:
         """(q, v) as the controller sees it: ground truth, or with the configured noise and bias.
 
         The noise is drawn once per simulation step: calling state() twice in a step returns the same values."""
+        if self.estimator.ground_truth:
+            return self.true_state()
         key = self.data.time
         if self._meas_cache is not None and self._meas_cache[0] == key:
             q, v = self._meas_cache[1]
