@@ -4,6 +4,7 @@
 #   locoqp_planning (Eigen)                   -> locoqp._planning
 #   locoqp_control  (Pinocchio, solver, planning) -> locoqp._control
 # Pinocchio headers are included by locoqp_control's sources only: they compile slowly.
+# A stage is built once it has sources and its module file (so that stages can be developed one by one).
 cmake_minimum_required(VERSION 3.18)
 project(locoqp LANGUAGES CXX)
 
@@ -51,7 +52,7 @@ endfunction()
 
 # ---- solver ---------------------------------------------------------------------------------------
 file(GLOB LOCOQP_SOLVER_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/solver/*.cpp")
-if(LOCOQP_SOLVER_SOURCES)
+if(LOCOQP_SOLVER_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/solver_module.cpp")
   # ProxQP's dense solver is header-only: its headers come from the proxsuite wheel. Its CMake package
   # would also demand cereal (serialization), which the fallback does not use.
   if(NOT EXISTS "${LOCOQP_CMEEL_PREFIX}/include/proxsuite/proxqp/dense/dense.hpp")
@@ -68,7 +69,7 @@ endif()
 
 # ---- planning -------------------------------------------------------------------------------------
 file(GLOB LOCOQP_PLANNING_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/planning/*.cpp")
-if(LOCOQP_PLANNING_SOURCES)
+if(LOCOQP_PLANNING_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/planning_module.cpp")
   add_library(locoqp_planning STATIC ${LOCOQP_PLANNING_SOURCES})
   target_include_directories(locoqp_planning PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/cpp/include")
   target_link_libraries(locoqp_planning PUBLIC Eigen3::Eigen)
@@ -79,7 +80,7 @@ endif()
 
 # ---- control --------------------------------------------------------------------------------------
 file(GLOB LOCOQP_CONTROL_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/src/control/*.cpp")
-if(LOCOQP_CONTROL_SOURCES)
+if(LOCOQP_CONTROL_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/control_module.cpp")
   find_package(pinocchio REQUIRED)
   add_library(locoqp_control STATIC ${LOCOQP_CONTROL_SOURCES})
   target_include_directories(locoqp_control PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/cpp/include")
