@@ -58,13 +58,15 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any
 
+from locoqp.errors import LocoqpInputError
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
 
-class RobotConfigError(ValueError):
+class RobotConfigError(LocoqpInputError):
     """A robot config file or its URDF is invalid. The message names the file, the field and what was expected."""
 
 
