@@ -104,7 +104,8 @@ class PostureIk:
     def __init__(self, model, foot_frames: dict, q_nominal, sole_offsets: dict | None = None,
                  joint_weights: dict | None = None, base_orientation_weight: float = 10.0, damping: float = 1e-4,
                  tolerance: float = 1e-6, max_iterations: int = 30, trust_region: float = 0.4,
-                 max_target_step_m: float = 0.05, max_target_step_rad: float = 0.2, qp_solver=None):
+                 max_target_step_m: float = 0.05, max_target_step_rad: float = 0.2, posture_decay: float = 0.5,
+                 qp_solver=None):
         if model.joints[1].shortname() != "JointModelFreeFlyer":
             raise ValueError(f"PostureIk: model must have a free-flyer root joint, got {model.joints[1].shortname()}")
         q_nominal = np.asarray(q_nominal, dtype=float).reshape(-1)
@@ -156,6 +157,9 @@ class PostureIk:
         self.trust_region = float(trust_region)
         self.max_target_step_m = float(max_target_step_m)
         self.max_target_step_rad = float(max_target_step_rad)
+        if not 0.0 <= posture_decay <= 1.0:
+            raise ValueError(f"PostureIk: posture_decay must be in [0, 1], got {posture_decay}")
+        self.posture_decay = float(posture_decay)
         self._jq = np.arange(7, self.model.nq)  # joint q indices (1-DOF joints after the free flyer)
         self._jv = np.arange(6, nv)
         if qp_solver is None:
@@ -253,7 +257,10 @@ class PostureIk:
                 b[12:15] *= self.max_target_step_m / nc
             q_ref[:3] = q[:3]
             e = pin.difference(self.model, q, q_ref)
-            g = -self.weights * e
+            # posture pull, halved every iteration: the first step goes to the linearized optimum, later
+            # ones mostly correct the tasks (Gauss-Newton steps without the constraints' curvature can
+            # otherwise wander along the null space instead of converging)
+            g = -(self.posture_decay ** it) * self.weights * e
             lb = np.full(self.nv, -tr)
             ub = np.full(self.nv, tr)
             lb[self._jv] = np.maximum(lb[self._jv], self.lower[self._jv] - q[self._jq])

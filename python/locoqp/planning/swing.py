@@ -31,10 +31,35 @@ import numpy as np
 
 from .footsteps import FootPose, HeightFn
 
-_S = np.polynomial.Polynomial([0, 0, 0, 10, -15, 6])
-_B = np.polynomial.Polynomial([0, 0, 0, 1]) * np.polynomial.Polynomial([1, -1]) ** 3 * 64.0
-_S1, _S2 = _S.deriv(1), _S.deriv(2)
-_B1, _B2 = _B.deriv(1), _B.deriv(2)
+def _S(x):
+    """Minimum-jerk s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 (scalars or arrays)."""
+    return x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+
+
+def _S1(x):
+    return 30.0 * x * x * (1.0 - x) * (1.0 - x)
+
+
+def _S2(x):
+    return 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x)
+
+
+def _B(x):
+    """Bump b(tau) = 64 tau^3 (1 - tau)^3."""
+    y = x * (1.0 - x)
+    return 64.0 * y * y * y
+
+
+def _B1(x):
+    y = x * (1.0 - x)
+    return 192.0 * y * y * (1.0 - 2.0 * x)
+
+
+def _B2(x):
+    y = x * (1.0 - x)
+    return 384.0 * y * (1.0 - 2.0 * x) ** 2 - 384.0 * y * y
+
+
 _MAX_APEX_M = 1.0
 
 

@@ -1,0 +1,305 @@
+"""A walking plan: footsteps + ZMP plan + swing trajectories + desired posture, sampled per control tick.
+
+:meth:`WalkingPlan.build` does all the work ahead of time:
+
+1. ZMP reference from the footstep plan (``zmp_reference_from_footstep_plan``: at the stance foot in
+   single support, linear between feet in double support) and the ZMP LQR plan
+   (``ZmpPlanner(com_height).plan``) -> nominal COM x-y, its derivatives and the LQR terms.
+2. A :class:`~locoqp.planning.swing.SwingTrajectory` per step (clears the terrain between footholds).
+3. The desired posture on a time grid (``dt_s``, default 100 Hz): the IK (:class:`PostureIk`) for the
+   planned sole poses (stance feet fixed, swing foot on its trajectory) and the COM (x-y from the ZMP
+   plan, z below), warm-started from the previous sample; then v_des and a_des by the linear relations
+   J v = x_dot, J a = x_ddot - J_dot v, projected from central differences of the table (smooth and
+   exactly consistent with the task velocities at the grid points).
+
+Per tick, :meth:`WalkingPlan.sample` only interpolates: q_des by a cubic Hermite spline on the grid
+(in the tangent space of the grid point, with precomputed differences), v_des and a_des linearly, plus
+the planned contacts, the swing foot's target (evaluated exactly) and the ZMP plan's samples.
+
+3-D walking (stairs, height changes). Following the paper's remark that the plans can be shifted in 3-D
+by a change of coordinates, the 2-D ZMP plan is computed at a constant COM height h above the *support
+plane*, whose height z_s(t) follows the support: the stance foot's height in single support, linear
+between the feet in double support (in step with the ZMP reference moving between them). The ZMP
+reference in 3-D is (y_d(t), z_s(t)). The COM height reference is z_c(t) = h + z_0 + sum_k dz_k s_k(t): one
+C2 minimum-jerk transition per change dz_k of the stance height. Going up, it runs from the touch-down on
+the higher foot to the end of the next single support (the COM rises once the upper foot carries
+weight); going down, from the start of the single support on the higher foot to the end of the
+following double support (the COM lowers so that the swing leg can reach down). What this neglects:
+the vertical COM acceleration in the ZMP equation (y = c - z/(z_ddot + g) c_ddot is evaluated with
+z_ddot = 0); with 0.1 m risers and ~1 s transitions |z_ddot| <= 0.6 m/s^2, a 6 % change of the ZMP's
+lever arm, which the whole-body QP absorbs (``ZmpPlanner.plan_with_height`` could take it into account).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .footsteps import FootPose, FootstepPlan, FootstepPlanner, HeightFn, Side, StepLimits, wrap_angle
+from .posture_ik import IkTargets, PostureIk, PostureIkError
+from .swing import SwingSample, SwingTrajectory, _S, _S1, _S2
+
+SIDES = (Side.LEFT, Side.RIGHT)
+
+
+@dataclass
+class WalkingSample:
+    """What the walking controller needs at one tick (world frame W, SI units, Pinocchio conventions)."""
+
+    t_s: float  # the time asked for
+    zmp_plan_time_s: float  # the time at which to sample / hand the ZMP plan (same clock; clamped at start)
+    contacts: tuple  # planned contact sides (Side), left first
+    swing_side: Side | None
+    swing: SwingSample | None  # the swing sole target (None in double support)
+    stance: dict  # Side -> FootPose of each planned contact
+    com: np.ndarray  # (3,) m
+    comd: np.ndarray  # (3,) m/s
+    comdd: np.ndarray  # (3,) m/s^2
+    zmp: np.ndarray  # (3,) ZMP reference: x-y of the plan, z = support plane height
+    support_height_m: float
+    q_des: np.ndarray  # (nq,)
+    v_des: np.ndarray  # (nv,)
+    a_des: np.ndarray  # (nv,)
+
+
+class WalkingPlan:
+    """Time-indexed plan (see the module doc). Build with :meth:`build` or :meth:`from_goal`."""
+
+    def __init__(self, footsteps: FootstepPlan, zmp_reference, zmp_plan, swings: dict, ik: PostureIk, grid_t,
+                 q, v, a, support_knots, com_knots, com_height_m: float, build_time_s: float, ik_times_s):
+        self.footsteps = footsteps
+        self.zmp_reference = zmp_reference
+        self.zmp_plan = zmp_plan
+        self.swings = swings  # step index -> SwingTrajectory
+        self.ik = ik
+        self.model = ik.model
+        self.grid_t = grid_t
+        self.q_table, self.v_table, self.a_table = q, v, a
+        self.dt_s = float(grid_t[1] - grid_t[0]) if len(grid_t) > 1 else 1.0
+        self._dq = np.array([pin.difference(self.model, q[i], q[i + 1]) for i in range(len(q) - 1)])
+        self._support_t, self._support_z = support_knots
+        self._com_z0, self._com_blends = com_knots
+        self.com_height_m = float(com_height_m)
+        self.build_time_s = float(build_time_s)
+        self.ik_times_s = np.asarray(ik_times_s)
+        self.t_start_s = float(grid_t[0])
+        self.t_end_s = float(grid_t[-1])
+
+    # ------------------------------------------------------------------ building
+    @classmethod
+    def from_goal(cls, robot, goal, height_fn: HeightFn | None = None, limits: StepLimits | None = None,
+                  left: FootPose | None = None, right: FootPose | None = None, t_start_s: float = 0.0, **kwargs) -> "WalkingPlan":
+        """Plans footsteps to ``goal = (x, y, yaw)`` from the robot's nominal stance (or the given feet) and
+        builds the plan. kwargs go to :meth:`build`."""
+        limits = limits if limits is not None else StepLimits.from_robot(robot)
+        ik = kwargs.pop("ik", None) or PostureIk.from_robot(robot)
+        if left is None or right is None:
+            X = ik.sole_poses(robot.q_nominal)
+            left = left or FootPose(Side.LEFT, X["left"].translation, float(pin.rpy.matrixToRpy(X["left"].rotation)[2]))
+            right = right or FootPose(Side.RIGHT, X["right"].translation, float(pin.rpy.matrixToRpy(X["right"].rotation)[2]))
+        fp = FootstepPlanner(limits, height_fn).plan_to_goal(left, right, goal, t_start_s=t_start_s)
+        return cls.build(fp, ik, com_height_m=robot.com_height_m, height_fn=height_fn, q_init=robot.q_nominal, **kwargs)
+
+    @classmethod
+    def build(cls, footsteps: FootstepPlan, ik: PostureIk, com_height_m: float, height_fn: HeightFn | None = None,
+              zmp_planner=None, x0=None, q_init=None, dt_s: float = 0.01) -> "WalkingPlan":
+        """Builds the plan (see the module doc).
+
+        Args:
+            footsteps: the timed footstep plan.
+            ik: the posture IK of the robot.
+            com_height_m: COM height h above the support plane (m), e.g. ``robot.com_height_m``.
+            height_fn: terrain for the swing clearance (None: flat).
+            zmp_planner: a ``ZmpPlanner`` (default ``ZmpPlanner(com_height=com_height_m)``).
+            x0: initial COM state [c_x, c_y, c_dot_x, c_dot_y] (default at rest over the first ZMP knot).
+            q_init: start of the first IK (default the nominal posture).
+            dt_s: grid step of the posture table (s).
+        Raises PostureIkError (with the plan time) when a posture cannot be reached.
+        """
+        from locoqp.planning import ZmpPlanner, zmp_reference_from_footstep_plan
+
+        t_build = time.perf_counter()
+        if not (math.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"WalkingPlan.build: dt_s must be finite and > 0, got {dt_s}")
+        if not (math.isfinite(com_height_m) and com_height_m > 0):
+            raise ValueError(f"WalkingPlan.build: com_height_m must be finite and > 0, got {com_height_m}")
+        L = footsteps.limits
+        ref = zmp_reference_from_footstep_plan(footsteps)
+        planner = zmp_planner if zmp_planner is not None else ZmpPlanner(com_height=com_height_m)
+        zplan = planner.plan(ref.times, ref.knots, x0)
+        swings = {
+            s.index: SwingTrajectory(s.start, s.pose(), s.t_liftoff_s, s.t_touchdown_s, height_fn, L.foot_polygon,
+                                     L.swing_height_m, L.swing_clearance_m)
+            for s in footsteps.steps
+        }
+        support_knots, com_knots = _support_heights(footsteps, ref)
+
+        t0, t1 = footsteps.t_start_s, footsteps.t_end_s
+        n = int(math.floor((t1 - t0) / dt_s + 1e-9)) + 1
+        grid = t0 + dt_s * np.arange(n)
+        if grid[-1] < t1 - 1e-9:
+            grid = np.append(grid, grid[-1] + dt_s)
+        N = len(grid)
+        nv = ik.nv
+        q = np.empty((N, ik.model.nq))
+        xdot = np.empty((N, 15))
+        xddot = np.empty((N, 15))
+        ik_times = np.empty(N)
+        com = zplan.com(grid)
+        comd = zplan.comd(grid)
+        comdd = zplan.comdd(grid)
+        zc, zcd, zcdd = _blend(com_knots[0], com_knots[1], grid)
+        zc = zc + com_height_m
+        qk = q_init if q_init is not None else None
+        for i, t in enumerate(grid):
+            feet, vel, acc, yaws = {}, np.zeros(12), np.zeros(12), []
+            step = footsteps.step_in_flight(t)
+            for j, side in enumerate(SIDES):
+                if step is not None and step.side is side:
+                    sw = swings[step.index].sample(t)
+                    feet[side.value] = (sw.position, sw.rotation)
+                    vel[6 * j: 6 * j + 6] = np.concatenate([sw.velocity, sw.angular_velocity])
+                    acc[6 * j: 6 * j + 6] = np.concatenate([sw.acceleration, sw.angular_acceleration])
+                    tau = min(1.0, max(0.0, (t - step.t_liftoff_s) / step.swing_duration_s))
+                    yaws.append(step.start.yaw + _S(tau) * wrap_angle(step.yaw - step.start.yaw))
+                else:
+                    p = footsteps.foot_pose_at(side, t)
+                    feet[side.value] = (p.position, p.rotation)
+                    yaws.append(p.yaw)
+            base_yaw = yaws[1] + 0.5 * wrap_angle(yaws[0] - yaws[1])
+            target = IkTargets(feet, np.array([com[i, 0], com[i, 1], zc[i]]), base_yaw)
+            try:
+                r = ik.solve(target, qk)
+            except PostureIkError as e:
+                raise PostureIkError(f"WalkingPlan.build: posture at plan time t = {t:.3f} s: {e}") from None
+            q[i] = qk = r.q
+            ik_times[i] = r.total_time_s
+            xdot[i] = np.concatenate([vel, [comd[i, 0], comd[i, 1], zcd[i]]])
+            xddot[i] = np.concatenate([acc, [comdd[i, 0], comdd[i, 1], zcdd[i]]])
+        # v, a: projections of central differences onto J v = x_dot, J a = x_ddot - J_dot v
+        v = np.zeros((N, nv))
+        a = np.zeros((N, nv))
+        for i in range(N):
+            lo, hi = max(0, i - 1), min(N - 1, i + 1)
+            vref = pin.difference(ik.model, q[lo], q[hi]) / (grid[hi] - grid[lo]) if hi > lo else np.zeros(nv)
+            v[i] = ik.velocity(q[i], xdot[i], vref)
+        for i in range(N):
+            lo, hi = max(0, i - 1), min(N - 1, i + 1)
+            aref = (v[hi] - v[lo]) / (grid[hi] - grid[lo]) if hi > lo else np.zeros(nv)
+            a[i] = ik.acceleration(q[i], v[i], xddot[i], aref)
+        return cls(footsteps, ref, zplan, swings, ik, grid, q, v, a, support_knots, com_knots, com_height_m,
+                   time.perf_counter() - t_build, ik_times)
+
+    # ------------------------------------------------------------------ per tick
+    def support_height(self, t: float) -> float:
+        """Height z_s(t) of the support plane (m): the ZMP reference's z."""
+        return float(np.interp(t, self._support_t, self._support_z))
+
+    def com_height_reference(self, t: float) -> tuple:
+        """(z, z_dot, z_ddot) of the COM reference at t (m, m/s, m/s^2)."""
+        z, zd, zdd = self._com_z0 + self.com_height_m, 0.0, 0.0
+        for a, b, dz in self._com_blends:
+            if t <= a:
+                continue
+            if t >= b:
+                z += dz
+                continue
+            T = b - a
+            tau = (t - a) / T
+            z += dz * _S(tau)
+            zd += dz * _S1(tau) / T
+            zdd += dz * _S2(tau) / T ** 2
+        return z, zd, zdd
+
+    def posture(self, t: float) -> tuple:
+        """(q_des, v_des, a_des) at t, interpolated on the grid (held outside it)."""
+        N = len(self.grid_t)
+        x = (t - self.t_start_s) / self.dt_s
+        if x <= 0.0 or N == 1:
+            return self.q_table[0].copy(), self.v_table[0].copy(), self.a_table[0].copy()
+        i = int(x)
+        if i >= N - 1:
+            return self.q_table[-1].copy(), self.v_table[-1].copy(), self.a_table[-1].copy()
+        s = x - i
+        h = self.dt_s
+        h10, h01, h11 = s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
+        dx = (h * h10) * self.v_table[i] + h01 * self._dq[i] + (h * h11) * self.v_table[i + 1]
+        qd = pin.integrate(self.model, self.q_table[i], dx)
+        vd = (1 - s) * self.v_table[i] + s * self.v_table[i + 1]
+        ad = (1 - s) * self.a_table[i] + s * self.a_table[i + 1]
+        return qd, vd, ad
+
+    def sample(self, t: float) -> WalkingSample:
+        """Everything the walking controller needs at time t (s)."""
+        fp = self.footsteps
+        step = fp.step_in_flight(t)
+        contacts = tuple(s for s in SIDES if step is None or step.side is not s)
+        stance = {s: fp.foot_pose_at(s, t) for s in contacts}
+        swing = self.swings[step.index].sample(t) if step is not None else None
+        tz = max(t, self.zmp_plan.start_time)
+        zs_ = self.zmp_plan.cpp.sample(tz)
+        x_d, u_d, y = zs_.x_d, zs_.u_d, zs_.y_d
+        z, zd, zdd = self.com_height_reference(t)
+        zs = self.support_height(t)
+        qd, vd, ad = self.posture(t)
+        return WalkingSample(
+            t_s=t, zmp_plan_time_s=tz, contacts=contacts, swing_side=step.side if step is not None else None,
+            swing=swing, stance=stance, com=np.array([x_d[0], x_d[1], z]), comd=np.array([x_d[2], x_d[3], zd]),
+            comdd=np.array([u_d[0], u_d[1], zdd]), zmp=np.array([y[0], y[1], zs]), support_height_m=zs,
+            q_des=qd, v_des=vd, a_des=ad,
+        )
+
+
+# ---------------------------------------------------------------------------------------------------
+def _support_heights(fp: FootstepPlan, ref):
+    """Support-plane height at the ZMP knots, and the COM-blend knots (times, heights above z = 0)."""
+    phases = fp.phases()
+    zs = []
+    for t in ref.times:
+        z = None
+        for ph in phases:
+            if ph.swing is not None and ph.t_begin_s - 1e-9 <= t <= ph.t_end_s + 1e-9:
+                z = float(ph.stance[0].position[2])
+                break
+        if z is None:  # first or last knot: between the feet of that double support
+            ph = phases[0] if t <= phases[0].t_end_s else phases[-1]
+            z = float(np.mean([p.position[2] for p in ph.stance]))
+        zs.append(z)
+    # COM height blends: one minimum-jerk transition per change of support height, superposed
+    seq = [(None, float(np.mean([p.position[2] for p in phases[0].stance])))]  # (single-support phase, height)
+    for ph in phases:
+        if ph.swing is not None:
+            seq.append((ph, float(ph.stance[0].position[2])))
+    seq.append((None, float(np.mean([p.position[2] for p in phases[-1].stance]))))
+    t_begin, t_end = phases[0].t_begin_s, phases[-1].t_end_s
+    blends = []  # (t_from, t_to, dz)
+    for k in range(len(seq) - 1):
+        (pa, za), (pb, zb) = seq[k], seq[k + 1]
+        dz = zb - za
+        if abs(dz) < 1e-12:
+            continue
+        ds_begin = pa.t_end_s if pa is not None else t_begin
+        ds_end = pb.t_begin_s if pb is not None else t_end
+        if dz > 0:  # up: once the higher foot is down, until the end of the next single support
+            w = (ds_begin, pb.t_end_s if pb is not None else t_end)
+        else:  # down: during the single support on the higher foot (the swing leg reaches down)
+            w = (pa.t_begin_s if pa is not None else t_begin, ds_end)
+        blends.append((w[0], w[1], dz))
+    return (np.asarray(ref.times, dtype=float), np.array(zs)), (seq[0][1], blends)
+
+
+def _blend(z0, blends, t):
+    """z0 + sum of minimum-jerk transitions dz over [t_from, t_to] (C2): z, z_dot, z_ddot at times t."""
+    t = np.asarray(t, dtype=float)
+    z, zd, zdd = np.full(t.shape, z0), np.zeros(t.shape), np.zeros(t.shape)
+    for a, b, dz in blends:
+        T = b - a
+        tau = np.clip((t - a) / T, 0.0, 1.0)
+        z += dz * _S(tau)
+        zd += dz * _S1(tau) / T
+        zdd += dz * _S2(tau) / T ** 2
+    return z, zd, zdd

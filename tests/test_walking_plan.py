@@ -1,0 +1,155 @@
+"""Walking plan: ZMP in the stance polygon, posture table consistent with feet/COM targets, stairs in 3-D."""
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from locoqp.planning.footsteps import Side
+from locoqp.planning.posture_ik import PostureIk
+from locoqp.planning.walking_plan import WalkingPlan
+from locoqp.robots import Robot
+
+from test_posture_ik import qp_solver, sole_pose_oracle
+
+
+def stairs(x, y):
+    """Two 0.1 m steps, 0.3 m treads, first edge at x = 0.4."""
+    return 0.1 * np.clip(np.floor((np.asarray(x, dtype=float) - 0.4) / 0.3) + 1, 0, 2)
+
+
+@pytest.fixture(scope="module")
+def talos():
+    robot = Robot.load("talos")
+    return robot, PostureIk.from_robot(robot, qp_solver=qp_solver())
+
+
+@pytest.fixture(scope="module")
+def flat_plan(talos):
+    robot, ik = talos
+    return robot, WalkingPlan.from_goal(robot, (0.9, 0.1, 0.3), ik=ik)
+
+
+@pytest.fixture(scope="module")
+def stairs_plan(talos):
+    robot, ik = talos
+    return robot, WalkingPlan.from_goal(robot, (1.2, 0.0, 0.0), height_fn=stairs, ik=ik)
+
+
+def inside_convex(p, poly, margin=0.0):
+    """p strictly inside the counter-clockwise convex polygon poly (n, 2) by at least margin."""
+    n = len(poly)
+    for i in range(n):
+        a, b = poly[i], poly[(i + 1) % n]
+        e = b - a
+        cross = e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])
+        if cross / np.linalg.norm(e) < margin:
+            return False
+    return True
+
+
+def ccw(pts):
+    c = pts.mean(axis=0)
+    return pts[np.argsort(np.arctan2(pts[:, 1] - c[1], pts[:, 0] - c[0]))]
+
+
+@pytest.mark.parametrize("which", ["flat_plan", "stairs_plan"])
+def test_zmp_reference_stays_inside_the_stance_foot_in_single_support(which, request):
+    robot, wp = request.getfixturevalue(which)
+    poly = np.array(wp.footsteps.limits.foot_polygon)
+    n_ss = 0
+    for t in np.arange(wp.t_start_s, wp.t_end_s, 0.01):
+        s = wp.sample(t)
+        if len(s.contacts) != 1:
+            continue
+        n_ss += 1
+        foot = s.stance[s.contacts[0]]
+        corners = ccw(foot.polygon_world(poly)[:, :2])
+        assert inside_convex(s.zmp[:2], corners, margin=0.02), f"ZMP reference outside the stance foot at t = {t}"
+        assert s.zmp[2] == pytest.approx(foot.position[2])  # 3-D: the ZMP plane is the stance foot's
+    assert n_ss > 100
+
+
+@pytest.mark.parametrize("which", ["flat_plan", "stairs_plan"])
+def test_posture_table_reaches_feet_and_com_at_grid_points(which, request):
+    robot, wp = request.getfixturevalue(which)
+    m, d = robot.model, robot.model.createData()
+    for i in range(0, len(wp.grid_t), 7):
+        t = wp.grid_t[i]
+        s = wp.sample(t)
+        q = s.q_des
+        assert np.allclose(q, wp.q_table[i])
+        for side in (Side.LEFT, Side.RIGHT):
+            p, R = sole_pose_oracle(robot, q, side.value)
+            if side in s.contacts:
+                target_p, target_R = s.stance[side].position, s.stance[side].rotation
+            else:
+                target_p, target_R = s.swing.position, s.swing.rotation
+            assert np.max(np.abs(p - target_p)) < 1e-4
+            assert np.linalg.norm(pin.log3(R.T @ target_R)) < 1e-4
+        com = pin.centerOfMass(m, d, q)
+        assert np.max(np.abs(com - s.com)) < 1e-4
+        qj = q[robot.actuated_q_indices]
+        assert np.all(qj >= robot.q_lower) and np.all(qj <= robot.q_upper)
+
+
+def test_v_des_and_a_des_match_differences_of_q_des(flat_plan):
+    robot, wp = flat_plan
+    m = robot.model
+    h = 1e-3
+    ts = np.arange(wp.t_start_s + 0.5, wp.t_end_s - 0.5, 0.137)
+    errs_v, errs_a, scale_v, scale_a = [], [], [], []
+    for t in ts:
+        qm, _, _ = wp.posture(t - h)
+        qp, _, _ = wp.posture(t + h)
+        _, vm, _ = wp.posture(t - h)
+        _, vp, _ = wp.posture(t + h)
+        _, v, a = wp.posture(t)
+        v_fd = pin.difference(m, qm, qp) / (2 * h)
+        errs_v.append(np.max(np.abs(v_fd - v)))
+        errs_a.append(np.max(np.abs((vp - vm) / (2 * h) - a)))
+        scale_v.append(np.max(np.abs(v)))
+        scale_a.append(np.max(np.abs(a)))
+    assert max(errs_v) < 0.02 * max(max(scale_v), 0.1)
+    assert max(errs_a) < 0.1 * max(max(scale_a), 1.0)
+
+
+def test_sample_reports_planned_contacts_and_swing_targets(flat_plan):
+    robot, wp = flat_plan
+    fp = wp.footsteps
+    st = fp.steps[1]
+    mid = 0.5 * (st.t_liftoff_s + st.t_touchdown_s)
+    s = wp.sample(mid)
+    assert s.contacts == (st.side.other,) and s.swing_side is st.side
+    assert np.allclose(s.swing.position, wp.swings[st.index].sample(mid).position)
+    s = wp.sample(st.t_touchdown_s + 0.05)
+    assert set(s.contacts) == {Side.LEFT, Side.RIGHT} and s.swing is None
+    assert np.allclose(s.stance[st.side].position, st.position)
+    # the nominal COM follows the ZMP plan
+    assert np.allclose(s.com[:2], wp.zmp_plan.com(st.t_touchdown_s + 0.05))
+    assert s.zmp_plan_time_s == pytest.approx(st.t_touchdown_s + 0.05)
+
+
+def test_stairs_com_height_follows_the_support_height(stairs_plan):
+    robot, wp = stairs_plan
+    h = wp.com_height_m
+    start = wp.sample(wp.t_start_s)
+    end = wp.sample(wp.t_end_s)
+    z_feet0 = 0.5 * (wp.footsteps.initial_left.position[2] + wp.footsteps.initial_right.position[2])
+    assert start.com[2] == pytest.approx(h + z_feet0, abs=1e-9)
+    assert end.com[2] == pytest.approx(h + 0.2, abs=1e-9)
+    zs = np.array([wp.com_height_reference(t)[0] for t in np.arange(wp.t_start_s, wp.t_end_s, 0.01)])
+    assert np.all(np.diff(zs) >= -2e-4)  # only going up (the nominal feet start 0.1 mm above z = 0)
+    zdd = np.array([wp.com_height_reference(t)[2] for t in np.arange(wp.t_start_s, wp.t_end_s, 0.01)])
+    assert np.max(np.abs(zdd)) < 1.0
+
+
+def test_atlas_walk_plan_builds_and_reaches_targets():
+    robot = Robot.load("atlas")
+    ik = PostureIk.from_robot(robot, qp_solver=qp_solver())
+    wp = WalkingPlan.from_goal(robot, (0.8, 0.0, 0.0), ik=ik)
+    s = wp.sample(0.5 * (wp.footsteps.steps[0].t_liftoff_s + wp.footsteps.steps[0].t_touchdown_s))
+    p, _ = sole_pose_oracle(robot, s.q_des, s.swing_side.value)
+    assert np.max(np.abs(p - s.swing.position)) < 1e-3  # between grid points: interpolation
+    assert np.median(wp.ik_times_s) < 0.05
