@@ -48,6 +48,9 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     max_step_length = 0.4, max_step_width = 0.4, min_step_width = 0.15, nominal_step_width = 0.25
     max_step_yaw = 0.4, max_step_height = 0.15, swing_height = 0.05
     single_support_s = 0.8, double_support_s = 0.4
+
+    [links]                                # ? URDF links that scenarios refer to by role
+    left_hand = "...", right_hand = "...", torso = "..."
 """
 
 from __future__ import annotations
@@ -68,6 +71,11 @@ else:  # pragma: no cover
 
 class RobotConfigError(LocoqpInputError):
     """A robot config file or its URDF is invalid. The message names the file, the field and what was expected."""
+
+
+# Optional [links] table: URDF links that scenarios refer to by their role (payloads at a hand, pushes at
+# the torso). A scenario that needs a role the config lacks says so.
+LINK_ROLES = ("left_hand", "right_hand", "torso")
 
 
 @dataclass(frozen=True)
@@ -136,6 +144,7 @@ class RobotConfig:
     torque_limits: dict  # name -> (lower, upper)
     gains: Gains
     walking: WalkingLimits
+    links: dict = field(default_factory=dict)  # role (LINK_ROLES) -> URDF link name
 
 
 def default_package_dirs() -> list[pathlib.Path]:
@@ -373,7 +382,12 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
     if not walking.min_step_width <= walking.nominal_step_width <= walking.max_step_width:
         raise RobotConfigError(f"{path}: walking.nominal_step_width must lie in [min_step_width, max_step_width]")
 
-    top.finish({"robot", "feet", "contact", "nominal", "actuation", "gains", "walking"})
+    lk = top.sub("links", required=False)
+    links = {key: lk.take(key, str, None) for key in LINK_ROLES}
+    lk.finish(set(LINK_ROLES))
+    links = {k: v for k, v in links.items() if v is not None}
+
+    top.finish({"robot", "feet", "contact", "nominal", "actuation", "gains", "walking", "links"})
     return RobotConfig(
         path=path,
         name=name,
@@ -390,4 +404,5 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
         torque_limits=torque_limits,
         gains=gains,
         walking=walking,
+        links=links,
     )

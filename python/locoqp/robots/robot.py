@@ -238,6 +238,10 @@ class Robot:
         if self.feet["left"].frame == self.feet["right"].frame:
             raise RobotConfigError(f"{config.path}: feet.left.frame and feet.right.frame are the same frame")
         self.mu = config.mu
+        for role, link in config.links.items():
+            if not model.existFrame(link):
+                raise RobotConfigError(f"{config.path}: links.{role} {link!r} is not a link or frame of {upath.name}")
+        self.links = dict(config.links)  # role -> link name (see config.LINK_ROLES)
 
         # actuation
         if config.actuated is None:
