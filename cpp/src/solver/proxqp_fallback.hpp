@@ -1,0 +1,38 @@
+#pragma once
+/// @file
+/// The solver's fallback: ProxQP's dense solver (Bambade et al., "PROX-QP: Yet another Quadratic
+/// Programming Solver for Robotics and beyond", RSS 2022) on the same problem, bounds as box
+/// constraints. Allocates (it is the slow path).
+
+#include <Eigen/Core>
+
+#include "locoqp/solver/qp_solver.hpp"
+
+namespace locoqp::detail {
+
+struct FallbackProblem {
+  const BlockDiagonalHessian* W;
+  const double* g;
+  const double* A;
+  Eigen::Index lda;
+  const double* b;
+  const double* P;
+  Eigen::Index ldp;
+  const double* f;
+  const double* lb;  // nullptr: -inf
+  const double* ub;  // nullptr: +inf
+  int n, neq, nin;
+};
+
+struct FallbackOutput {
+  bool converged = false;
+  bool infeasible = false;
+  int iterations = 0;
+};
+
+/// Writes z (n), y_eq (neq), y_ineq (nin, >= 0) and y_bound (n, signed) in locoqp's sign convention
+/// (W z + g + A'y_eq + P'y_ineq + y_bound = 0).
+FallbackOutput solveWithProxQP(const FallbackProblem& p, const QpSettings& settings, double* z, double* y_eq,
+                               double* y_ineq, double* y_bound);
+
+}  // namespace locoqp::detail

@@ -1,0 +1,1098 @@
+#include "locoqp/solver/qp_solver.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "hessian_factor.hpp"
+#include "proxqp_fallback.hpp"
+#include "schur_factor.hpp"
+
+namespace locoqp {
+
+using detail::HessianFactor;
+using detail::SchurFactor;
+using Eigen::Index;
+
+const char* toString(QpStatus s) {
+  switch (s) {
+    case QpStatus::Optimal: return "Optimal";
+    case QpStatus::Infeasible: return "Infeasible";
+    case QpStatus::IterationLimit: return "IterationLimit";
+    case QpStatus::NumericalFailure: return "NumericalFailure";
+    case QpStatus::InvalidInput: return "InvalidInput";
+  }
+  return "?";
+}
+const char* toString(QpPath p) {
+  switch (p) {
+    case QpPath::None: return "None";
+    case QpPath::WarmStart: return "WarmStart";
+    case QpPath::ActiveSet: return "ActiveSet";
+    case QpPath::Fallback: return "Fallback";
+  }
+  return "?";
+}
+const char* toString(QpMethod m) {
+  switch (m) {
+    case QpMethod::ActiveSet: return "ActiveSet";
+    case QpMethod::PaperLoop: return "PaperLoop";
+  }
+  return "?";
+}
+
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+using MapMat = Eigen::Map<const Eigen::MatrixXd, 0, Eigen::OuterStride<>>;
+using MapVec = Eigen::Map<const Eigen::VectorXd>;
+using MapVecMut = Eigen::Map<Eigen::VectorXd>;
+
+double normInf(const double* x, int n) {
+  double v = 0.0;
+  for (int i = 0; i < n; ++i) v = std::max(v, std::abs(x[i]));
+  return v;
+}
+
+enum class AddOutcome { Added, Infeasible, IterationLimit, Failure };
+
+// Bound states
+constexpr signed char kFree = 0, kLower = -1, kUpper = 1, kFixedEq = 2;
+}  // namespace
+
+struct QpSolverImpl {
+  // ---- capacity and settings
+  int nmax = 0, neqmax = 0, ninmax = 0, mcap = 0, mmax = 0;
+  QpSettings st;
+  QpResult res;
+  HessianFactor hf;
+  SchurFactor L;
+
+  // ---- the problem (valid during solve)
+  const BlockDiagonalHessian* W = nullptr;
+  const double* g = nullptr;
+  const double* A = nullptr;
+  Index lda = 1;
+  const double* b = nullptr;
+  const double* P = nullptr;
+  Index ldp = 1;
+  const double* f = nullptr;
+  const double* lb = nullptr;  // nullptr: all -inf
+  const double* ub = nullptr;  // nullptr: all +inf
+  int n = 0, neq = 0, nin = 0;
+
+  // ---- working set
+  Eigen::VectorXi wrow;  // codes: equality i -> i, inequality i -> neq + i
+  int m = 0;
+  Eigen::VectorXd lam;                               // multipliers of the working rows
+  Eigen::Matrix<signed char, Eigen::Dynamic, 1> bst;  // bound states
+  Eigen::Matrix<bool, Eigen::Dynamic, 1> freev;
+  Eigen::Matrix<signed char, Eigen::Dynamic, 1> eqst;  // 0 in working set, 1 dependent (not in set)
+  Eigen::Matrix<signed char, Eigen::Dynamic, 1> inst;  // 0 inactive, 1 working, 2 absent (f = +inf)
+  Eigen::VectorXd z, ybnd;
+
+  // ---- workspaces
+  Eigen::VectorXd t1, t2, t3, t4, t5, av, wv, dz, dyb;  // n
+  Eigen::VectorXd Pz, pnorm;                            // nin
+  Eigen::VectorXd Az, lam_eq;                           // neq
+  Eigen::VectorXd cv, lv, rv, dlam, scratch;            // mcap
+  Eigen::MatrixXd X, Zm, S;
+  Eigen::Matrix<bool, Eigen::Dynamic, 1> kept;
+  Eigen::VectorXi codes_tmp;
+  Eigen::VectorXd fb_z, fb_yeq, fb_yin, fb_yb;  // raw fallback answer
+  bool pnorm_valid = false;
+
+  // ---- warm start memory
+  Eigen::VectorXi ws_in;
+  int ws_nin_active = 0;
+  Eigen::Matrix<signed char, Eigen::Dynamic, 1> ws_b;
+  int ws_n = 0;
+  bool ws_have = false;
+
+  int iterations = 0, factorizations = 0;
+
+  QpSolverImpl(int n_max, int neq_max, int nin_max, const QpSettings& s) {
+    if (n_max <= 0) throw std::invalid_argument("QpSolver: max_variables must be positive, got " + std::to_string(n_max));
+    if (neq_max < 0) throw std::invalid_argument("QpSolver: max_equalities must be >= 0, got " + std::to_string(neq_max));
+    if (nin_max < 0) throw std::invalid_argument("QpSolver: max_inequalities must be >= 0, got " + std::to_string(nin_max));
+    checkSettings(s);
+    st = s;
+    nmax = n_max;
+    neqmax = neq_max;
+    ninmax = nin_max;
+    mcap = neqmax + std::min(ninmax, nmax);  // candidate rows of a from-scratch factorization
+    mmax = std::max(1, mcap);
+    hf.reserve(nmax);
+    L.reserve(mmax);
+    wrow.setZero(mmax);
+    lam.setZero(mmax);
+    bst.setZero(nmax);
+    freev.setConstant(nmax, true);
+    eqst.setZero(std::max(1, neqmax));
+    inst.setZero(std::max(1, ninmax));
+    z.setZero(nmax);
+    ybnd.setZero(nmax);
+    for (Eigen::VectorXd* v : {&t1, &t2, &t3, &t4, &t5, &av, &wv, &dz, &dyb}) v->setZero(nmax);
+    Pz.setZero(std::max(1, ninmax));
+    pnorm.setZero(std::max(1, ninmax));
+    Az.setZero(std::max(1, neqmax));
+    lam_eq.setZero(std::max(1, neqmax));
+    for (Eigen::VectorXd* v : {&cv, &lv, &rv, &dlam, &scratch}) v->setZero(mmax);
+    X.setZero(mmax, nmax);
+    Zm.setZero(mmax, detail::kMaxLowRank * nmax);
+    S.setZero(mmax, mmax);
+    kept.setConstant(mmax, false);
+    codes_tmp.setZero(mmax);
+    fb_z.setZero(nmax);
+    fb_yb.setZero(nmax);
+    fb_yeq.setZero(std::max(1, neqmax));
+    fb_yin.setZero(std::max(1, ninmax));
+    ws_in.setZero(std::max(1, ninmax));
+    ws_b.setZero(nmax);
+    res.z_.setZero(nmax);
+    res.y_eq_.setZero(std::max(1, neqmax));
+    res.y_ineq_.setZero(std::max(1, ninmax));
+    res.y_bound_.setZero(nmax);
+    res.ineq_state_.setZero(std::max(1, ninmax));
+    res.bound_state_.setZero(nmax);
+  }
+
+  static void checkSettings(const QpSettings& s) {
+    if (s.max_iterations <= 0) throw std::invalid_argument("QpSettings.max_iterations must be positive, got " + std::to_string(s.max_iterations));
+    if (!(s.primal_tolerance > 0.0)) throw std::invalid_argument("QpSettings.primal_tolerance must be positive");
+    if (!(s.dual_tolerance > 0.0)) throw std::invalid_argument("QpSettings.dual_tolerance must be positive");
+    if (!(s.dependency_tolerance > 0.0) || !(s.dependency_tolerance < 1.0))
+      throw std::invalid_argument("QpSettings.dependency_tolerance must be in (0, 1)");
+    if (!(s.fallback_tolerance > 0.0)) throw std::invalid_argument("QpSettings.fallback_tolerance must be positive");
+    if (s.fallback_max_iterations <= 0) throw std::invalid_argument("QpSettings.fallback_max_iterations must be positive");
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  // Constraint rows
+  double lbj(int j) const { return lb ? lb[j] : -kInf; }
+  double ubj(int j) const { return ub ? ub[j] : kInf; }
+  const double* rowPtr(int code, Index* stride) const {
+    if (code < neq) {
+      *stride = lda;
+      return A + code;
+    }
+    *stride = ldp;
+    return P + (code - neq);
+  }
+  double rowRhs(int code) const { return code < neq ? b[code] : f[code - neq]; }
+  double rowDot(int code, const double* x) const {
+    Index s;
+    const double* p = rowPtr(code, &s);
+    double acc = 0.0;
+    for (int j = 0; j < n; ++j) acc += p[j * s] * x[j];
+    return acc;
+  }
+  void rowAxpy(int code, double a, double* y) const {
+    Index s;
+    const double* p = rowPtr(code, &s);
+    for (int j = 0; j < n; ++j) y[j] += a * p[j * s];
+  }
+  // out[k] = R_k . x for the working rows
+  void workingTimes(const double* x, double* out) {
+    if (neq > 0) {
+      MapVecMut(Az.data(), neq).noalias() = MapMat(A, neq, n, Eigen::OuterStride<>(lda)) * MapVec(x, n);
+    }
+    for (int k = 0; k < m; ++k) out[k] = wrow[k] < neq ? Az[wrow[k]] : rowDot(wrow[k], x);
+  }
+  // y += R' lam
+  void workingTransposeAdd(const double* lm, double* y) {
+    if (neq > 0) {
+      bool any = false;
+      for (int i = 0; i < neq; ++i) lam_eq[i] = 0.0;
+      for (int k = 0; k < m; ++k)
+        if (wrow[k] < neq) {
+          lam_eq[wrow[k]] = lm[k];
+          any = true;
+        }
+      if (any)
+        MapVecMut(y, n).noalias() += MapMat(A, neq, n, Eigen::OuterStride<>(lda)).transpose() * MapVec(lam_eq.data(), neq);
+    }
+    for (int k = 0; k < m; ++k)
+      if (wrow[k] >= neq && lm[k] != 0.0) rowAxpy(wrow[k], lm[k], y);
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  // Factorization from scratch of the candidate working set wrow[0..mc) (equalities first).
+  // Dependent rows are rejected (equalities: eqst = 1; inequalities: leave the set).
+  // Returns the number of equalities rejected.
+  int factorFromScratch(int mc) {
+    hf.setFree(freev.data());
+    const int ld = static_cast<int>(X.rows());
+    int nX = 0, nZ = 0;
+    auto row = [this](int r, int j) {
+      const int code = wrow[r];
+      return code < neq ? A[code + j * lda] : P[(code - neq) + j * ldp];
+    };
+    hf.schurFactors(mc, row, X.data(), ld, &nX, Zm.data(), &nZ);
+    auto Sb = S.topLeftCorner(mc, mc);
+    Sb.triangularView<Eigen::Lower>().setZero();
+    if (nX > 0) Sb.selfadjointView<Eigen::Lower>().rankUpdate(X.topLeftCorner(mc, nX), 1.0);
+    if (nZ > 0) Sb.selfadjointView<Eigen::Lower>().rankUpdate(Zm.topLeftCorner(mc, nZ), -1.0);
+    L.factorizeRejectingDependent(S.data(), static_cast<int>(S.rows()), mc, st.dependency_tolerance, kept.data());
+    ++factorizations;
+    int mk = 0, rejected_eq = 0;
+    for (int k = 0; k < mc; ++k) {
+      const int code = wrow[k];
+      if (kept[k]) {
+        wrow[mk++] = code;
+        if (code < neq) eqst[code] = 0;
+        else inst[code - neq] = 1;
+      } else if (code < neq) {
+        eqst[code] = 1;
+        ++rejected_eq;
+      } else {
+        inst[code - neq] = 0;
+      }
+    }
+    m = mk;
+    for (int k = 0; k < m; ++k) lam[k] = 0.0;
+    return rejected_eq;
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  // (z, lam, ybnd) = the minimizer on the working manifold (fixed variables keep their z).
+  void computeSolution() {
+    double* zB = t1.data();
+    for (int j = 0; j < n; ++j) zB[j] = freev[j] ? 0.0 : z[j];
+    double* gt = t2.data();
+    hf.multiply(zB, gt);
+    for (int j = 0; j < n; ++j) gt[j] += g[j];
+    double* u = t3.data();
+    hf.applyInverse(gt, u);
+    double* d = t4.data();
+    for (int j = 0; j < n; ++j) d[j] = u[j] - zB[j];
+    workingTimes(d, rv.data());
+    for (int k = 0; k < m; ++k) lam[k] = -(rowRhs(wrow[k]) + rv[k]);
+    L.solve(lam.data());
+    // v = gt + R' lam
+    double* v = t4.data();
+    for (int j = 0; j < n; ++j) v[j] = gt[j];
+    workingTransposeAdd(lam.data(), v);
+    hf.applyInverse(v, u);
+    for (int j = 0; j < n; ++j)
+      if (freev[j]) z[j] = -u[j];
+    // bound multipliers: y_B = -(W z + g + R' lam)_B,   R' lam = v - gt
+    hf.multiply(z.data(), t5.data());
+    for (int j = 0; j < n; ++j) ybnd[j] = freev[j] ? 0.0 : -(t5[j] + g[j] + v[j] - gt[j]);
+  }
+
+  // Most negative multiplier among droppable constraints (working inequalities, bounds at one side).
+  // Returns true with (is_row, index) if below -thr.
+  bool mostNegative(double thr, bool* is_row, int* index) const {
+    double best = -thr;
+    bool found = false;
+    for (int k = 0; k < m; ++k) {
+      if (wrow[k] < neq) continue;
+      if (lam[k] < best) {
+        best = lam[k];
+        *is_row = true;
+        *index = k;
+        found = true;
+      }
+    }
+    for (int j = 0; j < n; ++j) {
+      const signed char s = bst[j];
+      if (s != kLower && s != kUpper) continue;
+      const double v = s * ybnd[j];
+      if (v < best) {
+        best = v;
+        *is_row = false;
+        *index = j;
+        found = true;
+      }
+    }
+    return found;
+  }
+
+  void dropRow(int k) {
+    const int code = wrow[k];
+    L.remove(k);
+    for (int i = k; i < m - 1; ++i) {
+      wrow[i] = wrow[i + 1];
+      lam[i] = lam[i + 1];
+    }
+    --m;
+    inst[code - neq] = 0;
+  }
+
+  // Frees variable j (its bound leaves the working set): S gains c c' / gamma.
+  bool dropBound(int j) {
+    hf.unfix(j);
+    freev[j] = true;
+    bst[j] = kFree;
+    ybnd[j] = 0.0;
+    for (int i = 0; i < n; ++i) wv[i] = 0.0;
+    int b0, b1;
+    hf.inverseColumn(j, wv.data(), &b0, &b1);
+    const double gamma = wv[j];
+    if (!(gamma > 0.0)) return false;
+    workingTimes(wv.data(), cv.data());
+    const double s = 1.0 / std::sqrt(gamma);
+    for (int k = 0; k < m; ++k) cv[k] *= s;
+    L.update(cv.data());
+    return true;
+  }
+
+  // Scaled thresholds
+  double scaleP() const {
+    double s = normInf(z.data(), n);
+    if (neq > 0) s = std::max(s, normInf(b, neq));
+    if (nin > 0) s = std::max(s, normInf(Pz.data(), nin));
+    return 1.0 + s;
+  }
+
+  // Most violated constraint (requires Pz current). Returns false if none beyond the threshold.
+  struct Cand {
+    bool is_row;
+    int idx;    // inequality row or variable
+    int sigma;  // bound side (+1 upper, -1 lower)
+  };
+  bool mostViolated(Cand* c) {
+    if (nin > 0) MapVecMut(Pz.data(), nin).noalias() = MapMat(P, nin, n, Eigen::OuterStride<>(ldp)) * MapVec(z.data(), n);
+    const double thr = 0.5 * st.primal_tolerance * scaleP();
+    double best = 0.0;
+    bool found = false;
+    for (int i = 0; i < nin; ++i) {
+      if (inst[i] != 0) continue;
+      const double v = Pz[i] - f[i];
+      if (v > thr) {
+        if (!pnorm_valid) computeRowNorms();
+        const double sv = v / pnorm[i];
+        if (sv > best) {
+          best = sv;
+          *c = {true, i, 1};
+          found = true;
+        }
+      }
+    }
+    for (int j = 0; j < n; ++j) {
+      if (!freev[j]) continue;
+      const double vl = lbj(j) - z[j];
+      const double vu = z[j] - ubj(j);
+      if (vl > thr && vl > best) {
+        best = vl;
+        *c = {false, j, -1};
+        found = true;
+      }
+      if (vu > thr && vu > best) {
+        best = vu;
+        *c = {false, j, 1};
+        found = true;
+      }
+    }
+    return found;
+  }
+
+  void computeRowNorms() {
+    for (int i = 0; i < nin; ++i) {
+      double s = 0.0;
+      for (int j = 0; j < n; ++j) s += P[i + j * ldp] * P[i + j * ldp];
+      pnorm[i] = s > 0.0 ? std::sqrt(s) : 1.0;
+    }
+    pnorm_valid = true;
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  // Goldfarb-Idnani step: add the violated constraint p, dropping blocking constraints on the way.
+  AddOutcome addConstraint(const Cand& p) {
+    double tp = 0.0;  // multiplier of p
+    // a = normal of p (full vector), rhs
+    double rhs;
+    if (p.is_row) {
+      Index s;
+      const double* ptr = rowPtr(neq + p.idx, &s);
+      for (int j = 0; j < n; ++j) av[j] = ptr[j * s];
+      rhs = f[p.idx];
+    } else {
+      for (int j = 0; j < n; ++j) av[j] = 0.0;
+      av[p.idx] = p.sigma;
+      rhs = p.sigma > 0 ? ubj(p.idx) : -lbj(p.idx);
+    }
+    double sviol = MapVec(av.data(), n).dot(MapVec(z.data(), n)) - rhs;
+    for (;;) {
+      if (iterations >= st.max_iterations) return AddOutcome::IterationLimit;
+      // direction
+      if (p.is_row) {
+        hf.applyInverse(av.data(), wv.data());
+      } else {
+        for (int j = 0; j < n; ++j) wv[j] = 0.0;
+        int b0, b1;
+        hf.inverseColumn(p.idx, wv.data(), &b0, &b1);
+        if (p.sigma < 0)
+          for (int j = b0; j < b1; ++j) wv[j] = -wv[j];
+      }
+      const double aw = MapVec(av.data(), n).dot(MapVec(wv.data(), n));
+      workingTimes(wv.data(), cv.data());
+      for (int k = 0; k < m; ++k) lv[k] = cv[k];
+      L.forward(lv.data());
+      double ll = 0.0;
+      for (int k = 0; k < m; ++k) {
+        rv[k] = lv[k];
+        ll += lv[k] * lv[k];
+      }
+      L.backward(rv.data());
+      const double delta = aw - ll;
+      // q = R' r ; dz = W^-1 q - w ; dlam = -r
+      double* q = t1.data();
+      for (int j = 0; j < n; ++j) q[j] = 0.0;
+      workingTransposeAdd(rv.data(), q);
+      hf.applyInverse(q, t2.data());
+      for (int j = 0; j < n; ++j) dz[j] = freev[j] ? t2[j] - wv[j] : 0.0;
+      // dy_B = -(W dz - q + a)_B
+      hf.multiply(dz.data(), t3.data());
+      for (int j = 0; j < n; ++j) dyb[j] = freev[j] ? 0.0 : -(t3[j] - q[j] + av[j]);
+      // step lengths
+      double tpart = kInf;
+      bool block_row = false;
+      int block_idx = -1;
+      for (int k = 0; k < m; ++k) {
+        if (wrow[k] < neq) continue;
+        const double dl = -rv[k];
+        if (dl < 0.0) {
+          const double ratio = std::max(lam[k], 0.0) / -dl;
+          if (ratio < tpart) {
+            tpart = ratio;
+            block_row = true;
+            block_idx = k;
+          }
+        }
+      }
+      for (int j = 0; j < n; ++j) {
+        const signed char s = bst[j];
+        if (s != kLower && s != kUpper) continue;
+        const double rate = s * dyb[j];
+        if (rate < 0.0) {
+          const double ratio = std::max(s * ybnd[j], 0.0) / -rate;
+          if (ratio < tpart) {
+            tpart = ratio;
+            block_row = false;
+            block_idx = j;
+          }
+        }
+      }
+      const bool independent = aw > 0.0 && delta > st.dependency_tolerance * aw;
+      const double tfull = independent ? std::max(sviol, 0.0) / delta : kInf;
+      if (tpart == kInf && tfull == kInf) return AddOutcome::Infeasible;
+      const double t = std::min(tpart, tfull);
+      for (int j = 0; j < n; ++j) z[j] += t * dz[j];
+      for (int k = 0; k < m; ++k) lam[k] -= t * rv[k];
+      for (int j = 0; j < n; ++j)
+        if (!freev[j]) ybnd[j] += t * dyb[j];
+      tp += t;
+      sviol -= t * delta;
+      ++iterations;
+      if (tfull <= tpart) {
+        // full step: p joins the working set
+        if (p.is_row) {
+          if (m >= mmax) return AddOutcome::Failure;
+          L.append(lv.data(), delta);
+          wrow[m] = neq + p.idx;
+          lam[m] = tp;
+          ++m;
+          inst[p.idx] = 1;
+        } else {
+          const int j = p.idx;
+          const double s = 1.0 / std::sqrt(aw);
+          for (int k = 0; k < m; ++k) cv[k] *= s;
+          if (!L.downdate(cv.data(), st.dependency_tolerance, scratch.data())) return AddOutcome::Failure;
+          hf.fix(j);
+          freev[j] = false;
+          bst[j] = static_cast<signed char>(p.sigma);
+          z[j] = p.sigma > 0 ? ubj(j) : lbj(j);
+          ybnd[j] = p.sigma * tp;
+        }
+        return AddOutcome::Added;
+      }
+      // partial step: the blocking constraint leaves
+      if (block_row) {
+        dropRow(block_idx);
+      } else {
+        if (!dropBound(block_idx)) return AddOutcome::Failure;
+      }
+    }
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  // KKT residuals of (z, y) in res; fills res.primal_residual etc. Returns true if within tolerance.
+  bool computeResiduals(bool* finite) {
+    const double* zz = res.z_.data();
+    double sp = normInf(zz, n);
+    double rp = 0.0;
+    // A z - b
+    if (neq > 0) {
+      MapVecMut(Az.data(), neq).noalias() = MapMat(A, neq, n, Eigen::OuterStride<>(lda)) * MapVec(zz, n);
+      for (int i = 0; i < neq; ++i) {
+        rp = std::max(rp, std::abs(Az[i] - b[i]));
+        sp = std::max(sp, std::max(std::abs(Az[i]), std::abs(b[i])));
+      }
+    }
+    if (nin > 0) {
+      MapVecMut(Pz.data(), nin).noalias() = MapMat(P, nin, n, Eigen::OuterStride<>(ldp)) * MapVec(zz, n);
+      for (int i = 0; i < nin; ++i) {
+        rp = std::max(rp, Pz[i] - f[i]);
+        sp = std::max(sp, std::abs(Pz[i]));
+      }
+    }
+    for (int j = 0; j < n; ++j) {
+      rp = std::max(rp, lbj(j) - zz[j]);
+      rp = std::max(rp, zz[j] - ubj(j));
+    }
+    sp += 1.0;
+    // complementarity: constraints with a nonzero multiplier are tight
+    double rc = 0.0;
+    for (int i = 0; i < nin; ++i)
+      if (res.y_ineq_[i] != 0.0) rc = std::max(rc, std::abs(Pz[i] - f[i]));
+    for (int j = 0; j < n; ++j) {
+      const double y = res.y_bound_[j];
+      if (y > 0.0) rc = std::max(rc, std::abs(zz[j] - ubj(j)));
+      if (y < 0.0) rc = std::max(rc, std::abs(zz[j] - lbj(j)));
+    }
+    // dual: W z + g + A' y_eq + P' y_ineq + y_bound
+    double* r = t1.data();
+    hf.multiply(zz, r);
+    res.objective = 0.5 * MapVec(zz, n).dot(MapVec(r, n)) + MapVec(zz, n).dot(MapVec(g, n));
+    double sd = normInf(r, n);
+    sd = std::max(sd, normInf(g, n));
+    for (int j = 0; j < n; ++j) r[j] += g[j];
+    if (neq > 0) {
+      double* ay = t2.data();
+      MapVecMut(ay, n).noalias() = MapMat(A, neq, n, Eigen::OuterStride<>(lda)).transpose() * MapVec(res.y_eq_.data(), neq);
+      sd = std::max(sd, normInf(ay, n));
+      for (int j = 0; j < n; ++j) r[j] += ay[j];
+    }
+    if (nin > 0) {
+      double* py = t2.data();
+      for (int j = 0; j < n; ++j) py[j] = 0.0;
+      for (int i = 0; i < nin; ++i) {
+        const double y = res.y_ineq_[i];
+        if (y != 0.0)
+          for (int j = 0; j < n; ++j) py[j] += y * P[i + j * ldp];
+      }
+      sd = std::max(sd, normInf(py, n));
+      for (int j = 0; j < n; ++j) r[j] += py[j];
+    }
+    sd = std::max(sd, normInf(res.y_bound_.data(), n));
+    for (int j = 0; j < n; ++j) r[j] += res.y_bound_[j];
+    const double rd = normInf(r, n);
+    sd += 1.0;
+    res.primal_residual = rp / sp;
+    res.dual_residual = rd / sd;
+    res.complementarity = rc / sp;
+    *finite = std::isfinite(res.primal_residual) && std::isfinite(res.dual_residual) && std::isfinite(res.complementarity) &&
+              MapVec(zz, n).allFinite() && (neq == 0 || MapVec(Az.data(), neq).allFinite()) &&
+              (nin == 0 || MapVec(Pz.data(), nin).allFinite());
+    return *finite && res.primal_residual <= st.primal_tolerance && res.dual_residual <= st.dual_tolerance &&
+           res.complementarity <= st.primal_tolerance;
+  }
+
+  // Copies the working-set solution into res (with exact multiplier signs).
+  void exportWorkingSolution() {
+    for (int j = 0; j < n; ++j) res.z_[j] = z[j];
+    for (int i = 0; i < neq; ++i) res.y_eq_[i] = 0.0;
+    for (int i = 0; i < nin; ++i) {
+      res.y_ineq_[i] = 0.0;
+      res.ineq_state_[i] = 0;
+    }
+    int na = 0;
+    for (int k = 0; k < m; ++k) {
+      const int code = wrow[k];
+      if (code < neq) {
+        res.y_eq_[code] = lam[k];
+      } else {
+        res.y_ineq_[code - neq] = std::max(lam[k], 0.0);
+        res.ineq_state_[code - neq] = 1;
+        ++na;
+      }
+    }
+    int nb = 0;
+    for (int j = 0; j < n; ++j) {
+      const signed char s = bst[j];
+      double y = 0.0;
+      signed char state = 0;
+      if (s == kUpper) {
+        y = std::max(ybnd[j], 0.0);
+        state = 1;
+      } else if (s == kLower) {
+        y = std::min(ybnd[j], 0.0);
+        state = -1;
+      } else if (s == kFixedEq) {
+        y = ybnd[j];
+        state = y >= 0.0 ? 1 : -1;
+      }
+      res.y_bound_[j] = y;
+      res.bound_state_[j] = state;
+      if (state != 0) ++nb;
+    }
+    res.num_active_ineq_ = na;
+    res.num_active_bounds_ = nb;
+  }
+
+  void saveWarmStart() {
+    ws_nin_active = 0;
+    for (int k = 0; k < m; ++k)
+      if (wrow[k] >= neq) ws_in[ws_nin_active++] = wrow[k] - neq;
+    for (int j = 0; j < n; ++j) ws_b[j] = (bst[j] == kLower || bst[j] == kUpper) ? bst[j] : 0;
+    ws_n = n;
+    ws_have = true;
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  void validate(const BlockDiagonalHessian& Wh, const Eigen::Ref<const Eigen::VectorXd>& g_,
+                const Eigen::Ref<const Eigen::MatrixXd>& A_, const Eigen::Ref<const Eigen::VectorXd>& b_,
+                const Eigen::Ref<const Eigen::MatrixXd>& P_, const Eigen::Ref<const Eigen::VectorXd>& f_,
+                const Eigen::Ref<const Eigen::VectorXd>& lb_, const Eigen::Ref<const Eigen::VectorXd>& ub_) {
+    auto fail = [](const std::string& msg) { throw std::invalid_argument(msg); };
+    const Index nn = Wh.size();
+    const std::string ns = std::to_string(nn);
+    if (nn <= 0) fail("W has no variables (n = 0)");
+    if (nn > nmax) fail("W has n = " + ns + " variables, above the solver capacity max_variables = " + std::to_string(nmax));
+    if (g_.size() != nn) fail("g has " + std::to_string(g_.size()) + " entries, expected n = " + ns);
+    if (A_.rows() > 0 && A_.cols() != nn) fail("A has " + std::to_string(A_.cols()) + " columns, expected n = " + ns);
+    if (A_.rows() == 0 && A_.cols() != 0 && A_.cols() != nn) fail("A has " + std::to_string(A_.cols()) + " columns, expected n = " + ns);
+    if (b_.size() != A_.rows()) fail("b has " + std::to_string(b_.size()) + " entries, expected " + std::to_string(A_.rows()) + " (rows of A)");
+    if (A_.rows() > neqmax) fail("A has " + std::to_string(A_.rows()) + " rows, above the solver capacity max_equalities = " + std::to_string(neqmax));
+    if (P_.rows() > 0 && P_.cols() != nn) fail("P has " + std::to_string(P_.cols()) + " columns, expected n = " + ns);
+    if (P_.rows() == 0 && P_.cols() != 0 && P_.cols() != nn) fail("P has " + std::to_string(P_.cols()) + " columns, expected n = " + ns);
+    if (f_.size() != P_.rows()) fail("f has " + std::to_string(f_.size()) + " entries, expected " + std::to_string(P_.rows()) + " (rows of P)");
+    if (P_.rows() > ninmax) fail("P has " + std::to_string(P_.rows()) + " rows, above the solver capacity max_inequalities = " + std::to_string(ninmax));
+    if (lb_.size() != 0 && lb_.size() != nn) fail("lb has " + std::to_string(lb_.size()) + " entries, expected n = " + ns + " (or 0)");
+    if (ub_.size() != 0 && ub_.size() != nn) fail("ub has " + std::to_string(ub_.size()) + " entries, expected n = " + ns + " (or 0)");
+    if (Wh.numBlocks() > nmax) fail("W has more blocks than variables");
+    for (Index j = 0; j < nn; ++j)
+      if (!std::isfinite(g_[j])) fail("g[" + std::to_string(j) + "] is not finite");
+    for (Index i = 0; i < b_.size(); ++i)
+      if (!std::isfinite(b_[i])) fail("b[" + std::to_string(i) + "] is not finite");
+    for (Index i = 0; i < f_.size(); ++i)
+      if (std::isnan(f_[i])) fail("f[" + std::to_string(i) + "] is NaN");
+    for (Index j = 0; j < lb_.size(); ++j)
+      if (std::isnan(lb_[j]) || lb_[j] == kInf) fail("lb[" + std::to_string(j) + "] is " + (std::isnan(lb_[j]) ? "NaN" : "+inf"));
+    for (Index j = 0; j < ub_.size(); ++j)
+      if (std::isnan(ub_[j]) || ub_[j] == -kInf) fail("ub[" + std::to_string(j) + "] is " + (std::isnan(ub_[j]) ? "NaN" : "-inf"));
+  }
+
+  // Full finiteness scan of A and P (only when the computed products were not finite).
+  void checkMatricesFinite() {
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < neq; ++i)
+        if (!std::isfinite(A[i + j * lda]))
+          throw std::invalid_argument("A[" + std::to_string(i) + ", " + std::to_string(j) + "] is not finite");
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < nin; ++i)
+        if (!std::isfinite(P[i + j * ldp]))
+          throw std::invalid_argument("P[" + std::to_string(i) + ", " + std::to_string(j) + "] is not finite");
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  void finish(QpStatus status, QpPath path, const char* msg) {
+    res.status = status;
+    res.path = path;
+    res.message = msg;
+    res.iterations = iterations;
+    res.factorizations = factorizations;
+  }
+
+  // Runs the active-set method from the current working set (already factored).
+  // Returns the status; on Optimal the solution is exported in res.
+  QpStatus activeSetLoop(const char** msg) {
+    int cleanups = 0;
+    for (;;) {
+      computeSolution();
+      const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
+      bool is_row = false;
+      int idx = -1;
+      if (mostNegative(dthr, &is_row, &idx)) {
+        if (iterations >= st.max_iterations) {
+          *msg = "iteration limit";
+          return QpStatus::IterationLimit;
+        }
+        ++iterations;
+        if (is_row) dropRow(idx);
+        else if (!dropBound(idx)) {
+          *msg = "factorization update failed";
+          return QpStatus::NumericalFailure;
+        }
+        continue;
+      }
+      Cand c{};
+      if (!mostViolated(&c)) {
+        exportWorkingSolution();
+        bool finite = true;
+        if (computeResiduals(&finite)) return QpStatus::Optimal;
+        if (!finite) {
+          *msg = "non-finite values";
+          return QpStatus::NumericalFailure;
+        }
+        // A dependent equality that does not hold: the equalities are inconsistent.
+        {
+          const double thr = st.primal_tolerance * scaleP();
+          for (int i = 0; i < neq; ++i)
+            if (eqst[i] == 1 && std::abs(rowDot(i, z.data()) - b[i]) > thr) {
+              *msg = "infeasible: linearly dependent equality rows with inconsistent right-hand sides";
+              return QpStatus::Infeasible;
+            }
+        }
+        // Residuals above tolerance although the working set looks optimal: refactor once from
+        // scratch (clears the drift of the updates) and try again.
+        if (cleanups++ >= 2) {
+          *msg = "KKT residuals above tolerance";
+          return QpStatus::NumericalFailure;
+        }
+        int mc = m;
+        const int rej = factorFromScratch(mc);
+        (void)rej;
+        continue;
+      }
+      const AddOutcome out = addConstraint(c);
+      if (out == AddOutcome::Infeasible) {
+        *msg = "infeasible: a violated constraint depends linearly on active ones and no constraint can leave";
+        return QpStatus::Infeasible;
+      }
+      if (out == AddOutcome::IterationLimit) {
+        *msg = "iteration limit";
+        return QpStatus::IterationLimit;
+      }
+      if (out == AddOutcome::Failure) {
+        // rebuild the factorization from scratch for the current working set and go on
+        if (cleanups++ >= 2) {
+          *msg = "factorization update failed";
+          return QpStatus::NumericalFailure;
+        }
+        factorFromScratch(m);
+      }
+    }
+  }
+
+  // The paper's loop: add all violated, drop all negative multipliers, refactor, repeat.
+  QpStatus paperLoop(const char** msg) {
+    for (;;) {
+      computeSolution();
+      const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
+      if (nin > 0) MapVecMut(Pz.data(), nin).noalias() = MapMat(P, nin, n, Eigen::OuterStride<>(ldp)) * MapVec(z.data(), n);
+      const double pthr = 0.5 * st.primal_tolerance * scaleP();
+      bool changed = false;
+      // drop negative multipliers
+      int mk = 0;
+      for (int k = 0; k < m; ++k) {
+        const int code = wrow[k];
+        if (code >= neq && lam[k] < -dthr) {
+          inst[code - neq] = 0;
+          changed = true;
+        } else {
+          wrow[mk++] = code;
+        }
+      }
+      for (int j = 0; j < n; ++j) {
+        const signed char s = bst[j];
+        if ((s == kLower || s == kUpper) && s * ybnd[j] < -dthr) {
+          bst[j] = kFree;
+          freev[j] = true;
+          changed = true;
+        }
+      }
+      // add violated
+      for (int i = 0; i < nin; ++i)
+        if (inst[i] == 0 && Pz[i] - f[i] > pthr && mk < mmax) {
+          wrow[mk++] = neq + i;
+          changed = true;
+        }
+      for (int j = 0; j < n; ++j) {
+        if (!freev[j]) continue;
+        if (lbj(j) - z[j] > pthr) {
+          bst[j] = kLower;
+          freev[j] = false;
+          z[j] = lbj(j);
+          changed = true;
+        } else if (z[j] - ubj(j) > pthr) {
+          bst[j] = kUpper;
+          freev[j] = false;
+          z[j] = ubj(j);
+          changed = true;
+        }
+      }
+      if (!changed) {
+        exportWorkingSolution();
+        bool finite = true;
+        if (computeResiduals(&finite)) return QpStatus::Optimal;
+        *msg = finite ? "KKT residuals above tolerance" : "non-finite values";
+        return QpStatus::NumericalFailure;
+      }
+      if (++iterations >= st.max_iterations) {
+        *msg = "iteration limit (the paper's loop cycles or is slow)";
+        return QpStatus::IterationLimit;
+      }
+      factorFromScratch(mk);
+    }
+  }
+
+  bool runFallback() {
+    detail::FallbackProblem fp{W, g, A, lda, b, P, ldp, f, lb, ub, n, neq, nin};
+    detail::FallbackOutput out = detail::solveWithProxQP(fp, st, fb_z.data(), fb_yeq.data(), fb_yin.data(), fb_yb.data());
+    iterations += out.iterations;
+    if (out.infeasible) return false;
+    // Polish: take ProxQP's active set as a guess and solve its KKT system exactly.
+    for (int j = 0; j < n; ++j) {
+      signed char s = bst[j] == kFixedEq ? kFixedEq : kFree;
+      if (s == kFree) {
+        const double y = fb_yb[j];
+        if (y > 0.0 && std::isfinite(ubj(j)) && std::abs(fb_z[j] - ubj(j)) <= 1e-7 * (1.0 + std::abs(ubj(j)))) s = kUpper;
+        if (y < 0.0 && std::isfinite(lbj(j)) && std::abs(fb_z[j] - lbj(j)) <= 1e-7 * (1.0 + std::abs(lbj(j)))) s = kLower;
+      }
+      bst[j] = s;
+      freev[j] = s == kFree;
+      z[j] = s == kUpper ? ubj(j) : (s == kLower || s == kFixedEq) ? lbj(j) : fb_z[j];
+      ybnd[j] = 0.0;
+    }
+    int mc = 0;
+    for (int i = 0; i < neq; ++i) wrow[mc++] = i;
+    for (int i = 0; i < nin; ++i) {
+      inst[i] = inst[i] == 2 ? 2 : 0;
+      if (inst[i] == 0 && fb_yin[i] > 0.0 && mc < mmax) {
+        wrow[mc++] = neq + i;
+        inst[i] = 1;
+      }
+    }
+    factorFromScratch(mc);
+    const char* msg = "";
+    const int budget = st.max_iterations;
+    st.max_iterations = iterations + std::max(50, budget / 4);
+    const QpStatus s = activeSetLoop(&msg);
+    st.max_iterations = budget;
+    if (s == QpStatus::Optimal) return true;
+    // polish failed: check ProxQP's answer as it is
+    for (int j = 0; j < n; ++j) {
+      res.z_[j] = fb_z[j];
+      res.y_bound_[j] = fb_yb[j];
+      res.bound_state_[j] = fb_yb[j] > 0.0 ? 1 : fb_yb[j] < 0.0 ? -1 : 0;
+    }
+    for (int i = 0; i < neq; ++i) res.y_eq_[i] = fb_yeq[i];
+    for (int i = 0; i < nin; ++i) {
+      res.y_ineq_[i] = fb_yin[i];
+      res.ineq_state_[i] = fb_yin[i] > 0.0 ? 1 : 0;
+    }
+    m = 0;
+    bool finite = true;
+    return computeResiduals(&finite);
+  }
+
+  const QpResult& solve(const BlockDiagonalHessian& Wh, const Eigen::Ref<const Eigen::VectorXd>& g_,
+                        const Eigen::Ref<const Eigen::MatrixXd>& A_, const Eigen::Ref<const Eigen::VectorXd>& b_,
+                        const Eigen::Ref<const Eigen::MatrixXd>& P_, const Eigen::Ref<const Eigen::VectorXd>& f_,
+                        const Eigen::Ref<const Eigen::VectorXd>& lb_, const Eigen::Ref<const Eigen::VectorXd>& ub_) {
+    const auto t_start = st.measure_time ? std::chrono::steady_clock::now() : std::chrono::steady_clock::time_point();
+    res.status = QpStatus::InvalidInput;
+    res.path = QpPath::None;
+    res.iterations = 0;
+    res.factorizations = 0;
+    res.message = "invalid input";
+    validate(Wh, g_, A_, b_, P_, f_, lb_, ub_);
+    W = &Wh;
+    n = static_cast<int>(Wh.size());
+    neq = static_cast<int>(A_.rows());
+    nin = static_cast<int>(P_.rows());
+    g = g_.data();
+    A = A_.data();
+    lda = std::max<Index>(1, A_.outerStride());
+    b = b_.data();
+    P = P_.data();
+    ldp = std::max<Index>(1, P_.outerStride());
+    f = f_.data();
+    lb = lb_.size() ? lb_.data() : nullptr;
+    ub = ub_.size() ? ub_.data() : nullptr;
+    res.n_ = n;
+    res.n_eq_ = neq;
+    res.n_ineq_ = nin;
+    iterations = 0;
+    factorizations = 0;
+    pnorm_valid = false;
+
+    // Hessian values (throws for bad values)
+    for (int j = 0; j < n; ++j) freev[j] = true;
+    hf.prepare(Wh, freev.data());
+
+    QpStatus status = QpStatus::Optimal;
+    QpPath path = QpPath::ActiveSet;
+    const char* msg = "";
+    bool trivially_infeasible = false;
+    for (int j = 0; j < n && !trivially_infeasible; ++j)
+      if (lbj(j) > ubj(j)) {
+        trivially_infeasible = true;
+        msg = "infeasible: lb > ub";
+      }
+    for (int i = 0; i < nin; ++i) {
+      inst[i] = f[i] == kInf ? 2 : 0;
+      if (f[i] == -kInf) {
+        trivially_infeasible = true;
+        msg = "infeasible: f has -inf";
+      }
+    }
+    if (trivially_infeasible) {
+      for (int j = 0; j < n; ++j) {
+        z[j] = 0.0;
+        bst[j] = kFree;
+      }
+      m = 0;
+      exportWorkingSolution();
+      bool finite;
+      computeResiduals(&finite);
+      finish(QpStatus::Infeasible, QpPath::None, msg);
+      return res;
+    }
+
+    // Initial working set: fixed variables, the warm-start guess, the equalities.
+    const bool use_guess = st.warm_start && ws_have;
+    for (int j = 0; j < n; ++j) {
+      signed char s = kFree;
+      const double l = lbj(j), u = ubj(j);
+      if (l == u) s = kFixedEq;
+      else if (use_guess && j < ws_n) {
+        if (ws_b[j] == kLower && std::isfinite(l)) s = kLower;
+        if (ws_b[j] == kUpper && std::isfinite(u)) s = kUpper;
+      }
+      bst[j] = s;
+      freev[j] = s == kFree;
+      z[j] = s == kUpper ? u : (s == kLower || s == kFixedEq) ? l : 0.0;
+      ybnd[j] = 0.0;
+    }
+    int mc = 0;
+    for (int i = 0; i < neq; ++i) {
+      wrow[mc++] = i;
+      eqst[i] = 0;
+    }
+    if (use_guess)
+      for (int t = 0; t < ws_nin_active; ++t) {
+        const int i = ws_in[t];
+        if (i < nin && inst[i] == 0 && mc < mmax) {
+          wrow[mc++] = neq + i;
+          inst[i] = 1;
+        }
+      }
+    int rejected_eq = factorFromScratch(mc);
+    if (rejected_eq > 0 && use_guess) {
+      // An equality looks dependent: possibly only because of guessed bounds. Retry without them.
+      bool had_bounds = false;
+      for (int j = 0; j < n; ++j)
+        if (bst[j] == kLower || bst[j] == kUpper) {
+          bst[j] = kFree;
+          freev[j] = true;
+          had_bounds = true;
+        }
+      if (had_bounds) {
+        mc = 0;
+        for (int i = 0; i < neq; ++i) wrow[mc++] = i;
+        for (int i = 0; i < nin; ++i)
+          if (inst[i] == 1) wrow[mc++] = neq + i;
+        rejected_eq = factorFromScratch(mc);
+      }
+    }
+
+    if (st.method == QpMethod::ActiveSet) status = activeSetLoop(&msg);
+    else status = paperLoop(&msg);
+
+    if (status == QpStatus::Optimal) {
+      path = (use_guess && iterations == 0 && factorizations == 1) ? QpPath::WarmStart : QpPath::ActiveSet;
+      // dependent equalities must hold too (else: inconsistent equalities)
+      saveWarmStart();
+    } else if (status == QpStatus::Infeasible) {
+      exportWorkingSolution();
+      bool finite;
+      computeResiduals(&finite);
+      if (!finite) checkMatricesFinite();
+    } else {
+      // IterationLimit or NumericalFailure: check inputs, then the fallback
+      checkMatricesFinite();
+      if (st.use_fallback) {
+        const bool ok = runFallback();
+        path = QpPath::Fallback;
+        if (ok) {
+          status = QpStatus::Optimal;
+          msg = "";
+          saveWarmStart();
+        } else {
+          bool finite;
+          computeResiduals(&finite);
+          status = status == QpStatus::IterationLimit ? QpStatus::IterationLimit : QpStatus::NumericalFailure;
+          msg = "fallback (ProxQP) did not reach the tolerances";
+        }
+      } else {
+        exportWorkingSolution();
+        bool finite;
+        computeResiduals(&finite);
+      }
+    }
+    if (status == QpStatus::Optimal && !(res.primal_residual <= st.primal_tolerance)) {
+      // (cannot happen: Optimal is only set after computeResiduals passed)
+      status = QpStatus::NumericalFailure;
+    }
+    if (status == QpStatus::Optimal) {
+      // a non-finite input would have produced non-finite residuals; they are finite here.
+    } else if (status == QpStatus::NumericalFailure) {
+      bool finite = std::isfinite(res.primal_residual) && std::isfinite(res.dual_residual);
+      if (!finite) checkMatricesFinite();
+    }
+    finish(status, path, status == QpStatus::Optimal ? "" : msg);
+    if (st.measure_time)
+      res.solve_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+    return res;
+  }
+};
+
+// ---- QpSolver -------------------------------------------------------------------------------------
+QpSolver::QpSolver(int max_variables, int max_equalities, int max_inequalities, const QpSettings& settings)
+    : impl_(new QpSolverImpl(max_variables, max_equalities, max_inequalities, settings)) {}
+QpSolver::~QpSolver() = default;
+QpSolver::QpSolver(QpSolver&&) noexcept = default;
+QpSolver& QpSolver::operator=(QpSolver&&) noexcept = default;
+
+const QpResult& QpSolver::solve(const BlockDiagonalHessian& W, const Eigen::Ref<const Eigen::VectorXd>& g,
+                                const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::VectorXd>& b,
+                                const Eigen::Ref<const Eigen::MatrixXd>& P, const Eigen::Ref<const Eigen::VectorXd>& f,
+                                const Eigen::Ref<const Eigen::VectorXd>& lb, const Eigen::Ref<const Eigen::VectorXd>& ub) {
+  return impl_->solve(W, g, A, b, P, f, lb, ub);
+}
+
+void QpSolver::reset() {
+  impl_->ws_have = false;
+  impl_->ws_nin_active = 0;
+}
+
+void QpSolver::setWarmStart(const Eigen::Ref<const Eigen::VectorXi>& active_ineq, const Eigen::Ref<const Eigen::VectorXi>& bound_state) {
+  QpSolverImpl& s = *impl_;
+  if (active_ineq.size() > s.ninmax)
+    throw std::invalid_argument("setWarmStart: active_ineq has " + std::to_string(active_ineq.size()) + " entries, above max_inequalities");
+  if (bound_state.size() > s.nmax)
+    throw std::invalid_argument("setWarmStart: bound_state has " + std::to_string(bound_state.size()) + " entries, above max_variables");
+  for (Index i = 0; i < active_ineq.size(); ++i) {
+    if (active_ineq[i] < 0 || active_ineq[i] >= s.ninmax)
+      throw std::invalid_argument("setWarmStart: active_ineq[" + std::to_string(i) + "] = " + std::to_string(active_ineq[i]) + " is out of range");
+    s.ws_in[i] = active_ineq[i];
+  }
+  for (Index j = 0; j < bound_state.size(); ++j) {
+    const int v = bound_state[j];
+    if (v < -1 || v > 1)
+      throw std::invalid_argument("setWarmStart: bound_state[" + std::to_string(j) + "] = " + std::to_string(v) + ", expected -1, 0 or 1");
+    s.ws_b[j] = static_cast<signed char>(v);
+  }
+  s.ws_nin_active = static_cast<int>(active_ineq.size());
+  s.ws_n = static_cast<int>(bound_state.size());
+  s.ws_have = true;
+}
+
+const QpResult& QpSolver::result() const { return impl_->res; }
+const QpSettings& QpSolver::settings() const { return impl_->st; }
+void QpSolver::setSettings(const QpSettings& settings) {
+  QpSolverImpl::checkSettings(settings);
+  impl_->st = settings;
+}
+int QpSolver::maxVariables() const { return impl_->nmax; }
+int QpSolver::maxEqualities() const { return impl_->neqmax; }
+int QpSolver::maxInequalities() const { return impl_->ninmax; }
+
+}  // namespace locoqp

@@ -1,0 +1,108 @@
+"""Warm-started active-set QP solver (C++ core, ``locoqp._solver``).
+
+Problem::
+
+    minimize    1/2 z'Wz + g'z
+    subject to  A z  = b           (equalities)
+                P z <= f           (inequalities; f_i = +inf: row absent)
+                lb <= z <= ub      (bounds, handled natively; +-inf: side absent)
+
+``W`` is a dense symmetric positive definite numpy array (its block-diagonal structure is detected) or a
+:class:`BlockDiagonalHessian` with Dense, Diagonal and ``diag(d) + U'QU`` blocks.
+
+The fast path is the one of Kuindersma, Permenter and Tedrake (ICRA 2014, eqs. 20-21): the previous
+solve's active set is tried first with one Schur-complement KKT solve. If it is not optimal, a dual
+active-set method (Goldfarb-Idnani family) continues from it; ProxQP is the fallback after the
+iteration cap. ``res.path`` tells which one produced the answer.
+
+Sign convention of the multipliers: ``W z + g + A'y_eq + P'y_ineq + y_bound = 0``, ``y_ineq >= 0``,
+``y_bound > 0`` at an active upper bound and ``< 0`` at an active lower bound.
+
+Example::
+
+    from locoqp import QpSolver
+    solver = QpSolver()
+    res = solver.solve(W, g, A=A, b=b, P=P, f=f, lb=lb, ub=ub)
+    res.z, res.status, res.path, res.iterations, res.active_set.ineq
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from locoqp import _solver
+from locoqp._solver import (
+    ActiveSet,
+    BlockDiagonalHessian,
+    QpMethod,
+    QpPath,
+    QpResult,
+    QpSettings,
+    QpStatus,
+    benchmark_sequence,
+)
+
+__all__ = [
+    "QpSolver",
+    "QpSettings",
+    "QpResult",
+    "QpStatus",
+    "QpPath",
+    "QpMethod",
+    "ActiveSet",
+    "BlockDiagonalHessian",
+    "benchmark_sequence",
+]
+
+
+def _f64(x, name: str):
+    """x as a float64 numpy array (no copy when it already is one)."""
+    if x is None:
+        return None
+    if type(x) is np.ndarray and x.dtype == np.float64:
+        return x
+    try:
+        return np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be an array of numbers: {e}") from None
+
+
+class QpSolver:
+    """Warm-started QP solver. Keeps the active set between calls (the warm start).
+
+    Args:
+        settings: :class:`QpSettings` (defaults: scaled KKT tolerances 1e-9, warm start on, ProxQP
+            fallback on, method ActiveSet).
+
+    The C++ workspaces are sized to the largest problem seen so far (they grow when a larger one
+    comes; growing forgets the warm start).
+    """
+
+    def __init__(self, settings: QpSettings | None = None):
+        if settings is not None and not isinstance(settings, QpSettings):
+            raise ValueError(f"settings must be a QpSettings, got {type(settings).__name__}")
+        self._core = _solver.QpSolverCore(settings)
+
+    def solve(self, W, g, A=None, b=None, P=None, f=None, lb=None, ub=None) -> QpResult:
+        """Solves the QP. W: (n, n) array or BlockDiagonalHessian; g: (n,); A: (n_eq, n), b: (n_eq,);
+        P: (n_ineq, n), f: (n_ineq,); lb, ub: (n,). Absent parts: None.
+
+        Raises ValueError (naming the argument) for bad shapes or non-finite data.
+        """
+        if not isinstance(W, BlockDiagonalHessian):
+            W = _f64(W, "W")
+        return self._core.solve(
+            W, _f64(g, "g"), _f64(A, "A"), _f64(b, "b"), _f64(P, "P"), _f64(f, "f"), _f64(lb, "lb"), _f64(ub, "ub")
+        )
+
+    def reset(self) -> None:
+        """Forgets the warm start: the next solve starts from the equalities only."""
+        self._core.reset()
+
+    @property
+    def settings(self) -> QpSettings:
+        return self._core.settings
+
+    @settings.setter
+    def settings(self, value: QpSettings) -> None:
+        self._core.settings = value
