@@ -1,7 +1,5 @@
 """Posture IK: sole poses and COM reached to 1e-4 within joint limits (Talos, Atlas); derivative relations."""
 
-import types
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -11,27 +9,10 @@ from locoqp.robots import Robot
 
 
 def qp_solver():
-    """locoqp's solver; until its module is built, a TEST-ONLY quadprog stand-in with the same call."""
-    try:
-        from locoqp.solver import QpSolver
+    """The IK's QPs are solved by locoqp's own solver."""
+    from locoqp.solver import QpSolver
 
-        return QpSolver()
-    except ImportError:
-        quadprog = pytest.importorskip("quadprog")
-
-        class _Stand_in:
-            def solve(self, W, g, A=None, b=None, P=None, f=None, lb=None, ub=None):
-                n = len(g)
-                I = np.eye(n)
-                C = [A, I[np.isfinite(lb)], -I[np.isfinite(ub)]]
-                d = [b, lb[np.isfinite(lb)], -ub[np.isfinite(ub)]]
-                try:
-                    z = quadprog.solve_qp(W, -g, np.vstack(C).T, np.concatenate(d), len(b))[0]
-                    return types.SimpleNamespace(z=z, status="Optimal")
-                except ValueError:
-                    return types.SimpleNamespace(z=np.zeros(n), status="Infeasible")
-
-        return _Stand_in()
+    return QpSolver()
 
 
 @pytest.fixture(scope="module", params=["talos", "atlas"])
@@ -167,9 +148,7 @@ def test_cheap_back_joints_sway_the_torso_more(robot_ik):
 
 
 def test_default_solver_is_locoqps():
-    solver = pytest.importorskip("locoqp.solver")
-    if not hasattr(solver, "QpSolver"):
-        pytest.skip("locoqp.solver is not built yet")
-    robot = Robot.load("talos")
-    ik = PostureIk.from_robot(robot)
-    assert isinstance(ik.qp_solver, solver.QpSolver)
+    from locoqp.solver import QpSolver
+
+    ik = PostureIk.from_robot(Robot.load("talos"))
+    assert isinstance(ik.qp_solver, QpSolver)

@@ -10,6 +10,12 @@ on the configuration manifold, q <- q (+) dq),
                   |dq| <= trust region                                     (step bound)
 
 until the sole pose errors (position m, rotation rad) and the COM error (m) are below ``tolerance``.
+The posture term is scaled by ``posture_decay ** iteration`` (default 0.5): the first step goes to the
+linearized optimum, the later ones mostly correct the tasks. (Plain Gauss-Newton steps ignore the
+constraints' curvature and can drift along the null space instead of converging.) Warm-started along a
+plan, the posture keeps being pulled toward the optimum from sample to sample. The task targets of
+one step are limited to ``max_target_step_m`` / ``max_target_step_rad`` and the step itself to
+``trust_region``.
 err_S = [p_des - p; log3(R_des R')] (world frame). q_ref is the nominal posture with its base yaw turned
 to the requested base yaw; w_i are per-joint weights (a cheap back gives more torso sway, a high base
 orientation weight keeps the pelvis upright); the base position has weight 0 (it is fixed by the feet
