@@ -128,7 +128,7 @@ def _srdf_state(srdf_path, state: str) -> dict:
     raise RobotConfigError(f"{srdf_path}: no group_state named {state!r} (found {names}) for nominal.srdf_state")
 
 
-def _convex_hull_2d(pts: np.ndarray) -> np.ndarray:
+def convex_hull_2d(pts: np.ndarray) -> np.ndarray:
     """Counter-clockwise convex hull (Andrew's monotone chain) of 2D points."""
     P = sorted(map(tuple, np.round(pts, 12)))
     if len(P) <= 2:
@@ -315,7 +315,7 @@ class Robot:
                 )
         self.q_nominal = q
         self.com_nominal_W = np.array(pin.centerOfMass(model, data, q))
-        hull = _convex_hull_2d(np.vstack([P["left"][:, :2], P["right"][:, :2]]))
+        hull = convex_hull_2d(np.vstack([P["left"][:, :2], P["right"][:, :2]]))
         if not point_in_convex_polygon(self.com_nominal_W[:2], hull):
             raise RobotConfigError(
                 f"{config.path}: in the nominal pose the COM (x, y) = {np.round(self.com_nominal_W[:2], 4).tolist()} m "
