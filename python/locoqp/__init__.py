@@ -28,6 +28,8 @@ _EXPORTS = {
     "BlockDiagonalHessian": "locoqp.solver",
     "ZmpPlanner": "locoqp.planning",
     "ZmpPlan": "locoqp.planning",
+    "FootstepPlanner": "locoqp.planning",
+    "WalkingPlan": "locoqp.planning",
     "Robot": "locoqp.robots",
     "RobotConfigError": "locoqp.robots",
     "Plant": "locoqp.simulation",

@@ -42,10 +42,12 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
+from locoqp.errors import LocoqpInputError
+
 HeightFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
-class FootstepPlanningError(ValueError):
+class FootstepPlanningError(LocoqpInputError):
     """A goal, command or step list that cannot be planned within the limits. The message names the goal
     (or step) and the limit; ``limit`` holds the limit's field name (``None`` if not a single limit)."""
 
