@@ -1,7 +1,7 @@
 """The ``locoqp`` command line.
 
     locoqp run SCENARIO [--robot NAME|CONFIG.toml] [--duration S] [--steps N] [--speed M/S]
-                        [--goal X,Y,YAW] [--seed N] [--video FILE.mp4] [--plots DIR] [--json FILE]
+                        [--goal X,Y,YAW] [--impulse NS] [--seed N] [--video FILE.mp4] [--plots DIR] [--json FILE]
                         [--viewer] [--record-qps FILE.npz]
     locoqp bench solvers [--qps FILE.npz] [--out DIR]
     locoqp list
@@ -64,6 +64,8 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
     run.add_argument("--steps", type=int, help="number of footsteps (walking scenarios)")
     run.add_argument("--speed", type=_positive("--speed"), help="forward speed (m/s) for walking scenarios")
     run.add_argument("--goal", help="goal pose X,Y,YAW (m, m, rad) for walking scenarios")
+    run.add_argument("--impulse", type=_positive("--impulse"),
+                     help="push scenario: push with this impulse (N s) from each side instead of searching the largest")
     run.add_argument("--seed", type=int, default=0, help="random seed (terrain, noise)")
     run.add_argument("--video", help="write an MP4 rendered offscreen, camera following the robot")
     run.add_argument("--plots", help="write PNG figures into this folder")
@@ -162,6 +164,7 @@ def _cmd_run(args) -> int:
         speed_mps=args.speed,
         goal=_parse_goal(args.goal) if args.goal else None,
         seed=args.seed,
+        impulse_Ns=args.impulse,
         video_path=args.video,
         viewer=args.viewer,
         record_qps_path=args.record_qps,

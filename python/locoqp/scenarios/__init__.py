@@ -59,17 +59,25 @@ def run_scenario(name: str, options: ScenarioOptions | None = None, progress=Non
 
     pushes_recovered = None
     disturbances = []
+    if options.impulse_Ns is not None and spec.task != "push":
+        raise ScenarioError(f"--impulse applies to the push scenario only, not to {name!r}")
     if spec.task == "push":
-        # Largest impulse per direction by bisection (separate short runs), then one run showing them all.
-        pushes_recovered = {}
         directions = list(standing.PUSH_DIRECTIONS)
-        for i, direction in enumerate(directions):
-            if progress is not None:
-                progress(0.8 * i / len(directions))
-            pushes_recovered[direction] = standing.largest_recovered_impulse(robot, direction)
+        if options.impulse_Ns is None:
+            # Largest impulse per direction by bisection (separate short runs), then one run showing them all.
+            pushes_recovered = {}
+            for i, direction in enumerate(directions):
+                if progress is not None:
+                    progress(0.8 * i / len(directions))
+                pushes_recovered[direction] = standing.largest_recovered_impulse(robot, direction)
+            impulses = pushes_recovered
+        else:
+            if not options.impulse_Ns > 0:
+                raise ScenarioError(f"--impulse must be positive (N s), got {options.impulse_Ns}")
+            impulses = {d: options.impulse_Ns for d in directions}
         period = max(duration / len(directions), 1.0)
         for i, direction in enumerate(directions):
-            disturbances.append(standing.push_disturbance(robot, direction, pushes_recovered[direction],
+            disturbances.append(standing.push_disturbance(robot, direction, impulses[direction],
                                                           start_s=0.5 + i * period))
         duration = max(duration, 0.5 + len(directions) * period)
 

@@ -15,6 +15,7 @@ class ScenarioOptions:
     steps: int | None = None
     speed_mps: float | None = None
     goal: tuple | None = None  # (x m, y m, yaw rad) in W
+    impulse_Ns: float | None = None  # push scenario: push with this impulse instead of searching the largest
     seed: int = 0
     video_path: str | None = None
     viewer: bool = False
