@@ -1,0 +1,77 @@
+"""The `locoqp` command line: bad invocations fail in one line with exit code 2; short headless runs
+write the locoqp.run/1 JSON with every field present and finite."""
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from locoqp.reports.metrics import RunMetrics
+
+
+def run_cli(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "locoqp.cli", *args], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["run", "dance"], "unknown scenario 'dance'"),
+        (["run", "stand", "--robot", "no_such_robot"], "no_such_robot"),
+        (["run", "stand", "--duration", "-1"], "--duration must be positive"),
+        (["run", "stand", "--bogus"], "unrecognized arguments: --bogus"),
+        (["run", "stand", "--steps", "4"], "--steps does not apply"),
+        (["run", "stand", "--impulse", "10"], "--impulse applies to the push scenario only"),
+        (["run", "push", "--goal", "1,2"], "--goal expects X,Y,YAW"),
+        (["run", "stand", "--json", "out.txt"], "expected a .json file name"),
+        (["bench", "nothing"], "invalid choice: 'nothing'"),
+    ],
+)
+def test_bad_invocation_exits_2_with_one_line(args, needle):
+    proc = run_cli(*args)
+    assert proc.returncode == 2, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("locoqp: error:")
+    assert needle in lines[0]
+    assert "Traceback" not in proc.stderr
+
+
+def _check_schema(metrics: dict):
+    assert metrics["schema"] == "locoqp.run/1"
+    assert set(metrics) == set(RunMetrics.__dataclass_fields__)
+    for key in ("sim_time_s", "wall_time_s", "real_time_factor", "distance_m", "warm_start_fraction"):
+        assert math.isfinite(metrics[key]), key
+    for key in ("solve_time_us", "control_step_time_us"):
+        for stat in ("median", "p99", "max"):
+            assert math.isfinite(metrics[key][stat]) and metrics[key][stat] > 0, (key, stat)
+    assert metrics["torque_limit_violations"] == 0
+    assert sum(metrics["iteration_histogram"].values()) > 0
+
+
+@pytest.mark.parametrize("robot", ["talos", "atlas"])
+def test_stand_writes_json_and_plots(tmp_path, robot):
+    out = tmp_path / "run.json"
+    plots = tmp_path / "plots"
+    proc = run_cli("run", "stand", "--robot", robot, "--duration", "2", "--json", str(out), "--plots", str(plots), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads(out.read_text())
+    _check_schema(metrics)
+    assert metrics["robot"] == robot and metrics["scenario"] == "stand"
+    assert metrics["fell"] is False
+    assert metrics["sim_time_s"] == pytest.approx(2.0, abs=0.01)
+    assert metrics["distance_m"] < 0.01
+    assert {p.name for p in plots.iterdir()} >= {"zmp.png", "com.png", "contacts.png", "torques.png", "solve_time.png"}
+    assert "warm-start ticks" in proc.stdout
+
+
+def test_push_with_fixed_impulse_recovers(tmp_path):
+    out = tmp_path / "push.json"
+    proc = run_cli("run", "push", "--impulse", "20", "--duration", "4", "--json", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads(out.read_text())
+    _check_schema(metrics)
+    assert metrics["fell"] is False
+    assert metrics["sim_time_s"] >= 4.0
