@@ -29,19 +29,24 @@ using namespace locoqp;
 
 namespace {
 
-/// Runs `n` identical ticks in C++ (no Python between them). With glibc's mtrace (LD_PRELOAD of
+/// Runs `n` ticks in C++ (no Python between them), cycling through the states in the columns of qs, vs. With glibc's mtrace (LD_PRELOAD of
 /// libc_malloc_debug.so and MALLOC_TRACE set) tracing only these ticks when `trace` is true; the
 /// first tick runs before tracing starts (warm start established). Returns the tick times (s).
-Eigen::VectorXd runTicks(WholeBodyController& c, int n, double t, const Eigen::VectorXd& q, const Eigen::VectorXd& v,
+Eigen::VectorXd runTicks(WholeBodyController& c, int n, double t, const Eigen::MatrixXd& qs, const Eigen::MatrixXd& vs,
                          std::uint32_t mask, const ZmpPlanSample& plan, const Eigen::VectorXd& q_des,
                          const Eigen::VectorXd& v_des, const Eigen::VectorXd& a_des, bool trace) {
   if (n < 1) throw std::invalid_argument("n must be >= 1");
+  if (qs.cols() < 1 || qs.cols() != vs.cols())
+    throw std::invalid_argument("qs (nq x k) and vs (nv x k) must have the same number k >= 1 of columns");
   Eigen::VectorXd times(n);  // allocated before tracing starts
-  c.step(t, q, v, mask, plan, q_des, v_des, a_des);
+  c.step(t, qs.col(0), vs.col(0), mask, plan, q_des, v_des, a_des);
 #if defined(__GLIBC__)
   if (trace) mtrace();
 #endif
-  for (int i = 0; i < n; ++i) times[i] = c.step(t, q, v, mask, plan, q_des, v_des, a_des).time_total_s;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Index k = i % qs.cols();
+    times[i] = c.step(t, qs.col(k), vs.col(k), mask, plan, q_des, v_des, a_des).time_total_s;
+  }
 #if defined(__GLIBC__)
   if (trace) muntrace();
 #endif
@@ -224,7 +229,9 @@ NB_MODULE(_control, m) {
       })
       .def("qp_bounds", [](const WholeBodyController& c) { return std::make_pair(c.qpLowerBound(), c.qpUpperBound()); })
       .def("qp_solution", [](const WholeBodyController& c) { return Eigen::VectorXd(c.qpResult().z()); })
-      .def("_run_ticks", &runTicks, "n"_a, "t"_a, "q"_a, "v"_a, "contact_mask"_a, "plan"_a, "q_des"_a, "v_des"_a,
+      .def("_inject_solver_failure", &WholeBodyController::injectSolverFailureForTesting, "ticks"_a,
+           "Test hook: the next `ticks` ticks discard the QP answer as if the solver had failed")
+      .def("_run_ticks", &runTicks, "n"_a, "t"_a, "qs"_a, "vs"_a, "contact_mask"_a, "plan"_a, "q_des"_a, "v_des"_a,
            "a_des"_a, "trace"_a = false,
-           "Run n identical ticks in C++; returns their total times (s). trace: glibc mtrace around them.");
+           "Run n ticks in C++ cycling through the columns of qs (nq x k), vs (nv x k); returns their total times (s). trace: glibc mtrace around them (after a first untraced tick).");
 }

@@ -293,6 +293,8 @@ const TickInfo& WholeBodyController::step(double t_s, const Eigen::Ref<const Eig
     plan.sample(t_s, sample_);
   } catch (const std::out_of_range& e) {
     fail(std::string("t_s is outside the ZMP plan: ") + e.what());
+  } catch (const std::invalid_argument& e) {
+    fail(std::string("t_s is outside the ZMP plan: ") + e.what());
   }
   return step(t_s, q, v, contact_mask, sample_, q_des, v_des, a_des);
 }
@@ -365,6 +367,11 @@ const TickInfo& WholeBodyController::step(double t_s, const Eigen::Ref<const Eig
     info_.qp_message = solve_error;
   }
 
+  if (inject_failures_ > 0) {
+    --inject_failures_;
+    ok = false;
+    info_.qp_message = "failure injected for testing";
+  }
   if (ok) {
     info_.status = ControllerStatus::Optimal;
     tau_last_good_ = tau_;

@@ -164,6 +164,10 @@ class WholeBodyController {
   /// Friction-pyramid basis of one point (3 x 4, columns unit vectors, in W).
   const Eigen::Matrix<double, 3, 4>& frictionBasis() const { return V_; }
 
+  /// Test hook for the fallback logic: the next `ticks` ticks discard the QP's answer as if the solver
+  /// had failed (qp_message says "failure injected for testing"). Not for production use.
+  void injectSolverFailureForTesting(int ticks) { inject_failures_ = ticks; }
+
  private:
   void checkInputs(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v,
                    std::uint32_t contact_mask, const Eigen::Ref<const Eigen::VectorXd>& q_des,
@@ -189,6 +193,7 @@ class WholeBodyController {
   std::uint32_t contact_mask_ = 0, last_good_mask_ = 0;
   bool have_mask_ = false;
   long ticks_since_good_ = -1;  // -1: no optimal tick yet
+  int inject_failures_ = 0;
   ZmpPlanSample sample_;
   TickInfo info_;
 };

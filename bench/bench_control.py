@@ -1,0 +1,231 @@
+#!/usr/bin/env python3
+"""Whole-body QP controller: time per control tick, and push recovery while standing.
+
+    python bench/bench_control.py --out results/bench_control [--robots talos atlas] [--seconds 10] [--quick]
+
+Writes ``bench_control.md`` (tables) and ``bench_control.png`` (tick-time distributions, push table) into --out.
+
+Tick time: the C++ controller's own clock (TickInfo.time_*: model update = Pinocchio, QP build, solve),
+on a closed-loop MuJoCo run of standing followed by a 30 N s push (300 N for 0.1 s at the torso, from
+behind), so the sample includes the ticks where the active set changes. Python overhead of the call is
+excluded (it is reported separately: the wall time of ``ctrl.step`` from Python).
+
+Push recovery: for each direction, the largest impulse (N s) of a push of fixed duration (0.1 s, at the
+torso link, horizontal) after which the robot is still standing without a step, found by bisection.
+"Recovered" means, over 3 s after the push: the base never drops more than 0.1 m, no foot contact point
+moves more than 1 cm horizontally (no step, no slip; a heel or toe may lift and come back), and at the end
+both feet are flat (every contact point within 5 mm of its start height) and the COM is within 3 cm of
+the support-polygon centre.
+Directions name where the push comes from: "front" pushes backwards (force along -x of the robot),
+"back" forwards (+x), "left" to the right (-y), "right" to the left (+y).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import platform
+import sys
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "python"))
+from locoqp.control import BalanceController  # noqa: E402
+from locoqp.robots import Robot  # noqa: E402
+from locoqp.simulation import Plant  # noqa: E402
+from locoqp.simulation.disturbances import Push  # noqa: E402
+
+TORSO = {"talos": "torso_2_link", "atlas": "utorso"}
+DIRECTIONS = {"front": (-1.0, 0.0), "back": (1.0, 0.0), "left": (0.0, -1.0), "right": (0.0, 1.0)}
+PUSH_DURATION_S = 0.1
+PUSH_START_S = 0.5
+SETTLE_S = 3.0
+
+
+def torso_link(robot):
+    """The robot config's torso link (``[links] torso``), else a known one, else the root link."""
+    return getattr(robot, "links", {}).get("torso") or TORSO.get(robot.name, robot.root_link)
+
+
+def feet_points(robot, q):
+    pts = robot.contact_points_world(q)
+    return np.vstack([pts["left"], pts["right"]])
+
+
+def push_trial(robot, impulse_Ns, direction, controller_kwargs=None):
+    """One push of `impulse_Ns` (N s) over PUSH_DURATION_S from `direction`; returns (recovered, details)."""
+    dx, dy = DIRECTIONS[direction]
+    force = impulse_Ns / PUSH_DURATION_S
+    push = Push((force * dx, force * dy, 0.0), torso_link(robot), start_s=PUSH_START_S, duration_s=PUSH_DURATION_S)
+    plant = Plant(robot, disturbances=[push], visual_meshes=False)
+    ctrl = BalanceController(robot, **(controller_kwargs or {}))
+    q0, _ = plant.state()
+    feet0 = feet_points(robot, q0)
+    n = int(round((PUSH_START_S + PUSH_DURATION_S + SETTLE_S) / plant.control_dt))
+    fallbacks = 0
+    reason = ""
+    try:
+        for _ in range(n):
+            q, v = plant.state()
+            tau = ctrl.step(plant.time, q, v)
+            fallbacks += ctrl.last_info.status != "Optimal"
+            plant.step(tau)
+            if q[2] < q0[2] - 0.1:
+                reason = "fell"
+                break
+            if np.abs(feet_points(robot, q)[:, :2] - feet0[:, :2]).max() > 0.01:
+                reason = "foot slid or stepped"
+                break
+    except FloatingPointError:
+        reason = "simulation diverged"
+    if not reason:
+        com = plant.com_W()
+        q, _ = plant.state()
+        if np.abs(feet_points(robot, q)[:, 2] - feet0[:, 2]).max() > 0.005:
+            reason = "feet not flat at the end"
+        elif np.linalg.norm(com[:2] - ctrl.zmp_target) > 0.03:
+            reason = "COM did not return"
+    return not reason, {"reason": reason, "fallback_ticks": int(fallbacks)}
+
+
+def largest_recovered_impulse(robot, direction, lo=0.0, hi=160.0, tol=1.0, controller_kwargs=None):
+    """Bisection on the impulse: largest recovered (N s) to within `tol`, assuming monotone behaviour."""
+    ok, _ = push_trial(robot, hi, direction, controller_kwargs)
+    if ok:
+        return hi, True
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        ok, _ = push_trial(robot, mid, direction, controller_kwargs)
+        lo, hi = (mid, hi) if ok else (lo, mid)
+    return lo, False
+
+
+def tick_times(robot, seconds, controller_kwargs=None):
+    """Closed-loop standing for `seconds`, a 30 N s push from behind at 1 s; per-tick times and paths."""
+    push = Push((300.0, 0.0, 0.0), torso_link(robot), start_s=1.0, duration_s=0.1)
+    plant = Plant(robot, disturbances=[push], visual_meshes=False)
+    ctrl = BalanceController(robot, **(controller_kwargs or {}))
+    n = int(round(seconds / plant.control_dt))
+    rec = {k: np.zeros(n) for k in ("model", "build", "solve", "total", "python", "iterations", "active")}
+    paths, statuses = [], []
+    clock = time.perf_counter
+    for k in range(n):
+        q, v = plant.state()
+        a = clock()
+        tau = ctrl.step(plant.time, q, v)
+        rec["python"][k] = clock() - a
+        i = ctrl.last_info
+        rec["model"][k] = i.time_model_update_s
+        rec["build"][k] = i.time_qp_build_s
+        rec["solve"][k] = i.time_solve_s
+        rec["total"][k] = i.time_total_s
+        rec["iterations"][k] = i.qp_iterations
+        rec["active"][k] = i.active_set_size
+        paths.append(i.qp_path)
+        statuses.append(i.status)
+        plant.step(tau)
+    rec["paths"] = np.array(paths)
+    rec["statuses"] = np.array(statuses)
+    return rec
+
+
+def us(x):
+    return 1e6 * np.asarray(x)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default="results/bench_control")
+    ap.add_argument("--robots", nargs="+", default=["talos", "atlas"])
+    ap.add_argument("--seconds", type=float, default=10.0, help="length of the timed closed-loop run (s)")
+    ap.add_argument("--quick", action="store_true", help="coarse push bisection (4 N s) and a 3 s timing run")
+    ap.add_argument("--controller", default="{}", help="JSON dict of BalanceController keyword arguments")
+    args = ap.parse_args(argv)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    kwargs = json.loads(args.controller)
+    seconds = 3.0 if args.quick else args.seconds
+    tol = 4.0 if args.quick else 1.0
+
+    timing, pushes = {}, {}
+    for name in args.robots:
+        robot = Robot.load(name)
+        print(f"[{name}] timing {seconds:g} s closed loop ...", flush=True)
+        timing[name] = tick_times(robot, seconds, kwargs)
+        pushes[name] = {}
+        for d in DIRECTIONS:
+            t0 = time.perf_counter()
+            pushes[name][d] = largest_recovered_impulse(robot, d, tol=tol, controller_kwargs=kwargs)
+            print(f"[{name}] push from the {d}: {pushes[name][d][0]:.1f} N s ({time.perf_counter() - t0:.0f} s)", flush=True)
+
+    lines = ["# Whole-body QP controller benchmark", ""]
+    lines += [f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
+              f"controller options: `{json.dumps(kwargs)}`.", ""]
+    lines += ["## Time per control tick (C++ clock: model update + QP build + solve)", "",
+              f"Closed loop in MuJoCo at 1 kHz, {seconds:g} s: standing with a 30 N s push at t = 1 s. "
+              "Goal: median <= 50 us, p99 <= 100 us.", "",
+              "| robot | nv | QP size (n, n_eq, n_ineq) | median total (us) | p99 total (us) | max (us) | median model / build / solve (us) "
+              "| p99 solve (us) | Python call median (us) | warm-start ticks | fallback ticks |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, r in timing.items():
+        robot = Robot.load(name)
+        n = robot.nv + 7 * 8
+        warm = np.mean(r["paths"] == "WarmStart")
+        fb = int(np.sum(r["statuses"] != "Optimal"))
+        lines.append(
+            f"| {name} | {robot.nv} | ({n}, 30, {2 * robot.nu}) | {np.median(us(r['total'])):.1f} | {np.percentile(us(r['total']), 99):.1f} "
+            f"| {us(r['total']).max():.0f} | {np.median(us(r['model'])):.1f} / {np.median(us(r['build'])):.1f} / {np.median(us(r['solve'])):.1f} "
+            f"| {np.percentile(us(r['solve']), 99):.1f} | {np.median(us(r['python'])):.1f} | {100 * warm:.2f} % | {fb} |")
+    lines += ["", "Solver paths per tick:", ""]
+    for name, r in timing.items():
+        vals, counts = np.unique(r["paths"], return_counts=True)
+        lines.append(f"- {name}: " + ", ".join(f"{v} {c}" for v, c in zip(vals, counts))
+                     + f"; active-set iterations max {int(r['iterations'].max())}")
+    lines += ["", f"## Push recovery without a step (push of {PUSH_DURATION_S:g} s at the torso, bisection to {tol:g} N s)", "",
+              "Largest impulse (N s) recovered; '>=' means the upper end of the search (160 N s) was recovered.", "",
+              "| robot | " + " | ".join(f"from the {d}" for d in DIRECTIONS) + " |",
+              "|---|" + "---|" * len(DIRECTIONS)]
+    for name, res in pushes.items():
+        lines.append(f"| {name} | " + " | ".join(("&ge; " if top else "") + f"{imp:.0f}" for imp, top in res.values()) + " |")
+    (out / "bench_control.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for name, r in timing.items():
+        t = np.sort(us(r["total"]))
+        axes[0].plot(t, np.linspace(0, 1, len(t)), label=f"{name} total")
+        s = np.sort(us(r["solve"]))
+        axes[0].plot(s, np.linspace(0, 1, len(s)), "--", label=f"{name} solve")
+    axes[0].axvline(50, color="gray", lw=0.8)
+    axes[0].axvline(100, color="gray", lw=0.8, ls=":")
+    axes[0].set_xscale("log")
+    axes[0].set_xlabel("time per tick (us)")
+    axes[0].set_ylabel("fraction of ticks")
+    axes[0].legend()
+    axes[0].set_title("Control tick time (C++)")
+    width = 0.8 / max(1, len(pushes))
+    for k, (name, res) in enumerate(pushes.items()):
+        axes[1].bar(np.arange(len(DIRECTIONS)) + k * width, [v[0] for v in res.values()], width, label=name)
+    axes[1].set_xticks(np.arange(len(DIRECTIONS)) + width * (len(pushes) - 1) / 2)
+    axes[1].set_xticklabels([f"from the {d}" for d in DIRECTIONS])
+    axes[1].set_ylabel("largest recovered impulse (N s)")
+    axes[1].legend()
+    axes[1].set_title(f"Push recovery ({PUSH_DURATION_S:g} s push at the torso)")
+    fig.tight_layout()
+    fig.savefig(out / "bench_control.png", dpi=120)
+    print(f"wrote {out / 'bench_control.md'} and {out / 'bench_control.png'}")
+
+
+if __name__ == "__main__":
+    main()
