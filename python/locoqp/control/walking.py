@@ -103,6 +103,7 @@ class WalkingController:
         self.events: list = []  # (t, text) of support events and re-plans
         self.replans = 0
         self._prev_active = None
+        self._free_since = {}
         if plan is not None:
             self.set_plan(plan)
 
@@ -166,62 +167,80 @@ class WalkingController:
         for e in st.events:
             self.events.append((t, e))
         q_des, v_des, a_des = s.q_des, s.v_des, s.a_des
-        for side in SIDES:
-            mode = st.modes[side]
-            if mode is FootMode.LATE_TOUCHDOWN:
-                q_des, v_des = self._lower_foot(side, t, q_des, v_des)
-            if side not in st.active:
-                a_des = self._swing_feedback(side.value, q, v, q_des, v_des, a_des)
+        free = [side for side in SIDES if side not in st.active]
+        if free:
+            q_des, v_des, a_des = q_des.copy(), v_des.copy(), a_des.copy()
+            self._kinematics(q, v)
+            for side in free:
+                target = self._free_foot_target(side, st.modes[side], s, t)
+                self._swing_task(side.value, q, v, target, q_des, v_des, a_des)
         active = tuple(x.value for x in st.active)
         tau = self.wbc.step(s.zmp_plan_time_s, q, v, active, self.plan.zmp_plan, q_des, v_des, a_des)
+        for side in SIDES:
+            if st.modes[side] not in (FootMode.LATE_TOUCHDOWN, FootMode.LOST_CONTACT):
+                self._free_since.pop(side, None)
         self.last_sample = s
         self.support_state = st
         self._prev_active = active
         return tau
 
-    def _swing_feedback(self, side: str, q, v, q_des, v_des, a_des):
-        """a_des plus the extra PD that brings a free leg's joints from the posture gains (Kp, Kd) to the
-        swing gains: a_des_i + (Kp_s - Kp_i) e_i + (Kd_s - Kd_i) (v_des_i - v_i) on the leg's dofs i."""
-        idx = self.leg_v_indices[side]
-        if idx.size == 0:
-            return a_des
-        qi = idx + 1  # 1-DOF joints after the free flyer: q index = v index + 1
-        e = q_des[qi] - q[qi]
-        a = np.array(a_des, dtype=float, copy=True)
-        a[idx] += (self.swing_kp - self._kp[idx]) * e + (self.swing_kd - self._kd[idx]) * (v_des[idx] - v[idx])
-        return a
+    def _free_foot_target(self, side: Side, mode: FootMode, s, t: float):
+        """(p (3,), R (3, 3), v (3,), w (3,), a (3,), dw (3,)) in W for a foot that is not in the QP."""
+        z3 = np.zeros(3)
+        if s.swing is not None and s.swing_side is side and mode in (FootMode.SWING, FootMode.LIFTING,
+                                                                     FootMode.EARLY_TOUCHDOWN):
+            w = s.swing
+            return w.position, w.rotation, w.velocity, w.angular_velocity, w.acceleration, w.angular_acceleration
+        pose = self.plan.footsteps.foot_pose_at(side, t)
+        if mode in (FootMode.LATE_TOUCHDOWN, FootMode.LOST_CONTACT):
+            # keep coming down until contact is measured (late touch-down) or found again (lost contact)
+            since = self._free_since.setdefault(side, t)
+            p, v, a = late_touchdown_target(pose.position, t, since, self.late_descend_speed_mps, self.late_max_depth_m)
+            return p, pose.rotation, v, z3, a, z3
+        return pose.position, pose.rotation, z3, z3, z3, z3
 
-    def _lower_foot(self, side: Side, t: float, q_des, v_des):
-        """q_des, v_des with the ``side`` foot lowered below its planned touch-down pose (late touch-down)."""
-        since = self.tracker.late_since(side)
-        p_td = self.plan.footsteps.foot_pose_at(side, t).position
-        p, vel, _ = late_touchdown_target(p_td, t, since, self.late_descend_speed_mps, self.late_max_depth_m)
-        dp = p - p_td
-        if not np.any(dp) and not np.any(vel):
-            return q_des, v_des
+    def _kinematics(self, q, v):
         m, d = self.model, self.data
-        name = side.value
-        fid = self._frame_ids[name]
-        pin.computeJointJacobians(m, d, q_des)
+        pin.forwardKinematics(m, d, q, v, np.zeros(m.nv))
+        pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
-        J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-        idx = self.leg_v_indices[name]
-        Jl = J[:, idx]
-        # the sole centre moves like the frame origin (no rotation asked): offset only changes J's linear rows slightly
-        rhs_p = np.concatenate([dp, np.zeros(3)])
-        rhs_v = np.concatenate([vel, np.zeros(3)])
+
+    def _swing_task(self, side: str, q, v, target, q_des, v_des, a_des) -> None:
+        """Task-space PD of a free sole in W, written into the leg's entries of q_des, v_des, a_des (in place).
+
+        With J_S = [J_leg J_rest] the sole Jacobian (LOCAL_WORLD_ALIGNED, at the measured q):
+            a_leg = J_leg^-1 (A_des + Kp_s e + Kd_s (V_des - V) - J_dot v - J_rest a_des_rest)
+        e = [p_des - p; log3(R_des R')]; q_des and v_des of the leg are set to the measured q and v, so
+        the controller's posture term asks exactly q_ddot_leg = a_leg."""
+        idx = self.leg_v_indices[side]
+        if idx.size != 6:
+            return
+        m, d = self.model, self.data
+        fid = self._frame_ids[side]
+        X = d.oMf[fid]
+        off = X.rotation @ self._sole_offset[side]
+        p = X.translation + off
+        J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED).copy()
+        J[:3] -= pin.skew(off) @ J[3:]  # the sole centre: v_S = v_F + w x off
+        V = J @ v
+        acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        w_F = V[3:]
+        Jdv = np.concatenate([acc.linear + np.cross(acc.angular, off) + np.cross(w_F, np.cross(w_F, off)), acc.angular])
+        p_des, R_des, v_t, w_t, a_t, dw_t = target
+        e = np.concatenate([np.asarray(p_des) - p, pin.log3(np.asarray(R_des) @ X.rotation.T)])
+        V_des = np.concatenate([v_t, w_t])
+        A_des = np.concatenate([a_t, dw_t])
+        rest = np.ones(m.nv, dtype=bool)
+        rest[idx] = False
+        rhs = A_des + self.swing_kp * e + self.swing_kd * (V_des - V) - Jdv - J[:, rest] @ a_des[rest]
         try:
-            dq = np.linalg.solve(Jl, rhs_p)
-            dv = np.linalg.solve(Jl, rhs_v)
+            a_leg = np.linalg.solve(J[:, idx], rhs)
         except np.linalg.LinAlgError:
-            return q_des, v_des
-        q_des = q_des.copy()
-        v_des = v_des.copy()
-        dq_full = np.zeros(m.nv)
-        dq_full[idx] = dq
-        q_des = pin.integrate(m, q_des, dq_full)
-        v_des[idx] += dv
-        return q_des, v_des
+            return
+        qi = idx + 1  # 1-DOF joints after the free flyer: q index = v index + 1
+        q_des[qi] = q[qi]
+        v_des[idx] = v[idx]
+        a_des[idx] = a_leg
 
     def reset(self) -> None:
         """Forget the warm start and restart the support tracker of the current plan."""

@@ -1,0 +1,273 @@
+"""Walking scenarios: plans for each route, the closed-loop adapter and the walking metrics.
+
+Routes (all start from the robot's nominal stance at the origin, heading +x):
+
+* ``straight``: ``n`` steps forward at a speed (the step length is speed x step period; above the
+  robot's step length the step timing is shortened, down to ``MIN_SINGLE_SUPPORT_S``).
+* ``goal``: steps to a goal pose (x, y, yaw): turn in place if the goal lies far off the heading, walk a
+  curve, turn to the goal yaw (``FootstepPlanner.plan_to_goal``).
+* ``turn``: a turn in place by ``TURN_IN_PLACE_RAD`` first, then a curve from that heading to the goal.
+* ``side``: side steps to (0, y).
+
+The adapter (:class:`WalkingScenarioController`) feeds the plant's measured foot contact (net normal
+force above ``contact_threshold_N``) to the `WalkingController`, and records for each planned step when
+it touched down and where (the true sole centre when the step's stance ends), so a run reports steps
+completed, landing errors and the final error to the goal.
+
+The goal pose is the one of the footstep planner's body frame: midway between the two sole centres,
+their mean yaw. ``goal_error_m`` is the horizontal distance of the final (true) feet midpoint to it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from locoqp.errors import LocoqpInputError
+from locoqp.planning.footsteps import FootPose, FootstepPlanner, Side, StepLimits, wrap_angle
+
+MIN_SINGLE_SUPPORT_S = 0.5
+TURN_IN_PLACE_RAD = -0.6
+SETTLE_S = 1.0  # simulated time after the plan's end
+
+
+class WalkingScenarioError(LocoqpInputError):
+    """A walking route that cannot be planned with the options given (the message says why)."""
+
+
+# ----------------------------------------------------------------------------------------------- plans
+def nominal_feet(robot) -> tuple:
+    """(left, right) FootPose of the soles in the robot's nominal pose."""
+    from locoqp.planning.posture_ik import PostureIk
+
+    X = PostureIk.from_robot(robot).sole_poses(robot.q_nominal)
+    return tuple(FootPose(Side(s), X[s].translation, float(pin.rpy.matrixToRpy(X[s].rotation)[2]))
+                 for s in ("left", "right"))
+
+
+def straight_limits(robot, speed_mps: float) -> StepLimits:
+    """Step limits whose timing and length walk at ``speed_mps``; raises WalkingScenarioError beyond the robot."""
+    L = StepLimits.from_robot(robot)
+    if not (math.isfinite(speed_mps) and speed_mps > 0):
+        raise WalkingScenarioError(f"--speed must be positive, got {speed_mps}")
+    T = L.single_support_s + L.double_support_s
+    length = speed_mps * T
+    if length <= 0.95 * L.max_step_length_m:
+        return L
+    # shorten the timing (same single/double support ratio) at 95 % of the longest step
+    T_new = 0.95 * L.max_step_length_m / speed_mps
+    ss = L.single_support_s * T_new / T
+    if ss < MIN_SINGLE_SUPPORT_S:
+        vmax = 0.95 * L.max_step_length_m / (MIN_SINGLE_SUPPORT_S * T / L.single_support_s)
+        raise WalkingScenarioError(
+            f"--speed {speed_mps} m/s is beyond {robot.name}'s walking limits (at most {vmax:.2f} m/s: steps of "
+            f"{0.95 * L.max_step_length_m:.2f} m with single support >= {MIN_SINGLE_SUPPORT_S} s)")
+    return StepLimits.from_robot(robot, single_support_s=ss, double_support_s=L.double_support_s * T_new / T)
+
+
+def plan_footsteps(robot, route: str, *, steps: int = 10, speed_mps: float = 0.2, goal=None, height_fn=None,
+                   limits: StepLimits | None = None):
+    """Footstep plan of a route (see the module doc). Returns (FootstepPlan, goal (x, y, yaw))."""
+    left, right = nominal_feet(robot)
+    b0 = 0.5 * (left.position + right.position)
+    if route == "straight":
+        if steps < 1:
+            raise WalkingScenarioError(f"--steps must be >= 1, got {steps}")
+        L = limits or straight_limits(robot, speed_mps)
+        T = L.single_support_s + L.double_support_s
+        planner = FootstepPlanner(L, height_fn)
+        if steps == 1:
+            fp = planner.plan_steps(left, right, [(Side.LEFT, left.position[0] + speed_mps * T, left.position[1], 0.0)])
+        else:
+            fp = planner.plan_velocity(left, right, speed_mps, 0.0, 0.0, steps - 1)
+    elif route in ("goal", "side", "turn"):
+        if goal is None:
+            raise WalkingScenarioError(f"route {route!r} needs a goal")
+        L = limits or StepLimits.from_robot(robot)
+        planner = FootstepPlanner(L, height_fn)
+        if route == "turn":
+            first = planner.plan_to_goal(left, right, (b0[0], b0[1], TURN_IN_PLACE_RAD))
+            l1, r1 = first.final_left, first.final_right
+            second = planner.plan_to_goal(l1, r1, goal, max_curve_heading_rad=2.0)
+            poses = [s.pose() for s in first.steps] + [s.pose() for s in second.steps]
+            fp = planner.plan_steps(left, right, poses)
+        else:
+            fp = planner.plan_to_goal(left, right, goal)
+    else:
+        raise WalkingScenarioError(f"unknown route {route!r}; expected straight, goal, turn or side")
+    fl, fr = fp.final_left, fp.final_right
+    m = 0.5 * (fl.position + fr.position)
+    yaw = fr.yaw + 0.5 * wrap_angle(fl.yaw - fr.yaw)
+    achieved_goal = (float(m[0]), float(m[1]), float(yaw))
+    return fp, (tuple(float(g) for g in goal) if goal is not None else achieved_goal)
+
+
+def build_plan(robot, footsteps, height_fn=None, com_height_m: float | None = None):
+    """The `WalkingPlan` of a footstep plan (ZMP LQR, swing trajectories, IK posture table)."""
+    from locoqp.planning import PostureIk, WalkingPlan
+
+    return WalkingPlan.build(footsteps, PostureIk.from_robot(robot),
+                             com_height_m=robot.com_height_m if com_height_m is None else com_height_m,
+                             height_fn=height_fn, q_init=robot.q_nominal)
+
+
+# ------------------------------------------------------------------------------------------ adapter
+@dataclass
+class StepRecord:
+    index: int
+    side: str
+    planned: np.ndarray  # (3,) planned sole centre, m
+    planned_yaw: float
+    t_touchdown_s: float | None = None  # first measured contact after the swing's midpoint
+    landed: np.ndarray | None = None  # (3,) true sole centre when the step's stance settled, m
+    landed_yaw: float | None = None
+
+    @property
+    def completed(self) -> bool:
+        return self.landed is not None
+
+    @property
+    def landing_error_m(self) -> float | None:
+        return None if self.landed is None else float(np.linalg.norm(self.landed[:2] - self.planned[:2]))
+
+
+def measured_contact(plant, threshold_N: float) -> dict:
+    """{"left": bool, "right": bool}: net normal force of each foot above threshold_N."""
+    fc = plant.foot_contacts()
+    return {s: bool(fc[s].normal_force_N > threshold_N) for s in ("left", "right")}
+
+
+class WalkingScenarioController:
+    """`WalkingController` in a scenario: measured contact from the plant, step bookkeeping, references.
+
+    Args:
+        robot, plant: the robot and its `Plant`.
+        plan: the `WalkingPlan`.
+        goal: (x, y, yaw) the run should reach (default the plan's final stance).
+        contact_threshold_N: net normal force above which a foot counts as in contact (default 3 % of the weight).
+        **controller_kwargs: `WalkingController` options.
+    """
+
+    def __init__(self, robot, plant, plan, goal=None, contact_threshold_N: float | None = None, **controller_kwargs):
+        from locoqp.control.walking import WalkingController
+
+        self.robot = robot
+        self.plant = plant
+        self.ctrl = WalkingController(robot, plan, **controller_kwargs)
+        self.contact_threshold_N = (0.03 * _mass_kg(robot) * 9.81 if contact_threshold_N is None
+                                    else float(contact_threshold_N))
+        fp = plan.footsteps
+        self.goal = goal
+        self.records = [StepRecord(s.index, s.side.value, np.array(s.position, dtype=float), float(s.yaw))
+                        for s in fp.steps]
+        # a step has landed when its stance settles: the next step's lift-off (or the end of the plan)
+        self._settle_t = [fp.steps[i + 1].t_liftoff_s if i + 1 < len(fp.steps) else fp.t_end_s
+                          for i in range(len(fp.steps))]
+        self._next = 0
+        self._data = robot.model.createData()
+        self._fids = {s: robot.model.getFrameId(robot.feet[s].frame) for s in ("left", "right")}
+        self._sole = {s: np.asarray(robot.feet[s].sole_center_F, dtype=float) for s in ("left", "right")}
+        self.last_measured = None
+
+    @property
+    def plan(self):
+        return self.ctrl.plan
+
+    def step(self, t, q, v):
+        meas = measured_contact(self.plant, self.contact_threshold_N)
+        self.last_measured = meas
+        tau = self.ctrl.step(t, q, v, meas)
+        self._bookkeep(t, meas)
+        return tau
+
+    def _bookkeep(self, t, meas):
+        fp = self.plan.footsteps
+        for rec, step in zip(self.records, fp.steps):
+            if rec.t_touchdown_s is None and meas[rec.side] and t >= step.t_liftoff_s + 0.5 * step.swing_duration_s \
+                    and t <= self._settle_t[rec.index]:
+                rec.t_touchdown_s = float(t)
+        while self._next < len(self.records) and t >= self._settle_t[self._next]:
+            rec = self.records[self._next]
+            if meas[rec.side] and rec.t_touchdown_s is not None:
+                p, yaw = self.true_sole(rec.side)
+                rec.landed, rec.landed_yaw = p, yaw
+            self._next += 1
+
+    def true_sole(self, side: str):
+        """(sole centre (3,), yaw) of a foot from the plant's true state."""
+        q, _ = self.plant.true_state()
+        m, d = self.robot.model, self._data
+        pin.framesForwardKinematics(m, d, q)
+        X = d.oMf[self._fids[side]]
+        return X.translation + X.rotation @ self._sole[side], float(pin.rpy.matrixToRpy(X.rotation)[2])
+
+    @property
+    def last_info(self):
+        return self.ctrl.last_info
+
+    def references(self, t):
+        return self.ctrl.references(t)
+
+    def support_polygons(self, q0=None):
+        """[(t_begin, t_end, vertices (k, 2) in W)] of the planned support, one per phase."""
+        from locoqp.robots.robot import convex_hull_2d
+
+        fp = self.plan.footsteps
+        poly = np.asarray(fp.limits.foot_polygon, dtype=float)
+        out = []
+        phases = fp.phases()
+        for i, ph in enumerate(phases):
+            pts = np.vstack([p.polygon_world(poly)[:, :2] for p in ph.stance])
+            t1 = float("inf") if i == len(phases) - 1 else ph.t_end_s
+            out.append((ph.t_begin_s, t1, convex_hull_2d(pts)))
+        return out
+
+    # ------------------------------------------------------------------ results
+    def summary(self) -> dict:
+        """Steps planned / completed, landing errors (m), final error to the goal (m, rad)."""
+        done = [r for r in self.records if r.completed]
+        errs = [r.landing_error_m for r in done]
+        out = {
+            "steps_planned": len(self.records),
+            "steps_completed": len(done),
+            "landing_error_max_m": max(errs) if errs else None,
+            "landing_error_rms_m": float(np.sqrt(np.mean(np.square(errs)))) if errs else None,
+            "goal_error_m": None,
+            "goal_error_yaw": None,
+        }
+        if self.goal is not None:
+            (pl, yl), (pr, yr) = self.true_sole("left"), self.true_sole("right")
+            m = 0.5 * (pl + pr)
+            yaw = yr + 0.5 * wrap_angle(yl - yr)
+            out["goal_error_m"] = float(math.hypot(m[0] - self.goal[0], m[1] - self.goal[1]))
+            out["goal_error_yaw"] = float(abs(wrap_angle(yaw - self.goal[2])))
+        return out
+
+
+# ------------------------------------------------------------------------------------------- a run
+@dataclass
+class WalkingRun:
+    outcome: object  # runner.LoopOutcome
+    controller: WalkingScenarioController
+    summary: dict = field(default_factory=dict)
+
+
+def run_walk(robot, plan, plant, duration_s: float | None = None, *, goal=None, scenario: str = "walk", progress=None,
+             video=None, viewer=None, **controller_kwargs) -> WalkingRun:
+    """Closed-loop walk of ``plan`` in ``plant`` (reset to the nominal pose by the caller) for ``duration_s``
+    (default: the plan plus ``SETTLE_S``)."""
+    from locoqp.scenarios.runner import run_loop
+
+    ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, **controller_kwargs)
+    T = plan.t_end_s - plant.time + SETTLE_S if duration_s is None else duration_s
+    out = run_loop(plant, robot, ctrl, T, scenario=scenario, progress=progress, video=video, viewer=viewer)
+    for t, e in ctrl.ctrl.events:
+        out.log.events.append((t, e))
+    return WalkingRun(out, ctrl, ctrl.summary())
+
+
+def _mass_kg(robot) -> float:
+    return float(pin.computeTotalMass(robot.model))
