@@ -1,17 +1,42 @@
 #include "hessian_factor.hpp"
 
-#include <Eigen/Eigenvalues>
+#include "small_kernels.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+
+#ifdef LOCOQP_SOLVER_PROFILE
+#include <x86intrin.h>
+extern "C" unsigned long long locoqp_prof[16];
+#define LOCOQP_PROF_START unsigned long long prof_t_ = __rdtsc();
+#define LOCOQP_PROF(i)                       \
+  {                                          \
+    const unsigned long long n_ = __rdtsc(); \
+    locoqp_prof[i] += n_ - prof_t_;          \
+    prof_t_ = n_;                            \
+  }
+#else
+#define LOCOQP_PROF_START
+#define LOCOQP_PROF(i)
+#endif
 
 namespace locoqp::detail {
 
 using Kind = BlockDiagonalHessian::BlockKind;
 
-void HessianFactor::reserve(int n_max) {
+void HessianFactor::reserve(int n_max, int m_max) {
   n_max_ = n_max;
+  m_max = m_max > 0 ? m_max : 1;
+  X_.setZero(m_max + 4, n_max);   // +4: padding rows for the kernels
+  Xc_.setZero(m_max + 4, n_max);
+  T_.setZero(m_max + 4, m_max + 4);
+  Z_.setZero(m_max + 4, kMaxLowRank);
+  sup_idx_.setZero(m_max);
+  sup_.setConstant(m_max, false);
+  col_nnz_.setZero(n_max);
+  free_cols_.setZero(n_max);
   d_.setZero(n_max);
   inv_d_.setZero(n_max);
   sqrt_inv_d_.setZero(n_max);
@@ -34,14 +59,13 @@ namespace {
 }
 }  // namespace
 
-void HessianFactor::prepare(const BlockDiagonalHessian& W, const bool* free) {
+void HessianFactor::prepare(const BlockDiagonalHessian& W) {
   n_ = W.size();
   nb_ = W.numBlocks();
   if (n_ > n_max_) throw std::invalid_argument("W has " + std::to_string(n_) + " variables, above the capacity " + std::to_string(n_max_));
   double* vptr = vbuf_.data();
   double* lptr = lbuf_.data();
   int* iptr = ibuf_.data();
-  for (int j = 0; j < n_; ++j) free_[j] = free[j];
   for (int bi = 0; bi < nb_; ++bi) {
     Block& b = blocks_[bi];
     b.kind = W.kind(bi);
@@ -80,23 +104,36 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W, const bool* free) {
         const auto Q = W.lowRankQ(bi);
         if (!U.allFinite()) badBlock(bi, "(low rank + diagonal): U has non-finite entries");
         if (!Q.allFinite()) badBlock(bi, "(low rank + diagonal): Q has non-finite entries");
-        // Q = E Lambda E' (symmetric part), V = Lambda^1/2 E' U
+        // Q = L L' by a pivoted Cholesky factorization (Q is PSD, possibly singular), V = L' U
         SmallMatrix Qs = 0.5 * (Q + Q.transpose());
-        Eigen::SelfAdjointEigenSolver<SmallMatrix> es(Qs);
         const double qscale = Qs.cwiseAbs().maxCoeff();
-        SmallMatrix T = es.eigenvectors().transpose();
-        for (int c = 0; c < k; ++c) {
-          double lam = es.eigenvalues()[c];
-          if (lam < -1e-12 * qscale - 1e-300)
-            badBlock(bi, "(low rank + diagonal): Q is not positive semidefinite (eigenvalue " + std::to_string(lam) + ")");
-          lam = lam > 0.0 ? lam : 0.0;
-          T.row(c) *= std::sqrt(lam);
+        const double qtol = 1e-12 * qscale;
+        int perm[kMaxLowRank];
+        for (int c = 0; c < k; ++c) perm[c] = c;
+        SmallMatrix Lq = SmallMatrix::Zero(k, k);  // rows: pivot order, columns: factor index
+        int rank = 0;
+        for (; rank < k; ++rank) {
+          int p = rank;
+          for (int c = rank + 1; c < k; ++c)
+            if (Qs(perm[c], perm[c]) > Qs(perm[p], perm[p])) p = c;
+          std::swap(perm[rank], perm[p]);
+          const double piv = Qs(perm[rank], perm[rank]);
+          if (piv <= qtol) break;
+          const double l = std::sqrt(piv);
+          for (int c = rank; c < k; ++c) Lq(perm[c], rank) = Qs(perm[c], perm[rank]) / l;
+          for (int c = rank + 1; c < k; ++c)
+            for (int r = rank + 1; r < k; ++r) Qs(perm[r], perm[c]) -= Lq(perm[r], rank) * Lq(perm[c], rank);
         }
+        // the rest of the Schur complement must vanish (else Q is indefinite)
+        for (int c = rank; c < k; ++c)
+          for (int r = rank; r < k; ++r)
+            if (std::abs(Qs(perm[r], perm[c])) > 1e-9 * qscale + 1e-300)
+              badBlock(bi, "(low rank + diagonal): Q is not positive semidefinite");
         b.V = vptr;
         vptr += static_cast<Eigen::Index>(k) * b.size;
         Eigen::Map<Eigen::MatrixXd> V(b.V, k, b.size);
-        V.noalias() = T * U;
-        refactorLowRank(b);
+        V.noalias() = Lq.transpose() * U;  // rows >= rank are zero
+        b.M.setIdentity(k, k);  // factored by setFree / refactorLowRank
         break;
       }
       case Kind::Dense: {
@@ -105,7 +142,7 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W, const bool* free) {
         lptr += static_cast<Eigen::Index>(b.size) * b.size;
         b.free_idx = iptr;
         iptr += b.size;
-        refactorDense(b, bi);
+        b.nfree = 0;  // factored by setFree
         break;
       }
     }
@@ -350,6 +387,149 @@ void HessianFactor::unfix(int j) {
   Block& b = blocks_[block_of_[j]];
   if (b.kind == Kind::LowRankPlusDiagonal) refactorLowRank(b);
   if (b.kind == Kind::Dense) refactorDense(b, block_of_[j]);
+}
+
+void HessianFactor::formSchur(const RowSet& rs, double* S, int ldS) {
+  const int m = rs.m_a + rs.m_p;
+  for (int c = 0; c < m; ++c)
+    for (int r = c; r < m; ++r) S[r + c * ldS] = 0.0;
+  if (m == 0) return;
+  const int m4 = (m + 3) & ~3;  // rows padded for the kernels
+  const bool a_contig = rs.m_a > 0 && rs.a_idx[rs.m_a - 1] - rs.a_idx[0] == rs.m_a - 1;
+  const Eigen::Index ldX = X_.rows();
+  LOCOQP_PROF_START
+  for (int bi = 0; bi < nb_; ++bi) {
+    const Block& b = blocks_[bi];
+    int nf = 0;
+    if (b.kind == Kind::Dense) {
+      for (int c = 0; c < b.nfree; ++c) free_cols_[nf++] = b.off + b.free_idx[c];
+    } else {
+      for (int j = b.off; j < b.off + b.size; ++j)
+        if (free_[j]) free_cols_[nf++] = j;
+    }
+    if (nf == 0) continue;
+    // 1. gather X = R(:, F_b), scaled by d^-1/2 for diagonal and low-rank blocks; zero padding rows
+    for (int c = 0; c < nf; ++c) {
+      const int j = free_cols_[c];
+      const double sc = b.kind == Kind::Dense ? 1.0 : sqrt_inv_d_[j];
+      double* x = X_.data() + c * ldX;
+      if (a_contig) {
+        const double* src = rs.A + rs.a_idx[0] + j * rs.lda;
+        for (int r = 0; r < rs.m_a; ++r) x[r] = src[r] * sc;
+      } else {
+        const double* src = rs.A + j * rs.lda;
+        for (int r = 0; r < rs.m_a; ++r) x[r] = src[rs.a_idx[r]] * sc;
+      }
+      const double* srcp = rs.P + j * rs.ldp;
+      for (int r = 0; r < rs.m_p; ++r) x[rs.m_a + r] = srcp[rs.p_idx[r]] * sc;
+      for (int r = m; r < m4; ++r) x[r] = 0.0;
+    }
+    LOCOQP_PROF(10)
+    const double* Xc = X_.data();
+    Eigen::Index ldc = ldX;
+    int ns = m;
+    if (b.kind == Kind::Diagonal) {
+      // 2. row support (few rows hold the friction weights) and nonzeros per column (slacks: one)
+      double* supf = T_.data();  // m scratch
+      for (int r = 0; r < m; ++r) supf[r] = 0.0;
+      double max_nnz = 0.0;
+      for (int c = 0; c < nf; ++c) {
+        const double* x = X_.data() + c * ldX;
+        double cnt = 0.0;
+        for (int r = 0; r < m; ++r) {
+          const double a = std::abs(x[r]);
+          supf[r] += a;
+          cnt += a > 0.0 ? 1.0 : 0.0;
+        }
+        max_nnz = std::max(max_nnz, cnt);
+      }
+      if (max_nnz <= 1.0) {  // diagonal contributions only
+        for (int c = 0; c < nf; ++c) {
+          const double* x = X_.data() + c * ldX;
+          for (int r = 0; r < m; ++r) S[r + r * ldS] += x[r] * x[r];
+        }
+        LOCOQP_PROF(11)
+        continue;
+      }
+      ns = 0;
+      for (int r = 0; r < m; ++r)
+        if (supf[r] > 0.0) sup_idx_[ns++] = r;
+      if (ns == 0) continue;
+      if (ns < m) {  // compact the supported rows
+        const int ns4 = (ns + 3) & ~3;
+        ldc = Xc_.rows();
+        for (int c = 0; c < nf; ++c) {
+          const double* x = X_.data() + c * ldX;
+          double* y = Xc_.data() + c * ldc;
+          for (int r = 0; r < ns; ++r) y[r] = x[sup_idx_[r]];
+          for (int r = ns; r < ns4; ++r) y[r] = 0.0;
+        }
+        Xc = Xc_.data();
+      }
+    }
+    LOCOQP_PROF(11)
+    int nz = 0;
+    if (b.kind == Kind::LowRankPlusDiagonal) {
+      // Y = R_F D^-1 V_F' = X (V_F D^-1/2)';  Z = Y LM^-T
+      const int k = b.rank;
+      double* Z = Z_.data();
+      const Eigen::Index ldz = Z_.rows();
+      for (int cz = 0; cz < k; ++cz)
+        for (int r = 0; r < m4; ++r) Z[r + cz * ldz] = 0.0;
+      for (int c = 0; c < nf; ++c) {
+        const int j = free_cols_[c];
+        const double* x = X_.data() + c * ldX;
+        const double* vj = b.V + (j - b.off) * k;
+        const double s = sqrt_inv_d_[j];
+        for (int cz = 0; cz < k; ++cz) {
+          const double a = s * vj[cz];
+          double* zc = Z + cz * ldz;
+          for (int r = 0; r < m; ++r) zc[r] += x[r] * a;
+        }
+      }
+      // rows of Z: solve LM w = y (forward substitution, column-oriented over all rows)
+      for (int cz = 0; cz < k; ++cz) {
+        double* zc = Z + cz * ldz;
+        for (int i = 0; i < cz; ++i) {
+          const double l = b.LM(cz, i);
+          const double* zi = Z + i * ldz;
+          for (int r = 0; r < m; ++r) zc[r] -= l * zi[r];
+        }
+        const double inv = 1.0 / b.LM(cz, cz);
+        for (int r = 0; r < m; ++r) zc[r] *= inv;
+      }
+      nz = k;
+    } else if (b.kind == Kind::Dense) {
+      // X <- X L^-T (column-oriented forward substitution applied to all rows at once)
+      double* Xd = X_.data();
+      for (int c = 0; c < nf; ++c) {
+        const double inv = 1.0 / b.Ld[c + c * b.size];
+        double* xc = Xd + c * ldX;
+        for (int r = 0; r < m; ++r) xc[r] *= inv;
+        for (int i = c + 1; i < nf; ++i) {
+          const double lic = b.Ld[i + c * b.size];
+          if (lic == 0.0) continue;
+          double* xi = Xd + i * ldX;
+          for (int r = 0; r < m; ++r) xi[r] -= lic * xc[r];
+        }
+      }
+    }
+    LOCOQP_PROF(12)
+    // 3. S(sup, sup) += X X' - Z Z'
+    if (ns == m) {
+      syrkLowerAdd(m, nf, Xc, ldc, 1.0, S, ldS);
+      if (nz > 0) syrkLowerAdd(m, nz, Z_.data(), Z_.rows(), -1.0, S, ldS);
+    } else {
+      double* T = T_.data();
+      const Eigen::Index ldt = T_.rows();
+      for (int c = 0; c < ns; ++c)
+        for (int r = c; r < ns; ++r) T[r + c * ldt] = 0.0;
+      syrkLowerAdd(ns, nf, Xc, ldc, 1.0, T, ldt);
+      for (int c = 0; c < ns; ++c)
+        for (int r = c; r < ns; ++r) S[sup_idx_[r] + sup_idx_[c] * ldS] += T[r + c * ldt];
+    }
+    LOCOQP_PROF(13)
+  }
 }
 
 }  // namespace locoqp::detail

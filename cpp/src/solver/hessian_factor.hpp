@@ -23,12 +23,12 @@ class HessianFactor {
  public:
   using SmallMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxLowRank, kMaxLowRank>;
 
-  void reserve(int n_max);
+  void reserve(int n_max, int m_max);
 
-  /// Reads the values of W and the free set (free[j] = true); throws std::invalid_argument
+  /// Reads the values of W (setFree must follow before use); throws std::invalid_argument
   /// naming the block for non-finite or non-positive values, a rank above kMaxLowRank, an indefinite Q
   /// or a dense block that is not positive definite on its free variables.
-  void prepare(const BlockDiagonalHessian& W, const bool* free);
+  void prepare(const BlockDiagonalHessian& W);
 
   int size() const { return n_; }
 
@@ -48,10 +48,23 @@ class HessianFactor {
   void setFree(const bool* free);
   bool isFree(int j) const { return free_[j]; }
 
-  /// For S = R_F W_FF^-1 R_F': writes X (m x nX) and Z (m x nZ) with S = X X' - Z Z'.
-  /// `row(r, j)` returns R(r, j). X, Z col-major with leading dimension ld.
-  template <class RowFn>
-  void schurFactors(int m, const RowFn& row, double* X, int ld, int* nX, double* Z, int* nZ) const;
+  /// The working rows of the Schur complement: first m_a rows of A (indices a_idx, ascending), then
+  /// m_p rows of P (indices p_idx). Both matrices col-major with leading dimensions lda, ldp.
+  struct RowSet {
+    const double* A;
+    Eigen::Index lda;
+    const int* a_idx;
+    int m_a;
+    const double* P;
+    Eigen::Index ldp;
+    const int* p_idx;
+    int m_p;
+  };
+  /// Writes the lower triangle of S = R_F W_FF^-1 R_F' (m = m_a + m_p) into S (leading dim ldS).
+  /// Per block, only the rows with a nonzero in the block's free columns take part (the friction
+  /// weights appear in few rows), and a diagonal block whose columns each hold one nonzero adds to
+  /// the diagonal of S only (the contact slacks).
+  void formSchur(const RowSet& rows, double* S, int ldS);
 
   int numBlocks() const { return nb_; }
 
@@ -83,86 +96,13 @@ class HessianFactor {
   Eigen::VectorXi block_of_;        // variable -> block
   mutable Eigen::VectorXd tmp_;     // n_max scratch
   mutable Eigen::VectorXd tmp2_;    // n_max scratch
+  Eigen::MatrixXd X_, Xc_, T_;      // formSchur workspaces (m_max x n_max, m_max x n_max, m_max x m_max)
+  Eigen::MatrixXd Z_;               // m_max x kMaxLowRank
+  Eigen::VectorXi sup_idx_, col_nnz_, free_cols_;
+  Eigen::Matrix<bool, Eigen::Dynamic, 1> sup_;
   Eigen::Matrix<bool, Eigen::Dynamic, 1> free_;
   Block* blocks_ = nullptr;
   std::unique_ptr<Block[]> block_store_;
 };
-
-// ---- template implementation ------------------------------------------------------------------------
-template <class RowFn>
-void HessianFactor::schurFactors(int m, const RowFn& row, double* X, int ld, int* nX, double* Z, int* nZ) const {
-  int cx = 0, cz = 0;
-  for (int bi = 0; bi < nb_; ++bi) {
-    const Block& b = blocks_[bi];
-    switch (b.kind) {
-      case BlockDiagonalHessian::BlockKind::Diagonal:
-        for (int jl = 0; jl < b.size; ++jl) {
-          const int j = b.off + jl;
-          if (!free_[j]) continue;
-          const double s = sqrt_inv_d_[j];
-          double* col = X + static_cast<Eigen::Index>(cx) * ld;
-          for (int r = 0; r < m; ++r) col[r] = row(r, j) * s;
-          ++cx;
-        }
-        break;
-      case BlockDiagonalHessian::BlockKind::LowRankPlusDiagonal: {
-        const int k = b.rank;
-        double* Zb = Z + static_cast<Eigen::Index>(cz) * ld;
-        for (int c = 0; c < k; ++c)
-          for (int r = 0; r < m; ++r) Zb[r + c * ld] = 0.0;
-        for (int jl = 0; jl < b.size; ++jl) {
-          const int j = b.off + jl;
-          if (!free_[j]) continue;
-          const double s = sqrt_inv_d_[j];
-          double* col = X + static_cast<Eigen::Index>(cx) * ld;
-          for (int r = 0; r < m; ++r) col[r] = row(r, j) * s;
-          // Y(:, c) += R(:, j) V(c, j) / d_j = col * s * V(c, j)
-          const double* vj = b.V + jl * k;
-          for (int c = 0; c < k; ++c) {
-            const double a = s * vj[c];
-            double* zc = Zb + c * ld;
-            for (int r = 0; r < m; ++r) zc[r] += col[r] * a;
-          }
-          ++cx;
-        }
-        // Z = Y LM^-T  (row-wise: each row y' -> y' LM^-T, i.e. solve LM w = y)
-        for (int r = 0; r < m; ++r) {
-          double w[kMaxLowRank];
-          for (int c = 0; c < k; ++c) {
-            double v = Zb[r + c * ld];
-            for (int i = 0; i < c; ++i) v -= b.LM(c, i) * w[i];
-            w[c] = v / b.LM(c, c);
-          }
-          for (int c = 0; c < k; ++c) Zb[r + c * ld] = w[c];
-        }
-        cz += k;
-        break;
-      }
-      case BlockDiagonalHessian::BlockKind::Dense: {
-        // X_b = R_bF L^-T: each row x' solves L x = r  (forward substitution with L)
-        const int nf = b.nfree;
-        double* Xb = X + static_cast<Eigen::Index>(cx) * ld;
-        for (int c = 0; c < nf; ++c)
-          for (int r = 0; r < m; ++r) Xb[r + c * ld] = row(r, b.off + b.free_idx[c]);
-        // column-oriented forward substitution applied to all rows at once
-        for (int c = 0; c < nf; ++c) {
-          const double inv = 1.0 / b.Ld[c + c * b.size];
-          double* xc = Xb + c * ld;
-          for (int r = 0; r < m; ++r) xc[r] *= inv;
-          for (int i = c + 1; i < nf; ++i) {
-            const double lic = b.Ld[i + c * b.size];
-            if (lic == 0.0) continue;
-            double* xi = Xb + i * ld;
-            for (int r = 0; r < m; ++r) xi[r] -= lic * xc[r];
-          }
-        }
-        cx += nf;
-        break;
-      }
-    }
-  }
-  *nX = cx;
-  *nZ = cz;
-}
 
 }  // namespace locoqp::detail

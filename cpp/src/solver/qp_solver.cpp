@@ -10,6 +10,24 @@
 #include "hessian_factor.hpp"
 #include "proxqp_fallback.hpp"
 #include "schur_factor.hpp"
+#include "small_kernels.hpp"
+
+#ifdef LOCOQP_SOLVER_PROFILE
+#include <x86intrin.h>
+extern "C" {
+unsigned long long locoqp_prof[16];
+}
+#define LOCOQP_PROF_START unsigned long long prof_t_ = __rdtsc();
+#define LOCOQP_PROF(i)                      \
+  {                                         \
+    const unsigned long long n_ = __rdtsc(); \
+    locoqp_prof[i] += n_ - prof_t_;         \
+    prof_t_ = n_;                           \
+  }
+#else
+#define LOCOQP_PROF_START
+#define LOCOQP_PROF(i)
+#endif
 
 namespace locoqp {
 
@@ -99,7 +117,8 @@ struct QpSolverImpl {
   Eigen::VectorXd Pz, pnorm;                            // nin
   Eigen::VectorXd Az, lam_eq;                           // neq
   Eigen::VectorXd cv, lv, rv, dlam, scratch;            // mcap
-  Eigen::MatrixXd X, Zm, S;
+  Eigen::MatrixXd S;
+  Eigen::VectorXi a_idx, p_idx;
   Eigen::Matrix<bool, Eigen::Dynamic, 1> kept;
   Eigen::VectorXi codes_tmp;
   Eigen::VectorXd fb_z, fb_yeq, fb_yin, fb_yb;  // raw fallback answer
@@ -125,7 +144,7 @@ struct QpSolverImpl {
     ninmax = nin_max;
     mcap = neqmax + std::min(ninmax, nmax);  // candidate rows of a from-scratch factorization
     mmax = std::max(1, mcap);
-    hf.reserve(nmax);
+    hf.reserve(nmax, mmax);
     L.reserve(mmax);
     wrow.setZero(mmax);
     lam.setZero(mmax);
@@ -141,9 +160,9 @@ struct QpSolverImpl {
     Az.setZero(std::max(1, neqmax));
     lam_eq.setZero(std::max(1, neqmax));
     for (Eigen::VectorXd* v : {&cv, &lv, &rv, &dlam, &scratch}) v->setZero(mmax);
-    X.setZero(mmax, nmax);
-    Zm.setZero(mmax, detail::kMaxLowRank * nmax);
     S.setZero(mmax, mmax);
+    a_idx.setZero(mmax);
+    p_idx.setZero(mmax);
     kept.setConstant(mmax, false);
     codes_tmp.setZero(mmax);
     fb_z.setZero(nmax);
@@ -198,7 +217,7 @@ struct QpSolverImpl {
   // out[k] = R_k . x for the working rows
   void workingTimes(const double* x, double* out) {
     if (neq > 0) {
-      MapVecMut(Az.data(), neq).noalias() = MapMat(A, neq, n, Eigen::OuterStride<>(lda)) * MapVec(x, n);
+      detail::gemvN(neq, n, A, lda, x, Az.data());
     }
     for (int k = 0; k < m; ++k) out[k] = wrow[k] < neq ? Az[wrow[k]] : rowDot(wrow[k], x);
   }
@@ -212,8 +231,7 @@ struct QpSolverImpl {
           lam_eq[wrow[k]] = lm[k];
           any = true;
         }
-      if (any)
-        MapVecMut(y, n).noalias() += MapMat(A, neq, n, Eigen::OuterStride<>(lda)).transpose() * MapVec(lam_eq.data(), neq);
+      if (any) detail::gemvTAdd(neq, n, A, lda, lam_eq.data(), y);
     }
     for (int k = 0; k < m; ++k)
       if (wrow[k] >= neq && lm[k] != 0.0) rowAxpy(wrow[k], lm[k], y);
@@ -224,20 +242,24 @@ struct QpSolverImpl {
   // Dependent rows are rejected (equalities: eqst = 1; inequalities: leave the set).
   // Returns the number of equalities rejected.
   int factorFromScratch(int mc) {
+    LOCOQP_PROF_START
     hf.setFree(freev.data());
-    const int ld = static_cast<int>(X.rows());
-    int nX = 0, nZ = 0;
-    auto row = [this](int r, int j) {
-      const int code = wrow[r];
-      return code < neq ? A[code + j * lda] : P[(code - neq) + j * ldp];
-    };
-    hf.schurFactors(mc, row, X.data(), ld, &nX, Zm.data(), &nZ);
-    auto Sb = S.topLeftCorner(mc, mc);
-    Sb.triangularView<Eigen::Lower>().setZero();
-    if (nX > 0) Sb.selfadjointView<Eigen::Lower>().rankUpdate(X.topLeftCorner(mc, nX), 1.0);
-    if (nZ > 0) Sb.selfadjointView<Eigen::Lower>().rankUpdate(Zm.topLeftCorner(mc, nZ), -1.0);
-    L.factorizeRejectingDependent(S.data(), static_cast<int>(S.rows()), mc, st.dependency_tolerance, kept.data());
+    // rows in the order A rows (ascending), then P rows; the factor follows the same order
+    int ma = 0, mp = 0;
+    for (int k = 0; k < mc; ++k)
+      if (wrow[k] < neq) a_idx[ma++] = wrow[k];
+    for (int k = 0; k < mc; ++k)
+      if (wrow[k] >= neq) p_idx[mp++] = wrow[k] - neq;
+    std::sort(a_idx.data(), a_idx.data() + ma);
+    for (int k = 0; k < ma; ++k) wrow[k] = a_idx[k];
+    for (int k = 0; k < mp; ++k) wrow[ma + k] = neq + p_idx[k];
+    HessianFactor::RowSet rs{A, lda, a_idx.data(), ma, P, ldp, p_idx.data(), mp};
+    LOCOQP_PROF(0)
+    hf.formSchur(rs, L.data(), L.ld());
+    LOCOQP_PROF(1)
+    L.factorizeInPlace(mc, st.dependency_tolerance, kept.data());
     ++factorizations;
+    LOCOQP_PROF(2)
     int mk = 0, rejected_eq = 0;
     for (int k = 0; k < mc; ++k) {
       const int code = wrow[k];
@@ -261,10 +283,18 @@ struct QpSolverImpl {
   // (z, lam, ybnd) = the minimizer on the working manifold (fixed variables keep their z).
   void computeSolution() {
     double* zB = t1.data();
-    for (int j = 0; j < n; ++j) zB[j] = freev[j] ? 0.0 : z[j];
+    bool zb_nonzero = false;
+    for (int j = 0; j < n; ++j) {
+      zB[j] = freev[j] ? 0.0 : z[j];
+      zb_nonzero |= zB[j] != 0.0;
+    }
     double* gt = t2.data();
-    hf.multiply(zB, gt);
-    for (int j = 0; j < n; ++j) gt[j] += g[j];
+    if (zb_nonzero) {
+      hf.multiply(zB, gt);
+      for (int j = 0; j < n; ++j) gt[j] += g[j];
+    } else {
+      for (int j = 0; j < n; ++j) gt[j] = g[j];
+    }
     double* u = t3.data();
     hf.applyInverse(gt, u);
     double* d = t4.data();
@@ -284,15 +314,48 @@ struct QpSolverImpl {
     for (int j = 0; j < n; ++j) ybnd[j] = freev[j] ? 0.0 : -(t5[j] + g[j] + v[j] - gt[j]);
   }
 
+  // One step of iterative refinement of the working-set KKT system (same factorization):
+  //   [W_FF R_F'; R_F 0] [dz; dlam] = -[r_d; r_p],  r_d = W z + g + R' lam (free part), r_p = R z - rhs.
+  void refineOnce() {
+    double* rd = t1.data();
+    hf.multiply(z.data(), rd);
+    for (int j = 0; j < n; ++j) rd[j] += g[j];
+    workingTransposeAdd(lam.data(), rd);
+    for (int j = 0; j < n; ++j)
+      if (!freev[j]) rd[j] = 0.0;
+    workingTimes(z.data(), rv.data());
+    for (int k = 0; k < m; ++k) rv[k] -= rowRhs(wrow[k]);
+    double* u = t2.data();
+    hf.applyInverse(rd, u);
+    workingTimes(u, cv.data());
+    for (int k = 0; k < m; ++k) dlam[k] = rv[k] - cv[k];
+    L.solve(dlam.data());
+    double* v = t3.data();
+    for (int j = 0; j < n; ++j) v[j] = rd[j];
+    workingTransposeAdd(dlam.data(), v);
+    hf.applyInverse(v, t4.data());
+    for (int j = 0; j < n; ++j)
+      if (freev[j]) z[j] -= t4[j];
+    for (int k = 0; k < m; ++k) lam[k] += dlam[k];
+    // bound multipliers from the refined point
+    hf.multiply(z.data(), t1.data());
+    for (int j = 0; j < n; ++j) t1[j] += g[j];
+    workingTransposeAdd(lam.data(), t1.data());
+    for (int j = 0; j < n; ++j) ybnd[j] = freev[j] ? 0.0 : -t1[j];
+  }
+
   // Most negative multiplier among droppable constraints (working inequalities, bounds at one side).
   // Returns true with (is_row, index) if below -thr.
-  bool mostNegative(double thr, bool* is_row, int* index) const {
+  // Rows are measured by lam * ||row|| (the dual residual that clamping lam to 0 would leave).
+  bool mostNegative(double thr, bool* is_row, int* index) {
     double best = -thr;
     bool found = false;
     for (int k = 0; k < m; ++k) {
-      if (wrow[k] < neq) continue;
-      if (lam[k] < best) {
-        best = lam[k];
+      if (wrow[k] < neq || !(lam[k] < 0.0)) continue;
+      if (!pnorm_valid) computeRowNorms();
+      const double v = lam[k] * pnorm[wrow[k] - neq];
+      if (v < best) {
+        best = v;
         *is_row = true;
         *index = k;
         found = true;
@@ -356,7 +419,7 @@ struct QpSolverImpl {
     int sigma;  // bound side (+1 upper, -1 lower)
   };
   bool mostViolated(Cand* c) {
-    if (nin > 0) MapVecMut(Pz.data(), nin).noalias() = MapMat(P, nin, n, Eigen::OuterStride<>(ldp)) * MapVec(z.data(), n);
+    if (nin > 0) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
     const double thr = 0.5 * st.primal_tolerance * scaleP();
     double best = 0.0;
     bool found = false;
@@ -522,20 +585,21 @@ struct QpSolverImpl {
 
   // ---------------------------------------------------------------------------------------------
   // KKT residuals of (z, y) in res; fills res.primal_residual etc. Returns true if within tolerance.
-  bool computeResiduals(bool* finite) {
+  // With reuse (right after computeSolution + mostViolated at the same point, no multiplier clamped):
+  // W z (t5), R' lam (t4 - t2) and P z come from those computations.
+  bool computeResiduals(bool* finite, bool reuse = false) {
     const double* zz = res.z_.data();
     double sp = normInf(zz, n);
     double rp = 0.0;
-    // A z - b
     if (neq > 0) {
-      MapVecMut(Az.data(), neq).noalias() = MapMat(A, neq, n, Eigen::OuterStride<>(lda)) * MapVec(zz, n);
+      detail::gemvN(neq, n, A, lda, zz, Az.data());
       for (int i = 0; i < neq; ++i) {
         rp = std::max(rp, std::abs(Az[i] - b[i]));
         sp = std::max(sp, std::max(std::abs(Az[i]), std::abs(b[i])));
       }
     }
     if (nin > 0) {
-      MapVecMut(Pz.data(), nin).noalias() = MapMat(P, nin, n, Eigen::OuterStride<>(ldp)) * MapVec(zz, n);
+      if (!reuse) detail::gemvN(nin, n, P, ldp, zz, Pz.data());
       for (int i = 0; i < nin; ++i) {
         rp = std::max(rp, Pz[i] - f[i]);
         sp = std::max(sp, std::abs(Pz[i]));
@@ -556,33 +620,31 @@ struct QpSolverImpl {
       if (y < 0.0) rc = std::max(rc, std::abs(zz[j] - lbj(j)));
     }
     // dual: W z + g + A' y_eq + P' y_ineq + y_bound
-    double* r = t1.data();
-    hf.multiply(zz, r);
-    res.objective = 0.5 * MapVec(zz, n).dot(MapVec(r, n)) + MapVec(zz, n).dot(MapVec(g, n));
-    double sd = normInf(r, n);
-    sd = std::max(sd, normInf(g, n));
-    for (int j = 0; j < n; ++j) r[j] += g[j];
-    if (neq > 0) {
-      double* ay = t2.data();
-      MapVecMut(ay, n).noalias() = MapMat(A, neq, n, Eigen::OuterStride<>(lda)).transpose() * MapVec(res.y_eq_.data(), neq);
-      sd = std::max(sd, normInf(ay, n));
-      for (int j = 0; j < n; ++j) r[j] += ay[j];
+    double* wz = t5.data();
+    if (!reuse) hf.multiply(zz, wz);
+    double* py = dz.data();  // P' y_ineq (scratch)
+    for (int j = 0; j < n; ++j) py[j] = 0.0;
+    for (int i = 0; i < nin; ++i) {
+      const double y = res.y_ineq_[i];
+      if (y != 0.0)
+        for (int j = 0; j < n; ++j) py[j] += y * P[i + j * ldp];
     }
-    if (nin > 0) {
-      double* py = t2.data();
-      for (int j = 0; j < n; ++j) py[j] = 0.0;
-      for (int i = 0; i < nin; ++i) {
-        const double y = res.y_ineq_[i];
-        if (y != 0.0)
-          for (int j = 0; j < n; ++j) py[j] += y * P[i + j * ldp];
-      }
-      sd = std::max(sd, normInf(py, n));
-      for (int j = 0; j < n; ++j) r[j] += py[j];
+    double* ay = t3.data();  // A' y_eq
+    if (reuse) {
+      for (int j = 0; j < n; ++j) ay[j] = t4[j] - t2[j] - py[j];
+    } else {
+      for (int j = 0; j < n; ++j) ay[j] = 0.0;
+      if (neq > 0) detail::gemvTAdd(neq, n, A, lda, res.y_eq_.data(), ay);
     }
+    double sd = std::max(std::max(normInf(wz, n), normInf(g, n)), std::max(normInf(ay, n), normInf(py, n)));
     sd = std::max(sd, normInf(res.y_bound_.data(), n));
-    for (int j = 0; j < n; ++j) r[j] += res.y_bound_[j];
-    const double rd = normInf(r, n);
+    double rd = 0.0, obj = 0.0;
+    for (int j = 0; j < n; ++j) {
+      rd = std::max(rd, std::abs(wz[j] + g[j] + ay[j] + py[j] + res.y_bound_[j]));
+      obj += zz[j] * (0.5 * wz[j] + g[j]);
+    }
     sd += 1.0;
+    res.objective = obj;
     res.primal_residual = rp / sp;
     res.dual_residual = rd / sd;
     res.complementarity = rc / sp;
@@ -594,7 +656,9 @@ struct QpSolverImpl {
   }
 
   // Copies the working-set solution into res (with exact multiplier signs).
+  bool clamped = false;  // set by exportWorkingSolution: a multiplier sign was clamped
   void exportWorkingSolution() {
+    clamped = false;
     for (int j = 0; j < n; ++j) res.z_[j] = z[j];
     for (int i = 0; i < neq; ++i) res.y_eq_[i] = 0.0;
     for (int i = 0; i < nin; ++i) {
@@ -608,6 +672,7 @@ struct QpSolverImpl {
         res.y_eq_[code] = lam[k];
       } else {
         res.y_ineq_[code - neq] = std::max(lam[k], 0.0);
+        clamped |= lam[k] < 0.0;
         res.ineq_state_[code - neq] = 1;
         ++na;
       }
@@ -619,9 +684,11 @@ struct QpSolverImpl {
       signed char state = 0;
       if (s == kUpper) {
         y = std::max(ybnd[j], 0.0);
+        clamped |= ybnd[j] < 0.0;
         state = 1;
       } else if (s == kLower) {
         y = std::min(ybnd[j], 0.0);
+        clamped |= ybnd[j] > 0.0;
         state = -1;
       } else if (s == kFixedEq) {
         y = ybnd[j];
@@ -704,7 +771,9 @@ struct QpSolverImpl {
   QpStatus activeSetLoop(const char** msg) {
     int cleanups = 0;
     for (;;) {
+      LOCOQP_PROF_START
       computeSolution();
+      LOCOQP_PROF(3)
       const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
       bool is_row = false;
       int idx = -1;
@@ -722,10 +791,16 @@ struct QpSolverImpl {
         continue;
       }
       Cand c{};
-      if (!mostViolated(&c)) {
+      LOCOQP_PROF(4)
+      const bool viol = mostViolated(&c);
+      LOCOQP_PROF(5)
+      if (!viol) {
         exportWorkingSolution();
         bool finite = true;
-        if (computeResiduals(&finite)) return QpStatus::Optimal;
+        LOCOQP_PROF(6)
+        const bool ok = computeResiduals(&finite, !clamped);
+        LOCOQP_PROF(7)
+        if (ok) return QpStatus::Optimal;
         if (!finite) {
           *msg = "non-finite values";
           return QpStatus::NumericalFailure;
@@ -739,6 +814,14 @@ struct QpSolverImpl {
               return QpStatus::Infeasible;
             }
         }
+        // Residuals slightly above tolerance: iterative refinement on the same factorization.
+        bool refined_ok = false;
+        for (int it = 0; it < 2 && !refined_ok; ++it) {
+          refineOnce();
+          exportWorkingSolution();
+          refined_ok = computeResiduals(&finite);
+        }
+        if (refined_ok) return QpStatus::Optimal;
         // Residuals above tolerance although the working set looks optimal: refactor once from
         // scratch (clears the drift of the updates) and try again.
         if (cleanups++ >= 2) {
@@ -892,7 +975,9 @@ struct QpSolverImpl {
     res.iterations = 0;
     res.factorizations = 0;
     res.message = "invalid input";
+    LOCOQP_PROF_START
     validate(Wh, g_, A_, b_, P_, f_, lb_, ub_);
+    LOCOQP_PROF(8)
     W = &Wh;
     n = static_cast<int>(Wh.size());
     neq = static_cast<int>(A_.rows());
@@ -915,7 +1000,8 @@ struct QpSolverImpl {
 
     // Hessian values (throws for bad values)
     for (int j = 0; j < n; ++j) freev[j] = true;
-    hf.prepare(Wh, freev.data());
+    hf.prepare(Wh);
+    LOCOQP_PROF(9)
 
     QpStatus status = QpStatus::Optimal;
     QpPath path = QpPath::ActiveSet;

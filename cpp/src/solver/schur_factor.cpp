@@ -1,5 +1,7 @@
 #include "schur_factor.hpp"
 
+#include "small_kernels.hpp"
+
 #include <cmath>
 
 namespace locoqp::detail {
@@ -42,6 +44,11 @@ int SchurFactor::factorizeRejectingDependent(const double* S, int ld, int m, dou
   }
   m_ = mk;
   return mk;
+}
+
+int SchurFactor::factorizeInPlace(int m, double tol, bool* kept) {
+  m_ = choleskyRejecting(m, L_.data(), L_.rows(), tol, kept);
+  return m_;
 }
 
 void SchurFactor::append(const double* l, double pivot_sq) {

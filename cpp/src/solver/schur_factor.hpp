@@ -20,6 +20,11 @@ class SchurFactor {
   /// row by row; a row whose pivot is <= tol * S_kk (dependent on the rows kept before it) is
   /// rejected: kept[k] = false. Returns the number of kept rows; L holds their factor.
   int factorizeRejectingDependent(const double* S, int ld, int m, double tol, bool* kept);
+  /// Storage of the factor (leading dimension ld()): the caller may write S's lower triangle there
+  /// and call factorizeInPlace (same rejection rule).
+  double* data() { return L_.data(); }
+  int ld() const { return static_cast<int>(L_.rows()); }
+  int factorizeInPlace(int m, double tol, bool* kept);
 
   /// Borders the factor with a new last row: l = L^-1 c (precomputed by forward()), pivot^2 = pivot_sq.
   void append(const double* l, double pivot_sq);

@@ -1,0 +1,123 @@
+#include "small_kernels.hpp"
+
+#include <cmath>
+#include <cstring>
+
+#if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__) && !defined(__clang__)
+#define LOCOQP_MULTIVERSION __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define LOCOQP_MULTIVERSION
+#endif
+
+namespace locoqp::detail {
+
+namespace {
+typedef double v4d __attribute__((vector_size(32)));
+}
+
+LOCOQP_MULTIVERSION
+void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double* S, long lds) {
+  for (int j0 = 0; j0 < m; j0 += 4) {
+    const int nj = m - j0 < 4 ? m - j0 : 4;
+    for (int i0 = j0; i0 < m; i0 += 4) {
+      const int ni = m - i0 < 4 ? m - i0 : 4;
+      v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0;
+      const double* xi = X + i0;
+      const double* xj = X + j0;
+      for (int l = 0; l < k; ++l) {
+        v4d a;
+        std::memcpy(&a, xi + l * ldx, sizeof(a));
+        const double* b = xj + l * ldx;
+        a0 += a * b[0];
+        a1 += a * b[1];
+        a2 += a * b[2];
+        a3 += a * b[3];
+      }
+      const v4d acc[4] = {a0, a1, a2, a3};
+      for (int q = 0; q < nj; ++q) {
+        double* s = S + (j0 + q) * lds + i0;
+        for (int p = 0; p < ni; ++p)
+          if (i0 + p >= j0 + q) s[p] += alpha * acc[q][p];
+      }
+    }
+  }
+}
+
+LOCOQP_MULTIVERSION
+int choleskyRejecting(int m, double* L, long ld, double tol, bool* kept) {
+  for (int j = 0; j < m; ++j) {
+    double* cj = L + j * ld;
+    const double sjj = cj[j];
+    for (int c = 0; c < j; ++c) {
+      if (!kept[c]) continue;
+      const double* cc = L + c * ld;
+      const double f = cc[j];
+      for (int i = j; i < m; ++i) cj[i] -= cc[i] * f;
+    }
+    const double piv = cj[j];
+    if (sjj > 0.0 && piv > tol * sjj) {
+      const double d = std::sqrt(piv);
+      cj[j] = d;
+      const double inv = 1.0 / d;
+      for (int i = j + 1; i < m; ++i) cj[i] *= inv;
+      kept[j] = true;
+    } else {
+      kept[j] = false;
+    }
+  }
+  int mk = 0;
+  for (int j = 0; j < m; ++j) mk += kept[j];
+  if (mk == m) return m;
+  // compact rows and columns of the kept part
+  int cj = 0;
+  for (int j = 0; j < m; ++j) {
+    if (!kept[j]) continue;
+    int ri = cj;
+    for (int i = j; i < m; ++i) {
+      if (!kept[i]) continue;
+      L[ri + cj * ld] = L[i + j * ld];
+      ++ri;
+    }
+    ++cj;
+  }
+  return mk;
+}
+
+LOCOQP_MULTIVERSION
+void gemvN(int m, int n, const double* A, long lda, const double* x, double* y) {
+  for (int i = 0; i < m; ++i) y[i] = 0.0;
+  int j = 0;
+  for (; j + 4 <= n; j += 4) {
+    const double* a0 = A + j * lda;
+    const double* a1 = a0 + lda;
+    const double* a2 = a1 + lda;
+    const double* a3 = a2 + lda;
+    const double x0 = x[j], x1 = x[j + 1], x2 = x[j + 2], x3 = x[j + 3];
+    for (int i = 0; i < m; ++i) y[i] += a0[i] * x0 + a1[i] * x1 + a2[i] * x2 + a3[i] * x3;
+  }
+  for (; j < n; ++j) {
+    const double* a = A + j * lda;
+    const double xj = x[j];
+    for (int i = 0; i < m; ++i) y[i] += a[i] * xj;
+  }
+}
+
+LOCOQP_MULTIVERSION
+void gemvTAdd(int m, int n, const double* A, long lda, const double* x, double* y) {
+  for (int j = 0; j < n; ++j) {
+    const double* a = A + j * lda;
+    v4d acc = {0, 0, 0, 0};
+    int i = 0;
+    for (; i + 4 <= m; i += 4) {
+      v4d av, xv;
+      std::memcpy(&av, a + i, sizeof(av));
+      std::memcpy(&xv, x + i, sizeof(xv));
+      acc += av * xv;
+    }
+    double s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (; i < m; ++i) s += a[i] * x[i];
+    y[j] += s;
+  }
+}
+
+}  // namespace locoqp::detail

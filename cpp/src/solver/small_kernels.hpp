@@ -1,0 +1,25 @@
+#pragma once
+/// @file
+/// Small dense kernels for the solver's hot loops (sizes ~10-100), written with GCC/Clang vector
+/// extensions (4-wide double vectors: SSE2 pairs by default, AVX2/FMA in the x86-64-v3 clone) without
+/// Eigen's packing overhead at these sizes.
+
+namespace locoqp::detail {
+
+/// S(lower) += alpha X X', X m x k col-major (ldx), S m x m col-major (lds). X must be readable for
+/// rows [0, round_up(m, 4)) (padding rows should be zero; they are not written to S).
+/// On x86-64 Linux builds an AVX2/FMA clone is selected at load time when the CPU has it.
+void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double* S, long lds);
+
+/// In-place left-looking Cholesky of the m x m symmetric matrix whose lower triangle is in L (ld),
+/// rejecting every column whose pivot is <= tol * (its diagonal entry), i.e. every row linearly
+/// dependent on the kept rows before it: kept[j] = false. The factor of the kept rows is then
+/// compacted into the leading mk x mk block. Returns mk.
+int choleskyRejecting(int m, double* L, long ld, double tol, bool* kept);
+
+/// y = A x (A m x n col-major, lda)
+void gemvN(int m, int n, const double* A, long lda, const double* x, double* y);
+/// y += A' x (A m x n col-major, lda; y has n entries)
+void gemvTAdd(int m, int n, const double* A, long lda, const double* x, double* y);
+
+}  // namespace locoqp::detail
