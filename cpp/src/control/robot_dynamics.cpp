@@ -85,15 +85,20 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
   check_configuration(q, m.nq);
   check_vector("v", v, m.nv);
 
-  // C(q, v): one RNEA pass with zero acceleration.
+  // C(q, v): one RNEA pass with zero acceleration. It leaves the joint velocities data.v and the
+  // accelerations data.a_gf = a_bias - g (in each joint frame, q_ddot = 0, gravity included).
   pinocchio::nonLinearEffects(m, d, q, v);
   C_ = d.nle;
-  // Placements, velocities and the bias accelerations (q_ddot = 0) of every joint.
-  pinocchio::forwardKinematics(m, d, q, v, impl_->a_zero);
-  // H(q); in the WORLD convention it also fills the joint Jacobians data.J and data.Ag (momentum
-  // matrix about the world origin, whose linear rows are m J_com).
+  // H(q); in the WORLD convention it also fills the placements data.oMi, the joint Jacobians data.J
+  // and data.Ag (momentum matrix about the world origin, whose linear rows are m J_com).
   pinocchio::crba(m, d, q, pinocchio::Convention::WORLD);
   H_ = d.M;
+  // Bias accelerations without gravity (what forwardKinematics(q, v, 0) would give), from RNEA's:
+  // a_gf[0] = -g and the propagation is linear, so a_gf[i] = a[i] - X_i0 g, i.e. a[i] = a_gf[i] + X_i0 g.
+  d.a[0].setZero();
+  for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(m.njoints); ++i) {
+    d.a[i] = d.a_gf[i] + d.oMi[i].actInv(m.gravity);
+  }
   H_.triangularView<Eigen::StrictlyLower>() = H_.transpose();
   pinocchio::centerOfMass(m, d, pinocchio::ACCELERATION, false);
   p_WCom_ = d.com[0];
