@@ -257,3 +257,15 @@ def test_iteration_limit_gives_saturated_fallback():
     assert info.qp_status == "IterationLimit"
     assert info.status == "FallbackGravityPd"
     assert np.all(tau >= robot.torque_lower) and np.all(tau <= robot.torque_upper)
+
+
+def test_stored_references_make_step_take_only_the_state():
+    robot = Robot.load("talos")
+    q = robot.q_nominal.copy()
+    ctrl, plan = standing_controller(robot, q)
+    with pytest.raises(ControllerError, match="plan"):
+        ctrl.step(0.0, q, np.zeros(robot.nv))
+    ctrl.set_reference(plan=plan, q_des=q)
+    tau = ctrl.step(0.0, q, np.zeros(robot.nv))
+    tau_explicit = ctrl.step(0.0, q, np.zeros(robot.nv), ("left", "right"), plan, q)
+    assert np.allclose(tau, tau_explicit)

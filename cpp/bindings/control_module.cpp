@@ -1,8 +1,8 @@
 // Python bindings of the whole-body controller (locoqp._control). No Pinocchio header here: the model
 // and the dynamics are behind RobotModel / RobotDynamics.
 //
-// ZmpPlanSample and ZmpPlan are bound by locoqp._planning (import it first; locoqp.control does).
-// Enums of the solver are returned as their names (strings) so that no type is bound twice.
+// ZmpPlanSample and ZmpPlan are bound by locoqp._planning, QpSettings by locoqp._solver; this module
+// imports both when it loads. Enums of the solver are returned as their names (strings).
 
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
@@ -57,6 +57,10 @@ Eigen::VectorXd runTicks(WholeBodyController& c, int n, double t, const Eigen::M
 
 NB_MODULE(_control, m) {
   m.doc() = "locoqp whole-body QP controller (C++ core on Pinocchio)";
+  // QpSettings (params.qp) is bound by locoqp._solver, ZmpPlanSample and ZmpPlan by locoqp._planning:
+  // import them first so that their types are registered (each C++ type is bound exactly once).
+  nb::module_::import_("locoqp._solver");
+  nb::module_::import_("locoqp._planning");
 
   nb::class_<RobotModel>(m, "RobotModel", "Rigid-body model from URDF XML with a free flyer, plus contact points")
       .def("__init__",
@@ -126,18 +130,6 @@ NB_MODULE(_control, m) {
              return tau;
            },
            "q"_a, "v"_a, "a"_a);
-
-  nb::class_<QpSettings>(m, "ControllerQpSettings", "Solver settings used by the controller (locoqp.QpSettings fields)")
-      .def(nb::init<>())
-      .def_rw("max_iterations", &QpSettings::max_iterations)
-      .def_rw("primal_tolerance", &QpSettings::primal_tolerance)
-      .def_rw("dual_tolerance", &QpSettings::dual_tolerance)
-      .def_rw("dependency_tolerance", &QpSettings::dependency_tolerance)
-      .def_rw("use_fallback", &QpSettings::use_fallback)
-      .def_rw("fallback_tolerance", &QpSettings::fallback_tolerance)
-      .def_rw("fallback_max_iterations", &QpSettings::fallback_max_iterations)
-      .def_rw("warm_start", &QpSettings::warm_start)
-      .def_rw("measure_time", &QpSettings::measure_time);
 
   using P = WholeBodyControllerParams;
   nb::class_<P>(m, "WholeBodyControllerParams", "Weights, gains and limits of the whole-body QP")

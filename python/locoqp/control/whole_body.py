@@ -10,12 +10,14 @@ from __future__ import annotations
 import numpy as np
 
 import locoqp._planning as _planning  # binds ZmpPlanSample / ZmpPlan, which locoqp._control takes
+import locoqp._solver  # noqa: F401  (binds QpSettings, the type of the params' qp field)
 from locoqp import _control
+from locoqp.errors import LocoqpInputError
 
 TickInfo = _control.TickInfo
 
 
-class ControllerError(ValueError):
+class ControllerError(LocoqpInputError):
     """Bad controller input or configuration (the message names the argument)."""
 
 
@@ -100,6 +102,22 @@ class WholeBodyController:
         except ValueError as e:
             raise ControllerError(str(e)) from None
         self._zeros_v = np.zeros(nv)
+        self._ref = {"contacts": FOOT_ORDER, "plan": None, "q_des": None, "v_des": None, "a_des": None}
+
+    def set_reference(self, *, contacts=None, plan=None, q_des=None, v_des=None, a_des=None) -> None:
+        """Store tick inputs that `step` uses when they are not passed (contacts default both feet)."""
+        r = self.robot
+        if contacts is not None:
+            self.contact_mask(contacts)
+            self._ref["contacts"] = contacts
+        if plan is not None:
+            self._ref["plan"] = plan
+        if q_des is not None:
+            self._ref["q_des"] = _vec("q_des", q_des, r.nq).copy()
+        if v_des is not None:
+            self._ref["v_des"] = _vec("v_des", v_des, r.nv).copy()
+        if a_des is not None:
+            self._ref["a_des"] = _vec("a_des", a_des, r.nv).copy()
 
     # ------------------------------------------------------------------ ticks
     def contact_mask(self, contacts) -> int:
@@ -115,15 +133,26 @@ class WholeBodyController:
             mask |= 1 << FOOT_ORDER.index(name)
         return mask
 
-    def step(self, t, q, v, contacts, plan, q_des, v_des=None, a_des=None) -> np.ndarray:
+    def step(self, t, q, v, contacts=None, plan=None, q_des=None, v_des=None, a_des=None) -> np.ndarray:
         """One control tick; returns tau (nu,), always within the torque limits.
 
         contacts: feet in contact (see `contact_mask`). plan: a `locoqp.planning.ZmpPlan` (sampled at t in
         C++), a ``locoqp._planning.ZmpPlan`` or a ``locoqp._planning.ZmpPlanSample``.
         q_des (nq,), v_des, a_des (nv,, default zero): the posture reference.
-        Raises ControllerError for wrong shapes or non-finite values.
+        Inputs not given come from `set_reference` (contacts: both feet; v_des, a_des: zero).
+        Raises ControllerError for wrong shapes or non-finite values, or a missing plan / q_des.
         """
         r = self.robot
+        ref = self._ref
+        contacts = ref["contacts"] if contacts is None else contacts
+        plan = ref["plan"] if plan is None else plan
+        q_des = ref["q_des"] if q_des is None else q_des
+        v_des = ref["v_des"] if v_des is None else v_des
+        a_des = ref["a_des"] if a_des is None else a_des
+        if plan is None:
+            raise ControllerError("plan: no ZMP plan given (pass plan= or call set_reference(plan=...))")
+        if q_des is None:
+            raise ControllerError("q_des: no posture reference given (pass q_des= or call set_reference(q_des=...))")
         q = _vec("q", q, r.nq)
         v = _vec("v", v, r.nv)
         q_des = _vec("q_des", q_des, r.nq)
