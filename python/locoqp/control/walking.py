@@ -89,6 +89,8 @@ class WalkingController:
         self._kd = np.array(p.kd)
         self.swing_kp = float(robot.gains.swing_kp if swing_kp is None else swing_kp)
         self.swing_kd = float(robot.gains.swing_kd if swing_kd is None else swing_kd)
+        self.swing_max_acceleration_mps2 = 30.0
+        self.swing_damping = 0.02
         self.early_touchdown_phase = float(early_touchdown_phase)
         self.late_descend_speed_mps = float(late_descend_speed_mps)
         self.late_max_depth_m = float(late_max_depth_m)
@@ -232,11 +234,15 @@ class WalkingController:
         A_des = np.concatenate([a_t, dw_t])
         rest = np.ones(m.nv, dtype=bool)
         rest[idx] = False
-        rhs = A_des + self.swing_kp * e + self.swing_kd * (V_des - V) - Jdv - J[:, rest] @ a_des[rest]
-        try:
-            a_leg = np.linalg.solve(J[:, idx], rhs)
-        except np.linalg.LinAlgError:
-            return
+        fb = self.swing_kp * e + self.swing_kd * (V_des - V)
+        n_fb = np.linalg.norm(fb[:3])
+        if n_fb > self.swing_max_acceleration_mps2:  # a far-off foot is brought back at a bounded acceleration
+            fb *= self.swing_max_acceleration_mps2 / n_fb
+        rhs = A_des + fb - Jdv - J[:, rest] @ a_des[rest]
+        Jl = J[:, idx]
+        # damped least squares: near a stretched leg (singular J_leg) the joint accelerations stay bounded
+        lam2 = self.swing_damping ** 2
+        a_leg = Jl.T @ np.linalg.solve(Jl @ Jl.T + lam2 * np.eye(6), rhs)
         qi = idx + 1  # 1-DOF joints after the free flyer: q index = v index + 1
         q_des[qi] = q[qi]
         v_des[idx] = v[idx]

@@ -54,6 +54,13 @@ def run_scenario(name: str, options: ScenarioOptions | None = None, progress=Non
     for flag, value in (("--steps", options.steps), ("--speed", options.speed_mps), ("--goal", options.goal)):
         if value is not None and spec.task in ("stand", "push"):
             raise ScenarioError(f"{flag} does not apply to scenario {name!r} (the robot stands)")
+    if spec.task == "walk":
+        if options.goal is not None and spec.route == "straight":
+            raise ScenarioError(f"--goal does not apply to scenario {name!r} (it walks straight: use --steps, --speed)")
+        if (options.steps is not None or options.speed_mps is not None) and spec.route != "straight":
+            raise ScenarioError(f"--steps and --speed do not apply to scenario {name!r} (it walks to a --goal)")
+        if options.steps is not None and options.steps < 1:
+            raise ScenarioError(f"--steps must be >= 1, got {options.steps}")
     robot = _load_robot(options.robot)
     duration = spec.duration_s if options.duration_s is None else options.duration_s
 
@@ -85,8 +92,17 @@ def run_scenario(name: str, options: ScenarioOptions | None = None, progress=Non
                   noise=_noise(options.seed) if spec.noise else None,
                   payloads=_payload(robot, spec) if spec.payload_kg > 0 else (),
                   disturbances=disturbances, visual_meshes=bool(options.video_path or options.viewer))
-    plant.reset(robot.q_nominal)
-    controller = standing.StandingController(robot)
+    walk = None
+    if spec.task == "walk":
+        from locoqp.scenarios import walking
+
+        walk = walking.prepare_walk(robot, spec, options, plant)
+        controller = walk.controller
+        if duration is None:
+            duration = walk.duration_s
+    plant.reset(robot.q_nominal if walk is None else walk.q_initial)
+    if walk is None:
+        controller = standing.StandingController(robot)
 
     video = viewer = None
     if options.video_path:
@@ -109,8 +125,14 @@ def run_scenario(name: str, options: ScenarioOptions | None = None, progress=Non
             viewer.close()
     for d in disturbances:
         out.log.events.append((d.start_s, f"push {d.force_N} N for {d.duration_s} s"))
+    walk_metrics = {}
+    if walk is not None:
+        for t, e in controller.ctrl.events:
+            out.log.events.append((t, e))
+        summary = controller.summary()
+        walk_metrics = {k: summary[k] for k in ("steps_planned", "steps_completed", "goal_error_m", "goal_error_yaw")}
     metrics = compute_metrics(out.log, seed=options.seed, fell=out.fell, wall_time_s=out.wall_time_s,
-                              largest_recovered_push_Ns=pushes_recovered)
+                              largest_recovered_push_Ns=pushes_recovered, **walk_metrics)
     return RunResult(metrics=metrics, log=out.log, interrupted=out.interrupted)
 
 

@@ -28,11 +28,30 @@ class ScenarioSpec:
 
     name: str
     description: str
-    task: str  # "stand" | "push"
-    duration_s: float
+    task: str  # "stand" | "push" | "walk"
+    duration_s: float | None  # None for walks: the plan's duration plus a settling time
     terrain: Callable = field(default=None)  # seed -> Terrain (None: flat)
     payload_kg: float = 0.0  # unmodeled payload at the left hand
     noise: bool = False  # noisy, biased state estimates
+    # walking (task "walk"): route "straight" (steps, speed_mps) | "goal" | "turn" (goal x, y, yaw)
+    route: str | None = None
+    steps: int = 10
+    speed_mps: float = 0.25
+    goal: tuple | None = None
+    mud: bool = False  # viscous drag on shins and feet below 0.3 m
+
+
+def _stairs(seed: int):
+    """Two 10 cm risers up (0.4 m treads), a 0.6 m landing, two down, starting 0.5 m ahead."""
+    from locoqp.simulation.terrain import Terrain
+
+    return Terrain.stairs(start_x=0.5, n_steps=2, rise_m=0.1, run_m=0.4, landing_m=0.6)
+
+
+def _rough(seed: int):
+    from locoqp.simulation.terrain import Terrain
+
+    return Terrain.rough(seed=seed)
 
 
 def _noise(seed: int):
@@ -59,8 +78,18 @@ SCENARIOS: dict[str, ScenarioSpec] = {
         ScenarioSpec("stand", "stand on both feet (infinite-horizon LQR about the support-polygon centre)", "stand", 10.0),
         ScenarioSpec("push", "largest push recovered without a step from the front, back, left and right (bisection), "
                              "then all four in one run", "push", 12.0),
-        ScenarioSpec("payload", "stand holding a 10 kg payload at the left hand that the controller does not know of",
-                     "stand", 10.0, payload_kg=10.0),
-        ScenarioSpec("noisy", "stand on noisy, biased state estimates (joints and base)", "stand", 10.0, noise=True),
+        ScenarioSpec("walk", "walk straight (--steps, default 10; --speed m/s)", "walk", None, route="straight"),
+        ScenarioSpec("turn", "turn in place, then walk a curve to --goal (default 1.0,0.5,0.8)", "walk", None,
+                     route="turn", goal=(1.0, 0.5, 0.8)),
+        ScenarioSpec("stairs", "walk up two 10 cm steps, across a landing and down again (--goal x,0,0 past them)",
+                     "walk", None, terrain=_stairs, route="goal", goal=(3.0, 0.0, 0.0)),
+        ScenarioSpec("rough", "walk straight over rough ground (random height field up to 3 cm, --seed)", "walk", None,
+                     terrain=_rough, route="straight", speed_mps=0.2),
+        ScenarioSpec("payload", "walk with a 10 kg payload at the left hand that the controller does not know of",
+                     "walk", None, payload_kg=10.0, route="straight", speed_mps=0.2),
+        ScenarioSpec("mud", "walk through mud: viscous drag on the shins and feet below 0.3 m", "walk", None,
+                     mud=True, route="straight", speed_mps=0.2),
+        ScenarioSpec("noisy", "walk on noisy, biased state estimates (joints and base)", "walk", None, noise=True,
+                     route="straight", speed_mps=0.2),
     )
 }

@@ -32,6 +32,11 @@ from locoqp.planning.footsteps import FootPose, FootstepPlanner, Side, StepLimit
 MIN_SINGLE_SUPPORT_S = 0.5
 TURN_IN_PLACE_RAD = -0.6
 SETTLE_S = 1.0  # simulated time after the plan's end
+MUD_DAMPING_NS_PER_M = 60.0  # per link (shin, ankle, foot of each leg)
+MUD_DEPTH_M = 0.3
+# Walking COM height above the support plane where it differs from the nominal pose's (m): Atlas's
+# bent-knee nominal stance (COM 1.0 m) saturates the stance knee (-300..220 N m) in single support.
+WALKING_COM_HEIGHT_M = {"atlas": 1.05}
 
 
 class WalkingScenarioError(LocoqpInputError):
@@ -105,13 +110,35 @@ def plan_footsteps(robot, route: str, *, steps: int = 10, speed_mps: float = 0.2
     return fp, (tuple(float(g) for g in goal) if goal is not None else achieved_goal)
 
 
+def walking_com_height(robot) -> float:
+    """COM height above the support plane for walking (m): ``WALKING_COM_HEIGHT_M`` or the robot's."""
+    return float(WALKING_COM_HEIGHT_M.get(robot.name, robot.com_height_m))
+
+
 def build_plan(robot, footsteps, height_fn=None, com_height_m: float | None = None):
     """The `WalkingPlan` of a footstep plan (ZMP LQR, swing trajectories, IK posture table)."""
     from locoqp.planning import PostureIk, WalkingPlan
 
     return WalkingPlan.build(footsteps, PostureIk.from_robot(robot),
-                             com_height_m=robot.com_height_m if com_height_m is None else com_height_m,
+                             com_height_m=walking_com_height(robot) if com_height_m is None else com_height_m,
                              height_fn=height_fn, q_init=robot.q_nominal)
+
+
+def mud_bodies(robot) -> list:
+    """Links of the shins and feet: the bodies of the last three joints (knee, ankle pitch, ankle roll)
+    above each foot frame."""
+    m = robot.model
+    out = []
+    for s in ("left", "right"):
+        j = m.frames[m.getFrameId(robot.feet[s].frame)].parentJoint
+        chain = []
+        while j > 1 and len(chain) < 3:  # joint 1 is the free flyer
+            chain.append(j)
+            j = m.parents[j]
+        for f in m.frames:
+            if f.type == pin.FrameType.BODY and f.parentJoint in chain and f.name not in out:
+                out.append(f.name)
+    return out
 
 
 # ------------------------------------------------------------------------------------------ adapter
@@ -247,6 +274,40 @@ class WalkingScenarioController:
         return out
 
 
+# ------------------------------------------------------------------------------------ scenario glue
+@dataclass
+class PreparedWalk:
+    controller: "WalkingScenarioController"
+    plan: object
+    goal: tuple
+    duration_s: float
+    q_initial: np.ndarray  # the plan's first posture (feet where the robot stands, COM at the walking height)
+
+
+def prepare_walk(robot, spec, options, plant) -> PreparedWalk:
+    """Plan the walk of a walking `ScenarioSpec` (with the command line's options) and build its controller;
+    adds the mud drag to ``plant`` when the spec asks for it."""
+    from locoqp.planning.footsteps import FootstepPlanningError
+    from locoqp.planning.posture_ik import PostureIkError
+    from locoqp.simulation.disturbances import Drag
+
+    height_fn = plant.terrain.height if spec.terrain is not None else None
+    steps = spec.steps if options.steps is None else options.steps
+    speed = spec.speed_mps if options.speed_mps is None else options.speed_mps
+    goal = spec.goal if options.goal is None else tuple(options.goal)
+    try:
+        fp, goal = plan_footsteps(robot, spec.route, steps=steps, speed_mps=speed, goal=goal, height_fn=height_fn)
+        plan = build_plan(robot, fp, height_fn=height_fn)
+    except PostureIkError as e:
+        raise WalkingScenarioError(f"scenario {spec.name!r}: the walk is out of {robot.name}'s reach: {e}") from None
+    except FootstepPlanningError as e:
+        raise WalkingScenarioError(f"scenario {spec.name!r}: {e}") from None
+    if spec.mud:
+        plant.add_disturbance(Drag(tuple(mud_bodies(robot)), MUD_DAMPING_NS_PER_M, MUD_DEPTH_M))
+    ctrl = WalkingScenarioController(robot, plant, plan, goal=goal)
+    return PreparedWalk(ctrl, plan, goal, plan.t_end_s - plan.t_start_s + SETTLE_S, plan.q_table[0].copy())
+
+
 # ------------------------------------------------------------------------------------------- a run
 @dataclass
 class WalkingRun:
@@ -257,10 +318,11 @@ class WalkingRun:
 
 def run_walk(robot, plan, plant, duration_s: float | None = None, *, goal=None, scenario: str = "walk", progress=None,
              video=None, viewer=None, **controller_kwargs) -> WalkingRun:
-    """Closed-loop walk of ``plan`` in ``plant`` (reset to the nominal pose by the caller) for ``duration_s``
-    (default: the plan plus ``SETTLE_S``)."""
+    """Closed-loop walk of ``plan`` in ``plant`` for ``duration_s`` (default: the plan plus ``SETTLE_S``).
+    The plant is reset to the plan's first posture (its feet are the robot's nominal stance)."""
     from locoqp.scenarios.runner import run_loop
 
+    plant.reset(plan.q_table[0])
     ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, **controller_kwargs)
     T = plan.t_end_s - plant.time + SETTLE_S if duration_s is None else duration_s
     out = run_loop(plant, robot, ctrl, T, scenario=scenario, progress=progress, video=video, viewer=viewer)
