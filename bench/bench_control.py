@@ -6,9 +6,11 @@
 Writes ``bench_control.md`` (tables) and ``bench_control.png`` (tick-time distributions, push table) into --out.
 
 Tick time: the C++ controller's own clock (TickInfo.time_*: model update = Pinocchio, QP build, solve),
-on a closed-loop MuJoCo run of standing followed by a 30 N s push (300 N for 0.1 s at the torso, from
-behind), so the sample includes the ticks where the active set changes. Python overhead of the call is
-excluded (it is reported separately: the wall time of ``ctrl.step`` from Python).
+on a closed-loop MuJoCo run of standing with a 20 N s push (200 N for 0.1 s at the torso, from the
+front) at t = 1 s, so the sample includes the ticks where the active set changes. Python overhead of the call is
+excluded (it is reported separately: the wall time of ``ctrl.step`` from Python). The same recorded
+state sequence is also replayed in a C++ loop (``_run_ticks``: no Python, no simulator between ticks),
+which shows the controller's own cost without cache pollution from MuJoCo.
 
 Push recovery: for each direction, the largest impulse (N s) of a push of fixed duration (0.1 s, at the
 torso link, horizontal) after which the robot is still standing without a step, found by bisection.
@@ -106,17 +108,22 @@ def largest_recovered_impulse(robot, direction, lo=0.0, hi=160.0, tol=1.0, contr
     return lo, False
 
 
+TIMING_PUSH_NS = 20.0
+
+
 def tick_times(robot, seconds, controller_kwargs=None):
-    """Closed-loop standing for `seconds`, a 30 N s push from behind at 1 s; per-tick times and paths."""
-    push = Push((300.0, 0.0, 0.0), torso_link(robot), start_s=1.0, duration_s=0.1)
+    """Closed-loop standing for `seconds` with a 20 N s push from the front at 1 s; per-tick times and paths."""
+    push = Push((-TIMING_PUSH_NS / 0.1, 0.0, 0.0), torso_link(robot), start_s=1.0, duration_s=0.1)
     plant = Plant(robot, disturbances=[push], visual_meshes=False)
     ctrl = BalanceController(robot, **(controller_kwargs or {}))
     n = int(round(seconds / plant.control_dt))
     rec = {k: np.zeros(n) for k in ("model", "build", "solve", "total", "python", "iterations", "active")}
     paths, statuses = [], []
+    qs, vs = np.zeros((robot.nq, n), order="F"), np.zeros((robot.nv, n), order="F")
     clock = time.perf_counter
     for k in range(n):
         q, v = plant.state()
+        qs[:, k], vs[:, k] = q, v
         a = clock()
         tau = ctrl.step(plant.time, q, v)
         rec["python"][k] = clock() - a
@@ -130,8 +137,15 @@ def tick_times(robot, seconds, controller_kwargs=None):
         paths.append(i.qp_path)
         statuses.append(i.status)
         plant.step(tau)
+    q, _ = plant.state()
+    rec["stood"] = bool(q[2] > robot.q_nominal[2] - 0.1)
     rec["paths"] = np.array(paths)
     rec["statuses"] = np.array(statuses)
+    # The same state sequence replayed in a C++ loop (no Python, no simulator between the ticks).
+    sample, q_des = ctrl.plan.cpp.sample(0.0), ctrl.q_des
+    ctrl.wbc.reset()
+    zeros = np.zeros(robot.nv)
+    rec["replay"] = ctrl.wbc.core._run_ticks(n, 0.0, qs, vs, ctrl.mask, sample, q_des, zeros, zeros)
     return rec
 
 
@@ -168,11 +182,11 @@ def main(argv=None):
     lines += [f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
               f"controller options: `{json.dumps(kwargs)}`.", ""]
     lines += ["## Time per control tick (C++ clock: model update + QP build + solve)", "",
-              f"Closed loop in MuJoCo at 1 kHz, {seconds:g} s: standing with a 30 N s push at t = 1 s. "
+              f"Closed loop in MuJoCo at 1 kHz, {seconds:g} s: standing with a {TIMING_PUSH_NS:g} N s push from the front at t = 1 s. "
               "Goal: median <= 50 us, p99 <= 100 us.", "",
               "| robot | nv | QP size (n, n_eq, n_ineq) | median total (us) | p99 total (us) | max (us) | median model / build / solve (us) "
-              "| p99 solve (us) | Python call median (us) | warm-start ticks | fallback ticks |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| p99 solve (us) | C++ replay median / p99 (us) | Python call median (us) | warm-start ticks | fallback ticks | stood |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in timing.items():
         robot = Robot.load(name)
         n = robot.nv + 7 * 8
@@ -181,7 +195,8 @@ def main(argv=None):
         lines.append(
             f"| {name} | {robot.nv} | ({n}, 30, {2 * robot.nu}) | {np.median(us(r['total'])):.1f} | {np.percentile(us(r['total']), 99):.1f} "
             f"| {us(r['total']).max():.0f} | {np.median(us(r['model'])):.1f} / {np.median(us(r['build'])):.1f} / {np.median(us(r['solve'])):.1f} "
-            f"| {np.percentile(us(r['solve']), 99):.1f} | {np.median(us(r['python'])):.1f} | {100 * warm:.2f} % | {fb} |")
+            f"| {np.percentile(us(r['solve']), 99):.1f} | {np.median(us(r['replay'])):.1f} / {np.percentile(us(r['replay']), 99):.1f} "
+            f"| {np.median(us(r['python'])):.1f} | {100 * warm:.2f} % | {fb} | {'yes' if r['stood'] else 'no'} |")
     lines += ["", "Solver paths per tick:", ""]
     for name, r in timing.items():
         vals, counts = np.unique(r["paths"], return_counts=True)
