@@ -59,6 +59,7 @@ namespace {
 }
 }  // namespace
 
+LOCOQP_HOT
 void HessianFactor::prepare(const BlockDiagonalHessian& W) {
   n_ = W.size();
   nb_ = W.numBlocks();
@@ -149,6 +150,7 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W) {
   }
 }
 
+LOCOQP_HOT
 void HessianFactor::refactorLowRank(Block& b) const {
   const int k = b.rank;
   b.M.setIdentity(k, k);
@@ -215,6 +217,7 @@ void HessianFactor::lowRankSolveM(const Block& b, double* s) const {
   }
 }
 
+LOCOQP_HOT
 void HessianFactor::applyInverse(const double* x, double* y) const {
   for (int bi = 0; bi < nb_; ++bi) {
     const Block& b = blocks_[bi];
@@ -266,6 +269,7 @@ void HessianFactor::applyInverse(const double* x, double* y) const {
   }
 }
 
+LOCOQP_HOT
 void HessianFactor::inverseColumn(int j, double* y, int* begin, int* end) const {
   const Block& b = blocks_[block_of_[j]];
   *begin = b.off;
@@ -322,6 +326,7 @@ void HessianFactor::inverseColumn(int j, double* y, int* begin, int* end) const 
   }
 }
 
+LOCOQP_HOT
 void HessianFactor::multiply(const double* x, double* y) const {
   for (int bi = 0; bi < nb_; ++bi) {
     const Block& b = blocks_[bi];
@@ -366,6 +371,7 @@ void HessianFactor::multiply(const double* x, double* y) const {
   }
 }
 
+LOCOQP_HOT
 void HessianFactor::setFree(const bool* free) {
   for (int j = 0; j < n_; ++j) free_[j] = free[j];
   for (int bi = 0; bi < nb_; ++bi) {
@@ -389,13 +395,12 @@ void HessianFactor::unfix(int j) {
   if (b.kind == Kind::Dense) refactorDense(b, block_of_[j]);
 }
 
-void HessianFactor::formSchur(const RowSet& rs, double* S, int ldS) {
-  const int m = rs.m_a + rs.m_p;
+LOCOQP_HOT
+void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* S, int ldS) {
   for (int c = 0; c < m; ++c)
     for (int r = c; r < m; ++r) S[r + c * ldS] = 0.0;
   if (m == 0) return;
   const int m4 = (m + 3) & ~3;  // rows padded for the kernels
-  const bool a_contig = rs.m_a > 0 && rs.a_idx[rs.m_a - 1] - rs.a_idx[0] == rs.m_a - 1;
   const Eigen::Index ldX = X_.rows();
   LOCOQP_PROF_START
   for (int bi = 0; bi < nb_; ++bi) {
@@ -413,16 +418,8 @@ void HessianFactor::formSchur(const RowSet& rs, double* S, int ldS) {
       const int j = free_cols_[c];
       const double sc = b.kind == Kind::Dense ? 1.0 : sqrt_inv_d_[j];
       double* x = X_.data() + c * ldX;
-      if (a_contig) {
-        const double* src = rs.A + rs.a_idx[0] + j * rs.lda;
-        for (int r = 0; r < rs.m_a; ++r) x[r] = src[r] * sc;
-      } else {
-        const double* src = rs.A + j * rs.lda;
-        for (int r = 0; r < rs.m_a; ++r) x[r] = src[rs.a_idx[r]] * sc;
-      }
-      const double* srcp = rs.P + j * rs.ldp;
-      for (int r = 0; r < rs.m_p; ++r) x[rs.m_a + r] = srcp[rs.p_idx[r]] * sc;
-      for (int r = m; r < m4; ++r) x[r] = 0.0;
+      const double* src = R + j * ldR;
+      for (int r = 0; r < m4; ++r) x[r] = src[r] * sc;
     }
     LOCOQP_PROF(10)
     const double* Xc = X_.data();

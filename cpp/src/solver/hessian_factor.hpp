@@ -48,23 +48,12 @@ class HessianFactor {
   void setFree(const bool* free);
   bool isFree(int j) const { return free_[j]; }
 
-  /// The working rows of the Schur complement: first m_a rows of A (indices a_idx, ascending), then
-  /// m_p rows of P (indices p_idx). Both matrices col-major with leading dimensions lda, ldp.
-  struct RowSet {
-    const double* A;
-    Eigen::Index lda;
-    const int* a_idx;
-    int m_a;
-    const double* P;
-    Eigen::Index ldp;
-    const int* p_idx;
-    int m_p;
-  };
-  /// Writes the lower triangle of S = R_F W_FF^-1 R_F' (m = m_a + m_p) into S (leading dim ldS).
+  /// Writes the lower triangle of S = R_F W_FF^-1 R_F' into S (leading dim ldS), R = the m working
+  /// rows, col-major with leading dimension ldR >= round_up(m, 4) (padding rows zero).
   /// Per block, only the rows with a nonzero in the block's free columns take part (the friction
   /// weights appear in few rows), and a diagonal block whose columns each hold one nonzero adds to
   /// the diagonal of S only (the contact slacks).
-  void formSchur(const RowSet& rows, double* S, int ldS);
+  void formSchur(int m, const double* R, Eigen::Index ldR, double* S, int ldS);
 
   int numBlocks() const { return nb_; }
 

@@ -119,6 +119,7 @@ struct QpSolverImpl {
   Eigen::VectorXd cv, lv, rv, dlam, scratch;            // mcap
   Eigen::MatrixXd S;
   Eigen::VectorXi a_idx, p_idx;
+  Eigen::MatrixXd Rc;  // the working rows, in factor order (mmax + 4 rows incl. zero padding, n_max cols)
   Eigen::Matrix<bool, Eigen::Dynamic, 1> kept;
   Eigen::VectorXi codes_tmp;
   Eigen::VectorXd fb_z, fb_yeq, fb_yin, fb_yb;  // raw fallback answer
@@ -163,6 +164,7 @@ struct QpSolverImpl {
     S.setZero(mmax, mmax);
     a_idx.setZero(mmax);
     p_idx.setZero(mmax);
+    Rc.setZero(mmax + 4, nmax);
     kept.setConstant(mmax, false);
     codes_tmp.setZero(mmax);
     fb_z.setZero(nmax);
@@ -216,31 +218,26 @@ struct QpSolverImpl {
   }
   // out[k] = R_k . x for the working rows
   void workingTimes(const double* x, double* out) {
-    if (neq > 0) {
-      detail::gemvN(neq, n, A, lda, x, Az.data());
-    }
-    for (int k = 0; k < m; ++k) out[k] = wrow[k] < neq ? Az[wrow[k]] : rowDot(wrow[k], x);
+    if (m > 0) detail::gemvN(m, n, Rc.data(), Rc.rows(), x, out);
   }
   // y += R' lam
   void workingTransposeAdd(const double* lm, double* y) {
-    if (neq > 0) {
-      bool any = false;
-      for (int i = 0; i < neq; ++i) lam_eq[i] = 0.0;
-      for (int k = 0; k < m; ++k)
-        if (wrow[k] < neq) {
-          lam_eq[wrow[k]] = lm[k];
-          any = true;
-        }
-      if (any) detail::gemvTAdd(neq, n, A, lda, lam_eq.data(), y);
-    }
-    for (int k = 0; k < m; ++k)
-      if (wrow[k] >= neq && lm[k] != 0.0) rowAxpy(wrow[k], lm[k], y);
+    if (m > 0) detail::gemvTAdd(m, n, Rc.data(), Rc.rows(), lm, y);
+  }
+  // Rc row k <- constraint row `code`
+  void setWorkingRow(int k, int code) {
+    Index s;
+    const double* p = rowPtr(code, &s);
+    const Index ld = Rc.rows();
+    double* r = Rc.data() + k;
+    for (int j = 0; j < n; ++j) r[j * ld] = p[j * s];
   }
 
   // ---------------------------------------------------------------------------------------------
   // Factorization from scratch of the candidate working set wrow[0..mc) (equalities first).
   // Dependent rows are rejected (equalities: eqst = 1; inequalities: leave the set).
   // Returns the number of equalities rejected.
+  LOCOQP_HOT
   int factorFromScratch(int mc) {
     LOCOQP_PROF_START
     hf.setFree(freev.data());
@@ -253,9 +250,27 @@ struct QpSolverImpl {
     std::sort(a_idx.data(), a_idx.data() + ma);
     for (int k = 0; k < ma; ++k) wrow[k] = a_idx[k];
     for (int k = 0; k < mp; ++k) wrow[ma + k] = neq + p_idx[k];
-    HessianFactor::RowSet rs{A, lda, a_idx.data(), ma, P, ldp, p_idx.data(), mp};
+    // Rc = the candidate rows (column by column: contiguous reads of A when its rows are a run)
+    {
+      const Index ld = Rc.rows();
+      const bool a_contig = ma > 0 && a_idx[ma - 1] - a_idx[0] == ma - 1;
+      const int mc4 = (mc + 3) & ~3;
+      for (int j = 0; j < n; ++j) {
+        double* col = Rc.data() + j * ld;
+        if (a_contig) {
+          const double* src = A + a_idx[0] + j * lda;
+          for (int k = 0; k < ma; ++k) col[k] = src[k];
+        } else {
+          const double* src = A + j * lda;
+          for (int k = 0; k < ma; ++k) col[k] = src[a_idx[k]];
+        }
+        const double* srcp = P + j * ldp;
+        for (int k = 0; k < mp; ++k) col[ma + k] = srcp[p_idx[k]];
+        for (int k = mc; k < mc4; ++k) col[k] = 0.0;
+      }
+    }
     LOCOQP_PROF(0)
-    hf.formSchur(rs, L.data(), L.ld());
+    hf.formSchur(mc, Rc.data(), Rc.rows(), L.data(), L.ld());
     LOCOQP_PROF(1)
     L.factorizeInPlace(mc, st.dependency_tolerance, kept.data());
     ++factorizations;
@@ -274,6 +289,16 @@ struct QpSolverImpl {
         inst[code - neq] = 0;
       }
     }
+    if (mk < mc) {  // compact Rc to the kept rows
+      const Index ld = Rc.rows();
+      for (int j = 0; j < n; ++j) {
+        double* col = Rc.data() + j * ld;
+        int r = 0;
+        for (int k = 0; k < mc; ++k)
+          if (kept[k]) col[r++] = col[k];
+        for (; r < mc; ++r) col[r] = 0.0;
+      }
+    }
     m = mk;
     for (int k = 0; k < m; ++k) lam[k] = 0.0;
     return rejected_eq;
@@ -281,6 +306,7 @@ struct QpSolverImpl {
 
   // ---------------------------------------------------------------------------------------------
   // (z, lam, ybnd) = the minimizer on the working manifold (fixed variables keep their z).
+  LOCOQP_HOT
   void computeSolution() {
     double* zB = t1.data();
     bool zb_nonzero = false;
@@ -316,6 +342,7 @@ struct QpSolverImpl {
 
   // One step of iterative refinement of the working-set KKT system (same factorization):
   //   [W_FF R_F'; R_F 0] [dz; dlam] = -[r_d; r_p],  r_d = W z + g + R' lam (free part), r_p = R z - rhs.
+  LOCOQP_HOT
   void refineOnce() {
     double* rd = t1.data();
     hf.multiply(z.data(), rd);
@@ -375,6 +402,7 @@ struct QpSolverImpl {
     return found;
   }
 
+  LOCOQP_HOT
   void dropRow(int k) {
     const int code = wrow[k];
     L.remove(k);
@@ -382,11 +410,18 @@ struct QpSolverImpl {
       wrow[i] = wrow[i + 1];
       lam[i] = lam[i + 1];
     }
+    const Index ld = Rc.rows();
+    for (int j = 0; j < n; ++j) {
+      double* col = Rc.data() + j * ld;
+      for (int i = k; i < m - 1; ++i) col[i] = col[i + 1];
+      col[m - 1] = 0.0;
+    }
     --m;
     inst[code - neq] = 0;
   }
 
   // Frees variable j (its bound leaves the working set): S gains c c' / gamma.
+  LOCOQP_HOT
   bool dropBound(int j) {
     hf.unfix(j);
     freev[j] = true;
@@ -418,6 +453,7 @@ struct QpSolverImpl {
     int idx;    // inequality row or variable
     int sigma;  // bound side (+1 upper, -1 lower)
   };
+  LOCOQP_HOT
   bool mostViolated(Cand* c) {
     if (nin > 0) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
     const double thr = 0.5 * st.primal_tolerance * scaleP();
@@ -465,6 +501,7 @@ struct QpSolverImpl {
 
   // ---------------------------------------------------------------------------------------------
   // Goldfarb-Idnani step: add the violated constraint p, dropping blocking constraints on the way.
+  LOCOQP_HOT
   AddOutcome addConstraint(const Cand& p) {
     double tp = 0.0;  // multiplier of p
     // a = normal of p (full vector), rhs
@@ -558,6 +595,7 @@ struct QpSolverImpl {
           if (m >= mmax) return AddOutcome::Failure;
           L.append(lv.data(), delta);
           wrow[m] = neq + p.idx;
+          setWorkingRow(m, neq + p.idx);
           lam[m] = tp;
           ++m;
           inst[p.idx] = 1;
@@ -587,6 +625,7 @@ struct QpSolverImpl {
   // KKT residuals of (z, y) in res; fills res.primal_residual etc. Returns true if within tolerance.
   // With reuse (right after computeSolution + mostViolated at the same point, no multiplier clamped):
   // W z (t5), R' lam (t4 - t2) and P z come from those computations.
+  LOCOQP_HOT
   bool computeResiduals(bool* finite, bool reuse = false) {
     const double* zz = res.z_.data();
     double sp = normInf(zz, n);
@@ -657,6 +696,7 @@ struct QpSolverImpl {
 
   // Copies the working-set solution into res (with exact multiplier signs).
   bool clamped = false;  // set by exportWorkingSolution: a multiplier sign was clamped
+  LOCOQP_HOT
   void exportWorkingSolution() {
     clamped = false;
     for (int j = 0; j < n; ++j) res.z_[j] = z[j];
@@ -805,15 +845,6 @@ struct QpSolverImpl {
           *msg = "non-finite values";
           return QpStatus::NumericalFailure;
         }
-        // A dependent equality that does not hold: the equalities are inconsistent.
-        {
-          const double thr = st.primal_tolerance * scaleP();
-          for (int i = 0; i < neq; ++i)
-            if (eqst[i] == 1 && std::abs(rowDot(i, z.data()) - b[i]) > thr) {
-              *msg = "infeasible: linearly dependent equality rows with inconsistent right-hand sides";
-              return QpStatus::Infeasible;
-            }
-        }
         // Residuals slightly above tolerance: iterative refinement on the same factorization.
         bool refined_ok = false;
         for (int it = 0; it < 2 && !refined_ok; ++it) {
@@ -825,6 +856,14 @@ struct QpSolverImpl {
         // Residuals above tolerance although the working set looks optimal: refactor once from
         // scratch (clears the drift of the updates) and try again.
         if (cleanups++ >= 2) {
+          // A dependent equality that does not hold although the rest is clean: the equalities are
+          // inconsistent.
+          const double thr = st.primal_tolerance * scaleP();
+          for (int i = 0; i < neq; ++i)
+            if (eqst[i] == 1 && std::abs(rowDot(i, z.data()) - b[i]) > thr) {
+              *msg = "infeasible: linearly dependent equality rows with inconsistent right-hand sides";
+              return QpStatus::Infeasible;
+            }
           *msg = "KKT residuals above tolerance";
           return QpStatus::NumericalFailure;
         }
@@ -1038,7 +1077,7 @@ struct QpSolverImpl {
       signed char s = kFree;
       const double l = lbj(j), u = ubj(j);
       if (l == u) s = kFixedEq;
-      else if (use_guess && j < ws_n) {
+      else if (use_guess && ws_n == n) {  // a size change (contact switch) invalidates the bound guess
         if (ws_b[j] == kLower && std::isfinite(l)) s = kLower;
         if (ws_b[j] == kUpper && std::isfinite(u)) s = kUpper;
       }

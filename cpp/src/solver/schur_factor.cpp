@@ -51,12 +51,14 @@ int SchurFactor::factorizeInPlace(int m, double tol, bool* kept) {
   return m_;
 }
 
+LOCOQP_HOT
 void SchurFactor::append(const double* l, double pivot_sq) {
   for (int j = 0; j < m_; ++j) L_(m_, j) = l[j];
   L_(m_, m_) = std::sqrt(pivot_sq);
   ++m_;
 }
 
+LOCOQP_HOT
 void SchurFactor::remove(int k) {
   // Rows k+1.. move up one, columns k+1.. move left one; the removed column's lower part v then
   // enters the trailing factor as a rank-one update: L22 L22' + v v'.
@@ -88,6 +90,7 @@ void SchurFactor::remove(int k) {
   --m_;
 }
 
+LOCOQP_HOT
 void SchurFactor::update(double* v) {
   for (int k = 0; k < m_; ++k) {
     const double lkk = L_(k, k);
@@ -102,6 +105,7 @@ void SchurFactor::update(double* v) {
   }
 }
 
+LOCOQP_HOT
 bool SchurFactor::downdate(double* v, double tol, double* scratch) {
   // Check feasibility first on a copy (the factor must stay untouched on failure).
   // Standard: L L' - v v' is PD iff ||L^-1 v|| < 1.
@@ -139,6 +143,7 @@ bool SchurFactor::downdate(double* v, double tol, double* scratch) {
   return true;
 }
 
+LOCOQP_HOT
 void SchurFactor::forward(double* x) const {
   const int ld = static_cast<int>(L_.rows());
   const double* L = L_.data();
@@ -150,6 +155,7 @@ void SchurFactor::forward(double* x) const {
   }
 }
 
+LOCOQP_HOT
 void SchurFactor::backward(double* x) const {
   const int ld = static_cast<int>(L_.rows());
   const double* L = L_.data();

@@ -3,11 +3,7 @@
 #include <cmath>
 #include <cstring>
 
-#if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__) && !defined(__clang__)
-#define LOCOQP_MULTIVERSION __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define LOCOQP_MULTIVERSION
-#endif
+#define LOCOQP_MULTIVERSION LOCOQP_HOT
 
 namespace locoqp::detail {
 

@@ -4,6 +4,14 @@
 /// extensions (4-wide double vectors: SSE2 pairs by default, AVX2/FMA in the x86-64-v3 clone) without
 /// Eigen's packing overhead at these sizes.
 
+/// Marks a hot function to be compiled twice, for x86-64-v3 (AVX2, FMA) and for the baseline, the
+/// version being picked at load time (GCC function multiversioning; elsewhere a no-op).
+#if defined(__GNUC__) && defined(__x86_64__) && defined(__linux__) && !defined(__clang__)
+#define LOCOQP_HOT __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define LOCOQP_HOT
+#endif
+
 namespace locoqp::detail {
 
 /// S(lower) += alpha X X', X m x k col-major (ldx), S m x m col-major (lds). X must be readable for
