@@ -53,10 +53,18 @@ def test_walks_three_steps_on_flat_ground_without_falling_and_lands_where_planne
     assert np.mean(paths == 3) < 0.01
 
 
-def test_climbs_one_10cm_stair_and_stands_on_it(robot):
-    if robot.name == "atlas":
-        pytest.xfail("Atlas's stance knee saturates (l_leg_kny -300 N m) in the single support on the higher "
-                     "foot; the swing leg leaves its trajectory and the robot falls (see the walking report)")
+STAIR_ROBOTS = [
+    pytest.param(name, marks=pytest.mark.xfail(
+        strict=True, reason="Atlas's stance knee saturates (l_leg_kny at -300 N m) in single support on the "
+                            "higher foot and the robot falls: known limitation, see the walking report"))
+    if name == "atlas" else name
+    for name in ROBOTS
+]
+
+
+@pytest.mark.parametrize("robot_name", STAIR_ROBOTS)
+def test_climbs_one_10cm_stair_and_stands_on_it(robot_name):
+    robot = Robot.load(robot_name)
     terrain = Terrain.stairs(start_x=0.3, n_steps=1, rise_m=0.1, run_m=0.3, landing_m=1.0, descend=False)
     fp, _ = W.plan_footsteps(robot, "goal", goal=(0.7, 0.0, 0.0), height_fn=terrain.height)
     assert max(s.position[2] for s in fp.steps) == pytest.approx(0.1)

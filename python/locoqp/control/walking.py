@@ -51,6 +51,9 @@ class WalkingController:
         plan: the `WalkingPlan` to follow (may be set later with :meth:`set_plan`).
         leg_weight: posture weight w of the leg joints (default 10 x the robot's posture weight).
         leg_kp, leg_kd: posture PD gains of the leg joints (1/s^2, 1/s; default the robot's posture gains).
+        swing_kp, swing_kd: task-space PD of a free foot (1/s^2, 1/s; default robot.gains.swing_kp / swing_kd).
+        swing_damping: damping lambda of the leg's damped least-squares inverse (a stretched leg stays bounded).
+        swing_max_acceleration_mps2: bound on the PD part of a free foot's linear acceleration (m/s^2).
         early_touchdown_phase: swing phase after which measured contact is a touch-down (SupportTracker).
         late_descend_speed_mps, late_max_depth_m: descent of a late foot below its planned pose.
         **wbc_kwargs: weights and gains of `WholeBodyController` (joint_kp, contact_velocity_gain, ...).
@@ -60,6 +63,7 @@ class WalkingController:
     """
 
     def __init__(self, robot, plan=None, *, leg_weight=None, leg_kp=None, leg_kd=None, swing_kp=None, swing_kd=None,
+                 swing_damping: float = 1e-3, swing_max_acceleration_mps2: float = math.inf,
                  early_touchdown_phase: float = 0.5, late_descend_speed_mps: float = 0.1,
                  late_max_depth_m: float = 0.05, **wbc_kwargs):
         self.robot = robot
@@ -89,8 +93,8 @@ class WalkingController:
         self._kd = np.array(p.kd)
         self.swing_kp = float(robot.gains.swing_kp if swing_kp is None else swing_kp)
         self.swing_kd = float(robot.gains.swing_kd if swing_kd is None else swing_kd)
-        self.swing_max_acceleration_mps2 = 30.0
-        self.swing_damping = 0.02
+        self.swing_max_acceleration_mps2 = float(swing_max_acceleration_mps2)
+        self.swing_damping = float(swing_damping)
         self.early_touchdown_phase = float(early_touchdown_phase)
         self.late_descend_speed_mps = float(late_descend_speed_mps)
         self.late_max_depth_m = float(late_max_depth_m)

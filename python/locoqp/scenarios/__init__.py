@@ -44,13 +44,19 @@ def _payload(robot, spec: ScenarioSpec):
 
 def run_scenario(name: str, options: ScenarioOptions | None = None, progress=None) -> RunResult:
     """Run preset ``name`` closed loop; returns its metrics (schema ``locoqp.run/1``) and the tick log."""
+    options = options or ScenarioOptions()
+    if name not in SCENARIOS:
+        raise ScenarioError(f"unknown scenario {name!r}; expected one of: {', '.join(SCENARIOS)}")
+    return run_spec(SCENARIOS[name], options, progress)
+
+
+def run_spec(spec: ScenarioSpec, options: ScenarioOptions | None = None, progress=None) -> RunResult:
+    """Run a scenario given by its spec (a preset or a variant of one, e.g. other terrain); see run_scenario."""
     from locoqp.scenarios import standing
     from locoqp.simulation import Plant
 
     options = options or ScenarioOptions()
-    if name not in SCENARIOS:
-        raise ScenarioError(f"unknown scenario {name!r}; expected one of: {', '.join(SCENARIOS)}")
-    spec = SCENARIOS[name]
+    name = spec.name
     for flag, value in (("--steps", options.steps), ("--speed", options.speed_mps), ("--goal", options.goal)):
         if value is not None and spec.task in ("stand", "push"):
             raise ScenarioError(f"{flag} does not apply to scenario {name!r} (the robot stands)")
@@ -136,4 +142,4 @@ def run_scenario(name: str, options: ScenarioOptions | None = None, progress=Non
     return RunResult(metrics=metrics, log=out.log, interrupted=out.interrupted)
 
 
-__all__ = ["SCENARIOS", "RunResult", "ScenarioError", "ScenarioOptions", "ScenarioSpec", "run_scenario"]
+__all__ = ["SCENARIOS", "RunResult", "ScenarioError", "ScenarioOptions", "ScenarioSpec", "run_scenario", "run_spec"]
