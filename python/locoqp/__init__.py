@@ -35,6 +35,7 @@ _EXPORTS = {
     "Plant": "locoqp.simulation",
     "BalanceController": "locoqp.control",
     "WholeBodyController": "locoqp.control",
+    "WalkingController": "locoqp.control",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

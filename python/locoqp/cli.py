@@ -202,12 +202,12 @@ def _cmd_bench(args) -> int:
 
 def _cmd_list(args) -> int:
     from locoqp import scenarios
-    from locoqp.robots import builtin_robot_names
+    from locoqp.robots.robot import builtin_robots
 
     print("scenarios:")
     for name, spec in scenarios.SCENARIOS.items():
         print(f"  {name:10s} {spec.description}")
-    print("robots: " + ", ".join(builtin_robot_names()) + " (or a path to a robot TOML file)")
+    print("robots: " + ", ".join(builtin_robots()) + " (or a path to a robot TOML file)")
     return 0
 
 

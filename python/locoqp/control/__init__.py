@@ -4,6 +4,8 @@
   locoqp's own warm-started active-set solver) for any contact set, ZMP plan and posture reference.
 * :class:`BalanceController`: standing balance: the infinite-horizon ZMP LQR about the support-polygon
   centre, both feet in contact, the robot's nominal pose as the posture reference.
+* :class:`WalkingController`: walking along a ``locoqp.planning.WalkingPlan`` (support state from the plan
+  and measured contact, swing feet tracked in the world frame, posture from the plan's IK).
 
     >>> from locoqp.robots import Robot
     >>> from locoqp.control import BalanceController
@@ -14,6 +16,7 @@
 """
 
 from .balance import BalanceController
+from .walking import WalkingController
 from .whole_body import ControllerError, TickInfo, WholeBodyController
 
-__all__ = ["WholeBodyController", "BalanceController", "TickInfo", "ControllerError"]
+__all__ = ["WholeBodyController", "BalanceController", "WalkingController", "TickInfo", "ControllerError"]

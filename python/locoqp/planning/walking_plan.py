@@ -102,7 +102,9 @@ class WalkingPlan:
             left = left or FootPose(Side.LEFT, X["left"].translation, float(pin.rpy.matrixToRpy(X["left"].rotation)[2]))
             right = right or FootPose(Side.RIGHT, X["right"].translation, float(pin.rpy.matrixToRpy(X["right"].rotation)[2]))
         fp = FootstepPlanner(limits, height_fn).plan_to_goal(left, right, goal, t_start_s=t_start_s)
-        return cls.build(fp, ik, com_height_m=robot.com_height_m, height_fn=height_fn, q_init=robot.q_nominal, **kwargs)
+        kwargs.setdefault("q_init", robot.q_nominal)
+        kwargs.setdefault("com_height_m", robot.com_height_m)
+        return cls.build(fp, ik, height_fn=height_fn, **kwargs)
 
     @classmethod
     def build(cls, footsteps: FootstepPlan, ik: PostureIk, com_height_m: float, height_fn: HeightFn | None = None,

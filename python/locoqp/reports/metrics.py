@@ -16,7 +16,8 @@ real_time_factor               sim_time_s / wall_time_s
 distance_m                     horizontal distance the COM travelled from start to end (m)
 steps_planned                  footsteps in the plan (0 for standing scenarios)
 steps_completed                footsteps whose touch-down happened before the run ended
-goal_error_m, goal_error_yaw   final error of the base to the goal pose (m, rad); null without a goal
+goal_error_m, goal_error_yaw   final error to the goal pose (m, rad) of the walking frame: the midpoint of the
+                               two feet and their mean yaw, as measured in the simulator; null without a goal
 zmp_tracking_rms_m             RMS of measured ZMP - reference ZMP over ticks with contact (m)
 com_tracking_rms_m             RMS of measured COM - nominal COM (horizontal) (m)
 solve_time_us                  {median, p99, max} of the per-tick QP solve time (us)
