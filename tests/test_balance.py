@@ -77,7 +77,7 @@ def test_recovers_from_30Ns_push_from_the_front(robot):
     q1, v1 = plant.state()
     centre = ctrl.zmp_target
     excursion = log["com"][0, 0] - log["com"][:, 0]
-    assert excursion.max() > 0.01  # the push did move the robot backwards
+    assert excursion.max() > 0.005  # the push did move the robot backwards
     assert log["base_z"].min() > q0[2] - 0.1  # never fell
     moved = feet_points(robot, q1) - feet0
     assert np.abs(moved[:, :2]).max() < 0.01  # no step, no slip

@@ -68,6 +68,7 @@ RobotDynamics::RobotDynamics(std::shared_ptr<const RobotModel> model) : model_(s
   J_.setZero(3 * np, nv);
   Jdot_v_.setZero(3 * np);
   J_v_.setZero(3 * np);
+  centripetal_.setZero(3 * np);
   p_WP_.setZero(3, np);
   J_com_.setZero(3, nv);
   p_WCom_.setZero();
@@ -129,7 +130,8 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
       J_.middleRows<3>(row).noalias() -= skew(r) * impl_->J6.bottomRows<3>();
       J_v_.segment<3>(row) = v_F.linear() + w.cross(r);
       // a_P = a_F + alpha x r + w x (w x r), at q_ddot = 0.
-      Jdot_v_.segment<3>(row) = a_F.linear() + a_F.angular().cross(r) + w.cross(w.cross(r));
+      centripetal_.segment<3>(row) = w.cross(w.cross(r));
+      Jdot_v_.segment<3>(row) = a_F.linear() + a_F.angular().cross(r) + centripetal_.segment<3>(row);
     }
   }
 }

@@ -197,6 +197,7 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
   const Eigen::MatrixXd& J = dyn_.contact_jacobian();
   const Eigen::VectorXd& Jdv = dyn_.contact_bias_acceleration();
   const Eigen::VectorXd& Jv = dyn_.contact_velocity();
+  const Eigen::VectorXd& wwr = dyn_.contact_centripetal_acceleration();
   const Eigen::Matrix3Xd& Jcom = dyn_.com_jacobian();
   const Eigen::Vector3d& com = dyn_.com_position();
   const Eigen::Vector3d& vcom = dyn_.com_velocity();
@@ -245,7 +246,7 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
         G_.middleCols<4>(4 * k).noalias() = J.middleRows<3>(3 * k).transpose() * V_;
         A_.block(n_eq_, 0, 3, nv_) = J.middleRows<3>(3 * k);
         A_.block<3, 3>(n_eq_, o_eta + 3 * k) = -Eigen::Matrix3d::Identity();
-        b_.segment<3>(n_eq_) = -Jdv.segment<3>(3 * k) - alpha * Jv.segment<3>(3 * k);
+        b_.segment<3>(n_eq_) = -Jdv.segment<3>(3 * k) - alpha * Jv.segment<3>(3 * k) + wwr.segment<3>(3 * k);
         n_eq_ += 3;
         lb_.segment<4>(o_beta + 4 * k).setZero();
         ub_.segment<4>(o_beta + 4 * k).setConstant(kInf);

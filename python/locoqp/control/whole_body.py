@@ -52,7 +52,7 @@ class WholeBodyController:
 
     def __init__(self, robot, *, joint_kp=None, joint_kd=None, base_kp=None, base_kd=None, joint_weight=None,
                  base_height_weight=1e-2, base_orientation_weight=1e-2, base_xy_weight=1e-5,
-                 force_weight=1e-8, slack_weight=10.0, slack_bound=1.0, contact_velocity_gain=5.0, mu=None,
+                 force_weight=1e-8, slack_weight=10.0, slack_bound=1.0, contact_velocity_gain=20.0, mu=None,
                  qp_settings=None):
         if robot.nu != robot.nv - 6 or not np.array_equal(robot.actuated_v_indices, np.arange(6, robot.nv)):
             raise ControllerError(

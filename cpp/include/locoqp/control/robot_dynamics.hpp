@@ -10,6 +10,8 @@
 ///                      world-aligned (v_WP = J_WP v, in W), stacked: rows 3k..3k+2 for point k, 3 Np x nv
 ///   (J_WP_dot v)       classical acceleration of each point at zero q_ddot (m/s^2, in W), 3 Np
 ///   J_WP v             velocity of each point (m/s, in W), 3 Np
+///   w x (w x r)        centripetal acceleration of each point about its body frame origin (m/s^2, in W),
+///                      w the body's angular velocity and r = p_WP - p_WF, 3 Np
 ///   p_WP               position of each point (m), 3 x Np
 ///   p_WCom, v_WCom     centre of mass position (m) and velocity (m/s) in W
 ///   J_WCom             COM Jacobian (v_WCom = J_WCom v), 3 x nv
@@ -44,6 +46,7 @@ class RobotDynamics {
   const Eigen::MatrixXd& contact_jacobian() const { return J_; }
   const Eigen::VectorXd& contact_bias_acceleration() const { return Jdot_v_; }
   const Eigen::VectorXd& contact_velocity() const { return J_v_; }
+  const Eigen::VectorXd& contact_centripetal_acceleration() const { return centripetal_; }
   const Eigen::Matrix3Xd& contact_positions() const { return p_WP_; }
   const Eigen::Vector3d& com_position() const { return p_WCom_; }
   const Eigen::Vector3d& com_velocity() const { return v_WCom_; }
@@ -68,7 +71,7 @@ class RobotDynamics {
   std::shared_ptr<const RobotModel> model_;
   std::unique_ptr<Impl> impl_;
   Eigen::MatrixXd H_, J_;
-  Eigen::VectorXd C_, Jdot_v_, J_v_;
+  Eigen::VectorXd C_, Jdot_v_, J_v_, centripetal_;
   Eigen::Matrix3Xd p_WP_, J_com_;
   Eigen::Vector3d p_WCom_, v_WCom_, Jcom_dot_v_;
   std::vector<Eigen::Matrix3d> R_WF_;

@@ -22,11 +22,16 @@
 ///
 /// Constraints (rows built for the active contact points only):
 ///   H_f q_ddot + C_f = J_f' V beta                        6 floating-base rows (equalities)
-///   J_k q_ddot + J_k_dot v = -alpha J_k v + eta_k          3 per active point (equalities)
+///   J_k q_ddot + J_k_dot v = -alpha J_k v + c_k + eta_k    3 per active point (equalities)
 ///   tau_min <= H_a q_ddot + C_a - J_a' V beta <= tau_max   2 na rows P z <= f
 ///   beta >= 0 (active points), beta = 0 (inactive)         bounds
 ///   |eta| <= eta_max (active), eta = 0 (inactive)          bounds
 ///   q_ddot_i <= 0 at an upper position limit, >= 0 at a lower one   bounds
+/// c_k = w_F x (w_F x r_k) (w_F the angular velocity of the point's body, r_k = p_WP - p_WF) makes the
+/// point targets of one body rigid-body consistent: with it the rows ask that the body's twist decay at
+/// rate alpha (a_o = -alpha v_o, dw/dt = -alpha w). Without it (the paper's -alpha J v alone) the rows of
+/// a rotating foot contradict each other by |w|^2 |r| and the bounded eta cannot absorb that when a foot
+/// rolls fast (e.g. 14 rad/s as it slaps down after a push): the QP would be infeasible.
 /// The torque is tau = H_a q_ddot + C_a - J_a' V beta (the actuated rows; B = [0; I]).
 ///
 /// Warm start: the solver keeps the previous tick's active set; it is reset when the contact set changes.
@@ -68,7 +73,7 @@ struct WholeBodyControllerParams {
   double force_weight = 1e-8;      ///< eps on |beta|^2 (N^-2)
   double slack_weight = 10.0;      ///< w_eta on |eta|^2 ((m/s^2)^-2)
   double slack_bound_mps2 = 1.0;   ///< eta_max (m/s^2)
-  double contact_velocity_gain = 5.0;  ///< alpha (1/s) of the no-slip rows
+  double contact_velocity_gain = 20.0;  ///< alpha (1/s) of the no-slip rows
   double friction_coefficient = 0.7;   ///< mu of the friction pyramid
   Eigen::VectorXd tau_min;         ///< (na, N m or N)
   Eigen::VectorXd tau_max;         ///< (na)
