@@ -5,7 +5,6 @@
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
-#include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
 #include <cmath>
@@ -18,9 +17,8 @@ namespace locoqp {
 
 struct RobotDynamics::Impl {
   explicit Impl(const pinocchio::Model& model)
-      : data(model), a_zero(Eigen::VectorXd::Zero(model.nv)), J6(Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, model.nv)) {}
+      : data(model), J6(Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, model.nv)) {}
   pinocchio::Data data;
-  Eigen::VectorXd a_zero;
   Eigen::Matrix<double, 6, Eigen::Dynamic> J6;
 };
 
