@@ -22,14 +22,17 @@ class BalanceController:
         robot: a `locoqp.robots.Robot`.
         zmp_target: the LQR's ZMP target k (2,) in W (m); default the support-polygon centre at the first tick.
         com_height: COM height (m) of the COM-ZMP model; default robot.com_height_m.
+        contact_velocity_gain: alpha (1/s) of the no-slip rows; 20 here (the whole-body default is 5): a
+            stiffer hold of the feet roughly doubles the sideways push a robot recovers from (measured by
+            bench/bench_control.py: Talos 25 -> 35 N s, Atlas 29 -> 55 N s), at some cost from the back.
         **kwargs: weights and gains of `WholeBodyController`.
 
     ``tau = ctrl.step(t, q, v)``; ``ctrl.last_info`` for the tick's diagnostics.
     """
 
-    def __init__(self, robot, *, zmp_target=None, com_height=None, **kwargs):
+    def __init__(self, robot, *, zmp_target=None, com_height=None, contact_velocity_gain=20.0, **kwargs):
         self.robot = robot
-        self.wbc = WholeBodyController(robot, **kwargs)
+        self.wbc = WholeBodyController(robot, contact_velocity_gain=contact_velocity_gain, **kwargs)
         self.com_height_m = float(robot.com_height_m if com_height is None else com_height)
         self.planner = ZmpPlanner(com_height=self.com_height_m)
         self._fixed_target = None if zmp_target is None else _vec("zmp_target", zmp_target, 2)

@@ -44,7 +44,8 @@ class WholeBodyController:
         base_height_weight, base_orientation_weight: w on the base's z and angular dofs.
         base_xy_weight: w on the base's x, y dofs (small: the COM LQR owns the horizontal motion).
         force_weight: eps on |beta|^2. slack_weight, slack_bound: w_eta and eta_max (m/s^2).
-        contact_velocity_gain: alpha (1/s) of the no-slip rows J q_ddot + J_dot v = -alpha J v + eta.
+        contact_velocity_gain: alpha (1/s) of the no-slip rows J q_ddot + J_dot v = -alpha J v + c + eta
+            (default 5; BalanceController uses 20).
         mu: friction coefficient of the pyramid; default robot.mu.
         qp_settings: dict of solver settings (``locoqp.QpSettings`` field names).
     Torque limits are robot.torque_lower / torque_upper, position limits robot.q_lower / q_upper.
@@ -52,7 +53,7 @@ class WholeBodyController:
 
     def __init__(self, robot, *, joint_kp=None, joint_kd=None, base_kp=None, base_kd=None, joint_weight=None,
                  base_height_weight=1e-2, base_orientation_weight=1e-2, base_xy_weight=1e-5,
-                 force_weight=1e-8, slack_weight=10.0, slack_bound=1.0, contact_velocity_gain=20.0, mu=None,
+                 force_weight=1e-8, slack_weight=10.0, slack_bound=1.0, contact_velocity_gain=5.0, mu=None,
                  qp_settings=None):
         if robot.nu != robot.nv - 6 or not np.array_equal(robot.actuated_v_indices, np.arange(6, robot.nv)):
             raise ControllerError(

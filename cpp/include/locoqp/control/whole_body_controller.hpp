@@ -73,7 +73,7 @@ struct WholeBodyControllerParams {
   double force_weight = 1e-8;      ///< eps on |beta|^2 (N^-2)
   double slack_weight = 10.0;      ///< w_eta on |eta|^2 ((m/s^2)^-2)
   double slack_bound_mps2 = 1.0;   ///< eta_max (m/s^2)
-  double contact_velocity_gain = 20.0;  ///< alpha (1/s) of the no-slip rows
+  double contact_velocity_gain = 5.0;  ///< alpha (1/s) of the no-slip rows
   double friction_coefficient = 0.7;   ///< mu of the friction pyramid
   Eigen::VectorXd tau_min;         ///< (na, N m or N)
   Eigen::VectorXd tau_max;         ///< (na)
