@@ -37,7 +37,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "python"))
 from locoqp.control import BalanceController  # noqa: E402
 from locoqp.robots import Robot  # noqa: E402
 from locoqp.simulation import Plant  # noqa: E402

@@ -20,11 +20,9 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python"))
 
 import numpy as np  # noqa: E402
 
-import locoqp.solver  # noqa: E402,F401  (before locoqp.control)
 from locoqp.scenarios import SCENARIOS, ScenarioOptions, run_spec  # noqa: E402
 
 
