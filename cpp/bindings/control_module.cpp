@@ -212,6 +212,8 @@ NB_MODULE(_control, m) {
       .def_prop_ro("num_variables", &WholeBodyController::numVariables)
       .def_prop_ro("num_equalities", &WholeBodyController::numEqualities)
       .def("qp_hessian", [](const WholeBodyController& c) { return c.qpHessian().toDense(); })
+      .def("qp_structured_hessian", [](const WholeBodyController& c) { return BlockDiagonalHessian(c.qpHessian()); },
+           "The last tick's Hessian with its block structure (a copy, locoqp.solver.BlockDiagonalHessian)")
       .def("qp_gradient", [](const WholeBodyController& c) { return Eigen::VectorXd(c.qpGradient()); })
       .def("qp_equalities", [](const WholeBodyController& c) {
         return std::make_pair(Eigen::MatrixXd(c.qpEqualityMatrix()), Eigen::VectorXd(c.qpEqualityVector()));

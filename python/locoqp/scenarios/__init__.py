@@ -121,14 +121,21 @@ def run_spec(spec: ScenarioSpec, options: ScenarioOptions | None = None, progres
     if progress is not None:
         base = 0.8 if spec.task == "push" else 0.0
         loop_progress = lambda f: progress(base + (1 - base) * f)  # noqa: E731
+    recorder = None
+    if options.record_qps_path:
+        from locoqp.scenarios.recording import QpRecorder
+
+        recorder = QpRecorder(controller.ctrl.wbc, robot=robot.name, scenario=name)
     try:
         out = run_loop(plant, robot, controller, duration, scenario=name, progress=loop_progress,
-                       video=video, viewer=viewer)
+                       video=video, viewer=viewer, on_tick=None if recorder is None else recorder.record)
     finally:
         if video is not None:
             video.close()
         if viewer is not None:
             viewer.close()
+        if recorder is not None:
+            recorder.save(options.record_qps_path)
     for d in disturbances:
         out.log.events.append((d.start_s, f"push {d.force_N} N for {d.duration_s} s"))
     walk_metrics = {}

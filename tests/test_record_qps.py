@@ -1,0 +1,51 @@
+"""`locoqp run ... --record-qps FILE.npz` records every tick's QP; replaying the file through a fresh
+solver gives the controller's solutions back, and the recorded QPs are the controller's (same shape,
+structured Hessian)."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from locoqp.scenarios.recording import recorded_solutions
+from locoqp.solver import QpSolver, QpStatus
+from locoqp.solver.qp_sequence import QpSequence
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    path = tmp_path_factory.mktemp("qps") / "stand.npz"
+    proc = subprocess.run([sys.executable, "-m", "locoqp.cli", "run", "stand", "--duration", "0.3", "--quiet",
+                           "--record-qps", str(path)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return QpSequence.load(path)
+
+
+def test_one_qp_per_tick_with_the_paper_structure(recorded):
+    assert len(recorded) == 300
+    assert recorded.meta["robot"] == "talos" and recorded.meta["scenario"] == "stand"
+    qp = recorded[0]
+    # z = [q_ddot (nv = 38), beta (4 per point, 8 points), eta (3 per point)]
+    assert qp.n == 38 + 32 + 24
+    assert qp.A.shape == (6 + 24, qp.n)
+    K = type(qp.W).BlockKind
+    kinds = [qp.W.kind(i) for i in range(qp.W.num_blocks)]
+    # q_ddot block diag(w) + U'QU with U the 2 x nv COM rows; beta and eta blocks diagonal (2x2 inverse only)
+    assert kinds[0] == K.LowRankPlusDiagonal and qp.W.block_size(0) == 38 and qp.W.block_rank(0) == 2
+    assert all(k == K.Diagonal for k in kinds[1:])
+
+
+def test_replay_reproduces_the_controller_solutions(recorded):
+    solutions = recorded_solutions(recorded)
+    assert len(solutions) == len(recorded)
+    solver = QpSolver()
+    compared = 0
+    for qp, z_ctrl in zip(recorded, solutions):
+        res = solver.solve(*qp.as_tuple())
+        assert res.status == QpStatus.Optimal
+        if z_ctrl is not None:
+            scale = 1.0 + np.max(np.abs(z_ctrl))
+            assert np.max(np.abs(res.z - z_ctrl)) <= 1e-6 * scale
+            compared += 1
+    assert compared >= 0.95 * len(recorded)
