@@ -111,3 +111,24 @@ def test_bad_timing_is_refused():
     a = FootPose("left", [0, 0, 0])
     with pytest.raises(ValueError, match="t_liftoff_s < t_touchdown_s"):
         SwingTrajectory(a, a, 1.0, 1.0)
+
+
+def test_swing_down_a_stair_clears_the_edge_with_a_modest_apex_and_lands_vertically():
+    """Stepping off a 0.15 m stair: from x = 0 on its top to x = 0.4 on the ground, edge at x = 0.12."""
+
+    def down(x, y):
+        return np.where(np.asarray(x, dtype=float) <= 0.12, 0.15, 0.0)
+
+    a = FootPose("left", [0.0, 0.1, 0.15], yaw=0.0)
+    b = FootPose("left", [0.4, 0.1, 0.0], yaw=0.0)
+    sw = SwingTrajectory(a, b, 1.0, 1.8, down, POLY, swing_height_m=0.05, clearance_m=0.03)
+    for t in np.linspace(1.0, 1.8, 801)[1:-1]:
+        s = sw.sample(t)
+        corners = s.position + np.column_stack([POLY, np.zeros(4)]) @ s.rotation.T
+        assert (corners[:, 2] - down(corners[:, 0], corners[:, 1])).min() >= -1e-9, f"into the stair at t = {t}"
+    # a symmetric bump would need the foot far above the stair to clear the edge late in the swing
+    assert sw.apex_height_m < 0.05 + 0.15 + 0.05
+    # the last part of the swing is a vertical descent onto the foothold
+    late = sw.positions(np.linspace(1.0 + 0.8 * (1 - sw.lead_b), 1.8, 20))
+    assert np.allclose(late[:, :2], b.position[:2], atol=1e-12)
+    assert np.all(np.diff(late[:, 2]) <= 1e-12)

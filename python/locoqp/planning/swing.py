@@ -5,13 +5,22 @@ X_WF1 = (R1, p1) (world frame W, m):
 
     s(tau)   = 10 tau^3 - 15 tau^4 + 6 tau^5                (minimum jerk: s, s', s'' = 0, 0, 0 / 1, 0, 0)
     b(tau)   = 64 tau^3 (1 - tau)^3                         (bump: b = b' = b'' = 0 at both ends, b(1/2) = 1)
-    p_xy     = p0_xy + (p1_xy - p0_xy) s(tau)
+    sigma(tau) = s(clip((tau - a) / (1 - a - b), 0, 1))     (horizontal progress over [a, 1 - b])
+    p_xy     = p0_xy + (p1_xy - p0_xy) sigma(tau)
     p_z      = p0_z + (p1_z - p0_z) s(tau) + h b(tau)
-    R_WF     = R0 exp(s(tau) [w]x),  w = log(R0' R1)        (geodesic on SO(3))
+    R_WF     = R0 exp(sigma(tau) [w]x),  w = log(R0' R1)    (geodesic on SO(3))
 
-so position and orientation are polynomial in t (C-infinity inside, C2 at the ends with zero velocity
-and acceleration at lift-off and touch-down). The world-frame angular velocity is R0 w s'(tau) / T and
-its derivative R0 w s''(tau) / T^2 (the axis R0 w is fixed in W).
+so position and orientation are piecewise polynomial in t (C2 everywhere, since s has zero first and
+second derivatives at 0 and 1; zero velocity and acceleration at lift-off and touch-down). The
+world-frame angular velocity is R0 w sigma'(tau) and its derivative R0 w sigma''(tau) (the axis R0 w
+is fixed in W).
+
+On flat ground a = b = 0 (sigma = s). On a change of height |p1_z - p0_z| > 1 mm the horizontal motion
+is held back: going up, the foot first rises vertically (a = ``vertical_fraction``, b = 0) so that the
+toe clears the stair's edge early; going down, it is over the lower tread early and descends
+vertically at the end (a = 0, b = ``vertical_fraction``), so that the heel clears the edge it steps off
+without the huge apex a symmetric bump would need (the bump can only lift the foot where it is
+horizontally, and a foot that moves forward until touch-down is over the edge late in the swing).
 
 The bump amplitude h (m, above the chord between the footholds) is the larger of
 ``swing_height_m + |p1_z - p0_z| / 2`` (apex ``swing_height_m`` above the higher foothold) and the
@@ -110,11 +119,13 @@ class SwingTrajectory:
 
     def __init__(self, start: FootPose, end: FootPose, t_liftoff_s: float, t_touchdown_s: float,
                  height_fn: HeightFn | None = None, foot_polygon=None, swing_height_m: float = 0.05,
-                 clearance_m: float = 0.03, n_samples: int = 60):
+                 clearance_m: float = 0.03, n_samples: int = 60, vertical_fraction: float = 0.25):
         if not (math.isfinite(t_liftoff_s) and math.isfinite(t_touchdown_s) and t_touchdown_s > t_liftoff_s):
             raise ValueError(f"SwingTrajectory: expected finite t_liftoff_s < t_touchdown_s, got {t_liftoff_s}, {t_touchdown_s}")
         if not (swing_height_m >= 0 and clearance_m >= 0):
             raise ValueError(f"SwingTrajectory: swing_height_m and clearance_m must be >= 0, got {swing_height_m}, {clearance_m}")
+        if not 0.0 <= vertical_fraction < 0.9:
+            raise ValueError(f"SwingTrajectory: vertical_fraction must be in [0, 0.9), got {vertical_fraction}")
         self.start, self.end = start, end
         self.t0, self.t1 = float(t_liftoff_s), float(t_touchdown_s)
         self.T = self.t1 - self.t0
@@ -124,6 +135,11 @@ class SwingTrajectory:
         self.w_rel = _log3(self.R0.T @ end.rotation)
         self.w_world = self.R0 @ self.w_rel  # fixed rotation axis * angle, in W
         self.R1 = end.rotation
+        self.lead_a, self.lead_b = 0.0, 0.0  # the horizontal window [a, 1 - b] of tau
+        if self.dp[2] > 1e-3:
+            self.lead_a = float(vertical_fraction)
+        elif self.dp[2] < -1e-3:
+            self.lead_b = float(vertical_fraction)
         h = swing_height_m + 0.5 * abs(self.dp[2])
         self.required_apex_m = 0.0
         self.min_clearance_m = math.inf
@@ -137,10 +153,13 @@ class SwingTrajectory:
             keep = b >= 0.1
             tau, b = tau[keep], b[keep]
             s = _S(tau)
+            sig = self._sigma(tau)[0]
             corners = np.empty((len(tau), len(pts), 3))
-            for i, si in enumerate(s):
-                R = self.R0 @ _exp3(si * self.w_rel)
-                corners[i] = self.p0 + si * self.dp + pts3 @ R.T  # without the bump
+            for i, (si, gi) in enumerate(zip(s, sig)):
+                R = self.R0 @ _exp3(gi * self.w_rel)
+                p = self.p0 + gi * self.dp
+                p[2] = self.p0[2] + si * self.dp[2]
+                corners[i] = p + pts3 @ R.T  # without the bump
             ground = np.asarray(height_fn(corners[..., 0], corners[..., 1]), dtype=float).reshape(corners.shape[:2])
             if not np.all(np.isfinite(ground)):
                 raise ValueError("SwingTrajectory: terrain height_fn returned a non-finite height along the swing path")
@@ -159,42 +178,51 @@ class SwingTrajectory:
     def _tau(self, t: float) -> float:
         return min(1.0, max(0.0, (t - self.t0) / self.T))
 
+    def _sigma(self, tau):
+        """Horizontal progress sigma(tau) and its first two derivatives with respect to t (arrays)."""
+        tau = np.asarray(tau, dtype=float)
+        span = 1.0 - self.lead_a - self.lead_b
+        u = np.clip((tau - self.lead_a) / span, 0.0, 1.0)
+        k = 1.0 / (span * self.T)
+        return _S(u), _S1(u) * k, _S2(u) * k * k
+
     def sample(self, t: float) -> SwingSample:
         """Desired sole pose, velocity and acceleration at time t (s)."""
         tau = self._tau(t)
         inside = 0.0 < tau < 1.0
         s = _S(tau)
-        p = self.p0 + s * self.dp
-        p[2] += self.apex_height_m * _B(tau)
-        R = self.R0 @ _exp3(s * self.w_rel)
+        g, g1, g2 = (float(x) for x in self._sigma(tau))
+        p = self.p0 + g * self.dp
+        p[2] = self.p0[2] + s * self.dp[2] + self.apex_height_m * _B(tau)
+        R = self.R0 @ _exp3(g * self.w_rel)
         if not inside:
             z = np.zeros(3)
             return SwingSample(p, z, z.copy(), R, z.copy(), z.copy())
         T = self.T
         s1, s2 = _S1(tau) / T, _S2(tau) / T**2
-        v = s1 * self.dp
-        a = s2 * self.dp
-        v[2] += self.apex_height_m * _B1(tau) / T
-        a[2] += self.apex_height_m * _B2(tau) / T**2
-        return SwingSample(p, v, a, R, s1 * self.w_world, s2 * self.w_world)
+        v = g1 * self.dp
+        a = g2 * self.dp
+        v[2] = s1 * self.dp[2] + self.apex_height_m * _B1(tau) / T
+        a[2] = s2 * self.dp[2] + self.apex_height_m * _B2(tau) / T**2
+        return SwingSample(p, v, a, R, g1 * self.w_world, g2 * self.w_world)
 
     def positions(self, ts) -> np.ndarray:
         """Vectorized sole positions (n, 3) at times ts."""
         tau = np.clip((np.asarray(ts, dtype=float) - self.t0) / self.T, 0.0, 1.0)
-        p = self.p0 + _S(tau)[:, None] * self.dp
-        p[:, 2] += self.apex_height_m * _B(tau)
+        p = self.p0 + self._sigma(tau)[0][:, None] * self.dp
+        p[:, 2] = self.p0[2] + _S(tau) * self.dp[2] + self.apex_height_m * _B(tau)
         return p
 
     def velocities(self, ts) -> np.ndarray:
         tau = np.clip((np.asarray(ts, dtype=float) - self.t0) / self.T, 0.0, 1.0)
-        v = (_S1(tau) / self.T)[:, None] * self.dp
-        v[:, 2] += self.apex_height_m * _B1(tau) / self.T
+        v = self._sigma(tau)[1][:, None] * self.dp
+        v[:, 2] = _S1(tau) / self.T * self.dp[2] + self.apex_height_m * _B1(tau) / self.T
         return v
 
     def accelerations(self, ts) -> np.ndarray:
         tau = np.clip((np.asarray(ts, dtype=float) - self.t0) / self.T, 0.0, 1.0)
-        a = (_S2(tau) / self.T**2)[:, None] * self.dp
-        a[:, 2] += self.apex_height_m * _B2(tau) / self.T**2
+        a = self._sigma(tau)[2][:, None] * self.dp
+        a[:, 2] = _S2(tau) / self.T**2 * self.dp[2] + self.apex_height_m * _B2(tau) / self.T**2
         inside = (tau > 0) & (tau < 1)
         a[~inside] = 0.0
         return a
