@@ -11,7 +11,7 @@ seed                           random seed of the run (terrain, noise)
 fell                           true if the base dropped below the robot's fall height or a non-foot
                                body touched the ground
 sim_time_s                     simulated time (s)
-wall_time_s                    wall-clock time of the closed loop (s)
+wall_time_s                    wall-clock time of the closed loop (s), without video rendering and viewer time
 real_time_factor               sim_time_s / wall_time_s
 distance_m                     horizontal distance the COM travelled from start to end (m)
 steps_planned                  footsteps in the plan (0 for standing scenarios)

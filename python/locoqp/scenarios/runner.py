@@ -25,7 +25,8 @@ _QP_PATH_CODES = {"WarmStart": PATH_WARM_START, "ActiveSet": PATH_ACTIVE_SET, "F
 
 @dataclass
 class LoopOutcome:
-    """What the loop saw: the log, whether the robot fell (and when), wall time, interruption."""
+    """What the loop saw: the log, whether the robot fell (and when), the loop's wall time (without video
+    rendering and viewer time, which ``extras["render_time_s"]`` holds), interruption."""
 
     log: RunLog
     fell: bool
@@ -66,6 +67,7 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
     t0 = plant.time
     n_ticks = int(round(duration_s / plant.control_dt))
     fell, fall_time, interrupted = False, None, False
+    render_s = 0.0  # video and viewer time, kept out of the loop's wall time (the real-time factor)
     wall_start = time.perf_counter()
     try:
         for k in range(n_ticks):
@@ -97,13 +99,16 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
                 base_height_m=base_height,
             )
             plant.step(tau)
-            if video is not None:
-                video.capture()
-            if viewer is not None:
-                if not viewer.is_running():
-                    interrupted = True
-                    break
-                viewer.sync()
+            if video is not None or viewer is not None:
+                t_render = time.perf_counter()
+                if video is not None:
+                    video.capture()
+                if viewer is not None:
+                    if not viewer.is_running():
+                        interrupted = True
+                        break
+                    viewer.sync()
+                render_s += time.perf_counter() - t_render
             if fall_detected(plant, robot, base_height, nominal_base_height):
                 fell, fall_time = True, t
                 if stop_on_fall:
@@ -115,5 +120,6 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
     if progress is not None:
         progress(1.0)
     q_final, _ = plant.true_state()
-    return LoopOutcome(log=log, fell=fell, fall_time_s=fall_time, wall_time_s=time.perf_counter() - wall_start,
-                       interrupted=interrupted, final_q=q_final)
+    return LoopOutcome(log=log, fell=fell, fall_time_s=fall_time,
+                       wall_time_s=time.perf_counter() - wall_start - render_s,
+                       interrupted=interrupted, final_q=q_final, extras={"render_time_s": render_s})
