@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -402,6 +403,7 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
   if (m == 0) return;
   const int m4 = (m + 3) & ~3;  // rows padded for the kernels
   const Eigen::Index ldX = X_.rows();
+  double* scale = tmp2_.data();  // per free column: 1 / d_j
   LOCOQP_PROF_START
   for (int bi = 0; bi < nb_; ++bi) {
     const Block& b = blocks_[bi];
@@ -410,122 +412,137 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
       for (int c = 0; c < b.nfree; ++c) free_cols_[nf++] = b.off + b.free_idx[c];
     } else {
       for (int j = b.off; j < b.off + b.size; ++j)
-        if (free_[j]) free_cols_[nf++] = j;
+        if (free_[j]) {
+          scale[nf] = inv_d_[j];
+          free_cols_[nf++] = j;
+        }
     }
     if (nf == 0) continue;
-    // 1. gather X = R(:, F_b), scaled by d^-1/2 for diagonal and low-rank blocks; zero padding rows
-    for (int c = 0; c < nf; ++c) {
-      const int j = free_cols_[c];
-      const double sc = b.kind == Kind::Dense ? 1.0 : sqrt_inv_d_[j];
-      double* x = X_.data() + c * ldX;
-      const double* src = R + j * ldR;
-      for (int r = 0; r < m4; ++r) x[r] = src[r] * sc;
-    }
     LOCOQP_PROF(10)
-    const double* Xc = X_.data();
-    Eigen::Index ldc = ldX;
-    int ns = m;
-    if (b.kind == Kind::Diagonal) {
-      // 2. row support (few rows hold the friction weights) and nonzeros per column (slacks: one)
-      double* supf = T_.data();  // m scratch
-      for (int r = 0; r < m; ++r) supf[r] = 0.0;
-      double max_nnz = 0.0;
-      for (int c = 0; c < nf; ++c) {
-        const double* x = X_.data() + c * ldX;
-        double cnt = 0.0;
-        for (int r = 0; r < m; ++r) {
-          const double a = std::abs(x[r]);
-          supf[r] += a;
-          cnt += a > 0.0 ? 1.0 : 0.0;
-        }
-        max_nnz = std::max(max_nnz, cnt);
-      }
-      if (max_nnz <= 1.0) {  // diagonal contributions only
+    switch (b.kind) {
+      case Kind::Diagonal: {
+        // row support (the friction weights appear in few rows) and nonzeros per column (slacks: one)
+        double* supf = T_.data();  // m4 scratch: sum over the block's columns of |R(r, j)|
+        for (int r = 0; r < m4; ++r) supf[r] = 0.0;
+        bool multi = false;  // some column has two or more nonzeros
+        typedef double v4 __attribute__((vector_size(32)));
         for (int c = 0; c < nf; ++c) {
-          const double* x = X_.data() + c * ldX;
-          for (int r = 0; r < m; ++r) S[r + r * ldS] += x[r] * x[r];
+          const double* x = R + free_cols_[c] * ldR;
+          v4 vs = {0, 0, 0, 0}, vm = vs;
+          for (int r = 0; r < m4; r += 4) {
+            v4 v, acc;
+            std::memcpy(&v, x + r, sizeof(v));
+            const v4 nv = -v;
+            const v4 a = v > nv ? v : nv;
+            std::memcpy(&acc, supf + r, sizeof(acc));
+            acc += a;
+            std::memcpy(supf + r, &acc, sizeof(acc));
+            vs += a;
+            vm = vm > a ? vm : a;
+          }
+          const double sum = (vs[0] + vs[1]) + (vs[2] + vs[3]);
+          const double mx = std::max(std::max(vm[0], vm[1]), std::max(vm[2], vm[3]));
+          multi |= sum > mx;  // one nonzero: its magnitude is the sum
         }
+        const double max_nnz = multi ? 2.0 : 1.0;
         LOCOQP_PROF(11)
-        continue;
-      }
-      ns = 0;
-      for (int r = 0; r < m; ++r)
-        if (supf[r] > 0.0) sup_idx_[ns++] = r;
-      if (ns == 0) continue;
-      if (ns < m) {  // compact the supported rows
+        if (max_nnz <= 1.0) {  // diagonal contributions only
+          for (int c = 0; c < nf; ++c) {
+            const double* x = R + free_cols_[c] * ldR;
+            const double s = scale[c];
+            for (int r = 0; r < m; ++r) S[r + r * ldS] += x[r] * x[r] * s;
+          }
+          LOCOQP_PROF(13)
+          continue;
+        }
+        int ns = 0;
+        for (int r = 0; r < m; ++r)
+          if (supf[r] > 0.0) sup_idx_[ns++] = r;
+        if (ns == 0) continue;
+        if (2 * ns > m) {  // most rows: no compaction
+          syrkColumnsScaledLowerAdd(m, nf, R, ldR, free_cols_.data(), scale, S, ldS);
+          LOCOQP_PROF(13)
+          continue;
+        }
+        // compact the supported rows, scaled by d^-1/2
         const int ns4 = (ns + 3) & ~3;
-        ldc = Xc_.rows();
+        const Eigen::Index ldc = Xc_.rows();
         for (int c = 0; c < nf; ++c) {
-          const double* x = X_.data() + c * ldX;
+          const double* x = R + free_cols_[c] * ldR;
+          const double sc = sqrt_inv_d_[free_cols_[c]];
           double* y = Xc_.data() + c * ldc;
-          for (int r = 0; r < ns; ++r) y[r] = x[sup_idx_[r]];
+          for (int r = 0; r < ns; ++r) y[r] = x[sup_idx_[r]] * sc;
           for (int r = ns; r < ns4; ++r) y[r] = 0.0;
         }
-        Xc = Xc_.data();
+        LOCOQP_PROF(12)
+        double* T = T_.data();
+        const Eigen::Index ldt = T_.rows();
+        for (int c = 0; c < ns; ++c)
+          for (int r = c; r < ns; ++r) T[r + c * ldt] = 0.0;
+        syrkLowerAdd(ns, nf, Xc_.data(), ldc, 1.0, T, ldt);
+        for (int c = 0; c < ns; ++c)
+          for (int r = c; r < ns; ++r) S[sup_idx_[r] + sup_idx_[c] * ldS] += T[r + c * ldt];
+        LOCOQP_PROF(13)
+        break;
       }
-    }
-    LOCOQP_PROF(11)
-    int nz = 0;
-    if (b.kind == Kind::LowRankPlusDiagonal) {
-      // Y = R_F D^-1 V_F' = X (V_F D^-1/2)';  Z = Y LM^-T
-      const int k = b.rank;
-      double* Z = Z_.data();
-      const Eigen::Index ldz = Z_.rows();
-      for (int cz = 0; cz < k; ++cz)
-        for (int r = 0; r < m4; ++r) Z[r + cz * ldz] = 0.0;
-      for (int c = 0; c < nf; ++c) {
-        const int j = free_cols_[c];
-        const double* x = X_.data() + c * ldX;
-        const double* vj = b.V + (j - b.off) * k;
-        const double s = sqrt_inv_d_[j];
-        for (int cz = 0; cz < k; ++cz) {
-          const double a = s * vj[cz];
+      case Kind::LowRankPlusDiagonal: {
+        // S += R_F D^-1 R_F' - Z Z',  Z = Y LM^-T,  Y = R_F D^-1 V_F'
+        syrkColumnsScaledLowerAdd(m, nf, R, ldR, free_cols_.data(), scale, S, ldS);
+        LOCOQP_PROF(13)
+        const int k = b.rank;
+        double* Z = Z_.data();
+        const Eigen::Index ldz = Z_.rows();
+        for (int cz = 0; cz < k; ++cz)
+          for (int r = 0; r < m4; ++r) Z[r + cz * ldz] = 0.0;
+        for (int c = 0; c < nf; ++c) {
+          const int j = free_cols_[c];
+          const double* x = R + j * ldR;
+          const double* vj = b.V + (j - b.off) * k;
+          const double s = scale[c];
+          for (int cz = 0; cz < k; ++cz) {
+            const double a = s * vj[cz];
+            double* zc = Z + cz * ldz;
+            for (int r = 0; r < m; ++r) zc[r] += x[r] * a;
+          }
+        }
+        for (int cz = 0; cz < k; ++cz) {  // rows of Z: solve LM w = y
           double* zc = Z + cz * ldz;
-          for (int r = 0; r < m; ++r) zc[r] += x[r] * a;
+          for (int i = 0; i < cz; ++i) {
+            const double l = b.LM(cz, i);
+            const double* zi = Z + i * ldz;
+            for (int r = 0; r < m; ++r) zc[r] -= l * zi[r];
+          }
+          const double inv = 1.0 / b.LM(cz, cz);
+          for (int r = 0; r < m; ++r) zc[r] *= inv;
         }
+        syrkLowerAdd(m, k, Z, ldz, -1.0, S, ldS);
+        LOCOQP_PROF(12)
+        break;
       }
-      // rows of Z: solve LM w = y (forward substitution, column-oriented over all rows)
-      for (int cz = 0; cz < k; ++cz) {
-        double* zc = Z + cz * ldz;
-        for (int i = 0; i < cz; ++i) {
-          const double l = b.LM(cz, i);
-          const double* zi = Z + i * ldz;
-          for (int r = 0; r < m; ++r) zc[r] -= l * zi[r];
+      case Kind::Dense: {
+        // X = R_bF L^-T (column-oriented forward substitution applied to all rows at once)
+        double* Xd = X_.data();
+        for (int c = 0; c < nf; ++c) {
+          const double* src = R + free_cols_[c] * ldR;
+          double* x = Xd + c * ldX;
+          for (int r = 0; r < m4; ++r) x[r] = src[r];
         }
-        const double inv = 1.0 / b.LM(cz, cz);
-        for (int r = 0; r < m; ++r) zc[r] *= inv;
-      }
-      nz = k;
-    } else if (b.kind == Kind::Dense) {
-      // X <- X L^-T (column-oriented forward substitution applied to all rows at once)
-      double* Xd = X_.data();
-      for (int c = 0; c < nf; ++c) {
-        const double inv = 1.0 / b.Ld[c + c * b.size];
-        double* xc = Xd + c * ldX;
-        for (int r = 0; r < m; ++r) xc[r] *= inv;
-        for (int i = c + 1; i < nf; ++i) {
-          const double lic = b.Ld[i + c * b.size];
-          if (lic == 0.0) continue;
-          double* xi = Xd + i * ldX;
-          for (int r = 0; r < m; ++r) xi[r] -= lic * xc[r];
+        for (int c = 0; c < nf; ++c) {
+          const double inv = 1.0 / b.Ld[c + c * b.size];
+          double* xc = Xd + c * ldX;
+          for (int r = 0; r < m; ++r) xc[r] *= inv;
+          for (int i = c + 1; i < nf; ++i) {
+            const double lic = b.Ld[i + c * b.size];
+            if (lic == 0.0) continue;
+            double* xi = Xd + i * ldX;
+            for (int r = 0; r < m; ++r) xi[r] -= lic * xc[r];
+          }
         }
+        syrkLowerAdd(m, nf, Xd, ldX, 1.0, S, ldS);
+        LOCOQP_PROF(13)
+        break;
       }
     }
-    LOCOQP_PROF(12)
-    // 3. S(sup, sup) += X X' - Z Z'
-    if (ns == m) {
-      syrkLowerAdd(m, nf, Xc, ldc, 1.0, S, ldS);
-      if (nz > 0) syrkLowerAdd(m, nz, Z_.data(), Z_.rows(), -1.0, S, ldS);
-    } else {
-      double* T = T_.data();
-      const Eigen::Index ldt = T_.rows();
-      for (int c = 0; c < ns; ++c)
-        for (int r = c; r < ns; ++r) T[r + c * ldt] = 0.0;
-      syrkLowerAdd(ns, nf, Xc, ldc, 1.0, T, ldt);
-      for (int c = 0; c < ns; ++c)
-        for (int r = c; r < ns; ++r) S[sup_idx_[r] + sup_idx_[c] * ldS] += T[r + c * ldt];
-    }
-    LOCOQP_PROF(13)
   }
 }
 

@@ -596,6 +596,13 @@ struct QpSolverImpl {
           L.append(lv.data(), delta);
           wrow[m] = neq + p.idx;
           setWorkingRow(m, neq + p.idx);
+          {  // keep the padding rows (m+1 .. round_up(m+1, 4)) zero
+            const Index ld = Rc.rows();
+            const int m4 = (m + 1 + 3) & ~3;
+            for (int j = 0; j < n; ++j)
+              for (int r = m + 1; r < m4; ++r) Rc(r, j) = 0.0;
+            (void)ld;
+          }
           lam[m] = tp;
           ++m;
           inst[p.idx] = 1;
@@ -663,10 +670,16 @@ struct QpSolverImpl {
     if (!reuse) hf.multiply(zz, wz);
     double* py = dz.data();  // P' y_ineq (scratch)
     for (int j = 0; j < n; ++j) py[j] = 0.0;
-    for (int i = 0; i < nin; ++i) {
-      const double y = res.y_ineq_[i];
-      if (y != 0.0)
-        for (int j = 0; j < n; ++j) py[j] += y * P[i + j * ldp];
+    if (reuse) {  // the working inequality rows (after the equality rows in Rc) with their multipliers
+      int ma = 0;
+      while (ma < m && wrow[ma] < neq) ++ma;
+      if (m > ma) detail::gemvTAdd(m - ma, n, Rc.data() + ma, Rc.rows(), lam.data() + ma, py);
+    } else {
+      for (int i = 0; i < nin; ++i) {
+        const double y = res.y_ineq_[i];
+        if (y != 0.0)
+          for (int j = 0; j < n; ++j) py[j] += y * P[i + j * ldp];
+      }
     }
     double* ay = t3.data();  // A' y_eq
     if (reuse) {

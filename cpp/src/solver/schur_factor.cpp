@@ -3,6 +3,7 @@
 #include "small_kernels.hpp"
 
 #include <cmath>
+#include <cstring>
 
 namespace locoqp::detail {
 
@@ -157,13 +158,22 @@ void SchurFactor::forward(double* x) const {
 
 LOCOQP_HOT
 void SchurFactor::backward(double* x) const {
+  typedef double v4 __attribute__((vector_size(32)));
   const int ld = static_cast<int>(L_.rows());
   const double* L = L_.data();
   for (int j = m_ - 1; j >= 0; --j) {
     const double* col = L + j * ld;
-    double s = x[j];
-    for (int i = j + 1; i < m_; ++i) s -= col[i] * x[i];
-    x[j] = s / col[j];
+    v4 acc = {0, 0, 0, 0};
+    int i = j + 1;
+    for (; i + 4 <= m_; i += 4) {
+      v4 a, b;
+      std::memcpy(&a, col + i, sizeof(a));
+      std::memcpy(&b, x + i, sizeof(b));
+      acc += a * b;
+    }
+    double s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (; i < m_; ++i) s += col[i] * x[i];
+    x[j] = (x[j] - s) / col[j];
   }
 }
 

@@ -40,12 +40,66 @@ void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double*
 }
 
 LOCOQP_MULTIVERSION
+void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const int* cols, const double* scale, double* S,
+                               long lds) {
+  // 8 x 4 register tiles (two vectors of rows times four broadcast columns) below the diagonal
+  for (int j0 = 0; j0 < m; j0 += 4) {
+    const int nj = m - j0 < 4 ? m - j0 : 4;
+    for (int i0 = j0; i0 < m; i0 += 8) {
+      const int ni = m - i0 < 8 ? m - i0 : 8;
+      v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
+      const bool two = ni > 4;
+      for (int l = 0; l < k; ++l) {
+        const double* col = R + cols[l] * ldr;
+        const double sc = scale[l];
+        const double* bq = col + j0;
+        const double c0 = bq[0] * sc, c1 = bq[1] * sc, c2 = bq[2] * sc, c3 = bq[3] * sc;
+        v4d x;
+        std::memcpy(&x, col + i0, sizeof(x));
+        a0 += x * c0;
+        a1 += x * c1;
+        a2 += x * c2;
+        a3 += x * c3;
+        if (two) {
+          v4d y;
+          std::memcpy(&y, col + i0 + 4, sizeof(y));
+          b0 += y * c0;
+          b1 += y * c1;
+          b2 += y * c2;
+          b3 += y * c3;
+        }
+      }
+      const v4d acc[4] = {a0, a1, a2, a3};
+      const v4d acc2[4] = {b0, b1, b2, b3};
+      for (int q = 0; q < nj; ++q) {
+        double* s = S + (j0 + q) * lds + i0;
+        for (int p = 0; p < ni; ++p) {
+          if (i0 + p < j0 + q) continue;
+          s[p] += p < 4 ? acc[q][p] : acc2[q][p - 4];
+        }
+      }
+    }
+  }
+}
+
+LOCOQP_MULTIVERSION
 int choleskyRejecting(int m, double* L, long ld, double tol, bool* kept) {
+  // Crout / left-looking by columns: L(j:m, j) = S(j:m, j) - L(j:m, 0:j) L(j, 0:j)', four previous
+  // columns at a time (one load / store of the target per four FMAs). A rejected column is zeroed so
+  // that it drops out of the later sums, then compacted away at the end.
   for (int j = 0; j < m; ++j) {
     double* cj = L + j * ld;
     const double sjj = cj[j];
-    for (int c = 0; c < j; ++c) {
-      if (!kept[c]) continue;
+    int c = 0;
+    for (; c + 4 <= j; c += 4) {
+      const double* c0 = L + c * ld;
+      const double* c1 = c0 + ld;
+      const double* c2 = c1 + ld;
+      const double* c3 = c2 + ld;
+      const double f0 = c0[j], f1 = c1[j], f2 = c2[j], f3 = c3[j];
+      for (int i = j; i < m; ++i) cj[i] -= c0[i] * f0 + c1[i] * f1 + c2[i] * f2 + c3[i] * f3;
+    }
+    for (; c < j; ++c) {
       const double* cc = L + c * ld;
       const double f = cc[j];
       for (int i = j; i < m; ++i) cj[i] -= cc[i] * f;
@@ -58,6 +112,7 @@ int choleskyRejecting(int m, double* L, long ld, double tol, bool* kept) {
       for (int i = j + 1; i < m; ++i) cj[i] *= inv;
       kept[j] = true;
     } else {
+      for (int i = j; i < m; ++i) cj[i] = 0.0;
       kept[j] = false;
     }
   }

@@ -19,6 +19,11 @@ namespace locoqp::detail {
 /// On x86-64 Linux builds an AVX2/FMA clone is selected at load time when the CPU has it.
 void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double* S, long lds);
 
+/// S(lower) += R(:, cols) diag(scale) R(:, cols)', R col-major (ldr), rows readable up to
+/// round_up(m, 4) (padding zero). k = number of columns.
+void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const int* cols, const double* scale, double* S,
+                               long lds);
+
 /// In-place left-looking Cholesky of the m x m symmetric matrix whose lower triangle is in L (ld),
 /// rejecting every column whose pivot is <= tol * (its diagonal entry), i.e. every row linearly
 /// dependent on the kept rows before it: kept[j] = false. The factor of the kept rows is then
