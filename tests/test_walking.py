@@ -55,8 +55,9 @@ def test_walks_three_steps_on_flat_ground_without_falling_and_lands_where_planne
 
 STAIR_ROBOTS = [
     pytest.param(name, marks=pytest.mark.xfail(
-        strict=True, reason="Atlas's stance knee saturates (l_leg_kny at -300 N m) in single support on the "
-                            "higher foot and the robot falls: known limitation, see the walking report"))
+        strict=True, reason="Atlas: between the stance knee's limit (l_leg_kny -300 N m, reached with the COM "
+                            "below ~0.98 m above the higher foot) and the reach of the trailing leg on the lower "
+                            "tread (straight knee) there is almost no COM height left; it falls on the stair"))
     if name == "atlas" else name
     for name in ROBOTS
 ]

@@ -108,7 +108,9 @@ class StepLimits:
     max_foot_roll_rad: float = 0.2
     # footprint: the sole polygon in the foot frame, (n, 2) m, e.g. the contact points' x-y
     foot_polygon: tuple = ((0.10, 0.065), (0.10, -0.065), (-0.10, -0.065), (-0.10, 0.065))
-    foothold_edge_margin_m: float = 0.02  # footprint inflated by this before the flatness check
+    # footprint inflated by this before the flatness check: a foot that lands a few cm off its plan (swing
+    # tracking) must not put its heel or toe over a stair's edge
+    foothold_edge_margin_m: float = 0.04
     flatness_tolerance_m: float = 0.005  # max distance of footprint samples from their fitted plane
     max_foothold_shift_m: float = 0.15  # how far a foothold may move to find a flat spot
     max_steps: int = 200

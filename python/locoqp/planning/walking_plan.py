@@ -21,10 +21,14 @@ by a change of coordinates, the 2-D ZMP plan is computed at a constant COM heigh
 plane*, whose height z_s(t) follows the support: the stance foot's height in single support, linear
 between the feet in double support (in step with the ZMP reference moving between them). The ZMP
 reference in 3-D is (y_d(t), z_s(t)). The COM height reference is z_c(t) = h + z_0 + sum_k dz_k s_k(t): one
-C2 minimum-jerk transition per change dz_k of the stance height. Going up, it runs from the touch-down on
-the higher foot to the end of the next single support (the COM rises once the upper foot carries
-weight); going down, from the start of the single support on the higher foot to the end of the
-following double support (the COM lowers so that the swing leg can reach down). What this neglects:
+C2 minimum-jerk transition per change dz_k of the stance height, ``COM_HEIGHT_BLEND_FRACTION`` (1.0) of
+the span from the single support before the change to the end of the one after it (1.8 s for Talos'
+0.8 s + 0.2 s timing). Going up it is centred on the double support that shifts the weight onto the
+higher foot (``COM_RISE_CENTRE``), so that the COM is half raised when that foot's single support begins
+(left low there, the COM bends the stance knee and saturates it; raised fully, the trailing leg on the
+lower tread is stretched straight before it lifts off); going down it is centred on the touch-down of
+the lower foot (half lowered then, so that the swing leg can reach down while the stance knee is not
+yet bent much). What this neglects:
 the vertical COM acceleration in the ZMP equation (y = c - z/(z_ddot + g) c_ddot is evaluated with
 z_ddot = 0); with 0.1 m risers and ~1 s transitions |z_ddot| <= 0.6 m/s^2, a 6 % change of the ZMP's
 lever arm, which the whole-body QP absorbs (``ZmpPlanner.plan_with_height`` could take it into account).
@@ -44,6 +48,11 @@ from .posture_ik import IkTargets, PostureIk, PostureIkError
 from .swing import SwingSample, SwingTrajectory, _S, _S1, _S2
 
 SIDES = (Side.LEFT, Side.RIGHT)
+# Width of a COM height transition as a fraction of the span from the start of the single support before
+# the height change to the end of the one after it (1: from lift-off of the step onto the new height to
+# the end of the following single support).
+COM_HEIGHT_BLEND_FRACTION = 1.0
+COM_RISE_CENTRE = 0.5  # where in the double support onto the higher foot the rise is half done (0 touch-down, 1 lift-off)
 
 
 @dataclass
@@ -284,13 +293,19 @@ def _support_heights(fp: FootstepPlan, ref):
         dz = zb - za
         if abs(dz) < 1e-12:
             continue
-        ds_begin = pa.t_end_s if pa is not None else t_begin
+        ds_begin = pa.t_end_s if pa is not None else t_begin  # touch-down of the foot at the new height
         ds_end = pb.t_begin_s if pb is not None else t_end
-        if dz > 0:  # up: once the higher foot is down, until the end of the next single support
-            w = (ds_begin, pb.t_end_s if pb is not None else t_end)
-        else:  # down: during the single support on the higher foot (the swing leg reaches down)
-            w = (pa.t_begin_s if pa is not None else t_begin, ds_end)
-        blends.append((w[0], w[1], dz))
+        lo = pa.t_begin_s if pa is not None else t_begin
+        hi = pb.t_end_s if pb is not None else t_end
+        # centred on the weight transfer going up (the COM is close to its height above the higher foot
+        # when that foot's single support begins: a low COM there saturates the stance knee), on the
+        # touch-down going down (half lowered when the lower foot lands, so that it can reach down)
+        c = COM_RISE_CENTRE * ds_end + (1 - COM_RISE_CENTRE) * ds_begin if dz > 0 else ds_begin
+        half = 0.5 * (hi - lo) * COM_HEIGHT_BLEND_FRACTION
+        a, b = max(lo, c - half), min(hi, c + half)
+        if b - a < 1e-6:
+            a, b = lo, hi
+        blends.append((a, b, dz))
     return (np.asarray(ref.times, dtype=float), np.array(zs)), (seq[0][1], blends)
 
 
