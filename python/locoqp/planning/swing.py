@@ -16,11 +16,14 @@ world-frame angular velocity is R0 w sigma'(tau) and its derivative R0 w sigma''
 is fixed in W).
 
 On flat ground a = b = 0 (sigma = s). On a change of height |p1_z - p0_z| > 1 mm the horizontal motion
-is held back: going up, the foot first rises vertically (a = ``vertical_fraction``, b = 0) so that the
-toe clears the stair's edge early; going down, it is over the lower tread early and descends
-vertically at the end (a = 0, b = ``vertical_fraction``), so that the heel clears the edge it steps off
+is held back: going up, the foot first rises vertically (a = ``vertical_fraction``, b =
+``set_down_fraction``) so that the toe clears the stair's edge early; going down, it is over the lower
+tread early and descends vertically at the end (a = ``set_down_fraction``, b = ``vertical_fraction``), so
+that the heel clears the edge it steps off
 without the huge apex a symmetric bump would need (the bump can only lift the foot where it is
 horizontally, and a foot that moves forward until touch-down is over the edge late in the swing).
+The short vertical phase at the other end lifts the foot off (or sets it down) square, so that a
+horizontal tracking lag does not put the heel on a stair's edge.
 
 The bump amplitude h (m, above the chord between the footholds) is the larger of
 ``swing_height_m + |p1_z - p0_z| / 2`` (apex ``swing_height_m`` above the higher foothold) and the
@@ -119,13 +122,15 @@ class SwingTrajectory:
 
     def __init__(self, start: FootPose, end: FootPose, t_liftoff_s: float, t_touchdown_s: float,
                  height_fn: HeightFn | None = None, foot_polygon=None, swing_height_m: float = 0.05,
-                 clearance_m: float = 0.03, n_samples: int = 60, vertical_fraction: float = 0.25):
+                 clearance_m: float = 0.03, n_samples: int = 60, vertical_fraction: float = 0.25,
+                 set_down_fraction: float = 0.1):
         if not (math.isfinite(t_liftoff_s) and math.isfinite(t_touchdown_s) and t_touchdown_s > t_liftoff_s):
             raise ValueError(f"SwingTrajectory: expected finite t_liftoff_s < t_touchdown_s, got {t_liftoff_s}, {t_touchdown_s}")
         if not (swing_height_m >= 0 and clearance_m >= 0):
             raise ValueError(f"SwingTrajectory: swing_height_m and clearance_m must be >= 0, got {swing_height_m}, {clearance_m}")
-        if not 0.0 <= vertical_fraction < 0.9:
-            raise ValueError(f"SwingTrajectory: vertical_fraction must be in [0, 0.9), got {vertical_fraction}")
+        if not (0.0 <= vertical_fraction and 0.0 <= set_down_fraction and vertical_fraction + set_down_fraction < 0.9):
+            raise ValueError(f"SwingTrajectory: vertical_fraction and set_down_fraction must be >= 0 with a sum < 0.9, "
+                             f"got {vertical_fraction}, {set_down_fraction}")
         self.start, self.end = start, end
         self.t0, self.t1 = float(t_liftoff_s), float(t_touchdown_s)
         self.T = self.t1 - self.t0
@@ -137,9 +142,9 @@ class SwingTrajectory:
         self.R1 = end.rotation
         self.lead_a, self.lead_b = 0.0, 0.0  # the horizontal window [a, 1 - b] of tau
         if self.dp[2] > 1e-3:
-            self.lead_a = float(vertical_fraction)
+            self.lead_a, self.lead_b = float(vertical_fraction), float(set_down_fraction)
         elif self.dp[2] < -1e-3:
-            self.lead_b = float(vertical_fraction)
+            self.lead_a, self.lead_b = float(set_down_fraction), float(vertical_fraction)
         h = swing_height_m + 0.5 * abs(self.dp[2])
         self.required_apex_m = 0.0
         self.min_clearance_m = math.inf
