@@ -234,3 +234,18 @@ def test_missing_urdf_file_is_named(atlas_copy):
     (atlas_copy.parent / "atlas.urdf").unlink()
     with pytest.raises(RobotConfigError, match=r"robot\.urdf: file .*atlas.urdf' does not exist"):
         Robot.load(atlas_copy)
+
+
+def test_walking_com_height_comes_from_the_config_and_defaults_to_the_nominal_one(atlas_copy, talos):
+    r = Robot.load(atlas_copy)
+    assert r.walking_com_height_m == pytest.approx(1.05)
+    assert r.walking_com_height_m > r.com_height_m  # Atlas walks above its bent-knee stance
+    assert talos.walking_com_height_m == pytest.approx(talos.com_height_m)  # no [walking] com_height_m
+    _edit(atlas_copy, "com_height_m = 1.05\n", "")
+    assert Robot.load(atlas_copy).walking_com_height_m == pytest.approx(Robot.load(atlas_copy).com_nominal_W[2])
+
+
+def test_non_positive_walking_com_height_is_named(atlas_copy):
+    _edit(atlas_copy, "com_height_m = 1.05", "com_height_m = 0.0")
+    with pytest.raises(RobotConfigError, match=r"walking\.com_height_m: expected a positive number"):
+        Robot.load(atlas_copy)

@@ -147,7 +147,7 @@ class WalkingController:
         limits = kwargs.pop("limits", None) or StepLimits.from_robot(self.robot)
         fp = FootstepPlanner(limits, height_fn).plan_to_goal(left, right, goal, t_start_s=float(t_s))
         plan = WalkingPlan.build(fp, kwargs.pop("ik", None) or PostureIk.from_robot(self.robot),
-                                 com_height_m=kwargs.pop("com_height_m", self.robot.com_height_m), height_fn=height_fn,
+                                 com_height_m=kwargs.pop("com_height_m", self.robot.walking_com_height_m), height_fn=height_fn,
                                  x0=self.com_state(q, v), q_init=q, **kwargs)
         self.set_plan(plan)
         return plan

@@ -112,7 +112,7 @@ class WalkingPlan:
             right = right or FootPose(Side.RIGHT, X["right"].translation, float(pin.rpy.matrixToRpy(X["right"].rotation)[2]))
         fp = FootstepPlanner(limits, height_fn).plan_to_goal(left, right, goal, t_start_s=t_start_s)
         kwargs.setdefault("q_init", robot.q_nominal)
-        kwargs.setdefault("com_height_m", robot.com_height_m)
+        kwargs.setdefault("com_height_m", getattr(robot, "walking_com_height_m", robot.com_height_m))
         return cls.build(fp, ik, height_fn=height_fn, **kwargs)
 
     @classmethod
@@ -123,7 +123,7 @@ class WalkingPlan:
         Args:
             footsteps: the timed footstep plan.
             ik: the posture IK of the robot.
-            com_height_m: COM height h above the support plane (m), e.g. ``robot.com_height_m``.
+            com_height_m: COM height h above the support plane (m), e.g. ``robot.walking_com_height_m``.
             height_fn: terrain for the swing clearance (None: flat).
             zmp_planner: a ``ZmpPlanner`` (default ``ZmpPlanner(com_height=com_height_m)``).
             x0: initial COM state [c_x, c_y, c_dot_x, c_dot_y] (default at rest over the first ZMP knot).

@@ -48,6 +48,8 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     max_step_length = 0.4, max_step_width = 0.4, min_step_width = 0.15, nominal_step_width = 0.25
     max_step_yaw = 0.4, max_step_height = 0.15, swing_height = 0.05
     single_support_s = 0.8, double_support_s = 0.4
+    com_height_m = 1.05                    # ? COM height above the support plane while walking, m
+                                           #   (default: the nominal COM height, [nominal] com_height)
 
     [links]                                # ? URDF links that scenarios refer to by role
     left_hand = "...", right_hand = "...", torso = "..."
@@ -123,6 +125,7 @@ class WalkingLimits:
     swing_height: float = 0.05
     single_support_s: float = 0.8
     double_support_s: float = 0.4
+    com_height_m: float | None = None  # walking COM height above the support plane (None: the nominal one)
 
 
 @dataclass(frozen=True)

@@ -175,6 +175,7 @@ class Robot:
         torque_lower, torque_upper (nu,) N m (asymmetric allowed),
         q_lower, q_upper (nu,) rad, velocity_limit (nu,) rad/s  (of the actuated joints),
         feet: {"left": Foot, "right": Foot}, mu, q_nominal (nq,), com_nominal_W (3,), com_height_m,
+        walking_com_height_m,
         gains (Gains), walking (WalkingLimits), root_link.
     """
 
@@ -322,6 +323,9 @@ class Robot:
                 "is outside the support polygon of the contact points; fix nominal.joints or the contact points"
             )
         self.com_height_m = float(config.com_height if config.com_height is not None else self.com_nominal_W[2])
+        # walking COM height above the support plane ([walking] com_height_m; default the nominal COM height)
+        wh = config.walking.com_height_m
+        self.walking_com_height_m = float(wh if wh is not None else self.com_height_m)
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -392,6 +396,7 @@ class Robot:
             "velocity_limit": self.velocity_limit.copy(),
             "q_nominal": self.q_nominal.copy(),
             "com_height_m": self.com_height_m,
+            "walking_com_height_m": self.walking_com_height_m,
             "gains": {
                 **{k: getattr(g, k) for k in g.__dataclass_fields__ if k not in ("weights", "pd_scale")},
                 "weights": dict(g.weights),

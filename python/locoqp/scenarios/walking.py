@@ -34,9 +34,6 @@ TURN_IN_PLACE_RAD = -0.6
 SETTLE_S = 1.0  # simulated time after the plan's end
 MUD_DAMPING_NS_PER_M = 60.0  # per link (shin, ankle, foot of each leg)
 MUD_DEPTH_M = 0.3
-# Walking COM height above the support plane where it differs from the nominal pose's (m): Atlas's
-# bent-knee nominal stance (COM 1.0 m) saturates the stance knee (-300..220 N m) in single support.
-WALKING_COM_HEIGHT_M = {"atlas": 1.05}
 
 
 class WalkingScenarioError(LocoqpInputError):
@@ -111,8 +108,8 @@ def plan_footsteps(robot, route: str, *, steps: int = 10, speed_mps: float = 0.2
 
 
 def walking_com_height(robot) -> float:
-    """COM height above the support plane for walking (m): ``WALKING_COM_HEIGHT_M`` or the robot's."""
-    return float(WALKING_COM_HEIGHT_M.get(robot.name, robot.com_height_m))
+    """COM height above the support plane for walking (m): the robot config's ``[walking] com_height_m``."""
+    return float(robot.walking_com_height_m)
 
 
 def build_plan(robot, footsteps, height_fn=None, com_height_m: float | None = None):
