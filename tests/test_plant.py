@@ -291,3 +291,51 @@ def test_unknown_disturbance_body_is_named():
     robot = Robot.load("atlas")
     with pytest.raises(ValueError, match=r"'l_wing' is not a link or frame of robot 'atlas'"):
         Plant(robot, visual_meshes=False, disturbances=[Push((1.0, 0.0, 0.0), "l_wing", 0.0, 0.1)])
+
+
+def _static_vertical_residual_N(plant):
+    """Weight minus the contacts' vertical support at the current pose at rest (MuJoCo's inverse dynamics)."""
+    import mujoco
+
+    m, d = plant.model, plant.data
+    qpos, qvel = d.qpos.copy(), d.qvel.copy()
+    d.qvel[:] = 0.0
+    d.qacc[:] = 0.0
+    mujoco.mj_inverse(m, d)
+    r = float(d.qfrc_inverse[plant._root_dofadr + 2])
+    d.qpos[:], d.qvel[:] = qpos, qvel
+    mujoco.mj_forward(m, d)
+    return r
+
+
+@pytest.mark.parametrize("lift_m", [0.0, 0.003])
+def test_reset_preloads_the_feet_so_that_they_carry_the_weight_at_rest(robot, lift_m):
+    """Set down on the ground (or 3 mm above it), the robot is lowered to the contacts' static depth: at rest
+    the feet carry the weight (the static vertical residual vanishes) and touch from the first step on.
+    Without the preload the feet carry (almost) nothing at first, and nothing at all from 3 mm up."""
+    weight = robot.mass_kg * G
+    q = robot.q_nominal.copy()
+    q[2] += lift_m
+    raw = Plant(robot, visual_meshes=False)
+    raw.reset(q, preload=False)
+    assert _static_vertical_residual_N(raw) > 0.8 * weight
+    plant = Plant(robot, visual_meshes=False)
+    plant.reset(q, preload=True)
+    assert abs(_static_vertical_residual_N(plant)) < 0.01 * weight
+    assert -lift_m - 0.002 < plant.true_state()[0][2] - q[2] < 0.0
+    stand_pd(plant, robot, 0.001)
+    stand_pd(raw, robot, 0.001)
+    fc = plant.foot_contacts()
+    assert fc["left"].in_contact and fc["right"].in_contact
+    if lift_m > 0:
+        assert not raw.foot_contacts()["left"].in_contact and not raw.foot_contacts()["right"].in_contact
+
+
+def test_reset_leaves_a_robot_in_the_air_or_with_a_height_offset_where_it_was_put(robot):
+    plant = Plant(robot, visual_meshes=False)
+    plant.reset(height_offset_m=0.02, preload=True)
+    assert plant.true_state()[0][2] == pytest.approx(robot.q_nominal[2] + 0.02, abs=1e-12)
+    q = robot.q_nominal.copy()
+    q[2] += 0.05
+    plant.reset(q, preload=True)
+    assert plant.true_state()[0][2] == pytest.approx(q[2], abs=1e-12)

@@ -106,7 +106,10 @@ def run_spec(spec: ScenarioSpec, options: ScenarioOptions | None = None, progres
         controller = walk.controller
         if duration is None:
             duration = walk.duration_s
-    plant.reset(robot.q_nominal if walk is None else walk.q_initial)
+    if walk is None:
+        plant.reset(robot.q_nominal)
+    else:  # feet loaded from the first tick (no free fall onto the ground when the walk starts)
+        plant.reset(walk.q_initial, preload=True)
     if walk is None:
         controller = standing.StandingController(robot)
 

@@ -319,7 +319,7 @@ def run_walk(robot, plan, plant, duration_s: float | None = None, *, goal=None, 
     The plant is reset to the plan's first posture (its feet are the robot's nominal stance)."""
     from locoqp.scenarios.runner import run_loop
 
-    plant.reset(plan.q_table[0])
+    plant.reset(plan.q_table[0], preload=True)
     ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, **controller_kwargs)
     T = plan.t_end_s - plant.time + SETTLE_S if duration_s is None else duration_s
     out = run_loop(plant, robot, ctrl, T, scenario=scenario, progress=progress, video=video, viewer=viewer)

@@ -99,7 +99,10 @@ class Plant:
         self.data = mujoco.MjData(self.model)
         self.map = StateMap(robot.model, self.model, FREE_JOINT)
         m = self.model
-        self.root_body_id = int(m.jnt_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, FREE_JOINT)])
+        root_jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, FREE_JOINT)
+        self.root_body_id = int(m.jnt_bodyid[root_jid])
+        self._root_qadr = int(m.jnt_qposadr[root_jid])
+        self._root_dofadr = int(m.jnt_dofadr[root_jid])
         # actuators by name, robot order
         self.actuator_ids = np.array(
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{n}_motor") for n in robot.actuated_joint_names]
@@ -167,10 +170,19 @@ class Plant:
             raise ValueError(f"expected a Push or Drag, got {d!r}")
 
     # ------------------------------------------------------------------ state
-    def reset(self, q: np.ndarray | None = None, v: np.ndarray | None = None, height_offset_m: float = 0.0) -> None:
+    def reset(self, q: np.ndarray | None = None, v: np.ndarray | None = None, height_offset_m: float = 0.0,
+              preload: bool = False) -> None:
         """Set the state (Pinocchio conventions; default the robot's nominal pose at rest), time 0.
 
-        height_offset_m raises the base (e.g. 0.02 for a drop test)."""
+        height_offset_m raises the base (e.g. 0.02 for a drop test).
+
+        preload (default False; the walking scenarios use it): a robot set down at rest with its feet on (or up to 5 mm above) the ground,
+        and no height offset, is lowered to the static penetration of MuJoCo's soft contacts, so that the
+        feet carry the weight from the first step (instead of nothing for a few ticks of free fall, then
+        an uneven impact). The offset dz <= 0 is the root of the vertical residual of the static inverse
+        dynamics, r(dz) = qfrc_inverse_z(q + dz e_z, v = 0, qdot = 0) (weight minus contact force), found
+        by bisection: the equilibrium depth that solref/solimp give for this load. Nothing is changed when
+        the robot moves or there is no ground within 5 mm below its feet."""
         import mujoco
 
         q = self.robot.q_nominal.copy() if q is None else np.array(q, dtype=float)
@@ -186,8 +198,42 @@ class Plant:
         mujoco.mj_resetData(self.model, self.data)
         self.map.q_pin_to_mj(q, self.data.qpos)
         self.map.v_pin_to_mj(q, v, self.data.qvel)
+        if preload and height_offset_m == 0.0 and not np.any(v):
+            self.data.qpos[self._root_qadr + 2] += self._static_penetration_m()
         mujoco.mj_forward(self.model, self.data)
         self._meas_cache = None
+
+    def _static_penetration_m(self, depth_max_m: float = 0.005) -> float:
+        """Base height change dz in [-depth_max_m, 0] at which the contacts carry the robot at rest (see reset)."""
+        import mujoco
+
+        m, d = self.model, self.data
+        z0 = float(d.qpos[self._root_qadr + 2])
+        weight = float(-m.opt.gravity[2] * m.body_subtreemass[self.root_body_id])
+
+        def residual(dz):
+            d.qpos[self._root_qadr + 2] = z0 + dz
+            d.qvel[:] = 0.0
+            d.qacc[:] = 0.0
+            mujoco.mj_inverse(m, d)
+            return float(d.qfrc_inverse[self._root_dofadr + 2])
+
+        try:
+            r0 = residual(0.0)
+            if r0 <= 0.0:
+                return 0.0  # already carried (or pressed in)
+            if residual(-depth_max_m) > 0.0:
+                return 0.0  # no support within depth_max_m below: in the air (a drop), leave the pose as given
+            lo, hi = -depth_max_m, 0.0  # residual(lo) <= 0 < residual(hi)
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                if residual(mid) > 0.0:
+                    hi = mid
+                else:
+                    lo = mid
+            return 0.5 * (lo + hi)
+        finally:
+            d.qpos[self._root_qadr + 2] = z0
 
     def true_state(self):
         """(q, v): the simulator's exact state in Pinocchio's conventions."""
