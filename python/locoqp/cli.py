@@ -3,7 +3,7 @@
     locoqp run SCENARIO [--robot NAME|CONFIG.toml] [--duration S] [--steps N] [--speed M/S]
                         [--goal X,Y,YAW] [--impulse NS] [--seed N] [--video FILE.mp4] [--plots DIR] [--json FILE]
                         [--viewer] [--record-qps FILE.npz]
-    locoqp bench solvers [--qps FILE.npz] [--out DIR]
+    locoqp bench solvers [--qps FILE.npz | --robot NAME] [--out DIR] [--solvers a,b] [--repeats N]
     locoqp list
 
 Errors in the invocation (unknown scenario, robot or option, a goal that cannot be reached) print one
@@ -78,7 +78,9 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
     bench_sub = bench.add_subparsers(dest="bench", parser_class=_Parser)
     bench_sub.required = True
     solvers = bench_sub.add_parser("solvers", help="locoqp's QP solver against peer solvers on controller QP sequences")
-    solvers.add_argument("--qps", help="recorded QP sequence (.npz from locoqp run --record-qps); default: record fresh ones")
+    solvers.add_argument("--qps", help="recorded QP sequence (.npz from locoqp run --record-qps); default: record "
+                                       "the QPs of standing with pushes, walking and stairs runs first")
+    solvers.add_argument("--robot", default="talos", help="robot whose controller QPs are recorded (without --qps)")
     solvers.add_argument("--out", default="bench/results", help="output folder for the markdown table and the PNG")
     solvers.add_argument("--solvers", help="comma-separated subset of solvers")
     solvers.add_argument("--repeats", type=int, default=3, help="timing repetitions per QP")
@@ -194,9 +196,24 @@ def _cmd_run(args) -> int:
 
 def _cmd_bench(args) -> int:
     if args.bench == "solvers":
-        from locoqp.benchmarks import solvers
+        from locoqp.solver import benchmark
 
-        return solvers.run(qps_path=args.qps, out_dir=args.out, solver_names=args.solvers, repeats=args.repeats)
+        qps = args.qps
+        if qps is None:
+            # The default data set: QPs recorded from real closed-loop runs of the controller.
+            from locoqp.scenarios.recording import record_benchmark_sequence
+
+            qps = str(Path(args.out) / "recorded_qps.npz")
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            bar = ProgressBar(1.0, f"recording controller QPs ({args.robot})")
+            try:
+                seq = record_benchmark_sequence(qps, robot=args.robot, progress=bar.update)
+            finally:
+                bar.close()
+            print(f"recorded {len(seq)} QPs from {', '.join(r['scenario'] for r in seq.meta['runs'])} into {qps}")
+        elif not Path(qps).is_file():
+            raise UsageError(f"--qps: no such file {qps!r} (expected a .npz written by locoqp run --record-qps)")
+        return benchmark.run(qps_path=qps, out_dir=args.out, solver_names=args.solvers, repeats=args.repeats)
     raise UsageError(f"unknown benchmark {args.bench!r}")
 
 

@@ -41,3 +41,39 @@ class QpRecorder:
 def recorded_solutions(sequence) -> list:
     """The controller's solutions stored with a recorded sequence (None where the tick was not optimal)."""
     return [None if z is None else np.asarray(z) for z in sequence.meta.get("solutions", [])]
+
+
+# The closed-loop runs whose QPs make the solver benchmark's default data set: standing with pushes from
+# four sides, walking (contact switches every step), stairs (height changes). (scenario, options).
+BENCHMARK_RUNS = (
+    ("push", {"impulse_Ns": 25.0, "duration_s": 4.0}),
+    ("walk", {"steps": 4}),
+    ("stairs", {"duration_s": 6.0}),
+)
+
+
+def record_benchmark_sequence(path, robot: str = "talos", progress=None):
+    """Records the QPs of :data:`BENCHMARK_RUNS` for ``robot`` into one ``.npz`` sequence at ``path``.
+
+    Returns the sequence. Each run's ticks follow the previous run's; ``meta["runs"]`` lists the
+    scenario and first tick of each part.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from locoqp.scenarios import ScenarioOptions, run_scenario
+    from locoqp.solver.qp_sequence import QpSequence
+
+    combined = QpSequence(meta={"robot": robot, "scenario": "benchmark", "runs": [], "solutions": [], "paths": []})
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, (scenario, kwargs) in enumerate(BENCHMARK_RUNS):
+            part = Path(tmp) / f"{scenario}.npz"
+            run_scenario(scenario, ScenarioOptions(robot=robot, record_qps_path=str(part), **kwargs),
+                         progress=None if progress is None else (lambda f, i=i: progress((i + f) / len(BENCHMARK_RUNS))))
+            seq = QpSequence.load(part)
+            combined.meta["runs"].append({"scenario": scenario, "first_tick": len(combined), "ticks": len(seq)})
+            combined.meta["solutions"].extend(seq.meta.get("solutions", []))
+            combined.meta["paths"].extend(seq.meta.get("paths", []))
+            combined.qps.extend(seq.qps)
+    combined.save(path)
+    return combined
