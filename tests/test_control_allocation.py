@@ -59,9 +59,11 @@ needs_tracer = pytest.mark.skipif(not MALLOC_DEBUG or not sys.platform.startswit
 def traced_allocations(robot, tmp_path, *extra):
     trace = tmp_path / "mtrace.txt"
     env = dict(os.environ, LD_PRELOAD=MALLOC_DEBUG[0], MALLOC_TRACE=str(trace))
-    src = pathlib.Path(__file__).resolve().parents[1] / "python"
-    if (src / "locoqp" / "__init__.py").exists():
-        env["PYTHONPATH"] = os.pathsep.join([str(src), env.get("PYTHONPATH", "")])
+    # the subprocess imports the same locoqp as this test (installed package or a development tree)
+    import locoqp
+
+    src = pathlib.Path(locoqp.__file__).resolve().parents[1]
+    env["PYTHONPATH"] = os.pathsep.join([str(src), env.get("PYTHONPATH", "")])
     out = subprocess.run([sys.executable, "-c", SCRIPT, robot, *extra], env=env, capture_output=True, text=True,
                          timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
