@@ -43,7 +43,25 @@ def pd_standing_controller(robot, plant):
     return controller
 
 
-CONTROLLERS = {"PD standing": pd_standing_controller}
+def balance_controller(robot, plant):
+    """The whole-body QP standing balance controller (locoqp.control.BalanceController)."""
+    from locoqp.control import BalanceController
+
+    return BalanceController(robot).step
+
+
+def walking_controller(robot, plant):
+    """The whole-body QP walking controller on the `walk` scenario's plan (6 steps), with measured contact."""
+    from locoqp.scenarios import SCENARIOS, ScenarioOptions
+    from locoqp.scenarios.walking import prepare_walk
+
+    walk = prepare_walk(robot, SCENARIOS["walk"], ScenarioOptions(robot=robot.name, steps=6), plant)
+    plant.reset(walk.q_initial)
+    return walk.controller.step
+
+
+CONTROLLERS = {"PD standing": pd_standing_controller, "QP standing": balance_controller,
+               "QP walking": walking_controller}
 
 
 def run_loop(plant, controller, seconds):
@@ -116,7 +134,7 @@ def main(argv=None):
                      f"{r['us_ctrl']:.1f} | {r['us_per_tick']:.1f} | {r['rtf_plant']:.1f} | {r['rtf']:.1f} | "
                      f"{r['base_z_end']:.3f} / {r['base_z_nominal']:.3f} |")
     lines += ["", "plant.step = MuJoCo (one 1 ms step) plus torque checks; plant.state = reading the state in "
-              "Pinocchio's conventions; controller = the callback (here a joint PD in NumPy)."]
+              "Pinocchio's conventions; controller = the callback (PD: a joint PD in NumPy; QP: the whole-body controller through its Python API, walking including the plan sampling and swing-foot control in Python)."]
     (args.out / "bench_sim.md").write_text("\n".join(lines) + "\n")
 
     import matplotlib
