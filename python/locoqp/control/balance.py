@@ -12,10 +12,11 @@ import numpy as np
 
 from locoqp.planning import ZmpPlanner
 
+from .wbc_outputs import WbcOutputs
 from .whole_body import FOOT_ORDER, ControllerError, WholeBodyController, _vec
 
 
-class BalanceController:
+class BalanceController(WbcOutputs):
     """Stand on both feet and recover from pushes without stepping.
 
     Args:
@@ -63,21 +64,6 @@ class BalanceController:
         if self.plan is None:
             self._setup(_vec("q", q, self.robot.nq))
         return self.wbc.step(t, q, v, self.mask, self.plan, self.q_des)
-
-    @property
-    def last_info(self):
-        return self.wbc.last_info
-
-    @property
-    def contact_forces(self) -> np.ndarray:
-        return self.wbc.contact_forces
-
-    def foot_forces(self) -> dict:
-        return self.wbc.foot_forces()
-
-    @property
-    def q_ddot(self) -> np.ndarray:
-        return self.wbc.q_ddot
 
 
 __all__ = ["BalanceController", "ControllerError"]

@@ -34,16 +34,22 @@ import numpy as np
 import pinocchio as pin
 
 import locoqp.solver  # noqa: F401  (import _solver before _control: see the report on ControllerQpSettings)
+from locoqp import _planning
 from locoqp.planning.footsteps import FootPose, Side
 from locoqp.planning.support import FootMode, SupportTracker, late_touchdown_target
 
+from .wbc_outputs import WbcOutputs
 from .whole_body import ControllerError, WholeBodyController, _vec
 
 SIDES = (Side.LEFT, Side.RIGHT)
+_ON_SWING = (FootMode.SWING, FootMode.LIFTING, FootMode.EARLY_TOUCHDOWN)  # free feet that follow the swing
+_DESCENDING = (FootMode.LATE_TOUCHDOWN, FootMode.LOST_CONTACT)  # free feet that keep coming down
+_Z3 = np.zeros(3)
+_Z3.setflags(write=False)
 _LEG = re.compile(r"leg|hip|knee|kn[xy]|ank|ak[xy]", re.IGNORECASE)
 
 
-class WalkingController:
+class WalkingController(WbcOutputs):
     """Walk along a `locoqp.planning.WalkingPlan` with the whole-body QP (see the module doc).
 
     Args:
@@ -102,6 +108,18 @@ class WalkingController:
         self.data = self.model.createData()
         self._frame_ids = {s: self.model.getFrameId(robot.feet[s].frame) for s in ("left", "right")}
         self._sole_offset = {s: np.asarray(robot.feet[s].sole_center_F, dtype=float) for s in ("left", "right")}
+        # per-tick workspaces and look-ups (the swing task runs on every single-support tick)
+        nv = self.model.nv
+        self._zeros_nv = np.zeros(nv)
+        self._rest_v_indices = {s: np.setdiff1d(np.arange(nv), idx) for s, idx in self.leg_v_indices.items()}
+        self._damping_eye6 = self.swing_damping ** 2 * np.eye(6)
+        self._e6, self._V6, self._A6, self._Jdv6 = (np.zeros(6) for _ in range(4))
+        self._masks = {}
+        for k in range(4):
+            act = tuple(side for j, side in enumerate(SIDES) if k >> j & 1)
+            self._masks[act] = self.wbc.contact_mask([side.value for side in act])
+        self._core_step_plan = core.step_plan
+        self._zmp_cpp = None
         self.plan = None
         self.tracker = None
         self.last_sample = None
@@ -121,6 +139,8 @@ class WalkingController:
             self.replans += 1
             self.events.append((plan.t_start_s, "replan"))
         self.plan = plan
+        cpp = getattr(plan.zmp_plan, "cpp", plan.zmp_plan)
+        self._zmp_cpp = cpp if isinstance(cpp, _planning.ZmpPlan) else None  # else WholeBodyController.step's checks
         self.tracker = SupportTracker(plan.footsteps, early_touchdown_phase=self.early_touchdown_phase)
         self.wbc.reset()
         self._prev_active = None
@@ -173,41 +193,56 @@ class WalkingController:
         for e in st.events:
             self.events.append((t, e))
         q_des, v_des, a_des = s.q_des, s.v_des, s.a_des
-        free = [side for side in SIDES if side not in st.active]
-        if free:
+        active = st.active
+        if len(active) < 2:  # a free foot: its leg follows the task-space PD
             q_des, v_des, a_des = q_des.copy(), v_des.copy(), a_des.copy()
             self._kinematics(q, v)
-            for side in free:
-                target = self._free_foot_target(side, st.modes[side], s, t)
-                self._swing_task(side.value, q, v, target, q_des, v_des, a_des)
-        active = tuple(x.value for x in st.active)
-        tau = self.wbc.step(s.zmp_plan_time_s, q, v, active, self.plan.zmp_plan, q_des, v_des, a_des)
-        for side in SIDES:
-            if st.modes[side] not in (FootMode.LATE_TOUCHDOWN, FootMode.LOST_CONTACT):
-                self._free_since.pop(side, None)
+            for side in SIDES:
+                if side not in active:
+                    target = self._free_foot_target(side, st.modes[side], s, t)
+                    self._swing_task(side.value, q, v, target, q_des, v_des, a_des)
+        tau = self._wbc_step(s.zmp_plan_time_s, q, v, active, q_des, v_des, a_des)
+        if self._free_since:
+            modes = st.modes
+            for side in SIDES:
+                if modes[side] not in _DESCENDING:
+                    self._free_since.pop(side, None)
         self.last_sample = s
         self.support_state = st
-        self._prev_active = active
+        self._prev_active = tuple(x.value for x in active)
         return tau
+
+    def _wbc_step(self, t_zmp, q, v, active, q_des, v_des, a_des) -> np.ndarray:
+        """``self.wbc.step`` with the ZMP plan and contact mask prepared at ``set_plan``: straight to the C++
+        controller (which checks shapes and finiteness) when q and v are float arrays of the right shape."""
+        mask = self._masks[active]
+        if self._zmp_cpp is None or not (_is_vec(q, self.robot.nq) and _is_vec(v, self.robot.nv)):
+            return self.wbc.step(t_zmp, q, v, mask, self.plan.zmp_plan, q_des, v_des, a_des)
+        try:
+            return self._core_step_plan(t_zmp, q, v, mask, self._zmp_cpp, q_des, v_des, a_des)
+        except ValueError as e:
+            _vec("q", q, self.robot.nq)  # name the bad entries the way WholeBodyController.step does
+            _vec("v", v, self.robot.nv)
+            raise ControllerError(str(e)) from None
 
     def _free_foot_target(self, side: Side, mode: FootMode, s, t: float):
         """(p (3,), R (3, 3), v (3,), w (3,), a (3,), dw (3,)) in W for a foot that is not in the QP."""
-        z3 = np.zeros(3)
-        if s.swing is not None and s.swing_side is side and mode in (FootMode.SWING, FootMode.LIFTING,
-                                                                     FootMode.EARLY_TOUCHDOWN):
+        z3 = _Z3
+        if s.swing_side is side and mode in _ON_SWING and s.swing is not None:
             w = s.swing
             return w.position, w.rotation, w.velocity, w.angular_velocity, w.acceleration, w.angular_acceleration
-        pose = self.plan.footsteps.foot_pose_at(side, t)
-        if mode in (FootMode.LATE_TOUCHDOWN, FootMode.LOST_CONTACT):
+        pose, R = self.plan.foot_pose_and_rotation(side, t)
+        if mode in _DESCENDING:
             # keep coming down until contact is measured (late touch-down) or found again (lost contact)
             since = self._free_since.setdefault(side, t)
             p, v, a = late_touchdown_target(pose.position, t, since, self.late_descend_speed_mps, self.late_max_depth_m)
-            return p, pose.rotation, v, z3, a, z3
-        return pose.position, pose.rotation, z3, z3, z3, z3
+            return p, R, v, z3, a, z3
+        return pose.position, R, z3, z3, z3, z3
 
     def _kinematics(self, q, v):
+        """Frame placements, joint Jacobians and the classical accelerations at zero q_ddot, at (q, v)."""
         m, d = self.model, self.data
-        pin.forwardKinematics(m, d, q, v, np.zeros(m.nv))
+        pin.forwardKinematics(m, d, q, v, self._zeros_nv)
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
 
@@ -224,29 +259,47 @@ class WalkingController:
         m, d = self.model, self.data
         fid = self._frame_ids[side]
         X = d.oMf[fid]
-        off = X.rotation @ self._sole_offset[side]
+        R = X.rotation
+        off = R @ self._sole_offset[side]
         p = X.translation + off
-        J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED).copy()
+        J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
         J[:3] -= pin.skew(off) @ J[3:]  # the sole centre: v_S = v_F + w x off
         V = J @ v
         acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-        w_F = V[3:]
-        Jdv = np.concatenate([acc.linear + np.cross(acc.angular, off) + np.cross(w_F, np.cross(w_F, off)), acc.angular])
+        # J_dot v of the sole centre: a_F + dw x off + w x (w x off), in floats (np.cross is slow on 3-vectors)
+        o0, o1, o2 = off.tolist()
+        w0, w1, w2 = V[3:].tolist()
+        b0, b1, b2 = acc.angular.tolist()
+        l0, l1, l2 = acc.linear.tolist()
+        c0, c1, c2 = w1 * o2 - w2 * o1, w2 * o0 - w0 * o2, w0 * o1 - w1 * o0  # w x off
         p_des, R_des, v_t, w_t, a_t, dw_t = target
-        e = np.concatenate([np.asarray(p_des) - p, pin.log3(np.asarray(R_des) @ X.rotation.T)])
-        V_des = np.concatenate([v_t, w_t])
-        A_des = np.concatenate([a_t, dw_t])
-        rest = np.ones(m.nv, dtype=bool)
-        rest[idx] = False
+        e = self._e6
+        e[:3] = p_des
+        e[:3] -= p
+        e[3:] = pin.log3(R_des @ R.T)
+        V_des = self._V6
+        V_des[:3] = v_t
+        V_des[3:] = w_t
         fb = self.swing_kp * e + self.swing_kd * (V_des - V)
-        n_fb = np.linalg.norm(fb[:3])
-        if n_fb > self.swing_max_acceleration_mps2:  # a far-off foot is brought back at a bounded acceleration
-            fb *= self.swing_max_acceleration_mps2 / n_fb
-        rhs = A_des + fb - Jdv - J[:, rest] @ a_des[rest]
+        if self.swing_max_acceleration_mps2 < math.inf:
+            n_fb = np.linalg.norm(fb[:3])
+            if n_fb > self.swing_max_acceleration_mps2:  # a far-off foot is brought back at a bounded acceleration
+                fb *= self.swing_max_acceleration_mps2 / n_fb
+        rhs = self._A6
+        rhs[:3] = a_t
+        rhs[3:] = dw_t
+        rhs += fb
+        Jdv = self._Jdv6
+        Jdv[0] = l0 + (b1 * o2 - b2 * o1) + (w1 * c2 - w2 * c1)
+        Jdv[1] = l1 + (b2 * o0 - b0 * o2) + (w2 * c0 - w0 * c2)
+        Jdv[2] = l2 + (b0 * o1 - b1 * o0) + (w0 * c1 - w1 * c0)
+        Jdv[3], Jdv[4], Jdv[5] = b0, b1, b2
+        rhs -= Jdv
+        rest = self._rest_v_indices[side]
+        rhs -= J[:, rest] @ a_des[rest]
         Jl = J[:, idx]
         # damped least squares: near a stretched leg (singular J_leg) the joint accelerations stay bounded
-        lam2 = self.swing_damping ** 2
-        a_leg = Jl.T @ np.linalg.solve(Jl @ Jl.T + lam2 * np.eye(6), rhs)
+        a_leg = Jl.T @ np.linalg.solve(Jl @ Jl.T + self._damping_eye6, rhs)
         qi = idx + 1  # 1-DOF joints after the free flyer: q index = v index + 1
         q_des[qi] = q[qi]
         v_des[idx] = v[idx]
@@ -265,20 +318,10 @@ class WalkingController:
         planned = tuple(side in s.contacts for side in SIDES)
         return s.com, s.zmp[:2], planned
 
-    @property
-    def last_info(self):
-        return self.wbc.last_info
 
-    @property
-    def contact_forces(self) -> np.ndarray:
-        return self.wbc.contact_forces
-
-    def foot_forces(self) -> dict:
-        return self.wbc.foot_forces()
-
-    @property
-    def q_ddot(self) -> np.ndarray:
-        return self.wbc.q_ddot
+def _is_vec(x, n: int) -> bool:
+    """x is a C-contiguous float64 array of shape (n,) (what the C++ controller takes without a copy)."""
+    return type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,) and x.flags.c_contiguous
 
 
 def _is_side(joint_name: str, side: str) -> bool:

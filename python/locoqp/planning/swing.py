@@ -191,12 +191,19 @@ class SwingTrajectory:
         k = 1.0 / (span * self.T)
         return _S(u), _S1(u) * k, _S2(u) * k * k
 
+    def _sigma_scalar(self, tau: float) -> tuple:
+        """`_sigma` for one tau (floats; the same arithmetic without NumPy's per-call overhead)."""
+        span = 1.0 - self.lead_a - self.lead_b
+        u = min(1.0, max(0.0, (tau - self.lead_a) / span))
+        k = 1.0 / (span * self.T)
+        return _S(u), _S1(u) * k, _S2(u) * k * k
+
     def sample(self, t: float) -> SwingSample:
         """Desired sole pose, velocity and acceleration at time t (s)."""
         tau = self._tau(t)
         inside = 0.0 < tau < 1.0
         s = _S(tau)
-        g, g1, g2 = (float(x) for x in self._sigma(tau))
+        g, g1, g2 = self._sigma_scalar(tau)
         p = self.p0 + g * self.dp
         p[2] = self.p0[2] + s * self.dp[2] + self.apex_height_m * _B(tau)
         R = self.R0 @ _exp3(g * self.w_rel)

@@ -36,9 +36,9 @@ lever arm, which the whole-body QP absorbs (``ZmpPlanner.plan_with_height`` coul
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
@@ -55,24 +55,66 @@ COM_HEIGHT_BLEND_FRACTION = 1.0
 COM_RISE_CENTRE = 0.5  # where in the double support onto the higher foot the rise is half done (0 touch-down, 1 lift-off)
 
 
-@dataclass
 class WalkingSample:
-    """What the walking controller needs at one tick (world frame W, SI units, Pinocchio conventions)."""
+    """What the walking controller needs at one tick (world frame W, SI units, Pinocchio conventions).
 
-    t_s: float  # the time asked for
-    zmp_plan_time_s: float  # the time at which to sample / hand the ZMP plan (same clock; clamped at start)
-    contacts: tuple  # planned contact sides (Side), left first
-    swing_side: Side | None
-    swing: SwingSample | None  # the swing sole target (None in double support)
-    stance: dict  # Side -> FootPose of each planned contact
-    com: np.ndarray  # (3,) m
-    comd: np.ndarray  # (3,) m/s
-    comdd: np.ndarray  # (3,) m/s^2
-    zmp: np.ndarray  # (3,) ZMP reference: x-y of the plan, z = support plane height
-    support_height_m: float
-    q_des: np.ndarray  # (nq,)
-    v_des: np.ndarray  # (nv,)
-    a_des: np.ndarray  # (nv,)
+    The contacts, the swing side, the ZMP plan time and the posture reference are computed by
+    :meth:`WalkingPlan.sample`; the other fields (swing target, stance poses, COM and ZMP references)
+    are computed on first access and cached, so a control tick pays only for what it reads.
+
+    Fields:
+        t_s: the time asked for (s).
+        zmp_plan_time_s: the time at which to sample / hand the ZMP plan (same clock; clamped at start).
+        contacts: planned contact sides (Side), left first.
+        swing_side: the swinging side (Side) or None.
+        swing: the swing sole target (`SwingSample`; None in double support).
+        stance: Side -> FootPose of each planned contact.
+        com, comd, comdd: (3,) nominal COM (m, m/s, m/s^2).
+        zmp: (3,) ZMP reference: x-y of the plan, z = support plane height (m).
+        support_height_m: support plane height (m).
+        q_des (nq,), v_des (nv,), a_des (nv,): the posture reference.
+    """
+
+    __slots__ = ("t_s", "zmp_plan_time_s", "contacts", "swing_side", "q_des", "v_des", "a_des", "_plan", "_step",
+                 "_swing", "_stance", "_com")
+
+    def __init__(self, plan, t_s, zmp_plan_time_s, contacts, step, q_des, v_des, a_des):
+        self.t_s = t_s
+        self.zmp_plan_time_s = zmp_plan_time_s
+        self.contacts = contacts
+        self._step = step
+        self.swing_side = step.side if step is not None else None
+        self.q_des, self.v_des, self.a_des = q_des, v_des, a_des
+        self._plan = plan
+        self._swing = self._stance = self._com = None
+
+    @property
+    def swing(self) -> SwingSample | None:
+        if self._swing is None and self._step is not None:
+            self._swing = self._plan.swings[self._step.index].sample(self.t_s)
+        return self._swing
+
+    @property
+    def stance(self) -> dict:
+        if self._stance is None:
+            self._stance = {s: self._plan.foot_pose_at(s, self.t_s) for s in self.contacts}
+        return self._stance
+
+    def _com_refs(self) -> tuple:
+        if self._com is None:
+            zs_ = self._plan.zmp_plan.cpp.sample(self.zmp_plan_time_s)
+            x_d, u_d, y = zs_.x_d, zs_.u_d, zs_.y_d
+            z, zd, zdd = self._plan.com_height_reference(self.t_s)
+            zs = self._plan.support_height(self.t_s)
+            self._com = (np.array([x_d[0], x_d[1], z]), np.array([x_d[2], x_d[3], zd]),
+                         np.array([u_d[0], u_d[1], zdd]), np.array([y[0], y[1], zs]), zs)
+        return self._com
+
+    com = property(lambda self: self._com_refs()[0], doc="(3,) nominal COM, m")
+    comd = property(lambda self: self._com_refs()[1], doc="(3,) nominal COM velocity, m/s")
+    comdd = property(lambda self: self._com_refs()[2], doc="(3,) nominal COM acceleration, m/s^2")
+    zmp = property(lambda self: self._com_refs()[3], doc="(3,) ZMP reference (x-y of the plan, z = support plane), m")
+    support_height_m = property(lambda self: self._com_refs()[4], doc="support plane height, m")
 
 
 class WalkingPlan:
@@ -97,6 +139,15 @@ class WalkingPlan:
         self.ik_times_s = np.asarray(ik_times_s)
         self.t_start_s = float(grid_t[0])
         self.t_end_s = float(grid_t[-1])
+        # per-tick look-ups: the step in flight and the stance poses by bisection over the step times
+        # (valid when the swings are ordered and do not overlap, as a walking plan's are; else the plan's scan)
+        steps = footsteps.steps
+        self._liftoff_s = [s.t_liftoff_s for s in steps]
+        self._touchdown_s = [s.t_touchdown_s for s in steps]
+        self._ordered_steps = all(self._touchdown_s[i] <= self._liftoff_s[i + 1] and
+                                  self._liftoff_s[i] <= self._liftoff_s[i + 1] for i in range(len(steps) - 1))
+        self._pose_cache = {}  # (Side, number of touch-downs before t) -> (FootPose, R_WF)
+        self._zmp_start_s = self.zmp_plan.start_time
 
     # ------------------------------------------------------------------ building
     @classmethod
@@ -244,25 +295,43 @@ class WalkingPlan:
         ad = (1 - s) * self.a_table[i] + s * self.a_table[i + 1]
         return qd, vd, ad
 
+    def step_in_flight(self, t: float):
+        """The footstep whose swing contains t (``FootstepPlan.step_in_flight``, by bisection)."""
+        if not self._ordered_steps:
+            return self.footsteps.step_in_flight(t)
+        i = bisect.bisect_right(self._liftoff_s, t) - 1
+        if i >= 0 and t < self._touchdown_s[i]:
+            return self.footsteps.steps[i]
+        return None
+
+    def foot_pose_at(self, side: Side, t: float) -> FootPose:
+        """``FootstepPlan.foot_pose_at(side, t)``, cached per side and number of touch-downs before t."""
+        return self.foot_pose_and_rotation(side, t)[0]
+
+    def foot_pose_and_rotation(self, side: Side, t: float) -> tuple:
+        """(``foot_pose_at(side, t)``, its R_WF (3, 3), read-only), cached per side and number of
+        touch-downs before t, so a control tick does not rebuild them."""
+        side = Side(side)
+        if not self._ordered_steps:
+            pose = self.footsteps.foot_pose_at(side, t)
+            return pose, pose.rotation
+        key = (side, bisect.bisect_right(self._touchdown_s, t))
+        entry = self._pose_cache.get(key)
+        if entry is None:
+            pose = self.footsteps.foot_pose_at(side, t)
+            R = pose.rotation
+            R.setflags(write=False)
+            entry = self._pose_cache[key] = (pose, R)
+        return entry
+
     def sample(self, t: float) -> WalkingSample:
-        """Everything the walking controller needs at time t (s)."""
-        fp = self.footsteps
-        step = fp.step_in_flight(t)
-        contacts = tuple(s for s in SIDES if step is None or step.side is not s)
-        stance = {s: fp.foot_pose_at(s, t) for s in contacts}
-        swing = self.swings[step.index].sample(t) if step is not None else None
-        tz = max(t, self.zmp_plan.start_time)
-        zs_ = self.zmp_plan.cpp.sample(tz)
-        x_d, u_d, y = zs_.x_d, zs_.u_d, zs_.y_d
-        z, zd, zdd = self.com_height_reference(t)
-        zs = self.support_height(t)
+        """Everything the walking controller needs at time t (s); the swing target, stance poses and COM /
+        ZMP references are computed when first read (see `WalkingSample`)."""
+        step = self.step_in_flight(t)
+        contacts = SIDES if step is None else ((Side.RIGHT,) if step.side is Side.LEFT else (Side.LEFT,))
+        tz = max(t, self._zmp_start_s)
         qd, vd, ad = self.posture(t)
-        return WalkingSample(
-            t_s=t, zmp_plan_time_s=tz, contacts=contacts, swing_side=step.side if step is not None else None,
-            swing=swing, stance=stance, com=np.array([x_d[0], x_d[1], z]), comd=np.array([x_d[2], x_d[3], zd]),
-            comdd=np.array([u_d[0], u_d[1], zdd]), zmp=np.array([y[0], y[1], zs]), support_height_m=zs,
-            q_des=qd, v_des=vd, a_des=ad,
-        )
+        return WalkingSample(self, t, tz, contacts, step, qd, vd, ad)
 
 
 # ---------------------------------------------------------------------------------------------------
