@@ -6,6 +6,10 @@
     plant.step(tau)                    # tau (nu,) N m in robot.actuated_joint_names order, held for control_dt
     plant.foot_contacts()["left"].normal_force_N, plant.cop_W(), plant.com_W()
 
+A `Hose` (``Plant(..., hoses=[Hose(...)])``) is simulated but is not part of the robot: `state()`,
+`mass_matrix()`, `com_W()`, `total_mass_kg` and the contact queries are the robot's alone (the hose's
+ground contacts are not robot contacts); `hose_points_W()` gives its shape.
+
 Torques beyond the robot's limits saturate at the actuators (as a real drive would);
 `plant.last_saturated` tells which did. Non-finite or wrongly shaped torques raise ValueError.
 """
@@ -17,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .disturbances import Drag, Payload, Push
+from .disturbances import Drag, Hose, Payload, Push
 from .estimation import StateEstimator, StateNoise
-from .scene import FREE_JOINT, ContactOptions, build_spec, locate_frame
+from .scene import FREE_JOINT, ContactOptions, build_spec, hose_names, locate_frame
 from .state import StateMap
 from .terrain import Terrain
 
@@ -66,6 +70,7 @@ class Plant:
         integrator: "implicitfast" (default), "rk4", "euler" or "implicit".
         noise: `StateNoise` for `state()`; None = ground truth.
         payloads: `Payload`s welded to links (not in the robot's Pinocchio model).
+        hoses: `Hose`s pinned to links and dragged on the ground (not in the robot's model; laid out at reset).
         disturbances: `Push` and `Drag` objects (more can be added with `add_disturbance`).
         contact: `ContactOptions` of the feet.
         collide_body_with_terrain: the URDF's collision geoms touch the terrain (never each other).
@@ -75,7 +80,7 @@ class Plant:
     def __init__(self, robot, terrain: Terrain | None = None, dt_sim: float = 0.001, control_dt: float | None = None,
                  integrator: str = "implicitfast", noise: StateNoise | None = None, payloads=(), disturbances=(),
                  contact: ContactOptions | None = None, collide_body_with_terrain: bool = True,
-                 visual_meshes: bool = True):
+                 visual_meshes: bool = True, hoses=()):
         import mujoco
 
         if not (np.isfinite(dt_sim) and 0 < dt_sim <= 0.01):
@@ -93,8 +98,13 @@ class Plant:
             if not isinstance(p, Payload):
                 raise ValueError(f"payloads: expected Payload objects, got {p!r}")
         self.payloads = tuple(payloads)
+        for h in hoses:
+            if not isinstance(h, Hose):
+                raise ValueError(f"hoses: expected Hose objects, got {h!r}")
+            locate_frame(robot, h.attach_link)  # ValueError naming the link if it is not the robot's
+        self.hoses = tuple(hoses)
         self.spec, foot_geom_names = build_spec(robot, self.terrain, contact, self.payloads, dt_sim, integrator,
-                                                collide_body_with_terrain, visual_meshes)
+                                                collide_body_with_terrain, visual_meshes, hoses=self.hoses)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self.map = StateMap(robot.model, self.model, FREE_JOINT)
@@ -125,6 +135,8 @@ class Plant:
             while b > 0 and b != root_id:
                 b = m.body_parentid[b]
             self._robot_geom[g] = b == root_id
+        self._hoses = [self._hose_ids(k, h) for k, h in enumerate(self.hoses)]
+        self.hose_geom_ids = np.array([g for hz in self._hoses for g in hz["geoms"]], dtype=int)
         self.estimator = StateEstimator(robot.nq, robot.nv, noise)
         self._pushes, self._drags = [], []
         for d in disturbances:
@@ -143,8 +155,53 @@ class Plant:
 
     @property
     def total_mass_kg(self) -> float:
-        """Mass of the simulated robot including payloads, kg."""
+        """Mass of the simulated robot including payloads, kg (not the hoses: see hose_mass_kg)."""
         return float(self.model.body_subtreemass[self.root_body_id])
+
+    @property
+    def hose_mass_kg(self) -> float:
+        """Total mass of the hoses in the MuJoCo model, kg."""
+        return float(sum(self.model.body_subtreemass[hz["bodies"][0]] for hz in self._hoses))
+
+    def _hose_ids(self, k: int, hose: Hose) -> dict:
+        import mujoco
+
+        m = self.model
+        names = hose_names(k, hose.n_links)
+
+        def mid(obj, n):
+            i = mujoco.mj_name2id(m, obj, n)
+            if i < 0:
+                raise RuntimeError(f"hose element {n!r} missing from the compiled model")
+            return int(i)
+
+        bodies = [mid(mujoco.mjtObj.mjOBJ_BODY, n) for n in names["links"]]
+        free = mid(mujoco.mjtObj.mjOBJ_JOINT, names["free"])
+        balls = [mid(mujoco.mjtObj.mjOBJ_JOINT, n) for n in names["balls"]]
+        return {
+            "hose": hose,
+            "bodies": bodies,
+            "geoms": [g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies],
+            "free_qadr": int(m.jnt_qposadr[free]), "free_dadr": int(m.jnt_dofadr[free]),
+            "ball_qadr": [int(m.jnt_qposadr[j]) for j in balls],
+            "ball_dadr": [int(m.jnt_dofadr[j]) for j in balls],
+            "anchor": mid(mujoco.mjtObj.mjOBJ_SITE, names["anchor"]),
+            "equality": mid(mujoco.mjtObj.mjOBJ_EQUALITY, names["equality"]),
+        }
+
+    def hose_points_W(self, k: int = 0) -> np.ndarray:
+        """Hose k's link end points (n_links + 1, 3) in the world frame, m: row 0 the pinned end, last the far end."""
+        import mujoco
+
+        if not 0 <= k < len(self._hoses):
+            raise ValueError(f"hose_points_W: k must be in [0, {len(self._hoses)}), got {k}")
+        hz = self._hoses[k]
+        mujoco.mj_kinematics(self.model, self.data)
+        L = hz["hose"].link_length_m
+        pts = [self.data.xpos[b].copy() for b in hz["bodies"]]
+        last = hz["bodies"][-1]
+        pts.append(self.data.xpos[last] + self.data.xmat[last].reshape(3, 3)[:, 0] * L)
+        return np.array(pts)
 
     def _mj_body_for(self, link: str):
         import mujoco
@@ -199,9 +256,62 @@ class Plant:
         self.map.q_pin_to_mj(q, self.data.qpos)
         self.map.v_pin_to_mj(q, v, self.data.qvel)
         if preload and height_offset_m == 0.0 and not np.any(v):
-            self.data.qpos[self._root_qadr + 2] += self._static_penetration_m()
+            eqs = [hz["equality"] for hz in self._hoses]
+            self.data.eq_active[eqs] = 0  # the hoses are laid out below, after the robot is placed
+            try:
+                self.data.qpos[self._root_qadr + 2] += self._static_penetration_m()
+            finally:
+                self.data.eq_active[eqs] = 1
+        if self._hoses:
+            self._lay_out_hoses()
         mujoco.mj_forward(self.model, self.data)
         self._meas_cache = None
+
+    def _lay_out_hoses(self, max_slope_rad: float = math.radians(60.0)) -> None:
+        """Place each hose at rest from its anchor on the robot backwards (against the base's heading, in
+        the horizontal plane) and down to the terrain at up to max_slope_rad below the horizontal, then
+        along the terrain (its capsules touching it)."""
+        import mujoco
+
+        m, d = self.model, self.data
+        mujoco.mj_kinematics(m, d)
+        R_WB = d.xmat[self.root_body_id].reshape(3, 3)
+        back = -R_WB[:2, 0]
+        n = np.linalg.norm(back)
+        back = back / n if n > 1e-6 else np.array([-1.0, 0.0])
+        for hz in self._hoses:
+            hose = hz["hose"]
+            L, r = hose.link_length_m, hose.radius_m
+            dz_max = L * math.sin(max_slope_rad)
+            pts = [d.site_xpos[hz["anchor"]].copy()]
+            for _ in range(hose.n_links):
+                p = pts[-1]
+                dz = 0.0
+                for _ in range(4):  # the terrain height where the link ends (fixed point)
+                    xy = p[:2] + math.sqrt(L * L - dz * dz) * back
+                    z_rest = float(self.terrain.height(xy[0], xy[1])) + r
+                    dz = float(np.clip(z_rest - p[2], -dz_max, dz_max))
+                xy = p[:2] + math.sqrt(L * L - dz * dz) * back
+                pts.append(np.array([xy[0], xy[1], p[2] + dz]))
+            R_prev = None
+            for i in range(hose.n_links):
+                x = (pts[i + 1] - pts[i]) / L
+                y = np.cross([0.0, 0.0, 1.0], x)
+                y /= np.linalg.norm(y)
+                R = np.column_stack([x, y, np.cross(x, y)])
+                quat = np.zeros(4)
+                if i == 0:
+                    a = hz["free_qadr"]
+                    d.qpos[a : a + 3] = pts[0]
+                    mujoco.mju_mat2Quat(quat, R.ravel())
+                    d.qpos[a + 3 : a + 7] = quat
+                    d.qvel[hz["free_dadr"] : hz["free_dadr"] + 6] = 0.0
+                else:
+                    mujoco.mju_mat2Quat(quat, (R_prev.T @ R).ravel())
+                    a = hz["ball_qadr"][i - 1]
+                    d.qpos[a : a + 4] = quat
+                    d.qvel[hz["ball_dadr"][i - 1] : hz["ball_dadr"][i - 1] + 3] = 0.0
+                R_prev = R
 
     def _static_penetration_m(self, depth_max_m: float = 0.005) -> float:
         """Base height change dz in [-depth_max_m, 0] at which the contacts carry the robot at rest (see reset)."""
@@ -304,7 +414,7 @@ class Plant:
 
     # ------------------------------------------------------------------ measurements
     def com_W(self) -> np.ndarray:
-        """Centre of mass of the simulated robot (with payloads) in the world frame, m (at the current state)."""
+        """Centre of mass of the simulated robot (with payloads, without hoses) in the world frame, m (at the current state)."""
         import mujoco
 
         mujoco.mj_kinematics(self.model, self.data)
@@ -312,7 +422,8 @@ class Plant:
         return self.data.subtree_com[self.root_body_id].copy()
 
     def contacts(self):
-        """List of (geom_robot, geom_other, pos_W, force_on_robot_W, normal_W) for every robot-terrain contact."""
+        """List of (geom_robot, geom_other, pos_W, force_on_robot_W, normal_W) for every robot-terrain contact
+        (a hose's contacts with the terrain are not the robot's: not listed)."""
         import mujoco
 
         m, d = self.model, self.data

@@ -11,7 +11,14 @@ What the scene contains:
 - the URDF's own collision geoms are disabled, except (optionally) against the terrain so a fall lands
   on the body instead of passing through the floor; no self-collision at all;
 - terrain (ground plane and pieces), a light, a tracking-friendly visual setup;
-- payloads (`Payload`) welded to links.
+- payloads (`Payload`) welded to links;
+- hoses (`Hose`): each a separate kinematic tree (a free joint on its first link, ball joints between
+  links) whose first end is pinned to a site on the robot by a "connect" equality constraint, so the
+  robot's subtree (its joints, mass matrix, COM) stays exactly the Pinocchio model's. Capsule geoms with
+  contype BODY and no affinity: they touch the terrain (whose affinity is FEET | BODY) and nothing else.
+  Names: bodies ``locoqp_hose<k>_link<i>``, joints ``locoqp_hose<k>_free`` / ``locoqp_hose<k>_ball<i>``,
+  sites ``locoqp_hose<k>_anchor`` (on the robot) and ``locoqp_hose<k>_pin``, equality ``locoqp_hose<k>``
+  (see `hose_names`). The plant lays the hose out on the terrain at reset.
 """
 
 from __future__ import annotations
@@ -24,6 +31,20 @@ import numpy as np
 from .terrain import CONTACT_BODY, CONTACT_FEET, Terrain
 
 FREE_JOINT = "root"
+
+# Hose: the pin's soft-constraint time constant (s, damping ratio 1; >= 2 dt_sim for a stable constraint)
+HOSE_PIN_SOLREF = (0.004, 1.0)
+# rotor-like inertia added to each hose ball joint (kg m^2): keeps the thin links' twist (about the hose
+# axis, inertia m r^2 / 2 ~ 3e-4 kg m^2 for a 0.75 kg, 3 cm link) well conditioned at 1 kHz
+HOSE_ARMATURE_KGM2 = 1e-3
+
+
+def hose_names(k: int, n_links: int) -> dict:
+    """Names of hose k's MuJoCo elements (see the module docstring)."""
+    p = f"locoqp_hose{k}"
+    return {"links": [f"{p}_link{i}" for i in range(n_links)], "free": f"{p}_free",
+            "balls": [f"{p}_ball{i}" for i in range(1, n_links)], "anchor": f"{p}_anchor", "pin": f"{p}_pin",
+            "equality": p}
 
 
 @dataclass(frozen=True)
@@ -85,7 +106,7 @@ def _urdf_for_mujoco(xml: str, strip_meshes: bool) -> str:
 
 def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | None = None, payloads=(),
                dt_sim: float = 0.001, integrator: str = "implicitfast", collide_body_with_terrain: bool = True,
-               visual_meshes: bool = True, offscreen_size=(1280, 720)):
+               visual_meshes: bool = True, offscreen_size=(1280, 720), hoses=()):
     """The MjSpec of the scene (not compiled). See the module docstring."""
     import mujoco
 
@@ -210,6 +231,9 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
         g.rgba = [0.2, 0.5, 0.9, 0.8]
         g.group = 1
 
+    for k, hose in enumerate(hoses):
+        _add_hose(spec, robot, joint_body, k, hose)
+
     terrain.add_to_spec(spec, friction)
     light = spec.worldbody.add_light()
     light.pos = [0, 0, 6]
@@ -218,3 +242,62 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
     light.diffuse = [0.7, 0.7, 0.7]
     light.castshadow = True
     return spec, foot_geoms
+
+
+def _add_hose(spec, robot, joint_body, k: int, hose) -> None:
+    """Hose k (a `Hose`): links along +x of their frames (origin at the end nearer the robot), straight
+    along -x from the world origin here; `Plant.reset` lays it out."""
+    import mujoco
+
+    names = hose_names(k, hose.n_links)
+    jname, R_JF, p_JF = locate_frame(robot, hose.attach_link)
+    parent = spec.body(_mj_body_of_joint(joint_body, robot, jname))
+    anchor = parent.add_site()
+    anchor.name = names["anchor"]
+    anchor.pos = (R_JF @ np.asarray(hose.attach_offset_m, dtype=float) + p_JF).tolist()
+    anchor.group = 4
+    L, r, m = hose.link_length_m, hose.radius_m, hose.link_mass_kg
+    body = spec.worldbody
+    for i in range(hose.n_links):
+        body = body.add_body()
+        body.name = names["links"][i]
+        if i == 0:
+            body.pos = [0.0, 0.0, r]
+            body.quat = [0.0, 0.0, 0.0, 1.0]  # x along world -x
+            fj = body.add_freejoint()
+            fj.name = names["free"]
+            pin_site = body.add_site()
+            pin_site.name = names["pin"]
+            pin_site.group = 4
+        else:
+            body.pos = [L, 0.0, 0.0]
+            j = body.add_joint()
+            j.name = names["balls"][i - 1]
+            j.type = mujoco.mjtJoint.mjJNT_BALL
+            j.damping = [hose.joint_damping_Nms_per_rad, 0.0, 0.0]
+            j.stiffness = [hose.joint_stiffness_Nm_per_rad, 0.0, 0.0]
+            j.armature = HOSE_ARMATURE_KGM2
+        # a solid rod: I_axis = m r^2 / 2, I_perp = m (3 r^2 + L^2) / 12 about its centre
+        body.mass = m
+        body.ipos = [0.5 * L, 0.0, 0.0]
+        body.inertia = [0.5 * m * r * r, m * (3 * r * r + L * L) / 12, m * (3 * r * r + L * L) / 12]
+        body.explicitinertial = True
+        g = body.add_geom()
+        g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        g.fromto = [0.0, 0.0, 0.0, L, 0.0, 0.0]
+        g.size = [r, 0.0, 0.0]
+        g.mass = 0.0
+        g.contype = CONTACT_BODY
+        g.conaffinity = 0
+        g.condim = 3
+        g.priority = 2  # its friction wins over the terrain's
+        g.friction = [hose.friction, 0.005, 0.0001]
+        g.rgba = [0.95, 0.6, 0.1, 1.0] if i % 2 == 0 else [0.2, 0.2, 0.2, 1.0]
+        g.group = 1  # visible with the robot's visuals; not in group 0 (terrain ray queries)
+    eq = spec.add_equality()
+    eq.name = names["equality"]
+    eq.type = mujoco.mjtEq.mjEQ_CONNECT
+    eq.objtype = mujoco.mjtObj.mjOBJ_SITE
+    eq.name1 = names["anchor"]
+    eq.name2 = names["pin"]
+    eq.solref = list(HOSE_PIN_SOLREF)

@@ -8,6 +8,12 @@ Both place the base frame B at the root link frame, so with R_WB the base orient
 i.e. qvel = T v with T = blockdiag(R_WB, I_3, P) (P the joint permutation), and the joint-space mass matrices
 relate by M_pin = T^T M_mj T (same kinetic energy). Joint order differs between the two models (MuJoCo
 orders bodies depth-first as the URDF lists them, Pinocchio its own way): everything maps by joint name.
+
+The MuJoCo model may hold more than the robot (e.g. a dragged `Hose`: its own kinematic tree, unknown to
+Pinocchio). Only the robot's entries are mapped: MuJoCo-side arrays have the MuJoCo model's sizes
+(``mj_nq``, ``mj_nv``), their other entries are left as they are (or qpos0 / zero when allocated here), and
+T is (mj_nv, nv), zero on the other degrees of freedom. Every joint of the robot's subtree in MuJoCo must
+be a joint of the Pinocchio model.
 """
 
 from __future__ import annotations
@@ -53,9 +59,21 @@ class StateMap:
             pin_v.append(pin_model.joints[j].idx_v)
             mj_q.append(int(mj_model.jnt_qposadr[mid]))
             mj_v.append(int(mj_model.jnt_dofadr[mid]))
-        if mj_model.nq != pin_model.nq or mj_model.nv != pin_model.nv:
+        # the robot's subtree in MuJoCo (the free joint's body and its descendants) has exactly these joints
+        root_body = int(mj_model.jnt_bodyid[jid])
+        in_robot = np.zeros(mj_model.nbody, dtype=bool)
+        in_robot[root_body] = True
+        for b in range(root_body + 1, mj_model.nbody):  # parents come before their children
+            in_robot[b] = in_robot[mj_model.body_parentid[b]]
+        robot_joints = [j for j in range(mj_model.njnt) if in_robot[mj_model.jnt_bodyid[j]]]
+        n_q = sum(7 if mj_model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE else
+                  4 if mj_model.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL else 1 for j in robot_joints)
+        if len(robot_joints) != len(names) + 1 or n_q != pin_model.nq:
+            extra = sorted(set(mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}" for j in robot_joints)
+                           - set(names) - {free_joint_name})
             raise ValueError(
-                f"model sizes differ: Pinocchio nq={pin_model.nq}, nv={pin_model.nv}; MuJoCo nq={mj_model.nq}, nv={mj_model.nv}"
+                f"the robot's MuJoCo subtree has joints the Pinocchio model lacks ({extra}): Pinocchio nq={pin_model.nq}, "
+                f"nv={pin_model.nv}; MuJoCo robot subtree nq={n_q}"
             )
         self.joint_names = names
         self.pin_q_idx = np.array(pin_q, dtype=int)
@@ -63,12 +81,15 @@ class StateMap:
         self.mj_qpos_idx = np.array(mj_q, dtype=int)
         self.mj_dof_idx = np.array(mj_v, dtype=int)
         self.nq, self.nv = pin_model.nq, pin_model.nv
+        self.mj_nq, self.mj_nv = int(mj_model.nq), int(mj_model.nv)
+        self._mj_qpos0 = np.array(mj_model.qpos0, dtype=float)
         # full velocity permutation: v_mj[perm_v_mj] = v_pin[perm_v_pin] (base part handled by R)
         self._base_d = np.arange(self.mj_free_dadr, self.mj_free_dadr + 6)
 
     # -- configuration
     def q_pin_to_mj(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        out = np.empty(self.nq) if out is None else out
+        """MuJoCo qpos (mj_nq,) with the robot's entries from q; the others from ``out`` (default qpos0)."""
+        out = self._mj_qpos0.copy() if out is None else out
         a = self.mj_free_qadr
         out[a : a + 3] = q[0:3]
         out[a + 3] = q[6]
@@ -87,7 +108,8 @@ class StateMap:
 
     # -- velocity (needs the orientation)
     def v_pin_to_mj(self, q_pin: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        out = np.empty(self.nv) if out is None else out
+        """MuJoCo qvel (mj_nv,) with the robot's entries from v; the others from ``out`` (default zero)."""
+        out = np.zeros(self.mj_nv) if out is None else out
         R_WB = quat_xyzw_to_rotation(q_pin[3:7])
         a = self.mj_free_dadr
         out[a : a + 3] = R_WB @ v[0:3]
@@ -106,8 +128,8 @@ class StateMap:
         return out
 
     def velocity_map(self, q_pin: np.ndarray) -> np.ndarray:
-        """T (nv, nv) with qvel = T v_pin at configuration q_pin."""
-        T = np.zeros((self.nv, self.nv))
+        """T (mj_nv, nv) with qvel = T v_pin at configuration q_pin (zero rows: degrees of freedom not the robot's)."""
+        T = np.zeros((self.mj_nv, self.nv))
         a = self.mj_free_dadr
         T[a : a + 3, 0:3] = quat_xyzw_to_rotation(q_pin[3:7])
         T[a + 3 : a + 6, 3:6] = np.eye(3)
@@ -115,6 +137,9 @@ class StateMap:
         return T
 
     def mass_matrix_mj_to_pin(self, q_pin: np.ndarray, M_mj: np.ndarray) -> np.ndarray:
-        """M_pin = T^T M_mj T (see the module docstring)."""
+        """M_pin = T^T M_mj T (see the module docstring); M_mj (mj_nv, mj_nv), the result (nv, nv).
+
+        Exact for the robot when the MuJoCo model's other trees (a hose) are separate kinematic trees:
+        MuJoCo's mass matrix has no coupling between trees."""
         T = self.velocity_map(q_pin)
         return T.T @ M_mj @ T
