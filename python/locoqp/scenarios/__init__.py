@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from locoqp.errors import LocoqpInputError
 from locoqp.reports.log import RunLog
 from locoqp.reports.metrics import RunMetrics, compute_metrics
-from locoqp.scenarios.presets import SCENARIOS, ScenarioOptions, ScenarioSpec, _noise
+from locoqp.scenarios.presets import SCENARIOS, ScenarioOptions, ScenarioSpec, _hose, _noise
 from locoqp.scenarios.runner import run_loop
 
 
@@ -97,7 +97,8 @@ def run_spec(spec: ScenarioSpec, options: ScenarioOptions | None = None, progres
     plant = Plant(robot, terrain=spec.terrain(options.seed) if spec.terrain else None,
                   noise=_noise(options.seed) if spec.noise else None,
                   payloads=_payload(robot, spec) if spec.payload_kg > 0 else (),
-                  disturbances=disturbances, visual_meshes=bool(options.video_path or options.viewer))
+                  disturbances=disturbances, visual_meshes=bool(options.video_path or options.viewer),
+                  hoses=[_hose(robot, spec.hose_kg)] if spec.hose_kg > 0 else ())
     walk = None
     if spec.task == "walk":
         from locoqp.scenarios import walking

@@ -39,6 +39,7 @@ class ScenarioSpec:
     speed_mps: float = 0.25
     goal: tuple | None = None
     mud: bool = False  # viscous drag on shins and feet below 0.3 m
+    hose_kg: float = 0.0  # unmodeled hose dragged from the back of the pelvis (see _hose)
 
 
 def _stairs(seed: int):
@@ -72,6 +73,15 @@ def _noise(seed: int):
     )
 
 
+def _hose(robot, mass_kg: float):
+    """The dragged hose: 3 m in 8 links (4 cm diameter), pinned 15 cm behind the root link (pelvis) origin,
+    friction 0.5 on the ground (rubber on concrete is 0.5-0.8)."""
+    from locoqp.simulation.disturbances import Hose
+
+    return Hose(attach_link=robot.root_link, attach_offset_m=(-0.15, 0.0, 0.0), n_links=8, length_m=3.0,
+                radius_m=0.02, total_mass_kg=mass_kg, joint_damping_Nms_per_rad=0.5, friction=0.5)
+
+
 SCENARIOS: dict[str, ScenarioSpec] = {
     s.name: s
     for s in (
@@ -89,6 +99,8 @@ SCENARIOS: dict[str, ScenarioSpec] = {
                      "walk", None, payload_kg=10.0, route="straight", speed_mps=0.2),
         ScenarioSpec("mud", "walk through mud: viscous drag on the shins and feet below 0.3 m", "walk", None,
                      mud=True, route="straight", speed_mps=0.2),
+        ScenarioSpec("hose", "walk straight dragging a 3 m, 6 kg hose (8 links) from the back of the pelvis, "
+                             "unknown to the controller", "walk", None, hose_kg=6.0, route="straight", speed_mps=0.2),
         ScenarioSpec("noisy", "walk on noisy, biased state estimates (joints and base)", "walk", None, noise=True,
                      route="straight", speed_mps=0.2),
     )
