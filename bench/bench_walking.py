@@ -4,7 +4,8 @@
 
 Rows: straight 20 steps at the fastest forward speed the robot sustains (searched on short walks, then
 confirmed on 20 steps), turn in place + curve, curve to a goal, side steps, stairs (10 cm up and down),
-the highest single stair climbed, rough ground, 10 kg payload at the left hand, mud, noisy estimates.
+the highest single stair climbed, rough ground, 10 kg payload at the left hand, a dragged hose (3 m, 6 kg,
+8 links, from the back of the pelvis), mud, noisy estimates.
 Each row: fell, distance, steps completed / planned, goal error, ZMP and COM tracking RMS, per-tick QP
 solve time (median / p99 / max), warm-start fraction, fallback count (ProxQP) and safe-fallback ticks.
 Writes walking.md, walking.png and the run figures of the fast straight walk (<robot>_straight/).
@@ -84,6 +85,7 @@ def suite(robot: str, quick: bool, log=print):
         variants += [
             ("rough ground (3 cm)", SCENARIOS["rough"], None),
             ("10 kg payload, left hand", SCENARIOS["payload"], None),
+            ("dragged hose (3 m, 6 kg, 8 links)", SCENARIOS["hose"], None),
             ("mud (drag below 0.3 m)", SCENARIOS["mud"], None),
             ("noisy estimates", SCENARIOS["noisy"], None),
         ]
