@@ -327,5 +327,17 @@ def main(argv=None):
     return all_rows
 
 
+def run(qps_path=None, out_dir="bench/results", solver_names=None, repeats: int = 3, ticks: int = 1000) -> int:
+    """Entry point for ``locoqp bench solvers``: the benchmark on a recorded sequence (``qps_path``) or on
+    generated controller-shaped sequences. Returns 0 (exit code)."""
+    argv = ["--out", str(out_dir), "--repeats", str(repeats), "--ticks", str(ticks)]
+    if qps_path:
+        argv += ["--qps", str(qps_path)]
+    if solver_names:
+        argv += ["--solvers", solver_names if isinstance(solver_names, str) else ",".join(solver_names)]
+    main(argv)
+    return 0
+
+
 if __name__ == "__main__":
     main()

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 BIG = 1e20  # "infinity" for solvers that want finite bounds
-TIME_LIMIT_S = 1.0  # per solve, where the solver has a time limit (a solve hitting it is a failure)
+TIME_LIMIT_S = 0.2  # per solve, where the solver has a time limit (a solve hitting it is a failure)
 
 
 @dataclass
