@@ -182,3 +182,12 @@ def test_short_hose_walk_does_not_fall():
     assert not m["fell"]
     assert m["steps_completed"] == m["steps_planned"] == 4
     assert m["goal_error_m"] < 0.05
+
+
+def test_hose_given_as_a_disturbance_is_refused_with_the_way_to_pass_it():
+    robot = Robot.load("atlas")
+    plant = Plant(robot, visual_meshes=False)
+    with pytest.raises(ValueError, match="hoses="):
+        plant.add_disturbance(Hose("pelvis"))
+    with pytest.raises(ValueError, match="hoses: expected Hose"):
+        Plant(robot, visual_meshes=False, hoses=["pelvis"])

@@ -223,6 +223,8 @@ class Plant:
             self._drags.append((d, np.array(ids)))
         elif isinstance(d, Payload):
             raise ValueError("a Payload changes the model: pass it as Plant(..., payloads=[...])")
+        elif isinstance(d, Hose):
+            raise ValueError("a Hose changes the model: pass it as Plant(..., hoses=[...])")
         else:
             raise ValueError(f"expected a Push or Drag, got {d!r}")
 
