@@ -191,3 +191,23 @@ def test_hose_given_as_a_disturbance_is_refused_with_the_way_to_pass_it():
         plant.add_disturbance(Hose("pelvis"))
     with pytest.raises(ValueError, match="hoses: expected Hose"):
         Plant(robot, visual_meshes=False, hoses=["pelvis"])
+
+
+def test_state_map_refuses_a_joint_in_the_robots_subtree_that_pinocchio_lacks():
+    """Extra MuJoCo joints are fine in their own trees (a hose), not inside the robot."""
+    import mujoco
+
+    from locoqp.simulation import StateMap
+    from locoqp.simulation.scene import FREE_JOINT, build_spec
+
+    robot = Robot.load("atlas")
+    spec, _ = build_spec(robot, visual_meshes=False, hoses=[make_hose(robot)])
+    StateMap(robot.model, spec.compile(), FREE_JOINT)  # the hose's joints are outside the robot: accepted
+    b = spec.body(robot.root_link).add_body()
+    b.name = "extra_body"
+    b.mass, b.inertia, b.explicitinertial = 1.0, [0.01, 0.01, 0.01], True
+    j = b.add_joint()
+    j.name = "extra_hinge"
+    j.type = mujoco.mjtJoint.mjJNT_HINGE
+    with pytest.raises(ValueError, match="extra_hinge"):
+        StateMap(robot.model, spec.compile(), FREE_JOINT)
