@@ -112,6 +112,7 @@ class WalkingController(WbcOutputs):
         nv = self.model.nv
         self._zeros_nv = np.zeros(nv)
         self._rest_v_indices = {s: np.setdiff1d(np.arange(nv), idx) for s, idx in self.leg_v_indices.items()}
+        self._leg_v_slices = {s: _as_slices(idx) for s, idx in self.leg_v_indices.items()}
         self._damping_eye6 = self.swing_damping ** 2 * np.eye(6)
         self._e6, self._V6, self._A6, self._Jdv6 = (np.zeros(6) for _ in range(4))
         self._masks = {}
@@ -189,7 +190,7 @@ class WalkingController(WbcOutputs):
         s = self.plan.sample(t)
         if measured_contact is None:
             measured_contact = {side.value: side in s.contacts for side in SIDES}
-        st = self.tracker.update(t, measured_contact)
+        st = self.tracker.update(t, measured_contact, s.step)
         for e in st.events:
             self.events.append((t, e))
         q_des, v_des, a_des = s.q_des, s.v_des, s.a_des
@@ -300,10 +301,10 @@ class WalkingController(WbcOutputs):
         Jl = J[:, idx]
         # damped least squares: near a stretched leg (singular J_leg) the joint accelerations stay bounded
         a_leg = Jl.T @ np.linalg.solve(Jl @ Jl.T + self._damping_eye6, rhs)
-        qi = idx + 1  # 1-DOF joints after the free flyer: q index = v index + 1
-        q_des[qi] = q[qi]
-        v_des[idx] = v[idx]
-        a_des[idx] = a_leg
+        iv, iq = self._leg_v_slices[side]  # 1-DOF joints after the free flyer: q index = v index + 1
+        q_des[iq] = q[iq]
+        v_des[iv] = v[iv]
+        a_des[iv] = a_leg
 
     def reset(self) -> None:
         """Forget the warm start and restart the support tracker of the current plan."""
@@ -317,6 +318,14 @@ class WalkingController(WbcOutputs):
         s = self.last_sample if self.last_sample is not None and self.last_sample.t_s == t else self.plan.sample(t)
         planned = tuple(side in s.contacts for side in SIDES)
         return s.com, s.zmp[:2], planned
+
+
+def _as_slices(idx: np.ndarray) -> tuple:
+    """(v index, q index = v index + 1) of a leg's joints: slices when the indices are consecutive (a view,
+    no gather), else the index arrays."""
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return slice(int(idx[0]), int(idx[0]) + idx.size), slice(int(idx[0]) + 1, int(idx[0]) + 1 + idx.size)
+    return idx, idx + 1
 
 
 def _is_vec(x, n: int) -> bool:

@@ -70,6 +70,9 @@ def _get(d: dict, side: Side) -> bool:
     return bool(d[side] if side in d else d[side.value])
 
 
+_UNKNOWN = object()  # SupportTracker.update: the step in flight is looked up in the plan
+
+
 class SupportTracker:
     """Stateful support logic over a :class:`FootstepPlan` (see the module doc). Call :meth:`update` once per tick."""
 
@@ -90,10 +93,12 @@ class SupportTracker:
         """Plan time at which the current late touch-down of ``side`` began (None if not late)."""
         return self._late_since[Side(side)]
 
-    def update(self, t_s: float, measured_contact: dict) -> SupportState:
-        """Modes and QP contacts at plan time t_s given measured contact {side: bool} ("left"/"right" or Side keys)."""
-        meas = {s: _get(measured_contact, s) for s in (Side.LEFT, Side.RIGHT)}
-        step = self.plan.step_in_flight(t_s)
+    def update(self, t_s: float, measured_contact: dict, step_in_flight=_UNKNOWN) -> SupportState:
+        """Modes and QP contacts at plan time t_s given measured contact {side: bool} ("left"/"right" or Side keys).
+
+        step_in_flight: ``plan.step_in_flight(t_s)`` when the caller has it already (a Footstep or None)."""
+        meas = {Side.LEFT: _get(measured_contact, Side.LEFT), Side.RIGHT: _get(measured_contact, Side.RIGHT)}
+        step = self.plan.step_in_flight(t_s) if step_in_flight is _UNKNOWN else step_in_flight
         modes, events = {}, []
         for side in (Side.LEFT, Side.RIGHT):
             swinging = step is not None and step.side is side

@@ -79,12 +79,16 @@ def _skew(w):
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
+
+
 def _exp3(w: np.ndarray) -> np.ndarray:
     th = float(np.linalg.norm(w))
     K = _skew(w)
     if th < 1e-9:
-        return np.eye(3) + K
-    return np.eye(3) + (math.sin(th) / th) * K + ((1.0 - math.cos(th)) / th**2) * (K @ K)
+        return _EYE3 + K
+    return _EYE3 + (math.sin(th) / th) * K + ((1.0 - math.cos(th)) / th**2) * (K @ K)
 
 
 def _log3(R: np.ndarray) -> np.ndarray:

@@ -89,6 +89,11 @@ class WalkingSample:
         self._swing = self._stance = self._com = None
 
     @property
+    def step(self):
+        """The footstep in flight at t_s (``FootstepPlan.step_in_flight``), or None in double support."""
+        return self._step
+
+    @property
     def swing(self) -> SwingSample | None:
         if self._swing is None and self._step is not None:
             self._swing = self._plan.swings[self._step.index].sample(self.t_s)
