@@ -211,3 +211,20 @@ def test_state_map_refuses_a_joint_in_the_robots_subtree_that_pinocchio_lacks():
     j.type = mujoco.mjtJoint.mjJNT_HINGE
     with pytest.raises(ValueError, match="extra_hinge"):
         StateMap(robot.model, spec.compile(), FREE_JOINT)
+
+
+def test_hose_is_laid_out_on_the_terrain_surface():
+    """Behind the robot a 10 cm box: the hose's link ends past its descent rest on whichever surface is below."""
+    from locoqp.simulation import Box, Terrain
+
+    robot = Robot.load("talos")
+    terrain = Terrain(pieces=(Box(center=(-1.6, 0.0, 0.05), size=(1.0, 1.0, 0.1)),))
+    hose = make_hose(robot)
+    plant = Plant(robot, terrain=terrain, visual_meshes=False, hoses=[hose])
+    plant.reset(preload=True)
+    P = plant.hose_points_W()
+    ground = np.array([float(terrain.height(x, y)) for x, y in P[:, :2]]) + hose.radius_m
+    assert P[0, 2] > ground[0] + 0.5  # the pinned end is up at the pelvis
+    on = P[4:]
+    np.testing.assert_allclose(on[:, 2], ground[4:], atol=1e-9)
+    assert np.any(ground[4:] > 0.1) and np.any(ground[4:] < 0.05)  # both surfaces are used
