@@ -75,3 +75,40 @@ def test_push_with_fixed_impulse_recovers(tmp_path):
     _check_schema(metrics)
     assert metrics["fell"] is False
     assert metrics["sim_time_s"] >= 4.0
+
+
+WALKING_SCENARIOS = ["walk", "turn", "stairs", "rough", "payload", "mud", "hose", "noisy"]
+
+
+@pytest.mark.parametrize("scenario", WALKING_SCENARIOS)
+def test_each_walking_scenario_runs_headless_in_short_form(tmp_path, scenario):
+    """The first 2.5 s of each walking preset (Talos): it steps off without falling and the JSON is complete."""
+    out = tmp_path / f"{scenario}.json"
+    proc = run_cli("run", scenario, "--duration", "2.5", "--json", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads(out.read_text())
+    _check_schema(metrics)
+    assert metrics["scenario"] == scenario
+    assert metrics["fell"] is False
+    assert metrics["steps_planned"] > 0
+    assert metrics["zmp_tracking_rms_m"] is not None and math.isfinite(metrics["zmp_tracking_rms_m"])
+
+
+def test_ctrl_c_keeps_what_was_written(tmp_path):
+    """SIGINT during a run ends it early; the JSON and plots of the ticks done are still written, exit 130."""
+    import signal
+    import time
+
+    out = tmp_path / "stand.json"
+    plots = tmp_path / "plots"
+    proc = subprocess.Popen([sys.executable, "-m", "locoqp.cli", "run", "stand", "--duration", "60", "--json", str(out),
+                             "--plots", str(plots), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(8.0)  # start-up (imports, model build) then a few seconds of the loop
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stderr
+    metrics = json.loads(out.read_text())
+    _check_schema(metrics)
+    assert 0.0 < metrics["sim_time_s"] < 60.0
+    assert (plots / "zmp.png").exists()

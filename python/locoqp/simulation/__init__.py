@@ -11,12 +11,12 @@ import sys as _sys
 if "mujoco" not in _sys.modules and "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
     _os.environ["MUJOCO_GL"] = "egl"
 
-from .disturbances import Drag, Payload, Push  # noqa: E402
+from .disturbances import Drag, Hose, Payload, Push  # noqa: E402
 from .estimation import StateEstimator, StateNoise  # noqa: E402
 from .plant import FootContact, Plant  # noqa: E402
 from .scene import ContactOptions  # noqa: E402
 from .state import StateMap  # noqa: E402
 from .terrain import Box, HeightField, Terrain  # noqa: E402
 
-__all__ = ["Plant", "FootContact", "Terrain", "Box", "HeightField", "Push", "Payload", "Drag", "StateNoise",
+__all__ = ["Plant", "FootContact", "Terrain", "Box", "HeightField", "Push", "Payload", "Drag", "Hose", "StateNoise",
            "StateEstimator", "ContactOptions", "StateMap"]
