@@ -32,6 +32,7 @@ import re
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dgesv as _dgesv
 
 import locoqp.solver  # noqa: F401  (import _solver before _control: see the report on ControllerQpSettings)
 from locoqp import _planning
@@ -111,6 +112,7 @@ class WalkingController(WbcOutputs):
         # per-tick workspaces and look-ups (the swing task runs on every single-support tick)
         nv = self.model.nv
         self._zeros_nv = np.zeros(nv)
+        self._foot_frame_ids = tuple(self._frame_ids.values())
         self._rest_v_indices = {s: np.setdiff1d(np.arange(nv), idx) for s, idx in self.leg_v_indices.items()}
         self._leg_v_slices = {s: _as_slices(idx) for s, idx in self.leg_v_indices.items()}
         self._damping_eye6 = self.swing_damping ** 2 * np.eye(6)
@@ -245,7 +247,8 @@ class WalkingController(WbcOutputs):
         m, d = self.model, self.data
         pin.forwardKinematics(m, d, q, v, self._zeros_nv)
         pin.computeJointJacobians(m, d, q)
-        pin.updateFramePlacements(m, d)
+        for fid in self._foot_frame_ids:  # only the feet's frames are read
+            pin.updateFramePlacement(m, d, fid)
 
     def _swing_task(self, side: str, q, v, target, q_des, v_des, a_des) -> None:
         """Task-space PD of a free sole in W, written into the leg's entries of q_des, v_des, a_des (in place).
@@ -300,7 +303,10 @@ class WalkingController(WbcOutputs):
         rhs -= J[:, rest] @ a_des[rest]
         Jl = J[:, idx]
         # damped least squares: near a stretched leg (singular J_leg) the joint accelerations stay bounded
-        a_leg = Jl.T @ np.linalg.solve(Jl @ Jl.T + self._damping_eye6, rhs)
+        _lu, _piv, x, info = _dgesv(Jl @ Jl.T + self._damping_eye6, rhs)  # LAPACK's solve, without np.linalg's checks
+        if info != 0:  # not reached for damping > 0 (the matrix is positive definite); np.linalg's error otherwise
+            x = np.linalg.solve(Jl @ Jl.T + self._damping_eye6, rhs)
+        a_leg = Jl.T @ x
         iv, iq = self._leg_v_slices[side]  # 1-DOF joints after the free flyer: q index = v index + 1
         q_des[iq] = q[iq]
         v_des[iv] = v[iv]

@@ -144,6 +144,10 @@ class SwingTrajectory:
         self.w_rel = _log3(self.R0.T @ end.rotation)
         self.w_world = self.R0 @ self.w_rel  # fixed rotation axis * angle, in W
         self.R1 = end.rotation
+        # R0 exp(g [w]x) = R0 + sin(g th)/th R0 K + (1 - cos(g th))/th^2 R0 K^2, th = |w|, K = [w]x (Rodrigues)
+        self._th = float(np.linalg.norm(self.w_rel))
+        K = _skew(self.w_rel)
+        self._R0K, self._R0KK = self.R0 @ K, self.R0 @ (K @ K)
         self.lead_a, self.lead_b = 0.0, 0.0  # the horizontal window [a, 1 - b] of tau
         if self.dp[2] > 1e-3:
             self.lead_a, self.lead_b = float(vertical_fraction), float(set_down_fraction)
@@ -210,7 +214,11 @@ class SwingTrajectory:
         g, g1, g2 = self._sigma_scalar(tau)
         p = self.p0 + g * self.dp
         p[2] = self.p0[2] + s * self.dp[2] + self.apex_height_m * _B(tau)
-        R = self.R0 @ _exp3(g * self.w_rel)
+        gth = g * self._th
+        if gth < 1e-9:
+            R = self.R0 @ _exp3(g * self.w_rel)
+        else:
+            R = self.R0 + (math.sin(gth) / self._th) * self._R0K + ((1.0 - math.cos(gth)) / self._th ** 2) * self._R0KK
         if not inside:
             z = np.zeros(3)
             return SwingSample(p, z, z.copy(), R, z.copy(), z.copy())

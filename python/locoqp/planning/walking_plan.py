@@ -14,7 +14,10 @@
 
 Per tick, :meth:`WalkingPlan.sample` only interpolates: q_des by a cubic Hermite spline on the grid
 (in the tangent space of the grid point, with precomputed differences), v_des and a_des linearly, plus
-the planned contacts, the swing foot's target (evaluated exactly) and the ZMP plan's samples.
+the planned contacts (the step in flight and the stance poses by bisection over the step times, the
+poses cached). The swing foot's target (evaluated exactly), the stance poses and the COM / ZMP
+references are computed when the sample's field is first read, so a control tick pays only for what it
+uses (the controller reads the swing target only while a foot is free; the logs read the references).
 
 3-D walking (stairs, height changes). Following the paper's remark that the plans can be shifted in 3-D
 by a change of coordinates, the 2-D ZMP plan is computed at a constant COM height h above the *support
