@@ -117,10 +117,19 @@ class WalkingController(WbcOutputs):
         self._leg_v_slices = {s: _as_slices(idx) for s, idx in self.leg_v_indices.items()}
         self._damping_eye6 = self.swing_damping ** 2 * np.eye(6)
         self._e6, self._V6, self._A6, self._Jdv6 = (np.zeros(6) for _ in range(4))
-        self._masks = {}
+        self._masks, self._active_names = {}, {}
         for k in range(4):
             act = tuple(side for j, side in enumerate(SIDES) if k >> j & 1)
-            self._masks[act] = self.wbc.contact_mask([side.value for side in act])
+            self._active_names[act] = tuple(side.value for side in act)
+            self._masks[act] = self.wbc.contact_mask(self._active_names[act])
+        # the sole Jacobian's nonzero columns: the base and the leg (then J_rest a_rest = J_base a_base)
+        self._chain_v_indices = {}
+        for s, idx in self.leg_v_indices.items():
+            j = self.model.frames[self._frame_ids[s]].parentJoint
+            cols = sorted(c for jj in self.model.supports[j] if jj > 0
+                          for c in range(self.model.joints[jj].idx_v, self.model.joints[jj].idx_v + self.model.joints[jj].nv))
+            if idx.size == 6 and cols == list(range(6)) + idx.tolist():
+                self._chain_v_indices[s] = np.array(cols)
         self._core_step_plan = core.step_plan
         self._zmp_cpp = None
         self.plan = None
@@ -212,7 +221,7 @@ class WalkingController(WbcOutputs):
                     self._free_since.pop(side, None)
         self.last_sample = s
         self.support_state = st
-        self._prev_active = tuple(x.value for x in active)
+        self._prev_active = self._active_names[active]
         return tau
 
     def _wbc_step(self, t_zmp, q, v, active, q_des, v_des, a_des) -> np.ndarray:
@@ -246,7 +255,7 @@ class WalkingController(WbcOutputs):
         """Frame placements, joint Jacobians and the classical accelerations at zero q_ddot, at (q, v)."""
         m, d = self.model, self.data
         pin.forwardKinematics(m, d, q, v, self._zeros_nv)
-        pin.computeJointJacobians(m, d, q)
+        pin.computeJointJacobians(m, d)  # on the placements just computed
         for fid in self._foot_frame_ids:  # only the feet's frames are read
             pin.updateFramePlacement(m, d, fid)
 
@@ -266,9 +275,12 @@ class WalkingController(WbcOutputs):
         R = X.rotation
         off = R @ self._sole_offset[side]
         p = X.translation + off
+        chain = self._chain_v_indices.get(side)
         J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        if chain is not None:
+            J = J[:, chain]  # [J_base J_leg] (6 x 12): the other columns are zero
         J[:3] -= pin.skew(off) @ J[3:]  # the sole centre: v_S = v_F + w x off
-        V = J @ v
+        V = J @ (v if chain is None else v[chain])
         acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
         # J_dot v of the sole centre: a_F + dw x off + w x (w x off), in floats (np.cross is slow on 3-vectors)
         o0, o1, o2 = off.tolist()
@@ -299,9 +311,13 @@ class WalkingController(WbcOutputs):
         Jdv[2] = l2 + (b0 * o1 - b1 * o0) + (w0 * c1 - w1 * c0)
         Jdv[3], Jdv[4], Jdv[5] = b0, b1, b2
         rhs -= Jdv
-        rest = self._rest_v_indices[side]
-        rhs -= J[:, rest] @ a_des[rest]
-        Jl = J[:, idx]
+        if chain is None:
+            rest = self._rest_v_indices[side]
+            rhs -= J[:, rest] @ a_des[rest]
+            Jl = J[:, idx]
+        else:
+            rhs -= J[:, :6] @ a_des[:6]
+            Jl = J[:, 6:]
         # damped least squares: near a stretched leg (singular J_leg) the joint accelerations stay bounded
         _lu, _piv, x, info = _dgesv(Jl @ Jl.T + self._damping_eye6, rhs)  # LAPACK's solve, without np.linalg's checks
         if info != 0:  # not reached for damping > 0 (the matrix is positive definite); np.linalg's error otherwise
