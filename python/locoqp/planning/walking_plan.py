@@ -138,6 +138,7 @@ class WalkingPlan:
         self.model = ik.model
         self.grid_t = grid_t
         self.q_table, self.v_table, self.a_table = q, v, a
+        self._va_table = np.hstack([v, a])  # [v_des a_des] rows: one linear interpolation per tick
         self.dt_s = float(grid_t[1] - grid_t[0]) if len(grid_t) > 1 else 1.0
         self._dq = np.array([pin.difference(self.model, q[i], q[i + 1]) for i in range(len(q) - 1)])
         self._support_t, self._support_z = support_knots
@@ -299,9 +300,9 @@ class WalkingPlan:
         h10, h01, h11 = s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
         dx = (h * h10) * self.v_table[i] + h01 * self._dq[i] + (h * h11) * self.v_table[i + 1]
         qd = pin.integrate(self.model, self.q_table[i], dx)
-        vd = (1 - s) * self.v_table[i] + s * self.v_table[i + 1]
-        ad = (1 - s) * self.a_table[i] + s * self.a_table[i + 1]
-        return qd, vd, ad
+        va = (1 - s) * self._va_table[i] + s * self._va_table[i + 1]
+        nv = self.v_table.shape[1]
+        return qd, va[:nv], va[nv:]
 
     def step_in_flight(self, t: float):
         """The footstep whose swing contains t (``FootstepPlan.step_in_flight``, by bisection)."""
