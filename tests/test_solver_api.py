@@ -187,6 +187,8 @@ def test_solve_does_not_allocate_on_the_active_set_paths():
     rng = np.random.default_rng(1)
     randoms = [random_qp(30, 6, 50, rng) for _ in range(5)]
     allocations = locoqp._solver._heap_allocations_in_sequence([q.as_tuple() for q in seq] + randoms)
+    if allocations == -1:
+        pytest.skip("the allocation counter needs glibc")
     assert allocations == 0
     # the counter does count: the ProxQP fallback allocates
     forced = locoqp._solver._heap_allocations_in_sequence(randoms[:1], QpSettings(max_iterations=1))

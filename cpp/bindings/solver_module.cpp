@@ -40,6 +40,8 @@ using Eigen::VectorXi;
 // asm labels give them the C symbol names without clashing with the compiler's builtin declarations).
 // They count while counting is on and forward to glibc. Used by the tests to check that solve()
 // does not allocate.
+#if defined(__linux__) && defined(__GLIBC__)
+#define LOCOQP_COUNT_ALLOCATIONS 1
 extern "C" {
 void* __libc_malloc(size_t);
 void __libc_free(void*);
@@ -94,6 +96,14 @@ void locoqp_count_delete_array(void* p) { __libc_free(p); }
 void locoqp_count_delete_sized(void* p, size_t) { __libc_free(p); }
 void locoqp_count_delete_array_sized(void* p, size_t) { __libc_free(p); }
 }
+
+#else
+#define LOCOQP_COUNT_ALLOCATIONS 0
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocations{0};
+}  // namespace
+#endif
 
 namespace {
 
@@ -372,8 +382,10 @@ nb::dict benchmarkSequence(const nb::list& qps, std::optional<QpSettings> settin
   return d;
 }
 
-// Counts heap allocations made inside solve() over the sequence (solver constructed beforehand).
+// Counts heap allocations made inside solve() over the sequence (solver constructed beforehand);
+// -1 where the counter is not available (it needs glibc).
 long heapAllocationsInSequence(const nb::list& qps, std::optional<QpSettings> settings) {
+  if (!LOCOQP_COUNT_ALLOCATIONS) return -1;
   std::vector<CppQp> qs = convertSequence(qps);
   int n, ne, ni;
   capacityOf(qs, &n, &ne, &ni);
