@@ -213,7 +213,10 @@ def _cmd_bench(args) -> int:
             print(f"recorded {len(seq)} QPs from {', '.join(r['scenario'] for r in seq.meta['runs'])} into {qps}")
         elif not Path(qps).is_file():
             raise UsageError(f"--qps: no such file {qps!r} (expected a .npz written by locoqp run --record-qps)")
-        return benchmark.run(qps_path=qps, out_dir=args.out, solver_names=args.solvers, repeats=args.repeats)
+        try:
+            return benchmark.run(qps_path=qps, out_dir=args.out, solver_names=args.solvers, repeats=args.repeats)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
     raise UsageError(f"unknown benchmark {args.bench!r}")
 
 

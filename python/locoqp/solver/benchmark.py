@@ -253,9 +253,14 @@ def main(argv=None):
     log = print
 
     peers = []
-    wanted = None if args.solvers == "all" else set() if args.solvers == "none" else set(args.solvers.split(","))
+    wanted = None if args.solvers == "all" else set() if args.solvers == "none" else {
+        name.strip().lower() for name in args.solvers.split(",") if name.strip()}
+    known = {cls.name.lower() for cls in ALL_PEERS}
+    if wanted and wanted - known:
+        raise ValueError(f"--solvers: unknown solver(s) {sorted(wanted - known)}; expected names from "
+                         f"{sorted(cls.name for cls in ALL_PEERS)} (any case), 'all' or 'none'")
     for cls in ALL_PEERS:
-        if wanted is not None and cls.name not in wanted:
+        if wanted is not None and cls.name.lower() not in wanted:
             continue
         p = cls()
         try:
