@@ -165,60 +165,16 @@ def measured_contact(plant, threshold_N: float) -> dict:
 
 
 class FootContactSensor:
-    """``measured_contact(plant, threshold_N)`` for every control tick, without building the plant's full
-    contact list: the net normal force of each foot (N) summed over MuJoCo's contacts between a foot geom
-    (``plant.foot_geom_ids``) and a geom that is not the robot's, in the same order and arithmetic as
-    ``Plant.foot_contacts``."""
+    """``measured_contact(plant, threshold_N)`` for every control tick: each foot's net normal force
+    (``Plant.foot_normal_forces_N``, which skips building the full contact list) against a threshold."""
 
     def __init__(self, plant, threshold_N: float):
-        m = plant.model
         self.plant = plant
         self.threshold_N = float(threshold_N)
-        self._side = np.full(m.ngeom, -1, dtype=int)
-        for k, s in enumerate(("left", "right")):
-            self._side[plant.foot_geom_ids[s]] = k
-        robot = np.zeros(m.ngeom, dtype=bool)  # geoms of the robot's body tree (as the plant decides it)
-        root = plant.root_body_id
-        for g in range(m.ngeom):
-            b = m.geom_bodyid[g]
-            while b > 0 and b != root:
-                b = m.body_parentid[b]
-            robot[g] = b == root
-        self._robot_list = robot.tolist()
-        self._side_list = self._side.tolist()
-        self._cf = np.zeros(6)
-        import mujoco
-
-        self._contact_force = mujoco.mj_contactForce
 
     def normal_forces_N(self) -> list:
         """[left, right] net normal force on the feet (N)."""
-        plant = self.plant
-        m, d = plant.model, plant.data
-        fn = [0.0, 0.0]
-        n = d.ncon
-        if n == 0:
-            return fn
-        con = d.contact
-        robot, side, cf, force = self._robot_list, self._side_list, self._cf, self._contact_force
-        frames = None
-        for i, (g1, g2) in enumerate(zip(con.geom1.tolist(), con.geom2.tolist())):
-            r1, r2 = robot[g1], robot[g2]
-            if r1 == r2:
-                continue
-            k = side[g2 if r2 else g1]
-            if k < 0:
-                continue
-            if frames is None:
-                frames = con.frame
-            force(m, d, i, cf)
-            c0, c1, c2 = cf[:3].tolist()
-            F = frames[i].tolist()  # rows: normal, tangent 1, tangent 2 (W)
-            f0 = F[0] * c0 + F[3] * c1 + F[6] * c2  # f_W = frame' cf: the force of geom1 on geom2
-            f1 = F[1] * c0 + F[4] * c1 + F[7] * c2
-            f2 = F[2] * c0 + F[5] * c1 + F[8] * c2
-            fn[k] += f0 * F[0] + f1 * F[1] + f2 * F[2]  # f_W . n_W (the signs of both flip for the robot's side)
-        return fn
+        return self.plant.foot_normal_forces_N()
 
     def __call__(self, threshold_N: float | None = None) -> dict:
         """{"left": bool, "right": bool}: net normal force of each foot above threshold_N (default self.threshold_N)."""

@@ -145,6 +145,7 @@ class Plant:
         self.last_saturated = np.zeros(robot.nu, dtype=bool)
         self._meas_cache = None
         self._cf = np.zeros(6)
+        self._fast_geom_tables = None  # (robot geom flags, foot side per geom) as lists, for foot_normal_forces_N
         self.reset()
 
     # ------------------------------------------------------------------ properties
@@ -463,6 +464,39 @@ class Plant:
         for s, (f, fn, mom, n) in acc.items():
             out[s] = FootContact(f, fn, mom / fn if fn > 1e-9 else None, n)
         return out
+
+    def foot_normal_forces_N(self) -> list:
+        """[left, right] net normal force on each foot (N): the ``normal_force_N`` of :meth:`foot_contacts`
+        (same contacts, order and arithmetic), without building the contact list, for every control tick."""
+        import mujoco
+
+        if self._fast_geom_tables is None:
+            self._fast_geom_tables = (self._robot_geom.tolist(), self._geom_side.tolist())
+        robot, side = self._fast_geom_tables
+        m, d = self.model, self.data
+        fn = [0.0, 0.0]
+        if d.ncon == 0:
+            return fn
+        con = d.contact
+        cf = self._cf
+        frames = None
+        for i, (g1, g2) in enumerate(zip(con.geom1.tolist(), con.geom2.tolist())):
+            r1, r2 = robot[g1], robot[g2]
+            if r1 == r2:
+                continue
+            k = side[g2 if r2 else g1]
+            if k < 0:
+                continue
+            if frames is None:
+                frames = con.frame
+            mujoco.mj_contactForce(m, d, i, cf)
+            c0, c1, c2 = cf[:3].tolist()
+            F = frames[i].tolist()  # rows: normal, tangent 1, tangent 2 (W)
+            f0 = F[0] * c0 + F[3] * c1 + F[6] * c2  # f_W = frame' cf: the force of geom1 on geom2
+            f1 = F[1] * c0 + F[4] * c1 + F[7] * c2
+            f2 = F[2] * c0 + F[5] * c1 + F[8] * c2
+            fn[k] += f0 * F[0] + f1 * F[1] + f2 * F[2]  # f_W . n_W (both signs flip on the robot's side)
+        return fn
 
     def non_foot_contact_force_N(self) -> float:
         """Total magnitude of contact forces on robot geoms other than the foot contacts, N."""
