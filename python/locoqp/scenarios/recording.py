@@ -46,7 +46,7 @@ def recorded_solutions(sequence) -> list:
 # The closed-loop runs whose QPs make the solver benchmark's default data set: standing with pushes from
 # four sides, walking (contact switches every step), stairs (height changes). (scenario, options).
 BENCHMARK_RUNS = (
-    ("push", {"impulse_Ns": 25.0, "duration_s": 4.0}),
+    ("push", {"impulse_Ns": 20.0, "duration_s": 4.0}),  # below the smallest recovered push (Talos, 24 N s from the back)
     ("walk", {"steps": 4}),
     ("stairs", {"duration_s": 6.0}),
 )
