@@ -211,6 +211,9 @@ def _cmd_bench(args) -> int:
             finally:
                 bar.close()
             print(f"recorded {len(seq)} QPs from {', '.join(r['scenario'] for r in seq.meta['runs'])} into {qps}")
+            for r in seq.meta["runs"]:
+                if r["fell"]:
+                    print(f"note: the robot fell in the {r['scenario']} run; its QPs end there", file=sys.stderr)
         elif not Path(qps).is_file():
             raise UsageError(f"--qps: no such file {qps!r} (expected a .npz written by locoqp run --record-qps)")
         try:

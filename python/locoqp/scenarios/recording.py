@@ -56,7 +56,7 @@ def record_benchmark_sequence(path, robot: str = "talos", progress=None):
     """Records the QPs of :data:`BENCHMARK_RUNS` for ``robot`` into one ``.npz`` sequence at ``path``.
 
     Returns the sequence. Each run's ticks follow the previous run's; ``meta["runs"]`` lists the
-    scenario and first tick of each part.
+    scenario, first tick, number of ticks and whether the robot fell (a run that falls ends early).
     """
     import tempfile
     from pathlib import Path
@@ -68,10 +68,12 @@ def record_benchmark_sequence(path, robot: str = "talos", progress=None):
     with tempfile.TemporaryDirectory() as tmp:
         for i, (scenario, kwargs) in enumerate(BENCHMARK_RUNS):
             part = Path(tmp) / f"{scenario}.npz"
-            run_scenario(scenario, ScenarioOptions(robot=robot, record_qps_path=str(part), **kwargs),
-                         progress=None if progress is None else (lambda f, i=i: progress((i + f) / len(BENCHMARK_RUNS))))
+            result = run_scenario(scenario, ScenarioOptions(robot=robot, record_qps_path=str(part), **kwargs),
+                                  progress=None if progress is None else
+                                  (lambda f, i=i: progress((i + f) / len(BENCHMARK_RUNS))))
             seq = QpSequence.load(part)
-            combined.meta["runs"].append({"scenario": scenario, "first_tick": len(combined), "ticks": len(seq)})
+            combined.meta["runs"].append({"scenario": scenario, "first_tick": len(combined), "ticks": len(seq),
+                                          "fell": result.metrics.fell})
             combined.meta["solutions"].extend(seq.meta.get("solutions", []))
             combined.meta["paths"].extend(seq.meta.get("paths", []))
             combined.qps.extend(seq.qps)
