@@ -49,3 +49,19 @@ def test_replay_reproduces_the_controller_solutions(recorded):
             assert np.max(np.abs(res.z - z_ctrl)) <= 1e-6 * scale
             compared += 1
     assert compared >= 0.95 * len(recorded)
+
+
+def test_benchmark_recording_concatenates_the_runs(tmp_path, monkeypatch):
+    """`locoqp bench solvers` without --qps records its data set from closed-loop runs, one part per run."""
+    from locoqp.scenarios import recording
+
+    monkeypatch.setattr(recording, "BENCHMARK_RUNS", (("stand", {"duration_s": 0.2}), ("walk", {"steps": 1, "duration_s": 0.3})))
+    path = tmp_path / "bench.npz"
+    seq = recording.record_benchmark_sequence(path, robot="talos")
+    loaded = QpSequence.load(path)
+    assert len(loaded) == len(seq) == 200 + 300
+    runs = loaded.meta["runs"]
+    assert [r["scenario"] for r in runs] == ["stand", "walk"]
+    assert [r["first_tick"] for r in runs] == [0, 200] and [r["ticks"] for r in runs] == [200, 300]
+    assert not any(r["fell"] for r in runs)
+    assert len(recorded_solutions(loaded)) == len(loaded)
