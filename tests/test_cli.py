@@ -112,3 +112,13 @@ def test_ctrl_c_keeps_what_was_written(tmp_path):
     _check_schema(metrics)
     assert 0.0 < metrics["sim_time_s"] < 60.0
     assert (plots / "zmp.png").exists()
+
+
+def test_output_folders_are_created(tmp_path):
+    """--json, --plots and --record-qps into folders that do not exist yet (as the README's main job does)."""
+    base = tmp_path / "not" / "yet"
+    proc = run_cli("run", "stand", "--duration", "0.2", "--json", str(base / "a" / "run.json"), "--plots",
+                   str(base / "plots"), "--record-qps", str(base / "b" / "qps.npz"), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert (base / "a" / "run.json").is_file() and (base / "b" / "qps.npz").is_file()
+    assert (base / "plots" / "zmp.png").is_file()

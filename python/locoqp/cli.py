@@ -154,6 +154,13 @@ def _summary_table(metrics: dict) -> str:
     return "\n".join(f"  {k.ljust(width)}  {v}" for k, v in rows)
 
 
+def _make_folder(folder: Path, what: str) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the folder for {what!r}: {exc.strerror}") from None
+
+
 def _cmd_run(args) -> int:
     from locoqp import scenarios
 
@@ -174,6 +181,12 @@ def _cmd_run(args) -> int:
     for path_arg, suffix in ((args.video, ".mp4"), (args.record_qps, ".npz"), (args.json, ".json")):
         if path_arg and not path_arg.endswith(suffix):
             raise UsageError(f"expected a {suffix} file name, got {path_arg!r}")
+    # Output folders exist before the run starts (the video encoder writes from the first tick on).
+    for path_arg in (args.video, args.record_qps, args.json):
+        if path_arg:
+            _make_folder(Path(path_arg).parent, path_arg)
+    if args.plots:
+        _make_folder(Path(args.plots), args.plots)
     bar = ProgressBar(1.0, f"{args.scenario} ({args.robot})", enabled=not args.quiet)
     try:
         result = scenarios.run_scenario(args.scenario, options, progress=bar.update)
@@ -181,7 +194,6 @@ def _cmd_run(args) -> int:
         bar.close()
     metrics = result.metrics.to_dict()
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(metrics, indent=2) + "\n")
     if args.plots:
         from locoqp.reports.plots import write_plots
