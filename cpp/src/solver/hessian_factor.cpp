@@ -8,20 +8,7 @@
 #include <stdexcept>
 #include <string>
 
-#ifdef LOCOQP_SOLVER_PROFILE
-#include <x86intrin.h>
-extern "C" unsigned long long locoqp_prof[16];
-#define LOCOQP_PROF_START unsigned long long prof_t_ = __rdtsc();
-#define LOCOQP_PROF(i)                       \
-  {                                          \
-    const unsigned long long n_ = __rdtsc(); \
-    locoqp_prof[i] += n_ - prof_t_;          \
-    prof_t_ = n_;                            \
-  }
-#else
-#define LOCOQP_PROF_START
-#define LOCOQP_PROF(i)
-#endif
+#include "profile.hpp"
 
 namespace locoqp::detail {
 

@@ -1,0 +1,21 @@
+#pragma once
+/// @file
+/// Developer profiling of the solver's phases (off by default): build with -DLOCOQP_SOLVER_PROFILE to
+/// accumulate TSC cycles per phase i into locoqp_prof[i] (defined in qp_solver.cpp).
+///   LOCOQP_PROF_START   at the start of a timed function
+///   LOCOQP_PROF(i)      adds the cycles since the last mark to phase i
+
+#ifdef LOCOQP_SOLVER_PROFILE
+#include <x86intrin.h>
+extern "C" unsigned long long locoqp_prof[16];
+#define LOCOQP_PROF_START unsigned long long prof_t_ = __rdtsc();
+#define LOCOQP_PROF(i)                       \
+  {                                          \
+    const unsigned long long n_ = __rdtsc(); \
+    locoqp_prof[i] += n_ - prof_t_;          \
+    prof_t_ = n_;                            \
+  }
+#else
+#define LOCOQP_PROF_START
+#define LOCOQP_PROF(i)
+#endif
