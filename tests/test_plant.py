@@ -3,6 +3,7 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+from plant_checks import assert_com_and_mass_matrix_match_pinocchio, assert_state_round_trips, random_state
 
 from locoqp.robots import Robot
 from locoqp.simulation import Drag, Payload, Plant, Push, StateNoise, Terrain
@@ -21,37 +22,13 @@ def plant(robot):
     return Plant(robot, visual_meshes=False)
 
 
-def random_state(robot, rng, height=2.0):
-    m = robot.model
-    q = pin.randomConfiguration(m, np.maximum(m.lowerPositionLimit, -3.0), np.minimum(m.upperPositionLimit, 3.0))
-    q[:3] = [rng.uniform(-1, 1), rng.uniform(-1, 1), height]
-    quat = rng.standard_normal(4)
-    q[3:7] = quat / np.linalg.norm(quat)
-    v = rng.standard_normal(robot.nv)
-    return q, v
-
-
 def test_state_conversion_round_trips(robot, plant):
-    rng = np.random.default_rng(1)
-    for _ in range(5):
-        q, v = random_state(robot, rng)
-        plant.reset(q, v)
-        q2, v2 = plant.true_state()
-        np.testing.assert_allclose(q2, q, atol=1e-12)
-        np.testing.assert_allclose(v2, v, atol=1e-12)
+    assert_state_round_trips(robot, plant, np.random.default_rng(1), 5)
 
 
 def test_mass_com_and_mass_matrix_agree_with_pinocchio(robot, plant):
     assert plant.total_mass_kg == pytest.approx(robot.mass_kg, rel=1e-9)
-    rng = np.random.default_rng(2)
-    d = robot.model.createData()
-    for _ in range(4):
-        q, v = random_state(robot, rng)
-        plant.reset(q, v)
-        np.testing.assert_allclose(plant.com_W(), pin.centerOfMass(robot.model, d, q), atol=1e-9)
-        M_pin = pin.crba(robot.model, d, q)
-        M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
-        np.testing.assert_allclose(plant.mass_matrix(), M_pin, atol=1e-8 * np.abs(M_pin).max())
+    assert_com_and_mass_matrix_match_pinocchio(robot, plant, np.random.default_rng(2), 4)
 
 
 def test_kinetic_energy_and_com_velocity_agree(robot, plant):

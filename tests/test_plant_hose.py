@@ -5,6 +5,7 @@ is dragged, and its ground contacts are not the robot's."""
 import numpy as np
 import pinocchio as pin
 import pytest
+from plant_checks import assert_com_and_mass_matrix_match_pinocchio, assert_state_round_trips
 
 from locoqp.robots import Robot
 from locoqp.simulation import Plant
@@ -28,15 +29,6 @@ def make_hose(robot, **kw):
 @pytest.fixture(scope="module")
 def plant(robot):
     return Plant(robot, visual_meshes=False, hoses=[make_hose(robot)])
-
-
-def random_state(robot, rng, height=2.0):
-    m = robot.model
-    q = pin.randomConfiguration(m, np.maximum(m.lowerPositionLimit, -3.0), np.minimum(m.upperPositionLimit, 3.0))
-    q[:3] = [rng.uniform(-1, 1), rng.uniform(-1, 1), height]
-    quat = rng.standard_normal(4)
-    q[3:7] = quat / np.linalg.norm(quat)
-    return q, rng.standard_normal(robot.nv)
 
 
 @pytest.mark.parametrize("field, value", [("n_links", 0), ("n_links", 2.5), ("length_m", -1.0), ("radius_m", 0.0),
@@ -66,25 +58,11 @@ def test_hose_adds_its_degrees_of_freedom_and_mass_to_mujoco_only(robot, plant):
 
 
 def test_state_conversion_round_trips_with_a_hose(robot, plant):
-    rng = np.random.default_rng(1)
-    for _ in range(4):
-        q, v = random_state(robot, rng)
-        plant.reset(q, v)
-        q2, v2 = plant.true_state()
-        np.testing.assert_allclose(q2, q, atol=1e-12)
-        np.testing.assert_allclose(v2, v, atol=1e-12)
+    assert_state_round_trips(robot, plant, np.random.default_rng(1), 4)
 
 
 def test_robot_mass_matrix_and_com_agree_with_pinocchio_with_a_hose(robot, plant):
-    rng = np.random.default_rng(2)
-    d = robot.model.createData()
-    for _ in range(3):
-        q, v = random_state(robot, rng)
-        plant.reset(q, v)
-        np.testing.assert_allclose(plant.com_W(), pin.centerOfMass(robot.model, d, q), atol=1e-9)
-        M_pin = pin.crba(robot.model, d, q)
-        M_pin = np.triu(M_pin) + np.triu(M_pin, 1).T
-        np.testing.assert_allclose(plant.mass_matrix(), M_pin, atol=1e-8 * np.abs(M_pin).max())
+    assert_com_and_mass_matrix_match_pinocchio(robot, plant, np.random.default_rng(2), 3)
 
 
 def test_hose_is_laid_out_from_its_anchor_behind_the_robot_onto_the_ground(robot, plant):
