@@ -156,7 +156,10 @@ class ProxQp(Peer):
             n, neq, nin = key
             self.qp = proxsuite.proxqp.dense.QP(n, neq, nin, True)
             s = self.qp.settings
-            s.eps_abs, s.eps_rel, s.verbose = 1e-9, 0.0, False
+            # 1e-7: the loosest tolerance that still passes the benchmark's 1e-6 KKT check on the controller's
+            # QPs; at 1e-9 ProxQP needs thousands of iterations on them (their beta block is weighted 1e-8)
+            # and its time says nothing about what it needs for this accuracy (measured: 89 ms vs 0.34 ms).
+            s.eps_abs, s.eps_rel, s.verbose = 1e-7, 0.0, False
             s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             self.qp.init(H, g, A, b, C, l, u, lb, ub)
             self.key = key
