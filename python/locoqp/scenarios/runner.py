@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from locoqp.simulation.plant import combined_cop_W
 from locoqp.reports.log import (
     PATH_ACTIVE_SET,
     PATH_FALLBACK_SOLVER,
@@ -79,7 +80,7 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
                 on_tick(t, q, v, tau)
             q_true, _ = plant.true_state()
             feet = plant.foot_contacts()
-            cop = plant.cop_W()
+            cop = combined_cop_W(feet)  # from the contacts just measured (not a second contact pass)
             com_ref, zmp_ref, contact_plan = controller.references(t)
             base_height = float(q_true[2] - plant.terrain.height(q_true[0], q_true[1]))
             log.append(

@@ -59,6 +59,16 @@ class FootContact:
         return self.n_contacts > 0 and self.normal_force_N > 0.0
 
 
+def combined_cop_W(foot_contacts: dict) -> np.ndarray | None:
+    """Centre of pressure (W, m) of the normal forces of both feet, from ``Plant.foot_contacts()``'s result;
+    None when neither foot carries load."""
+    fn = foot_contacts["left"].normal_force_N + foot_contacts["right"].normal_force_N
+    if fn <= 1e-9:
+        return None
+    mom = sum(c.normal_force_N * c.cop_W for c in foot_contacts.values() if c.cop_W is not None)
+    return mom / fn
+
+
 class Plant:
     """MuJoCo simulation of a robot (see the module docstring).
 
@@ -504,12 +514,7 @@ class Plant:
 
     def cop_W(self) -> np.ndarray | None:
         """Centre of pressure of all foot normal forces (the ZMP on flat ground), world frame, m; None if airborne."""
-        fc = self.foot_contacts()
-        fn = fc["left"].normal_force_N + fc["right"].normal_force_N
-        if fn <= 1e-9:
-            return None
-        mom = sum(c.normal_force_N * c.cop_W for c in fc.values() if c.cop_W is not None)
-        return mom / fn
+        return combined_cop_W(self.foot_contacts())
 
     def mass_matrix(self) -> np.ndarray:
         """MuJoCo's joint-space mass matrix at the current state, in Pinocchio's coordinates (nv, nv)."""
