@@ -13,6 +13,7 @@
 
 #include <cstdlib>
 #include <cstdint>
+#include <limits>
 #include <stdexcept>
 
 #if defined(__GLIBC__)
@@ -21,6 +22,7 @@
 
 #include "locoqp/control/robot_dynamics.hpp"
 #include "locoqp/control/robot_model.hpp"
+#include "locoqp/control/swing_foot_task.hpp"
 #include "locoqp/control/whole_body_controller.hpp"
 
 namespace nb = nanobind;
@@ -109,6 +111,11 @@ NB_MODULE(_control, m) {
       .def_prop_ro("com_jacobian", [](const RobotDynamics& d) { return Eigen::MatrixXd(d.com_jacobian()); })
       .def("contact_body_rotation", &RobotDynamics::contact_body_rotation, "body"_a)
       .def("contact_body_position", &RobotDynamics::contact_body_position, "body"_a)
+      .def("contact_body_jacobian", &RobotDynamics::contact_body_jacobian, "body"_a,
+           "6 x nv Jacobian of contact body frame F, LOCAL_WORLD_ALIGNED ([v_F; w_F] in W)")
+      .def_prop_ro("contact_body_twists", &RobotDynamics::contact_body_twists, "6 x Nb: [v_F; w_F] in W per body")
+      .def_prop_ro("contact_body_bias_accelerations", &RobotDynamics::contact_body_bias_accelerations,
+                   "6 x Nb: classical acceleration [a_F; dw_F] in W at zero q_ddot per body")
       .def("difference",
            [](const RobotDynamics& d, const Eigen::VectorXd& q0, const Eigen::VectorXd& q1) {
              Eigen::VectorXd dv(d.model().nv());
@@ -143,6 +150,7 @@ NB_MODULE(_control, m) {
       .def_rw("slack_bound_mps2", &P::slack_bound_mps2)
       .def_rw("contact_velocity_gain", &P::contact_velocity_gain)
       .def_rw("friction_coefficient", &P::friction_coefficient)
+      .def_rw("com_offset_xy_m", &P::com_offset_xy_m)
       .def_rw("tau_min", &P::tau_min)
       .def_rw("tau_max", &P::tau_max)
       .def_rw("q_min", &P::q_min)
@@ -169,6 +177,7 @@ NB_MODULE(_control, m) {
       .def_ro("active_set_reset", &TickInfo::active_set_reset)
       .def_ro("num_active_points", &TickInfo::num_active_points)
       .def_ro("contact_mask", &TickInfo::contact_mask)
+      .def_ro("swing_mask", &TickInfo::swing_mask)
       .def_ro("torque_violation_Nm", &TickInfo::torque_violation_Nm)
       .def_ro("time_model_update_s", &TickInfo::time_model_update_s)
       .def_ro("time_qp_build_s", &TickInfo::time_qp_build_s)
@@ -179,6 +188,43 @@ NB_MODULE(_control, m) {
                ", qp_iterations=" + std::to_string(i.qp_iterations) + ", time_total_us=" +
                std::to_string(i.time_total_s * 1e6) + ")";
       });
+
+  using SP = SwingFootTaskParams;
+  nb::class_<SP>(m, "SwingFootTaskParams", "Gains of a swing-foot task (see swing_foot_task.hpp)")
+      .def(nb::init<>())
+      .def("__init__",
+           [](SP* self, double kp, double kd, double damping, double max_acc) {
+             new (self) SP{kp, kd, damping, max_acc};
+           },
+           "kp"_a, "kd"_a, "damping"_a = 1e-3, "max_linear_acceleration_mps2"_a = std::numeric_limits<double>::infinity())
+      .def("validate", &SP::validate)
+      .def_rw("kp", &SP::kp)
+      .def_rw("kd", &SP::kd)
+      .def_rw("damping", &SP::damping)
+      .def_rw("max_linear_acceleration_mps2", &SP::max_linear_acceleration_mps2);
+
+  nb::class_<SwingFootTask>(m, "SwingFootTask", "Task-space PD of a free foot, solved for its leg's joints")
+      .def(nb::init<const RobotModel&, int, const Eigen::Vector3d&, const std::vector<int>&, const SP&>(), "model"_a,
+           "body"_a, "p_FS_m"_a, "leg_v_indices"_a, "params"_a)
+      .def_prop_ro("body", &SwingFootTask::body)
+      .def_prop_ro("sole_offset_F", &SwingFootTask::sole_offset_F)
+      .def_prop_ro("leg_v_indices", &SwingFootTask::leg_v_indices)
+      .def_prop_ro("params", &SwingFootTask::params)
+      .def("apply",
+           [](SwingFootTask& task, const RobotDynamics& dyn, const Eigen::VectorXd& q, const Eigen::VectorXd& v,
+              const Eigen::Vector3d& p, const Eigen::Matrix3d& R, const Eigen::Vector3d& vel, const Eigen::Vector3d& w,
+              const Eigen::Vector3d& a, const Eigen::Vector3d& dw, Eigen::VectorXd q_des, Eigen::VectorXd v_des,
+              Eigen::VectorXd a_des) {
+             if (q_des.size() != dyn.model().nq() || v_des.size() != dyn.model().nv() || a_des.size() != dyn.model().nv())
+               throw std::invalid_argument("SwingFootTask.apply: q_des (nq), v_des, a_des (nv) have wrong sizes");
+             task.apply(dyn, q, v, SwingFootReference{p, R, vel, w, a, dw}, q_des, v_des, a_des);
+             return nb::make_tuple(q_des, v_des, a_des);
+           },
+           "dynamics"_a, "q"_a, "v"_a, "p_WS"_a, "R_WF"_a, "v_WS"_a, "w_WF"_a, "a_WS"_a, "dw_WF"_a, "q_des"_a, "v_des"_a,
+           "a_des"_a, "For tests: (q_des, v_des, a_des) with the leg's entries from the task (dynamics updated at q, v)")
+      .def_prop_ro("sole_jacobian", [](const SwingFootTask& t) { return Eigen::MatrixXd(t.soleJacobian()); })
+      .def_prop_ro("sole_twist", [](const SwingFootTask& t) { return Eigen::VectorXd(t.soleTwist()); })
+      .def_prop_ro("sole_bias_acceleration", [](const SwingFootTask& t) { return Eigen::VectorXd(t.soleBiasAcceleration()); });
 
   nb::class_<WholeBodyController>(m, "WholeBodyControllerCore", "The C++ whole-body QP controller")
       .def(nb::init<std::shared_ptr<const RobotModel>, const WholeBodyControllerParams&>(), "model"_a, "params"_a)
@@ -201,6 +247,20 @@ NB_MODULE(_control, m) {
            "t"_a, "q"_a, "v"_a, "contact_mask"_a, "plan"_a, "q_des"_a, "v_des"_a, "a_des"_a,
            "One tick, sampling a C++ ZmpPlan at t; returns tau (na,)")
       .def("reset", &WholeBodyController::reset)
+      .def("set_swing_foot_task", &WholeBodyController::setSwingFootTask, "task"_a)
+      .def("remove_swing_foot_task", &WholeBodyController::removeSwingFootTask, "body"_a)
+      .def("has_swing_foot_task", &WholeBodyController::hasSwingFootTask, "body"_a)
+      .def("swing_foot_task", &WholeBodyController::swingFootTask, "body"_a, nb::rv_policy::copy)
+      .def("set_swing_foot_task_params", &WholeBodyController::setSwingFootTaskParams, "body"_a, "params"_a)
+      .def("set_swing_foot_reference",
+           [](WholeBodyController& c, int body, const Eigen::Vector3d& p, const Eigen::Matrix3d& R, const Eigen::Vector3d& v,
+              const Eigen::Vector3d& w, const Eigen::Vector3d& a, const Eigen::Vector3d& dw) {
+             c.setSwingFootReference(body, SwingFootReference{p, R, v, w, a, dw});
+           },
+           "body"_a, "p_WS"_a, "R_WF"_a, "v_WS"_a, "w_WF"_a, "a_WS"_a, "dw_WF"_a,
+           "The next step applies body's swing-foot task with this sole reference (W: m, m/s, m/s^2; rad/s, rad/s^2)")
+      .def("set_com_offset", &WholeBodyController::setComOffset, "com_offset_xy_m"_a,
+           "params.com_offset_xy_m (m, W) without a warm-start reset")
       .def("set_params", &WholeBodyController::setParams, "params"_a)
       .def_prop_ro("params", &WholeBodyController::params)
       .def_prop_ro("tau", &WholeBodyController::tau)

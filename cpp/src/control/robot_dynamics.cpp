@@ -16,10 +16,8 @@
 namespace locoqp {
 
 struct RobotDynamics::Impl {
-  explicit Impl(const pinocchio::Model& model)
-      : data(model), J6(Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, model.nv)) {}
+  explicit Impl(const pinocchio::Model& model) : data(model) {}
   pinocchio::Data data;
-  Eigen::Matrix<double, 6, Eigen::Dynamic> J6;
 };
 
 namespace {
@@ -74,6 +72,9 @@ RobotDynamics::RobotDynamics(std::shared_ptr<const RobotModel> model) : model_(s
   Jcom_dot_v_.setZero();
   R_WF_.assign(model_->num_contact_bodies(), Eigen::Matrix3d::Identity());
   p_WF_.assign(model_->num_contact_bodies(), Eigen::Vector3d::Zero());
+  J_WF_.assign(model_->num_contact_bodies(), Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, nv));
+  V_WF_.setZero(6, model_->num_contact_bodies());
+  A_WF_.setZero(6, model_->num_contact_bodies());
 }
 
 RobotDynamics::~RobotDynamics() = default;
@@ -112,10 +113,15 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
     d.oMf[f] = X_WF;
     R_WF_[b] = X_WF.rotation();
     p_WF_[b] = X_WF.translation();
-    impl_->J6.setZero();
-    pinocchio::getFrameJacobian(m, d, f, pinocchio::LOCAL_WORLD_ALIGNED, impl_->J6);
+    Eigen::Matrix<double, 6, Eigen::Dynamic>& J6 = J_WF_[b];
+    J6.setZero();
+    pinocchio::getFrameJacobian(m, d, f, pinocchio::LOCAL_WORLD_ALIGNED, J6);
     const pinocchio::Motion v_F = pinocchio::getFrameVelocity(m, d, f, pinocchio::LOCAL_WORLD_ALIGNED);
     const pinocchio::Motion a_F = pinocchio::getFrameClassicalAcceleration(m, d, f, pinocchio::LOCAL_WORLD_ALIGNED);
+    V_WF_.col(b).head<3>() = v_F.linear();
+    V_WF_.col(b).tail<3>() = v_F.angular();
+    A_WF_.col(b).head<3>() = a_F.linear();
+    A_WF_.col(b).tail<3>() = a_F.angular();
     const Eigen::Vector3d w = v_F.angular();
     const ContactBodySpec& body = model_->contact_body(b);
     const int offset = model_->contact_point_offset(b);
@@ -124,8 +130,8 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
       const Eigen::Vector3d r = R_WF_[b] * body.p_FP_m[k];  // p_FP expressed in W
       p_WP_.col(offset + k) = p_WF_[b] + r;
       // v_P = v_F + w x r  ->  J_P = J_lin - [r]x J_ang.
-      J_.middleRows<3>(row).noalias() = impl_->J6.topRows<3>();
-      J_.middleRows<3>(row).noalias() -= skew(r) * impl_->J6.bottomRows<3>();
+      J_.middleRows<3>(row).noalias() = J6.topRows<3>();
+      J_.middleRows<3>(row).noalias() -= skew(r) * J6.bottomRows<3>();
       J_v_.segment<3>(row) = v_F.linear() + w.cross(r);
       // a_P = a_F + alpha x r + w x (w x r), at q_ddot = 0.
       centripetal_.segment<3>(row) = w.cross(w.cross(r));

@@ -95,6 +95,7 @@ void WholeBodyControllerParams::validate(const RobotModel& model) const {
       fail(msg.str());
     }
   }
+  if (!com_offset_xy_m.allFinite()) fail("params.com_offset_xy_m must be finite");
   checkNoNan("q_min", q_min, nq);
   checkNoNan("q_max", q_max, nq);
   if (!(torque_limit_tolerance_Nm >= 0.0)) fail("params.torque_limit_tolerance_Nm must be >= 0");
@@ -134,6 +135,11 @@ WholeBodyController::WholeBodyController(std::shared_ptr<const RobotModel> model
   tau_last_good_.setZero(na_);
   grav_.setZero(nv_);
   lambda_.setZero(3, np_);
+  swing_tasks_.resize(model_->num_contact_bodies());
+  swing_refs_.resize(model_->num_contact_bodies());
+  q_des_w_.setZero(nq_);
+  v_des_w_.setZero(nv_);
+  a_des_w_.setZero(nv_);
   setParams(params);
 }
 
@@ -152,10 +158,67 @@ void WholeBodyController::setParams(const WholeBodyControllerParams& params) {
   reset();
 }
 
+void WholeBodyController::setComOffset(const Eigen::Vector2d& com_offset_xy_m) {
+  if (!com_offset_xy_m.allFinite()) fail("setComOffset: com_offset_xy_m must be finite");
+  params_.com_offset_xy_m = com_offset_xy_m;
+}
+
 void WholeBodyController::reset() {
   solver_.reset();
   have_mask_ = false;
   ticks_since_good_ = -1;
+  swing_pending_ = 0;
+}
+
+namespace {
+
+void checkBody(const RobotModel& model, int body, const char* what) {
+  if (body < 0 || body >= model.num_contact_bodies()) {
+    std::ostringstream msg;
+    msg << what << ": body = " << body << " is not a contact body index (0.." << model.num_contact_bodies() - 1 << ")";
+    fail(msg.str());
+  }
+}
+
+}  // namespace
+
+void WholeBodyController::setSwingFootTask(const SwingFootTask& task) {
+  checkBody(*model_, task.body(), "setSwingFootTask");
+  if (task.soleJacobian().cols() != nv_) fail("setSwingFootTask: the task was built for another model (nv differs)");
+  swing_tasks_[task.body()] = task;
+  swing_pending_ &= ~(1u << task.body());
+}
+
+void WholeBodyController::removeSwingFootTask(int body) {
+  checkBody(*model_, body, "removeSwingFootTask");
+  swing_tasks_[body].reset();
+  swing_pending_ &= ~(1u << body);
+}
+
+bool WholeBodyController::hasSwingFootTask(int body) const {
+  return body >= 0 && body < model_->num_contact_bodies() && swing_tasks_[body].has_value();
+}
+
+const SwingFootTask& WholeBodyController::swingFootTask(int body) const {
+  checkBody(*model_, body, "swingFootTask");
+  if (!swing_tasks_[body]) fail("swingFootTask: body " + std::to_string(body) + " has no swing-foot task");
+  return *swing_tasks_[body];
+}
+
+void WholeBodyController::setSwingFootTaskParams(int body, const SwingFootTaskParams& params) {
+  checkBody(*model_, body, "setSwingFootTaskParams");
+  if (!swing_tasks_[body]) fail("setSwingFootTaskParams: body " + std::to_string(body) + " has no swing-foot task");
+  swing_tasks_[body]->setParams(params);
+}
+
+void WholeBodyController::setSwingFootReference(int body, const SwingFootReference& ref) {
+  checkBody(*model_, body, "setSwingFootReference");
+  if (!swing_tasks_[body]) fail("setSwingFootReference: body " + std::to_string(body) + " has no swing-foot task");
+  if (!ref.p_WS.allFinite() || !ref.R_WF.allFinite() || !ref.v_WS.allFinite() || !ref.w_WF.allFinite() ||
+      !ref.a_WS.allFinite() || !ref.dw_WF.allFinite())
+    fail("setSwingFootReference: the reference has a non-finite entry");
+  swing_refs_[body] = ref;
+  swing_pending_ |= 1u << body;
 }
 
 void WholeBodyController::checkInputs(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v,
@@ -214,9 +277,10 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
   const double dz = -plan.com_height_m / (plan.com_height_ddot_mps2 + gravity);
   const Eigen::Matrix2d Qu = dz * dz * plan.Q + plan.R;
   Eigen::Vector4d x_bar;
-  x_bar << com.x(), com.y(), vcom.x(), vcom.y();
+  const Eigen::Vector2d c_xy = com.head<2>() + params_.com_offset_xy_m;
+  x_bar << c_xy.x(), c_xy.y(), vcom.x(), vcom.y();
   x_bar -= plan.x_bar_origin;
-  const Eigen::Vector2d e = com.head<2>() - plan.y_d;  // C x - y_d
+  const Eigen::Vector2d e = c_xy - plan.y_d;  // C x - y_d
   const Eigen::Vector2d u0 = acom0.head<2>();
   const Eigen::Vector2d l = 2.0 * dz * (plan.Q * e) + 2.0 * (plan.S * x_bar).tail<2>() + plan.s1.tail<2>();
   const Eigen::Vector2d lin_u = 2.0 * Qu * u0 + l;
@@ -306,12 +370,15 @@ const TickInfo& WholeBodyController::step(double t_s, const Eigen::Ref<const Eig
                                           const Eigen::Ref<const Eigen::VectorXd>& v_des,
                                           const Eigen::Ref<const Eigen::VectorXd>& a_des) {
   const Clock::time_point t0 = Clock::now();
+  const std::uint32_t swing = swing_pending_;
+  swing_pending_ = 0;  // a reference holds for one tick, even when the inputs are rejected
   if (!std::isfinite(t_s)) fail("t_s must be finite");
   checkInputs(q, v, contact_mask, q_des, v_des, a_des);
   checkPlan(plan, -model_->gravity_W_mps2().z());
 
   info_ = TickInfo();
   info_.contact_mask = contact_mask;
+  info_.swing_mask = swing;
   if (!have_mask_ || contact_mask != contact_mask_) {
     solver_.reset();
     info_.active_set_reset = have_mask_;
@@ -321,6 +388,24 @@ const TickInfo& WholeBodyController::step(double t_s, const Eigen::Ref<const Eig
 
   dyn_.update(q, v);
   const Clock::time_point t1 = Clock::now();
+  if (swing != 0u) {
+    q_des_w_ = q_des;
+    v_des_w_ = v_des;
+    a_des_w_ = a_des;
+    for (int b = 0; b < model_->num_contact_bodies(); ++b) {
+      if ((swing >> b) & 1u) swing_tasks_[b]->apply(dyn_, q, v, swing_refs_[b], q_des_w_, v_des_w_, a_des_w_);
+    }
+    return finishStep(t0, t1, plan, q, v, q_des_w_, v_des_w_, a_des_w_);
+  }
+  return finishStep(t0, t1, plan, q, v, q_des, v_des, a_des);
+}
+
+const TickInfo& WholeBodyController::finishStep(Clock::time_point t0, Clock::time_point t1, const ZmpPlanSample& plan,
+                                                const Eigen::Ref<const Eigen::VectorXd>& q,
+                                                const Eigen::Ref<const Eigen::VectorXd>& v,
+                                                const Eigen::Ref<const Eigen::VectorXd>& q_des,
+                                                const Eigen::Ref<const Eigen::VectorXd>& v_des,
+                                                const Eigen::Ref<const Eigen::VectorXd>& a_des) {
   buildQp(plan, q, v, q_des, v_des, a_des);
   const Clock::time_point t2 = Clock::now();
 

@@ -6,10 +6,11 @@ Per control tick (time t on the plan's clock, s):
    posture reference q_des, v_des, a_des (the plan's IK table, 100 Hz, interpolated).
 2. ``SupportTracker.update(t, measured)``: a foot enters the QP only when the plan (with early
    touch-downs) and the measured contact agree (see `locoqp.planning.support`).
-3. Late touch-down (planned contact, none measured): the foot keeps descending below its planned
-   touch-down pose (``late_touchdown_target``). The descent enters through q_des / v_des of that leg's
-   joints: dq_leg = J_leg^-1 [dp; 0], J_leg the 6 x 6 Jacobian of the sole (LOCAL_WORLD_ALIGNED) with
-   respect to the leg's own joints (the base and the other joints held).
+3. A free foot (swinging, or late / lost contact: ``late_touchdown_target`` keeps a late foot descending
+   below its planned touch-down pose) follows a task-space PD of its sole, solved for that leg's joints by
+   damped least squares in the C++ controller, on the tick's own kinematics (``SwingFootTask``, see
+   cpp/include/locoqp/control/swing_foot_task.hpp): the leg's q_des, v_des are set to the measured q, v
+   and its a_des to the task's joint accelerations.
 4. ``WholeBodyController.step(zmp_plan_time_s, q, v, active contacts, plan.zmp_plan, q_des, v_des,
    a_des)``: the C++ controller samples the ZMP plan (the LQR terms) itself; swing-foot and posture
    tracking enter through q_ddot_des = a_des + Kp (q_des (-) q) - Kd (v - v_des). The leg joints get a
@@ -32,10 +33,9 @@ import re
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dgesv as _dgesv
 
 import locoqp.solver  # noqa: F401  (import _solver before _control: see the report on ControllerQpSettings)
-from locoqp import _planning
+from locoqp import _control, _planning
 from locoqp.planning.footsteps import FootPose, Side
 from locoqp.planning.support import FootMode, SupportTracker, late_touchdown_target
 
@@ -98,10 +98,14 @@ class WalkingController(WbcOutputs):
             raise ControllerError(str(e)) from None
         self._kp = np.array(p.kp)
         self._kd = np.array(p.kd)
-        self.swing_kp = float(robot.gains.swing_kp if swing_kp is None else swing_kp)
-        self.swing_kd = float(robot.gains.swing_kd if swing_kd is None else swing_kd)
-        self.swing_max_acceleration_mps2 = float(swing_max_acceleration_mps2)
-        self.swing_damping = float(swing_damping)
+        self._swing_params = _control.SwingFootTaskParams(
+            float(robot.gains.swing_kp if swing_kp is None else swing_kp),
+            float(robot.gains.swing_kd if swing_kd is None else swing_kd),
+            float(swing_damping), float(swing_max_acceleration_mps2))
+        try:
+            self._swing_params.validate()
+        except ValueError as e:
+            raise ControllerError(str(e)) from None
         self.early_touchdown_phase = float(early_touchdown_phase)
         self.late_descend_speed_mps = float(late_descend_speed_mps)
         self.late_max_depth_m = float(late_max_depth_m)
@@ -109,27 +113,23 @@ class WalkingController(WbcOutputs):
         self.data = self.model.createData()
         self._frame_ids = {s: self.model.getFrameId(robot.feet[s].frame) for s in ("left", "right")}
         self._sole_offset = {s: np.asarray(robot.feet[s].sole_center_F, dtype=float) for s in ("left", "right")}
-        # per-tick workspaces and look-ups (the swing task runs on every single-support tick)
-        nv = self.model.nv
-        self._zeros_nv = np.zeros(nv)
-        self._foot_frame_ids = tuple(self._frame_ids.values())
-        self._rest_v_indices = {s: np.setdiff1d(np.arange(nv), idx) for s, idx in self.leg_v_indices.items()}
-        self._leg_v_slices = {s: _as_slices(idx) for s, idx in self.leg_v_indices.items()}
-        self._damping_eye6 = self.swing_damping ** 2 * np.eye(6)
-        self._e6, self._V6, self._A6, self._Jdv6 = (np.zeros(6) for _ in range(4))
+        # the swing-foot task-space PD runs in C++ on the controller's own kinematics of the tick (see
+        # swing_foot_task.hpp); a leg without six joints gets none (its foot then follows the posture table)
         self._masks, self._active_names = {}, {}
         for k in range(4):
             act = tuple(side for j, side in enumerate(SIDES) if k >> j & 1)
             self._active_names[act] = tuple(side.value for side in act)
             self._masks[act] = self.wbc.contact_mask(self._active_names[act])
-        # the sole Jacobian's nonzero columns: the base and the leg (then J_rest a_rest = J_base a_base)
-        self._chain_v_indices = {}
-        for s, idx in self.leg_v_indices.items():
-            j = self.model.frames[self._frame_ids[s]].parentJoint
-            cols = sorted(c for jj in self.model.supports[j] if jj > 0
-                          for c in range(self.model.joints[jj].idx_v, self.model.joints[jj].idx_v + self.model.joints[jj].nv))
-            if idx.size == 6 and cols == list(range(6)) + idx.tolist():
-                self._chain_v_indices[s] = np.array(cols)
+        self._body = {side: self.wbc.contact_mask((side.value,)).bit_length() - 1 for side in SIDES}
+        self._swing_bodies = {}
+        for side in SIDES:
+            idx = self.leg_v_indices[side.value]
+            if idx.size == 6:
+                task = _control.SwingFootTask(self.wbc.model, self._body[side], self._sole_offset[side.value],
+                                              [int(i) for i in idx], self._swing_params)
+                core.set_swing_foot_task(task)
+                self._swing_bodies[side] = self._body[side]
+        self._set_swing_ref = core.set_swing_foot_reference
         self._core_step_plan = core.step_plan
         self._zmp_cpp = None
         self.plan = None
@@ -142,6 +142,31 @@ class WalkingController(WbcOutputs):
         self._free_since = {}
         if plan is not None:
             self.set_plan(plan)
+
+    # ------------------------------------------------------------------ swing gains
+    def _set_swing_param(self, name: str, value: float) -> None:
+        old = self._swing_params
+        p = _control.SwingFootTaskParams(old.kp, old.kd, old.damping, old.max_linear_acceleration_mps2)
+        setattr(p, name, float(value))
+        try:
+            p.validate()
+            self._swing_params = p
+            for body in self._swing_bodies.values():
+                self.wbc.core.set_swing_foot_task_params(body, p)
+        except ValueError as e:
+            raise ControllerError(str(e)) from None
+
+    swing_kp = property(lambda self: self._swing_params.kp, lambda self, x: self._set_swing_param("kp", x),
+                        doc="Kp (1/s^2) of the free feet's task-space PD.")
+    swing_kd = property(lambda self: self._swing_params.kd, lambda self, x: self._set_swing_param("kd", x),
+                        doc="Kd (1/s) of the free feet's task-space PD.")
+    swing_damping = property(lambda self: self._swing_params.damping,
+                             lambda self, x: self._set_swing_param("damping", x),
+                             doc="lambda of the swing leg's damped least-squares inverse.")
+    swing_max_acceleration_mps2 = property(
+        lambda self: self._swing_params.max_linear_acceleration_mps2,
+        lambda self, x: self._set_swing_param("max_linear_acceleration_mps2", x),
+        doc="Bound on the PD part of a free foot's linear acceleration (m/s^2).")
 
     # ------------------------------------------------------------------ plans
     def set_plan(self, plan) -> None:
@@ -204,16 +229,13 @@ class WalkingController(WbcOutputs):
         st = self.tracker.update(t, measured_contact, s.step)
         for e in st.events:
             self.events.append((t, e))
-        q_des, v_des, a_des = s.q_des, s.v_des, s.a_des
         active = st.active
-        if len(active) < 2:  # a free foot: its leg follows the task-space PD
-            q_des, v_des, a_des = q_des.copy(), v_des.copy(), a_des.copy()
-            self._kinematics(q, v)
+        if len(active) < 2:  # a free foot: its leg follows the task-space PD (C++, on this tick's kinematics)
             for side in SIDES:
-                if side not in active:
-                    target = self._free_foot_target(side, st.modes[side], s, t)
-                    self._swing_task(side.value, q, v, target, q_des, v_des, a_des)
-        tau = self._wbc_step(s.zmp_plan_time_s, q, v, active, q_des, v_des, a_des)
+                if side not in active and side in self._swing_bodies:
+                    p, R, vel, w, a, dw = self._free_foot_target(side, st.modes[side], s, t)
+                    self._set_swing_ref(self._swing_bodies[side], p, R, vel, w, a, dw)
+        tau = self._wbc_step(s.zmp_plan_time_s, q, v, active, s.q_des, s.v_des, s.a_des)
         if self._free_since:
             modes = st.modes
             for side in SIDES:
@@ -251,83 +273,6 @@ class WalkingController(WbcOutputs):
             return p, R, v, z3, a, z3
         return pose.position, R, z3, z3, z3, z3
 
-    def _kinematics(self, q, v):
-        """Frame placements, joint Jacobians and the classical accelerations at zero q_ddot, at (q, v)."""
-        m, d = self.model, self.data
-        pin.forwardKinematics(m, d, q, v, self._zeros_nv)
-        pin.computeJointJacobians(m, d)  # on the placements just computed
-        for fid in self._foot_frame_ids:  # only the feet's frames are read
-            pin.updateFramePlacement(m, d, fid)
-
-    def _swing_task(self, side: str, q, v, target, q_des, v_des, a_des) -> None:
-        """Task-space PD of a free sole in W, written into the leg's entries of q_des, v_des, a_des (in place).
-
-        With J_S = [J_leg J_rest] the sole Jacobian (LOCAL_WORLD_ALIGNED, at the measured q):
-            a_leg = J_leg^-1 (A_des + Kp_s e + Kd_s (V_des - V) - J_dot v - J_rest a_des_rest)
-        e = [p_des - p; log3(R_des R')]; q_des and v_des of the leg are set to the measured q and v, so
-        the controller's posture term asks exactly q_ddot_leg = a_leg."""
-        idx = self.leg_v_indices[side]
-        if idx.size != 6:
-            return
-        m, d = self.model, self.data
-        fid = self._frame_ids[side]
-        X = d.oMf[fid]
-        R = X.rotation
-        off = R @ self._sole_offset[side]
-        p = X.translation + off
-        chain = self._chain_v_indices.get(side)
-        J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-        if chain is not None:
-            J = J[:, chain]  # [J_base J_leg] (6 x 12): the other columns are zero
-        J[:3] -= pin.skew(off) @ J[3:]  # the sole centre: v_S = v_F + w x off
-        V = J @ (v if chain is None else v[chain])
-        acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-        # J_dot v of the sole centre: a_F + dw x off + w x (w x off), in floats (np.cross is slow on 3-vectors)
-        o0, o1, o2 = off.tolist()
-        w0, w1, w2 = V[3:].tolist()
-        b0, b1, b2 = acc.angular.tolist()
-        l0, l1, l2 = acc.linear.tolist()
-        c0, c1, c2 = w1 * o2 - w2 * o1, w2 * o0 - w0 * o2, w0 * o1 - w1 * o0  # w x off
-        p_des, R_des, v_t, w_t, a_t, dw_t = target
-        e = self._e6
-        e[:3] = p_des
-        e[:3] -= p
-        e[3:] = pin.log3(R_des @ R.T)
-        V_des = self._V6
-        V_des[:3] = v_t
-        V_des[3:] = w_t
-        fb = self.swing_kp * e + self.swing_kd * (V_des - V)
-        if self.swing_max_acceleration_mps2 < math.inf:
-            n_fb = np.linalg.norm(fb[:3])
-            if n_fb > self.swing_max_acceleration_mps2:  # a far-off foot is brought back at a bounded acceleration
-                fb *= self.swing_max_acceleration_mps2 / n_fb
-        rhs = self._A6
-        rhs[:3] = a_t
-        rhs[3:] = dw_t
-        rhs += fb
-        Jdv = self._Jdv6
-        Jdv[0] = l0 + (b1 * o2 - b2 * o1) + (w1 * c2 - w2 * c1)
-        Jdv[1] = l1 + (b2 * o0 - b0 * o2) + (w2 * c0 - w0 * c2)
-        Jdv[2] = l2 + (b0 * o1 - b1 * o0) + (w0 * c1 - w1 * c0)
-        Jdv[3], Jdv[4], Jdv[5] = b0, b1, b2
-        rhs -= Jdv
-        if chain is None:
-            rest = self._rest_v_indices[side]
-            rhs -= J[:, rest] @ a_des[rest]
-            Jl = J[:, idx]
-        else:
-            rhs -= J[:, :6] @ a_des[:6]
-            Jl = J[:, 6:]
-        # damped least squares: near a stretched leg (singular J_leg) the joint accelerations stay bounded
-        _lu, _piv, x, info = _dgesv(Jl @ Jl.T + self._damping_eye6, rhs)  # LAPACK's solve, without np.linalg's checks
-        if info != 0:  # not reached for damping > 0 (the matrix is positive definite); np.linalg's error otherwise
-            x = np.linalg.solve(Jl @ Jl.T + self._damping_eye6, rhs)
-        a_leg = Jl.T @ x
-        iv, iq = self._leg_v_slices[side]  # 1-DOF joints after the free flyer: q index = v index + 1
-        q_des[iq] = q[iq]
-        v_des[iv] = v[iv]
-        a_des[iv] = a_leg
-
     def reset(self) -> None:
         """Forget the warm start and restart the support tracker of the current plan."""
         self.wbc.reset()
@@ -340,14 +285,6 @@ class WalkingController(WbcOutputs):
         s = self.last_sample if self.last_sample is not None and self.last_sample.t_s == t else self.plan.sample(t)
         planned = tuple(side in s.contacts for side in SIDES)
         return s.com, s.zmp[:2], planned
-
-
-def _as_slices(idx: np.ndarray) -> tuple:
-    """(v index, q index = v index + 1) of a leg's joints: slices when the indices are consecutive (a view,
-    no gather), else the index arrays."""
-    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
-        return slice(int(idx[0]), int(idx[0]) + idx.size), slice(int(idx[0]) + 1, int(idx[0]) + 1 + idx.size)
-    return idx, idx + 1
 
 
 def _is_vec(x, n: int) -> bool:

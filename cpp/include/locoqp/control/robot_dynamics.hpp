@@ -17,6 +17,10 @@
 ///   J_WCom             COM Jacobian (v_WCom = J_WCom v), 3 x nv
 ///   (J_WCom_dot v)     COM acceleration at zero q_ddot (m/s^2), in W
 ///   R_WF, p_WF         pose of each contact body frame
+///   J_WF               6 x nv Jacobian of each contact body frame, LOCAL_WORLD_ALIGNED (rows 0-2: the
+///                      velocity of F's origin in W, rows 3-5: F's angular velocity in W)
+///   V_WF, A_WF         twist [v; w] of each contact body frame and its classical acceleration at zero
+///                      q_ddot [a_o; dw], both LOCAL_WORLD_ALIGNED (m/s, rad/s; m/s^2, rad/s^2), 6 x Nb
 /// All buffers are allocated at construction: update() does not allocate.
 
 #include <Eigen/Core>
@@ -54,6 +58,11 @@ class RobotDynamics {
   const Eigen::Matrix3Xd& com_jacobian() const { return J_com_; }
   const Eigen::Matrix3d& contact_body_rotation(int i) const { return R_WF_.at(i); }
   const Eigen::Vector3d& contact_body_position(int i) const { return p_WF_.at(i); }
+  const Eigen::Matrix<double, 6, Eigen::Dynamic>& contact_body_jacobian(int i) const { return J_WF_.at(i); }
+  /// Column i: twist of contact body i (see the file comment), 6 x Nb.
+  const Eigen::Matrix<double, 6, Eigen::Dynamic>& contact_body_twists() const { return V_WF_; }
+  /// Column i: classical acceleration of contact body i at zero q_ddot, 6 x Nb.
+  const Eigen::Matrix<double, 6, Eigen::Dynamic>& contact_body_bias_accelerations() const { return A_WF_; }
 
   /// dv = q1 (-) q0: the tangent vector that moves q0 to q1 in unit time (pinocchio::difference; the
   /// base part is the SE(3) log expressed in the base frame of q0). No allocation.
@@ -76,6 +85,8 @@ class RobotDynamics {
   Eigen::Vector3d p_WCom_, v_WCom_, Jcom_dot_v_;
   std::vector<Eigen::Matrix3d> R_WF_;
   std::vector<Eigen::Vector3d> p_WF_;
+  std::vector<Eigen::Matrix<double, 6, Eigen::Dynamic>> J_WF_;
+  Eigen::Matrix<double, 6, Eigen::Dynamic> V_WF_, A_WF_;
 };
 
 }  // namespace locoqp

@@ -10,7 +10,7 @@
 /// (n + mu t_i) / sqrt(1 + mu^2) of the friction pyramid, n = +z of W (flat horizontal ground),
 /// t_i = +-x, +-y of W. The pyramid is inscribed in the Coulomb cone |lambda_t| <= mu lambda_n.
 ///
-/// Cost (minimized; x = [c_xy; c_dot_xy] the measured COM state, u = J_com,xy q_ddot + (J_com_dot v)_xy
+/// Cost (minimized; x = [c_xy; c_dot_xy] the measured COM state (c_xy shifted by params.com_offset_xy_m), u = J_com,xy q_ddot + (J_com_dot v)_xy
 /// the COM acceleration, both in W; the plan sample gives S, s1, x_bar_origin, y_d, Q, R, z, z_ddot):
 ///   V(x, u) = y_bar' Q y_bar + u' R u + 2 x_bar' S (A x_bar + B u) + s1' (A x_bar + B u),
 ///             x_bar = x - x_bar_origin, y_bar = c_xy + D u - y_d, D = -z / (z_ddot + g)
@@ -34,6 +34,11 @@
 /// rolls fast (e.g. 14 rad/s as it slaps down after a push): the QP would be infeasible.
 /// The torque is tau = H_a q_ddot + C_a - J_a' V beta (the actuated rows; B = [0; I]).
 ///
+/// Swing feet: a SwingFootTask registered for a contact body (setSwingFootTask) turns a sole reference
+/// given for the next tick (setSwingFootReference) into that leg's entries of q_des, v_des, a_des, on the
+/// tick's own kinematics, before the QP is built (see swing_foot_task.hpp). The caller's q_des, v_des,
+/// a_des are not changed (the controller works on copies).
+///
 /// Warm start: the solver keeps the previous tick's active set; it is reset when the contact set changes.
 ///
 /// Safe fallback: when the QP is not solved to Optimal (or its torque leaves the limits by more than
@@ -54,9 +59,12 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <optional>
+#include <vector>
 
 #include "locoqp/control/robot_dynamics.hpp"
 #include "locoqp/control/robot_model.hpp"
+#include "locoqp/control/swing_foot_task.hpp"
 #include "locoqp/planning/zmp_plan.hpp"
 #include "locoqp/planning/zmp_plan_sample.hpp"
 #include "locoqp/solver/block_diagonal_hessian.hpp"
@@ -75,6 +83,10 @@ struct WholeBodyControllerParams {
   double slack_bound_mps2 = 1.0;   ///< eta_max (m/s^2)
   double contact_velocity_gain = 5.0;  ///< alpha (1/s) of the no-slip rows
   double friction_coefficient = 0.7;   ///< mu of the friction pyramid
+  /// Estimated offset of the true centre of mass from the model's, horizontal, in W (m): the COM-ZMP cost
+  /// uses c_xy = c_model,xy + com_offset_xy_m (e.g. an unmodeled payload; see locoqp.control.ComOffsetEstimator).
+  /// Zero by default. Change it on the tick with WholeBodyController::setComOffset (no warm-start reset).
+  Eigen::Vector2d com_offset_xy_m = Eigen::Vector2d::Zero();
   Eigen::VectorXd tau_min;         ///< (na, N m or N)
   Eigen::VectorXd tau_max;         ///< (na)
   Eigen::VectorXd q_min;           ///< position limits (nq); -inf: none
@@ -114,6 +126,7 @@ struct TickInfo {
   bool active_set_reset = false;   ///< the contact set changed: the warm start was reset
   int num_active_points = 0;
   std::uint32_t contact_mask = 0;
+  std::uint32_t swing_mask = 0;  ///< bodies whose swing-foot task set the leg's posture reference this tick
   double torque_violation_Nm = 0.0;  ///< largest limit violation of the QP torque before saturation
   double time_model_update_s = 0.0;
   double time_qp_build_s = 0.0;
@@ -141,8 +154,22 @@ class WholeBodyController {
                        const ZmpPlan& plan, const Eigen::Ref<const Eigen::VectorXd>& q_des,
                        const Eigen::Ref<const Eigen::VectorXd>& v_des, const Eigen::Ref<const Eigen::VectorXd>& a_des);
 
-  /// Forget the warm start (the next tick solves from the equalities only).
+  /// Forget the warm start (the next tick solves from the equalities only). Pending swing references
+  /// are dropped.
   void reset();
+
+  /// Registers (or replaces) the swing-foot task of contact body task.body(). Not for the tick (allocates).
+  void setSwingFootTask(const SwingFootTask& task);
+  /// Removes the task of `body` (no-op if there is none).
+  void removeSwingFootTask(int body);
+  bool hasSwingFootTask(int body) const;
+  /// The task of `body`; throws std::invalid_argument if it has none.
+  const SwingFootTask& swingFootTask(int body) const;
+  /// Changes the gains of the task of `body` (validated). No allocation.
+  void setSwingFootTaskParams(int body, const SwingFootTaskParams& params);
+  /// The next step() applies the task of `body` with this reference (then forgets it). Throws
+  /// std::invalid_argument if `body` has no task or the reference has a non-finite entry. No allocation.
+  void setSwingFootReference(int body, const SwingFootReference& ref);
 
   const Eigen::VectorXd& tau() const { return tau_; }        ///< na, within [tau_min, tau_max]
   const Eigen::VectorXd& q_ddot() const { return qdd_; }     ///< nv (zero after a fallback tick)
@@ -153,6 +180,9 @@ class WholeBodyController {
   const WholeBodyControllerParams& params() const { return params_; }
   /// Replaces the weights and gains (validated; no structural change). Resets the warm start.
   void setParams(const WholeBodyControllerParams& params);
+  /// Sets params().com_offset_xy_m (m, in W) without resetting the warm start; throws std::invalid_argument
+  /// if an entry is not finite. No allocation.
+  void setComOffset(const Eigen::Vector2d& com_offset_xy_m);
 
   // ---- the last QP, for tests and oracles (1/2 z'Wz + g'z, A z = b, P z <= f, lb <= z <= ub) -----
   int numVariables() const { return n_; }
@@ -174,6 +204,11 @@ class WholeBodyController {
   void injectSolverFailureForTesting(int ticks) { inject_failures_ = ticks; }
 
  private:
+  using Clock = std::chrono::steady_clock;
+  const TickInfo& finishStep(Clock::time_point t0, Clock::time_point t1, const ZmpPlanSample& plan,
+                             const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v,
+                             const Eigen::Ref<const Eigen::VectorXd>& q_des, const Eigen::Ref<const Eigen::VectorXd>& v_des,
+                             const Eigen::Ref<const Eigen::VectorXd>& a_des);
   void checkInputs(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v,
                    std::uint32_t contact_mask, const Eigen::Ref<const Eigen::VectorXd>& q_des,
                    const Eigen::Ref<const Eigen::VectorXd>& v_des, const Eigen::Ref<const Eigen::VectorXd>& a_des) const;
@@ -185,6 +220,10 @@ class WholeBodyController {
 
   std::shared_ptr<const RobotModel> model_;
   WholeBodyControllerParams params_;
+  std::vector<std::optional<SwingFootTask>> swing_tasks_;  // one slot per contact body
+  std::vector<SwingFootReference> swing_refs_;
+  std::uint32_t swing_pending_ = 0;
+  Eigen::VectorXd q_des_w_, v_des_w_, a_des_w_;  // references with the swing legs' entries
   RobotDynamics dyn_;
   QpSolver solver_;
   BlockDiagonalHessian W_;
