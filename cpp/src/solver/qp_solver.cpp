@@ -814,9 +814,16 @@ struct QpSolverImpl {
   // Returns the status; on Optimal the solution is exported in res.
   QpStatus activeSetLoop(const char** msg) {
     int cleanups = 0;
+    // After a full Goldfarb-Idnani step, (z, lam, ybnd) are already the minimizer on the new working
+    // manifold (updated along the step): no recomputation. The point is recomputed from the
+    // factorization before it is accepted (clears the drift of the updates, and the residual check
+    // reuses the products of computeSolution).
+    bool stepped = false;
     for (;;) {
       LOCOQP_PROF_START
-      computeSolution();
+      const bool from_step = stepped;
+      if (!stepped) computeSolution();
+      stepped = false;
       LOCOQP_PROF(3)
       const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
       bool is_row = false;
@@ -838,6 +845,7 @@ struct QpSolverImpl {
       LOCOQP_PROF(4)
       const bool viol = mostViolated(&c);
       LOCOQP_PROF(5)
+      if (!viol && from_step) continue;  // recompute the point, then check again
       if (!viol) {
         exportWorkingSolution();
         bool finite = true;
@@ -877,6 +885,7 @@ struct QpSolverImpl {
         continue;
       }
       const AddOutcome out = addConstraint(c);
+      stepped = out == AddOutcome::Added;
       if (out == AddOutcome::Infeasible) {
         *msg = "infeasible: a violated constraint depends linearly on active ones and no constraint can leave";
         return QpStatus::Infeasible;
