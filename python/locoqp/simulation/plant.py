@@ -152,7 +152,12 @@ class Plant:
         for d in disturbances:
             self.add_disturbance(d)
         self.time_offset = 0.0
-        self.last_saturated = np.zeros(robot.nu, dtype=bool)
+        self._last_tau = None  # the last step's torque (last_saturated)
+        self._zeros_nu = np.zeros(robot.nu)
+        self._zeros_mjq, self._zeros_mjv = np.zeros(m.nq), np.zeros(m.nv)
+        ids = self.actuator_ids
+        self._ctrl_slice = (slice(int(ids[0]), int(ids[0]) + ids.size)
+                            if ids.size and np.array_equal(ids, np.arange(ids[0], ids[0] + ids.size)) else None)
         self._meas_cache = None
         self._cf = np.zeros(6)
         self._fast_geom_tables = None  # (robot geom flags, foot side per geom) as lists, for foot_normal_forces_N
@@ -386,19 +391,34 @@ class Plant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.robot.nu,):
             raise ValueError(f"step: tau must have shape ({self.robot.nu},) (actuated joints), got {tau.shape}")
-        if not np.all(np.isfinite(tau)):
+        # finiteness by one dot product with zeros: 0 * x is 0 for every finite x, NaN for inf or NaN
+        if not tau.dot(self._zeros_nu) == 0.0:
             bad = [self.robot.actuated_joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
             raise ValueError(f"step: non-finite torque for {bad}")
-        self.last_saturated = (tau < self._ctrl_lo) | (tau > self._ctrl_hi)
-        self.data.ctrl[self.actuator_ids] = tau
+        self._last_tau = tau.copy()
         m, d = self.model, self.data
-        has_dist = bool(self._pushes or self._drags)
-        for _ in range(self.n_substeps):
-            if has_dist:
+        if self._ctrl_slice is not None:
+            d.ctrl[self._ctrl_slice] = tau
+        else:
+            d.ctrl[self.actuator_ids] = tau
+        if self._pushes or self._drags:
+            for _ in range(self.n_substeps):
                 self._apply_disturbances()
+                mujoco.mj_step(m, d)
+        elif self.n_substeps == 1:
             mujoco.mj_step(m, d)
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        else:
+            mujoco.mj_step(m, d, self.n_substeps)
+        if not (d.qpos.dot(self._zeros_mjq) == 0.0 and d.qvel.dot(self._zeros_mjv) == 0.0):
             raise FloatingPointError(f"simulation diverged at t = {d.time:.4f} s (non-finite state)")
+
+    @property
+    def last_saturated(self) -> np.ndarray:
+        """(nu,) bool: the actuators whose torque of the last `step` was beyond the limits (and saturated)."""
+        tau = self._last_tau
+        if tau is None:
+            return np.zeros(self.robot.nu, dtype=bool)
+        return (tau < self._ctrl_lo) | (tau > self._ctrl_hi)
 
     def _apply_disturbances(self):
         import mujoco
@@ -477,35 +497,37 @@ class Plant:
 
     def foot_normal_forces_N(self) -> list:
         """[left, right] net normal force on each foot (N): the ``normal_force_N`` of :meth:`foot_contacts`
-        (same contacts, order and arithmetic), without building the contact list, for every control tick."""
-        import mujoco
+        (same contacts), without building the contact list, for every control tick.
 
-        if self._fast_geom_tables is None:
-            self._fast_geom_tables = (self._robot_geom.tolist(), self._geom_side.tolist())
-        robot, side = self._fast_geom_tables
-        m, d = self.model, self.data
+        The normal force of a contact is read from the constraint forces directly: the sum of its pyramid
+        edge forces (MuJoCo's pyramidal cone; with an elliptic cone or a frictionless contact the first
+        entry), which is what ``mj_contactForce`` returns as its normal component (f_W . n_W in
+        `foot_contacts`, equal up to rounding)."""
+        d = self.data
         fn = [0.0, 0.0]
         if d.ncon == 0:
             return fn
+        if self._fast_geom_tables is None:
+            import mujoco
+
+            self._fast_geom_tables = (self._robot_geom.tolist(), self._geom_side.tolist(),
+                                      int(self.model.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL))
+        robot, side, pyramidal = self._fast_geom_tables
         con = d.contact
-        cf = self._cf
-        frames = None
-        for i, (g1, g2) in enumerate(zip(con.geom1.tolist(), con.geom2.tolist())):
+        efc = None
+        for g1, g2, adr, dim in zip(con.geom1.tolist(), con.geom2.tolist(), con.efc_address.tolist(), con.dim.tolist()):
             r1, r2 = robot[g1], robot[g2]
-            if r1 == r2:
+            if r1 == r2 or adr < 0:
                 continue
             k = side[g2 if r2 else g1]
             if k < 0:
                 continue
-            if frames is None:
-                frames = con.frame
-            mujoco.mj_contactForce(m, d, i, cf)
-            c0, c1, c2 = cf[:3].tolist()
-            F = frames[i].tolist()  # rows: normal, tangent 1, tangent 2 (W)
-            f0 = F[0] * c0 + F[3] * c1 + F[6] * c2  # f_W = frame' cf: the force of geom1 on geom2
-            f1 = F[1] * c0 + F[4] * c1 + F[7] * c2
-            f2 = F[2] * c0 + F[5] * c1 + F[8] * c2
-            fn[k] += f0 * F[0] + f1 * F[1] + f2 * F[2]  # f_W . n_W (both signs flip on the robot's side)
+            if efc is None:
+                efc = d.efc_force.tolist()
+            if pyramidal and dim > 1:
+                fn[k] += sum(efc[adr : adr + 2 * (dim - 1)])
+            else:
+                fn[k] += efc[adr]
         return fn
 
     def non_foot_contact_force_N(self) -> float:

@@ -85,6 +85,15 @@ class StateMap:
         self._mj_qpos0 = np.array(mj_model.qpos0, dtype=float)
         # full velocity permutation: v_mj[perm_v_mj] = v_pin[perm_v_pin] (base part handled by R)
         self._base_d = np.arange(self.mj_free_dadr, self.mj_free_dadr + 6)
+        # gathers for the per-tick MuJoCo -> Pinocchio conversion: q_pin = qpos[_q_gather] (quaternion
+        # reordered), v_pin = qvel[_v_gather] except v_pin[0:3] = R_WB' qvel[a:a+3] (written after the gather)
+        qa, a = self.mj_free_qadr, self.mj_free_dadr
+        self._q_gather = np.empty(self.nq, dtype=np.intp)
+        self._q_gather[:7] = [qa, qa + 1, qa + 2, qa + 4, qa + 5, qa + 6, qa + 3]
+        self._q_gather[self.pin_q_idx] = self.mj_qpos_idx
+        self._v_gather = np.empty(self.nv, dtype=np.intp)
+        self._v_gather[:6] = np.arange(a, a + 6)
+        self._v_gather[self.pin_v_idx] = self.mj_dof_idx
 
     # -- configuration
     def q_pin_to_mj(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -98,12 +107,10 @@ class StateMap:
         return out
 
     def q_mj_to_pin(self, qpos: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        out = np.empty(self.nq) if out is None else out
-        a = self.mj_free_qadr
-        out[0:3] = qpos[a : a + 3]
-        out[3:6] = qpos[a + 4 : a + 7]
-        out[6] = qpos[a + 3]
-        out[self.pin_q_idx] = qpos[self.mj_qpos_idx]
+        """Pinocchio q (nq,) from MuJoCo qpos (one gather)."""
+        if out is None:
+            return qpos.take(self._q_gather)
+        np.take(qpos, self._q_gather, out=out)
         return out
 
     # -- velocity (needs the orientation)
@@ -118,13 +125,23 @@ class StateMap:
         return out
 
     def v_mj_to_pin(self, qpos: np.ndarray, qvel: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        out = np.empty(self.nv) if out is None else out
+        """Pinocchio v (nv,) from MuJoCo qpos, qvel: v[0:3] = R_WB' qvel[a:a+3] (R_WB of the normalized
+        quaternion, as `quat_xyzw_to_rotation`, in floats: a 3-vector is cheaper without NumPy), the rest
+        one gather."""
+        if out is None:
+            out = qvel.take(self._v_gather)
+        else:
+            np.take(qvel, self._v_gather, out=out)
         a, qa = self.mj_free_dadr, self.mj_free_qadr
-        w, x, y, z = qpos[qa + 3 : qa + 7]
-        R_WB = quat_xyzw_to_rotation(np.array([x, y, z, w]))
-        out[0:3] = R_WB.T @ qvel[a : a + 3]
-        out[3:6] = qvel[a + 3 : a + 6]
-        out[self.pin_v_idx] = qvel[self.mj_dof_idx]
+        w, x, y, z = qpos[qa + 3 : qa + 7].tolist()
+        u0, u1, u2 = qvel[a : a + 3].tolist()
+        s = 1.0 / (w * w + x * x + y * y + z * z)  # 2 / |q|^2 below: the rotation of the normalized quaternion
+        xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
+        t = 2.0 * s
+        # R_WB' u, R_WB[i][j] as in quat_xyzw_to_rotation
+        out[0] = (1.0 - t * (yy + zz)) * u0 + t * (xy + wz) * u1 + t * (xz - wy) * u2
+        out[1] = t * (xy - wz) * u0 + (1.0 - t * (xx + zz)) * u1 + t * (yz + wx) * u2
+        out[2] = t * (xz + wy) * u0 + t * (yz - wx) * u1 + (1.0 - t * (xx + yy)) * u2
         return out
 
     def velocity_map(self, q_pin: np.ndarray) -> np.ndarray:
