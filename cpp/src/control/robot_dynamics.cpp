@@ -1,7 +1,6 @@
 // All Pinocchio algorithms of the control tick, in one translation unit.
 #include "locoqp/control/robot_dynamics.hpp"
 
-#include <pinocchio/algorithm/center-of-mass.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
@@ -59,8 +58,8 @@ RobotDynamics::RobotDynamics(std::shared_ptr<const RobotModel> model) : model_(s
   impl_ = std::make_unique<Impl>(m);
   const int nv = m.nv;
   const int np = model_->num_contact_points();
-  H_.setZero(nv, nv);
-  C_.setZero(nv);
+  H_ = &impl_->data.M;
+  C_ = &impl_->data.nle;
   J_.setZero(3 * np, nv);
   Jdot_v_.setZero(3 * np);
   J_v_.setZero(3 * np);
@@ -88,23 +87,28 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
   // C(q, v): one RNEA pass with zero acceleration. It leaves the joint velocities data.v and the
   // accelerations data.a_gf = a_bias - g (in each joint frame, q_ddot = 0, gravity included).
   pinocchio::nonLinearEffects(m, d, q, v);
-  C_ = d.nle;
-  // H(q); in the WORLD convention it also fills the placements data.oMi, the joint Jacobians data.J
-  // and data.Ag (momentum matrix about the world origin, whose linear rows are m J_com).
+  // H(q) (upper triangle); in the WORLD convention it also fills the placements data.oMi, the joint
+  // Jacobians data.J, the total mass and COM data.mass[0], data.com[0], and the centroidal momentum
+  // matrix data.Ag (about the COM; its linear rows are m J_com).
   pinocchio::crba(m, d, q, pinocchio::Convention::WORLD);
-  H_ = d.M;
-  // Bias accelerations without gravity (what forwardKinematics(q, v, 0) would give), from RNEA's:
-  // a_gf[0] = -g and the propagation is linear, so a_gf[i] = a[i] - X_i0 g, i.e. a[i] = a_gf[i] + X_i0 g.
-  d.a[0].setZero();
-  for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(m.njoints); ++i) {
-    d.a[i] = d.a_gf[i] + d.oMi[i].actInv(m.gravity);
-  }
-  H_.triangularView<Eigen::StrictlyLower>() = H_.transpose();
-  pinocchio::centerOfMass(m, d, pinocchio::ACCELERATION, false);
+  d.M.triangularView<Eigen::StrictlyLower>() = d.M.transpose();  // H_ refers to data.M (no copy)
+  const double mass = d.mass[0];
   p_WCom_ = d.com[0];
-  v_WCom_ = d.vcom[0];
-  Jcom_dot_v_ = d.acom[0];
-  J_com_ = d.Ag.topRows<3>() / d.mass[0];
+  J_com_ = d.Ag.topRows<3>() / mass;
+  v_WCom_.noalias() = J_com_ * v;
+  // COM acceleration at q_ddot = 0 from RNEA's root force: the free flyer's rows of C are the spatial force
+  // through the root joint (in the base frame B), whose linear part is the sum over the bodies of
+  // m_i (a_Ci - g) = m (a_Com - g), so a_Com = R_WB C[0:3] / m + g (no centre-of-mass pass needed).
+  Jcom_dot_v_.noalias() = d.oMi[1].rotation() * d.nle.head<3>();
+  Jcom_dot_v_ /= mass;
+  Jcom_dot_v_ += m.gravity.linear();
+  // Bias accelerations without gravity (what forwardKinematics(q, v, 0) would give), from RNEA's, for the
+  // contact bodies' joints only (the only ones read below): a_gf[0] = -g and the propagation is linear,
+  // so a_gf[i] = a[i] - X_i0 g, i.e. a[i] = a_gf[i] + X_i0 g.
+  for (int b = 0; b < model_->num_contact_bodies(); ++b) {
+    const pinocchio::JointIndex j = m.frames[model_->impl().contact_frame_ids[b]].parentJoint;
+    d.a[j] = d.a_gf[j] + d.oMi[j].actInv(m.gravity);
+  }
 
   for (int b = 0; b < model_->num_contact_bodies(); ++b) {
     const pinocchio::FrameIndex f = model_->impl().contact_frame_ids[b];

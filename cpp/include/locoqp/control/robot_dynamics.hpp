@@ -45,8 +45,8 @@ class RobotDynamics {
   /// is wrong or an entry is not finite; the quaternion q[3:7] must have a norm within 1e-3 of 1.
   void update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v);
 
-  const Eigen::MatrixXd& mass_matrix() const { return H_; }
-  const Eigen::VectorXd& nonlinear_effects() const { return C_; }
+  const Eigen::MatrixXd& mass_matrix() const { return *H_; }
+  const Eigen::VectorXd& nonlinear_effects() const { return *C_; }
   const Eigen::MatrixXd& contact_jacobian() const { return J_; }
   const Eigen::VectorXd& contact_bias_acceleration() const { return Jdot_v_; }
   const Eigen::VectorXd& contact_velocity() const { return J_v_; }
@@ -79,8 +79,10 @@ class RobotDynamics {
   struct Impl;
   std::shared_ptr<const RobotModel> model_;
   std::unique_ptr<Impl> impl_;
-  Eigen::MatrixXd H_, J_;
-  Eigen::VectorXd C_, Jdot_v_, J_v_, centripetal_;
+  const Eigen::MatrixXd* H_ = nullptr;  // Pinocchio's data.M (both triangles filled by update())
+  const Eigen::VectorXd* C_ = nullptr;  // Pinocchio's data.nle
+  Eigen::MatrixXd J_;
+  Eigen::VectorXd Jdot_v_, J_v_, centripetal_;
   Eigen::Matrix3Xd p_WP_, J_com_;
   Eigen::Vector3d p_WCom_, v_WCom_, Jcom_dot_v_;
   std::vector<Eigen::Matrix3d> R_WF_;
