@@ -29,6 +29,9 @@ namespace nb = nanobind;
 using namespace nb::literals;
 using namespace locoqp;
 
+/// A read-only vector argument taken without a copy from a contiguous float64 array (copied otherwise).
+using CRef = Eigen::Ref<const Eigen::VectorXd>;
+
 namespace {
 
 /// Runs `n` ticks in C++ (no Python between them), cycling through the states in the columns of qs, vs. With glibc's mtrace (LD_PRELOAD of
@@ -229,18 +232,16 @@ NB_MODULE(_control, m) {
   nb::class_<WholeBodyController>(m, "WholeBodyControllerCore", "The C++ whole-body QP controller")
       .def(nb::init<std::shared_ptr<const RobotModel>, const WholeBodyControllerParams&>(), "model"_a, "params"_a)
       .def("step",
-           [](WholeBodyController& c, double t, const Eigen::VectorXd& q, const Eigen::VectorXd& v, std::uint32_t mask,
-              const ZmpPlanSample& plan, const Eigen::VectorXd& q_des, const Eigen::VectorXd& v_des,
-              const Eigen::VectorXd& a_des) {
+           [](WholeBodyController& c, double t, CRef q, CRef v, std::uint32_t mask, const ZmpPlanSample& plan, CRef q_des,
+              CRef v_des, CRef a_des) {
              c.step(t, q, v, mask, plan, q_des, v_des, a_des);
              return c.tau();
            },
            "t"_a, "q"_a, "v"_a, "contact_mask"_a, "plan"_a, "q_des"_a, "v_des"_a, "a_des"_a,
            "One tick with a ZMP plan sample; returns tau (na,)")
       .def("step_plan",
-           [](WholeBodyController& c, double t, const Eigen::VectorXd& q, const Eigen::VectorXd& v, std::uint32_t mask,
-              const ZmpPlan& plan, const Eigen::VectorXd& q_des, const Eigen::VectorXd& v_des,
-              const Eigen::VectorXd& a_des) {
+           [](WholeBodyController& c, double t, CRef q, CRef v, std::uint32_t mask, const ZmpPlan& plan, CRef q_des,
+              CRef v_des, CRef a_des) {
              c.step(t, q, v, mask, plan, q_des, v_des, a_des);
              return c.tau();
            },
