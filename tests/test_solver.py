@@ -268,6 +268,30 @@ def test_warm_start_path_is_taken_on_most_steps_of_a_slowly_varying_sequence():
     assert QpPath.Fallback not in paths
 
 
+def test_bulk_correction_at_contact_switches_reaches_the_same_optimum_in_fewer_iterations():
+    """At a contact switch (the size changes, the bound guess is void) the starting set is corrected in
+    bulk before the active-set iterations: same optimal points as without it, fewer iterations over
+    the switches of several sequences (not at every switch: the bulk step can overshoot)."""
+    it_bulk = it_plain = 0
+    for seed in range(6):
+        seq = controller_like_sequence(200, seed=seed, switch_every=40)
+        with_bulk, without = QpSolver(), QpSolver(QpSettings(bulk_changes=0))
+        for t, q in enumerate(seq):
+            ra = with_bulk.solve(*q.as_tuple())
+            za, ia = np.array(ra.z), ra.iterations
+            assert ra.status == QpStatus.Optimal and ra.primal_residual <= TOL and ra.dual_residual <= TOL, t
+            rb = without.solve(*q.as_tuple())
+            assert rb.status == QpStatus.Optimal, t
+            assert np.abs(za[:34] - np.array(rb.z)[:34]).max() < 1e-6, t
+            if t > 0 and q.n != seq[t - 1].n:
+                it_bulk += ia
+                it_plain += rb.iterations
+    assert it_bulk < it_plain, (it_bulk, it_plain)
+    assert QpSettings().bulk_changes == 4
+    with pytest.raises(ValueError, match="bulk_changes"):
+        QpSolver(QpSettings(bulk_changes=-1)).solve(*seq[0].as_tuple())
+
+
 def test_reset_forgets_the_warm_start():
     seq = controller_like_sequence(3, seed=3)
     solver = QpSolver()

@@ -433,6 +433,7 @@ NB_MODULE(_solver, m) {
           else if (key == "use_fallback") v.use_fallback = nb::cast<bool>(val);
           else if (key == "fallback_tolerance") v.fallback_tolerance = nb::cast<double>(val);
           else if (key == "fallback_max_iterations") v.fallback_max_iterations = nb::cast<int>(val);
+          else if (key == "bulk_changes") v.bulk_changes = nb::cast<int>(val);
           else if (key == "method") v.method = nb::cast<locoqp::QpMethod>(val);
           else if (key == "warm_start") v.warm_start = nb::cast<bool>(val);
           else if (key == "measure_time") v.measure_time = nb::cast<bool>(val);
@@ -449,6 +450,7 @@ NB_MODULE(_solver, m) {
       .def_rw("fallback_max_iterations", &QpSettings::fallback_max_iterations)
       .def_rw("method", &QpSettings::method)
       .def_rw("warm_start", &QpSettings::warm_start)
+      .def_rw("bulk_changes", &QpSettings::bulk_changes)
       .def_rw("measure_time", &QpSettings::measure_time)
       .def("__repr__", [](const QpSettings& s) {
         return "QpSettings(max_iterations=" + std::to_string(s.max_iterations) + ", primal_tolerance=" +

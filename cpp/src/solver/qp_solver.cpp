@@ -115,12 +115,14 @@ struct QpSolverImpl {
   Eigen::VectorXi codes_tmp;
   Eigen::VectorXd fb_z, fb_yeq, fb_yin, fb_yb;  // raw fallback answer
   bool pnorm_valid = false;
+  bool pz_current = false;  // Pz = P z for the current z (set by bulkCorrect, used once by mostViolated)
 
   // ---- warm start memory
   Eigen::VectorXi ws_in;
   int ws_nin_active = 0;
   Eigen::Matrix<signed char, Eigen::Dynamic, 1> ws_b;
   int ws_n = 0;
+  int ws_neq = -1;  // n_eq of the solve that left the guess (-1: set by setWarmStart)
   bool ws_have = false;
 
   int iterations = 0, factorizations = 0;
@@ -180,6 +182,7 @@ struct QpSolverImpl {
       throw std::invalid_argument("QpSettings.dependency_tolerance must be in (0, 1)");
     if (!(s.fallback_tolerance > 0.0)) throw std::invalid_argument("QpSettings.fallback_tolerance must be positive");
     if (s.fallback_max_iterations <= 0) throw std::invalid_argument("QpSettings.fallback_max_iterations must be positive");
+    if (s.bulk_changes < 0) throw std::invalid_argument("QpSettings.bulk_changes must be >= 0, got " + std::to_string(s.bulk_changes));
   }
 
   // ---------------------------------------------------------------------------------------------
@@ -299,6 +302,7 @@ struct QpSolverImpl {
   // (z, lam, ybnd) = the minimizer on the working manifold (fixed variables keep their z).
   LOCOQP_HOT
   void computeSolution() {
+    pz_current = false;
     double* zB = t1.data();
     bool zb_nonzero = false;
     for (int j = 0; j < n; ++j) {
@@ -335,6 +339,7 @@ struct QpSolverImpl {
   //   [W_FF R_F'; R_F 0] [dz; dlam] = -[r_d; r_p],  r_d = W z + g + R' lam (free part), r_p = R z - rhs.
   LOCOQP_HOT
   void refineOnce() {
+    pz_current = false;
     double* rd = t1.data();
     hf.multiply(z.data(), rd);
     for (int j = 0; j < n; ++j) rd[j] += g[j];
@@ -395,6 +400,7 @@ struct QpSolverImpl {
 
   LOCOQP_HOT
   void dropRow(int k) {
+    pz_current = false;
     const int code = wrow[k];
     L.remove(k);
     for (int i = k; i < m - 1; ++i) {
@@ -446,7 +452,8 @@ struct QpSolverImpl {
   };
   LOCOQP_HOT
   bool mostViolated(Cand* c) {
-    if (nin > 0) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
+    if (nin > 0 && !pz_current) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
+    pz_current = false;
     const double thr = 0.5 * st.primal_tolerance * scaleP();
     double best = 0.0;
     bool found = false;
@@ -494,6 +501,7 @@ struct QpSolverImpl {
   // Goldfarb-Idnani step: add the violated constraint p, dropping blocking constraints on the way.
   LOCOQP_HOT
   AddOutcome addConstraint(const Cand& p) {
+    pz_current = false;
     double tp = 0.0;  // multiplier of p
     // a = normal of p (full vector), rhs
     double rhs;
@@ -752,6 +760,7 @@ struct QpSolverImpl {
       if (wrow[k] >= neq) ws_in[ws_nin_active++] = wrow[k] - neq;
     for (int j = 0; j < n; ++j) ws_b[j] = (bst[j] == kLower || bst[j] == kUpper) ? bst[j] : 0;
     ws_n = n;
+    ws_neq = neq;
     ws_have = true;
   }
 
@@ -812,18 +821,20 @@ struct QpSolverImpl {
 
   // Runs the active-set method from the current working set (already factored).
   // Returns the status; on Optimal the solution is exported in res.
-  QpStatus activeSetLoop(const char** msg) {
+  // have_point: computeSolution has run on the current working set already.
+  QpStatus activeSetLoop(const char** msg, bool have_point = false) {
     int cleanups = 0;
     // After a full Goldfarb-Idnani step, (z, lam, ybnd) are already the minimizer on the new working
     // manifold (updated along the step): no recomputation. The point is recomputed from the
     // factorization before it is accepted (clears the drift of the updates, and the residual check
     // reuses the products of computeSolution).
     bool stepped = false;
+    bool skip_solve = have_point;
     for (;;) {
       LOCOQP_PROF_START
       const bool from_step = stepped;
-      if (!stepped) computeSolution();
-      stepped = false;
+      if (!stepped && !skip_solve) computeSolution();
+      stepped = skip_solve = false;
       LOCOQP_PROF(3)
       const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
       bool is_row = false;
@@ -903,6 +914,70 @@ struct QpSolverImpl {
         factorFromScratch(m);
       }
     }
+  }
+
+  // Bulk correction of a wrong guess (one step of the paper's loop, used only to pick the starting
+  // working set of the active-set method, which then guarantees termination): at the minimizer on
+  // the guessed manifold, count the working constraints with a negative multiplier and the violated
+  // ones. If `mode` would change at least `min_changes` of them (kBulkDrop: drop every negative
+  // multiplier; kBulkAddRows / kBulkFixBounds: add every violated row / bound), do so in one
+  // refactorization (a contact switch changes many at once; one Goldfarb-Idnani iteration each would
+  // cost a solve each). Returns true if the working set changed (the point must be recomputed);
+  // false leaves the point of computeSolution in place.
+  static constexpr int kBulkDrop = 1, kBulkAddRows = 2, kBulkFixBounds = 4;
+  bool bulkCorrect(int min_changes, int mode) {
+    computeSolution();
+    const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
+    if (nin > 0) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
+    const double pthr = 0.5 * st.primal_tolerance * scaleP();
+    int changes = 0;  // the changes `mode` would make
+    if (mode & kBulkDrop)
+      for (int k = 0; k < m; ++k)
+        if (wrow[k] >= neq && lam[k] < -dthr) ++changes;
+    for (int j = 0; j < n; ++j) {
+      const signed char sj = bst[j];
+      if ((mode & kBulkDrop) && (sj == kLower || sj == kUpper) && sj * ybnd[j] < -dthr) ++changes;
+      if ((mode & kBulkFixBounds) && freev[j] && (lbj(j) - z[j] > pthr || z[j] - ubj(j) > pthr)) ++changes;
+    }
+    if (mode & kBulkAddRows)
+      for (int i = 0; i < nin; ++i)
+        if (inst[i] == 0 && Pz[i] - f[i] > pthr) ++changes;
+    if (changes < min_changes) {
+      pz_current = true;
+      return false;
+    }
+    ++iterations;
+    int mk = 0;
+    for (int k = 0; k < m; ++k) {
+      const int code = wrow[k];
+      if ((mode & kBulkDrop) && code >= neq && lam[k] < -dthr) inst[code - neq] = 0;
+      else wrow[mk++] = code;
+    }
+    for (int i = 0; i < neq; ++i)  // equalities rejected as dependent are candidates again
+      if (eqst[i] == 1) wrow[mk++] = i;
+    for (int i = 0; i < nin && mk < mmax; ++i)
+      if ((mode & kBulkAddRows) && inst[i] == 0 && Pz[i] - f[i] > pthr) {
+        wrow[mk++] = neq + i;
+        inst[i] = 1;
+      }
+    for (int j = 0; j < n; ++j) {
+      const signed char sj = bst[j];
+      if ((mode & kBulkDrop) && (sj == kLower || sj == kUpper) && sj * ybnd[j] < -dthr) {
+        bst[j] = kFree;
+        freev[j] = true;
+      } else if (!(mode & kBulkFixBounds)) {
+      } else if (freev[j] && lbj(j) - z[j] > pthr) {
+        bst[j] = kLower;
+        freev[j] = false;
+        z[j] = lbj(j);
+      } else if (freev[j] && z[j] - ubj(j) > pthr) {
+        bst[j] = kUpper;
+        freev[j] = false;
+        z[j] = ubj(j);
+      }
+    }
+    factorFromScratch(mk);
+    return true;
   }
 
   // The paper's loop: add all violated, drop all negative multipliers, refactor, repeat.
@@ -1049,6 +1124,7 @@ struct QpSolverImpl {
     iterations = 0;
     factorizations = 0;
     pnorm_valid = false;
+    pz_current = false;
 
     // Hessian values (throws for bad values)
     for (int j = 0; j < n; ++j) freev[j] = true;
@@ -1131,7 +1207,15 @@ struct QpSolverImpl {
       }
     }
 
-    if (st.method == QpMethod::ActiveSet) status = activeSetLoop(&msg);
+    if (st.method == QpMethod::ActiveSet) {
+      bool have_point = false;
+      // Bound guesses are reliable unless there is none (first solve) or the size (n or n_eq) changed
+      // (a contact switch): then drop the negative multipliers and fix the violated bounds in bulk first.
+      // (Bulk changes on ordinary ticks overshoot: measured slower on the benchmark sequences.)
+      const bool bounds_unknown = !(use_guess && ws_n == n && (ws_neq < 0 || ws_neq == neq));
+      if (st.bulk_changes > 0 && bounds_unknown) have_point = !bulkCorrect(st.bulk_changes, kBulkDrop | kBulkFixBounds);
+      status = activeSetLoop(&msg, have_point);
+    }
     else status = paperLoop(&msg);
 
     if (status == QpStatus::Optimal) {
@@ -1220,6 +1304,7 @@ void QpSolver::setWarmStart(const Eigen::Ref<const Eigen::VectorXi>& active_ineq
   }
   s.ws_nin_active = static_cast<int>(active_ineq.size());
   s.ws_n = static_cast<int>(bound_state.size());
+  s.ws_neq = -1;
   s.ws_have = true;
 }
 
