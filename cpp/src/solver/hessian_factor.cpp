@@ -17,7 +17,7 @@ using Kind = BlockDiagonalHessian::BlockKind;
 void HessianFactor::reserve(int n_max, int m_max) {
   n_max_ = n_max;
   m_max = m_max > 0 ? m_max : 1;
-  X_.setZero(m_max + 4, n_max);   // +4: padding rows for the kernels
+  X_.setZero(m_max + 8, n_max + kMaxLowRank);   // +8: padding rows for the kernels
   Xc_.setZero(m_max + 4, n_max);
   T_.setZero(m_max + 4, m_max + 4);
   Z_.setZero(m_max + 4, kMaxLowRank);
@@ -473,37 +473,46 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
         break;
       }
       case Kind::LowRankPlusDiagonal: {
-        // S += R_F D^-1 R_F' - Z Z',  Z = Y LM^-T,  Y = R_F D^-1 V_F'
-        syrkColumnsScaledLowerAdd(m, nf, R, ldR, free_cols_.data(), scale, S, ldS);
-        LOCOQP_PROF(13)
+        // S += X X' - Z Z' with X = R_F D_F^-1/2 (packed), Z = Y LM^-T, Y = R_F D^-1 V_F' = X (V_F D_F^-1/2)'.
+        // Z is stored as the last k columns of the same packed matrix: one syrk for both terms.
         const int k = b.rank;
-        double* Z = Z_.data();
-        const Eigen::Index ldz = Z_.rows();
-        for (int cz = 0; cz < k; ++cz)
-          for (int r = 0; r < m4; ++r) Z[r + cz * ldz] = 0.0;
+        const int m8 = (m + 7) & ~7;
+        double* Xp = X_.data();
         for (int c = 0; c < nf; ++c) {
           const int j = free_cols_[c];
-          const double* x = R + j * ldR;
+          const double* src = R + j * ldR;
+          const double sc = sqrt_inv_d_[j];
+          double* x = Xp + c * ldX;
+          for (int r = 0; r < m; ++r) x[r] = src[r] * sc;
+          for (int r = m; r < m8; ++r) x[r] = 0.0;
+        }
+        double* Z = Xp + nf * ldX;
+        for (int cz = 0; cz < k; ++cz)
+          for (int r = 0; r < m8; ++r) Z[r + cz * ldX] = 0.0;
+        for (int c = 0; c < nf; ++c) {
+          const int j = free_cols_[c];
+          const double* x = Xp + c * ldX;
           const double* vj = b.V + (j - b.off) * k;
-          const double s = scale[c];
+          const double sc = sqrt_inv_d_[j];
           for (int cz = 0; cz < k; ++cz) {
-            const double a = s * vj[cz];
-            double* zc = Z + cz * ldz;
+            const double a = sc * vj[cz];
+            double* zc = Z + cz * ldX;
             for (int r = 0; r < m; ++r) zc[r] += x[r] * a;
           }
         }
         for (int cz = 0; cz < k; ++cz) {  // rows of Z: solve LM w = y
-          double* zc = Z + cz * ldz;
+          double* zc = Z + cz * ldX;
           for (int i = 0; i < cz; ++i) {
             const double l = b.LM(cz, i);
-            const double* zi = Z + i * ldz;
+            const double* zi = Z + i * ldX;
             for (int r = 0; r < m; ++r) zc[r] -= l * zi[r];
           }
           const double inv = 1.0 / b.LM(cz, cz);
           for (int r = 0; r < m; ++r) zc[r] *= inv;
         }
-        syrkLowerAdd(m, k, Z, ldz, -1.0, S, ldS);
         LOCOQP_PROF(12)
+        syrkPackedSignedLowerAdd(m, nf, k, Xp, ldX, S, ldS);
+        LOCOQP_PROF(13)
         break;
       }
       case Kind::Dense: {

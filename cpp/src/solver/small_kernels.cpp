@@ -83,6 +83,45 @@ void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const in
 }
 
 LOCOQP_MULTIVERSION
+void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds) {
+  const int k = kpos + kneg;
+  for (int j0 = 0; j0 < m; j0 += 4) {
+    const int nj = m - j0 < 4 ? m - j0 : 4;
+    for (int i0 = j0; i0 < m; i0 += 8) {
+      const int ni = m - i0 < 8 ? m - i0 : 8;
+      v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
+      const double* xi = X + i0;
+      const double* xj = X + j0;
+      for (int l = 0; l < k; ++l) {
+        const double sg = l < kpos ? 1.0 : -1.0;
+        const double* bq = xj + l * ldx;
+        const double c0 = bq[0] * sg, c1 = bq[1] * sg, c2 = bq[2] * sg, c3 = bq[3] * sg;
+        v4d x, y;
+        std::memcpy(&x, xi + l * ldx, sizeof(x));
+        std::memcpy(&y, xi + l * ldx + 4, sizeof(y));
+        a0 += x * c0;
+        a1 += x * c1;
+        a2 += x * c2;
+        a3 += x * c3;
+        b0 += y * c0;
+        b1 += y * c1;
+        b2 += y * c2;
+        b3 += y * c3;
+      }
+      const v4d acc[4] = {a0, a1, a2, a3};
+      const v4d acc2[4] = {b0, b1, b2, b3};
+      for (int q = 0; q < nj; ++q) {
+        double* s = S + (j0 + q) * lds + i0;
+        for (int p = 0; p < ni; ++p) {
+          if (i0 + p < j0 + q) continue;
+          s[p] += p < 4 ? acc[q][p] : acc2[q][p - 4];
+        }
+      }
+    }
+  }
+}
+
+LOCOQP_MULTIVERSION
 int choleskyRejecting(int m, double* L, long ld, double tol, bool* kept) {
   // Crout / left-looking by columns: L(j:m, j) = S(j:m, j) - L(j:m, 0:j) L(j, 0:j)', four previous
   // columns at a time (one load / store of the target per four FMAs). A rejected column is zeroed so

@@ -24,6 +24,11 @@ void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double*
 void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const int* cols, const double* scale, double* S,
                                long lds);
 
+/// S(lower) += X_+ X_+' - X_- X_-' with X = [X_+ X_-] packed col-major (ldx), X_+ the first kpos
+/// columns, X_- the next kneg. Rows of X must be readable up to round_up(m, 8) (padding zero; not
+/// written to S). Register tiles of 8 rows x 4 columns, no gathers or scaling in the inner loop.
+void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds);
+
 /// In-place left-looking Cholesky of the m x m symmetric matrix whose lower triangle is in L (ld),
 /// rejecting every column whose pivot is <= tol * (its diagonal entry), i.e. every row linearly
 /// dependent on the kept rows before it: kept[j] = false. The factor of the kept rows is then
