@@ -56,3 +56,15 @@ def test_mass_matrix_nonlinear_effects_and_foot_frames_equal_pinocchios(robot):
             A = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
             np.testing.assert_allclose(dyn.contact_body_twists[:, b], V.vector, atol=1e-12)
             np.testing.assert_allclose(dyn.contact_body_bias_accelerations[:, b], A.vector, atol=1e-10)
+
+
+def test_centroidal_angular_momentum_and_its_bias_rate_equal_pinocchios(robot):
+    dyn = _control.RobotDynamics(WholeBodyController(robot).model)
+    m, d = robot.model, robot.model.createData()
+    for q, v in states(robot, seed=2):
+        dyn.update(q, v)
+        h = pin.computeCentroidalMomentum(m, d, q, v)
+        np.testing.assert_allclose(dyn.centroidal_angular_momentum, h.angular, atol=1e-11)
+        dh = pin.computeCentroidalMomentumTimeVariation(m, d, q, v, np.zeros(m.nv))
+        np.testing.assert_allclose(dyn.centroidal_angular_bias, dh.angular, atol=1e-9)
+        np.testing.assert_allclose(dyn.centroidal_momentum_matrix, pin.computeCentroidalMap(m, d, q), atol=1e-11)

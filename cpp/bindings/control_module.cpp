@@ -112,6 +112,9 @@ NB_MODULE(_control, m) {
       .def_prop_ro("com_velocity", &RobotDynamics::com_velocity)
       .def_prop_ro("com_bias_acceleration", &RobotDynamics::com_bias_acceleration)
       .def_prop_ro("com_jacobian", [](const RobotDynamics& d) { return Eigen::MatrixXd(d.com_jacobian()); })
+      .def_prop_ro("centroidal_momentum_matrix", [](const RobotDynamics& d) { return Eigen::MatrixXd(d.centroidal_momentum_matrix()); })
+      .def_prop_ro("centroidal_angular_momentum", &RobotDynamics::centroidal_angular_momentum)
+      .def_prop_ro("centroidal_angular_bias", &RobotDynamics::centroidal_angular_bias)
       .def("contact_body_rotation", &RobotDynamics::contact_body_rotation, "body"_a)
       .def("contact_body_position", &RobotDynamics::contact_body_position, "body"_a)
       .def("contact_body_jacobian", &RobotDynamics::contact_body_jacobian, "body"_a,
@@ -269,6 +272,22 @@ NB_MODULE(_control, m) {
       .def_prop_ro("contact_forces", [](const WholeBodyController& c) { return Eigen::MatrixXd(c.contact_forces().transpose()); },
                    "(Np, 3) contact forces in W (N)")
       .def_prop_ro("info", &WholeBodyController::info, nb::rv_policy::copy)
+      .def_prop_ro("planned_cop", &WholeBodyController::plannedCentreOfPressure,
+                   "(2,) centre of pressure of the last tick's QP contact forces (x, y in W, m)")
+      .def_prop_ro("planned_normal_force_N", &WholeBodyController::plannedNormalForce,
+                   "total vertical QP contact force of the last tick (N); 0 after a fallback")
+      .def_prop_ro("planned_com_acceleration", &WholeBodyController::plannedComAcceleration,
+                   "(3,) model COM acceleration of the last QP solution (m/s^2, W); NaN after a fallback")
+      .def_prop_ro("planned_angular_momentum_rate", &WholeBodyController::plannedAngularMomentumRate,
+                   "(3,) centroidal angular momentum rate of the last QP solution (N m, W); NaN after a fallback")
+      .def_prop_ro("angular_momentum", [](const WholeBodyController& c) { return Eigen::Vector3d(c.dynamics().centroidal_angular_momentum()); },
+                   "(3,) model centroidal angular momentum at the last tick's state (kg m^2/s, W)")
+      .def_prop_ro("com_velocity", [](const WholeBodyController& c) { return Eigen::Vector3d(c.dynamics().com_velocity()); },
+                   "(3,) model COM velocity at the last tick's state (m/s, W)")
+      .def_prop_ro("com_position", [](const WholeBodyController& c) { return Eigen::Vector3d(c.dynamics().com_position()); },
+                   "(3,) model COM position at the last tick's state (m, W)")
+      .def_prop_ro("contact_positions", [](const WholeBodyController& c) { return Eigen::MatrixXd(c.dynamics().contact_positions().transpose()); },
+                   "(Np, 3) contact point positions of the last tick in W (m)")
       .def_prop_ro("friction_basis", [](const WholeBodyController& c) { return Eigen::MatrixXd(c.frictionBasis()); })
       .def_prop_ro("num_variables", &WholeBodyController::numVariables)
       .def_prop_ro("num_equalities", &WholeBodyController::numEqualities)

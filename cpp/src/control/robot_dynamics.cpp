@@ -60,6 +60,9 @@ RobotDynamics::RobotDynamics(std::shared_ptr<const RobotModel> model) : model_(s
   const int np = model_->num_contact_points();
   H_ = &impl_->data.M;
   C_ = &impl_->data.nle;
+  A_G_ = &impl_->data.Ag;
+  L_G_.setZero();
+  L_G_dot_bias_.setZero();
   J_.setZero(3 * np, nv);
   Jdot_v_.setZero(3 * np);
   J_v_.setZero(3 * np);
@@ -102,6 +105,16 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
   Jcom_dot_v_.noalias() = d.oMi[1].rotation() * d.nle.head<3>();
   Jcom_dot_v_ /= mass;
   Jcom_dot_v_ += m.gravity.linear();
+  // Centroidal angular momentum and its rate at q_ddot = 0: the root force (f_B, n_B) at the base origin is
+  // the momentum rate minus the gravity wrench, so about the COM (gravity has no moment there)
+  // L_G_dot = R n_B + (p_WB - c) x (R f_B).
+  L_G_.noalias() = d.Ag.bottomRows<3>() * v;
+  {
+    const Eigen::Matrix3d& R_WB = d.oMi[1].rotation();
+    const Eigen::Vector3d f_W = R_WB * d.nle.head<3>();
+    L_G_dot_bias_.noalias() = R_WB * d.nle.segment<3>(3);
+    L_G_dot_bias_ += (d.oMi[1].translation() - p_WCom_).cross(f_W);
+  }
   // Bias accelerations without gravity (what forwardKinematics(q, v, 0) would give), from RNEA's, for the
   // contact bodies' joints only (the only ones read below): a_gf[0] = -g and the propagation is linear,
   // so a_gf[i] = a[i] - X_i0 g, i.e. a[i] = a_gf[i] + X_i0 g.

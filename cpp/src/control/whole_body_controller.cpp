@@ -277,7 +277,7 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
   const double dz = -plan.com_height_m / (plan.com_height_ddot_mps2 + gravity);
   const Eigen::Matrix2d Qu = dz * dz * plan.Q + plan.R;
   Eigen::Vector4d x_bar;
-  const Eigen::Vector2d c_xy = com.head<2>() + params_.com_offset_xy_m;
+  const Eigen::Vector2d c_xy = com.head<2>() + params_.com_offset_xy_m;  // the true COM (an unmodeled load)
   x_bar << c_xy.x(), c_xy.y(), vcom.x(), vcom.y();
   x_bar -= plan.x_bar_origin;
   const Eigen::Vector2d e = c_xy - plan.y_d;  // C x - y_d
@@ -458,7 +458,22 @@ const TickInfo& WholeBodyController::finishStep(Clock::time_point t0, Clock::tim
     ok = false;
     info_.qp_message = "failure injected for testing";
   }
+  cop_qp_.setZero();
+  fz_qp_ = 0.0;
+  com_acc_qp_.setConstant(std::numeric_limits<double>::quiet_NaN());
+  L_dot_qp_.setConstant(std::numeric_limits<double>::quiet_NaN());
   if (ok) {
+    const Eigen::Matrix3Xd& p_WP = dyn_.contact_positions();
+    Eigen::Vector2d moment = Eigen::Vector2d::Zero();
+    for (int k = 0; k < np_; ++k) {
+      fz_qp_ += lambda_(2, k);
+      moment += lambda_(2, k) * p_WP.col(k).head<2>();
+    }
+    if (fz_qp_ > 0.0) cop_qp_ = moment / fz_qp_;
+    com_acc_qp_.noalias() = dyn_.com_jacobian() * qdd_;
+    com_acc_qp_ += dyn_.com_bias_acceleration();
+    L_dot_qp_.noalias() = dyn_.centroidal_momentum_matrix().bottomRows<3>() * qdd_;
+    L_dot_qp_ += dyn_.centroidal_angular_bias();
     info_.status = ControllerStatus::Optimal;
     tau_last_good_ = tau_;
     last_good_mask_ = contact_mask_;

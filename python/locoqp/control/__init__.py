@@ -6,6 +6,8 @@
   centre, both feet in contact, the robot's nominal pose as the posture reference.
 * :class:`WalkingController`: walking along a ``locoqp.planning.WalkingPlan`` (support state from the plan
   and measured contact, swing feet tracked in the world frame, posture from the plan's IK).
+* :class:`ComOffsetEstimator`: the offset of the true COM from the model's (an unmodeled payload), from the
+  angular momentum rate the QP did not plan; `WalkingController` compensates it by default.
 
     >>> from locoqp.robots import Robot
     >>> from locoqp.control import BalanceController
@@ -16,7 +18,9 @@
 """
 
 from .balance import BalanceController
+from .com_offset import ComOffsetEstimator
 from .walking import WalkingController
 from .whole_body import ControllerError, TickInfo, WholeBodyController
 
-__all__ = ["WholeBodyController", "BalanceController", "WalkingController", "TickInfo", "ControllerError"]
+__all__ = ["WholeBodyController", "BalanceController", "WalkingController", "ComOffsetEstimator", "TickInfo",
+           "ControllerError"]

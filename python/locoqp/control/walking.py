@@ -39,6 +39,7 @@ from locoqp import _control, _planning
 from locoqp.planning.footsteps import FootPose, Side
 from locoqp.planning.support import FootMode, SupportTracker, late_touchdown_target
 
+from .com_offset import ComOffsetEstimator
 from .wbc_outputs import WbcOutputs
 from .whole_body import ControllerError, WholeBodyController, _vec
 
@@ -63,6 +64,10 @@ class WalkingController(WbcOutputs):
         swing_max_acceleration_mps2: bound on the PD part of a free foot's linear acceleration (m/s^2).
         early_touchdown_phase: swing phase after which measured contact is a touch-down (SupportTracker).
         late_descend_speed_mps, late_max_depth_m: descent of a late foot below its planned pose.
+        com_offset_estimator: a `ComOffsetEstimator` of an unmodeled COM offset (e.g. a payload), "auto"
+            (default: one with the model's weight and default settings) or None (no compensation). Updated
+            every tick from the angular momentum rate the QP did not plan; its estimate enters the
+            QP's COM-ZMP cost (``WholeBodyControllerParams.com_offset_xy_m``, see `locoqp.control.com_offset`).
         **wbc_kwargs: weights and gains of `WholeBodyController` (joint_kp, contact_velocity_gain, ...).
 
     ``tau = ctrl.step(t, q, v, measured_contact={"left": bool, "right": bool})``. Without
@@ -72,7 +77,7 @@ class WalkingController(WbcOutputs):
     def __init__(self, robot, plan=None, *, leg_weight=None, leg_kp=None, leg_kd=None, swing_kp=None, swing_kd=None,
                  swing_damping: float = 1e-3, swing_max_acceleration_mps2: float = math.inf,
                  early_touchdown_phase: float = 0.5, late_descend_speed_mps: float = 0.1,
-                 late_max_depth_m: float = 0.05, **wbc_kwargs):
+                 late_max_depth_m: float = 0.05, com_offset_estimator="auto", **wbc_kwargs):
         self.robot = robot
         self.wbc = WholeBodyController(robot, **wbc_kwargs)
         core = self.wbc.core
@@ -130,6 +135,13 @@ class WalkingController(WbcOutputs):
                 core.set_swing_foot_task(task)
                 self._swing_bodies[side] = self._body[side]
         self._set_swing_ref = core.set_swing_foot_reference
+        if isinstance(com_offset_estimator, str) and com_offset_estimator == "auto":
+            com_offset_estimator = ComOffsetEstimator(float(pin.computeTotalMass(robot.model))
+                                                      * float(-robot.model.gravity.linear[2]))
+        if com_offset_estimator is not None and not isinstance(com_offset_estimator, ComOffsetEstimator):
+            raise ControllerError(f"com_offset_estimator: expected a ComOffsetEstimator, 'auto' or None, "
+                                  f"got {com_offset_estimator!r}")
+        self.com_offset_estimator = com_offset_estimator
         self._core_step_plan = core.step_plan
         self._zmp_cpp = None
         self.plan = None
@@ -236,6 +248,12 @@ class WalkingController(WbcOutputs):
                     p, R, vel, w, a, dw = self._free_foot_target(side, st.modes[side], s, t)
                     self._set_swing_ref(self._swing_bodies[side], p, R, vel, w, a, dw)
         tau = self._wbc_step(s.zmp_plan_time_s, q, v, active, s.q_des, s.v_des, s.a_des)
+        est = self.com_offset_estimator
+        if est is not None:  # the offset for the next tick, from this tick's COM velocity and planned acceleration
+            core = self.wbc.core
+            x, y, z, w = q[3], q[4], q[5], q[6]
+            yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            core.set_com_offset(est.update(t, core.angular_momentum, core.planned_angular_momentum_rate, active, yaw))
         if self._free_since:
             modes = st.modes
             for side in SIDES:

@@ -17,6 +17,9 @@
 ///   J_WCom             COM Jacobian (v_WCom = J_WCom v), 3 x nv
 ///   (J_WCom_dot v)     COM acceleration at zero q_ddot (m/s^2), in W
 ///   R_WF, p_WF         pose of each contact body frame
+///   A_G                centroidal momentum matrix (h_G = [m v_Com; L_G] = A_G v, angular momentum about the
+///                      COM, in W), 6 x nv; L_G = A_G[3:6] v (kg m^2/s)
+///   (A_G_dot v)_ang    rate of L_G at zero q_ddot (N m, in W)
 ///   J_WF               6 x nv Jacobian of each contact body frame, LOCAL_WORLD_ALIGNED (rows 0-2: the
 ///                      velocity of F's origin in W, rows 3-5: F's angular velocity in W)
 ///   V_WF, A_WF         twist [v; w] of each contact body frame and its classical acceleration at zero
@@ -56,6 +59,9 @@ class RobotDynamics {
   const Eigen::Vector3d& com_velocity() const { return v_WCom_; }
   const Eigen::Vector3d& com_bias_acceleration() const { return Jcom_dot_v_; }
   const Eigen::Matrix3Xd& com_jacobian() const { return J_com_; }
+  const Eigen::Matrix<double, 6, Eigen::Dynamic>& centroidal_momentum_matrix() const { return *A_G_; }
+  const Eigen::Vector3d& centroidal_angular_momentum() const { return L_G_; }
+  const Eigen::Vector3d& centroidal_angular_bias() const { return L_G_dot_bias_; }
   const Eigen::Matrix3d& contact_body_rotation(int i) const { return R_WF_.at(i); }
   const Eigen::Vector3d& contact_body_position(int i) const { return p_WF_.at(i); }
   const Eigen::Matrix<double, 6, Eigen::Dynamic>& contact_body_jacobian(int i) const { return J_WF_.at(i); }
@@ -84,7 +90,8 @@ class RobotDynamics {
   Eigen::MatrixXd J_;
   Eigen::VectorXd Jdot_v_, J_v_, centripetal_;
   Eigen::Matrix3Xd p_WP_, J_com_;
-  Eigen::Vector3d p_WCom_, v_WCom_, Jcom_dot_v_;
+  Eigen::Vector3d p_WCom_, v_WCom_, Jcom_dot_v_, L_G_, L_G_dot_bias_;
+  const Eigen::Matrix<double, 6, Eigen::Dynamic>* A_G_ = nullptr;  // Pinocchio's data.Ag
   std::vector<Eigen::Matrix3d> R_WF_;
   std::vector<Eigen::Vector3d> p_WF_;
   std::vector<Eigen::Matrix<double, 6, Eigen::Dynamic>> J_WF_;

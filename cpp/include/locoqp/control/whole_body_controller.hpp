@@ -10,13 +10,17 @@
 /// (n + mu t_i) / sqrt(1 + mu^2) of the friction pyramid, n = +z of W (flat horizontal ground),
 /// t_i = +-x, +-y of W. The pyramid is inscribed in the Coulomb cone |lambda_t| <= mu lambda_n.
 ///
-/// Cost (minimized; x = [c_xy; c_dot_xy] the measured COM state (c_xy shifted by params.com_offset_xy_m), u = J_com,xy q_ddot + (J_com_dot v)_xy
+/// Cost (minimized; x = [c_xy; c_dot_xy] the measured COM state, u = J_com,xy q_ddot + (J_com_dot v)_xy
 /// the COM acceleration, both in W; the plan sample gives S, s1, x_bar_origin, y_d, Q, R, z, z_ddot):
 ///   V(x, u) = y_bar' Q y_bar + u' R u + 2 x_bar' S (A x_bar + B u) + s1' (A x_bar + B u),
 ///             x_bar = x - x_bar_origin, y_bar = c_xy + D u - y_d, D = -z / (z_ddot + g)
 ///   + sum_i w_i (q_ddot_des,i - q_ddot_i)^2,
 ///       q_ddot_des = a_des + Kp (q_des (-) q) - Kd (v - v_des)   ((-): pinocchio::difference)
 ///   + eps |beta|^2 + w_eta |eta|^2
+/// With an estimated offset d = params.com_offset_xy_m of the true COM from the model's (an unmodeled load),
+/// c_xy is replaced by c_xy + d in x and y_bar: the true COM follows the plan. (The dynamics rows stay the
+/// model's: adding the load's gravity moment d x (m g) to them as a couple on the base made Atlas fall in
+/// the payload walk, where the COM shift alone walks it.)
 /// As 1/2 z' W z + g' z, W = blkdiag(diag(2 w) + U' (2 Q_u) U,  2 eps I,  2 w_eta I) with U = J_com,xy
 /// (2 x nv) and Q_u = D'QD + R: the solver inverts the q_ddot block with a 2x2 system only.
 ///
@@ -83,8 +87,9 @@ struct WholeBodyControllerParams {
   double slack_bound_mps2 = 1.0;   ///< eta_max (m/s^2)
   double contact_velocity_gain = 5.0;  ///< alpha (1/s) of the no-slip rows
   double friction_coefficient = 0.7;   ///< mu of the friction pyramid
-  /// Estimated offset of the true centre of mass from the model's, horizontal, in W (m): the COM-ZMP cost
-  /// uses c_xy = c_model,xy + com_offset_xy_m (e.g. an unmodeled payload; see locoqp.control.ComOffsetEstimator).
+  /// Estimated offset d of the true centre of mass from the model's, horizontal, in W (m), e.g. of an
+  /// unmodeled payload (see locoqp.control.ComOffsetEstimator): the COM-ZMP cost takes c_model,xy + d as the
+  /// COM (see the file comment).
   /// Zero by default. Change it on the tick with WholeBodyController::setComOffset (no warm-start reset).
   Eigen::Vector2d com_offset_xy_m = Eigen::Vector2d::Zero();
   Eigen::VectorXd tau_min;         ///< (na, N m or N)
@@ -175,6 +180,18 @@ class WholeBodyController {
   const Eigen::VectorXd& q_ddot() const { return qdd_; }     ///< nv (zero after a fallback tick)
   const Eigen::Matrix3Xd& contact_forces() const { return lambda_; }  ///< 3 x Np, in W (N); 0 if inactive
   const TickInfo& info() const { return info_; }
+  /// Centre of pressure (x, y in W, m) of the vertical components of contact_forces() at the contact points,
+  /// i.e. the ZMP of the model's commanded motion, and the total vertical force (N); (0, 0) and 0 after a
+  /// fallback tick (no QP forces).
+  const Eigen::Vector2d& plannedCentreOfPressure() const { return cop_qp_; }
+  double plannedNormalForce() const { return fz_qp_; }
+  /// The model's COM acceleration of the last QP solution, J_com q_ddot + J_com_dot v (m/s^2, in W);
+  /// NaN after a fallback tick.
+  const Eigen::Vector3d& plannedComAcceleration() const { return com_acc_qp_; }
+  /// Rate of the centroidal angular momentum of the last QP solution, A_G[3:6] q_ddot + (A_G_dot v)_ang
+  /// (N m, in W); NaN after a fallback tick. Against the measured rate it reveals unmodeled moments
+  /// (see locoqp.control.ComOffsetEstimator).
+  const Eigen::Vector3d& plannedAngularMomentumRate() const { return L_dot_qp_; }
   const RobotModel& model() const { return *model_; }
   const RobotDynamics& dynamics() const { return dyn_; }
   const WholeBodyControllerParams& params() const { return params_; }
@@ -234,6 +251,10 @@ class WholeBodyController {
   Eigen::MatrixXd A_, P_, G_;  // G = J' V (nv x 4 Np)
   Eigen::VectorXd dq_, qdd_des_, tau_, qdd_, tau_last_good_, grav_;
   Eigen::Matrix3Xd lambda_;
+  Eigen::Vector2d cop_qp_ = Eigen::Vector2d::Zero();
+  double fz_qp_ = 0.0;
+  Eigen::Vector3d com_acc_qp_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d L_dot_qp_ = Eigen::Vector3d::Zero();
   std::uint32_t contact_mask_ = 0, last_good_mask_ = 0;
   bool have_mask_ = false;
   long ticks_since_good_ = -1;  // -1: no optimal tick yet
