@@ -292,6 +292,9 @@ def main(argv=None):
         "Every point is checked independently (scaled primal residual and best scaled dual residual over "
         "sign-constrained multipliers of the active constraints); a miss of 1e-6 is a failure and its time is dropped.",
         "",
+        "Peer tolerances (the loosest that passes the 1e-6 check, see locoqp.solver.benchmark_peers): "
+        + (", ".join(f"{p.name} {p.tol:.0e}" for p in peers if getattr(p, "tol", None)) or "-") + ".",
+        "",
     ]
     for title, seq in seqs.items():
         q0 = seq[0]

@@ -134,6 +134,7 @@ class Quadprog(Peer):
 
 class ProxQp(Peer):
     name, warm = "ProxQP", True
+    tol = 1e-7  # eps_abs (eps_rel 0), see solve()
 
     def __init__(self):
         self.qp, self.key = None, None
@@ -159,7 +160,7 @@ class ProxQp(Peer):
             # 1e-7: the loosest tolerance that still passes the benchmark's 1e-6 KKT check on the controller's
             # QPs; at 1e-9 ProxQP needs thousands of iterations on them (their beta block is weighted 1e-8)
             # and its time says nothing about what it needs for this accuracy (measured: 89 ms vs 0.34 ms).
-            s.eps_abs, s.eps_rel, s.verbose = 1e-7, 0.0, False
+            s.eps_abs, s.eps_rel, s.verbose = self.tol, 0.0, False
             s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             self.qp.init(H, g, A, b, C, l, u, lb, ub)
             self.key = key
@@ -172,6 +173,11 @@ class ProxQp(Peer):
 
 class Osqp(Peer):
     name, warm = "OSQP", True
+    # eps_abs = eps_rel (with polishing). 1e-7: the loosest setting that passes the benchmark's 1e-6 KKT
+    # check with margin. Sweep on 500 QPs (every 10th recorded Talos QP and generated tick): 1e-5 fails
+    # 9-67% of them, 1e-6 passes with a worst residual of 9.6e-7 (no margin), 1e-7 passes (worst 9.9e-8);
+    # at 1e-9 OSQP runs into the time limit on 73-87% of the generated QPs (its failures were this).
+    tol = 1e-7
 
     def __init__(self):
         self.s, self.pattern = None, None
@@ -196,7 +202,7 @@ class Osqp(Peer):
         Pm, q, Am, l, u, pattern = d
         if self.s is None or pattern != self.pattern:
             self.s = osqp.OSQP()
-            self.s.setup(Pm, q, Am, l, u, eps_abs=1e-9, eps_rel=1e-9, polishing=True, verbose=False, max_iter=200000,
+            self.s.setup(Pm, q, Am, l, u, eps_abs=self.tol, eps_rel=self.tol, polishing=True, verbose=False, max_iter=200000,
                          warm_starting=True, time_limit=TIME_LIMIT_S)
             self.pattern = pattern
         else:
@@ -208,6 +214,10 @@ class Osqp(Peer):
 
 class Piqp(Peer):
     name = "PIQP"
+    # eps_abs (eps_rel = tol / 10). Same sweep: PIQP misses the 1e-6 check at every setting on the
+    # recorded QPs (41/300 at 1e-5 ... 16/300 at 1e-9, 9/300 at 1e-10: it stops without reporting
+    # solved), so its failures are not a tolerance artefact; 1e-10 has the fewest (0 on the generated).
+    tol = 1e-10
 
     def prepare(self, qp):
         F = np.asfortranarray
@@ -218,7 +228,7 @@ class Piqp(Peer):
         import piqp
 
         s = piqp.DenseSolver()
-        s.settings.eps_abs, s.settings.eps_rel, s.settings.verbose = 1e-9, 1e-10, False
+        s.settings.eps_abs, s.settings.eps_rel, s.settings.verbose = self.tol, 0.1 * self.tol, False
         P, c, A, b, G, hl, hu, xl, xu = d
         s.setup(P, c, A if len(b) else None, b if len(b) else None, G if len(hu) else None, hl if len(hu) else None,
                 hu if len(hu) else None, xl, xu)
@@ -228,6 +238,9 @@ class Piqp(Peer):
 
 class Clarabel(Peer):
     name = "Clarabel"
+    # tol_gap_abs = tol_gap_rel = tol_feas. Same sweep: 1e-8 fails 5-42 QPs per set, 1e-9 passes all
+    # recorded QPs but 1 + 3 generated ones (worst 3.6e-6), 1e-10 all but one generated QP (1.3e-6).
+    tol = 1e-10
 
     def prepare(self, qp):
         import scipy.sparse as sp
@@ -245,7 +258,7 @@ class Clarabel(Peer):
         Pm, q, Am, bb, neq, nnn = d
         st = clarabel.DefaultSettings()
         st.verbose = False
-        st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-9
+        st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = self.tol
         st.time_limit = TIME_LIMIT_S
         cones = [clarabel.ZeroConeT(neq), clarabel.NonnegativeConeT(nnn)] if neq else [clarabel.NonnegativeConeT(nnn)]
         sol = clarabel.DefaultSolver(Pm, q, Am, bb, cones, st).solve()
