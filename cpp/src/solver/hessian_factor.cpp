@@ -266,6 +266,8 @@ void HessianFactor::inverseColumn(int j, double* y, int* begin, int* end) const 
     case Kind::Diagonal:
       for (int i = b.off; i < b.off + b.size; ++i) y[i] = 0.0;
       y[j] = inv_d_[j];
+      *begin = j;  // the only nonzero
+      *end = j + 1;
       break;
     case Kind::LowRankPlusDiagonal: {
       const int k = b.rank;

@@ -35,8 +35,8 @@ class HessianFactor {
   /// y = W_FF^-1 x on the free entries, y = 0 on the fixed ones (full-length vectors; x's fixed
   /// entries are ignored). x and y may not alias.
   void applyInverse(const double* x, double* y) const;
-  /// y = W_FF^-1 e_j (j free), nonzero only inside j's block: [*begin, *end) (y zeroed there first;
-  /// entries outside are not touched).
+  /// y = W_FF^-1 e_j (j free), nonzero only inside j's block (y zeroed there first; entries outside
+  /// are not touched). [*begin, *end) holds every nonzero: the block, or j alone in a diagonal block.
   void inverseColumn(int j, double* y, int* begin, int* end) const;
   /// y = W x (full W, all variables; no elimination).
   void multiply(const double* x, double* y) const;

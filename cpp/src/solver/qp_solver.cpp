@@ -214,6 +214,10 @@ struct QpSolverImpl {
   void workingTimes(const double* x, double* out) {
     if (m > 0) detail::gemvN(m, n, Rc.data(), Rc.rows(), x, out);
   }
+  // out[k] = R_k . x for the working rows, x zero outside the columns [j0, j1)
+  void workingTimesRange(const double* x, double* out, int j0, int j1) {
+    if (m > 0) detail::gemvN(m, j1 - j0, Rc.data() + static_cast<Index>(j0) * Rc.rows(), Rc.rows(), x + j0, out);
+  }
   // y += R' lam
   void workingTransposeAdd(const double* lm, double* y) {
     if (m > 0) detail::gemvTAdd(m, n, Rc.data(), Rc.rows(), lm, y);
@@ -429,7 +433,7 @@ struct QpSolverImpl {
     hf.inverseColumn(j, wv.data(), &b0, &b1);
     const double gamma = wv[j];
     if (!(gamma > 0.0)) return false;
-    workingTimes(wv.data(), cv.data());
+    workingTimesRange(wv.data(), cv.data(), b0, b1);
     const double s = 1.0 / std::sqrt(gamma);
     for (int k = 0; k < m; ++k) cv[k] *= s;
     L.update(cv.data());
@@ -519,17 +523,20 @@ struct QpSolverImpl {
     for (;;) {
       if (iterations >= st.max_iterations) return AddOutcome::IterationLimit;
       // direction
+      double aw;
       if (p.is_row) {
         hf.applyInverse(av.data(), wv.data());
-      } else {
+        aw = MapVec(av.data(), n).dot(MapVec(wv.data(), n));
+        workingTimes(wv.data(), cv.data());
+      } else {  // w = sigma W^-1 e_j: nonzero in j's block only (in j alone for a diagonal block)
         for (int j = 0; j < n; ++j) wv[j] = 0.0;
         int b0, b1;
         hf.inverseColumn(p.idx, wv.data(), &b0, &b1);
         if (p.sigma < 0)
           for (int j = b0; j < b1; ++j) wv[j] = -wv[j];
+        aw = p.sigma * wv[p.idx];
+        workingTimesRange(wv.data(), cv.data(), b0, b1);
       }
-      const double aw = MapVec(av.data(), n).dot(MapVec(wv.data(), n));
-      workingTimes(wv.data(), cv.data());
       for (int k = 0; k < m; ++k) lv[k] = cv[k];
       L.forward(lv.data());
       double ll = 0.0;
