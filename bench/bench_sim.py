@@ -11,7 +11,8 @@ calls ``controller(t, q, v) -> tau`` and steps the plant. A controller is any ca
 pass another factory in `CONTROLLERS` (name -> factory(robot, plant) -> controller).
 Measured per robot and controller: wall time per tick split into plant.step (MuJoCo), plant.state
 (conversion to Pinocchio's conventions) and the controller; RTF = simulated time / wall time (> 1 is faster
-than real time), for the plant alone and for the whole loop.
+than real time), for the plant alone and for the whole loop, and for the loop also against the process's
+CPU time (less sensitive to other jobs on a shared machine).
 """
 
 from __future__ import annotations
@@ -72,6 +73,7 @@ def run_loop(plant, controller, seconds):
     t_step = t_state = t_ctrl = 0.0
     clock = time.perf_counter
     t0 = clock()
+    c0 = time.process_time()
     for _ in range(n):
         a = clock()
         q, v = plant.state()
@@ -83,7 +85,8 @@ def run_loop(plant, controller, seconds):
         t_state += b - a
         t_ctrl += c - b
         t_step += d - c
-    return {"total": clock() - t0, "step": t_step, "state": t_state, "controller": t_ctrl}
+    return {"total": clock() - t0, "cpu": time.process_time() - c0, "step": t_step, "state": t_state,
+            "controller": t_ctrl}
 
 
 def bench_robot(name, seconds, repeats):
@@ -100,6 +103,7 @@ def bench_robot(name, seconds, repeats):
         ticks = seconds / plant.control_dt
         rows.append({"robot": name, "loop": cname, "sim_s": seconds, "wall_s": best["total"],
                      "rtf": seconds / best["total"], "rtf_plant": seconds / best["step"],
+                     "rtf_cpu": seconds / best["cpu"],
                      "us_step": 1e6 * best["step"] / ticks, "us_state": 1e6 * best["state"] / ticks,
                      "us_ctrl": 1e6 * best["controller"] / ticks, "us_per_tick": 1e6 * best["total"] / ticks,
                      "base_z_end": z_end, "base_z_nominal": robot.q_nominal[2], "nv": robot.nv})
@@ -126,15 +130,16 @@ def main(argv=None):
         f"{platform.processor() or platform.machine()}, Python {platform.python_version()}. "
         f"Best of {args.repeats} runs of {args.seconds:g} s simulated. RTF = simulated / wall time.",
         "",
-        "| robot | nv | loop | us/tick: plant.step | plant.state | controller | total | RTF plant only | RTF loop | base z end / nominal (m) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| robot | nv | loop | us/tick: plant.step | plant.state | controller | total | RTF plant only | RTF loop | RTF loop (CPU time) | base z end / nominal (m) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(f"| {r['robot']} | {r['nv']} | {r['loop']} | {r['us_step']:.1f} | {r['us_state']:.1f} | "
-                     f"{r['us_ctrl']:.1f} | {r['us_per_tick']:.1f} | {r['rtf_plant']:.1f} | {r['rtf']:.1f} | "
+                     f"{r['us_ctrl']:.1f} | {r['us_per_tick']:.1f} | {r['rtf_plant']:.1f} | {r['rtf']:.1f} | {r['rtf_cpu']:.1f} | "
                      f"{r['base_z_end']:.3f} / {r['base_z_nominal']:.3f} |")
     lines += ["", "plant.step = MuJoCo (one 1 ms step) plus torque checks; plant.state = reading the state in "
-              "Pinocchio's conventions; controller = the callback (PD: a joint PD in NumPy; QP: the whole-body controller through its Python API, walking including the plan sampling and swing-foot control in Python)."]
+              "Pinocchio's conventions; controller = the callback (PD: a joint PD in NumPy; QP: the whole-body controller through its Python API, walking including the plan sampling, support tracking and contact sensing in Python; the swing-foot task runs in C++ inside the controller's tick). "
+              "RTF loop (CPU time): simulated time over the process's CPU time (the wall-time RTF drops when other jobs share the cores; this one much less)."]
     (args.out / "bench_sim.md").write_text("\n".join(lines) + "\n")
 
     import matplotlib

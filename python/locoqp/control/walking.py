@@ -249,7 +249,7 @@ class WalkingController(WbcOutputs):
                     self._set_swing_ref(self._swing_bodies[side], p, R, vel, w, a, dw)
         tau = self._wbc_step(s.zmp_plan_time_s, q, v, active, s.q_des, s.v_des, s.a_des)
         est = self.com_offset_estimator
-        if est is not None:  # the offset for the next tick, from this tick's COM velocity and planned acceleration
+        if est is not None:  # the offset for the next tick, from this tick's angular momentum and planned rate
             core = self.wbc.core
             x, y, z, w = q[3], q[4], q[5], q[6]
             yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
@@ -292,7 +292,8 @@ class WalkingController(WbcOutputs):
         return pose.position, R, z3, z3, z3, z3
 
     def reset(self) -> None:
-        """Forget the warm start and restart the support tracker of the current plan."""
+        """Forget the warm start and restart the support tracker of the current plan. The COM offset estimate
+        is kept (a load stays where it is; ``com_offset_estimator.reset()`` forgets it)."""
         self.wbc.reset()
         if self.plan is not None:
             self.tracker = SupportTracker(self.plan.footsteps, early_touchdown_phase=self.early_touchdown_phase)
