@@ -87,14 +87,15 @@ struct QpSettings {
   QpMethod method = QpMethod::ActiveSet;
   /// Start from the previous solve's active set (the paper's warm start). Off: from the equalities only.
   bool warm_start = true;
-  /// Bulk correction of the starting working set when there is no bound guess (first solve, or the
-  /// size n or n_eq changed: a contact switch): if at the minimizer on the starting set at least this many
-  /// constraints have a negative multiplier or are violated bounds, all of them leave / enter in one
-  /// refactorization before the active-set iterations. 0: never. ActiveSet method only; it changes
-  /// the starting set, not the termination guarantee.
-  int bulk_changes = 4;
   /// Measure solve_time_s (steady clock, two reads per solve).
   bool measure_time = true;
+  /// Bulk correction of the starting working set when there is no bound guess (first solve, or
+  /// the size n or n_eq changed: a contact switch): if at the minimizer on the starting set at least
+  /// this many constraints have a negative multiplier or are violated bounds, all of them leave /
+  /// enter in one refactorization before the active-set iterations. 0: never. ActiveSet method
+  /// only; it changes the starting set, not the termination guarantee. (Last member, so that code
+  /// built against the earlier layout still reads the fields before it.)
+  int bulk_changes = 4;
 };
 
 /// Result of a solve. Vectors are views into the solver's preallocated storage, valid until the next
