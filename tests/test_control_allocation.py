@@ -29,7 +29,8 @@ SCRIPT = textwrap.dedent(
     from locoqp.simulation.disturbances import Push
 
     robot = Robot.load(sys.argv[1])
-    negative_control = len(sys.argv) > 2  # force ProxQP (which allocates): proves the tracer sees allocations
+    swing = "swing" in sys.argv[2:]  # the swing-foot task on every tick too
+    negative_control = "negative-control" in sys.argv[2:]  # force ProxQP (which allocates): proves the tracer sees allocations
     plant = Plant(robot, disturbances=[Push((-250.0, 80.0, 0.0), robot.links["torso"], 0.05, 0.1)], visual_meshes=False)
     settings = {"max_iterations": 1, "warm_start": False} if negative_control else None
     ctrl = BalanceController(robot, qp_settings=settings)
@@ -46,7 +47,20 @@ SCRIPT = textwrap.dedent(
     Q = np.asfortranarray(np.array(qs).T)
     V = np.asfortranarray(np.array(vs).T)
     zeros = np.zeros(robot.nv)
-    core._run_ticks(20 if negative_control else 800, 0.0, Q, V, ctrl.mask, sample, ctrl.q_des, zeros, zeros, trace=True)
+    swing_args = {}
+    if swing:
+        from locoqp import _control
+        from locoqp.control import WalkingController
+
+        legs = WalkingController(robot).leg_v_indices["left"]
+        task = _control.SwingFootTask(ctrl.wbc.model, 0, np.asarray(robot.feet["left"].sole_center_F, float),
+                                      [int(i) for i in legs], _control.SwingFootTaskParams(400.0, 40.0))
+        core.set_swing_foot_task(task)
+        swing_args = {"swing_body": 0, "swing_p_WS": np.array([0.0, 0.1, 0.05]), "swing_R_WF": np.eye(3)}
+    core._run_ticks(20 if negative_control else 800, 0.0, Q, V, ctrl.mask, sample, ctrl.q_des, zeros, zeros, trace=True,
+                    **swing_args)
+    if swing:
+        assert core.info.swing_mask == 1
     print("paths", {p: paths.count(p) for p in set(paths)})
     """
 )
@@ -78,6 +92,12 @@ def traced_allocations(robot, tmp_path, *extra):
 def test_control_tick_does_not_allocate(robot, tmp_path):
     allocations, stdout = traced_allocations(robot, tmp_path)
     assert "ActiveSet" in stdout  # the state sequence did change the active set
+    assert allocations == [], f"{len(allocations)} heap allocations during 800 ticks, e.g. {allocations[:5]}"
+
+
+@needs_tracer
+def test_control_tick_with_a_swing_foot_task_does_not_allocate(tmp_path):
+    allocations, _ = traced_allocations("atlas", tmp_path, "swing")
     assert allocations == [], f"{len(allocations)} heap allocations during 800 ticks, e.g. {allocations[:5]}"
 
 

@@ -36,10 +36,13 @@ namespace {
 
 /// Runs `n` ticks in C++ (no Python between them), cycling through the states in the columns of qs, vs. With glibc's mtrace (LD_PRELOAD of
 /// libc_malloc_debug.so and MALLOC_TRACE set) tracing only these ticks when `trace` is true; the
-/// first tick runs before tracing starts (warm start established). Returns the tick times (s).
+/// first tick runs before tracing starts (warm start established). swing_body >= 0: every tick also
+/// applies that body's swing-foot task with the sole reference (swing_p_WS, swing_R_WF, at rest). Returns
+/// the tick times (s).
 Eigen::VectorXd runTicks(WholeBodyController& c, int n, double t, const Eigen::MatrixXd& qs, const Eigen::MatrixXd& vs,
                          std::uint32_t mask, const ZmpPlanSample& plan, const Eigen::VectorXd& q_des,
-                         const Eigen::VectorXd& v_des, const Eigen::VectorXd& a_des, bool trace) {
+                         const Eigen::VectorXd& v_des, const Eigen::VectorXd& a_des, bool trace, int swing_body,
+                         const Eigen::Vector3d& swing_p_WS, const Eigen::Matrix3d& swing_R_WF) {
   if (n < 1) throw std::invalid_argument("n must be >= 1");
   if (qs.cols() < 1 || qs.cols() != vs.cols())
     throw std::invalid_argument("qs (nq x k) and vs (nv x k) must have the same number k >= 1 of columns");
@@ -48,8 +51,11 @@ Eigen::VectorXd runTicks(WholeBodyController& c, int n, double t, const Eigen::M
 #if defined(__GLIBC__)
   if (trace) mtrace();
 #endif
+  const SwingFootReference swing_ref{swing_p_WS, swing_R_WF, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+                                     Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
   for (int i = 0; i < n; ++i) {
     const Eigen::Index k = i % qs.cols();
+    if (swing_body >= 0) c.setSwingFootReference(swing_body, swing_ref);
     times[i] = c.step(t, qs.col(k), vs.col(k), mask, plan, q_des, v_des, a_des).time_total_s;
   }
 #if defined(__GLIBC__)
@@ -306,6 +312,7 @@ NB_MODULE(_control, m) {
       .def("_inject_solver_failure", &WholeBodyController::injectSolverFailureForTesting, "ticks"_a,
            "Test hook: the next `ticks` ticks discard the QP answer as if the solver had failed")
       .def("_run_ticks", &runTicks, "n"_a, "t"_a, "qs"_a, "vs"_a, "contact_mask"_a, "plan"_a, "q_des"_a, "v_des"_a,
-           "a_des"_a, "trace"_a = false,
-           "Run n ticks in C++ cycling through the columns of qs (nq x k), vs (nv x k); returns their total times (s). trace: glibc mtrace around them (after a first untraced tick).");
+           "a_des"_a, "trace"_a = false, "swing_body"_a = -1, "swing_p_WS"_a = Eigen::Vector3d::Zero(),
+           "swing_R_WF"_a = Eigen::Matrix3d::Identity(),
+           "Run n ticks in C++ cycling through the columns of qs (nq x k), vs (nv x k); returns their total times (s). trace: glibc mtrace around them (after a first untraced tick). swing_body: also apply that body's swing-foot task every tick.");
 }
