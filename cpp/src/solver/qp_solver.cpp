@@ -863,7 +863,14 @@ struct QpSolverImpl {
       LOCOQP_PROF(4)
       const bool viol = mostViolated(&c);
       LOCOQP_PROF(5)
-      if (!viol && from_step) continue;  // recompute the point, then check again
+      if (!viol && from_step) {
+        // The point updated along the step: accept it if its residuals (all products recomputed from
+        // the point) are within tolerance, else recompute it from the factorization and check again.
+        exportWorkingSolution();
+        bool finite = true;
+        if (computeResiduals(&finite, false)) return QpStatus::Optimal;
+        continue;
+      }
       if (!viol) {
         exportWorkingSolution();
         bool finite = true;
