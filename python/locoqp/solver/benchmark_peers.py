@@ -134,7 +134,12 @@ class Quadprog(Peer):
 
 class ProxQp(Peer):
     name, warm = "ProxQP", True
-    tol = 1e-7  # eps_abs (eps_rel 0), see solve()
+    # eps_abs (eps_rel 0). 1e-8: the loosest setting that passes the 1e-6 KKT check on every sequence.
+    # 1e-7 passes on the recorded Talos QPs but, warm-started tick after tick, fails 351 of the 1000
+    # generated slowly varying QPs; sweep on 500 QPs (not consecutive, so warm starts help less): 1e-7 fails
+    # 3, 3e-8 fails 1, 1e-8 none (worst 3.4e-8). At 1e-9 it needs thousands of iterations on the
+    # recorded QPs (their beta block is weighted 1e-8): 64 ms median vs 6.4 ms.
+    tol = 1e-8
 
     def __init__(self):
         self.qp, self.key = None, None
@@ -157,9 +162,6 @@ class ProxQp(Peer):
             n, neq, nin = key
             self.qp = proxsuite.proxqp.dense.QP(n, neq, nin, True)
             s = self.qp.settings
-            # 1e-7: the loosest tolerance that still passes the benchmark's 1e-6 KKT check on the controller's
-            # QPs; at 1e-9 ProxQP needs thousands of iterations on them (their beta block is weighted 1e-8)
-            # and its time says nothing about what it needs for this accuracy (measured: 89 ms vs 0.34 ms).
             s.eps_abs, s.eps_rel, s.verbose = self.tol, 0.0, False
             s.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             self.qp.init(H, g, A, b, C, l, u, lb, ub)
