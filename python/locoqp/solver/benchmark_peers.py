@@ -175,11 +175,12 @@ class ProxQp(Peer):
 
 class Osqp(Peer):
     name, warm = "OSQP", True
-    # eps_abs = eps_rel (with polishing). 1e-7: the loosest setting that passes the benchmark's 1e-6 KKT
-    # check with margin. Sweep on 500 QPs (every 10th recorded Talos QP and generated tick): 1e-5 fails
-    # 9-67% of them, 1e-6 passes with a worst residual of 9.6e-7 (no margin), 1e-7 passes (worst 9.9e-8);
-    # at 1e-9 OSQP runs into the time limit on 73-87% of the generated QPs (its failures were this).
-    tol = 1e-7
+    # eps_abs = eps_rel (with polishing). 1e-8: the loosest setting that passes the benchmark's 1e-6 KKT
+    # check on every sequence. Sweep on 500 QPs (every 10th recorded Talos QP and generated tick): 1e-5
+    # fails 9-67% of them, 1e-6 and 1e-7 pass there, but warm-started tick after tick 1e-7 failed 402 of
+    # the 3000 recorded QPs (primal residuals just above 1e-6); at 1e-9 OSQP runs into the time limit
+    # on 73-87% of the generated QPs (its failures in earlier runs were this).
+    tol = 1e-8
 
     def __init__(self):
         self.s, self.pattern = None, None
