@@ -11,7 +11,7 @@ import pytest
 
 from locoqp.robots import Robot, builtin_robots
 from locoqp.simulation import Plant
-from locoqp.simulation.terrain import Terrain
+from locoqp.simulation.terrain import Box, Terrain
 
 import locoqp.solver  # noqa: F401  (before locoqp.control: see locoqp.control.walking)
 from locoqp.control.walking import WalkingController
@@ -53,17 +53,7 @@ def test_walks_three_steps_on_flat_ground_without_falling_and_lands_where_planne
     assert np.mean(paths == 3) < 0.01
 
 
-STAIR_ROBOTS = [
-    pytest.param(name, marks=pytest.mark.xfail(
-        strict=True, reason="Atlas: between the stance knee's limit (l_leg_kny -300 N m, reached with the COM "
-                            "below ~0.98 m above the higher foot) and the reach of the trailing leg on the lower "
-                            "tread (straight knee) there is almost no COM height left; it falls on the stair"))
-    if name == "atlas" else name
-    for name in ROBOTS
-]
-
-
-@pytest.mark.parametrize("robot_name", STAIR_ROBOTS)
+@pytest.mark.parametrize("robot_name", ROBOTS)
 def test_climbs_one_10cm_stair_and_stands_on_it(robot_name):
     robot = Robot.load(robot_name)
     terrain = Terrain.stairs(start_x=0.3, n_steps=1, rise_m=0.1, run_m=0.3, landing_m=1.0, descend=False)
@@ -77,6 +67,25 @@ def test_climbs_one_10cm_stair_and_stands_on_it(robot_name):
     for side in ("left", "right"):
         p, _ = run.controller.true_sole(side)
         assert p[2] == pytest.approx(0.1, abs=0.01), f"{side} sole not on the stair: z = {p[2]:.3f} m"
+
+
+@pytest.mark.parametrize("robot_name", ROBOTS)
+def test_walks_down_one_10cm_stair_and_stands_below_it(robot_name):
+    robot = Robot.load(robot_name)
+    # a 10 cm platform under the start, its edge 0.3 m ahead; the goal on the ground beyond it
+    terrain = Terrain([Box((-0.6, 0.0, 0.05), (1.8, 1.5, 0.1))])
+    fp, _ = W.plan_footsteps(robot, "goal", goal=(0.7, 0.0, 0.0), height_fn=terrain.height)
+    assert fp.initial_left.position[2] == pytest.approx(0.1, abs=0.005)
+    assert fp.initial_right.position[2] == pytest.approx(0.1, abs=0.005)
+    assert min(s.position[2] for s in fp.steps) == pytest.approx(0.0)
+    run = _walk(robot, fp, terrain)
+    s = run.summary
+    assert not run.outcome.fell, f"{robot.name} fell at t = {run.outcome.fall_time_s}"
+    assert s["steps_completed"] == s["steps_planned"]
+    assert s["goal_error_m"] < GOAL_TOLERANCE_M
+    for side in ("left", "right"):
+        p, _ = run.controller.true_sole(side)
+        assert p[2] == pytest.approx(0.0, abs=0.01), f"{side} sole not on the ground: z = {p[2]:.3f} m"
 
 
 def test_step_without_plan_is_refused():

@@ -17,7 +17,7 @@ plan, the posture keeps being pulled toward the optimum from sample to sample. T
 one step are limited to ``max_target_step_m`` / ``max_target_step_rad`` and the step itself to
 ``trust_region``.
 err_S = [p_des - p; log3(R_des R')] (world frame). q_ref is the nominal posture with its base yaw turned
-to the requested base yaw; w_i are per-joint weights (a cheap back gives more torso sway, a high base
+to the requested base yaw; w_i are per-joint weights (a cheaper back gives more torso sway, a high base
 orientation weight keeps the pelvis upright); the base position has weight 0 (it is fixed by the feet
 and the COM). Every QP is solved by locoqp's own solver (``locoqp.solver.QpSolver``); the call is in
 :meth:`PostureIk._solve_qp`.
@@ -51,10 +51,16 @@ class PostureIkError(RuntimeError):
 
 
 def default_joint_weights(joint_names) -> dict:
-    """Weights by joint name (case-insensitive patterns): back/torso 0.3 (cheap: torso sway), legs 1,
-    arms 3, head/neck 10, grippers/fingers 10; anything else 1."""
+    """Weights by joint name (case-insensitive patterns): back/torso 10, legs 1, arms 3, head/neck 10,
+    grippers/fingers 10; anything else 1.
+
+    The back is as stiff as the head: with a cheap back (0.3) and pelvis (10), the IK of a walking plan,
+    warm-started from sample to sample with a decaying posture pull, drifts along the null space of the
+    foot and COM tasks near the trailing leg's reach (a step onto a stair): Atlas's planned pelvis pitched
+    0.4 rad and the back yawed +/-0.2 rad between 0.1 s samples, which the whole-body QP followed into the
+    back and hip yaw torque limits and a fall on a 5 cm stair. Pass ``joint_weights`` for more sway."""
     rules = [
-        (r"torso|back|waist|chest|spine", 0.3),
+        (r"torso|back|waist|chest|spine", 10.0),
         (r"leg|hip|knee|kn[xy]|ank|ak[xy]|foot", 1.0),
         (r"gripper|finger|hand|thumb", 10.0),
         (r"arm|shoulder|elbow|wrist|sh[xyz]|el[xy]|wr[xy]", 3.0),
@@ -100,7 +106,8 @@ class PostureIk:
         q_nominal: (nq,) nominal posture (its base yaw is replaced per sample).
         sole_offsets: {"left": (3,), "right": (3,)} sole centre in the foot frame (default 0).
         joint_weights: {joint name: weight > 0} overriding :func:`default_joint_weights`.
-        base_orientation_weight: weight of the pelvis orientation's distance to the nominal one.
+        base_orientation_weight: weight of the pelvis orientation's distance to the nominal one (100: about
+            upright; see default_joint_weights).
         damping: lambda, added to every weight (regularizes the base translation).
         tolerance: convergence threshold on sole pose errors (m, rad) and COM error (m).
         qp_solver: object with ``solve(W, g, A=, b=, P=, f=, lb=, ub=) -> result (.z, .status)``;

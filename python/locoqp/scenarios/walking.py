@@ -1,6 +1,6 @@
 """Walking scenarios: plans for each route, the closed-loop adapter and the walking metrics.
 
-Routes (all start from the robot's nominal stance at the origin, heading +x):
+Routes (all start from the robot's nominal stance at the origin, heading +x, standing on the terrain):
 
 * ``straight``: ``n`` steps forward at a speed (the step length is speed x step period; above the
   robot's step length the step timing is shortened, down to ``MIN_SINGLE_SUPPORT_S``).
@@ -41,13 +41,20 @@ class WalkingScenarioError(LocoqpInputError):
 
 
 # ----------------------------------------------------------------------------------------------- plans
-def nominal_feet(robot) -> tuple:
-    """(left, right) FootPose of the soles in the robot's nominal pose."""
+def nominal_feet(robot, height_fn=None) -> tuple:
+    """(left, right) FootPose of the soles in the robot's nominal pose; with a terrain ``height_fn(x, y)``
+    the soles stand on it (each sole centre raised to the terrain height under it: a walk may start on a
+    platform)."""
     from locoqp.planning.posture_ik import PostureIk
 
     X = PostureIk.from_robot(robot).sole_poses(robot.q_nominal)
-    return tuple(FootPose(Side(s), X[s].translation, float(pin.rpy.matrixToRpy(X[s].rotation)[2]))
-                 for s in ("left", "right"))
+    feet = []
+    for s in ("left", "right"):
+        p = np.array(X[s].translation, dtype=float)
+        if height_fn is not None:
+            p[2] += float(height_fn(p[0], p[1]))
+        feet.append(FootPose(Side(s), p, float(pin.rpy.matrixToRpy(X[s].rotation)[2])))
+    return tuple(feet)
 
 
 def straight_limits(robot, speed_mps: float) -> StepLimits:
@@ -72,8 +79,9 @@ def straight_limits(robot, speed_mps: float) -> StepLimits:
 
 def plan_footsteps(robot, route: str, *, steps: int = 10, speed_mps: float = 0.2, goal=None, height_fn=None,
                    limits: StepLimits | None = None):
-    """Footstep plan of a route (see the module doc). Returns (FootstepPlan, goal (x, y, yaw))."""
-    left, right = nominal_feet(robot)
+    """Footstep plan of a route (see the module doc), from the nominal stance standing on the terrain.
+    Returns (FootstepPlan, goal (x, y, yaw))."""
+    left, right = nominal_feet(robot, height_fn)
     b0 = 0.5 * (left.position + right.position)
     if route == "straight":
         if steps < 1:

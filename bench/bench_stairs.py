@@ -1,0 +1,134 @@
+"""Stair benchmark: the highest single riser each robot walks up and down, found by bisection.
+
+    python bench/bench_stairs.py --out bench/results/stairs [--robots talos,atlas] [--max-rise 0.3] [--tol 0.005]
+
+One riser at x = 0.3 m ahead of the start: up, the robot starts on the ground and walks to a goal 0.7 m
+ahead on the higher level; down, it starts on a platform of that height and walks off its edge to the
+same goal on the ground. The robot config's step-height limit ([walking] max_step_height) is lifted for
+the search, so the limit found is the controller's and the hardware's, not the config's. A riser counts
+as walked when the robot does not fall, completes every planned step and both soles end on the goal
+level within 1 cm. Each row also reports the peak knee torque against its limit (the joint that limits
+Atlas on stairs). Writes stairs.md and stairs.json; prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+import locoqp.solver  # noqa: F401  (before locoqp.control)
+from locoqp.planning.footsteps import StepLimits
+from locoqp.robots import Robot
+from locoqp.scenarios import walking as W
+from locoqp.simulation import Plant
+from locoqp.simulation.terrain import Box, Terrain
+
+RISER_X_M = 0.3
+GOAL_X_M = 0.7
+
+
+def stair_terrain(rise_m: float, down: bool) -> Terrain:
+    """One riser at x = RISER_X_M: a step up onto a 1.3 m tread, or the edge of a 1.8 m platform (down)."""
+    if down:
+        return Terrain([Box((RISER_X_M - 0.9, 0.0, 0.5 * rise_m), (1.8, 1.5, rise_m))])
+    return Terrain.stairs(start_x=RISER_X_M, n_steps=1, rise_m=rise_m, run_m=0.3, landing_m=1.0, descend=False)
+
+
+def knee_joints(robot) -> list:
+    return [i for i, n in enumerate(robot.actuated_joint_names) if "kny" in n or "knee" in n or "leg_left_4" in n
+            or "leg_right_4" in n]
+
+
+def walk_stair(robot, rise_m: float, down: bool, **limit_overrides) -> dict:
+    """One closed-loop walk over one riser (see the module doc); a dict of what happened."""
+    terrain = stair_terrain(rise_m, down)
+    limits = StepLimits.from_robot(robot, max_step_up_m=max(rise_m, 1e-3) + 1e-6,
+                                   max_step_down_m=max(rise_m, 1e-3) + 1e-6, **limit_overrides)
+    t0 = time.perf_counter()
+    try:
+        fp, _ = W.plan_footsteps(robot, "goal", goal=(GOAL_X_M, 0.0, 0.0), height_fn=terrain.height, limits=limits)
+        plan = W.build_plan(robot, fp, height_fn=terrain.height)
+    except Exception as e:  # a walk that cannot be planned is a failure with its reason
+        return {"rise_m": rise_m, "ok": False, "error": f"{type(e).__name__}: {e}"[:200]}
+    plant = Plant(robot, terrain=terrain, visual_meshes=False)
+    fl, fr = fp.final_left, fp.final_right
+    m = 0.5 * (fl.position + fr.position)
+    run = W.run_walk(robot, plan, plant, goal=(m[0], m[1], 0.0), scenario="stair")
+    s = run.summary
+    tau = run.outcome.log.arrays()["tau"]
+    kn = knee_joints(robot)
+    lo, hi = np.asarray(robot.torque_lower)[kn], np.asarray(robot.torque_upper)[kn]
+    z_goal = 0.0 if down else rise_m
+    z = [float(run.controller.true_sole(side)[0][2]) for side in ("left", "right")]
+    ok = (not run.outcome.fell and s["steps_completed"] == s["steps_planned"]
+          and all(abs(zi - z_goal) < 0.01 for zi in z))
+    return {
+        "rise_m": rise_m, "ok": bool(ok), "fell": bool(run.outcome.fell), "fall_time_s": run.outcome.fall_time_s,
+        "steps": f"{s['steps_completed']}/{s['steps_planned']}", "goal_error_m": s["goal_error_m"],
+        "knee_tau_min_Nm": float(tau[:, kn].min()) if len(tau) else None,
+        "knee_tau_max_Nm": float(tau[:, kn].max()) if len(tau) else None,
+        "knee_limits_Nm": [float(lo.min()), float(hi.max())],
+        "knee_saturated_ticks": int(np.sum((tau[:, kn] <= lo + 1e-2) | (tau[:, kn] >= hi - 1e-2))) if len(tau) else 0,
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def highest(robot, down: bool, max_rise_m: float, tol_m: float, log=print) -> tuple:
+    """(highest riser walked (m) or 0, every run) by bisection between 0 and max_rise_m, starting at 10 cm."""
+    runs = []
+    lo, hi = 0.0, max_rise_m
+    rise = min(0.1, max_rise_m)
+    while hi - lo > tol_m:
+        r = walk_stair(robot, rise, down)
+        runs.append(r)
+        log(f"  {robot.name} {'down' if down else 'up'} {rise * 100:.1f} cm: "
+            + ("ok" if r["ok"] else f"failed ({r.get('error') or ('fell at %.2f s' % r['fall_time_s'] if r['fell'] else r['steps'])})"))
+        if r["ok"]:
+            lo = rise
+        else:
+            hi = rise
+        rise = 0.5 * (lo + hi)
+    return lo, runs
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="bench/results/stairs")
+    ap.add_argument("--robots", default="talos,atlas")
+    ap.add_argument("--max-rise", type=float, default=0.3, help="upper end of the search (m)")
+    ap.add_argument("--tol", type=float, default=0.005, help="bisection tolerance (m)")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    results = {}
+    lines = ["| robot | direction | highest riser walked | first failure above it | knee torque at the highest (min / max, limits) |",
+             "|---|---|---|---|---|"]
+    for name in args.robots.split(","):
+        robot = Robot.load(name)
+        for down in (False, True):
+            best, runs = highest(robot, down, args.max_rise, args.tol)
+            results[f"{name} {'down' if down else 'up'}"] = {"highest_m": best, "runs": runs}
+            good = [r for r in runs if r["ok"] and r["rise_m"] == best]
+            bad = sorted((r for r in runs if not r["ok"] and r["rise_m"] > best), key=lambda r: r["rise_m"])
+            fail = "-" if not bad else (f"{bad[0]['rise_m'] * 100:.1f} cm: "
+                                        + (bad[0].get("error") or ("fell" if bad[0]["fell"] else bad[0]["steps"]))[:80])
+            kt = "-" if not good else (f"{good[0]['knee_tau_min_Nm']:.0f} / {good[0]['knee_tau_max_Nm']:.0f} N m "
+                                       f"({good[0]['knee_limits_Nm'][0]:.0f} / {good[0]['knee_limits_Nm'][1]:.0f})")
+            lines.append(f"| {name} | {'down' if down else 'up'} | {best * 100:.1f} cm | {fail} | {kt} |")
+    md = ["# Stair benchmark: highest single riser", "",
+          f"Measured {time.strftime('%Y-%m-%d')} on {platform.node()} (Python {platform.python_version()}), "
+          f"bisection to {args.tol * 100:.1f} cm between 0 and {args.max_rise * 100:.0f} cm, "
+          f"{time.perf_counter() - t0:.0f} s wall in all.", "", *lines, ""]
+    (out / "stairs.md").write_text("\n".join(md))
+    (out / "stairs.json").write_text(json.dumps(results, indent=1, default=str) + "\n")
+    print("\n".join(md))
+
+
+if __name__ == "__main__":
+    main()
