@@ -78,8 +78,10 @@ def walk_stair(robot, rise_m: float, down: bool, **limit_overrides) -> dict:
     }
 
 
-def highest(robot, down: bool, max_rise_m: float, tol_m: float, log=print) -> tuple:
-    """(highest riser walked (m) or 0, every run) by bisection between 0 and max_rise_m, starting at 10 cm."""
+def highest(robot, down: bool, max_rise_m: float, tol_m: float, check_step_m: float = 0.025, log=print) -> tuple:
+    """(highest riser walked (m) or 0, every run) by bisection between 0 and max_rise_m, starting at 10 cm,
+    then every ``check_step_m`` below it not yet walked (bisection assumes that every lower riser is walked
+    too; a failure below the result is reported with its run)."""
     runs = []
     lo, hi = 0.0, max_rise_m
     rise = min(0.1, max_rise_m)
@@ -93,6 +95,13 @@ def highest(robot, down: bool, max_rise_m: float, tol_m: float, log=print) -> tu
         else:
             hi = rise
         rise = 0.5 * (lo + hi)
+    done = {round(r["rise_m"], 6) for r in runs}
+    for rise in np.arange(check_step_m, lo, check_step_m):
+        if round(float(rise), 6) in done:
+            continue
+        r = walk_stair(robot, float(rise), down)
+        runs.append(r)
+        log(f"  {robot.name} {'down' if down else 'up'} {rise * 100:.1f} cm (check below): " + ("ok" if r["ok"] else "FAILED"))
     return lo, runs
 
 
@@ -107,8 +116,9 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     results = {}
-    lines = ["| robot | direction | highest riser walked | first failure above it | knee torque at the highest (min / max, limits) |",
-             "|---|---|---|---|---|"]
+    lines = ["| robot | direction | highest riser walked | first failure above it | failures below it "
+             "| knee torque at the highest (min / max, limits) |",
+             "|---|---|---|---|---|---|"]
     for name in args.robots.split(","):
         robot = Robot.load(name)
         for down in (False, True):
@@ -120,7 +130,8 @@ def main(argv=None):
                                         + (bad[0].get("error") or ("fell" if bad[0]["fell"] else bad[0]["steps"]))[:80])
             kt = "-" if not good else (f"{good[0]['knee_tau_min_Nm']:.0f} / {good[0]['knee_tau_max_Nm']:.0f} N m "
                                        f"({good[0]['knee_limits_Nm'][0]:.0f} / {good[0]['knee_limits_Nm'][1]:.0f})")
-            lines.append(f"| {name} | {'down' if down else 'up'} | {best * 100:.1f} cm | {fail} | {kt} |")
+            below = ", ".join(f"{r['rise_m'] * 100:.1f} cm" for r in runs if not r["ok"] and r["rise_m"] < best) or "none"
+            lines.append(f"| {name} | {'down' if down else 'up'} | {best * 100:.1f} cm | {fail} | {below} | {kt} |")
     md = ["# Stair benchmark: highest single riser", "",
           f"Measured {time.strftime('%Y-%m-%d')} on {platform.node()} (Python {platform.python_version()}), "
           f"bisection to {args.tol * 100:.1f} cm between 0 and {args.max_rise * 100:.0f} cm, "
