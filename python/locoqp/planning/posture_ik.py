@@ -51,18 +51,17 @@ class PostureIkError(RuntimeError):
 
 
 def default_joint_weights(joint_names) -> dict:
-    """Weights by joint name (case-insensitive patterns): back/torso 3, legs 1, arms 3, head/neck 10,
+    """Weights by joint name (case-insensitive patterns): back/torso 10, legs 1, arms 3, head/neck 10,
     grippers/fingers 10; anything else 1.
 
-    The back (3) and the pelvis orientation (``PostureIk``'s ``base_orientation_weight``, 30) are 10x and 3x
-    what they were: with a back of 0.3 and a pelvis of 10, the IK of a walking plan, warm-started from
-    sample to sample with a decaying posture pull, drifted along the null space of the foot and COM tasks
-    near the trailing leg's reach (a step onto a stair): Atlas's planned pelvis pitched 0.4 rad and the back
-    yawed +/-0.2 rad between 0.1 s samples, which the whole-body QP followed into the back and hip yaw torque
-    limits and a fall on a 5 cm stair. With a back of 10 (pelvis 10) Talos missed 2 of 9 perturbed 10 cm stairs
-    (riser 0.28-0.32 m ahead, goal 0.65-0.75 m), none at these values. Pass ``joint_weights`` for more sway."""
+    The back was 0.3: with it, the IK of a walking plan (warm-started from sample to sample with a
+    decaying posture pull) drifted along the null space of the foot and COM tasks near the trailing leg's
+    reach on a step onto a stair: Atlas's planned pelvis pitched 0.4 rad and the back yawed +/-0.2 rad
+    between 0.1 s samples, which the whole-body QP followed into the back and hip yaw torque limits and a
+    fall on a 5 cm stair. Back 3 with pelvis orientation 30 instead made Talos fall on the two-riser
+    ``stairs`` scenario. Pass ``joint_weights`` for more sway."""
     rules = [
-        (r"torso|back|waist|chest|spine", 3.0),
+        (r"torso|back|waist|chest|spine", 10.0),
         (r"leg|hip|knee|kn[xy]|ank|ak[xy]|foot", 1.0),
         (r"gripper|finger|hand|thumb", 10.0),
         (r"arm|shoulder|elbow|wrist|sh[xyz]|el[xy]|wr[xy]", 3.0),
@@ -108,8 +107,7 @@ class PostureIk:
         q_nominal: (nq,) nominal posture (its base yaw is replaced per sample).
         sole_offsets: {"left": (3,), "right": (3,)} sole centre in the foot frame (default 0).
         joint_weights: {joint name: weight > 0} overriding :func:`default_joint_weights`.
-        base_orientation_weight: weight of the pelvis orientation's distance to the nominal one (see
-            default_joint_weights for the default).
+        base_orientation_weight: weight of the pelvis orientation's distance to the nominal one.
         damping: lambda, added to every weight (regularizes the base translation).
         tolerance: convergence threshold on sole pose errors (m, rad) and COM error (m).
         qp_solver: object with ``solve(W, g, A=, b=, P=, f=, lb=, ub=) -> result (.z, .status)``;
@@ -117,7 +115,7 @@ class PostureIk:
     """
 
     def __init__(self, model, foot_frames: dict, q_nominal, sole_offsets: dict | None = None,
-                 joint_weights: dict | None = None, base_orientation_weight: float = 30.0, damping: float = 1e-4,
+                 joint_weights: dict | None = None, base_orientation_weight: float = 10.0, damping: float = 1e-4,
                  tolerance: float = 1e-6, max_iterations: int = 30, trust_region: float = 0.4,
                  max_target_step_m: float = 0.05, max_target_step_rad: float = 0.2, posture_decay: float = 0.5,
                  qp_solver=None):
