@@ -64,6 +64,25 @@ STAIR_UP_ROBOTS = [
 ]
 
 
+@pytest.mark.parametrize("riser_x", [0.28, 0.30, 0.32])
+def test_a_step_up_lands_just_past_the_riser_edge_margin(robot, riser_x):
+    # the climbing foot's heel (the footprint inflated by the edge margin) lands within 1 cm past the riser,
+    # not farther: a longer step up costs the stance knee on the upper tread torque (Atlas saturates)
+    from locoqp.planning.footsteps import StepLimits
+
+    L = StepLimits.from_robot(robot)
+    heel = min(x for x, _ in L.foot_polygon) - L.foothold_edge_margin_m
+    terrain = Terrain.stairs(start_x=riser_x, n_steps=1, rise_m=0.1, run_m=0.3, landing_m=1.0, descend=False)
+    fp, _ = W.plan_footsteps(robot, "goal", goal=(0.75, 0.0, 0.0), height_fn=terrain.height)
+    ups = []
+    for st in fp.steps:
+        stance = fp.foot_pose_at(st.side.other, st.t_liftoff_s)
+        if st.position[2] > stance.position[2] + 0.05:
+            ups.append(st.position[0] + heel)
+    assert len(ups) == 1
+    assert riser_x - 1e-9 <= ups[0] < riser_x + 0.01
+
+
 @pytest.mark.parametrize("robot_name", STAIR_UP_ROBOTS)
 def test_climbs_one_10cm_stair_and_stands_on_it(robot_name):
     robot = Robot.load(robot_name)

@@ -70,6 +70,9 @@ class Side(str, enum.Enum):
         return 1.0 if self is Side.LEFT else -1.0
 
 
+_STEP_UP_M = 0.01  # a foot that lands higher than this above the stance foot steps up (_pull_back_step_up)
+
+
 def wrap_angle(a: float) -> float:
     """Angle wrapped to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
@@ -408,6 +411,27 @@ class FootstepPlanner:
         reach = f" or anywhere within max_foothold_shift_m={L.max_foothold_shift_m}" if shift else ""
         raise FootstepPlanningError(f"{what}: no flat foothold for the {side.value} foot at ({x:.3f}, {y:.3f}){reach}: {why}", limit)
 
+    def _pull_back_step_up(self, p: FootPose, stance: FootPose, yaw: float) -> FootPose:
+        """A foot that climbs onto a higher tread, moved back (against the heading ``yaw``, 1 cm at a time, at
+        most ``max_foothold_shift_m``, not behind the stance foot) to the rearmost flat spot at the same height:
+        its heel just past the edge margin. On a step up the stance knee on the upper tread carries the robot
+        while the COM comes over it from behind, so every cm of step length costs knee torque (Atlas: a 5 cm
+        riser with the upper foothold 2 cm beyond the edge margin already saturates the -300 N m knee)."""
+        L = self.limits
+        c, s = math.cos(yaw), math.sin(yaw)
+        best = p
+        for k in range(1, int(round(L.max_foothold_shift_m / 0.01)) + 1):
+            px, py = p.position[0] - 0.01 * k * c, p.position[1] - 0.01 * k * s
+            if c * (px - stance.position[0]) + s * (py - stance.position[1]) < -1e-9:
+                break
+            z, pitch, roll, resid = self._fit(px, py, yaw)
+            ok = (resid <= L.flatness_tolerance_m and abs(pitch) <= L.max_foot_pitch_rad
+                  and abs(roll) <= L.max_foot_roll_rad and abs(z - p.position[2]) <= 1e-3)
+            if not ok:
+                break
+            best = FootPose(p.side, np.array([px, py, z]), yaw, pitch, roll)
+        return best
+
     # ---------------------------------------------------------------- checks
     def check_step(self, stance: FootPose, swing: FootPose, what: str = "step") -> None:
         """Raises FootstepPlanningError if placing ``swing`` while standing on ``stance`` breaks a limit."""
@@ -654,6 +678,8 @@ class FootstepPlanner:
             x, y = b.x - s * side.sign * w2, b.y + c * side.sign * w2
             k = len(out)
             p = self.foothold(side, x, y, b.yaw, shift=shift, what=f"{what}, step {k}")
+            if shift and p.position[2] > feet[side.other].position[2] + _STEP_UP_M:
+                p = self._pull_back_step_up(p, feet[side.other], b.yaw)
             self.check_step(feet[side.other], p, f"{what}, step {k} ({side.value})")
             feet[side] = p
             out.append(p)
