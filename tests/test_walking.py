@@ -58,7 +58,8 @@ STAIR_UP_ROBOTS = [
         strict=True, reason="Atlas: when the trailing foot lifts off the lower tread the COM is still 9-10 cm "
                             "behind the upper foot at ~1.02 m, which costs the stance knee (l/r_leg_kny, limit "
                             "-300 N m) -225 to -240 N m at rest and its limit in motion; without a heel lift / "
-                            "toe-off of the trailing foot it falls (0 of 9 perturbed 10 cm layouts, 6 of 9 at 5 cm)"))
+                            "toe-off of the trailing foot it falls (1 of 9 perturbed 10 cm layouts, 2 of 9 at 7.5 cm, 9 of 9 at 5 cm "
+                            "since a step up lands just past the riser's edge margin)"))
     if name == "atlas" else name
     for name in ROBOTS
 ]
