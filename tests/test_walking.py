@@ -58,10 +58,30 @@ STAIR_UP_ROBOTS = [
         strict=True, reason="Atlas: when the trailing foot lifts off the lower tread the COM is still 9-10 cm "
                             "behind the upper foot at ~1.02 m, which costs the stance knee (l/r_leg_kny, limit "
                             "-300 N m) -225 to -240 N m at rest and its limit in motion; without a heel lift / "
-                            "toe-off of the trailing foot it falls (0 of 9 perturbed 10 cm layouts, 6 of 9 at 5 cm)"))
+                            "toe-off of the trailing foot it falls (1 of 9 perturbed 10 cm layouts, 2 of 9 at 7.5 cm, 9 of 9 at 5 cm "
+                            "since a step up lands just past the riser's edge margin)"))
     if name == "atlas" else name
     for name in ROBOTS
 ]
+
+
+@pytest.mark.parametrize("riser_x", [0.28, 0.30, 0.32])
+def test_a_step_up_lands_just_past_the_riser_edge_margin(robot, riser_x):
+    # the climbing foot's heel (the footprint inflated by the edge margin) lands within 1 cm past the riser,
+    # not farther: a longer step up costs the stance knee on the upper tread torque (Atlas saturates)
+    from locoqp.planning.footsteps import StepLimits
+
+    L = StepLimits.from_robot(robot)
+    heel = min(x for x, _ in L.foot_polygon) - L.foothold_edge_margin_m
+    terrain = Terrain.stairs(start_x=riser_x, n_steps=1, rise_m=0.1, run_m=0.3, landing_m=1.0, descend=False)
+    fp, _ = W.plan_footsteps(robot, "goal", goal=(0.75, 0.0, 0.0), height_fn=terrain.height)
+    ups = []
+    for st in fp.steps:
+        stance = fp.foot_pose_at(st.side.other, st.t_liftoff_s)
+        if st.position[2] > stance.position[2] + 0.05:
+            ups.append(st.position[0] + heel)
+    assert len(ups) == 1
+    assert riser_x - 1e-9 <= ups[0] < riser_x + 0.01
 
 
 @pytest.mark.parametrize("robot_name", STAIR_UP_ROBOTS)
