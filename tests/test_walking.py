@@ -54,15 +54,15 @@ def test_walks_three_steps_on_flat_ground_without_falling_and_lands_where_planne
 
 
 STAIR_UP_ROBOTS = [
-    pytest.param(name, marks=pytest.mark.xfail(
+    pytest.param(name, 0.1, marks=pytest.mark.xfail(
         strict=True, reason="Atlas: when the trailing foot lifts off the lower tread the COM is still 9-10 cm "
                             "behind the upper foot at ~1.02 m, which costs the stance knee (l/r_leg_kny, limit "
                             "-300 N m) -225 to -240 N m at rest and its limit in motion; without a heel lift / "
                             "toe-off of the trailing foot it falls (1 of 9 perturbed 10 cm layouts, 2 of 9 at 7.5 cm, 9 of 9 at 5 cm "
                             "since a step up lands just past the riser's edge margin)"))
-    if name == "atlas" else name
+    if name == "atlas" else pytest.param(name, 0.1)
     for name in ROBOTS
-]
+] + [pytest.param("atlas", 0.05)]  # the riser Atlas climbs on every layout tried (9 of 9)
 
 
 @pytest.mark.parametrize("riser_x", [0.28, 0.30, 0.32])
@@ -84,12 +84,12 @@ def test_a_step_up_lands_just_past_the_riser_edge_margin(robot, riser_x):
     assert riser_x - 1e-9 <= ups[0] < riser_x + 0.01
 
 
-@pytest.mark.parametrize("robot_name", STAIR_UP_ROBOTS)
-def test_climbs_one_10cm_stair_and_stands_on_it(robot_name):
+@pytest.mark.parametrize("robot_name, rise_m", STAIR_UP_ROBOTS)
+def test_climbs_one_stair_and_stands_on_it(robot_name, rise_m):
     robot = Robot.load(robot_name)
-    terrain = Terrain.stairs(start_x=0.3, n_steps=1, rise_m=0.1, run_m=0.3, landing_m=1.0, descend=False)
+    terrain = Terrain.stairs(start_x=0.3, n_steps=1, rise_m=rise_m, run_m=0.3, landing_m=1.0, descend=False)
     fp, _ = W.plan_footsteps(robot, "goal", goal=(0.7, 0.0, 0.0), height_fn=terrain.height)
-    assert max(s.position[2] for s in fp.steps) == pytest.approx(0.1)
+    assert max(s.position[2] for s in fp.steps) == pytest.approx(rise_m)
     run = _walk(robot, fp, terrain)
     s = run.summary
     assert not run.outcome.fell, f"{robot.name} fell at t = {run.outcome.fall_time_s}"
@@ -97,7 +97,7 @@ def test_climbs_one_10cm_stair_and_stands_on_it(robot_name):
     assert s["goal_error_m"] < GOAL_TOLERANCE_M
     for side in ("left", "right"):
         p, _ = run.controller.true_sole(side)
-        assert p[2] == pytest.approx(0.1, abs=0.01), f"{side} sole not on the stair: z = {p[2]:.3f} m"
+        assert p[2] == pytest.approx(rise_m, abs=0.01), f"{side} sole not on the stair: z = {p[2]:.3f} m"
 
 
 @pytest.mark.parametrize("robot_name", ROBOTS)
