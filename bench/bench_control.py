@@ -159,7 +159,14 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=10.0, help="length of the timed closed-loop run (s)")
     ap.add_argument("--quick", action="store_true", help="coarse push bisection (4 N s) and a 3 s timing run")
     ap.add_argument("--controller", default="{}", help="JSON dict of BalanceController keyword arguments")
+    ap.add_argument("--cpu", type=int, default=None,
+                    help="pin the process to this core (as a real-time control thread would be); default: not pinned")
+    ap.add_argument("--timing-only", action="store_true", help="skip the push-recovery bisection")
     args = ap.parse_args(argv)
+    if args.cpu is not None:
+        if args.cpu not in os.sched_getaffinity(0):
+            ap.error(f"--cpu: core {args.cpu} is not available to this process (available: {sorted(os.sched_getaffinity(0))})")
+        os.sched_setaffinity(0, {args.cpu})
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     kwargs = json.loads(args.controller)
@@ -172,14 +179,15 @@ def main(argv=None):
         print(f"[{name}] timing {seconds:g} s closed loop ...", flush=True)
         timing[name] = tick_times(robot, seconds, kwargs)
         pushes[name] = {}
-        for d in DIRECTIONS:
+        for d in ([] if args.timing_only else DIRECTIONS):
             t0 = time.perf_counter()
             pushes[name][d] = largest_recovered_impulse(robot, d, tol=tol, controller_kwargs=kwargs)
             print(f"[{name}] push from the {d}: {pushes[name][d][0]:.1f} N s ({time.perf_counter() - t0:.0f} s)", flush=True)
 
     lines = ["# Whole-body QP controller benchmark", ""]
     lines += [f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
-              f"controller options: `{json.dumps(kwargs)}`.", ""]
+              f"controller options: `{json.dumps(kwargs)}`; "
+              f"{'pinned to core %d' % args.cpu if args.cpu is not None else 'not pinned to a core'}.", ""]
     lines += ["## Time per control tick (C++ clock: model update + QP build + solve)", "",
               f"Closed loop in MuJoCo at 1 kHz, {seconds:g} s: standing with a {TIMING_PUSH_NS:g} N s push from the front at t = 1 s. "
               "Goal: median <= 50 us, p99 <= 100 us.", "",
@@ -201,10 +209,13 @@ def main(argv=None):
         vals, counts = np.unique(r["paths"], return_counts=True)
         lines.append(f"- {name}: " + ", ".join(f"{v} {c}" for v, c in zip(vals, counts))
                      + f"; active-set iterations max {int(r['iterations'].max())}")
-    lines += ["", f"## Push recovery without a step (push of {PUSH_DURATION_S:g} s at the torso, bisection to {tol:g} N s)", "",
-              "Largest impulse (N s) recovered; '>=' means the upper end of the search (160 N s) was recovered.", "",
-              "| robot | " + " | ".join(f"from the {d}" for d in DIRECTIONS) + " |",
-              "|---|" + "---|" * len(DIRECTIONS)]
+    if args.timing_only:
+        pushes = {}
+    else:
+        lines += ["", f"## Push recovery without a step (push of {PUSH_DURATION_S:g} s at the torso, bisection to {tol:g} N s)", "",
+                  "Largest impulse (N s) recovered; '>=' means the upper end of the search (160 N s) was recovered.", "",
+                  "| robot | " + " | ".join(f"from the {d}" for d in DIRECTIONS) + " |",
+                  "|---|" + "---|" * len(DIRECTIONS)]
     for name, res in pushes.items():
         lines.append(f"| {name} | " + " | ".join(("&ge; " if top else "") + f"{imp:.0f}" for imp, top in res.values()) + " |")
     (out / "bench_control.md").write_text("\n".join(lines) + "\n")
