@@ -9,7 +9,20 @@ namespace locoqp::detail {
 
 namespace {
 typedef double v4d __attribute__((vector_size(32)));
+
+/// Adds an 8 x 4 tile (rows i0..i0+ni-1 of columns j0..j0+nj-1; rows 0-3 in a[q], 4-7 in b[q]) into the
+/// lower triangle of S (column-major, leading dimension lds).
+inline void addLowerTile8x4(const v4d (&a)[4], const v4d (&b)[4], int i0, int j0, int ni, int nj, double* S,
+                            long lds) {
+  for (int q = 0; q < nj; ++q) {
+    double* s = S + (j0 + q) * lds + i0;
+    for (int p = 0; p < ni; ++p) {
+      if (i0 + p < j0 + q) continue;
+      s[p] += p < 4 ? a[q][p] : b[q][p - 4];
+    }
+  }
 }
+}  // namespace
 
 LOCOQP_MULTIVERSION
 void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double* S, long lds) {
@@ -71,13 +84,7 @@ void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const in
       }
       const v4d acc[4] = {a0, a1, a2, a3};
       const v4d acc2[4] = {b0, b1, b2, b3};
-      for (int q = 0; q < nj; ++q) {
-        double* s = S + (j0 + q) * lds + i0;
-        for (int p = 0; p < ni; ++p) {
-          if (i0 + p < j0 + q) continue;
-          s[p] += p < 4 ? acc[q][p] : acc2[q][p - 4];
-        }
-      }
+      addLowerTile8x4(acc, acc2, i0, j0, ni, nj, S, lds);
     }
   }
 }
@@ -110,13 +117,7 @@ void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long l
       }
       const v4d acc[4] = {a0, a1, a2, a3};
       const v4d acc2[4] = {b0, b1, b2, b3};
-      for (int q = 0; q < nj; ++q) {
-        double* s = S + (j0 + q) * lds + i0;
-        for (int p = 0; p < ni; ++p) {
-          if (i0 + p < j0 + q) continue;
-          s[p] += p < 4 ? acc[q][p] : acc2[q][p - 4];
-        }
-      }
+      addLowerTile8x4(acc, acc2, i0, j0, ni, nj, S, lds);
     }
   }
 }
