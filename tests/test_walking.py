@@ -37,6 +37,17 @@ def _walk(robot, footsteps, terrain=None):
     return W.run_walk(robot, plan, plant, goal=(m[0], m[1], 0.5 * (fl.yaw + fr.yaw)), scenario="test")
 
 
+def _assert_walked_to_the_goal_level(robot, run, z_goal_m):
+    """No fall, every planned step, the goal reached, both soles on the goal's level (W, m) at the end."""
+    s = run.summary
+    assert not run.outcome.fell, f"{robot.name} fell at t = {run.outcome.fall_time_s}"
+    assert s["steps_completed"] == s["steps_planned"]
+    assert s["goal_error_m"] < GOAL_TOLERANCE_M
+    for side in ("left", "right"):
+        p, _ = run.controller.true_sole(side)
+        assert p[2] == pytest.approx(z_goal_m, abs=0.01), f"{side} sole not at z = {z_goal_m} m: z = {p[2]:.3f} m"
+
+
 def test_walks_three_steps_on_flat_ground_without_falling_and_lands_where_planned(robot):
     fp, _ = W.plan_footsteps(robot, "straight", steps=3, speed_mps=0.25)
     run = _walk(robot, fp)
@@ -90,14 +101,7 @@ def test_climbs_one_stair_and_stands_on_it(robot_name, rise_m):
     terrain = Terrain.stairs(start_x=0.3, n_steps=1, rise_m=rise_m, run_m=0.3, landing_m=1.0, descend=False)
     fp, _ = W.plan_footsteps(robot, "goal", goal=(0.7, 0.0, 0.0), height_fn=terrain.height)
     assert max(s.position[2] for s in fp.steps) == pytest.approx(rise_m)
-    run = _walk(robot, fp, terrain)
-    s = run.summary
-    assert not run.outcome.fell, f"{robot.name} fell at t = {run.outcome.fall_time_s}"
-    assert s["steps_completed"] == s["steps_planned"]
-    assert s["goal_error_m"] < GOAL_TOLERANCE_M
-    for side in ("left", "right"):
-        p, _ = run.controller.true_sole(side)
-        assert p[2] == pytest.approx(rise_m, abs=0.01), f"{side} sole not on the stair: z = {p[2]:.3f} m"
+    _assert_walked_to_the_goal_level(robot, _walk(robot, fp, terrain), rise_m)
 
 
 @pytest.mark.parametrize("robot_name", ROBOTS)
@@ -109,14 +113,7 @@ def test_walks_down_one_10cm_stair_and_stands_below_it(robot_name):
     assert fp.initial_left.position[2] == pytest.approx(0.1, abs=0.005)
     assert fp.initial_right.position[2] == pytest.approx(0.1, abs=0.005)
     assert min(s.position[2] for s in fp.steps) == pytest.approx(0.0)
-    run = _walk(robot, fp, terrain)
-    s = run.summary
-    assert not run.outcome.fell, f"{robot.name} fell at t = {run.outcome.fall_time_s}"
-    assert s["steps_completed"] == s["steps_planned"]
-    assert s["goal_error_m"] < GOAL_TOLERANCE_M
-    for side in ("left", "right"):
-        p, _ = run.controller.true_sole(side)
-        assert p[2] == pytest.approx(0.0, abs=0.01), f"{side} sole not on the ground: z = {p[2]:.3f} m"
+    _assert_walked_to_the_goal_level(robot, _walk(robot, fp, terrain), 0.0)
 
 
 def test_step_without_plan_is_refused():
