@@ -221,6 +221,26 @@ void WholeBodyController::setSwingFootReference(int body, const SwingFootReferen
   swing_pending_ |= 1u << body;
 }
 
+double WholeBodyController::plannedNormalForce() const {
+  return info_.status == ControllerStatus::Optimal ? lambda_.row(2).sum() : 0.0;
+}
+
+Eigen::Vector2d WholeBodyController::plannedCentreOfPressure() const {
+  const double fz = plannedNormalForce();
+  if (!(fz > 0.0)) return Eigen::Vector2d::Zero();
+  return dyn_.contact_positions().topRows<2>() * lambda_.row(2).transpose() / fz;
+}
+
+Eigen::Vector3d WholeBodyController::plannedComAcceleration() const {
+  if (info_.status != ControllerStatus::Optimal) return Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  return dyn_.com_jacobian() * qdd_ + dyn_.com_bias_acceleration();
+}
+
+Eigen::Vector3d WholeBodyController::plannedAngularMomentumRate() const {
+  if (info_.status != ControllerStatus::Optimal) return Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  return dyn_.centroidal_momentum_matrix().bottomRows<3>() * qdd_ + dyn_.centroidal_angular_bias();
+}
+
 void WholeBodyController::checkInputs(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v,
                                       std::uint32_t contact_mask, const Eigen::Ref<const Eigen::VectorXd>& q_des,
                                       const Eigen::Ref<const Eigen::VectorXd>& v_des,
@@ -458,22 +478,7 @@ const TickInfo& WholeBodyController::finishStep(Clock::time_point t0, Clock::tim
     ok = false;
     info_.qp_message = "failure injected for testing";
   }
-  cop_qp_.setZero();
-  fz_qp_ = 0.0;
-  com_acc_qp_.setConstant(std::numeric_limits<double>::quiet_NaN());
-  L_dot_qp_.setConstant(std::numeric_limits<double>::quiet_NaN());
   if (ok) {
-    const Eigen::Matrix3Xd& p_WP = dyn_.contact_positions();
-    Eigen::Vector2d moment = Eigen::Vector2d::Zero();
-    for (int k = 0; k < np_; ++k) {
-      fz_qp_ += lambda_(2, k);
-      moment += lambda_(2, k) * p_WP.col(k).head<2>();
-    }
-    if (fz_qp_ > 0.0) cop_qp_ = moment / fz_qp_;
-    com_acc_qp_.noalias() = dyn_.com_jacobian() * qdd_;
-    com_acc_qp_ += dyn_.com_bias_acceleration();
-    L_dot_qp_.noalias() = dyn_.centroidal_momentum_matrix().bottomRows<3>() * qdd_;
-    L_dot_qp_ += dyn_.centroidal_angular_bias();
     info_.status = ControllerStatus::Optimal;
     tau_last_good_ = tau_;
     last_good_mask_ = contact_mask_;

@@ -183,15 +183,16 @@ class WholeBodyController {
   /// Centre of pressure (x, y in W, m) of the vertical components of contact_forces() at the contact points,
   /// i.e. the ZMP of the model's commanded motion, and the total vertical force (N); (0, 0) and 0 after a
   /// fallback tick (no QP forces).
-  const Eigen::Vector2d& plannedCentreOfPressure() const { return cop_qp_; }
-  double plannedNormalForce() const { return fz_qp_; }
+  /// These four are derived on request from the last tick's solution (not computed on the tick).
+  Eigen::Vector2d plannedCentreOfPressure() const;
+  double plannedNormalForce() const;
   /// The model's COM acceleration of the last QP solution, J_com q_ddot + J_com_dot v (m/s^2, in W);
   /// NaN after a fallback tick.
-  const Eigen::Vector3d& plannedComAcceleration() const { return com_acc_qp_; }
+  Eigen::Vector3d plannedComAcceleration() const;
   /// Rate of the centroidal angular momentum of the last QP solution, A_G[3:6] q_ddot + (A_G_dot v)_ang
   /// (N m, in W); NaN after a fallback tick. Against the measured rate it reveals unmodeled moments
   /// (see locoqp.control.ComOffsetEstimator).
-  const Eigen::Vector3d& plannedAngularMomentumRate() const { return L_dot_qp_; }
+  Eigen::Vector3d plannedAngularMomentumRate() const;
   const RobotModel& model() const { return *model_; }
   const RobotDynamics& dynamics() const { return dyn_; }
   const WholeBodyControllerParams& params() const { return params_; }
@@ -251,10 +252,6 @@ class WholeBodyController {
   Eigen::MatrixXd A_, P_, G_;  // G = J' V (nv x 4 Np)
   Eigen::VectorXd dq_, qdd_des_, tau_, qdd_, tau_last_good_, grav_;
   Eigen::Matrix3Xd lambda_;
-  Eigen::Vector2d cop_qp_ = Eigen::Vector2d::Zero();
-  double fz_qp_ = 0.0;
-  Eigen::Vector3d com_acc_qp_ = Eigen::Vector3d::Zero();
-  Eigen::Vector3d L_dot_qp_ = Eigen::Vector3d::Zero();
   std::uint32_t contact_mask_ = 0, last_good_mask_ = 0;
   bool have_mask_ = false;
   long ticks_since_good_ = -1;  // -1: no optimal tick yet
