@@ -101,8 +101,6 @@ class WalkingController(WbcOutputs):
             core.set_params(p)
         except ValueError as e:
             raise ControllerError(str(e)) from None
-        self._kp = np.array(p.kp)
-        self._kd = np.array(p.kd)
         self._swing_params = _control.SwingFootTaskParams(
             float(robot.gains.swing_kp if swing_kp is None else swing_kp),
             float(robot.gains.swing_kd if swing_kd is None else swing_kd),
@@ -120,11 +118,10 @@ class WalkingController(WbcOutputs):
         self._sole_offset = {s: np.asarray(robot.feet[s].sole_center_F, dtype=float) for s in ("left", "right")}
         # the swing-foot task-space PD runs in C++ on the controller's own kinematics of the tick (see
         # swing_foot_task.hpp); a leg without six joints gets none (its foot then follows the posture table)
-        self._masks, self._active_names = {}, {}
+        self._masks = {}
         for k in range(4):
             act = tuple(side for j, side in enumerate(SIDES) if k >> j & 1)
-            self._active_names[act] = tuple(side.value for side in act)
-            self._masks[act] = self.wbc.contact_mask(self._active_names[act])
+            self._masks[act] = self.wbc.contact_mask(tuple(side.value for side in act))
         self._body = {side: self.wbc.contact_mask((side.value,)).bit_length() - 1 for side in SIDES}
         self._swing_bodies = {}
         for side in SIDES:
@@ -150,7 +147,6 @@ class WalkingController(WbcOutputs):
         self.support_state = None
         self.events: list = []  # (t, text) of support events and re-plans
         self.replans = 0
-        self._prev_active = None
         self._free_since = {}
         if plan is not None:
             self.set_plan(plan)
@@ -192,7 +188,6 @@ class WalkingController(WbcOutputs):
         self._zmp_cpp = cpp if isinstance(cpp, _planning.ZmpPlan) else None  # else WholeBodyController.step's checks
         self.tracker = SupportTracker(plan.footsteps, early_touchdown_phase=self.early_touchdown_phase)
         self.wbc.reset()
-        self._prev_active = None
 
     def measured_feet(self, q) -> tuple:
         """(left, right) FootPose of the soles at q (yaw from the sole rotation)."""
@@ -261,7 +256,6 @@ class WalkingController(WbcOutputs):
                     self._free_since.pop(side, None)
         self.last_sample = s
         self.support_state = st
-        self._prev_active = self._active_names[active]
         return tau
 
     def _wbc_step(self, t_zmp, q, v, active, q_des, v_des, a_des) -> np.ndarray:
