@@ -10,6 +10,15 @@ namespace locoqp::detail {
 namespace {
 typedef double v4d __attribute__((vector_size(32)));
 
+/// a_q += x * c_q for the four columns q of a 4 x 4 register tile (inlined into each target clone).
+__attribute__((always_inline)) inline void fmaTile4(const v4d& x, double c0, double c1, double c2, double c3, v4d& a0,
+                                                    v4d& a1, v4d& a2, v4d& a3) {
+  a0 += x * c0;
+  a1 += x * c1;
+  a2 += x * c2;
+  a3 += x * c3;
+}
+
 /// Adds an 8 x 4 tile (rows i0..i0+ni-1 of columns j0..j0+nj-1; rows 0-3 in a[q], 4-7 in b[q]) into the
 /// lower triangle of S (column-major, leading dimension lds).
 inline void addLowerTile8x4(const v4d (&a)[4], const v4d (&b)[4], int i0, int j0, int ni, int nj, double* S,
@@ -37,10 +46,7 @@ void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double*
         v4d a;
         std::memcpy(&a, xi + l * ldx, sizeof(a));
         const double* b = xj + l * ldx;
-        a0 += a * b[0];
-        a1 += a * b[1];
-        a2 += a * b[2];
-        a3 += a * b[3];
+        fmaTile4(a, b[0], b[1], b[2], b[3], a0, a1, a2, a3);
       }
       const v4d acc[4] = {a0, a1, a2, a3};
       for (int q = 0; q < nj; ++q) {
@@ -69,17 +75,11 @@ void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const in
         const double c0 = bq[0] * sc, c1 = bq[1] * sc, c2 = bq[2] * sc, c3 = bq[3] * sc;
         v4d x;
         std::memcpy(&x, col + i0, sizeof(x));
-        a0 += x * c0;
-        a1 += x * c1;
-        a2 += x * c2;
-        a3 += x * c3;
+        fmaTile4(x, c0, c1, c2, c3, a0, a1, a2, a3);
         if (two) {
           v4d y;
           std::memcpy(&y, col + i0 + 4, sizeof(y));
-          b0 += y * c0;
-          b1 += y * c1;
-          b2 += y * c2;
-          b3 += y * c3;
+          fmaTile4(y, c0, c1, c2, c3, b0, b1, b2, b3);
         }
       }
       const v4d acc[4] = {a0, a1, a2, a3};
@@ -106,14 +106,8 @@ void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long l
         v4d x, y;
         std::memcpy(&x, xi + l * ldx, sizeof(x));
         std::memcpy(&y, xi + l * ldx + 4, sizeof(y));
-        a0 += x * c0;
-        a1 += x * c1;
-        a2 += x * c2;
-        a3 += x * c3;
-        b0 += y * c0;
-        b1 += y * c1;
-        b2 += y * c2;
-        b3 += y * c3;
+        fmaTile4(x, c0, c1, c2, c3, a0, a1, a2, a3);
+        fmaTile4(y, c0, c1, c2, c3, b0, b1, b2, b3);
       }
       const v4d acc[4] = {a0, a1, a2, a3};
       const v4d acc2[4] = {b0, b1, b2, b3};
