@@ -379,6 +379,11 @@ class FootstepPlanner:
         roll = math.atan(cc * math.cos(pitch))
         return float(a), pitch, roll, resid
 
+    def _is_flat(self, pitch: float, roll: float, resid: float) -> bool:
+        """A fitted footprint (``_fit``) within the flatness tolerance and the pitch and roll limits."""
+        L = self.limits
+        return resid <= L.flatness_tolerance_m and abs(pitch) <= L.max_foot_pitch_rad and abs(roll) <= L.max_foot_roll_rad
+
     def foothold(self, side: Side, x: float, y: float, yaw: float, shift: bool = True, what: str = "step") -> FootPose:
         """A foothold at (x, y, yaw) on the terrain: height, pitch and roll from the footprint's plane.
         Shifts it to the nearest flat spot if ``shift`` (else refuses)."""
@@ -396,8 +401,7 @@ class FootstepPlanner:
         for du, dv in offsets:
             px, py = x + c * du - s * dv, y + s * du + c * dv
             z, pitch, roll, resid = self._fit(px, py, yaw)
-            ok = resid <= L.flatness_tolerance_m and abs(pitch) <= L.max_foot_pitch_rad and abs(roll) <= L.max_foot_roll_rad
-            if ok:
+            if self._is_flat(pitch, roll, resid):
                 return FootPose(side, np.array([px, py, z]), yaw, pitch, roll)
             if worst is None:
                 worst = (resid, pitch, roll)
@@ -425,9 +429,7 @@ class FootstepPlanner:
             if c * (px - stance.position[0]) + s * (py - stance.position[1]) < -1e-9:
                 break
             z, pitch, roll, resid = self._fit(px, py, yaw)
-            ok = (resid <= L.flatness_tolerance_m and abs(pitch) <= L.max_foot_pitch_rad
-                  and abs(roll) <= L.max_foot_roll_rad and abs(z - p.position[2]) <= 1e-3)
-            if not ok:
+            if not (self._is_flat(pitch, roll, resid) and abs(z - p.position[2]) <= 1e-3):
                 break
             best = FootPose(p.side, np.array([px, py, z]), yaw, pitch, roll)
         return best
