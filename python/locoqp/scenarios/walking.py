@@ -166,14 +166,8 @@ class StepRecord:
         return None if self.landed is None else float(np.linalg.norm(self.landed[:2] - self.planned[:2]))
 
 
-def measured_contact(plant, threshold_N: float) -> dict:
-    """{"left": bool, "right": bool}: net normal force of each foot above threshold_N."""
-    fc = plant.foot_contacts()
-    return {s: bool(fc[s].normal_force_N > threshold_N) for s in ("left", "right")}
-
-
 class FootContactSensor:
-    """``measured_contact(plant, threshold_N)`` for every control tick: each foot's net normal force
+    """Measured foot contact for every control tick: each foot's net normal force
     (``Plant.foot_normal_forces_N``, which skips building the full contact list) against a threshold."""
 
     def __init__(self, plant, threshold_N: float):
