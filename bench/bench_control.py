@@ -29,7 +29,6 @@ import json
 import os
 import pathlib
 import platform
-import sys
 import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")

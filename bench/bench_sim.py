@@ -21,7 +21,6 @@ import argparse
 import os
 import pathlib
 import platform
-import sys
 import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")

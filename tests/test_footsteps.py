@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from locoqp.planning.footsteps import (
-    FootPose,
     FootstepPlanner,
     FootstepPlanningError,
     Side,

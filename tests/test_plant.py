@@ -6,7 +6,7 @@ import pytest
 from plant_checks import assert_com_and_mass_matrix_match_pinocchio, assert_state_round_trips, random_state
 
 from locoqp.robots import Robot
-from locoqp.simulation import Drag, Payload, Plant, Push, StateNoise, Terrain
+from locoqp.simulation import Drag, Payload, Plant, Push, StateNoise
 from locoqp.simulation.plant import full_mass_matrix
 
 G = 9.81

@@ -8,7 +8,7 @@ import pytest
 from locoqp import BlockDiagonalHessian, QpPath, QpSettings, QpSolver, QpStatus
 from locoqp.solver import QpMethod
 from locoqp.solver.synthetic import controller_like_sequence, random_qp
-from test_solver_oracles import dense, kkt_residuals, solve_daqp, solve_proxsuite, solve_quadprog
+from test_solver_oracles import kkt_residuals, solve_daqp, solve_proxsuite, solve_quadprog
 
 TOL = 1e-9
 

@@ -1,6 +1,5 @@
 """Support-state logic: a foot is a QP contact only when the (effective) plan and the measurement agree."""
 
-import numpy as np
 import pytest
 
 from locoqp.planning.footsteps import FootstepPlanner, Side, StepLimits, initial_feet

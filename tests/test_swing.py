@@ -1,11 +1,10 @@
 """Swing-foot trajectories: C2, zero end velocity/acceleration, SO(3) interpolation, terrain clearance."""
 
-import math
 
 import numpy as np
 import pytest
 
-from locoqp.planning.footsteps import FootPose, rotation_zyx
+from locoqp.planning.footsteps import FootPose
 from locoqp.planning.swing import SwingTrajectory
 
 POLY = np.array([(0.1, 0.065), (0.1, -0.065), (-0.1, -0.065), (-0.1, 0.065)])

@@ -1,6 +1,5 @@
 """Walking plan: ZMP in the stance polygon, posture table consistent with feet/COM targets, stairs in 3-D."""
 
-import math
 
 import numpy as np
 import pinocchio as pin

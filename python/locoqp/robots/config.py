@@ -61,7 +61,6 @@ import math
 import pathlib
 import sys
 from dataclasses import dataclass, field
-from typing import Any
 
 from locoqp.errors import LocoqpInputError
 

@@ -337,7 +337,6 @@ class Plant:
 
         m, d = self.model, self.data
         z0 = float(d.qpos[self._root_qadr + 2])
-        weight = float(-m.opt.gravity[2] * m.body_subtreemass[self.root_body_id])
 
         def residual(dz):
             d.qpos[self._root_qadr + 2] = z0 + dz

@@ -185,7 +185,6 @@ class QpSequence:
         og = op = ob = 0  # offsets: variables, Hessian data, Hessian blocks
         oe = oi = 0  # offsets into A / P
         orb = orf = 0  # offsets into b / f
-        K = BlockDiagonalHessian.BlockKind
         for t in range(len(a["n"])):
             n, ne, ni = int(a["n"][t]), int(a["n_eq"][t]), int(a["n_ineq"][t])
             W = BlockDiagonalHessian()
