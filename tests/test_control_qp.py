@@ -269,3 +269,80 @@ def test_stored_references_make_step_take_only_the_state():
     tau = ctrl.step(0.0, q, np.zeros(robot.nv))
     tau_explicit = ctrl.step(0.0, q, np.zeros(robot.nv), ("left", "right"), plan, q)
     assert np.allclose(tau, tau_explicit)
+
+
+def _point_rows_target(robot, q, v, side, alpha, active):
+    """The no-slip row targets J_k q_ddot = -J_dot_k v - alpha J_k v + w x (w x (p_k - p_C)) of a foot's active
+    points (C: their centroid), from Pinocchio's frame velocity and (classical) acceleration at q_ddot = 0."""
+    model, data = robot.model, robot.model.createData()
+    pin.forwardKinematics(model, data, q, v, np.zeros(robot.nv))
+    pin.updateFramePlacements(model, data)
+    foot = robot.feet[side]
+    R = data.oMf[foot.frame_id].rotation
+    vel = pin.getFrameVelocity(model, data, foot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    acc = pin.getFrameClassicalAcceleration(model, data, foot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    w, dw = vel.angular, acc.angular
+    r = [R @ foot.contact_points_F[k] for k in active]
+    rc = np.mean(r, axis=0)
+    out = []
+    for rk in r:
+        v_k = vel.linear + np.cross(w, rk)
+        jdv_k = acc.linear + np.cross(dw, rk) + np.cross(w, np.cross(w, rk))  # a_P at q_ddot = 0
+        out.append(-jdv_k - alpha * v_k + np.cross(w, np.cross(w, rk - rc)))
+    return np.concatenate(out)
+
+
+def test_toe_points_alone_carry_the_foot_and_their_rows_let_it_pivot(robot):
+    """A point mask keeping the right foot's toe points (a heel lift): no force at its heel, rows for the toe
+    points only, with the rigid-body term taken about their centroid (on the pivot axis: no centripetal
+    target), and the same optimum as quadprog on the same QP."""
+    q, v = dynamic_state(robot, 2)
+    ctrl = BalanceController(robot)
+    core = ctrl.wbc.core
+    body = ctrl.wbc.contact_mask(("right",)).bit_length() - 1
+    x = robot.feet["right"].contact_points_F[:, 0]
+    toe = [k for k in range(len(x)) if x[k] >= x.max() - 1e-3]
+    heel = [k for k in range(len(x)) if k not in toe]
+    ctrl.step(0.0, q, v)
+    core.set_contact_point_mask(body, sum(1 << k for k in toe))
+    assert core.contact_point_mask(body) == sum(1 << k for k in toe)
+    ctrl.step(0.001, q, v)
+    info = ctrl.last_info
+    assert info.status == "Optimal" and info.active_set_reset
+    n_left = len(robot.feet["left"].contact_points_F)
+    assert info.num_active_points == n_left + len(toe)
+    A, b = core.qp_equalities()
+    assert A.shape[0] == 6 + 3 * (n_left + len(toe))
+    alpha = core.params.contact_velocity_gain
+    target = _point_rows_target(robot, q, v, "right", alpha, toe)
+    assert np.abs(b[-3 * len(toe):] - target).max() < 1e-8 * max(1.0, np.abs(target).max())
+    assert np.all(ctrl.foot_forces()["right"][heel] == 0.0)
+    z_ref, obj_ref = solve_with_quadprog(ctrl.wbc)
+    assert info.objective == pytest.approx(obj_ref, rel=1e-7, abs=1e-7)
+    # all points again: the full foot carries force and the warm start restarts
+    core.set_contact_point_mask(body, (1 << len(x)) - 1)
+    ctrl.step(0.002, q, v)
+    assert ctrl.last_info.active_set_reset and ctrl.last_info.num_active_points == n_left + len(x)
+
+
+@pytest.mark.parametrize("mask", [0, 1 << 4])
+def test_point_mask_with_no_point_or_a_point_the_foot_lacks_is_refused(robot, mask):
+    ctrl = BalanceController(robot)
+    with pytest.raises(ValueError, match="point_mask"):
+        ctrl.wbc.core.set_contact_point_mask(0, mask)
+
+
+def test_standing_on_one_foot_and_the_other_foots_toes_shares_the_weight(robot):
+    """At rest with the COM between the feet, the toe line of the right foot takes its share of the weight."""
+    q = robot.q_nominal.copy()
+    ctrl, plan = standing_controller(robot, q)
+    body = ctrl.contact_mask(("right",)).bit_length() - 1
+    x = robot.feet["right"].contact_points_F[:, 0]
+    toe = [k for k in range(len(x)) if x[k] >= x.max() - 1e-3]
+    ctrl.core.set_contact_point_mask(body, sum(1 << k for k in toe))
+    ctrl.step(0.0, q, np.zeros(robot.nv), ("left", "right"), plan, q)
+    assert ctrl.last_info.status == "Optimal"
+    f = ctrl.foot_forces()
+    weight = robot.mass_kg * G
+    assert f["right"][toe, 2].sum() > 0.2 * weight
+    assert f["left"][:, 2].sum() + f["right"][:, 2].sum() == pytest.approx(weight, rel=2e-3)  # small accelerations

@@ -189,6 +189,7 @@ NB_MODULE(_control, m) {
       .def_ro("active_set_reset", &TickInfo::active_set_reset)
       .def_ro("num_active_points", &TickInfo::num_active_points)
       .def_ro("contact_mask", &TickInfo::contact_mask)
+      .def_ro("point_mask", &TickInfo::point_mask)
       .def_ro("swing_mask", &TickInfo::swing_mask)
       .def_ro("torque_violation_Nm", &TickInfo::torque_violation_Nm)
       .def_ro("time_model_update_s", &TickInfo::time_model_update_s)
@@ -269,6 +270,10 @@ NB_MODULE(_control, m) {
            },
            "body"_a, "p_WS"_a, "R_WF"_a, "v_WS"_a, "w_WF"_a, "a_WS"_a, "dw_WF"_a,
            "The next step applies body's swing-foot task with this sole reference (W: m, m/s, m/s^2; rad/s, rad/s^2)")
+      .def("set_contact_point_mask", &WholeBodyController::setContactPointMask, "body"_a, "point_mask"_a,
+           "From the next tick, only the points of `body` with their bit set in point_mask (bit j: point j of the "
+           "body) may carry force while it is in contact (a change resets the warm start)")
+      .def("contact_point_mask", &WholeBodyController::contactPointMask, "body"_a)
       .def("set_com_offset", &WholeBodyController::setComOffset, "com_offset_xy_m"_a,
            "params.com_offset_xy_m (m, W) without a warm-start reset")
       .def("set_params", &WholeBodyController::setParams, "params"_a)

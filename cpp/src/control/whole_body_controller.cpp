@@ -135,6 +135,13 @@ WholeBodyController::WholeBodyController(std::shared_ptr<const RobotModel> model
   tau_last_good_.setZero(na_);
   grav_.setZero(nv_);
   lambda_.setZero(3, np_);
+  if (np_ > 64) fail("the model has more than 64 contact points (the active-point mask has 64 bits)");
+  point_masks_.resize(model_->num_contact_bodies());
+  for (int b = 0; b < model_->num_contact_bodies(); ++b) {
+    const int count = static_cast<int>(model_->contact_body(b).p_FP_m.size());
+    if (count > 32) fail("contact body " + std::to_string(b) + " has more than 32 points (its point mask has 32 bits)");
+    point_masks_[b] = count == 32 ? ~0u : (1u << count) - 1u;
+  }
   swing_tasks_.resize(model_->num_contact_bodies());
   swing_refs_.resize(model_->num_contact_bodies());
   q_des_w_.setZero(nq_);
@@ -181,6 +188,23 @@ void checkBody(const RobotModel& model, int body, const char* what) {
 }
 
 }  // namespace
+
+void WholeBodyController::setContactPointMask(int body, std::uint32_t point_mask) {
+  checkBody(*model_, body, "setContactPointMask");
+  const int count = static_cast<int>(model_->contact_body(body).p_FP_m.size());
+  if (point_mask == 0u || (count < 32 && (point_mask >> count) != 0u)) {
+    std::ostringstream msg;
+    msg << "setContactPointMask: point_mask = " << point_mask << " for body " << body << " must be nonzero with bits "
+        << "0.." << count - 1 << " only (the body's " << count << " contact points)";
+    fail(msg.str());
+  }
+  point_masks_[body] = point_mask;  // takes effect (and resets the warm start if it changes the set) next tick
+}
+
+std::uint32_t WholeBodyController::contactPointMask(int body) const {
+  checkBody(*model_, body, "contactPointMask");
+  return point_masks_[body];
+}
 
 void WholeBodyController::setSwingFootTask(const SwingFootTask& task) {
   checkBody(*model_, task.body(), "setSwingFootTask");
@@ -322,15 +346,25 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
   int num_active = 0;
   const double alpha = params_.contact_velocity_gain;
   for (int body = 0; body < model_->num_contact_bodies(); ++body) {
-    const bool active = (contact_mask_ >> body) & 1u;
     const int first = model_->contact_point_offset(body);
     const int count = static_cast<int>(model_->contact_body(body).p_FP_m.size());
+    // c_k about the centroid C of the body's active points: w x (w x (p_k - p_C)) = c_k - mean_j c_j
+    Eigen::Vector3d wwr_C = Eigen::Vector3d::Zero();
+    int body_active = 0;
     for (int k = first; k < first + count; ++k) {
+      if ((point_mask_ >> k) & 1u) {
+        wwr_C += wwr.segment<3>(3 * k);
+        ++body_active;
+      }
+    }
+    if (body_active > 0) wwr_C /= body_active;
+    for (int k = first; k < first + count; ++k) {
+      const bool active = (point_mask_ >> k) & 1u;
       if (active) {
         G_.middleCols<4>(4 * k).noalias() = J.middleRows<3>(3 * k).transpose() * V_;
         A_.block(n_eq_, 0, 3, nv_) = J.middleRows<3>(3 * k);
         A_.block<3, 3>(n_eq_, o_eta + 3 * k) = -Eigen::Matrix3d::Identity();
-        b_.segment<3>(n_eq_) = -Jdv.segment<3>(3 * k) - alpha * Jv.segment<3>(3 * k) + wwr.segment<3>(3 * k);
+        b_.segment<3>(n_eq_) = -Jdv.segment<3>(3 * k) - alpha * Jv.segment<3>(3 * k) + wwr.segment<3>(3 * k) - wwr_C;
         n_eq_ += 3;
         lb_.segment<4>(o_beta + 4 * k).setZero();
         ub_.segment<4>(o_beta + 4 * k).setConstant(kInf);
@@ -397,12 +431,18 @@ const TickInfo& WholeBodyController::step(double t_s, const Eigen::Ref<const Eig
   checkPlan(plan, -model_->gravity_W_mps2().z());
 
   info_ = TickInfo();
+  std::uint64_t point_mask = 0;
+  for (int b = 0; b < model_->num_contact_bodies(); ++b) {
+    if ((contact_mask >> b) & 1u)
+      point_mask |= static_cast<std::uint64_t>(point_masks_[b]) << model_->contact_point_offset(b);
+  }
   info_.contact_mask = contact_mask;
+  info_.point_mask = point_mask;
   info_.swing_mask = swing;
-  if (!have_mask_ || contact_mask != contact_mask_) {
+  if (!have_mask_ || point_mask != point_mask_) {
     solver_.reset();
     info_.active_set_reset = have_mask_;
-    contact_mask_ = contact_mask;
+    point_mask_ = point_mask;
     have_mask_ = true;
   }
 
@@ -481,7 +521,7 @@ const TickInfo& WholeBodyController::finishStep(Clock::time_point t0, Clock::tim
   if (ok) {
     info_.status = ControllerStatus::Optimal;
     tau_last_good_ = tau_;
-    last_good_mask_ = contact_mask_;
+    last_good_mask_ = point_mask_;
     ticks_since_good_ = 0;
   } else {
     fallback(q, v, q_des);
@@ -499,7 +539,7 @@ void WholeBodyController::fallback(const Eigen::Ref<const Eigen::VectorXd>& q, c
   qdd_.setZero();
   lambda_.setZero();
   if (ticks_since_good_ >= 0) ++ticks_since_good_;
-  if (ticks_since_good_ >= 0 && ticks_since_good_ <= params_.fallback_hold_ticks && last_good_mask_ == contact_mask_) {
+  if (ticks_since_good_ >= 0 && ticks_since_good_ <= params_.fallback_hold_ticks && last_good_mask_ == point_mask_) {
     info_.status = ControllerStatus::FallbackLastTorque;
     tau_ = tau_last_good_;
   } else {

@@ -24,6 +24,10 @@
 /// As 1/2 z' W z + g' z, W = blkdiag(diag(2 w) + U' (2 Q_u) U,  2 eps I,  2 w_eta I) with U = J_com,xy
 /// (2 x nv) and Q_u = D'QD + R: the solver inverts the q_ddot block with a 2x2 system only.
 ///
+/// Active contact points: point j of contact body i is active when bit i of the tick's contact_mask and bit j
+/// of contactPointMask(i) are set (by default every point of a body; e.g. the two toe points alone while the
+/// heel of a trailing foot lifts and the foot pivots about its toe line, see setContactPointMask).
+///
 /// Constraints (rows built for the active contact points only):
 ///   H_f q_ddot + C_f = J_f' V beta                        6 floating-base rows (equalities)
 ///   J_k q_ddot + J_k_dot v = -alpha J_k v + c_k + eta_k    3 per active point (equalities)
@@ -31,9 +35,11 @@
 ///   beta >= 0 (active points), beta = 0 (inactive)         bounds
 ///   |eta| <= eta_max (active), eta = 0 (inactive)          bounds
 ///   q_ddot_i <= 0 at an upper position limit, >= 0 at a lower one   bounds
-/// c_k = w_F x (w_F x r_k) (w_F the angular velocity of the point's body, r_k = p_WP - p_WF) makes the
-/// point targets of one body rigid-body consistent: with it the rows ask that the body's twist decay at
-/// rate alpha (a_o = -alpha v_o, dw/dt = -alpha w). Without it (the paper's -alpha J v alone) the rows of
+/// c_k = w_F x (w_F x r_k) (w_F the angular velocity of the point's body, r_k = p_WP - p_WC from the centroid C
+/// of the body's active points) makes the point targets of one body rigid-body consistent: with it the rows
+/// ask that the body's twist about C decay at rate alpha (a_C = -alpha v_C, dw/dt = -alpha w). Taken about
+/// the active points' centroid, a foot pivoting about the line through its two active toe points gets
+/// c_k = 0 for them (points on the axis of a rotation do not accelerate). Without it (the paper's -alpha J v alone) the rows of
 /// a rotating foot contradict each other by |w|^2 |r| and the bounded eta cannot absorb that when a foot
 /// rolls fast (e.g. 14 rad/s as it slaps down after a push): the QP would be infeasible.
 /// The torque is tau = H_a q_ddot + C_a - J_a' V beta (the actuated rows; B = [0; I]).
@@ -43,7 +49,8 @@
 /// tick's own kinematics, before the QP is built (see swing_foot_task.hpp). The caller's q_des, v_des,
 /// a_des are not changed (the controller works on copies).
 ///
-/// Warm start: the solver keeps the previous tick's active set; it is reset when the contact set changes.
+/// Warm start: the solver keeps the previous tick's active set; it is reset when the set of active contact
+/// points changes (contact_mask or a contactPointMask).
 ///
 /// Safe fallback: when the QP is not solved to Optimal (or its torque leaves the limits by more than
 /// torque_limit_tolerance_Nm), the tick returns
@@ -131,6 +138,7 @@ struct TickInfo {
   bool active_set_reset = false;   ///< the contact set changed: the warm start was reset
   int num_active_points = 0;
   std::uint32_t contact_mask = 0;
+  std::uint64_t point_mask = 0;  ///< active contact points (bit k: point k of the model, over all bodies)
   std::uint32_t swing_mask = 0;  ///< bodies whose swing-foot task set the leg's posture reference this tick
   double torque_violation_Nm = 0.0;  ///< largest limit violation of the QP torque before saturation
   double time_model_update_s = 0.0;
@@ -163,6 +171,14 @@ class WholeBodyController {
   /// are dropped.
   void reset();
 
+  /// Restricts contact body `body` to the points whose bit is set in `point_mask` (bit j: point j of the body,
+  /// in the order of RobotModel::contact_body(body).p_FP_m) from the next tick on, while the body is in
+  /// contact; the others carry no force (beta = 0) and get no no-slip rows. Throws std::invalid_argument if
+  /// `body` is not a contact body index, or `point_mask` is 0 or has bits beyond the body's points. No
+  /// allocation. A change resets the warm start at the next tick. reset() keeps the masks.
+  void setContactPointMask(int body, std::uint32_t point_mask);
+  /// The point mask of `body` (all its points unless setContactPointMask changed it).
+  std::uint32_t contactPointMask(int body) const;
   /// Registers (or replaces) the swing-foot task of contact body task.body(). Not for the tick (allocates).
   void setSwingFootTask(const SwingFootTask& task);
   /// Removes the task of `body` (no-op if there is none).
@@ -252,7 +268,8 @@ class WholeBodyController {
   Eigen::MatrixXd A_, P_, G_;  // G = J' V (nv x 4 Np)
   Eigen::VectorXd dq_, qdd_des_, tau_, qdd_, tau_last_good_, grav_;
   Eigen::Matrix3Xd lambda_;
-  std::uint32_t contact_mask_ = 0, last_good_mask_ = 0;
+  std::vector<std::uint32_t> point_masks_;  // per contact body: its points that may carry force
+  std::uint64_t point_mask_ = 0, last_good_mask_ = 0;  // active points of the model (bit k: point k)
   bool have_mask_ = false;
   long ticks_since_good_ = -1;  // -1: no optimal tick yet
   int inject_failures_ = 0;
