@@ -64,16 +64,7 @@ def test_walks_three_steps_on_flat_ground_without_falling_and_lands_where_planne
     assert np.mean(paths == 3) < 0.01
 
 
-STAIR_UP_ROBOTS = [
-    pytest.param(name, 0.1, marks=pytest.mark.xfail(
-        strict=True, reason="Atlas: when the trailing foot lifts off the lower tread the COM is still 9-10 cm "
-                            "behind the upper foot at ~1.02 m, which costs the stance knee (l/r_leg_kny, limit "
-                            "-300 N m) -225 to -240 N m at rest and its limit in motion; without a heel lift / "
-                            "toe-off of the trailing foot it falls (1 of 9 perturbed 10 cm layouts, 2 of 9 at 7.5 cm, 9 of 9 at 5 cm "
-                            "since a step up lands just past the riser's edge margin)"))
-    if name == "atlas" else pytest.param(name, 0.1)
-    for name in ROBOTS
-] + [pytest.param("atlas", 0.05)]  # the riser Atlas climbs on every layout tried (9 of 9)
+STAIR_UP_ROBOTS = [pytest.param(name, 0.1) for name in ROBOTS]  # Atlas: with a toe-off of the trailing foot
 
 
 @pytest.mark.parametrize("riser_x", [0.28, 0.30, 0.32])

@@ -70,7 +70,7 @@ def test_zmp_reference_stays_inside_the_stance_foot_in_single_support(which, req
     assert n_ss > 100
 
 
-@pytest.mark.parametrize("which", ["flat_plan", "stairs_plan"])
+@pytest.mark.parametrize("which", ["flat_plan", "stairs_plan", "atlas_climb_plan"])
 def test_posture_table_reaches_feet_and_com_at_grid_points(which, request):
     robot, wp = request.getfixturevalue(which)
     m, d = robot.model, robot.model.createData()
@@ -81,7 +81,9 @@ def test_posture_table_reaches_feet_and_com_at_grid_points(which, request):
         assert np.allclose(q, wp.q_table[i])
         for side in (Side.LEFT, Side.RIGHT):
             p, R = sole_pose_oracle(robot, q, side.value)
-            if side in s.contacts:
+            if side is s.toe_off_side:
+                target_p, target_R = s.toe_off.position, s.toe_off.rotation
+            elif side in s.contacts:
                 target_p, target_R = s.stance[side].position, s.stance[side].rotation
             else:
                 target_p, target_R = s.swing.position, s.swing.rotation
@@ -152,3 +154,68 @@ def test_atlas_walk_plan_builds_and_reaches_targets():
     p, _ = sole_pose_oracle(robot, s.q_des, s.swing_side.value)
     assert np.max(np.abs(p - s.swing.position)) < 1e-3  # between grid points: interpolation
     assert np.median(wp.ik_times_s) < 0.05
+
+
+@pytest.fixture(scope="module")
+def atlas_climb_plan():
+    from locoqp.simulation.terrain import Terrain
+
+    robot = Robot.load("atlas")
+    terrain = Terrain.stairs(start_x=0.3, n_steps=1, rise_m=0.1, run_m=0.3, landing_m=1.0, descend=False)
+    ik = PostureIk.from_robot(robot, qp_solver=qp_solver())
+    return robot, WalkingPlan.from_goal(robot, (0.7, 0.0, 0.0), height_fn=terrain.height, ik=ik)
+
+
+def test_climbing_plans_a_toe_off_for_the_foot_leaving_the_lower_tread_only(atlas_climb_plan):
+    robot, wp = atlas_climb_plan
+    fp, L = wp.footsteps, wp.footsteps.limits
+    assert L.toe_off_pitch_rad > 0
+    climbing = [s.index for s in fp.steps
+                if fp.foot_pose_at(s.side.other, s.t_liftoff_s).position[2] - s.start.position[2] > 0.05]
+    assert len(climbing) == 1 and sorted(wp.toe_offs) == climbing
+    toe = wp.toe_offs[climbing[0]]
+    assert toe.t_end_s == fp.steps[climbing[0]].t_liftoff_s
+    assert toe.t_end_s - toe.t_begin_s == pytest.approx(min(L.toe_off_duration_s, L.double_support_s))
+    assert wp.sample(toe.t_begin_s - 0.01).toe_off_side is None
+    assert wp.sample(0.5 * (toe.t_begin_s + toe.t_end_s)).toe_off_side is toe.side
+    assert wp.sample(toe.t_end_s + 0.01).toe_off_side is None
+
+
+def test_toe_off_posture_pivots_the_foot_about_its_fixed_toe_line(atlas_climb_plan):
+    """Along the posture table the trailing sole's toe corners stay on the tread while its heel rises to
+    (toe - heel) sin(pitch) at lift-off, and the step's swing starts from that pitched pose."""
+    robot, wp = atlas_climb_plan
+    (index, toe), = wp.toe_offs.items()
+    side = toe.side.value
+    poly = np.asarray(wp.footsteps.limits.foot_polygon)
+    front = poly[poly[:, 0] >= poly[:, 0].max() - 1e-9]
+    back = poly[poly[:, 0] <= poly[:, 0].min() + 1e-9]
+    R0, p0 = toe.start.rotation, toe.start.position
+    toe_W = [p0 + R0 @ np.array([x, y, 0.0]) for x, y in front]
+    checked = 0
+    for i, t in enumerate(wp.grid_t):
+        if not toe.t_begin_s <= t <= toe.t_end_s:
+            continue
+        p, R = sole_pose_oracle(robot, wp.q_table[i], side)
+        for (x, y), pw in zip(front, toe_W):
+            assert np.max(np.abs(p + R @ np.array([x, y, 0.0]) - pw)) < 2e-4
+        checked += 1
+    assert checked >= 20
+    p, R = sole_pose_oracle(robot, wp.posture(toe.t_end_s)[0], side)
+    heel_rise = (p + R @ np.array([back[0, 0], back[0, 1], 0.0]))[2] - p0[2]
+    assert heel_rise == pytest.approx((front[0, 0] - back[0, 0]) * np.sin(toe.pitch_rad), abs=1e-3)
+    swing0 = wp.swings[index].sample(toe.t_end_s)
+    end = toe.sample(toe.t_end_s)
+    assert np.allclose(swing0.position, end.position, atol=1e-9) and np.allclose(swing0.rotation, end.rotation, atol=1e-9)
+
+
+def test_toe_off_velocity_and_acceleration_are_the_derivatives_of_its_pose(atlas_climb_plan):
+    _, wp = atlas_climb_plan
+    (toe,) = wp.toe_offs.values()
+    h = 1e-5
+    for t in np.linspace(toe.t_begin_s + 0.01, toe.t_end_s - 0.01, 7):
+        a, b, c = toe.sample(t - h), toe.sample(t), toe.sample(t + h)
+        assert np.allclose((c.position - a.position) / (2 * h), b.velocity, atol=1e-6)
+        assert np.allclose((c.velocity - a.velocity) / (2 * h), b.acceleration, atol=1e-4)
+        assert np.allclose(pin.log3(a.rotation.T @ c.rotation) / (2 * h), b.rotation.T @ b.angular_velocity, atol=1e-6)
+        assert np.allclose((c.angular_velocity - a.angular_velocity) / (2 * h), b.angular_acceleration, atol=1e-4)

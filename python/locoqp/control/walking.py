@@ -132,6 +132,14 @@ class WalkingController(WbcOutputs):
                 core.set_swing_foot_task(task)
                 self._swing_bodies[side] = self._body[side]
         self._set_swing_ref = core.set_swing_foot_reference
+        # toe-off (locoqp.planning.toe_off): while the heel of a trailing foot is up, only its toe points (the
+        # contact points at the front edge, within 1 mm of the foremost) stay in the QP
+        self._point_masks = {}
+        for side in SIDES:
+            x = np.asarray(robot.feet[side.value].contact_points_F, dtype=float)[:, 0]
+            toe = sum(1 << j for j in range(len(x)) if x[j] >= x.max() - 1e-3)
+            self._point_masks[side] = ((1 << len(x)) - 1, toe)
+        self._toe_off = {side: False for side in SIDES}
         if isinstance(com_offset_estimator, str) and com_offset_estimator == "auto":
             com_offset_estimator = ComOffsetEstimator(float(pin.computeTotalMass(robot.model))
                                                       * float(-robot.model.gravity.linear[2]))
@@ -237,6 +245,12 @@ class WalkingController(WbcOutputs):
         for e in st.events:
             self.events.append((t, e))
         active = st.active
+        for side in SIDES:
+            toe = s.toe_off_side is side
+            if toe is not self._toe_off[side]:
+                self.wbc.core.set_contact_point_mask(self._body[side], self._point_masks[side][toe])
+                self._toe_off[side] = toe
+                self.events.append((t, f"{side.value} {'heel lifts (toe-off)' if toe else 'toe-off ends'}"))
         if len(active) < 2:  # a free foot: its leg follows the task-space PD (C++, on this tick's kinematics)
             for side in SIDES:
                 if side not in active and side in self._swing_bodies:

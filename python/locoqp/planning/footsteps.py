@@ -123,6 +123,12 @@ class StepLimits:
     final_double_support_s: float = 1.0  # settle at the end
     swing_height_m: float = 0.05  # swing apex above the higher foothold on flat ground
     swing_clearance_m: float = 0.03  # least clearance of the swing sole above terrain between footholds
+    # toe-off (locoqp.planning.toe_off): a foot leaving a tread at least toe_off_min_rise_m below the stance
+    # foot's pivots about its toe line by toe_off_pitch_rad (0: never) over the last toe_off_duration_s of
+    # the double support before its lift-off
+    toe_off_pitch_rad: float = 0.0
+    toe_off_duration_s: float = 0.3
+    toe_off_min_rise_m: float = 0.03
 
     def __post_init__(self):
         for name in (
@@ -135,7 +141,8 @@ class StepLimits:
         for name in (
             "max_step_back_m", "max_step_up_m", "max_step_down_m", "max_foot_pitch_rad", "max_foot_roll_rad",
             "foothold_edge_margin_m", "flatness_tolerance_m", "max_foothold_shift_m", "double_support_s",
-            "initial_double_support_s", "final_double_support_s", "swing_clearance_m",
+            "initial_double_support_s", "final_double_support_s", "swing_clearance_m", "toe_off_pitch_rad",
+            "toe_off_duration_s", "toe_off_min_rise_m",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -148,6 +155,8 @@ class StepLimits:
         poly = np.asarray(self.foot_polygon, dtype=float)
         if poly.ndim != 2 or poly.shape[1] != 2 or poly.shape[0] < 3:
             raise ValueError(f"StepLimits.foot_polygon must be (n >= 3, 2) points, got shape {poly.shape}")
+        if not self.toe_off_pitch_rad < 0.5 * math.pi:
+            raise ValueError(f"StepLimits.toe_off_pitch_rad must be < pi/2, got {self.toe_off_pitch_rad}")
 
     @property
     def step_duration_s(self) -> float:
@@ -161,7 +170,7 @@ class StepLimits:
     @classmethod
     def from_robot(cls, robot, **overrides) -> "StepLimits":
         """From a ``locoqp.robots.Robot``: its ``[walking]`` config (lengths, widths, yaw, step height for up
-        and down, swing height, timing) and its sole polygon (the left foot's contact points, x-y, about
+        and down, swing height, timing, toe-off) and its sole polygon (the left foot's contact points, x-y, about
         their centroid: footsteps place the sole centre). Other fields keep their defaults."""
         w = robot.walking
         pts = np.asarray(robot.feet["left"].contact_points_F, dtype=float)
@@ -173,7 +182,8 @@ class StepLimits:
             max_step_length_m=w.max_step_length, max_step_width_m=w.max_step_width, min_step_width_m=w.min_step_width,
             nominal_step_width_m=w.nominal_step_width, max_step_yaw_rad=w.max_step_yaw, max_step_up_m=w.max_step_height,
             max_step_down_m=w.max_step_height, swing_height_m=w.swing_height, single_support_s=w.single_support_s,
-            double_support_s=w.double_support_s, foot_polygon=tuple((float(a), float(b)) for a, b in poly),
+            double_support_s=w.double_support_s, toe_off_pitch_rad=w.toe_off_pitch,
+            toe_off_duration_s=w.toe_off_duration_s, foot_polygon=tuple((float(a), float(b)) for a, b in poly),
         )
         base.update(overrides)
         return cls(**base)

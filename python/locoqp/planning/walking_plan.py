@@ -12,6 +12,10 @@
    J v = x_dot, J a = x_ddot - J_dot v, projected from central differences of the table (smooth and
    exactly consistent with the task velocities at the grid points).
 
+Climbing, the trailing foot lifts its heel and pivots about its toe line in late double support
+(`locoqp.planning.toe_off`): the posture table follows the pivot, the step's swing starts from the pitched
+foot, and the sample names the side (the controller then keeps only that foot's toe points in the QP).
+
 Per tick, :meth:`WalkingPlan.sample` only interpolates: q_des by a cubic Hermite spline on the grid
 (in the tangent space of the grid point, with precomputed differences), v_des and a_des linearly, plus
 the planned contacts (the step in flight and the stance poses by bisection over the step times, the
@@ -49,6 +53,7 @@ import pinocchio as pin
 from .footsteps import FootPose, FootstepPlan, FootstepPlanner, HeightFn, Side, StepLimits, wrap_angle
 from .posture_ik import IkTargets, PostureIk, PostureIkError
 from .swing import SwingSample, SwingTrajectory, _S, _S1, _S2
+from .toe_off import plan_toe_offs
 
 SIDES = (Side.LEFT, Side.RIGHT)
 # Width of a COM height transition as a fraction of the span from the start of the single support before
@@ -69,6 +74,8 @@ class WalkingSample:
         t_s: the time asked for (s).
         zmp_plan_time_s: the time at which to sample / hand the ZMP plan (same clock; clamped at start).
         contacts: planned contact sides (Side), left first.
+        toe_off_side: the contact side whose heel is up (pivoting about its toe line, `locoqp.planning.toe_off`)
+            or None; toe_off: its sole target (`SwingSample`; None without a toe-off).
         swing_side: the swinging side (Side) or None.
         swing: the swing sole target (`SwingSample`; None in double support).
         stance: Side -> FootPose of each planned contact.
@@ -78,13 +85,15 @@ class WalkingSample:
         q_des (nq,), v_des (nv,), a_des (nv,): the posture reference.
     """
 
-    __slots__ = ("t_s", "zmp_plan_time_s", "contacts", "swing_side", "q_des", "v_des", "a_des", "_plan", "_step",
-                 "_swing", "_stance", "_com")
+    __slots__ = ("t_s", "zmp_plan_time_s", "contacts", "swing_side", "toe_off_side", "q_des", "v_des", "a_des",
+                 "_plan", "_step", "_swing", "_stance", "_com", "_toe")
 
-    def __init__(self, plan, t_s, zmp_plan_time_s, contacts, step, q_des, v_des, a_des):
+    def __init__(self, plan, t_s, zmp_plan_time_s, contacts, step, q_des, v_des, a_des, toe_off=None):
         self.t_s = t_s
         self.zmp_plan_time_s = zmp_plan_time_s
         self.contacts = contacts
+        self._toe = toe_off
+        self.toe_off_side = toe_off.side if toe_off is not None else None
         self._step = step
         self.swing_side = step.side if step is not None else None
         self.q_des, self.v_des, self.a_des = q_des, v_des, a_des
@@ -101,6 +110,10 @@ class WalkingSample:
         if self._swing is None and self._step is not None:
             self._swing = self._plan.swings[self._step.index].sample(self.t_s)
         return self._swing
+
+    @property
+    def toe_off(self) -> SwingSample | None:
+        return self._toe.sample(self.t_s) if self._toe is not None else None
 
     @property
     def stance(self) -> dict:
@@ -129,11 +142,14 @@ class WalkingPlan:
     """Time-indexed plan (see the module doc). Build with :meth:`build` or :meth:`from_goal`."""
 
     def __init__(self, footsteps: FootstepPlan, zmp_reference, zmp_plan, swings: dict, ik: PostureIk, grid_t,
-                 q, v, a, support_knots, com_knots, com_height_m: float, build_time_s: float, ik_times_s):
+                 q, v, a, support_knots, com_knots, com_height_m: float, build_time_s: float, ik_times_s,
+                 toe_offs: dict | None = None):
         self.footsteps = footsteps
         self.zmp_reference = zmp_reference
         self.zmp_plan = zmp_plan
         self.swings = swings  # step index -> SwingTrajectory
+        self.toe_offs = dict(toe_offs or {})  # step index -> ToeOff (the heel lift before that step's lift-off)
+        self._toe_windows = sorted(self.toe_offs.values(), key=lambda x: x.t_begin_s)
         self.ik = ik
         self.model = ik.model
         self.grid_t = grid_t
@@ -202,11 +218,14 @@ class WalkingPlan:
         ref = zmp_reference_from_footstep_plan(footsteps)
         planner = zmp_planner if zmp_planner is not None else ZmpPlanner(com_height=com_height_m)
         zplan = planner.plan(ref.times, ref.knots, x0)
-        swings = {
-            s.index: SwingTrajectory(s.start, s.pose(), s.t_liftoff_s, s.t_touchdown_s, height_fn, L.foot_polygon,
+        toe_offs = plan_toe_offs(footsteps)
+        swings = {  # a step after a toe-off starts from the pitched foot
+            s.index: SwingTrajectory(toe_offs[s.index].end_pose() if s.index in toe_offs else s.start, s.pose(),
+                                     s.t_liftoff_s, s.t_touchdown_s, height_fn, L.foot_polygon,
                                      L.swing_height_m, L.swing_clearance_m)
             for s in footsteps.steps
         }
+        toe_by_side = {side: [x for x in toe_offs.values() if x.side is side] for side in SIDES}
         support_knots, com_knots = _support_heights(footsteps, ref)
 
         t0, t1 = footsteps.t_start_s, footsteps.t_end_s
@@ -239,7 +258,14 @@ class WalkingPlan:
                     yaws.append(step.start.yaw + _S(tau) * wrap_angle(step.yaw - step.start.yaw))
                 else:
                     p = footsteps.foot_pose_at(side, t)
-                    feet[side.value] = (p.position, p.rotation)
+                    toe = next((x for x in toe_by_side[side] if x.active(t)), None)
+                    if toe is not None:  # the heel lifts: pivot about the toe line
+                        ts = toe.sample(t)
+                        feet[side.value] = (ts.position, ts.rotation)
+                        vel[6 * j: 6 * j + 6] = np.concatenate([ts.velocity, ts.angular_velocity])
+                        acc[6 * j: 6 * j + 6] = np.concatenate([ts.acceleration, ts.angular_acceleration])
+                    else:
+                        feet[side.value] = (p.position, p.rotation)
                     yaws.append(p.yaw)
             base_yaw = yaws[1] + 0.5 * wrap_angle(yaws[0] - yaws[1])
             target = IkTargets(feet, np.array([com[i, 0], com[i, 1], zc[i]]), base_yaw)
@@ -263,7 +289,7 @@ class WalkingPlan:
             aref = (v[hi] - v[lo]) / (grid[hi] - grid[lo]) if hi > lo else np.zeros(nv)
             a[i] = ik.acceleration(q[i], v[i], xddot[i], aref)
         return cls(footsteps, ref, zplan, swings, ik, grid, q, v, a, support_knots, com_knots, com_height_m,
-                   time.perf_counter() - t_build, ik_times)
+                   time.perf_counter() - t_build, ik_times, toe_offs)
 
     # ------------------------------------------------------------------ per tick
     def support_height(self, t: float) -> float:
@@ -340,7 +366,13 @@ class WalkingPlan:
         contacts = SIDES if step is None else ((Side.RIGHT,) if step.side is Side.LEFT else (Side.LEFT,))
         tz = max(t, self._zmp_start_s)
         qd, vd, ad = self.posture(t)
-        return WalkingSample(self, t, tz, contacts, step, qd, vd, ad)
+        toe = None
+        if step is None:
+            for x in self._toe_windows:
+                if x.active(t):
+                    toe = x
+                    break
+        return WalkingSample(self, t, tz, contacts, step, qd, vd, ad, toe)
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -50,6 +50,8 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     single_support_s = 0.8, double_support_s = 0.4
     com_height_m = 1.05                    # ? COM height above the support plane while walking, m
                                            #   (default: the nominal COM height, [nominal] com_height)
+    toe_off_pitch = 0.3, toe_off_duration_s = 0.3  # ? heel lift (rad) of the trailing foot when climbing
+                                           #   and its duration (default 0: no toe-off; see planning.toe_off)
 
     [links]                                # ? URDF links that scenarios refer to by role
     left_hand = "...", right_hand = "...", torso = "..."
@@ -125,6 +127,8 @@ class WalkingLimits:
     single_support_s: float = 0.8
     double_support_s: float = 0.4
     com_height_m: float | None = None  # walking COM height above the support plane (None: the nominal one)
+    toe_off_pitch: float = 0.0  # rad: heel lift of the trailing foot when climbing (0: none; see planning.toe_off)
+    toe_off_duration_s: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -374,7 +378,7 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
 
     wk = top.sub("walking", required=False)
     wdef = WalkingLimits()
-    wvals = {k: wk.take(k, float, getattr(wdef, k), positive=(k != "max_step_height" and k != "min_step_width"),
+    wvals = {k: wk.take(k, float, getattr(wdef, k), positive=k not in ("max_step_height", "min_step_width", "toe_off_pitch"),
                         nonnegative=True)
              for k in WalkingLimits.__dataclass_fields__}
     wk.finish(set(WalkingLimits.__dataclass_fields__))

@@ -1,0 +1,108 @@
+"""Toe-off: in late double support the trailing foot lifts its heel and pivots about its toe line.
+
+Climbing a stair, the trailing foot leaves the lower tread while the COM is already above the higher
+one: with the foot flat, that leg is stretched straight before it lifts off, so the COM cannot be raised
+(or moved forward) early, and the stance knee on the higher tread carries the robot bent. Pivoting the
+trailing foot about its toe line lengthens that leg by about x_toe sin(phi) (x_toe: toe line ahead of the
+sole centre, phi: the pitch), which lets the COM rise over the higher foot before the trailing foot lifts.
+
+With the flat pose X_WF0 = (R0, p0) of the trailing foot, the toe line through p_T = p0 + R0 (x_toe, 0, 0)
+along the sole's y axis a = R0 e_y (world frame W, m), tau = (t - t_begin) / T in [0, 1] and the minimum-jerk
+s(tau) (zero velocity and acceleration at both ends):
+
+    phi(t) = phi_max s(tau)                      (pitch about a, positive = toes down = heel up)
+    R_WF   = R0 Ry(phi),   r = p_WF - p_T = -x_toe R_WF e_x
+    w      = a phi_dot,    dw/dt = a phi_ddot
+    v_WF   = w x r,        a_WF = dw/dt x r + w x (w x r)
+
+so the toe line stays where it is (the controller keeps only the toe contact points in the QP while the
+heel is up: ``WholeBodyController.set_contact_point_mask``) and the swing of that step starts from the
+pitched pose at rest (``ToeOff.end_pose``). A toe-off is planned for a step whose foot leaves a tread at
+least ``StepLimits.toe_off_min_rise_m`` below the stance foot's (climbing), over the last
+``StepLimits.toe_off_duration_s`` of the double support before its lift-off (at most all of it), with
+phi_max = ``StepLimits.toe_off_pitch_rad`` (0: no toe-off).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .footsteps import FootPose, FootstepPlan, Side
+from .swing import SwingSample, _S, _S1, _S2
+
+_MIN_DURATION_S = 0.05  # a shorter double support gets no toe-off
+
+
+@dataclass(frozen=True, eq=False)
+class ToeOff:
+    """The pivot of one trailing foot about its toe line (see the module doc)."""
+
+    side: Side
+    step_index: int  # the step that lifts this foot off at t_end_s
+    start: FootPose  # the flat pose the foot rests on (sole frame F in W)
+    t_begin_s: float
+    t_end_s: float  # the step's lift-off
+    pitch_rad: float  # phi_max
+    toe_x_m: float  # the toe line's x in F (m, ahead of the sole centre)
+
+    def __post_init__(self):
+        if not (math.isfinite(self.t_begin_s) and math.isfinite(self.t_end_s) and self.t_end_s > self.t_begin_s):
+            raise ValueError(f"ToeOff: expected finite t_begin_s < t_end_s, got {self.t_begin_s}, {self.t_end_s}")
+        if not (math.isfinite(self.pitch_rad) and 0.0 < self.pitch_rad < 0.5 * math.pi):
+            raise ValueError(f"ToeOff.pitch_rad must lie in (0, pi/2), got {self.pitch_rad}")
+        if not (math.isfinite(self.toe_x_m) and self.toe_x_m > 0.0):
+            raise ValueError(f"ToeOff.toe_x_m must be finite and > 0 (the toe line ahead of the sole centre), got {self.toe_x_m}")
+
+    def active(self, t: float) -> bool:
+        """The heel is up (or lifting) at t: t_begin_s <= t < t_end_s."""
+        return self.t_begin_s <= t < self.t_end_s
+
+    def sample(self, t: float) -> SwingSample:
+        """Sole pose, velocity and acceleration at t (W; held flat before t_begin_s, pitched after t_end_s)."""
+        T = self.t_end_s - self.t_begin_s
+        tau = min(1.0, max(0.0, (t - self.t_begin_s) / T))
+        phi = self.pitch_rad * _S(tau)
+        inside = 0.0 < tau < 1.0
+        phid = self.pitch_rad * _S1(tau) / T if inside else 0.0
+        phidd = self.pitch_rad * _S2(tau) / T ** 2 if inside else 0.0
+        R0 = self.start.rotation
+        c, s = math.cos(phi), math.sin(phi)
+        R = R0 @ np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        p_T = self.start.position + self.toe_x_m * R0[:, 0]
+        r = -self.toe_x_m * R[:, 0]
+        axis = R0[:, 1]
+        w, dw = phid * axis, phidd * axis
+        v = np.cross(w, r)
+        a = np.cross(dw, r) + np.cross(w, v)
+        return SwingSample(p_T + r, v, a, R, w, dw)
+
+    def end_pose(self) -> FootPose:
+        """The pitched pose at lift-off, where the step's swing starts."""
+        X = self.sample(self.t_end_s)
+        roll, pitch, yaw = pin.rpy.matrixToRpy(X.rotation)
+        return FootPose(self.side, X.position, float(yaw), float(pitch), float(roll))
+
+
+def plan_toe_offs(footsteps: FootstepPlan) -> dict:
+    """The toe-offs of a footstep plan (step index -> `ToeOff`), by its limits' ``toe_off_*`` fields."""
+    L = footsteps.limits
+    if not L.toe_off_pitch_rad > 0.0:
+        return {}
+    toe_x = float(max(x for x, _ in L.foot_polygon))
+    out = {}
+    for s in footsteps.steps:
+        stance = footsteps.foot_pose_at(s.side.other, s.t_liftoff_s)
+        if stance.position[2] - s.start.position[2] < L.toe_off_min_rise_m:
+            continue
+        # the double support before the lift-off: since the last touch-down of either foot
+        t_ds = max([p.t_touchdown_s for p in footsteps.steps if p.t_touchdown_s <= s.t_liftoff_s + 1e-9],
+                   default=footsteps.t_start_s)
+        T = min(L.toe_off_duration_s, s.t_liftoff_s - t_ds)
+        if T < _MIN_DURATION_S:
+            continue
+        out[s.index] = ToeOff(s.side, s.index, s.start, s.t_liftoff_s - T, s.t_liftoff_s, L.toe_off_pitch_rad, toe_x)
+    return out
