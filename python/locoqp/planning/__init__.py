@@ -7,6 +7,7 @@
   the resulting :class:`ZmpPlan` (C++ core: ``locoqp._planning``).
 * :mod:`locoqp.planning.swing`, :mod:`locoqp.planning.support`: swing-foot trajectories; which feet are in
   the QP (plan and measured contact).
+* :mod:`locoqp.planning.toe_off`: the trailing foot's heel lift about its toe line when climbing.
 * :mod:`locoqp.planning.posture_ik`: the desired posture q_des by inverse kinematics (QPs solved by
   locoqp's solver).
 * :mod:`locoqp.planning.walking_plan`: all of the above along one walk, sampled per control tick.
@@ -27,6 +28,8 @@ _EXPORTS = {
     "StepLimits": "locoqp.planning.footsteps",
     "SwingTrajectory": "locoqp.planning.swing",
     "SwingSample": "locoqp.planning.swing",
+    "ToeOff": "locoqp.planning.toe_off",
+    "plan_toe_offs": "locoqp.planning.toe_off",
     "SupportTracker": "locoqp.planning.support",
     "SupportState": "locoqp.planning.support",
     "FootMode": "locoqp.planning.support",
