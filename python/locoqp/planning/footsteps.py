@@ -128,7 +128,7 @@ class StepLimits:
     # the double support before its lift-off
     toe_off_pitch_rad: float = 0.0
     toe_off_duration_s: float = 0.3
-    toe_off_min_rise_m: float = 0.01
+    toe_off_min_rise_m: float = 0.02
 
     def __post_init__(self):
         for name in (
