@@ -4,8 +4,8 @@
 
 Rows: straight 20 steps at the fastest forward speed the robot sustains (searched on short walks, then
 confirmed on 20 steps), turn in place + curve, curve to a goal, side steps, stairs (10 cm up and down),
-the highest single stair climbed, rough ground, 10 kg payload at the left hand, a dragged hose (3 m, 6 kg,
-8 links, from the back of the pelvis), mud, noisy estimates.
+the highest single stair climbed, rough ground (the preset, then 8 terrain seeds), 10 kg payload at the left
+hand, a dragged hose (3 m, 6 kg, 8 links, from the back of the pelvis), mud, noisy estimates.
 Each row: fell, distance, steps completed / planned, goal error, ZMP and COM tracking RMS, per-tick QP
 solve time (median / p99 / max), warm-start fraction, fallback count (ProxQP) and safe-fallback ticks.
 Writes walking.md, walking.png and the run figures of the fast straight walk (<robot>_straight/).
@@ -68,6 +68,9 @@ def fastest_straight(robot: str, speeds, quick_steps: int, steps: int, log=print
     return None, (m if ok else None)
 
 
+ROUGH_SEEDS = 8  # terrain seeds of the rough-ground row
+
+
 def suite(robot: str, quick: bool, log=print):
     rows = []
     speeds = [0.2, 0.25, 0.3, 0.35, 0.4, 0.45] if not quick else [0.25, 0.3]
@@ -91,6 +94,15 @@ def suite(robot: str, quick: bool, log=print):
     for label, spec, opts in variants:
         log(f"  {robot}: {label}")
         rows.append((label, _run(robot, spec, opts or ScenarioOptions(robot=robot))))
+    if not quick:  # rough ground over more terrain seeds than the preset's (seed 0, the row above)
+        walked, fell = [], []
+        for seed in range(ROUGH_SEEDS):
+            m = _run(robot, SCENARIOS["rough"], ScenarioOptions(robot=robot, seed=seed))
+            good = "error" not in m and not m["fell"] and m["steps_completed"] == m["steps_planned"]
+            (walked if good else fell).append(seed)
+            log(f"  {robot}: rough ground, seed {seed}: {'ok' if good else 'failed'}")
+        rows.append((f"rough ground (3 cm), seeds 0-{ROUGH_SEEDS - 1}: {len(walked)} of {ROUGH_SEEDS} walked"
+                     + (f" (failed: seeds {', '.join(map(str, fell))})" if fell else ""), None))
     # highest single stair climbed
     best = None
     for rise in ([0.05, 0.1] if quick else [0.05, 0.075, 0.1, 0.125, 0.15]):
