@@ -4,7 +4,7 @@
 
 Rows: straight 20 steps at the fastest forward speed the robot sustains (searched on short walks, then
 confirmed on 20 steps), turn in place + curve, curve to a goal, side steps, stairs (10 cm up and down),
-the highest single stair climbed, rough ground (the preset, then 8 terrain seeds), 10 kg payload at the left
+the highest single stair climbed, rough ground (the preset, then 16 terrain seeds), 10 kg payload at the left
 hand, a dragged hose (3 m, 6 kg, 8 links, from the back of the pelvis), mud, noisy estimates.
 Each row: fell, distance, steps completed / planned, goal error, ZMP and COM tracking RMS, per-tick QP
 solve time (median / p99 / max), warm-start fraction, fallback count (ProxQP) and safe-fallback ticks.
@@ -68,7 +68,7 @@ def fastest_straight(robot: str, speeds, quick_steps: int, steps: int, log=print
     return None, (m if ok else None)
 
 
-ROUGH_SEEDS = 8  # terrain seeds of the rough-ground row
+ROUGH_SEEDS = 16  # terrain seeds of the rough-ground row
 
 
 def suite(robot: str, quick: bool, log=print):

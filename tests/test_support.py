@@ -54,9 +54,7 @@ def test_early_touchdown_enters_the_qp_and_is_latched(plan):
     assert f"early_touchdown:{sw.value}" in st.events
     st = tr.update(t_early + 0.05, both(True, True))  # still before the planned touch-down
     assert st.modes[sw] == FootMode.EARLY_TOUCHDOWN and sw in st.active and not st.events
-    st = tr.update(t_early + 0.06, {sw.value: False, sw.other.value: True})  # a flicker (bounce): stays in the QP
-    assert sw in st.active and st.modes[sw] == FootMode.EARLY_TOUCHDOWN
-    st = tr.update(t_early + 0.08, {sw.value: False, sw.other.value: True})  # lost for 20 ms: out, still latched
+    st = tr.update(t_early + 0.06, {sw.value: False, sw.other.value: True})  # flicker: out of the QP this tick
     assert sw not in st.active and st.modes[sw] == FootMode.EARLY_TOUCHDOWN
     st = tr.update(s0.t_touchdown_s + 0.01, both(True, True))
     assert st.modes[sw] == FootMode.STANCE and sw in st.active
@@ -82,33 +80,8 @@ def test_late_touchdown_keeps_the_foot_out_until_contact(plan):
     assert st.modes[sw] == FootMode.STANCE and sw in st.active and f"touchdown_after_late:{sw.value}" in st.events
 
 
-def test_lost_contact_of_a_confirmed_stance_foot_leaves_the_qp_after_the_bounce_delay(plan):
-    tr = SupportTracker(plan, lost_contact_delay_s=0.01)
-    tr.update(0.199, both(True, True))
-    for t in (0.2, 0.205, 0.2095):  # lost for less than 10 ms: a bounce, still a QP contact
-        st = tr.update(t, both(True, False))
-        assert st.modes[Side.RIGHT] == FootMode.STANCE and st.active == (Side.LEFT, Side.RIGHT) and not st.events
-    st = tr.update(0.2101, both(True, False))
-    assert st.modes[Side.RIGHT] == FootMode.LOST_CONTACT and st.active == (Side.LEFT,)
-    assert "lost_contact:right" in st.events
-    st = tr.update(0.215, both(True, True))  # found again
-    assert st.modes[Side.RIGHT] == FootMode.STANCE and st.active == (Side.LEFT, Side.RIGHT)
-
-
-def test_a_bounce_does_not_hold_a_foot_whose_swing_begins(plan):
-    tr = SupportTracker(plan, lost_contact_delay_s=0.01)
-    s0 = plan.steps[0]
-    tr.update(s0.t_liftoff_s - 0.001, both(True, True))
-    st = tr.update(s0.t_liftoff_s + 0.001, {s0.side.value: False, s0.side.other.value: True})
-    assert st.modes[s0.side] == FootMode.SWING and st.active == (s0.side.other,)
-
-
-def test_without_a_bounce_delay_a_lost_contact_leaves_the_qp_at_once(plan):
-    tr = SupportTracker(plan, lost_contact_delay_s=0.0)
+def test_lost_contact_of_a_confirmed_stance_foot_leaves_the_qp(plan):
+    tr = SupportTracker(plan)
     st = tr.update(0.2, both(True, False))
     assert st.modes[Side.RIGHT] == FootMode.LOST_CONTACT and st.active == (Side.LEFT,)
-
-
-def test_negative_bounce_delay_is_refused(plan):
-    with pytest.raises(ValueError, match="lost_contact_delay_s"):
-        SupportTracker(plan, lost_contact_delay_s=-0.01)
+    assert "lost_contact:right" in st.events

@@ -63,8 +63,6 @@ class WalkingController(WbcOutputs):
         swing_damping: damping lambda of the leg's damped least-squares inverse (a stretched leg stays bounded).
         swing_max_acceleration_mps2: bound on the PD part of a free foot's linear acceleration (m/s^2).
         early_touchdown_phase: swing phase after which measured contact is a touch-down (SupportTracker).
-        lost_contact_delay_s: how long a foot in the QP stays in it after its measured contact is lost (a
-            bounce, SupportTracker).
         late_descend_speed_mps, late_max_depth_m: descent of a late foot below its planned pose.
         com_offset_estimator: a `ComOffsetEstimator` of an unmodeled COM offset (e.g. a payload), "auto"
             (default: one with the model's weight and default settings) or None (no compensation). Updated
@@ -78,8 +76,7 @@ class WalkingController(WbcOutputs):
 
     def __init__(self, robot, plan=None, *, leg_weight=None, leg_kp=None, leg_kd=None, swing_kp=None, swing_kd=None,
                  swing_damping: float = 1e-3, swing_max_acceleration_mps2: float = math.inf,
-                 early_touchdown_phase: float = 0.5, lost_contact_delay_s: float = 0.01,
-                 late_descend_speed_mps: float = 0.1,
+                 early_touchdown_phase: float = 0.5, late_descend_speed_mps: float = 0.1,
                  late_max_depth_m: float = 0.05, com_offset_estimator="auto", **wbc_kwargs):
         self.robot = robot
         self.wbc = WholeBodyController(robot, **wbc_kwargs)
@@ -113,7 +110,6 @@ class WalkingController(WbcOutputs):
         except ValueError as e:
             raise ControllerError(str(e)) from None
         self.early_touchdown_phase = float(early_touchdown_phase)
-        self.lost_contact_delay_s = float(lost_contact_delay_s)
         self.late_descend_speed_mps = float(late_descend_speed_mps)
         self.late_max_depth_m = float(late_max_depth_m)
         self.model = robot.model
@@ -198,8 +194,7 @@ class WalkingController(WbcOutputs):
         self.plan = plan
         cpp = getattr(plan.zmp_plan, "cpp", plan.zmp_plan)
         self._zmp_cpp = cpp if isinstance(cpp, _planning.ZmpPlan) else None  # else WholeBodyController.step's checks
-        self.tracker = SupportTracker(plan.footsteps, early_touchdown_phase=self.early_touchdown_phase,
-                                      lost_contact_delay_s=self.lost_contact_delay_s)
+        self.tracker = SupportTracker(plan.footsteps, early_touchdown_phase=self.early_touchdown_phase)
         self.wbc.reset()
 
     def measured_feet(self, q) -> tuple:
@@ -309,8 +304,7 @@ class WalkingController(WbcOutputs):
         is kept (a load stays where it is; ``com_offset_estimator.reset()`` forgets it)."""
         self.wbc.reset()
         if self.plan is not None:
-            self.tracker = SupportTracker(self.plan.footsteps, early_touchdown_phase=self.early_touchdown_phase,
-                                          lost_contact_delay_s=self.lost_contact_delay_s)
+            self.tracker = SupportTracker(self.plan.footsteps, early_touchdown_phase=self.early_touchdown_phase)
 
     # ------------------------------------------------------------------ outputs
     def references(self, t):

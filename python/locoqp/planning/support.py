@@ -16,16 +16,7 @@ touched down)                   (planned pose, then lowered at ``descend_speed``
                                 down to ``max_extra_depth``) until contact is seen
 stance (was        no contact   LOST contact (foot lifted / slipping): left out     no         hold the
 confirmed)                      of the QP, its pose held                                        planned pose
-in the QP          no contact   a BOUNCE: contact lost for less than                yes        as before
-                   (briefly)    ``lost_contact_delay_s`` (default 10 ms)
 =================  ===========  ==================================================  =========  ===========
-
-The bounce rule: a foot that was in the QP stays in it (and in its mode) while its measured contact has
-been lost for less than ``lost_contact_delay_s``. With stiff contacts a sole on uneven ground rests on
-three of its corners and rocks over the diagonal when the centre of pressure crosses it: the impact of the
-fourth corner unloads the foot for a tick or two. Taking that for a lost contact drops the stance foot from
-the QP for those ticks, which can throw the robot (Atlas on the rough-ground walk over terrain seeds 0-7:
-5 of 8 walk without the delay, 6 of 8 with it; the rocking itself remains, see the walking benchmark).
 
 ``tau`` is the swing phase (t - t_liftoff) / T and ``e`` is ``early_touchdown_phase`` (default 0.5:
 contact in the second half of the swing is a touch-down, in the first half it is the foot still
@@ -85,23 +76,18 @@ _UNKNOWN = object()  # SupportTracker.update: the step in flight is looked up in
 class SupportTracker:
     """Stateful support logic over a :class:`FootstepPlan` (see the module doc). Call :meth:`update` once per tick."""
 
-    def __init__(self, plan: FootstepPlan, early_touchdown_phase: float = 0.5, lost_contact_delay_s: float = 0.01):
+    def __init__(self, plan: FootstepPlan, early_touchdown_phase: float = 0.5):
         if not 0.0 < early_touchdown_phase <= 1.0:
             raise ValueError(f"SupportTracker: early_touchdown_phase must be in (0, 1], got {early_touchdown_phase}")
-        if not (lost_contact_delay_s >= 0.0 and np.isfinite(lost_contact_delay_s)):
-            raise ValueError(f"SupportTracker: lost_contact_delay_s must be finite and >= 0, got {lost_contact_delay_s}")
         self.plan = plan
         self.early_touchdown_phase = float(early_touchdown_phase)
-        self.lost_contact_delay_s = float(lost_contact_delay_s)
-        self._in_qp = {Side.LEFT: True, Side.RIGHT: True}  # in the QP at the last update
-        self._loss_since = {Side.LEFT: None, Side.RIGHT: None}  # plan time a QP foot's measured contact was lost
         self._early = {Side.LEFT: None, Side.RIGHT: None}  # index of the step touched down early
         self._confirmed = {Side.LEFT: True, Side.RIGHT: True}  # stance confirmed since the last touch-down
         self._late_since = {Side.LEFT: None, Side.RIGHT: None}  # plan time the late touch-down began
         self._last_mode = {Side.LEFT: FootMode.STANCE, Side.RIGHT: FootMode.STANCE}
 
     def reset(self, plan: FootstepPlan | None = None) -> None:
-        self.__init__(plan if plan is not None else self.plan, self.early_touchdown_phase, self.lost_contact_delay_s)
+        self.__init__(plan if plan is not None else self.plan, self.early_touchdown_phase)
 
     def late_since(self, side) -> float | None:
         """Plan time at which the current late touch-down of ``side`` began (None if not late)."""
@@ -114,19 +100,7 @@ class SupportTracker:
         meas = {Side.LEFT: _get(measured_contact, Side.LEFT), Side.RIGHT: _get(measured_contact, Side.RIGHT)}
         step = self.plan.step_in_flight(t_s) if step_in_flight is _UNKNOWN else step_in_flight
         modes, events = {}, []
-        bouncing = set()
-        for side in (Side.LEFT, Side.RIGHT):  # the bounce rule: a QP foot whose contact was lost just now
-            if meas[side] or not self._in_qp[side]:
-                self._loss_since[side] = None
-                continue
-            if self._loss_since[side] is None:
-                self._loss_since[side] = t_s
-            if t_s - self._loss_since[side] < self.lost_contact_delay_s:
-                bouncing.add(side)
         for side in (Side.LEFT, Side.RIGHT):
-            if side in bouncing and not (step is not None and step.side is side and self._early[side] != step.index):
-                modes[side] = self._last_mode[side]  # stays as it was (STANCE or EARLY_TOUCHDOWN), in the QP
-                continue
             swinging = step is not None and step.side is side
             if swinging:
                 self._confirmed[side] = False
@@ -164,10 +138,8 @@ class SupportTracker:
                 events.append(f"lost_contact:{side.value}")
             modes[side] = mode
             self._last_mode[side] = mode
-        # in the QP: plan (effective, with early touch-downs) and measurement agree (or a bounce)
-        active = tuple(s for s in (Side.LEFT, Side.RIGHT) if modes[s] in IN_QP and (meas[s] or s in bouncing))
-        for side in (Side.LEFT, Side.RIGHT):
-            self._in_qp[side] = side in active
+        # in the QP: plan (effective, with early touch-downs) and measurement agree
+        active = tuple(s for s in (Side.LEFT, Side.RIGHT) if modes[s] in IN_QP and meas[s])
         return SupportState(t_s, modes, active, events)
 
 
