@@ -3,11 +3,12 @@
 /// Developer profiling of the solver's phases (off by default): build with -DLOCOQP_SOLVER_PROFILE to
 /// accumulate TSC cycles per phase i into locoqp_prof[i] (defined in qp_solver.cpp).
 ///   LOCOQP_PROF_START   at the start of a timed function
-///   LOCOQP_PROF(i)      adds the cycles since the last mark to phase i
+///   LOCOQP_PROF(i)      adds the cycles since the last mark to phase i (i < 16)
+///   LOCOQP_COUNT(i)     counts an event in locoqp_prof[i] (16 <= i < 32)
 
 #ifdef LOCOQP_SOLVER_PROFILE
 #include <x86intrin.h>
-extern "C" unsigned long long locoqp_prof[16];
+extern "C" unsigned long long locoqp_prof[32];
 #define LOCOQP_PROF_START unsigned long long prof_t_ = __rdtsc();
 #define LOCOQP_PROF(i)                       \
   {                                          \
@@ -15,7 +16,9 @@ extern "C" unsigned long long locoqp_prof[16];
     locoqp_prof[i] += n_ - prof_t_;          \
     prof_t_ = n_;                            \
   }
+#define LOCOQP_COUNT(i) (++locoqp_prof[i]);
 #else
 #define LOCOQP_PROF_START
 #define LOCOQP_PROF(i)
+#define LOCOQP_COUNT(i)
 #endif

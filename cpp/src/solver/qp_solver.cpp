@@ -16,7 +16,7 @@
 
 #ifdef LOCOQP_SOLVER_PROFILE
 extern "C" {
-unsigned long long locoqp_prof[16];
+unsigned long long locoqp_prof[32];
 }
 #endif
 
@@ -237,6 +237,7 @@ struct QpSolverImpl {
   // Returns the number of equalities rejected.
   LOCOQP_HOT
   int factorFromScratch(int mc) {
+    LOCOQP_COUNT(20)
     LOCOQP_PROF_START
     hf.setFree(freev.data());
     // rows in the order A rows (ascending), then P rows; the factor follows the same order
@@ -306,6 +307,7 @@ struct QpSolverImpl {
   // (z, lam, ybnd) = the minimizer on the working manifold (fixed variables keep their z).
   LOCOQP_HOT
   void computeSolution() {
+    LOCOQP_COUNT(16)
     pz_current = false;
     double* zB = t1.data();
     bool zb_nonzero = false;
@@ -343,6 +345,7 @@ struct QpSolverImpl {
   //   [W_FF R_F'; R_F 0] [dz; dlam] = -[r_d; r_p],  r_d = W z + g + R' lam (free part), r_p = R z - rhs.
   LOCOQP_HOT
   void refineOnce() {
+    LOCOQP_COUNT(17)
     pz_current = false;
     double* rd = t1.data();
     hf.multiply(z.data(), rd);
@@ -404,6 +407,7 @@ struct QpSolverImpl {
 
   LOCOQP_HOT
   void dropRow(int k) {
+    LOCOQP_COUNT(22)
     pz_current = false;
     const int code = wrow[k];
     L.remove(k);
@@ -424,6 +428,7 @@ struct QpSolverImpl {
   // Frees variable j (its bound leaves the working set): S gains c c' / gamma.
   LOCOQP_HOT
   bool dropBound(int j) {
+    LOCOQP_COUNT(23)
     hf.unfix(j);
     freev[j] = true;
     bst[j] = kFree;
@@ -492,12 +497,17 @@ struct QpSolverImpl {
     return found;
   }
 
+  LOCOQP_HOT
   void computeRowNorms() {
-    for (int i = 0; i < nin; ++i) {
-      double s = 0.0;
-      for (int j = 0; j < n; ++j) s += P[i + j * ldp] * P[i + j * ldp];
-      pnorm[i] = s > 0.0 ? std::sqrt(s) : 1.0;
+    LOCOQP_COUNT(24)
+    // column by column (contiguous reads of the column-major P)
+    double* pn = pnorm.data();
+    for (int i = 0; i < nin; ++i) pn[i] = 0.0;
+    for (int j = 0; j < n; ++j) {
+      const double* col = P + j * ldp;
+      for (int i = 0; i < nin; ++i) pn[i] += col[i] * col[i];
     }
+    for (int i = 0; i < nin; ++i) pn[i] = pn[i] > 0.0 ? std::sqrt(pn[i]) : 1.0;
     pnorm_valid = true;
   }
 
@@ -505,6 +515,8 @@ struct QpSolverImpl {
   // Goldfarb-Idnani step: add the violated constraint p, dropping blocking constraints on the way.
   LOCOQP_HOT
   AddOutcome addConstraint(const Cand& p) {
+    LOCOQP_COUNT(21)
+    LOCOQP_PROF_START
     pz_current = false;
     double tp = 0.0;  // multiplier of p
     // a = normal of p (full vector), rhs
@@ -537,6 +549,7 @@ struct QpSolverImpl {
         aw = p.sigma * wv[p.idx];
         workingTimesRange(wv.data(), cv.data(), b0, b1);
       }
+      LOCOQP_PROF(26)
       for (int k = 0; k < m; ++k) lv[k] = cv[k];
       L.forward(lv.data());
       double ll = 0.0;
@@ -546,6 +559,7 @@ struct QpSolverImpl {
       }
       L.backward(rv.data());
       const double delta = aw - ll;
+      LOCOQP_PROF(27)
       // q = R' r ; dz = W^-1 q - w ; dlam = -r
       double* q = t1.data();
       for (int j = 0; j < n; ++j) q[j] = 0.0;
@@ -555,6 +569,7 @@ struct QpSolverImpl {
       // dy_B = -(W dz - q + a)_B
       hf.multiply(dz.data(), t3.data());
       for (int j = 0; j < n; ++j) dyb[j] = freev[j] ? 0.0 : -(t3[j] - q[j] + av[j]);
+      LOCOQP_PROF(28)
       // step lengths
       double tpart = kInf;
       bool block_row = false;
@@ -595,6 +610,7 @@ struct QpSolverImpl {
       tp += t;
       sviol -= t * delta;
       ++iterations;
+      LOCOQP_PROF(29)
       if (tfull <= tpart) {
         // full step: p joins the working set
         if (p.is_row) {
@@ -623,6 +639,7 @@ struct QpSolverImpl {
           z[j] = p.sigma > 0 ? ubj(j) : lbj(j);
           ybnd[j] = p.sigma * tp;
         }
+        LOCOQP_PROF(30)
         return AddOutcome::Added;
       }
       // partial step: the blocking constraint leaves
@@ -631,6 +648,7 @@ struct QpSolverImpl {
       } else {
         if (!dropBound(block_idx)) return AddOutcome::Failure;
       }
+      LOCOQP_PROF(31)
     }
   }
 
@@ -640,6 +658,8 @@ struct QpSolverImpl {
   // W z (t5), R' lam (t4 - t2) and P z come from those computations.
   LOCOQP_HOT
   bool computeResiduals(bool* finite, bool reuse = false) {
+    LOCOQP_COUNT(18)
+    if (reuse) { LOCOQP_COUNT(19) }
     const double* zz = res.z_.data();
     double sp = normInf(zz, n);
     double rp = 0.0;
@@ -852,11 +872,13 @@ struct QpSolverImpl {
           return QpStatus::IterationLimit;
         }
         ++iterations;
+        LOCOQP_PROF(4)
         if (is_row) dropRow(idx);
         else if (!dropBound(idx)) {
           *msg = "factorization update failed";
           return QpStatus::NumericalFailure;
         }
+        LOCOQP_PROF(15)
         continue;
       }
       Cand c{};
@@ -868,7 +890,10 @@ struct QpSolverImpl {
         // the point) are within tolerance, else recompute it from the factorization and check again.
         exportWorkingSolution();
         bool finite = true;
-        if (computeResiduals(&finite, false)) return QpStatus::Optimal;
+        const bool ok_step = computeResiduals(&finite, false);
+        LOCOQP_PROF(7)
+        if (ok_step) return QpStatus::Optimal;
+        LOCOQP_COUNT(25)
         continue;
       }
       if (!viol) {
@@ -910,6 +935,7 @@ struct QpSolverImpl {
         continue;
       }
       const AddOutcome out = addConstraint(c);
+      LOCOQP_PROF(14)
       stepped = out == AddOutcome::Added;
       if (out == AddOutcome::Infeasible) {
         *msg = "infeasible: a violated constraint depends linearly on active ones and no constraint can leave";

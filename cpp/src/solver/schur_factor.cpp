@@ -9,6 +9,7 @@ namespace locoqp::detail {
 
 void SchurFactor::reserve(int m_max) {
   L_.setZero(m_max > 0 ? m_max : 1, m_max > 0 ? m_max : 1);
+  xs_.setZero(m_max > 0 ? m_max : 1);
   m_ = 0;
 }
 
@@ -80,12 +81,12 @@ void SchurFactor::remove(int k) {
     const double lkk = L_(kk, kk);
     const double x = tmp[c];
     const double r = std::sqrt(lkk * lkk + x * x);
-    const double cs = r / lkk, sn = x / lkk;
+    const double cs = r / lkk, sn = x / lkk, inv_cs = lkk / r;
     L_(kk, kk) = r;
+    double* col = L_.col(kk).data() + k;
     for (int i = c + 1; i < t; ++i) {
-      const int ii = k + i;
-      L_(ii, kk) = (L_(ii, kk) + sn * tmp[i]) / cs;
-      tmp[i] = cs * tmp[i] - sn * L_(ii, kk);
+      col[i] = (col[i] + sn * tmp[i]) * inv_cs;
+      tmp[i] = cs * tmp[i] - sn * col[i];
     }
   }
   --m_;
@@ -96,11 +97,11 @@ void SchurFactor::update(double* v) {
   for (int k = 0; k < m_; ++k) {
     const double lkk = L_(k, k);
     const double r = std::sqrt(lkk * lkk + v[k] * v[k]);
-    const double c = r / lkk, s = v[k] / lkk;
+    const double c = r / lkk, s = v[k] / lkk, inv_c = lkk / r;
     L_(k, k) = r;
     double* col = L_.col(k).data();
     for (int i = k + 1; i < m_; ++i) {
-      col[i] = (col[i] + s * v[i]) / c;
+      col[i] = (col[i] + s * v[i]) * inv_c;
       v[i] = c * v[i] - s * col[i];
     }
   }
@@ -131,14 +132,19 @@ bool SchurFactor::downdate(double* v, double tol, double* scratch) {
     scratch[i] = b / r;  // p[i] no longer needed after this
     alpha = r;
   }
-  // Pass 2 (LINPACK dchdd with R = L'): row j of L, columns j down to 0.
-  for (int j = 0; j < m_; ++j) {
-    double x = 0.0;
-    for (int i = j; i >= 0; --i) {
-      const double lji = L_(j, i);
-      const double nx = cs[i] * x + scratch[i] * lji;
-      L_(j, i) = cs[i] * lji - scratch[i] * x;
-      x = nx;
+  // Pass 2 (LINPACK dchdd with R = L'): row j of L, columns j down to 0, with x_j carried along
+  // the row. Run column by column (i from the last down to 0, all rows j >= i at once: contiguous
+  // and vectorizable), the carries x_j in xs.
+  double* xs = xs_.data();
+  for (int j = 0; j < m_; ++j) xs[j] = 0.0;
+  for (int i = m_ - 1; i >= 0; --i) {
+    const double c = cs[i], s = scratch[i];
+    double* col = L_.col(i).data();
+    for (int j = i; j < m_; ++j) {
+      const double lji = col[j];
+      const double x = xs[j];
+      xs[j] = c * x + s * lji;
+      col[j] = c * lji - s * x;
     }
   }
   return true;
@@ -149,7 +155,7 @@ void SchurFactor::forward(double* x) const {
   const int ld = static_cast<int>(L_.rows());
   const double* L = L_.data();
   for (int j = 0; j < m_; ++j) {
-    const double xj = x[j] / L[j + j * ld];
+    const double xj = x[j] * (1.0 / L[j + j * ld]);  // the reciprocal does not wait on x
     x[j] = xj;
     const double* col = L + j * ld;
     for (int i = j + 1; i < m_; ++i) x[i] -= xj * col[i];
@@ -163,17 +169,28 @@ void SchurFactor::backward(double* x) const {
   const double* L = L_.data();
   for (int j = m_ - 1; j >= 0; --j) {
     const double* col = L + j * ld;
-    v4 acc = {0, 0, 0, 0};
+    const double inv = 1.0 / col[j];  // does not wait on x
+    v4 acc = {0, 0, 0, 0}, acc2 = acc;
     int i = j + 1;
+    for (; i + 8 <= m_; i += 8) {
+      v4 a, b, a2, b2;
+      std::memcpy(&a, col + i, sizeof(a));
+      std::memcpy(&b, x + i, sizeof(b));
+      std::memcpy(&a2, col + i + 4, sizeof(a2));
+      std::memcpy(&b2, x + i + 4, sizeof(b2));
+      acc += a * b;
+      acc2 += a2 * b2;
+    }
     for (; i + 4 <= m_; i += 4) {
       v4 a, b;
       std::memcpy(&a, col + i, sizeof(a));
       std::memcpy(&b, x + i, sizeof(b));
       acc += a * b;
     }
+    acc += acc2;
     double s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
     for (; i < m_; ++i) s += col[i] * x[i];
-    x[j] = (x[j] - s) / col[j];
+    x[j] = (x[j] - s) * inv;
   }
 }
 

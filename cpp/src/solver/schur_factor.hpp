@@ -52,6 +52,7 @@ class SchurFactor {
 
  private:
   Eigen::MatrixXd L_;  // m_max x m_max, lower triangle used
+  Eigen::VectorXd xs_;  // m_max scratch (downdate)
   int m_ = 0;
 };
 

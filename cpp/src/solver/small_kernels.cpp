@@ -189,18 +189,54 @@ void gemvN(int m, int n, const double* A, long lda, const double* x, double* y) 
 
 LOCOQP_MULTIVERSION
 void gemvTAdd(int m, int n, const double* A, long lda, const double* x, double* y) {
-  for (int j = 0; j < n; ++j) {
+  // Four columns at a time: four independent accumulator chains (one chain per column would wait on
+  // the FMA latency), x loaded once per four columns.
+  const int m4 = m & ~3;
+  int j = 0;
+  for (; j + 4 <= n; j += 4) {
+    const double* a0 = A + j * lda;
+    const double* a1 = a0 + lda;
+    const double* a2 = a1 + lda;
+    const double* a3 = a2 + lda;
+    v4d s0 = {0, 0, 0, 0}, s1 = s0, s2 = s0, s3 = s0;
+    for (int i = 0; i < m4; i += 4) {
+      v4d xv, v0, v1, v2, v3;
+      std::memcpy(&xv, x + i, sizeof(xv));
+      std::memcpy(&v0, a0 + i, sizeof(v0));
+      std::memcpy(&v1, a1 + i, sizeof(v1));
+      std::memcpy(&v2, a2 + i, sizeof(v2));
+      std::memcpy(&v3, a3 + i, sizeof(v3));
+      s0 += v0 * xv;
+      s1 += v1 * xv;
+      s2 += v2 * xv;
+      s3 += v3 * xv;
+    }
+    double r0 = (s0[0] + s0[1]) + (s0[2] + s0[3]);
+    double r1 = (s1[0] + s1[1]) + (s1[2] + s1[3]);
+    double r2 = (s2[0] + s2[1]) + (s2[2] + s2[3]);
+    double r3 = (s3[0] + s3[1]) + (s3[2] + s3[3]);
+    for (int i = m4; i < m; ++i) {
+      r0 += a0[i] * x[i];
+      r1 += a1[i] * x[i];
+      r2 += a2[i] * x[i];
+      r3 += a3[i] * x[i];
+    }
+    y[j] += r0;
+    y[j + 1] += r1;
+    y[j + 2] += r2;
+    y[j + 3] += r3;
+  }
+  for (; j < n; ++j) {
     const double* a = A + j * lda;
     v4d acc = {0, 0, 0, 0};
-    int i = 0;
-    for (; i + 4 <= m; i += 4) {
+    for (int i = 0; i < m4; i += 4) {
       v4d av, xv;
       std::memcpy(&av, a + i, sizeof(av));
       std::memcpy(&xv, x + i, sizeof(xv));
       acc += av * xv;
     }
     double s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (; i < m; ++i) s += a[i] * x[i];
+    for (int i = m4; i < m; ++i) s += a[i] * x[i];
     y[j] += s;
   }
 }
