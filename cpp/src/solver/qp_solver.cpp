@@ -116,6 +116,8 @@ struct QpSolverImpl {
   Eigen::VectorXd fb_z, fb_yeq, fb_yin, fb_yb;  // raw fallback answer
   bool pnorm_valid = false;
   bool pz_current = false;  // Pz = P z for the current z (set by bulkCorrect, used once by mostViolated)
+  bool pz_of_z = false;     // Pz = P z for the current z (set by mostViolated; read by computeResiduals)
+  bool res_from_working = false;  // res holds exportWorkingSolution's copy of (z, multipliers)
 
   // ---- warm start memory
   Eigen::VectorXi ws_in;
@@ -309,6 +311,7 @@ struct QpSolverImpl {
   void computeSolution() {
     LOCOQP_COUNT(16)
     pz_current = false;
+    pz_of_z = false;
     double* zB = t1.data();
     bool zb_nonzero = false;
     for (int j = 0; j < n; ++j) {
@@ -347,6 +350,7 @@ struct QpSolverImpl {
   void refineOnce() {
     LOCOQP_COUNT(17)
     pz_current = false;
+    pz_of_z = false;
     double* rd = t1.data();
     hf.multiply(z.data(), rd);
     for (int j = 0; j < n; ++j) rd[j] += g[j];
@@ -409,6 +413,7 @@ struct QpSolverImpl {
   void dropRow(int k) {
     LOCOQP_COUNT(22)
     pz_current = false;
+    pz_of_z = false;
     const int code = wrow[k];
     L.remove(k);
     for (int i = k; i < m - 1; ++i) {
@@ -463,6 +468,7 @@ struct QpSolverImpl {
   bool mostViolated(Cand* c) {
     if (nin > 0 && !pz_current) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
     pz_current = false;
+    pz_of_z = true;
     const double thr = 0.5 * st.primal_tolerance * scaleP();
     double best = 0.0;
     bool found = false;
@@ -518,6 +524,7 @@ struct QpSolverImpl {
     LOCOQP_COUNT(21)
     LOCOQP_PROF_START
     pz_current = false;
+    pz_of_z = false;
     double tp = 0.0;  // multiplier of p
     // a = normal of p (full vector), rhs
     double rhs;
@@ -670,8 +677,10 @@ struct QpSolverImpl {
         sp = std::max(sp, std::max(std::abs(Az[i]), std::abs(b[i])));
       }
     }
+    // P z: computed by the pricing at this very point (res.z_ is a copy of z), or computed here
+    const bool pz_known = reuse || (res_from_working && pz_of_z);
     if (nin > 0) {
-      if (!reuse) detail::gemvN(nin, n, P, ldp, zz, Pz.data());
+      if (!pz_known) detail::gemvN(nin, n, P, ldp, zz, Pz.data());
       for (int i = 0; i < nin; ++i) {
         rp = std::max(rp, Pz[i] - f[i]);
         sp = std::max(sp, std::abs(Pz[i]));
@@ -700,6 +709,13 @@ struct QpSolverImpl {
       int ma = 0;
       while (ma < m && wrow[ma] < neq) ++ma;
       if (m > ma) detail::gemvTAdd(m - ma, n, Rc.data() + ma, Rc.rows(), lam.data() + ma, py);
+    } else if (res_from_working) {
+      // every nonzero y_ineq belongs to a working row, and Rc holds exact copies of those rows after
+      // the equality rows: one gemv with the exported (sign-clamped) multipliers in working order
+      int ma = 0;
+      while (ma < m && wrow[ma] < neq) ++ma;
+      for (int k = ma; k < m; ++k) scratch[k] = res.y_ineq_[wrow[k] - neq];
+      if (m > ma) detail::gemvTAdd(m - ma, n, Rc.data() + ma, Rc.rows(), scratch.data() + ma, py);
     } else {
       for (int i = 0; i < nin; ++i) {
         const double y = res.y_ineq_[i];
@@ -738,6 +754,7 @@ struct QpSolverImpl {
   LOCOQP_HOT
   void exportWorkingSolution() {
     clamped = false;
+    res_from_working = true;
     for (int j = 0; j < n; ++j) res.z_[j] = z[j];
     for (int i = 0; i < neq; ++i) res.y_eq_[i] = 0.0;
     for (int i = 0; i < nin; ++i) {
@@ -986,6 +1003,7 @@ struct QpSolverImpl {
       pz_current = true;
       return false;
     }
+    pz_of_z = false;
     ++iterations;
     int mk = 0;
     for (int k = 0; k < m; ++k) {
@@ -1117,6 +1135,7 @@ struct QpSolverImpl {
     st.max_iterations = budget;
     if (s == QpStatus::Optimal) return true;
     // polish failed: check ProxQP's answer as it is
+    res_from_working = false;
     for (int j = 0; j < n; ++j) {
       res.z_[j] = fb_z[j];
       res.y_bound_[j] = fb_yb[j];
@@ -1165,6 +1184,7 @@ struct QpSolverImpl {
     factorizations = 0;
     pnorm_valid = false;
     pz_current = false;
+    pz_of_z = false;
 
     // Hessian values (throws for bad values)
     for (int j = 0; j < n; ++j) freev[j] = true;

@@ -21,8 +21,21 @@ __attribute__((always_inline)) inline void fmaTile4(const v4d& x, double c0, dou
 
 /// Adds an 8 x 4 tile (rows i0..i0+ni-1 of columns j0..j0+nj-1; rows 0-3 in a[q], 4-7 in b[q]) into the
 /// lower triangle of S (column-major, leading dimension lds).
-inline void addLowerTile8x4(const v4d (&a)[4], const v4d (&b)[4], int i0, int j0, int ni, int nj, double* S,
-                            long lds) {
+__attribute__((always_inline)) inline void addLowerTile8x4(const v4d (&a)[4], const v4d (&b)[4], int i0, int j0,
+                                                           int ni, int nj, double* S, long lds) {
+  if (ni == 8 && nj == 4 && i0 >= j0 + 3) {  // a full tile on or below the diagonal: vector adds
+    for (int q = 0; q < 4; ++q) {
+      double* s = S + (j0 + q) * lds + i0;
+      v4d u, v;
+      std::memcpy(&u, s, sizeof(u));
+      std::memcpy(&v, s + 4, sizeof(v));
+      u += a[q];
+      v += b[q];
+      std::memcpy(s, &u, sizeof(u));
+      std::memcpy(s + 4, &v, sizeof(v));
+    }
+    return;
+  }
   for (int q = 0; q < nj; ++q) {
     double* s = S + (j0 + q) * lds + i0;
     for (int p = 0; p < ni; ++p) {
@@ -99,15 +112,21 @@ void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long l
       v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
       const double* xi = X + i0;
       const double* xj = X + j0;
-      for (int l = 0; l < k; ++l) {
-        const double sg = l < kpos ? 1.0 : -1.0;
+      for (int l = 0; l < kpos; ++l) {
         const double* bq = xj + l * ldx;
-        const double c0 = bq[0] * sg, c1 = bq[1] * sg, c2 = bq[2] * sg, c3 = bq[3] * sg;
         v4d x, y;
         std::memcpy(&x, xi + l * ldx, sizeof(x));
         std::memcpy(&y, xi + l * ldx + 4, sizeof(y));
-        fmaTile4(x, c0, c1, c2, c3, a0, a1, a2, a3);
-        fmaTile4(y, c0, c1, c2, c3, b0, b1, b2, b3);
+        fmaTile4(x, bq[0], bq[1], bq[2], bq[3], a0, a1, a2, a3);
+        fmaTile4(y, bq[0], bq[1], bq[2], bq[3], b0, b1, b2, b3);
+      }
+      for (int l = kpos; l < k; ++l) {
+        const double* bq = xj + l * ldx;
+        v4d x, y;
+        std::memcpy(&x, xi + l * ldx, sizeof(x));
+        std::memcpy(&y, xi + l * ldx + 4, sizeof(y));
+        fmaTile4(x, -bq[0], -bq[1], -bq[2], -bq[3], a0, a1, a2, a3);
+        fmaTile4(y, -bq[0], -bq[1], -bq[2], -bq[3], b0, b1, b2, b3);
       }
       const v4d acc[4] = {a0, a1, a2, a3};
       const v4d acc2[4] = {b0, b1, b2, b3};
