@@ -105,7 +105,7 @@ struct QpSolverImpl {
 
   // ---- workspaces
   Eigen::VectorXd t1, t2, t3, t4, t5, av, wv, dz, dyb;  // n
-  Eigen::VectorXd Pz, pnorm;                            // nin
+  Eigen::VectorXd Pz, pnorm;                            // nin (pnorm < 0: not computed yet)
   Eigen::VectorXd Az, lam_eq;                           // neq
   Eigen::VectorXd cv, lv, rv, dlam, scratch;            // mcap
   Eigen::MatrixXd S;
@@ -114,7 +114,6 @@ struct QpSolverImpl {
   Eigen::Matrix<bool, Eigen::Dynamic, 1> kept;
   Eigen::VectorXi codes_tmp;
   Eigen::VectorXd fb_z, fb_yeq, fb_yin, fb_yb;  // raw fallback answer
-  bool pnorm_valid = false;
   bool pz_current = false;  // Pz = P z for the current z (set by bulkCorrect, used once by mostViolated)
   bool pz_of_z = false;     // Pz = P z for the current z (set by mostViolated; read by computeResiduals)
   bool res_from_working = false;  // res holds exportWorkingSolution's copy of (z, multipliers)
@@ -386,8 +385,7 @@ struct QpSolverImpl {
     bool found = false;
     for (int k = 0; k < m; ++k) {
       if (wrow[k] < neq || !(lam[k] < 0.0)) continue;
-      if (!pnorm_valid) computeRowNorms();
-      const double v = lam[k] * pnorm[wrow[k] - neq];
+      const double v = lam[k] * rowNorm(wrow[k] - neq);
       if (v < best) {
         best = v;
         *is_row = true;
@@ -476,8 +474,7 @@ struct QpSolverImpl {
       if (inst[i] != 0) continue;
       const double v = Pz[i] - f[i];
       if (v > thr) {
-        if (!pnorm_valid) computeRowNorms();
-        const double sv = v / pnorm[i];
+        const double sv = v / rowNorm(i);
         if (sv > best) {
           best = sv;
           *c = {true, i, 1};
@@ -503,18 +500,19 @@ struct QpSolverImpl {
     return found;
   }
 
-  LOCOQP_HOT
-  void computeRowNorms() {
-    LOCOQP_COUNT(24)
-    // column by column (contiguous reads of the column-major P)
-    double* pn = pnorm.data();
-    for (int i = 0; i < nin; ++i) pn[i] = 0.0;
-    for (int j = 0; j < n; ++j) {
-      const double* col = P + j * ldp;
-      for (int i = 0; i < nin; ++i) pn[i] += col[i] * col[i];
+  // Euclidean norm of inequality row i (1 for a zero row), computed on first use in a solve: only
+  // the few rows that are violated or have a negative multiplier are ever measured.
+  double rowNorm(int i) {
+    double v = pnorm[i];
+    if (v < 0.0) {
+      LOCOQP_COUNT(24)
+      double s = 0.0;
+      const double* p = P + i;
+      for (int j = 0; j < n; ++j) s += p[j * ldp] * p[j * ldp];
+      v = s > 0.0 ? std::sqrt(s) : 1.0;
+      pnorm[i] = v;
     }
-    for (int i = 0; i < nin; ++i) pn[i] = pn[i] > 0.0 ? std::sqrt(pn[i]) : 1.0;
-    pnorm_valid = true;
+    return v;
   }
 
   // ---------------------------------------------------------------------------------------------
@@ -1182,7 +1180,7 @@ struct QpSolverImpl {
     res.n_ineq_ = nin;
     iterations = 0;
     factorizations = 0;
-    pnorm_valid = false;
+    for (int i = 0; i < nin; ++i) pnorm[i] = -1.0;  // row norms: not computed yet
     pz_current = false;
     pz_of_z = false;
 
