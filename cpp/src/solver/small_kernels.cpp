@@ -135,44 +135,117 @@ void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long l
   }
 }
 
+// Left-looking by blocks of four columns: the contributions of all earlier columns to a block come
+// from 8 x 4 (then 4 x 4) register tiles, each entry of the block loaded and stored once; inside the
+// block, column by column (pivot test, square root, scaling). A rejected column is zeroed so that it
+// drops out of the later sums, then compacted away at the end. A last block of fewer than four
+// columns reads (unused) rows past m of the earlier columns: inside the storage (ld >= m).
 LOCOQP_MULTIVERSION
 int choleskyRejecting(int m, double* L, long ld, double tol, bool* kept) {
-  // Crout / left-looking by columns: L(j:m, j) = S(j:m, j) - L(j:m, 0:j) L(j, 0:j)', four previous
-  // columns at a time (one load / store of the target per four FMAs). A rejected column is zeroed so
-  // that it drops out of the later sums, then compacted away at the end.
-  for (int j = 0; j < m; ++j) {
-    double* cj = L + j * ld;
-    const double sjj = cj[j];
-    int c = 0;
-    for (; c + 4 <= j; c += 4) {
-      const double* c0 = L + c * ld;
-      const double* c1 = c0 + ld;
-      const double* c2 = c1 + ld;
-      const double* c3 = c2 + ld;
-      const double f0 = c0[j], f1 = c1[j], f2 = c2[j], f3 = c3[j];
-      for (int i = j; i < m; ++i) cj[i] -= c0[i] * f0 + c1[i] * f1 + c2[i] * f2 + c3[i] * f3;
+  for (int j0 = 0; j0 < m; j0 += 4) {
+    const int nb = m - j0 < 4 ? m - j0 : 4;
+    double sdiag[4];
+    for (int q = 0; q < nb; ++q) sdiag[q] = L[(j0 + q) + (j0 + q) * ld];
+    // 1. the block's columns minus the contributions of all earlier columns (c < j0), by register
+    //    tiles of 8 (or 4) rows x 4 columns: C(i, q) -= sum_c L(i, c) L(j0 + q, c)
+    if (j0 > 0) {  // (a last block of nb < 4 columns reads rows past it, unused and in storage)
+      const double* bj = L + j0;  // row j0 of L: bj[c * ld + q]
+      int i0 = j0;
+      for (; i0 + 8 <= m; i0 += 8) {
+        v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
+        for (int c = 0; c < j0; ++c) {
+          const double* col = L + c * ld;
+          v4d x, y;
+          std::memcpy(&x, col + i0, sizeof(x));
+          std::memcpy(&y, col + i0 + 4, sizeof(y));
+          const double* f = bj + c * ld;
+          fmaTile4(x, f[0], f[1], f[2], f[3], a0, a1, a2, a3);
+          fmaTile4(y, f[0], f[1], f[2], f[3], b0, b1, b2, b3);
+        }
+        const v4d a[4] = {a0, a1, a2, a3}, b[4] = {b0, b1, b2, b3};
+        for (int q = 0; q < nb; ++q) {
+          double* s = L + (j0 + q) * ld + i0;
+          if (i0 == j0) {  // diagonal tile: the lower part only
+            for (int p = q; p < 4; ++p) s[p] -= a[q][p];
+            v4d v;
+            std::memcpy(&v, s + 4, sizeof(v));
+            v -= b[q];
+            std::memcpy(s + 4, &v, sizeof(v));
+          } else {
+            v4d u, v;
+            std::memcpy(&u, s, sizeof(u));
+            std::memcpy(&v, s + 4, sizeof(v));
+            u -= a[q];
+            v -= b[q];
+            std::memcpy(s, &u, sizeof(u));
+            std::memcpy(s + 4, &v, sizeof(v));
+          }
+        }
+      }
+      for (; i0 + 4 <= m; i0 += 4) {
+        v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0;
+        for (int c = 0; c < j0; ++c) {
+          const double* col = L + c * ld;
+          v4d x;
+          std::memcpy(&x, col + i0, sizeof(x));
+          const double* f = bj + c * ld;
+          fmaTile4(x, f[0], f[1], f[2], f[3], a0, a1, a2, a3);
+        }
+        const v4d a[4] = {a0, a1, a2, a3};
+        for (int q = 0; q < nb; ++q) {
+          double* s = L + (j0 + q) * ld + i0;
+          if (i0 == j0) {
+            for (int p = q; p < 4; ++p) s[p] -= a[q][p];
+          } else {
+            v4d u;
+            std::memcpy(&u, s, sizeof(u));
+            u -= a[q];
+            std::memcpy(s, &u, sizeof(u));
+          }
+        }
+      }
+      for (; i0 < m; ++i0) {  // remaining rows (fewer than 4)
+        const double* row = L + i0;
+        double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+        for (int c = 0; c < j0; ++c) {
+          const double x = row[c * ld];
+          const double* f = bj + c * ld;
+          s0 += x * f[0];
+          s1 += x * f[1];
+          s2 += x * f[2];
+          s3 += x * f[3];
+        }
+        const double sq[4] = {s0, s1, s2, s3};
+        for (int q = 0; q < nb; ++q)
+          if (i0 >= j0 + q) L[i0 + (j0 + q) * ld] -= sq[q];
+      }
     }
-    for (; c < j; ++c) {
-      const double* cc = L + c * ld;
-      const double f = cc[j];
-      for (int i = j; i < m; ++i) cj[i] -= cc[i] * f;
-    }
-    const double piv = cj[j];
-    if (sjj > 0.0 && piv > tol * sjj) {
-      const double d = std::sqrt(piv);
-      cj[j] = d;
-      const double inv = 1.0 / d;
-      for (int i = j + 1; i < m; ++i) cj[i] *= inv;
-      kept[j] = true;
-    } else {
-      for (int i = j; i < m; ++i) cj[i] = 0.0;
-      kept[j] = false;
+    // 2. the block itself, column by column (earlier columns of the block, then pivot and scaling)
+    for (int q = 0; q < nb; ++q) {
+      const int j = j0 + q;
+      double* cj = L + j * ld;
+      for (int c = j0; c < j; ++c) {
+        const double* cc = L + c * ld;
+        const double fct = cc[j];
+        for (int i = j; i < m; ++i) cj[i] -= cc[i] * fct;
+      }
+      const double sjj = sdiag[q];
+      const double piv = cj[j];
+      if (sjj > 0.0 && piv > tol * sjj) {
+        const double d = std::sqrt(piv);
+        cj[j] = d;
+        const double inv = 1.0 / d;
+        for (int i = j + 1; i < m; ++i) cj[i] *= inv;
+        kept[j] = true;
+      } else {
+        for (int i = j; i < m; ++i) cj[i] = 0.0;
+        kept[j] = false;
+      }
     }
   }
   int mk = 0;
   for (int j = 0; j < m; ++j) mk += kept[j];
   if (mk == m) return m;
-  // compact rows and columns of the kept part
   int cj = 0;
   for (int j = 0; j < m; ++j) {
     if (!kept[j]) continue;
