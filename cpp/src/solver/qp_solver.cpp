@@ -666,39 +666,14 @@ struct QpSolverImpl {
     LOCOQP_COUNT(18)
     if (reuse) { LOCOQP_COUNT(19) }
     const double* zz = res.z_.data();
-    double sp = normInf(zz, n);
-    double rp = 0.0;
-    if (neq > 0) {
-      detail::gemvN(neq, n, A, lda, zz, Az.data());
-      for (int i = 0; i < neq; ++i) {
-        rp = std::max(rp, std::abs(Az[i] - b[i]));
-        sp = std::max(sp, std::max(std::abs(Az[i]), std::abs(b[i])));
-      }
-    }
+    const double* yb = res.y_bound_.data();
+    // products first: A z, P z, W z, P' y_ineq, A' y_eq; then one pass over the rows of each kind
+    // and one over the variables. (NaN would pass the max() reductions unseen: `fin` sums x * 0 over
+    // z, Az and Pz, which is 0 only if all are finite.)
+    if (neq > 0) detail::gemvN(neq, n, A, lda, zz, Az.data());
     // P z: computed by the pricing at this very point (res.z_ is a copy of z), or computed here
     const bool pz_known = reuse || (res_from_working && pz_of_z);
-    if (nin > 0) {
-      if (!pz_known) detail::gemvN(nin, n, P, ldp, zz, Pz.data());
-      for (int i = 0; i < nin; ++i) {
-        rp = std::max(rp, Pz[i] - f[i]);
-        sp = std::max(sp, std::abs(Pz[i]));
-      }
-    }
-    for (int j = 0; j < n; ++j) {
-      rp = std::max(rp, lbj(j) - zz[j]);
-      rp = std::max(rp, zz[j] - ubj(j));
-    }
-    sp += 1.0;
-    // complementarity: constraints with a nonzero multiplier are tight
-    double rc = 0.0;
-    for (int i = 0; i < nin; ++i)
-      if (res.y_ineq_[i] != 0.0) rc = std::max(rc, std::abs(Pz[i] - f[i]));
-    for (int j = 0; j < n; ++j) {
-      const double y = res.y_bound_[j];
-      if (y > 0.0) rc = std::max(rc, std::abs(zz[j] - ubj(j)));
-      if (y < 0.0) rc = std::max(rc, std::abs(zz[j] - lbj(j)));
-    }
-    // dual: W z + g + A' y_eq + P' y_ineq + y_bound
+    if (nin > 0 && !pz_known) detail::gemvN(nin, n, P, ldp, zz, Pz.data());
     double* wz = t5.data();
     if (!reuse) hf.multiply(zz, wz);
     double* py = dz.data();  // P' y_ineq (scratch)
@@ -722,27 +697,48 @@ struct QpSolverImpl {
       }
     }
     double* ay = t3.data();  // A' y_eq
-    if (reuse) {
+    if (reuse) {  // R' lam = (t4 - t2) from computeSolution: A' y_eq is the rest
       for (int j = 0; j < n; ++j) ay[j] = t4[j] - t2[j] - py[j];
     } else {
       for (int j = 0; j < n; ++j) ay[j] = 0.0;
       if (neq > 0) detail::gemvTAdd(neq, n, A, lda, res.y_eq_.data(), ay);
     }
-    double sd = std::max(std::max(normInf(wz, n), normInf(g, n)), std::max(normInf(ay, n), normInf(py, n)));
-    sd = std::max(sd, normInf(res.y_bound_.data(), n));
-    double rd = 0.0, obj = 0.0;
-    for (int j = 0; j < n; ++j) {
-      rd = std::max(rd, std::abs(wz[j] + g[j] + ay[j] + py[j] + res.y_bound_[j]));
-      obj += zz[j] * (0.5 * wz[j] + g[j]);
+    double sp = 0.0, rp = 0.0, rc = 0.0, fin = 0.0;
+    for (int i = 0; i < neq; ++i) {
+      rp = std::max(rp, std::abs(Az[i] - b[i]));
+      sp = std::max(sp, std::max(std::abs(Az[i]), std::abs(b[i])));
+      fin += Az[i] * 0.0;
     }
+    // complementarity: constraints with a nonzero multiplier are tight
+    for (int i = 0; i < nin; ++i) {
+      const double v = Pz[i] - f[i];
+      rp = std::max(rp, v);
+      sp = std::max(sp, std::abs(Pz[i]));
+      if (res.y_ineq_[i] != 0.0) rc = std::max(rc, std::abs(v));
+      fin += Pz[i] * 0.0;
+    }
+    // dual: W z + g + A' y_eq + P' y_ineq + y_bound
+    double sd = 0.0, rd = 0.0, obj = 0.0;
+    for (int j = 0; j < n; ++j) {
+      const double zj = zz[j], l = lbj(j), u = ubj(j), y = yb[j];
+      sp = std::max(sp, std::abs(zj));
+      rp = std::max(rp, std::max(l - zj, zj - u));
+      if (y > 0.0) rc = std::max(rc, std::abs(zj - u));
+      if (y < 0.0) rc = std::max(rc, std::abs(zj - l));
+      const double wj = wz[j], gj = g[j], aj = ay[j], pj = py[j];
+      sd = std::max(sd, std::max(std::max(std::abs(wj), std::abs(gj)), std::max(std::max(std::abs(aj), std::abs(pj)), std::abs(y))));
+      rd = std::max(rd, std::abs(wj + gj + aj + pj + y));
+      obj += zj * (0.5 * wj + gj);
+      fin += zj * 0.0;
+    }
+    sp += 1.0;
     sd += 1.0;
     res.objective = obj;
     res.primal_residual = rp / sp;
     res.dual_residual = rd / sd;
     res.complementarity = rc / sp;
     *finite = std::isfinite(res.primal_residual) && std::isfinite(res.dual_residual) && std::isfinite(res.complementarity) &&
-              MapVec(zz, n).allFinite() && (neq == 0 || MapVec(Az.data(), neq).allFinite()) &&
-              (nin == 0 || MapVec(Pz.data(), nin).allFinite());
+              fin == 0.0;
     return *finite && res.primal_residual <= st.primal_tolerance && res.dual_residual <= st.dual_tolerance &&
            res.complementarity <= st.primal_tolerance;
   }
