@@ -21,6 +21,7 @@ void HessianFactor::reserve(int n_max, int m_max) {
   Xc_.setZero(m_max + 4, n_max);
   T_.setZero(m_max + 4, m_max + 4);
   Z_.setZero(m_max + 4, kMaxLowRank);
+  coef_.setZero(static_cast<Eigen::Index>(kMaxLowRank) * n_max);
   sup_idx_.setZero(m_max);
   sup_.setConstant(m_max, false);
   col_nnz_.setZero(n_max);
@@ -385,6 +386,32 @@ void HessianFactor::unfix(int j) {
   if (b.kind == Kind::Dense) refactorDense(b, block_of_[j]);
 }
 
+// X = R(:, free) D^-1/2 (nf columns) and Z = X coef' (k columns, right after X), both by blocks of
+// four rows with the Z block in registers (K: the rank at compile time, or an upper bound with k).
+template <int K>
+__attribute__((always_inline)) inline void HessianFactor::packLowRank(int m4, int nf, const double* R, Eigen::Index ldR,
+                                                                      const double* coef, double* Xp, Eigen::Index ldX,
+                                                                      int k) const {
+  typedef double v4 __attribute__((vector_size(32)));
+  if (k < 0) k = K;
+  double* Z = Xp + nf * ldX;
+  for (int r0 = 0; r0 < m4; r0 += 4) {
+    v4 acc[K];
+    for (int cz = 0; cz < K; ++cz) acc[cz] = v4{0, 0, 0, 0};
+    for (int c = 0; c < nf; ++c) {
+      const int j = free_cols_[c];
+      v4 v;
+      std::memcpy(&v, R + j * ldR + r0, sizeof(v));
+      v *= sqrt_inv_d_[j];
+      std::memcpy(Xp + c * ldX + r0, &v, sizeof(v));
+      const double* cf = coef + c * k;
+      for (int cz = 0; cz < K; ++cz)
+        if (cz < k) acc[cz] += v * cf[cz];
+    }
+    for (int cz = 0; cz < k; ++cz) std::memcpy(Z + cz * ldX + r0, &acc[cz], sizeof(v4));
+  }
+}
+
 LOCOQP_HOT
 void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* S, int ldS) {
   for (int c = 0; c < m; ++c)
@@ -480,28 +507,21 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
         const int k = b.rank;
         const int m8 = (m + 7) & ~7;
         double* Xp = X_.data();
-        for (int c = 0; c < nf; ++c) {
-          const int j = free_cols_[c];
-          const double* src = R + j * ldR;
-          const double sc = sqrt_inv_d_[j];
-          double* x = Xp + c * ldX;
-          for (int r = 0; r < m; ++r) x[r] = src[r] * sc;
-          for (int r = m; r < m8; ++r) x[r] = 0.0;
-        }
         double* Z = Xp + nf * ldX;
-        for (int cz = 0; cz < k; ++cz)
-          for (int r = 0; r < m8; ++r) Z[r + cz * ldX] = 0.0;
+        // coefficients of Y = X (V_F D_F^-1/2)': coef[c * k + cz] = d_j^-1/2 V(cz, j)
+        double* coef = coef_.data();
         for (int c = 0; c < nf; ++c) {
           const int j = free_cols_[c];
-          const double* x = Xp + c * ldX;
           const double* vj = b.V + (j - b.off) * k;
-          const double sc = sqrt_inv_d_[j];
-          for (int cz = 0; cz < k; ++cz) {
-            const double a = sc * vj[cz];
-            double* zc = Z + cz * ldX;
-            for (int r = 0; r < m; ++r) zc[r] += x[r] * a;
-          }
+          for (int cz = 0; cz < k; ++cz) coef[c * k + cz] = sqrt_inv_d_[j] * vj[cz];
         }
+        // X and Y in one pass over R, by blocks of four rows (the Y block in registers); rows m..m4
+        // of R are zero padding, rows m4..m8 of X and Y are zeroed
+        if (k == 2) packLowRank<2>(m4, nf, R, ldR, coef, Xp, ldX);  // the paper's W11: rank 2
+        else if (k == 1) packLowRank<1>(m4, nf, R, ldR, coef, Xp, ldX);
+        else packLowRank<kMaxLowRank>(m4, nf, R, ldR, coef, Xp, ldX, k);
+        for (int c = 0; c < nf + k; ++c)
+          for (int r = m4; r < m8; ++r) Xp[r + c * ldX] = 0.0;
         for (int cz = 0; cz < k; ++cz) {  // rows of Z: solve LM w = y
           double* zc = Z + cz * ldX;
           for (int i = 0; i < cz; ++i) {
