@@ -150,47 +150,72 @@ bool SchurFactor::downdate(double* v, double tol, double* scratch) {
   return true;
 }
 
+// Both triangular solves go by blocks of four columns: the 4 x 4 diagonal block solved entry by
+// entry, the rest of the vector updated with all four columns at once (independent FMA chains, x
+// loaded and stored once per block instead of once per column).
 LOCOQP_HOT
 void SchurFactor::forward(double* x) const {
   const int ld = static_cast<int>(L_.rows());
   const double* L = L_.data();
-  for (int j = 0; j < m_; ++j) {
+  const int m = m_;
+  int j0 = 0;
+  for (; j0 + 4 <= m; j0 += 4) {
+    const double* c0 = L + j0 * ld;
+    const double* c1 = c0 + ld;
+    const double* c2 = c1 + ld;
+    const double* c3 = c2 + ld;
+    const double x0 = x[j0] * (1.0 / c0[j0]);
+    const double x1 = (x[j0 + 1] - c0[j0 + 1] * x0) * (1.0 / c1[j0 + 1]);
+    const double x2 = (x[j0 + 2] - c0[j0 + 2] * x0 - c1[j0 + 2] * x1) * (1.0 / c2[j0 + 2]);
+    const double x3 = (x[j0 + 3] - c0[j0 + 3] * x0 - c1[j0 + 3] * x1 - c2[j0 + 3] * x2) * (1.0 / c3[j0 + 3]);
+    x[j0] = x0;
+    x[j0 + 1] = x1;
+    x[j0 + 2] = x2;
+    x[j0 + 3] = x3;
+    for (int i = j0 + 4; i < m; ++i) x[i] -= (c0[i] * x0 + c1[i] * x1) + (c2[i] * x2 + c3[i] * x3);
+  }
+  for (int j = j0; j < m; ++j) {
     const double xj = x[j] * (1.0 / L[j + j * ld]);  // the reciprocal does not wait on x
     x[j] = xj;
     const double* col = L + j * ld;
-    for (int i = j + 1; i < m_; ++i) x[i] -= xj * col[i];
+    for (int i = j + 1; i < m; ++i) x[i] -= xj * col[i];
   }
 }
 
 LOCOQP_HOT
 void SchurFactor::backward(double* x) const {
-  typedef double v4 __attribute__((vector_size(32)));
   const int ld = static_cast<int>(L_.rows());
   const double* L = L_.data();
-  for (int j = m_ - 1; j >= 0; --j) {
+  const int m = m_;
+  // the trailing m % 4 entries column by column, then blocks of four from the end
+  const int mb = m & ~3;
+  for (int j = m - 1; j >= mb; --j) {
     const double* col = L + j * ld;
-    const double inv = 1.0 / col[j];  // does not wait on x
-    v4 acc = {0, 0, 0, 0}, acc2 = acc;
-    int i = j + 1;
-    for (; i + 8 <= m_; i += 8) {
-      v4 a, b, a2, b2;
-      std::memcpy(&a, col + i, sizeof(a));
-      std::memcpy(&b, x + i, sizeof(b));
-      std::memcpy(&a2, col + i + 4, sizeof(a2));
-      std::memcpy(&b2, x + i + 4, sizeof(b2));
-      acc += a * b;
-      acc2 += a2 * b2;
+    double s = 0.0;
+    for (int i = j + 1; i < m; ++i) s += col[i] * x[i];
+    x[j] = (x[j] - s) * (1.0 / col[j]);
+  }
+  for (int j0 = mb - 4; j0 >= 0; j0 -= 4) {
+    const double* c0 = L + j0 * ld;
+    const double* c1 = c0 + ld;
+    const double* c2 = c1 + ld;
+    const double* c3 = c2 + ld;
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    for (int i = j0 + 4; i < m; ++i) {
+      const double xi = x[i];
+      s0 += c0[i] * xi;
+      s1 += c1[i] * xi;
+      s2 += c2[i] * xi;
+      s3 += c3[i] * xi;
     }
-    for (; i + 4 <= m_; i += 4) {
-      v4 a, b;
-      std::memcpy(&a, col + i, sizeof(a));
-      std::memcpy(&b, x + i, sizeof(b));
-      acc += a * b;
-    }
-    acc += acc2;
-    double s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (; i < m_; ++i) s += col[i] * x[i];
-    x[j] = (x[j] - s) * inv;
+    const double x3 = (x[j0 + 3] - s3) * (1.0 / c3[j0 + 3]);
+    const double x2 = (x[j0 + 2] - s2 - c2[j0 + 3] * x3) * (1.0 / c2[j0 + 2]);
+    const double x1 = (x[j0 + 1] - s1 - c1[j0 + 2] * x2 - c1[j0 + 3] * x3) * (1.0 / c1[j0 + 1]);
+    const double x0 = (x[j0] - s0 - c0[j0 + 1] * x1 - c0[j0 + 2] * x2 - c0[j0 + 3] * x3) * (1.0 / c0[j0]);
+    x[j0] = x0;
+    x[j0 + 1] = x1;
+    x[j0 + 2] = x2;
+    x[j0 + 3] = x3;
   }
 }
 
