@@ -216,6 +216,36 @@ void HessianFactor::applyInverse(const double* x, double* y) const {
         break;
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
+        if (k == 2) {  // the paper's W11: two interleaved sums per row of V (short FMA chains)
+          const double* V = b.V;
+          const int off = b.off;
+          double s0a = 0.0, s0b = 0.0, s1a = 0.0, s1b = 0.0;
+          int jl = 0;
+          for (; jl + 2 <= b.size; jl += 2) {
+            const double ta = free_[off + jl] ? x[off + jl] * inv_d_[off + jl] : 0.0;
+            const double tb = free_[off + jl + 1] ? x[off + jl + 1] * inv_d_[off + jl + 1] : 0.0;
+            y[off + jl] = ta;
+            y[off + jl + 1] = tb;
+            s0a += V[2 * jl] * ta;
+            s1a += V[2 * jl + 1] * ta;
+            s0b += V[2 * jl + 2] * tb;
+            s1b += V[2 * jl + 3] * tb;
+          }
+          if (jl < b.size) {
+            const double t = free_[off + jl] ? x[off + jl] * inv_d_[off + jl] : 0.0;
+            y[off + jl] = t;
+            s0a += V[2 * jl] * t;
+            s1a += V[2 * jl + 1] * t;
+          }
+          double s2[2] = {s0a + s0b, s1a + s1b};
+          lowRankSolveM(b, s2);
+          for (jl = 0; jl < b.size; ++jl) {
+            const int j = off + jl;
+            const double a = V[2 * jl] * s2[0] + V[2 * jl + 1] * s2[1];
+            y[j] = free_[j] ? y[j] - a * inv_d_[j] : 0.0;
+          }
+          break;
+        }
         double s[kMaxLowRank];
         for (int c = 0; c < k; ++c) s[c] = 0.0;
         for (int jl = 0; jl < b.size; ++jl) {
@@ -327,6 +357,27 @@ void HessianFactor::multiply(const double* x, double* y) const {
         break;
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
+        if (k == 2) {  // the paper's W11
+          const double* V = b.V;
+          const double* xb = x + b.off;
+          double s0a = 0.0, s0b = 0.0, s1a = 0.0, s1b = 0.0;
+          int jl = 0;
+          for (; jl + 2 <= b.size; jl += 2) {
+            s0a += V[2 * jl] * xb[jl];
+            s1a += V[2 * jl + 1] * xb[jl];
+            s0b += V[2 * jl + 2] * xb[jl + 1];
+            s1b += V[2 * jl + 3] * xb[jl + 1];
+          }
+          if (jl < b.size) {
+            s0a += V[2 * jl] * xb[jl];
+            s1a += V[2 * jl + 1] * xb[jl];
+          }
+          const double s0 = s0a + s0b, s1 = s1a + s1b;
+          const double* db = d_.data() + b.off;
+          double* yb = y + b.off;
+          for (jl = 0; jl < b.size; ++jl) yb[jl] = xb[jl] * db[jl] + (V[2 * jl] * s0 + V[2 * jl + 1] * s1);
+          break;
+        }
         double s[kMaxLowRank];
         for (int c = 0; c < k; ++c) s[c] = 0.0;
         for (int jl = 0; jl < b.size; ++jl) {
