@@ -489,28 +489,38 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
     switch (b.kind) {
       case Kind::Diagonal: {
         // row support (the friction weights appear in few rows) and nonzeros per column (slacks: one)
-        double* supf = T_.data();  // m4 scratch: sum over the block's columns of |R(r, j)|
-        for (int r = 0; r < m4; ++r) supf[r] = 0.0;
-        bool multi = false;  // some column has two or more nonzeros
+        // (1) does some column hold two or more nonzeros? (one nonzero: its magnitude is the sum)
+        bool multi = false;
         typedef double v4 __attribute__((vector_size(32)));
-        for (int c = 0; c < nf; ++c) {
+        for (int c = 0; c < nf && !multi; ++c) {
           const double* x = R + free_cols_[c] * ldR;
           v4 vs = {0, 0, 0, 0}, vm = vs;
           for (int r = 0; r < m4; r += 4) {
-            v4 v, acc;
+            v4 v;
             std::memcpy(&v, x + r, sizeof(v));
             const v4 nv = -v;
             const v4 a = v > nv ? v : nv;
-            std::memcpy(&acc, supf + r, sizeof(acc));
-            acc += a;
-            std::memcpy(supf + r, &acc, sizeof(acc));
             vs += a;
             vm = vm > a ? vm : a;
           }
           const double sum = (vs[0] + vs[1]) + (vs[2] + vs[3]);
           const double mx = std::max(std::max(vm[0], vm[1]), std::max(vm[2], vm[3]));
-          multi |= sum > mx;  // one nonzero: its magnitude is the sum
+          multi |= sum > mx;
         }
+        // (2) only then the row support: sum over the block's columns of |R(r, j)|, by blocks of
+        // four rows held in a register
+        double* supf = T_.data();  // m4 scratch
+        if (multi)
+          for (int r = 0; r < m4; r += 4) {
+            v4 acc = {0, 0, 0, 0};
+            for (int c = 0; c < nf; ++c) {
+              v4 v;
+              std::memcpy(&v, R + free_cols_[c] * ldR + r, sizeof(v));
+              const v4 nv = -v;
+              acc += v > nv ? v : nv;
+            }
+            std::memcpy(supf + r, &acc, sizeof(acc));
+          }
         const double max_nnz = multi ? 2.0 : 1.0;
         LOCOQP_PROF(11)
         if (max_nnz <= 1.0) {  // diagonal contributions only
