@@ -3,8 +3,9 @@
 /// Developer profiling of the solver's phases (off by default): build with -DLOCOQP_SOLVER_PROFILE to
 /// accumulate TSC cycles per phase i into locoqp_prof[i] (defined in qp_solver.cpp).
 ///   LOCOQP_PROF_START   at the start of a timed function
-///   LOCOQP_PROF(i)      adds the cycles since the last mark to phase i (i < 16)
-///   LOCOQP_COUNT(i)     counts an event in locoqp_prof[i] (16 <= i < 32)
+///   LOCOQP_PROF(i)      adds the cycles since the last mark to phase i (i < 16; 26..31: inside a
+///                       Goldfarb-Idnani step)
+///   LOCOQP_COUNT(i)     counts an event in locoqp_prof[i] (16 <= i < 26)
 
 #ifdef LOCOQP_SOLVER_PROFILE
 #include <x86intrin.h>
