@@ -21,6 +21,7 @@ void HessianFactor::reserve(int n_max, int m_max) {
   Xc_.setZero(m_max + 4, n_max);
   T_.setZero(m_max + 4, m_max + 4);
   Z_.setZero(m_max + 4, kMaxLowRank);
+  coef_.setZero(static_cast<Eigen::Index>(kMaxLowRank) * n_max);
   sup_idx_.setZero(m_max);
   sup_.setConstant(m_max, false);
   col_nnz_.setZero(n_max);
@@ -215,6 +216,36 @@ void HessianFactor::applyInverse(const double* x, double* y) const {
         break;
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
+        if (k == 2) {  // the paper's W11: two interleaved sums per row of V (short FMA chains)
+          const double* V = b.V;
+          const int off = b.off;
+          double s0a = 0.0, s0b = 0.0, s1a = 0.0, s1b = 0.0;
+          int jl = 0;
+          for (; jl + 2 <= b.size; jl += 2) {
+            const double ta = free_[off + jl] ? x[off + jl] * inv_d_[off + jl] : 0.0;
+            const double tb = free_[off + jl + 1] ? x[off + jl + 1] * inv_d_[off + jl + 1] : 0.0;
+            y[off + jl] = ta;
+            y[off + jl + 1] = tb;
+            s0a += V[2 * jl] * ta;
+            s1a += V[2 * jl + 1] * ta;
+            s0b += V[2 * jl + 2] * tb;
+            s1b += V[2 * jl + 3] * tb;
+          }
+          if (jl < b.size) {
+            const double t = free_[off + jl] ? x[off + jl] * inv_d_[off + jl] : 0.0;
+            y[off + jl] = t;
+            s0a += V[2 * jl] * t;
+            s1a += V[2 * jl + 1] * t;
+          }
+          double s2[2] = {s0a + s0b, s1a + s1b};
+          lowRankSolveM(b, s2);
+          for (jl = 0; jl < b.size; ++jl) {
+            const int j = off + jl;
+            const double a = V[2 * jl] * s2[0] + V[2 * jl + 1] * s2[1];
+            y[j] = free_[j] ? y[j] - a * inv_d_[j] : 0.0;
+          }
+          break;
+        }
         double s[kMaxLowRank];
         for (int c = 0; c < k; ++c) s[c] = 0.0;
         for (int jl = 0; jl < b.size; ++jl) {
@@ -326,6 +357,27 @@ void HessianFactor::multiply(const double* x, double* y) const {
         break;
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
+        if (k == 2) {  // the paper's W11
+          const double* V = b.V;
+          const double* xb = x + b.off;
+          double s0a = 0.0, s0b = 0.0, s1a = 0.0, s1b = 0.0;
+          int jl = 0;
+          for (; jl + 2 <= b.size; jl += 2) {
+            s0a += V[2 * jl] * xb[jl];
+            s1a += V[2 * jl + 1] * xb[jl];
+            s0b += V[2 * jl + 2] * xb[jl + 1];
+            s1b += V[2 * jl + 3] * xb[jl + 1];
+          }
+          if (jl < b.size) {
+            s0a += V[2 * jl] * xb[jl];
+            s1a += V[2 * jl + 1] * xb[jl];
+          }
+          const double s0 = s0a + s0b, s1 = s1a + s1b;
+          const double* db = d_.data() + b.off;
+          double* yb = y + b.off;
+          for (jl = 0; jl < b.size; ++jl) yb[jl] = xb[jl] * db[jl] + (V[2 * jl] * s0 + V[2 * jl + 1] * s1);
+          break;
+        }
         double s[kMaxLowRank];
         for (int c = 0; c < k; ++c) s[c] = 0.0;
         for (int jl = 0; jl < b.size; ++jl) {
@@ -385,6 +437,32 @@ void HessianFactor::unfix(int j) {
   if (b.kind == Kind::Dense) refactorDense(b, block_of_[j]);
 }
 
+// X = R(:, free) D^-1/2 (nf columns) and Z = X coef' (k columns, right after X), both by blocks of
+// four rows with the Z block in registers (K: the rank at compile time, or an upper bound with k).
+template <int K>
+__attribute__((always_inline)) inline void HessianFactor::packLowRank(int m4, int nf, const double* R, Eigen::Index ldR,
+                                                                      const double* coef, double* Xp, Eigen::Index ldX,
+                                                                      int k) const {
+  typedef double v4 __attribute__((vector_size(32)));
+  if (k < 0) k = K;
+  double* Z = Xp + nf * ldX;
+  for (int r0 = 0; r0 < m4; r0 += 4) {
+    v4 acc[K];
+    for (int cz = 0; cz < K; ++cz) acc[cz] = v4{0, 0, 0, 0};
+    for (int c = 0; c < nf; ++c) {
+      const int j = free_cols_[c];
+      v4 v;
+      std::memcpy(&v, R + j * ldR + r0, sizeof(v));
+      v *= sqrt_inv_d_[j];
+      std::memcpy(Xp + c * ldX + r0, &v, sizeof(v));
+      const double* cf = coef + c * k;
+      for (int cz = 0; cz < K; ++cz)
+        if (cz < k) acc[cz] += v * cf[cz];
+    }
+    for (int cz = 0; cz < k; ++cz) std::memcpy(Z + cz * ldX + r0, &acc[cz], sizeof(v4));
+  }
+}
+
 LOCOQP_HOT
 void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* S, int ldS) {
   for (int c = 0; c < m; ++c)
@@ -411,28 +489,38 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
     switch (b.kind) {
       case Kind::Diagonal: {
         // row support (the friction weights appear in few rows) and nonzeros per column (slacks: one)
-        double* supf = T_.data();  // m4 scratch: sum over the block's columns of |R(r, j)|
-        for (int r = 0; r < m4; ++r) supf[r] = 0.0;
-        bool multi = false;  // some column has two or more nonzeros
+        // (1) does some column hold two or more nonzeros? (one nonzero: its magnitude is the sum)
+        bool multi = false;
         typedef double v4 __attribute__((vector_size(32)));
-        for (int c = 0; c < nf; ++c) {
+        for (int c = 0; c < nf && !multi; ++c) {
           const double* x = R + free_cols_[c] * ldR;
           v4 vs = {0, 0, 0, 0}, vm = vs;
           for (int r = 0; r < m4; r += 4) {
-            v4 v, acc;
+            v4 v;
             std::memcpy(&v, x + r, sizeof(v));
             const v4 nv = -v;
             const v4 a = v > nv ? v : nv;
-            std::memcpy(&acc, supf + r, sizeof(acc));
-            acc += a;
-            std::memcpy(supf + r, &acc, sizeof(acc));
             vs += a;
             vm = vm > a ? vm : a;
           }
           const double sum = (vs[0] + vs[1]) + (vs[2] + vs[3]);
           const double mx = std::max(std::max(vm[0], vm[1]), std::max(vm[2], vm[3]));
-          multi |= sum > mx;  // one nonzero: its magnitude is the sum
+          multi |= sum > mx;
         }
+        // (2) only then the row support: sum over the block's columns of |R(r, j)|, by blocks of
+        // four rows held in a register
+        double* supf = T_.data();  // m4 scratch
+        if (multi)
+          for (int r = 0; r < m4; r += 4) {
+            v4 acc = {0, 0, 0, 0};
+            for (int c = 0; c < nf; ++c) {
+              v4 v;
+              std::memcpy(&v, R + free_cols_[c] * ldR + r, sizeof(v));
+              const v4 nv = -v;
+              acc += v > nv ? v : nv;
+            }
+            std::memcpy(supf + r, &acc, sizeof(acc));
+          }
         const double max_nnz = multi ? 2.0 : 1.0;
         LOCOQP_PROF(11)
         if (max_nnz <= 1.0) {  // diagonal contributions only
@@ -480,28 +568,21 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
         const int k = b.rank;
         const int m8 = (m + 7) & ~7;
         double* Xp = X_.data();
-        for (int c = 0; c < nf; ++c) {
-          const int j = free_cols_[c];
-          const double* src = R + j * ldR;
-          const double sc = sqrt_inv_d_[j];
-          double* x = Xp + c * ldX;
-          for (int r = 0; r < m; ++r) x[r] = src[r] * sc;
-          for (int r = m; r < m8; ++r) x[r] = 0.0;
-        }
         double* Z = Xp + nf * ldX;
-        for (int cz = 0; cz < k; ++cz)
-          for (int r = 0; r < m8; ++r) Z[r + cz * ldX] = 0.0;
+        // coefficients of Y = X (V_F D_F^-1/2)': coef[c * k + cz] = d_j^-1/2 V(cz, j)
+        double* coef = coef_.data();
         for (int c = 0; c < nf; ++c) {
           const int j = free_cols_[c];
-          const double* x = Xp + c * ldX;
           const double* vj = b.V + (j - b.off) * k;
-          const double sc = sqrt_inv_d_[j];
-          for (int cz = 0; cz < k; ++cz) {
-            const double a = sc * vj[cz];
-            double* zc = Z + cz * ldX;
-            for (int r = 0; r < m; ++r) zc[r] += x[r] * a;
-          }
+          for (int cz = 0; cz < k; ++cz) coef[c * k + cz] = sqrt_inv_d_[j] * vj[cz];
         }
+        // X and Y in one pass over R, by blocks of four rows (the Y block in registers); rows m..m4
+        // of R are zero padding, rows m4..m8 of X and Y are zeroed
+        if (k == 2) packLowRank<2>(m4, nf, R, ldR, coef, Xp, ldX);  // the paper's W11: rank 2
+        else if (k == 1) packLowRank<1>(m4, nf, R, ldR, coef, Xp, ldX);
+        else packLowRank<kMaxLowRank>(m4, nf, R, ldR, coef, Xp, ldX, k);
+        for (int c = 0; c < nf + k; ++c)
+          for (int r = m4; r < m8; ++r) Xp[r + c * ldX] = 0.0;
         for (int cz = 0; cz < k; ++cz) {  // rows of Z: solve LM w = y
           double* zc = Z + cz * ldX;
           for (int i = 0; i < cz; ++i) {

@@ -16,7 +16,7 @@
 
 #ifdef LOCOQP_SOLVER_PROFILE
 extern "C" {
-unsigned long long locoqp_prof[16];
+unsigned long long locoqp_prof[32];
 }
 #endif
 
@@ -105,7 +105,7 @@ struct QpSolverImpl {
 
   // ---- workspaces
   Eigen::VectorXd t1, t2, t3, t4, t5, av, wv, dz, dyb;  // n
-  Eigen::VectorXd Pz, pnorm;                            // nin
+  Eigen::VectorXd Pz, pnorm;                            // nin (pnorm < 0: not computed yet)
   Eigen::VectorXd Az, lam_eq;                           // neq
   Eigen::VectorXd cv, lv, rv, dlam, scratch;            // mcap
   Eigen::MatrixXd S;
@@ -114,8 +114,9 @@ struct QpSolverImpl {
   Eigen::Matrix<bool, Eigen::Dynamic, 1> kept;
   Eigen::VectorXi codes_tmp;
   Eigen::VectorXd fb_z, fb_yeq, fb_yin, fb_yb;  // raw fallback answer
-  bool pnorm_valid = false;
   bool pz_current = false;  // Pz = P z for the current z (set by bulkCorrect, used once by mostViolated)
+  bool pz_of_z = false;     // Pz = P z for the current z (set by mostViolated; read by computeResiduals)
+  bool res_from_working = false;  // res holds exportWorkingSolution's copy of (z, multipliers)
 
   // ---- warm start memory
   Eigen::VectorXi ws_in;
@@ -237,6 +238,7 @@ struct QpSolverImpl {
   // Returns the number of equalities rejected.
   LOCOQP_HOT
   int factorFromScratch(int mc) {
+    LOCOQP_COUNT(20)
     LOCOQP_PROF_START
     hf.setFree(freev.data());
     // rows in the order A rows (ascending), then P rows; the factor follows the same order
@@ -306,7 +308,9 @@ struct QpSolverImpl {
   // (z, lam, ybnd) = the minimizer on the working manifold (fixed variables keep their z).
   LOCOQP_HOT
   void computeSolution() {
+    LOCOQP_COUNT(16)
     pz_current = false;
+    pz_of_z = false;
     double* zB = t1.data();
     bool zb_nonzero = false;
     for (int j = 0; j < n; ++j) {
@@ -343,7 +347,9 @@ struct QpSolverImpl {
   //   [W_FF R_F'; R_F 0] [dz; dlam] = -[r_d; r_p],  r_d = W z + g + R' lam (free part), r_p = R z - rhs.
   LOCOQP_HOT
   void refineOnce() {
+    LOCOQP_COUNT(17)
     pz_current = false;
+    pz_of_z = false;
     double* rd = t1.data();
     hf.multiply(z.data(), rd);
     for (int j = 0; j < n; ++j) rd[j] += g[j];
@@ -379,8 +385,7 @@ struct QpSolverImpl {
     bool found = false;
     for (int k = 0; k < m; ++k) {
       if (wrow[k] < neq || !(lam[k] < 0.0)) continue;
-      if (!pnorm_valid) computeRowNorms();
-      const double v = lam[k] * pnorm[wrow[k] - neq];
+      const double v = lam[k] * rowNorm(wrow[k] - neq);
       if (v < best) {
         best = v;
         *is_row = true;
@@ -404,7 +409,9 @@ struct QpSolverImpl {
 
   LOCOQP_HOT
   void dropRow(int k) {
+    LOCOQP_COUNT(22)
     pz_current = false;
+    pz_of_z = false;
     const int code = wrow[k];
     L.remove(k);
     for (int i = k; i < m - 1; ++i) {
@@ -424,6 +431,7 @@ struct QpSolverImpl {
   // Frees variable j (its bound leaves the working set): S gains c c' / gamma.
   LOCOQP_HOT
   bool dropBound(int j) {
+    LOCOQP_COUNT(23)
     hf.unfix(j);
     freev[j] = true;
     bst[j] = kFree;
@@ -458,6 +466,7 @@ struct QpSolverImpl {
   bool mostViolated(Cand* c) {
     if (nin > 0 && !pz_current) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
     pz_current = false;
+    pz_of_z = true;
     const double thr = 0.5 * st.primal_tolerance * scaleP();
     double best = 0.0;
     bool found = false;
@@ -465,8 +474,7 @@ struct QpSolverImpl {
       if (inst[i] != 0) continue;
       const double v = Pz[i] - f[i];
       if (v > thr) {
-        if (!pnorm_valid) computeRowNorms();
-        const double sv = v / pnorm[i];
+        const double sv = v / rowNorm(i);
         if (sv > best) {
           best = sv;
           *c = {true, i, 1};
@@ -492,20 +500,29 @@ struct QpSolverImpl {
     return found;
   }
 
-  void computeRowNorms() {
-    for (int i = 0; i < nin; ++i) {
+  // Euclidean norm of inequality row i (1 for a zero row), computed on first use in a solve: only
+  // the few rows that are violated or have a negative multiplier are ever measured.
+  double rowNorm(int i) {
+    double v = pnorm[i];
+    if (v < 0.0) {
+      LOCOQP_COUNT(24)
       double s = 0.0;
-      for (int j = 0; j < n; ++j) s += P[i + j * ldp] * P[i + j * ldp];
-      pnorm[i] = s > 0.0 ? std::sqrt(s) : 1.0;
+      const double* p = P + i;
+      for (int j = 0; j < n; ++j) s += p[j * ldp] * p[j * ldp];
+      v = s > 0.0 ? std::sqrt(s) : 1.0;
+      pnorm[i] = v;
     }
-    pnorm_valid = true;
+    return v;
   }
 
   // ---------------------------------------------------------------------------------------------
   // Goldfarb-Idnani step: add the violated constraint p, dropping blocking constraints on the way.
   LOCOQP_HOT
   AddOutcome addConstraint(const Cand& p) {
+    LOCOQP_COUNT(21)
+    LOCOQP_PROF_START
     pz_current = false;
+    pz_of_z = false;
     double tp = 0.0;  // multiplier of p
     // a = normal of p (full vector), rhs
     double rhs;
@@ -537,6 +554,7 @@ struct QpSolverImpl {
         aw = p.sigma * wv[p.idx];
         workingTimesRange(wv.data(), cv.data(), b0, b1);
       }
+      LOCOQP_PROF(26)
       for (int k = 0; k < m; ++k) lv[k] = cv[k];
       L.forward(lv.data());
       double ll = 0.0;
@@ -546,6 +564,7 @@ struct QpSolverImpl {
       }
       L.backward(rv.data());
       const double delta = aw - ll;
+      LOCOQP_PROF(27)
       // q = R' r ; dz = W^-1 q - w ; dlam = -r
       double* q = t1.data();
       for (int j = 0; j < n; ++j) q[j] = 0.0;
@@ -555,6 +574,7 @@ struct QpSolverImpl {
       // dy_B = -(W dz - q + a)_B
       hf.multiply(dz.data(), t3.data());
       for (int j = 0; j < n; ++j) dyb[j] = freev[j] ? 0.0 : -(t3[j] - q[j] + av[j]);
+      LOCOQP_PROF(28)
       // step lengths
       double tpart = kInf;
       bool block_row = false;
@@ -595,6 +615,7 @@ struct QpSolverImpl {
       tp += t;
       sviol -= t * delta;
       ++iterations;
+      LOCOQP_PROF(29)
       if (tfull <= tpart) {
         // full step: p joins the working set
         if (p.is_row) {
@@ -623,6 +644,7 @@ struct QpSolverImpl {
           z[j] = p.sigma > 0 ? ubj(j) : lbj(j);
           ybnd[j] = p.sigma * tp;
         }
+        LOCOQP_PROF(30)
         return AddOutcome::Added;
       }
       // partial step: the blocking constraint leaves
@@ -631,6 +653,7 @@ struct QpSolverImpl {
       } else {
         if (!dropBound(block_idx)) return AddOutcome::Failure;
       }
+      LOCOQP_PROF(31)
     }
   }
 
@@ -640,38 +663,17 @@ struct QpSolverImpl {
   // W z (t5), R' lam (t4 - t2) and P z come from those computations.
   LOCOQP_HOT
   bool computeResiduals(bool* finite, bool reuse = false) {
+    LOCOQP_COUNT(18)
+    if (reuse) { LOCOQP_COUNT(19) }
     const double* zz = res.z_.data();
-    double sp = normInf(zz, n);
-    double rp = 0.0;
-    if (neq > 0) {
-      detail::gemvN(neq, n, A, lda, zz, Az.data());
-      for (int i = 0; i < neq; ++i) {
-        rp = std::max(rp, std::abs(Az[i] - b[i]));
-        sp = std::max(sp, std::max(std::abs(Az[i]), std::abs(b[i])));
-      }
-    }
-    if (nin > 0) {
-      if (!reuse) detail::gemvN(nin, n, P, ldp, zz, Pz.data());
-      for (int i = 0; i < nin; ++i) {
-        rp = std::max(rp, Pz[i] - f[i]);
-        sp = std::max(sp, std::abs(Pz[i]));
-      }
-    }
-    for (int j = 0; j < n; ++j) {
-      rp = std::max(rp, lbj(j) - zz[j]);
-      rp = std::max(rp, zz[j] - ubj(j));
-    }
-    sp += 1.0;
-    // complementarity: constraints with a nonzero multiplier are tight
-    double rc = 0.0;
-    for (int i = 0; i < nin; ++i)
-      if (res.y_ineq_[i] != 0.0) rc = std::max(rc, std::abs(Pz[i] - f[i]));
-    for (int j = 0; j < n; ++j) {
-      const double y = res.y_bound_[j];
-      if (y > 0.0) rc = std::max(rc, std::abs(zz[j] - ubj(j)));
-      if (y < 0.0) rc = std::max(rc, std::abs(zz[j] - lbj(j)));
-    }
-    // dual: W z + g + A' y_eq + P' y_ineq + y_bound
+    const double* yb = res.y_bound_.data();
+    // products first: A z, P z, W z, P' y_ineq, A' y_eq; then one pass over the rows of each kind
+    // and one over the variables. (NaN would pass the max() reductions unseen: `fin` sums x * 0 over
+    // z, Az and Pz, which is 0 only if all are finite.)
+    if (neq > 0) detail::gemvN(neq, n, A, lda, zz, Az.data());
+    // P z: computed by the pricing at this very point (res.z_ is a copy of z), or computed here
+    const bool pz_known = reuse || (res_from_working && pz_of_z);
+    if (nin > 0 && !pz_known) detail::gemvN(nin, n, P, ldp, zz, Pz.data());
     double* wz = t5.data();
     if (!reuse) hf.multiply(zz, wz);
     double* py = dz.data();  // P' y_ineq (scratch)
@@ -680,6 +682,13 @@ struct QpSolverImpl {
       int ma = 0;
       while (ma < m && wrow[ma] < neq) ++ma;
       if (m > ma) detail::gemvTAdd(m - ma, n, Rc.data() + ma, Rc.rows(), lam.data() + ma, py);
+    } else if (res_from_working) {
+      // every nonzero y_ineq belongs to a working row, and Rc holds exact copies of those rows after
+      // the equality rows: one gemv with the exported (sign-clamped) multipliers in working order
+      int ma = 0;
+      while (ma < m && wrow[ma] < neq) ++ma;
+      for (int k = ma; k < m; ++k) scratch[k] = res.y_ineq_[wrow[k] - neq];
+      if (m > ma) detail::gemvTAdd(m - ma, n, Rc.data() + ma, Rc.rows(), scratch.data() + ma, py);
     } else {
       for (int i = 0; i < nin; ++i) {
         const double y = res.y_ineq_[i];
@@ -688,27 +697,48 @@ struct QpSolverImpl {
       }
     }
     double* ay = t3.data();  // A' y_eq
-    if (reuse) {
+    if (reuse) {  // R' lam = (t4 - t2) from computeSolution: A' y_eq is the rest
       for (int j = 0; j < n; ++j) ay[j] = t4[j] - t2[j] - py[j];
     } else {
       for (int j = 0; j < n; ++j) ay[j] = 0.0;
       if (neq > 0) detail::gemvTAdd(neq, n, A, lda, res.y_eq_.data(), ay);
     }
-    double sd = std::max(std::max(normInf(wz, n), normInf(g, n)), std::max(normInf(ay, n), normInf(py, n)));
-    sd = std::max(sd, normInf(res.y_bound_.data(), n));
-    double rd = 0.0, obj = 0.0;
-    for (int j = 0; j < n; ++j) {
-      rd = std::max(rd, std::abs(wz[j] + g[j] + ay[j] + py[j] + res.y_bound_[j]));
-      obj += zz[j] * (0.5 * wz[j] + g[j]);
+    double sp = 0.0, rp = 0.0, rc = 0.0, fin = 0.0;
+    for (int i = 0; i < neq; ++i) {
+      rp = std::max(rp, std::abs(Az[i] - b[i]));
+      sp = std::max(sp, std::max(std::abs(Az[i]), std::abs(b[i])));
+      fin += Az[i] * 0.0;
     }
+    // complementarity: constraints with a nonzero multiplier are tight
+    for (int i = 0; i < nin; ++i) {
+      const double v = Pz[i] - f[i];
+      rp = std::max(rp, v);
+      sp = std::max(sp, std::abs(Pz[i]));
+      if (res.y_ineq_[i] != 0.0) rc = std::max(rc, std::abs(v));
+      fin += Pz[i] * 0.0;
+    }
+    // dual: W z + g + A' y_eq + P' y_ineq + y_bound
+    double sd = 0.0, rd = 0.0, obj = 0.0;
+    for (int j = 0; j < n; ++j) {
+      const double zj = zz[j], l = lbj(j), u = ubj(j), y = yb[j];
+      sp = std::max(sp, std::abs(zj));
+      rp = std::max(rp, std::max(l - zj, zj - u));
+      if (y > 0.0) rc = std::max(rc, std::abs(zj - u));
+      if (y < 0.0) rc = std::max(rc, std::abs(zj - l));
+      const double wj = wz[j], gj = g[j], aj = ay[j], pj = py[j];
+      sd = std::max(sd, std::max(std::max(std::abs(wj), std::abs(gj)), std::max(std::max(std::abs(aj), std::abs(pj)), std::abs(y))));
+      rd = std::max(rd, std::abs(wj + gj + aj + pj + y));
+      obj += zj * (0.5 * wj + gj);
+      fin += zj * 0.0;
+    }
+    sp += 1.0;
     sd += 1.0;
     res.objective = obj;
     res.primal_residual = rp / sp;
     res.dual_residual = rd / sd;
     res.complementarity = rc / sp;
     *finite = std::isfinite(res.primal_residual) && std::isfinite(res.dual_residual) && std::isfinite(res.complementarity) &&
-              MapVec(zz, n).allFinite() && (neq == 0 || MapVec(Az.data(), neq).allFinite()) &&
-              (nin == 0 || MapVec(Pz.data(), nin).allFinite());
+              fin == 0.0;
     return *finite && res.primal_residual <= st.primal_tolerance && res.dual_residual <= st.dual_tolerance &&
            res.complementarity <= st.primal_tolerance;
   }
@@ -718,6 +748,7 @@ struct QpSolverImpl {
   LOCOQP_HOT
   void exportWorkingSolution() {
     clamped = false;
+    res_from_working = true;
     for (int j = 0; j < n; ++j) res.z_[j] = z[j];
     for (int i = 0; i < neq; ++i) res.y_eq_[i] = 0.0;
     for (int i = 0; i < nin; ++i) {
@@ -852,11 +883,13 @@ struct QpSolverImpl {
           return QpStatus::IterationLimit;
         }
         ++iterations;
+        LOCOQP_PROF(4)
         if (is_row) dropRow(idx);
         else if (!dropBound(idx)) {
           *msg = "factorization update failed";
           return QpStatus::NumericalFailure;
         }
+        LOCOQP_PROF(15)
         continue;
       }
       Cand c{};
@@ -868,7 +901,10 @@ struct QpSolverImpl {
         // the point) are within tolerance, else recompute it from the factorization and check again.
         exportWorkingSolution();
         bool finite = true;
-        if (computeResiduals(&finite, false)) return QpStatus::Optimal;
+        const bool ok_step = computeResiduals(&finite, false);
+        LOCOQP_PROF(7)
+        if (ok_step) return QpStatus::Optimal;
+        LOCOQP_COUNT(25)
         continue;
       }
       if (!viol) {
@@ -910,6 +946,7 @@ struct QpSolverImpl {
         continue;
       }
       const AddOutcome out = addConstraint(c);
+      LOCOQP_PROF(14)
       stepped = out == AddOutcome::Added;
       if (out == AddOutcome::Infeasible) {
         *msg = "infeasible: a violated constraint depends linearly on active ones and no constraint can leave";
@@ -960,6 +997,7 @@ struct QpSolverImpl {
       pz_current = true;
       return false;
     }
+    pz_of_z = false;
     ++iterations;
     int mk = 0;
     for (int k = 0; k < m; ++k) {
@@ -1091,6 +1129,7 @@ struct QpSolverImpl {
     st.max_iterations = budget;
     if (s == QpStatus::Optimal) return true;
     // polish failed: check ProxQP's answer as it is
+    res_from_working = false;
     for (int j = 0; j < n; ++j) {
       res.z_[j] = fb_z[j];
       res.y_bound_[j] = fb_yb[j];
@@ -1137,8 +1176,9 @@ struct QpSolverImpl {
     res.n_ineq_ = nin;
     iterations = 0;
     factorizations = 0;
-    pnorm_valid = false;
+    for (int i = 0; i < nin; ++i) pnorm[i] = -1.0;  // row norms: not computed yet
     pz_current = false;
+    pz_of_z = false;
 
     // Hessian values (throws for bad values)
     for (int j = 0; j < n; ++j) freev[j] = true;

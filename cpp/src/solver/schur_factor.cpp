@@ -9,6 +9,7 @@ namespace locoqp::detail {
 
 void SchurFactor::reserve(int m_max) {
   L_.setZero(m_max > 0 ? m_max : 1, m_max > 0 ? m_max : 1);
+  xs_.setZero(m_max > 0 ? m_max : 1);
   m_ = 0;
 }
 
@@ -80,12 +81,12 @@ void SchurFactor::remove(int k) {
     const double lkk = L_(kk, kk);
     const double x = tmp[c];
     const double r = std::sqrt(lkk * lkk + x * x);
-    const double cs = r / lkk, sn = x / lkk;
+    const double cs = r / lkk, sn = x / lkk, inv_cs = lkk / r;
     L_(kk, kk) = r;
+    double* col = L_.col(kk).data() + k;
     for (int i = c + 1; i < t; ++i) {
-      const int ii = k + i;
-      L_(ii, kk) = (L_(ii, kk) + sn * tmp[i]) / cs;
-      tmp[i] = cs * tmp[i] - sn * L_(ii, kk);
+      col[i] = (col[i] + sn * tmp[i]) * inv_cs;
+      tmp[i] = cs * tmp[i] - sn * col[i];
     }
   }
   --m_;
@@ -96,11 +97,11 @@ void SchurFactor::update(double* v) {
   for (int k = 0; k < m_; ++k) {
     const double lkk = L_(k, k);
     const double r = std::sqrt(lkk * lkk + v[k] * v[k]);
-    const double c = r / lkk, s = v[k] / lkk;
+    const double c = r / lkk, s = v[k] / lkk, inv_c = lkk / r;
     L_(k, k) = r;
     double* col = L_.col(k).data();
     for (int i = k + 1; i < m_; ++i) {
-      col[i] = (col[i] + s * v[i]) / c;
+      col[i] = (col[i] + s * v[i]) * inv_c;
       v[i] = c * v[i] - s * col[i];
     }
   }
@@ -131,49 +132,90 @@ bool SchurFactor::downdate(double* v, double tol, double* scratch) {
     scratch[i] = b / r;  // p[i] no longer needed after this
     alpha = r;
   }
-  // Pass 2 (LINPACK dchdd with R = L'): row j of L, columns j down to 0.
-  for (int j = 0; j < m_; ++j) {
-    double x = 0.0;
-    for (int i = j; i >= 0; --i) {
-      const double lji = L_(j, i);
-      const double nx = cs[i] * x + scratch[i] * lji;
-      L_(j, i) = cs[i] * lji - scratch[i] * x;
-      x = nx;
+  // Pass 2 (LINPACK dchdd with R = L'): row j of L, columns j down to 0, with x_j carried along
+  // the row. Run column by column (i from the last down to 0, all rows j >= i at once: contiguous
+  // and vectorizable), the carries x_j in xs.
+  double* xs = xs_.data();
+  for (int j = 0; j < m_; ++j) xs[j] = 0.0;
+  for (int i = m_ - 1; i >= 0; --i) {
+    const double c = cs[i], s = scratch[i];
+    double* col = L_.col(i).data();
+    for (int j = i; j < m_; ++j) {
+      const double lji = col[j];
+      const double x = xs[j];
+      xs[j] = c * x + s * lji;
+      col[j] = c * lji - s * x;
     }
   }
   return true;
 }
 
+// Both triangular solves go by blocks of four columns: the 4 x 4 diagonal block solved entry by
+// entry, the rest of the vector updated with all four columns at once (independent FMA chains, x
+// loaded and stored once per block instead of once per column).
 LOCOQP_HOT
 void SchurFactor::forward(double* x) const {
   const int ld = static_cast<int>(L_.rows());
   const double* L = L_.data();
-  for (int j = 0; j < m_; ++j) {
-    const double xj = x[j] / L[j + j * ld];
+  const int m = m_;
+  int j0 = 0;
+  for (; j0 + 4 <= m; j0 += 4) {
+    const double* c0 = L + j0 * ld;
+    const double* c1 = c0 + ld;
+    const double* c2 = c1 + ld;
+    const double* c3 = c2 + ld;
+    const double x0 = x[j0] * (1.0 / c0[j0]);
+    const double x1 = (x[j0 + 1] - c0[j0 + 1] * x0) * (1.0 / c1[j0 + 1]);
+    const double x2 = (x[j0 + 2] - c0[j0 + 2] * x0 - c1[j0 + 2] * x1) * (1.0 / c2[j0 + 2]);
+    const double x3 = (x[j0 + 3] - c0[j0 + 3] * x0 - c1[j0 + 3] * x1 - c2[j0 + 3] * x2) * (1.0 / c3[j0 + 3]);
+    x[j0] = x0;
+    x[j0 + 1] = x1;
+    x[j0 + 2] = x2;
+    x[j0 + 3] = x3;
+    for (int i = j0 + 4; i < m; ++i) x[i] -= (c0[i] * x0 + c1[i] * x1) + (c2[i] * x2 + c3[i] * x3);
+  }
+  for (int j = j0; j < m; ++j) {
+    const double xj = x[j] * (1.0 / L[j + j * ld]);  // the reciprocal does not wait on x
     x[j] = xj;
     const double* col = L + j * ld;
-    for (int i = j + 1; i < m_; ++i) x[i] -= xj * col[i];
+    for (int i = j + 1; i < m; ++i) x[i] -= xj * col[i];
   }
 }
 
 LOCOQP_HOT
 void SchurFactor::backward(double* x) const {
-  typedef double v4 __attribute__((vector_size(32)));
   const int ld = static_cast<int>(L_.rows());
   const double* L = L_.data();
-  for (int j = m_ - 1; j >= 0; --j) {
+  const int m = m_;
+  // the trailing m % 4 entries column by column, then blocks of four from the end
+  const int mb = m & ~3;
+  for (int j = m - 1; j >= mb; --j) {
     const double* col = L + j * ld;
-    v4 acc = {0, 0, 0, 0};
-    int i = j + 1;
-    for (; i + 4 <= m_; i += 4) {
-      v4 a, b;
-      std::memcpy(&a, col + i, sizeof(a));
-      std::memcpy(&b, x + i, sizeof(b));
-      acc += a * b;
+    double s = 0.0;
+    for (int i = j + 1; i < m; ++i) s += col[i] * x[i];
+    x[j] = (x[j] - s) * (1.0 / col[j]);
+  }
+  for (int j0 = mb - 4; j0 >= 0; j0 -= 4) {
+    const double* c0 = L + j0 * ld;
+    const double* c1 = c0 + ld;
+    const double* c2 = c1 + ld;
+    const double* c3 = c2 + ld;
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    for (int i = j0 + 4; i < m; ++i) {
+      const double xi = x[i];
+      s0 += c0[i] * xi;
+      s1 += c1[i] * xi;
+      s2 += c2[i] * xi;
+      s3 += c3[i] * xi;
     }
-    double s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (; i < m_; ++i) s += col[i] * x[i];
-    x[j] = (x[j] - s) / col[j];
+    const double x3 = (x[j0 + 3] - s3) * (1.0 / c3[j0 + 3]);
+    const double x2 = (x[j0 + 2] - s2 - c2[j0 + 3] * x3) * (1.0 / c2[j0 + 2]);
+    const double x1 = (x[j0 + 1] - s1 - c1[j0 + 2] * x2 - c1[j0 + 3] * x3) * (1.0 / c1[j0 + 1]);
+    const double x0 = (x[j0] - s0 - c0[j0 + 1] * x1 - c0[j0 + 2] * x2 - c0[j0 + 3] * x3) * (1.0 / c0[j0]);
+    x[j0] = x0;
+    x[j0 + 1] = x1;
+    x[j0 + 2] = x2;
+    x[j0 + 3] = x3;
   }
 }
 

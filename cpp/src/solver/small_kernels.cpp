@@ -21,8 +21,21 @@ __attribute__((always_inline)) inline void fmaTile4(const v4d& x, double c0, dou
 
 /// Adds an 8 x 4 tile (rows i0..i0+ni-1 of columns j0..j0+nj-1; rows 0-3 in a[q], 4-7 in b[q]) into the
 /// lower triangle of S (column-major, leading dimension lds).
-inline void addLowerTile8x4(const v4d (&a)[4], const v4d (&b)[4], int i0, int j0, int ni, int nj, double* S,
-                            long lds) {
+__attribute__((always_inline)) inline void addLowerTile8x4(const v4d (&a)[4], const v4d (&b)[4], int i0, int j0,
+                                                           int ni, int nj, double* S, long lds) {
+  if (ni == 8 && nj == 4 && i0 >= j0 + 3) {  // a full tile on or below the diagonal: vector adds
+    for (int q = 0; q < 4; ++q) {
+      double* s = S + (j0 + q) * lds + i0;
+      v4d u, v;
+      std::memcpy(&u, s, sizeof(u));
+      std::memcpy(&v, s + 4, sizeof(v));
+      u += a[q];
+      v += b[q];
+      std::memcpy(s, &u, sizeof(u));
+      std::memcpy(s + 4, &v, sizeof(v));
+    }
+    return;
+  }
   for (int q = 0; q < nj; ++q) {
     double* s = S + (j0 + q) * lds + i0;
     for (int p = 0; p < ni; ++p) {
@@ -99,15 +112,21 @@ void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long l
       v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
       const double* xi = X + i0;
       const double* xj = X + j0;
-      for (int l = 0; l < k; ++l) {
-        const double sg = l < kpos ? 1.0 : -1.0;
+      for (int l = 0; l < kpos; ++l) {
         const double* bq = xj + l * ldx;
-        const double c0 = bq[0] * sg, c1 = bq[1] * sg, c2 = bq[2] * sg, c3 = bq[3] * sg;
         v4d x, y;
         std::memcpy(&x, xi + l * ldx, sizeof(x));
         std::memcpy(&y, xi + l * ldx + 4, sizeof(y));
-        fmaTile4(x, c0, c1, c2, c3, a0, a1, a2, a3);
-        fmaTile4(y, c0, c1, c2, c3, b0, b1, b2, b3);
+        fmaTile4(x, bq[0], bq[1], bq[2], bq[3], a0, a1, a2, a3);
+        fmaTile4(y, bq[0], bq[1], bq[2], bq[3], b0, b1, b2, b3);
+      }
+      for (int l = kpos; l < k; ++l) {
+        const double* bq = xj + l * ldx;
+        v4d x, y;
+        std::memcpy(&x, xi + l * ldx, sizeof(x));
+        std::memcpy(&y, xi + l * ldx + 4, sizeof(y));
+        fmaTile4(x, -bq[0], -bq[1], -bq[2], -bq[3], a0, a1, a2, a3);
+        fmaTile4(y, -bq[0], -bq[1], -bq[2], -bq[3], b0, b1, b2, b3);
       }
       const v4d acc[4] = {a0, a1, a2, a3};
       const v4d acc2[4] = {b0, b1, b2, b3};
@@ -116,44 +135,117 @@ void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long l
   }
 }
 
+// Left-looking by blocks of four columns: the contributions of all earlier columns to a block come
+// from 8 x 4 (then 4 x 4) register tiles, each entry of the block loaded and stored once; inside the
+// block, column by column (pivot test, square root, scaling). A rejected column is zeroed so that it
+// drops out of the later sums, then compacted away at the end. A last block of fewer than four
+// columns reads (unused) rows past m of the earlier columns: inside the storage (ld >= m).
 LOCOQP_MULTIVERSION
 int choleskyRejecting(int m, double* L, long ld, double tol, bool* kept) {
-  // Crout / left-looking by columns: L(j:m, j) = S(j:m, j) - L(j:m, 0:j) L(j, 0:j)', four previous
-  // columns at a time (one load / store of the target per four FMAs). A rejected column is zeroed so
-  // that it drops out of the later sums, then compacted away at the end.
-  for (int j = 0; j < m; ++j) {
-    double* cj = L + j * ld;
-    const double sjj = cj[j];
-    int c = 0;
-    for (; c + 4 <= j; c += 4) {
-      const double* c0 = L + c * ld;
-      const double* c1 = c0 + ld;
-      const double* c2 = c1 + ld;
-      const double* c3 = c2 + ld;
-      const double f0 = c0[j], f1 = c1[j], f2 = c2[j], f3 = c3[j];
-      for (int i = j; i < m; ++i) cj[i] -= c0[i] * f0 + c1[i] * f1 + c2[i] * f2 + c3[i] * f3;
+  for (int j0 = 0; j0 < m; j0 += 4) {
+    const int nb = m - j0 < 4 ? m - j0 : 4;
+    double sdiag[4];
+    for (int q = 0; q < nb; ++q) sdiag[q] = L[(j0 + q) + (j0 + q) * ld];
+    // 1. the block's columns minus the contributions of all earlier columns (c < j0), by register
+    //    tiles of 8 (or 4) rows x 4 columns: C(i, q) -= sum_c L(i, c) L(j0 + q, c)
+    if (j0 > 0) {  // (a last block of nb < 4 columns reads rows past it, unused and in storage)
+      const double* bj = L + j0;  // row j0 of L: bj[c * ld + q]
+      int i0 = j0;
+      for (; i0 + 8 <= m; i0 += 8) {
+        v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
+        for (int c = 0; c < j0; ++c) {
+          const double* col = L + c * ld;
+          v4d x, y;
+          std::memcpy(&x, col + i0, sizeof(x));
+          std::memcpy(&y, col + i0 + 4, sizeof(y));
+          const double* f = bj + c * ld;
+          fmaTile4(x, f[0], f[1], f[2], f[3], a0, a1, a2, a3);
+          fmaTile4(y, f[0], f[1], f[2], f[3], b0, b1, b2, b3);
+        }
+        const v4d a[4] = {a0, a1, a2, a3}, b[4] = {b0, b1, b2, b3};
+        for (int q = 0; q < nb; ++q) {
+          double* s = L + (j0 + q) * ld + i0;
+          if (i0 == j0) {  // diagonal tile: the lower part only
+            for (int p = q; p < 4; ++p) s[p] -= a[q][p];
+            v4d v;
+            std::memcpy(&v, s + 4, sizeof(v));
+            v -= b[q];
+            std::memcpy(s + 4, &v, sizeof(v));
+          } else {
+            v4d u, v;
+            std::memcpy(&u, s, sizeof(u));
+            std::memcpy(&v, s + 4, sizeof(v));
+            u -= a[q];
+            v -= b[q];
+            std::memcpy(s, &u, sizeof(u));
+            std::memcpy(s + 4, &v, sizeof(v));
+          }
+        }
+      }
+      for (; i0 + 4 <= m; i0 += 4) {
+        v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0;
+        for (int c = 0; c < j0; ++c) {
+          const double* col = L + c * ld;
+          v4d x;
+          std::memcpy(&x, col + i0, sizeof(x));
+          const double* f = bj + c * ld;
+          fmaTile4(x, f[0], f[1], f[2], f[3], a0, a1, a2, a3);
+        }
+        const v4d a[4] = {a0, a1, a2, a3};
+        for (int q = 0; q < nb; ++q) {
+          double* s = L + (j0 + q) * ld + i0;
+          if (i0 == j0) {
+            for (int p = q; p < 4; ++p) s[p] -= a[q][p];
+          } else {
+            v4d u;
+            std::memcpy(&u, s, sizeof(u));
+            u -= a[q];
+            std::memcpy(s, &u, sizeof(u));
+          }
+        }
+      }
+      for (; i0 < m; ++i0) {  // remaining rows (fewer than 4)
+        const double* row = L + i0;
+        double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+        for (int c = 0; c < j0; ++c) {
+          const double x = row[c * ld];
+          const double* f = bj + c * ld;
+          s0 += x * f[0];
+          s1 += x * f[1];
+          s2 += x * f[2];
+          s3 += x * f[3];
+        }
+        const double sq[4] = {s0, s1, s2, s3};
+        for (int q = 0; q < nb; ++q)
+          if (i0 >= j0 + q) L[i0 + (j0 + q) * ld] -= sq[q];
+      }
     }
-    for (; c < j; ++c) {
-      const double* cc = L + c * ld;
-      const double f = cc[j];
-      for (int i = j; i < m; ++i) cj[i] -= cc[i] * f;
-    }
-    const double piv = cj[j];
-    if (sjj > 0.0 && piv > tol * sjj) {
-      const double d = std::sqrt(piv);
-      cj[j] = d;
-      const double inv = 1.0 / d;
-      for (int i = j + 1; i < m; ++i) cj[i] *= inv;
-      kept[j] = true;
-    } else {
-      for (int i = j; i < m; ++i) cj[i] = 0.0;
-      kept[j] = false;
+    // 2. the block itself, column by column (earlier columns of the block, then pivot and scaling)
+    for (int q = 0; q < nb; ++q) {
+      const int j = j0 + q;
+      double* cj = L + j * ld;
+      for (int c = j0; c < j; ++c) {
+        const double* cc = L + c * ld;
+        const double fct = cc[j];
+        for (int i = j; i < m; ++i) cj[i] -= cc[i] * fct;
+      }
+      const double sjj = sdiag[q];
+      const double piv = cj[j];
+      if (sjj > 0.0 && piv > tol * sjj) {
+        const double d = std::sqrt(piv);
+        cj[j] = d;
+        const double inv = 1.0 / d;
+        for (int i = j + 1; i < m; ++i) cj[i] *= inv;
+        kept[j] = true;
+      } else {
+        for (int i = j; i < m; ++i) cj[i] = 0.0;
+        kept[j] = false;
+      }
     }
   }
   int mk = 0;
   for (int j = 0; j < m; ++j) mk += kept[j];
   if (mk == m) return m;
-  // compact rows and columns of the kept part
   int cj = 0;
   for (int j = 0; j < m; ++j) {
     if (!kept[j]) continue;
@@ -189,18 +281,54 @@ void gemvN(int m, int n, const double* A, long lda, const double* x, double* y) 
 
 LOCOQP_MULTIVERSION
 void gemvTAdd(int m, int n, const double* A, long lda, const double* x, double* y) {
-  for (int j = 0; j < n; ++j) {
+  // Four columns at a time: four independent accumulator chains (one chain per column would wait on
+  // the FMA latency), x loaded once per four columns.
+  const int m4 = m & ~3;
+  int j = 0;
+  for (; j + 4 <= n; j += 4) {
+    const double* a0 = A + j * lda;
+    const double* a1 = a0 + lda;
+    const double* a2 = a1 + lda;
+    const double* a3 = a2 + lda;
+    v4d s0 = {0, 0, 0, 0}, s1 = s0, s2 = s0, s3 = s0;
+    for (int i = 0; i < m4; i += 4) {
+      v4d xv, v0, v1, v2, v3;
+      std::memcpy(&xv, x + i, sizeof(xv));
+      std::memcpy(&v0, a0 + i, sizeof(v0));
+      std::memcpy(&v1, a1 + i, sizeof(v1));
+      std::memcpy(&v2, a2 + i, sizeof(v2));
+      std::memcpy(&v3, a3 + i, sizeof(v3));
+      s0 += v0 * xv;
+      s1 += v1 * xv;
+      s2 += v2 * xv;
+      s3 += v3 * xv;
+    }
+    double r0 = (s0[0] + s0[1]) + (s0[2] + s0[3]);
+    double r1 = (s1[0] + s1[1]) + (s1[2] + s1[3]);
+    double r2 = (s2[0] + s2[1]) + (s2[2] + s2[3]);
+    double r3 = (s3[0] + s3[1]) + (s3[2] + s3[3]);
+    for (int i = m4; i < m; ++i) {
+      r0 += a0[i] * x[i];
+      r1 += a1[i] * x[i];
+      r2 += a2[i] * x[i];
+      r3 += a3[i] * x[i];
+    }
+    y[j] += r0;
+    y[j + 1] += r1;
+    y[j + 2] += r2;
+    y[j + 3] += r3;
+  }
+  for (; j < n; ++j) {
     const double* a = A + j * lda;
     v4d acc = {0, 0, 0, 0};
-    int i = 0;
-    for (; i + 4 <= m; i += 4) {
+    for (int i = 0; i < m4; i += 4) {
       v4d av, xv;
       std::memcpy(&av, a + i, sizeof(av));
       std::memcpy(&xv, x + i, sizeof(xv));
       acc += av * xv;
     }
     double s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (; i < m; ++i) s += a[i] * x[i];
+    for (int i = m4; i < m; ++i) s += a[i] * x[i];
     y[j] += s;
   }
 }
