@@ -103,8 +103,12 @@ struct WholeBodyControllerParams {
   Eigen::VectorXd tau_max;         ///< (na)
   Eigen::VectorXd q_min;           ///< position limits (nq); -inf: none
   Eigen::VectorXd q_max;           ///< (nq); +inf: none
-  /// An Optimal QP whose torque exceeds a limit by more than this is treated as a failure (N m).
-  double torque_limit_tolerance_Nm = 1e-6;
+  /// An Optimal QP whose torque exceeds a limit by more than this is treated as a failure (N m); within it the
+  /// torque is saturated (TickInfo::torque_violation_Nm reports the excess). The solver's scaled primal
+  /// tolerance (QpSettings::primal_tolerance, 1e-9 times 1 + max(|Az|, |b|, |Pz|, |z|), with |z| up to ~1e4 for
+  /// the friction weights) lets a torque row exceed its limit by up to ~1e-5 N m: a tighter check rejects
+  /// optimal answers (at 1e-6, 3 ticks of Talos' stairs walk, excess 1.4-2.1e-6 N m).
+  double torque_limit_tolerance_Nm = 1e-5;
   double fallback_kp = 100.0;      ///< Kp_fb of the gravity-PD fallback (1/s^2)
   double fallback_kd = 20.0;       ///< Kd_fb (1/s)
   int fallback_hold_ticks = 50;    ///< how long the last optimal torque may be held
