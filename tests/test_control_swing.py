@@ -116,6 +116,46 @@ def test_swing_task_damping_and_acceleration_bound_limit_the_leg_acceleration(ro
     np.testing.assert_allclose(a_d[leg], Jl.T @ x, rtol=1e-9, atol=1e-9)
 
 
+def test_swing_task_damping_grows_near_a_singular_leg_as_written_out(robot):
+    """lambda^2 = damping^2 + singular_damping^2 (1 - (sigma_min / threshold)^2) below the threshold (sigma_min of
+    the leg Jacobian from NumPy's SVD); the constant damping at a bent leg."""
+    wbc = WholeBodyController(robot)
+    dyn = _control.RobotDynamics(wbc.model)
+    leg = np.asarray(WalkingController(robot).leg_v_indices["left"])
+    body = wbc.contact_mask(("left",)).bit_length() - 1
+    params = _control.SwingFootTaskParams(400.0, 40.0, 1e-3, np.inf, 0.05, 0.05)
+    task = _control.SwingFootTask(wbc.model, body, np.asarray(robot.feet["left"].sole_center_F, float),
+                                  [int(i) for i in leg], params)
+    z3, zv = np.zeros(3), np.zeros(robot.nv)
+    for knee in (None, 0.0):  # the nominal bent knee, then the leg stretched straight
+        q = robot.q_nominal.copy()
+        if knee is not None:
+            q[leg[3] + 1] = knee  # v index i is q index i + 1 (the base quaternion)
+        dyn.update(q, zv)
+        p, R, J, V, Jdv = sole_kinematics(robot, "left", q, zv)
+        target = p + np.array([0.0, 0.0, -0.02])
+        a_leg = task.apply(dyn, q, zv, target, R, z3, z3, z3, z3, robot.q_nominal.copy(), zv.copy(), zv.copy())[2]
+        Jl = J[:, leg]
+        sigma = np.linalg.svd(Jl, compute_uv=False).min()
+        lam2 = 1e-6 + (0.05 ** 2 * (1.0 - (sigma / 0.05) ** 2) if sigma < 0.05 else 0.0)
+        assert task.last_damping == pytest.approx(np.sqrt(lam2), rel=1e-9)
+        if knee is None:
+            assert sigma > 0.05 and task.last_damping == pytest.approx(1e-3)
+        else:
+            assert sigma < 0.03 and task.last_damping > 0.03
+        rhs = np.concatenate([400.0 * (target - p), np.zeros(3)]) - Jdv
+        x = np.linalg.solve(Jl @ Jl.T + lam2 * np.eye(6), rhs)
+        np.testing.assert_allclose(a_leg[leg], Jl.T @ x, rtol=1e-7, atol=1e-7)
+
+
+@pytest.mark.parametrize("field, value", [("singular_damping", -0.1), ("singular_value_threshold", 0.0)])
+def test_swing_task_bad_singular_damping_is_refused_naming_it(field, value):
+    params = _control.SwingFootTaskParams(400.0, 40.0, 1e-3)
+    setattr(params, field, value)
+    with pytest.raises(ValueError, match=field):
+        params.validate()
+
+
 def test_swing_reference_applies_to_one_tick_only(robot):
     wbc = WholeBodyController(robot)
     task, leg = make_task(robot, wbc, "left", 400.0, 40.0, damping=1e-3)

@@ -206,14 +206,18 @@ NB_MODULE(_control, m) {
   nb::class_<SP>(m, "SwingFootTaskParams", "Gains of a swing-foot task (see swing_foot_task.hpp)")
       .def(nb::init<>())
       .def("__init__",
-           [](SP* self, double kp, double kd, double damping, double max_acc) {
-             new (self) SP{kp, kd, damping, max_acc};
+           [](SP* self, double kp, double kd, double damping, double max_acc, double singular_damping,
+              double singular_value_threshold) {
+             new (self) SP{kp, kd, damping, singular_damping, singular_value_threshold, max_acc};
            },
-           "kp"_a, "kd"_a, "damping"_a = 1e-3, "max_linear_acceleration_mps2"_a = std::numeric_limits<double>::infinity())
+           "kp"_a, "kd"_a, "damping"_a = 1e-3, "max_linear_acceleration_mps2"_a = std::numeric_limits<double>::infinity(),
+           "singular_damping"_a = 0.0, "singular_value_threshold"_a = 0.05)
       .def("validate", &SP::validate)
       .def_rw("kp", &SP::kp)
       .def_rw("kd", &SP::kd)
       .def_rw("damping", &SP::damping)
+      .def_rw("singular_damping", &SP::singular_damping)
+      .def_rw("singular_value_threshold", &SP::singular_value_threshold)
       .def_rw("max_linear_acceleration_mps2", &SP::max_linear_acceleration_mps2);
 
   nb::class_<SwingFootTask>(m, "SwingFootTask", "Task-space PD of a free foot, solved for its leg's joints")
@@ -223,6 +227,7 @@ NB_MODULE(_control, m) {
       .def_prop_ro("sole_offset_F", &SwingFootTask::sole_offset_F)
       .def_prop_ro("leg_v_indices", &SwingFootTask::leg_v_indices)
       .def_prop_ro("params", &SwingFootTask::params)
+      .def_prop_ro("last_damping", &SwingFootTask::lastDamping)
       .def("apply",
            [](SwingFootTask& task, const RobotDynamics& dyn, const Eigen::VectorXd& q, const Eigen::VectorXd& v,
               const Eigen::Vector3d& p, const Eigen::Matrix3d& R, const Eigen::Vector3d& vel, const Eigen::Vector3d& w,

@@ -3,6 +3,7 @@
 #include "locoqp/control/swing_foot_task.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -28,6 +29,9 @@ void SwingFootTaskParams::validate() const {
   if (!(kp >= 0.0) || !std::isfinite(kp)) fail("params.kp must be finite and >= 0");
   if (!(kd >= 0.0) || !std::isfinite(kd)) fail("params.kd must be finite and >= 0");
   if (!(damping > 0.0) || !std::isfinite(damping)) fail("params.damping must be finite and > 0");
+  if (!(singular_damping >= 0.0) || !std::isfinite(singular_damping)) fail("params.singular_damping must be finite and >= 0");
+  if (!(singular_value_threshold > 0.0) || !std::isfinite(singular_value_threshold))
+    fail("params.singular_value_threshold must be finite and > 0");
   if (!(max_linear_acceleration_mps2 > 0.0)) fail("params.max_linear_acceleration_mps2 must be > 0 (+inf: no bound)");
 }
 
@@ -108,7 +112,15 @@ void SwingFootTask::apply(const RobotDynamics& dyn, const Eigen::Ref<const Eigen
   }
   // damped least squares: near a stretched leg (singular J_leg) the joint accelerations stay bounded
   Eigen::Matrix<double, 6, 6> M = J_leg_ * J_leg_.transpose();
-  M.diagonal().array() += params_.damping * params_.damping;
+  double lambda2 = params_.damping * params_.damping;
+  if (params_.singular_damping > 0.0) {  // sigma_min^2 = the smallest eigenvalue of J_leg J_leg'
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(M, Eigen::EigenvaluesOnly);
+    const double s2 = std::max(0.0, eig.eigenvalues()[0]);
+    const double eps2 = params_.singular_value_threshold * params_.singular_value_threshold;
+    if (s2 < eps2) lambda2 += params_.singular_damping * params_.singular_damping * (1.0 - s2 / eps2);
+  }
+  last_damping_ = std::sqrt(lambda2);
+  M.diagonal().array() += lambda2;
   const Eigen::Matrix<double, 6, 1> x = M.llt().solve(rhs);
   const Eigen::Matrix<double, 6, 1> a_leg = J_leg_.transpose() * x;
   for (int k = 0; k < 6; ++k) {

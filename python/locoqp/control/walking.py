@@ -48,6 +48,8 @@ _ON_SWING = (FootMode.SWING, FootMode.LIFTING, FootMode.EARLY_TOUCHDOWN)  # free
 _DESCENDING = (FootMode.LATE_TOUCHDOWN, FootMode.LOST_CONTACT)  # free feet that keep coming down
 _Z3 = np.zeros(3)
 _Z3.setflags(write=False)
+SINGULAR_DAMPING = 0.05  # swing leg: extra damping at a singular leg (units of J)
+SINGULAR_THRESHOLD = 0.05  # below this smallest singular value of the leg Jacobian
 _LEG = re.compile(r"leg|hip|knee|kn[xy]|ank|ak[xy]", re.IGNORECASE)
 
 
@@ -60,7 +62,10 @@ class WalkingController(WbcOutputs):
         leg_weight: posture weight w of the leg joints (default 10 x the robot's posture weight).
         leg_kp, leg_kd: posture PD gains of the leg joints (1/s^2, 1/s; default the robot's posture gains).
         swing_kp, swing_kd: task-space PD of a free foot (1/s^2, 1/s; default robot.gains.swing_kp / swing_kd).
-        swing_damping: damping lambda of the leg's damped least-squares inverse (a stretched leg stays bounded).
+        swing_damping: least damping lambda of the leg's damped least-squares inverse.
+        swing_singular_damping, swing_singular_threshold: extra damping reached at a singular leg, and the
+            smallest singular value of the leg Jacobian below which it sets in (see swing_foot_task.hpp: a leg
+            stretched to reach down a step is nearly singular).
         swing_max_acceleration_mps2: bound on the PD part of a free foot's linear acceleration (m/s^2).
         early_touchdown_phase: swing phase after which measured contact is a touch-down (SupportTracker).
         late_descend_speed_mps, late_max_depth_m: descent of a late foot below its planned pose.
@@ -75,7 +80,8 @@ class WalkingController(WbcOutputs):
     """
 
     def __init__(self, robot, plan=None, *, leg_weight=None, leg_kp=None, leg_kd=None, swing_kp=None, swing_kd=None,
-                 swing_damping: float = 1e-3, swing_max_acceleration_mps2: float = math.inf,
+                 swing_damping: float = 1e-3, swing_singular_damping: float = SINGULAR_DAMPING,
+                 swing_singular_threshold: float = SINGULAR_THRESHOLD, swing_max_acceleration_mps2: float = math.inf,
                  early_touchdown_phase: float = 0.5, late_descend_speed_mps: float = 0.1,
                  late_max_depth_m: float = 0.05, com_offset_estimator="auto", **wbc_kwargs):
         self.robot = robot
@@ -104,7 +110,8 @@ class WalkingController(WbcOutputs):
         self._swing_params = _control.SwingFootTaskParams(
             float(robot.gains.swing_kp if swing_kp is None else swing_kp),
             float(robot.gains.swing_kd if swing_kd is None else swing_kd),
-            float(swing_damping), float(swing_max_acceleration_mps2))
+            float(swing_damping), float(swing_max_acceleration_mps2), float(swing_singular_damping),
+            float(swing_singular_threshold))
         try:
             self._swing_params.validate()
         except ValueError as e:
@@ -162,7 +169,8 @@ class WalkingController(WbcOutputs):
     # ------------------------------------------------------------------ swing gains
     def _set_swing_param(self, name: str, value: float) -> None:
         old = self._swing_params
-        p = _control.SwingFootTaskParams(old.kp, old.kd, old.damping, old.max_linear_acceleration_mps2)
+        p = _control.SwingFootTaskParams(old.kp, old.kd, old.damping, old.max_linear_acceleration_mps2,
+                                         old.singular_damping, old.singular_value_threshold)
         setattr(p, name, float(value))
         try:
             p.validate()

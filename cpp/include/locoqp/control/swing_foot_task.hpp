@@ -10,7 +10,12 @@
 /// (sat: the linear part of the PD term scaled down to at most max_linear_acceleration_mps2 in norm)
 /// and solves it for the leg's six joints by damped least squares, the other joints following their own
 /// posture reference a_des_rest:
-///     a_leg = J_leg' (J_leg J_leg' + lambda^2 I)^-1 (A_cmd - J_S_dot v - J_rest a_des_rest).
+///     a_leg = J_leg' (J_leg J_leg' + lambda^2 I)^-1 (A_cmd - J_S_dot v - J_rest a_des_rest),
+///     lambda^2 = damping^2 + singular_damping^2 (1 - (sigma_min / singular_value_threshold)^2)   if sigma_min
+///                < singular_value_threshold (else damping^2),  sigma_min the smallest singular value of J_leg
+/// (damping that grows near a singular leg, after Chiaverini's singularity-robust inverse: a leg stretched to
+/// reach down a step has sigma_min ~ 0.01 where a bent one has ~0.12, and with damping 1e-3 alone its gain
+/// sigma / (sigma^2 + lambda^2) ~ 100 in the stretched direction turns small errors into torque chatter).
 /// J_S_dot v is the classical acceleration of S at q_ddot = 0: a_F + dw_F x r + w_F x (w_F x r),
 /// r = R_WF p_FS (the frame quantities come from RobotDynamics::update, no extra kinematics pass).
 /// The leg's entries of (q_des, v_des, a_des) are then set to (q, v, a_leg): the posture term of the QP,
@@ -32,9 +37,14 @@ namespace locoqp {
 struct SwingFootTaskParams {
   double kp = 100.0;       ///< Kp (1/s^2) on the sole position and orientation error
   double kd = 20.0;        ///< Kd (1/s) on the sole twist error
-  double damping = 1e-3;   ///< lambda of the damped least-squares leg inverse (> 0 keeps a stretched leg bounded)
+  double damping = 1e-3;   ///< least damping of the damped least-squares leg inverse (> 0, units of J: m or 1)
+  /// Extra damping reached at a singular leg (sigma_min = 0); 0: none (constant damping).
+  double singular_damping = 0.0;
+  /// Below this smallest singular value of J_leg the extra damping sets in (> 0).
+  double singular_value_threshold = 0.05;
   /// Bound on the norm of the linear PD part (m/s^2); +inf: no bound.
   double max_linear_acceleration_mps2 = std::numeric_limits<double>::infinity();
+  /// The damping lambda of the last apply() (for tests and logs) is SwingFootTask::lastDamping().
   /// Throws std::invalid_argument naming the first field out of range.
   void validate() const;
 };
@@ -73,9 +83,12 @@ class SwingFootTask {
   const Eigen::Matrix<double, 6, Eigen::Dynamic>& soleJacobian() const { return J_S_; }
   const Eigen::Matrix<double, 6, 1>& soleTwist() const { return V_; }
   const Eigen::Matrix<double, 6, 1>& soleBiasAcceleration() const { return Jdv_; }
+  /// lambda of the last apply() (see the file comment).
+  double lastDamping() const { return last_damping_; }
 
  private:
   int body_ = 0;
+  double last_damping_ = 0.0;
   Eigen::Vector3d p_FS_;
   std::vector<int> leg_v_;
   std::vector<int> leg_q_;
