@@ -149,7 +149,7 @@ class WalkingPlan:
         self.zmp_plan = zmp_plan
         self.swings = swings  # step index -> SwingTrajectory
         self.toe_offs = dict(toe_offs or {})  # step index -> ToeOff (the heel lift before that step's lift-off)
-        self._toe_windows = sorted(self.toe_offs.values(), key=lambda x: x.t_begin_s)
+        self._toe_windows = _toe_windows(self.toe_offs)
         self.ik = ik
         self.model = ik.model
         self.grid_t = grid_t
@@ -225,7 +225,7 @@ class WalkingPlan:
                                      L.swing_height_m, L.swing_clearance_m)
             for s in footsteps.steps
         }
-        toe_by_side = {side: [x for x in toe_offs.values() if x.side is side] for side in SIDES}
+        toe_windows = _toe_windows(toe_offs)
         support_knots, com_knots = _support_heights(footsteps, ref)
 
         t0, t1 = footsteps.t_start_s, footsteps.t_end_s
@@ -258,8 +258,8 @@ class WalkingPlan:
                     yaws.append(step.start.yaw + _S(tau) * wrap_angle(step.yaw - step.start.yaw))
                 else:
                     p = footsteps.foot_pose_at(side, t)
-                    toe = next((x for x in toe_by_side[side] if x.active(t)), None)
-                    if toe is not None:  # the heel lifts: pivot about the toe line
+                    toe = _toe_off_at(toe_windows, t)
+                    if toe is not None and toe.side is side:  # the heel lifts: pivot about the toe line
                         ts = toe.sample(t)
                         feet[side.value] = (ts.position, ts.rotation)
                         vel[6 * j: 6 * j + 6] = np.concatenate([ts.velocity, ts.angular_velocity])
@@ -366,16 +366,26 @@ class WalkingPlan:
         contacts = SIDES if step is None else ((Side.RIGHT,) if step.side is Side.LEFT else (Side.LEFT,))
         tz = max(t, self._zmp_start_s)
         qd, vd, ad = self.posture(t)
-        toe = None
-        if step is None:
-            for x in self._toe_windows:
-                if x.active(t):
-                    toe = x
-                    break
+        toe = _toe_off_at(self._toe_windows, t) if step is None else None
         return WalkingSample(self, t, tz, contacts, step, qd, vd, ad, toe)
 
 
 # ---------------------------------------------------------------------------------------------------
+def _toe_windows(toe_offs: dict) -> list:
+    """The plan's toe-offs (step index -> ToeOff) in time order."""
+    return sorted(toe_offs.values(), key=lambda x: x.t_begin_s)
+
+
+def _toe_off_at(windows: list, t: float):
+    """The toe-off in progress at t (at most one: each lies in a double support), or None."""
+    for x in windows:
+        if x.active(t):
+            return x
+        if x.t_begin_s > t:
+            return None
+    return None
+
+
 def _support_heights(fp: FootstepPlan, ref):
     """Support-plane height at the ZMP knots, and the COM-blend knots (times, heights above z = 0)."""
     phases = fp.phases()
