@@ -292,6 +292,52 @@ def test_bulk_correction_at_contact_switches_reaches_the_same_optimum_in_fewer_i
         QpSolver(QpSettings(bulk_changes=-1)).solve(*seq[0].as_tuple())
 
 
+def test_primal_phase_takes_a_feasible_warm_start_with_a_negative_multiplier_in_one_step():
+    """min 1/2 |z - c|^2, z_0 <= 1: at c = (2, 0) the bound-like row is active; at c = (0.5, 0) the
+    guessed point (1, 0) is feasible and the row's multiplier is -0.5: the primal phase drops it and
+    reaches (0.5, 0) in one change."""
+    W, A = np.eye(2), np.zeros((0, 2))
+    P, f = np.array([[1.0, 0.0]]), np.array([1.0])
+    solver = QpSolver()
+    r = solver.solve(W, -np.array([2.0, 0.0]), A, np.zeros(0), P, f)
+    assert r.status == QpStatus.Optimal and list(r.active_set.ineq) == [0]
+    assert r.y_ineq[0] == pytest.approx(1.0)
+    r = solver.solve(W, -np.array([0.5, 0.0]), A, np.zeros(0), P, f)
+    assert r.status == QpStatus.Optimal and r.iterations == 1 and list(r.active_set.ineq) == []
+    np.testing.assert_allclose(r.z, [0.5, 0.0], atol=1e-14)
+
+
+def test_primal_phase_and_metric_pricing_reach_the_same_optimum_in_fewer_iterations():
+    """On fast-varying controller-shaped sequences (many warm starts are feasible with slightly
+    negative multipliers of the soft friction weights), the defaults (primal phase, Hessian-metric
+    pricing) return the points of the plain dual method with fewer iterations in total and in the
+    worst ordinary tick (over four sequences: not on every one)."""
+    it_default, it_plain, worst_default, worst_plain = 0, 0, 0, 0
+    for seed in range(4):
+        seq = controller_like_sequence(300, seed=seed, switch_every=100, variation=10.0)
+        default = QpSolver()
+        plain = QpSolver(QpSettings(primal_iterations=0, metric_pricing=False))
+        for t, q in enumerate(seq):
+            ra = default.solve(*q.as_tuple())
+            assert ra.status == QpStatus.Optimal and ra.primal_residual <= TOL and ra.dual_residual <= TOL, t
+            za = np.array(ra.z)
+            rb = plain.solve(*q.as_tuple())
+            assert rb.status == QpStatus.Optimal, t
+            assert np.abs(za[:34] - np.array(rb.z)[:34]).max() < 1e-6, t
+            if t % 60 == 11:
+                qp_d = (q.W.to_dense(), q.g, q.A, q.b, q.P, q.f, q.lb, q.ub)
+                assert max(kkt_residuals(*qp_d, ra)) <= TOL
+            it_default += ra.iterations
+            it_plain += rb.iterations
+            if t % 100:
+                worst_default, worst_plain = max(worst_default, ra.iterations), max(worst_plain, rb.iterations)
+    assert it_default < it_plain, (it_default, it_plain)
+    assert worst_default < worst_plain, (worst_default, worst_plain)
+    assert QpSettings().primal_iterations == 50 and QpSettings().metric_pricing
+    with pytest.raises(ValueError, match="primal_iterations"):
+        QpSolver(QpSettings(primal_iterations=-1)).solve(*seq[0].as_tuple())
+
+
 def test_reset_forgets_the_warm_start():
     seq = controller_like_sequence(3, seed=3)
     solver = QpSolver()

@@ -434,6 +434,8 @@ NB_MODULE(_solver, m) {
           else if (key == "fallback_tolerance") v.fallback_tolerance = nb::cast<double>(val);
           else if (key == "fallback_max_iterations") v.fallback_max_iterations = nb::cast<int>(val);
           else if (key == "bulk_changes") v.bulk_changes = nb::cast<int>(val);
+          else if (key == "primal_iterations") v.primal_iterations = nb::cast<int>(val);
+          else if (key == "metric_pricing") v.metric_pricing = nb::cast<bool>(val);
           else if (key == "method") v.method = nb::cast<locoqp::QpMethod>(val);
           else if (key == "warm_start") v.warm_start = nb::cast<bool>(val);
           else if (key == "measure_time") v.measure_time = nb::cast<bool>(val);
@@ -451,6 +453,8 @@ NB_MODULE(_solver, m) {
       .def_rw("method", &QpSettings::method)
       .def_rw("warm_start", &QpSettings::warm_start)
       .def_rw("bulk_changes", &QpSettings::bulk_changes)
+      .def_rw("primal_iterations", &QpSettings::primal_iterations)
+      .def_rw("metric_pricing", &QpSettings::metric_pricing)
       .def_rw("measure_time", &QpSettings::measure_time)
       .def("__repr__", [](const QpSettings& s) {
         return "QpSettings(max_iterations=" + std::to_string(s.max_iterations) + ", primal_tolerance=" +

@@ -23,3 +23,14 @@ extern "C" unsigned long long locoqp_prof[32];
 #define LOCOQP_PROF(i)
 #define LOCOQP_COUNT(i)
 #endif
+
+// Developer trace of the active-set decisions (off by default): build with -DLOCOQP_SOLVER_TRACE to
+// print one line per event to stderr while the global locoqp_trace is nonzero.
+#ifdef LOCOQP_SOLVER_TRACE
+#include <cstdio>
+extern "C" int locoqp_trace;
+#define LOCOQP_TRACE(...) \
+  if (locoqp_trace) std::fprintf(stderr, __VA_ARGS__);
+#else
+#define LOCOQP_TRACE(...)
+#endif

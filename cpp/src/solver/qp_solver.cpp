@@ -19,6 +19,11 @@ extern "C" {
 unsigned long long locoqp_prof[32];
 }
 #endif
+#ifdef LOCOQP_SOLVER_TRACE
+extern "C" {
+int locoqp_trace = 0;
+}
+#endif
 
 namespace locoqp {
 
@@ -106,6 +111,7 @@ struct QpSolverImpl {
   // ---- workspaces
   Eigen::VectorXd t1, t2, t3, t4, t5, av, wv, dz, dyb;  // n
   Eigen::VectorXd Pz, pnorm;                            // nin (pnorm < 0: not computed yet)
+  Eigen::VectorXd Pzp, Pd, zp;                          // primal phase: P zp, P d (nin); zp (n)
   Eigen::VectorXd Az, lam_eq;                           // neq
   Eigen::VectorXd cv, lv, rv, dlam, scratch;            // mcap
   Eigen::MatrixXd S;
@@ -152,6 +158,9 @@ struct QpSolverImpl {
     for (Eigen::VectorXd* v : {&t1, &t2, &t3, &t4, &t5, &av, &wv, &dz, &dyb}) v->setZero(nmax);
     Pz.setZero(std::max(1, ninmax));
     pnorm.setZero(std::max(1, ninmax));
+    Pzp.setZero(std::max(1, ninmax));
+    Pd.setZero(std::max(1, ninmax));
+    zp.setZero(nmax);
     Az.setZero(std::max(1, neqmax));
     lam_eq.setZero(std::max(1, neqmax));
     for (Eigen::VectorXd* v : {&cv, &lv, &rv, &dlam, &scratch}) v->setZero(mmax);
@@ -184,6 +193,8 @@ struct QpSolverImpl {
     if (!(s.fallback_tolerance > 0.0)) throw std::invalid_argument("QpSettings.fallback_tolerance must be positive");
     if (s.fallback_max_iterations <= 0) throw std::invalid_argument("QpSettings.fallback_max_iterations must be positive");
     if (s.bulk_changes < 0) throw std::invalid_argument("QpSettings.bulk_changes must be >= 0, got " + std::to_string(s.bulk_changes));
+    if (s.primal_iterations < 0)
+      throw std::invalid_argument("QpSettings.primal_iterations must be >= 0, got " + std::to_string(s.primal_iterations));
   }
 
   // ---------------------------------------------------------------------------------------------
@@ -456,7 +467,8 @@ struct QpSolverImpl {
     return 1.0 + s;
   }
 
-  // Most violated constraint (requires Pz current). Returns false if none beyond the threshold.
+  // Most violated constraint (requires Pz current): the largest violation / sqrt(a' W_FF^-1 a) with
+  // metric_pricing, else violation / |a|. Returns false if none beyond the threshold.
   struct Cand {
     bool is_row;
     int idx;    // inequality row or variable
@@ -474,7 +486,7 @@ struct QpSolverImpl {
       if (inst[i] != 0) continue;
       const double v = Pz[i] - f[i];
       if (v > thr) {
-        const double sv = v / rowNorm(i);
+        const double sv = v / (st.metric_pricing ? rowMetric(i) : rowNorm(i));
         if (sv > best) {
           best = sv;
           *c = {true, i, 1};
@@ -486,18 +498,36 @@ struct QpSolverImpl {
       if (!freev[j]) continue;
       const double vl = lbj(j) - z[j];
       const double vu = z[j] - ubj(j);
-      if (vl > thr && vl > best) {
-        best = vl;
+      if (!(vl > thr) && !(vu > thr)) continue;
+      const double sc = st.metric_pricing ? boundMetric(j) : 1.0;
+      if (vl > thr && vl / sc > best) {
+        best = vl / sc;
         *c = {false, j, -1};
         found = true;
       }
-      if (vu > thr && vu > best) {
-        best = vu;
+      if (vu > thr && vu / sc > best) {
+        best = vu / sc;
         *c = {false, j, 1};
         found = true;
       }
     }
     return found;
+  }
+  // sqrt(a' W_FF^-1 a) of inequality row i: its length in the metric of the Hessian (metric_pricing)
+  double rowMetric(int i) {
+    const double* p = P + i;
+    for (int j = 0; j < n; ++j) av[j] = p[j * ldp];
+    hf.applyInverse(av.data(), wv.data());
+    double s = 0.0;
+    for (int j = 0; j < n; ++j) s += av[j] * wv[j];
+    return s > 0.0 ? std::sqrt(s) : 1.0;
+  }
+  // sqrt((W_FF^-1)_jj) of free variable j
+  double boundMetric(int j) {
+    int b0, b1;
+    hf.inverseColumn(j, wv.data(), &b0, &b1);
+    const double s = wv[j];
+    return s > 0.0 ? std::sqrt(s) : 1.0;
   }
 
   // Euclidean norm of inequality row i (1 for a zero row), computed on first use in a solve: only
@@ -648,6 +678,7 @@ struct QpSolverImpl {
         return AddOutcome::Added;
       }
       // partial step: the blocking constraint leaves
+      LOCOQP_TRACE("    partial step %.3g: %s %d leaves\n", t, block_row ? "row" : "bound", block_row ? wrow[block_idx] - neq : block_idx)
       if (block_row) {
         dropRow(block_idx);
       } else {
@@ -857,6 +888,133 @@ struct QpSolverImpl {
     res.factorizations = factorizations;
   }
 
+  // Adds a blocking constraint of the primal phase to the working set (no dual step: its
+  // multiplier is 0 until the next computeSolution). Returns false if the factor update fails.
+  bool primalAdd(bool is_row, int idx, int sigma) {
+    double aw;
+    if (is_row) {
+      Index s;
+      const double* ptr = rowPtr(neq + idx, &s);
+      for (int j = 0; j < n; ++j) av[j] = ptr[j * s];
+      hf.applyInverse(av.data(), wv.data());
+      aw = MapVec(av.data(), n).dot(MapVec(wv.data(), n));
+      workingTimes(wv.data(), cv.data());
+      for (int k = 0; k < m; ++k) lv[k] = cv[k];
+      L.forward(lv.data());
+      double ll = 0.0;
+      for (int k = 0; k < m; ++k) ll += lv[k] * lv[k];
+      const double delta = aw - ll;
+      if (!(aw > 0.0) || !(delta > st.dependency_tolerance * aw) || m >= mmax) return false;
+      L.append(lv.data(), delta);
+      wrow[m] = neq + idx;
+      setWorkingRow(m, neq + idx);
+      const int m4 = (m + 1 + 3) & ~3;
+      for (int j = 0; j < n; ++j)
+        for (int r = m + 1; r < m4; ++r) Rc(r, j) = 0.0;
+      lam[m] = 0.0;
+      ++m;
+      inst[idx] = 1;
+    } else {
+      const int j = idx;
+      for (int i = 0; i < n; ++i) wv[i] = 0.0;
+      int b0, b1;
+      hf.inverseColumn(j, wv.data(), &b0, &b1);
+      aw = wv[j];
+      if (!(aw > 0.0)) return false;
+      workingTimesRange(wv.data(), cv.data(), b0, b1);
+      const double sc = 1.0 / std::sqrt(aw);
+      for (int k = 0; k < m; ++k) cv[k] *= sc;
+      if (!L.downdate(cv.data(), st.dependency_tolerance, scratch.data())) return false;
+      hf.fix(j);
+      freev[j] = false;
+      bst[j] = static_cast<signed char>(sigma);
+      z[j] = sigma > 0 ? ubj(j) : lbj(j);
+      ybnd[j] = 0.0;
+    }
+    return true;
+  }
+
+  // Primal active-set phase (Nocedal and Wright, Numerical Optimization, 2nd ed., Algorithm 16.3) for
+  // a warm start whose point is feasible but has negative multipliers: the most negative one leaves,
+  // the point moves toward the minimizer on the smaller working manifold and stops at the first
+  // constraint it would violate, which enters. The iterates stay feasible, the objective decreases.
+  // Requires: z = the minimizer on the working manifold (computeSolution), primal feasible, Pz = P z.
+  // Returns true with z = the minimizer on the final working set (computeSolution's products valid),
+  // no multiplier below -dthr and no constraint violated; false after `budget` changes or a failed
+  // update (the dual method then continues from the current working set, which guarantees
+  // termination).
+  LOCOQP_HOT
+  bool primalPhase(double dthr, int budget) {
+    for (int i = 0; i < nin; ++i) Pzp[i] = Pz[i];
+    for (;;) {
+      bool is_row = false;
+      int idx = -1;
+      if (!mostNegative(dthr, &is_row, &idx)) return true;
+      if (budget-- <= 0 || iterations >= st.max_iterations) return false;
+      LOCOQP_TRACE("  primal: drop %s %d (mult %.3g) m=%d\n", is_row ? "row" : "bound", is_row ? wrow[idx] - neq : idx,
+                   is_row ? lam[idx] : ybnd[idx], m)
+      ++iterations;
+      for (int j = 0; j < n; ++j) zp[j] = z[j];
+      if (is_row) dropRow(idx);
+      else if (!dropBound(idx)) return false;
+      for (;;) {
+        computeSolution();  // z = minimizer on the working manifold
+        double* d = dz.data();
+        for (int j = 0; j < n; ++j) d[j] = z[j] - zp[j];
+        if (nin > 0) detail::gemvN(nin, n, P, ldp, d, Pd.data());
+        // ratio test: the largest step in [0, 1] that keeps the inactive constraints satisfied
+        double alpha = 1.0;
+        bool b_row = false;
+        int b_idx = -1, b_sigma = 0;
+        for (int i = 0; i < nin; ++i) {
+          if (inst[i] != 0 || !(Pd[i] > 0.0)) continue;
+          const double a = std::max(f[i] - Pzp[i], 0.0) / Pd[i];
+          if (a < alpha) {
+            alpha = a;
+            b_row = true;
+            b_idx = i;
+          }
+        }
+        for (int j = 0; j < n; ++j) {
+          if (!freev[j] || d[j] == 0.0) continue;
+          if (d[j] < 0.0) {
+            const double l = lbj(j);
+            if (l == -kInf) continue;
+            const double a = std::max(zp[j] - l, 0.0) / -d[j];
+            if (a < alpha) {
+              alpha = a;
+              b_row = false;
+              b_idx = j;
+              b_sigma = -1;
+            }
+          } else {
+            const double u = ubj(j);
+            if (u == kInf) continue;
+            const double a = std::max(u - zp[j], 0.0) / d[j];
+            if (a < alpha) {
+              alpha = a;
+              b_row = false;
+              b_idx = j;
+              b_sigma = 1;
+            }
+          }
+        }
+        if (b_idx < 0) {  // full step: at the minimizer (z, lam, ybnd from computeSolution)
+          for (int i = 0; i < nin; ++i) Pzp[i] += Pd[i];
+          for (int i = 0; i < nin; ++i) Pz[i] = Pzp[i];
+          break;
+        }
+        for (int j = 0; j < n; ++j) z[j] = zp[j] + alpha * d[j];
+        for (int i = 0; i < nin; ++i) Pzp[i] += alpha * Pd[i];
+        LOCOQP_TRACE("    primal: step %.3g, %s %d enters\n", alpha, b_row ? "row" : "bound", b_idx)
+        if (budget-- <= 0 || iterations >= st.max_iterations) return false;
+        ++iterations;
+        if (!primalAdd(b_row, b_idx, b_sigma)) return false;
+        for (int j = 0; j < n; ++j) zp[j] = z[j];
+      }
+    }
+  }
+
   // Runs the active-set method from the current working set (already factored).
   // Returns the status; on Optimal the solution is exported in res.
   // have_point: computeSolution has run on the current working set already.
@@ -868,6 +1026,7 @@ struct QpSolverImpl {
     // reuses the products of computeSolution).
     bool stepped = false;
     bool skip_solve = have_point;
+    bool try_primal = st.primal_iterations > 0;
     for (;;) {
       LOCOQP_PROF_START
       const bool from_step = stepped;
@@ -877,7 +1036,23 @@ struct QpSolverImpl {
       const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
       bool is_row = false;
       int idx = -1;
-      if (mostNegative(dthr, &is_row, &idx)) {
+      Cand c{};
+      bool viol = false, viol_known = false;
+      const bool negative = mostNegative(dthr, &is_row, &idx);
+      if (negative && try_primal) {
+        // first pass only: a feasible point with negative multipliers goes to the primal phase
+        try_primal = false;
+        viol = mostViolated(&c);
+        viol_known = true;
+        if (!viol) {
+          const bool done = primalPhase(dthr, st.primal_iterations);
+          skip_solve = done;  // done: z is the minimizer on the final working set
+          continue;
+        }
+      }
+      if (negative) {
+        LOCOQP_TRACE("  drop %s %d (mult %.3g) m=%d\n", is_row ? "row" : "bound", is_row ? wrow[idx] - neq : idx,
+                     is_row ? lam[idx] : ybnd[idx], m)
         if (iterations >= st.max_iterations) {
           *msg = "iteration limit";
           return QpStatus::IterationLimit;
@@ -892,9 +1067,8 @@ struct QpSolverImpl {
         LOCOQP_PROF(15)
         continue;
       }
-      Cand c{};
       LOCOQP_PROF(4)
-      const bool viol = mostViolated(&c);
+      if (!viol_known) viol = mostViolated(&c);
       LOCOQP_PROF(5)
       if (!viol && from_step) {
         // The point updated along the step: accept it if its residuals (all products recomputed from
@@ -945,6 +1119,7 @@ struct QpSolverImpl {
         (void)rej;
         continue;
       }
+      LOCOQP_TRACE("  add %s %d side %d m=%d\n", c.is_row ? "row" : "bound", c.idx, c.sigma, m)
       const AddOutcome out = addConstraint(c);
       LOCOQP_PROF(14)
       stepped = out == AddOutcome::Added;
