@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -73,6 +74,22 @@ double normInf(const double* x, int n) {
 
 enum class AddOutcome { Added, Infeasible, IterationLimit, Failure };
 
+// 4-wide vectors (GCC/Clang vector extensions) for the residual scans. Always inlined into the
+// multiversioned callers (each clone gets its own instructions; no call passes a vector).
+typedef double v4 __attribute__((vector_size(32)));
+__attribute__((always_inline)) inline v4 load4(const double* p) {
+  v4 v;
+  std::memcpy(&v, p, sizeof(v));
+  return v;
+}
+__attribute__((always_inline)) inline v4 vmax(v4 a, v4 b) { return a > b ? a : b; }
+__attribute__((always_inline)) inline v4 vabs(v4 x) {
+  const v4 nx = -x;
+  return x > nx ? x : nx;
+}
+// max of the lanes; a NaN lane is caught by the callers' finiteness sums
+__attribute__((always_inline)) inline double hmax(v4 v) { return std::max(std::max(v[0], v[1]), std::max(v[2], v[3])); }
+
 // Bound states
 constexpr signed char kFree = 0, kLower = -1, kUpper = 1, kFixedEq = 2;
 }  // namespace
@@ -94,8 +111,9 @@ struct QpSolverImpl {
   const double* P = nullptr;
   Index ldp = 1;
   const double* f = nullptr;
-  const double* lb = nullptr;  // nullptr: all -inf
-  const double* ub = nullptr;  // nullptr: all +inf
+  const double* lb = nullptr;  // n entries (all -inf when the caller passed none)
+  const double* ub = nullptr;  // n entries (all +inf when the caller passed none)
+  Eigen::VectorXd all_minus_inf, all_plus_inf;  // nmax
   int n = 0, neq = 0, nin = 0;
 
   // ---- working set
@@ -171,6 +189,8 @@ struct QpSolverImpl {
     kept.setConstant(mmax, false);
     codes_tmp.setZero(mmax);
     fb_z.setZero(nmax);
+    all_minus_inf.setConstant(nmax, -kInf);
+    all_plus_inf.setConstant(nmax, kInf);
     fb_yb.setZero(nmax);
     fb_yeq.setZero(std::max(1, neqmax));
     fb_yin.setZero(std::max(1, ninmax));
@@ -199,8 +219,8 @@ struct QpSolverImpl {
 
   // ---------------------------------------------------------------------------------------------
   // Constraint rows
-  double lbj(int j) const { return lb ? lb[j] : -kInf; }
-  double ubj(int j) const { return ub ? ub[j] : kInf; }
+  double lbj(int j) const { return lb[j]; }
+  double ubj(int j) const { return ub[j]; }
   const double* rowPtr(int code, Index* stride) const {
     if (code < neq) {
       *stride = lda;
@@ -734,14 +754,32 @@ struct QpSolverImpl {
       for (int j = 0; j < n; ++j) ay[j] = 0.0;
       if (neq > 0) detail::gemvTAdd(neq, n, A, lda, res.y_eq_.data(), ay);
     }
+    // The reductions below are exact (max) or order-insensitive checks (fin), in 4-wide vectors; `fin`
+    // sums x * 0 over every term, which is 0 only if all are finite (max() would drop a NaN).
+    v4 vsp = {0, 0, 0, 0}, vrp = vsp, vrc = vsp, vfin = vsp, vsd = vsp, vrd = vsp, vobj = vsp;
+    const v4 zero = vsp;
+    int i = 0;
+    for (; i + 4 <= neq; i += 4) {
+      const v4 az = load4(Az.data() + i), bb = load4(b + i);
+      vrp = vmax(vrp, vabs(az - bb));
+      vsp = vmax(vsp, vmax(vabs(az), vabs(bb)));
+      vfin += az * 0.0;
+    }
     double sp = 0.0, rp = 0.0, rc = 0.0, fin = 0.0;
-    for (int i = 0; i < neq; ++i) {
+    for (; i < neq; ++i) {
       rp = std::max(rp, std::abs(Az[i] - b[i]));
       sp = std::max(sp, std::max(std::abs(Az[i]), std::abs(b[i])));
       fin += Az[i] * 0.0;
     }
     // complementarity: constraints with a nonzero multiplier are tight
-    for (int i = 0; i < nin; ++i) {
+    for (i = 0; i + 4 <= nin; i += 4) {
+      const v4 pz = load4(Pz.data() + i), v = pz - load4(f + i), y = load4(res.y_ineq_.data() + i);
+      vrp = vmax(vrp, v);
+      vsp = vmax(vsp, vabs(pz));
+      vrc = vmax(vrc, y != zero ? vabs(v) : zero);
+      vfin += pz * 0.0;
+    }
+    for (; i < nin; ++i) {
       const double v = Pz[i] - f[i];
       rp = std::max(rp, v);
       sp = std::max(sp, std::abs(Pz[i]));
@@ -749,9 +787,21 @@ struct QpSolverImpl {
       fin += Pz[i] * 0.0;
     }
     // dual: W z + g + A' y_eq + P' y_ineq + y_bound
+    int j = 0;
+    for (; j + 4 <= n; j += 4) {
+      const v4 zj = load4(zz + j), l = load4(lb + j), u = load4(ub + j), y = load4(yb + j);
+      const v4 wj = load4(wz + j), gj = load4(g + j), aj = load4(ay + j), pj = load4(py + j);
+      vsp = vmax(vsp, vabs(zj));
+      vrp = vmax(vrp, vmax(l - zj, zj - u));
+      vrc = vmax(vrc, vmax(y > zero ? vabs(zj - u) : zero, y < zero ? vabs(zj - l) : zero));
+      vsd = vmax(vsd, vmax(vmax(vabs(wj), vabs(gj)), vmax(vmax(vabs(aj), vabs(pj)), vabs(y))));
+      vrd = vmax(vrd, vabs(wj + gj + aj + pj + y));
+      vobj += zj * (0.5 * wj + gj);
+      vfin += zj * 0.0 + (wj + aj + pj + y) * 0.0;
+    }
     double sd = 0.0, rd = 0.0, obj = 0.0;
-    for (int j = 0; j < n; ++j) {
-      const double zj = zz[j], l = lbj(j), u = ubj(j), y = yb[j];
+    for (; j < n; ++j) {
+      const double zj = zz[j], l = lb[j], u = ub[j], y = yb[j];
       sp = std::max(sp, std::abs(zj));
       rp = std::max(rp, std::max(l - zj, zj - u));
       if (y > 0.0) rc = std::max(rc, std::abs(zj - u));
@@ -760,8 +810,15 @@ struct QpSolverImpl {
       sd = std::max(sd, std::max(std::max(std::abs(wj), std::abs(gj)), std::max(std::max(std::abs(aj), std::abs(pj)), std::abs(y))));
       rd = std::max(rd, std::abs(wj + gj + aj + pj + y));
       obj += zj * (0.5 * wj + gj);
-      fin += zj * 0.0;
+      fin += zj * 0.0 + (wj + aj + pj + y) * 0.0;
     }
+    sp = std::max(sp, hmax(vsp));
+    rp = std::max(rp, hmax(vrp));
+    rc = std::max(rc, hmax(vrc));
+    sd = std::max(sd, hmax(vsd));
+    rd = std::max(rd, hmax(vrd));
+    obj += (vobj[0] + vobj[1]) + (vobj[2] + vobj[3]);
+    fin += (vfin[0] + vfin[1]) + (vfin[2] + vfin[3]);
     sp += 1.0;
     sd += 1.0;
     res.objective = obj;
@@ -855,16 +912,51 @@ struct QpSolverImpl {
     if (lb_.size() != 0 && lb_.size() != nn) fail("lb has " + std::to_string(lb_.size()) + " entries, expected n = " + ns + " (or 0)");
     if (ub_.size() != 0 && ub_.size() != nn) fail("ub has " + std::to_string(ub_.size()) + " entries, expected n = " + ns + " (or 0)");
     if (Wh.numBlocks() > nmax) fail("W has more blocks than variables");
-    for (Index j = 0; j < nn; ++j)
-      if (!std::isfinite(g_[j])) fail("g[" + std::to_string(j) + "] is not finite");
-    for (Index i = 0; i < b_.size(); ++i)
-      if (!std::isfinite(b_[i])) fail("b[" + std::to_string(i) + "] is not finite");
-    for (Index i = 0; i < f_.size(); ++i)
-      if (std::isnan(f_[i])) fail("f[" + std::to_string(i) + "] is NaN");
-    for (Index j = 0; j < lb_.size(); ++j)
-      if (std::isnan(lb_[j]) || lb_[j] == kInf) fail("lb[" + std::to_string(j) + "] is " + (std::isnan(lb_[j]) ? "NaN" : "+inf"));
-    for (Index j = 0; j < ub_.size(); ++j)
-      if (std::isnan(ub_[j]) || ub_[j] == -kInf) fail("ub[" + std::to_string(j) + "] is " + (std::isnan(ub_[j]) ? "NaN" : "-inf"));
+    // branch-free scans first (vectorized); the entry is named by a second scan only on failure
+    if (!allFinite(g_.data(), nn))
+      for (Index j = 0; j < nn; ++j)
+        if (!std::isfinite(g_[j])) fail("g[" + std::to_string(j) + "] is not finite");
+    if (!allFinite(b_.data(), b_.size()))
+      for (Index i = 0; i < b_.size(); ++i)
+        if (!std::isfinite(b_[i])) fail("b[" + std::to_string(i) + "] is not finite");
+    if (!noneNanOr(f_.data(), f_.size(), std::numeric_limits<double>::quiet_NaN()))
+      for (Index i = 0; i < f_.size(); ++i)
+        if (std::isnan(f_[i])) fail("f[" + std::to_string(i) + "] is NaN");
+    if (!noneNanOr(lb_.data(), lb_.size(), kInf))
+      for (Index j = 0; j < lb_.size(); ++j)
+        if (std::isnan(lb_[j]) || lb_[j] == kInf) fail("lb[" + std::to_string(j) + "] is " + (std::isnan(lb_[j]) ? "NaN" : "+inf"));
+    if (!noneNanOr(ub_.data(), ub_.size(), -kInf))
+      for (Index j = 0; j < ub_.size(); ++j)
+        if (std::isnan(ub_[j]) || ub_[j] == -kInf) fail("ub[" + std::to_string(j) + "] is " + (std::isnan(ub_[j]) ? "NaN" : "-inf"));
+  }
+  // x * 0 is 0 for finite x and NaN otherwise: the sum is 0 iff all are finite
+  LOCOQP_HOT
+  static bool allFinite(const double* x, Index n) {
+    double acc0 = 0.0, acc1 = 0.0, acc2 = 0.0, acc3 = 0.0;
+    Index i = 0;
+    for (; i + 4 <= n; i += 4) {
+      acc0 += x[i] * 0.0;
+      acc1 += x[i + 1] * 0.0;
+      acc2 += x[i + 2] * 0.0;
+      acc3 += x[i + 3] * 0.0;
+    }
+    for (; i < n; ++i) acc0 += x[i] * 0.0;
+    return (acc0 + acc1) + (acc2 + acc3) == 0.0;
+  }
+  // no NaN and no entry equal to `bad` (NaN: only NaN is checked)
+  LOCOQP_HOT
+  static bool noneNanOr(const double* x, Index n, double bad) {
+    typedef long long m4 __attribute__((vector_size(32)));
+    const v4 vb = {bad, bad, bad, bad};
+    m4 hit = {0, 0, 0, 0};
+    Index i = 0;
+    for (; i + 4 <= n; i += 4) {
+      const v4 v = load4(x + i);
+      hit |= (v != v) | (v == vb);
+    }
+    bool h = (hit[0] | hit[1] | hit[2] | hit[3]) != 0;
+    for (; i < n; ++i) h |= (x[i] != x[i]) | (x[i] == bad);
+    return !h;
   }
 
   // Full finiteness scan of A and P (only when the computed products were not finite).
@@ -1344,8 +1436,8 @@ struct QpSolverImpl {
     P = P_.data();
     ldp = std::max<Index>(1, P_.outerStride());
     f = f_.data();
-    lb = lb_.size() ? lb_.data() : nullptr;
-    ub = ub_.size() ? ub_.data() : nullptr;
+    lb = lb_.size() ? lb_.data() : all_minus_inf.data();
+    ub = ub_.size() ? ub_.data() : all_plus_inf.data();
     res.n_ = n;
     res.n_eq_ = neq;
     res.n_ineq_ = nin;
