@@ -1456,17 +1456,18 @@ struct QpSolverImpl {
     QpPath path = QpPath::ActiveSet;
     const char* msg = "";
     bool trivially_infeasible = false;
-    for (int j = 0; j < n && !trivially_infeasible; ++j)
-      if (lbj(j) > ubj(j)) {
-        trivially_infeasible = true;
-        msg = "infeasible: lb > ub";
-      }
+    bool crossed = false, minus_inf = false;  // branch-free scans
+    for (int j = 0; j < n; ++j) crossed |= lb[j] > ub[j];
     for (int i = 0; i < nin; ++i) {
-      inst[i] = f[i] == kInf ? 2 : 0;
-      if (f[i] == -kInf) {
-        trivially_infeasible = true;
-        msg = "infeasible: f has -inf";
-      }
+      inst[i] = static_cast<signed char>(2 * (f[i] == kInf));
+      minus_inf |= f[i] == -kInf;
+    }
+    if (crossed) {
+      trivially_infeasible = true;
+      msg = "infeasible: lb > ub";
+    } else if (minus_inf) {
+      trivially_infeasible = true;
+      msg = "infeasible: f has -inf";
     }
     if (trivially_infeasible) {
       for (int j = 0; j < n; ++j) {
