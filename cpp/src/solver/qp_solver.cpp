@@ -587,11 +587,16 @@ struct QpSolverImpl {
       rhs = p.sigma > 0 ? ubj(p.idx) : -lbj(p.idx);
     }
     double sviol = MapVec(av.data(), n).dot(MapVec(z.data(), n)) - rhs;
+    // After a partial step that dropped a working row, w = W^-1 a and a'w are unchanged (same free
+    // set) and c = R w loses that row's entry: only the factor solves are redone.
+    bool have_dir = false;
+    double aw = 0.0;
     for (;;) {
       if (iterations >= st.max_iterations) return AddOutcome::IterationLimit;
       // direction
-      double aw;
-      if (p.is_row) {
+      if (have_dir) {
+        have_dir = false;
+      } else if (p.is_row) {
         hf.applyInverse(av.data(), wv.data());
         aw = MapVec(av.data(), n).dot(MapVec(wv.data(), n));
         workingTimes(wv.data(), cv.data());
@@ -672,7 +677,11 @@ struct QpSolverImpl {
           if (m >= mmax) return AddOutcome::Failure;
           L.append(lv.data(), delta);
           wrow[m] = neq + p.idx;
-          setWorkingRow(m, neq + p.idx);
+          {  // Rc row m <- a (av holds the row)
+            const Index ld = Rc.rows();
+            double* r = Rc.data() + m;
+            for (int j = 0; j < n; ++j) r[j * ld] = av[j];
+          }
           {  // keep the padding rows (m+1 .. round_up(m+1, 4)) zero
             const Index ld = Rc.rows();
             const int m4 = (m + 1 + 3) & ~3;
@@ -700,7 +709,9 @@ struct QpSolverImpl {
       // partial step: the blocking constraint leaves
       LOCOQP_TRACE("    partial step %.3g: %s %d leaves\n", t, block_row ? "row" : "bound", block_row ? wrow[block_idx] - neq : block_idx)
       if (block_row) {
+        for (int k = block_idx; k < m - 1; ++k) cv[k] = cv[k + 1];
         dropRow(block_idx);
+        have_dir = true;
       } else {
         if (!dropBound(block_idx)) return AddOutcome::Failure;
       }
