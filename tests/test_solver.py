@@ -292,19 +292,22 @@ def test_bulk_correction_at_contact_switches_reaches_the_same_optimum_in_fewer_i
         QpSolver(QpSettings(bulk_changes=-1)).solve(*seq[0].as_tuple())
 
 
-def test_primal_phase_takes_a_feasible_warm_start_with_a_negative_multiplier_in_one_step():
-    """min 1/2 |z - c|^2, z_0 <= 1: at c = (2, 0) the bound-like row is active; at c = (0.5, 0) the
-    guessed point (1, 0) is feasible and the row's multiplier is -0.5: the primal phase drops it and
-    reaches (0.5, 0) in one change."""
+def test_feasible_warm_start_with_two_negative_multipliers_and_a_blocking_row():
+    """min 1/2 |z - c|^2, z <= 1, z_0 + z_1 >= 1.2. At c = (2, 2) both upper rows are active; at
+    c = (0.5, 0.3) the guessed point (1, 1) is feasible with multipliers -0.5 and -0.7 (the primal
+    phase's case): both rows leave, the sum row blocks the way and enters; the optimum is (0.7, 0.5)
+    with the sum row's multiplier 0.2, after three working-set changes."""
     W, A = np.eye(2), np.zeros((0, 2))
-    P, f = np.array([[1.0, 0.0]]), np.array([1.0])
-    solver = QpSolver()
-    r = solver.solve(W, -np.array([2.0, 0.0]), A, np.zeros(0), P, f)
-    assert r.status == QpStatus.Optimal and list(r.active_set.ineq) == [0]
-    assert r.y_ineq[0] == pytest.approx(1.0)
-    r = solver.solve(W, -np.array([0.5, 0.0]), A, np.zeros(0), P, f)
-    assert r.status == QpStatus.Optimal and r.iterations == 1 and list(r.active_set.ineq) == []
-    np.testing.assert_allclose(r.z, [0.5, 0.0], atol=1e-14)
+    P, f = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]]), np.array([1.0, 1.0, -1.2])
+    for settings in (QpSettings(), QpSettings(primal_iterations=0)):
+        solver = QpSolver(settings)
+        r = solver.solve(W, -np.array([2.0, 2.0]), A, np.zeros(0), P, f)
+        assert r.status == QpStatus.Optimal and sorted(r.active_set.ineq) == [0, 1]
+        r = solver.solve(W, -np.array([0.5, 0.3]), A, np.zeros(0), P, f)
+        assert r.status == QpStatus.Optimal and list(r.active_set.ineq) == [2]
+        assert r.iterations == 3
+        np.testing.assert_allclose(r.z, [0.7, 0.5], atol=1e-14)
+        np.testing.assert_allclose(r.y_ineq, [0.0, 0.0, 0.2], atol=1e-14)
 
 
 def test_primal_phase_and_metric_pricing_reach_the_same_optimum_in_fewer_iterations():

@@ -411,12 +411,15 @@ struct QpSolverImpl {
   // Most negative multiplier among droppable constraints (working inequalities, bounds at one side).
   // Returns true with (is_row, index) if below -thr.
   // Rows are measured by lam * ||row|| (the dual residual that clamping lam to 0 would leave).
+  int neg_count = 0;  // candidates below -thr found by the last mostNegative
   bool mostNegative(double thr, bool* is_row, int* index) {
     double best = -thr;
     bool found = false;
+    neg_count = 0;
     for (int k = 0; k < m; ++k) {
       if (wrow[k] < neq || !(lam[k] < 0.0)) continue;
       const double v = lam[k] * rowNorm(wrow[k] - neq);
+      neg_count += v < -thr;
       if (v < best) {
         best = v;
         *is_row = true;
@@ -428,6 +431,7 @@ struct QpSolverImpl {
       const signed char s = bst[j];
       if (s != kLower && s != kUpper) continue;
       const double v = s * ybnd[j];
+      neg_count += v < -thr;
       if (v < best) {
         best = v;
         *is_row = false;
@@ -1042,7 +1046,8 @@ struct QpSolverImpl {
   // the point moves toward the minimizer on the smaller working manifold and stops at the first
   // constraint it would violate, which enters. The iterates stay feasible, the objective decreases.
   // Requires: z = the minimizer on the working manifold (computeSolution), primal feasible, Pz = P z.
-  // Returns true with z = the minimizer on the final working set (computeSolution's products valid),
+  // Returns true with z = the minimizer on the final working set (computeSolution's products and
+  // Pz = P z valid, pz_current set),
   // no multiplier below -dthr and no constraint violated; false after `budget` changes or a failed
   // update (the dual method then continues from the current working set, which guarantees
   // termination).
@@ -1064,7 +1069,9 @@ struct QpSolverImpl {
         computeSolution();  // z = minimizer on the working manifold
         double* d = dz.data();
         for (int j = 0; j < n; ++j) d[j] = z[j] - zp[j];
-        if (nin > 0) detail::gemvN(nin, n, P, ldp, d, Pd.data());
+        // P z at the minimizer (exact: at a full step it serves the pricing and the KKT check as is)
+        if (nin > 0) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
+        for (int i = 0; i < nin; ++i) Pd[i] = Pz[i] - Pzp[i];
         // ratio test: the largest step in [0, 1] that keeps the inactive constraints satisfied
         double alpha = 1.0;
         bool b_row = false;
@@ -1102,9 +1109,9 @@ struct QpSolverImpl {
             }
           }
         }
-        if (b_idx < 0) {  // full step: at the minimizer (z, lam, ybnd from computeSolution)
-          for (int i = 0; i < nin; ++i) Pzp[i] += Pd[i];
-          for (int i = 0; i < nin; ++i) Pz[i] = Pzp[i];
+        if (b_idx < 0) {  // full step: at the minimizer (z, lam, ybnd from computeSolution), Pz = P z
+          for (int i = 0; i < nin; ++i) Pzp[i] = Pz[i];
+          pz_current = true;
           break;
         }
         for (int j = 0; j < n; ++j) z[j] = zp[j] + alpha * d[j];
@@ -1142,8 +1149,10 @@ struct QpSolverImpl {
       Cand c{};
       bool viol = false, viol_known = false;
       const bool negative = mostNegative(dthr, &is_row, &idx);
-      if (negative && try_primal) {
-        // first pass only: a feasible point with negative multipliers goes to the primal phase
+      if (negative && try_primal && neg_count >= 2) {
+        // first pass only: a feasible point with two or more negative multipliers goes to the primal
+        // phase (with one, the dual method's drop is the same first step, without the feasibility
+        // check and the ratio test: measured cheaper)
         try_primal = false;
         viol = mostViolated(&c);
         viol_known = true;

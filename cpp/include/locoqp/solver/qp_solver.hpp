@@ -98,8 +98,8 @@ struct QpSettings {
   /// only; it changes the starting set, not the termination guarantee. (Last member, so that code
   /// built against the earlier layout still reads the fields before it.)
   int bulk_changes = 4;
-  /// Primal phase: if the point of the warm-start guess is primal feasible but some multipliers are
-  /// negative, a primal active-set method (Nocedal and Wright, Numerical Optimization, 2nd ed.,
+  /// Primal phase: if the point of the warm-start guess is primal feasible but two or more multipliers
+  /// are negative, a primal active-set method (Nocedal and Wright, Numerical Optimization, 2nd ed.,
   /// Algorithm 16.3) runs first for up to this many working-set changes: the most negative
   /// multiplier leaves, the point moves toward the new minimizer and stops at the first blocking
   /// constraint, which enters. Its iterates stay feasible and its objective decreases, where the dual
