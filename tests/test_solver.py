@@ -299,7 +299,7 @@ def test_feasible_warm_start_with_two_negative_multipliers_and_a_blocking_row():
     with the sum row's multiplier 0.2, after three working-set changes."""
     W, A = np.eye(2), np.zeros((0, 2))
     P, f = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]]), np.array([1.0, 1.0, -1.2])
-    for settings in (QpSettings(), QpSettings(primal_iterations=0)):
+    for settings in (QpSettings(primal_iterations=50), QpSettings()):
         solver = QpSolver(settings)
         r = solver.solve(W, -np.array([2.0, 2.0]), A, np.zeros(0), P, f)
         assert r.status == QpStatus.Optimal and sorted(r.active_set.ineq) == [0, 1]
@@ -310,33 +310,32 @@ def test_feasible_warm_start_with_two_negative_multipliers_and_a_blocking_row():
         np.testing.assert_allclose(r.y_ineq, [0.0, 0.0, 0.2], atol=1e-14)
 
 
-def test_primal_phase_and_metric_pricing_reach_the_same_optimum_in_fewer_iterations():
-    """On fast-varying controller-shaped sequences (many warm starts are feasible with slightly
-    negative multipliers of the soft friction weights), the defaults (primal phase, Hessian-metric
-    pricing) return the points of the plain dual method with fewer iterations in total and in the
-    worst ordinary tick (over four sequences: not on every one)."""
-    it_default, it_plain, worst_default, worst_plain = 0, 0, 0, 0
+def test_metric_pricing_and_primal_phase_reach_the_same_optimum_in_fewer_iterations():
+    """On fast-varying controller-shaped sequences (the friction weights are soft: Hessian 1e-8), the
+    Hessian-metric pricing (default) and the optional primal phase return the points of the plain dual
+    method (Euclidean pricing) with fewer iterations in total, and the primal phase fewer still
+    (over four sequences: not on every one)."""
+    configs = {"plain": QpSettings(metric_pricing=False), "default": QpSettings(),
+               "primal": QpSettings(primal_iterations=50)}
+    total = dict.fromkeys(configs, 0)
     for seed in range(4):
         seq = controller_like_sequence(300, seed=seed, switch_every=100, variation=10.0)
-        default = QpSolver()
-        plain = QpSolver(QpSettings(primal_iterations=0, metric_pricing=False))
+        solvers = {k: QpSolver(v) for k, v in configs.items()}
         for t, q in enumerate(seq):
-            ra = default.solve(*q.as_tuple())
-            assert ra.status == QpStatus.Optimal and ra.primal_residual <= TOL and ra.dual_residual <= TOL, t
-            za = np.array(ra.z)
-            rb = plain.solve(*q.as_tuple())
-            assert rb.status == QpStatus.Optimal, t
-            assert np.abs(za[:34] - np.array(rb.z)[:34]).max() < 1e-6, t
-            if t % 60 == 11:
-                qp_d = (q.W.to_dense(), q.g, q.A, q.b, q.P, q.f, q.lb, q.ub)
-                assert max(kkt_residuals(*qp_d, ra)) <= TOL
-            it_default += ra.iterations
-            it_plain += rb.iterations
-            if t % 100:
-                worst_default, worst_plain = max(worst_default, ra.iterations), max(worst_plain, rb.iterations)
-    assert it_default < it_plain, (it_default, it_plain)
-    assert worst_default < worst_plain, (worst_default, worst_plain)
-    assert QpSettings().primal_iterations == 50 and QpSettings().metric_pricing
+            ref = None
+            for k, solver in solvers.items():
+                r = solver.solve(*q.as_tuple())
+                assert r.status == QpStatus.Optimal and r.primal_residual <= TOL and r.dual_residual <= TOL, (k, t)
+                z = np.array(r.z)
+                if ref is None:
+                    ref = z
+                assert np.abs(z[:34] - ref[:34]).max() < 1e-6, (k, t)
+                if t % 60 == 11:
+                    qp_d = (q.W.to_dense(), q.g, q.A, q.b, q.P, q.f, q.lb, q.ub)
+                    assert max(kkt_residuals(*qp_d, r)) <= TOL
+                total[k] += r.iterations
+    assert total["primal"] < total["default"] < total["plain"], total
+    assert QpSettings().primal_iterations == 0 and QpSettings().metric_pricing
     with pytest.raises(ValueError, match="primal_iterations"):
         QpSolver(QpSettings(primal_iterations=-1)).solve(*seq[0].as_tuple())
 

@@ -130,6 +130,7 @@ struct QpSolverImpl {
   Eigen::VectorXd t1, t2, t3, t4, t5, av, wv, dz, dyb;  // n
   Eigen::VectorXd Pz, pnorm;                            // nin (pnorm < 0: not computed yet)
   Eigen::VectorXd Pzp, Pd, zp;                          // primal phase: P zp, P d (nin); zp (n)
+  Eigen::VectorXd pmetric;                              // nin: rowMetric cache (< 0: not computed yet)
   Eigen::VectorXd Az, lam_eq;                           // neq
   Eigen::VectorXd cv, lv, rv, dlam, scratch;            // mcap
   Eigen::MatrixXd S;
@@ -177,6 +178,7 @@ struct QpSolverImpl {
     Pz.setZero(std::max(1, ninmax));
     pnorm.setZero(std::max(1, ninmax));
     Pzp.setZero(std::max(1, ninmax));
+    pmetric.setZero(std::max(1, ninmax));
     Pd.setZero(std::max(1, ninmax));
     zp.setZero(nmax);
     Az.setZero(std::max(1, neqmax));
@@ -537,8 +539,28 @@ struct QpSolverImpl {
     }
     return found;
   }
-  // sqrt(a' W_FF^-1 a) of inequality row i: its length in the metric of the Hessian (metric_pricing)
+  // Is z primal feasible (within mostViolated's threshold)? Computes Pz = P z (no pricing).
+  LOCOQP_HOT
+  bool feasibleNow() {
+    if (nin > 0) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
+    pz_current = false;
+    pz_of_z = true;
+    const double thr = 0.5 * st.primal_tolerance * scaleP();
+    bool bad = false;
+    for (int i = 0; i < nin; ++i) bad |= (inst[i] == 0) & (Pz[i] - f[i] > thr);
+    for (int j = 0; j < n; ++j) bad |= freev[j] & ((lb[j] - z[j] > thr) | (z[j] - ub[j] > thr));
+    return !bad;
+  }
+
+  // sqrt(a' W_FF^-1 a) of inequality row i: its length in the metric of the Hessian (metric_pricing),
+  // computed on first use in a solve with the free set of that moment (a pricing heuristic: later
+  // changes of the free set are not followed)
   double rowMetric(int i) {
+    if (pmetric[i] >= 0.0) return pmetric[i];
+    pmetric[i] = rowMetricNow(i);
+    return pmetric[i];
+  }
+  double rowMetricNow(int i) {
     const double* p = P + i;
     for (int j = 0; j < n; ++j) av[j] = p[j * ldp];
     hf.applyInverse(av.data(), wv.data());
@@ -1154,9 +1176,7 @@ struct QpSolverImpl {
         // phase (with one, the dual method's drop is the same first step, without the feasibility
         // check and the ratio test: measured cheaper)
         try_primal = false;
-        viol = mostViolated(&c);
-        viol_known = true;
-        if (!viol) {
+        if (feasibleNow()) {
           const bool done = primalPhase(dthr, st.primal_iterations);
           skip_solve = done;  // done: z is the minimizer on the final working set
           continue;
@@ -1463,7 +1483,7 @@ struct QpSolverImpl {
     res.n_ineq_ = nin;
     iterations = 0;
     factorizations = 0;
-    for (int i = 0; i < nin; ++i) pnorm[i] = -1.0;  // row norms: not computed yet
+    for (int i = 0; i < nin; ++i) pnorm[i] = pmetric[i] = -1.0;  // row norms and metrics: not computed yet
     pz_current = false;
     pz_of_z = false;
 

@@ -11,12 +11,12 @@ Problem::
 :class:`BlockDiagonalHessian` with Dense, Diagonal and ``diag(d) + U'QU`` blocks.
 
 The fast path is the one of Kuindersma, Permenter and Tedrake (ICRA 2014, eqs. 20-21): the previous
-solve's active set is tried first with one Schur-complement KKT solve. If it is not optimal and its point
-is feasible (only multipliers are negative), a primal active-set phase runs first
-(``QpSettings.primal_iterations``); then, or when the point is infeasible, a dual active-set method
-(Goldfarb-Idnani family) continues from the working set, adding the violated constraint farthest away in
-the metric of W (``QpSettings.metric_pricing``). ProxQP is the fallback after the iteration cap.
-``res.path`` tells which one produced the answer (both active-set phases report ``ActiveSet``).
+solve's active set is tried first with one Schur-complement KKT solve. If it is not optimal, a dual
+active-set method (Goldfarb-Idnani family) continues from it, adding the violated constraint farthest away
+in the metric of W (``QpSettings.metric_pricing``); optionally a feasible guess first goes through a
+primal active-set phase (``QpSettings.primal_iterations``, off by default). ProxQP is the fallback after
+the iteration cap. ``res.path`` tells which one produced the answer (both active-set phases report
+``ActiveSet``).
 
 Sign convention of the multipliers: ``W z + g + A'y_eq + P'y_ineq + y_bound = 0``, ``y_ineq >= 0``,
 ``y_bound > 0`` at an active upper bound and ``< 0`` at an active lower bound.

@@ -16,11 +16,11 @@
 ///     (W^-1 applied block by block, by the inversion lemma for low-rank blocks). If the point is
 ///     primal feasible and its multipliers are nonnegative it is returned: path WarmStart, one
 ///     factorization and one solve.
-///  2. Otherwise, if the point is feasible (only multipliers are negative), a primal active-set phase
-///     runs (QpSettings::primal_iterations). Then, or if the point is infeasible, a dual active-set
-///     method of the Goldfarb-Idnani family continues from the working set: negative multipliers are
-///     dropped, then the most violated constraint is added with a step-length rule that keeps the
-///     multipliers nonnegative (dropping blocking constraints).
+///  2. Otherwise a dual active-set method of the Goldfarb-Idnani family continues from that set:
+///     negative multipliers are dropped, then the most violated constraint (in the metric of W, see
+///     QpSettings::metric_pricing) is added with a step-length rule that keeps the multipliers
+///     nonnegative (dropping blocking constraints). Optionally (QpSettings::primal_iterations), a
+///     feasible guess with negative multipliers first goes through a primal active-set phase.
 ///     It terminates for every strictly convex QP. The Cholesky factor of S is updated (row append,
 ///     row deletion, rank-one updates when a bound fixes or frees a variable), never refactored.
 ///     Linearly dependent, duplicate and zero rows and infinite bounds are handled; an infeasible
@@ -98,15 +98,18 @@ struct QpSettings {
   /// only; it changes the starting set, not the termination guarantee. (Last member, so that code
   /// built against the earlier layout still reads the fields before it.)
   int bulk_changes = 4;
-  /// Primal phase: if the point of the warm-start guess is primal feasible but two or more multipliers
-  /// are negative, a primal active-set method (Nocedal and Wright, Numerical Optimization, 2nd ed.,
-  /// Algorithm 16.3) runs first for up to this many working-set changes: the most negative
-  /// multiplier leaves, the point moves toward the new minimizer and stops at the first blocking
-  /// constraint, which enters. Its iterates stay feasible and its objective decreases, where the dual
-  /// method would first drop every negative multiplier and move far off (soft variables such as the
-  /// friction weights, Hessian 1e-8, move ~1e8 times their multiplier) before adding constraints
-  /// back. The dual method continues if the budget runs out. 0: off. ActiveSet method only.
-  int primal_iterations = 50;
+  /// Primal phase (off by default): if the point of the warm-start guess is primal feasible but two
+  /// or more multipliers are negative, a primal active-set method (Nocedal and Wright, Numerical
+  /// Optimization, 2nd ed., Algorithm 16.3) runs first for up to this many working-set changes: the
+  /// most negative multiplier leaves, the point moves toward the new minimizer and stops at the first
+  /// blocking constraint, which enters. Its iterates stay feasible and its objective decreases, where
+  /// the dual method first drops every negative multiplier and can move far off (soft variables such
+  /// as the friction weights, Hessian 1e-8, move ~1e8 times their multiplier) before adding
+  /// constraints back. The dual method continues if the budget runs out. 0: off. ActiveSet method
+  /// only. Trade-off measured on the benchmark sequences: on fast-varying ones it saves iterations in
+  /// the tail (10x sequence: p99 10 -> 7 iterations per tick), but each of its steps computes P z,
+  /// about 1.2 us more than a dual drop on the recorded Talos QPs, where it saves none.
+  int primal_iterations = 0;
   /// Which violated constraint the dual method adds: the one farthest away in the metric of the
   /// Hessian, violation / sqrt(a' W_FF^-1 a) (true), or in the Euclidean metric, violation / |a|
   /// (false). The Hessian metric favours constraints whose addition raises the dual objective most
