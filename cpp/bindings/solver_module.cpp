@@ -131,6 +131,28 @@ void copyMatrix(const Arr& a, const char* name, MatrixXd& out) {
   if (out.rows() != r || out.cols() != c) out.resize(r, c);
   const double* d = a.data();
   const int64_t s0 = a.stride(0), s1 = a.stride(1);
+  if (s1 == 1 && s0 == c) {
+    // C order (numpy's default) into column-major: four rows at a time, each read as a contiguous
+    // stream, each column's four entries written together
+    Eigen::Index i = 0;
+    double* o = out.data();
+    for (; i + 4 <= r; i += 4) {
+      const double* r0 = d + i * c;
+      const double* r1 = r0 + c;
+      const double* r2 = r1 + c;
+      const double* r3 = r2 + c;
+      for (Eigen::Index j = 0; j < c; ++j) {
+        double* col = o + j * r + i;
+        col[0] = r0[j];
+        col[1] = r1[j];
+        col[2] = r2[j];
+        col[3] = r3[j];
+      }
+    }
+    for (; i < r; ++i)
+      for (Eigen::Index j = 0; j < c; ++j) o[j * r + i] = d[i * c + j];
+    return;
+  }
   for (Eigen::Index j = 0; j < c; ++j)
     for (Eigen::Index i = 0; i < r; ++i) out(i, j) = d[i * s0 + j * s1];
 }
