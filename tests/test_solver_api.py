@@ -122,6 +122,21 @@ def test_non_contiguous_and_integer_arrays_are_accepted():
     np.testing.assert_allclose(res.z, res_ref.z, atol=1e-14)
 
 
+def test_c_order_fortran_order_and_strided_matrices_give_the_same_answer():
+    """A and P in C order (the fast copy path, rows not a multiple of four), Fortran order and as
+    strided views: bitwise the same point."""
+    seq = controller_like_sequence(1, seed=2)
+    W, g, A, b, P, f, lb, ub = seq[0].as_tuple()
+    P, f = np.ascontiguousarray(P[:-1]), f[:-1]
+    assert A.flags["C_CONTIGUOUS"] and A.shape[0] % 4 != 0 and P.shape[0] % 4 != 0
+    ref = np.array(QpSolver().solve(W, g, A, b, P, f, lb, ub).z)
+    big_P = np.zeros((2 * P.shape[0], P.shape[1]))
+    big_P[::2] = P
+    for A_, P_ in ((np.asfortranarray(A), np.asfortranarray(P)), (A, big_P[::2]), (A[:, :], P[::1])):
+        z = np.array(QpSolver().solve(W, g, A_, b, P_, f, lb, ub).z)
+        assert np.array_equal(z, ref)
+
+
 def test_top_level_names_are_exported():
     for name in ("QpSolver", "QpSettings", "QpResult", "QpStatus", "QpPath", "BlockDiagonalHessian"):
         assert getattr(locoqp, name) is getattr(locoqp.solver, name)
