@@ -5,10 +5,15 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
 #include "profile.hpp"
+
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 namespace locoqp::detail {
 
@@ -26,9 +31,9 @@ void HessianFactor::reserve(int n_max, int m_max) {
   sup_.setConstant(m_max, false);
   col_nnz_.setZero(n_max);
   free_cols_.setZero(n_max);
-  d_.setZero(n_max);
-  inv_d_.setZero(n_max);
-  sqrt_inv_d_.setZero(n_max);
+  d_.setOnes(n_max);  // valid values with their inverses (see updateDiagonal)
+  inv_d_.setOnes(n_max);
+  sqrt_inv_d_.setOnes(n_max);
   vbuf_.setZero(static_cast<Eigen::Index>(kMaxLowRank) * n_max);
   lbuf_.setZero(static_cast<Eigen::Index>(n_max) * n_max);
   ibuf_.setZero(n_max);
@@ -48,6 +53,50 @@ namespace {
 }
 }  // namespace
 
+namespace {
+// every entry finite (one branch-free pass; NaN fails the comparison)
+__attribute__((always_inline)) inline bool allFinite(const double* x, int size) {
+  constexpr double kMax = std::numeric_limits<double>::max();
+  bool ok = true;
+  for (int i = 0; i < size; ++i) ok &= std::abs(x[i]) <= kMax;
+  return ok;
+}
+}  // namespace
+
+// d_, inv_d_, sqrt_inv_d_ hold, at every index, a validated d and its inverses (ones after reserve),
+// so that a block whose values are bitwise unchanged needs neither the check nor the divisions.
+// Otherwise one branch-free pass checks every entry (finite and positive: 0 < v <= DBL_MAX, false
+// for NaN) and only a failed check looks for the first bad entry; nothing is stored before.
+__attribute__((always_inline)) inline int HessianFactor::updateDiagonal(int off, int size, const double* v) {
+  double* dst = d_.data() + off;
+  if (std::memcmp(dst, v, sizeof(double) * static_cast<std::size_t>(size)) == 0) return -1;
+  constexpr double kMax = std::numeric_limits<double>::max();
+  bool ok = true;
+  for (int j = 0; j < size; ++j) ok &= (v[j] > 0.0) & (v[j] <= kMax);
+  if (!ok) {
+    for (int j = 0; j < size; ++j)
+      if (!(v[j] > 0.0) || !(v[j] <= kMax)) return j;
+  }
+  double* inv = inv_d_.data() + off;
+  double* sinv = sqrt_inv_d_.data() + off;
+  int j = 0;
+#ifdef __SSE2__
+  const __m128d one = _mm_set1_pd(1.0);
+  for (; j + 2 <= size; j += 2) {  // (std::sqrt does not vectorize under -fmath-errno)
+    const __m128d x = _mm_loadu_pd(v + j);
+    _mm_storeu_pd(dst + j, x);
+    _mm_storeu_pd(inv + j, _mm_div_pd(one, x));
+    _mm_storeu_pd(sinv + j, _mm_div_pd(one, _mm_sqrt_pd(x)));
+  }
+#endif
+  for (; j < size; ++j) {
+    dst[j] = v[j];
+    inv[j] = 1.0 / v[j];
+    sinv[j] = 1.0 / std::sqrt(v[j]);
+  }
+  return -1;
+}
+
 LOCOQP_HOT
 void HessianFactor::prepare(const BlockDiagonalHessian& W) {
   n_ = W.size();
@@ -65,64 +114,78 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W) {
     for (int j = b.off; j < b.off + b.size; ++j) block_of_[j] = bi;
     switch (b.kind) {
       case Kind::Diagonal: {
-        const auto d = W.diagonal(bi);
-        for (int jl = 0; jl < b.size; ++jl) {
-          const double v = d[jl];
-          if (!(v > 0.0) || !std::isfinite(v))
-            badBlock(bi, "(diagonal): entry " + std::to_string(jl) + " is " + std::to_string(v) + ", expected a finite positive number");
-          d_[b.off + jl] = v;
-          inv_d_[b.off + jl] = 1.0 / v;
-          sqrt_inv_d_[b.off + jl] = 1.0 / std::sqrt(v);
-        }
+        const double* d = W.diagonal(bi).data();
+        const int bad = updateDiagonal(b.off, b.size, d);
+        if (bad >= 0)
+          badBlock(bi, "(diagonal): entry " + std::to_string(bad) + " is " + std::to_string(d[bad]) +
+                           ", expected a finite positive number");
         break;
       }
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
         if (k > kMaxLowRank)
           badBlock(bi, "has rank " + std::to_string(k) + ", above the supported " + std::to_string(kMaxLowRank));
-        const auto d = W.diagonal(bi);
-        for (int jl = 0; jl < b.size; ++jl) {
-          const double v = d[jl];
-          if (!(v > 0.0) || !std::isfinite(v))
-            badBlock(bi, "(low rank + diagonal): d[" + std::to_string(jl) + "] is " + std::to_string(v) +
-                             ", expected a finite positive number");
-          d_[b.off + jl] = v;
-          inv_d_[b.off + jl] = 1.0 / v;
-          sqrt_inv_d_[b.off + jl] = 1.0 / std::sqrt(v);
-        }
-        const auto U = W.lowRankU(bi);
-        const auto Q = W.lowRankQ(bi);
-        if (!U.allFinite()) badBlock(bi, "(low rank + diagonal): U has non-finite entries");
-        if (!Q.allFinite()) badBlock(bi, "(low rank + diagonal): Q has non-finite entries");
+        const double* d = W.diagonal(bi).data();
+        const int bad = updateDiagonal(b.off, b.size, d);
+        if (bad >= 0)
+          badBlock(bi, "(low rank + diagonal): d[" + std::to_string(bad) + "] is " + std::to_string(d[bad]) +
+                           ", expected a finite positive number");
+        const double* U = W.lowRankU(bi).data();  // k x size, col-major
+        const double* Q = W.lowRankQ(bi).data();  // k x k
+        if (!allFinite(U, k * b.size)) badBlock(bi, "(low rank + diagonal): U has non-finite entries");
+        if (!allFinite(Q, k * k)) badBlock(bi, "(low rank + diagonal): Q has non-finite entries");
         // Q = L L' by a pivoted Cholesky factorization (Q is PSD, possibly singular), V = L' U
-        SmallMatrix Qs = 0.5 * (Q + Q.transpose());
-        const double qscale = Qs.cwiseAbs().maxCoeff();
+        // (plain loops on k x k arrays: Eigen's dynamic-size expressions cost more than the work)
+        double Qs[kMaxLowRank * kMaxLowRank], Lq[kMaxLowRank * kMaxLowRank];  // col-major, ld = k
+        double qscale = 0.0;
+        for (int c = 0; c < k; ++c)
+          for (int r = 0; r < k; ++r) {
+            const double q = 0.5 * (Q[r + c * k] + Q[c + r * k]);
+            Qs[r + c * k] = q;
+            Lq[r + c * k] = 0.0;  // rows: pivot order, columns: factor index
+            qscale = std::max(qscale, std::abs(q));
+          }
         const double qtol = 1e-12 * qscale;
         int perm[kMaxLowRank];
         for (int c = 0; c < k; ++c) perm[c] = c;
-        SmallMatrix Lq = SmallMatrix::Zero(k, k);  // rows: pivot order, columns: factor index
         int rank = 0;
         for (; rank < k; ++rank) {
           int p = rank;
           for (int c = rank + 1; c < k; ++c)
-            if (Qs(perm[c], perm[c]) > Qs(perm[p], perm[p])) p = c;
+            if (Qs[perm[c] * (k + 1)] > Qs[perm[p] * (k + 1)]) p = c;
           std::swap(perm[rank], perm[p]);
-          const double piv = Qs(perm[rank], perm[rank]);
+          const double piv = Qs[perm[rank] * (k + 1)];
           if (piv <= qtol) break;
           const double l = std::sqrt(piv);
-          for (int c = rank; c < k; ++c) Lq(perm[c], rank) = Qs(perm[c], perm[rank]) / l;
+          for (int c = rank; c < k; ++c) Lq[perm[c] + rank * k] = Qs[perm[c] + perm[rank] * k] / l;
           for (int c = rank + 1; c < k; ++c)
-            for (int r = rank + 1; r < k; ++r) Qs(perm[r], perm[c]) -= Lq(perm[r], rank) * Lq(perm[c], rank);
+            for (int r = rank + 1; r < k; ++r) Qs[perm[r] + perm[c] * k] -= Lq[perm[r] + rank * k] * Lq[perm[c] + rank * k];
         }
         // the rest of the Schur complement must vanish (else Q is indefinite)
         for (int c = rank; c < k; ++c)
           for (int r = rank; r < k; ++r)
-            if (std::abs(Qs(perm[r], perm[c])) > 1e-9 * qscale + 1e-300)
+            if (std::abs(Qs[perm[r] + perm[c] * k]) > 1e-9 * qscale + 1e-300)
               badBlock(bi, "(low rank + diagonal): Q is not positive semidefinite");
         b.V = vptr;
         vptr += static_cast<Eigen::Index>(k) * b.size;
-        Eigen::Map<Eigen::MatrixXd> V(b.V, k, b.size);
-        V.noalias() = Lq.transpose() * U;  // rows >= rank are zero
+        // V(:, j) = Lq' U(:, j); rows >= rank are zero
+        if (k == 2) {  // the paper's W11
+          const double l00 = Lq[0], l10 = Lq[1], l01 = Lq[2], l11 = Lq[3];
+          for (int j = 0; j < 2 * b.size; j += 2) {
+            b.V[j] = l00 * U[j] + l10 * U[j + 1];
+            b.V[j + 1] = l01 * U[j] + l11 * U[j + 1];
+          }
+        } else {
+          for (int j = 0; j < b.size; ++j) {
+            const double* u = U + j * k;
+            double* v = b.V + j * k;
+            for (int r = 0; r < k; ++r) {
+              double a = 0.0;
+              for (int c = 0; c < k; ++c) a += Lq[c + r * k] * u[c];
+              v[r] = a;
+            }
+          }
+        }
         b.M.setIdentity(k, k);  // factored by setFree / refactorLowRank
         break;
       }

@@ -71,6 +71,9 @@ class HessianFactor {
     int nfree = 0;
     bool dirty = false;
   };
+  /// Takes the d values of the variables [off, off + size) (unless bitwise unchanged). Returns the
+  /// local index of the first entry that is not finite and positive (nothing stored then), else -1.
+  int updateDiagonal(int off, int size, const double* v);
   void refactorDense(Block& b, int block_index) const;
   void refactorLowRank(Block& b) const;
   void lowRankSolveM(const Block& b, double* s) const;  // s <- M^-1 s
