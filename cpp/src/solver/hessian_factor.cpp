@@ -551,53 +551,57 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
     LOCOQP_PROF(10)
     switch (b.kind) {
       case Kind::Diagonal: {
-        // row support (the friction weights appear in few rows) and nonzeros per column (slacks: one)
-        // (1) does some column hold two or more nonzeros? (one nonzero: its magnitude is the sum)
-        bool multi = false;
+        // (1) per column, in one pass: its number of nonzeros and the row of its last nonzero; stop
+        // at the first column with two or more (the friction weights: the first one)
         typedef double v4 __attribute__((vector_size(32)));
-        for (int c = 0; c < nf && !multi; ++c) {
+        typedef long long v4l __attribute__((vector_size(32)));
+        bool multi = false;
+        int* nz_row = col_nnz_.data();  // per free column: its nonzero's row, or -1
+        for (int c = 0; c < nf; ++c) {
           const double* x = R + free_cols_[c] * ldR;
-          v4 vs = {0, 0, 0, 0}, vm = vs;
+          v4l cnt = {0, 0, 0, 0}, pos = {-1, -1, -1, -1}, ridx = {0, 1, 2, 3};
+          const v4l four = {4, 4, 4, 4};
           for (int r = 0; r < m4; r += 4) {
             v4 v;
             std::memcpy(&v, x + r, sizeof(v));
-            const v4 nv = -v;
-            const v4 a = v > nv ? v : nv;
-            vs += a;
-            vm = vm > a ? vm : a;
+            const v4l nz = v != 0.0;  // -1 where nonzero
+            cnt -= nz;
+            pos = (nz & ridx) | (~nz & pos);
+            ridx += four;
           }
-          const double sum = (vs[0] + vs[1]) + (vs[2] + vs[3]);
-          const double mx = std::max(std::max(vm[0], vm[1]), std::max(vm[2], vm[3]));
-          multi |= sum > mx;
+          if ((cnt[0] + cnt[1]) + (cnt[2] + cnt[3]) > 1) {
+            multi = true;
+            break;
+          }
+          nz_row[c] = static_cast<int>(std::max(std::max(pos[0], pos[1]), std::max(pos[2], pos[3])));
         }
-        // (2) only then the row support: sum over the block's columns of |R(r, j)|, by blocks of
-        // four rows held in a register
-        double* supf = T_.data();  // m4 scratch
-        if (multi)
-          for (int r = 0; r < m4; r += 4) {
-            v4 acc = {0, 0, 0, 0};
-            for (int c = 0; c < nf; ++c) {
-              v4 v;
-              std::memcpy(&v, R + free_cols_[c] * ldR + r, sizeof(v));
-              const v4 nv = -v;
-              acc += v > nv ? v : nv;
-            }
-            std::memcpy(supf + r, &acc, sizeof(acc));
-          }
-        const double max_nnz = multi ? 2.0 : 1.0;
         LOCOQP_PROF(11)
-        if (max_nnz <= 1.0) {  // diagonal contributions only
+        if (!multi) {  // (the contact slacks) one nonzero per column: on the diagonal of S only
           for (int c = 0; c < nf; ++c) {
-            const double* x = R + free_cols_[c] * ldR;
-            const double s = scale[c];
-            for (int r = 0; r < m; ++r) S[r + r * ldS] += x[r] * x[r] * s;
+            const int r = nz_row[c];
+            if (r < 0) continue;
+            const double x = R[free_cols_[c] * ldR + r];
+            S[r + r * ldS] += x * x * scale[c];
           }
           LOCOQP_PROF(13)
           continue;
         }
+        // (2) the row support (the friction weights appear in few rows): rows with a nonzero in a
+        // column of the block, by blocks of four rows held in a register
+        long long* supm = reinterpret_cast<long long*>(Xc_.data());  // m4 scratch (overwritten below)
+        for (int r = 0; r < m4; r += 4) {
+          v4l acc = {0, 0, 0, 0};
+          for (int c = 0; c < nf; ++c) {
+            v4 v;
+            std::memcpy(&v, R + free_cols_[c] * ldR + r, sizeof(v));
+            acc |= v != 0.0;
+          }
+          std::memcpy(supm + r, &acc, sizeof(acc));
+        }
+        LOCOQP_PROF(11)
         int ns = 0;
         for (int r = 0; r < m; ++r)
-          if (supf[r] > 0.0) sup_idx_[ns++] = r;
+          if (supm[r] != 0) sup_idx_[ns++] = r;
         if (ns == 0) continue;
         if (2 * ns > m) {  // most rows: no compaction
           syrkColumnsScaledLowerAdd(m, nf, R, ldR, free_cols_.data(), scale, S, ldS);
