@@ -26,7 +26,6 @@ void HessianFactor::reserve(int n_max, int m_max) {
   Xc_.setZero(m_max + 4, n_max);
   T_.setZero(m_max + 4, m_max + 4);
   Z_.setZero(m_max + 4, kMaxLowRank);
-  coef_.setZero(static_cast<Eigen::Index>(kMaxLowRank) * n_max);
   sup_idx_.setZero(m_max);
   sup_.setConstant(m_max, false);
   col_nnz_.setZero(n_max);
@@ -502,28 +501,46 @@ void HessianFactor::unfix(int j) {
 
 // X = R(:, free) D^-1/2 (nf columns) and Z = X coef' (k columns, right after X), both by blocks of
 // four rows with the Z block in registers (K: the rank at compile time, or an upper bound with k).
+// coef(c, cz) = d_j^-1/2 V(cz, j) for the free column c = j (V: the block's, from its first variable off).
+// Each Z entry is a chain of nf dependent FMAs: for small K, NB = 4 row blocks at a time keep
+// 4 K independent chains in flight (the same sums in the same order).
+template <int K, int NB>
+__attribute__((always_inline)) inline void HessianFactor::packRows(int r0, int nf, const double* R, Eigen::Index ldR,
+                                                                   const double* V, int off, double* Xp,
+                                                                   Eigen::Index ldX, int k) const {
+  typedef double v4 __attribute__((vector_size(32)));
+  double* Z = Xp + nf * ldX;
+  v4 acc[NB][K];
+  for (int q = 0; q < NB; ++q)
+    for (int cz = 0; cz < K; ++cz) acc[q][cz] = v4{0, 0, 0, 0};
+  for (int c = 0; c < nf; ++c) {
+    const int j = free_cols_[c];
+    const double sc = sqrt_inv_d_[j];
+    const double* vj = V + (j - off) * k;
+    double cf[K];
+    for (int cz = 0; cz < K; ++cz) cf[cz] = cz < k ? sc * vj[cz] : 0.0;
+    for (int q = 0; q < NB; ++q) {
+      v4 v;
+      std::memcpy(&v, R + j * ldR + r0 + 4 * q, sizeof(v));
+      v *= sc;
+      std::memcpy(Xp + c * ldX + r0 + 4 * q, &v, sizeof(v));
+      for (int cz = 0; cz < K; ++cz)
+        if (cz < k) acc[q][cz] += v * cf[cz];
+    }
+  }
+  for (int q = 0; q < NB; ++q)
+    for (int cz = 0; cz < k; ++cz) std::memcpy(Z + cz * ldX + r0 + 4 * q, &acc[q][cz], sizeof(v4));
+}
+
 template <int K>
 __attribute__((always_inline)) inline void HessianFactor::packLowRank(int m4, int nf, const double* R, Eigen::Index ldR,
-                                                                      const double* coef, double* Xp, Eigen::Index ldX,
-                                                                      int k) const {
-  typedef double v4 __attribute__((vector_size(32)));
+                                                                      const double* V, int off, double* Xp,
+                                                                      Eigen::Index ldX, int k) const {
   if (k < 0) k = K;
-  double* Z = Xp + nf * ldX;
-  for (int r0 = 0; r0 < m4; r0 += 4) {
-    v4 acc[K];
-    for (int cz = 0; cz < K; ++cz) acc[cz] = v4{0, 0, 0, 0};
-    for (int c = 0; c < nf; ++c) {
-      const int j = free_cols_[c];
-      v4 v;
-      std::memcpy(&v, R + j * ldR + r0, sizeof(v));
-      v *= sqrt_inv_d_[j];
-      std::memcpy(Xp + c * ldX + r0, &v, sizeof(v));
-      const double* cf = coef + c * k;
-      for (int cz = 0; cz < K; ++cz)
-        if (cz < k) acc[cz] += v * cf[cz];
-    }
-    for (int cz = 0; cz < k; ++cz) std::memcpy(Z + cz * ldX + r0, &acc[cz], sizeof(v4));
-  }
+  int r0 = 0;
+  if (K <= 2)
+    for (; r0 + 16 <= m4; r0 += 16) packRows<K, 4>(r0, nf, R, ldR, V, off, Xp, ldX, k);
+  for (; r0 < m4; r0 += 4) packRows<K, 1>(r0, nf, R, ldR, V, off, Xp, ldX, k);
 }
 
 LOCOQP_HOT
@@ -634,34 +651,29 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
         // Z is stored as the last k columns of the same packed matrix: one syrk for both terms.
         const int k = b.rank;
         const int m8 = (m + 7) & ~7;
+        const Eigen::Index ldXp = m8;  // packed tight (fewer cache lines than ld = X_.rows())
         double* Xp = X_.data();
-        double* Z = Xp + nf * ldX;
-        // coefficients of Y = X (V_F D_F^-1/2)': coef[c * k + cz] = d_j^-1/2 V(cz, j)
-        double* coef = coef_.data();
-        for (int c = 0; c < nf; ++c) {
-          const int j = free_cols_[c];
-          const double* vj = b.V + (j - b.off) * k;
-          for (int cz = 0; cz < k; ++cz) coef[c * k + cz] = sqrt_inv_d_[j] * vj[cz];
-        }
-        // X and Y in one pass over R, by blocks of four rows (the Y block in registers); rows m..m4
-        // of R are zero padding, rows m4..m8 of X and Y are zeroed
-        if (k == 2) packLowRank<2>(m4, nf, R, ldR, coef, Xp, ldX);  // the paper's W11: rank 2
-        else if (k == 1) packLowRank<1>(m4, nf, R, ldR, coef, Xp, ldX);
-        else packLowRank<kMaxLowRank>(m4, nf, R, ldR, coef, Xp, ldX, k);
-        for (int c = 0; c < nf + k; ++c)
-          for (int r = m4; r < m8; ++r) Xp[r + c * ldX] = 0.0;
+        double* Z = Xp + nf * ldXp;
+        // X and Y = X coef' in one pass over R (coef = (V_F D_F^-1/2)'), by blocks of four rows (the Y
+        // block in registers); rows m..m4 of R are zero padding, rows m4..m8 of X and Y are zeroed
+        if (k == 2) packLowRank<2>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp);  // the paper's W11: rank 2
+        else if (k == 1) packLowRank<1>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp);
+        else packLowRank<kMaxLowRank>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp, k);
+        if (m8 > m4)
+          for (int c = 0; c < nf + k; ++c)
+            for (int r = m4; r < m8; ++r) Xp[r + c * ldXp] = 0.0;
         for (int cz = 0; cz < k; ++cz) {  // rows of Z: solve LM w = y
-          double* zc = Z + cz * ldX;
+          double* zc = Z + cz * ldXp;
           for (int i = 0; i < cz; ++i) {
             const double l = b.LM(cz, i);
-            const double* zi = Z + i * ldX;
+            const double* zi = Z + i * ldXp;
             for (int r = 0; r < m; ++r) zc[r] -= l * zi[r];
           }
           const double inv = 1.0 / b.LM(cz, cz);
           for (int r = 0; r < m; ++r) zc[r] *= inv;
         }
         LOCOQP_PROF(12)
-        syrkPackedSignedLowerAdd(m, nf, k, Xp, ldX, S, ldS);
+        syrkPackedSignedLowerAdd(m, nf, k, Xp, ldXp, S, ldS);
         LOCOQP_PROF(13)
         break;
       }

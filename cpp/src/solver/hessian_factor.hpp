@@ -77,9 +77,12 @@ class HessianFactor {
   void refactorDense(Block& b, int block_index) const;
   void refactorLowRank(Block& b) const;
   void lowRankSolveM(const Block& b, double* s) const;  // s <- M^-1 s
+  template <int K, int NB>
+  void packRows(int r0, int nf, const double* R, Eigen::Index ldR, const double* V, int off, double* Xp,
+                Eigen::Index ldX, int k) const;
   template <int K>
-  void packLowRank(int m4, int nf, const double* R, Eigen::Index ldR, const double* coef, double* Xp, Eigen::Index ldX,
-                   int k = -1) const;
+  void packLowRank(int m4, int nf, const double* R, Eigen::Index ldR, const double* V, int off, double* Xp,
+                   Eigen::Index ldX, int k = -1) const;
 
   int n_ = 0, n_max_ = 0, nb_ = 0;
   Eigen::VectorXd d_;               // d_j (diagonal and low-rank blocks)
@@ -93,7 +96,6 @@ class HessianFactor {
   mutable Eigen::VectorXd tmp2_;    // n_max scratch
   Eigen::MatrixXd X_, Xc_, T_;      // formSchur workspaces (m_max x n_max, m_max x n_max, m_max x m_max)
   Eigen::MatrixXd Z_;               // m_max x kMaxLowRank
-  Eigen::VectorXd coef_;            // kMaxLowRank * n_max: d^-1/2 V of a low-rank block's free columns
   Eigen::VectorXi sup_idx_, col_nnz_, free_cols_;
   Eigen::Matrix<bool, Eigen::Dynamic, 1> sup_;
   Eigen::Matrix<bool, Eigen::Dynamic, 1> free_;
