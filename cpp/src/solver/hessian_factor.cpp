@@ -32,6 +32,7 @@ void HessianFactor::reserve(int n_max, int m_max) {
   free_cols_.setZero(n_max);
   d_.setOnes(n_max);  // valid values with their inverses (see updateDiagonal)
   inv_d_.setOnes(n_max);
+  inv_d_free_.setOnes(n_max);  // all free
   sqrt_inv_d_.setOnes(n_max);
   vbuf_.setZero(static_cast<Eigen::Index>(kMaxLowRank) * n_max);
   lbuf_.setZero(static_cast<Eigen::Index>(n_max) * n_max);
@@ -62,6 +63,26 @@ __attribute__((always_inline)) inline bool allFinite(const double* x, int size) 
 }
 }  // namespace
 
+namespace {
+typedef double v4 __attribute__((vector_size(32)));
+typedef long long v4l __attribute__((vector_size(32)));
+
+// y = w != 0 ? x w : 0 (w: the masked inverse diagonal; a fixed variable's y is exactly +0 whatever
+// its x), four at a time without branches
+__attribute__((always_inline)) inline void maskedScale(int n, const double* x, const double* w, double* y) {
+  int j = 0;
+  for (; j + 4 <= n; j += 4) {
+    v4 xv, wv;
+    std::memcpy(&xv, x + j, sizeof(xv));
+    std::memcpy(&wv, w + j, sizeof(wv));
+    const v4 p = xv * wv;
+    const v4l pm = (v4l)p & (wv != 0.0);
+    std::memcpy(y + j, &pm, sizeof(pm));
+  }
+  for (; j < n; ++j) y[j] = w[j] != 0.0 ? x[j] * w[j] : 0.0;
+}
+}  // namespace
+
 // d_, inv_d_, sqrt_inv_d_ hold, at every index, a validated d and its inverses (ones after reserve),
 // so that a block whose values are bitwise unchanged needs neither the check nor the divisions.
 // Otherwise one branch-free pass checks every entry (finite and positive: 0 < v <= DBL_MAX, false
@@ -78,6 +99,8 @@ __attribute__((always_inline)) inline int HessianFactor::updateDiagonal(int off,
   }
   double* inv = inv_d_.data() + off;
   double* sinv = sqrt_inv_d_.data() + off;
+  double* minv = inv_d_free_.data() + off;
+  const bool* fr = free_.data() + off;
   int j = 0;
 #ifdef __SSE2__
   const __m128d one = _mm_set1_pd(1.0);
@@ -93,6 +116,7 @@ __attribute__((always_inline)) inline int HessianFactor::updateDiagonal(int off,
     inv[j] = 1.0 / v[j];
     sinv[j] = 1.0 / std::sqrt(v[j]);
   }
+  for (j = 0; j < size; ++j) minv[j] = fr[j] ? inv[j] : 0.0;
   return -1;
 }
 
@@ -205,13 +229,25 @@ LOCOQP_HOT
 void HessianFactor::refactorLowRank(Block& b) const {
   const int k = b.rank;
   b.M.setIdentity(k, k);
-  for (int jl = 0; jl < b.size; ++jl) {
-    const int j = b.off + jl;
-    if (!free_[j]) continue;
-    const double* v = b.V + jl * k;
-    const double id = inv_d_[j];
-    for (int c = 0; c < k; ++c)
-      for (int r = c; r < k; ++r) b.M(r, c) += v[r] * v[c] * id;
+  const double* w = inv_d_free_.data() + b.off;  // 0 for the fixed variables: their terms add +0
+  if (k == 2) {  // the paper's W11: the three sums in registers
+    double m00 = 1.0, m10 = 0.0, m11 = 1.0;
+    for (int jl = 0; jl < b.size; ++jl) {
+      const double v0 = b.V[2 * jl], v1 = b.V[2 * jl + 1], id = w[jl];
+      m00 += v0 * v0 * id;
+      m10 += v1 * v0 * id;
+      m11 += v1 * v1 * id;
+    }
+    b.M(0, 0) = m00;
+    b.M(1, 0) = m10;
+    b.M(1, 1) = m11;
+  } else {
+    for (int jl = 0; jl < b.size; ++jl) {
+      const double* v = b.V + jl * k;
+      const double id = w[jl];
+      for (int c = 0; c < k; ++c)
+        for (int r = c; r < k; ++r) b.M(r, c) += v[r] * v[c] * id;
+    }
   }
   // Cholesky of M (SPD: I + PSD)
   b.LM.setZero(k, k);
@@ -270,41 +306,54 @@ void HessianFactor::lowRankSolveM(const Block& b, double* s) const {
 
 LOCOQP_HOT
 void HessianFactor::applyInverse(const double* x, double* y) const {
+  const double* minv = inv_d_free_.data();  // 1 / d_j, 0 for the fixed variables: no branches
   for (int bi = 0; bi < nb_; ++bi) {
     const Block& b = blocks_[bi];
     switch (b.kind) {
       case Kind::Diagonal:
-        for (int j = b.off; j < b.off + b.size; ++j) y[j] = free_[j] ? x[j] * inv_d_[j] : 0.0;
+        maskedScale(b.size, x + b.off, minv + b.off, y + b.off);
         break;
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
         if (k == 2) {  // the paper's W11: two interleaved sums per row of V (short FMA chains)
           const double* V = b.V;
           const int off = b.off;
+          double* yb = y + off;
+          const double* wb = minv + off;
+          maskedScale(b.size, x + off, wb, yb);
           double s0a = 0.0, s0b = 0.0, s1a = 0.0, s1b = 0.0;
           int jl = 0;
           for (; jl + 2 <= b.size; jl += 2) {
-            const double ta = free_[off + jl] ? x[off + jl] * inv_d_[off + jl] : 0.0;
-            const double tb = free_[off + jl + 1] ? x[off + jl + 1] * inv_d_[off + jl + 1] : 0.0;
-            y[off + jl] = ta;
-            y[off + jl + 1] = tb;
-            s0a += V[2 * jl] * ta;
-            s1a += V[2 * jl + 1] * ta;
-            s0b += V[2 * jl + 2] * tb;
-            s1b += V[2 * jl + 3] * tb;
+            s0a += V[2 * jl] * yb[jl];
+            s1a += V[2 * jl + 1] * yb[jl];
+            s0b += V[2 * jl + 2] * yb[jl + 1];
+            s1b += V[2 * jl + 3] * yb[jl + 1];
           }
           if (jl < b.size) {
-            const double t = free_[off + jl] ? x[off + jl] * inv_d_[off + jl] : 0.0;
-            y[off + jl] = t;
-            s0a += V[2 * jl] * t;
-            s1a += V[2 * jl + 1] * t;
+            s0a += V[2 * jl] * yb[jl];
+            s1a += V[2 * jl + 1] * yb[jl];
           }
           double s2[2] = {s0a + s0b, s1a + s1b};
           lowRankSolveM(b, s2);
-          for (jl = 0; jl < b.size; ++jl) {
-            const int j = off + jl;
+          // y = w != 0 ? y - (V0 s0 + V1 s1) w : 0, four at a time (V's two rows interleaved)
+          const v4 s0 = {s2[0], s2[0], s2[0], s2[0]}, s1 = {s2[1], s2[1], s2[1], s2[1]};
+          for (jl = 0; jl + 4 <= b.size; jl += 4) {
+            v4 va, vb, yv, wv;
+            std::memcpy(&va, V + 2 * jl, sizeof(va));
+            std::memcpy(&vb, V + 2 * jl + 4, sizeof(vb));
+            std::memcpy(&yv, yb + jl, sizeof(yv));
+            std::memcpy(&wv, wb + jl, sizeof(wv));
+            const v4 v0 = __builtin_shuffle(va, vb, v4l{0, 2, 4, 6});
+            const v4 v1 = __builtin_shuffle(va, vb, v4l{1, 3, 5, 7});
+            const v4 a = v0 * s0 + v1 * s1;
+            const v4 r = yv - a * wv;
+            const v4l rm = (v4l)r & (wv != 0.0);
+            std::memcpy(yb + jl, &rm, sizeof(rm));
+          }
+          for (; jl < b.size; ++jl) {
             const double a = V[2 * jl] * s2[0] + V[2 * jl + 1] * s2[1];
-            y[j] = free_[j] ? y[j] - a * inv_d_[j] : 0.0;
+            const double w = wb[jl];
+            yb[jl] = w != 0.0 ? yb[jl] - a * w : 0.0;
           }
           break;
         }
@@ -312,7 +361,8 @@ void HessianFactor::applyInverse(const double* x, double* y) const {
         for (int c = 0; c < k; ++c) s[c] = 0.0;
         for (int jl = 0; jl < b.size; ++jl) {
           const int j = b.off + jl;
-          const double t = free_[j] ? x[j] * inv_d_[j] : 0.0;
+          const double w = minv[j];
+          const double t = w != 0.0 ? x[j] * w : 0.0;
           y[j] = t;
           const double* v = b.V + jl * k;
           for (int c = 0; c < k; ++c) s[c] += v[c] * t;
@@ -320,11 +370,12 @@ void HessianFactor::applyInverse(const double* x, double* y) const {
         lowRankSolveM(b, s);
         for (int jl = 0; jl < b.size; ++jl) {
           const int j = b.off + jl;
-          if (!free_[j]) continue;
+          const double w = minv[j];
+          if (w == 0.0) continue;
           const double* v = b.V + jl * k;
           double a = 0.0;
           for (int c = 0; c < k; ++c) a += v[c] * s[c];
-          y[j] -= a * inv_d_[j];
+          y[j] -= a * w;
         }
         break;
       }
@@ -369,16 +420,23 @@ void HessianFactor::inverseColumn(int j, double* y, int* begin, int* end) const 
       const double* vj = b.V + jl * k;
       for (int c = 0; c < k; ++c) s[c] = vj[c] * inv_d_[j];
       lowRankSolveM(b, s);
-      for (int il = 0; il < b.size; ++il) {
-        const int i = b.off + il;
-        if (!free_[i]) {
-          y[i] = 0.0;
-          continue;
+      const double* minv = inv_d_free_.data();  // 1 / d_i, 0 for the fixed variables
+      if (k == 2) {
+        for (int il = 0; il < b.size; ++il) {
+          const int i = b.off + il;
+          const double w = minv[i];
+          const double a = b.V[2 * il] * s[0] + b.V[2 * il + 1] * s[1];
+          y[i] = w != 0.0 ? -a * w : 0.0;
         }
-        const double* v = b.V + il * k;
-        double a = 0.0;
-        for (int c = 0; c < k; ++c) a += v[c] * s[c];
-        y[i] = -a * inv_d_[i];
+      } else {
+        for (int il = 0; il < b.size; ++il) {
+          const int i = b.off + il;
+          const double w = minv[i];
+          const double* v = b.V + il * k;
+          double a = 0.0;
+          for (int c = 0; c < k; ++c) a += v[c] * s[c];
+          y[i] = w != 0.0 ? -a * w : 0.0;
+        }
       }
       y[j] += inv_d_[j];
       break;
@@ -477,7 +535,10 @@ void HessianFactor::multiply(const double* x, double* y) const {
 
 LOCOQP_HOT
 void HessianFactor::setFree(const bool* free) {
-  for (int j = 0; j < n_; ++j) free_[j] = free[j];
+  for (int j = 0; j < n_; ++j) {
+    free_[j] = free[j];
+    inv_d_free_[j] = free[j] ? inv_d_[j] : 0.0;
+  }
   for (int bi = 0; bi < nb_; ++bi) {
     Block& b = blocks_[bi];
     if (b.kind == Kind::LowRankPlusDiagonal) refactorLowRank(b);
@@ -487,6 +548,7 @@ void HessianFactor::setFree(const bool* free) {
 
 void HessianFactor::fix(int j) {
   free_[j] = false;
+  inv_d_free_[j] = 0.0;
   Block& b = blocks_[block_of_[j]];
   if (b.kind == Kind::LowRankPlusDiagonal) refactorLowRank(b);
   if (b.kind == Kind::Dense) refactorDense(b, block_of_[j]);
@@ -494,6 +556,7 @@ void HessianFactor::fix(int j) {
 
 void HessianFactor::unfix(int j) {
   free_[j] = true;
+  inv_d_free_[j] = inv_d_[j];
   Block& b = blocks_[block_of_[j]];
   if (b.kind == Kind::LowRankPlusDiagonal) refactorLowRank(b);
   if (b.kind == Kind::Dense) refactorDense(b, block_of_[j]);
@@ -558,11 +621,11 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
     if (b.kind == Kind::Dense) {
       for (int c = 0; c < b.nfree; ++c) free_cols_[nf++] = b.off + b.free_idx[c];
     } else {
-      for (int j = b.off; j < b.off + b.size; ++j)
-        if (free_[j]) {
-          scale[nf] = inv_d_[j];
-          free_cols_[nf++] = j;
-        }
+      for (int j = b.off; j < b.off + b.size; ++j) {  // branch-free compaction
+        scale[nf] = inv_d_[j];
+        free_cols_[nf] = j;
+        nf += free_[j];
+      }
     }
     if (nf == 0) continue;
     LOCOQP_PROF(10)

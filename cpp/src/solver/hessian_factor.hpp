@@ -88,6 +88,7 @@ class HessianFactor {
   Eigen::VectorXd d_;               // d_j (diagonal and low-rank blocks)
   Eigen::VectorXd inv_d_;           // 1 / d_j
   Eigen::VectorXd sqrt_inv_d_;      // 1 / sqrt(d_j)
+  Eigen::VectorXd inv_d_free_;      // 1 / d_j for the free variables, 0 for the fixed ones
   Eigen::VectorXd vbuf_;            // V storage for low-rank blocks
   Eigen::VectorXd lbuf_;            // dense Cholesky storage
   Eigen::VectorXi ibuf_;            // dense free-index storage
