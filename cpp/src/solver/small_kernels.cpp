@@ -21,15 +21,26 @@ __attribute__((always_inline)) inline void fmaTile4(const v4d& x, double c0, dou
 
 /// Adds an 8 x 4 tile (rows i0..i0+ni-1 of columns j0..j0+nj-1; rows 0-3 in a[q], 4-7 in b[q]) into the
 /// lower triangle of S (column-major, leading dimension lds).
+/// Vector adds whenever the tile's eight rows lie inside S's columns (i0 + 8 <= lds) and its four
+/// columns are inside S (nj == 4): a diagonal tile (i0 == j0) adds its upper entries masked to +0,
+/// and rows past the matrix (ni < 8) hold exact zeros (zero padding rows of X times finite
+/// entries), so adding them leaves S's storage there unchanged. Otherwise entry by entry.
 __attribute__((always_inline)) inline void addLowerTile8x4(const v4d (&a)[4], const v4d (&b)[4], int i0, int j0,
                                                            int ni, int nj, double* S, long lds) {
-  if (ni == 8 && nj == 4 && i0 >= j0 + 3) {  // a full tile on or below the diagonal: vector adds
+  typedef long long v4l __attribute__((vector_size(32)));
+  if (nj == 4 && i0 + 8 <= lds && (i0 >= j0 + 3 || i0 == j0)) {
+    const bool diag = i0 < j0 + 3;  // then i0 == j0: column q keeps rows p >= q of the first vector
     for (int q = 0; q < 4; ++q) {
       double* s = S + (j0 + q) * lds + i0;
-      v4d u, v;
+      v4d u, v, aq = a[q];
+      if (diag) {
+        const v4l lane = {0, 1, 2, 3};
+        const v4l qv = {q, q, q, q};
+        aq = (v4d)((v4l)aq & (lane >= qv));
+      }
       std::memcpy(&u, s, sizeof(u));
       std::memcpy(&v, s + 4, sizeof(v));
-      u += a[q];
+      u += aq;
       v += b[q];
       std::memcpy(s, &u, sizeof(u));
       std::memcpy(s + 4, &v, sizeof(v));

@@ -20,13 +20,16 @@ namespace locoqp::detail {
 void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double* S, long lds);
 
 /// S(lower) += R(:, cols) diag(scale) R(:, cols)', R col-major (ldr), rows readable up to
-/// round_up(m, 4) (padding zero). k = number of columns.
+/// round_up(m, 4) (padding zero). k = number of columns. S's storage rows m..round_up(m, 8) - 1 of
+/// its columns (when < lds) and the upper entries of its diagonal 8 x 4 tiles may be rewritten
+/// with +0 added (their values are kept).
 void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const int* cols, const double* scale, double* S,
                                long lds);
 
 /// S(lower) += X_+ X_+' - X_- X_-' with X = [X_+ X_-] packed col-major (ldx), X_+ the first kpos
 /// columns, X_- the next kneg. Rows of X must be readable up to round_up(m, 8) (padding zero; not
-/// written to S). Register tiles of 8 rows x 4 columns, no gathers or scaling in the inner loop.
+/// written to S but for +0 added, as in syrkColumnsScaledLowerAdd). Register tiles of 8 rows x 4
+/// columns, no gathers or scaling in the inner loop.
 void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds);
 
 /// In-place left-looking Cholesky of the m x m symmetric matrix whose lower triangle is in L (ld),
