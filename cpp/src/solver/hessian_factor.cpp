@@ -631,29 +631,30 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
     LOCOQP_PROF(10)
     switch (b.kind) {
       case Kind::Diagonal: {
-        // (1) per column, in one pass: its number of nonzeros and the row of its last nonzero; stop
-        // at the first column with two or more (the friction weights: the first one)
-        typedef double v4 __attribute__((vector_size(32)));
-        typedef long long v4l __attribute__((vector_size(32)));
+        // (1) per column, in one pass: its number of nonzeros and the sum of their rows, as one sum
+        // of 2^32 + r over the nonzero rows r (one accumulator, one reduction; the row of the
+        // nonzero when there is one); stop at the first column with two or more (the friction
+        // weights: the first one)
         bool multi = false;
         int* nz_row = col_nnz_.data();  // per free column: its nonzero's row, or -1
+        constexpr long long kOne = 1LL << 32;
         for (int c = 0; c < nf; ++c) {
           const double* x = R + free_cols_[c] * ldR;
-          v4l cnt = {0, 0, 0, 0}, pos = {-1, -1, -1, -1}, ridx = {0, 1, 2, 3};
+          v4l acc = {0, 0, 0, 0}, code = {kOne, kOne + 1, kOne + 2, kOne + 3};
           const v4l four = {4, 4, 4, 4};
           for (int r = 0; r < m4; r += 4) {
             v4 v;
             std::memcpy(&v, x + r, sizeof(v));
-            const v4l nz = v != 0.0;  // -1 where nonzero
-            cnt -= nz;
-            pos = (nz & ridx) | (~nz & pos);
-            ridx += four;
+            acc += (v != 0.0) & code;  // (v != 0: all ones where nonzero)
+            code += four;
           }
-          if ((cnt[0] + cnt[1]) + (cnt[2] + cnt[3]) > 1) {
+          const long long sum = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+          const long long count = sum >> 32;
+          if (count > 1) {
             multi = true;
             break;
           }
-          nz_row[c] = static_cast<int>(std::max(std::max(pos[0], pos[1]), std::max(pos[2], pos[3])));
+          nz_row[c] = count == 1 ? static_cast<int>(sum - kOne) : -1;
         }
         LOCOQP_PROF(11)
         if (!multi) {  // (the contact slacks) one nonzero per column: on the diagonal of S only
@@ -668,20 +669,29 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
         }
         // (2) the row support (the friction weights appear in few rows): rows with a nonzero in a
         // column of the block, by blocks of four rows held in a register
+        // column by column over 32 rows at a time (eight mask registers)
         long long* supm = reinterpret_cast<long long*>(Xc_.data());  // m4 scratch (overwritten below)
-        for (int r = 0; r < m4; r += 4) {
-          v4l acc = {0, 0, 0, 0};
+        for (int r0 = 0; r0 < m4; r0 += 32) {
+          const int nq = std::min(8, (m4 - r0) / 4);
+          v4l acc[8];
+          for (int q = 0; q < 8; ++q) acc[q] = v4l{0, 0, 0, 0};
           for (int c = 0; c < nf; ++c) {
-            v4 v;
-            std::memcpy(&v, R + free_cols_[c] * ldR + r, sizeof(v));
-            acc |= v != 0.0;
+            const double* x = R + free_cols_[c] * ldR + r0;
+            for (int q = 0; q < 8; ++q)
+              if (q < nq) {
+                v4 v;
+                std::memcpy(&v, x + 4 * q, sizeof(v));
+                acc[q] |= v != 0.0;
+              }
           }
-          std::memcpy(supm + r, &acc, sizeof(acc));
+          for (int q = 0; q < nq; ++q) std::memcpy(supm + r0 + 4 * q, &acc[q], sizeof(v4l));
         }
         LOCOQP_PROF(11)
         int ns = 0;
-        for (int r = 0; r < m; ++r)
-          if (supm[r] != 0) sup_idx_[ns++] = r;
+        for (int r = 0; r < m; ++r) {  // branch-free compaction
+          sup_idx_[ns] = r;
+          ns += supm[r] != 0;
+        }
         if (ns == 0) continue;
         if (2 * ns > m) {  // most rows: no compaction
           syrkColumnsScaledLowerAdd(m, nf, R, ldR, free_cols_.data(), scale, S, ldS);
