@@ -59,25 +59,47 @@ __attribute__((always_inline)) inline void addLowerTile8x4(const v4d (&a)[4], co
 
 LOCOQP_MULTIVERSION
 void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double* S, long lds) {
+  // 8 x 4 register tiles (eight accumulator chains: four would wait on the FMA latency) while eight
+  // rows are readable (round_up(m, 4)), then a 4 x 4 tile
+  const int m4 = (m + 3) & ~3;
+  const v4d zero = {0, 0, 0, 0};
   for (int j0 = 0; j0 < m; j0 += 4) {
     const int nj = m - j0 < 4 ? m - j0 : 4;
-    for (int i0 = j0; i0 < m; i0 += 4) {
-      const int ni = m - i0 < 4 ? m - i0 : 4;
-      v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0;
+    const double* xj = X + j0;
+    int i0 = j0;
+    for (; i0 + 8 <= m4; i0 += 8) {
+      v4d a0 = zero, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
       const double* xi = X + i0;
-      const double* xj = X + j0;
       for (int l = 0; l < k; ++l) {
-        v4d a;
-        std::memcpy(&a, xi + l * ldx, sizeof(a));
-        const double* b = xj + l * ldx;
-        fmaTile4(a, b[0], b[1], b[2], b[3], a0, a1, a2, a3);
+        v4d x, y;
+        std::memcpy(&x, xi + l * ldx, sizeof(x));
+        std::memcpy(&y, xi + l * ldx + 4, sizeof(y));
+        const double* bq = xj + l * ldx;
+        fmaTile4(x, bq[0], bq[1], bq[2], bq[3], a0, a1, a2, a3);
+        fmaTile4(y, bq[0], bq[1], bq[2], bq[3], b0, b1, b2, b3);
       }
-      const v4d acc[4] = {a0, a1, a2, a3};
-      for (int q = 0; q < nj; ++q) {
-        double* s = S + (j0 + q) * lds + i0;
-        for (int p = 0; p < ni; ++p)
-          if (i0 + p >= j0 + q) s[p] += alpha * acc[q][p];
+      v4d acc[4] = {a0, a1, a2, a3}, acc2[4] = {b0, b1, b2, b3};
+      if (alpha != 1.0)
+        for (int q = 0; q < 4; ++q) {
+          acc[q] *= alpha;
+          acc2[q] *= alpha;
+        }
+      addLowerTile8x4(acc, acc2, i0, j0, m - i0 < 8 ? m - i0 : 8, nj, S, lds);
+    }
+    if (i0 < m) {
+      v4d a0 = zero, a1 = a0, a2 = a0, a3 = a0;
+      const double* xi = X + i0;
+      for (int l = 0; l < k; ++l) {
+        v4d x;
+        std::memcpy(&x, xi + l * ldx, sizeof(x));
+        const double* bq = xj + l * ldx;
+        fmaTile4(x, bq[0], bq[1], bq[2], bq[3], a0, a1, a2, a3);
       }
+      v4d acc[4] = {a0, a1, a2, a3};
+      const v4d acc2[4] = {zero, zero, zero, zero};
+      if (alpha != 1.0)
+        for (int q = 0; q < 4; ++q) acc[q] *= alpha;
+      addLowerTile8x4(acc, acc2, i0, j0, m - i0, nj, S, lds);
     }
   }
 }

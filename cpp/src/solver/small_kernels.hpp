@@ -15,7 +15,8 @@
 namespace locoqp::detail {
 
 /// S(lower) += alpha X X', X m x k col-major (ldx), S m x m col-major (lds). X must be readable for
-/// rows [0, round_up(m, 4)) (padding rows should be zero; they are not written to S).
+/// rows [0, round_up(m, 4)) (padding rows zero; they add +0 to S's storage, as in
+/// syrkColumnsScaledLowerAdd). Register tiles of 8 (last: 4) rows x 4 columns.
 /// On x86-64 Linux builds an AVX2/FMA clone is selected at load time when the CPU has it.
 void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double* S, long lds);
 
