@@ -617,9 +617,16 @@ __attribute__((always_inline)) inline void HessianFactor::packLowRank(int m4, in
 
 LOCOQP_HOT
 void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* S, int ldS) {
-  for (int c = 0; c < m; ++c)
-    for (int r = c; r < m; ++r) S[r + c * ldS] = 0.0;
   if (m == 0) return;
+  // S's lower triangle is zeroed before the first contribution that adds to it, unless that is a
+  // low-rank block's syrk, which covers the whole triangle and sets it
+  bool s_set = false;
+  auto zeroS = [&]() {
+    if (s_set) return;
+    for (int c = 0; c < m; ++c)
+      for (int r = c; r < m; ++r) S[r + c * ldS] = 0.0;
+    s_set = true;
+  };
   const int m4 = (m + 3) & ~3;  // rows padded for the kernels
   const Eigen::Index ldX = X_.rows();
   double* scale = tmp2_.data();  // per free column: 1 / d_j
@@ -640,6 +647,7 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
     LOCOQP_PROF(10)
     switch (b.kind) {
       case Kind::Diagonal: {
+        zeroS();
         // (1) per column, in one pass: its number of nonzeros and the sum of their rows, as one sum
         // of 2^32 + r over the nonzero rows r (one accumulator, one reduction; the row of the
         // nonzero when there is one); stop at the first column with two or more (the friction
@@ -755,11 +763,14 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
           for (int r = 0; r < m; ++r) zc[r] *= inv;
         }
         LOCOQP_PROF(12)
-        syrkPackedSignedLowerAdd(m, nf, k, Xp, ldXp, S, ldS);
+        if (s_set) syrkPackedSignedLowerAdd(m, nf, k, Xp, ldXp, S, ldS);
+        else syrkPackedSignedLowerSet(m, nf, k, Xp, ldXp, S, ldS);
+        s_set = true;
         LOCOQP_PROF(13)
         break;
       }
       case Kind::Dense: {
+        zeroS();
         // X = R_bF L^-T (column-oriented forward substitution applied to all rows at once)
         double* Xd = X_.data();
         for (int c = 0; c < nf; ++c) {
@@ -784,6 +795,7 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
       }
     }
   }
+  zeroS();  // (no contribution at all)
 }
 
 }  // namespace locoqp::detail

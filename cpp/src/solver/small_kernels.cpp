@@ -25,23 +25,40 @@ __attribute__((always_inline)) inline void fmaTile4(const v4d& x, double c0, dou
 /// columns are inside S (nj == 4): a diagonal tile (i0 == j0) adds its upper entries masked to +0,
 /// and rows past the matrix (ni < 8) hold exact zeros (zero padding rows of X times finite
 /// entries), so adding them leaves S's storage there unchanged. Otherwise entry by entry.
+/// kSet: the tile's lower entries inside the matrix (rows < i0 + ni) are set instead of added to
+/// (the others keep their values).
+template <bool kSet = false>
 __attribute__((always_inline)) inline void addLowerTile8x4(const v4d (&a)[4], const v4d (&b)[4], int i0, int j0,
                                                            int ni, int nj, double* S, long lds) {
   typedef long long v4l __attribute__((vector_size(32)));
   if (nj == 4 && i0 + 8 <= lds && (i0 >= j0 + 3 || i0 == j0)) {
     const bool diag = i0 < j0 + 3;  // then i0 == j0: column q keeps rows p >= q of the first vector
+    const v4l lane = {0, 1, 2, 3};
+    const v4l nia = {ni, ni, ni, ni}, nib = {ni - 4, ni - 4, ni - 4, ni - 4};
     for (int q = 0; q < 4; ++q) {
       double* s = S + (j0 + q) * lds + i0;
       v4d u, v, aq = a[q];
+      v4l keep_a = lane >= v4l{0, 0, 0, 0};  // all lanes
       if (diag) {
-        const v4l lane = {0, 1, 2, 3};
         const v4l qv = {q, q, q, q};
-        aq = (v4d)((v4l)aq & (lane >= qv));
+        keep_a = lane >= qv;
+        aq = (v4d)((v4l)aq & keep_a);
+      }
+      if (kSet && !diag && ni == 8) {  // a full tile below the diagonal: plain stores
+        std::memcpy(s, &aq, sizeof(aq));
+        std::memcpy(s + 4, &b[q], sizeof(v4d));
+        continue;
       }
       std::memcpy(&u, s, sizeof(u));
       std::memcpy(&v, s + 4, sizeof(v));
-      u += aq;
-      v += b[q];
+      if (kSet) {  // lanes inside the lower triangle of the matrix: set; the others: unchanged
+        const v4l set_a = keep_a & (lane < nia), set_b = lane < nib;
+        u = (v4d)(((v4l)aq & set_a) | ((v4l)u & ~set_a));
+        v = (v4d)(((v4l)b[q] & set_b) | ((v4l)v & ~set_b));
+      } else {
+        u += aq;
+        v += b[q];
+      }
       std::memcpy(s, &u, sizeof(u));
       std::memcpy(s + 4, &v, sizeof(v));
     }
@@ -51,7 +68,9 @@ __attribute__((always_inline)) inline void addLowerTile8x4(const v4d (&a)[4], co
     double* s = S + (j0 + q) * lds + i0;
     for (int p = 0; p < ni; ++p) {
       if (i0 + p < j0 + q) continue;
-      s[p] += p < 4 ? a[q][p] : b[q][p - 4];
+      const double t = p < 4 ? a[q][p] : b[q][p - 4];
+      if (kSet) s[p] = t;
+      else s[p] += t;
     }
   }
 }
@@ -135,8 +154,10 @@ void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const in
   }
 }
 
-LOCOQP_MULTIVERSION
-void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds) {
+namespace {
+template <bool kSet>
+__attribute__((always_inline)) inline void syrkPackedSigned(int m, int kpos, int kneg, const double* X, long ldx, double* S,
+                                                      long lds) {
   const int k = kpos + kneg;
   for (int j0 = 0; j0 < m; j0 += 4) {
     const int nj = m - j0 < 4 ? m - j0 : 4;
@@ -163,9 +184,20 @@ void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long l
       }
       const v4d acc[4] = {a0, a1, a2, a3};
       const v4d acc2[4] = {b0, b1, b2, b3};
-      addLowerTile8x4(acc, acc2, i0, j0, ni, nj, S, lds);
+      addLowerTile8x4<kSet>(acc, acc2, i0, j0, ni, nj, S, lds);
     }
   }
+}
+}  // namespace
+
+LOCOQP_MULTIVERSION
+void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds) {
+  syrkPackedSigned<false>(m, kpos, kneg, X, ldx, S, lds);
+}
+
+LOCOQP_MULTIVERSION
+void syrkPackedSignedLowerSet(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds) {
+  syrkPackedSigned<true>(m, kpos, kneg, X, ldx, S, lds);
 }
 
 // Left-looking by blocks of four columns: the contributions of all earlier columns to a block come

@@ -32,6 +32,9 @@ void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const in
 /// written to S but for +0 added, as in syrkColumnsScaledLowerAdd). Register tiles of 8 rows x 4
 /// columns, no gathers or scaling in the inner loop.
 void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds);
+/// The same with S(lower) = X_+ X_+' - X_- X_-' (S's lower m x m triangle need not be initialised;
+/// the rest of its storage keeps its values).
+void syrkPackedSignedLowerSet(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds);
 
 /// In-place left-looking Cholesky of the m x m symmetric matrix whose lower triangle is in L (ld),
 /// rejecting every column whose pivot is <= tol * (its diagonal entry), i.e. every row linearly
