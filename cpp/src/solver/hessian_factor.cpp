@@ -655,23 +655,41 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
         bool multi = false;
         int* nz_row = col_nnz_.data();  // per free column: its nonzero's row, or -1
         constexpr long long kOne = 1LL << 32;
-        for (int c = 0; c < nf; ++c) {
+        const v4l four = {4, 4, 4, 4}, code0 = {kOne, kOne + 1, kOne + 2, kOne + 3};
+        int c = 0;
+        for (; c + 2 <= nf; c += 2) {  // two columns at a time (one row code for both)
           const double* x = R + free_cols_[c] * ldR;
-          v4l acc = {0, 0, 0, 0}, code = {kOne, kOne + 1, kOne + 2, kOne + 3};
-          const v4l four = {4, 4, 4, 4};
+          const double* y = R + free_cols_[c + 1] * ldR;
+          v4l ax = {0, 0, 0, 0}, ay = ax, code = code0;
           for (int r = 0; r < m4; r += 4) {
-            v4 v;
-            std::memcpy(&v, x + r, sizeof(v));
-            acc += (v != 0.0) & code;  // (v != 0: all ones where nonzero)
+            v4 u, v;
+            std::memcpy(&u, x + r, sizeof(u));
+            std::memcpy(&v, y + r, sizeof(v));
+            ax += (u != 0.0) & code;  // (u != 0: all ones where nonzero)
+            ay += (v != 0.0) & code;
             code += four;
           }
-          const long long sum = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-          const long long count = sum >> 32;
-          if (count > 1) {
+          const long long sx = (ax[0] + ax[1]) + (ax[2] + ax[3]);
+          const long long sy = (ay[0] + ay[1]) + (ay[2] + ay[3]);
+          if ((sx >> 32) > 1 || (sy >> 32) > 1) {
             multi = true;
             break;
           }
-          nz_row[c] = count == 1 ? static_cast<int>(sum - kOne) : -1;
+          nz_row[c] = (sx >> 32) == 1 ? static_cast<int>(sx - kOne) : -1;
+          nz_row[c + 1] = (sy >> 32) == 1 ? static_cast<int>(sy - kOne) : -1;
+        }
+        if (!multi && c < nf) {
+          const double* x = R + free_cols_[c] * ldR;
+          v4l ax = {0, 0, 0, 0}, code = code0;
+          for (int r = 0; r < m4; r += 4) {
+            v4 u;
+            std::memcpy(&u, x + r, sizeof(u));
+            ax += (u != 0.0) & code;
+            code += four;
+          }
+          const long long sx = (ax[0] + ax[1]) + (ax[2] + ax[3]);
+          if ((sx >> 32) > 1) multi = true;
+          else nz_row[c] = (sx >> 32) == 1 ? static_cast<int>(sx - kOne) : -1;
         }
         LOCOQP_PROF(11)
         if (!multi) {  // (the contact slacks) one nonzero per column: on the diagonal of S only
