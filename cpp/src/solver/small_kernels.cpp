@@ -22,11 +22,10 @@ __attribute__((always_inline)) inline void fmaTile4(const v4d& x, double c0, dou
 /// Adds an 8 x 4 tile (rows i0..i0+ni-1 of columns j0..j0+nj-1; rows 0-3 in a[q], 4-7 in b[q]) into the
 /// lower triangle of S (column-major, leading dimension lds).
 /// Vector adds whenever the tile's eight rows lie inside S's columns (i0 + 8 <= lds) and its four
-/// columns are inside S (nj == 4): a diagonal tile (i0 == j0) adds its upper entries masked to +0,
-/// and rows past the matrix (ni < 8) hold exact zeros (zero padding rows of X times finite
-/// entries), so adding them leaves S's storage there unchanged. Otherwise entry by entry.
-/// kSet: the tile's lower entries inside the matrix (rows < i0 + ni) are set instead of added to
-/// (the others keep their values).
+/// columns are inside S (nj == 4), with the lanes outside the lower triangle of the matrix (the
+/// upper entries of a diagonal tile, i0 == j0, and the rows past i0 + ni) masked: S's storage
+/// there is left as it is, whatever those lanes hold. Otherwise entry by entry.
+/// kSet: the lower entries are set instead of added to.
 template <bool kSet = false>
 __attribute__((always_inline)) inline void addLowerTile8x4(const v4d (&a)[4], const v4d (&b)[4], int i0, int j0,
                                                            int ni, int nj, double* S, long lds) {
@@ -35,29 +34,35 @@ __attribute__((always_inline)) inline void addLowerTile8x4(const v4d (&a)[4], co
     const bool diag = i0 < j0 + 3;  // then i0 == j0: column q keeps rows p >= q of the first vector
     const v4l lane = {0, 1, 2, 3};
     const v4l nia = {ni, ni, ni, ni}, nib = {ni - 4, ni - 4, ni - 4, ni - 4};
+    const v4l in_b = lane < nib;
     for (int q = 0; q < 4; ++q) {
       double* s = S + (j0 + q) * lds + i0;
-      v4d u, v, aq = a[q];
-      v4l keep_a = lane >= v4l{0, 0, 0, 0};  // all lanes
-      if (diag) {
-        const v4l qv = {q, q, q, q};
-        keep_a = lane >= qv;
-        aq = (v4d)((v4l)aq & keep_a);
-      }
-      if (kSet && !diag && ni == 8) {  // a full tile below the diagonal: plain stores
-        std::memcpy(s, &aq, sizeof(aq));
-        std::memcpy(s + 4, &b[q], sizeof(v4d));
+      if (!diag && ni == 8) {  // a full tile below the diagonal
+        if (kSet) {
+          std::memcpy(s, &a[q], sizeof(v4d));
+          std::memcpy(s + 4, &b[q], sizeof(v4d));
+        } else {
+          v4d u, v;
+          std::memcpy(&u, s, sizeof(u));
+          std::memcpy(&v, s + 4, sizeof(v));
+          u += a[q];
+          v += b[q];
+          std::memcpy(s, &u, sizeof(u));
+          std::memcpy(s + 4, &v, sizeof(v));
+        }
         continue;
       }
+      const v4l qv = {q, q, q, q};
+      const v4l in_a = diag ? (lane >= qv) & (lane < nia) : lane < nia;
+      v4d u, v;
       std::memcpy(&u, s, sizeof(u));
       std::memcpy(&v, s + 4, sizeof(v));
-      if (kSet) {  // lanes inside the lower triangle of the matrix: set; the others: unchanged
-        const v4l set_a = keep_a & (lane < nia), set_b = lane < nib;
-        u = (v4d)(((v4l)aq & set_a) | ((v4l)u & ~set_a));
-        v = (v4d)(((v4l)b[q] & set_b) | ((v4l)v & ~set_b));
+      if (kSet) {
+        u = (v4d)(((v4l)a[q] & in_a) | ((v4l)u & ~in_a));
+        v = (v4d)(((v4l)b[q] & in_b) | ((v4l)v & ~in_b));
       } else {
-        u += aq;
-        v += b[q];
+        u += (v4d)((v4l)a[q] & in_a);
+        v += (v4d)((v4l)b[q] & in_b);
       }
       std::memcpy(s, &u, sizeof(u));
       std::memcpy(s + 4, &v, sizeof(v));
@@ -158,14 +163,19 @@ namespace {
 template <bool kSet>
 __attribute__((always_inline)) inline void syrkPackedSigned(int m, int kpos, int kneg, const double* X, long ldx, double* S,
                                                       long lds) {
+  // 8 x 4 tiles while the eight rows are inside round_up(m, 8) (rows past it are not padding: with
+  // ldx = round_up(m, 8) they are the next column's), then a 4 x 4 tile
   const int k = kpos + kneg;
+  const int m8 = (m + 7) & ~7;
+  const v4d zero = {0, 0, 0, 0};
   for (int j0 = 0; j0 < m; j0 += 4) {
     const int nj = m - j0 < 4 ? m - j0 : 4;
-    for (int i0 = j0; i0 < m; i0 += 8) {
+    const double* xj = X + j0;
+    int i0 = j0;
+    for (; i0 + 8 <= m8; i0 += 8) {
       const int ni = m - i0 < 8 ? m - i0 : 8;
-      v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
+      v4d a0 = zero, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
       const double* xi = X + i0;
-      const double* xj = X + j0;
       for (int l = 0; l < kpos; ++l) {
         const double* bq = xj + l * ldx;
         v4d x, y;
@@ -185,6 +195,25 @@ __attribute__((always_inline)) inline void syrkPackedSigned(int m, int kpos, int
       const v4d acc[4] = {a0, a1, a2, a3};
       const v4d acc2[4] = {b0, b1, b2, b3};
       addLowerTile8x4<kSet>(acc, acc2, i0, j0, ni, nj, S, lds);
+    }
+    if (i0 < m) {
+      v4d a0 = zero, a1 = a0, a2 = a0, a3 = a0;
+      const double* xi = X + i0;
+      for (int l = 0; l < kpos; ++l) {
+        const double* bq = xj + l * ldx;
+        v4d x;
+        std::memcpy(&x, xi + l * ldx, sizeof(x));
+        fmaTile4(x, bq[0], bq[1], bq[2], bq[3], a0, a1, a2, a3);
+      }
+      for (int l = kpos; l < k; ++l) {
+        const double* bq = xj + l * ldx;
+        v4d x;
+        std::memcpy(&x, xi + l * ldx, sizeof(x));
+        fmaTile4(x, -bq[0], -bq[1], -bq[2], -bq[3], a0, a1, a2, a3);
+      }
+      const v4d acc[4] = {a0, a1, a2, a3};
+      const v4d acc2[4] = {zero, zero, zero, zero};
+      addLowerTile8x4<kSet>(acc, acc2, i0, j0, m - i0, nj, S, lds);
     }
   }
 }

@@ -15,22 +15,20 @@
 namespace locoqp::detail {
 
 /// S(lower) += alpha X X', X m x k col-major (ldx), S m x m col-major (lds). X must be readable for
-/// rows [0, round_up(m, 4)) (padding rows zero; they add +0 to S's storage, as in
-/// syrkColumnsScaledLowerAdd). Register tiles of 8 (last: 4) rows x 4 columns.
+/// rows [0, round_up(m, 4)) (padding rows zero). Register tiles of 8 (last: 4) rows x 4 columns.
 /// On x86-64 Linux builds an AVX2/FMA clone is selected at load time when the CPU has it.
 void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double* S, long lds);
 
 /// S(lower) += R(:, cols) diag(scale) R(:, cols)', R col-major (ldr), rows readable up to
-/// round_up(m, 4) (padding zero). k = number of columns. S's storage rows m..round_up(m, 8) - 1 of
-/// its columns (when < lds) and the upper entries of its diagonal 8 x 4 tiles may be rewritten
-/// with +0 added (their values are kept).
+/// round_up(m, 4) (padding zero). k = number of columns. Only S's lower m x m triangle is changed
+/// (tiles are stored by masked vector adds; S's storage outside is rewritten unchanged).
 void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const int* cols, const double* scale, double* S,
                                long lds);
 
 /// S(lower) += X_+ X_+' - X_- X_-' with X = [X_+ X_-] packed col-major (ldx), X_+ the first kpos
 /// columns, X_- the next kneg. Rows of X must be readable up to round_up(m, 8) (padding zero; not
-/// written to S but for +0 added, as in syrkColumnsScaledLowerAdd). Register tiles of 8 rows x 4
-/// columns, no gathers or scaling in the inner loop.
+/// written to S). Register tiles of 8 rows x 4 columns (a last 4-row one), no gathers or scaling in
+/// the inner loop.
 void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds);
 /// The same with S(lower) = X_+ X_+' - X_- X_-' (S's lower m x m triangle need not be initialised;
 /// the rest of its storage keeps its values).
