@@ -5,10 +5,15 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
 #include "profile.hpp"
+
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 namespace locoqp::detail {
 
@@ -21,14 +26,14 @@ void HessianFactor::reserve(int n_max, int m_max) {
   Xc_.setZero(m_max + 4, n_max);
   T_.setZero(m_max + 4, m_max + 4);
   Z_.setZero(m_max + 4, kMaxLowRank);
-  coef_.setZero(static_cast<Eigen::Index>(kMaxLowRank) * n_max);
   sup_idx_.setZero(m_max);
   sup_.setConstant(m_max, false);
   col_nnz_.setZero(n_max);
   free_cols_.setZero(n_max);
-  d_.setZero(n_max);
-  inv_d_.setZero(n_max);
-  sqrt_inv_d_.setZero(n_max);
+  d_.setOnes(n_max);  // valid values with their inverses (see updateDiagonal)
+  inv_d_.setOnes(n_max);
+  inv_d_free_.setOnes(n_max);  // all free
+  sqrt_inv_d_.setOnes(n_max);
   vbuf_.setZero(static_cast<Eigen::Index>(kMaxLowRank) * n_max);
   lbuf_.setZero(static_cast<Eigen::Index>(n_max) * n_max);
   ibuf_.setZero(n_max);
@@ -48,6 +53,82 @@ namespace {
 }
 }  // namespace
 
+namespace {
+typedef double v4 __attribute__((vector_size(32)));
+typedef long long v4l __attribute__((vector_size(32)));
+
+// every entry finite: |x| <= DBL_MAX (false for NaN), four at a time without branches
+__attribute__((always_inline)) inline bool allFinite(const double* x, int size) {
+  constexpr double kMax = std::numeric_limits<double>::max();
+  const v4l abs_mask = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL, 0x7fffffffffffffffLL, 0x7fffffffffffffffLL};
+  const v4 vmax = {kMax, kMax, kMax, kMax};
+  v4l ok = {-1, -1, -1, -1};
+  int i = 0;
+  for (; i + 4 <= size; i += 4) {
+    v4l v;
+    std::memcpy(&v, x + i, sizeof(v));
+    ok &= (v4)(v & abs_mask) <= vmax;
+  }
+  bool all = (ok[0] & ok[1] & ok[2] & ok[3]) != 0;
+  for (; i < size; ++i) all &= std::abs(x[i]) <= kMax;
+  return all;
+}
+}  // namespace
+
+namespace {
+// y = w != 0 ? x w : 0 (w: the masked inverse diagonal; a fixed variable's y is exactly +0 whatever
+// its x), four at a time without branches
+__attribute__((always_inline)) inline void maskedScale(int n, const double* x, const double* w, double* y) {
+  int j = 0;
+  for (; j + 4 <= n; j += 4) {
+    v4 xv, wv;
+    std::memcpy(&xv, x + j, sizeof(xv));
+    std::memcpy(&wv, w + j, sizeof(wv));
+    const v4 p = xv * wv;
+    const v4l pm = (v4l)p & (wv != 0.0);
+    std::memcpy(y + j, &pm, sizeof(pm));
+  }
+  for (; j < n; ++j) y[j] = w[j] != 0.0 ? x[j] * w[j] : 0.0;
+}
+}  // namespace
+
+// d_, inv_d_, sqrt_inv_d_ hold, at every index, a validated d and its inverses (ones after reserve),
+// so that a block whose values are bitwise unchanged needs neither the check nor the divisions.
+// Otherwise one branch-free pass checks every entry (finite and positive: 0 < v <= DBL_MAX, false
+// for NaN) and only a failed check looks for the first bad entry; nothing is stored before.
+__attribute__((always_inline)) inline int HessianFactor::updateDiagonal(int off, int size, const double* v) {
+  double* dst = d_.data() + off;
+  if (std::memcmp(dst, v, sizeof(double) * static_cast<std::size_t>(size)) == 0) return -1;
+  constexpr double kMax = std::numeric_limits<double>::max();
+  bool ok = true;
+  for (int j = 0; j < size; ++j) ok &= (v[j] > 0.0) & (v[j] <= kMax);
+  if (!ok) {
+    for (int j = 0; j < size; ++j)
+      if (!(v[j] > 0.0) || !(v[j] <= kMax)) return j;
+  }
+  double* inv = inv_d_.data() + off;
+  double* sinv = sqrt_inv_d_.data() + off;
+  double* minv = inv_d_free_.data() + off;
+  const bool* fr = free_.data() + off;
+  int j = 0;
+#ifdef __SSE2__
+  const __m128d one = _mm_set1_pd(1.0);
+  for (; j + 2 <= size; j += 2) {  // (std::sqrt does not vectorize under -fmath-errno)
+    const __m128d x = _mm_loadu_pd(v + j);
+    _mm_storeu_pd(dst + j, x);
+    _mm_storeu_pd(inv + j, _mm_div_pd(one, x));
+    _mm_storeu_pd(sinv + j, _mm_div_pd(one, _mm_sqrt_pd(x)));
+  }
+#endif
+  for (; j < size; ++j) {
+    dst[j] = v[j];
+    inv[j] = 1.0 / v[j];
+    sinv[j] = 1.0 / std::sqrt(v[j]);
+  }
+  for (j = 0; j < size; ++j) minv[j] = fr[j] ? inv[j] : 0.0;
+  return -1;
+}
+
 LOCOQP_HOT
 void HessianFactor::prepare(const BlockDiagonalHessian& W) {
   n_ = W.size();
@@ -65,64 +146,78 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W) {
     for (int j = b.off; j < b.off + b.size; ++j) block_of_[j] = bi;
     switch (b.kind) {
       case Kind::Diagonal: {
-        const auto d = W.diagonal(bi);
-        for (int jl = 0; jl < b.size; ++jl) {
-          const double v = d[jl];
-          if (!(v > 0.0) || !std::isfinite(v))
-            badBlock(bi, "(diagonal): entry " + std::to_string(jl) + " is " + std::to_string(v) + ", expected a finite positive number");
-          d_[b.off + jl] = v;
-          inv_d_[b.off + jl] = 1.0 / v;
-          sqrt_inv_d_[b.off + jl] = 1.0 / std::sqrt(v);
-        }
+        const double* d = W.diagonal(bi).data();
+        const int bad = updateDiagonal(b.off, b.size, d);
+        if (bad >= 0)
+          badBlock(bi, "(diagonal): entry " + std::to_string(bad) + " is " + std::to_string(d[bad]) +
+                           ", expected a finite positive number");
         break;
       }
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
         if (k > kMaxLowRank)
           badBlock(bi, "has rank " + std::to_string(k) + ", above the supported " + std::to_string(kMaxLowRank));
-        const auto d = W.diagonal(bi);
-        for (int jl = 0; jl < b.size; ++jl) {
-          const double v = d[jl];
-          if (!(v > 0.0) || !std::isfinite(v))
-            badBlock(bi, "(low rank + diagonal): d[" + std::to_string(jl) + "] is " + std::to_string(v) +
-                             ", expected a finite positive number");
-          d_[b.off + jl] = v;
-          inv_d_[b.off + jl] = 1.0 / v;
-          sqrt_inv_d_[b.off + jl] = 1.0 / std::sqrt(v);
-        }
-        const auto U = W.lowRankU(bi);
-        const auto Q = W.lowRankQ(bi);
-        if (!U.allFinite()) badBlock(bi, "(low rank + diagonal): U has non-finite entries");
-        if (!Q.allFinite()) badBlock(bi, "(low rank + diagonal): Q has non-finite entries");
+        const double* d = W.diagonal(bi).data();
+        const int bad = updateDiagonal(b.off, b.size, d);
+        if (bad >= 0)
+          badBlock(bi, "(low rank + diagonal): d[" + std::to_string(bad) + "] is " + std::to_string(d[bad]) +
+                           ", expected a finite positive number");
+        const double* U = W.lowRankU(bi).data();  // k x size, col-major
+        const double* Q = W.lowRankQ(bi).data();  // k x k
+        if (!allFinite(U, k * b.size)) badBlock(bi, "(low rank + diagonal): U has non-finite entries");
+        if (!allFinite(Q, k * k)) badBlock(bi, "(low rank + diagonal): Q has non-finite entries");
         // Q = L L' by a pivoted Cholesky factorization (Q is PSD, possibly singular), V = L' U
-        SmallMatrix Qs = 0.5 * (Q + Q.transpose());
-        const double qscale = Qs.cwiseAbs().maxCoeff();
+        // (plain loops on k x k arrays: Eigen's dynamic-size expressions cost more than the work)
+        double Qs[kMaxLowRank * kMaxLowRank], Lq[kMaxLowRank * kMaxLowRank];  // col-major, ld = k
+        double qscale = 0.0;
+        for (int c = 0; c < k; ++c)
+          for (int r = 0; r < k; ++r) {
+            const double q = 0.5 * (Q[r + c * k] + Q[c + r * k]);
+            Qs[r + c * k] = q;
+            Lq[r + c * k] = 0.0;  // rows: pivot order, columns: factor index
+            qscale = std::max(qscale, std::abs(q));
+          }
         const double qtol = 1e-12 * qscale;
         int perm[kMaxLowRank];
         for (int c = 0; c < k; ++c) perm[c] = c;
-        SmallMatrix Lq = SmallMatrix::Zero(k, k);  // rows: pivot order, columns: factor index
         int rank = 0;
         for (; rank < k; ++rank) {
           int p = rank;
           for (int c = rank + 1; c < k; ++c)
-            if (Qs(perm[c], perm[c]) > Qs(perm[p], perm[p])) p = c;
+            if (Qs[perm[c] * (k + 1)] > Qs[perm[p] * (k + 1)]) p = c;
           std::swap(perm[rank], perm[p]);
-          const double piv = Qs(perm[rank], perm[rank]);
+          const double piv = Qs[perm[rank] * (k + 1)];
           if (piv <= qtol) break;
           const double l = std::sqrt(piv);
-          for (int c = rank; c < k; ++c) Lq(perm[c], rank) = Qs(perm[c], perm[rank]) / l;
+          for (int c = rank; c < k; ++c) Lq[perm[c] + rank * k] = Qs[perm[c] + perm[rank] * k] / l;
           for (int c = rank + 1; c < k; ++c)
-            for (int r = rank + 1; r < k; ++r) Qs(perm[r], perm[c]) -= Lq(perm[r], rank) * Lq(perm[c], rank);
+            for (int r = rank + 1; r < k; ++r) Qs[perm[r] + perm[c] * k] -= Lq[perm[r] + rank * k] * Lq[perm[c] + rank * k];
         }
         // the rest of the Schur complement must vanish (else Q is indefinite)
         for (int c = rank; c < k; ++c)
           for (int r = rank; r < k; ++r)
-            if (std::abs(Qs(perm[r], perm[c])) > 1e-9 * qscale + 1e-300)
+            if (std::abs(Qs[perm[r] + perm[c] * k]) > 1e-9 * qscale + 1e-300)
               badBlock(bi, "(low rank + diagonal): Q is not positive semidefinite");
         b.V = vptr;
         vptr += static_cast<Eigen::Index>(k) * b.size;
-        Eigen::Map<Eigen::MatrixXd> V(b.V, k, b.size);
-        V.noalias() = Lq.transpose() * U;  // rows >= rank are zero
+        // V(:, j) = Lq' U(:, j); rows >= rank are zero
+        if (k == 2) {  // the paper's W11
+          const double l00 = Lq[0], l10 = Lq[1], l01 = Lq[2], l11 = Lq[3];
+          for (int j = 0; j < 2 * b.size; j += 2) {
+            b.V[j] = l00 * U[j] + l10 * U[j + 1];
+            b.V[j + 1] = l01 * U[j] + l11 * U[j + 1];
+          }
+        } else {
+          for (int j = 0; j < b.size; ++j) {
+            const double* u = U + j * k;
+            double* v = b.V + j * k;
+            for (int r = 0; r < k; ++r) {
+              double a = 0.0;
+              for (int c = 0; c < k; ++c) a += Lq[c + r * k] * u[c];
+              v[r] = a;
+            }
+          }
+        }
         b.M.setIdentity(k, k);  // factored by setFree / refactorLowRank
         break;
       }
@@ -143,13 +238,25 @@ LOCOQP_HOT
 void HessianFactor::refactorLowRank(Block& b) const {
   const int k = b.rank;
   b.M.setIdentity(k, k);
-  for (int jl = 0; jl < b.size; ++jl) {
-    const int j = b.off + jl;
-    if (!free_[j]) continue;
-    const double* v = b.V + jl * k;
-    const double id = inv_d_[j];
-    for (int c = 0; c < k; ++c)
-      for (int r = c; r < k; ++r) b.M(r, c) += v[r] * v[c] * id;
+  const double* w = inv_d_free_.data() + b.off;  // 0 for the fixed variables: their terms add +0
+  if (k == 2) {  // the paper's W11: the three sums in registers
+    double m00 = 1.0, m10 = 0.0, m11 = 1.0;
+    for (int jl = 0; jl < b.size; ++jl) {
+      const double v0 = b.V[2 * jl], v1 = b.V[2 * jl + 1], id = w[jl];
+      m00 += v0 * v0 * id;
+      m10 += v1 * v0 * id;
+      m11 += v1 * v1 * id;
+    }
+    b.M(0, 0) = m00;
+    b.M(1, 0) = m10;
+    b.M(1, 1) = m11;
+  } else {
+    for (int jl = 0; jl < b.size; ++jl) {
+      const double* v = b.V + jl * k;
+      const double id = w[jl];
+      for (int c = 0; c < k; ++c)
+        for (int r = c; r < k; ++r) b.M(r, c) += v[r] * v[c] * id;
+    }
   }
   // Cholesky of M (SPD: I + PSD)
   b.LM.setZero(k, k);
@@ -208,41 +315,54 @@ void HessianFactor::lowRankSolveM(const Block& b, double* s) const {
 
 LOCOQP_HOT
 void HessianFactor::applyInverse(const double* x, double* y) const {
+  const double* minv = inv_d_free_.data();  // 1 / d_j, 0 for the fixed variables: no branches
   for (int bi = 0; bi < nb_; ++bi) {
     const Block& b = blocks_[bi];
     switch (b.kind) {
       case Kind::Diagonal:
-        for (int j = b.off; j < b.off + b.size; ++j) y[j] = free_[j] ? x[j] * inv_d_[j] : 0.0;
+        maskedScale(b.size, x + b.off, minv + b.off, y + b.off);
         break;
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
         if (k == 2) {  // the paper's W11: two interleaved sums per row of V (short FMA chains)
           const double* V = b.V;
           const int off = b.off;
+          double* yb = y + off;
+          const double* wb = minv + off;
+          maskedScale(b.size, x + off, wb, yb);
           double s0a = 0.0, s0b = 0.0, s1a = 0.0, s1b = 0.0;
           int jl = 0;
           for (; jl + 2 <= b.size; jl += 2) {
-            const double ta = free_[off + jl] ? x[off + jl] * inv_d_[off + jl] : 0.0;
-            const double tb = free_[off + jl + 1] ? x[off + jl + 1] * inv_d_[off + jl + 1] : 0.0;
-            y[off + jl] = ta;
-            y[off + jl + 1] = tb;
-            s0a += V[2 * jl] * ta;
-            s1a += V[2 * jl + 1] * ta;
-            s0b += V[2 * jl + 2] * tb;
-            s1b += V[2 * jl + 3] * tb;
+            s0a += V[2 * jl] * yb[jl];
+            s1a += V[2 * jl + 1] * yb[jl];
+            s0b += V[2 * jl + 2] * yb[jl + 1];
+            s1b += V[2 * jl + 3] * yb[jl + 1];
           }
           if (jl < b.size) {
-            const double t = free_[off + jl] ? x[off + jl] * inv_d_[off + jl] : 0.0;
-            y[off + jl] = t;
-            s0a += V[2 * jl] * t;
-            s1a += V[2 * jl + 1] * t;
+            s0a += V[2 * jl] * yb[jl];
+            s1a += V[2 * jl + 1] * yb[jl];
           }
           double s2[2] = {s0a + s0b, s1a + s1b};
           lowRankSolveM(b, s2);
-          for (jl = 0; jl < b.size; ++jl) {
-            const int j = off + jl;
+          // y = w != 0 ? y - (V0 s0 + V1 s1) w : 0, four at a time (V's two rows interleaved)
+          const v4 s0 = {s2[0], s2[0], s2[0], s2[0]}, s1 = {s2[1], s2[1], s2[1], s2[1]};
+          for (jl = 0; jl + 4 <= b.size; jl += 4) {
+            v4 va, vb, yv, wv;
+            std::memcpy(&va, V + 2 * jl, sizeof(va));
+            std::memcpy(&vb, V + 2 * jl + 4, sizeof(vb));
+            std::memcpy(&yv, yb + jl, sizeof(yv));
+            std::memcpy(&wv, wb + jl, sizeof(wv));
+            const v4 v0 = __builtin_shuffle(va, vb, v4l{0, 2, 4, 6});
+            const v4 v1 = __builtin_shuffle(va, vb, v4l{1, 3, 5, 7});
+            const v4 a = v0 * s0 + v1 * s1;
+            const v4 r = yv - a * wv;
+            const v4l rm = (v4l)r & (wv != 0.0);
+            std::memcpy(yb + jl, &rm, sizeof(rm));
+          }
+          for (; jl < b.size; ++jl) {
             const double a = V[2 * jl] * s2[0] + V[2 * jl + 1] * s2[1];
-            y[j] = free_[j] ? y[j] - a * inv_d_[j] : 0.0;
+            const double w = wb[jl];
+            yb[jl] = w != 0.0 ? yb[jl] - a * w : 0.0;
           }
           break;
         }
@@ -250,7 +370,8 @@ void HessianFactor::applyInverse(const double* x, double* y) const {
         for (int c = 0; c < k; ++c) s[c] = 0.0;
         for (int jl = 0; jl < b.size; ++jl) {
           const int j = b.off + jl;
-          const double t = free_[j] ? x[j] * inv_d_[j] : 0.0;
+          const double w = minv[j];
+          const double t = w != 0.0 ? x[j] * w : 0.0;
           y[j] = t;
           const double* v = b.V + jl * k;
           for (int c = 0; c < k; ++c) s[c] += v[c] * t;
@@ -258,11 +379,12 @@ void HessianFactor::applyInverse(const double* x, double* y) const {
         lowRankSolveM(b, s);
         for (int jl = 0; jl < b.size; ++jl) {
           const int j = b.off + jl;
-          if (!free_[j]) continue;
+          const double w = minv[j];
+          if (w == 0.0) continue;
           const double* v = b.V + jl * k;
           double a = 0.0;
           for (int c = 0; c < k; ++c) a += v[c] * s[c];
-          y[j] -= a * inv_d_[j];
+          y[j] -= a * w;
         }
         break;
       }
@@ -307,16 +429,23 @@ void HessianFactor::inverseColumn(int j, double* y, int* begin, int* end) const 
       const double* vj = b.V + jl * k;
       for (int c = 0; c < k; ++c) s[c] = vj[c] * inv_d_[j];
       lowRankSolveM(b, s);
-      for (int il = 0; il < b.size; ++il) {
-        const int i = b.off + il;
-        if (!free_[i]) {
-          y[i] = 0.0;
-          continue;
+      const double* minv = inv_d_free_.data();  // 1 / d_i, 0 for the fixed variables
+      if (k == 2) {
+        for (int il = 0; il < b.size; ++il) {
+          const int i = b.off + il;
+          const double w = minv[i];
+          const double a = b.V[2 * il] * s[0] + b.V[2 * il + 1] * s[1];
+          y[i] = w != 0.0 ? -a * w : 0.0;
         }
-        const double* v = b.V + il * k;
-        double a = 0.0;
-        for (int c = 0; c < k; ++c) a += v[c] * s[c];
-        y[i] = -a * inv_d_[i];
+      } else {
+        for (int il = 0; il < b.size; ++il) {
+          const int i = b.off + il;
+          const double w = minv[i];
+          const double* v = b.V + il * k;
+          double a = 0.0;
+          for (int c = 0; c < k; ++c) a += v[c] * s[c];
+          y[i] = w != 0.0 ? -a * w : 0.0;
+        }
       }
       y[j] += inv_d_[j];
       break;
@@ -415,7 +544,10 @@ void HessianFactor::multiply(const double* x, double* y) const {
 
 LOCOQP_HOT
 void HessianFactor::setFree(const bool* free) {
-  for (int j = 0; j < n_; ++j) free_[j] = free[j];
+  for (int j = 0; j < n_; ++j) {
+    free_[j] = free[j];
+    inv_d_free_[j] = free[j] ? inv_d_[j] : 0.0;
+  }
   for (int bi = 0; bi < nb_; ++bi) {
     Block& b = blocks_[bi];
     if (b.kind == Kind::LowRankPlusDiagonal) refactorLowRank(b);
@@ -425,6 +557,7 @@ void HessianFactor::setFree(const bool* free) {
 
 void HessianFactor::fix(int j) {
   free_[j] = false;
+  inv_d_free_[j] = 0.0;
   Block& b = blocks_[block_of_[j]];
   if (b.kind == Kind::LowRankPlusDiagonal) refactorLowRank(b);
   if (b.kind == Kind::Dense) refactorDense(b, block_of_[j]);
@@ -432,6 +565,7 @@ void HessianFactor::fix(int j) {
 
 void HessianFactor::unfix(int j) {
   free_[j] = true;
+  inv_d_free_[j] = inv_d_[j];
   Block& b = blocks_[block_of_[j]];
   if (b.kind == Kind::LowRankPlusDiagonal) refactorLowRank(b);
   if (b.kind == Kind::Dense) refactorDense(b, block_of_[j]);
@@ -439,35 +573,60 @@ void HessianFactor::unfix(int j) {
 
 // X = R(:, free) D^-1/2 (nf columns) and Z = X coef' (k columns, right after X), both by blocks of
 // four rows with the Z block in registers (K: the rank at compile time, or an upper bound with k).
+// coef(c, cz) = d_j^-1/2 V(cz, j) for the free column c = j (V: the block's, from its first variable off).
+// Each Z entry is a chain of nf dependent FMAs: for small K, NB = 4 row blocks at a time keep
+// 4 K independent chains in flight (the same sums in the same order).
+template <int K, int NB>
+__attribute__((always_inline)) inline void HessianFactor::packRows(int r0, int nf, const double* R, Eigen::Index ldR,
+                                                                   const double* V, int off, double* Xp,
+                                                                   Eigen::Index ldX, int k) const {
+  typedef double v4 __attribute__((vector_size(32)));
+  double* Z = Xp + nf * ldX;
+  v4 acc[NB][K];
+  for (int q = 0; q < NB; ++q)
+    for (int cz = 0; cz < K; ++cz) acc[q][cz] = v4{0, 0, 0, 0};
+  for (int c = 0; c < nf; ++c) {
+    const int j = free_cols_[c];
+    const double sc = sqrt_inv_d_[j];
+    const double* vj = V + (j - off) * k;
+    double cf[K];
+    for (int cz = 0; cz < K; ++cz) cf[cz] = cz < k ? sc * vj[cz] : 0.0;
+    for (int q = 0; q < NB; ++q) {
+      v4 v;
+      std::memcpy(&v, R + j * ldR + r0 + 4 * q, sizeof(v));
+      v *= sc;
+      std::memcpy(Xp + c * ldX + r0 + 4 * q, &v, sizeof(v));
+      for (int cz = 0; cz < K; ++cz)
+        if (cz < k) acc[q][cz] += v * cf[cz];
+    }
+  }
+  for (int q = 0; q < NB; ++q)
+    for (int cz = 0; cz < k; ++cz) std::memcpy(Z + cz * ldX + r0 + 4 * q, &acc[q][cz], sizeof(v4));
+}
+
 template <int K>
 __attribute__((always_inline)) inline void HessianFactor::packLowRank(int m4, int nf, const double* R, Eigen::Index ldR,
-                                                                      const double* coef, double* Xp, Eigen::Index ldX,
-                                                                      int k) const {
-  typedef double v4 __attribute__((vector_size(32)));
+                                                                      const double* V, int off, double* Xp,
+                                                                      Eigen::Index ldX, int k) const {
   if (k < 0) k = K;
-  double* Z = Xp + nf * ldX;
-  for (int r0 = 0; r0 < m4; r0 += 4) {
-    v4 acc[K];
-    for (int cz = 0; cz < K; ++cz) acc[cz] = v4{0, 0, 0, 0};
-    for (int c = 0; c < nf; ++c) {
-      const int j = free_cols_[c];
-      v4 v;
-      std::memcpy(&v, R + j * ldR + r0, sizeof(v));
-      v *= sqrt_inv_d_[j];
-      std::memcpy(Xp + c * ldX + r0, &v, sizeof(v));
-      const double* cf = coef + c * k;
-      for (int cz = 0; cz < K; ++cz)
-        if (cz < k) acc[cz] += v * cf[cz];
-    }
-    for (int cz = 0; cz < k; ++cz) std::memcpy(Z + cz * ldX + r0, &acc[cz], sizeof(v4));
-  }
+  int r0 = 0;
+  if (K <= 2)
+    for (; r0 + 16 <= m4; r0 += 16) packRows<K, 4>(r0, nf, R, ldR, V, off, Xp, ldX, k);
+  for (; r0 < m4; r0 += 4) packRows<K, 1>(r0, nf, R, ldR, V, off, Xp, ldX, k);
 }
 
 LOCOQP_HOT
 void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* S, int ldS) {
-  for (int c = 0; c < m; ++c)
-    for (int r = c; r < m; ++r) S[r + c * ldS] = 0.0;
   if (m == 0) return;
+  // S's lower triangle is zeroed before the first contribution that adds to it, unless that is a
+  // low-rank block's syrk, which covers the whole triangle and sets it
+  bool s_set = false;
+  auto zeroS = [&]() {
+    if (s_set) return;
+    for (int c = 0; c < m; ++c)
+      for (int r = c; r < m; ++r) S[r + c * ldS] = 0.0;
+    s_set = true;
+  };
   const int m4 = (m + 3) & ~3;  // rows padded for the kernels
   const Eigen::Index ldX = X_.rows();
   double* scale = tmp2_.data();  // per free column: 1 / d_j
@@ -478,63 +637,96 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
     if (b.kind == Kind::Dense) {
       for (int c = 0; c < b.nfree; ++c) free_cols_[nf++] = b.off + b.free_idx[c];
     } else {
-      for (int j = b.off; j < b.off + b.size; ++j)
-        if (free_[j]) {
-          scale[nf] = inv_d_[j];
-          free_cols_[nf++] = j;
-        }
+      for (int j = b.off; j < b.off + b.size; ++j) {  // branch-free compaction
+        scale[nf] = inv_d_[j];
+        free_cols_[nf] = j;
+        nf += free_[j];
+      }
     }
     if (nf == 0) continue;
     LOCOQP_PROF(10)
     switch (b.kind) {
       case Kind::Diagonal: {
-        // row support (the friction weights appear in few rows) and nonzeros per column (slacks: one)
-        // (1) does some column hold two or more nonzeros? (one nonzero: its magnitude is the sum)
+        zeroS();
+        // (1) per column, in one pass: its number of nonzeros and the sum of their rows, as one sum
+        // of 2^32 + r over the nonzero rows r (one accumulator, one reduction; the row of the
+        // nonzero when there is one); stop at the first column with two or more (the friction
+        // weights: the first one)
         bool multi = false;
-        typedef double v4 __attribute__((vector_size(32)));
-        for (int c = 0; c < nf && !multi; ++c) {
+        int* nz_row = col_nnz_.data();  // per free column: its nonzero's row, or -1
+        constexpr long long kOne = 1LL << 32;
+        const v4l four = {4, 4, 4, 4}, code0 = {kOne, kOne + 1, kOne + 2, kOne + 3};
+        int c = 0;
+        for (; c + 2 <= nf; c += 2) {  // two columns at a time (one row code for both)
           const double* x = R + free_cols_[c] * ldR;
-          v4 vs = {0, 0, 0, 0}, vm = vs;
+          const double* y = R + free_cols_[c + 1] * ldR;
+          v4l ax = {0, 0, 0, 0}, ay = ax, code = code0;
           for (int r = 0; r < m4; r += 4) {
-            v4 v;
-            std::memcpy(&v, x + r, sizeof(v));
-            const v4 nv = -v;
-            const v4 a = v > nv ? v : nv;
-            vs += a;
-            vm = vm > a ? vm : a;
+            v4 u, v;
+            std::memcpy(&u, x + r, sizeof(u));
+            std::memcpy(&v, y + r, sizeof(v));
+            ax += (u != 0.0) & code;  // (u != 0: all ones where nonzero)
+            ay += (v != 0.0) & code;
+            code += four;
           }
-          const double sum = (vs[0] + vs[1]) + (vs[2] + vs[3]);
-          const double mx = std::max(std::max(vm[0], vm[1]), std::max(vm[2], vm[3]));
-          multi |= sum > mx;
+          const long long sx = (ax[0] + ax[1]) + (ax[2] + ax[3]);
+          const long long sy = (ay[0] + ay[1]) + (ay[2] + ay[3]);
+          if ((sx >> 32) > 1 || (sy >> 32) > 1) {
+            multi = true;
+            break;
+          }
+          nz_row[c] = (sx >> 32) == 1 ? static_cast<int>(sx - kOne) : -1;
+          nz_row[c + 1] = (sy >> 32) == 1 ? static_cast<int>(sy - kOne) : -1;
         }
-        // (2) only then the row support: sum over the block's columns of |R(r, j)|, by blocks of
-        // four rows held in a register
-        double* supf = T_.data();  // m4 scratch
-        if (multi)
+        if (!multi && c < nf) {
+          const double* x = R + free_cols_[c] * ldR;
+          v4l ax = {0, 0, 0, 0}, code = code0;
           for (int r = 0; r < m4; r += 4) {
-            v4 acc = {0, 0, 0, 0};
-            for (int c = 0; c < nf; ++c) {
-              v4 v;
-              std::memcpy(&v, R + free_cols_[c] * ldR + r, sizeof(v));
-              const v4 nv = -v;
-              acc += v > nv ? v : nv;
-            }
-            std::memcpy(supf + r, &acc, sizeof(acc));
+            v4 u;
+            std::memcpy(&u, x + r, sizeof(u));
+            ax += (u != 0.0) & code;
+            code += four;
           }
-        const double max_nnz = multi ? 2.0 : 1.0;
+          const long long sx = (ax[0] + ax[1]) + (ax[2] + ax[3]);
+          if ((sx >> 32) > 1) multi = true;
+          else nz_row[c] = (sx >> 32) == 1 ? static_cast<int>(sx - kOne) : -1;
+        }
         LOCOQP_PROF(11)
-        if (max_nnz <= 1.0) {  // diagonal contributions only
+        if (!multi) {  // (the contact slacks) one nonzero per column: on the diagonal of S only
           for (int c = 0; c < nf; ++c) {
-            const double* x = R + free_cols_[c] * ldR;
-            const double s = scale[c];
-            for (int r = 0; r < m; ++r) S[r + r * ldS] += x[r] * x[r] * s;
+            const int r = nz_row[c];
+            if (r < 0) continue;
+            const double x = R[free_cols_[c] * ldR + r];
+            S[r + r * ldS] += x * x * scale[c];
           }
           LOCOQP_PROF(13)
           continue;
         }
+        // (2) the row support (the friction weights appear in few rows): rows with a nonzero in a
+        // column of the block, by blocks of four rows held in a register
+        // column by column over 32 rows at a time (eight mask registers)
+        long long* supm = reinterpret_cast<long long*>(Xc_.data());  // m4 scratch (overwritten below)
+        for (int r0 = 0; r0 < m4; r0 += 32) {
+          const int nq = std::min(8, (m4 - r0) / 4);
+          v4l acc[8];
+          for (int q = 0; q < 8; ++q) acc[q] = v4l{0, 0, 0, 0};
+          for (int c = 0; c < nf; ++c) {
+            const double* x = R + free_cols_[c] * ldR + r0;
+            for (int q = 0; q < 8; ++q)
+              if (q < nq) {
+                v4 v;
+                std::memcpy(&v, x + 4 * q, sizeof(v));
+                acc[q] |= v != 0.0;
+              }
+          }
+          for (int q = 0; q < nq; ++q) std::memcpy(supm + r0 + 4 * q, &acc[q], sizeof(v4l));
+        }
+        LOCOQP_PROF(11)
         int ns = 0;
-        for (int r = 0; r < m; ++r)
-          if (supf[r] > 0.0) sup_idx_[ns++] = r;
+        for (int r = 0; r < m; ++r) {  // branch-free compaction
+          sup_idx_[ns] = r;
+          ns += supm[r] != 0;
+        }
         if (ns == 0) continue;
         if (2 * ns > m) {  // most rows: no compaction
           syrkColumnsScaledLowerAdd(m, nf, R, ldR, free_cols_.data(), scale, S, ldS);
@@ -567,38 +759,36 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
         // Z is stored as the last k columns of the same packed matrix: one syrk for both terms.
         const int k = b.rank;
         const int m8 = (m + 7) & ~7;
+        const Eigen::Index ldXp = m8;  // packed tight (fewer cache lines than ld = X_.rows())
         double* Xp = X_.data();
-        double* Z = Xp + nf * ldX;
-        // coefficients of Y = X (V_F D_F^-1/2)': coef[c * k + cz] = d_j^-1/2 V(cz, j)
-        double* coef = coef_.data();
-        for (int c = 0; c < nf; ++c) {
-          const int j = free_cols_[c];
-          const double* vj = b.V + (j - b.off) * k;
-          for (int cz = 0; cz < k; ++cz) coef[c * k + cz] = sqrt_inv_d_[j] * vj[cz];
-        }
-        // X and Y in one pass over R, by blocks of four rows (the Y block in registers); rows m..m4
-        // of R are zero padding, rows m4..m8 of X and Y are zeroed
-        if (k == 2) packLowRank<2>(m4, nf, R, ldR, coef, Xp, ldX);  // the paper's W11: rank 2
-        else if (k == 1) packLowRank<1>(m4, nf, R, ldR, coef, Xp, ldX);
-        else packLowRank<kMaxLowRank>(m4, nf, R, ldR, coef, Xp, ldX, k);
-        for (int c = 0; c < nf + k; ++c)
-          for (int r = m4; r < m8; ++r) Xp[r + c * ldX] = 0.0;
+        double* Z = Xp + nf * ldXp;
+        // X and Y = X coef' in one pass over R (coef = (V_F D_F^-1/2)'), by blocks of four rows (the Y
+        // block in registers); rows m..m4 of R are zero padding, rows m4..m8 of X and Y are zeroed
+        if (k == 2) packLowRank<2>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp);  // the paper's W11: rank 2
+        else if (k == 1) packLowRank<1>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp);
+        else packLowRank<kMaxLowRank>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp, k);
+        if (m8 > m4)
+          for (int c = 0; c < nf + k; ++c)
+            for (int r = m4; r < m8; ++r) Xp[r + c * ldXp] = 0.0;
         for (int cz = 0; cz < k; ++cz) {  // rows of Z: solve LM w = y
-          double* zc = Z + cz * ldX;
+          double* zc = Z + cz * ldXp;
           for (int i = 0; i < cz; ++i) {
             const double l = b.LM(cz, i);
-            const double* zi = Z + i * ldX;
+            const double* zi = Z + i * ldXp;
             for (int r = 0; r < m; ++r) zc[r] -= l * zi[r];
           }
           const double inv = 1.0 / b.LM(cz, cz);
           for (int r = 0; r < m; ++r) zc[r] *= inv;
         }
         LOCOQP_PROF(12)
-        syrkPackedSignedLowerAdd(m, nf, k, Xp, ldX, S, ldS);
+        if (s_set) syrkPackedSignedLowerAdd(m, nf, k, Xp, ldXp, S, ldS);
+        else syrkPackedSignedLowerSet(m, nf, k, Xp, ldXp, S, ldS);
+        s_set = true;
         LOCOQP_PROF(13)
         break;
       }
       case Kind::Dense: {
+        zeroS();
         // X = R_bF L^-T (column-oriented forward substitution applied to all rows at once)
         double* Xd = X_.data();
         for (int c = 0; c < nf; ++c) {
@@ -623,6 +813,7 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
       }
     }
   }
+  zeroS();  // (no contribution at all)
 }
 
 }  // namespace locoqp::detail

@@ -21,16 +21,49 @@ __attribute__((always_inline)) inline void fmaTile4(const v4d& x, double c0, dou
 
 /// Adds an 8 x 4 tile (rows i0..i0+ni-1 of columns j0..j0+nj-1; rows 0-3 in a[q], 4-7 in b[q]) into the
 /// lower triangle of S (column-major, leading dimension lds).
+/// Vector adds whenever the tile's eight rows lie inside S's columns (i0 + 8 <= lds) and its four
+/// columns are inside S (nj == 4), with the lanes outside the lower triangle of the matrix (the
+/// upper entries of a diagonal tile, i0 == j0, and the rows past i0 + ni) masked: S's storage
+/// there is left as it is, whatever those lanes hold. Otherwise entry by entry.
+/// kSet: the lower entries are set instead of added to.
+template <bool kSet = false>
 __attribute__((always_inline)) inline void addLowerTile8x4(const v4d (&a)[4], const v4d (&b)[4], int i0, int j0,
                                                            int ni, int nj, double* S, long lds) {
-  if (ni == 8 && nj == 4 && i0 >= j0 + 3) {  // a full tile on or below the diagonal: vector adds
+  typedef long long v4l __attribute__((vector_size(32)));
+  if (nj == 4 && i0 + 8 <= lds && (i0 >= j0 + 3 || i0 == j0)) {
+    const bool diag = i0 < j0 + 3;  // then i0 == j0: column q keeps rows p >= q of the first vector
+    const v4l lane = {0, 1, 2, 3};
+    const v4l nia = {ni, ni, ni, ni}, nib = {ni - 4, ni - 4, ni - 4, ni - 4};
+    const v4l in_b = lane < nib;
     for (int q = 0; q < 4; ++q) {
       double* s = S + (j0 + q) * lds + i0;
+      if (!diag && ni == 8) {  // a full tile below the diagonal
+        if (kSet) {
+          std::memcpy(s, &a[q], sizeof(v4d));
+          std::memcpy(s + 4, &b[q], sizeof(v4d));
+        } else {
+          v4d u, v;
+          std::memcpy(&u, s, sizeof(u));
+          std::memcpy(&v, s + 4, sizeof(v));
+          u += a[q];
+          v += b[q];
+          std::memcpy(s, &u, sizeof(u));
+          std::memcpy(s + 4, &v, sizeof(v));
+        }
+        continue;
+      }
+      const v4l qv = {q, q, q, q};
+      const v4l in_a = diag ? (lane >= qv) & (lane < nia) : lane < nia;
       v4d u, v;
       std::memcpy(&u, s, sizeof(u));
       std::memcpy(&v, s + 4, sizeof(v));
-      u += a[q];
-      v += b[q];
+      if (kSet) {
+        u = (v4d)(((v4l)a[q] & in_a) | ((v4l)u & ~in_a));
+        v = (v4d)(((v4l)b[q] & in_b) | ((v4l)v & ~in_b));
+      } else {
+        u += (v4d)((v4l)a[q] & in_a);
+        v += (v4d)((v4l)b[q] & in_b);
+      }
       std::memcpy(s, &u, sizeof(u));
       std::memcpy(s + 4, &v, sizeof(v));
     }
@@ -40,7 +73,9 @@ __attribute__((always_inline)) inline void addLowerTile8x4(const v4d (&a)[4], co
     double* s = S + (j0 + q) * lds + i0;
     for (int p = 0; p < ni; ++p) {
       if (i0 + p < j0 + q) continue;
-      s[p] += p < 4 ? a[q][p] : b[q][p - 4];
+      const double t = p < 4 ? a[q][p] : b[q][p - 4];
+      if (kSet) s[p] = t;
+      else s[p] += t;
     }
   }
 }
@@ -48,25 +83,47 @@ __attribute__((always_inline)) inline void addLowerTile8x4(const v4d (&a)[4], co
 
 LOCOQP_MULTIVERSION
 void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double* S, long lds) {
+  // 8 x 4 register tiles (eight accumulator chains: four would wait on the FMA latency) while eight
+  // rows are readable (round_up(m, 4)), then a 4 x 4 tile
+  const int m4 = (m + 3) & ~3;
+  const v4d zero = {0, 0, 0, 0};
   for (int j0 = 0; j0 < m; j0 += 4) {
     const int nj = m - j0 < 4 ? m - j0 : 4;
-    for (int i0 = j0; i0 < m; i0 += 4) {
-      const int ni = m - i0 < 4 ? m - i0 : 4;
-      v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0;
+    const double* xj = X + j0;
+    int i0 = j0;
+    for (; i0 + 8 <= m4; i0 += 8) {
+      v4d a0 = zero, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
       const double* xi = X + i0;
-      const double* xj = X + j0;
       for (int l = 0; l < k; ++l) {
-        v4d a;
-        std::memcpy(&a, xi + l * ldx, sizeof(a));
-        const double* b = xj + l * ldx;
-        fmaTile4(a, b[0], b[1], b[2], b[3], a0, a1, a2, a3);
+        v4d x, y;
+        std::memcpy(&x, xi + l * ldx, sizeof(x));
+        std::memcpy(&y, xi + l * ldx + 4, sizeof(y));
+        const double* bq = xj + l * ldx;
+        fmaTile4(x, bq[0], bq[1], bq[2], bq[3], a0, a1, a2, a3);
+        fmaTile4(y, bq[0], bq[1], bq[2], bq[3], b0, b1, b2, b3);
       }
-      const v4d acc[4] = {a0, a1, a2, a3};
-      for (int q = 0; q < nj; ++q) {
-        double* s = S + (j0 + q) * lds + i0;
-        for (int p = 0; p < ni; ++p)
-          if (i0 + p >= j0 + q) s[p] += alpha * acc[q][p];
+      v4d acc[4] = {a0, a1, a2, a3}, acc2[4] = {b0, b1, b2, b3};
+      if (alpha != 1.0)
+        for (int q = 0; q < 4; ++q) {
+          acc[q] *= alpha;
+          acc2[q] *= alpha;
+        }
+      addLowerTile8x4(acc, acc2, i0, j0, m - i0 < 8 ? m - i0 : 8, nj, S, lds);
+    }
+    if (i0 < m) {
+      v4d a0 = zero, a1 = a0, a2 = a0, a3 = a0;
+      const double* xi = X + i0;
+      for (int l = 0; l < k; ++l) {
+        v4d x;
+        std::memcpy(&x, xi + l * ldx, sizeof(x));
+        const double* bq = xj + l * ldx;
+        fmaTile4(x, bq[0], bq[1], bq[2], bq[3], a0, a1, a2, a3);
       }
+      v4d acc[4] = {a0, a1, a2, a3};
+      const v4d acc2[4] = {zero, zero, zero, zero};
+      if (alpha != 1.0)
+        for (int q = 0; q < 4; ++q) acc[q] *= alpha;
+      addLowerTile8x4(acc, acc2, i0, j0, m - i0, nj, S, lds);
     }
   }
 }
@@ -102,16 +159,23 @@ void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const in
   }
 }
 
-LOCOQP_MULTIVERSION
-void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds) {
+namespace {
+template <bool kSet>
+__attribute__((always_inline)) inline void syrkPackedSigned(int m, int kpos, int kneg, const double* X, long ldx, double* S,
+                                                      long lds) {
+  // 8 x 4 tiles while the eight rows are inside round_up(m, 8) (rows past it are not padding: with
+  // ldx = round_up(m, 8) they are the next column's), then a 4 x 4 tile
   const int k = kpos + kneg;
+  const int m8 = (m + 7) & ~7;
+  const v4d zero = {0, 0, 0, 0};
   for (int j0 = 0; j0 < m; j0 += 4) {
     const int nj = m - j0 < 4 ? m - j0 : 4;
-    for (int i0 = j0; i0 < m; i0 += 8) {
+    const double* xj = X + j0;
+    int i0 = j0;
+    for (; i0 + 8 <= m8; i0 += 8) {
       const int ni = m - i0 < 8 ? m - i0 : 8;
-      v4d a0 = {0, 0, 0, 0}, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
+      v4d a0 = zero, a1 = a0, a2 = a0, a3 = a0, b0 = a0, b1 = a0, b2 = a0, b3 = a0;
       const double* xi = X + i0;
-      const double* xj = X + j0;
       for (int l = 0; l < kpos; ++l) {
         const double* bq = xj + l * ldx;
         v4d x, y;
@@ -130,9 +194,39 @@ void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long l
       }
       const v4d acc[4] = {a0, a1, a2, a3};
       const v4d acc2[4] = {b0, b1, b2, b3};
-      addLowerTile8x4(acc, acc2, i0, j0, ni, nj, S, lds);
+      addLowerTile8x4<kSet>(acc, acc2, i0, j0, ni, nj, S, lds);
+    }
+    if (i0 < m) {
+      v4d a0 = zero, a1 = a0, a2 = a0, a3 = a0;
+      const double* xi = X + i0;
+      for (int l = 0; l < kpos; ++l) {
+        const double* bq = xj + l * ldx;
+        v4d x;
+        std::memcpy(&x, xi + l * ldx, sizeof(x));
+        fmaTile4(x, bq[0], bq[1], bq[2], bq[3], a0, a1, a2, a3);
+      }
+      for (int l = kpos; l < k; ++l) {
+        const double* bq = xj + l * ldx;
+        v4d x;
+        std::memcpy(&x, xi + l * ldx, sizeof(x));
+        fmaTile4(x, -bq[0], -bq[1], -bq[2], -bq[3], a0, a1, a2, a3);
+      }
+      const v4d acc[4] = {a0, a1, a2, a3};
+      const v4d acc2[4] = {zero, zero, zero, zero};
+      addLowerTile8x4<kSet>(acc, acc2, i0, j0, m - i0, nj, S, lds);
     }
   }
+}
+}  // namespace
+
+LOCOQP_MULTIVERSION
+void syrkPackedSignedLowerAdd(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds) {
+  syrkPackedSigned<false>(m, kpos, kneg, X, ldx, S, lds);
+}
+
+LOCOQP_MULTIVERSION
+void syrkPackedSignedLowerSet(int m, int kpos, int kneg, const double* X, long ldx, double* S, long lds) {
+  syrkPackedSigned<true>(m, kpos, kneg, X, ldx, S, lds);
 }
 
 // Left-looking by blocks of four columns: the contributions of all earlier columns to a block come
