@@ -127,6 +127,36 @@ def test_inequality_duplicating_a_bound():
 
 
 # ---- infeasible problems ------------------------------------------------------------------------------
+@pytest.mark.parametrize("kind", ["diagonal", "low_rank", "dense"])
+def test_feasible_qps_whose_bulk_bound_fixes_would_make_equalities_dependent(kind):
+    """Sparse equality rows, a structured W and many bounds active at the optimum: the first solve's
+    bulk correction must not fix bounds that leave the equalities dependent on the free columns
+    (it reported "infeasible" on most such QPs); every QP is solved, matching quadprog."""
+    rng = np.random.default_rng(11)
+    n, neq = 16, 7
+    for trial in range(25):
+        W = BlockDiagonalHessian()
+        if kind == "diagonal":
+            W.add_diagonal_block(n)
+            W.set_diagonal(0, 0.5 + rng.random(n))
+        elif kind == "low_rank":
+            W.add_low_rank_plus_diagonal_block(n, 2)
+            Q = rng.standard_normal((2, 2))
+            W.set_low_rank(0, 0.5 + rng.random(n), rng.standard_normal((2, n)), Q @ Q.T)
+        else:
+            W.add_dense_block(n)
+            M = rng.standard_normal((n, n))
+            W.set_dense(0, M @ M.T + np.eye(n))
+        A = rng.standard_normal((neq, n)) * (rng.random((neq, n)) < 0.5)
+        lb, ub = -rng.random(n) - 0.1, rng.random(n) + 0.1
+        b = A @ (lb + (ub - lb) * rng.random(n))
+        g = 3 * rng.standard_normal(n)
+        qp = (W.to_dense(), g, A, b, np.zeros((0, n)), np.zeros(0), lb, ub)
+        res = QpSolver().solve(W, g, A, b, None, None, lb, ub)
+        assert_optimal_with_small_kkt(qp, res)
+        assert relative_gap(np.array(res.z), solve_quadprog(*qp)) < 1e-7, trial
+
+
 @pytest.mark.parametrize(
     "case",
     ["lb_above_ub", "inconsistent_equalities", "opposite_rows", "equality_outside_bounds", "zero_row_negative_f",

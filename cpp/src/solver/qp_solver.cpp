@@ -135,6 +135,7 @@ struct QpSolverImpl {
   Eigen::VectorXd cv, lv, rv, dlam, scratch;            // mcap
   Eigen::MatrixXd S;
   Eigen::VectorXi a_idx, p_idx;
+  Eigen::VectorXi bulk_fixed;  // nmax: variables fixed by the last bulk step
   Eigen::MatrixXd Rc;  // the working rows, in factor order (mmax + 4 rows incl. zero padding, n_max cols)
   Eigen::Matrix<bool, Eigen::Dynamic, 1> kept;
   Eigen::VectorXi codes_tmp;
@@ -187,6 +188,7 @@ struct QpSolverImpl {
     S.setZero(mmax, mmax);
     a_idx.setZero(mmax);
     p_idx.setZero(mmax);
+    bulk_fixed.setZero(nmax);
     Rc.setZero(mmax + 4, nmax);
     kept.setConstant(mmax, false);
     codes_tmp.setZero(mmax);
@@ -1319,6 +1321,7 @@ struct QpSolverImpl {
         wrow[mk++] = neq + i;
         inst[i] = 1;
       }
+    int nfixed = 0;  // variables fixed by this step, in bulk_fixed
     for (int j = 0; j < n; ++j) {
       const signed char sj = bst[j];
       if ((mode & kBulkDrop) && (sj == kLower || sj == kUpper) && sj * ybnd[j] < -dthr) {
@@ -1329,13 +1332,30 @@ struct QpSolverImpl {
         bst[j] = kLower;
         freev[j] = false;
         z[j] = lbj(j);
+        bulk_fixed[nfixed++] = j;
       } else if (freev[j] && z[j] - ubj(j) > pthr) {
         bst[j] = kUpper;
         freev[j] = false;
         z[j] = ubj(j);
+        bulk_fixed[nfixed++] = j;
       }
     }
-    factorFromScratch(mk);
+    int rejected_before = 0;
+    for (int i = 0; i < neq; ++i) rejected_before += eqst[i] == 1;
+    const int rejected = factorFromScratch(mk);
+    if (nfixed > 0 && rejected > rejected_before) {
+      // Fixing these bounds together would leave equality rows dependent on the free columns (they
+      // cannot all hold with the equalities): the step would lose equalities, not bounds. Undo the
+      // fixes; the active-set iterations add bounds one at a time with the dependence test.
+      for (int t = 0; t < nfixed; ++t) {
+        bst[bulk_fixed[t]] = kFree;
+        freev[bulk_fixed[t]] = true;
+      }
+      int mc = m;
+      for (int i = 0; i < neq; ++i)
+        if (eqst[i] == 1) wrow[mc++] = i;
+      factorFromScratch(mc);
+    }
     return true;
   }
 
@@ -1428,7 +1448,24 @@ struct QpSolverImpl {
         inst[i] = 1;
       }
     }
-    factorFromScratch(mc);
+    if (factorFromScratch(mc) > 0) {
+      // equalities dependent on the free columns: possibly only because of the guessed bounds (at a
+      // degenerate optimum more constraints are active than there are variables). Retry without them.
+      bool had_bounds = false;
+      for (int j = 0; j < n; ++j)
+        if (bst[j] == kLower || bst[j] == kUpper) {
+          bst[j] = kFree;
+          freev[j] = true;
+          had_bounds = true;
+        }
+      if (had_bounds) {
+        mc = 0;
+        for (int i = 0; i < neq; ++i) wrow[mc++] = i;
+        for (int i = 0; i < nin; ++i)
+          if (inst[i] == 1) wrow[mc++] = neq + i;
+        factorFromScratch(mc);
+      }
+    }
     const char* msg = "";
     const int budget = st.max_iterations;
     st.max_iterations = iterations + std::max(50, budget / 4);
