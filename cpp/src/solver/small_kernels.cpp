@@ -318,10 +318,31 @@ int choleskyRejecting(int m, double* L, long ld, double tol, bool* kept) {
     for (int q = 0; q < nb; ++q) {
       const int j = j0 + q;
       double* cj = L + j * ld;
-      for (int c = j0; c < j; ++c) {
-        const double* cc = L + c * ld;
-        const double fct = cc[j];
-        for (int i = j; i < m; ++i) cj[i] -= cc[i] * fct;
+      // the block's earlier columns, in one pass (per entry in the same order as column by column)
+      const double* c0 = L + j0 * ld;
+      if (q == 1) {
+        const double f0 = c0[j];
+        for (int i = j; i < m; ++i) cj[i] -= c0[i] * f0;
+      } else if (q == 2) {
+        const double* c1 = c0 + ld;
+        const double f0 = c0[j], f1 = c1[j];
+        for (int i = j; i < m; ++i) {
+          double v = cj[i];
+          v -= c0[i] * f0;
+          v -= c1[i] * f1;
+          cj[i] = v;
+        }
+      } else if (q == 3) {
+        const double* c1 = c0 + ld;
+        const double* c2 = c1 + ld;
+        const double f0 = c0[j], f1 = c1[j], f2 = c2[j];
+        for (int i = j; i < m; ++i) {
+          double v = cj[i];
+          v -= c0[i] * f0;
+          v -= c1[i] * f1;
+          v -= c2[i] * f2;
+          cj[i] = v;
+        }
       }
       const double sjj = sdiag[q];
       const double piv = cj[j];
