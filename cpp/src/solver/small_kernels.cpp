@@ -375,31 +375,113 @@ int choleskyRejecting(int m, double* L, long ld, double tol, bool* kept) {
   return mk;
 }
 
-LOCOQP_MULTIVERSION
-void gemvN(int m, int n, const double* A, long lda, const double* x, double* y) {
-  for (int i = 0; i < m; ++i) y[i] = 0.0;
+namespace {
+/// y(i0 .. i0 + 4 NV) = A(i0 .. i0 + 4 NV, :) x with the NV four-row vectors of y in registers across
+/// all columns (per entry the same sums in the same order as a column-by-column pass over y).
+template <int NV>
+__attribute__((always_inline)) inline void gemvNRows(int i0, int n, const double* A, long lda, const double* x,
+                                                     double* y, int last_lanes = 4) {
+  v4d acc[NV];
+  for (int v = 0; v < NV; ++v) acc[v] = v4d{0, 0, 0, 0};
   int j = 0;
   for (; j + 4 <= n; j += 4) {
-    const double* a0 = A + j * lda;
+    const double* a0 = A + j * lda + i0;
     const double* a1 = a0 + lda;
     const double* a2 = a1 + lda;
     const double* a3 = a2 + lda;
     const double x0 = x[j], x1 = x[j + 1], x2 = x[j + 2], x3 = x[j + 3];
-    for (int i = 0; i < m; ++i) y[i] += a0[i] * x0 + a1[i] * x1 + a2[i] * x2 + a3[i] * x3;
+    for (int v = 0; v < NV; ++v) {
+      v4d u0, u1, u2, u3;
+      std::memcpy(&u0, a0 + 4 * v, sizeof(v4d));
+      std::memcpy(&u1, a1 + 4 * v, sizeof(v4d));
+      std::memcpy(&u2, a2 + 4 * v, sizeof(v4d));
+      std::memcpy(&u3, a3 + 4 * v, sizeof(v4d));
+      acc[v] += u0 * x0 + u1 * x1 + u2 * x2 + u3 * x3;
+    }
   }
   for (; j < n; ++j) {
-    const double* a = A + j * lda;
+    const double* a = A + j * lda + i0;
     const double xj = x[j];
-    for (int i = 0; i < m; ++i) y[i] += a[i] * xj;
+    for (int v = 0; v < NV; ++v) {
+      v4d u;
+      std::memcpy(&u, a + 4 * v, sizeof(v4d));
+      acc[v] += u * xj;
+    }
+  }
+  for (int v = 0; v + 1 < NV; ++v) std::memcpy(y + i0 + 4 * v, &acc[v], sizeof(v4d));
+  for (int p = 0; p < last_lanes; ++p) y[i0 + 4 * (NV - 1) + p] = acc[NV - 1][p];
+}
+}  // namespace
+
+// Rows by blocks of 16 (the rest in one block of 4 to 16 rows), each block's y in registers over all
+// columns (a pass over y per four columns was load/store bound). The last m % 4 rows: in the last
+// block's last vector if the columns' storage holds four rows there (lda >= round_up(m, 4); the lanes
+// past m are not stored), else one by one. Per entry of y the sums are the same, in the same order, as
+// y(i) += (a0 x0 + a1 x1 + a2 x2 + a3 x3) four columns at a time, then the leftover columns one by one.
+LOCOQP_MULTIVERSION
+void gemvN(int m, int n, const double* A, long lda, const double* x, double* y) {
+  const int m4 = m & ~3;
+  const bool tail_vec = m > m4 && m4 + 4 <= lda;
+  const int mv = tail_vec ? m4 + 4 : m4;  // rows done in vectors
+  const int last = tail_vec ? m - m4 : 4;
+  int i0 = 0;
+  for (; i0 + 16 < mv; i0 += 16) gemvNRows<4>(i0, n, A, lda, x, y);
+  switch ((mv - i0) / 4) {
+    case 4: gemvNRows<4>(i0, n, A, lda, x, y, last); break;
+    case 3: gemvNRows<3>(i0, n, A, lda, x, y, last); break;
+    case 2: gemvNRows<2>(i0, n, A, lda, x, y, last); break;
+    case 1: gemvNRows<1>(i0, n, A, lda, x, y, last); break;
+    default: break;
+  }
+  for (int i = mv; i < m; ++i) {
+    const double* a = A + i;
+    double s = 0.0;
+    int j = 0;
+    for (; j + 4 <= n; j += 4)
+      s += a[j * lda] * x[j] + a[(j + 1) * lda] * x[j + 1] + a[(j + 2) * lda] * x[j + 2] + a[(j + 3) * lda] * x[j + 3];
+    for (; j < n; ++j) s += a[j * lda] * x[j];
+    y[i] = s;
   }
 }
 
+namespace {
+typedef long long v4l __attribute__((vector_size(32)));
+/// {(s0[0] + s0[1]) + (s0[2] + s0[3]), ... for s1, s2, s3}: four horizontal sums, each in the order of
+/// the scalar expression.
+__attribute__((always_inline)) inline v4d hsum4(v4d s0, v4d s1, v4d s2, v4d s3) {
+  const v4l even = {0, 4, 2, 6}, odd = {1, 5, 3, 7}, lo = {0, 1, 4, 5}, hi = {2, 3, 6, 7};
+  const v4d h01 = __builtin_shuffle(s0, s1, even) + __builtin_shuffle(s0, s1, odd);  // s0 01, s1 01, s0 23, s1 23
+  const v4d h23 = __builtin_shuffle(s2, s3, even) + __builtin_shuffle(s2, s3, odd);
+  return __builtin_shuffle(h01, h23, lo) + __builtin_shuffle(h01, h23, hi);
+}
+}  // namespace
+
 LOCOQP_MULTIVERSION
 void gemvTAdd(int m, int n, const double* A, long lda, const double* x, double* y) {
-  // Four columns at a time: four independent accumulator chains (one chain per column would wait on
-  // the FMA latency), x loaded once per four columns.
+  // Eight (then four) columns at a time: independent accumulator chains (one chain per column would
+  // wait on the FMA latency), x loaded once per eight columns; the horizontal sums of four columns at
+  // once by shuffles, the same sums in the same order as entry by entry.
   const int m4 = m & ~3;
   int j = 0;
+  for (; j + 8 <= n; j += 8) {
+    const double* a0 = A + j * lda;
+    v4d s[8];
+    for (int q = 0; q < 8; ++q) s[q] = v4d{0, 0, 0, 0};
+    for (int i = 0; i < m4; i += 4) {
+      v4d xv;
+      std::memcpy(&xv, x + i, sizeof(xv));
+      for (int q = 0; q < 8; ++q) {
+        v4d v;
+        std::memcpy(&v, a0 + q * lda + i, sizeof(v));
+        s[q] += v * xv;
+      }
+    }
+    const v4d h0 = hsum4(s[0], s[1], s[2], s[3]), h1 = hsum4(s[4], s[5], s[6], s[7]);
+    double r[8] = {h0[0], h0[1], h0[2], h0[3], h1[0], h1[1], h1[2], h1[3]};
+    for (int i = m4; i < m; ++i)
+      for (int q = 0; q < 8; ++q) r[q] += a0[q * lda + i] * x[i];
+    for (int q = 0; q < 8; ++q) y[j + q] += r[q];
+  }
   for (; j + 4 <= n; j += 4) {
     const double* a0 = A + j * lda;
     const double* a1 = a0 + lda;
@@ -418,10 +500,8 @@ void gemvTAdd(int m, int n, const double* A, long lda, const double* x, double* 
       s2 += v2 * xv;
       s3 += v3 * xv;
     }
-    double r0 = (s0[0] + s0[1]) + (s0[2] + s0[3]);
-    double r1 = (s1[0] + s1[1]) + (s1[2] + s1[3]);
-    double r2 = (s2[0] + s2[1]) + (s2[2] + s2[3]);
-    double r3 = (s3[0] + s3[1]) + (s3[2] + s3[3]);
+    const v4d h = hsum4(s0, s1, s2, s3);
+    double r0 = h[0], r1 = h[1], r2 = h[2], r3 = h[3];
     for (int i = m4; i < m; ++i) {
       r0 += a0[i] * x[i];
       r1 += a1[i] * x[i];
