@@ -57,22 +57,6 @@ namespace {
 typedef double v4 __attribute__((vector_size(32)));
 typedef long long v4l __attribute__((vector_size(32)));
 
-// every entry finite: |x| <= DBL_MAX (false for NaN), four at a time without branches
-__attribute__((always_inline)) inline bool allFinite(const double* x, int size) {
-  constexpr double kMax = std::numeric_limits<double>::max();
-  const v4l abs_mask = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL, 0x7fffffffffffffffLL, 0x7fffffffffffffffLL};
-  const v4 vmax = {kMax, kMax, kMax, kMax};
-  v4l ok = {-1, -1, -1, -1};
-  int i = 0;
-  for (; i + 4 <= size; i += 4) {
-    v4l v;
-    std::memcpy(&v, x + i, sizeof(v));
-    ok &= (v4)(v & abs_mask) <= vmax;
-  }
-  bool all = (ok[0] & ok[1] & ok[2] & ok[3]) != 0;
-  for (; i < size; ++i) all &= std::abs(x[i]) <= kMax;
-  return all;
-}
 }  // namespace
 
 namespace {

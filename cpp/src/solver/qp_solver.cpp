@@ -952,10 +952,10 @@ struct QpSolverImpl {
     if (ub_.size() != 0 && ub_.size() != nn) fail("ub has " + std::to_string(ub_.size()) + " entries, expected n = " + ns + " (or 0)");
     if (Wh.numBlocks() > nmax) fail("W has more blocks than variables");
     // branch-free scans first (vectorized); the entry is named by a second scan only on failure
-    if (!allFinite(g_.data(), nn))
+    if (!detail::allFinite(g_.data(), nn))
       for (Index j = 0; j < nn; ++j)
         if (!std::isfinite(g_[j])) fail("g[" + std::to_string(j) + "] is not finite");
-    if (!allFinite(b_.data(), b_.size()))
+    if (!detail::allFinite(b_.data(), b_.size()))
       for (Index i = 0; i < b_.size(); ++i)
         if (!std::isfinite(b_[i])) fail("b[" + std::to_string(i) + "] is not finite");
     if (!noneNanOr(f_.data(), f_.size(), std::numeric_limits<double>::quiet_NaN()))
@@ -967,20 +967,6 @@ struct QpSolverImpl {
     if (!noneNanOr(ub_.data(), ub_.size(), -kInf))
       for (Index j = 0; j < ub_.size(); ++j)
         if (std::isnan(ub_[j]) || ub_[j] == -kInf) fail("ub[" + std::to_string(j) + "] is " + (std::isnan(ub_[j]) ? "NaN" : "-inf"));
-  }
-  // x * 0 is 0 for finite x and NaN otherwise: the sum is 0 iff all are finite
-  LOCOQP_HOT
-  static bool allFinite(const double* x, Index n) {
-    double acc0 = 0.0, acc1 = 0.0, acc2 = 0.0, acc3 = 0.0;
-    Index i = 0;
-    for (; i + 4 <= n; i += 4) {
-      acc0 += x[i] * 0.0;
-      acc1 += x[i + 1] * 0.0;
-      acc2 += x[i + 2] * 0.0;
-      acc3 += x[i + 3] * 0.0;
-    }
-    for (; i < n; ++i) acc0 += x[i] * 0.0;
-    return (acc0 + acc1) + (acc2 + acc3) == 0.0;
   }
   // no NaN and no entry equal to `bad` (NaN: only NaN is checked)
   LOCOQP_HOT
@@ -1147,6 +1133,26 @@ struct QpSolverImpl {
         for (int j = 0; j < n; ++j) zp[j] = z[j];
       }
     }
+  }
+
+  // An equality row was rejected as dependent: possibly only because of guessed bounds (the warm
+  // start's, or the fallback's active bounds), which remove free columns. Frees every guessed bound
+  // and refactors the equalities and the working inequality rows. Returns the equalities rejected
+  // then, or -1 (nothing done) if no bound was guessed.
+  int refactorWithoutGuessedBounds() {
+    bool had_bounds = false;
+    for (int j = 0; j < n; ++j)
+      if (bst[j] == kLower || bst[j] == kUpper) {
+        bst[j] = kFree;
+        freev[j] = true;
+        had_bounds = true;
+      }
+    if (!had_bounds) return -1;
+    int mc = 0;
+    for (int i = 0; i < neq; ++i) wrow[mc++] = i;
+    for (int i = 0; i < nin; ++i)
+      if (inst[i] == 1) wrow[mc++] = neq + i;
+    return factorFromScratch(mc);
   }
 
   // Runs the active-set method from the current working set (already factored).
@@ -1448,24 +1454,8 @@ struct QpSolverImpl {
         inst[i] = 1;
       }
     }
-    if (factorFromScratch(mc) > 0) {
-      // equalities dependent on the free columns: possibly only because of the guessed bounds (at a
-      // degenerate optimum more constraints are active than there are variables). Retry without them.
-      bool had_bounds = false;
-      for (int j = 0; j < n; ++j)
-        if (bst[j] == kLower || bst[j] == kUpper) {
-          bst[j] = kFree;
-          freev[j] = true;
-          had_bounds = true;
-        }
-      if (had_bounds) {
-        mc = 0;
-        for (int i = 0; i < neq; ++i) wrow[mc++] = i;
-        for (int i = 0; i < nin; ++i)
-          if (inst[i] == 1) wrow[mc++] = neq + i;
-        factorFromScratch(mc);
-      }
-    }
+    // at a degenerate optimum more constraints can be active than there are variables
+    if (factorFromScratch(mc) > 0) refactorWithoutGuessedBounds();
     const char* msg = "";
     const int budget = st.max_iterations;
     st.max_iterations = iterations + std::max(50, budget / 4);
@@ -1589,21 +1579,8 @@ struct QpSolverImpl {
       }
     int rejected_eq = factorFromScratch(mc);
     if (rejected_eq > 0 && use_guess) {
-      // An equality looks dependent: possibly only because of guessed bounds. Retry without them.
-      bool had_bounds = false;
-      for (int j = 0; j < n; ++j)
-        if (bst[j] == kLower || bst[j] == kUpper) {
-          bst[j] = kFree;
-          freev[j] = true;
-          had_bounds = true;
-        }
-      if (had_bounds) {
-        mc = 0;
-        for (int i = 0; i < neq; ++i) wrow[mc++] = i;
-        for (int i = 0; i < nin; ++i)
-          if (inst[i] == 1) wrow[mc++] = neq + i;
-        rejected_eq = factorFromScratch(mc);
-      }
+      const int r = refactorWithoutGuessedBounds();
+      if (r >= 0) rejected_eq = r;
     }
 
     if (st.method == QpMethod::ActiveSet) {

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 #define LOCOQP_MULTIVERSION LOCOQP_HOT
 
@@ -526,6 +527,23 @@ void gemvTAdd(int m, int n, const double* A, long lda, const double* x, double* 
     for (int i = m4; i < m; ++i) s += a[i] * x[i];
     y[j] += s;
   }
+}
+
+LOCOQP_MULTIVERSION
+bool allFinite(const double* x, long size) {
+  constexpr double kMax = std::numeric_limits<double>::max();
+  const v4l abs_mask = {0x7fffffffffffffffLL, 0x7fffffffffffffffLL, 0x7fffffffffffffffLL, 0x7fffffffffffffffLL};
+  const v4d vmax = {kMax, kMax, kMax, kMax};
+  v4l ok = {-1, -1, -1, -1};
+  long i = 0;
+  for (; i + 4 <= size; i += 4) {
+    v4l v;
+    std::memcpy(&v, x + i, sizeof(v));
+    ok &= (v4d)(v & abs_mask) <= vmax;
+  }
+  bool all = (ok[0] & ok[1] & ok[2] & ok[3]) != 0;
+  for (; i < size; ++i) all &= std::abs(x[i]) <= kMax;
+  return all;
 }
 
 }  // namespace locoqp::detail

@@ -40,6 +40,9 @@ void syrkPackedSignedLowerSet(int m, int kpos, int kneg, const double* X, long l
 /// compacted into the leading mk x mk block. Returns mk.
 int choleskyRejecting(int m, double* L, long ld, double tol, bool* kept);
 
+/// True if every x[i] (i < n) is finite: |x| <= DBL_MAX (false for NaN), four at a time, no branches.
+bool allFinite(const double* x, long n);
+
 /// y = A x (A m x n col-major, lda)
 void gemvN(int m, int n, const double* A, long lda, const double* x, double* y);
 /// y += A' x (A m x n col-major, lda; y has n entries)
