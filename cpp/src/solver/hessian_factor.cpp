@@ -76,6 +76,27 @@ __attribute__((always_inline)) inline void maskedScale(int n, const double* x, c
 }
 }  // namespace
 
+namespace {
+// s = V x for a rank-2 V stored column by column (V[2 j], V[2 j + 1]): two interleaved sums per row
+// (short FMA chains), the even and odd columns summed apart and added at the end.
+__attribute__((always_inline)) inline void rank2Times(const double* V, const double* x, int size, double s[2]) {
+  double s0a = 0.0, s0b = 0.0, s1a = 0.0, s1b = 0.0;
+  int jl = 0;
+  for (; jl + 2 <= size; jl += 2) {
+    s0a += V[2 * jl] * x[jl];
+    s1a += V[2 * jl + 1] * x[jl];
+    s0b += V[2 * jl + 2] * x[jl + 1];
+    s1b += V[2 * jl + 3] * x[jl + 1];
+  }
+  if (jl < size) {
+    s0a += V[2 * jl] * x[jl];
+    s1a += V[2 * jl + 1] * x[jl];
+  }
+  s[0] = s0a + s0b;
+  s[1] = s1a + s1b;
+}
+}  // namespace
+
 // d_, inv_d_, sqrt_inv_d_ hold, at every index, a validated d and its inverses (ones after reserve),
 // so that a block whose values are bitwise unchanged needs neither the check nor the divisions.
 // Otherwise one branch-free pass checks every entry (finite and positive: 0 < v <= DBL_MAX, false
@@ -314,23 +335,13 @@ void HessianFactor::applyInverse(const double* x, double* y) const {
           double* yb = y + off;
           const double* wb = minv + off;
           maskedScale(b.size, x + off, wb, yb);
-          double s0a = 0.0, s0b = 0.0, s1a = 0.0, s1b = 0.0;
-          int jl = 0;
-          for (; jl + 2 <= b.size; jl += 2) {
-            s0a += V[2 * jl] * yb[jl];
-            s1a += V[2 * jl + 1] * yb[jl];
-            s0b += V[2 * jl + 2] * yb[jl + 1];
-            s1b += V[2 * jl + 3] * yb[jl + 1];
-          }
-          if (jl < b.size) {
-            s0a += V[2 * jl] * yb[jl];
-            s1a += V[2 * jl + 1] * yb[jl];
-          }
-          double s2[2] = {s0a + s0b, s1a + s1b};
+          double s2[2];
+          rank2Times(V, yb, b.size, s2);
           lowRankSolveM(b, s2);
           // y = w != 0 ? y - (V0 s0 + V1 s1) w : 0, four at a time (V's two rows interleaved)
           const v4 s0 = {s2[0], s2[0], s2[0], s2[0]}, s1 = {s2[1], s2[1], s2[1], s2[1]};
-          for (jl = 0; jl + 4 <= b.size; jl += 4) {
+          int jl = 0;
+          for (; jl + 4 <= b.size; jl += 4) {
             v4 va, vb, yv, wv;
             std::memcpy(&va, V + 2 * jl, sizeof(va));
             std::memcpy(&vb, V + 2 * jl + 4, sizeof(vb));
@@ -473,22 +484,12 @@ void HessianFactor::multiply(const double* x, double* y) const {
         if (k == 2) {  // the paper's W11
           const double* V = b.V;
           const double* xb = x + b.off;
-          double s0a = 0.0, s0b = 0.0, s1a = 0.0, s1b = 0.0;
-          int jl = 0;
-          for (; jl + 2 <= b.size; jl += 2) {
-            s0a += V[2 * jl] * xb[jl];
-            s1a += V[2 * jl + 1] * xb[jl];
-            s0b += V[2 * jl + 2] * xb[jl + 1];
-            s1b += V[2 * jl + 3] * xb[jl + 1];
-          }
-          if (jl < b.size) {
-            s0a += V[2 * jl] * xb[jl];
-            s1a += V[2 * jl + 1] * xb[jl];
-          }
-          const double s0 = s0a + s0b, s1 = s1a + s1b;
+          double s2[2];
+          rank2Times(V, xb, b.size, s2);
+          const double s0 = s2[0], s1 = s2[1];
           const double* db = d_.data() + b.off;
           double* yb = y + b.off;
-          for (jl = 0; jl < b.size; ++jl) yb[jl] = xb[jl] * db[jl] + (V[2 * jl] * s0 + V[2 * jl + 1] * s1);
+          for (int jl = 0; jl < b.size; ++jl) yb[jl] = xb[jl] * db[jl] + (V[2 * jl] * s0 + V[2 * jl + 1] * s1);
           break;
         }
         double s[kMaxLowRank];

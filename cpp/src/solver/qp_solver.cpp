@@ -258,14 +258,6 @@ struct QpSolverImpl {
   void workingTransposeAdd(const double* lm, double* y) {
     if (m > 0) detail::gemvTAdd(m, n, Rc.data(), Rc.rows(), lm, y);
   }
-  // Rc row k <- constraint row `code`
-  void setWorkingRow(int k, int code) {
-    Index s;
-    const double* p = rowPtr(code, &s);
-    const Index ld = Rc.rows();
-    double* r = Rc.data() + k;
-    for (int j = 0; j < n; ++j) r[j * ld] = p[j * s];
-  }
 
   // ---------------------------------------------------------------------------------------------
   // Factorization from scratch of the candidate working set wrow[0..mc) (equalities first).
@@ -594,6 +586,63 @@ struct QpSolverImpl {
   }
 
   // ---------------------------------------------------------------------------------------------
+  // av = the normal of constraint p as a row of the form a z <= rhs (a bound: sigma e_j); returns rhs.
+  double loadNormal(const Cand& p) {
+    if (p.is_row) {
+      Index s;
+      const double* ptr = rowPtr(neq + p.idx, &s);
+      for (int j = 0; j < n; ++j) av[j] = ptr[j * s];
+      return f[p.idx];
+    }
+    for (int j = 0; j < n; ++j) av[j] = 0.0;
+    av[p.idx] = p.sigma;
+    return p.sigma > 0 ? ubj(p.idx) : -lbj(p.idx);
+  }
+  // w = W_FF^-1 a (wv) and c = R w (cv) for the normal in av; returns a'w. A bound's w is sigma W^-1 e_j,
+  // nonzero in j's block only (in j alone for a diagonal block).
+  double direction(const Cand& p) {
+    if (p.is_row) {
+      hf.applyInverse(av.data(), wv.data());
+      workingTimes(wv.data(), cv.data());
+      return MapVec(av.data(), n).dot(MapVec(wv.data(), n));
+    }
+    for (int j = 0; j < n; ++j) wv[j] = 0.0;
+    int b0, b1;
+    hf.inverseColumn(p.idx, wv.data(), &b0, &b1);
+    if (p.sigma < 0)
+      for (int j = b0; j < b1; ++j) wv[j] = -wv[j];
+    workingTimesRange(wv.data(), cv.data(), b0, b1);
+    return p.sigma * wv[p.idx];
+  }
+  // Inequality row i (normal in av) joins the working set as row m: the factor is bordered with
+  // lv = L^-1 c and pivot^2 delta; its multiplier is `mult`.
+  void enterRow(int i, double delta, double mult) {
+    L.append(lv.data(), delta);
+    wrow[m] = neq + i;
+    const Index ld = Rc.rows();
+    double* r = Rc.data() + m;
+    for (int j = 0; j < n; ++j) r[j * ld] = av[j];
+    const int m4 = (m + 1 + 3) & ~3;  // keep the padding rows (m+1 .. round_up(m+1, 4)) zero
+    for (int j = 0; j < n; ++j)
+      for (int k = m + 1; k < m4; ++k) Rc(k, j) = 0.0;
+    lam[m] = mult;
+    ++m;
+    inst[i] = 1;
+  }
+  // Variable j is fixed at its bound on side sigma: S loses c c' / a'w (c = R w in cv, downdated);
+  // its bound multiplier is `mult`. Returns false (factor unchanged) if the downdate fails.
+  bool enterBound(int j, int sigma, double aw, double mult) {
+    const double s = 1.0 / std::sqrt(aw);
+    for (int k = 0; k < m; ++k) cv[k] *= s;
+    if (!L.downdate(cv.data(), st.dependency_tolerance, scratch.data())) return false;
+    hf.fix(j);
+    freev[j] = false;
+    bst[j] = static_cast<signed char>(sigma);
+    z[j] = sigma > 0 ? ubj(j) : lbj(j);
+    ybnd[j] = mult;
+    return true;
+  }
+
   // Goldfarb-Idnani step: add the violated constraint p, dropping blocking constraints on the way.
   LOCOQP_HOT
   AddOutcome addConstraint(const Cand& p) {
@@ -603,17 +652,7 @@ struct QpSolverImpl {
     pz_of_z = false;
     double tp = 0.0;  // multiplier of p
     // a = normal of p (full vector), rhs
-    double rhs;
-    if (p.is_row) {
-      Index s;
-      const double* ptr = rowPtr(neq + p.idx, &s);
-      for (int j = 0; j < n; ++j) av[j] = ptr[j * s];
-      rhs = f[p.idx];
-    } else {
-      for (int j = 0; j < n; ++j) av[j] = 0.0;
-      av[p.idx] = p.sigma;
-      rhs = p.sigma > 0 ? ubj(p.idx) : -lbj(p.idx);
-    }
+    const double rhs = loadNormal(p);
     double sviol = MapVec(av.data(), n).dot(MapVec(z.data(), n)) - rhs;
     // After a partial step that dropped a working row, w = W^-1 a and a'w are unchanged (same free
     // set) and c = R w loses that row's entry: only the factor solves are redone.
@@ -622,21 +661,8 @@ struct QpSolverImpl {
     for (;;) {
       if (iterations >= st.max_iterations) return AddOutcome::IterationLimit;
       // direction
-      if (have_dir) {
-        have_dir = false;
-      } else if (p.is_row) {
-        hf.applyInverse(av.data(), wv.data());
-        aw = MapVec(av.data(), n).dot(MapVec(wv.data(), n));
-        workingTimes(wv.data(), cv.data());
-      } else {  // w = sigma W^-1 e_j: nonzero in j's block only (in j alone for a diagonal block)
-        for (int j = 0; j < n; ++j) wv[j] = 0.0;
-        int b0, b1;
-        hf.inverseColumn(p.idx, wv.data(), &b0, &b1);
-        if (p.sigma < 0)
-          for (int j = b0; j < b1; ++j) wv[j] = -wv[j];
-        aw = p.sigma * wv[p.idx];
-        workingTimesRange(wv.data(), cv.data(), b0, b1);
-      }
+      if (have_dir) have_dir = false;
+      else aw = direction(p);
       LOCOQP_PROF(26)
       for (int k = 0; k < m; ++k) lv[k] = cv[k];
       L.forward(lv.data());
@@ -703,33 +729,9 @@ struct QpSolverImpl {
         // full step: p joins the working set
         if (p.is_row) {
           if (m >= mmax) return AddOutcome::Failure;
-          L.append(lv.data(), delta);
-          wrow[m] = neq + p.idx;
-          {  // Rc row m <- a (av holds the row)
-            const Index ld = Rc.rows();
-            double* r = Rc.data() + m;
-            for (int j = 0; j < n; ++j) r[j * ld] = av[j];
-          }
-          {  // keep the padding rows (m+1 .. round_up(m+1, 4)) zero
-            const Index ld = Rc.rows();
-            const int m4 = (m + 1 + 3) & ~3;
-            for (int j = 0; j < n; ++j)
-              for (int r = m + 1; r < m4; ++r) Rc(r, j) = 0.0;
-            (void)ld;
-          }
-          lam[m] = tp;
-          ++m;
-          inst[p.idx] = 1;
-        } else {
-          const int j = p.idx;
-          const double s = 1.0 / std::sqrt(aw);
-          for (int k = 0; k < m; ++k) cv[k] *= s;
-          if (!L.downdate(cv.data(), st.dependency_tolerance, scratch.data())) return AddOutcome::Failure;
-          hf.fix(j);
-          freev[j] = false;
-          bst[j] = static_cast<signed char>(p.sigma);
-          z[j] = p.sigma > 0 ? ubj(j) : lbj(j);
-          ybnd[j] = p.sigma * tp;
+          enterRow(p.idx, delta, tp);
+        } else if (!enterBound(p.idx, p.sigma, aw, p.sigma * tp)) {
+          return AddOutcome::Failure;
         }
         LOCOQP_PROF(30)
         return AddOutcome::Added;
@@ -1008,46 +1010,18 @@ struct QpSolverImpl {
   // Adds a blocking constraint of the primal phase to the working set (no dual step: its
   // multiplier is 0 until the next computeSolution). Returns false if the factor update fails.
   bool primalAdd(bool is_row, int idx, int sigma) {
-    double aw;
-    if (is_row) {
-      Index s;
-      const double* ptr = rowPtr(neq + idx, &s);
-      for (int j = 0; j < n; ++j) av[j] = ptr[j * s];
-      hf.applyInverse(av.data(), wv.data());
-      aw = MapVec(av.data(), n).dot(MapVec(wv.data(), n));
-      workingTimes(wv.data(), cv.data());
-      for (int k = 0; k < m; ++k) lv[k] = cv[k];
-      L.forward(lv.data());
-      double ll = 0.0;
-      for (int k = 0; k < m; ++k) ll += lv[k] * lv[k];
-      const double delta = aw - ll;
-      if (!(aw > 0.0) || !(delta > st.dependency_tolerance * aw) || m >= mmax) return false;
-      L.append(lv.data(), delta);
-      wrow[m] = neq + idx;
-      setWorkingRow(m, neq + idx);
-      const int m4 = (m + 1 + 3) & ~3;
-      for (int j = 0; j < n; ++j)
-        for (int r = m + 1; r < m4; ++r) Rc(r, j) = 0.0;
-      lam[m] = 0.0;
-      ++m;
-      inst[idx] = 1;
-    } else {
-      const int j = idx;
-      for (int i = 0; i < n; ++i) wv[i] = 0.0;
-      int b0, b1;
-      hf.inverseColumn(j, wv.data(), &b0, &b1);
-      aw = wv[j];
-      if (!(aw > 0.0)) return false;
-      workingTimesRange(wv.data(), cv.data(), b0, b1);
-      const double sc = 1.0 / std::sqrt(aw);
-      for (int k = 0; k < m; ++k) cv[k] *= sc;
-      if (!L.downdate(cv.data(), st.dependency_tolerance, scratch.data())) return false;
-      hf.fix(j);
-      freev[j] = false;
-      bst[j] = static_cast<signed char>(sigma);
-      z[j] = sigma > 0 ? ubj(j) : lbj(j);
-      ybnd[j] = 0.0;
-    }
+    const Cand p{is_row, idx, sigma};
+    loadNormal(p);
+    const double aw = direction(p);
+    if (!(aw > 0.0)) return false;
+    if (!is_row) return enterBound(idx, sigma, aw, 0.0);
+    for (int k = 0; k < m; ++k) lv[k] = cv[k];
+    L.forward(lv.data());
+    double ll = 0.0;
+    for (int k = 0; k < m; ++k) ll += lv[k] * lv[k];
+    const double delta = aw - ll;
+    if (!(delta > st.dependency_tolerance * aw) || m >= mmax) return false;
+    enterRow(idx, delta, 0.0);
     return true;
   }
 
@@ -1176,8 +1150,6 @@ struct QpSolverImpl {
       const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
       bool is_row = false;
       int idx = -1;
-      Cand c{};
-      bool viol = false, viol_known = false;
       const bool negative = mostNegative(dthr, &is_row, &idx);
       if (negative && try_primal && neg_count >= 2) {
         // first pass only: a feasible point with two or more negative multipliers goes to the primal
@@ -1207,8 +1179,9 @@ struct QpSolverImpl {
         LOCOQP_PROF(15)
         continue;
       }
+      Cand c{};
       LOCOQP_PROF(4)
-      if (!viol_known) viol = mostViolated(&c);
+      const bool viol = mostViolated(&c);
       LOCOQP_PROF(5)
       if (!viol && from_step) {
         // The point updated along the step: accept it if its residuals (all products recomputed from
