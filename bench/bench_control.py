@@ -9,7 +9,7 @@ Tick time: the C++ controller's own clock (TickInfo.time_*: model update = Pinoc
 on a closed-loop MuJoCo run of standing with a 20 N s push (200 N for 0.1 s at the torso, from the
 front) at t = 1 s, so the sample includes the ticks where the active set changes. Python overhead of the call is
 excluded (it is reported separately: the wall time of ``ctrl.step`` from Python). The same recorded
-state sequence is also replayed in a C++ loop (``_run_ticks``: no Python, no simulator between ticks),
+state sequence is also replayed in a C++ loop (``locoqp._control_testing.run_ticks``: no Python, no simulator between ticks),
 which shows the controller's own cost without cache pollution from MuJoCo.
 
 Push recovery: for each direction, the largest impulse (N s) of a push of fixed duration (0.1 s, at the
@@ -36,6 +36,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from locoqp import _control_testing  # noqa: E402  (the C++ replay loop)
 from locoqp.control import BalanceController  # noqa: E402
 from locoqp.robots import Robot  # noqa: E402
 from locoqp.simulation import Plant  # noqa: E402
@@ -143,7 +144,7 @@ def tick_times(robot, seconds, controller_kwargs=None):
     sample, q_des = ctrl.plan.cpp.sample(0.0), ctrl.q_des
     ctrl.wbc.reset()
     zeros = np.zeros(robot.nv)
-    rec["replay"] = ctrl.wbc.core._run_ticks(n, 0.0, qs, vs, ctrl.mask, sample, q_des, zeros, zeros)
+    rec["replay"] = _control_testing.run_ticks(ctrl.wbc.core, n, 0.0, qs, vs, ctrl.mask, sample, q_des, zeros, zeros)
     return rec
 
 

@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from locoqp import _control_testing
 from locoqp.control import BalanceController, ControllerError, WholeBodyController
 from locoqp.planning import ZmpPlanner
 from locoqp.robots import Robot
@@ -232,7 +233,7 @@ def test_solver_failure_falls_back_to_limited_torques(robot):
     tau_good = ctrl.step(0.0, q, v).copy()
     core = ctrl.wbc.core
     hold = core.params.fallback_hold_ticks
-    core._inject_solver_failure(hold + 1)
+    _control_testing.inject_solver_failure(core, hold + 1)
     for k in range(hold):
         tau = ctrl.step(0.001 * (k + 1), q, v)
         assert ctrl.last_info.status == "FallbackLastTorque"

@@ -21,6 +21,13 @@ from locoqp.scenarios import walking as W
 ROBOTS = list(builtin_robots())
 LANDING_TOLERANCE_M = 0.03
 GOAL_TOLERANCE_M = 0.05
+TORQUE_EXCESS_TOLERANCE_NM = 1e-5  # WholeBodyControllerParams.torque_limit_tolerance_Nm
+
+
+def _assert_qp_torques_within_limits(run):
+    """Every tick's QP torque within the torque limits before the clamp (the commanded torque is clamped)."""
+    excess = run.outcome.log.arrays()["torque_excess_Nm"]
+    assert excess.max() <= TORQUE_EXCESS_TOLERANCE_NM, f"QP torque beyond the limits by {excess.max():.3g} N m"
 
 
 @pytest.fixture(scope="module", params=ROBOTS)
@@ -43,6 +50,7 @@ def _assert_walked_to_the_goal_level(robot, run, z_goal_m):
     assert not run.outcome.fell, f"{robot.name} fell at t = {run.outcome.fall_time_s}"
     assert s["steps_completed"] == s["steps_planned"]
     assert s["goal_error_m"] < GOAL_TOLERANCE_M
+    _assert_qp_torques_within_limits(run)
     for side in ("left", "right"):
         p, _ = run.controller.true_sole(side)
         assert p[2] == pytest.approx(z_goal_m, abs=0.01), f"{side} sole not at z = {z_goal_m} m: z = {p[2]:.3f} m"
@@ -59,9 +67,10 @@ def test_walks_three_steps_on_flat_ground_without_falling_and_lands_where_planne
     # it walked: the feet moved forward by the planned distance (about 2 step lengths)
     (pl, _), (pr, _) = run.controller.true_sole("left"), run.controller.true_sole("right")
     assert 0.5 * (pl[0] + pr[0]) > 0.3
-    # every tick solved by the QP (no safe fallback) and within the torque limits
+    # every tick solved by the QP (no safe fallback) and within the torque limits before the clamp
     paths = run.outcome.log.arrays()["path"]
-    assert np.mean(paths == 3) < 0.01
+    assert np.sum(paths == 3) == 0, f"{np.sum(paths == 3)} safe-fallback ticks"
+    _assert_qp_torques_within_limits(run)
 
 
 STAIR_UP_ROBOTS = [pytest.param(name, 0.1) for name in ROBOTS]  # Atlas: with a toe-off of the trailing foot

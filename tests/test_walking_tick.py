@@ -73,3 +73,138 @@ def test_foot_contact_sensor_equals_the_plants_foot_normal_forces():
         assert got == pytest.approx(ref, rel=1e-12, abs=1e-9)
         seen.add(plant.data.ncon)
     assert max(seen) >= 4  # several contact points were exercised
+
+
+# ------------------------------------------------------------------------------------------------------------
+# The C++ walking tick (locoqp._control.WalkingPlanTable / WalkingControllerCore) against the Python plan and
+# support rules it replaces (locoqp.planning.walking_plan, locoqp.planning.support), which stay as the oracles.
+SIDE_OF = (Side.LEFT, Side.RIGHT)
+
+
+@pytest.fixture(scope="module")
+def atlas_climb():
+    from locoqp.simulation.terrain import Terrain
+
+    robot = Robot.load("atlas")
+    terrain = Terrain.stairs(start_x=0.3, n_steps=1, rise_m=0.1, run_m=0.3, landing_m=1.0, descend=False)
+    ik = PostureIk.from_robot(robot, qp_solver=qp_solver())
+    return robot, WalkingPlan.from_goal(robot, (0.7, 0.0, 0.0), height_fn=terrain.height, ik=ik)
+
+
+def _times(wp):
+    edges = [t for s in wp.footsteps.steps for t in (s.t_liftoff_s, s.t_touchdown_s)]
+    edges += [t for x in wp.toe_offs.values() for t in (x.t_begin_s, x.t_end_s)]
+    return np.concatenate([np.linspace(wp.t_start_s - 0.05, wp.t_end_s + 0.05, 613), edges, np.nextafter(edges, -np.inf)])
+
+
+@pytest.mark.parametrize("which", ["talos_plan", "atlas_climb"])
+def test_cpp_plan_table_samples_equal_the_python_plan(which, request):
+    """Posture (Hermite + pin.integrate), step in flight, planned poses, toe-off side, swing targets, COM and
+    support heights of the C++ table equal WalkingPlan's Python sampling (1e-12: the same arithmetic)."""
+    from locoqp import _control
+
+    robot, wp = request.getfixturevalue(which)
+    table = wp.tick_table()
+    ctrl = __import__("locoqp.control", fromlist=["WalkingController"]).WalkingController(robot, wp)
+    dyn = _control.RobotDynamics(ctrl.wbc.model)
+    core = ctrl.core
+    zeros = np.zeros(robot.nv)
+    for t in _times(wp):
+        s = wp.sample(t)
+        i = table.step_in_flight(t)
+        assert (None if i < 0 else wp.footsteps.steps[i]) is s.step
+        assert table.toe_off_side(t) == (-1 if s.toe_off_side is None else SIDE_OF.index(s.toe_off_side))
+        for j, side in enumerate(SIDE_OF):
+            p, R = table.foot_pose(j, t)
+            pose, R_ref = wp.foot_pose_and_rotation(side, t)
+            assert np.array_equal(p, pose.position) and np.array_equal(R, R_ref)
+        if i >= 0:
+            ref = wp.swings[wp.footsteps.steps[i].index].sample(t)
+            got = table.swing_target(i, t)
+            for a, b in zip(got, (ref.position, ref.rotation, ref.velocity, ref.angular_velocity, ref.acceleration,
+                                  ref.angular_acceleration)):
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+        assert table.com_height(t) == pytest.approx(wp.com_height_reference(t)[0], abs=1e-12)
+        assert table.support_height(t) == pytest.approx(wp.support_height(t), abs=1e-12)
+        com, zmp, mask = core.references(t)
+        np.testing.assert_allclose(com, s.com, atol=1e-12)
+        np.testing.assert_allclose(zmp, s.zmp, atol=1e-12)
+    # the posture the C++ tick hands the QP: open-loop ticks at the plan's own states
+    for t in np.linspace(wp.t_start_s + 0.0005, wp.t_end_s - 0.0005, 41):
+        q, v, a = wp.posture(t)
+        ctrl.step(t, q, v)
+        np.testing.assert_allclose(core.q_des, q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(core.v_des, v, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(core.a_des, a, rtol=0, atol=1e-12)
+    assert dyn is not None and zeros.shape == (robot.nv,)
+
+
+def _measured_contact(wp, t):
+    """The plan's contacts, disturbed step by step (step k by k % 4): as planned; an early touch-down (contact from
+    70 % of the swing); a late one (no contact for 40 ms after the planned touch-down); a flicker at 20 % of the
+    swing (lifting) and a lost contact 100 ms after the touch-down."""
+    c = {side.value: side in wp.sample(t).contacts for side in SIDE_OF}
+    for s in wp.footsteps.steps:
+        T, side, kind = s.swing_duration_s, s.side.value, s.index % 4
+        if kind == 1 and s.t_liftoff_s + 0.7 * T <= t < s.t_touchdown_s:
+            c[side] = True
+        elif kind == 2 and s.t_touchdown_s <= t < s.t_touchdown_s + 0.04:
+            c[side] = False
+        elif kind == 3 and (s.t_liftoff_s + 0.2 * T <= t < s.t_liftoff_s + 0.2 * T + 0.01
+                            or s.t_touchdown_s + 0.1 <= t < s.t_touchdown_s + 0.12):
+            c[side] = not c[side]
+    return c
+
+
+def test_cpp_support_tracker_follows_the_python_rules(talos_plan):
+    """Foot modes, feet in the QP and support events of the C++ tick equal locoqp.planning.support.SupportTracker's
+    on a disturbed measured contact (early and late touch-downs, a flicker while lifting, a lost contact)."""
+    from locoqp.control import WalkingController
+    from locoqp.planning.support import SupportTracker
+
+    robot, wp = talos_plan
+    ctrl = WalkingController(robot, wp)
+    tracker = SupportTracker(wp.footsteps)
+    seen = set()
+    for t in np.arange(wp.t_start_s, wp.t_end_s + 0.1, 0.002):
+        s = wp.sample(t)
+        meas = _measured_contact(wp, t)
+        n_events = len(ctrl.events)
+        ctrl.step(t, s.q_des, s.v_des, meas)
+        st = tracker.update(t, meas)
+        got = ctrl.support_state
+        assert got.modes == st.modes, t
+        assert got.active == st.active, t
+        assert [e for _, e in ctrl.events[n_events:] if ":" in e] == st.events, t
+        seen.update(m.value for m in st.modes.values())
+    assert seen >= {"stance", "swing", "lifting", "early_touchdown", "late_touchdown", "lost_contact"}, seen
+
+
+def test_torque_limit_violations_count_the_qp_excess_before_the_clamp():
+    """The commanded torque is always clamped into the limits; the metric counts the ticks whose QP torque
+    exceeded them before the clamp by more than the acceptance tolerance (1e-5 N m)."""
+    from locoqp.reports.log import RunLog
+    from locoqp.reports.metrics import compute_metrics
+
+    log = RunLog(robot="r", scenario="s", tau_lower=-np.ones(2), tau_upper=np.ones(2))
+    for k, excess in enumerate((0.0, 5e-6, 2e-5, 3.0)):
+        log.append(t_s=0.001 * k, p_W_com=np.zeros(3), p_W_com_ref=np.zeros(3), p_W_zmp=np.zeros(2),
+                   p_W_zmp_ref=np.zeros(2), contact_plan=np.ones(2, bool), contact_measured=np.ones(2, bool),
+                   f_W_feet=np.zeros((2, 3)), tau=np.array([1.0, -1.0]), torque_excess_Nm=excess,
+                   solve_time_s=1e-5, control_time_s=2e-5, iterations=0, path=0, base_height_m=1.0)
+    m = compute_metrics(log, seed=0, fell=False, wall_time_s=1.0)
+    assert m.torque_limit_violations == 2  # the commanded torques are all at the limits, two QP answers were not
+
+
+def test_no_shipped_module_imports_the_test_hooks():
+    """The test hooks live in locoqp._control_testing, which none of the shipped modules load."""
+    import subprocess
+    import sys
+
+    code = ("import sys, locoqp, locoqp.control, locoqp.planning, locoqp.scenarios, locoqp.cli, locoqp.solver;"
+            "from locoqp import _control;"
+            "assert 'locoqp._control_testing' not in sys.modules, 'imported';"
+            "assert not hasattr(_control.WholeBodyControllerCore, '_inject_solver_failure');"
+            "assert not hasattr(_control.WholeBodyControllerCore, '_run_ticks')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]

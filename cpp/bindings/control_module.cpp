@@ -11,14 +11,10 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
-#include <cstdlib>
 #include <cstdint>
 #include <limits>
 #include <stdexcept>
 
-#if defined(__GLIBC__)
-#include <mcheck.h>
-#endif
 
 #include "locoqp/control/robot_dynamics.hpp"
 #include "locoqp/control/robot_model.hpp"
@@ -32,39 +28,7 @@ using namespace locoqp;
 /// A read-only vector argument taken without a copy from a contiguous float64 array (copied otherwise).
 using CRef = Eigen::Ref<const Eigen::VectorXd>;
 
-namespace {
-
-/// Runs `n` ticks in C++ (no Python between them), cycling through the states in the columns of qs, vs. With glibc's mtrace (LD_PRELOAD of
-/// libc_malloc_debug.so and MALLOC_TRACE set) tracing only these ticks when `trace` is true; the
-/// first tick runs before tracing starts (warm start established). swing_body >= 0: every tick also
-/// applies that body's swing-foot task with the sole reference (swing_p_WS, swing_R_WF, at rest). Returns
-/// the tick times (s).
-Eigen::VectorXd runTicks(WholeBodyController& c, int n, double t, const Eigen::MatrixXd& qs, const Eigen::MatrixXd& vs,
-                         std::uint32_t mask, const ZmpPlanSample& plan, const Eigen::VectorXd& q_des,
-                         const Eigen::VectorXd& v_des, const Eigen::VectorXd& a_des, bool trace, int swing_body,
-                         const Eigen::Vector3d& swing_p_WS, const Eigen::Matrix3d& swing_R_WF) {
-  if (n < 1) throw std::invalid_argument("n must be >= 1");
-  if (qs.cols() < 1 || qs.cols() != vs.cols())
-    throw std::invalid_argument("qs (nq x k) and vs (nv x k) must have the same number k >= 1 of columns");
-  Eigen::VectorXd times(n);  // allocated before tracing starts
-  c.step(t, qs.col(0), vs.col(0), mask, plan, q_des, v_des, a_des);
-#if defined(__GLIBC__)
-  if (trace) mtrace();
-#endif
-  const SwingFootReference swing_ref{swing_p_WS, swing_R_WF, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
-                                     Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Index k = i % qs.cols();
-    if (swing_body >= 0) c.setSwingFootReference(swing_body, swing_ref);
-    times[i] = c.step(t, qs.col(k), vs.col(k), mask, plan, q_des, v_des, a_des).time_total_s;
-  }
-#if defined(__GLIBC__)
-  if (trace) muntrace();
-#endif
-  return times;
-}
-
-}  // namespace
+void bindWalking(nb::module_& m);  // walking_bindings.cpp
 
 NB_MODULE(_control, m) {
   m.doc() = "locoqp whole-body QP controller (C++ core on Pinocchio)";
@@ -318,11 +282,7 @@ NB_MODULE(_control, m) {
         return std::make_pair(c.qpInequalityMatrix(), c.qpInequalityVector());
       })
       .def("qp_bounds", [](const WholeBodyController& c) { return std::make_pair(c.qpLowerBound(), c.qpUpperBound()); })
-      .def("qp_solution", [](const WholeBodyController& c) { return Eigen::VectorXd(c.qpResult().z()); })
-      .def("_inject_solver_failure", &WholeBodyController::injectSolverFailureForTesting, "ticks"_a,
-           "Test hook: the next `ticks` ticks discard the QP answer as if the solver had failed")
-      .def("_run_ticks", &runTicks, "n"_a, "t"_a, "qs"_a, "vs"_a, "contact_mask"_a, "plan"_a, "q_des"_a, "v_des"_a,
-           "a_des"_a, "trace"_a = false, "swing_body"_a = -1, "swing_p_WS"_a = Eigen::Vector3d::Zero(),
-           "swing_R_WF"_a = Eigen::Matrix3d::Identity(),
-           "Run n ticks in C++ cycling through the columns of qs (nq x k), vs (nv x k); returns their total times (s). trace: glibc mtrace around them (after a first untraced tick). swing_body: also apply that body's swing-foot task every tick.");
+      .def("qp_solution", [](const WholeBodyController& c) { return Eigen::VectorXd(c.qpResult().z()); });
+
+  bindWalking(m);
 }

@@ -166,6 +166,14 @@ void RobotDynamics::difference(const Eigen::Ref<const Eigen::VectorXd>& q0, cons
   pinocchio::difference(m, q0, q1, dv);
 }
 
+void RobotDynamics::integrate(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& dv,
+                              Eigen::Ref<Eigen::VectorXd> q_out) const {
+  const pinocchio::Model& m = model_->impl().model;
+  if (q.size() != m.nq || dv.size() != m.nv || q_out.size() != m.nq)
+    throw std::invalid_argument("RobotDynamics::integrate: q, q_out must have nq entries and dv nv");
+  pinocchio::integrate(m, q, dv, q_out);
+}
+
 void RobotDynamics::generalized_gravity(const Eigen::Ref<const Eigen::VectorXd>& q, Eigen::Ref<Eigen::VectorXd> g) {
   const pinocchio::Model& m = model_->impl().model;
   check_configuration(q, m.nq);

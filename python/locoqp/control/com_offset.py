@@ -33,76 +33,37 @@ import math
 
 import numpy as np
 
+import locoqp._planning  # noqa: F401  (binds the planning types that locoqp._control takes)
+import locoqp._solver  # noqa: F401
+from locoqp import _control
 
-class ComOffsetEstimator:
-    """Low-pass estimate of the COM offset d (W, m) from the unplanned centroidal angular momentum rate.
+
+class ComOffsetEstimator(_control.ComOffsetEstimatorCore):
+    """Low-pass estimate of the COM offset d (W, m) from the unplanned centroidal angular momentum rate (the C++
+    estimator of cpp/include/locoqp/control/com_offset_estimator.hpp, which the walking tick runs).
 
     Args:
         weight_N: M g, the model's weight (N), > 0.
         time_constant_s: low-pass time constant (s), > 0.
         max_offset_m: bound on |d| (m), > 0.
+    Attributes: offset_xy_m (d in W), offset_H_m (d in the heading frame), saturated, samples.
     """
 
     def __init__(self, weight_N: float, time_constant_s: float = 1.0, max_offset_m: float = 0.1):
         for name, val in (("weight_N", weight_N), ("time_constant_s", time_constant_s), ("max_offset_m", max_offset_m)):
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
                 raise ValueError(f"ComOffsetEstimator: {name} must be finite and > 0, got {val!r}")
-        self.weight_N = float(weight_N)
-        self.time_constant_s = float(time_constant_s)
-        self.max_offset_m = float(max_offset_m)
-        self.reset()
-
-    def reset(self) -> None:
-        """Back to d = 0, no previous tick."""
-        self._d_H = [0.0, 0.0]  # the estimate in the heading frame H of the base (x forward, y left)
-        self._yaw = 0.0
-        self._prev = None  # (t, L_x, L_y, planned rate x, y, contact key) of the previous usable tick
-        self.saturated = False
-        self.samples = 0
+        super().__init__(float(weight_N), float(time_constant_s), float(max_offset_m))
 
     def update(self, t_s: float, angular_momentum_W, planned_angular_momentum_rate_W, contact_key=None,
                base_yaw_rad: float = 0.0) -> np.ndarray:
         """One control tick at t_s (s): the model's centroidal angular momentum at the measured state
         (kg m^2/s, W), the QP's planned rate of this tick (N m, W; NaN after a fallback), a key of the tick's
-        contact set (a sample spans two ticks with equal keys) and the base yaw (rad). Returns d (2,) in W (m)."""
-        self._yaw = float(base_yaw_rad)
-        lx, ly = float(angular_momentum_W[0]), float(angular_momentum_W[1])
-        rx, ry = float(planned_angular_momentum_rate_W[0]), float(planned_angular_momentum_rate_W[1])
-        t = float(t_s)
-        if not (math.isfinite(lx) and math.isfinite(ly) and math.isfinite(t)):
-            raise ValueError(f"ComOffsetEstimator.update: non-finite t_s {t_s} or angular_momentum_W {angular_momentum_W}")
-        prev = self._prev
-        if prev is not None and prev[5] == contact_key and t > prev[0]:
-            dt = t - prev[0]
-            tx = (lx - prev[1]) / dt - prev[3]
-            ty = (ly - prev[2]) / dt - prev[4]
-            ex, ey = ty / self.weight_N, -tx / self.weight_N
-            c, s = math.cos(self._yaw), math.sin(self._yaw)
-            hx, hy = c * ex + s * ey, -s * ex + c * ey  # into the heading frame
-            a = dt / (self.time_constant_s + dt)
-            dx = self._d_H[0] + a * (hx - self._d_H[0])
-            dy = self._d_H[1] + a * (hy - self._d_H[1])
-            n = math.hypot(dx, dy)
-            self.saturated = n > self.max_offset_m
-            if self.saturated:
-                dx, dy = dx * self.max_offset_m / n, dy * self.max_offset_m / n
-            self._d_H = [dx, dy]
-            self.samples += 1
-        usable = math.isfinite(rx) and math.isfinite(ry)
-        self._prev = (t, lx, ly, rx, ry, contact_key) if usable else None
-        return self.offset_xy_m
-
-    @property
-    def offset_H_m(self) -> np.ndarray:
-        """d (2,) in the heading frame of the base at the last update (m)."""
-        return np.array(self._d_H)
-
-    @property
-    def offset_xy_m(self) -> np.ndarray:
-        """d (2,) in W (m)."""
-        c, s = math.cos(self._yaw), math.sin(self._yaw)
-        dx, dy = self._d_H
-        return np.array([c * dx - s * dy, s * dx + c * dy])
+        contact set (any hashable: a sample spans two ticks with equal keys) and the base yaw (rad). Returns d (2,)
+        in W (m)."""
+        L = np.asarray(angular_momentum_W, dtype=float)[:3]
+        rate = np.asarray(planned_angular_momentum_rate_W, dtype=float)[:3]
+        return super().update(float(t_s), L, rate, hash(contact_key), float(base_yaw_rad))
 
 
 __all__ = ["ComOffsetEstimator"]

@@ -1,26 +1,26 @@
 """`WalkingController`: closed-loop walking with the whole-body QP along a `WalkingPlan`.
 
-Per control tick (time t on the plan's clock, s):
+The walking tick runs in C++ (``locoqp._control.WalkingControllerCore``, see
+cpp/include/locoqp/control/walking_controller.hpp, where the maths is documented): per tick at time t on the
+plan's clock, with the measured state and foot contact,
 
-1. ``sample = plan.sample(t)``: planned contacts, swing target, nominal COM, ZMP reference and the
-   posture reference q_des, v_des, a_des (the plan's IK table, 100 Hz, interpolated).
-2. ``SupportTracker.update(t, measured)``: a foot enters the QP only when the plan (with early
-   touch-downs) and the measured contact agree (see `locoqp.planning.support`).
-3. A free foot (swinging, or late / lost contact: ``late_touchdown_target`` keeps a late foot descending
-   below its planned touch-down pose) follows a task-space PD of its sole, solved for that leg's joints by
-   damped least squares in the C++ controller, on the tick's own kinematics (``SwingFootTask``, see
-   cpp/include/locoqp/control/swing_foot_task.hpp): the leg's q_des, v_des are set to the measured q, v
-   and its a_des to the task's joint accelerations.
-4. ``WholeBodyController.step(zmp_plan_time_s, q, v, active contacts, plan.zmp_plan, q_des, v_des,
-   a_des)``: the C++ controller samples the ZMP plan (the LQR terms) itself; swing-foot and posture
-   tracking enter through q_ddot_des = a_des + Kp (q_des (-) q) - Kd (v - v_des). The leg joints get a
-   larger posture weight than the upper body (``leg_weight``) so that the swing foot follows its
-   trajectory while the arms and the back give way. The C++ controller resets its warm start when the
-   contact set changes.
+1. the plan's sample table (``WalkingPlan.tick_table``, copied into C++ at :meth:`WalkingController.set_plan`):
+   planned contacts, the step in flight, the toe-off side and the posture reference q_des, v_des, a_des
+   (the plan's IK table, 100 Hz, Hermite-interpolated);
+2. the support tracker (the rule of `locoqp.planning.support`): a foot enters the QP only when the plan (with
+   early touch-downs) and the measured contact agree;
+3. toe-off contact-point masks (only the toe points of a trailing foot whose heel is up);
+4. a free foot (swinging, or late / lost contact: its planned pose, lowered while it is late) follows a
+   task-space PD of its sole, solved for that leg's joints (``SwingFootTask``, swing_foot_task.hpp);
+5. the whole-body QP (``WholeBodyController``), which samples the ZMP plan's LQR terms itself; the leg joints
+   get a larger posture weight than the upper body (``leg_weight``);
+6. the COM-offset estimate (`locoqp.control.com_offset`) for the next tick's COM-ZMP cost.
 
-Re-planning: :meth:`WalkingController.set_plan` (a new `WalkingPlan`, e.g. when the step plan changes)
-restarts the support tracker and the solver's warm start; :meth:`WalkingController.plan_to_goal` plans
-from the measured feet and COM state.
+This class builds the controller (weights, gains, swing tasks: not on the tick) and forwards the tick to C++:
+no Python runs between the state in and the torques out, and nothing allocates but the returned array.
+
+Re-planning: :meth:`WalkingController.set_plan` (a new `WalkingPlan`) restarts the support tracker and the
+solver's warm start; :meth:`WalkingController.plan_to_goal` plans from the measured feet and COM state.
 
 Frames and conventions: world frame W; q, v in Pinocchio's conventions (base quaternion x, y, z, w;
 base twist in the base frame); tau in ``robot.actuated_joint_names`` order.
@@ -37,17 +37,17 @@ import pinocchio as pin
 import locoqp.solver  # noqa: F401  (import _solver before _control: see the report on ControllerQpSettings)
 from locoqp import _control, _planning
 from locoqp.planning.footsteps import FootPose, Side
-from locoqp.planning.support import FootMode, SupportTracker, late_touchdown_target
+from locoqp.planning.support import FootMode, SupportState
 
 from .com_offset import ComOffsetEstimator
 from .wbc_outputs import WbcOutputs
 from .whole_body import ControllerError, WholeBodyController, _vec
 
 SIDES = (Side.LEFT, Side.RIGHT)
-_ON_SWING = (FootMode.SWING, FootMode.LIFTING, FootMode.EARLY_TOUCHDOWN)  # free feet that follow the swing
-_DESCENDING = (FootMode.LATE_TOUCHDOWN, FootMode.LOST_CONTACT)  # free feet that keep coming down
-_Z3 = np.zeros(3)
-_Z3.setflags(write=False)
+# the C++ controller's events as the texts of WalkingController.events ({side}: "left" / "right")
+_EVENT_TEXT = {"early_touchdown": "early_touchdown:{side}", "late_touchdown": "late_touchdown:{side}",
+               "touchdown_after_late": "touchdown_after_late:{side}", "lost_contact": "lost_contact:{side}",
+               "toe_off_begins": "{side} heel lifts (toe-off)", "toe_off_ends": "{side} toe-off ends", "replan": "replan"}
 SINGULAR_DAMPING = 0.05  # swing leg: extra damping at a singular leg (units of J)
 SINGULAR_THRESHOLD = 0.05  # below this smallest singular value of the leg Jacobian
 _LEG = re.compile(r"leg|hip|knee|kn[xy]|ank|ak[xy]", re.IGNORECASE)
@@ -116,53 +116,45 @@ class WalkingController(WbcOutputs):
             self._swing_params.validate()
         except ValueError as e:
             raise ControllerError(str(e)) from None
-        self.early_touchdown_phase = float(early_touchdown_phase)
-        self.late_descend_speed_mps = float(late_descend_speed_mps)
-        self.late_max_depth_m = float(late_max_depth_m)
         self.model = robot.model
         self.data = self.model.createData()
         self._frame_ids = {s: self.model.getFrameId(robot.feet[s].frame) for s in ("left", "right")}
         self._sole_offset = {s: np.asarray(robot.feet[s].sole_center_F, dtype=float) for s in ("left", "right")}
         # the swing-foot task-space PD runs in C++ on the controller's own kinematics of the tick (see
         # swing_foot_task.hpp); a leg without six joints gets none (its foot then follows the posture table)
-        self._masks = {}
-        for k in range(4):
-            act = tuple(side for j, side in enumerate(SIDES) if k >> j & 1)
-            self._masks[act] = self.wbc.contact_mask(tuple(side.value for side in act))
-        self._body = {side: self.wbc.contact_mask((side.value,)).bit_length() - 1 for side in SIDES}
         self._swing_bodies = {}
-        for side in SIDES:
+        for body, side in enumerate(SIDES):  # contact body 0: left foot, 1: right foot (WholeBodyController)
             idx = self.leg_v_indices[side.value]
             if idx.size == 6:
-                task = _control.SwingFootTask(self.wbc.model, self._body[side], self._sole_offset[side.value],
+                task = _control.SwingFootTask(self.wbc.model, body, self._sole_offset[side.value],
                                               [int(i) for i in idx], self._swing_params)
                 core.set_swing_foot_task(task)
-                self._swing_bodies[side] = self._body[side]
-        self._set_swing_ref = core.set_swing_foot_reference
-        # toe-off (locoqp.planning.toe_off): while the heel of a trailing foot is up, only its toe points (the
-        # contact points at the front edge, within 1 mm of the foremost) stay in the QP
-        self._point_masks = {}
-        for side in SIDES:
-            x = np.asarray(robot.feet[side.value].contact_points_F, dtype=float)[:, 0]
-            toe = sum(1 << j for j in range(len(x)) if x[j] >= x.max() - 1e-3)
-            self._point_masks[side] = ((1 << len(x)) - 1, toe)
-        self._toe_off = {side: False for side in SIDES}
+                self._swing_bodies[side] = body
+        wp = _control.WalkingControllerParams()
+        wp.early_touchdown_phase = float(early_touchdown_phase)
+        wp.late_descend_speed_mps = float(late_descend_speed_mps)
+        wp.late_max_depth_m = float(late_max_depth_m)
         if isinstance(com_offset_estimator, str) and com_offset_estimator == "auto":
             com_offset_estimator = ComOffsetEstimator(float(pin.computeTotalMass(robot.model))
                                                       * float(-robot.model.gravity.linear[2]))
         if com_offset_estimator is not None and not isinstance(com_offset_estimator, ComOffsetEstimator):
             raise ControllerError(f"com_offset_estimator: expected a ComOffsetEstimator, 'auto' or None, "
                                   f"got {com_offset_estimator!r}")
-        self.com_offset_estimator = com_offset_estimator
-        self._core_step_plan = core.step_plan
-        self._zmp_cpp = None
+        wp.estimate_com_offset = com_offset_estimator is not None
+        if com_offset_estimator is not None:  # its settings; the estimate itself lives in the C++ controller
+            wp.com_offset_weight_N = com_offset_estimator.weight_N
+            wp.com_offset_time_constant_s = com_offset_estimator.time_constant_s
+            wp.com_offset_max_m = com_offset_estimator.max_offset_m
+        try:
+            self._core = _control.WalkingControllerCore(core, wp)
+        except ValueError as e:
+            raise ControllerError(str(e)) from None
+        self._params = wp
+        self._step_measured = self._core.step
+        self._step_open_loop = self._core.step_open_loop
         self.plan = None
-        self.tracker = None
-        self.last_sample = None
-        self.support_state = None
-        self.events: list = []  # (t, text) of support events and re-plans
-        self.replans = 0
-        self._free_since = {}
+        self._events: list = []
+        self._events_read = 0
         if plan is not None:
             self.set_plan(plan)
 
@@ -194,16 +186,44 @@ class WalkingController(WbcOutputs):
 
     # ------------------------------------------------------------------ plans
     def set_plan(self, plan) -> None:
-        """Follow ``plan`` from now on (its clock is the controller's t). Restarts the support tracker and
-        the solver's warm start."""
-        if self.plan is not None:
-            self.replans += 1
-            self.events.append((plan.t_start_s, "replan"))
+        """Follow ``plan`` from now on (its clock is the controller's t): its sample table goes to the C++
+        controller, which restarts the support tracker and the solver's warm start (a re-plan is logged)."""
+        try:
+            table = plan.tick_table()
+            self._core.set_plan(table)
+        except ValueError as e:
+            raise ControllerError(f"set_plan: {e}") from None
         self.plan = plan
-        cpp = getattr(plan.zmp_plan, "cpp", plan.zmp_plan)
-        self._zmp_cpp = cpp if isinstance(cpp, _planning.ZmpPlan) else None  # else WholeBodyController.step's checks
-        self.tracker = SupportTracker(plan.footsteps, early_touchdown_phase=self.early_touchdown_phase)
-        self.wbc.reset()
+
+    @property
+    def core(self):
+        """The C++ walking controller (``locoqp._control.WalkingControllerCore``)."""
+        return self._core
+
+    @property
+    def replans(self) -> int:
+        """Plans handed over after the first one."""
+        return self._core.replans
+
+    @property
+    def events(self) -> list:
+        """(t, text) of the support events, toe-offs and re-plans so far (from the C++ controller's ring)."""
+        n = self._core.num_events
+        if n != self._events_read:
+            for t, kind, side in self._core.events_since(self._events_read):
+                self._events.append((t, _EVENT_TEXT[kind].format(side=SIDES[side].value if side >= 0 else "")))
+            self._events_read = n
+        return self._events
+
+    @property
+    def com_offset_estimator(self):
+        """The COM-offset estimate of the C++ controller (offset_xy_m, offset_H_m, saturated, samples, reset());
+        None when the controller was built without one."""
+        return self._core.com_offset_estimator if self._params.estimate_com_offset else None
+
+    early_touchdown_phase = property(lambda self: self._params.early_touchdown_phase)
+    late_descend_speed_mps = property(lambda self: self._params.late_descend_speed_mps)
+    late_max_depth_m = property(lambda self: self._params.late_max_depth_m)
 
     def measured_feet(self, q) -> tuple:
         """(left, right) FootPose of the soles at q (yaw from the sole rotation)."""
@@ -243,83 +263,59 @@ class WalkingController(WbcOutputs):
         """One control tick at time t (s, the plan's clock); returns tau (nu,).
 
         measured_contact: {"left": bool, "right": bool} from the robot's contact sensing (None: as planned)."""
+        if measured_contact is None:
+            return self._tick(self._step_open_loop, t, q, v)
+        return self._tick(self._step_measured, t, q, v, bool(measured_contact["left"]), bool(measured_contact["right"]))
+
+    def step_contacts(self, t, q, v, left_contact: bool, right_contact: bool) -> np.ndarray:
+        """`step` with the measured contact as two booleans (no dictionary)."""
+        return self._tick(self._step_measured, t, q, v, bool(left_contact), bool(right_contact))
+
+    def _tick(self, fn, t, q, v, *contacts) -> np.ndarray:
+        """The C++ tick; q and v go without a copy when they are float arrays of the right shape."""
         if self.plan is None:
             raise ControllerError("WalkingController.step: no plan (give one to the constructor or set_plan)")
-        t = float(t)
-        s = self.plan.sample(t)
-        if measured_contact is None:
-            measured_contact = {side.value: side in s.contacts for side in SIDES}
-        st = self.tracker.update(t, measured_contact, s.step)
-        for e in st.events:
-            self.events.append((t, e))
-        active = st.active
-        for side in SIDES:
-            toe = s.toe_off_side is side
-            if toe is not self._toe_off[side]:
-                self.wbc.core.set_contact_point_mask(self._body[side], self._point_masks[side][toe])
-                self._toe_off[side] = toe
-                self.events.append((t, f"{side.value} {'heel lifts (toe-off)' if toe else 'toe-off ends'}"))
-        if len(active) < 2:  # a free foot: its leg follows the task-space PD (C++, on this tick's kinematics)
-            for side in SIDES:
-                if side not in active and side in self._swing_bodies:
-                    p, R, vel, w, a, dw = self._free_foot_target(side, st.modes[side], s, t)
-                    self._set_swing_ref(self._swing_bodies[side], p, R, vel, w, a, dw)
-        tau = self._wbc_step(s.zmp_plan_time_s, q, v, active, s.q_des, s.v_des, s.a_des)
-        est = self.com_offset_estimator
-        if est is not None:  # the offset for the next tick, from this tick's angular momentum and planned rate
-            core = self.wbc.core
-            x, y, z, w = q[3], q[4], q[5], q[6]
-            yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-            core.set_com_offset(est.update(t, core.angular_momentum, core.planned_angular_momentum_rate, active, yaw))
-        if self._free_since:
-            modes = st.modes
-            for side in SIDES:
-                if modes[side] not in _DESCENDING:
-                    self._free_since.pop(side, None)
-        self.last_sample = s
-        self.support_state = st
-        return tau
-
-    def _wbc_step(self, t_zmp, q, v, active, q_des, v_des, a_des) -> np.ndarray:
-        """``self.wbc.step`` with the ZMP plan and contact mask prepared at ``set_plan``: straight to the C++
-        controller (which checks shapes and finiteness) when q and v are float arrays of the right shape."""
-        mask = self._masks[active]
-        if self._zmp_cpp is None or not (_is_vec(q, self.robot.nq) and _is_vec(v, self.robot.nv)):
-            return self.wbc.step(t_zmp, q, v, mask, self.plan.zmp_plan, q_des, v_des, a_des)
+        if not (_is_vec(q, self.robot.nq) and _is_vec(v, self.robot.nv)):
+            q = _vec("q", q, self.robot.nq)
+            v = _vec("v", v, self.robot.nv)
         try:
-            return self._core_step_plan(t_zmp, q, v, mask, self._zmp_cpp, q_des, v_des, a_des)
-        except ValueError as e:
+            return fn(float(t), q, v, *contacts)
+        except (ValueError, TypeError) as e:
             _vec("q", q, self.robot.nq)  # name the bad entries the way WholeBodyController.step does
             _vec("v", v, self.robot.nv)
             raise ControllerError(str(e)) from None
 
-    def _free_foot_target(self, side: Side, mode: FootMode, s, t: float):
-        """(p (3,), R (3, 3), v (3,), w (3,), a (3,), dw (3,)) in W for a foot that is not in the QP."""
-        z3 = _Z3
-        if s.swing_side is side and mode in _ON_SWING and s.swing is not None:
-            w = s.swing
-            return w.position, w.rotation, w.velocity, w.angular_velocity, w.acceleration, w.angular_acceleration
-        pose, R = self.plan.foot_pose_and_rotation(side, t)
-        if mode in _DESCENDING:
-            # keep coming down until contact is measured (late touch-down) or found again (lost contact)
-            since = self._free_since.setdefault(side, t)
-            p, v, a = late_touchdown_target(pose.position, t, since, self.late_descend_speed_mps, self.late_max_depth_m)
-            return p, R, v, z3, a, z3
-        return pose.position, R, z3, z3, z3, z3
+    @property
+    def report(self):
+        """The last tick's ``locoqp._control.WalkingTickReport``: step in flight, masks, foot modes, the QP's
+        torque excess before the clamp (torque_excess_Nm), times."""
+        return self._core.report
+
+    @property
+    def support_state(self) -> SupportState | None:
+        """The last tick's support state (modes, feet in the QP), as `locoqp.planning.support.SupportState`."""
+        r = self._core.report
+        if self.plan is None or r.t_s != r.t_s:
+            return None
+        modes = {side: FootMode(m) for side, m in zip(SIDES, r.modes)}
+        return SupportState(r.t_s, modes, tuple(s for j, s in enumerate(SIDES) if r.active_mask >> j & 1))
+
+    @property
+    def last_sample(self):
+        """The plan's sample at the last tick's time (computed in Python on request: for logs and tests)."""
+        return self.plan.sample(self._core.report.t_s) if self.plan is not None else None
 
     def reset(self) -> None:
         """Forget the warm start and restart the support tracker of the current plan. The COM offset estimate
         is kept (a load stays where it is; ``com_offset_estimator.reset()`` forgets it)."""
-        self.wbc.reset()
-        if self.plan is not None:
-            self.tracker = SupportTracker(self.plan.footsteps, early_touchdown_phase=self.early_touchdown_phase)
+        self._core.reset()
 
     # ------------------------------------------------------------------ outputs
     def references(self, t):
-        """(nominal COM (3,), ZMP reference (2,), planned (left, right) contact) at t, for logs and plots."""
-        s = self.last_sample if self.last_sample is not None and self.last_sample.t_s == t else self.plan.sample(t)
-        planned = tuple(side in s.contacts for side in SIDES)
-        return s.com, s.zmp[:2], planned
+        """(nominal COM (3,), ZMP reference (2,), planned (left, right) contact) at t, for logs and plots
+        (computed by the C++ controller from the plan's table)."""
+        com, zmp, mask = self._core.references(float(t))
+        return com, zmp[:2], (bool(mask & 1), bool(mask & 2))
 
 
 def _is_vec(x, n: int) -> bool:

@@ -173,6 +173,7 @@ class WalkingPlan:
                                   self._liftoff_s[i] <= self._liftoff_s[i + 1] for i in range(len(steps) - 1))
         self._pose_cache = {}  # (Side, number of touch-downs before t) -> (FootPose, R_WF)
         self._zmp_start_s = self.zmp_plan.start_time
+        self._tick_table = None
 
     # ------------------------------------------------------------------ building
     @classmethod
@@ -359,6 +360,19 @@ class WalkingPlan:
             entry = self._pose_cache[key] = (pose, R)
         return entry
 
+    def tick_table(self):
+        """The plan's per-tick sample table for the C++ walking tick (``locoqp._control.WalkingPlanTable``, see
+        cpp/include/locoqp/control/walking_plan_table.hpp): the posture table, the steps and their swing
+        trajectories, the stance poses, the toe-off windows, the ZMP plan and the COM / support heights, copied
+        once (built on first use and cached)."""
+        if self._tick_table is None:
+            self._tick_table = _build_tick_table(self)
+        return self._tick_table
+
+    def tick_table_arrays(self) -> dict:
+        """The NumPy arrays `tick_table` is built from (e.g. to hand the plan to a C++ program)."""
+        return _tick_table_arrays(self)
+
     def sample(self, t: float) -> WalkingSample:
         """Everything the walking controller needs at time t (s); the swing target, stance poses and COM /
         ZMP references are computed when first read (see `WalkingSample`)."""
@@ -371,6 +385,45 @@ class WalkingPlan:
 
 
 # ---------------------------------------------------------------------------------------------------
+def _tick_table_arrays(plan: "WalkingPlan") -> dict:
+    """The arrays of `WalkingPlan.tick_table` (names as in cpp/examples/walk_replay.cpp's bundle)."""
+    fp = plan.footsteps
+    steps = fp.steps
+    if not plan._ordered_steps:
+        raise ValueError("WalkingPlan.tick_table: the steps overlap or are out of order")
+    side_index = {Side.LEFT: 0, Side.RIGHT: 1}
+    step_rows = np.array([[side_index[s.side], s.t_liftoff_s, s.t_touchdown_s] for s in steps], dtype=float).reshape(-1, 3)
+    swing_rows = np.empty((len(steps), 45))
+    for i, s in enumerate(steps):
+        w = plan.swings[s.index]
+        swing_rows[i] = np.concatenate([[w.t0, w.T], w.p0, w.dp, np.ravel(w.R0), np.ravel(w._R0K), np.ravel(w._R0KK),
+                                        w.w_rel, w.w_world, [w._th, w.apex_height_m, w.lead_a, w.lead_b]])
+    touchdowns = [-math.inf] + [s.t_touchdown_s for s in steps]  # the pose after k touch-downs, k = 0..n
+    stance = {side: np.array([np.concatenate([p.position, np.ravel(p.rotation)])
+                              for p in (fp.foot_pose_at(side, t) for t in touchdowns)]) for side in SIDES}
+    nv = plan.v_table.shape[1]
+    return {
+        "t_start": plan.t_start_s, "dt": plan.dt_s, "q": plan.q_table, "v": plan.v_table, "a": plan.a_table,
+        "dq": plan._dq if len(plan._dq) else np.zeros((0, nv)), "steps": step_rows, "swings": swing_rows,
+        "stance_left": stance[Side.LEFT], "stance_right": stance[Side.RIGHT],
+        "toe_offs": np.array([[side_index[x.side], x.t_begin_s, x.t_end_s] for x in plan._toe_windows],
+                             dtype=float).reshape(-1, 3),
+        "com_z0": plan._com_z0 + plan.com_height_m, "com_blends": np.array(plan._com_blends, dtype=float).reshape(-1, 3),
+        "support_t": np.asarray(plan._support_t, dtype=float), "support_z": np.asarray(plan._support_z, dtype=float),
+    }
+
+
+def _build_tick_table(plan: "WalkingPlan"):
+    """``locoqp._control.WalkingPlanTable`` of ``plan`` (see `WalkingPlan.tick_table`)."""
+    from locoqp import _control
+
+    a = _tick_table_arrays(plan)
+    zmp = getattr(plan.zmp_plan, "cpp", plan.zmp_plan)
+    return _control.WalkingPlanTable(a["t_start"], a["dt"], a["q"], a["v"], a["a"], a["dq"], a["steps"], a["swings"],
+                                     a["stance_left"], a["stance_right"], a["toe_offs"], zmp, a["com_z0"],
+                                     a["com_blends"], a["support_t"].tolist(), a["support_z"].tolist())
+
+
 def _toe_windows(toe_offs: dict) -> list:
     """The plan's toe-offs (step index -> ToeOff) in time order."""
     return sorted(toe_offs.values(), key=lambda x: x.t_begin_s)

@@ -22,6 +22,7 @@ CHANNELS = {
     "contact_measured": "feet in contact according to the simulator, (2,) bool [left, right]",
     "f_W_feet": "measured net contact force per foot, (2, 3) N",
     "tau": "commanded joint torques, (n_a,) N m",
+    "torque_excess_Nm": "the QP torque's largest excess over the torque limits before the clamp (N m; 0 within)",
     "solve_time_s": "QP solve time of the tick (s)",
     "control_time_s": "whole control step: model update + QP build + solve (s)",
     "iterations": "active-set iterations of the tick's QP",

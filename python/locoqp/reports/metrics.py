@@ -26,7 +26,9 @@ warm_start_fraction            fraction of ticks solved by the warm-started acti
 iteration_histogram            {iterations: number of ticks}
 fallback_count                 ticks solved by the fallback solver (ProxQP)
 safe_fallback_count            ticks where the controller used its safe fallback torques
-torque_limit_violations        ticks whose commanded torque left [tau_lower, tau_upper] (must be 0)
+torque_limit_violations        ticks whose QP torque exceeded [tau_lower, tau_upper] before the clamp by more
+                               than the acceptance tolerance (WholeBodyControllerParams.torque_limit_tolerance_Nm,
+                               1e-5 N m), or whose commanded torque left the limits (must be 0)
 largest_recovered_push_Ns      {direction: impulse} for push scenarios, else null
 =============================  ===========================================================================
 """
@@ -102,6 +104,7 @@ def compute_metrics(
     goal_error_yaw: float | None = None,
     largest_recovered_push_Ns: dict | None = None,
     torque_tolerance: float = 1e-6,
+    torque_excess_tolerance_Nm: float = 1e-5,
 ) -> RunMetrics:
     """Summarise a run log into the ``locoqp.run/1`` schema."""
     a = log.arrays()
@@ -115,7 +118,8 @@ def compute_metrics(
         zmp_rms = _rms(zmp_err[in_contact])
         com_rms = _rms(a["p_W_com"][:, :2] - a["p_W_com_ref"][:, :2])
         tau = a["tau"]
-        violations = int(np.sum(np.any((tau < log.tau_lower - torque_tolerance) | (tau > log.tau_upper + torque_tolerance), axis=1)))
+        commanded_out = np.any((tau < log.tau_lower - torque_tolerance) | (tau > log.tau_upper + torque_tolerance), axis=1)
+        violations = int(np.sum(commanded_out | (a["torque_excess_Nm"] > torque_excess_tolerance_Nm)))
         paths = a["path"].astype(int)
         iters, counts = np.unique(a["iterations"].astype(int), return_counts=True)
         histogram = {str(int(i)): int(c) for i, c in zip(iters, counts)}

@@ -93,6 +93,7 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
                 contact_measured=np.array([feet["left"].in_contact, feet["right"].in_contact]),
                 f_W_feet=np.array([feet["left"].force_W, feet["right"].force_W]),
                 tau=np.array(tau, dtype=float),
+                torque_excess_Nm=info.torque_violation_Nm,
                 solve_time_s=info.time_solve_s,
                 control_time_s=info.time_total_s,
                 iterations=info.qp_iterations,

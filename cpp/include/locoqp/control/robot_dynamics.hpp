@@ -74,6 +74,10 @@ class RobotDynamics {
   /// base part is the SE(3) log expressed in the base frame of q0). No allocation.
   void difference(const Eigen::Ref<const Eigen::VectorXd>& q0, const Eigen::Ref<const Eigen::VectorXd>& q1,
                   Eigen::Ref<Eigen::VectorXd> dv) const;
+  /// q_out = q (+) dv: the configuration reached from q along the tangent vector dv in unit time
+  /// (pinocchio::integrate, the inverse of difference()). q_out must not alias q. No allocation.
+  void integrate(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& dv,
+                 Eigen::Ref<Eigen::VectorXd> q_out) const;
   /// Generalized gravity forces g(q) (nv), i.e. C(q, 0). Uses the workspace: call after reading the
   /// results of update() that you need (it does not change them, except internal scratch).
   void generalized_gravity(const Eigen::Ref<const Eigen::VectorXd>& q, Eigen::Ref<Eigen::VectorXd> g);

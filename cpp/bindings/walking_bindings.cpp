@@ -1,0 +1,220 @@
+// Python bindings of the walking tick (part of locoqp._control): the plan's sample table, the support tracker,
+// the COM-offset estimator and the C++ walking controller. The tables come in as NumPy arrays (one row per
+// item), copied once at set_plan time.
+
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/stl/shared_ptr.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include "locoqp/control/com_offset_estimator.hpp"
+#include "locoqp/control/support_tracker.hpp"
+#include "locoqp/control/walking_controller.hpp"
+#include "locoqp/control/walking_plan_table.hpp"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using namespace locoqp;
+
+namespace {
+
+using CRef = Eigen::Ref<const Eigen::VectorXd>;
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+/// Columns of one row of the `swings` table (see the binding's doc).
+constexpr int kSwingColumns = 45;
+constexpr int kPoseColumns = 12;
+
+Eigen::Matrix3d rowMajor3(const double* x) {
+  Eigen::Matrix3d R;
+  R << x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8];
+  return R;
+}
+
+void checkColumns(const char* name, const RowMatrix& m, Eigen::Index rows, Eigen::Index cols) {
+  if (m.rows() != rows || m.cols() != cols)
+    throw std::invalid_argument(std::string("WalkingPlanTable: ") + name + " must be " + std::to_string(rows) + " x " +
+                                std::to_string(cols) + ", got " + std::to_string(m.rows()) + " x " +
+                                std::to_string(m.cols()));
+}
+
+std::shared_ptr<WalkingPlanTable> makeTable(double t_start_s, double dt_s, const Eigen::MatrixXd& q, const Eigen::MatrixXd& v,
+                                            const Eigen::MatrixXd& a, const Eigen::MatrixXd& dq, const RowMatrix& steps,
+                                            const RowMatrix& swings, const RowMatrix& stance_left,
+                                            const RowMatrix& stance_right, const RowMatrix& toe_offs, const ZmpPlan& zmp,
+                                            double com_z0_m, const RowMatrix& blends, const std::vector<double>& support_t,
+                                            const std::vector<double>& support_z) {
+  const Eigen::Index n = steps.rows();
+  checkColumns("steps", steps, n, 3);
+  checkColumns("swings", swings, n, kSwingColumns);
+  checkColumns("stance_left", stance_left, n + 1, kPoseColumns);
+  checkColumns("stance_right", stance_right, n + 1, kPoseColumns);
+  checkColumns("toe_offs", toe_offs, toe_offs.rows(), 3);
+  checkColumns("com_blends", blends, blends.rows(), 3);
+  std::vector<PlannedStep> st(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    PlannedStep& s = st[i];
+    s.side = static_cast<int>(steps(i, 0));
+    if (s.side != steps(i, 0)) throw std::invalid_argument("WalkingPlanTable: steps[:, 0] (side) must be 0 or 1");
+    s.t_liftoff_s = steps(i, 1);
+    s.t_touchdown_s = steps(i, 2);
+    const double* w = swings.row(i).data();
+    SwingTrajectoryTable& tr = s.swing;
+    tr.t0_s = w[0];
+    tr.duration_s = w[1];
+    tr.p0_W = Eigen::Vector3d(w[2], w[3], w[4]);
+    tr.dp_W = Eigen::Vector3d(w[5], w[6], w[7]);
+    tr.R0_WF = rowMajor3(w + 8);
+    tr.R0K = rowMajor3(w + 17);
+    tr.R0KK = rowMajor3(w + 26);
+    tr.w_rel = Eigen::Vector3d(w[35], w[36], w[37]);
+    tr.w_W = Eigen::Vector3d(w[38], w[39], w[40]);
+    tr.angle_rad = w[41];
+    tr.apex_height_m = w[42];
+    tr.lead_a = w[43];
+    tr.lead_b = w[44];
+  }
+  std::array<std::vector<PlannedFootPose>, 2> poses;
+  const RowMatrix* src[2] = {&stance_left, &stance_right};
+  for (int side = 0; side < 2; ++side) {
+    for (Eigen::Index k = 0; k <= n; ++k) {
+      const double* x = src[side]->row(k).data();
+      poses[side].push_back(PlannedFootPose{Eigen::Vector3d(x[0], x[1], x[2]), rowMajor3(x + 3)});
+    }
+  }
+  std::vector<ToeOffWindow> toes;
+  for (Eigen::Index i = 0; i < toe_offs.rows(); ++i)
+    toes.push_back(ToeOffWindow{static_cast<int>(toe_offs(i, 0)), toe_offs(i, 1), toe_offs(i, 2)});
+  std::vector<ComHeightBlend> bl;
+  for (Eigen::Index i = 0; i < blends.rows(); ++i) bl.push_back(ComHeightBlend{blends(i, 0), blends(i, 1), blends(i, 2)});
+  return std::make_shared<WalkingPlanTable>(t_start_s, dt_s, q, v, a, dq, std::move(st), std::move(poses), std::move(toes),
+                                            std::make_shared<const ZmpPlan>(zmp), com_z0_m, std::move(bl), support_t,
+                                            support_z);
+}
+
+}  // namespace
+
+void bindWalking(nb::module_& m) {
+  nb::class_<WalkingPlanTable>(m, "WalkingPlanTable", "A walking plan's per-tick sample table (walking_plan_table.hpp)")
+      .def(nb::new_(&makeTable), "t_start_s"_a, "dt_s"_a, "q_table"_a, "v_table"_a, "a_table"_a, "dq_table"_a,
+           "steps"_a, "swings"_a, "stance_left"_a, "stance_right"_a, "toe_offs"_a, "zmp_plan"_a, "com_z0_m"_a,
+           "com_blends"_a, "support_t_s"_a, "support_z_m"_a,
+           "Tables, one row per item: q_table (N, nq), v_table, a_table (N, nv), dq_table (N-1, nv); steps (n, 3) "
+           "[side 0/1, t_liftoff_s, t_touchdown_s]; swings (n, 45) [t0, T, p0 (3), dp (3), R0 (9, row-major), R0 K (9), "
+           "R0 K^2 (9), w_rel (3), w_W (3), |w_rel|, apex height, lead_a, lead_b]; stance_left / stance_right (n+1, 12) "
+           "[p_WS (3), R_WF (9)] after k touch-downs; toe_offs (m, 3) [side, t_begin_s, t_end_s]; com_blends (k, 3) "
+           "[t_from_s, t_to_s, dz_m]")
+      .def_prop_ro("t_start_s", &WalkingPlanTable::startTime)
+      .def_prop_ro("t_end_s", &WalkingPlanTable::endTime)
+      .def_prop_ro("num_steps", [](const WalkingPlanTable& p) { return p.steps().size(); })
+      .def("step_in_flight", &WalkingPlanTable::stepInFlight, "t_s"_a, "Index of the step in flight at t, or -1")
+      .def("toe_off_side", &WalkingPlanTable::toeOffSide, "t_s"_a)
+      .def("foot_pose", [](const WalkingPlanTable& p, int side, double t) {
+             if (side != 0 && side != 1) throw std::invalid_argument("side must be 0 (left) or 1 (right)");
+             const PlannedFootPose& x = p.footPose(side, t);
+             return nb::make_tuple(Eigen::Vector3d(x.p_WS), Eigen::Matrix3d(x.R_WF));
+           }, "side"_a, "t_s"_a, "(p_WS (3,), R_WF (3, 3)) of the planned pose of a foot at t")
+      .def("swing_target", [](const WalkingPlanTable& p, int step, double t) {
+             if (step < 0 || step >= static_cast<int>(p.steps().size())) throw std::invalid_argument("step out of range");
+             SwingFootReference r;
+             p.steps()[step].swing.sample(t, r);
+             return nb::make_tuple(Eigen::Vector3d(r.p_WS), Eigen::Matrix3d(r.R_WF), Eigen::Vector3d(r.v_WS),
+                                   Eigen::Vector3d(r.w_WF), Eigen::Vector3d(r.a_WS), Eigen::Vector3d(r.dw_WF));
+           }, "step"_a, "t_s"_a, "(p, R, v, w, a, dw) of a step's sole target at t (W)")
+      .def("com_height", &WalkingPlanTable::comHeight, "t_s"_a)
+      .def("support_height", &WalkingPlanTable::supportHeight, "t_s"_a);
+
+  nb::class_<ComOffsetEstimator>(m, "ComOffsetEstimatorCore", "COM-offset estimate (com_offset_estimator.hpp)")
+      .def(nb::init<double, double, double>(), "weight_N"_a, "time_constant_s"_a = 1.0, "max_offset_m"_a = 0.1)
+      .def("reset", &ComOffsetEstimator::reset)
+      .def("update", &ComOffsetEstimator::update, "t_s"_a, "angular_momentum_W"_a, "planned_angular_momentum_rate_W"_a,
+           "contact_key"_a, "base_yaw_rad"_a, nb::rv_policy::copy)
+      .def_prop_ro("offset_xy_m", [](const ComOffsetEstimator& e) { return Eigen::Vector2d(e.offset_xy_m()); })
+      .def_prop_ro("offset_H_m", [](const ComOffsetEstimator& e) { return Eigen::Vector2d(e.offset_H_m()); })
+      .def_prop_ro("saturated", &ComOffsetEstimator::saturated)
+      .def_prop_ro("samples", &ComOffsetEstimator::samples)
+      .def_prop_ro("weight_N", &ComOffsetEstimator::weight_N)
+      .def_prop_ro("time_constant_s", &ComOffsetEstimator::time_constant_s)
+      .def_prop_ro("max_offset_m", &ComOffsetEstimator::max_offset_m);
+
+  using WP = WalkingControllerParams;
+  nb::class_<WP>(m, "WalkingControllerParams", "Settings of the C++ walking tick (walking_controller.hpp)")
+      .def(nb::init<>())
+      .def("validate", &WP::validate)
+      .def_rw("early_touchdown_phase", &WP::early_touchdown_phase)
+      .def_rw("late_descend_speed_mps", &WP::late_descend_speed_mps)
+      .def_rw("late_max_depth_m", &WP::late_max_depth_m)
+      .def_rw("estimate_com_offset", &WP::estimate_com_offset)
+      .def_rw("com_offset_weight_N", &WP::com_offset_weight_N)
+      .def_rw("com_offset_time_constant_s", &WP::com_offset_time_constant_s)
+      .def_rw("com_offset_max_m", &WP::com_offset_max_m);
+
+  nb::class_<WalkingTickReport>(m, "WalkingTickReport", "What one walking tick did (times in s)")
+      .def_ro("t_s", &WalkingTickReport::t_s)
+      .def_ro("step", &WalkingTickReport::step)
+      .def_ro("swing_side", &WalkingTickReport::swing_side)
+      .def_ro("toe_off_side", &WalkingTickReport::toe_off_side)
+      .def_ro("planned_mask", &WalkingTickReport::planned_mask)
+      .def_ro("measured_mask", &WalkingTickReport::measured_mask)
+      .def_ro("active_mask", &WalkingTickReport::active_mask)
+      .def_prop_ro("modes", [](const WalkingTickReport& r) {
+        return nb::make_tuple(std::string(toString(r.modes[0])), std::string(toString(r.modes[1])));
+      }, "(left, right) foot modes (locoqp.planning.support.FootMode values)")
+      .def_ro("num_events", &WalkingTickReport::num_events)
+      .def_ro("torque_excess_Nm", &WalkingTickReport::torque_excess_Nm,
+              "the QP torque's largest excess over the limits before saturation (N m)")
+      .def_ro("time_plan_s", &WalkingTickReport::time_plan_s)
+      .def_ro("time_total_s", &WalkingTickReport::time_total_s);
+
+  nb::class_<WalkingController>(m, "WalkingControllerCore", "The C++ walking tick (walking_controller.hpp)")
+      .def(nb::init<WholeBodyController&, const WP&>(), "wbc"_a, "params"_a, nb::keep_alive<1, 2>())
+      .def("set_plan", [](WalkingController& c, std::shared_ptr<WalkingPlanTable> p) { c.setPlan(std::move(p)); },
+           "plan"_a)
+      .def_prop_ro("has_plan", &WalkingController::hasPlan)
+      .def("step",
+           [](WalkingController& c, double t, CRef q, CRef v, bool left, bool right) {
+             c.step(t, q, v, left, right);
+             return c.tau();
+           },
+           "t"_a, "q"_a, "v"_a, "left_contact"_a, "right_contact"_a, "One tick with measured contact; returns tau (na,)")
+      .def("step_open_loop",
+           [](WalkingController& c, double t, CRef q, CRef v) {
+             c.stepOpenLoop(t, q, v);
+             return c.tau();
+           },
+           "t"_a, "q"_a, "v"_a, "One tick with the planned contacts taken as measured; returns tau (na,)")
+      .def("reset", &WalkingController::reset)
+      .def_prop_ro("report", &WalkingController::report, nb::rv_policy::reference_internal)
+      .def_prop_ro("tau", &WalkingController::tau)
+      .def_prop_ro("q_des", &WalkingController::q_des)
+      .def_prop_ro("v_des", &WalkingController::v_des)
+      .def_prop_ro("a_des", &WalkingController::a_des)
+      .def_prop_ro("replans", &WalkingController::replans)
+      .def_prop_ro("num_events", &WalkingController::numEvents)
+      .def("events_since",
+           [](const WalkingController& c, long first) {
+             nb::list out;
+             for (long i = std::max(first, c.numEvents() - WalkingController::kEventCapacity); i < c.numEvents(); ++i) {
+               const WalkingEvent& e = c.event(i);
+               out.append(nb::make_tuple(e.t_s, std::string(toString(e.kind)), e.side));
+             }
+             return out;
+           },
+           "first"_a, "[(t_s, kind, side)] of the events numbered first.. (side 0 left, 1 right, -1 none)")
+      .def("late_since", [](const WalkingController& c, int side) { return c.supportTracker().lateSince(side); },
+           "side"_a)
+      .def_prop_ro("com_offset_estimator", [](WalkingController& c) -> ComOffsetEstimator& { return c.comOffsetEstimator(); },
+                   nb::rv_policy::reference_internal)
+      .def("references",
+           [](WalkingController& c, double t) {
+             Eigen::Vector3d com, zmp;
+             const std::uint32_t mask = c.references(t, com, zmp);
+             return nb::make_tuple(com, zmp, mask);
+           },
+           "t"_a, "(nominal COM (3,), ZMP reference (3,), planned contact mask) at t");
+}
