@@ -100,7 +100,7 @@ if(LOCOQP_CONTROL_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/c
   if(LOCOQP_INSTALL_CPP_API)
     set(_cpp_dest locoqp/cpp)
     foreach(_lib locoqp_solver locoqp_planning locoqp_control)
-      target_include_directories(${_lib} INTERFACE "$<INSTALL_INTERFACE:include>")
+      target_include_directories(${_lib} INTERFACE "$<INSTALL_INTERFACE:${_cpp_dest}/include>")
     endforeach()
     install(TARGETS locoqp_solver locoqp_planning locoqp_control EXPORT locoqpTargets
             ARCHIVE DESTINATION ${_cpp_dest}/lib)

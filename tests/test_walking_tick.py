@@ -180,6 +180,42 @@ def test_cpp_support_tracker_follows_the_python_rules(talos_plan):
     assert seen >= {"stance", "swing", "lifting", "early_touchdown", "late_touchdown", "lost_contact"}, seen
 
 
+def test_the_tick_report_carries_the_qp_torque_excess_before_the_clamp(talos_plan):
+    """A solver tolerance loose enough (primal 0.1) that an 'optimal' answer may cross a torque row it did not
+    need: one joint's limits tightened to 80 % of its torque, the QP's torque exceeds them; the tick report gives the
+    excess before the clamp (the oracle: the QP's torque H_a q_ddot + C_a - J_a' lambda from its solution), the tick
+    falls back, and the commanded torque stays within the limits."""
+    from locoqp.control import WalkingController
+
+    robot, wp = talos_plan
+    ctrl = WalkingController(robot, wp, qp_settings={"primal_tolerance": 0.1})
+    t = wp.t_start_s + 0.3
+    q, v, _ = wp.posture(t)
+    ctrl.step(t, q, v)
+    assert ctrl.report.torque_excess_Nm == 0.0 and ctrl.last_info.status == "Optimal"
+    tau = ctrl.wbc.tau.copy()
+    j = int(np.argmax(np.abs(tau)))
+    core = ctrl.wbc.core
+    p = core.params
+    lo, hi = np.array(p.tau_min), np.array(p.tau_max)
+    hi[j], lo[j] = 0.8 * abs(tau[j]), -0.8 * abs(tau[j])
+    p.tau_min, p.tau_max = lo, hi
+    core.set_params(p)
+    ctrl.step(t, q, v)
+    assert ctrl.last_info.qp_status == "Optimal"  # the solver's own verdict, within its loose tolerance
+    z = core.qp_solution()
+    dyn = __import__("locoqp._control", fromlist=["RobotDynamics"]).RobotDynamics(ctrl.wbc.model)
+    dyn.update(q, v)
+    nv, na = robot.nv, robot.nv - 6
+    G = dyn.contact_jacobian.T @ np.kron(np.eye(dyn.contact_jacobian.shape[0] // 3), core.friction_basis)
+    tau_qp = dyn.mass_matrix[6:] @ z[:nv] + dyn.nonlinear_effects[6:] - G[6:] @ z[nv:nv + G.shape[1]]
+    excess = max(np.max(tau_qp - hi), np.max(lo - tau_qp))
+    assert excess > 1.0
+    assert ctrl.report.torque_excess_Nm == pytest.approx(excess, rel=1e-6)
+    assert ctrl.last_info.status != "Optimal"  # beyond torque_limit_tolerance_Nm: the safe fallback
+    assert np.all(ctrl.wbc.tau <= hi) and np.all(ctrl.wbc.tau >= lo) and na == len(hi)
+
+
 def test_torque_limit_violations_count_the_qp_excess_before_the_clamp():
     """The commanded torque is always clamped into the limits; the metric counts the ticks whose QP torque
     exceeded them before the clamp by more than the acceptance tolerance (1e-5 N m)."""
