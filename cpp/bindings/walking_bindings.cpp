@@ -6,7 +6,6 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/stl/shared_ptr.h>
 #include <nanobind/stl/string.h>
-#include <nanobind/stl/vector.h>
 
 #include <memory>
 #include <stdexcept>
@@ -24,77 +23,15 @@ using namespace locoqp;
 namespace {
 
 using CRef = Eigen::Ref<const Eigen::VectorXd>;
-using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-
-/// Columns of one row of the `swings` table (see the binding's doc).
-constexpr int kSwingColumns = 45;
-constexpr int kPoseColumns = 12;
-
-Eigen::Matrix3d rowMajor3(const double* x) {
-  Eigen::Matrix3d R;
-  R << x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8];
-  return R;
-}
-
-void checkColumns(const char* name, const RowMatrix& m, Eigen::Index rows, Eigen::Index cols) {
-  if (m.rows() != rows || m.cols() != cols)
-    throw std::invalid_argument(std::string("WalkingPlanTable: ") + name + " must be " + std::to_string(rows) + " x " +
-                                std::to_string(cols) + ", got " + std::to_string(m.rows()) + " x " +
-                                std::to_string(m.cols()));
-}
 
 std::shared_ptr<WalkingPlanTable> makeTable(double t_start_s, double dt_s, const Eigen::MatrixXd& q, const Eigen::MatrixXd& v,
-                                            const Eigen::MatrixXd& a, const Eigen::MatrixXd& dq, const RowMatrix& steps,
-                                            const RowMatrix& swings, const RowMatrix& stance_left,
-                                            const RowMatrix& stance_right, const RowMatrix& toe_offs, const ZmpPlan& zmp,
-                                            double com_z0_m, const RowMatrix& blends, const std::vector<double>& support_t,
-                                            const std::vector<double>& support_z) {
-  const Eigen::Index n = steps.rows();
-  checkColumns("steps", steps, n, 3);
-  checkColumns("swings", swings, n, kSwingColumns);
-  checkColumns("stance_left", stance_left, n + 1, kPoseColumns);
-  checkColumns("stance_right", stance_right, n + 1, kPoseColumns);
-  checkColumns("toe_offs", toe_offs, toe_offs.rows(), 3);
-  checkColumns("com_blends", blends, blends.rows(), 3);
-  std::vector<PlannedStep> st(n);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    PlannedStep& s = st[i];
-    s.side = static_cast<int>(steps(i, 0));
-    if (s.side != steps(i, 0)) throw std::invalid_argument("WalkingPlanTable: steps[:, 0] (side) must be 0 or 1");
-    s.t_liftoff_s = steps(i, 1);
-    s.t_touchdown_s = steps(i, 2);
-    const double* w = swings.row(i).data();
-    SwingTrajectoryTable& tr = s.swing;
-    tr.t0_s = w[0];
-    tr.duration_s = w[1];
-    tr.p0_W = Eigen::Vector3d(w[2], w[3], w[4]);
-    tr.dp_W = Eigen::Vector3d(w[5], w[6], w[7]);
-    tr.R0_WF = rowMajor3(w + 8);
-    tr.R0K = rowMajor3(w + 17);
-    tr.R0KK = rowMajor3(w + 26);
-    tr.w_rel = Eigen::Vector3d(w[35], w[36], w[37]);
-    tr.w_W = Eigen::Vector3d(w[38], w[39], w[40]);
-    tr.angle_rad = w[41];
-    tr.apex_height_m = w[42];
-    tr.lead_a = w[43];
-    tr.lead_b = w[44];
-  }
-  std::array<std::vector<PlannedFootPose>, 2> poses;
-  const RowMatrix* src[2] = {&stance_left, &stance_right};
-  for (int side = 0; side < 2; ++side) {
-    for (Eigen::Index k = 0; k <= n; ++k) {
-      const double* x = src[side]->row(k).data();
-      poses[side].push_back(PlannedFootPose{Eigen::Vector3d(x[0], x[1], x[2]), rowMajor3(x + 3)});
-    }
-  }
-  std::vector<ToeOffWindow> toes;
-  for (Eigen::Index i = 0; i < toe_offs.rows(); ++i)
-    toes.push_back(ToeOffWindow{static_cast<int>(toe_offs(i, 0)), toe_offs(i, 1), toe_offs(i, 2)});
-  std::vector<ComHeightBlend> bl;
-  for (Eigen::Index i = 0; i < blends.rows(); ++i) bl.push_back(ComHeightBlend{blends(i, 0), blends(i, 1), blends(i, 2)});
-  return std::make_shared<WalkingPlanTable>(t_start_s, dt_s, q, v, a, dq, std::move(st), std::move(poses), std::move(toes),
-                                            std::make_shared<const ZmpPlan>(zmp), com_z0_m, std::move(bl), support_t,
-                                            support_z);
+                                            const Eigen::MatrixXd& a, const Eigen::MatrixXd& dq, const Eigen::MatrixXd& steps,
+                                            const Eigen::MatrixXd& swings, const Eigen::MatrixXd& stance_left,
+                                            const Eigen::MatrixXd& stance_right, const Eigen::MatrixXd& toe_offs,
+                                            const ZmpPlan& zmp, double com_z0_m, const Eigen::MatrixXd& blends,
+                                            const Eigen::VectorXd& support_t, const Eigen::VectorXd& support_z) {
+  return WalkingPlanTable::fromPacked(t_start_s, dt_s, q, v, a, dq, steps, swings, stance_left, stance_right, toe_offs,
+                                      std::make_shared<const ZmpPlan>(zmp), com_z0_m, blends, support_t, support_z);
 }
 
 }  // namespace
@@ -104,11 +41,8 @@ void bindWalking(nb::module_& m) {
       .def(nb::new_(&makeTable), "t_start_s"_a, "dt_s"_a, "q_table"_a, "v_table"_a, "a_table"_a, "dq_table"_a,
            "steps"_a, "swings"_a, "stance_left"_a, "stance_right"_a, "toe_offs"_a, "zmp_plan"_a, "com_z0_m"_a,
            "com_blends"_a, "support_t_s"_a, "support_z_m"_a,
-           "Tables, one row per item: q_table (N, nq), v_table, a_table (N, nv), dq_table (N-1, nv); steps (n, 3) "
-           "[side 0/1, t_liftoff_s, t_touchdown_s]; swings (n, 45) [t0, T, p0 (3), dp (3), R0 (9, row-major), R0 K (9), "
-           "R0 K^2 (9), w_rel (3), w_W (3), |w_rel|, apex height, lead_a, lead_b]; stance_left / stance_right (n+1, 12) "
-           "[p_WS (3), R_WF (9)] after k touch-downs; toe_offs (m, 3) [side, t_begin_s, t_end_s]; com_blends (k, 3) "
-           "[t_from_s, t_to_s, dz_m]")
+           "Tables, one row per item: q_table (N, nq), v_table, a_table (N, nv), dq_table (N-1, nv), and the packed "
+           "rows of WalkingPlanTable::fromPacked (walking_plan_table.hpp)")
       .def_prop_ro("t_start_s", &WalkingPlanTable::startTime)
       .def_prop_ro("t_end_s", &WalkingPlanTable::endTime)
       .def_prop_ro("num_steps", [](const WalkingPlanTable& p) { return p.steps().size(); })
@@ -177,8 +111,11 @@ void bindWalking(nb::module_& m) {
            "plan"_a)
       .def_prop_ro("has_plan", &WalkingController::hasPlan)
       .def("step",
-           [](WalkingController& c, double t, CRef q, CRef v, bool left, bool right) {
-             c.step(t, q, v, left, right);
+           [](WalkingController& c, double t, CRef q, CRef v, nb::handle left, nb::handle right) {
+             // the contacts as Python truth values (bool, numpy.bool_, ...), like bool(x)
+             const int l = PyObject_IsTrue(left.ptr()), r = PyObject_IsTrue(right.ptr());
+             if (l < 0 || r < 0) throw nb::python_error();
+             c.step(t, q, v, l != 0, r != 0);
              return c.tau();
            },
            "t"_a, "q"_a, "v"_a, "left_contact"_a, "right_contact"_a, "One tick with measured contact; returns tau (na,)")

@@ -83,48 +83,7 @@ struct Bundle {
   const std::string& str(const std::string& name) const { return strings.at(name); }
 };
 
-Eigen::Matrix3d rowMajor3(const double* x) {
-  Eigen::Matrix3d R;
-  R << x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8];
-  return R;
-}
-
 std::shared_ptr<WalkingPlanTable> loadPlan(const Bundle& b) {
-  const RowMatrix& steps = b.m("plan.steps");
-  const RowMatrix& swings = b.m("plan.swings");
-  std::vector<PlannedStep> st(steps.rows());
-  for (Eigen::Index i = 0; i < steps.rows(); ++i) {
-    st[i].side = static_cast<int>(steps(i, 0));
-    st[i].t_liftoff_s = steps(i, 1);
-    st[i].t_touchdown_s = steps(i, 2);
-    const double* w = swings.row(i).data();
-    SwingTrajectoryTable& tr = st[i].swing;
-    tr.t0_s = w[0];
-    tr.duration_s = w[1];
-    tr.p0_W = Eigen::Vector3d(w[2], w[3], w[4]);
-    tr.dp_W = Eigen::Vector3d(w[5], w[6], w[7]);
-    tr.R0_WF = rowMajor3(w + 8);
-    tr.R0K = rowMajor3(w + 17);
-    tr.R0KK = rowMajor3(w + 26);
-    tr.w_rel = Eigen::Vector3d(w[35], w[36], w[37]);
-    tr.w_W = Eigen::Vector3d(w[38], w[39], w[40]);
-    tr.angle_rad = w[41];
-    tr.apex_height_m = w[42];
-    tr.lead_a = w[43];
-    tr.lead_b = w[44];
-  }
-  std::array<std::vector<PlannedFootPose>, 2> poses;
-  for (int side = 0; side < 2; ++side) {
-    const RowMatrix& p = b.m(side == 0 ? "plan.stance_left" : "plan.stance_right");
-    for (Eigen::Index k = 0; k < p.rows(); ++k)
-      poses[side].push_back(PlannedFootPose{Eigen::Vector3d(p(k, 0), p(k, 1), p(k, 2)), rowMajor3(p.row(k).data() + 3)});
-  }
-  std::vector<ToeOffWindow> toes;
-  const RowMatrix& toe = b.m("plan.toe_offs");
-  for (Eigen::Index i = 0; i < toe.rows(); ++i) toes.push_back(ToeOffWindow{static_cast<int>(toe(i, 0)), toe(i, 1), toe(i, 2)});
-  std::vector<ComHeightBlend> blends;
-  const RowMatrix& bl = b.m("plan.com_blends");
-  for (Eigen::Index i = 0; i < bl.rows(); ++i) blends.push_back(ComHeightBlend{bl(i, 0), bl(i, 1), bl(i, 2)});
   // the ZMP plan, rebuilt from its knots by the C++ planner (closed form at the walking COM height)
   ZmpPlannerSettings zs;
   zs.Q = Eigen::Map<const Eigen::Matrix2d>(b.vec("zmp.Q").data()).transpose();
@@ -133,12 +92,11 @@ std::shared_ptr<WalkingPlanTable> loadPlan(const Bundle& b) {
   const ZmpPlanner planner(b.scalar("zmp.com_height"), zs);
   const Eigen::Matrix2Xd knots = b.m("zmp.knots").transpose();
   auto zmp = std::make_shared<const ZmpPlan>(planner.plan(b.vec("zmp.times"), knots, Eigen::Vector4d(b.vec("zmp.x0"))));
-  const Eigen::VectorXd st_t = b.vec("plan.support_t"), st_z = b.vec("plan.support_z");
-  return std::make_shared<WalkingPlanTable>(
-      b.scalar("plan.t_start"), b.scalar("plan.dt"), Eigen::MatrixXd(b.m("plan.q")), Eigen::MatrixXd(b.m("plan.v")),
-      Eigen::MatrixXd(b.m("plan.a")), Eigen::MatrixXd(b.m("plan.dq")), std::move(st), std::move(poses), std::move(toes),
-      zmp, b.scalar("plan.com_z0"), std::move(blends), std::vector<double>(st_t.data(), st_t.data() + st_t.size()),
-      std::vector<double>(st_z.data(), st_z.data() + st_z.size()));
+  return WalkingPlanTable::fromPacked(b.scalar("plan.t_start"), b.scalar("plan.dt"), b.m("plan.q"), b.m("plan.v"),
+                                      b.m("plan.a"), b.m("plan.dq"), b.m("plan.steps"), b.m("plan.swings"),
+                                      b.m("plan.stance_left"), b.m("plan.stance_right"), b.m("plan.toe_offs"), zmp,
+                                      b.scalar("plan.com_z0"), b.m("plan.com_blends"), b.vec("plan.support_t"),
+                                      b.vec("plan.support_z"));
 }
 
 double percentile(std::vector<double> x, double p) {

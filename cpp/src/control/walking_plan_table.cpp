@@ -38,7 +38,79 @@ void checkTable(const char* name, const Eigen::MatrixXd& m, Eigen::Index rows, E
   if (!m.allFinite()) fail(std::string(name) + " has a non-finite entry");
 }
 
+Eigen::Matrix3d rowMajor3(const Eigen::MatrixXd& m, Eigen::Index row, Eigen::Index col) {
+  Eigen::Matrix3d R;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) R(i, j) = m(row, col + 3 * i + j);
+  return R;
+}
+
+Eigen::Vector3d vec3(const Eigen::MatrixXd& m, Eigen::Index row, Eigen::Index col) {
+  return Eigen::Vector3d(m(row, col), m(row, col + 1), m(row, col + 2));
+}
+
+void checkShape(const char* name, const Eigen::MatrixXd& m, Eigen::Index rows, Eigen::Index cols) {
+  if (m.rows() != rows || m.cols() != cols) {
+    std::ostringstream msg;
+    msg << name << " must be " << rows << " x " << cols << ", got " << m.rows() << " x " << m.cols();
+    fail(msg.str());
+  }
+}
+
 }  // namespace
+
+std::shared_ptr<WalkingPlanTable> WalkingPlanTable::fromPacked(
+    double t_start_s, double dt_s, const Eigen::MatrixXd& q_table, const Eigen::MatrixXd& v_table,
+    const Eigen::MatrixXd& a_table, const Eigen::MatrixXd& dq_table, const Eigen::MatrixXd& steps,
+    const Eigen::MatrixXd& swings, const Eigen::MatrixXd& stance_left, const Eigen::MatrixXd& stance_right,
+    const Eigen::MatrixXd& toe_offs, std::shared_ptr<const ZmpPlan> zmp_plan, double com_z0_m,
+    const Eigen::MatrixXd& com_blends, const Eigen::VectorXd& support_t_s, const Eigen::VectorXd& support_z_m) {
+  const Eigen::Index n = steps.rows();
+  checkShape("steps", steps, n, 3);
+  checkShape("swings", swings, n, 45);
+  checkShape("stance_left", stance_left, n + 1, 12);
+  checkShape("stance_right", stance_right, n + 1, 12);
+  checkShape("toe_offs", toe_offs, toe_offs.rows(), 3);
+  checkShape("com_blends", com_blends, com_blends.rows(), 3);
+  std::vector<PlannedStep> st(static_cast<std::size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    PlannedStep& s = st[static_cast<std::size_t>(i)];
+    s.side = static_cast<int>(steps(i, 0));
+    if (s.side != steps(i, 0)) fail("steps[:, 0] (side) must be 0 or 1");
+    s.t_liftoff_s = steps(i, 1);
+    s.t_touchdown_s = steps(i, 2);
+    SwingTrajectoryTable& w = s.swing;
+    w.t0_s = swings(i, 0);
+    w.duration_s = swings(i, 1);
+    w.p0_W = vec3(swings, i, 2);
+    w.dp_W = vec3(swings, i, 5);
+    w.R0_WF = rowMajor3(swings, i, 8);
+    w.R0K = rowMajor3(swings, i, 17);
+    w.R0KK = rowMajor3(swings, i, 26);
+    w.w_rel = vec3(swings, i, 35);
+    w.w_W = vec3(swings, i, 38);
+    w.angle_rad = swings(i, 41);
+    w.apex_height_m = swings(i, 42);
+    w.lead_a = swings(i, 43);
+    w.lead_b = swings(i, 44);
+  }
+  std::array<std::vector<PlannedFootPose>, 2> poses;
+  const Eigen::MatrixXd* stance[2] = {&stance_left, &stance_right};
+  for (int side = 0; side < 2; ++side)
+    for (Eigen::Index k = 0; k <= n; ++k)
+      poses[side].push_back(PlannedFootPose{vec3(*stance[side], k, 0), rowMajor3(*stance[side], k, 3)});
+  std::vector<ToeOffWindow> toes;
+  for (Eigen::Index i = 0; i < toe_offs.rows(); ++i)
+    toes.push_back(ToeOffWindow{static_cast<int>(toe_offs(i, 0)), toe_offs(i, 1), toe_offs(i, 2)});
+  std::vector<ComHeightBlend> blends;
+  for (Eigen::Index i = 0; i < com_blends.rows(); ++i)
+    blends.push_back(ComHeightBlend{com_blends(i, 0), com_blends(i, 1), com_blends(i, 2)});
+  return std::make_shared<WalkingPlanTable>(
+      t_start_s, dt_s, q_table, v_table, a_table, dq_table, std::move(st), std::move(poses), std::move(toes),
+      std::move(zmp_plan), com_z0_m, std::move(blends),
+      std::vector<double>(support_t_s.data(), support_t_s.data() + support_t_s.size()),
+      std::vector<double>(support_z_m.data(), support_z_m.data() + support_z_m.size()));
+}
 
 void SwingTrajectoryTable::sample(double t_s, SwingFootReference& out) const {
   const double tau = clamp01((t_s - t0_s) / duration_s);

@@ -262,27 +262,35 @@ class WalkingController(WbcOutputs):
     def step(self, t, q, v, measured_contact=None) -> np.ndarray:
         """One control tick at time t (s, the plan's clock); returns tau (nu,).
 
-        measured_contact: {"left": bool, "right": bool} from the robot's contact sensing (None: as planned)."""
-        if measured_contact is None:
-            return self._tick(self._step_open_loop, t, q, v)
-        return self._tick(self._step_measured, t, q, v, bool(measured_contact["left"]), bool(measured_contact["right"]))
+        measured_contact: {"left": bool, "right": bool} from the robot's contact sensing (None: as planned).
+        q and v go to C++ without a copy when they are contiguous float64 arrays; anything else is converted (and
+        bad input named) on a slower path."""
+        try:
+            if measured_contact is None:
+                return self._step_open_loop(t, q, v)
+            return self._step_measured(t, q, v, measured_contact["left"], measured_contact["right"])
+        except (TypeError, ValueError):
+            contacts = None if measured_contact is None else (measured_contact["left"], measured_contact["right"])
+            return self._checked_step(t, q, v, contacts)
 
     def step_contacts(self, t, q, v, left_contact: bool, right_contact: bool) -> np.ndarray:
         """`step` with the measured contact as two booleans (no dictionary)."""
-        return self._tick(self._step_measured, t, q, v, bool(left_contact), bool(right_contact))
+        try:
+            return self._step_measured(t, q, v, left_contact, right_contact)
+        except (TypeError, ValueError):
+            return self._checked_step(t, q, v, (left_contact, right_contact))
 
-    def _tick(self, fn, t, q, v, *contacts) -> np.ndarray:
-        """The C++ tick; q and v go without a copy when they are float arrays of the right shape."""
+    def _checked_step(self, t, q, v, contacts) -> np.ndarray:
+        """The tick after the fast call refused its arguments: convert them, or raise ControllerError naming them."""
         if self.plan is None:
             raise ControllerError("WalkingController.step: no plan (give one to the constructor or set_plan)")
-        if not (_is_vec(q, self.robot.nq) and _is_vec(v, self.robot.nv)):
-            q = _vec("q", q, self.robot.nq)
-            v = _vec("v", v, self.robot.nv)
+        q = _vec("q", q, self.robot.nq)
+        v = _vec("v", v, self.robot.nv)
         try:
-            return fn(float(t), q, v, *contacts)
-        except (ValueError, TypeError) as e:
-            _vec("q", q, self.robot.nq)  # name the bad entries the way WholeBodyController.step does
-            _vec("v", v, self.robot.nv)
+            if contacts is None:
+                return self._step_open_loop(float(t), q, v)
+            return self._step_measured(float(t), q, v, bool(contacts[0]), bool(contacts[1]))
+        except (TypeError, ValueError) as e:
             raise ControllerError(str(e)) from None
 
     @property
@@ -316,11 +324,6 @@ class WalkingController(WbcOutputs):
         (computed by the C++ controller from the plan's table)."""
         com, zmp, mask = self._core.references(float(t))
         return com, zmp[:2], (bool(mask & 1), bool(mask & 2))
-
-
-def _is_vec(x, n: int) -> bool:
-    """x is a C-contiguous float64 array of shape (n,) (what the C++ controller takes without a copy)."""
-    return type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,) and x.flags.c_contiguous
 
 
 def _is_side(joint_name: str, side: str) -> bool:

@@ -421,7 +421,7 @@ def _build_tick_table(plan: "WalkingPlan"):
     zmp = getattr(plan.zmp_plan, "cpp", plan.zmp_plan)
     return _control.WalkingPlanTable(a["t_start"], a["dt"], a["q"], a["v"], a["a"], a["dq"], a["steps"], a["swings"],
                                      a["stance_left"], a["stance_right"], a["toe_offs"], zmp, a["com_z0"],
-                                     a["com_blends"], a["support_t"].tolist(), a["support_z"].tolist())
+                                     a["com_blends"], a["support_t"], a["support_z"])
 
 
 def _toe_windows(toe_offs: dict) -> list:

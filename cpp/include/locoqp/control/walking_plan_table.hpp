@@ -92,6 +92,19 @@ class WalkingPlanTable {
                    std::shared_ptr<const ZmpPlan> zmp_plan, double com_z0_m, std::vector<ComHeightBlend> com_blends,
                    std::vector<double> support_t_s, std::vector<double> support_z_m);
 
+  /// The table from packed rows, the layout of WalkingPlan.tick_table_arrays (Python) and of a walk bundle
+  /// (cpp/examples): steps (n x 3) [side, t_liftoff_s, t_touchdown_s]; swings (n x 45) [t0, T, p0 (3), dp (3),
+  /// R0 (9, row-major), R0 K (9), R0 K^2 (9), w_rel (3), w_W (3), |w_rel|, apex height, lead_a, lead_b];
+  /// stance_left, stance_right ((n+1) x 12) [p_WS (3), R_WF (9, row-major)] after k touch-downs; toe_offs (m x 3)
+  /// [side, t_begin_s, t_end_s]; com_blends (k x 3) [t_from_s, t_to_s, dz_m]. Throws std::invalid_argument
+  /// naming a table of the wrong shape (and see the constructor).
+  static std::shared_ptr<WalkingPlanTable> fromPacked(
+      double t_start_s, double dt_s, const Eigen::MatrixXd& q_table, const Eigen::MatrixXd& v_table,
+      const Eigen::MatrixXd& a_table, const Eigen::MatrixXd& dq_table, const Eigen::MatrixXd& steps,
+      const Eigen::MatrixXd& swings, const Eigen::MatrixXd& stance_left, const Eigen::MatrixXd& stance_right,
+      const Eigen::MatrixXd& toe_offs, std::shared_ptr<const ZmpPlan> zmp_plan, double com_z0_m,
+      const Eigen::MatrixXd& com_blends, const Eigen::VectorXd& support_t_s, const Eigen::VectorXd& support_z_m);
+
   int nq() const { return static_cast<int>(q_.rows()); }
   int nv() const { return static_cast<int>(v_.rows()); }
   int numGridPoints() const { return static_cast<int>(q_.cols()); }
