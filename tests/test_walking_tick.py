@@ -11,6 +11,7 @@ from locoqp.scenarios.walking import FootContactSensor
 from locoqp.simulation import Plant
 
 from test_posture_ik import qp_solver
+from test_walking_plan import atlas_climb_plan  # noqa: F401  (a fixture: Atlas climbing a riser, with a toe-off)
 
 
 @pytest.fixture(scope="module")
@@ -81,23 +82,13 @@ def test_foot_contact_sensor_equals_the_plants_foot_normal_forces():
 SIDE_OF = (Side.LEFT, Side.RIGHT)
 
 
-@pytest.fixture(scope="module")
-def atlas_climb():
-    from locoqp.simulation.terrain import Terrain
-
-    robot = Robot.load("atlas")
-    terrain = Terrain.stairs(start_x=0.3, n_steps=1, rise_m=0.1, run_m=0.3, landing_m=1.0, descend=False)
-    ik = PostureIk.from_robot(robot, qp_solver=qp_solver())
-    return robot, WalkingPlan.from_goal(robot, (0.7, 0.0, 0.0), height_fn=terrain.height, ik=ik)
-
-
 def _times(wp):
     edges = [t for s in wp.footsteps.steps for t in (s.t_liftoff_s, s.t_touchdown_s)]
     edges += [t for x in wp.toe_offs.values() for t in (x.t_begin_s, x.t_end_s)]
     return np.concatenate([np.linspace(wp.t_start_s - 0.05, wp.t_end_s + 0.05, 613), edges, np.nextafter(edges, -np.inf)])
 
 
-@pytest.mark.parametrize("which", ["talos_plan", "atlas_climb"])
+@pytest.mark.parametrize("which", ["talos_plan", "atlas_climb_plan"])
 def test_cpp_plan_table_samples_equal_the_python_plan(which, request):
     """Posture (Hermite + pin.integrate), step in flight, planned poses, toe-off side, swing targets, COM and
     support heights of the C++ table equal WalkingPlan's Python sampling (1e-12: the same arithmetic)."""
