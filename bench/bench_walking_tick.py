@@ -39,7 +39,7 @@ def stats_us(seconds) -> dict:
 
 
 def bench_robot(name: str, rounds: int) -> dict:
-    robot, plan, _, s = record(name)
+    robot, plan, _, s, _ = record(name)
     ctrl = WalkingController(robot, plan)
     Q, V = np.asfortranarray(s["q"].T), np.asfortranarray(s["v"].T)
     contacts = s["contacts"].astype(np.int32)

@@ -1,7 +1,8 @@
 """Write a walk bundle for cpp/examples/walk_replay.cpp: a robot, its walking controller's settings, a walking
 plan's sample table and a closed-loop walk recorded in MuJoCo through locoqp's Python API.
 
-    PYTHONPATH=python python cpp/examples/export_walk.py --robot talos --steps 10 --out /tmp/talos_walk.bin
+    PYTHONPATH=python python cpp/examples/export_walk.py --robot talos --steps 10 --out /tmp/talos_walk.bin \
+        [--mujoco /tmp/talos_scene.mjb]
 
 The bundle format is described in walk_replay.cpp (named float64 matrices and strings).
 """
@@ -48,11 +49,36 @@ def record(robot_name: str, steps: int = 10, speed_mps: float = 0.25):
         for key, val in zip(rows, (plant.time, q, v, int(m["left"]) | 2 * int(m["right"]), tau.copy())):
             rows[key].append(val)
         plant.step(tau)
-    return robot, plan, ctrl, {k: np.asarray(x) for k, x in rows.items()}
+    return robot, plan, ctrl, {k: np.asarray(x) for k, x in rows.items()}, run
 
 
-def export(robot_name: str, steps: int, out: str) -> None:
-    robot, plan, ctrl, stream = record(robot_name, steps)
+def _write_mujoco(f, run, plan, mjb_path: str) -> None:
+    """The simulated scene for walk_mujoco.cpp: the compiled MuJoCo model (saved to mjb_path), the start state,
+    the index maps between MuJoCo's and Pinocchio's state and the foot-contact tables of the Plant."""
+    import mujoco
+
+    plant = run.plant
+    plant.reset(plan.q_table[0], preload=True)
+    mujoco.mj_saveModel(plant.model, mjb_path, None)
+    mp = plant.map
+    qa, a = mp.mj_free_qadr, mp.mj_free_dadr
+    q_gather = np.empty(mp.nq)
+    q_gather[:7] = [qa, qa + 1, qa + 2, qa + 4, qa + 5, qa + 6, qa + 3]  # quaternion (w, x, y, z) -> (x, y, z, w)
+    q_gather[mp.pin_q_idx] = mp.mj_qpos_idx
+    v_gather = np.empty(mp.nv)
+    v_gather[:6] = np.arange(a, a + 6)  # v_pin[0:3] = R_WB' qvel[a:a+3] (world -> base frame), then the gather
+    v_gather[mp.pin_v_idx] = mp.mj_dof_idx
+    _write(f, "mujoco.model_path", mjb_path)
+    for name, value in (("qpos0", plant.data.qpos), ("qvel0", plant.data.qvel), ("time0", plant.data.time),
+                        ("q_gather", q_gather), ("v_gather", v_gather), ("free_dadr", a),
+                        ("actuator_ids", plant.actuator_ids), ("geom_side", plant._geom_side),
+                        ("robot_geom", plant._robot_geom), ("contact_threshold_N", run.contact_threshold_N),
+                        ("n_substeps", plant.n_substeps), ("duration_s", plan.t_end_s - plan.t_start_s + 0.5)):
+        _write(f, f"mujoco.{name}", np.asarray(value, dtype=float))
+
+
+def export(robot_name: str, steps: int, out: str, mjb_path: str | None = None) -> None:
+    robot, plan, ctrl, stream, run = record(robot_name, steps)
     core = ctrl.wbc.core
     p = core.params
     with open(out, "wb") as f:
@@ -89,6 +115,8 @@ def export(robot_name: str, steps: int, out: str) -> None:
         _write(f, "zmp.gravity", zp.gravity)
         for name, value in stream.items():
             _write(f, f"stream.{name}", value)
+        if mjb_path:
+            _write_mujoco(f, run, plan, mjb_path)
     print(f"{out}: {robot_name}, {len(stream['t'])} ticks, {len(plan.footsteps.steps)} steps, events {len(ctrl.events)}")
 
 
@@ -97,8 +125,10 @@ def main() -> None:
     ap.add_argument("--robot", default="talos")
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--out", required=True)
+    ap.add_argument("--mujoco", default=None, metavar="FILE.mjb",
+                    help="also save the MuJoCo scene (for walk_mujoco: the closed loop in C++)")
     a = ap.parse_args()
-    export(a.robot, a.steps, a.out)
+    export(a.robot, a.steps, a.out, a.mujoco)
 
 
 if __name__ == "__main__":
