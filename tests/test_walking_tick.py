@@ -92,14 +92,12 @@ def _times(wp):
 def test_cpp_plan_table_samples_equal_the_python_plan(which, request):
     """Posture (Hermite + pin.integrate), step in flight, planned poses, toe-off side, swing targets, COM and
     support heights of the C++ table equal WalkingPlan's Python sampling (1e-12: the same arithmetic)."""
-    from locoqp import _control
+    from locoqp.control import WalkingController
 
     robot, wp = request.getfixturevalue(which)
     table = wp.tick_table()
-    ctrl = __import__("locoqp.control", fromlist=["WalkingController"]).WalkingController(robot, wp)
-    dyn = _control.RobotDynamics(ctrl.wbc.model)
+    ctrl = WalkingController(robot, wp)
     core = ctrl.core
-    zeros = np.zeros(robot.nv)
     for t in _times(wp):
         s = wp.sample(t)
         i = table.step_in_flight(t)
@@ -127,7 +125,6 @@ def test_cpp_plan_table_samples_equal_the_python_plan(which, request):
         np.testing.assert_allclose(core.q_des, q, rtol=0, atol=1e-12)
         np.testing.assert_allclose(core.v_des, v, rtol=0, atol=1e-12)
         np.testing.assert_allclose(core.a_des, a, rtol=0, atol=1e-12)
-    assert dyn is not None and zeros.shape == (robot.nv,)
 
 
 def _measured_contact(wp, t):
@@ -176,6 +173,7 @@ def test_the_tick_report_carries_the_qp_torque_excess_before_the_clamp(talos_pla
     need: one joint's limits tightened to 80 % of its torque, the QP's torque exceeds them; the tick report gives the
     excess before the clamp (the oracle: the QP's torque H_a q_ddot + C_a - J_a' lambda from its solution), the tick
     falls back, and the commanded torque stays within the limits."""
+    from locoqp import _control
     from locoqp.control import WalkingController
 
     robot, wp = talos_plan
@@ -195,7 +193,7 @@ def test_the_tick_report_carries_the_qp_torque_excess_before_the_clamp(talos_pla
     ctrl.step(t, q, v)
     assert ctrl.last_info.qp_status == "Optimal"  # the solver's own verdict, within its loose tolerance
     z = core.qp_solution()
-    dyn = __import__("locoqp._control", fromlist=["RobotDynamics"]).RobotDynamics(ctrl.wbc.model)
+    dyn = _control.RobotDynamics(ctrl.wbc.model)
     dyn.update(q, v)
     nv, na = robot.nv, robot.nv - 6
     G = dyn.contact_jacobian.T @ np.kron(np.eye(dyn.contact_jacobian.shape[0] // 3), core.friction_basis)
@@ -204,7 +202,7 @@ def test_the_tick_report_carries_the_qp_torque_excess_before_the_clamp(talos_pla
     assert excess > 1.0
     assert ctrl.report.torque_excess_Nm == pytest.approx(excess, rel=1e-6)
     assert ctrl.last_info.status != "Optimal"  # beyond torque_limit_tolerance_Nm: the safe fallback
-    assert np.all(ctrl.wbc.tau <= hi) and np.all(ctrl.wbc.tau >= lo) and na == len(hi)
+    assert len(hi) == na and np.all(ctrl.wbc.tau <= hi) and np.all(ctrl.wbc.tau >= lo)
 
 
 def test_torque_limit_violations_count_the_qp_excess_before_the_clamp():

@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 import locoqp.solver  # noqa: F401  (import _solver before _control: see the report on ControllerQpSettings)
-from locoqp import _control, _planning
+from locoqp import _control
 from locoqp.planning.footsteps import FootPose, Side
 from locoqp.planning.support import FootMode, SupportState
 
