@@ -91,8 +91,12 @@ def test_posture_table_reaches_feet_and_com_at_grid_points(which, request):
             assert np.linalg.norm(pin.log3(R.T @ target_R)) < 1e-4
         com = pin.centerOfMass(m, d, q)
         assert np.max(np.abs(com - s.com)) < 1e-4
+        # the IK table is within the limits exactly; the sample (interpolated on the manifold) to rounding
+        qt = wp.q_table[i][robot.actuated_q_indices]
+        assert np.all(qt >= robot.q_lower) and np.all(qt <= robot.q_upper)
         qj = q[robot.actuated_q_indices]
-        assert np.all(qj >= robot.q_lower) and np.all(qj <= robot.q_upper)
+        bad = np.flatnonzero((qj < robot.q_lower - 1e-12) | (qj > robot.q_upper + 1e-12))
+        assert bad.size == 0, [(robot.actuated_joint_names[j], qj[j], robot.q_lower[j], robot.q_upper[j]) for j in bad]
 
 
 def test_v_des_and_a_des_match_differences_of_q_des(flat_plan):

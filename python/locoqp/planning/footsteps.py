@@ -169,9 +169,11 @@ class StepLimits:
 
     @classmethod
     def from_robot(cls, robot, **overrides) -> "StepLimits":
-        """From a ``locoqp.robots.Robot``: its ``[walking]`` config (lengths, widths, yaw, step height for up
-        and down, swing height, timing, toe-off) and its sole polygon (the left foot's contact points, x-y, about
-        their centroid: footsteps place the sole centre). Other fields keep their defaults."""
+        """From a ``locoqp.robots.Robot``: every length, height and time of its ``robot.walking`` (the config's
+        [walking] values, the rest derived from the robot's sizes by `locoqp.robots.derived`) and its sole
+        polygon (the left foot's contact points, x-y, about their centroid: footsteps place the sole centre).
+        Only the foot's pitch and roll bounds, the foothold search distance (half the longest step), the step
+        count bound and the toe-off rise keep their defaults."""
         w = robot.walking
         pts = np.asarray(robot.feet["left"].contact_points_F, dtype=float)
         c = pts.mean(axis=0)
@@ -179,10 +181,14 @@ class StepLimits:
         ang = np.arctan2(poly[:, 1], poly[:, 0])
         poly = poly[np.argsort(ang)]
         base = dict(
-            max_step_length_m=w.max_step_length, max_step_width_m=w.max_step_width, min_step_width_m=w.min_step_width,
-            nominal_step_width_m=w.nominal_step_width, max_step_yaw_rad=w.max_step_yaw, max_step_up_m=w.max_step_height,
-            max_step_down_m=w.max_step_height, swing_height_m=w.swing_height, single_support_s=w.single_support_s,
-            double_support_s=w.double_support_s, toe_off_pitch_rad=w.toe_off_pitch,
+            max_step_length_m=w.max_step_length, max_step_back_m=w.max_step_back, max_step_width_m=w.max_step_width,
+            min_step_width_m=w.min_step_width, nominal_step_width_m=w.nominal_step_width,
+            max_step_yaw_rad=w.max_step_yaw, max_step_up_m=w.max_step_height, max_step_down_m=w.max_step_height,
+            swing_height_m=w.swing_height, swing_clearance_m=w.swing_clearance,
+            foothold_edge_margin_m=w.foothold_edge_margin, flatness_tolerance_m=w.flatness_tolerance,
+            max_foothold_shift_m=0.5 * w.max_step_length, single_support_s=w.single_support_s,
+            double_support_s=w.double_support_s, initial_double_support_s=w.initial_double_support_s,
+            final_double_support_s=w.final_double_support_s, toe_off_pitch_rad=w.toe_off_pitch,
             toe_off_duration_s=w.toe_off_duration_s, foot_polygon=tuple((float(a), float(b)) for a, b in poly),
         )
         base.update(overrides)

@@ -46,6 +46,13 @@ import pinocchio as pin
 SIDES = ("left", "right")
 
 
+ELASTIC_WEIGHT = 1e6  # weight of the task rows' residual when a step's targets are out of its bounds
+
+
+def _optimal(res) -> bool:
+    return str(getattr(res.status, "name", str(res.status))).endswith("Optimal")
+
+
 class PostureIkError(RuntimeError):
     """The IK did not reach its targets (out of reach, joint limits, QP failure). The message says which."""
 
@@ -183,13 +190,18 @@ class PostureIk:
         self._J = np.zeros((15, nv))
 
     @classmethod
-    def from_robot(cls, robot, **kwargs) -> "PostureIk":
-        """From a ``locoqp.robots.Robot``: its model, foot frames, sole centres and nominal posture."""
+    def from_robot(cls, robot, q_reference=None, **kwargs) -> "PostureIk":
+        """From a ``locoqp.robots.Robot``: its model, foot frames, sole centres, the IK weights of its chains
+        (``robot.ik_joint_weights``, from the kinematic tree) and its walking posture (``robot.walking_posture``,
+        or ``q_reference``) as the reference."""
+        weights = dict(robot.ik_joint_weights)
+        weights.update(kwargs.pop("joint_weights", None) or {})
         return cls(
             robot.model,
             {s: robot.feet[s].frame for s in SIDES},
-            robot.q_nominal,
+            robot.walking_posture if q_reference is None else q_reference,
             sole_offsets={s: robot.feet[s].sole_center_F for s in SIDES},
+            joint_weights=weights,
             **kwargs,
         )
 
@@ -236,10 +248,24 @@ class PostureIk:
     # ------------------------------------------------------------------ the QP (one place)
     def _solve_qp(self, W, g, A, b, lb, ub) -> np.ndarray:
         res = self.qp_solver.solve(W, g, A=A, b=b, lb=lb, ub=ub)
-        status = getattr(res.status, "name", str(res.status))
-        if not str(status).endswith("Optimal"):
-            raise PostureIkError(f"PostureIk: the IK QP was not solved (status {status}); targets infeasible within joint limits?")
-        return np.array(res.z, dtype=float)
+        if _optimal(res):
+            return np.array(res.z, dtype=float)
+        # The step's task targets cannot be met within the step bounds (e.g. lowering the hips from a straight
+        # knee, where the knee's first-order effect on the height vanishes): take the bounded step that comes
+        # closest, i.e. the task rows made elastic, A dq + s = b with rho |s|^2 in the cost (rho >> W). Only
+        # the convergence check decides "out of reach".
+        n, m = W.shape[0], A.shape[0]
+        rho = ELASTIC_WEIGHT * max(1.0, float(np.max(np.diag(W))))
+        We = np.zeros((n + m, n + m))
+        We[:n, :n] = W
+        We[n:, n:] = rho * np.eye(m)
+        res = self.qp_solver.solve(We, np.concatenate([g, np.zeros(m)]), A=np.hstack([A, np.eye(m)]), b=b,
+                                   lb=np.concatenate([lb, np.full(m, -np.inf)]),
+                                   ub=np.concatenate([ub, np.full(m, np.inf)]))
+        if not _optimal(res):
+            status = getattr(res.status, "name", str(res.status))
+            raise PostureIkError(f"PostureIk: the IK QP was not solved (status {status}), even with elastic task rows")
+        return np.array(res.z[:n], dtype=float)
 
     # ------------------------------------------------------------------ IK
     def solve(self, targets: IkTargets, q_init=None) -> IkResult:

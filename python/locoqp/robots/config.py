@@ -10,7 +10,8 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
 
     [robot]
     name        = "atlas"                  # str
-    urdf        = "atlas.urdf"             # path or package:// URI
+    urdf        = "atlas.urdf"             # path or package:// URI (a file) ...
+    mjcf        = "atlas.xml"              # ... or a MuJoCo MJCF file instead (exactly one of urdf, mjcf)
     root_link   = "pelvis"                 # the URDF root link: gets the free-flyer (floating base) joint
     package_dirs = []                      # ? extra folders to resolve package:// URIs against
 
@@ -26,6 +27,8 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     srdf        = "package://.../x.srdf"   # ? take joint values from this SRDF group_state ...
     srdf_state  = "half_sitting"           # ? ... of this name (joints = {...} then overrides single values)
     com_height  = 0.95                     # ? COM height reference for walking, m (default: the nominal pose's)
+    base_yaw    = 0.0                      # ? yaw of the root link, rad, so that the robot faces +x (default: the
+                                           #   SRDF state's root_joint orientation if it has one, else 0)
     # The base is always placed so that the lowest contact point is at z = 0 (feet on flat ground).
 
     [actuation]
@@ -33,25 +36,31 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     [actuation.torque_limits]              # ? overrides of the URDF effort: name = limit | [lower, upper]
     l_leg_kny = [-300.0, 220.0]
 
-    [gains]                                # controller starting point (all ? with the defaults below)
-    com_kp = 40.0, com_kd = 12.0           # COM / ZMP-LQR fallback PD, 1/s^2, 1/s
-    posture_kp = 40.0, posture_kd = 12.0   # joint posture task, 1/s^2, 1/s
-    pelvis_kp = 100.0, pelvis_kd = 20.0    # pelvis orientation task
-    torso_kp = 100.0, torso_kd = 20.0      # torso orientation task
-    swing_kp = 400.0, swing_kd = 40.0      # swing foot task
-    pd_kp = 2000.0, pd_kd = 50.0           # joint-space PD (N m/rad, N m s/rad) used without the QP
-    [gains.weights]                        # QP cost weights (all ? )
-    com = 1.0, posture = 0.001, pelvis = 1.0, torso = 1.0, swing = 10.0, force = 1e-5, torque = 1e-6
+    [gains]                                # controller gains (all ? ; defaults: locoqp.robots.config.Gains)
+    posture_kp = 40.0, posture_kd = 12.0   # joint posture task, 1/s^2, 1/s (WholeBodyController joint_kp/kd)
+    pelvis_kp = 100.0, pelvis_kd = 20.0    # floating-base posture task (base_kp/kd)
+    swing_kp = 400.0, swing_kd = 40.0      # swing foot task-space PD (WalkingController swing_kp/kd)
+    pd_kp = 2000.0, pd_kd = 50.0           # joint-space PD hold of the simulated robot without the QP
+                                           #   (Robot.pd_gains: plant tests, bench_sim), N m/rad, N m s/rad
+    [gains.weights]                        # QP cost weights (all ?)
+    com = 1.0                              # ZMP tracking weight Q = com * I of the ZMP LQR (1/m^2)
+    posture = 0.001                        # w of the joint posture rows
+    pelvis = 0.01                          # w of the base orientation rows
+    swing = 0.01                           # w of the leg joints' rows while walking (the swing foot task)
+    force = 1e-8                           # eps on the friction-cone coordinates |beta|^2 (N^-2)
     [gains.pd_scale]                       # ? per-joint multipliers of pd_kp/pd_kd: name = factor
 
-    [walking]                              # step limits and default timing (all ?)
-    max_step_length = 0.4, max_step_width = 0.4, min_step_width = 0.15, nominal_step_width = 0.25
-    max_step_yaw = 0.4, max_step_height = 0.15, swing_height = 0.05
-    single_support_s = 0.8, double_support_s = 0.4
-    com_height_m = 1.05                    # ? COM height above the support plane while walking, m
-                                           #   (default: the nominal COM height, [nominal] com_height)
-    toe_off_pitch = 0.3, toe_off_duration_s = 0.3  # ? heel lift (rad) of the trailing foot when climbing
-                                           #   and its duration (default 0: no toe-off; see planning.toe_off)
+    [walking]                              # step limits and timing (all ?; default derived from the robot,
+                                           #   see locoqp.robots.derived: leg length, foot size, stance width)
+    max_step_length, max_step_back, max_step_width, min_step_width, nominal_step_width  # m
+    max_step_yaw                           # rad
+    max_step_height, swing_height, swing_clearance  # m
+    foothold_edge_margin, flatness_tolerance        # m
+    single_support_s, double_support_s, initial_double_support_s, final_double_support_s  # s
+    com_height_m                           # COM height above the support plane while walking, m
+                                           #   (default: from leg reach, locoqp.robots.derived.walking_com_height)
+    toe_off_pitch = 0.0, toe_off_duration_s = 0.3  # heel lift (rad) of the trailing foot when climbing
+                                           #   and its duration (0: no toe-off; see planning.toe_off)
 
     [links]                                # ? URDF links that scenarios refer to by role
     left_hand = "...", right_hand = "...", torso = "..."
@@ -89,46 +98,59 @@ class FootConfig:
 
 @dataclass(frozen=True)
 class Gains:
-    com_kp: float = 40.0
-    com_kd: float = 12.0
+    """Controller gains and QP weights: the one source of their defaults (see the module doc for units)."""
+
     posture_kp: float = 40.0
     posture_kd: float = 12.0
     pelvis_kp: float = 100.0
     pelvis_kd: float = 20.0
-    torso_kp: float = 100.0
-    torso_kd: float = 20.0
     swing_kp: float = 400.0
     swing_kd: float = 40.0
     pd_kp: float = 2000.0
     pd_kd: float = 50.0
-    weights: dict = field(
-        default_factory=lambda: {
-            "com": 1.0,
-            "posture": 1e-3,
-            "pelvis": 1.0,
-            "torso": 1.0,
-            "swing": 10.0,
-            "force": 1e-5,
-            "torque": 1e-6,
-        }
-    )
+    weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     pd_scale: dict = field(default_factory=dict)  # joint name -> multiplier of pd_kp and pd_kd
+
+
+DEFAULT_WEIGHTS = {"com": 1.0, "posture": 1e-3, "pelvis": 1e-2, "swing": 1e-2, "force": 1e-8}
+# keys that were documented but never read by any controller: a config naming them gets this reason
+REMOVED_KEYS = {
+    "com_kp": "the COM is driven by the ZMP LQR (its weight: gains.weights.com), not a PD",
+    "com_kd": "the COM is driven by the ZMP LQR (its weight: gains.weights.com), not a PD",
+    "torso_kp": "the torso follows the joint posture task (gains.posture_kp)",
+    "torso_kd": "the torso follows the joint posture task (gains.posture_kd)",
+    "weights.torso": "the torso follows the joint posture task (gains.weights.posture)",
+    "weights.torque": "the QP has no torque cost (torques are bounded by the limits)",
+}
 
 
 @dataclass(frozen=True)
 class WalkingLimits:
-    max_step_length: float = 0.4
-    max_step_width: float = 0.4
-    min_step_width: float = 0.15
-    nominal_step_width: float = 0.25
-    max_step_yaw: float = 0.4
-    max_step_height: float = 0.15
-    swing_height: float = 0.05
-    single_support_s: float = 0.8
-    double_support_s: float = 0.4
-    com_height_m: float | None = None  # walking COM height above the support plane (None: the nominal one)
+    """The [walking] table as written: None = derive from the robot (`locoqp.robots.derived`)."""
+
+    max_step_length: float | None = None
+    max_step_back: float | None = None
+    max_step_width: float | None = None
+    min_step_width: float | None = None
+    nominal_step_width: float | None = None
+    max_step_yaw: float | None = None
+    max_step_height: float | None = None
+    swing_height: float | None = None
+    swing_clearance: float | None = None
+    foothold_edge_margin: float | None = None
+    flatness_tolerance: float | None = None
+    single_support_s: float | None = None
+    double_support_s: float | None = None
+    initial_double_support_s: float | None = None
+    final_double_support_s: float | None = None
+    com_height_m: float | None = None  # walking COM height above the support plane (None: from leg reach)
     toe_off_pitch: float = 0.0  # rad: heel lift of the trailing foot when climbing (0: none; see planning.toe_off)
     toe_off_duration_s: float = 0.3
+
+
+# [walking] keys that may be zero
+_WALKING_NONNEGATIVE = ("max_step_height", "min_step_width", "toe_off_pitch", "max_step_back", "swing_clearance",
+                        "foothold_edge_margin", "flatness_tolerance", "double_support_s")
 
 
 @dataclass(frozen=True)
@@ -137,7 +159,7 @@ class RobotConfig:
 
     path: pathlib.Path
     name: str
-    urdf_path: pathlib.Path
+    urdf_path: pathlib.Path  # the URDF, or the MJCF file when mjcf is True
     root_link: str
     package_dirs: tuple
     feet: dict  # "left"/"right" -> FootConfig
@@ -151,6 +173,8 @@ class RobotConfig:
     gains: Gains
     walking: WalkingLimits
     links: dict = field(default_factory=dict)  # role (LINK_ROLES) -> URDF link name
+    mjcf: bool = False  # urdf_path is an MJCF file ([robot] mjcf)
+    base_yaw: float | None = None  # nominal yaw of the root link, rad (None: the SRDF state's root_joint, else 0)
 
 
 def default_package_dirs() -> list[pathlib.Path]:
@@ -291,9 +315,14 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
         p = pathlib.Path(d)
         pkg_dirs.append(p if p.is_absolute() else base / p)
     pkg_dirs += default_package_dirs()
-    urdf_path = resolve_path(rob.take("urdf", str), base, pkg_dirs, f"{path}: robot.urdf")
+    if rob.has("urdf") and rob.has("mjcf"):
+        raise rob.error("mjcf", "give either robot.urdf or robot.mjcf, not both")
+    model_key = "mjcf" if rob.has("mjcf") else "urdf"
+    urdf_path = resolve_path(rob.take(model_key, str), base, pkg_dirs, f"{path}: robot.{model_key}")
+    if not urdf_path.is_file():
+        raise rob.error(model_key, f"{str(urdf_path)!r} is not a file (expected the robot's {model_key.upper()} file)")
     root_link = rob.take("root_link", str)
-    rob.finish({"name", "urdf", "root_link", "package_dirs"})
+    rob.finish({"name", "urdf", "mjcf", "root_link", "package_dirs"})
 
     feet_t = top.sub("feet")
     feet = {}
@@ -323,7 +352,8 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
     elif nt.has("srdf_state"):
         raise nt.error("srdf_state", "given without nominal.srdf (the SRDF file to read it from)")
     com_height = nt.take("com_height", float, None, positive=True)
-    nt.finish({"joints", "srdf", "srdf_state", "com_height"})
+    base_yaw = nt.take("base_yaw", float, None)
+    nt.finish({"joints", "srdf", "srdf_state", "com_height", "base_yaw"})
 
     at = top.sub("actuation", required=False)
     actuated = None
@@ -361,16 +391,19 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
 
     gt = top.sub("gains", required=False)
     defaults = Gains()
-    gvals = {}
-    for key in ("com_kp", "com_kd", "posture_kp", "posture_kd", "pelvis_kp", "pelvis_kd", "torso_kp", "torso_kd",
-                "swing_kp", "swing_kd", "pd_kp", "pd_kd"):
-        gvals[key] = gt.take(key, float, getattr(defaults, key), nonnegative=True)
+    for key in list(gt.data):
+        if key in REMOVED_KEYS:
+            raise gt.error(key, f"no longer a config key: {REMOVED_KEYS[key]}")
+    scalar_keys = [k for k in Gains.__dataclass_fields__ if k not in ("weights", "pd_scale")]
+    gvals = {key: gt.take(key, float, getattr(defaults, key), nonnegative=True) for key in scalar_keys}
     wt = gt.sub("weights", required=False)
-    weights = dict(defaults.weights)
+    weights = dict(DEFAULT_WEIGHTS)
     for key in list(wt.data):
+        if f"weights.{key}" in REMOVED_KEYS:
+            raise wt.error(key, f"no longer a config key: {REMOVED_KEYS['weights.' + key]}")
         if key not in weights:
             raise wt.error(key, f"unknown QP weight (allowed: {', '.join(sorted(weights))})")
-        weights[key] = wt.take(key, float, nonnegative=True)
+        weights[key] = wt.take(key, float, positive=True)
     st = gt.sub("pd_scale", required=False)
     pd_scale = _number_table(st, "gains.pd_scale", positive=True)
     gt.finish(set(gvals) | {"weights", "pd_scale"})
@@ -378,14 +411,14 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
 
     wk = top.sub("walking", required=False)
     wdef = WalkingLimits()
-    wvals = {k: wk.take(k, float, getattr(wdef, k), positive=k not in ("max_step_height", "min_step_width", "toe_off_pitch"),
-                        nonnegative=True)
+    wvals = {k: wk.take(k, float, getattr(wdef, k), positive=k not in _WALKING_NONNEGATIVE, nonnegative=True)
              for k in WalkingLimits.__dataclass_fields__}
     wk.finish(set(WalkingLimits.__dataclass_fields__))
     walking = WalkingLimits(**wvals)
-    if walking.min_step_width > walking.max_step_width:
-        raise RobotConfigError(f"{path}: walking.min_step_width ({walking.min_step_width}) > walking.max_step_width ({walking.max_step_width})")
-    if not walking.min_step_width <= walking.nominal_step_width <= walking.max_step_width:
+    lo_w, nom_w, hi_w = walking.min_step_width, walking.nominal_step_width, walking.max_step_width
+    if lo_w is not None and hi_w is not None and lo_w > hi_w:
+        raise RobotConfigError(f"{path}: walking.min_step_width ({lo_w}) > walking.max_step_width ({hi_w})")
+    if nom_w is not None and ((lo_w is not None and nom_w < lo_w) or (hi_w is not None and nom_w > hi_w)):
         raise RobotConfigError(f"{path}: walking.nominal_step_width must lie in [min_step_width, max_step_width]")
 
     lk = top.sub("links", required=False)
@@ -411,4 +444,6 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
         gains=gains,
         walking=walking,
         links=links,
+        mjcf=model_key == "mjcf",
+        base_yaw=base_yaw,
     )

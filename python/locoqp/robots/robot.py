@@ -17,11 +17,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import RobotConfig, RobotConfigError, parse_config
+from .derived import ik_joint_weights, resolve_walking
+from .structure import analyse
 
 DATA_DIR = pathlib.Path(__file__).resolve().parent / "data"
 
 # Contact points must be within this height of the ground in the nominal pose (m).
 _FLAT_FEET_TOL_M = 5e-3
+# a link's principal moments of inertia are at least mass x this^2 (see _regularize_singular_inertias)
+_MIN_GYRATION_RADIUS_M = 1e-3
 
 
 def builtin_robots() -> list[str]:
@@ -101,6 +105,55 @@ def _check_urdf_inertias(root: ET.Element, urdf_path) -> None:
                 )
 
 
+def _fix_massless_joints(root: ET.Element) -> list:
+    """Turn every movable joint whose child subtree carries no mass (e.g. a hand's fingers modelled without
+    inertia) into a fixed joint at its zero position: a joint that moves no mass has no dynamics to control.
+    Returns the names of the joints fixed."""
+    mass = {}
+    for link in root.findall("link"):
+        m_el = link.find("inertial/mass")
+        try:
+            mass[link.get("name")] = float(m_el.get("value")) if m_el is not None else 0.0
+        except (TypeError, ValueError):
+            mass[link.get("name")] = 0.0
+    children = {}
+    for j in root.findall("joint"):
+        children.setdefault(j.find("parent").get("link"), []).append(j.find("child").get("link"))
+
+    def subtree_mass(link):
+        return mass.get(link, 0.0) + sum(subtree_mass(c) for c in children.get(link, ()))
+
+    fixed = []
+    for j in root.findall("joint"):
+        if j.get("type") in ("revolute", "continuous", "prismatic") and not subtree_mass(j.find("child").get("link")) > 0:
+            j.set("type", "fixed")
+            fixed.append(j.get("name"))
+    return fixed
+
+
+def _regularize_singular_inertias(root: ET.Element) -> list:
+    """Raise the principal moments of every link with mass whose inertia is singular (a zero moment: no rigid body
+    has it; MuJoCo rejects it) to at least mass x (1 mm)^2, the inertia of a 1 mm radius of gyration. Returns the
+    links changed. Pinocchio and MuJoCo then load the same inertia."""
+    changed = []
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    for link in root.findall("link"):
+        m_el, i_el = link.find("inertial/mass"), link.find("inertial/inertia")
+        if m_el is None or i_el is None:
+            continue
+        mass = float(m_el.get("value", "0"))
+        ixx, ixy, ixz, iyy, iyz, izz = (float(i_el.get(k, "0")) for k in keys)
+        I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        floor = mass * _MIN_GYRATION_RADIUS_M ** 2
+        w, V = np.linalg.eigh(I)
+        if mass > 0 and w.min() < floor:
+            I = V @ np.diag(np.maximum(w, floor)) @ V.T
+            for k, v in zip(keys, (I[0, 0], I[0, 1], I[0, 2], I[1, 1], I[1, 2], I[2, 2])):
+                i_el.set(k, repr(float(v)))
+            changed.append(link.get("name"))
+    return changed
+
+
 def _urdf_root_link(root: ET.Element, urdf_path) -> str:
     links = [l.get("name") for l in root.findall("link")]
     children = {j.find("child").get("link") for j in root.findall("joint") if j.find("child") is not None}
@@ -108,6 +161,18 @@ def _urdf_root_link(root: ET.Element, urdf_path) -> str:
     if len(roots) != 1:
         raise RobotConfigError(f"{urdf_path}: expected exactly one root link (a tree), found {roots}")
     return roots[0]
+
+
+def _srdf_root_yaw(srdf_path, state: str) -> float | None:
+    """Yaw (rad) of the ``root_joint`` quaternion (x, y, z, w) of an SRDF group_state, if it gives one."""
+    for gs in ET.parse(srdf_path).getroot().iter("group_state"):
+        if gs.get("name") == state:
+            for j in gs.findall("joint"):
+                vals = j.get("value", "").split()
+                if len(vals) == 7:
+                    x, y, z, w = (float(v) for v in vals[3:])
+                    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+    return None
 
 
 def _srdf_state(srdf_path, state: str) -> dict:
@@ -202,6 +267,15 @@ class Robot:
                 f"{urdf_root!r} (the floating base must be the URDF root)"
             )
         _resolve_relative_meshes(root, upath.parent)
+        # notes for the robot card (locoqp robot check): what was changed from the files, and why
+        self.notes = []
+        fixed = _fix_massless_joints(root)
+        if fixed:
+            self.notes.append(f"{len(fixed)} joints move no mass and are fixed at 0: {', '.join(fixed)}")
+        raised = _regularize_singular_inertias(root)
+        if raised:
+            self.notes.append(f"{len(raised)} links have a singular inertia, raised to a 1 mm radius of gyration: "
+                              f"{', '.join(raised)}")
         xml = ET.tostring(root, encoding="unicode")
         self.urdf_xml = _resolve_package_uris(xml, config.package_dirs)
         try:
@@ -279,7 +353,6 @@ class Robot:
             if n not in act:
                 raise RobotConfigError(f"{config.path}: gains.pd_scale.{n}: not an actuated joint")
         self.gains = config.gains
-        self.walking = config.walking
 
         # nominal pose
         values = {}
@@ -301,7 +374,11 @@ class Robot:
                 )
             q[model.joints[j].idx_q] = val
         q[:3] = 0.0
-        q[3:7] = [0.0, 0.0, 0.0, 1.0]
+        yaw = config.base_yaw
+        if yaw is None and config.srdf_path is not None:
+            yaw = _srdf_root_yaw(config.srdf_path, config.srdf_state)
+        yaw = 0.0 if yaw is None else float(yaw)
+        q[3:7] = [0.0, 0.0, np.sin(0.5 * yaw), np.cos(0.5 * yaw)]
         data = model.createData()
         P = self._contact_points_world(q, data)
         z = np.concatenate([P["left"][:, 2], P["right"][:, 2]])
@@ -323,9 +400,14 @@ class Robot:
                 "is outside the support polygon of the contact points; fix nominal.joints or the contact points"
             )
         self.com_height_m = float(config.com_height if config.com_height is not None else self.com_nominal_W[2])
-        # walking COM height above the support plane ([walking] com_height_m; default the nominal COM height)
-        wh = config.walking.com_height_m
-        self.walking_com_height_m = float(wh if wh is not None else self.com_height_m)
+        self.structure = analyse(model, {s: f.frame for s, f in self.feet.items()},
+                                 {s: f.sole_center_F for s, f in self.feet.items()},
+                                 {s: f.contact_points_F for s, f in self.feet.items()}, q)
+        # every [walking] key the config leaves out, derived from the robot's sizes (locoqp.robots.derived)
+        self.walking = resolve_walking(config.walking, self.structure, self.com_height_m)
+        # walking COM height above the support plane ([walking] com_height_m; default from leg reach)
+        self.walking_com_height_m = float(self.walking.com_height_m)
+        self._walking_posture = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -355,6 +437,66 @@ class Robot:
         """{"left": (n, 3), "right": (n, 3)}: the contact points in the world frame at configuration q (m)."""
         return self._contact_points_world(np.asarray(q, dtype=float))
 
+    # ------------------------------------------------------------------ structure from the tree
+    @property
+    def leg_joints(self) -> dict:
+        """{"left": [...], "right": [...]}: the joints from the root to each foot frame (root side first)."""
+        return self.structure.leg_joints
+
+    def leg_v_indices(self) -> dict:
+        """{side: (k,) indices into v of that leg's joints}."""
+        m = self.model
+        return {s: np.array([m.joints[m.getJointId(n)].idx_v for n in js], dtype=int) for s, js in self.leg_joints.items()}
+
+    @property
+    def ik_joint_weights(self) -> dict:
+        """Posture weight of each joint in the IK, by its chain role (`locoqp.robots.derived.ik_joint_weights`)."""
+        return ik_joint_weights(self.structure)
+
+    def mud_bodies(self) -> list:
+        """Links of the shins and feet: the bodies moved by the leg joints from the knee (the leg joint nearest half
+        the hip height) down to each foot."""
+        import pinocchio as pin
+
+        m = self.model
+        out = []
+        for s, js in self.leg_joints.items():
+            below = {m.getJointId(n) for n in js[js.index(self.structure.knee_joint[s]):]}
+            out += [f.name for f in m.frames if f.type == pin.FrameType.BODY and f.parentJoint in below and f.name not in out]
+        return out
+
+    def hose_attachment(self) -> tuple:
+        """(link, offset (3,) m in its frame): the back of the root link, one radius of gyration about its vertical
+        axis behind the root's centre of mass (the link's own size: sqrt(I_zz / m))."""
+        I = self.model.inertias[1]  # the root joint's body (links fused to it included)
+        r = float(np.sqrt(max(I.inertia[2, 2], 1e-9) / max(I.mass, 1e-9)))
+        c = np.array(I.lever, dtype=float)
+        return self.root_link, (float(c[0] - r), float(c[1]), float(c[2]))
+
+    def fall_height_m(self, nominal_base_height_m: float) -> float:
+        """Base height above the ground (m) below which the robot has fallen: the hips sunk by a thigh (the nominal
+        hip-to-knee height), from a nominal base height."""
+        s = self.structure
+        return float(nominal_base_height_m - (s.hip_height_m - s.knee_height_m))
+
+    @property
+    def walking_posture(self) -> np.ndarray:
+        """The IK's reference posture for walking (nq,): the nominal pose when its COM is at the walking height or
+        below it; else the nominal pose with the COM lowered to the walking height, knees bent (solved once by the
+        IK from a seed whose knees are bent by 0.3 rad toward the middle of their range: a straight knee is a
+        singular point where the IK cannot lower the hips)."""
+        if self._walking_posture is None:
+            from .controllers import lowered_posture
+
+            self._walking_posture = lowered_posture(self)
+        return self._walking_posture
+
+    def controller_kwargs(self, walking: bool = False) -> dict:
+        """The config's gains and weights as keyword arguments of the controllers (`locoqp.robots.controllers`)."""
+        from .controllers import controller_kwargs
+
+        return controller_kwargs(self, walking=walking)
+
     def actuated_joint_index(self, name: str) -> int:
         """Index of an actuated joint in tau (raises KeyError naming the joint)."""
         try:
@@ -363,7 +505,8 @@ class Robot:
             raise KeyError(f"{name!r} is not an actuated joint of {self.name}") from None
 
     def pd_gains(self) -> tuple[np.ndarray, np.ndarray]:
-        """Joint-space PD gains (nu,) each: Kp N m/rad, Kd N m s/rad (gains.pd_kp/kd times gains.pd_scale)."""
+        """Joint-space PD gains (nu,) each: Kp N m/rad, Kd N m s/rad (gains.pd_kp/kd times gains.pd_scale): the
+        PD hold of the simulated robot without the QP (plant tests, bench_sim); not used by the QP controllers."""
         scale = np.array([self.gains.pd_scale.get(n, 1.0) for n in self.actuated_joint_names])
         return self.gains.pd_kp * scale, self.gains.pd_kd * scale
 
@@ -403,6 +546,8 @@ class Robot:
                 "pd_kp": self.pd_gains()[0],
                 "pd_kd": self.pd_gains()[1],
             },
+            "controller_kwargs": self.controller_kwargs(),
+            "leg_joints": {s: list(v) for s, v in self.structure.leg_joints.items()},
             "walking": {k: getattr(self.walking, k) for k in self.walking.__dataclass_fields__},
         }
 

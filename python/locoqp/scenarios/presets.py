@@ -74,11 +74,12 @@ def _noise(seed: int):
 
 
 def _hose(robot, mass_kg: float):
-    """The dragged hose: 3 m in 8 links (4 cm diameter), pinned 15 cm behind the root link (pelvis) origin,
-    friction 0.5 on the ground (rubber on concrete is 0.5-0.8)."""
+    """The dragged hose: 3 m in 8 links (4 cm diameter), pinned at the back of the root link (pelvis,
+    ``Robot.hose_attachment``), friction 0.5 on the ground (rubber on concrete is 0.5-0.8)."""
     from locoqp.simulation.disturbances import Hose
 
-    return Hose(attach_link=robot.root_link, attach_offset_m=(-0.15, 0.0, 0.0), n_links=8, length_m=3.0,
+    link, offset = robot.hose_attachment()
+    return Hose(attach_link=link, attach_offset_m=offset, n_links=8, length_m=3.0,
                 radius_m=0.02, total_mass_kg=mass_kg, joint_damping_Nms_per_rad=0.5, friction=0.5)
 
 

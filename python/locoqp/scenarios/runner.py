@@ -39,9 +39,9 @@ class LoopOutcome:
 
 
 def fall_detected(plant, robot, base_height_m: float, nominal_base_height_m: float) -> bool:
-    """Fallen: the base sank below 60 % of its nominal height above the ground, or a body other than the
-    feet pushes on the terrain with more than 5 N."""
-    return base_height_m < 0.6 * nominal_base_height_m or plant.non_foot_contact_force_N() > 5.0
+    """Fallen: the base sank below ``robot.fall_height_m`` (the hips down by a thigh from the nominal base height
+    above the ground), or a body other than the feet pushes on the terrain with more than 5 N."""
+    return base_height_m < robot.fall_height_m(nominal_base_height_m) or plant.non_foot_contact_force_N() > 5.0
 
 
 def tick_path_code(info) -> int:

@@ -20,10 +20,10 @@ class StandingController:
     """`BalanceController` with the references the run log wants."""
 
     def __init__(self, robot, **kwargs):
-        from locoqp.control import BalanceController
+        from locoqp.robots.controllers import balance_controller
 
         self.robot = robot
-        self.ctrl = BalanceController(robot, **kwargs)
+        self.ctrl = balance_controller(robot, **kwargs)
 
     def step(self, t, q, v):
         return self.ctrl.step(t, q, v)

@@ -116,37 +116,40 @@ def plan_footsteps(robot, route: str, *, steps: int = 10, speed_mps: float = 0.2
 
 
 def walking_com_height(robot) -> float:
-    """COM height above the support plane for walking (m): the robot config's ``[walking] com_height_m``."""
+    """COM height above the support plane for walking (m): ``robot.walking_com_height_m`` (the config's
+    ``[walking] com_height_m``, else derived from leg reach, `locoqp.robots.derived`)."""
     return float(robot.walking_com_height_m)
 
 
 def build_plan(robot, footsteps, height_fn=None, com_height_m: float | None = None):
-    """The `WalkingPlan` of a footstep plan (ZMP LQR, swing trajectories, IK posture table)."""
+    """The `WalkingPlan` of a footstep plan (ZMP LQR with the robot's COM weight, swing trajectories, IK posture
+    table started from the robot's walking posture)."""
     from locoqp.planning import PostureIk, WalkingPlan
+    from locoqp.robots.controllers import zmp_planner
 
-    return WalkingPlan.build(footsteps, PostureIk.from_robot(robot),
-                             com_height_m=walking_com_height(robot) if com_height_m is None else com_height_m,
-                             height_fn=height_fn, q_init=robot.q_nominal)
+    h = walking_com_height(robot) if com_height_m is None else com_height_m
+    return WalkingPlan.build(footsteps, PostureIk.from_robot(robot), com_height_m=h, height_fn=height_fn,
+                             q_init=robot.walking_posture, zmp_planner=zmp_planner(robot, h))
 
 
 def mud_bodies(robot) -> list:
-    """Links of the shins and feet: the bodies of the last three joints (knee, ankle pitch, ankle roll)
-    above each foot frame."""
-    m = robot.model
-    out = []
-    for s in ("left", "right"):
-        j = m.frames[m.getFrameId(robot.feet[s].frame)].parentJoint
-        chain = []
-        while j > 1 and len(chain) < 3:  # joint 1 is the free flyer
-            chain.append(j)
-            j = m.parents[j]
-        for f in m.frames:
-            if f.type == pin.FrameType.BODY and f.parentJoint in chain and f.name not in out:
-                out.append(f.name)
-    return out
+    """Links of the shins and feet (``Robot.mud_bodies``: from each knee down, found in the kinematic tree)."""
+    return robot.mud_bodies()
 
 
 # ------------------------------------------------------------------------------------------ adapter
+def settle_time_s(steps, i: int, t_end_s: float) -> float:
+    """When step i's stance has settled and its foot must be loaded: the next step's lift-off if that step
+    moves the other foot; if it moves the same foot again (e.g. turning in place), the middle of the double
+    support before it (at its lift-off the foot is unloaded); the plan's end after the last step."""
+    if i + 1 >= len(steps):
+        return float(t_end_s)
+    nxt = steps[i + 1]
+    if nxt.side != steps[i].side:
+        return float(nxt.t_liftoff_s)
+    return 0.5 * (float(steps[i].t_touchdown_s) + float(nxt.t_liftoff_s))
+
+
 @dataclass
 class StepRecord:
     index: int
@@ -197,20 +200,18 @@ class WalkingScenarioController:
     """
 
     def __init__(self, robot, plant, plan, goal=None, contact_threshold_N: float | None = None, **controller_kwargs):
-        from locoqp.control.walking import WalkingController
+        from locoqp.robots.controllers import walking_controller
 
         self.robot = robot
         self.plant = plant
-        self.ctrl = WalkingController(robot, plan, **controller_kwargs)
+        self.ctrl = walking_controller(robot, plan, **controller_kwargs)
         self.contact_threshold_N = (0.03 * _mass_kg(robot) * 9.81 if contact_threshold_N is None
                                     else float(contact_threshold_N))
         fp = plan.footsteps
         self.goal = goal
         self.records = [StepRecord(s.index, s.side.value, np.array(s.position, dtype=float), float(s.yaw))
                         for s in fp.steps]
-        # a step has landed when its stance settles: the next step's lift-off (or the end of the plan)
-        self._settle_t = [fp.steps[i + 1].t_liftoff_s if i + 1 < len(fp.steps) else fp.t_end_s
-                          for i in range(len(fp.steps))]
+        self._settle_t = [settle_time_s(fp.steps, i, fp.t_end_s) for i in range(len(fp.steps))]
         self._next = 0
         self._data = robot.model.createData()
         self._fids = {s: robot.model.getFrameId(robot.feet[s].frame) for s in ("left", "right")}

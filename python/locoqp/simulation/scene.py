@@ -23,6 +23,7 @@ What the scene contains:
 
 from __future__ import annotations
 
+import pathlib
 import re
 from dataclasses import dataclass
 
@@ -91,6 +92,27 @@ def _mj_body_of_joint(spec_or_model_names, robot, joint_name):
     return spec_or_model_names[joint_name]
 
 
+MUJOCO_MESH_FORMATS = (".stl", ".obj", ".msh")  # mesh files MuJoCo decodes (not .dae)
+
+
+def drop_unsupported_meshes(xml: str) -> tuple:
+    """(xml, dropped): the URDF without the <visual> and <collision> elements whose mesh file MuJoCo cannot decode
+    (see MUJOCO_MESH_FORMATS), and the file names dropped. The feet stand on the config's contact points either
+    way; `build_spec` gives each foot a box spanning its contact points to be seen in renders instead."""
+    dropped = []
+
+    def repl(m):
+        fn = re.search(r'filename\s*=\s*"([^"]+)"', m.group(0))
+        if fn and not fn.group(1).lower().endswith(MUJOCO_MESH_FORMATS):
+            dropped.append(fn.group(1))
+            return ""
+        return m.group(0)
+
+    for tag in ("visual", "collision"):
+        xml = re.sub(rf"<{tag}\b[^>]*>(?:(?!</{tag}>).)*?<mesh\b(?:(?!</{tag}>).)*?</{tag}>", repl, xml, flags=re.S)
+    return xml, dropped
+
+
 def _urdf_for_mujoco(xml: str, strip_meshes: bool) -> str:
     if strip_meshes == "visual" or strip_meshes is True:
         # drop every <visual> whose geometry is a mesh (collision meshes stay: a fall lands on them)
@@ -112,8 +134,16 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
 
     terrain = terrain or Terrain.flat()
     contact = contact or ContactOptions()
+    urdf_xml, dropped = drop_unsupported_meshes(robot.urdf_xml)
+    if dropped:
+        import warnings
+
+        kinds = sorted({pathlib.Path(f).suffix for f in dropped})
+        warnings.warn(f"{robot.name}: MuJoCo cannot load {len(dropped)} mesh files ({', '.join(kinds)}): their visual "
+                      "and collision geoms are left out of the plant; the feet stand on the config's contact points "
+                      "(shown as boxes)")
     try:
-        spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(robot.urdf_xml, strip_meshes=False if visual_meshes else "visual"))
+        spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(urdf_xml, strip_meshes=False if visual_meshes else "visual"))
     except Exception as e:
         if not visual_meshes:
             raise
@@ -121,7 +151,7 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
         import warnings
 
         warnings.warn(f"MuJoCo could not load the meshes of {robot.name} ({e}); building the plant without meshes")
-        spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(robot.urdf_xml, strip_meshes=True))
+        spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(urdf_xml, strip_meshes=True))
 
     spec.modelname = f"locoqp_{robot.name}"
     spec.option.timestep = dt_sim
@@ -210,6 +240,22 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
             g.mass = 0.0
             names.append(g.name)
         foot_geoms[side] = names
+        if dropped:  # a visual box spanning the contact points (the foot's own mesh was dropped)
+            P = np.asarray(foot.contact_points_F, dtype=float)
+            lo, hi = P.min(axis=0), P.max(axis=0)
+            g = body.add_geom()
+            g.name = f"{side}_foot_box"
+            g.type = mujoco.mjtGeom.mjGEOM_BOX
+            half = np.maximum(0.5 * (hi - lo), 1e-3)
+            half[2] = max(half[2], 0.01)
+            g.size = half.tolist()
+            g.pos = (R_JF @ (0.5 * (lo + hi) + np.array([0.0, 0.0, half[2]])) + p_JF).tolist()
+            g.quat = _quat_wxyz_from_R(R_JF).tolist()
+            g.contype = 0
+            g.conaffinity = 0
+            g.mass = 0.0
+            g.group = 1
+            g.rgba = [0.5, 0.5, 0.5, 1.0]
 
     # payloads
     for k, pl in enumerate(payloads):

@@ -1,0 +1,80 @@
+"""The Robot -> controller boundary: the config's gains and weights handed to the controllers.
+
+Where each [gains] key acts (the controllers in `locoqp.control` read the first group from ``robot.gains``
+themselves; this module passes the rest as the keyword arguments they take):
+
+    posture_kp / posture_kd     WholeBodyController joint_kp / joint_kd (read from robot.gains)
+    pelvis_kp / pelvis_kd       WholeBodyController base_kp / base_kd (read from robot.gains)
+    swing_kp / swing_kd         WalkingController swing_kp / swing_kd (read from robot.gains)
+    weights.posture             WholeBodyController joint_weight (read from robot.gains)
+    weights.pelvis              WholeBodyController base_orientation_weight (passed here)
+    weights.force               WholeBodyController force_weight: eps on |beta|^2 (passed here)
+    weights.swing               WalkingController leg_weight: the leg joints' rows while walking (passed here)
+    weights.com                 the ZMP LQR's Q = com * I (`zmp_planner`): the COM-ZMP cost of the QP is
+                                y_bar' Q y_bar + 2 x_bar' S (A x_bar + B u), and S scales with Q (R = 0)
+
+`balance_controller` and `walking_controller` build the controllers with all of them; the scenarios use these.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+KNEE_SEED_BEND_RAD = 0.3
+
+
+def controller_kwargs(robot, walking: bool = False) -> dict:
+    """Keyword arguments of `WholeBodyController` (and `WalkingController` when ``walking``) from robot.gains."""
+    w = robot.gains.weights
+    out = {"force_weight": float(w["force"]), "base_orientation_weight": float(w["pelvis"])}
+    if walking:
+        out["leg_weight"] = float(w["swing"])
+    return out
+
+
+def zmp_planner(robot, com_height_m: float):
+    """The ZMP LQR planner of the robot: Q = gains.weights.com x I (1/m^2), R = 0, at ``com_height_m``."""
+    from locoqp.planning import ZmpPlanner
+
+    return ZmpPlanner(com_height=float(com_height_m), Q=float(robot.gains.weights["com"]) * np.eye(2))
+
+
+def balance_controller(robot, **overrides):
+    """`BalanceController` with the robot's gains and weights (``overrides`` win)."""
+    from locoqp.control import BalanceController
+
+    ctrl = BalanceController(robot, **{**controller_kwargs(robot), **overrides})
+    ctrl.planner = zmp_planner(robot, ctrl.com_height_m)  # plans at the first tick (BalanceController._setup)
+    return ctrl
+
+
+def walking_controller(robot, plan=None, **overrides):
+    """`WalkingController` with the robot's gains and weights (``overrides`` win). The plan's ZMP LQR should come
+    from `zmp_planner` (``WalkingPlan.build(..., zmp_planner=zmp_planner(robot, h))``)."""
+    from locoqp.control.walking import WalkingController
+
+    return WalkingController(robot, plan, **{**controller_kwargs(robot, walking=True), **overrides})
+
+
+def lowered_posture(robot) -> np.ndarray:
+    """See `Robot.walking_posture`."""
+    from locoqp.planning.posture_ik import IkTargets, PostureIk
+
+    q0 = robot.q_nominal
+    drop = float(robot.com_nominal_W[2] - robot.walking_com_height_m)
+    if drop <= 1e-4:
+        return q0.copy()
+    m = robot.model
+    seed = q0.copy()
+    for side, knee in robot.structure.knee_joint.items():
+        jm = m.joints[m.getJointId(knee)]
+        lo, hi = m.lowerPositionLimit[jm.idx_q], m.upperPositionLimit[jm.idx_q]
+        mid = 0.5 * (lo + hi) if np.isfinite(lo) and np.isfinite(hi) else q0[jm.idx_q] + 1.0
+        step = KNEE_SEED_BEND_RAD if mid >= q0[jm.idx_q] else -KNEE_SEED_BEND_RAD
+        seed[jm.idx_q] = np.clip(q0[jm.idx_q] + step, lo, hi)
+    ik = PostureIk.from_robot(robot, q_reference=q0)
+    soles = ik.sole_poses(q0)
+    com = robot.com_nominal_W.copy()
+    com[2] -= drop
+    targets = IkTargets({s: (soles[s].translation, soles[s].rotation) for s in soles}, com, base_yaw=0.0)
+    return ik.solve(targets, q_init=seed).q
