@@ -4,6 +4,7 @@
                         [--goal X,Y,YAW] [--impulse NS] [--seed N] [--video FILE.mp4] [--plots DIR] [--json FILE]
                         [--viewer] [--record-qps FILE.npz]
     locoqp bench solvers [--qps FILE.npz | --robot NAME] [--out DIR] [--solvers a,b] [--repeats N]
+    locoqp robot check CONFIG.toml [--out DIR] [--no-smoke]
     locoqp list
 
 Errors in the invocation (unknown scenario, robot or option, a goal that cannot be reached) print one
@@ -84,6 +85,14 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
     solvers.add_argument("--out", default="bench/results", help="output folder for the markdown table and the PNG")
     solvers.add_argument("--solvers", help="comma-separated subset of solvers")
     solvers.add_argument("--repeats", type=int, default=3, help="timing repetitions per QP")
+
+    robot = sub.add_parser("robot", help="robot configs")
+    robot_sub = robot.add_subparsers(dest="robot_command", parser_class=_Parser)
+    robot_sub.required = True
+    check = robot_sub.add_parser("check", help="validate a robot config, print its card, draw it, stand and walk 4 steps")
+    check.add_argument("config", help="a robot TOML file or a built-in robot name")
+    check.add_argument("--out", help="folder for the picture (default results/robot_check/NAME)")
+    check.add_argument("--no-smoke", action="store_true", help="skip the stand and walk smoke tests")
 
     sub.add_parser("list", help="list scenarios and robots")
     return parser
@@ -235,6 +244,12 @@ def _cmd_bench(args) -> int:
     raise UsageError(f"unknown benchmark {args.bench!r}")
 
 
+def _cmd_robot(args) -> int:
+    from locoqp.robots.check import check
+
+    return check(args.config, out_dir=args.out, smoke=not args.no_smoke)
+
+
 def _cmd_list(args) -> int:
     from locoqp import scenarios
     from locoqp.robots.robot import builtin_robots
@@ -256,7 +271,7 @@ def main(argv=None) -> int:
     parser = _build_parser(names)
     try:
         args = parser.parse_args(argv)
-        handler = {"run": _cmd_run, "bench": _cmd_bench, "list": _cmd_list}[args.command]
+        handler = {"run": _cmd_run, "bench": _cmd_bench, "list": _cmd_list, "robot": _cmd_robot}[args.command]
         return handler(args)
     except UsageError as exc:
         print(f"locoqp: error: {exc}", file=sys.stderr)

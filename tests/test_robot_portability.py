@@ -1,0 +1,210 @@
+"""Any humanoid from its description: every config key reaches the controller, defaults come from the robot's own
+model, structure from the kinematic tree, the IK reaches every reachable posture, `locoqp robot check`."""
+
+import pathlib
+import shutil
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from locoqp.robots import Robot, RobotConfigError
+from locoqp.robots.controllers import balance_controller, walking_controller
+from locoqp.robots.robot import DATA_DIR
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+G1 = ROOT / "bench" / "configs" / "g1_29dof.toml"
+
+
+@pytest.fixture()
+def atlas_copy(tmp_path):
+    for f in ("atlas.toml", "atlas.urdf"):
+        shutil.copy(DATA_DIR / "atlas" / f, tmp_path / f)
+    return tmp_path / "atlas.toml"
+
+
+def _with_gains(path, text):
+    """The config at ``path`` with ``text`` (TOML lines) added to its [gains] table."""
+    s = path.read_text()
+    assert "[gains]\n" in s
+    path.write_text(s.replace("[gains]\n", "[gains]\n" + text + "\n", 1))
+    return Robot.load(path)
+
+
+@pytest.fixture(scope="module")
+def atlas():
+    return Robot.load("atlas")
+
+
+@pytest.fixture(scope="module")
+def g1():
+    return Robot.load(G1)
+
+
+# ------------------------------------------------------------------------------------ config keys
+def _params(robot, walking=False):
+    if walking:
+        from locoqp.planning import WalkingPlan
+
+        ctrl = walking_controller(robot, WalkingPlan.from_goal(robot, (0.3, 0.0, 0.0)))
+        return ctrl, ctrl.wbc.core.params
+    ctrl = balance_controller(robot)
+    return ctrl, ctrl.wbc.core.params
+
+
+KEYS = [
+    # (TOML line, walking?, what of the controller it sets)
+    ("posture_kp = 55.0", False, lambda c, p: np.array(p.kp)[6:]),
+    ("posture_kd = 17.0", False, lambda c, p: np.array(p.kd)[6:]),
+    ("pelvis_kp = 150.0", False, lambda c, p: np.array(p.kp)[:6]),
+    ("pelvis_kd = 25.0", False, lambda c, p: np.array(p.kd)[:6]),
+    ("swing_kp = 300.0", True, lambda c, p: c.swing_kp),
+    ("swing_kd = 30.0", True, lambda c, p: c.swing_kd),
+    ("weights.posture = 0.002", False, lambda c, p: np.array(p.posture_weight)[6:]),
+    ("weights.pelvis = 0.05", False, lambda c, p: np.array(p.posture_weight)[3:6]),
+    ("weights.force = 1e-6", False, lambda c, p: p.force_weight),
+    ("weights.swing = 0.05", True, lambda c, p: np.array(p.posture_weight)[6:]),
+    ("weights.com = 3.0", False, lambda c, p: c.planner.S),
+]
+
+
+@pytest.mark.parametrize("line, walking, read", KEYS, ids=[k[0].split(" =")[0] for k in KEYS])
+def test_each_gain_key_changes_the_controllers_parameters(atlas, atlas_copy, line, walking, read):
+    before = np.asarray(read(*_params(atlas, walking)), dtype=float)
+    changed = np.asarray(read(*_params(_with_gains(atlas_copy, line), walking)), dtype=float)
+    assert not np.allclose(before, changed), f"{line} did not reach the controller"
+
+
+def test_the_com_weight_changes_the_balance_torque(atlas, atlas_copy):
+    """The COM cost's weight (ZMP LQR Q) changes what the QP commands for a COM moving sideways."""
+    v = np.zeros(atlas.nv)
+    v[1] = 0.2  # base (and COM) moving sideways, m/s
+    taus = []
+    for robot in (atlas, _with_gains(atlas_copy, "weights.com = 10.0")):
+        ctrl = balance_controller(robot)
+        taus.append(ctrl.step(0.0, robot.q_nominal, v))
+    assert np.max(np.abs(taus[0] - taus[1])) > 1.0  # N m
+
+
+def test_defaults_have_one_source_the_config_module(atlas):
+    from locoqp.robots.config import DEFAULT_WEIGHTS, Gains
+
+    ctrl, p = _params(atlas)
+    assert p.force_weight == DEFAULT_WEIGHTS["force"] == Gains().weights["force"]
+    assert np.allclose(np.array(p.posture_weight)[3:6], DEFAULT_WEIGHTS["pelvis"])
+
+
+@pytest.mark.parametrize("key, table", [("com_kp = 40.0", "gains"), ("torso_kd = 1.0", "gains"),
+                                        ("weights.torque = 1e-6", "gains")])
+def test_removed_keys_are_named_with_the_reason(atlas_copy, key, table):
+    with pytest.raises(RobotConfigError, match=r"gains\.(weights\.)?\w+: no longer a config key"):
+        _with_gains(atlas_copy, key)
+
+
+def test_a_urdf_path_that_is_a_directory_is_named(atlas_copy):
+    s = atlas_copy.read_text().replace('urdf = "atlas.urdf"', 'urdf = "."')
+    atlas_copy.write_text(s)
+    with pytest.raises(RobotConfigError, match=r"robot\.urdf: .* is not a file"):
+        Robot.load(atlas_copy)
+
+
+# --------------------------------------------------------------------------- derived defaults
+def test_step_limits_scale_with_the_robot_when_not_configured(atlas_copy):
+    """Without a [walking] table every limit is derived from the robot's sizes, not Talos' numbers."""
+    from locoqp.planning import StepLimits
+
+    s = atlas_copy.read_text()
+    atlas_copy.write_text(s[: s.index("[walking]")] + s[s.index("[links]"):])
+    r = Robot.load(atlas_copy)
+    L = StepLimits.from_robot(r)
+    st = r.structure
+    assert L.max_step_length_m == pytest.approx(0.37 * st.leg_length_m)
+    assert L.max_step_back_m == pytest.approx(0.5 * L.max_step_length_m)
+    assert L.foothold_edge_margin_m == pytest.approx(0.19 * st.foot_length_m)  # Atlas' foot: 0.26 m
+    assert L.nominal_step_width_m == pytest.approx(st.stance_width_m)
+    tc = np.sqrt(r.walking_com_height_m / 9.81)
+    assert L.initial_double_support_s == pytest.approx(3.33 * tc)
+    assert L.swing_clearance_m == pytest.approx(0.6 * L.swing_height_m)
+
+
+def test_a_straight_legged_robot_walks_with_bent_knees(g1):
+    """G1's nominal pose (the URDF's zero pose) has straight knees; the derived walking height bends them."""
+    knee = [g1.model.joints[g1.model.getJointId(g1.structure.knee_joint[s])].idx_q for s in ("left", "right")]
+    assert np.all(np.abs(g1.q_nominal[knee]) < 1e-9)
+    assert g1.walking_com_height_m < g1.com_height_m - 0.02
+    assert np.all(np.abs(g1.walking_posture[knee]) > 0.3)
+
+
+def test_the_ik_reaches_a_lower_com_from_straight_knees_and_refuses_the_unreachable(g1):
+    from locoqp.planning.posture_ik import IkTargets, PostureIk, PostureIkError
+
+    ik = PostureIk.from_robot(g1, q_reference=g1.q_nominal)  # the straight-legged reference
+    X = ik.sole_poses(g1.q_nominal)
+    feet = {s: (X[s].translation, X[s].rotation) for s in X}
+    com = g1.com_nominal_W.copy()
+    res = ik.solve(IkTargets(feet, com - [0.0, 0.0, 0.08]), q_init=g1.q_nominal)
+    assert res.com_error <= ik.tolerance and res.foot_error <= ik.tolerance
+    with pytest.raises(PostureIkError, match="no convergence"):
+        ik.solve(IkTargets(feet, com + [0.0, 0.0, 0.3]), q_init=g1.q_nominal)  # 0.3 m above the straight legs
+
+
+# ------------------------------------------------------------------------------ tree structure
+def test_legs_come_from_the_tree_not_joint_names():
+    romeo = Robot.load("romeo")  # joint names LHipYaw ... without l_ / left
+    assert romeo.leg_joints["left"][:4] == ["LHipYaw", "LHipRoll", "LHipPitch", "LKneePitch"]
+    assert romeo.structure.knee_joint == {"left": "LKneePitch", "right": "RKneePitch"}
+    assert all(romeo.structure.joint_side[n] == "left" for n in ("LShoulderPitch", "LElbowRoll"))
+    assert romeo.structure.joint_roles["TrunkYaw"] == "trunk"
+
+
+def test_ik_weights_per_chain_match_the_named_rules_on_talos_and_atlas(atlas):
+    from locoqp.planning.posture_ik import default_joint_weights
+
+    for robot in (atlas, Robot.load("talos")):
+        assert robot.ik_joint_weights == default_joint_weights(robot.joint_names)
+
+
+def test_mud_hose_and_fall_come_from_geometry(atlas):
+    s = atlas.structure
+    assert set(atlas.mud_bodies()) == {"l_lleg", "l_talus", "l_foot", "r_lleg", "r_talus", "r_foot"}
+    link, offset = atlas.hose_attachment()
+    assert link == atlas.root_link and offset[0] < -0.03
+    h = atlas.fall_height_m(atlas.q_nominal[2])
+    assert h == pytest.approx(atlas.q_nominal[2] - (s.hip_height_m - s.knee_height_m))
+
+
+# ------------------------------------------------------------------------------ step counting
+def test_a_step_after_a_step_of_the_same_foot_settles_while_its_foot_is_planned_down(atlas):
+    from locoqp.planning.footsteps import FootstepPlanner, Side, StepLimits
+    from locoqp.scenarios import walking as W
+
+    left, right = W.nominal_feet(atlas)
+    planner = FootstepPlanner(StepLimits.from_robot(atlas))
+    y = left.position[1] + 0.04  # Atlas' nominal stance is narrower than its min_step_width
+    fp = planner.plan_steps(left, right, [(Side.LEFT, left.position[0] + 0.1, y, 0.0),
+                                          (Side.LEFT, left.position[0] + 0.2, y, 0.0),
+                                          (Side.RIGHT, right.position[0] + 0.2, right.position[1], 0.0)])
+    for i, step in enumerate(fp.steps):
+        t = W.settle_time_s(fp.steps, i, fp.t_end_s)
+        assert fp.step_in_flight(t - 1e-6) is None or fp.step_in_flight(t - 1e-6).side is not step.side, i
+        assert t > step.t_touchdown_s
+
+
+# ------------------------------------------------------------------------------- robot check
+def test_robot_check_prints_the_card_draws_the_pose_and_walks(tmp_path, capsys):
+    from locoqp.cli import main
+
+    assert main(["robot", "check", str(G1), "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    for text in ("mass 33.341 kg", "walking", "support polygon", "max_step_back_m", "weights", "4/4 steps landed"):
+        assert text in out
+    assert (tmp_path / "nominal_pose.png").stat().st_size > 10_000
+
+
+def test_robot_check_of_a_bad_config_is_one_line_and_exit_2(atlas_copy, capsys):
+    from locoqp.cli import main
+
+    atlas_copy.write_text(atlas_copy.read_text().replace('urdf = "atlas.urdf"', 'urdf = "."'))
+    assert main(["robot", "check", str(atlas_copy), "--no-smoke"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "robot.urdf" in err[0]
