@@ -174,7 +174,10 @@ def test_mud_hose_and_fall_come_from_geometry(atlas):
 
 
 # ------------------------------------------------------------------------------ step counting
-def test_a_step_after_a_step_of_the_same_foot_settles_while_its_foot_is_planned_down(atlas):
+def test_a_step_counts_as_landed_by_a_load_its_plan_gives_it(atlas):
+    """Two steps of one foot in a row: at the second one's lift-off (the first one's settle time) the plan keeps the
+    weight on the other foot, so the first step's foot cannot be required to be loaded then; every other step's
+    foot carries a good share of the weight at its settle time (the plan's ZMP is the oracle of the load)."""
     from locoqp.planning.footsteps import FootstepPlanner, Side, StepLimits
     from locoqp.scenarios import walking as W
 
@@ -184,10 +187,18 @@ def test_a_step_after_a_step_of_the_same_foot_settles_while_its_foot_is_planned_
     fp = planner.plan_steps(left, right, [(Side.LEFT, left.position[0] + 0.1, y, 0.0),
                                           (Side.LEFT, left.position[0] + 0.2, y, 0.0),
                                           (Side.RIGHT, right.position[0] + 0.2, right.position[1], 0.0)])
+    plan = W.build_plan(atlas, fp)
     for i, step in enumerate(fp.steps):
-        t = W.settle_time_s(fp.steps, i, fp.t_end_s)
-        assert fp.step_in_flight(t - 1e-6) is None or fp.step_in_flight(t - 1e-6).side is not step.side, i
-        assert t > step.t_touchdown_s
+        t = W.settle_time_s(fp.steps, i, fp.t_end_s) - 1e-3  # the tick before it
+        s = plan.sample(t)
+        assert step.side in s.contacts, i
+        p, other = np.asarray(step.position[:2]), s.stance[step.side.other].position[:2]
+        share = 1.0 - np.linalg.norm(s.zmp[:2] - p) / np.linalg.norm(other - p)  # the ZMP's way to this foot
+        if W.loaded_at_settle(fp.steps, i):
+            assert share > 0.25, f"step {i}: its foot carries {share:.2f} of the weight at t = {t:.2f} s"
+        else:
+            assert share < 0.05, f"step {i}: {share:.2f}"
+    assert [W.loaded_at_settle(fp.steps, i) for i in range(3)] == [False, True, True]
 
 
 # ------------------------------------------------------------------------------- robot check

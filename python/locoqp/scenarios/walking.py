@@ -139,15 +139,16 @@ def mud_bodies(robot) -> list:
 
 # ------------------------------------------------------------------------------------------ adapter
 def settle_time_s(steps, i: int, t_end_s: float) -> float:
-    """When step i's stance has settled and its foot must be loaded: the next step's lift-off if that step
-    moves the other foot; if it moves the same foot again (e.g. turning in place), the middle of the double
-    support before it (at its lift-off the foot is unloaded); the plan's end after the last step."""
-    if i + 1 >= len(steps):
-        return float(t_end_s)
-    nxt = steps[i + 1]
-    if nxt.side != steps[i].side:
-        return float(nxt.t_liftoff_s)
-    return 0.5 * (float(steps[i].t_touchdown_s) + float(nxt.t_liftoff_s))
+    """When step i's stance has settled (its landing pose is recorded): the next step's lift-off, or the plan's
+    end after the last step."""
+    return float(steps[i + 1].t_liftoff_s) if i + 1 < len(steps) else float(t_end_s)
+
+
+def loaded_at_settle(steps, i: int) -> bool:
+    """Must step i's foot be loaded at its settle time? Yes, unless the next step moves the same foot again (e.g.
+    turning in place): the weight then stays on the other foot and this one lifts at the settle time, so its
+    measured touch-down (contact after mid-swing) is what says it landed."""
+    return i + 1 >= len(steps) or steps[i + 1].side != steps[i].side
 
 
 @dataclass
@@ -212,6 +213,7 @@ class WalkingScenarioController:
         self.records = [StepRecord(s.index, s.side.value, np.array(s.position, dtype=float), float(s.yaw))
                         for s in fp.steps]
         self._settle_t = [settle_time_s(fp.steps, i, fp.t_end_s) for i in range(len(fp.steps))]
+        self._loaded_at_settle = [loaded_at_settle(fp.steps, i) for i in range(len(fp.steps))]
         self._next = 0
         self._data = robot.model.createData()
         self._fids = {s: robot.model.getFrameId(robot.feet[s].frame) for s in ("left", "right")}
@@ -238,7 +240,7 @@ class WalkingScenarioController:
                 rec.t_touchdown_s = float(t)
         while self._next < len(self.records) and t >= self._settle_t[self._next]:
             rec = self.records[self._next]
-            if meas[rec.side] and rec.t_touchdown_s is not None:
+            if rec.t_touchdown_s is not None and (meas[rec.side] or not self._loaded_at_settle[self._next]):
                 p, yaw = self.true_sole(rec.side)
                 rec.landed, rec.landed_yaw = p, yaw
             self._next += 1
