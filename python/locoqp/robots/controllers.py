@@ -40,10 +40,15 @@ def zmp_planner(robot, com_height_m: float):
 
 
 def balance_controller(robot, **overrides):
-    """`BalanceController` with the robot's gains and weights (``overrides`` win)."""
+    """`BalanceController` with the robot's gains and weights (``overrides`` win), balancing about the nominal
+    pose's COM (x, y) in W: the point the posture reference (the nominal pose) holds the COM over. That is the
+    robot standing at its nominal stance, as the scenarios start it; ``zmp_target=None`` balances about the centre
+    of the measured support polygon instead (BalanceController's default), which a robot whose nominal COM is off
+    that centre (iCub's, 5.8 cm behind it, over its heels) can only reach against its posture task."""
     from locoqp.control import BalanceController
 
-    ctrl = BalanceController(robot, **{**controller_kwargs(robot), **overrides})
+    kwargs = {**controller_kwargs(robot), "zmp_target": np.array(robot.com_nominal_W[:2]), **overrides}
+    ctrl = BalanceController(robot, **kwargs)
     ctrl.planner = zmp_planner(robot, ctrl.com_height_m)  # plans at the first tick (BalanceController._setup)
     return ctrl
 
