@@ -219,3 +219,46 @@ def test_robot_check_of_a_bad_config_is_one_line_and_exit_2(atlas_copy, capsys):
     assert main(["robot", "check", str(atlas_copy), "--no-smoke"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "robot.urdf" in err[0]
+
+
+# ------------------------------------------------------------------------------------ MJCF input
+def test_an_mjcf_that_mujoco_writes_from_atlas_loads_the_same_robot_and_stands(atlas, tmp_path):
+    """`[robot] mjcf`: Pinocchio's MJCF parser gives the URDF's model; MuJoCo loads the file itself and it stands."""
+    import warnings
+
+    import mujoco
+
+    from locoqp.scenarios.runner import run_loop
+    from locoqp.scenarios.standing import StandingController
+    from locoqp.simulation import Plant
+    from locoqp.simulation.scene import _urdf_for_mujoco
+
+    spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(atlas.urdf_xml, strip_meshes="visual"))
+    spec.worldbody.first_body().add_freejoint()
+    spec.compile()
+    (tmp_path / "atlas.xml").write_text(spec.to_xml())
+    cfg = (DATA_DIR / "atlas" / "atlas.toml").read_text().replace('urdf = "atlas.urdf"', 'mjcf = "atlas.xml"')
+    (tmp_path / "atlas.toml").write_text(cfg)
+    m = Robot.load(tmp_path / "atlas.toml")
+    assert m.mjcf_path is not None and (m.nq, m.nv, m.nu) == (atlas.nq, atlas.nv, atlas.nu)
+    assert m.mass_kg == pytest.approx(atlas.mass_kg, rel=1e-7)  # MuJoCo writes 6 significant digits
+    np.testing.assert_allclose(m.q_nominal, atlas.q_nominal, atol=1e-9)
+    np.testing.assert_allclose(m.com_nominal_W, atlas.com_nominal_W, atol=1e-6)
+    np.testing.assert_allclose(m.torque_upper, atlas.torque_upper)
+    assert m.actuated_joint_names == atlas.actuated_joint_names
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        plant = Plant(m, visual_meshes=False)
+    plant.reset(m.q_nominal)
+    out = run_loop(plant, m, StandingController(m), 1.0, scenario="mjcf")
+    assert not out.fell
+    assert np.linalg.norm(plant.com_W()[:2] - m.com_nominal_W[:2]) < 0.01
+
+
+def test_an_mjcf_with_another_root_is_named(tmp_path):
+    (tmp_path / "a.xml").write_text('<mujoco><worldbody><body name="torso"><freejoint/><geom size="0.1"/>'
+                                    '</body></worldbody></mujoco>')
+    cfg = (DATA_DIR / "atlas" / "atlas.toml").read_text().replace('urdf = "atlas.urdf"', 'mjcf = "a.xml"')
+    (tmp_path / "a.toml").write_text(cfg)
+    with pytest.raises(RobotConfigError, match=r"robot\.root_link is 'pelvis' but the root body of a\.xml is 'torso'"):
+        Robot.load(tmp_path / "a.toml")

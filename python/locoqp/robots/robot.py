@@ -252,32 +252,14 @@ class Robot:
         self.urdf_path = config.urdf_path
         self.root_link = config.root_link
         upath = config.urdf_path
-        try:
-            tree = ET.parse(upath)
-        except ET.ParseError as e:
-            raise RobotConfigError(f"{upath}: not valid URDF XML: {e}") from None
-        root = tree.getroot()
-        if root.tag != "robot":
-            raise RobotConfigError(f"{upath}: root element is <{root.tag}>, expected <robot>")
-        _check_urdf_inertias(root, upath)
-        urdf_root = _urdf_root_link(root, upath)
-        if urdf_root != config.root_link:
-            raise RobotConfigError(
-                f"{config.path}: robot.root_link is {config.root_link!r} but the root link of {upath.name} is "
-                f"{urdf_root!r} (the floating base must be the URDF root)"
-            )
-        _resolve_relative_meshes(root, upath.parent)
-        # notes for the robot card (locoqp robot check): what was changed from the files, and why
-        self.notes = []
-        fixed = _fix_massless_joints(root)
-        if fixed:
-            self.notes.append(f"{len(fixed)} joints move no mass and are fixed at 0: {', '.join(fixed)}")
-        raised = _regularize_singular_inertias(root)
-        if raised:
-            self.notes.append(f"{len(raised)} links have a singular inertia, raised to a 1 mm radius of gyration: "
-                              f"{', '.join(raised)}")
-        xml = ET.tostring(root, encoding="unicode")
-        self.urdf_xml = _resolve_package_uris(xml, config.package_dirs)
+        self.notes = []  # what was changed from the files, and why (printed by locoqp robot check)
+        self.mjcf_path = upath if config.mjcf else None
+        if config.mjcf:
+            from .mjcf import load_mjcf
+
+            _, self.urdf_xml = load_mjcf(upath, config.root_link, config.path)
+        else:
+            self.urdf_xml = self._urdf_xml(config, upath)
         try:
             model = pin.buildModelFromXML(self.urdf_xml, pin.JointModelFreeFlyer())
         except Exception as e:  # pinocchio raises RuntimeError/ValueError with its own text
@@ -408,6 +390,34 @@ class Robot:
         # walking COM height above the support plane ([walking] com_height_m; default from leg reach)
         self.walking_com_height_m = float(self.walking.com_height_m)
         self._walking_posture = None
+
+    def _urdf_xml(self, config, upath) -> str:
+        """The URDF text, checked, with package:// and relative mesh paths made absolute, massless joints fixed and
+        singular inertias raised (each change noted in self.notes)."""
+        try:
+            tree = ET.parse(upath)
+        except ET.ParseError as e:
+            raise RobotConfigError(f"{upath}: not valid URDF XML: {e}") from None
+        root = tree.getroot()
+        if root.tag != "robot":
+            raise RobotConfigError(f"{upath}: root element is <{root.tag}>, expected <robot>")
+        _check_urdf_inertias(root, upath)
+        urdf_root = _urdf_root_link(root, upath)
+        if urdf_root != config.root_link:
+            raise RobotConfigError(
+                f"{config.path}: robot.root_link is {config.root_link!r} but the root link of {upath.name} is "
+                f"{urdf_root!r} (the floating base must be the URDF root)"
+            )
+        _resolve_relative_meshes(root, upath.parent)
+        fixed = _fix_massless_joints(root)
+        if fixed:
+            self.notes.append(f"{len(fixed)} joints move no mass and are fixed at 0: {', '.join(fixed)}")
+        raised = _regularize_singular_inertias(root)
+        if raised:
+            self.notes.append(f"{len(raised)} links have a singular inertia, raised to a 1 mm radius of gyration: "
+                              f"{', '.join(raised)}")
+        xml = ET.tostring(root, encoding="unicode")
+        return _resolve_package_uris(xml, config.package_dirs)
 
     # ------------------------------------------------------------------ loading
     @classmethod

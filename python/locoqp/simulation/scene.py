@@ -143,9 +143,13 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
                       "and collision geoms are left out of the plant; the feet stand on the config's contact points "
                       "(shown as boxes)")
     try:
-        spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(urdf_xml, strip_meshes=False if visual_meshes else "visual"))
+        if getattr(robot, "mjcf_path", None) is not None:  # an MJCF robot: MuJoCo reads its own file
+            spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
+            spec.compiler.fusestatic = True
+        else:
+            spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(urdf_xml, strip_meshes=False if visual_meshes else "visual"))
     except Exception as e:
-        if not visual_meshes:
+        if not visual_meshes or getattr(robot, "mjcf_path", None) is not None:
             raise
         # e.g. .dae meshes (unsupported by MuJoCo): fall back to a model without meshes
         import warnings
@@ -170,7 +174,7 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
     root = spec.worldbody.first_body()
     if root is None or root.name != robot.root_link:
         raise ValueError(f"MuJoCo's root body is {getattr(root, 'name', None)!r}, expected {robot.root_link!r}")
-    fj = root.add_freejoint()
+    fj = next((j for j in root.joints if j.type == mujoco.mjtJoint.mjJNT_FREE), None) or root.add_freejoint()
     fj.name = FREE_JOINT
 
     # robot geoms: visuals stay visual (group 1); collisions only against the terrain (optional), and
