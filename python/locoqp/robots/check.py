@@ -56,7 +56,15 @@ def robot_card(robot) -> str:
     lines.append("  QP weights: " + ", ".join(f"{k} {v:g}" for k, v in g.weights.items()))
     lines.append("  controller keyword arguments: " + ", ".join(f"{k}={v:g}" for k, v in
                                                              robot.controller_kwargs(walking=True).items()))
-    for note in robot.notes:
+    from locoqp.simulation.scene import drop_unsupported_meshes
+
+    dropped = drop_unsupported_meshes(robot.urdf_xml)[1] if robot.mjcf_path is None else []
+    notes = list(robot.notes)
+    if dropped:
+        kinds = ", ".join(sorted({Path(f).suffix for f in dropped}))
+        notes.append(f"MuJoCo cannot decode {len(dropped)} mesh files ({kinds}): the plant leaves them out; the feet "
+                     "stand on the contact points (drawn as boxes)")
+    for note in notes:
         lines.append(f"  note: {note}")
     return "\n".join(lines)
 

@@ -296,7 +296,8 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
     """Parse and check a robot TOML file (see the module docstring for the schema)."""
     path = pathlib.Path(path)
     if not path.is_file():
-        raise RobotConfigError(f"robot config {str(path)!r} does not exist (expected a .toml file or a built-in name)")
+        what = "is a folder" if path.is_dir() else "does not exist"
+        raise RobotConfigError(f"robot config {str(path)!r} {what} (expected a .toml file or a built-in name)")
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as e:
