@@ -29,7 +29,7 @@ base twist in the base frame); tau in ``robot.actuated_joint_names`` order.
 from __future__ import annotations
 
 import math
-import re
+import warnings
 
 import numpy as np
 import pinocchio as pin
@@ -50,7 +50,6 @@ _EVENT_TEXT = {"early_touchdown": "early_touchdown:{side}", "late_touchdown": "l
                "toe_off_begins": "{side} heel lifts (toe-off)", "toe_off_ends": "{side} toe-off ends", "replan": "replan"}
 SINGULAR_DAMPING = 0.05  # swing leg: extra damping at a singular leg (units of J)
 SINGULAR_THRESHOLD = 0.05  # below this smallest singular value of the leg Jacobian
-_LEG = re.compile(r"leg|hip|knee|kn[xy]|ank|ak[xy]", re.IGNORECASE)
 
 
 class WalkingController(WbcOutputs):
@@ -88,10 +87,11 @@ class WalkingController(WbcOutputs):
         self.wbc = WholeBodyController(robot, **wbc_kwargs)
         core = self.wbc.core
         p = core.params
-        names = list(robot.actuated_joint_names)
-        leg = np.array([bool(_LEG.search(n)) for n in names])
-        self.leg_v_indices = {s: np.array([6 + i for i, n in enumerate(names) if leg[i] and _is_side(n, s)])
-                              for s in ("left", "right")}
+        # the legs are the joints on the tree path from the root to each foot frame (robot.leg_v_indices)
+        self.leg_v_indices = robot.leg_v_indices()
+        leg = np.zeros(robot.model.nv - 6, dtype=bool)
+        for idx in self.leg_v_indices.values():
+            leg[np.asarray(idx, dtype=int) - 6] = True
         w = np.array(p.posture_weight)
         base_w = float(robot.gains.weights.get("posture", 1e-3))
         w[6:][leg] = 10.0 * base_w if leg_weight is None else float(leg_weight)
@@ -125,11 +125,15 @@ class WalkingController(WbcOutputs):
         self._swing_bodies = {}
         for body, side in enumerate(SIDES):  # contact body 0: left foot, 1: right foot (WholeBodyController)
             idx = self.leg_v_indices[side.value]
-            if idx.size == 6:
-                task = _control.SwingFootTask(self.wbc.model, body, self._sole_offset[side.value],
-                                              [int(i) for i in idx], self._swing_params)
-                core.set_swing_foot_task(task)
-                self._swing_bodies[side] = body
+            if idx.size != 6:
+                warnings.warn(f"{robot.name}: the {side.value} leg has {idx.size} joints from the root to its foot, "
+                              "not 6: its free foot follows the posture table without the swing-foot task",
+                              stacklevel=2)
+                continue
+            task = _control.SwingFootTask(self.wbc.model, body, self._sole_offset[side.value],
+                                          [int(i) for i in idx], self._swing_params)
+            core.set_swing_foot_task(task)
+            self._swing_bodies[side] = body
         wp = _control.WalkingControllerParams()
         wp.early_touchdown_phase = float(early_touchdown_phase)
         wp.late_descend_speed_mps = float(late_descend_speed_mps)
@@ -324,13 +328,6 @@ class WalkingController(WbcOutputs):
         (computed by the C++ controller from the plan's table)."""
         com, zmp, mask = self._core.references(float(t))
         return com, zmp[:2], (bool(mask & 1), bool(mask & 2))
-
-
-def _is_side(joint_name: str, side: str) -> bool:
-    n = joint_name.lower()
-    if side == "left":
-        return bool(re.search(r"(^|_)l(eft)?_|left", n))
-    return bool(re.search(r"(^|_)r(ight)?_|right", n))
 
 
 __all__ = ["WalkingController"]
