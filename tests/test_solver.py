@@ -19,8 +19,9 @@ def assert_optimal_with_small_kkt(qp, res):
     rp, rd, rc = kkt_residuals(*qp, res)
     assert rp <= TOL and rd <= TOL and rc <= TOL, (rp, rd, rc)
     assert res.primal_residual <= TOL and res.dual_residual <= TOL
-    # the solver's own residuals match the recomputed ones
-    assert res.primal_residual == pytest.approx(rp, abs=1e-13)
+    # the solver's own residuals match the recomputed ones (its primal residual is an upper bound: rows
+    # cleared by a lower bound of their norm are measured with that bound)
+    assert rp <= res.primal_residual * (1 + 1e-12) + 1e-16
     assert res.dual_residual == pytest.approx(rd, abs=1e-13)
 
 

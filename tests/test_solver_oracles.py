@@ -96,7 +96,8 @@ def solve_proxsuite(W, g, A=None, b=None, P=None, f=None, lb=None, ub=None, eps=
 
 def kkt_residuals(W, g, A, b, P, f, lb, ub, res):
     """Scaled KKT residuals of a locoqp result, recomputed in numpy from the returned multipliers, with
-    the definitions of qp_solver.hpp. Also checks the multiplier signs. Returns (primal, dual, compl)."""
+    the definitions of qp_solver.hpp (each row by its own norm). Also checks the multiplier signs.
+    Returns (primal, dual, compl)."""
     W = dense(W)
     n = W.shape[0]
     z = np.asarray(res.z)
@@ -109,24 +110,25 @@ def kkt_residuals(W, g, A, b, P, f, lb, ub, res):
     y_eq, y_in, y_b = np.asarray(res.y_eq), np.asarray(res.y_ineq), np.asarray(res.y_bound)
     assert np.all(y_in >= 0), "y_ineq must be >= 0"
     Az, Pz = A @ z, P @ z
-    viol = [np.abs(Az - b), np.maximum(Pz - f, 0), np.maximum(lb - z, 0), np.maximum(z - ub, 0)]
-    rp = max([v.max() for v in viol if v.size] + [0.0])
-    sp = 1 + max([np.abs(v).max() for v in (Az, b, Pz, z) if v.size] + [0.0])
+    zs = 1 + np.abs(z).max()
+    present = np.isfinite(f)
+    na = np.where(np.linalg.norm(A, axis=1) > 0, np.linalg.norm(A, axis=1), 1.0) if len(A) else np.zeros(0)
+    npn = np.where(np.linalg.norm(P, axis=1) > 0, np.linalg.norm(P, axis=1), 1.0) if len(P) else np.zeros(0)
+    viol = [np.abs(Az - b) / na, np.maximum(Pz - f, 0)[present] / npn[present], np.maximum(lb - z, 0),
+            np.maximum(z - ub, 0)]
+    rp = max([v.max() for v in viol if v.size] + [0.0]) / zs
     Wz, Ay, Py = W @ z, A.T @ y_eq, P.T @ y_in
     rd = np.abs(Wz + g + Ay + Py + y_b).max()
     sd = 1 + max(np.abs(Wz).max(), np.abs(g).max(), np.abs(Ay).max() if Ay.size else 0, np.abs(Py).max() if Py.size else 0,
                  np.abs(y_b).max())
-    # signs and complementarity
+    # complementarity: each constraint with a multiplier is tight or its multiplier is negligible
     up, lo = y_b > 0, y_b < 0
-    rc = 0.0
-    if up.any():
-        rc = max(rc, np.abs(z[up] - ub[up]).max())
-    if lo.any():
-        rc = max(rc, np.abs(z[lo] - lb[lo]).max())
-    act = y_in > 0
-    if act.any():
-        rc = max(rc, np.abs(Pz[act] - f[act]).max())
-    return rp / sp, rd / sd, rc / sp
+    terms = [np.minimum(np.abs(z[up] - ub[up]) / zs, np.abs(y_b[up]) / sd),
+             np.minimum(np.abs(z[lo] - lb[lo]) / zs, np.abs(y_b[lo]) / sd)]
+    act = (y_in > 0) & present
+    terms.append(np.minimum(np.abs(Pz[act] - f[act]) / (zs * npn[act]), y_in[act] * npn[act] / sd))
+    rc = max([t.max() for t in terms if t.size] + [0.0])
+    return rp, rd / sd, rc
 
 
 def test_oracles_agree_with_each_other():

@@ -433,7 +433,8 @@ NB_MODULE(_solver, m) {
       .value("Infeasible", QpStatus::Infeasible, "the constraints have no common point")
       .value("IterationLimit", QpStatus::IterationLimit, "iteration limit reached, fallback off or unsuccessful")
       .value("NumericalFailure", QpStatus::NumericalFailure, "factorization broke down or the final KKT check failed")
-      .value("InvalidInput", QpStatus::InvalidInput, "bad shapes or values (a ValueError was raised)");
+      .value("InvalidInput", QpStatus::InvalidInput, "bad shapes or values (a ValueError was raised)")
+      .value("TimeLimit", QpStatus::TimeLimit, "the time budget (QpSettings.time_limit_s) ran out");
   nb::enum_<QpPath>(m, "QpPath", "Which computation produced the point")
       .value("NotSolved", QpPath::None, "no solve happened (invalid input)")
       .value("WarmStart", QpPath::WarmStart, "the previous active set was optimal after one KKT solve")
@@ -461,6 +462,8 @@ NB_MODULE(_solver, m) {
           else if (key == "method") v.method = nb::cast<locoqp::QpMethod>(val);
           else if (key == "warm_start") v.warm_start = nb::cast<bool>(val);
           else if (key == "measure_time") v.measure_time = nb::cast<bool>(val);
+          else if (key == "time_limit_s") v.time_limit_s = nb::cast<double>(val);
+          else if (key == "fallback_acceptance_tolerance") v.fallback_acceptance_tolerance = nb::cast<double>(val);
           else throw std::invalid_argument("QpSettings has no field '" + key + "'");
         }
         new (s) QpSettings(v);
@@ -478,6 +481,8 @@ NB_MODULE(_solver, m) {
       .def_rw("primal_iterations", &QpSettings::primal_iterations)
       .def_rw("metric_pricing", &QpSettings::metric_pricing)
       .def_rw("measure_time", &QpSettings::measure_time)
+      .def_rw("time_limit_s", &QpSettings::time_limit_s)
+      .def_rw("fallback_acceptance_tolerance", &QpSettings::fallback_acceptance_tolerance)
       .def("__repr__", [](const QpSettings& s) {
         return "QpSettings(max_iterations=" + std::to_string(s.max_iterations) + ", primal_tolerance=" +
                fmt(s.primal_tolerance) + ", dual_tolerance=" + fmt(s.dual_tolerance) +

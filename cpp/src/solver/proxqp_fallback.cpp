@@ -34,10 +34,20 @@ FallbackOutput solveWithProxQP(const FallbackProblem& p, const QpSettings& setti
   }
   pq::dense::QP<double> qp(n, neq, nin, true);
   qp.settings.eps_abs = settings.fallback_tolerance;
-  qp.settings.eps_rel = 0.0;
+  qp.settings.eps_rel = settings.fallback_tolerance;
   qp.settings.max_iter = settings.fallback_max_iterations;
+  qp.settings.max_iter_in = 10 * settings.fallback_max_iterations;
   qp.settings.verbose = false;
+  if (p.z0 != nullptr) qp.settings.initial_guess = pq::InitialGuessStatus::WARM_START;
   qp.init(H, g, A, b, C, l, u, lbox, ubox);
+  if (p.z0 != nullptr) {
+    // warm start from the active-set point. (ProxQP 0.8's solve(x, y, z) resizes z to the inequality
+    // rows and then reads the box multipliers past its end: the results are set here instead.)
+    qp.results.x = Eigen::Map<const VectorXd>(p.z0, n);
+    for (int i = 0; i < neq; ++i) qp.results.y[i] = p.y_eq0[i];
+    for (int i = 0; i < nin; ++i) qp.results.z[i] = p.y_ineq0[i];
+    for (int j = 0; j < n; ++j) qp.results.z[nin + j] = p.y_bound0[j];
+  }
   qp.solve();
   FallbackOutput out;
   out.iterations = static_cast<int>(qp.results.info.iter);

@@ -22,6 +22,11 @@ struct FallbackProblem {
   const double* lb;  // nullptr: -inf
   const double* ub;  // nullptr: +inf
   int n, neq, nin;
+  // warm start (nullptr: none): a point and its multipliers in locoqp's sign convention
+  const double* z0 = nullptr;
+  const double* y_eq0 = nullptr;
+  const double* y_ineq0 = nullptr;
+  const double* y_bound0 = nullptr;
 };
 
 struct FallbackOutput {
@@ -31,7 +36,9 @@ struct FallbackOutput {
 };
 
 /// Writes z (n), y_eq (neq), y_ineq (nin, >= 0) and y_bound (n, signed) in locoqp's sign convention
-/// (W z + g + A'y_eq + P'y_ineq + y_bound = 0).
+/// (W z + g + A'y_eq + P'y_ineq + y_bound = 0). ProxQP runs with eps_abs = eps_rel =
+/// settings.fallback_tolerance, at most settings.fallback_max_iterations outer iterations (10 times as
+/// many inner ones), warm-started from p.z0 / p.y_*0 when given.
 FallbackOutput solveWithProxQP(const FallbackProblem& p, const QpSettings& settings, double* z, double* y_eq,
                                double* y_ineq, double* y_bound);
 

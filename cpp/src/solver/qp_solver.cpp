@@ -39,6 +39,7 @@ const char* toString(QpStatus s) {
     case QpStatus::IterationLimit: return "IterationLimit";
     case QpStatus::NumericalFailure: return "NumericalFailure";
     case QpStatus::InvalidInput: return "InvalidInput";
+    case QpStatus::TimeLimit: return "TimeLimit";
   }
   return "?";
 }
@@ -72,7 +73,7 @@ double normInf(const double* x, int n) {
   return v;
 }
 
-enum class AddOutcome { Added, Infeasible, IterationLimit, Failure };
+enum class AddOutcome { Added, Infeasible, Uncertified, IterationLimit, Failure };
 
 // 4-wide vectors (GCC/Clang vector extensions) for the residual scans. Always inlined into the
 // multiversioned callers (each clone gets its own instructions; no call passes a vector).
@@ -131,7 +132,7 @@ struct QpSolverImpl {
   Eigen::VectorXd Pz, pnorm;                            // nin (pnorm < 0: not computed yet)
   Eigen::VectorXd Pzp, Pd, zp;                          // primal phase: P zp, P d (nin); zp (n)
   Eigen::VectorXd pmetric;                              // nin: rowMetric cache (< 0: not computed yet)
-  Eigen::VectorXd Az, lam_eq;                           // neq
+  Eigen::VectorXd Az, lam_eq, eqnorm;                   // neq (eqnorm < 0: not computed yet)
   Eigen::VectorXd cv, lv, rv, dlam, scratch;            // mcap
   Eigen::MatrixXd S;
   Eigen::VectorXi a_idx, p_idx;
@@ -140,6 +141,7 @@ struct QpSolverImpl {
   Eigen::Matrix<bool, Eigen::Dynamic, 1> kept;
   Eigen::VectorXi codes_tmp;
   Eigen::VectorXd fb_z, fb_yeq, fb_yin, fb_yb;  // raw fallback answer
+  Eigen::VectorXd ray_eq, ray_in, ray_b, scratch_in;  // infeasibility certificate (neq, nin, n, nin)
   bool pz_current = false;  // Pz = P z for the current z (set by bulkCorrect, used once by mostViolated)
   bool pz_of_z = false;     // Pz = P z for the current z (set by mostViolated; read by computeResiduals)
   bool res_from_working = false;  // res holds exportWorkingSolution's copy of (z, multipliers)
@@ -153,6 +155,20 @@ struct QpSolverImpl {
   bool ws_have = false;
 
   int iterations = 0, factorizations = 0;
+
+  // ---- budget of the current solve (QpSettings::max_iterations, time_limit_s)
+  using Clock = std::chrono::steady_clock;
+  Clock::time_point deadline;
+  bool has_deadline = false;
+  bool timed_out = false;
+  bool nonfinite = false;  // the KKT check met non-finite values (finite data: overflow)
+  // True when no further iteration may start: the iteration cap is reached or the time is up (the clock
+  // is read here, once per iteration; timed_out tells which).
+  bool budgetSpent() { return iterations >= st.max_iterations || timeUp(); }
+  bool timeUp() {
+    if (has_deadline && Clock::now() > deadline) timed_out = true;
+    return timed_out;
+  }
 
   QpSolverImpl(int n_max, int neq_max, int nin_max, const QpSettings& s) {
     if (n_max <= 0) throw std::invalid_argument("QpSolver: max_variables must be positive, got " + std::to_string(n_max));
@@ -184,6 +200,7 @@ struct QpSolverImpl {
     zp.setZero(nmax);
     Az.setZero(std::max(1, neqmax));
     lam_eq.setZero(std::max(1, neqmax));
+    eqnorm.setZero(std::max(1, neqmax));
     for (Eigen::VectorXd* v : {&cv, &lv, &rv, &dlam, &scratch}) v->setZero(mmax);
     S.setZero(mmax, mmax);
     a_idx.setZero(mmax);
@@ -196,6 +213,10 @@ struct QpSolverImpl {
     all_minus_inf.setConstant(nmax, -kInf);
     all_plus_inf.setConstant(nmax, kInf);
     fb_yb.setZero(nmax);
+    ray_eq.setZero(std::max(1, neqmax));
+    ray_in.setZero(std::max(1, ninmax));
+    scratch_in.setZero(std::max(1, ninmax));
+    ray_b.setZero(nmax);
     fb_yeq.setZero(std::max(1, neqmax));
     fb_yin.setZero(std::max(1, ninmax));
     ws_in.setZero(std::max(1, ninmax));
@@ -219,6 +240,10 @@ struct QpSolverImpl {
     if (s.bulk_changes < 0) throw std::invalid_argument("QpSettings.bulk_changes must be >= 0, got " + std::to_string(s.bulk_changes));
     if (s.primal_iterations < 0)
       throw std::invalid_argument("QpSettings.primal_iterations must be >= 0, got " + std::to_string(s.primal_iterations));
+    if (!(s.time_limit_s > 0.0))
+      throw std::invalid_argument("QpSettings.time_limit_s must be positive (+inf: no limit), got " + std::to_string(s.time_limit_s));
+    if (!(s.fallback_acceptance_tolerance > 0.0))
+      throw std::invalid_argument("QpSettings.fallback_acceptance_tolerance must be positive");
   }
 
   // ---------------------------------------------------------------------------------------------
@@ -479,13 +504,9 @@ struct QpSolverImpl {
     return true;
   }
 
-  // Scaled thresholds
-  double scaleP() const {
-    double s = normInf(z.data(), n);
-    if (neq > 0) s = std::max(s, normInf(b, neq));
-    if (nin > 0) s = std::max(s, normInf(Pz.data(), nin));
-    return 1.0 + s;
-  }
+  // 1 + |z|_inf: the scale of the primal thresholds (a row's threshold is also proportional to its norm,
+  // a bound's to 1; see rowViolated)
+  double zScale() const { return 1.0 + normInf(z.data(), n); }
 
   // Most violated constraint (requires Pz current): the largest violation / sqrt(a' W_FF^-1 a) with
   // metric_pricing, else violation / |a|. Returns false if none beyond the threshold.
@@ -499,13 +520,13 @@ struct QpSolverImpl {
     if (nin > 0 && !pz_current) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
     pz_current = false;
     pz_of_z = true;
-    const double thr = 0.5 * st.primal_tolerance * scaleP();
+    const double zs = zScale(), thr = 0.5 * st.primal_tolerance * zs;
     double best = 0.0;
     bool found = false;
     for (int i = 0; i < nin; ++i) {
       if (inst[i] != 0) continue;
       const double v = Pz[i] - f[i];
-      if (v > thr) {
+      if (rowViolated(i, v, zs)) {
         const double sv = v / (st.metric_pricing ? rowMetric(i) : rowNorm(i));
         if (sv > best) {
           best = sv;
@@ -539,9 +560,9 @@ struct QpSolverImpl {
     if (nin > 0) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
     pz_current = false;
     pz_of_z = true;
-    const double thr = 0.5 * st.primal_tolerance * scaleP();
+    const double zs = zScale(), thr = 0.5 * st.primal_tolerance * zs;
     bool bad = false;
-    for (int i = 0; i < nin; ++i) bad |= (inst[i] == 0) & (Pz[i] - f[i] > thr);
+    for (int i = 0; i < nin; ++i) bad |= (inst[i] == 0) && rowViolated(i, Pz[i] - f[i], zs);
     for (int j = 0; j < n; ++j) bad |= freev[j] & ((lb[j] - z[j] > thr) | (z[j] - ub[j] > thr));
     return !bad;
   }
@@ -584,6 +605,21 @@ struct QpSolverImpl {
     }
     return v;
   }
+
+  // Euclidean norm of equality row i (1 for a zero row), computed on first use in a solve.
+  double eqRowNorm(int i) {
+    double v = eqnorm[i];
+    if (v < 0.0) {
+      double s = 0.0;
+      const double* a = A + i;
+      for (int j = 0; j < n; ++j) s += a[j * lda] * a[j * lda];
+      v = s > 0.0 ? std::sqrt(s) : 1.0;
+      eqnorm[i] = v;
+    }
+    return v;
+  }
+  // Is row i (P z)_i - f_i = v violated beyond half the primal tolerance, judged by its own norm?
+  bool rowViolated(int i, double v, double zs) { return v > 0.0 && v > 0.5 * st.primal_tolerance * zs * rowNorm(i); }
 
   // ---------------------------------------------------------------------------------------------
   // av = the normal of constraint p as a row of the form a z <= rhs (a bound: sigma e_j); returns rhs.
@@ -643,6 +679,97 @@ struct QpSolverImpl {
     return true;
   }
 
+  // ---------------------------------------------------------------------------------------------
+  // Infeasibility certificate (Farkas): multipliers y (ray_eq any sign, ray_in >= 0 on present rows,
+  // ray_b > 0 only where ub is finite, < 0 only where lb is finite) with C'y = A'y_eq + P'y_in + y_b = 0
+  // and d'y = b'y_eq + f'y_in + sum_j y_b,j (ub_j if y_b,j > 0 else lb_j) < 0. Then no z has C z <= d:
+  // y'(C z - d) = (C'y)'z - d'y > 0. With rounding, C'y is small, not 0: the ray is accepted if
+  //   -d'y > |C'y|_1 * kRayRadius * (1 + |z|_inf),
+  // i.e. no point within kRayRadius (1 + |z|_inf) of the origin (infinity norm) is feasible.
+  static constexpr double kRayRadius = 1e6;
+  // The ray of a Goldfarb-Idnani step that found no blocking constraint: the rates of the working
+  // multipliers (-rv for the rows, dyb for the fixed bounds) plus 1 for the constraint being added
+  // (kind 1: inequality row idx; 0: bound idx on side sigma; 2: equality row idx with sign sigma).
+  void rayFromStep(int kind, int idx, int sigma) {
+    for (int i = 0; i < neq; ++i) ray_eq[i] = 0.0;
+    for (int i = 0; i < nin; ++i) ray_in[i] = 0.0;
+    for (int j = 0; j < n; ++j) ray_b[j] = freev[j] ? 0.0 : dyb[j];
+    for (int k = 0; k < m; ++k) {
+      const int code = wrow[k];
+      if (code < neq) ray_eq[code] = -rv[k];
+      else ray_in[code - neq] = -rv[k];
+    }
+    if (kind == 1) ray_in[idx] += 1.0;
+    else if (kind == 0) ray_b[idx] += sigma;
+    else ray_eq[idx] += sigma;
+  }
+  bool certifyInfeasible() {
+    double gap = 0.0;
+    for (int i = 0; i < nin; ++i) {
+      const double y = ray_in[i];
+      if (y < 0.0 || (y > 0.0 && inst[i] == 2)) return false;
+      if (y > 0.0) gap += y * f[i];
+    }
+    for (int j = 0; j < n; ++j) {
+      const double y = ray_b[j];
+      if (y > 0.0) {
+        if (!std::isfinite(ub[j])) return false;
+        gap += y * ub[j];
+      } else if (y < 0.0) {
+        if (!std::isfinite(lb[j])) return false;
+        gap += y * lb[j];
+      }
+    }
+    for (int i = 0; i < neq; ++i) gap += ray_eq[i] * b[i];
+    double* cy = t5.data();
+    for (int j = 0; j < n; ++j) cy[j] = ray_b[j];
+    if (neq > 0) detail::gemvTAdd(neq, n, A, lda, ray_eq.data(), cy);
+    if (nin > 0) {
+      for (int i = 0; i < nin; ++i) scratch_in[i] = inst[i] == 2 ? 0.0 : ray_in[i];
+      detail::gemvTAdd(nin, n, P, ldp, scratch_in.data(), cy);
+    }
+    double l1 = 0.0;
+    for (int j = 0; j < n; ++j) l1 += std::abs(cy[j]);
+    return gap < 0.0 && std::isfinite(gap) && std::isfinite(l1) && -gap > l1 * kRayRadius * zScale();
+  }
+
+  // The step of adding the constraint whose normal is in av (w = W^-1 a in wv, c = R w in cv, aw = a'w
+  // from direction()): r = S^-1 c (rv, with lv = L^-1 c), dz = W^-1 R'r - w (free part), the bound
+  // multipliers' rates dy_B = -(W dz - R'r + a)_B (dyb); the working multipliers' rates are -r.
+  // Returns delta = a'w - c'S^-1 c, the pivot of the bordered factor (0 if a depends on the working rows).
+  LOCOQP_HOT
+  double stepDirection(double aw) {
+    for (int k = 0; k < m; ++k) lv[k] = cv[k];
+    L.forward(lv.data());
+    double ll = 0.0;
+    for (int k = 0; k < m; ++k) {
+      rv[k] = lv[k];
+      ll += lv[k] * lv[k];
+    }
+    L.backward(rv.data());
+    double* q = t1.data();
+    for (int j = 0; j < n; ++j) q[j] = 0.0;
+    workingTransposeAdd(rv.data(), q);
+    hf.applyInverse(q, t2.data());
+    for (int j = 0; j < n; ++j) dz[j] = freev[j] ? t2[j] - wv[j] : 0.0;
+    hf.multiply(dz.data(), t3.data());
+    for (int j = 0; j < n; ++j) dyb[j] = freev[j] ? 0.0 : -(t3[j] - q[j] + av[j]);
+    return aw - ll;
+  }
+
+  // Certificate for an equality row i that was rejected as dependent and does not hold: the ray of
+  // adding "sign (a_i z - b_i) <= 0" to the working set.
+  bool certifyDependentEquality(int i, double residual) {
+    const int sigma = residual > 0.0 ? 1 : -1;
+    for (int j = 0; j < n; ++j) av[j] = sigma * A[i + j * lda];
+    const double aw = direction(Cand{true, -1, 1});
+    stepDirection(aw);
+    for (int k = 0; k < m; ++k)
+      if (wrow[k] >= neq && -rv[k] < 0.0) return false;  // a working inequality's multiplier would turn negative
+    rayFromStep(2, i, sigma);
+    return certifyInfeasible();
+  }
+
   // Goldfarb-Idnani step: add the violated constraint p, dropping blocking constraints on the way.
   LOCOQP_HOT
   AddOutcome addConstraint(const Cand& p) {
@@ -659,30 +786,12 @@ struct QpSolverImpl {
     bool have_dir = false;
     double aw = 0.0;
     for (;;) {
-      if (iterations >= st.max_iterations) return AddOutcome::IterationLimit;
+      if (budgetSpent()) return AddOutcome::IterationLimit;
       // direction
       if (have_dir) have_dir = false;
       else aw = direction(p);
       LOCOQP_PROF(26)
-      for (int k = 0; k < m; ++k) lv[k] = cv[k];
-      L.forward(lv.data());
-      double ll = 0.0;
-      for (int k = 0; k < m; ++k) {
-        rv[k] = lv[k];
-        ll += lv[k] * lv[k];
-      }
-      L.backward(rv.data());
-      const double delta = aw - ll;
-      LOCOQP_PROF(27)
-      // q = R' r ; dz = W^-1 q - w ; dlam = -r
-      double* q = t1.data();
-      for (int j = 0; j < n; ++j) q[j] = 0.0;
-      workingTransposeAdd(rv.data(), q);
-      hf.applyInverse(q, t2.data());
-      for (int j = 0; j < n; ++j) dz[j] = freev[j] ? t2[j] - wv[j] : 0.0;
-      // dy_B = -(W dz - q + a)_B
-      hf.multiply(dz.data(), t3.data());
-      for (int j = 0; j < n; ++j) dyb[j] = freev[j] ? 0.0 : -(t3[j] - q[j] + av[j]);
+      const double delta = stepDirection(aw);
       LOCOQP_PROF(28)
       // step lengths
       double tpart = kInf;
@@ -714,8 +823,17 @@ struct QpSolverImpl {
         }
       }
       const bool independent = aw > 0.0 && delta > st.dependency_tolerance * aw;
-      const double tfull = independent ? std::max(sviol, 0.0) / delta : kInf;
-      if (tpart == kInf && tfull == kInf) return AddOutcome::Infeasible;
+      double tfull = independent ? std::max(sviol, 0.0) / delta : kInf;
+      if (tpart == kInf && tfull == kInf) {
+        // p looks linearly dependent on the working constraints and no multiplier blocks: the rates of
+        // the multipliers along the step are a Farkas ray, if it holds to tolerance. If it does not, p
+        // is only nearly dependent: with a positive pivot it enters all the same (the final KKT check
+        // judges the result), else the solve is uncertified (the fallback runs).
+        rayFromStep(p.is_row ? 1 : 0, p.idx, p.sigma);
+        if (certifyInfeasible()) return AddOutcome::Infeasible;
+        if (!(delta > 0.0) || !(aw > 0.0)) return AddOutcome::Uncertified;
+        tfull = std::max(sviol, 0.0) / delta;
+      }
       const double t = std::min(tpart, tfull);
       for (int j = 0; j < n; ++j) z[j] += t * dz[j];
       for (int k = 0; k < m; ++k) lam[k] -= t * rv[k];
@@ -795,77 +913,76 @@ struct QpSolverImpl {
       for (int j = 0; j < n; ++j) ay[j] = 0.0;
       if (neq > 0) detail::gemvTAdd(neq, n, A, lda, res.y_eq_.data(), ay);
     }
-    // The reductions below are exact (max) or order-insensitive checks (fin), in 4-wide vectors; `fin`
-    // sums x * 0 over every term, which is 0 only if all are finite (max() would drop a NaN).
-    v4 vsp = {0, 0, 0, 0}, vrp = vsp, vrc = vsp, vfin = vsp, vsd = vsp, vrd = vsp, vobj = vsp;
-    const v4 zero = vsp;
-    int i = 0;
-    for (; i + 4 <= neq; i += 4) {
-      const v4 az = load4(Az.data() + i), bb = load4(b + i);
-      vrp = vmax(vrp, vabs(az - bb));
-      vsp = vmax(vsp, vmax(vabs(az), vabs(bb)));
-      vfin += az * 0.0;
-    }
-    double sp = 0.0, rp = 0.0, rc = 0.0, fin = 0.0;
-    for (; i < neq; ++i) {
-      rp = std::max(rp, std::abs(Az[i] - b[i]));
-      sp = std::max(sp, std::max(std::abs(Az[i]), std::abs(b[i])));
-      fin += Az[i] * 0.0;
-    }
-    // complementarity: constraints with a nonzero multiplier are tight
-    for (i = 0; i + 4 <= nin; i += 4) {
-      const v4 pz = load4(Pz.data() + i), v = pz - load4(f + i), y = load4(res.y_ineq_.data() + i);
-      vrp = vmax(vrp, v);
-      vsp = vmax(vsp, vabs(pz));
-      vrc = vmax(vrc, y != zero ? vabs(v) : zero);
-      vfin += pz * 0.0;
-    }
-    for (; i < nin; ++i) {
-      const double v = Pz[i] - f[i];
-      rp = std::max(rp, v);
-      sp = std::max(sp, std::abs(Pz[i]));
-      if (res.y_ineq_[i] != 0.0) rc = std::max(rc, std::abs(v));
-      fin += Pz[i] * 0.0;
-    }
-    // dual: W z + g + A' y_eq + P' y_ineq + y_bound
+    // Dual residual and the variables' part of the primal residual: one pass over the variables, in
+    // 4-wide vectors. The reductions are exact (max) or order-insensitive checks (`fin` sums x * 0 over
+    // every term, which is 0 only if all are finite: max() would drop a NaN).
+    v4 vzs = {0, 0, 0, 0}, vz1 = vzs, vrb = vzs, vfin = vzs, vsd = vzs, vrd = vzs, vobj = vzs;
     int j = 0;
     for (; j + 4 <= n; j += 4) {
       const v4 zj = load4(zz + j), l = load4(lb + j), u = load4(ub + j), y = load4(yb + j);
       const v4 wj = load4(wz + j), gj = load4(g + j), aj = load4(ay + j), pj = load4(py + j);
-      vsp = vmax(vsp, vabs(zj));
-      vrp = vmax(vrp, vmax(l - zj, zj - u));
-      vrc = vmax(vrc, vmax(y > zero ? vabs(zj - u) : zero, y < zero ? vabs(zj - l) : zero));
+      vzs = vmax(vzs, vabs(zj));
+      vz1 += vabs(zj);
+      vrb = vmax(vrb, vmax(l - zj, zj - u));
       vsd = vmax(vsd, vmax(vmax(vabs(wj), vabs(gj)), vmax(vmax(vabs(aj), vabs(pj)), vabs(y))));
       vrd = vmax(vrd, vabs(wj + gj + aj + pj + y));
       vobj += zj * (0.5 * wj + gj);
       vfin += zj * 0.0 + (wj + aj + pj + y) * 0.0;
     }
-    double sd = 0.0, rd = 0.0, obj = 0.0;
+    double zs = 0.0, z1 = 0.0, rb = 0.0, sd = 0.0, rd = 0.0, obj = 0.0, fin = 0.0;
     for (; j < n; ++j) {
-      const double zj = zz[j], l = lb[j], u = ub[j], y = yb[j];
-      sp = std::max(sp, std::abs(zj));
-      rp = std::max(rp, std::max(l - zj, zj - u));
-      if (y > 0.0) rc = std::max(rc, std::abs(zj - u));
-      if (y < 0.0) rc = std::max(rc, std::abs(zj - l));
-      const double wj = wz[j], gj = g[j], aj = ay[j], pj = py[j];
+      const double zj = zz[j], wj = wz[j], gj = g[j], aj = ay[j], pj = py[j], y = yb[j];
+      zs = std::max(zs, std::abs(zj));
+      z1 += std::abs(zj);
+      rb = std::max(rb, std::max(lb[j] - zj, zj - ub[j]));
       sd = std::max(sd, std::max(std::max(std::abs(wj), std::abs(gj)), std::max(std::max(std::abs(aj), std::abs(pj)), std::abs(y))));
       rd = std::max(rd, std::abs(wj + gj + aj + pj + y));
       obj += zj * (0.5 * wj + gj);
       fin += zj * 0.0 + (wj + aj + pj + y) * 0.0;
     }
-    sp = std::max(sp, hmax(vsp));
-    rp = std::max(rp, hmax(vrp));
-    rc = std::max(rc, hmax(vrc));
-    sd = std::max(sd, hmax(vsd));
+    zs = 1.0 + std::max(zs, hmax(vzs));
+    z1 += (vz1[0] + vz1[1]) + (vz1[2] + vz1[3]);
+    rb = std::max(rb, hmax(vrb));
+    sd = 1.0 + std::max(sd, hmax(vsd));
     rd = std::max(rd, hmax(vrd));
     obj += (vobj[0] + vobj[1]) + (vobj[2] + vobj[3]);
     fin += (vfin[0] + vfin[1]) + (vfin[2] + vfin[3]);
-    sp += 1.0;
-    sd += 1.0;
+    // Bounds: violation / (1 + |z|); complementarity: min(|slack| / (1 + |z|), |y| / dual scale).
+    double rp = rb / zs, rc = 0.0;
+    for (j = 0; j < n; ++j) {
+      const double y = yb[j];
+      if (y != 0.0) rc = std::max(rc, std::min(std::abs(zz[j] - (y > 0.0 ? ub[j] : lb[j])) / zs, std::abs(y) / sd));
+    }
+    // Rows, each judged by its own norm: |a_i z - b_i| / (|a_i| (1 + |z|)). A cheap lower bound of the
+    // norm, |a_i z| / |z|_1 <= |a_i|_inf, settles most rows; the norm is computed (once per solve) only for
+    // the rows that this bound does not clear. Absent rows (f = +inf) take no part.
+    const double tol = st.primal_tolerance, inv_z1 = z1 > 0.0 ? 1.0 / z1 : 0.0;
+    for (int i = 0; i < neq; ++i) {
+      const double r = std::abs(Az[i] - b[i]);
+      fin += Az[i] * 0.0;
+      if (!(r > 0.0)) continue;
+      double rel = r / (zs * std::abs(Az[i]) * inv_z1);
+      if (!(rel <= tol)) rel = r / (zs * eqRowNorm(i));
+      rp = std::max(rp, rel);
+    }
+    for (int i = 0; i < nin; ++i) {
+      if (inst[i] == 2) continue;
+      const double v = Pz[i] - f[i], y = res.y_ineq_[i];
+      fin += Pz[i] * 0.0;
+      if (y != 0.0) {
+        const double nr = rowNorm(i);
+        rc = std::max(rc, std::min(std::abs(v) / (zs * nr), y * nr / sd));
+        if (v > 0.0) rp = std::max(rp, v / (zs * nr));
+      } else if (v > 0.0) {
+        double rel = v / (zs * std::abs(Pz[i]) * inv_z1);
+        if (!(rel <= tol)) rel = v / (zs * rowNorm(i));
+        rp = std::max(rp, rel);
+      }
+    }
     res.objective = obj;
-    res.primal_residual = rp / sp;
+    res.primal_residual = rp;
     res.dual_residual = rd / sd;
-    res.complementarity = rc / sp;
+    res.complementarity = rc;
     *finite = std::isfinite(res.primal_residual) && std::isfinite(res.dual_residual) && std::isfinite(res.complementarity) &&
               fin == 0.0;
     return *finite && res.primal_residual <= st.primal_tolerance && res.dual_residual <= st.dual_tolerance &&
@@ -1042,7 +1159,7 @@ struct QpSolverImpl {
       bool is_row = false;
       int idx = -1;
       if (!mostNegative(dthr, &is_row, &idx)) return true;
-      if (budget-- <= 0 || iterations >= st.max_iterations) return false;
+      if (budget-- <= 0 || budgetSpent()) return false;
       LOCOQP_TRACE("  primal: drop %s %d (mult %.3g) m=%d\n", is_row ? "row" : "bound", is_row ? wrow[idx] - neq : idx,
                    is_row ? lam[idx] : ybnd[idx], m)
       ++iterations;
@@ -1101,7 +1218,7 @@ struct QpSolverImpl {
         for (int j = 0; j < n; ++j) z[j] = zp[j] + alpha * d[j];
         for (int i = 0; i < nin; ++i) Pzp[i] += alpha * Pd[i];
         LOCOQP_TRACE("    primal: step %.3g, %s %d enters\n", alpha, b_row ? "row" : "bound", b_idx)
-        if (budget-- <= 0 || iterations >= st.max_iterations) return false;
+        if (budget-- <= 0 || budgetSpent()) return false;
         ++iterations;
         if (!primalAdd(b_row, b_idx, b_sigma)) return false;
         for (int j = 0; j < n; ++j) zp[j] = z[j];
@@ -1165,7 +1282,7 @@ struct QpSolverImpl {
       if (negative) {
         LOCOQP_TRACE("  drop %s %d (mult %.3g) m=%d\n", is_row ? "row" : "bound", is_row ? wrow[idx] - neq : idx,
                      is_row ? lam[idx] : ybnd[idx], m)
-        if (iterations >= st.max_iterations) {
+        if (budgetSpent()) {
           *msg = "iteration limit";
           return QpStatus::IterationLimit;
         }
@@ -1203,6 +1320,7 @@ struct QpSolverImpl {
         if (ok) return QpStatus::Optimal;
         if (!finite) {
           *msg = "non-finite values";
+          nonfinite = true;
           return QpStatus::NumericalFailure;
         }
         // Residuals slightly above tolerance: iterative refinement on the same factorization.
@@ -1218,12 +1336,18 @@ struct QpSolverImpl {
         if (cleanups++ >= 2) {
           // A dependent equality that does not hold although the rest is clean: the equalities are
           // inconsistent.
-          const double thr = st.primal_tolerance * scaleP();
-          for (int i = 0; i < neq; ++i)
-            if (eqst[i] == 1 && std::abs(rowDot(i, z.data()) - b[i]) > thr) {
-              *msg = "infeasible: linearly dependent equality rows with inconsistent right-hand sides";
-              return QpStatus::Infeasible;
+          const double zs = zScale();
+          for (int i = 0; i < neq; ++i) {
+            const double r = rowDot(i, z.data()) - b[i];
+            if (eqst[i] == 1 && std::abs(r) > st.primal_tolerance * zs * eqRowNorm(i)) {
+              if (certifyDependentEquality(i, r)) {
+                *msg = "infeasible: linearly dependent equality rows with inconsistent right-hand sides (Farkas certificate checked)";
+                return QpStatus::Infeasible;
+              }
+              *msg = "an equality rejected as dependent does not hold, and no infeasibility certificate holds";
+              return QpStatus::NumericalFailure;
             }
+          }
           *msg = "KKT residuals above tolerance";
           return QpStatus::NumericalFailure;
         }
@@ -1237,8 +1361,12 @@ struct QpSolverImpl {
       LOCOQP_PROF(14)
       stepped = out == AddOutcome::Added;
       if (out == AddOutcome::Infeasible) {
-        *msg = "infeasible: a violated constraint depends linearly on active ones and no constraint can leave";
+        *msg = "infeasible: a violated constraint depends linearly on active ones (Farkas certificate checked)";
         return QpStatus::Infeasible;
+      }
+      if (out == AddOutcome::Uncertified) {
+        *msg = "a violated constraint looked dependent on the active ones, but no infeasibility certificate holds";
+        return QpStatus::NumericalFailure;
       }
       if (out == AddOutcome::IterationLimit) {
         *msg = "iteration limit";
@@ -1268,7 +1396,7 @@ struct QpSolverImpl {
     computeSolution();
     const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
     if (nin > 0) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
-    const double pthr = 0.5 * st.primal_tolerance * scaleP();
+    const double zs = zScale(), pthr = 0.5 * st.primal_tolerance * zs;
     int changes = 0;  // the changes `mode` would make
     if (mode & kBulkDrop)
       for (int k = 0; k < m; ++k)
@@ -1280,7 +1408,7 @@ struct QpSolverImpl {
     }
     if (mode & kBulkAddRows)
       for (int i = 0; i < nin; ++i)
-        if (inst[i] == 0 && Pz[i] - f[i] > pthr) ++changes;
+        if (inst[i] == 0 && rowViolated(i, Pz[i] - f[i], zs)) ++changes;
     if (changes < min_changes) {
       pz_current = true;
       return false;
@@ -1296,7 +1424,7 @@ struct QpSolverImpl {
     for (int i = 0; i < neq; ++i)  // equalities rejected as dependent are candidates again
       if (eqst[i] == 1) wrow[mk++] = i;
     for (int i = 0; i < nin && mk < mmax; ++i)
-      if ((mode & kBulkAddRows) && inst[i] == 0 && Pz[i] - f[i] > pthr) {
+      if ((mode & kBulkAddRows) && inst[i] == 0 && rowViolated(i, Pz[i] - f[i], zs)) {
         wrow[mk++] = neq + i;
         inst[i] = 1;
       }
@@ -1344,7 +1472,7 @@ struct QpSolverImpl {
       computeSolution();
       const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
       if (nin > 0) MapVecMut(Pz.data(), nin).noalias() = MapMat(P, nin, n, Eigen::OuterStride<>(ldp)) * MapVec(z.data(), n);
-      const double pthr = 0.5 * st.primal_tolerance * scaleP();
+      const double zs = zScale(), pthr = 0.5 * st.primal_tolerance * zs;
       bool changed = false;
       // drop negative multipliers
       int mk = 0;
@@ -1367,7 +1495,7 @@ struct QpSolverImpl {
       }
       // add violated
       for (int i = 0; i < nin; ++i)
-        if (inst[i] == 0 && Pz[i] - f[i] > pthr && mk < mmax) {
+        if (inst[i] == 0 && rowViolated(i, Pz[i] - f[i], zs) && mk < mmax) {
           wrow[mk++] = neq + i;
           changed = true;
         }
@@ -1392,7 +1520,8 @@ struct QpSolverImpl {
         *msg = finite ? "KKT residuals above tolerance" : "non-finite values";
         return QpStatus::NumericalFailure;
       }
-      if (++iterations >= st.max_iterations) {
+      ++iterations;
+      if (budgetSpent()) {
         *msg = "iteration limit (the paper's loop cycles or is slow)";
         return QpStatus::IterationLimit;
       }
@@ -1400,42 +1529,64 @@ struct QpSolverImpl {
     }
   }
 
+  // The fallback: ProxQP warm-started from the active-set point, then a polish (the active-set method
+  // from ProxQP's active set, with a bounded number of iterations). Returns true if the answer is
+  // Optimal (polished: at the tolerances; else ProxQP's own point at fallback_acceptance_tolerance).
+  // Sets fb_certified_infeasible when ProxQP reports infeasibility and its multipliers are a Farkas ray.
+  bool fb_certified_infeasible = false;
   bool runFallback() {
+    fb_certified_infeasible = false;
+    exportWorkingSolution();  // the warm start: the last active-set point and its multipliers
     detail::FallbackProblem fp{W, g, A, lda, b, P, ldp, f, lb, ub, n, neq, nin};
+    fp.z0 = res.z_.data();
+    fp.y_eq0 = res.y_eq_.data();
+    fp.y_ineq0 = res.y_ineq_.data();
+    fp.y_bound0 = res.y_bound_.data();
     detail::FallbackOutput out = detail::solveWithProxQP(fp, st, fb_z.data(), fb_yeq.data(), fb_yin.data(), fb_yb.data());
     iterations += out.iterations;
-    if (out.infeasible) return false;
-    // Polish: take ProxQP's active set as a guess and solve its KKT system exactly.
-    for (int j = 0; j < n; ++j) {
-      signed char s = bst[j] == kFixedEq ? kFixedEq : kFree;
-      if (s == kFree) {
-        const double y = fb_yb[j];
-        if (y > 0.0 && std::isfinite(ubj(j)) && std::abs(fb_z[j] - ubj(j)) <= 1e-7 * (1.0 + std::abs(ubj(j)))) s = kUpper;
-        if (y < 0.0 && std::isfinite(lbj(j)) && std::abs(fb_z[j] - lbj(j)) <= 1e-7 * (1.0 + std::abs(lbj(j)))) s = kLower;
-      }
-      bst[j] = s;
-      freev[j] = s == kFree;
-      z[j] = s == kUpper ? ubj(j) : (s == kLower || s == kFixedEq) ? lbj(j) : fb_z[j];
-      ybnd[j] = 0.0;
+    if (out.infeasible) {
+      for (int i = 0; i < neq; ++i) ray_eq[i] = fb_yeq[i];
+      for (int i = 0; i < nin; ++i) ray_in[i] = fb_yin[i];
+      for (int j = 0; j < n; ++j) ray_b[j] = fb_yb[j];
+      fb_certified_infeasible = certifyInfeasible();
+      return false;
     }
-    int mc = 0;
-    for (int i = 0; i < neq; ++i) wrow[mc++] = i;
-    for (int i = 0; i < nin; ++i) {
-      inst[i] = inst[i] == 2 ? 2 : 0;
-      if (inst[i] == 0 && fb_yin[i] > 0.0 && mc < mmax) {
-        wrow[mc++] = neq + i;
-        inst[i] = 1;
+    // Polish: ProxQP's active set as a guess, its KKT system solved exactly. A multiplier counts as
+    // active only if its term in the stationarity, |y| |row|, is above fallback_tolerance times the
+    // dual scale 1 + |g|_inf (ProxQP leaves tiny positive multipliers on inactive constraints).
+    const double act = st.fallback_tolerance * (1.0 + normInf(g, n));
+    if (!timeUp()) {
+      for (int j = 0; j < n; ++j) {
+        signed char s = bst[j] == kFixedEq ? kFixedEq : kFree;
+        if (s == kFree) {
+          const double y = fb_yb[j];
+          if (y > act && std::isfinite(ubj(j)) && std::abs(fb_z[j] - ubj(j)) <= 1e-7 * (1.0 + std::abs(ubj(j)))) s = kUpper;
+          if (y < -act && std::isfinite(lbj(j)) && std::abs(fb_z[j] - lbj(j)) <= 1e-7 * (1.0 + std::abs(lbj(j)))) s = kLower;
+        }
+        bst[j] = s;
+        freev[j] = s == kFree;
+        z[j] = s == kUpper ? ubj(j) : (s == kLower || s == kFixedEq) ? lbj(j) : fb_z[j];
+        ybnd[j] = 0.0;
       }
+      int mc = 0;
+      for (int i = 0; i < neq; ++i) wrow[mc++] = i;
+      for (int i = 0; i < nin; ++i) {
+        inst[i] = inst[i] == 2 ? 2 : 0;
+        if (inst[i] == 0 && fb_yin[i] * rowNorm(i) > act && mc < mmax) {
+          wrow[mc++] = neq + i;
+          inst[i] = 1;
+        }
+      }
+      // at a degenerate optimum more constraints can be active than there are variables
+      if (factorFromScratch(mc) > 0) refactorWithoutGuessedBounds();
+      const char* msg = "";
+      const int budget = st.max_iterations;
+      st.max_iterations = iterations + std::max(50, budget / 4);
+      const QpStatus s = activeSetLoop(&msg);
+      st.max_iterations = budget;
+      if (s == QpStatus::Optimal) return true;
     }
-    // at a degenerate optimum more constraints can be active than there are variables
-    if (factorFromScratch(mc) > 0) refactorWithoutGuessedBounds();
-    const char* msg = "";
-    const int budget = st.max_iterations;
-    st.max_iterations = iterations + std::max(50, budget / 4);
-    const QpStatus s = activeSetLoop(&msg);
-    st.max_iterations = budget;
-    if (s == QpStatus::Optimal) return true;
-    // polish failed: check ProxQP's answer as it is
+    // polish failed (or no time left for it): ProxQP's answer as it is, at the acceptance tolerance
     res_from_working = false;
     for (int j = 0; j < n; ++j) {
       res.z_[j] = fb_z[j];
@@ -1449,14 +1600,20 @@ struct QpSolverImpl {
     }
     m = 0;
     bool finite = true;
-    return computeResiduals(&finite);
+    computeResiduals(&finite);
+    const double acc = st.fallback_acceptance_tolerance;
+    return finite && res.primal_residual <= acc && res.dual_residual <= acc && res.complementarity <= acc;
   }
 
   const QpResult& solve(const BlockDiagonalHessian& Wh, const Eigen::Ref<const Eigen::VectorXd>& g_,
                         const Eigen::Ref<const Eigen::MatrixXd>& A_, const Eigen::Ref<const Eigen::VectorXd>& b_,
                         const Eigen::Ref<const Eigen::MatrixXd>& P_, const Eigen::Ref<const Eigen::VectorXd>& f_,
                         const Eigen::Ref<const Eigen::VectorXd>& lb_, const Eigen::Ref<const Eigen::VectorXd>& ub_) {
-    const auto t_start = st.measure_time ? std::chrono::steady_clock::now() : std::chrono::steady_clock::time_point();
+    has_deadline = st.time_limit_s < 1e6;  // (+inf, or longer than any solve: no deadline)
+    timed_out = false;
+    nonfinite = false;
+    const auto t_start = (st.measure_time || has_deadline) ? Clock::now() : Clock::time_point();
+    if (has_deadline) deadline = t_start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(st.time_limit_s));
     res.status = QpStatus::InvalidInput;
     res.path = QpPath::None;
     res.iterations = 0;
@@ -1484,6 +1641,7 @@ struct QpSolverImpl {
     iterations = 0;
     factorizations = 0;
     for (int i = 0; i < nin; ++i) pnorm[i] = pmetric[i] = -1.0;  // row norms and metrics: not computed yet
+    for (int i = 0; i < neq; ++i) eqnorm[i] = -1.0;
     pz_current = false;
     pz_of_z = false;
 
@@ -1569,42 +1727,47 @@ struct QpSolverImpl {
 
     if (status == QpStatus::Optimal) {
       path = (use_guess && iterations == 0 && factorizations == 1) ? QpPath::WarmStart : QpPath::ActiveSet;
-      // dependent equalities must hold too (else: inconsistent equalities)
       saveWarmStart();
-    } else if (status == QpStatus::Infeasible) {
+    } else if (status == QpStatus::Infeasible) {  // certified (rayFromStep / certifyDependentEquality)
       exportWorkingSolution();
       bool finite;
       computeResiduals(&finite);
       if (!finite) checkMatricesFinite();
     } else {
-      // IterationLimit or NumericalFailure: check inputs, then the fallback
+      // IterationLimit, TimeLimit or NumericalFailure: check inputs, then the fallback if there is time
       checkMatricesFinite();
-      if (st.use_fallback) {
+      if (nonfinite) {
+        // finite data whose products overflow (or underflow into 0/0): no method can do better
+        status = QpStatus::NumericalFailure;
+        msg = "the products of the data overflow (entries too large: scale the problem)";
+        exportWorkingSolution();
+        bool finite;
+        computeResiduals(&finite);
+      } else if (st.use_fallback && !timed_out) {
         const bool ok = runFallback();
         path = QpPath::Fallback;
         if (ok) {
           status = QpStatus::Optimal;
           msg = "";
           saveWarmStart();
+        } else if (fb_certified_infeasible) {
+          status = QpStatus::Infeasible;
+          msg = "infeasible: ProxQP's multipliers are a Farkas ray (certificate checked)";
         } else {
-          bool finite;
-          computeResiduals(&finite);
-          status = status == QpStatus::IterationLimit ? QpStatus::IterationLimit : QpStatus::NumericalFailure;
-          msg = "fallback (ProxQP) did not reach the tolerances";
+          status = timed_out ? QpStatus::TimeLimit : status == QpStatus::IterationLimit ? QpStatus::IterationLimit : QpStatus::NumericalFailure;
+          msg = timed_out ? "time limit (during the fallback's polish)" : "fallback (ProxQP) did not reach the tolerances";
         }
       } else {
         exportWorkingSolution();
         bool finite;
         computeResiduals(&finite);
       }
+      if (timed_out && status != QpStatus::Optimal && status != QpStatus::Infeasible) {
+        status = QpStatus::TimeLimit;
+        if (path != QpPath::Fallback) msg = "time limit";
+      }
     }
-    if (status == QpStatus::Optimal && !(res.primal_residual <= st.primal_tolerance)) {
-      // (cannot happen: Optimal is only set after computeResiduals passed)
-      status = QpStatus::NumericalFailure;
-    }
-    if (status == QpStatus::Optimal) {
-      // a non-finite input would have produced non-finite residuals; they are finite here.
-    } else if (status == QpStatus::NumericalFailure) {
+    if (status == QpStatus::NumericalFailure) {
       bool finite = std::isfinite(res.primal_residual) && std::isfinite(res.dual_residual);
       if (!finite) checkMatricesFinite();
     }

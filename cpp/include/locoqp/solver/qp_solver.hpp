@@ -36,6 +36,7 @@
 
 #include <Eigen/Core>
 
+#include <limits>
 #include <memory>
 
 #include "locoqp/solver/block_diagonal_hessian.hpp"
@@ -52,10 +53,12 @@ enum class QpMethod {
 /// Outcome of a solve.
 enum class QpStatus {
   Optimal,           ///< KKT conditions hold within the tolerances (scaled, see QpResult)
-  Infeasible,        ///< the constraints have no common point (z is the last iterate, not a solution)
+  Infeasible,        ///< the constraints have no common point, proved by a checked Farkas certificate (see
+                     ///< QpSolver::solve); z is the last iterate, not a solution
   IterationLimit,    ///< max_iterations reached and no fallback (or the fallback did not converge)
   NumericalFailure,  ///< factorization broke down or the final KKT check failed
   InvalidInput,      ///< bad shapes or values: solve() threw std::invalid_argument
+  TimeLimit,         ///< QpSettings::time_limit_s ran out: z is the last iterate, its residuals are reported
 };
 
 /// Which computation produced the returned point.
@@ -83,9 +86,14 @@ struct QpSettings {
   double dependency_tolerance = 1e-10;
   /// Run ProxQP when the active-set method hits max_iterations or fails numerically.
   bool use_fallback = true;
-  /// Tolerance passed to ProxQP (absolute eps); its answer is still checked with the tolerances above.
-  double fallback_tolerance = 1e-10;
-  int fallback_max_iterations = 10000;
+  /// Tolerance passed to ProxQP (eps_abs = eps_rel); its answer is polished by the active-set method from
+  /// its active set (then checked with the tolerances above) or, if the polish fails, accepted only if
+  /// its own residuals are within fallback_acceptance_tolerance. The default is the loosest ProxQP
+  /// setting whose answers pass that check on the controller's recorded QPs
+  /// (bench/bench_solver_worst_case.py measures it).
+  double fallback_tolerance = 1e-7;
+  /// ProxQP's iteration cap (outer iterations; its inner iterations are capped at 10 times this).
+  int fallback_max_iterations = 100;
   QpMethod method = QpMethod::ActiveSet;
   /// Start from the previous solve's active set (the paper's warm start). Off: from the equalities only.
   bool warm_start = true;
@@ -115,6 +123,17 @@ struct QpSettings {
   /// (false). The Hessian metric favours constraints whose addition raises the dual objective most
   /// and avoids adding soft variables' bounds first.
   bool metric_pricing = true;
+  /// Time budget of one solve() (s, steady clock), fallback included; +inf: none. When it runs out,
+  /// solve() returns at once with status TimeLimit and the point reached. The clock is read once per
+  /// active-set iteration and around the fallback (never on the warm-start path). The budget cannot
+  /// interrupt ProxQP's own iterations (fallback_max_iterations bounds them). Default +inf, so that a
+  /// solve's result never depends on the machine's speed: the iteration caps (max_iterations,
+  /// fallback_max_iterations) bound the work instead, and their defaults fit a 1 kHz tick on the
+  /// controller's QPs (see the worst case in QpSolver::solve). A real-time caller sets e.g. 0.8e-3.
+  double time_limit_s = std::numeric_limits<double>::infinity();
+  /// Scaled KKT residuals (primal, dual, complementarity) up to which ProxQP's answer is accepted as
+  /// Optimal when the active-set polish of that answer fails (path Fallback).
+  double fallback_acceptance_tolerance = 1e-6;
 };
 
 /// Result of a solve. Vectors are views into the solver's preallocated storage, valid until the next
@@ -122,14 +141,20 @@ struct QpSettings {
 ///   L = 1/2 z'Wz + g'z + y_eq'(Az - b) + y_ineq'(Pz - f) + y_bound'z + const):
 ///   stationarity   W z + g + A' y_eq + P' y_ineq + y_bound = 0
 ///   y_ineq >= 0;   y_bound[j] > 0 only at an active upper bound, < 0 only at an active lower bound.
-/// Scaled residuals (infinity norms):
-///   primal_residual = max(|Az - b|, (Pz - f)_+, (lb - z)_+, (z - ub)_+)
-///                     / (1 + max(|Az|, |b|, |Pz|, |z|))          [|f| is not used: it may hold huge finite values]
-///   dual_residual   = |Wz + g + A'y_eq + P'y_ineq + y_bound|
-///                     / (1 + max(|Wz|, |g|, |A'y_eq|, |P'y_ineq|, |y_bound|))
-///   complementarity = max over rows and bounds with a nonzero multiplier of |slack| / (1 + max(|Az|,|b|,|Pz|,|z|))
+/// Scaled residuals, each row judged by its own norm (|.| is the Euclidean norm of a row, zs = 1 + |z|_inf;
+/// absent rows, f_i = +inf, take no part):
+///   primal_residual = max over rows and bounds of
+///                       |a_i z - b_i| / (|a_i| zs),  (p_i z - f_i)_+ / (|p_i| zs),  (lb_j - z_j)_+ / zs,  (z_j - ub_j)_+ / zs
+///                     (a row whose norm is not needed to clear the tolerance is measured with the lower
+///                     bound |a_i z| / |z|_1 of its norm: the reported value is then an upper bound)
+///   dual_residual   = |Wz + g + A'y_eq + P'y_ineq + y_bound|_inf
+///                     / (1 + max(|Wz|, |g|, |A'y_eq|, |P'y_ineq|, |y_bound|))   (= 1 + ds: the dual scale)
+///   complementarity = max over rows and bounds with a nonzero multiplier y of
+///                       min(|slack| / (|row| zs), |y| |row| / (1 + ds))        (|row| = 1 for a bound)
+///                     (a constraint is either tight or its multiplier is negligible in the stationarity)
 /// Optimal <=> primal_residual <= primal_tolerance, dual_residual <= dual_tolerance,
-///             complementarity <= primal_tolerance, and the multiplier signs above hold exactly.
+///             complementarity <= primal_tolerance, and the multiplier signs above hold exactly
+///             (on path Fallback, when the polish failed: all three <= fallback_acceptance_tolerance).
 class QpResult {
  public:
   Eigen::Map<const Eigen::VectorXd> z() const { return {z_.data(), n_}; }
