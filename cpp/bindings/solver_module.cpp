@@ -244,6 +244,7 @@ class PySolver {
                  std::optional<Arr> f, std::optional<Arr> lb, std::optional<Arr> ub) {
     const BlockDiagonalHessian& Wh = hessian(W);
     const Eigen::Index n = Wh.size();
+    if (n == 0) throw std::invalid_argument("W has no variables (n = 0): a QP needs at least one");
     copyVector(g, "g", g_);
     if (A.has_value() != b.has_value()) throw std::invalid_argument(A ? "b is required when A is given" : "A is required when b is given");
     if (P.has_value() != f.has_value()) throw std::invalid_argument(P ? "f is required when P is given" : "P is required when f is given");

@@ -155,7 +155,7 @@ void checkSquareSymmetricFinite(const Eigen::Ref<const Eigen::MatrixXd>& W) {
   if (W.rows() != W.cols())
     throw std::invalid_argument("W is " + std::to_string(W.rows()) + " x " + std::to_string(W.cols()) + ", expected a square matrix");
   if (!W.allFinite()) throw std::invalid_argument("W has non-finite entries (NaN or inf)");
-  const double scale = W.cwiseAbs().maxCoeff();
+  const double scale = W.size() > 0 ? W.cwiseAbs().maxCoeff() : 0.0;  // (maxCoeff of an empty matrix is undefined)
   const Eigen::Index n = W.rows();
   for (Eigen::Index j = 0; j < n; ++j)
     for (Eigen::Index i = j + 1; i < n; ++i)

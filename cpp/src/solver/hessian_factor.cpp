@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -134,6 +135,26 @@ __attribute__((always_inline)) inline int HessianFactor::updateDiagonal(int off,
   return -1;
 }
 
+namespace {
+std::string sci(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.3g", v);
+  return buf;
+}
+}  // namespace
+
+void HessianFactor::checkRelativeDiagonal(int bi, int size, const double* d) const {
+  double dmin = d[0];
+  for (int j = 1; j < size; ++j) dmin = std::min(dmin, d[j]);
+  if (!(dmin > pd_floor_)) {
+    int j = 0;
+    while (d[j] != dmin) ++j;
+    badBlock(bi, "is not positive definite relative to its size: entry " + std::to_string(j) + " is " + sci(dmin) +
+                     ", at or below " + sci(kPdRelativeTolerance) + " * max_j W_jj = " + sci(pd_floor_) +
+                     " (W is singular to working precision)");
+  }
+}
+
 LOCOQP_HOT
 void HessianFactor::prepare(const BlockDiagonalHessian& W) {
   n_ = W.size();
@@ -142,6 +163,19 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W) {
   double* vptr = vbuf_.data();
   double* lptr = lbuf_.data();
   int* iptr = ibuf_.data();
+  // the size of W: the largest diagonal entry (a non-finite one is reported by the block checks below)
+  double wmax = 0.0;
+  for (int bi = 0; bi < nb_; ++bi) {
+    const int size = W.blockSize(bi);
+    if (W.kind(bi) == Kind::Dense) {
+      const double* Wd = W.dense(bi).data();
+      for (int j = 0; j < size; ++j) wmax = std::max(wmax, Wd[j + j * size]);
+    } else {
+      const double* d = W.diagonal(bi).data();
+      for (int j = 0; j < size; ++j) wmax = std::max(wmax, d[j]);
+    }
+  }
+  pd_floor_ = kPdRelativeTolerance * wmax;
   for (int bi = 0; bi < nb_; ++bi) {
     Block& b = blocks_[bi];
     b.kind = W.kind(bi);
@@ -156,6 +190,7 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W) {
         if (bad >= 0)
           badBlock(bi, "(diagonal): entry " + std::to_string(bad) + " is " + std::to_string(d[bad]) +
                            ", expected a finite positive number");
+        checkRelativeDiagonal(bi, b.size, d);
         break;
       }
       case Kind::LowRankPlusDiagonal: {
@@ -167,6 +202,7 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W) {
         if (bad >= 0)
           badBlock(bi, "(low rank + diagonal): d[" + std::to_string(bad) + "] is " + std::to_string(d[bad]) +
                            ", expected a finite positive number");
+        checkRelativeDiagonal(bi, b.size, d);
         const double* U = W.lowRankU(bi).data();  // k x size, col-major
         const double* Q = W.lowRankQ(bi).data();  // k x k
         if (!allFinite(U, k * b.size)) badBlock(bi, "(low rank + diagonal): U has non-finite entries");
@@ -292,6 +328,10 @@ void HessianFactor::refactorDense(Block& b, int block_index) const {
     if (!(s > 0.0) || !std::isfinite(s))
       badBlock(block_index, "(dense) is not positive definite (or not finite): Cholesky pivot " + std::to_string(c) + " is " +
                                 std::to_string(s));
+    if (!(s > pd_floor_))
+      badBlock(block_index, "(dense) is not positive definite relative to its size: Cholesky pivot " + std::to_string(c) +
+                                " is " + sci(s) + ", at or below " + sci(kPdRelativeTolerance) + " * max_j W_jj = " +
+                                sci(pd_floor_) + " (W is singular to working precision)");
     const double lcc = std::sqrt(s);
     b.Ld[c + c * ld] = lcc;
     for (int r = c + 1; r < nf; ++r) {

@@ -18,6 +18,12 @@
 namespace locoqp::detail {
 
 constexpr int kMaxLowRank = 8;
+/// W counts as positive definite only relative to its own size: every Cholesky pivot of a dense block,
+/// every entry of a diagonal block and every d_j of a diag(d) + U'QU block must exceed
+/// kPdRelativeTolerance * max_j W_jj (max over the diagonal of all of W; for diag(d) + U'QU blocks d_j is
+/// used). Below, W is singular to working precision (condition number above ~1e14) and prepare() /
+/// setFree() throw std::invalid_argument naming W's block.
+constexpr double kPdRelativeTolerance = 1e-14;
 
 class HessianFactor {
  public:
@@ -74,6 +80,7 @@ class HessianFactor {
   /// Takes the d values of the variables [off, off + size) (unless bitwise unchanged). Returns the
   /// local index of the first entry that is not finite and positive (nothing stored then), else -1.
   int updateDiagonal(int off, int size, const double* v);
+  void checkRelativeDiagonal(int block_index, int size, const double* d) const;
   void refactorDense(Block& b, int block_index) const;
   void refactorLowRank(Block& b) const;
   void lowRankSolveM(const Block& b, double* s) const;  // s <- M^-1 s
@@ -85,6 +92,7 @@ class HessianFactor {
                    Eigen::Index ldX, int k = -1) const;
 
   int n_ = 0, n_max_ = 0, nb_ = 0;
+  double pd_floor_ = 0.0;  // kPdRelativeTolerance * max_j W_jj of the prepared W
   Eigen::VectorXd d_;               // d_j (diagonal and low-rank blocks)
   Eigen::VectorXd inv_d_;           // 1 / d_j
   Eigen::VectorXd sqrt_inv_d_;      // 1 / sqrt(d_j)

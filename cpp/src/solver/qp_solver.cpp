@@ -1803,17 +1803,16 @@ void QpSolver::setWarmStart(const Eigen::Ref<const Eigen::VectorXi>& active_ineq
     throw std::invalid_argument("setWarmStart: active_ineq has " + std::to_string(active_ineq.size()) + " entries, above max_inequalities");
   if (bound_state.size() > s.nmax)
     throw std::invalid_argument("setWarmStart: bound_state has " + std::to_string(bound_state.size()) + " entries, above max_variables");
-  for (Index i = 0; i < active_ineq.size(); ++i) {
+  // every entry is checked before anything is stored: a rejected guess leaves the previous one intact
+  for (Index i = 0; i < active_ineq.size(); ++i)
     if (active_ineq[i] < 0 || active_ineq[i] >= s.ninmax)
       throw std::invalid_argument("setWarmStart: active_ineq[" + std::to_string(i) + "] = " + std::to_string(active_ineq[i]) + " is out of range");
-    s.ws_in[i] = active_ineq[i];
-  }
-  for (Index j = 0; j < bound_state.size(); ++j) {
-    const int v = bound_state[j];
-    if (v < -1 || v > 1)
-      throw std::invalid_argument("setWarmStart: bound_state[" + std::to_string(j) + "] = " + std::to_string(v) + ", expected -1, 0 or 1");
-    s.ws_b[j] = static_cast<signed char>(v);
-  }
+  for (Index j = 0; j < bound_state.size(); ++j)
+    if (bound_state[j] < -1 || bound_state[j] > 1)
+      throw std::invalid_argument("setWarmStart: bound_state[" + std::to_string(j) + "] = " + std::to_string(bound_state[j]) +
+                                  ", expected -1, 0 or 1");
+  for (Index i = 0; i < active_ineq.size(); ++i) s.ws_in[i] = active_ineq[i];
+  for (Index j = 0; j < bound_state.size(); ++j) s.ws_b[j] = static_cast<signed char>(bound_state[j]);
   s.ws_nin_active = static_cast<int>(active_ineq.size());
   s.ws_n = static_cast<int>(bound_state.size());
   s.ws_neq = -1;

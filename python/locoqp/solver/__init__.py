@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from locoqp import _solver
+from locoqp.errors import LocoqpInputError
 from locoqp._solver import (
     ActiveSet,
     BlockDiagonalHessian,
@@ -47,6 +48,7 @@ from locoqp._solver import (
 
 __all__ = [
     "QpSolver",
+    "QpInputError",
     "QpSettings",
     "QpResult",
     "QpStatus",
@@ -58,6 +60,11 @@ __all__ = [
 ]
 
 
+class QpInputError(LocoqpInputError):
+    """Bad QP data or settings: the message names the argument (``W``, ``g``, ``A``, ..., or the
+    ``QpSettings`` field) and what was expected. The solver's warm start is left as it was."""
+
+
 def _f64(x, name: str):
     """x as a float64 numpy array (no copy when it already is one)."""
     if x is None:
@@ -67,7 +74,7 @@ def _f64(x, name: str):
     try:
         return np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{name} must be an array of numbers: {e}") from None
+        raise QpInputError(f"{name} must be an array of numbers: {e}") from None
 
 
 class QpSolver:
@@ -83,20 +90,23 @@ class QpSolver:
 
     def __init__(self, settings: QpSettings | None = None):
         if settings is not None and not isinstance(settings, QpSettings):
-            raise ValueError(f"settings must be a QpSettings, got {type(settings).__name__}")
+            raise QpInputError(f"settings must be a QpSettings, got {type(settings).__name__}")
         self._core = _solver.QpSolverCore(settings)
 
     def solve(self, W, g, A=None, b=None, P=None, f=None, lb=None, ub=None) -> QpResult:
         """Solves the QP. W: (n, n) array or BlockDiagonalHessian; g: (n,); A: (n_eq, n), b: (n_eq,);
         P: (n_ineq, n), f: (n_ineq,); lb, ub: (n,). Absent parts: None.
 
-        Raises ValueError (naming the argument) for bad shapes or non-finite data.
+        Raises :class:`QpInputError` (a ``ValueError``, naming the argument) for bad shapes, non-finite
+        data or a W that is not positive definite relative to its size.
         """
         if not isinstance(W, BlockDiagonalHessian):
             W = _f64(W, "W")
-        return self._core.solve(
-            W, _f64(g, "g"), _f64(A, "A"), _f64(b, "b"), _f64(P, "P"), _f64(f, "f"), _f64(lb, "lb"), _f64(ub, "ub")
-        )
+        args = (W, _f64(g, "g"), _f64(A, "A"), _f64(b, "b"), _f64(P, "P"), _f64(f, "f"), _f64(lb, "lb"), _f64(ub, "ub"))
+        try:
+            return self._core.solve(*args)
+        except ValueError as e:
+            raise QpInputError(str(e)) from None
 
     def reset(self) -> None:
         """Forgets the warm start: the next solve starts from the equalities only."""
@@ -108,4 +118,7 @@ class QpSolver:
 
     @settings.setter
     def settings(self, value: QpSettings) -> None:
-        self._core.settings = value
+        try:
+            self._core.settings = value
+        except ValueError as e:
+            raise QpInputError(str(e)) from None
