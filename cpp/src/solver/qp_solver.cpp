@@ -1365,8 +1365,13 @@ struct QpSolverImpl {
         return QpStatus::Infeasible;
       }
       if (out == AddOutcome::Uncertified) {
-        *msg = "a violated constraint looked dependent on the active ones, but no infeasibility certificate holds";
-        return QpStatus::NumericalFailure;
+        // the factor's rounding may hide an independent row: refactor from scratch and go on
+        if (cleanups++ >= 2) {
+          *msg = "a violated constraint looked dependent on the active ones, but no infeasibility certificate holds";
+          return QpStatus::NumericalFailure;
+        }
+        factorFromScratch(m);
+        continue;
       }
       if (out == AddOutcome::IterationLimit) {
         *msg = "iteration limit";
