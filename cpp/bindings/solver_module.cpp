@@ -464,6 +464,7 @@ NB_MODULE(_solver, m) {
           else if (key == "warm_start") v.warm_start = nb::cast<bool>(val);
           else if (key == "measure_time") v.measure_time = nb::cast<bool>(val);
           else if (key == "time_limit_s") v.time_limit_s = nb::cast<double>(val);
+          else if (key == "force_fallback") v.force_fallback = nb::cast<bool>(val);
           else if (key == "fallback_acceptance_tolerance") v.fallback_acceptance_tolerance = nb::cast<double>(val);
           else throw std::invalid_argument("QpSettings has no field '" + key + "'");
         }
@@ -483,6 +484,7 @@ NB_MODULE(_solver, m) {
       .def_rw("metric_pricing", &QpSettings::metric_pricing)
       .def_rw("measure_time", &QpSettings::measure_time)
       .def_rw("time_limit_s", &QpSettings::time_limit_s)
+      .def_rw("force_fallback", &QpSettings::force_fallback)
       .def_rw("fallback_acceptance_tolerance", &QpSettings::fallback_acceptance_tolerance)
       .def("__repr__", [](const QpSettings& s) {
         return "QpSettings(max_iterations=" + std::to_string(s.max_iterations) + ", primal_tolerance=" +

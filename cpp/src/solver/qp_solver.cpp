@@ -1719,7 +1719,11 @@ struct QpSolverImpl {
       if (r >= 0) rejected_eq = r;
     }
 
-    if (st.method == QpMethod::ActiveSet) {
+    if (st.force_fallback) {
+      computeSolution();  // the starting working set's point: the fallback's warm start
+      status = QpStatus::IterationLimit;
+      msg = "fallback forced (QpSettings::force_fallback)";
+    } else if (st.method == QpMethod::ActiveSet) {
       bool have_point = false;
       // Bound guesses are reliable unless there is none (first solve) or the size (n or n_eq) changed
       // (a contact switch): then drop the negative multipliers and fix the violated bounds in bulk first.

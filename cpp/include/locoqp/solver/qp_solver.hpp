@@ -134,6 +134,9 @@ struct QpSettings {
   /// Scaled KKT residuals (primal, dual, complementarity) up to which ProxQP's answer is accepted as
   /// Optimal when the active-set polish of that answer fails (path Fallback).
   double fallback_acceptance_tolerance = 1e-6;
+  /// Measurement of the worst case: skip the active-set method, run the fallback from the starting
+  /// working set's point (then its polish, as usual). Off in normal use.
+  bool force_fallback = false;
 };
 
 /// Result of a solve. Vectors are views into the solver's preallocated storage, valid until the next
