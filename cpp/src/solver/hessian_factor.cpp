@@ -242,7 +242,7 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W) {
         b.V = vptr;
         vptr += static_cast<Eigen::Index>(k) * b.size;
         // V(:, j) = Lq' U(:, j); rows >= rank are zero
-        if (k == 2) {  // the paper's W11
+        if (k == 2) {  // rank 2 (specialised: the common case)
           const double l00 = Lq[0], l10 = Lq[1], l01 = Lq[2], l11 = Lq[3];
           for (int j = 0; j < 2 * b.size; j += 2) {
             b.V[j] = l00 * U[j] + l10 * U[j + 1];
@@ -280,7 +280,7 @@ void HessianFactor::refactorLowRank(Block& b) const {
   const int k = b.rank;
   b.M.setIdentity(k, k);
   const double* w = inv_d_free_.data() + b.off;  // 0 for the fixed variables: their terms add +0
-  if (k == 2) {  // the paper's W11: the three sums in registers
+  if (k == 2) {  // rank 2: the three sums in registers
     double m00 = 1.0, m10 = 0.0, m11 = 1.0;
     for (int jl = 0; jl < b.size; ++jl) {
       const double v0 = b.V[2 * jl], v1 = b.V[2 * jl + 1], id = w[jl];
@@ -369,7 +369,7 @@ void HessianFactor::applyInverse(const double* x, double* y) const {
         break;
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
-        if (k == 2) {  // the paper's W11: two interleaved sums per row of V (short FMA chains)
+        if (k == 2) {  // rank 2: two interleaved sums per row of V (short FMA chains)
           const double* V = b.V;
           const int off = b.off;
           double* yb = y + off;
@@ -521,7 +521,7 @@ void HessianFactor::multiply(const double* x, double* y) const {
         break;
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
-        if (k == 2) {  // the paper's W11
+        if (k == 2) {  // rank 2 (specialised: the common case)
           const double* V = b.V;
           const double* xb = x + b.off;
           double s2[2];
@@ -675,8 +675,8 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
         zeroS();
         // (1) per column, in one pass: its number of nonzeros and the sum of their rows, as one sum
         // of 2^32 + r over the nonzero rows r (one accumulator, one reduction; the row of the
-        // nonzero when there is one); stop at the first column with two or more (the friction
-        // weights: the first one)
+        // nonzero when there is one); stop at the first column with two or more (a block whose
+        // variables each appear in several rows: usually at the first column)
         bool multi = false;
         int* nz_row = col_nnz_.data();  // per free column: its nonzero's row, or -1
         constexpr long long kOne = 1LL << 32;
@@ -717,7 +717,7 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
           else nz_row[c] = (sx >> 32) == 1 ? static_cast<int>(sx - kOne) : -1;
         }
         LOCOQP_PROF(11)
-        if (!multi) {  // (the contact slacks) one nonzero per column: on the diagonal of S only
+        if (!multi) {  // (e.g. slack variables, one row each) one nonzero per column: on the diagonal of S only
           for (int c = 0; c < nf; ++c) {
             const int r = nz_row[c];
             if (r < 0) continue;
@@ -727,7 +727,7 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
           LOCOQP_PROF(13)
           continue;
         }
-        // (2) the row support (the friction weights appear in few rows): rows with a nonzero in a
+        // (2) the row support (a block's variables often appear in few rows): rows with a nonzero in a
         // column of the block, by blocks of four rows held in a register
         // column by column over 32 rows at a time (eight mask registers)
         long long* supm = reinterpret_cast<long long*>(Xc_.data());  // m4 scratch (overwritten below)
@@ -789,7 +789,7 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
         double* Z = Xp + nf * ldXp;
         // X and Y = X coef' in one pass over R (coef = (V_F D_F^-1/2)'), by blocks of four rows (the Y
         // block in registers); rows m..m4 of R are zero padding, rows m4..m8 of X and Y are zeroed
-        if (k == 2) packLowRank<2>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp);  // the paper's W11: rank 2
+        if (k == 2) packLowRank<2>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp);  // rank 2 (the low-rank term of the cost in Kuindersma et al. 2014)
         else if (k == 1) packLowRank<1>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp);
         else packLowRank<kMaxLowRank>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp, k);
         if (m8 > m4)

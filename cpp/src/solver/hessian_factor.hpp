@@ -56,9 +56,9 @@ class HessianFactor {
 
   /// Writes the lower triangle of S = R_F W_FF^-1 R_F' into S (leading dim ldS), R = the m working
   /// rows, col-major with leading dimension ldR >= round_up(m, 4) (padding rows zero).
-  /// Per block, only the rows with a nonzero in the block's free columns take part (the friction
-  /// weights appear in few rows), and a diagonal block whose columns each hold one nonzero adds to
-  /// the diagonal of S only (the contact slacks).
+  /// Per block, only the rows with a nonzero in the block's free columns take part (a block's
+  /// variables often appear in few rows), and a diagonal block whose columns each hold one nonzero
+  /// adds to the diagonal of S only (e.g. slack variables that each appear in one row).
   void formSchur(int m, const double* R, Eigen::Index ldR, double* S, int ldS);
 
   int numBlocks() const { return nb_; }

@@ -111,8 +111,8 @@ struct QpSettings {
   /// Optimization, 2nd ed., Algorithm 16.3) runs first for up to this many working-set changes: the
   /// most negative multiplier leaves, the point moves toward the new minimizer and stops at the first
   /// blocking constraint, which enters. Its iterates stay feasible and its objective decreases, where
-  /// the dual method first drops every negative multiplier and can move far off (soft variables such
-  /// as the friction weights, Hessian 1e-8, move ~1e8 times their multiplier) before adding
+  /// the dual method first drops every negative multiplier and can move far off (soft variables,
+  /// with Hessian entries ~1e-8, move ~1e8 times their multiplier) before adding
   /// constraints back. The dual method continues if the budget runs out. 0: off. ActiveSet method
   /// only. Trade-off measured on the benchmark sequences: on fast-varying ones it saves iterations in
   /// the tail (10x sequence: p99 10 -> 7 iterations per tick), but each of its steps computes P z,
