@@ -1,6 +1,6 @@
 # locoqp C++ core. Three static libraries, one per stage of the pipeline, each with its own Python
 # extension module:
-#   locoqp_solver   (Eigen, ProxQP fallback)  -> locoqp._solver
+#   locoqp_solver   (Eigen, ProxQP fallback)  -> locoqp._solver (and the test-only locoqp._solver_testing)
 #   locoqp_planning (Eigen)                   -> locoqp._planning
 #   locoqp_control  (Pinocchio, solver, planning) -> locoqp._control
 # Pinocchio headers are included by locoqp_control's sources only: they compile slowly.
@@ -66,6 +66,11 @@ if(LOCOQP_SOLVER_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/so
   target_compile_options(locoqp_solver PRIVATE ${LOCOQP_WARNINGS} -Wno-psabi)
   locoqp_add_module(_solver cpp/bindings/solver_module.cpp)
   target_link_libraries(_solver PRIVATE locoqp_solver)
+  # Test-only hooks (allocation counter, C++ timing loop): a module of their own, installed with the
+  # package but never imported by it (the tests and bench/ use it).
+  locoqp_add_module(_solver_testing cpp/testing/solver_testing_module.cpp)
+  target_include_directories(_solver_testing PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings")
+  target_link_libraries(_solver_testing PRIVATE locoqp_solver)
 endif()
 
 # ---- planning -------------------------------------------------------------------------------------

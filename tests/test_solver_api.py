@@ -7,7 +7,7 @@ import pytest
 
 import locoqp
 from locoqp import BlockDiagonalHessian, QpPath, QpSettings, QpSolver, QpStatus
-from locoqp.solver import benchmark_sequence
+from locoqp._solver_testing import benchmark_sequence, heap_allocations_in_sequence
 from locoqp.solver.qp_sequence import QpSequence
 from locoqp.solver.synthetic import controller_like_sequence, random_qp
 from test_solver_oracles import solve_quadprog
@@ -201,10 +201,23 @@ def test_solve_does_not_allocate_on_the_active_set_paths():
     seq = controller_like_sequence(120, seed=6, switch_every=40)  # warm starts, iterations, size changes
     rng = np.random.default_rng(1)
     randoms = [random_qp(30, 6, 50, rng) for _ in range(5)]
-    allocations = locoqp._solver._heap_allocations_in_sequence([q.as_tuple() for q in seq] + randoms)
+    allocations = heap_allocations_in_sequence([q.as_tuple() for q in seq] + randoms)
     if allocations == -1:
         pytest.skip("the allocation counter needs glibc")
     assert allocations == 0
     # the counter does count: the ProxQP fallback allocates
-    forced = locoqp._solver._heap_allocations_in_sequence(randoms[:1], QpSettings(max_iterations=1))
+    forced = heap_allocations_in_sequence(randoms[:1], QpSettings(max_iterations=1))
     assert forced > 0
+
+
+def test_test_hooks_live_only_in_the_test_module():
+    """The allocation counter and the C++ timing loop are in locoqp._solver_testing, which importing the
+    package (and its solver) never loads; the shipped module has no hook."""
+    import subprocess
+    import sys
+
+    code = ("import sys, locoqp, locoqp.solver, locoqp._solver as s; "
+            "assert 'locoqp._solver_testing' not in sys.modules, 'loaded'; "
+            "assert not hasattr(s, 'benchmark_sequence') and not hasattr(s, '_heap_allocations_in_sequence'), 'hooks'")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr

@@ -1,4 +1,5 @@
 // Python bindings of the QP solver: locoqp._solver (wrapped by python/locoqp/solver/__init__.py).
+// The test hooks (allocation counter, C++ timing loop) are in cpp/testing/solver_testing_module.cpp.
 
 #include <nanobind/nanobind.h>
 #include <nanobind/eigen/dense.h>
@@ -7,13 +8,9 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
-#include <atomic>
-#include <chrono>
 #include <cstdio>
 #include <cmath>
-#include <cstdlib>
 #include <memory>
-#include <new>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -21,8 +18,10 @@
 
 #include "locoqp/solver/block_diagonal_hessian.hpp"
 #include "locoqp/solver/qp_solver.hpp"
+#include "numpy_convert.hpp"
 
 namespace nb = nanobind;
+namespace bindings = locoqp::bindings;
 using namespace nb::literals;
 using locoqp::BlockDiagonalHessian;
 using locoqp::QpPath;
@@ -34,76 +33,6 @@ using Eigen::MatrixXd;
 using Eigen::VectorXd;
 using Eigen::VectorXi;
 
-// ---- heap-allocation counter (test hook) -----------------------------------------------------------
-// Every malloc / calloc / realloc / operator new made by code linked into this module (the solver
-// library, Eigen inside it, these bindings) binds at link time to the hidden definitions below (the
-// asm labels give them the C symbol names without clashing with the compiler's builtin declarations).
-// They count while counting is on and forward to glibc. Used by the tests to check that solve()
-// does not allocate.
-#if defined(__linux__) && defined(__GLIBC__)
-#define LOCOQP_COUNT_ALLOCATIONS 1
-extern "C" {
-void* __libc_malloc(size_t);
-void __libc_free(void*);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void* __libc_memalign(size_t, size_t);
-}
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-inline void countAllocation() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-#define LOCOQP_HIDDEN_AS(sym) __asm__(sym) __attribute__((visibility("hidden"), used))
-extern "C" {
-void* locoqp_count_malloc(size_t n) LOCOQP_HIDDEN_AS("malloc");
-void* locoqp_count_calloc(size_t a, size_t b) LOCOQP_HIDDEN_AS("calloc");
-void* locoqp_count_realloc(void* p, size_t n) LOCOQP_HIDDEN_AS("realloc");
-void locoqp_count_free(void* p) LOCOQP_HIDDEN_AS("free");
-void* locoqp_count_new(size_t n) LOCOQP_HIDDEN_AS("_Znwm");
-void* locoqp_count_new_array(size_t n) LOCOQP_HIDDEN_AS("_Znam");
-void locoqp_count_delete(void* p) LOCOQP_HIDDEN_AS("_ZdlPv");
-void locoqp_count_delete_array(void* p) LOCOQP_HIDDEN_AS("_ZdaPv");
-void locoqp_count_delete_sized(void* p, size_t) LOCOQP_HIDDEN_AS("_ZdlPvm");
-void locoqp_count_delete_array_sized(void* p, size_t) LOCOQP_HIDDEN_AS("_ZdaPvm");
-}
-extern "C" {
-void* locoqp_count_malloc(size_t n) {
-  countAllocation();
-  return __libc_malloc(n);
-}
-void* locoqp_count_calloc(size_t a, size_t b) {
-  countAllocation();
-  return __libc_calloc(a, b);
-}
-void* locoqp_count_realloc(void* p, size_t n) {
-  countAllocation();
-  return __libc_realloc(p, n);
-}
-void locoqp_count_free(void* p) { __libc_free(p); }
-void* locoqp_count_new(size_t n) {
-  countAllocation();
-  return __libc_malloc(n ? n : 1);
-}
-void* locoqp_count_new_array(size_t n) {
-  countAllocation();
-  return __libc_malloc(n ? n : 1);
-}
-void locoqp_count_delete(void* p) { __libc_free(p); }
-void locoqp_count_delete_array(void* p) { __libc_free(p); }
-void locoqp_count_delete_sized(void* p, size_t) { __libc_free(p); }
-void locoqp_count_delete_array_sized(void* p, size_t) { __libc_free(p); }
-}
-
-#else
-#define LOCOQP_COUNT_ALLOCATIONS 0
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-#endif
 
 namespace {
 
@@ -113,49 +42,10 @@ std::string fmt(double v) {
   return buf;
 }
 
-using Arr = nb::ndarray<const double, nb::device::cpu>;
+using bindings::Arr;
+using bindings::copyMatrix;
+using bindings::copyVector;
 
-// ---- numpy -> Eigen (copies into reusable column-major buffers) ------------------------------------
-void copyVector(const Arr& a, const char* name, VectorXd& out) {
-  if (a.ndim() != 1) throw std::invalid_argument(std::string(name) + " must be a 1-D array, got " + std::to_string(a.ndim()) + "-D");
-  const Eigen::Index k = static_cast<Eigen::Index>(a.shape(0));
-  if (out.size() != k) out.resize(k);
-  const double* d = a.data();
-  const int64_t s = a.stride(0);
-  for (Eigen::Index i = 0; i < k; ++i) out[i] = d[i * s];
-}
-
-void copyMatrix(const Arr& a, const char* name, MatrixXd& out) {
-  if (a.ndim() != 2) throw std::invalid_argument(std::string(name) + " must be a 2-D array, got " + std::to_string(a.ndim()) + "-D");
-  const Eigen::Index r = static_cast<Eigen::Index>(a.shape(0)), c = static_cast<Eigen::Index>(a.shape(1));
-  if (out.rows() != r || out.cols() != c) out.resize(r, c);
-  const double* d = a.data();
-  const int64_t s0 = a.stride(0), s1 = a.stride(1);
-  if (s1 == 1 && s0 == c) {
-    // C order (numpy's default) into column-major: four rows at a time, each read as a contiguous
-    // stream, each column's four entries written together
-    Eigen::Index i = 0;
-    double* o = out.data();
-    for (; i + 4 <= r; i += 4) {
-      const double* r0 = d + i * c;
-      const double* r1 = r0 + c;
-      const double* r2 = r1 + c;
-      const double* r3 = r2 + c;
-      for (Eigen::Index j = 0; j < c; ++j) {
-        double* col = o + j * r + i;
-        col[0] = r0[j];
-        col[1] = r1[j];
-        col[2] = r2[j];
-        col[3] = r3[j];
-      }
-    }
-    for (; i < r; ++i)
-      for (Eigen::Index j = 0; j < c; ++j) o[j * r + i] = d[i * c + j];
-    return;
-  }
-  for (Eigen::Index j = 0; j < c; ++j)
-    for (Eigen::Index i = 0; i < r; ++i) out(i, j) = d[i * s0 + j * s1];
-}
 
 struct PyActiveSet {
   VectorXi ineq, lower, upper;
@@ -205,13 +95,6 @@ PyResult toPy(const QpResult& r) {
   p.message = r.message;
   return p;
 }
-
-// One QP converted once (for the C++ timing loop and the sequence tools).
-struct CppQp {
-  BlockDiagonalHessian W;
-  VectorXd g, b, f, lb, ub;
-  MatrixXd A, P;
-};
 
 // ---- the Python-facing solver: grows its capacity, converts arrays --------------------------------
 class PySolver {
@@ -292,137 +175,6 @@ class PySolver {
   MatrixXd wbuf_, A_, P_;
   VectorXd g_, b_, f_, lb_, ub_;
 };
-
-std::vector<CppQp> convertSequence(const nb::list& qps) {
-  std::vector<CppQp> out;
-  out.reserve(nb::len(qps));
-  for (nb::handle item : qps) {
-    nb::tuple t = nb::cast<nb::tuple>(item);
-    if (nb::len(t) != 8) throw std::invalid_argument("each QP must be a tuple (W, g, A, b, P, f, lb, ub)");
-    CppQp q;
-    BlockDiagonalHessian* h = nullptr;
-    if (nb::try_cast<BlockDiagonalHessian*>(t[0], h) && h) q.W = *h;
-    else {
-      MatrixXd Wd;
-      copyMatrix(nb::cast<Arr>(t[0]), "W", Wd);
-      q.W = BlockDiagonalHessian::fromDense(Wd);
-    }
-    copyVector(nb::cast<Arr>(t[1]), "g", q.g);
-    const Eigen::Index n = q.W.size();
-    if (t[2].is_none()) {
-      q.A.resize(0, n);
-      q.b.resize(0);
-    } else {
-      copyMatrix(nb::cast<Arr>(t[2]), "A", q.A);
-      copyVector(nb::cast<Arr>(t[3]), "b", q.b);
-    }
-    if (t[4].is_none()) {
-      q.P.resize(0, n);
-      q.f.resize(0);
-    } else {
-      copyMatrix(nb::cast<Arr>(t[4]), "P", q.P);
-      copyVector(nb::cast<Arr>(t[5]), "f", q.f);
-    }
-    if (t[6].is_none()) q.lb.resize(0);
-    else copyVector(nb::cast<Arr>(t[6]), "lb", q.lb);
-    if (t[7].is_none()) q.ub.resize(0);
-    else copyVector(nb::cast<Arr>(t[7]), "ub", q.ub);
-    out.push_back(std::move(q));
-  }
-  return out;
-}
-
-void capacityOf(const std::vector<CppQp>& qs, int* n, int* ne, int* ni) {
-  *n = 1;
-  *ne = 0;
-  *ni = 0;
-  for (const CppQp& q : qs) {
-    *n = std::max<int>(*n, q.W.size());
-    *ne = std::max<int>(*ne, q.A.rows());
-    *ni = std::max<int>(*ni, q.P.rows());
-  }
-}
-
-// Reads every input of the QP once (into the cache), as a controller that has just built the QP.
-double touch(const CppQp& q) {
-  double s = q.g.sum() + q.b.sum() + q.A.sum() + q.P.sum();
-  for (Eigen::Index i = 0; i < q.f.size(); ++i) s += std::isfinite(q.f[i]) ? q.f[i] : 0.0;
-  for (Eigen::Index i = 0; i < q.lb.size(); ++i) s += std::isfinite(q.lb[i]) ? q.lb[i] : 0.0;
-  for (Eigen::Index i = 0; i < q.ub.size(); ++i) s += std::isfinite(q.ub[i]) ? q.ub[i] : 0.0;
-  VectorXd one = VectorXd::Ones(q.W.size()), y(q.W.size());
-  q.W.multiply(one, y);
-  s += y.sum();
-  return s;
-}
-volatile double g_sink = 0.0;
-
-// C++ timing loop: solves the sequence `repeats` times (reset between repeats, warm starts within).
-// With warm_cache, each QP's data is read once just before its timed solve (the controller case:
-// the QP was just built); otherwise it comes from memory as it is.
-nb::dict benchmarkSequence(const nb::list& qps, std::optional<QpSettings> settings, int repeats, bool warm_cache) {
-  if (repeats < 1) throw std::invalid_argument("repeats must be >= 1");
-  std::vector<CppQp> qs = convertSequence(qps);
-  int n, ne, ni;
-  capacityOf(qs, &n, &ne, &ni);
-  QpSolver solver(n, ne, ni, settings ? *settings : QpSettings());
-  const size_t T = qs.size();
-  Eigen::MatrixXd times(repeats, static_cast<Eigen::Index>(T));
-  VectorXi status(T), path(T), iters(T);
-  VectorXd pres(T), dres(T);
-  std::vector<VectorXd> zs(T);
-  {
-    nb::gil_scoped_release release;
-    for (int r = 0; r < repeats; ++r) {
-      solver.reset();
-      for (size_t t = 0; t < T; ++t) {
-        const CppQp& q = qs[t];
-        if (warm_cache) g_sink = g_sink + touch(q);
-        const auto t0 = std::chrono::steady_clock::now();
-        const QpResult& res = solver.solve(q.W, q.g, q.A, q.b, q.P, q.f, q.lb, q.ub);
-        const auto t1 = std::chrono::steady_clock::now();
-        times(r, static_cast<Eigen::Index>(t)) = std::chrono::duration<double>(t1 - t0).count();
-        if (r == repeats - 1) {
-          status[t] = static_cast<int>(res.status);
-          path[t] = static_cast<int>(res.path);
-          iters[t] = res.iterations;
-          pres[t] = res.primal_residual;
-          dres[t] = res.dual_residual;
-          zs[t] = res.z();
-        }
-      }
-    }
-  }
-  nb::dict d;
-  d["time_s"] = times;
-  d["status"] = status;
-  d["path"] = path;
-  d["iterations"] = iters;
-  d["primal_residual"] = pres;
-  d["dual_residual"] = dres;
-  nb::list zl;
-  for (auto& z : zs) zl.append(nb::cast(z));
-  d["z"] = zl;
-  return d;
-}
-
-// Counts heap allocations made inside solve() over the sequence (solver constructed beforehand);
-// -1 where the counter is not available (it needs glibc).
-long heapAllocationsInSequence(const nb::list& qps, std::optional<QpSettings> settings) {
-  if (!LOCOQP_COUNT_ALLOCATIONS) return -1;
-  std::vector<CppQp> qs = convertSequence(qps);
-  int n, ne, ni;
-  capacityOf(qs, &n, &ne, &ni);
-  QpSolver solver(n, ne, ni, settings ? *settings : QpSettings());
-  long total = 0;
-  for (const CppQp& q : qs) {
-    g_allocations.store(0);
-    g_counting.store(true);
-    solver.solve(q.W, q.g, q.A, q.b, q.P, q.f, q.lb, q.ub);
-    g_counting.store(false);
-    total += g_allocations.load();
-  }
-  return total;
-}
 
 }  // namespace
 
@@ -589,10 +341,4 @@ NB_MODULE(_solver, m) {
       .def("reset", &PySolver::reset)
       .def("reserve", &PySolver::reserve, "n"_a, "n_eq"_a, "n_ineq"_a)
       .def_prop_rw("settings", &PySolver::settings, &PySolver::setSettings);
-
-  m.def("benchmark_sequence", &benchmarkSequence, "qps"_a, "settings"_a = nb::none(), "repeats"_a = 1, "warm_cache"_a = true,
-        "Solves a list of (W, g, A, b, P, f, lb, ub) in a C++ loop (warm-started, reset between repeats); "
-        "returns per-solve wall times and the last repeat's results");
-  m.def("_heap_allocations_in_sequence", &heapAllocationsInSequence, "qps"_a, "settings"_a = nb::none(),
-        "Test hook: number of heap allocations made inside solve() over the sequence");
 }

@@ -43,7 +43,6 @@ from locoqp._solver import (
     QpResult,
     QpSettings,
     QpStatus,
-    benchmark_sequence,
 )
 
 __all__ = [
@@ -56,7 +55,6 @@ __all__ = [
     "QpMethod",
     "ActiveSet",
     "BlockDiagonalHessian",
-    "benchmark_sequence",
 ]
 
 

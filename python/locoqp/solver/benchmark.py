@@ -17,7 +17,7 @@ Protocol (a noisy 2-core machine):
   the problem into their input format is done beforehand and not timed). Every input array is read
   once right before its timed call (warm cache, as in a controller that has just built the QP);
 - locoqp is timed twice: through its Python API (``QpSolver.solve``, same conditions as the peers),
-  and in a C++ loop (``locoqp._solver.benchmark_sequence``: the C++ ``QpSolver::solve`` call as the
+  and in a C++ loop (``locoqp._solver_testing.benchmark_sequence``: the C++ ``QpSolver::solve`` call as the
   controller makes it);
 - every returned point is checked independently: scaled primal residual, and the smallest scaled dual
   residual over multipliers of the constraints active at the point (bounded least squares, signs
@@ -36,7 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from locoqp.solver import QpSolver, benchmark_sequence
+from locoqp._solver_testing import benchmark_sequence
+from locoqp.solver import QpSolver
 from locoqp.solver.benchmark_peers import ALL_PEERS, Qp
 from locoqp.solver.qp_sequence import QpSequence
 from locoqp.solver.synthetic import controller_like_sequence
