@@ -37,8 +37,9 @@ def summary(times_s: np.ndarray) -> dict:
     return {"median_us": float(np.median(t)), "p99_us": float(np.percentile(t, 99)), "max_us": float(t.max())}
 
 
-def run(qps, settings, repeats):
-    out = benchmark_sequence(qps, settings, repeats, True)
+def run(qps, settings, repeats, cpu_time=False):
+    out = benchmark_sequence(qps, settings, repeats, True, cpu_time) if cpu_time else benchmark_sequence(
+        qps, settings, repeats, True)
     status = Counter(int(s) for s in out["status"])
     path = Counter(int(p) for p in out["path"])
     return out, summary(out["time_s"]), status, path
@@ -51,16 +52,18 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5, help="repeats of the fast-path loop")
     ap.add_argument("--fallback-repeats", type=int, default=1, help="repeats of the fallback-forced loop")
     ap.add_argument("--fast-only", action="store_true", help="skip the fallback-forced loop")
+    ap.add_argument("--cpu-time", action="store_true",
+                    help="time each solve by the thread's CPU time (immune to preemption on a busy machine)")
     ap.add_argument("--dump-z", help="write the fast path's points to this .npz")
     ap.add_argument("--json", help="write the figures to this file")
     args = ap.parse_args(argv)
     seq = QpSequence.load(args.qps)
     qps = [q.as_tuple() for q in seq.qps[: args.ticks or None]]
-    fast, fast_s, fast_status, fast_path = run(qps, QpSettings(), args.repeats)
-    figures = {"qps": len(qps), "fast_path": {**fast_s, "status": dict(fast_status), "path": dict(fast_path)}}
+    fast, fast_s, fast_status, fast_path = run(qps, QpSettings(), args.repeats, args.cpu_time)
+    figures = {"qps": len(qps), "clock": "thread CPU time" if args.cpu_time else "wall (steady clock)", "fast_path": {**fast_s, "status": dict(fast_status), "path": dict(fast_path)}}
     if not args.fast_only:
         forced_settings = QpSettings(force_fallback=True)
-        _, forced_s, forced_status, forced_path = run(qps, forced_settings, args.fallback_repeats)
+        _, forced_s, forced_status, forced_path = run(qps, forced_settings, args.fallback_repeats, args.cpu_time)
         figures["fallback_forced"] = {**forced_s, "status": dict(forced_status), "path": dict(forced_path),
                                       "fallback_max_iterations": forced_settings.fallback_max_iterations,
                                       "fallback_tolerance": forced_settings.fallback_tolerance}

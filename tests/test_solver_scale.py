@@ -40,21 +40,16 @@ def _scaled_rows(M, r, rng, scale):
 
 
 @pytest.mark.parametrize("scale", [1e9, 1e-9])
-def test_equality_rows_scaled_by_1e9_give_the_unscaled_answer(scale):
-    rng = np.random.default_rng(1)
+@pytest.mark.parametrize("rows", ["equalities", "inequalities"])
+def test_rows_scaled_by_1e9_give_the_unscaled_answer(rows, scale):
+    """Issue 13: A, b (or P, f) scaled by 1e9 returned Optimal with the unscaled rows violated."""
+    rng = np.random.default_rng(1 if rows == "equalities" else 2)
     for _ in range(5):
         W, g, A, b, P, f, lb, ub = random_qp(12, 4, 20, rng)
-        A, b = _scaled_rows(A, b, rng, scale)
-        qp = (W, g, A, b, P, f, lb, ub)
-        assert_right(qp, QpSolver().solve(*qp))
-
-
-@pytest.mark.parametrize("scale", [1e9, 1e-9])
-def test_inequality_rows_scaled_by_1e9_give_the_unscaled_answer(scale):
-    rng = np.random.default_rng(2)
-    for _ in range(5):
-        W, g, A, b, P, f, lb, ub = random_qp(12, 3, 24, rng)
-        P, f = _scaled_rows(P, f, rng, scale)
+        if rows == "equalities":
+            A, b = _scaled_rows(A, b, rng, scale)
+        else:
+            P, f = _scaled_rows(P, f, rng, scale)
         qp = (W, g, A, b, P, f, lb, ub)
         assert_right(qp, QpSolver().solve(*qp))
 
@@ -204,3 +199,21 @@ def test_bad_input_is_a_typed_error_and_leaves_the_warm_start_intact(bad):
     again = solver.solve(**good)
     assert again.path == QpPath.WarmStart == expected.path and again.iterations == 0
     np.testing.assert_array_equal(again.z, expected.z)  # bitwise: the same guess, the same computation
+
+
+def test_the_independent_judge_rejects_wrong_points():
+    """Negative control of the judge: a point moved off the optimum, or the optimum of a problem with
+    one row dropped, fails it; the scaled copy of a row changes nothing."""
+    rng = np.random.default_rng(6)
+    W, g, A, b, P, f, lb, ub = random_qp(10, 2, 20, rng)
+    qp = (W, g, A, b, P, f, lb, ub)
+    z = QpSolver().solve(*qp).z
+    assert judge(*qp, z).ok(1e-8)
+    assert not judge(*qp, z + 1e-4 * rng.standard_normal(10)).ok(1e-6)
+    res = QpSolver().solve(W, g, A, b, P[1:], f[1:], lb, ub)  # row 0 dropped: active or not
+    moved = np.abs(res.z - z).max() > 1e-6
+    assert judge(*qp, res.z).ok(1e-6) != moved
+    Ps, fs = P.copy(), f.copy()
+    Ps[0] *= 1e9
+    fs[0] *= 1e9
+    assert judge(W, g, A, b, Ps, fs, lb, ub, z).ok(1e-8)

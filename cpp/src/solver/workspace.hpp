@@ -278,33 +278,18 @@ struct QpSolverImpl {
     return s > 0.0 ? std::sqrt(s) : 1.0;
   }
 
-  // Euclidean norm of inequality row i (1 for a zero row), computed on first use in a solve: only
-  // the few rows that are violated or have a negative multiplier are ever measured.
-  double rowNorm(int i) {
-    double v = pnorm[i];
-    if (v < 0.0) {
-      LOCOQP_COUNT(24)
+  // Euclidean norm (1 for a zero row) of the row at p (stride ld), cached in *cache (< 0: not computed
+  // yet in this solve): only the rows that the residual checks or the pricing need are measured.
+  double cachedRowNorm(const double* p, Index ld, double* cache) const {
+    if (*cache < 0.0) {
       double s = 0.0;
-      const double* p = P + i;
-      for (int j = 0; j < n; ++j) s += p[j * ldp] * p[j * ldp];
-      v = s > 0.0 ? std::sqrt(s) : 1.0;
-      pnorm[i] = v;
+      for (int j = 0; j < n; ++j) s += p[j * ld] * p[j * ld];
+      *cache = s > 0.0 ? std::sqrt(s) : 1.0;
     }
-    return v;
+    return *cache;
   }
-
-  // Euclidean norm of equality row i (1 for a zero row), computed on first use in a solve.
-  double eqRowNorm(int i) {
-    double v = eqnorm[i];
-    if (v < 0.0) {
-      double s = 0.0;
-      const double* a = A + i;
-      for (int j = 0; j < n; ++j) s += a[j * lda] * a[j * lda];
-      v = s > 0.0 ? std::sqrt(s) : 1.0;
-      eqnorm[i] = v;
-    }
-    return v;
-  }
+  double rowNorm(int i) { return cachedRowNorm(P + i, ldp, &pnorm[i]); }      // inequality row i
+  double eqRowNorm(int i) { return cachedRowNorm(A + i, lda, &eqnorm[i]); }  // equality row i
   // Is row i (P z)_i - f_i = v violated beyond half the primal tolerance, judged by its own norm?
   bool rowViolated(int i, double v, double zs) { return v > 0.0 && v > 0.5 * st.primal_tolerance * zs * rowNorm(i); }
 

@@ -15,8 +15,13 @@ solve's active set is tried first with one Schur-complement KKT solve. If it is 
 active-set method (Goldfarb-Idnani family) continues from it, adding the violated constraint farthest away
 in the metric of W (``QpSettings.metric_pricing``); optionally a feasible guess first goes through a
 primal active-set phase (``QpSettings.primal_iterations``, off by default). ProxQP is the fallback after
-the iteration cap. ``res.path`` tells which one produced the answer (both active-set phases report
-``ActiveSet``).
+the iteration cap (warm-started, at most ``fallback_max_iterations``, its answer polished and checked).
+``res.path`` tells which one produced the answer (both active-set phases report ``ActiveSet``).
+
+Each constraint row is judged by its own norm (``primal_residual`` is row-normalised, absent rows take no
+part); ``Infeasible`` is reported only with a checked Farkas certificate; ``QpSettings.time_limit_s``
+bounds a solve's time (status ``TimeLimit``, the point reached is returned). Bad data raises
+:class:`QpInputError` naming the argument, and leaves the warm start as it was.
 
 Sign convention of the multipliers: ``W z + g + A'y_eq + P'y_ineq + y_bound = 0``, ``y_ineq >= 0``,
 ``y_bound > 0`` at an active upper bound and ``< 0`` at an active lower bound.
