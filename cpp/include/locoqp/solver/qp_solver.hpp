@@ -23,12 +23,32 @@
 ///     feasible guess with negative multipliers first goes through a primal active-set phase.
 ///     It terminates for every strictly convex QP. The Cholesky factor of S is updated (row append,
 ///     row deletion, rank-one updates when a bound fixes or frees a variable), never refactored.
-///     Linearly dependent, duplicate and zero rows and infinite bounds are handled; an infeasible
-///     problem is detected and reported (status Infeasible, no point claimed optimal).
-///  3. After max_iterations, ProxQP (dense) is run if use_fallback: path Fallback.
+///     Linearly dependent, duplicate and zero rows and infinite bounds are handled.
+///  3. Infeasible is reported only with a checked certificate: when a violated constraint depends on
+///     the working ones and no multiplier blocks, the rates of the multipliers along the step are a
+///     Farkas ray y (C'y = 0, d'y < 0 for the constraints C z <= d); it is accepted only if it holds
+///     to tolerance, -d'y > |C'y|_1 * 1e6 (1 + |z|_inf) (no feasible point within that radius).
+///     Otherwise the solver refactors and goes on, then falls back.
+///  4. After max_iterations (or a numerical failure, or an uncertified "infeasible"), ProxQP (dense) is
+///     run if use_fallback, warm-started from the active-set point, at eps fallback_tolerance, for at
+///     most fallback_max_iterations; its active set is then polished by the active-set method (at most
+///     max(50, max_iterations / 4) iterations): path Fallback.
 ///
 /// Every returned point has its KKT residuals computed; status Optimal is reported only if they are
-/// within tolerance (see QpResult).
+/// within tolerance (see QpResult). Constraint rows are judged each by its own norm, so the answer
+/// does not change when a row and its right-hand side are scaled together.
+///
+/// Worst case in time: a solve makes at most max_iterations active-set iterations, then (fallback) one
+/// ProxQP run of at most fallback_max_iterations outer iterations and a polish of at most
+/// max(50, max_iterations / 4) iterations; with a finite time_limit_s it also stops at the first
+/// iteration boundary past the deadline (status TimeLimit; ProxQP's run itself cannot be interrupted).
+/// Measured with the fallback forced on every tick of a recorded Talos walk (n = 94, 30 equalities,
+/// 64 inequalities; 3000 ticks; thread CPU time per solve; bench/bench_solver_worst_case.py --cpu-time):
+/// median 534 us, p99 956 us, max 2.2 ms per QP (every one Optimal), against ~13 us on the fast path.
+/// The 1 kHz target (<= 1 ms) holds to the p99, not in the max; ProxQP's set-up (dense copy,
+/// equilibration, factorization) is most of it.
+/// Products that overflow (finite data, non-finite residuals) end the solve at once (NumericalFailure,
+/// no fallback). n = 0 is rejected (std::invalid_argument).
 ///
 /// Real-time use: construct with a capacity; every solve() of a problem within capacity (any n,
 /// n_eq, n_ineq up to it, changing from call to call) performs no heap allocation on the
