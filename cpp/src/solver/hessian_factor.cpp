@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -134,6 +135,26 @@ __attribute__((always_inline)) inline int HessianFactor::updateDiagonal(int off,
   return -1;
 }
 
+namespace {
+std::string sci(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.3g", v);
+  return buf;
+}
+}  // namespace
+
+void HessianFactor::checkRelativeDiagonal(int bi, int size, const double* d) const {
+  double dmin = d[0];
+  for (int j = 1; j < size; ++j) dmin = std::min(dmin, d[j]);
+  if (!(dmin > pd_floor_)) {
+    int j = 0;
+    while (d[j] != dmin) ++j;
+    badBlock(bi, "is not positive definite relative to its size: entry " + std::to_string(j) + " is " + sci(dmin) +
+                     ", at or below " + sci(kPdRelativeTolerance) + " * max_j W_jj = " + sci(pd_floor_) +
+                     " (W is singular to working precision)");
+  }
+}
+
 LOCOQP_HOT
 void HessianFactor::prepare(const BlockDiagonalHessian& W) {
   n_ = W.size();
@@ -142,6 +163,19 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W) {
   double* vptr = vbuf_.data();
   double* lptr = lbuf_.data();
   int* iptr = ibuf_.data();
+  // the size of W: the largest diagonal entry (a non-finite one is reported by the block checks below)
+  double wmax = 0.0;
+  for (int bi = 0; bi < nb_; ++bi) {
+    const int size = W.blockSize(bi);
+    if (W.kind(bi) == Kind::Dense) {
+      const double* Wd = W.dense(bi).data();
+      for (int j = 0; j < size; ++j) wmax = std::max(wmax, Wd[j + j * size]);
+    } else {
+      const double* d = W.diagonal(bi).data();
+      for (int j = 0; j < size; ++j) wmax = std::max(wmax, d[j]);
+    }
+  }
+  pd_floor_ = kPdRelativeTolerance * wmax;
   for (int bi = 0; bi < nb_; ++bi) {
     Block& b = blocks_[bi];
     b.kind = W.kind(bi);
@@ -156,6 +190,7 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W) {
         if (bad >= 0)
           badBlock(bi, "(diagonal): entry " + std::to_string(bad) + " is " + std::to_string(d[bad]) +
                            ", expected a finite positive number");
+        checkRelativeDiagonal(bi, b.size, d);
         break;
       }
       case Kind::LowRankPlusDiagonal: {
@@ -167,6 +202,7 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W) {
         if (bad >= 0)
           badBlock(bi, "(low rank + diagonal): d[" + std::to_string(bad) + "] is " + std::to_string(d[bad]) +
                            ", expected a finite positive number");
+        checkRelativeDiagonal(bi, b.size, d);
         const double* U = W.lowRankU(bi).data();  // k x size, col-major
         const double* Q = W.lowRankQ(bi).data();  // k x k
         if (!allFinite(U, k * b.size)) badBlock(bi, "(low rank + diagonal): U has non-finite entries");
@@ -206,7 +242,7 @@ void HessianFactor::prepare(const BlockDiagonalHessian& W) {
         b.V = vptr;
         vptr += static_cast<Eigen::Index>(k) * b.size;
         // V(:, j) = Lq' U(:, j); rows >= rank are zero
-        if (k == 2) {  // the paper's W11
+        if (k == 2) {  // rank 2 (specialised: the common case)
           const double l00 = Lq[0], l10 = Lq[1], l01 = Lq[2], l11 = Lq[3];
           for (int j = 0; j < 2 * b.size; j += 2) {
             b.V[j] = l00 * U[j] + l10 * U[j + 1];
@@ -244,7 +280,7 @@ void HessianFactor::refactorLowRank(Block& b) const {
   const int k = b.rank;
   b.M.setIdentity(k, k);
   const double* w = inv_d_free_.data() + b.off;  // 0 for the fixed variables: their terms add +0
-  if (k == 2) {  // the paper's W11: the three sums in registers
+  if (k == 2) {  // rank 2: the three sums in registers
     double m00 = 1.0, m10 = 0.0, m11 = 1.0;
     for (int jl = 0; jl < b.size; ++jl) {
       const double v0 = b.V[2 * jl], v1 = b.V[2 * jl + 1], id = w[jl];
@@ -292,6 +328,10 @@ void HessianFactor::refactorDense(Block& b, int block_index) const {
     if (!(s > 0.0) || !std::isfinite(s))
       badBlock(block_index, "(dense) is not positive definite (or not finite): Cholesky pivot " + std::to_string(c) + " is " +
                                 std::to_string(s));
+    if (!(s > pd_floor_))
+      badBlock(block_index, "(dense) is not positive definite relative to its size: Cholesky pivot " + std::to_string(c) +
+                                " is " + sci(s) + ", at or below " + sci(kPdRelativeTolerance) + " * max_j W_jj = " +
+                                sci(pd_floor_) + " (W is singular to working precision)");
     const double lcc = std::sqrt(s);
     b.Ld[c + c * ld] = lcc;
     for (int r = c + 1; r < nf; ++r) {
@@ -329,7 +369,7 @@ void HessianFactor::applyInverse(const double* x, double* y) const {
         break;
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
-        if (k == 2) {  // the paper's W11: two interleaved sums per row of V (short FMA chains)
+        if (k == 2) {  // rank 2: two interleaved sums per row of V (short FMA chains)
           const double* V = b.V;
           const int off = b.off;
           double* yb = y + off;
@@ -481,7 +521,7 @@ void HessianFactor::multiply(const double* x, double* y) const {
         break;
       case Kind::LowRankPlusDiagonal: {
         const int k = b.rank;
-        if (k == 2) {  // the paper's W11
+        if (k == 2) {  // rank 2 (specialised: the common case)
           const double* V = b.V;
           const double* xb = x + b.off;
           double s2[2];
@@ -635,8 +675,8 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
         zeroS();
         // (1) per column, in one pass: its number of nonzeros and the sum of their rows, as one sum
         // of 2^32 + r over the nonzero rows r (one accumulator, one reduction; the row of the
-        // nonzero when there is one); stop at the first column with two or more (the friction
-        // weights: the first one)
+        // nonzero when there is one); stop at the first column with two or more (a block whose
+        // variables each appear in several rows: usually at the first column)
         bool multi = false;
         int* nz_row = col_nnz_.data();  // per free column: its nonzero's row, or -1
         constexpr long long kOne = 1LL << 32;
@@ -677,7 +717,7 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
           else nz_row[c] = (sx >> 32) == 1 ? static_cast<int>(sx - kOne) : -1;
         }
         LOCOQP_PROF(11)
-        if (!multi) {  // (the contact slacks) one nonzero per column: on the diagonal of S only
+        if (!multi) {  // (e.g. slack variables, one row each) one nonzero per column: on the diagonal of S only
           for (int c = 0; c < nf; ++c) {
             const int r = nz_row[c];
             if (r < 0) continue;
@@ -687,7 +727,7 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
           LOCOQP_PROF(13)
           continue;
         }
-        // (2) the row support (the friction weights appear in few rows): rows with a nonzero in a
+        // (2) the row support (a block's variables often appear in few rows): rows with a nonzero in a
         // column of the block, by blocks of four rows held in a register
         // column by column over 32 rows at a time (eight mask registers)
         long long* supm = reinterpret_cast<long long*>(Xc_.data());  // m4 scratch (overwritten below)
@@ -749,7 +789,7 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
         double* Z = Xp + nf * ldXp;
         // X and Y = X coef' in one pass over R (coef = (V_F D_F^-1/2)'), by blocks of four rows (the Y
         // block in registers); rows m..m4 of R are zero padding, rows m4..m8 of X and Y are zeroed
-        if (k == 2) packLowRank<2>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp);  // the paper's W11: rank 2
+        if (k == 2) packLowRank<2>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp);  // rank 2 (the low-rank term of the cost in Kuindersma et al. 2014)
         else if (k == 1) packLowRank<1>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp);
         else packLowRank<kMaxLowRank>(m4, nf, R, ldR, b.V, b.off, Xp, ldXp, k);
         if (m8 > m4)

@@ -15,8 +15,13 @@ solve's active set is tried first with one Schur-complement KKT solve. If it is 
 active-set method (Goldfarb-Idnani family) continues from it, adding the violated constraint farthest away
 in the metric of W (``QpSettings.metric_pricing``); optionally a feasible guess first goes through a
 primal active-set phase (``QpSettings.primal_iterations``, off by default). ProxQP is the fallback after
-the iteration cap. ``res.path`` tells which one produced the answer (both active-set phases report
-``ActiveSet``).
+the iteration cap (warm-started, at most ``fallback_max_iterations``, its answer polished and checked).
+``res.path`` tells which one produced the answer (both active-set phases report ``ActiveSet``).
+
+Each constraint row is judged by its own norm (``primal_residual`` is row-normalised, absent rows take no
+part); ``Infeasible`` is reported only with a checked Farkas certificate; ``QpSettings.time_limit_s``
+bounds a solve's time (status ``TimeLimit``, the point reached is returned). Bad data raises
+:class:`QpInputError` naming the argument, and leaves the warm start as it was.
 
 Sign convention of the multipliers: ``W z + g + A'y_eq + P'y_ineq + y_bound = 0``, ``y_ineq >= 0``,
 ``y_bound > 0`` at an active upper bound and ``< 0`` at an active lower bound.
@@ -34,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from locoqp import _solver
+from locoqp.errors import LocoqpInputError
 from locoqp._solver import (
     ActiveSet,
     BlockDiagonalHessian,
@@ -42,11 +48,11 @@ from locoqp._solver import (
     QpResult,
     QpSettings,
     QpStatus,
-    benchmark_sequence,
 )
 
 __all__ = [
     "QpSolver",
+    "QpInputError",
     "QpSettings",
     "QpResult",
     "QpStatus",
@@ -54,8 +60,12 @@ __all__ = [
     "QpMethod",
     "ActiveSet",
     "BlockDiagonalHessian",
-    "benchmark_sequence",
 ]
+
+
+class QpInputError(LocoqpInputError):
+    """Bad QP data or settings: the message names the argument (``W``, ``g``, ``A``, ..., or the
+    ``QpSettings`` field) and what was expected. The solver's warm start is left as it was."""
 
 
 def _f64(x, name: str):
@@ -67,7 +77,7 @@ def _f64(x, name: str):
     try:
         return np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{name} must be an array of numbers: {e}") from None
+        raise QpInputError(f"{name} must be an array of numbers: {e}") from None
 
 
 class QpSolver:
@@ -83,20 +93,23 @@ class QpSolver:
 
     def __init__(self, settings: QpSettings | None = None):
         if settings is not None and not isinstance(settings, QpSettings):
-            raise ValueError(f"settings must be a QpSettings, got {type(settings).__name__}")
+            raise QpInputError(f"settings must be a QpSettings, got {type(settings).__name__}")
         self._core = _solver.QpSolverCore(settings)
 
     def solve(self, W, g, A=None, b=None, P=None, f=None, lb=None, ub=None) -> QpResult:
         """Solves the QP. W: (n, n) array or BlockDiagonalHessian; g: (n,); A: (n_eq, n), b: (n_eq,);
         P: (n_ineq, n), f: (n_ineq,); lb, ub: (n,). Absent parts: None.
 
-        Raises ValueError (naming the argument) for bad shapes or non-finite data.
+        Raises :class:`QpInputError` (a ``ValueError``, naming the argument) for bad shapes, non-finite
+        data or a W that is not positive definite relative to its size.
         """
         if not isinstance(W, BlockDiagonalHessian):
             W = _f64(W, "W")
-        return self._core.solve(
-            W, _f64(g, "g"), _f64(A, "A"), _f64(b, "b"), _f64(P, "P"), _f64(f, "f"), _f64(lb, "lb"), _f64(ub, "ub")
-        )
+        args = (W, _f64(g, "g"), _f64(A, "A"), _f64(b, "b"), _f64(P, "P"), _f64(f, "f"), _f64(lb, "lb"), _f64(ub, "ub"))
+        try:
+            return self._core.solve(*args)
+        except ValueError as e:
+            raise QpInputError(str(e)) from None
 
     def reset(self) -> None:
         """Forgets the warm start: the next solve starts from the equalities only."""
@@ -108,4 +121,7 @@ class QpSolver:
 
     @settings.setter
     def settings(self, value: QpSettings) -> None:
-        self._core.settings = value
+        try:
+            self._core.settings = value
+        except ValueError as e:
+            raise QpInputError(str(e)) from None

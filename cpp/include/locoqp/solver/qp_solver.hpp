@@ -23,12 +23,32 @@
 ///     feasible guess with negative multipliers first goes through a primal active-set phase.
 ///     It terminates for every strictly convex QP. The Cholesky factor of S is updated (row append,
 ///     row deletion, rank-one updates when a bound fixes or frees a variable), never refactored.
-///     Linearly dependent, duplicate and zero rows and infinite bounds are handled; an infeasible
-///     problem is detected and reported (status Infeasible, no point claimed optimal).
-///  3. After max_iterations, ProxQP (dense) is run if use_fallback: path Fallback.
+///     Linearly dependent, duplicate and zero rows and infinite bounds are handled.
+///  3. Infeasible is reported only with a checked certificate: when a violated constraint depends on
+///     the working ones and no multiplier blocks, the rates of the multipliers along the step are a
+///     Farkas ray y (C'y = 0, d'y < 0 for the constraints C z <= d); it is accepted only if it holds
+///     to tolerance, -d'y > |C'y|_1 * 1e6 (1 + |z|_inf) (no feasible point within that radius).
+///     Otherwise the solver refactors and goes on, then falls back.
+///  4. After max_iterations (or a numerical failure, or an uncertified "infeasible"), ProxQP (dense) is
+///     run if use_fallback, warm-started from the active-set point, at eps fallback_tolerance, for at
+///     most fallback_max_iterations; its active set is then polished by the active-set method (at most
+///     max(50, max_iterations / 4) iterations): path Fallback.
 ///
 /// Every returned point has its KKT residuals computed; status Optimal is reported only if they are
-/// within tolerance (see QpResult).
+/// within tolerance (see QpResult). Constraint rows are judged each by its own norm, so the answer
+/// does not change when a row and its right-hand side are scaled together.
+///
+/// Worst case in time: a solve makes at most max_iterations active-set iterations, then (fallback) one
+/// ProxQP run of at most fallback_max_iterations outer iterations and a polish of at most
+/// max(50, max_iterations / 4) iterations; with a finite time_limit_s it also stops at the first
+/// iteration boundary past the deadline (status TimeLimit; ProxQP's run itself cannot be interrupted).
+/// Measured with the fallback forced on every tick of a recorded Talos walk (n = 94, 30 equalities,
+/// 64 inequalities; 3000 ticks; thread CPU time per solve; bench/bench_solver_worst_case.py --cpu-time):
+/// median 534 us, p99 956 us, max 2.2 ms per QP (every one Optimal), against ~13 us on the fast path.
+/// The 1 kHz target (<= 1 ms) holds to the p99, not in the max; ProxQP's set-up (dense copy,
+/// equilibration, factorization) is most of it.
+/// Products that overflow (finite data, non-finite residuals) end the solve at once (NumericalFailure,
+/// no fallback). n = 0 is rejected (std::invalid_argument).
 ///
 /// Real-time use: construct with a capacity; every solve() of a problem within capacity (any n,
 /// n_eq, n_ineq up to it, changing from call to call) performs no heap allocation on the
@@ -36,6 +56,7 @@
 
 #include <Eigen/Core>
 
+#include <limits>
 #include <memory>
 
 #include "locoqp/solver/block_diagonal_hessian.hpp"
@@ -52,10 +73,12 @@ enum class QpMethod {
 /// Outcome of a solve.
 enum class QpStatus {
   Optimal,           ///< KKT conditions hold within the tolerances (scaled, see QpResult)
-  Infeasible,        ///< the constraints have no common point (z is the last iterate, not a solution)
+  Infeasible,        ///< the constraints have no common point, proved by a checked Farkas certificate (see
+                     ///< QpSolver::solve); z is the last iterate, not a solution
   IterationLimit,    ///< max_iterations reached and no fallback (or the fallback did not converge)
   NumericalFailure,  ///< factorization broke down or the final KKT check failed
   InvalidInput,      ///< bad shapes or values: solve() threw std::invalid_argument
+  TimeLimit,         ///< QpSettings::time_limit_s ran out: z is the last iterate, its residuals are reported
 };
 
 /// Which computation produced the returned point.
@@ -83,9 +106,14 @@ struct QpSettings {
   double dependency_tolerance = 1e-10;
   /// Run ProxQP when the active-set method hits max_iterations or fails numerically.
   bool use_fallback = true;
-  /// Tolerance passed to ProxQP (absolute eps); its answer is still checked with the tolerances above.
-  double fallback_tolerance = 1e-10;
-  int fallback_max_iterations = 10000;
+  /// Tolerance passed to ProxQP (eps_abs = eps_rel); its answer is polished by the active-set method from
+  /// its active set (then checked with the tolerances above) or, if the polish fails, accepted only if
+  /// its own residuals are within fallback_acceptance_tolerance. The default is the loosest ProxQP
+  /// setting whose answers pass that check on the controller's recorded QPs
+  /// (bench/bench_solver_worst_case.py measures it).
+  double fallback_tolerance = 1e-7;
+  /// ProxQP's iteration cap (outer iterations; its inner iterations are capped at 10 times this).
+  int fallback_max_iterations = 100;
   QpMethod method = QpMethod::ActiveSet;
   /// Start from the previous solve's active set (the paper's warm start). Off: from the equalities only.
   bool warm_start = true;
@@ -103,8 +131,8 @@ struct QpSettings {
   /// Optimization, 2nd ed., Algorithm 16.3) runs first for up to this many working-set changes: the
   /// most negative multiplier leaves, the point moves toward the new minimizer and stops at the first
   /// blocking constraint, which enters. Its iterates stay feasible and its objective decreases, where
-  /// the dual method first drops every negative multiplier and can move far off (soft variables such
-  /// as the friction weights, Hessian 1e-8, move ~1e8 times their multiplier) before adding
+  /// the dual method first drops every negative multiplier and can move far off (soft variables,
+  /// with Hessian entries ~1e-8, move ~1e8 times their multiplier) before adding
   /// constraints back. The dual method continues if the budget runs out. 0: off. ActiveSet method
   /// only. Trade-off measured on the benchmark sequences: on fast-varying ones it saves iterations in
   /// the tail (10x sequence: p99 10 -> 7 iterations per tick), but each of its steps computes P z,
@@ -115,6 +143,20 @@ struct QpSettings {
   /// (false). The Hessian metric favours constraints whose addition raises the dual objective most
   /// and avoids adding soft variables' bounds first.
   bool metric_pricing = true;
+  /// Time budget of one solve() (s, steady clock), fallback included; +inf: none. When it runs out,
+  /// solve() returns at once with status TimeLimit and the point reached. The clock is read once per
+  /// active-set iteration and around the fallback (never on the warm-start path). The budget cannot
+  /// interrupt ProxQP's own iterations (fallback_max_iterations bounds them). Default +inf, so that a
+  /// solve's result never depends on the machine's speed: the iteration caps (max_iterations,
+  /// fallback_max_iterations) bound the work instead, and their defaults fit a 1 kHz tick on the
+  /// controller's QPs (see the worst case in QpSolver::solve). A real-time caller sets e.g. 0.8e-3.
+  double time_limit_s = std::numeric_limits<double>::infinity();
+  /// Scaled KKT residuals (primal, dual, complementarity) up to which ProxQP's answer is accepted as
+  /// Optimal when the active-set polish of that answer fails (path Fallback).
+  double fallback_acceptance_tolerance = 1e-6;
+  /// Measurement of the worst case: skip the active-set method, run the fallback from the starting
+  /// working set's point (then its polish, as usual). Off in normal use.
+  bool force_fallback = false;
 };
 
 /// Result of a solve. Vectors are views into the solver's preallocated storage, valid until the next
@@ -122,14 +164,20 @@ struct QpSettings {
 ///   L = 1/2 z'Wz + g'z + y_eq'(Az - b) + y_ineq'(Pz - f) + y_bound'z + const):
 ///   stationarity   W z + g + A' y_eq + P' y_ineq + y_bound = 0
 ///   y_ineq >= 0;   y_bound[j] > 0 only at an active upper bound, < 0 only at an active lower bound.
-/// Scaled residuals (infinity norms):
-///   primal_residual = max(|Az - b|, (Pz - f)_+, (lb - z)_+, (z - ub)_+)
-///                     / (1 + max(|Az|, |b|, |Pz|, |z|))          [|f| is not used: it may hold huge finite values]
-///   dual_residual   = |Wz + g + A'y_eq + P'y_ineq + y_bound|
-///                     / (1 + max(|Wz|, |g|, |A'y_eq|, |P'y_ineq|, |y_bound|))
-///   complementarity = max over rows and bounds with a nonzero multiplier of |slack| / (1 + max(|Az|,|b|,|Pz|,|z|))
+/// Scaled residuals, each row judged by its own norm (|.| is the Euclidean norm of a row, zs = 1 + |z|_inf;
+/// absent rows, f_i = +inf, take no part):
+///   primal_residual = max over rows and bounds of
+///                       |a_i z - b_i| / (|a_i| zs),  (p_i z - f_i)_+ / (|p_i| zs),  (lb_j - z_j)_+ / zs,  (z_j - ub_j)_+ / zs
+///                     (a row whose norm is not needed to clear the tolerance is measured with the lower
+///                     bound |a_i z| / |z|_1 of its norm: the reported value is then an upper bound)
+///   dual_residual   = |Wz + g + A'y_eq + P'y_ineq + y_bound|_inf
+///                     / (1 + max(|Wz|, |g|, |A'y_eq|, |P'y_ineq|, |y_bound|))   (= 1 + ds: the dual scale)
+///   complementarity = max over rows and bounds with a nonzero multiplier y of
+///                       min(|slack| / (|row| zs), |y| |row| / (1 + ds))        (|row| = 1 for a bound)
+///                     (a constraint is either tight or its multiplier is negligible in the stationarity)
 /// Optimal <=> primal_residual <= primal_tolerance, dual_residual <= dual_tolerance,
-///             complementarity <= primal_tolerance, and the multiplier signs above hold exactly.
+///             complementarity <= primal_tolerance, and the multiplier signs above hold exactly
+///             (on path Fallback, when the polish failed: all three <= fallback_acceptance_tolerance).
 class QpResult {
  public:
   Eigen::Map<const Eigen::VectorXd> z() const { return {z_.data(), n_}; }
