@@ -208,7 +208,7 @@ def _cmd_run(args) -> int:
 
 def _cmd_bench(args) -> int:
     if args.bench == "solvers":
-        from locoqp.solver import benchmark
+        from locoqp.bench import solvers as benchmark
 
         qps = args.qps
         if qps is None:

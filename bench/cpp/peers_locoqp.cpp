@@ -1,0 +1,53 @@
+// locoqp's C++ QpSolver, the call the controller makes, twice: with the structured Hessian the controller
+// builds (low-rank-plus-diagonal and diagonal blocks), and with the same W as one plain dense block (what a
+// user passing their own dense QP gives it). Warm start: the solver's own (previous tick's active set).
+#include "locoqp/solver/qp_solver.hpp"
+#include "peer.hpp"
+
+namespace lqbench {
+namespace {
+
+class LocoqpPeer : public Peer {
+ public:
+  explicit LocoqpPeer(bool dense) : dense_(dense), solver_(kMaxVars, kMaxEq, kMaxIneq) {}
+  std::string name() const override { return dense_ ? "locoqp (C++, dense W)" : "locoqp (C++, structured W)"; }
+  void reset() override { solver_.reset(); }
+  void prepare(const Qp& qp) override {
+    qp_ = &qp;
+    if (dense_) {
+      if (W_.size() != qp.n()) {
+        W_.clear();
+        W_.addDenseBlock(qp.n());
+      }
+      W_.setDense(0, qp.W.toDense());
+      touch(W_.dense(0).data(), W_.dense(0).size());
+    } else {
+      touch(qp.W.toDense());
+    }
+    touch(qp.g), touch(qp.A), touch(qp.b), touch(qp.P), touch(qp.f), touch(qp.lb), touch(qp.ub);
+  }
+  bool solve() override {
+    const Qp& q = *qp_;
+    const locoqp::QpResult& r = solver_.solve(dense_ ? W_ : q.W, q.g, q.A, q.b, q.P, q.f, q.lb, q.ub);
+    z_ = r.z();  // capacity-sized storage reused: no allocation after the first tick
+    return r.status == locoqp::QpStatus::Optimal;
+  }
+  const Eigen::VectorXd& z() const override { return z_; }
+
+ private:
+  static constexpr int kMaxVars = 200, kMaxEq = 100, kMaxIneq = 200;
+  bool dense_;
+  locoqp::QpSolver solver_;
+  locoqp::BlockDiagonalHessian W_;
+  const Qp* qp_ = nullptr;
+  Eigen::VectorXd z_;
+};
+
+}  // namespace
+
+void addLocoqpPeers(PeerList& peers) {
+  peers.push_back(std::make_unique<LocoqpPeer>(false));
+  peers.push_back(std::make_unique<LocoqpPeer>(true));
+}
+
+}  // namespace lqbench
