@@ -1,7 +1,9 @@
 """ZMP planning benchmark: plan time for a 10-footstep walk (about 16 s of horizon).
 
 Times, in one run on this machine:
-  * locoqp closed form (constant COM height),
+  * locoqp closed form (constant COM height): the plan alone (Riccati solution cached in the planner)
+    and, for the headline ratio, construction + plan: locoqp's ZmpPlanner solves its Riccati equation in
+    the constructor, Drake's Plan solves its own, so only construction + plan is the same work;
   * locoqp numeric time-varying LQR (known COM height z(t), RK4 grid),
   * Drake's closed-form ZmpPlanner (pydrake.planning.ZmpPlanner) on the same reference, run in a
     separate Python (pydrake's wheel may live in another virtual environment) as a subprocess,
@@ -78,6 +80,38 @@ def time_call(fn, repeats, warmup=3):
     return np.array(out)
 
 
+def interleaved_with_drake(locoqp_fn, cfg):
+    """(locoqp times, Drake result) measured alternately in this process, or None if pydrake is absent."""
+    try:
+        from importlib.metadata import version
+
+        from pydrake.planning import ZmpPlanner as DrakeZmpPlanner
+        from pydrake.trajectories import PiecewisePolynomial
+    except ImportError:
+        return None
+    zmp_d = PiecewisePolynomial.FirstOrderHold(np.array(cfg["times"]), np.array(cfg["knots"]).T)
+    x0, Q, R = np.array(cfg["x0"]), np.array(cfg["Q"]), np.array(cfg["R"])
+
+    def drake_plan():
+        planner = DrakeZmpPlanner()
+        planner.Plan(zmp_d, x0, cfg["height"], cfg["gravity"], Q, R)
+        return planner
+
+    for _ in range(cfg["warmup"]):
+        locoqp_fn(), drake_plan()
+    t_l, t_d = [], []
+    for i in range(cfg["repeats"]):
+        for which in ((0, 1) if i % 2 == 0 else (1, 0)):  # alternate who goes first
+            t0 = time.perf_counter()
+            planner = locoqp_fn() if which == 0 else drake_plan()
+            (t_l if which == 0 else t_d).append(time.perf_counter() - t0)
+            if which == 1:
+                last = planner
+    com = np.array([last.get_nominal_com(t) for t in cfg["sample_times"]]).reshape(-1, 2)
+    return np.array(t_l), {"times_s": t_d, "com": com.tolist(), "S": np.asarray(last.get_Vxx()).tolist(),
+                           "version": version("drake")}
+
+
 def run_drake(drake_python, cfg):
     if not drake_python or not Path(drake_python).exists():
         return None, f"Drake interpreter not found ({drake_python})"
@@ -138,7 +172,17 @@ def main(argv=None):
     cfg = {"times": ref.times.tolist(), "knots": ref.knots.tolist(), "x0": x0.tolist(), "height": COM_HEIGHT,
            "gravity": GRAVITY, "Q": Q.tolist(), "R": R_drake.tolist(), "sample_times": ts.tolist(),
            "repeats": args.repeats, "warmup": 3}
-    drake, drake_err = run_drake(args.drake_python, cfg)
+    # The same work for both: locoqp's construction (its Riccati solve) + plan against Drake's Plan.
+    fair = interleaved_with_drake(lambda: ZmpPlanner(com_height=COM_HEIGHT, Q=Q, R=R_drake, gravity=GRAVITY).plan(
+        ref.times, ref.knots, x0), cfg)
+    if fair is not None:
+        t_full_d, drake = fair
+        drake_err, where = None, "same process, calls alternated"
+    else:
+        t_full_d = time_call(lambda: ZmpPlanner(com_height=COM_HEIGHT, Q=Q, R=R_drake, gravity=GRAVITY).plan(
+            ref.times, ref.knots, x0), args.repeats)
+        drake, drake_err = run_drake(args.drake_python, cfg)
+        where = "separate interpreter"
 
     com_cf = plan_cf.com(ts)
     dev_nc = np.abs(plan_nc.com(ts) - com_cf).max()
@@ -152,6 +196,7 @@ def main(argv=None):
         ("locoqp numeric, constant z(t) = 0.9 m", ms(t_nc), f"{plan_nc.cpp.num_grid_nodes} RK4 nodes"),
         ("locoqp numeric, z(t) = 0.9 + 0.02 sin(2 pi t / 1.2) m", ms(t_nv), f"{plan_nv.cpp.num_grid_nodes} RK4 nodes"),
         ("locoqp ZmpPlanner construction (ARE)", ms(t_init), "once per height / weights"),
+        ("locoqp construction + closed-form plan, R = 0.1 I", ms(t_full_d), "the work of Drake's Plan"),
     ]
     lines = [
         "# ZMP planning benchmark",
@@ -169,12 +214,13 @@ def main(argv=None):
         t_d = 1e3 * float(np.median(drake["times_s"]))
         dev_d = np.abs(np.array(drake["com"]) - plan_cf_d.com(ts)).max()
         dS = np.abs(np.array(drake["S"]) - plan_cf_d.S(0.0)).max()
-        lines.append(f"| Drake {drake['version']} ZmpPlanner.Plan (closed form), R = 0.1 I | {t_d:.3f} | same reference, separate venv |")
+        lines.append(f"| Drake {drake['version']} ZmpPlanner.Plan (closed form), R = 0.1 I | {t_d:.3f} | same reference, {where} |")
         lines += [
             "",
-            f"**Ratio Drake / locoqp closed form (both R = 0.1 I): {t_d / ms(t_cf_d):.1f}x** (locoqp is faster when > 1). "
-            f"Counting our Riccati solve too (Drake's Plan includes its own): "
-            f"{t_d / (ms(t_cf_d) + ms(t_init)):.1f}x. Numeric time-varying path: {ms(t_nv):.3f} ms (goal <= 5 ms); Drake / numeric: {t_d / ms(t_nv):.2f}x.",
+            f"**Fair ratio, Drake Plan / locoqp construction + plan (the same work: each solves its Riccati "
+            f"equation and plans; both R = 0.1 I): {t_d / ms(t_full_d):.1f}x** (locoqp is faster when > 1). "
+            f"With locoqp's Riccati solution reused across plans (same height and weights), plan alone: "
+            f"{t_d / ms(t_cf_d):.1f}x; this is not the same work as Drake's Plan. Numeric time-varying path: {ms(t_nv):.3f} ms (goal <= 5 ms); Drake / numeric: {t_d / ms(t_nv):.2f}x.",
             "",
             f"Agreement (R = 0.1 I): nominal COM, Drake vs locoqp closed form, max |difference| = {dev_d:.2e} m; "
             f"S (Drake's Vxx) vs ours: {dS:.2e}. Drake's Riccati solver rejects R = 0 (the paper's default); "

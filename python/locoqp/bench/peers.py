@@ -177,12 +177,15 @@ class ProxQp(_Persistent):
 
 class Osqp(_Persistent):
     """OSQP with eps_abs = eps_rel = tol and polishing. ``adaptive_rho_interval`` is fixed (25
-    iterations): OSQP's default (0) adapts rho after a fraction of its measured setup time, so on a
-    loaded machine the same tick gives other iterates from one run to the next; that, not the
-    tolerance, made its failure count swing (402 in one run, 0 in another; see bench/README.md)."""
+    iterations) and its time limit is off (0): OSQP's default interval (0) is set from its measured
+    setup time, and a time limit cuts solves by the machine's load; either makes a tick's point depend
+    on timing, and since every tick warm-starts from the previous one, one such tick changes all later
+    points. That, not the tolerance, made its failure count swing (402 in one run, 0 in another); see
+    bench/osqp_repeatability.py."""
 
     name, warm, tol = "OSQP", True, 1e-7
     rho_interval = 25
+    time_limit_s = 0.0  # no limit
 
     def prepare(self, qp):
         n = qp.n
@@ -200,7 +203,7 @@ class Osqp(_Persistent):
         if self._fresh(key):
             self.obj = osqp.OSQP()
             self.obj.setup(Pm, q, Am, l, u, eps_abs=self.tol, eps_rel=self.tol, polishing=True, verbose=False,
-                           max_iter=200000, warm_starting=True, time_limit=TIME_LIMIT_S,
+                           max_iter=200000, warm_starting=True, time_limit=self.time_limit_s,
                            adaptive_rho_interval=self.rho_interval)
         else:
             self.obj.update(q=q, l=l, u=u, Px=Pm.data, Ax=Am.data)
