@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 STRUCTURED = "locoqp (C++, structured W)"
 DENSE = "locoqp (C++, dense W)"
 # Tolerances chosen by bench/tune_tolerances.py (the loosest that passes the 1e-6 KKT rule on its subset).
-DEFAULT_TOLERANCES = {"proxqp-eps": 1e-10, "qpoases-tol": 1e-9, "daqp-tol": 1e-9}
+DEFAULT_TOLERANCES = {"proxqp-eps": 1e-10, "qpoases-tol": 1e-9, "daqp-tol": 1e-9, "cvxpygen-eps": 1e-7}
 
 
 def recorded_subset(qps: str | None, out: Path, per_run: int = 1000) -> QpSequence:

@@ -32,7 +32,7 @@ def main(argv=None) -> int:
     ap.add_argument("--ticks", type=int, default=300, help="consecutive ticks from the middle of each run")
     args = ap.parse_args(argv)
     dense = [Qp.from_recorded(q) for q in window_subset(QpSequence.load(args.qps), args.ticks)]
-    for interval, limit_s in ((0, 0.2), (Osqp.rho_interval, 0.2), (0, 0.0), (Osqp.rho_interval, 0.0)):
+    for interval, limit_s in ((0, 0.2), (25, 0.2), (0, None), (25, None)):
         peer = Osqp()
         peer.rho_interval, peer.time_limit_s = interval, limit_s
         runs = [one_run(peer, dense) for _ in range(2)]

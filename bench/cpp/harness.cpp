@@ -2,7 +2,7 @@
 // sequence, tick after tick, each warm-started from its own previous tick where its API allows.
 //
 //   lqbench --qps SEQ.bin --out RESULTS.bin [--repeats 3] [--chunk 50] [--ticks N] [--solvers a,b]
-//           [--proxqp-eps 1e-8] [--qpoases-tol 1e-9] [--daqp-tol 1e-9]
+//           [--proxqp-eps 1e-8] [--qpoases-tol 1e-9] [--daqp-tol 1e-9] [--cvxpygen-eps 1e-7]
 //
 // Protocol (a noisy shared machine): the solvers are interleaved by chunks of --chunk consecutive ticks
 // in an order that rotates from chunk to chunk and from repeat to repeat; each repeat starts every
@@ -36,7 +36,7 @@ struct Options {
   int repeats = 3, chunk = 50;
   long ticks = -1;
   std::set<std::string> solvers;  // empty: all
-  double proxqp_eps = 1e-8, qpoases_tol = 1e-9, daqp_tol = 1e-9;
+  double proxqp_eps = 1e-8, qpoases_tol = 1e-9, daqp_tol = 1e-9, cvxpygen_eps = 1e-7;
 };
 
 [[noreturn]] void usage(const std::string& why) {
@@ -66,6 +66,7 @@ Options parse(int argc, char** argv) {
     else if (a == "--proxqp-eps") o.proxqp_eps = positive(a, v);
     else if (a == "--qpoases-tol") o.qpoases_tol = positive(a, v);
     else if (a == "--daqp-tol") o.daqp_tol = positive(a, v);
+    else if (a == "--cvxpygen-eps") o.cvxpygen_eps = positive(a, v);
     else if (a == "--solvers") {
       std::stringstream ss(v);
       for (std::string s; std::getline(ss, s, ',');)
@@ -102,7 +103,7 @@ int main(int argc, char** argv) {
   addQpoasesPeer(all, opt.qpoases_tol);
   addEiquadprogPeers(all);
   addDaqpPeers(all, opt.daqp_tol);
-  addCvxpygenPeer(all);
+  addCvxpygenPeer(all, opt.cvxpygen_eps);
   PeerList peers;
   for (auto& p : all)
     if (opt.solvers.empty() || opt.solvers.count(family(p->name()))) peers.push_back(std::move(p));

@@ -44,7 +44,7 @@ void addProxqpPeer(PeerList& peers, double eps_abs);
 void addQpoasesPeer(PeerList& peers, double termination_tolerance);
 void addEiquadprogPeers(PeerList& peers);
 void addDaqpPeers(PeerList& peers, double primal_tolerance);
-void addCvxpygenPeer(PeerList& peers);
+void addCvxpygenPeer(PeerList& peers, double eps);
 
 /// Inverse of the upper Cholesky factor of W (W = U'U, returns U^-1, upper triangular), block by block.
 Eigen::MatrixXd inverseCholeskyFactor(const locoqp::BlockDiagonalHessian& W);

@@ -28,7 +28,7 @@ import numpy as np
 from locoqp.bench.kkt import Qp
 
 BIG = 1e20  # "infinity" for solvers that want finite bounds
-TIME_LIMIT_S = 0.2  # per solve, where the solver has a time limit (a solve hitting it is a failure)
+TIME_LIMIT_S = 1.0  # per solve, where the solver has one and would otherwise stall (a solve cut by it is a failure)
 
 __all__ = ["ALL_PEERS", "Peer", "Qp"]
 
@@ -66,6 +66,7 @@ class Peer:
     name = "?"
     warm = False  # warm-started between ticks
     tol = None
+    time_limit_s = TIME_LIMIT_S  # where the solver takes one
 
     def available(self) -> bool:
         return True
@@ -176,16 +177,16 @@ class ProxQp(_Persistent):
 
 
 class Osqp(_Persistent):
-    """OSQP with eps_abs = eps_rel = tol and polishing. ``adaptive_rho_interval`` is fixed (25
-    iterations) and its time limit is off (0): OSQP's default interval (0) is set from its measured
-    setup time, and a time limit cuts solves by the machine's load; either makes a tick's point depend
-    on timing, and since every tick warm-starts from the previous one, one such tick changes all later
-    points. That, not the tolerance, made its failure count swing (402 in one run, 0 in another); see
-    bench/osqp_repeatability.py."""
+    """OSQP with eps_abs = eps_rel = tol and polishing, and no time limit. With a time limit (the earlier
+    benchmark's 0.2 s) a tick's point depends on the machine's load: a solve cut by the limit ends at
+    another iterate, and since every tick warm-starts from the previous one, every later point changes.
+    bench/osqp_repeatability.py measured it: two identical runs of 300 recorded ticks differ on 99-100 of
+    them with the limit, on none without (with the default or a fixed rho interval). That, not the
+    tolerance, made its failure count swing between runs (402 in one, 0 in another)."""
 
     name, warm, tol = "OSQP", True, 1e-7
-    rho_interval = 25
-    time_limit_s = 0.0  # no limit
+    rho_interval = None  # OSQP's default (0: automatic)
+    time_limit_s = None  # no limit
 
     def prepare(self, qp):
         n = qp.n
@@ -202,9 +203,11 @@ class Osqp(_Persistent):
         Pm, q, Am, l, u, key = d
         if self._fresh(key):
             self.obj = osqp.OSQP()
+            opt = {} if self.time_limit_s is None else {"time_limit": self.time_limit_s}
+            if self.rho_interval is not None:
+                opt["adaptive_rho_interval"] = self.rho_interval
             self.obj.setup(Pm, q, Am, l, u, eps_abs=self.tol, eps_rel=self.tol, polishing=True, verbose=False,
-                           max_iter=200000, warm_starting=True, time_limit=self.time_limit_s,
-                           adaptive_rho_interval=self.rho_interval)
+                           max_iter=200000, warm_starting=True, **opt)
         else:
             self.obj.update(q=q, l=l, u=u, Px=Pm.data, Ax=Am.data)
         r = self.obj.solve()
@@ -259,7 +262,7 @@ class Clarabel(_Persistent):
             st = clarabel.DefaultSettings()
             st.verbose, st.presolve_enable = False, False  # presolve would forbid data updates
             st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = self.tol
-            st.time_limit = TIME_LIMIT_S
+            st.time_limit = self.time_limit_s
             cones = ([clarabel.ZeroConeT(neq)] if neq else []) + [clarabel.NonnegativeConeT(nnn)]
             self.obj = clarabel.DefaultSolver(Pm, q, Am, bb, cones, st)
         else:
@@ -319,7 +322,7 @@ class Highs(_Persistent):
             h.setOptionValue("output_flag", False)
             h.setOptionValue("primal_feasibility_tolerance", self.tol)
             h.setOptionValue("dual_feasibility_tolerance", self.tol)
-            h.setOptionValue("time_limit", TIME_LIMIT_S)  # its QP solver stalls on some ticks
+            h.setOptionValue("time_limit", self.time_limit_s)  # its QP solver stalls on some ticks
             model = highspy.HighsModel()
             lp = model.lp_
             lp.num_col_, lp.num_row_ = n, m
@@ -377,7 +380,7 @@ class Gurobi(_Persistent):
             m = gp.Model(env=self.env)
             m.Params.OptimalityTol = m.Params.FeasibilityTol = self.tol
             m.Params.BarConvTol = 1e-12
-            m.Params.TimeLimit = TIME_LIMIT_S
+            m.Params.TimeLimit = self.time_limit_s
             x = m.addMVar(len(c), lb=lb, ub=ub)
             self.obj = [m, x, [], []]
         m, x, cons, _ = self.obj
