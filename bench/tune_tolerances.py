@@ -7,8 +7,8 @@ On a subset of the recorded QPs (the middle --per-run consecutive ticks of each 
 tick after tick as in the benchmarks), every candidate tolerance from loose to tight is tried for each peer
 with a tolerance setting: the C++ harness's peers (ProxQP eps_abs, qpOASES terminationTolerance, DAQP
 primal_tol) and the Python peers (their ``tol``, see locoqp.bench.peers). The chosen value is the loosest
-with no failure; if none passes, the one with the fewest failures (the loosest among those). Tightening
-stops once a candidate's median solve time exceeds --max-median-ms. Writes DIR/tolerances.json (read by
+with no failure (the sweep stops there); if none passes, the one with the fewest failures (the loosest
+among those). Tightening also stops once a candidate's median solve time exceeds --max-median-ms. Writes DIR/tolerances.json (read by
 bench_cpp.py and bench_solvers.py with --tolerances) and DIR/tolerances.md.
 """
 
@@ -57,7 +57,7 @@ def sweep(run_one, max_median_ms: float) -> list:
             return []
         trials.append((tol, fails, median_ms))
         print(f"    tol {tol:g}: {fails} failures, median {median_ms:.3f} ms", flush=True)
-        if median_ms > max_median_ms:
+        if fails == 0 or median_ms > max_median_ms:  # the loosest passing one is found, or tighter is too slow
             break
     return trials
 

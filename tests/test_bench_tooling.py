@@ -63,13 +63,14 @@ def _peer(name):
     from locoqp.bench import peers
 
     cls = {c.name: c for c in peers.ALL_PEERS}[name]
-    module = {"DAQP": "daqp", "ProxQP": "proxsuite", "OSQP": "osqp", "PIQP": "piqp", "Clarabel": "clarabel",
-              "HiGHS": "highspy"}[name]
+    module = {"DAQP": "daqp", "ProxQP": "proxsuite", "OSQP": "osqp", "PIQP": "piqp", "Clarabel": "clarabel"}[name]
     pytest.importorskip(module, reason=f"{name}'s package ({module}) is in the bench extra, not installed here")
     return cls()
 
 
-@pytest.mark.parametrize("name", ["DAQP", "ProxQP", "OSQP", "PIQP", "Clarabel", "HiGHS"])
+# HiGHS is left out: without a time limit its QP solver stalls on some of these ticks (minutes), and with
+# one the test would depend on the machine's speed.
+@pytest.mark.parametrize("name", ["DAQP", "ProxQP", "OSQP", "PIQP", "Clarabel"])
 def test_update_api_peers_solve_every_new_tick(name, ticks):
     """The adapters set up once and pass each tick's data through the update API: every tick's point must
     be that tick's optimum (a stale update would leave the previous tick's point)."""

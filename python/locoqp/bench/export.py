@@ -34,11 +34,12 @@ def window_subset(seq: QpSequence, per_run: int = 1000) -> QpSequence:
     window per run keeps every kind of motion (pushes, walking with contact switches, stairs)."""
     runs = seq.meta.get("runs") or [{"scenario": "all", "first_tick": 0, "ticks": len(seq)}]
     out = QpSequence(meta={k: v for k, v in seq.meta.items() if k not in ("solutions", "paths", "runs")})
-    out.meta["windows"] = []
+    out.meta["windows"], out.meta["runs"] = [], []  # windows: in seq's ticks; runs: in the subset's
     for r in runs:
         count = min(per_run, r["ticks"])
         first = r["first_tick"] + (r["ticks"] - count) // 2
         out.meta["windows"].append({"scenario": r["scenario"], "first_tick": first, "ticks": count})
+        out.meta["runs"].append({"scenario": r["scenario"], "first_tick": len(out), "ticks": count})
         out.qps.extend(seq.qps[first : first + count])
     return out
 
