@@ -31,7 +31,12 @@ ROOT = Path(__file__).resolve().parents[1]
 STRUCTURED = "locoqp (C++, structured W)"
 DENSE = "locoqp (C++, dense W)"
 # Tolerances chosen by bench/tune_tolerances.py (the loosest that passes the 1e-6 KKT rule on its subset).
-DEFAULT_TOLERANCES = {"proxqp-eps": 1e-10, "qpoases-tol": 1e-9, "daqp-tol": 1e-9, "cvxpygen-eps": 1e-7}
+WARM = {STRUCTURED: "yes (previous active set)", DENSE: "yes (previous active set)",
+        "ProxQP (C++ dense)": "yes (previous result)", "qpOASES (C++ SQProblem, hot start)": "yes (hot start)",
+        "DAQP (C)": "yes (working set)", "DAQP (C, given chol(W))": "yes (working set)",
+        "eiquadprog (C++)": "no (API has none)", "eiquadprog (C++, given chol(W)^-1)": "no (API has none)",
+        "cvxpygen (generated OSQP C)": "yes (previous solution)"}
+DEFAULT_TOLERANCES = {"proxqp-eps": 1e-8, "qpoases-tol": 1e-9, "daqp-tol": 1e-9, "cvxpygen-eps": 1e-7}
 
 
 def recorded_subset(qps: str | None, out: Path, per_run: int = 1000) -> QpSequence:
@@ -66,6 +71,9 @@ def checked_rows(results: dict, dense: list) -> dict:
         T = r["times_s"].shape[1]
         kkt = np.array([kkt_residuals(dense[t], r["z"][t]) for t in range(T)])
         rows[name] = summarize(r["times_s"], kkt, r["reported_ok"])
+        bad = np.nonzero(~rows[name]["ok"])[0]
+        if name.startswith("locoqp") and bad.size:
+            print(f"{name}: failed ticks {bad.tolist()[:10]}, residuals {kkt[bad[:10]].tolist()}")
     return rows
 
 
@@ -78,10 +86,11 @@ def main(argv=None) -> int:
     ap.add_argument("--binary", default=str(ROOT / "build" / "bench-cpp" / "lqbench"))
     ap.add_argument("--cpu", type=int, help="pin the harness to this CPU (taskset)")
     ap.add_argument("--tolerances", help="JSON from bench/tune_tolerances.py (default: the values in this file)")
+    ap.add_argument("--reuse", action="store_true", help="check and tabulate the harness output already in --out")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats: expected at least 1")
-    if not Path(args.binary).is_file():
+    if not args.reuse and not Path(args.binary).is_file():
         ap.error(f"--binary: {args.binary} not found; build the harness first (bench/README.md)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -92,7 +101,8 @@ def main(argv=None) -> int:
     seq_bin, res_bin = out / "bench_cpp_qps.bin", out / "bench_cpp_results.bin"
     write_binary(seq, seq_bin)
     load0 = os.getloadavg()
-    run_harness(args.binary, seq_bin, res_bin, args.repeats, tol, cpu=args.cpu)
+    if not args.reuse:
+        run_harness(args.binary, seq_bin, res_bin, args.repeats, tol, cpu=args.cpu)
     load1 = os.getloadavg()
     dense = [Qp.from_recorded(q) for q in seq]
     rows = checked_rows(read_results(res_bin, [q.n for q in seq]), dense)
@@ -118,7 +128,7 @@ def report(rows, seq, args, tol, load0, load1) -> str:
         "Every tick counts: failures (no point, a reported failure, or a point that misses the row-normalised "
         "1e-6 KKT rule of locoqp.bench.kkt) are counted and their times stay in the median, p99 and max.",
         "",
-        markdown_table(rows, STRUCTURED),
+        markdown_table(rows, STRUCTURED, WARM),
         "",
         f"Targets (issue 13): structured median {fmt(s['median'])} us (<= 8), p99 {fmt(s['p99'])} us (<= 20), "
         f"max {fmt(s['max'])} us (<= 150).",

@@ -13,8 +13,11 @@ Warm starts: DAQP keeps its working set, ProxQP starts from its previous result,
 iterate, HiGHS and Gurobi keep their model; PIQP and Clarabel (interior point) and quadprog (no API for
 it) start cold. qpOASES runs through casadi, which sets up its QProblem on every call; the hot-started
 qpOASES is in the C++ harness (bench/cpp).
-Tolerances (``tol``): the loosest value that passes the 1e-6 KKT rule of :mod:`locoqp.bench.kkt` on
-the subset of ``bench/tune_tolerances.py``, which regenerates them.
+Tolerances (``tol``): what ``bench/tune_tolerances.py`` (which regenerates them) chose on 60 recorded
+ticks: the loosest value that passes the 1e-6 KKT rule of :mod:`locoqp.bench.kkt` (DAQP 1e-5, Gurobi
+1e-5), or, where none passed, the one with the fewest failures (ProxQP 1e-9: 38 of 60; 1e-8 fails all 60
+and tighter ones take over 100 ms a tick). For OSQP, PIQP, Clarabel and HiGHS the sweep on the loaded
+machine stopped at its first candidate (median over its 20 ms cap); their values are the earlier ones.
 """
 
 from __future__ import annotations
@@ -99,7 +102,7 @@ class _Persistent(Peer):
 
 
 class Daqp(_Persistent):
-    name, warm, tol = "DAQP", True, 1e-9
+    name, warm, tol = "DAQP", True, 1e-5  # primal_tol
 
     def available(self):
         import daqp  # noqa: F401
@@ -149,7 +152,7 @@ class Quadprog(Peer):
 
 
 class ProxQp(_Persistent):
-    name, warm, tol = "ProxQP", True, 1e-12  # eps_abs, eps_rel 0
+    name, warm, tol = "ProxQP", True, 1e-9  # eps_abs, eps_rel 0
 
     def prepare(self, qp):
         nin = len(qp.f)
@@ -350,7 +353,7 @@ class Gurobi(_Persistent):
     """One model per shape: per tick the bounds are set on the variables, the objective replaced
     (setMObjective) and the constraint block replaced (remove, addMConstr)."""
 
-    name, warm, tol = "Gurobi", True, 1e-9  # OptimalityTol = FeasibilityTol (BarConvTol 1e-12)
+    name, warm, tol = "Gurobi", True, 1e-5  # OptimalityTol = FeasibilityTol (BarConvTol 1e-12)
 
     def __init__(self):
         super().__init__()
