@@ -138,6 +138,8 @@ def select_peers(spec: str, tolerances: dict | None = None, log=print) -> list:
     """Peer objects for ``--solvers`` ('all', 'none' or comma-separated names, any case)."""
     wanted = None if spec == "all" else set() if spec == "none" else {
         s.strip().lower() for s in spec.split(",") if s.strip()}
+    short = {cls.name.lower().split()[0]: cls.name.lower() for cls in ALL_PEERS}  # "qpoases" for "qpOASES (casadi)"
+    wanted = None if wanted is None else {short.get(w, w) for w in wanted}
     known = {cls.name.lower() for cls in ALL_PEERS}
     if wanted and wanted - known:
         raise ValueError(f"--solvers: unknown solver(s) {sorted(wanted - known)}; expected names from "
