@@ -1,8 +1,15 @@
 """The closed loop of a scenario: robot -> plant -> controller, one control tick at a time, logged.
 
-A controller here is anything with ``step(t, q, v) -> tau`` (tau over the robot's actuated joints, N m),
-``last_info`` (a ``locoqp._control.TickInfo``) and ``references(t)`` returning the nominal COM position
-(3,) in W (m), the ZMP reference (2,) in W (m) and the planned contact state (left, right) of the tick.
+A controller here is anything with ``step(t, q, v, contacts) -> tau`` (``contacts``: the tick's
+`locoqp.simulation.contacts.ContactReading`; tau over the robot's actuated joints, N m), ``last_info``
+(a ``locoqp._control.TickInfo``) and ``references(t)`` returning the nominal COM position (3,) in W (m),
+the ZMP reference (2,) in W (m) and the planned contact state (left, right) of the tick.
+
+One tick of :func:`run_loop` does only this: read the state, read the contacts once in bulk
+(``plant.read_contacts``, into a reused buffer), check for a fall (base height and non-foot contact force
+from that same read), call the controller, write the tick's row into the log's preallocated arrays, step
+the plant. Per tick it times the whole tick, the controller call and the simulator's own step
+(``plant.last_sim_step_wall_s``): `locoqp run` and ``bench/bench_sim.py`` report these same figures.
 """
 
 from __future__ import annotations
@@ -12,7 +19,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from locoqp.simulation.plant import combined_cop_W
 from locoqp.reports.log import (
     PATH_ACTIVE_SET,
     PATH_FALLBACK_SOLVER,
@@ -20,8 +26,11 @@ from locoqp.reports.log import (
     PATH_WARM_START,
     RunLog,
 )
+from locoqp.simulation.contacts import ContactReading
 
 _QP_PATH_CODES = {"WarmStart": PATH_WARM_START, "ActiveSet": PATH_ACTIVE_SET, "Fallback": PATH_FALLBACK_SOLVER}
+FALL_HEIGHT_FRACTION = 0.6  # fallen: the base below this fraction of its nominal height above the ground
+FALL_CONTACT_FORCE_N = 5.0  # fallen: a body other than the feet pushes on the ground with more than this
 
 
 @dataclass
@@ -38,10 +47,11 @@ class LoopOutcome:
     extras: dict = field(default_factory=dict)
 
 
-def fall_detected(plant, robot, base_height_m: float, nominal_base_height_m: float) -> bool:
+def fall_detected(base_height_m: float, nominal_base_height_m: float, contacts: ContactReading) -> bool:
     """Fallen: the base sank below 60 % of its nominal height above the ground, or a body other than the
-    feet pushes on the terrain with more than 5 N."""
-    return base_height_m < 0.6 * nominal_base_height_m or plant.non_foot_contact_force_N() > 5.0
+    feet pushes on the terrain with more than 5 N (from the tick's contact reading)."""
+    return (base_height_m < FALL_HEIGHT_FRACTION * nominal_base_height_m
+            or contacts.non_foot_force_N > FALL_CONTACT_FORCE_N)
 
 
 def tick_path_code(info) -> int:
@@ -52,56 +62,83 @@ def tick_path_code(info) -> int:
 
 
 def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, progress=None, on_tick=None,
-             stop_on_fall: bool = True, video=None, viewer=None) -> LoopOutcome:
-    """Run the closed loop for ``duration_s`` of simulated time.
+             stop_on_fall: bool = True, video=None, viewer=None, log: RunLog | None = None) -> LoopOutcome:
+    """Run the closed loop for ``duration_s`` of simulated time (see the module doc for one tick).
 
     on_tick(t, q, v, tau), if given, is called after each control step (before the plant steps).
     video: a ``VideoRecorder`` (captures at its own frame rate); viewer: a passive MuJoCo viewer handle.
-    Ctrl-C ends the loop early; the outcome says so and holds the ticks done.
+    log: the `RunLog` to fill (default a new one); it holds every tick done, also when the loop ends early.
+    Ctrl-C ends the loop early; the outcome says so and holds the ticks done. Any other exception in the
+    loop propagates, with the ticks done in ``log`` (the caller can still report them).
     """
-    log = RunLog(robot=robot.name, scenario=scenario, tau_lower=np.asarray(robot.torque_lower),
-                 tau_upper=np.asarray(robot.torque_upper))
+    if log is None:
+        log = RunLog(robot=robot.name, scenario=scenario, tau_lower=np.asarray(robot.torque_lower),
+                     tau_upper=np.asarray(robot.torque_upper))
     q0, _ = plant.true_state()
     if hasattr(controller, "support_polygons"):
         log.support_polygons.extend(controller.support_polygons(q0))
-    nominal_base_height = float(q0[2] - plant.terrain.height(q0[0], q0[1]))
+    terrain = plant.terrain
+    ground = (lambda x, y: 0.0) if not terrain.pieces else terrain.height  # noqa: E731
+    nominal_base_height = float(q0[2] - ground(q0[0], q0[1]))
     t0 = plant.time
     n_ticks = int(round(duration_s / plant.control_dt))
+    log.reserve(log.n_rows + n_ticks)
+    B = log.buffers
+    (b_t, b_com, b_com_ref, b_zmp, b_zmp_ref, b_plan, b_meas, b_f, b_tau, b_solve, b_ctrl_t, b_iter, b_path,
+     b_base, b_loop, b_call, b_sim) = (B[k] for k in ("t_s", "p_W_com", "p_W_com_ref", "p_W_zmp", "p_W_zmp_ref",
+                                                       "contact_plan", "contact_measured", "f_W_feet", "tau",
+                                                       "solve_time_s", "control_time_s", "iterations", "path",
+                                                       "base_height_m", "loop_time_s", "controller_time_s",
+                                                       "sim_step_time_s"))
+    noisy = not plant.estimator.ground_truth
+    com = plant.data.subtree_com[plant.root_body_id]  # a view: MuJoCo updates it in every step
+    contacts = ContactReading()
     fell, fall_time, interrupted = False, None, False
     render_s = 0.0  # video and viewer time, kept out of the loop's wall time (the real-time factor)
-    wall_start = time.perf_counter()
+    clock = time.perf_counter
+    wall_start = clock()
+    row = log.n_rows
     try:
         for k in range(n_ticks):
+            tick_start = clock()
             t = plant.time
             q, v = plant.state()
-            tau = controller.step(t, q, v)
-            info = controller.last_info
+            q_true = plant.true_state()[0] if noisy else q
+            plant.read_contacts(contacts)
+            base_height = q_true[2] - ground(q_true[0], q_true[1])
+            if fall_detected(base_height, nominal_base_height, contacts):
+                fell, fall_time = True, t
+                if stop_on_fall:
+                    break
+            call_start = clock()
+            tau = controller.step(t, q, v, contacts)
+            call_s = clock() - call_start
             if on_tick is not None:
                 on_tick(t, q, v, tau)
-            q_true, _ = plant.true_state()
-            feet = plant.foot_contacts()
-            cop = combined_cop_W(feet)  # from the contacts just measured (not a second contact pass)
+            info = controller.last_info
             com_ref, zmp_ref, contact_plan = controller.references(t)
-            base_height = float(q_true[2] - plant.terrain.height(q_true[0], q_true[1]))
-            log.append(
-                t_s=t,
-                p_W_com=plant.com_W(),
-                p_W_com_ref=np.asarray(com_ref, dtype=float),
-                p_W_zmp=np.full(2, np.nan) if cop is None else np.asarray(cop[:2], dtype=float),
-                p_W_zmp_ref=np.asarray(zmp_ref, dtype=float),
-                contact_plan=np.asarray(contact_plan, dtype=bool),
-                contact_measured=np.array([feet["left"].in_contact, feet["right"].in_contact]),
-                f_W_feet=np.array([feet["left"].force_W, feet["right"].force_W]),
-                tau=np.array(tau, dtype=float),
-                solve_time_s=info.time_solve_s,
-                control_time_s=info.time_total_s,
-                iterations=info.qp_iterations,
-                path=tick_path_code(info),
-                base_height_m=base_height,
-            )
+            b_t[row] = t
+            b_com[row] = com
+            b_com_ref[row] = com_ref
+            b_zmp[row] = contacts.p_W_cop[:2]
+            b_zmp_ref[row] = zmp_ref
+            b_plan[row] = contact_plan
+            b_meas[row] = contacts.in_contact()
+            b_f[row] = contacts.f_W_feet
+            b_tau[row] = tau
+            b_solve[row] = info.time_solve_s
+            b_ctrl_t[row] = info.time_total_s
+            b_iter[row] = info.qp_iterations
+            b_path[row] = tick_path_code(info)
+            b_base[row] = base_height
+            b_call[row] = call_s
             plant.step(tau)
+            b_sim[row] = plant.last_sim_step_wall_s
+            b_loop[row] = clock() - tick_start
+            row += 1
+            log.n_rows = row
             if video is not None or viewer is not None:
-                t_render = time.perf_counter()
+                t_render = clock()
                 if video is not None:
                     video.capture()
                 if viewer is not None:
@@ -109,18 +146,19 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
                         interrupted = True
                         break
                     viewer.sync()
-                render_s += time.perf_counter() - t_render
-            if fall_detected(plant, robot, base_height, nominal_base_height):
-                fell, fall_time = True, t
-                if stop_on_fall:
-                    break
+                render_s += clock() - t_render
             if progress is not None and k % 50 == 0:
                 progress((t - t0) / duration_s)
+        else:  # the outcome of the last step
+            q_true = plant.true_state()[0]
+            plant.read_contacts(contacts)
+            if fall_detected(q_true[2] - ground(q_true[0], q_true[1]), nominal_base_height, contacts):
+                fell, fall_time = True, plant.time
     except KeyboardInterrupt:
         interrupted = True
     if progress is not None:
         progress(1.0)
     q_final, _ = plant.true_state()
     return LoopOutcome(log=log, fell=fell, fall_time_s=fall_time,
-                       wall_time_s=time.perf_counter() - wall_start - render_s,
+                       wall_time_s=clock() - wall_start - render_s,
                        interrupted=interrupted, final_q=q_final, extras={"render_time_s": render_s})

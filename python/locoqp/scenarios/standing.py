@@ -25,7 +25,8 @@ class StandingController:
         self.robot = robot
         self.ctrl = BalanceController(robot, **kwargs)
 
-    def step(self, t, q, v):
+    def step(self, t, q, v, contacts=None):
+        """Torques of tick t (the standing controller does not use the measured ``contacts``)."""
         return self.ctrl.step(t, q, v)
 
     @property

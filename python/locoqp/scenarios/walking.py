@@ -222,8 +222,13 @@ class WalkingScenarioController:
     def plan(self):
         return self.ctrl.plan
 
-    def step(self, t, q, v):
-        meas = self._sense(self.contact_threshold_N)
+    def step(self, t, q, v, contacts=None):
+        """Torques of tick t; ``contacts``: the loop's `ContactReading` of the tick (default: read the plant)."""
+        if contacts is None:
+            meas = self._sense(self.contact_threshold_N)
+        else:
+            left, right = contacts.in_contact(self.contact_threshold_N)
+            meas = {"left": left, "right": right}
         self.last_measured = meas
         tau = self.ctrl.step(t, q, v, meas)
         self._bookkeep(t, meas)

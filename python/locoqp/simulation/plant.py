@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from time import perf_counter
 
 import numpy as np
 
+from .contacts import ContactReader, ContactReading
 from .disturbances import Drag, Hose, Payload, Push
 from .estimation import StateEstimator, StateNoise
 from .scene import FREE_JOINT, ContactOptions, build_spec, hose_names, locate_frame
@@ -160,7 +162,9 @@ class Plant:
                             if ids.size and np.array_equal(ids, np.arange(ids[0], ids[0] + ids.size)) else None)
         self._meas_cache = None
         self._cf = np.zeros(6)
-        self._fast_geom_tables = None  # (robot geom flags, foot side per geom) as lists, for foot_normal_forces_N
+        self._contact_reader = ContactReader(m, self._geom_side, self._robot_geom)
+        self._reading = ContactReading()  # the buffer of the convenience queries (foot_contacts, ...)
+        self.last_sim_step_wall_s = 0.0  # wall time of the MuJoCo steps of the last `step` (s)
         self.reset()
 
     # ------------------------------------------------------------------ properties
@@ -401,13 +405,20 @@ class Plant:
         else:
             d.ctrl[self.actuator_ids] = tau
         if self._pushes or self._drags:
+            sim_s = 0.0
             for _ in range(self.n_substeps):
                 self._apply_disturbances()
+                t0 = perf_counter()
                 mujoco.mj_step(m, d)
-        elif self.n_substeps == 1:
-            mujoco.mj_step(m, d)
+                sim_s += perf_counter() - t0
+            self.last_sim_step_wall_s = sim_s
         else:
-            mujoco.mj_step(m, d, self.n_substeps)
+            t0 = perf_counter()
+            if self.n_substeps == 1:
+                mujoco.mj_step(m, d)
+            else:
+                mujoco.mj_step(m, d, self.n_substeps)
+            self.last_sim_step_wall_s = perf_counter() - t0
         if not (d.qpos.dot(self._zeros_mjq) == 0.0 and d.qvel.dot(self._zeros_mjv) == 0.0):
             raise FloatingPointError(f"simulation diverged at t = {d.time:.4f} s (non-finite state)")
 
@@ -476,62 +487,33 @@ class Plant:
                 out.append((g1, g2, c.pos.copy(), -f_W, -n_W))
         return out
 
+    def read_contacts(self, out: ContactReading | None = None) -> ContactReading:
+        """The robot's contacts in one bulk read (see `locoqp.simulation.contacts`): per foot the net force,
+        normal force, centre of pressure and contact count, and the force on other robot bodies.
+
+        Fills ``out`` (a preallocated `ContactReading`, reused tick after tick) and returns it; without
+        ``out``, a new one. Forces are those of the last simulation step (MuJoCo computes them at the state
+        the step started from). This is the per-tick contact query of the scenario loop: a plant of
+        another simulator implements the same method."""
+        return self._contact_reader.read(self.data, ContactReading() if out is None else out)
+
     def foot_contacts(self) -> dict:
-        """{"left": FootContact, "right": FootContact} measured from MuJoCo's contact forces."""
-        acc = {s: [np.zeros(3), 0.0, np.zeros(3), 0] for s in ("left", "right")}
-        for g_robot, _, pos, f_W, n_W in self.contacts():
-            k = self._geom_side[g_robot]
-            if k < 0:
-                continue
-            a = acc["left" if k == 0 else "right"]
-            fn = float(f_W @ n_W)
-            a[0] += f_W
-            a[1] += fn
-            a[2] += fn * pos
-            a[3] += 1
+        """{"left": FootContact, "right": FootContact} measured from MuJoCo's contact forces (`read_contacts`)."""
+        r = self.read_contacts(self._reading)
         out = {}
-        for s, (f, fn, mom, n) in acc.items():
-            out[s] = FootContact(f, fn, mom / fn if fn > 1e-9 else None, n)
+        for k, s in enumerate(("left", "right")):
+            cop = r.p_W_cop_feet[k]
+            out[s] = FootContact(r.f_W_feet[k].copy(), float(r.fn_feet_N[k]),
+                                 None if np.isnan(cop[0]) else cop.copy(), int(r.n_contacts[k]))
         return out
 
     def foot_normal_forces_N(self) -> list:
-        """[left, right] net normal force on each foot (N): the ``normal_force_N`` of :meth:`foot_contacts`
-        (same contacts), without building the contact list, for every control tick.
-
-        The normal force of a contact is read from the constraint forces directly: the sum of its pyramid
-        edge forces (MuJoCo's pyramidal cone; with an elliptic cone or a frictionless contact the first
-        entry), which is what ``mj_contactForce`` returns as its normal component (f_W . n_W in
-        `foot_contacts`, equal up to rounding)."""
-        d = self.data
-        fn = [0.0, 0.0]
-        if d.ncon == 0:
-            return fn
-        if self._fast_geom_tables is None:
-            import mujoco
-
-            self._fast_geom_tables = (self._robot_geom.tolist(), self._geom_side.tolist(),
-                                      int(self.model.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL))
-        robot, side, pyramidal = self._fast_geom_tables
-        con = d.contact
-        efc = None
-        for g1, g2, adr, dim in zip(con.geom1.tolist(), con.geom2.tolist(), con.efc_address.tolist(), con.dim.tolist()):
-            r1, r2 = robot[g1], robot[g2]
-            if r1 == r2 or adr < 0:
-                continue
-            k = side[g2 if r2 else g1]
-            if k < 0:
-                continue
-            if efc is None:
-                efc = d.efc_force.tolist()
-            if pyramidal and dim > 1:
-                fn[k] += sum(efc[adr : adr + 2 * (dim - 1)])
-            else:
-                fn[k] += efc[adr]
-        return fn
+        """[left, right] net normal force on each foot (N): the ``normal_force_N`` of :meth:`foot_contacts`."""
+        return self.read_contacts(self._reading).fn_feet_N.tolist()
 
     def non_foot_contact_force_N(self) -> float:
         """Total magnitude of contact forces on robot geoms other than the foot contacts, N."""
-        return float(sum(np.linalg.norm(f) for g, _, _, f, _ in self.contacts() if self._geom_side[g] < 0))
+        return float(self.read_contacts(self._reading).non_foot_force_N)
 
     def cop_W(self) -> np.ndarray | None:
         """Centre of pressure of all foot normal forces (the ZMP on flat ground), world frame, m; None if airborne."""

@@ -1,0 +1,138 @@
+"""Bulk read of a plant's robot contacts, once per control tick: `ContactReading` and `ContactReader`.
+
+`Plant.read_contacts(out)` fills a preallocated `ContactReading` from MuJoCo's contact and constraint
+arrays in one NumPy pass (no per-contact Python, no ``mj_contactForce`` for the feet):
+
+* Contact forces in the contact frame from ``efc_force``. Pyramidal cone (condim 3, MuJoCo's
+  ``mju_decodePyramid``): with the four edge forces e_0..e_3 of a contact and its friction mu_1, mu_2,
+  f_n = e_0 + e_1 + e_2 + e_3, f_t1 = mu_1 (e_0 - e_1), f_t2 = mu_2 (e_2 - e_3). Elliptic cone: the
+  three entries are (f_n, f_t1, f_t2).
+* In W: f_W = f_n n_W + f_t1 t1_W + f_t2 t2_W with the rows (n, t1, t2) of ``contact.frame``, as the force
+  of geom1 on geom2, negated when the robot's geom is geom1 (so every force is the one ON the robot).
+* Per foot (sum over its contacts): the net force f_W (3,) N, the normal force f_n N, the centre of
+  pressure sum(f_n p_W) / sum(f_n) m, the number of contacts.
+* Other robot bodies touching anything (the fall check): the sum of the magnitudes of their contact
+  forces, by ``mj_contactForce`` for those contacts only (none while the robot stands or walks).
+
+The plant's geoms are sorted once into a (ngeom, ngeom) table: for a geom pair, 0 / 1 (the left /
+right foot on the terrain), 2 (not a robot contact: a hose on the terrain, or two robot geoms), 3 (another
+robot body).
+
+A plant of another simulator provides the same ``read_contacts(out) -> ContactReading``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+PAIR_LEFT, PAIR_RIGHT, PAIR_NONE, PAIR_BODY = 0, 1, 2, 3  # PAIR_NONE: not a robot contact
+
+
+class ContactReading:
+    """One tick's robot contacts, world frame W (the buffers are reused: copy what you keep).
+
+    f_W_feet (2, 3) N: net contact force on [left, right] foot; fn_feet_N (2,) N: its normal component
+    (sum over contacts of the force along each contact normal); p_W_cop_feet (2, 3) m: centre of pressure of
+    each foot's normal forces (NaN when the foot carries nothing); p_W_cop (3,) m: centre of pressure of both
+    feet's normal forces (the ZMP on flat ground; NaN when neither foot carries load); n_contacts (2,): active contacts per
+    foot; non_foot_force_N: sum of |f| over contacts of other robot bodies.
+    """
+
+    __slots__ = ("f_W_feet", "fn_feet_N", "p_W_cop_feet", "p_W_cop", "n_contacts", "non_foot_force_N")
+
+    def __init__(self):
+        self.f_W_feet = np.zeros((2, 3))
+        self.fn_feet_N = np.zeros(2)
+        self.p_W_cop_feet = np.full((2, 3), np.nan)
+        self.p_W_cop = np.full(3, np.nan)
+        self.n_contacts = np.zeros(2, dtype=int)
+        self.non_foot_force_N = 0.0
+
+    def clear(self) -> None:
+        self.f_W_feet.fill(0.0)
+        self.fn_feet_N.fill(0.0)
+        self.p_W_cop_feet.fill(np.nan)
+        self.p_W_cop.fill(np.nan)
+        self.n_contacts.fill(0)
+        self.non_foot_force_N = 0.0
+
+    def in_contact(self, threshold_N: float = 0.0) -> tuple:
+        """(left, right): the foot has a contact and its normal force is above threshold_N."""
+        fl, fr = self.fn_feet_N.tolist()
+        nl, nr = self.n_contacts.tolist()
+        return (nl > 0 and fl > threshold_N), (nr > 0 and fr > threshold_N)
+
+class ContactReader:
+    """The per-plant tables of `ContactReading` (see the module doc); ``read(data, out)`` per tick.
+
+    geom_side (ngeom,): 0 / 1 for the left / right foot geoms, -1 else; robot_geom (ngeom,) bool.
+    """
+
+    def __init__(self, model, geom_side: np.ndarray, robot_geom: np.ndarray):
+        self.model = model
+        side = np.asarray(geom_side, dtype=int)
+        robot = np.asarray(robot_geom, dtype=bool)
+        code = np.where(side >= 0, side, PAIR_BODY)  # what the robot geom of a pair is
+        one_robot = robot[:, None] != robot[None, :]
+        robot_is_2 = np.broadcast_to(robot[None, :], one_robot.shape)
+        robot_code = np.where(robot_is_2, code[None, :], code[:, None])
+        self._pair = np.where(one_robot, robot_code, PAIR_NONE).astype(np.uint8)
+        self._sign2 = np.where(side >= 0, 1.0, -1.0)  # by geom2 of a foot contact: +1 if geom2 is the foot
+        self.pyramidal = int(model.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL)
+        # contact-frame force without the friction factors: pyramid edges -> (f_n, f_t1 / mu_1, f_t2 / mu_2)
+        self._decode = (np.array([[1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 0.0, 1.0], [1.0, 0.0, -1.0]])
+                        if self.pyramidal else np.eye(3))
+        self._edges = np.arange(self._decode.shape[0])
+        self._eye2 = np.eye(2)
+        self._cf = np.zeros(6)
+
+    def read(self, data, out: ContactReading) -> ContactReading:
+        if data.ncon == 0:
+            out.clear()
+            return out
+        con = data.contact
+        g = con.geom
+        pair = self._pair[g[:, 0], g[:, 1]]
+        adr = con.efc_address
+        if pair.max() == PAIR_BODY:
+            s = 0.0
+            for i in np.flatnonzero((pair == PAIR_BODY) & (adr >= 0)).tolist():
+                mujoco.mj_contactForce(self.model, data, i, self._cf)
+                s += math.sqrt(self._cf[0] ** 2 + self._cf[1] ** 2 + self._cf[2] ** 2)
+            out.non_foot_force_N = s
+        else:
+            out.non_foot_force_N = 0.0
+        feet = np.flatnonzero(pair < PAIR_NONE)
+        a = adr[feet]
+        if feet.size and a.min() < 0:  # contacts without constraint rows (beyond the margin) carry nothing
+            feet, a = feet[a >= 0], a[a >= 0]
+        if feet.size == 0:
+            non_foot = out.non_foot_force_N
+            out.clear()
+            out.non_foot_force_N = non_foot
+            return out
+        f_c = data.efc_force[a[:, None] + self._edges] @ self._decode  # (m, 3)
+        if self.pyramidal:
+            f_c[:, 1:] *= con.friction[feet, :2]
+        f_W = np.einsum("mi,mij->mj", f_c, con.frame[feet].reshape(-1, 3, 3))
+        S = self._eye2[:, pair[feet]]  # (2, m): which foot each contact is on
+        fn = S @ f_c[:, 0]
+        out.fn_feet_N[:] = fn
+        out.f_W_feet[:] = (S * self._sign2[g[feet, 1]]) @ f_W
+        out.n_contacts[:] = S.sum(axis=1)
+        moment = S @ (f_c[:, :1] * con.pos[feet])  # (2, 3): sum of f_n p_W per foot
+        fl, fr = fn.tolist()
+        if fl > 1e-9 and fr > 1e-9:
+            np.divide(moment, fn[:, None], out=out.p_W_cop_feet)
+        else:
+            for k, f in enumerate((fl, fr)):
+                out.p_W_cop_feet[k] = moment[k] / f if f > 1e-9 else np.nan
+        total = fl + fr
+        if total > 1e-9:
+            np.divide(moment[0] + moment[1], total, out=out.p_W_cop)
+        else:
+            out.p_W_cop.fill(np.nan)
+        return out
