@@ -1,18 +1,19 @@
 #!/usr/bin/env python3
-"""Simulation speed: real-time factor of Talos and Atlas standing, on one core.
+"""Simulation loop speed: the scenario loop of `locoqp run` per tick against MuJoCo's bare mj_step, same run.
 
-    python bench/bench_sim.py --out results/bench_sim [--seconds 5] [--robots talos atlas]
+    python bench/bench_sim.py --out results/bench_sim [--seconds 5] [--repeats 3] [--robots talos atlas]
 
-Writes ``bench_sim.md`` (table) and ``bench_sim.png`` (real-time factor per robot and loop part) into --out.
+Writes ``bench_sim.md`` (table) and ``bench_sim.png`` into --out.
 
-The loop is ``run_loop(plant, controller, seconds)``: every control period it reads ``plant.state()``,
-calls ``controller(t, q, v) -> tau`` and steps the plant. A controller is any callable with that signature;
-`pd_standing_controller` (joint PD to the nominal pose) is the default. To benchmark the whole-body QP,
-pass another factory in `CONTROLLERS` (name -> factory(robot, plant) -> controller).
-Measured per robot and controller: wall time per tick split into plant.step (MuJoCo), plant.state
-(conversion to Pinocchio's conventions) and the controller; RTF = simulated time / wall time (> 1 is faster
-than real time), for the plant alone and for the whole loop, and for the loop also against the process's
-CPU time (less sensitive to other jobs on a shared machine).
+Every row runs the scenario loop of ``locoqp run`` (`locoqp.scenarios.Scenario`, i.e.
+``locoqp.scenarios.runner.run_loop``: state, one bulk contact read, fall check, controller, log row into
+preallocated arrays, plant step) and reports the loop figures that ``locoqp run`` reports (its JSON's
+``loop_time_us``, ``controller_call_time_us``, ``sim_step_time_us``), pooled over every tick of every
+repeat: per tick the whole loop, the controller call, MuJoCo's own ``mj_step`` (timed inside
+``Plant.step``), their medians' ratios, and the real-time factor. Loops: ``PD standing`` (a joint PD in
+NumPy: the loop's own cost with a near-free controller), ``QP standing`` (the `stand` preset's
+`BalanceController`), ``QP walking`` (the `walk` preset, 6 steps, with measured contact). Each row by
+wall time and by the thread's CPU time (``--clocks``); RTF is always simulated over wall time.
 """
 
 from __future__ import annotations
@@ -28,85 +29,62 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from locoqp.robots import Robot  # noqa: E402
-from locoqp.simulation import Plant  # noqa: E402
+from locoqp.reports.metrics import loop_figures  # noqa: E402
+from locoqp.scenarios import SCENARIOS, Scenario, ScenarioOptions  # noqa: E402
 
 
-def pd_standing_controller(robot, plant):
-    kp, kd = robot.pd_gains()
-    qn = robot.q_nominal[robot.actuated_q_indices].copy()
-    iq, iv = robot.actuated_q_indices, robot.actuated_v_indices
+class PdStanding:
+    """Joint PD to the nominal pose (no QP): the loop's cost with a controller that costs nearly nothing."""
 
-    def controller(t, q, v):
-        return kp * (qn - q[iq]) - kd * v[iv]
+    last_info = None
 
-    return controller
+    def __init__(self, robot):
+        self.kp, self.kd = robot.pd_gains()
+        self.iq, self.iv = robot.actuated_q_indices, robot.actuated_v_indices
+        self.q_n = robot.q_nominal[self.iq].copy()
+        self.lo, self.hi = np.asarray(robot.torque_lower), np.asarray(robot.torque_upper)
+        self._refs = (np.zeros(3), np.zeros(2), (True, True))
 
+    def step(self, t, q, v, contacts=None):
+        return np.clip(self.kp * (self.q_n - q[self.iq]) - self.kd * v[self.iv], self.lo, self.hi)
 
-def balance_controller(robot, plant):
-    """The whole-body QP standing balance controller (locoqp.control.BalanceController)."""
-    from locoqp.control import BalanceController
-
-    return BalanceController(robot).step
-
-
-def walking_controller(robot, plant):
-    """The whole-body QP walking controller on the `walk` scenario's plan (6 steps), with measured contact."""
-    from locoqp.scenarios import SCENARIOS, ScenarioOptions
-    from locoqp.scenarios.walking import prepare_walk
-
-    walk = prepare_walk(robot, SCENARIOS["walk"], ScenarioOptions(robot=robot.name, steps=6), plant)
-    plant.reset(walk.q_initial)
-    return walk.controller.step
+    def references(self, t):
+        return self._refs
 
 
-CONTROLLERS = {"PD standing": pd_standing_controller, "QP standing": balance_controller,
-               "QP walking": walking_controller}
+def scenario(loop: str, robot: str, seconds: float) -> Scenario:
+    if loop == "QP walking":
+        return Scenario(SCENARIOS["walk"], ScenarioOptions(robot=robot, steps=6, duration_s=seconds)).prepare()
+    s = Scenario(SCENARIOS["stand"], ScenarioOptions(robot=robot, duration_s=seconds)).prepare()
+    if loop == "PD standing":
+        s.controller = PdStanding(s.robot)
+    return s
 
 
-def run_loop(plant, controller, seconds):
-    """Run ``controller(t, q, v) -> tau`` in closed loop for `seconds` of simulated time.
-
-    Returns wall times (s): {"total", "step" (plant.step), "state" (plant.state), "controller"}."""
-    n = int(round(seconds / plant.control_dt))
-    t_step = t_state = t_ctrl = 0.0
-    clock = time.perf_counter
-    t0 = clock()
-    c0 = time.process_time()
-    for _ in range(n):
-        a = clock()
-        q, v = plant.state()
-        b = clock()
-        tau = controller(plant.time, q, v)
-        c = clock()
-        plant.step(tau)
-        d = clock()
-        t_state += b - a
-        t_ctrl += c - b
-        t_step += d - c
-    return {"total": clock() - t0, "cpu": time.process_time() - c0, "step": t_step, "state": t_state,
-            "controller": t_ctrl}
+LOOPS = ("PD standing", "QP standing", "QP walking")
 
 
-def bench_robot(name, seconds, repeats):
-    robot = Robot.load(name)
+CLOCKS = {"wall": time.perf_counter, "CPU": time.thread_time}
+
+
+def bench_robot(name, seconds, repeats, clock_name):
     rows = []
-    for cname, factory in CONTROLLERS.items():
-        best = None
+    for loop in LOOPS:
+        parts, fell, wall, sim = [], False, 0.0, 0.0
         for _ in range(repeats):
-            plant = Plant(robot, visual_meshes=False)
-            ctrl = factory(robot, plant)
-            w = run_loop(plant, ctrl, seconds)
-            if best is None or w["total"] < best["total"]:
-                best, z_end = w, plant.true_state()[0][2]
-        ticks = seconds / plant.control_dt
-        rows.append({"robot": name, "loop": cname, "sim_s": seconds, "wall_s": best["total"],
-                     "rtf": seconds / best["total"], "rtf_plant": seconds / best["step"],
-                     "rtf_cpu": seconds / best["cpu"],
-                     "us_step": 1e6 * best["step"] / ticks, "us_state": 1e6 * best["state"] / ticks,
-                     "us_ctrl": 1e6 * best["controller"] / ticks, "us_per_tick": 1e6 * best["total"] / ticks,
-                     "base_z_end": z_end, "base_z_nominal": robot.q_nominal[2], "nv": robot.nv})
+            result = scenario(loop, name, seconds).run(clock=CLOCKS[clock_name])
+            parts.append(result.log.arrays())
+            fell |= result.metrics.fell
+            wall += result.metrics.wall_time_s
+            sim += result.metrics.sim_time_s
+        pooled = {k: np.concatenate([p[k] for p in parts]) for k in ("loop_time_s", "controller_time_s", "sim_step_time_s")}
+        rows.append({"robot": name, "loop": loop, "clock": clock_name, "ticks": len(pooled["loop_time_s"]), "fell": fell,
+                     "rtf": sim / wall if wall > 0 else float("nan"), **loop_figures(pooled)})
     return rows
+
+
+def _stats(d):
+    return f"{d['median']:.1f} / {d['p99']:.1f} / {d['max']:.0f}"
 
 
 def main(argv=None):
@@ -115,30 +93,34 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--robots", nargs="+", default=["talos", "atlas"])
+    ap.add_argument("--clocks", nargs="+", default=list(CLOCKS), choices=list(CLOCKS),
+                    help="per-tick timings by wall time (what a user waits) and by the thread's CPU time "
+                         "(less disturbed by other jobs on a shared machine)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []
-    for name in args.robots:
-        rows += bench_robot(name, args.seconds, args.repeats)
+    for clock_name in args.clocks:
+        for name in args.robots:
+            rows += bench_robot(name, args.seconds, args.repeats, clock_name)
     import mujoco
 
     lines = [
-        "# Simulation speed (one core)",
+        "# Scenario loop speed (one core)",
         "",
-        f"MuJoCo {mujoco.__version__}, dt_sim = control_dt = 1 ms, implicitfast, flat ground, 4 contact spheres per foot; "
-        f"{platform.processor() or platform.machine()}, Python {platform.python_version()}. "
-        f"Best of {args.repeats} runs of {args.seconds:g} s simulated. RTF = simulated / wall time.",
+        f"MuJoCo {mujoco.__version__}, dt_sim = control_dt = 1 ms, implicitfast; {platform.processor() or platform.machine()}, "
+        f"Python {platform.python_version()}. {args.repeats} runs of {args.seconds:g} s simulated per row, every tick pooled. "
+        "Per tick, us: median / p99 / max. Ratios: of the medians, measured in the same runs.",
         "",
-        "| robot | nv | loop | us/tick: plant.step | plant.state | controller | total | RTF plant only | RTF loop | RTF loop (CPU time) | base z end / nominal (m) |",
+        "| clock | robot | loop | ticks | loop tick | controller call | mj_step | loop / mj_step | (loop - controller) / mj_step | RTF | fell |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r['robot']} | {r['nv']} | {r['loop']} | {r['us_step']:.1f} | {r['us_state']:.1f} | "
-                     f"{r['us_ctrl']:.1f} | {r['us_per_tick']:.1f} | {r['rtf_plant']:.1f} | {r['rtf']:.1f} | {r['rtf_cpu']:.1f} | "
-                     f"{r['base_z_end']:.3f} / {r['base_z_nominal']:.3f} |")
-    lines += ["", "plant.step = MuJoCo (one 1 ms step) plus torque checks; plant.state = reading the state in "
-              "Pinocchio's conventions; controller = the callback (PD: a joint PD in NumPy; QP: the whole-body controller through its Python API, walking including the plan sampling, support tracking and contact sensing in Python; the swing-foot task runs in C++ inside the controller's tick). "
-              "RTF loop (CPU time): simulated time over the process's CPU time (the wall-time RTF drops when other jobs share the cores; this one much less)."]
+        ratio = r["loop_to_sim_step_ratio"]
+        lines.append(f"| {r['clock']} | {r['robot']} | {r['loop']} | {r['ticks']} | {_stats(r['loop_time_us'])} | "
+                     f"{_stats(r['controller_call_time_us'])} | {_stats(r['sim_step_time_us'])} | {ratio['loop']:.2f} | "
+                     f"{ratio['loop_without_controller']:.2f} | {r['rtf']:.2f} | {'yes' if r['fell'] else 'no'} |")
+    lines += ["", "loop tick = one whole tick of `locoqp run`'s loop; controller call = the controller's step and "
+              "references as the loop calls them; mj_step = MuJoCo's own step, timed inside Plant.step."]
     (args.out / "bench_sim.md").write_text("\n".join(lines) + "\n")
 
     import matplotlib
@@ -146,18 +128,16 @@ def main(argv=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    bars = [("plant.step only", "rtf_plant", None)] + [(f"loop: {c}", "rtf", c) for c in CONTROLLERS]
-    width = 0.8 / len(bars)
-    loops = bars
-    for k, (label, key, loop) in enumerate(bars):
-        vals = [next(r[key] for r in rows if r["robot"] == n and (loop is None or r["loop"] == loop)) for n in args.robots]
-        ax.bar(np.arange(len(args.robots)) + k * width, vals, width, label=label)
-    ax.axhline(1.0, color="k", lw=0.8, ls="--")
-    ax.axhline(5.0, color="r", lw=0.8, ls=":", label="goal 5x")
-    ax.set_xticks(np.arange(len(args.robots)) + 0.5 * width * (len(loops) - 1), args.robots)
-    ax.set_ylabel("real-time factor")
-    ax.set_title("MuJoCo plant, 1 kHz, one core")
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    width = 0.8 / len(LOOPS)
+    for k, loop in enumerate(LOOPS):
+        vals = [next(r["loop_to_sim_step_ratio"]["loop_without_controller"] for r in rows
+                     if r["robot"] == n and r["loop"] == loop and r["clock"] == args.clocks[-1]) for n in args.robots]
+        ax.bar(np.arange(len(args.robots)) + k * width, vals, width, label=loop)
+    ax.axhline(2.0, color="r", lw=0.8, ls=":", label="target 2x")
+    ax.set_xticks(np.arange(len(args.robots)) + 0.5 * width * (len(LOOPS) - 1), args.robots)
+    ax.set_ylabel(f"(loop tick - controller) / mj_step ({args.clocks[-1]})")
+    ax.set_title("Scenario loop per tick, against MuJoCo's mj_step")
     ax.legend()
     fig.tight_layout()
     fig.savefig(args.out / "bench_sim.png", dpi=120)

@@ -26,6 +26,15 @@ def run_cli(*args, timeout=600):
         (["run", "stand", "--impulse", "10"], "--impulse applies to the push scenario only"),
         (["run", "push", "--goal", "1,2"], "--goal expects X,Y,YAW"),
         (["run", "stand", "--json", "out.txt"], "expected a .json file name"),
+        (["run", "stand", "--push", "front:inf@0.5"], "argument --push: IMPULSE must be a finite number"),
+        (["run", "stand", "--push", "front:-5@0.5"], "argument --push: IMPULSE must be a finite number of N s > 0"),
+        (["run", "stand", "--push", "front:1e400@0.5"], "argument --push: IMPULSE must be a finite number"),
+        (["run", "walk", "--push", "up:5@0.5"], "argument --push: DIR must be front, back, left, right or an angle"),
+        (["run", "walk", "--push", "nan:5@0.5"], "argument --push: DIR must be a finite angle"),
+        (["run", "stand", "--push", "90:5@-1"], "argument --push: TIME must be a finite number of s >= 0"),
+        (["run", "stand", "--push", "90:5"], "argument --push: expected DIR:IMPULSE@TIME"),
+        (["run", "push", "--push", "90:5@1"], "--push does not apply to scenario 'push'"),
+        (["run", "walk", "--steps", "0"], "--steps must be >= 1"),
         (["bench", "nothing"], "invalid choice: 'nothing'"),
     ],
 )
@@ -95,23 +104,70 @@ def test_each_walking_scenario_runs_headless_in_short_form(tmp_path, scenario):
 
 
 def test_ctrl_c_keeps_what_was_written(tmp_path):
-    """SIGINT during a run ends it early; the JSON and plots of the ticks done are still written, exit 130."""
+    """SIGINT during a run ends it early; the JSON and plots of the ticks done are still written, exit 130.
+
+    The interrupt comes once the progress bar (drawn on a terminal: a pseudo-terminal here) shows ticks
+    done, not after a fixed time."""
+    import os
+    import pty
+    import re
+    import select
     import signal
-    import time
 
     out = tmp_path / "stand.json"
     plots = tmp_path / "plots"
+    master, slave = pty.openpty()
     proc = subprocess.Popen([sys.executable, "-m", "locoqp.cli", "run", "stand", "--duration", "60", "--json", str(out),
-                             "--plots", str(plots), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(8.0)  # start-up (imports, model build) then a few seconds of the loop
+                             "--plots", str(plots)], stdout=subprocess.PIPE, stderr=slave, text=True)
+    os.close(slave)
+    seen = ""
+    while proc.poll() is None:
+        if select.select([master], [], [], 1.0)[0]:
+            seen += os.read(master, 4096).decode(errors="replace")
+            done = [float(x) for x in re.findall(r"(\d+\.\d)%", seen)]
+            if done and max(done) >= 0.5:  # 0.3 s of the 60 s simulated
+                break
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130, stderr
-    assert "interrupted" in stderr
+    stdout, _ = proc.communicate()
+    while select.select([master], [], [], 0.1)[0]:
+        try:
+            seen += os.read(master, 4096).decode(errors="replace")
+        except OSError:
+            break
+    os.close(master)
+    assert proc.returncode == 130, seen
+    assert "interrupted" in seen
     metrics = json.loads(out.read_text())
     _check_schema(metrics)
+    assert metrics["ended_by"] == "interrupted"
     assert 0.0 < metrics["sim_time_s"] < 60.0
     assert (plots / "zmp.png").exists()
+
+
+def test_a_fall_still_writes_the_json_of_the_ticks_done(tmp_path):
+    """A push far beyond what standing recovers: the robot falls, the run stops there, the JSON says so."""
+    out = tmp_path / "fall.json"
+    proc = run_cli("run", "stand", "--push", "front:400@0.3", "--duration", "4", "--json", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads(out.read_text())
+    _check_schema(metrics)
+    assert metrics["fell"] is True and metrics["ended_by"] == "fell"
+    assert 0.3 < metrics["sim_time_s"] < 4.0
+
+
+def test_loop_figures_are_reported(tmp_path):
+    """`locoqp run` reports the loop's per-tick figures (the ones bench/bench_sim.py reports)."""
+    out = tmp_path / "stand.json"
+    proc = run_cli("run", "stand", "--duration", "0.3", "--json", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    m = json.loads(out.read_text())
+    for key in ("loop_time_us", "controller_call_time_us", "sim_step_time_us"):
+        assert 0 < m[key]["median"] <= m[key]["p99"] <= m[key]["max"], key
+    # a tick holds its controller call and its simulator step
+    assert m["loop_time_us"]["median"] > m["controller_call_time_us"]["median"]
+    assert m["loop_time_us"]["median"] > m["sim_step_time_us"]["median"]
+    assert m["loop_to_sim_step_ratio"]["loop"] > m["loop_to_sim_step_ratio"]["loop_without_controller"] > 1.0
+    assert "loop / mj_step" in proc.stdout
 
 
 def test_output_folders_are_created(tmp_path):

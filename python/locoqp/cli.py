@@ -1,7 +1,7 @@
 """The ``locoqp`` command line.
 
     locoqp run SCENARIO [--robot NAME|CONFIG.toml] [--duration S] [--steps N] [--speed M/S]
-                        [--goal X,Y,YAW] [--impulse NS] [--seed N] [--video FILE.mp4] [--plots DIR] [--json FILE]
+                        [--goal X,Y,YAW] [--impulse NS] [--push DIR:IMPULSE@TIME ...] [--seed N] [--video FILE.mp4] [--plots DIR] [--json FILE]
                         [--viewer] [--record-qps FILE.npz]
     locoqp bench solvers [--qps FILE.npz | --robot NAME] [--out DIR] [--solvers a,b] [--repeats N]
     locoqp list
@@ -52,6 +52,30 @@ def _positive(name):
     return parse
 
 
+def _parse_push(text):
+    from locoqp.scenarios.pushes import PushSpecError, parse_push
+
+    try:
+        return parse_push(text)
+    except PushSpecError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+# ScenarioOptions field -> the flag that sets it (for the "does not apply" errors)
+_OPTION_FLAGS = {"steps": "--steps", "speed_mps": "--speed", "goal": "--goal", "impulse_Ns": "--impulse",
+                 "pushes": "--push"}
+
+
+def _check_flags(spec, options, args) -> None:
+    """UsageError for a flag the scenario does not take, or a value it cannot use."""
+    bad = spec.inapplicable_options(options)
+    if bad:
+        name, why = bad[0]
+        raise UsageError(f"{_OPTION_FLAGS[name]} {why}")
+    if args.steps is not None and args.steps < 1:
+        raise UsageError(f"--steps must be >= 1, got {args.steps}")
+
+
 def _build_parser(scenario_names) -> argparse.ArgumentParser:
     parser = _Parser(prog="locoqp", description="Humanoid balance and walking by a whole-body QP (Kuindersma et al. 2014).")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
@@ -66,6 +90,10 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
     run.add_argument("--goal", help="goal pose X,Y,YAW (m, m, rad) for walking scenarios")
     run.add_argument("--impulse", type=_positive("--impulse"),
                      help="push scenario: push with this impulse (N s) from each side instead of searching the largest")
+    run.add_argument("--push", type=_parse_push, action="append", default=[], metavar="DIR:IMPULSE@TIME",
+                     help="stand and walking scenarios: push the torso for 0.1 s with IMPULSE N s at TIME s; DIR is "
+                          "the side it comes from (front, back, left, right) or the direction it points in, in degrees "
+                          "(0 = towards +x, 90 = towards +y); repeatable")
     run.add_argument("--seed", type=int, default=0, help="random seed (terrain, noise)")
     run.add_argument("--video", help="write an MP4 rendered offscreen, camera following the robot")
     run.add_argument("--plots", help="write PNG figures into this folder")
@@ -143,6 +171,11 @@ def _summary_table(metrics: dict) -> str:
         ("ZMP / COM tracking RMS", f"{fmt(metrics['zmp_tracking_rms_m'], ' m')} / {fmt(metrics['com_tracking_rms_m'], ' m')}"),
         ("QP solve (median/p99/max)", f"{fmt(st['median'])} / {fmt(st['p99'])} / {fmt(st['max'])} us"),
         ("control step (median/p99/max)", f"{fmt(ct['median'])} / {fmt(ct['p99'])} / {fmt(ct['max'])} us"),
+        *[(f"{label} (median/p99/max)", f"{fmt(x['median'])} / {fmt(x['p99'])} / {fmt(x['max'])} us")
+          for label, x in (("loop tick", metrics["loop_time_us"]), ("controller call", metrics["controller_call_time_us"]),
+                           ("MuJoCo mj_step", metrics["sim_step_time_us"]))],
+        ("loop / mj_step (medians)", "-" if not metrics["loop_to_sim_step_ratio"] else
+         "{loop:.2f}x, without the controller call {loop_without_controller:.2f}x".format(**metrics["loop_to_sim_step_ratio"])),
         ("warm-start ticks", f"{metrics['warm_start_fraction'] * 100:.1f} %"),
         ("fallback solver / safe fallback", f"{metrics['fallback_count']} / {metrics['safe_fallback_count']}"),
         ("torque limit violations", str(metrics["torque_limit_violations"])),
@@ -174,10 +207,12 @@ def _cmd_run(args) -> int:
         goal=_parse_goal(args.goal) if args.goal else None,
         seed=args.seed,
         impulse_Ns=args.impulse,
+        pushes=tuple(args.push),
         video_path=args.video,
         viewer=args.viewer,
         record_qps_path=args.record_qps,
     )
+    _check_flags(scenarios.SCENARIOS[args.scenario], options, args)
     for path_arg, suffix in ((args.video, ".mp4"), (args.record_qps, ".npz"), (args.json, ".json")):
         if path_arg and not path_arg.endswith(suffix):
             raise UsageError(f"expected a {suffix} file name, got {path_arg!r}")
@@ -193,12 +228,14 @@ def _cmd_run(args) -> int:
     finally:
         bar.close()
     metrics = result.metrics.to_dict()
-    if args.json:
+    if args.json:  # also when the run was cut short (a fall, Ctrl-C, an error in the loop): the ticks that ran
         Path(args.json).write_text(json.dumps(metrics, indent=2) + "\n")
-    if args.plots:
+    if args.plots and len(result.log):
         from locoqp.reports.plots import write_plots
 
         write_plots(result.log, args.plots)
+    if result.error is not None:
+        raise result.error
     print(_summary_table(metrics))
     if result.interrupted:
         print("interrupted: the results above cover the ticks simulated so far", file=sys.stderr)

@@ -29,7 +29,7 @@ CHANNELS = {
     "path": "solver path of the tick: 0 warm start, 1 active set, 2 fallback solver, 3 controller safe fallback",
     "base_height_m": "floating-base (pelvis) height above the ground under it (m)",
     "loop_time_s": "wall time of the whole loop tick: state, contacts, fall check, controller, log, plant step (s)",
-    "controller_time_s": "wall time of the controller call of the tick, seen from the loop (s)",
+    "controller_time_s": "wall time of the controller calls of the tick (step, last_info, references), seen from the loop (s)",
     "sim_step_time_s": "wall time of the simulator's own step(s) of the tick (MuJoCo's mj_step) (s)",
 }
 _SHAPES = {"p_W_com": (3,), "p_W_com_ref": (3,), "p_W_zmp": (2,), "p_W_zmp_ref": (2,), "contact_plan": (2,),

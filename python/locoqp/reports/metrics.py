@@ -28,6 +28,14 @@ fallback_count                 ticks solved by the fallback solver (ProxQP)
 safe_fallback_count            ticks where the controller used its safe fallback torques
 torque_limit_violations        ticks whose commanded torque left [tau_lower, tau_upper] (must be 0)
 largest_recovered_push_Ns      {direction: impulse} for push scenarios, else null
+ended_by                       "completed", "fell", "interrupted" (Ctrl-C, viewer closed) or "error: ..." (an
+                               exception in the loop): the metrics always cover the ticks that ran
+loop_time_us                   {median, p99, max} of the wall time of a whole loop tick (state, contact read,
+                               fall check, controller, log row, plant step) (us)
+controller_call_time_us        {median, p99, max} of the controller call as the loop sees it (us)
+sim_step_time_us               {median, p99, max} of the simulator's own step (MuJoCo's mj_step) (us)
+loop_to_sim_step_ratio         {"loop": median loop tick / median mj_step, "loop_without_controller": median
+                               (loop tick - controller call) / median mj_step}, measured in the same run
 =============================  ===========================================================================
 """
 
@@ -68,6 +76,11 @@ class RunMetrics:
     safe_fallback_count: int
     torque_limit_violations: int
     largest_recovered_push_Ns: dict | None
+    ended_by: str = "completed"
+    loop_time_us: dict | None = None
+    controller_call_time_us: dict | None = None
+    sim_step_time_us: dict | None = None
+    loop_to_sim_step_ratio: dict | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -101,6 +114,7 @@ def compute_metrics(
     goal_error_m: float | None = None,
     goal_error_yaw: float | None = None,
     largest_recovered_push_Ns: dict | None = None,
+    ended_by: str = "completed",
     torque_tolerance: float = 1e-6,
 ) -> RunMetrics:
     """Summarise a run log into the ``locoqp.run/1`` schema."""
@@ -147,4 +161,18 @@ def compute_metrics(
         safe_fallback_count=int(np.sum(paths == PATH_SAFE_FALLBACK)),
         torque_limit_violations=violations,
         largest_recovered_push_Ns=largest_recovered_push_Ns,
+        ended_by=ended_by,
+        **loop_figures(a),
     )
+
+
+def loop_figures(a: dict) -> dict:
+    """The loop's per-tick timing figures (see the schema) from a log's arrays (``RunLog.arrays()``)."""
+    loop, call, sim = a["loop_time_s"], a["controller_time_s"], a["sim_step_time_s"]
+    sim_median = float(np.median(sim)) if sim.size else 0.0
+    ratio = None
+    if sim_median > 0:
+        ratio = {"loop": float(np.median(loop)) / sim_median,
+                 "loop_without_controller": float(np.median(loop - call)) / sim_median}
+    return {"loop_time_us": _time_stats_us(loop), "controller_call_time_us": _time_stats_us(call),
+            "sim_step_time_us": _time_stats_us(sim), "loop_to_sim_step_ratio": ratio}

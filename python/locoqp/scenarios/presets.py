@@ -5,6 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
+from locoqp.simulation.disturbances import Hose
+from locoqp.simulation.estimation import StateNoise
+from locoqp.simulation.terrain import Terrain
+
 
 @dataclass(frozen=True)
 class ScenarioOptions:
@@ -16,6 +20,7 @@ class ScenarioOptions:
     speed_mps: float | None = None
     goal: tuple | None = None  # (x m, y m, yaw rad) in W
     impulse_Ns: float | None = None  # push scenario: push with this impulse instead of searching the largest
+    pushes: tuple = ()  # `PushSpec`s at the torso (stand and walking scenarios)
     seed: int = 0
     video_path: str | None = None
     viewer: bool = False
@@ -41,24 +46,37 @@ class ScenarioSpec:
     mud: bool = False  # viscous drag on shins and feet below 0.3 m
     hose_kg: float = 0.0  # unmodeled hose dragged from the back of the pelvis (see _hose)
 
+    def inapplicable_options(self, options: ScenarioOptions) -> list:
+        """[(ScenarioOptions field, why it does not apply)] for the options set that this preset does not take."""
+        out = []
+        stands = self.task in ("stand", "push")
+        for name in ("steps", "speed_mps", "goal"):
+            if getattr(options, name) is not None and stands:
+                out.append((name, f"does not apply to scenario {self.name!r} (the robot stands)"))
+        if self.task == "walk":
+            if options.goal is not None and self.route == "straight":
+                out.append(("goal", f"does not apply to scenario {self.name!r} (it walks straight: use --steps, --speed)"))
+            for name in ("steps", "speed_mps"):
+                if getattr(options, name) is not None and self.route != "straight":
+                    out.append((name, f"does not apply to scenario {self.name!r} (it walks to a --goal)"))
+        if options.impulse_Ns is not None and self.task != "push":
+            out.append(("impulse_Ns", f"applies to the push scenario only, not to {self.name!r}"))
+        if options.pushes and self.task == "push":
+            out.append(("pushes", f"does not apply to scenario {self.name!r} (it finds its own pushes: use --impulse)"))
+        return out
+
 
 def _stairs(seed: int):
     """Two 10 cm risers up (0.4 m treads), a 0.6 m landing, two down, starting 0.5 m ahead."""
-    from locoqp.simulation.terrain import Terrain
-
     return Terrain.stairs(start_x=0.5, n_steps=2, rise_m=0.1, run_m=0.4, landing_m=0.6)
 
 
 def _rough(seed: int):
-    from locoqp.simulation.terrain import Terrain
-
     return Terrain.rough(seed=seed)
 
 
 def _noise(seed: int):
     """Measurement noise and bias of a plausible state estimator (joint encoders, IMU + leg odometry)."""
-    from locoqp.simulation.estimation import StateNoise
-
     return StateNoise(
         seed=seed,
         joint_position_std=2e-4,
@@ -76,8 +94,6 @@ def _noise(seed: int):
 def _hose(robot, mass_kg: float):
     """The dragged hose: 3 m in 8 links (4 cm diameter), pinned 15 cm behind the root link (pelvis) origin,
     friction 0.5 on the ground (rubber on concrete is 0.5-0.8)."""
-    from locoqp.simulation.disturbances import Hose
-
     return Hose(attach_link=robot.root_link, attach_offset_m=(-0.15, 0.0, 0.0), n_links=8, length_m=3.0,
                 radius_m=0.02, total_mass_kg=mass_kg, joint_damping_Nms_per_rad=0.5, friction=0.5)
 

@@ -1,4 +1,4 @@
-"""``--record-qps``: the whole-body QP of every control tick, saved for the solver benchmark.
+"""The solver benchmark's default data set: the QPs of closed-loop runs, recorded with `QpRecorder`.
 
 The file is a ``locoqp.qp_sequence/1`` .npz (see :mod:`locoqp.solver.qp_sequence`), one QP per tick with
 its structured Hessian; ``meta`` holds the robot, the scenario and, per tick, the solution the
@@ -7,35 +7,15 @@ controller's solver returned (``solutions``, so a replay can be checked against 
 
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
+
 import numpy as np
 
-
-class QpRecorder:
-    """Copies the controller's QP after each tick (call :meth:`record` from the loop's ``on_tick``)."""
-
-    def __init__(self, whole_body_controller, *, robot: str, scenario: str):
-        from locoqp.solver.qp_sequence import QpSequence
-
-        self._core = whole_body_controller.core
-        self.sequence = QpSequence(meta={"robot": robot, "scenario": scenario})
-        self.solutions = []
-        self.paths = []
-
-    def record(self, t, q=None, v=None, tau=None) -> None:
-        core = self._core
-        info = core.info
-        A, b = core.qp_equalities()
-        P, f = core.qp_inequalities()
-        lb, ub = core.qp_bounds()
-        self.sequence.append(core.qp_structured_hessian(), core.qp_gradient(), A, b, P, f, lb, ub, t_s=t)
-        optimal = info.qp_status == "Optimal"
-        self.solutions.append(core.qp_solution().tolist() if optimal else None)
-        self.paths.append(info.qp_path)
-
-    def save(self, path) -> None:
-        self.sequence.meta["solutions"] = self.solutions
-        self.sequence.meta["paths"] = self.paths
-        self.sequence.save(path)
+from locoqp.scenarios.presets import ScenarioOptions
+from locoqp.scenarios.qp_recorder import QpRecorder  # noqa: F401  (the recorder of --record-qps)
+from locoqp.scenarios.scenario import run_scenario
+from locoqp.solver.qp_sequence import QpSequence
 
 
 def recorded_solutions(sequence) -> list:
@@ -58,12 +38,6 @@ def record_benchmark_sequence(path, robot: str = "talos", progress=None):
     Returns the sequence. Each run's ticks follow the previous run's; ``meta["runs"]`` lists the
     scenario, first tick, number of ticks and whether the robot fell (a run that falls ends early).
     """
-    import tempfile
-    from pathlib import Path
-
-    from locoqp.scenarios import ScenarioOptions, run_scenario
-    from locoqp.solver.qp_sequence import QpSequence
-
     combined = QpSequence(meta={"robot": robot, "scenario": "benchmark", "runs": [], "solutions": [], "paths": []})
     with tempfile.TemporaryDirectory() as tmp:
         for i, (scenario, kwargs) in enumerate(BENCHMARK_RUNS):

@@ -2,14 +2,15 @@
 
 A controller here is anything with ``step(t, q, v, contacts) -> tau`` (``contacts``: the tick's
 `locoqp.simulation.contacts.ContactReading`; tau over the robot's actuated joints, N m), ``last_info``
-(a ``locoqp._control.TickInfo``) and ``references(t)`` returning the nominal COM position (3,) in W (m),
+(a ``locoqp._control.TickInfo``, or None for a controller without a QP) and ``references(t)`` returning the nominal COM position (3,) in W (m),
 the ZMP reference (2,) in W (m) and the planned contact state (left, right) of the tick.
 
 One tick of :func:`run_loop` does only this: read the state, read the contacts once in bulk
 (``plant.read_contacts``, into a reused buffer), check for a fall (base height and non-foot contact force
 from that same read), call the controller, write the tick's row into the log's preallocated arrays, step
-the plant. Per tick it times the whole tick, the controller call and the simulator's own step
-(``plant.last_sim_step_wall_s``): `locoqp run` and ``bench/bench_sim.py`` report these same figures.
+the plant. Per tick it times the whole tick, the controller call (``step``, ``last_info`` and
+``references``: the controller's work) and the simulator's own step
+(``plant.last_sim_step_s``): `locoqp run` and ``bench/bench_sim.py`` report these same figures.
 """
 
 from __future__ import annotations
@@ -55,19 +56,26 @@ def fall_detected(base_height_m: float, nominal_base_height_m: float, contacts: 
 
 
 def tick_path_code(info) -> int:
-    """The solver-path code of a tick for the log (see ``locoqp.reports.log``)."""
+    """The solver-path code of a tick for the log (see ``locoqp.reports.log``; -1: a controller without a QP)."""
+    if info is None:
+        return -1
     if info.status != "Optimal":
         return PATH_SAFE_FALLBACK
     return _QP_PATH_CODES[info.qp_path]
 
 
 def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, progress=None, on_tick=None,
-             stop_on_fall: bool = True, video=None, viewer=None, log: RunLog | None = None) -> LoopOutcome:
+             stop_on_fall: bool = True, video=None, viewer=None, log: RunLog | None = None,
+             clock=time.perf_counter) -> LoopOutcome:
     """Run the closed loop for ``duration_s`` of simulated time (see the module doc for one tick).
 
-    on_tick(t, q, v, tau), if given, is called after each control step (before the plant steps).
+    on_tick(t, q, v, tau, contacts), if given, is called after each control step (before the plant steps);
+    when it returns True, the loop ends after that tick's step.
     video: a ``VideoRecorder`` (captures at its own frame rate); viewer: a passive MuJoCo viewer handle.
     log: the `RunLog` to fill (default a new one); it holds every tick done, also when the loop ends early.
+    clock: the clock of the per-tick timings (default wall time; ``time.thread_time`` gives CPU time, which
+    a busy machine disturbs less); the plant's ``timer`` is set to it for the run. The outcome's
+    ``wall_time_s`` is wall time in any case.
     Ctrl-C ends the loop early; the outcome says so and holds the ticks done. Any other exception in the
     loop propagates, with the ticks done in ``log`` (the caller can still report them).
     """
@@ -95,8 +103,8 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
     contacts = ContactReading()
     fell, fall_time, interrupted = False, None, False
     render_s = 0.0  # video and viewer time, kept out of the loop's wall time (the real-time factor)
-    clock = time.perf_counter
-    wall_start = clock()
+    plant.timer = clock
+    wall_start = time.perf_counter()
     row = log.n_rows
     try:
         for k in range(n_ticks):
@@ -112,11 +120,10 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
                     break
             call_start = clock()
             tau = controller.step(t, q, v, contacts)
-            call_s = clock() - call_start
-            if on_tick is not None:
-                on_tick(t, q, v, tau)
             info = controller.last_info
             com_ref, zmp_ref, contact_plan = controller.references(t)
+            call_s = clock() - call_start
+            stop = on_tick is not None and on_tick(t, q, v, tau, contacts)
             b_t[row] = t
             b_com[row] = com
             b_com_ref[row] = com_ref
@@ -126,19 +133,22 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
             b_meas[row] = contacts.in_contact()
             b_f[row] = contacts.f_W_feet
             b_tau[row] = tau
-            b_solve[row] = info.time_solve_s
-            b_ctrl_t[row] = info.time_total_s
-            b_iter[row] = info.qp_iterations
+            if info is not None:
+                b_solve[row] = info.time_solve_s
+                b_ctrl_t[row] = info.time_total_s
+                b_iter[row] = info.qp_iterations
             b_path[row] = tick_path_code(info)
             b_base[row] = base_height
             b_call[row] = call_s
             plant.step(tau)
-            b_sim[row] = plant.last_sim_step_wall_s
+            b_sim[row] = plant.last_sim_step_s
             b_loop[row] = clock() - tick_start
             row += 1
             log.n_rows = row
+            if stop:
+                break
             if video is not None or viewer is not None:
-                t_render = clock()
+                t_render = time.perf_counter()
                 if video is not None:
                     video.capture()
                 if viewer is not None:
@@ -146,7 +156,7 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
                         interrupted = True
                         break
                     viewer.sync()
-                render_s += clock() - t_render
+                render_s += time.perf_counter() - t_render
             if progress is not None and k % 50 == 0:
                 progress((t - t0) / duration_s)
         else:  # the outcome of the last step
@@ -160,5 +170,5 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
         progress(1.0)
     q_final, _ = plant.true_state()
     return LoopOutcome(log=log, fell=fell, fall_time_s=fall_time,
-                       wall_time_s=clock() - wall_start - render_s,
+                       wall_time_s=time.perf_counter() - wall_start - render_s,
                        interrupted=interrupted, final_q=q_final, extras={"render_time_s": render_s})

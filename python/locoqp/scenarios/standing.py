@@ -1,27 +1,41 @@
-"""Standing scenarios: balance on both feet, pushes, payloads, noisy estimates (no stepping)."""
+"""Standing scenarios: balance on both feet, and the largest push recovered without a step.
+
+The push preset finds, per direction, the largest impulse recovered without a step by bisection over
+separate trials, then shows each at ``DEMO_FRACTION`` of that value in one run, one push after the other
+with ``DEMO_SPACING_S`` between them.
+
+A trial counts as recovered only when the robot has not fallen and has SETTLED (`SettleMonitor`):
+for ``SETTLE_WINDOW_S`` without a break, both feet flat (every contact point of each sole touching, with
+load), the base still (linear speed <= ``SETTLE_BASE_SPEED_MPS``, angular <= ``SETTLE_BASE_RATE_RADPS``)
+and the joints still (every joint speed <= ``SETTLE_JOINT_RATE_RADPS``), with the COM back within
+``com_tolerance_m`` of the balance target. A robot whose feet are still rocking at the end of the
+trial, or that stands again only by luck, has not recovered.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
+from locoqp.control import BalanceController
+from locoqp.robots.robot import convex_hull_2d
+from locoqp.scenarios.pushes import NAMED_DIRECTIONS_DEG, PUSH_DURATION_S, PushSpec
 from locoqp.scenarios.runner import run_loop
+from locoqp.simulation import Plant
 
-# Direction a push comes FROM -> unit force direction in W (x forward, y left).
-PUSH_DIRECTIONS = {
-    "front": np.array([-1.0, 0.0, 0.0]),
-    "back": np.array([1.0, 0.0, 0.0]),
-    "left": np.array([0.0, -1.0, 0.0]),
-    "right": np.array([0.0, 1.0, 0.0]),
-}
-PUSH_DURATION_S = 0.1
+PUSH_DIRECTIONS = tuple(NAMED_DIRECTIONS_DEG)  # front, back, left, right: the side a push comes from
+SETTLE_WINDOW_S = 0.5
+SETTLE_BASE_SPEED_MPS = 0.02
+SETTLE_BASE_RATE_RADPS = 0.05
+SETTLE_JOINT_RATE_RADPS = 0.2
+DEMO_FRACTION = 0.8  # the closing demonstration pushes at this fraction of each largest recovered impulse
+DEMO_SPACING_S = 4.0  # between the demonstration's pushes (a trial settles within about 2 s of its push)
+DEMO_FIRST_S = 0.5
 
 
 class StandingController:
     """`BalanceController` with the references the run log wants."""
 
     def __init__(self, robot, **kwargs):
-        from locoqp.control import BalanceController
-
         self.robot = robot
         self.ctrl = BalanceController(robot, **kwargs)
 
@@ -35,8 +49,6 @@ class StandingController:
 
     def support_polygons(self, q0):
         """[(t_start, t_end, vertices (k, 2) in W)]: both feet, the whole run."""
-        from locoqp.robots.robot import convex_hull_2d
-
         pts = self.robot.contact_points_world(q0)
         return [(0.0, float("inf"), convex_hull_2d(np.vstack([pts["left"][:, :2], pts["right"][:, :2]])))]
 
@@ -45,39 +57,75 @@ class StandingController:
         com_ref = np.array([k[0], k[1], self.ctrl.com_height_m])
         return com_ref, k, (True, True)
 
-
-def push_disturbance(robot, direction: str, impulse_Ns: float, start_s: float, duration_s: float = PUSH_DURATION_S):
-    """A push of ``impulse_Ns`` at the robot's torso (its ``[links] torso``, else the root link), from
-    ``direction``, over ``duration_s``."""
-    from locoqp.simulation.disturbances import Push
-
-    if direction not in PUSH_DIRECTIONS:
-        raise ValueError(f"direction: expected one of {sorted(PUSH_DIRECTIONS)}, got {direction!r}")
-    if not impulse_Ns >= 0:
-        raise ValueError(f"impulse_Ns: expected >= 0, got {impulse_Ns}")
-    force = PUSH_DIRECTIONS[direction] * (impulse_Ns / duration_s)
-    return Push(force_N=tuple(force), body=robot.links.get("torso", robot.root_link), start_s=start_s, duration_s=duration_s)
+    @property
+    def whole_body(self):
+        """The `WholeBodyController` whose QP this controller solves (for --record-qps)."""
+        return self.ctrl.wbc
 
 
-def recovers_from_push(robot, direction: str, impulse_Ns: float, *, settle_s: float = 0.5, recover_s: float = 3.0,
-                       com_tolerance_m: float = 0.03) -> bool:
-    """One trial: stand, push, and check the robot is up with its COM back near the target at the end."""
-    from locoqp.simulation import Plant
+class SettleMonitor:
+    """``on_tick`` of a trial: has the robot settled (see the module doc) after ``after_s``?
 
-    push = push_disturbance(robot, direction, impulse_Ns, start_s=settle_s)
-    plant = Plant(robot, disturbances=[push], visual_meshes=False)
+    ``settled_at_s``: the time the settle window was first complete (None until then). Returns True (stop
+    the run) once settled when ``stop_when_settled``."""
+
+    def __init__(self, plant, after_s: float, window_s: float = SETTLE_WINDOW_S, stop_when_settled: bool = True):
+        self.after_s = float(after_s)
+        self.window_s = float(window_s)
+        self.stop = stop_when_settled
+        self.points = [int(plant.foot_geom_ids[s].size) for s in ("left", "right")]
+        self.since_s = None
+        self.settled_at_s = None
+
+    def still(self, v, contacts) -> bool:
+        nl, nr = contacts.n_contacts.tolist()
+        fl, fr = contacts.fn_feet_N.tolist()
+        if not (nl == self.points[0] and nr == self.points[1] and fl > 0.0 and fr > 0.0):
+            return False
+        return bool(np.linalg.norm(v[0:3]) <= SETTLE_BASE_SPEED_MPS and np.linalg.norm(v[3:6]) <= SETTLE_BASE_RATE_RADPS
+                    and np.max(np.abs(v[6:]), initial=0.0) <= SETTLE_JOINT_RATE_RADPS)
+
+    def __call__(self, t, q, v, tau, contacts) -> bool:
+        if self.settled_at_s is not None:
+            return self.stop
+        if t < self.after_s or not self.still(v, contacts):
+            self.since_s = None
+            return False
+        if self.since_s is None:
+            self.since_s = t
+        if t - self.since_s >= self.window_s:
+            self.settled_at_s = float(t)
+            return self.stop
+        return False
+
+
+def push_trial(robot, push: PushSpec, *, recover_s: float = 4.0, com_tolerance_m: float = 0.03) -> dict:
+    """One trial: stand, push, and watch for ``recover_s`` after the push for a settled stance.
+
+    Returns {"recovered": bool, "fell": bool, "settled_at_s": float | None, "com_error_m": float}."""
+    plant = Plant(robot, disturbances=[push.disturbance(robot)], visual_meshes=False)
     plant.reset(robot.q_nominal)
     ctrl = StandingController(robot)
-    out = run_loop(plant, robot, ctrl, settle_s + PUSH_DURATION_S + recover_s, scenario="push-trial")
-    if out.fell or out.interrupted:
-        return False
-    com = plant.com_W()
-    return bool(np.linalg.norm(com[:2] - ctrl.ctrl.zmp_target) < com_tolerance_m)
+    monitor = SettleMonitor(plant, after_s=push.time_s + PUSH_DURATION_S)
+    out = run_loop(plant, robot, ctrl, push.time_s + PUSH_DURATION_S + recover_s, scenario="push-trial",
+                   on_tick=monitor)
+    com_error = float(np.linalg.norm(plant.com_W()[:2] - ctrl.ctrl.zmp_target))
+    recovered = (not out.fell and not out.interrupted and monitor.settled_at_s is not None
+                 and com_error < com_tolerance_m)
+    if out.interrupted:
+        raise KeyboardInterrupt
+    return {"recovered": bool(recovered), "fell": bool(out.fell), "settled_at_s": monitor.settled_at_s,
+            "com_error_m": com_error}
+
+
+def recovers_from_push(robot, direction: str, impulse_Ns: float, *, settle_s: float = 0.5, **trial) -> bool:
+    """One trial (`push_trial`) of a push from the named ``direction`` at ``settle_s``: recovered and settled?"""
+    return push_trial(robot, PushSpec.named(direction, impulse_Ns, settle_s), **trial)["recovered"]
 
 
 def largest_recovered_impulse(robot, direction: str, *, upper_Ns: float = 200.0, resolution_Ns: float = 5.0,
                               **trial) -> float:
-    """Bisection for the largest impulse (N s) from ``direction`` recovered without a step.
+    """Bisection for the largest impulse (N s) from ``direction`` recovered without a step (and settled).
 
     Assumes recovery is monotone in the impulse (true in practice for a standing balance controller);
     the answer is within ``resolution_Ns`` below the true threshold.
@@ -92,3 +140,16 @@ def largest_recovered_impulse(robot, direction: str, *, upper_Ns: float = 200.0,
         else:
             hi = mid
     return lo
+
+
+def demonstration_pushes(largest_Ns: dict, fraction: float = DEMO_FRACTION, spacing_s: float = DEMO_SPACING_S,
+                         first_s: float = DEMO_FIRST_S) -> list:
+    """The closing demonstration of the push preset: one push per direction at ``fraction`` of its largest
+    recovered impulse, ``spacing_s`` apart (directions with nothing recovered are left out)."""
+    out = []
+    for direction, impulse in largest_Ns.items():
+        if impulse > 0:
+            out.append(PushSpec.named(direction, fraction * impulse, first_s + len(out) * spacing_s))
+    return out
+
+

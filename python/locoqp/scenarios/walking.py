@@ -26,8 +26,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from locoqp.control.walking import WalkingController
 from locoqp.errors import LocoqpInputError
-from locoqp.planning.footsteps import FootPose, FootstepPlanner, Side, StepLimits, wrap_angle
+from locoqp.planning.footsteps import FootPose, FootstepPlanner, FootstepPlanningError, Side, StepLimits, wrap_angle
+from locoqp.planning.posture_ik import PostureIk, PostureIkError
+from locoqp.planning.walking_plan import WalkingPlan
+from locoqp.robots.robot import convex_hull_2d
+from locoqp.scenarios.runner import run_loop
+from locoqp.simulation.disturbances import Drag
 
 MIN_SINGLE_SUPPORT_S = 0.5
 TURN_IN_PLACE_RAD = -0.6
@@ -45,8 +51,6 @@ def nominal_feet(robot, height_fn=None) -> tuple:
     """(left, right) FootPose of the soles in the robot's nominal pose; with a terrain ``height_fn(x, y)``
     the soles stand on it (each sole centre raised to the terrain height under it: a walk may start on a
     platform)."""
-    from locoqp.planning.posture_ik import PostureIk
-
     X = PostureIk.from_robot(robot).sole_poses(robot.q_nominal)
     feet = []
     for s in ("left", "right"):
@@ -122,8 +126,6 @@ def walking_com_height(robot) -> float:
 
 def build_plan(robot, footsteps, height_fn=None, com_height_m: float | None = None):
     """The `WalkingPlan` of a footstep plan (ZMP LQR, swing trajectories, IK posture table)."""
-    from locoqp.planning import PostureIk, WalkingPlan
-
     return WalkingPlan.build(footsteps, PostureIk.from_robot(robot),
                              com_height_m=walking_com_height(robot) if com_height_m is None else com_height_m,
                              height_fn=height_fn, q_init=robot.q_nominal)
@@ -197,8 +199,6 @@ class WalkingScenarioController:
     """
 
     def __init__(self, robot, plant, plan, goal=None, contact_threshold_N: float | None = None, **controller_kwargs):
-        from locoqp.control.walking import WalkingController
-
         self.robot = robot
         self.plant = plant
         self.ctrl = WalkingController(robot, plan, **controller_kwargs)
@@ -259,13 +259,16 @@ class WalkingScenarioController:
     def last_info(self):
         return self.ctrl.last_info
 
+    @property
+    def whole_body(self):
+        """The `WholeBodyController` whose QP this controller solves (for --record-qps)."""
+        return self.ctrl.wbc
+
     def references(self, t):
         return self.ctrl.references(t)
 
     def support_polygons(self, q0=None):
         """[(t_begin, t_end, vertices (k, 2) in W)] of the planned support, one per phase."""
-        from locoqp.robots.robot import convex_hull_2d
-
         fp = self.plan.footsteps
         poly = np.asarray(fp.limits.foot_polygon, dtype=float)
         out = []
@@ -311,10 +314,6 @@ class PreparedWalk:
 def prepare_walk(robot, spec, options, plant) -> PreparedWalk:
     """Plan the walk of a walking `ScenarioSpec` (with the command line's options) and build its controller;
     adds the mud drag to ``plant`` when the spec asks for it."""
-    from locoqp.planning.footsteps import FootstepPlanningError
-    from locoqp.planning.posture_ik import PostureIkError
-    from locoqp.simulation.disturbances import Drag
-
     height_fn = plant.terrain.height if spec.terrain is not None else None
     steps = spec.steps if options.steps is None else options.steps
     speed = spec.speed_mps if options.speed_mps is None else options.speed_mps
@@ -344,8 +343,6 @@ def run_walk(robot, plan, plant, duration_s: float | None = None, *, goal=None, 
              video=None, viewer=None, **controller_kwargs) -> WalkingRun:
     """Closed-loop walk of ``plan`` in ``plant`` for ``duration_s`` (default: the plan plus ``SETTLE_S``).
     The plant is reset to the plan's first posture (its feet are the robot's nominal stance)."""
-    from locoqp.scenarios.runner import run_loop
-
     plant.reset(plan.q_table[0], preload=True)
     ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, **controller_kwargs)
     T = plan.t_end_s - plant.time + SETTLE_S if duration_s is None else duration_s

@@ -78,15 +78,18 @@ class ContactReader:
         code = np.where(side >= 0, side, PAIR_BODY)  # what the robot geom of a pair is
         one_robot = robot[:, None] != robot[None, :]
         robot_is_2 = np.broadcast_to(robot[None, :], one_robot.shape)
-        robot_code = np.where(robot_is_2, code[None, :], code[:, None])
-        self._pair = np.where(one_robot, robot_code, PAIR_NONE).astype(np.uint8)
-        self._sign2 = np.where(side >= 0, 1.0, -1.0)  # by geom2 of a foot contact: +1 if geom2 is the foot
+        pair = np.where(one_robot, np.where(robot_is_2, code[None, :], code[:, None]), PAIR_NONE)
+        # per geom pair: weights of its force in the per-foot sums [left, right] and a body-contact flag,
+        # unsigned (normal force, centre of pressure, counts) and signed (+1: the robot geom is geom2)
+        self._w = np.zeros(pair.shape + (3,))
+        for k, col in ((PAIR_LEFT, 0), (PAIR_RIGHT, 1), (PAIR_BODY, 2)):
+            self._w[..., col] = pair == k
+        self._w_signed = self._w[..., :2] * np.where(robot_is_2, 1.0, -1.0)[..., None]
         self.pyramidal = int(model.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL)
         # contact-frame force without the friction factors: pyramid edges -> (f_n, f_t1 / mu_1, f_t2 / mu_2)
         self._decode = (np.array([[1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 0.0, 1.0], [1.0, 0.0, -1.0]])
                         if self.pyramidal else np.eye(3))
         self._edges = np.arange(self._decode.shape[0])
-        self._eye2 = np.eye(2)
         self._cf = np.zeros(6)
 
     def read(self, data, out: ContactReading) -> ContactReading:
@@ -95,35 +98,26 @@ class ContactReader:
             return out
         con = data.contact
         g = con.geom
-        pair = self._pair[g[:, 0], g[:, 1]]
+        g1, g2 = g[:, 0], g[:, 1]
+        w = self._w[g1, g2]  # (n, 3): left, right, other robot body
+        ws = self._w_signed[g1, g2]  # (n, 2)
         adr = con.efc_address
-        if pair.max() == PAIR_BODY:
-            s = 0.0
-            for i in np.flatnonzero((pair == PAIR_BODY) & (adr >= 0)).tolist():
-                mujoco.mj_contactForce(self.model, data, i, self._cf)
-                s += math.sqrt(self._cf[0] ** 2 + self._cf[1] ** 2 + self._cf[2] ** 2)
-            out.non_foot_force_N = s
-        else:
-            out.non_foot_force_N = 0.0
-        feet = np.flatnonzero(pair < PAIR_NONE)
-        a = adr[feet]
-        if feet.size and a.min() < 0:  # contacts without constraint rows (beyond the margin) carry nothing
-            feet, a = feet[a >= 0], a[a >= 0]
-        if feet.size == 0:
-            non_foot = out.non_foot_force_N
-            out.clear()
-            out.non_foot_force_N = non_foot
-            return out
-        f_c = data.efc_force[a[:, None] + self._edges] @ self._decode  # (m, 3)
+        if adr.min() < 0:  # contacts without constraint rows (beyond the margin) carry nothing
+            w = w * (adr >= 0)[:, None]
+            ws = ws * (adr >= 0)[:, None]
+        counts = w.sum(axis=0)
+        out.non_foot_force_N = self._body_force_N(data, w[:, 2]) if counts[2] > 0 else 0.0
+        out.n_contacts[:] = counts[:2]
+        # constraint rows of every contact (clipped: rows of contacts that are not foot contacts are weighted 0)
+        f_c = data.efc_force.take(adr[:, None] + self._edges, mode="clip") @ self._decode  # (n, 3)
         if self.pyramidal:
-            f_c[:, 1:] *= con.friction[feet, :2]
-        f_W = np.einsum("mi,mij->mj", f_c, con.frame[feet].reshape(-1, 3, 3))
-        S = self._eye2[:, pair[feet]]  # (2, m): which foot each contact is on
-        fn = S @ f_c[:, 0]
+            f_c[:, 1:] *= con.friction[:, :2]
+        f_W = np.einsum("mi,mij->mj", f_c, con.frame.reshape(-1, 3, 3))
+        wf = w[:, :2].T  # (2, n)
+        fn = wf @ f_c[:, 0]
         out.fn_feet_N[:] = fn
-        out.f_W_feet[:] = (S * self._sign2[g[feet, 1]]) @ f_W
-        out.n_contacts[:] = S.sum(axis=1)
-        moment = S @ (f_c[:, :1] * con.pos[feet])  # (2, 3): sum of f_n p_W per foot
+        out.f_W_feet[:] = ws.T @ f_W
+        moment = wf @ (f_c[:, :1] * con.pos)  # (2, 3): sum of f_n p_W per foot
         fl, fr = fn.tolist()
         if fl > 1e-9 and fr > 1e-9:
             np.divide(moment, fn[:, None], out=out.p_W_cop_feet)
@@ -136,3 +130,11 @@ class ContactReader:
         else:
             out.p_W_cop.fill(np.nan)
         return out
+
+    def _body_force_N(self, data, is_body) -> float:
+        """Sum of |f| over the contacts flagged in ``is_body`` (mj_contactForce, contact by contact)."""
+        s = 0.0
+        for i in np.flatnonzero(is_body).tolist():
+            mujoco.mj_contactForce(self.model, data, i, self._cf)
+            s += math.sqrt(self._cf[0] ** 2 + self._cf[1] ** 2 + self._cf[2] ** 2)
+        return s

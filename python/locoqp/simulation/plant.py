@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from time import perf_counter
+import time
 
 import numpy as np
 
@@ -164,7 +164,8 @@ class Plant:
         self._cf = np.zeros(6)
         self._contact_reader = ContactReader(m, self._geom_side, self._robot_geom)
         self._reading = ContactReading()  # the buffer of the convenience queries (foot_contacts, ...)
-        self.last_sim_step_wall_s = 0.0  # wall time of the MuJoCo steps of the last `step` (s)
+        self.timer = time.perf_counter  # the clock of last_sim_step_s (e.g. time.thread_time for CPU time)
+        self.last_sim_step_s = 0.0  # time the MuJoCo steps of the last `step` took, by `timer` (s)
         self.reset()
 
     # ------------------------------------------------------------------ properties
@@ -388,7 +389,10 @@ class Plant:
 
     # ------------------------------------------------------------------ stepping
     def step(self, tau: np.ndarray) -> None:
-        """Apply joint torques tau (nu,) N m (robot.actuated_joint_names order) for control_dt."""
+        """Apply joint torques tau (nu,) N m (robot.actuated_joint_names order) for control_dt.
+
+        ``last_sim_step_s`` is then the time the simulator's own steps took (by ``timer``), for the loop's
+        figures; a plant of another simulator sets it too."""
         import mujoco
 
         tau = np.asarray(tau, dtype=float)
@@ -404,21 +408,22 @@ class Plant:
             d.ctrl[self._ctrl_slice] = tau
         else:
             d.ctrl[self.actuator_ids] = tau
+        clock = self.timer
         if self._pushes or self._drags:
             sim_s = 0.0
             for _ in range(self.n_substeps):
                 self._apply_disturbances()
-                t0 = perf_counter()
+                t0 = clock()
                 mujoco.mj_step(m, d)
-                sim_s += perf_counter() - t0
-            self.last_sim_step_wall_s = sim_s
+                sim_s += clock() - t0
+            self.last_sim_step_s = sim_s
         else:
-            t0 = perf_counter()
+            t0 = clock()
             if self.n_substeps == 1:
                 mujoco.mj_step(m, d)
             else:
                 mujoco.mj_step(m, d, self.n_substeps)
-            self.last_sim_step_wall_s = perf_counter() - t0
+            self.last_sim_step_s = clock() - t0
         if not (d.qpos.dot(self._zeros_mjq) == 0.0 and d.qvel.dot(self._zeros_mjv) == 0.0):
             raise FloatingPointError(f"simulation diverged at t = {d.time:.4f} s (non-finite state)")
 
