@@ -1,12 +1,14 @@
 """`Plant.read_contacts` (one bulk NumPy read of MuJoCo's contact arrays) against the per-contact oracle
 `Plant.contacts()`, which asks MuJoCo's ``mj_contactForce`` for every contact: the feet's forces, normal
-forces, centres of pressure and counts, and the force on other bodies, for both cones and both robots."""
+forces, centres of pressure and counts, and the force on other bodies, for both cones and both robots,
+by both implementations (the compiled contact loop and the NumPy sums)."""
 
 import numpy as np
 import pytest
 
 from locoqp.robots import Robot
 from locoqp.simulation import ContactOptions, Plant
+from locoqp.simulation.contacts import _reduce_contacts
 
 
 def oracle(plant):
@@ -57,7 +59,10 @@ def test_bulk_contact_read_equals_mj_contact_force_per_contact(robot_name, cone)
         tau = np.clip(gain * (kp * (qn - q[iq]) - kd * v[iv]), robot.torque_lower, robot.torque_upper)
         plant.step(tau)
         if k % 10 == 0:
-            fn, other = check(plant, plant.read_contacts(reading))
+            reader = plant._contact_reader
+            for compiled in ({True, False} if _reduce_contacts is not None else {False}):
+                reader.compiled = compiled
+                fn, other = check(plant, plant.read_contacts(reading))
             seen_feet += fn.sum() > 0
             seen_body += other > 0
     assert seen_feet > 10 and seen_body > 5, (seen_feet, seen_body)  # both kinds of contact were compared
@@ -74,3 +79,10 @@ def test_combined_cop_is_the_normal_force_weighted_mean_of_the_feet():
     assert (fn > 0).all()
     np.testing.assert_allclose(r.p_W_cop, (fn[0] * r.p_W_cop_feet[0] + fn[1] * r.p_W_cop_feet[1]) / fn.sum(), atol=1e-12)
     np.testing.assert_allclose(plant.cop_W(), r.p_W_cop, atol=1e-12)
+
+
+def test_the_compiled_contact_loop_is_used_when_numba_is_installed():
+    """The fast path is not silently off: with numba importable, the plant's reader uses the compiled loop."""
+    pytest.importorskip("numba", reason="numba (the `fast` extra) is not installed: the NumPy sums are used")
+    plant = Plant(Robot.load("talos"), visual_meshes=False)
+    assert _reduce_contacts is not None and plant._contact_reader.compiled

@@ -1,7 +1,9 @@
 """Bulk read of a plant's robot contacts, once per control tick: `ContactReading` and `ContactReader`.
 
 `Plant.read_contacts(out)` fills a preallocated `ContactReading` from MuJoCo's contact and constraint
-arrays in one NumPy pass (no per-contact Python, no ``mj_contactForce`` for the feet):
+arrays in one pass, without per-contact Python and without ``mj_contactForce`` for the feet: a loop
+over the contacts compiled by numba when it is installed (the ``fast`` extra; a few us per tick), else
+the same sums in NumPy (a few tens of us):
 
 * Contact forces in the contact frame from ``efc_force``. Pyramidal cone (condim 3, MuJoCo's
   ``mju_decodePyramid``): with the four edge forces e_0..e_3 of a contact and its friction mu_1, mu_2,
@@ -27,6 +29,11 @@ import math
 
 import mujoco
 import numpy as np
+
+try:  # optional: the compiled contact loop (pip install locoqp[fast]); NumPy does the same sums without it
+    import numba
+except ImportError:  # pragma: no cover - depends on the installation
+    numba = None
 
 PAIR_LEFT, PAIR_RIGHT, PAIR_NONE, PAIR_BODY = 0, 1, 2, 3  # PAIR_NONE: not a robot contact
 
@@ -79,6 +86,11 @@ class ContactReader:
         one_robot = robot[:, None] != robot[None, :]
         robot_is_2 = np.broadcast_to(robot[None, :], one_robot.shape)
         pair = np.where(one_robot, np.where(robot_is_2, code[None, :], code[:, None]), PAIR_NONE)
+        self._pair = np.ascontiguousarray(pair, dtype=np.uint8)
+        self._sign = np.ascontiguousarray(np.where(robot_is_2, 1.0, -1.0))
+        self._body_idx = np.zeros(64, dtype=np.int64)
+        self._moment = np.zeros((2, 3))
+        self.compiled = _reduce_contacts is not None  # use the compiled loop (False: the NumPy sums)
         # per geom pair: weights of its force in the per-foot sums [left, right] and a body-contact flag,
         # unsigned (normal force, centre of pressure, counts) and signed (+1: the robot geom is geom2)
         self._w = np.zeros(pair.shape + (3,))
@@ -93,9 +105,22 @@ class ContactReader:
         self._cf = np.zeros(6)
 
     def read(self, data, out: ContactReading) -> ContactReading:
-        if data.ncon == 0:
+        n = data.ncon
+        if n == 0:
             out.clear()
             return out
+        if not self.compiled:
+            return self._read_numpy(data, out)
+        if n > self._body_idx.size:
+            self._body_idx = np.zeros(2 * n, dtype=np.int64)
+        con = data.contact
+        n_body = _reduce_contacts(n, con.geom, con.efc_address, con.dim, data.efc_force, con.frame, con.pos,
+                                  con.friction, self._pair, self._sign, self.pyramidal, out.f_W_feet, out.fn_feet_N,
+                                  out.p_W_cop_feet, out.p_W_cop, out.n_contacts, self._moment, self._body_idx)
+        out.non_foot_force_N = self._body_force_N(data, self._body_idx[:n_body]) if n_body else 0.0
+        return out
+
+    def _read_numpy(self, data, out: ContactReading) -> ContactReading:
         con = data.contact
         g = con.geom
         g1, g2 = g[:, 0], g[:, 1]
@@ -106,7 +131,7 @@ class ContactReader:
             w = w * (adr >= 0)[:, None]
             ws = ws * (adr >= 0)[:, None]
         counts = w.sum(axis=0)
-        out.non_foot_force_N = self._body_force_N(data, w[:, 2]) if counts[2] > 0 else 0.0
+        out.non_foot_force_N = self._body_force_N(data, np.flatnonzero(w[:, 2])) if counts[2] > 0 else 0.0
         out.n_contacts[:] = counts[:2]
         # constraint rows of every contact (clipped: rows of contacts that are not foot contacts are weighted 0)
         f_c = data.efc_force.take(adr[:, None] + self._edges, mode="clip") @ self._decode  # (n, 3)
@@ -131,10 +156,59 @@ class ContactReader:
             out.p_W_cop.fill(np.nan)
         return out
 
-    def _body_force_N(self, data, is_body) -> float:
-        """Sum of |f| over the contacts flagged in ``is_body`` (mj_contactForce, contact by contact)."""
+    def _body_force_N(self, data, indices) -> float:
+        """Sum of |f| over the contacts ``indices`` (mj_contactForce, contact by contact)."""
         s = 0.0
-        for i in np.flatnonzero(is_body).tolist():
+        for i in indices.tolist():
             mujoco.mj_contactForce(self.model, data, i, self._cf)
             s += math.sqrt(self._cf[0] ** 2 + self._cf[1] ** 2 + self._cf[2] ** 2)
         return s
+
+
+def _reduce_contacts_py(n, geom, efc_address, dim, efc_force, frame, pos, friction, pair, sign, pyramidal,
+                        f_W_feet, fn_feet_N, p_W_cop_feet, p_W_cop, n_contacts, moment, body_idx):
+    """The per-foot sums of the module doc over contacts 0..n-1, into the output arrays; the indices of
+    other robot bodies' contacts into ``body_idx``; returns their number. (Compiled by numba.)"""
+    for k in range(2):
+        fn_feet_N[k] = 0.0
+        n_contacts[k] = 0
+        for j in range(3):
+            f_W_feet[k, j] = 0.0
+            moment[k, j] = 0.0
+    n_body = 0
+    for i in range(n):
+        code = pair[geom[i, 0], geom[i, 1]]
+        a = efc_address[i]
+        if code == PAIR_NONE or a < 0:
+            continue
+        if code == PAIR_BODY:
+            body_idx[n_body] = i
+            n_body += 1
+            continue
+        if dim[i] == 1:  # frictionless
+            f_n, f_t1, f_t2 = efc_force[a], 0.0, 0.0
+        elif pyramidal:
+            e0, e1, e2, e3 = efc_force[a], efc_force[a + 1], efc_force[a + 2], efc_force[a + 3]
+            f_n = e0 + e1 + e2 + e3
+            f_t1 = friction[i, 0] * (e0 - e1)
+            f_t2 = friction[i, 1] * (e2 - e3)
+            if dim[i] > 3:  # torsional / rolling edges carry normal force too
+                for r in range(4, 2 * (dim[i] - 1)):
+                    f_n += efc_force[a + r]
+        else:
+            f_n, f_t1, f_t2 = efc_force[a], efc_force[a + 1], efc_force[a + 2]
+        s = sign[geom[i, 0], geom[i, 1]]
+        for j in range(3):
+            f_W_feet[code, j] += s * (f_n * frame[i, j] + f_t1 * frame[i, 3 + j] + f_t2 * frame[i, 6 + j])
+            moment[code, j] += f_n * pos[i, j]
+        fn_feet_N[code] += f_n
+        n_contacts[code] += 1
+    total = fn_feet_N[0] + fn_feet_N[1]
+    for j in range(3):
+        for k in range(2):
+            p_W_cop_feet[k, j] = moment[k, j] / fn_feet_N[k] if fn_feet_N[k] > 1e-9 else np.nan
+        p_W_cop[j] = (moment[0, j] + moment[1, j]) / total if total > 1e-9 else np.nan
+    return n_body
+
+
+_reduce_contacts = None if numba is None else numba.njit(cache=True, nogil=True)(_reduce_contacts_py)

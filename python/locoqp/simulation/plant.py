@@ -154,7 +154,8 @@ class Plant:
         for d in disturbances:
             self.add_disturbance(d)
         self.time_offset = 0.0
-        self._last_tau = None  # the last step's torque (last_saturated)
+        self._last_tau = np.zeros(robot.nu)  # the last step's torque (last_saturated)
+        self._stepped = False
         self._zeros_nu = np.zeros(robot.nu)
         self._zeros_mjq, self._zeros_mjv = np.zeros(m.nq), np.zeros(m.nv)
         ids = self.actuator_ids
@@ -167,6 +168,7 @@ class Plant:
         self.timer = time.perf_counter  # the clock of last_sim_step_s (e.g. time.thread_time for CPU time)
         self.last_sim_step_s = 0.0  # time the MuJoCo steps of the last `step` took, by `timer` (s)
         self.reset()
+        self.read_contacts(self._reading)  # compiles (or loads) the contact loop now, not on the first tick
 
     # ------------------------------------------------------------------ properties
     @property
@@ -402,7 +404,8 @@ class Plant:
         if not tau.dot(self._zeros_nu) == 0.0:
             bad = [self.robot.actuated_joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
             raise ValueError(f"step: non-finite torque for {bad}")
-        self._last_tau = tau.copy()
+        np.copyto(self._last_tau, tau)
+        self._stepped = True
         m, d = self.model, self.data
         if self._ctrl_slice is not None:
             d.ctrl[self._ctrl_slice] = tau
@@ -431,7 +434,7 @@ class Plant:
     def last_saturated(self) -> np.ndarray:
         """(nu,) bool: the actuators whose torque of the last `step` was beyond the limits (and saturated)."""
         tau = self._last_tau
-        if tau is None:
+        if not self._stepped:
             return np.zeros(self.robot.nu, dtype=bool)
         return (tau < self._ctrl_lo) | (tau > self._ctrl_hi)
 
