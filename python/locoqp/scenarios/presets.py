@@ -44,7 +44,7 @@ class ScenarioSpec:
     speed_mps: float = 0.25
     goal: tuple | None = None
     mud: bool = False  # viscous drag on shins and feet below 0.3 m
-    hose_kg: float = 0.0  # unmodeled hose dragged from the back of the pelvis (see _hose)
+    hose_kg: float = 0.0  # unmodeled hose dragged from the back of the pelvis (see scenario_hose)
 
     def inapplicable_options(self, options: ScenarioOptions) -> list:
         """[(ScenarioOptions field, why it does not apply)] for the options set that this preset does not take."""
@@ -75,7 +75,7 @@ def _rough(seed: int):
     return Terrain.rough(seed=seed)
 
 
-def _noise(seed: int):
+def scenario_noise(seed: int):
     """Measurement noise and bias of a plausible state estimator (joint encoders, IMU + leg odometry)."""
     return StateNoise(
         seed=seed,
@@ -91,7 +91,7 @@ def _noise(seed: int):
     )
 
 
-def _hose(robot, mass_kg: float):
+def scenario_hose(robot, mass_kg: float):
     """The dragged hose: 3 m in 8 links (4 cm diameter), pinned 15 cm behind the root link (pelvis) origin,
     friction 0.5 on the ground (rubber on concrete is 0.5-0.8)."""
     return Hose(attach_link=robot.root_link, attach_offset_m=(-0.15, 0.0, 0.0), n_links=8, length_m=3.0,

@@ -30,7 +30,7 @@ from locoqp.reports.log import RunLog
 from locoqp.reports.metrics import RunMetrics, compute_metrics
 from locoqp.robots import Robot
 from locoqp.scenarios import standing, walking
-from locoqp.scenarios.presets import SCENARIOS, ScenarioOptions, ScenarioSpec, _hose, _noise
+from locoqp.scenarios.presets import SCENARIOS, ScenarioOptions, ScenarioSpec, scenario_hose, scenario_noise
 from locoqp.scenarios.pushes import PushSpec
 from locoqp.scenarios.qp_recorder import QpRecorder
 from locoqp.scenarios.runner import run_loop
@@ -118,10 +118,10 @@ class Scenario:
             end_s = max((p.time_s for p in self.pushes), default=0.0) + spacing
             self.duration_s = max(self.duration_s or 0.0, end_s)
         self.plant = Plant(robot, terrain=spec.terrain(options.seed) if spec.terrain else None,
-                           noise=_noise(options.seed) if spec.noise else None, payloads=self._payloads(),
+                           noise=scenario_noise(options.seed) if spec.noise else None, payloads=self._payloads(),
                            disturbances=[p.disturbance(robot) for p in self.pushes],
                            visual_meshes=bool(options.video_path or options.viewer),
-                           hoses=[_hose(robot, spec.hose_kg)] if spec.hose_kg > 0 else ())
+                           hoses=[scenario_hose(robot, spec.hose_kg)] if spec.hose_kg > 0 else ())
         if spec.task == "walk":
             self.walk = walking.prepare_walk(robot, spec, options, self.plant)
             self.controller = self.walk.controller

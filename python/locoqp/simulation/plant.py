@@ -10,6 +10,14 @@ A `Hose` (``Plant(..., hoses=[Hose(...)])``) is simulated but is not part of the
 `mass_matrix()`, `com_W()`, `total_mass_kg` and the contact queries are the robot's alone (the hose's
 ground contacts are not robot contacts); `hose_points_W()` gives its shape.
 
+The scenario loop's interface (a plant of another simulator provides the same): ``time``, ``control_dt``,
+``terrain``, ``estimator``, ``state()``, ``true_state()``, ``step(tau)``, ``reset(q, v, preload=...)``,
+``add_disturbance(d)``, ``com_W()``, ``read_contacts(out)`` (one bulk read of the robot's contacts per tick
+into a reused `ContactReading`: per-foot force, normal force, centre of pressure, contact count, and the
+force on other bodies for the fall check), ``last_sim_step_s`` (the time the simulator's own step took in
+the last ``step``, by the clock ``timer``), ``data.subtree_com[root_body_id]`` (the COM at the state the
+contact forces were computed at), ``foot_geom_ids``.
+
 Torques beyond the robot's limits saturate at the actuators (as a real drive would);
 `plant.last_saturated` tells which did. Non-finite or wrongly shaped torques raise ValueError.
 """
