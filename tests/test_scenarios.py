@@ -116,13 +116,14 @@ def test_a_trial_counts_only_once_the_robot_has_settled(talos):
 @pytest.mark.parametrize("robot_name", ["talos", "atlas"])
 def test_reduced_push_preset_search_and_demonstration_do_not_fall(robot_name):
     """The push preset's code paths, reduced for CI: a coarse bisection (up to 80 N s, 20 N s resolution:
-    three trials) from the front and the back, then the closing demonstration at 80 % of each, 4 s apart, in one run: no fall.
+    three trials) from the front and the back, then the closing demonstration at 70 % of each, 4 s apart,
+    in one run: no fall.
     (The full preset: ``locoqp run push --robot NAME``.)"""
     robot = Robot.load(robot_name)
     found = {d: standing.largest_recovered_impulse(robot, d, upper_Ns=80.0, resolution_Ns=20.0) for d in ("front", "back")}
     assert all(v > 0 for v in found.values()), found
     pushes = tuple(standing.demonstration_pushes(found))
-    assert [p.impulse_Ns for p in pushes] == [0.8 * found["front"], 0.8 * found["back"]]
+    assert [p.impulse_Ns for p in pushes] == [standing.DEMO_FRACTION * found["front"], standing.DEMO_FRACTION * found["back"]]
     r = run_spec(SCENARIOS["stand"], ScenarioOptions(robot=robot_name, pushes=pushes,
                                                      duration_s=pushes[-1].time_s + standing.DEMO_SPACING_S))
     assert not r.metrics.fell and r.metrics.ended_by == "completed"

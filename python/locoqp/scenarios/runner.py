@@ -2,8 +2,9 @@
 
 A controller here is anything with ``step(t, q, v, contacts) -> tau`` (``contacts``: the tick's
 `locoqp.simulation.contacts.ContactReading`; tau over the robot's actuated joints, N m), ``last_info``
-(a ``locoqp._control.TickInfo``, or None for a controller without a QP) and ``references(t)`` returning the nominal COM position (3,) in W (m),
-the ZMP reference (2,) in W (m) and the planned contact state (left, right) of the tick.
+(a ``locoqp._control.TickInfo``, or None for a controller without a QP) and ``references(t)`` returning
+the nominal COM position (3,) in W (m), the ZMP reference (2,) in W (m) and the planned contact state
+(left, right) of the tick.
 
 One tick of :func:`run_loop` does only this: read the state, read the contacts once in bulk
 (``plant.read_contacts``, into a reused buffer), check for a fall (base height and non-foot contact force

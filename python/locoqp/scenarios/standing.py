@@ -27,7 +27,9 @@ SETTLE_WINDOW_S = 0.5
 SETTLE_BASE_SPEED_MPS = 0.02
 SETTLE_BASE_RATE_RADPS = 0.05
 SETTLE_JOINT_RATE_RADPS = 0.2
-DEMO_FRACTION = 0.8  # the closing demonstration pushes at this fraction of each largest recovered impulse
+# the closing demonstration pushes at this fraction of each largest recovered impulse (with noisy state
+# estimates, 0.8 fell on one of three seeds on Talos; 0.7 on none of three)
+DEMO_FRACTION = 0.7
 DEMO_SPACING_S = 4.0  # between the demonstration's pushes (a trial settles within about 2 s of its push)
 DEMO_FIRST_S = 0.5
 
