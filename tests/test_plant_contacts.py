@@ -8,7 +8,7 @@ import pytest
 
 from locoqp.robots import Robot
 from locoqp.simulation import ContactOptions, Plant
-from locoqp.simulation.contacts import _reduce_contacts
+from locoqp.simulation.contacts import compiled_contact_loop
 
 
 def oracle(plant):
@@ -60,7 +60,7 @@ def test_bulk_contact_read_equals_mj_contact_force_per_contact(robot_name, cone)
         plant.step(tau)
         if k % 10 == 0:
             reader = plant._contact_reader
-            for compiled in ({True, False} if _reduce_contacts is not None else {False}):
+            for compiled in ({True, False} if compiled_contact_loop() is not None else {False}):
                 reader.compiled = compiled
                 fn, other = check(plant, plant.read_contacts(reading))
             seen_feet += fn.sum() > 0
@@ -83,6 +83,6 @@ def test_combined_cop_is_the_normal_force_weighted_mean_of_the_feet():
 
 def test_the_compiled_contact_loop_is_used_when_numba_is_installed():
     """The fast path is not silently off: with numba importable, the plant's reader uses the compiled loop."""
-    pytest.importorskip("numba", reason="numba (the `fast` extra) is not installed: the NumPy sums are used")
+    pytest.importorskip("numba", reason="numba is not installed: the NumPy sums are used")
     plant = Plant(Robot.load("talos"), visual_meshes=False)
-    assert _reduce_contacts is not None and plant._contact_reader.compiled
+    assert compiled_contact_loop() is not None and plant._contact_reader.compiled

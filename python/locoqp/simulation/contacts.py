@@ -2,8 +2,8 @@
 
 `Plant.read_contacts(out)` fills a preallocated `ContactReading` from MuJoCo's contact and constraint
 arrays in one pass, without per-contact Python and without ``mj_contactForce`` for the feet: a loop
-over the contacts compiled by numba when it is installed (the ``fast`` extra; a few us per tick), else
-the same sums in NumPy (a few tens of us):
+over the contacts compiled by numba (a dependency; a few us per tick), else, where numba is not
+available, the same sums in NumPy (a few tens of us):
 
 * Contact forces in the contact frame from ``efc_force``. Pyramidal cone (condim 3, MuJoCo's
   ``mju_decodePyramid``): with the four edge forces e_0..e_3 of a contact and its friction mu_1, mu_2,
@@ -30,10 +30,6 @@ import math
 import mujoco
 import numpy as np
 
-try:  # optional: the compiled contact loop (pip install locoqp[fast]); NumPy does the same sums without it
-    import numba
-except ImportError:  # pragma: no cover - depends on the installation
-    numba = None
 
 PAIR_LEFT, PAIR_RIGHT, PAIR_NONE, PAIR_BODY = 0, 1, 2, 3  # PAIR_NONE: not a robot contact
 
@@ -90,7 +86,8 @@ class ContactReader:
         self._sign = np.ascontiguousarray(np.where(robot_is_2, 1.0, -1.0))
         self._body_idx = np.zeros(64, dtype=np.int64)
         self._moment = np.zeros((2, 3))
-        self.compiled = _reduce_contacts is not None  # use the compiled loop (False: the NumPy sums)
+        self._kernel = compiled_contact_loop()
+        self.compiled = self._kernel is not None  # use the compiled loop (False: the NumPy sums)
         # per geom pair: weights of its force in the per-foot sums [left, right] and a body-contact flag,
         # unsigned (normal force, centre of pressure, counts) and signed (+1: the robot geom is geom2)
         self._w = np.zeros(pair.shape + (3,))
@@ -114,7 +111,7 @@ class ContactReader:
         if n > self._body_idx.size:
             self._body_idx = np.zeros(2 * n, dtype=np.int64)
         con = data.contact
-        n_body = _reduce_contacts(n, con.geom, con.efc_address, con.dim, data.efc_force, con.frame, con.pos,
+        n_body = self._kernel(n, con.geom, con.efc_address, con.dim, data.efc_force, con.frame, con.pos,
                                   con.friction, self._pair, self._sign, self.pyramidal, out.f_W_feet, out.fn_feet_N,
                                   out.p_W_cop_feet, out.p_W_cop, out.n_contacts, self._moment, self._body_idx)
         out.non_foot_force_N = self._body_force_N(data, self._body_idx[:n_body]) if n_body else 0.0
@@ -211,4 +208,17 @@ def _reduce_contacts_py(n, geom, efc_address, dim, efc_force, frame, pos, fricti
     return n_body
 
 
-_reduce_contacts = None if numba is None else numba.njit(cache=True, nogil=True)(_reduce_contacts_py)
+_COMPILED = []
+
+
+def compiled_contact_loop():
+    """`_reduce_contacts_py` compiled by numba (cached on disk), or None without numba. Imported on first use:
+    numba takes about a second to import, which a command that simulates nothing should not pay."""
+    if not _COMPILED:
+        try:
+            import numba
+        except ImportError:  # pragma: no cover - depends on the installation
+            _COMPILED.append(None)
+        else:
+            _COMPILED.append(numba.njit(cache=True, nogil=True)(_reduce_contacts_py))
+    return _COMPILED[0]
