@@ -185,8 +185,7 @@ class Scenario:
     def _result(self, log, *, fell, wall_time_s, ended_by, interrupted, error=None) -> RunResult:
         walk_metrics = {}
         if self.walk is not None:
-            for t, e in self.controller.ctrl.events:
-                log.events.append((t, e))
+            log.events.extend(self.controller.events)
             summary = self.controller.summary()
             walk_metrics = {k: summary[k] for k in ("steps_planned", "steps_completed", "goal_error_m", "goal_error_yaw")}
         metrics = compute_metrics(log, seed=self.options.seed, fell=fell, wall_time_s=wall_time_s,

@@ -260,6 +260,11 @@ class WalkingScenarioController:
         return self.ctrl.last_info
 
     @property
+    def events(self) -> list:
+        """[(t_s, text)]: the walking controller's events (touch-downs, re-plans, ...)."""
+        return self.ctrl.events
+
+    @property
     def whole_body(self):
         """The `WholeBodyController` whose QP this controller solves (for --record-qps)."""
         return self.ctrl.wbc
@@ -347,8 +352,7 @@ def run_walk(robot, plan, plant, duration_s: float | None = None, *, goal=None, 
     ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, **controller_kwargs)
     T = plan.t_end_s - plant.time + SETTLE_S if duration_s is None else duration_s
     out = run_loop(plant, robot, ctrl, T, scenario=scenario, progress=progress, video=video, viewer=viewer)
-    for t, e in ctrl.ctrl.events:
-        out.log.events.append((t, e))
+    out.log.events.extend(ctrl.events)
     return WalkingRun(out, ctrl, ctrl.summary())
 
 
