@@ -27,7 +27,13 @@ import numpy as np
 import pinocchio as pin
 
 from locoqp.errors import LocoqpInputError
-from locoqp.planning.footsteps import FootPose, FootstepPlanner, Side, StepLimits, wrap_angle
+from locoqp.planning.footsteps import FootPose, FootstepPlanner, FootstepPlanningError, Side, StepLimits, wrap_angle
+from locoqp.planning.posture_ik import PostureIk, PostureIkError
+from locoqp.planning.walking_plan import WalkingPlan
+from locoqp.robots.controllers import walking_controller, zmp_planner
+from locoqp.robots.robot import convex_hull_2d
+from locoqp.scenarios.runner import run_loop
+from locoqp.simulation.disturbances import Drag
 
 MIN_SINGLE_SUPPORT_S = 0.5
 TURN_IN_PLACE_RAD = -0.6
@@ -45,8 +51,6 @@ def nominal_feet(robot, height_fn=None) -> tuple:
     """(left, right) FootPose of the soles in the robot's nominal pose; with a terrain ``height_fn(x, y)``
     the soles stand on it (each sole centre raised to the terrain height under it: a walk may start on a
     platform)."""
-    from locoqp.planning.posture_ik import PostureIk
-
     X = PostureIk.from_robot(robot).sole_poses(robot.q_nominal)
     feet = []
     for s in ("left", "right"):
@@ -124,9 +128,6 @@ def walking_com_height(robot) -> float:
 def build_plan(robot, footsteps, height_fn=None, com_height_m: float | None = None):
     """The `WalkingPlan` of a footstep plan (ZMP LQR with the robot's COM weight, swing trajectories, IK posture
     table started from the robot's walking posture)."""
-    from locoqp.planning import PostureIk, WalkingPlan
-    from locoqp.robots.controllers import zmp_planner
-
     h = walking_com_height(robot) if com_height_m is None else com_height_m
     return WalkingPlan.build(footsteps, PostureIk.from_robot(robot), com_height_m=h, height_fn=height_fn,
                              q_init=robot.walking_posture, zmp_planner=zmp_planner(robot, h))
@@ -201,8 +202,6 @@ class WalkingScenarioController:
     """
 
     def __init__(self, robot, plant, plan, goal=None, contact_threshold_N: float | None = None, **controller_kwargs):
-        from locoqp.robots.controllers import walking_controller
-
         self.robot = robot
         self.plant = plant
         self.ctrl = walking_controller(robot, plan, **controller_kwargs)
@@ -225,8 +224,13 @@ class WalkingScenarioController:
     def plan(self):
         return self.ctrl.plan
 
-    def step(self, t, q, v):
-        meas = self._sense(self.contact_threshold_N)
+    def step(self, t, q, v, contacts=None):
+        """Torques of tick t; ``contacts``: the loop's `ContactReading` of the tick (default: read the plant)."""
+        if contacts is None:
+            meas = self._sense(self.contact_threshold_N)
+        else:
+            left, right = contacts.in_contact(self.contact_threshold_N)
+            meas = {"left": left, "right": right}
         self.last_measured = meas
         tau = self.ctrl.step(t, q, v, meas)
         self._bookkeep(t, meas)
@@ -257,13 +261,21 @@ class WalkingScenarioController:
     def last_info(self):
         return self.ctrl.last_info
 
+    @property
+    def events(self) -> list:
+        """[(t_s, text)]: the walking controller's events (touch-downs, re-plans, ...)."""
+        return self.ctrl.events
+
+    @property
+    def whole_body(self):
+        """The `WholeBodyController` whose QP this controller solves (for --record-qps)."""
+        return self.ctrl.wbc
+
     def references(self, t):
         return self.ctrl.references(t)
 
     def support_polygons(self, q0=None):
         """[(t_begin, t_end, vertices (k, 2) in W)] of the planned support, one per phase."""
-        from locoqp.robots.robot import convex_hull_2d
-
         fp = self.plan.footsteps
         poly = np.asarray(fp.limits.foot_polygon, dtype=float)
         out = []
@@ -309,10 +321,6 @@ class PreparedWalk:
 def prepare_walk(robot, spec, options, plant) -> PreparedWalk:
     """Plan the walk of a walking `ScenarioSpec` (with the command line's options) and build its controller;
     adds the mud drag to ``plant`` when the spec asks for it."""
-    from locoqp.planning.footsteps import FootstepPlanningError
-    from locoqp.planning.posture_ik import PostureIkError
-    from locoqp.simulation.disturbances import Drag
-
     height_fn = plant.terrain.height if spec.terrain is not None else None
     steps = spec.steps if options.steps is None else options.steps
     speed = spec.speed_mps if options.speed_mps is None else options.speed_mps
@@ -342,14 +350,11 @@ def run_walk(robot, plan, plant, duration_s: float | None = None, *, goal=None, 
              video=None, viewer=None, **controller_kwargs) -> WalkingRun:
     """Closed-loop walk of ``plan`` in ``plant`` for ``duration_s`` (default: the plan plus ``SETTLE_S``).
     The plant is reset to the plan's first posture (its feet are the robot's nominal stance)."""
-    from locoqp.scenarios.runner import run_loop
-
     plant.reset(plan.q_table[0], preload=True)
     ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, **controller_kwargs)
     T = plan.t_end_s - plant.time + SETTLE_S if duration_s is None else duration_s
     out = run_loop(plant, robot, ctrl, T, scenario=scenario, progress=progress, video=video, viewer=viewer)
-    for t, e in ctrl.ctrl.events:
-        out.log.events.append((t, e))
+    out.log.events.extend(ctrl.events)
     return WalkingRun(out, ctrl, ctrl.summary())
 
 

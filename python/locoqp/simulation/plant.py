@@ -10,6 +10,14 @@ A `Hose` (``Plant(..., hoses=[Hose(...)])``) is simulated but is not part of the
 `mass_matrix()`, `com_W()`, `total_mass_kg` and the contact queries are the robot's alone (the hose's
 ground contacts are not robot contacts); `hose_points_W()` gives its shape.
 
+The scenario loop's interface (a plant of another simulator provides the same): ``time``, ``control_dt``,
+``terrain``, ``estimator``, ``state()``, ``true_state()``, ``step(tau)``, ``reset(q, v, preload=...)``,
+``add_disturbance(d)``, ``com_W()``, ``read_contacts(out)`` (one bulk read of the robot's contacts per tick
+into a reused `ContactReading`: per-foot force, normal force, centre of pressure, contact count, and the
+force on other bodies for the fall check), ``last_sim_step_s`` (the time the simulator's own step took in
+the last ``step``, by the clock ``timer``), ``data.subtree_com[root_body_id]`` (the COM at the state the
+contact forces were computed at), ``foot_geom_ids``.
+
 Torques beyond the robot's limits saturate at the actuators (as a real drive would);
 `plant.last_saturated` tells which did. Non-finite or wrongly shaped torques raise ValueError.
 """
@@ -18,9 +26,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+import time
 
 import numpy as np
 
+from .contacts import ContactReader, ContactReading
 from .disturbances import Drag, Hose, Payload, Push
 from .estimation import StateEstimator, StateNoise
 from .scene import FREE_JOINT, ContactOptions, build_spec, hose_names, locate_frame
@@ -152,7 +162,8 @@ class Plant:
         for d in disturbances:
             self.add_disturbance(d)
         self.time_offset = 0.0
-        self._last_tau = None  # the last step's torque (last_saturated)
+        self._last_tau = np.zeros(robot.nu)  # the last step's torque (last_saturated)
+        self._stepped = False
         self._zeros_nu = np.zeros(robot.nu)
         self._zeros_mjq, self._zeros_mjv = np.zeros(m.nq), np.zeros(m.nv)
         ids = self.actuator_ids
@@ -160,8 +171,12 @@ class Plant:
                             if ids.size and np.array_equal(ids, np.arange(ids[0], ids[0] + ids.size)) else None)
         self._meas_cache = None
         self._cf = np.zeros(6)
-        self._fast_geom_tables = None  # (robot geom flags, foot side per geom) as lists, for foot_normal_forces_N
+        self._contact_reader = ContactReader(m, self._geom_side, self._robot_geom)
+        self._reading = ContactReading()  # the buffer of the convenience queries (foot_contacts, ...)
+        self.timer = time.perf_counter  # the clock of last_sim_step_s (e.g. time.thread_time for CPU time)
+        self.last_sim_step_s = 0.0  # time the MuJoCo steps of the last `step` took, by `timer` (s)
         self.reset()
+        self.read_contacts(self._reading)  # compiles (or loads) the contact loop now, not on the first tick
 
     # ------------------------------------------------------------------ properties
     @property
@@ -384,7 +399,10 @@ class Plant:
 
     # ------------------------------------------------------------------ stepping
     def step(self, tau: np.ndarray) -> None:
-        """Apply joint torques tau (nu,) N m (robot.actuated_joint_names order) for control_dt."""
+        """Apply joint torques tau (nu,) N m (robot.actuated_joint_names order) for control_dt.
+
+        ``last_sim_step_s`` is then the time the simulator's own steps took (by ``timer``), for the loop's
+        figures; a plant of another simulator sets it too."""
         import mujoco
 
         tau = np.asarray(tau, dtype=float)
@@ -394,20 +412,29 @@ class Plant:
         if not tau.dot(self._zeros_nu) == 0.0:
             bad = [self.robot.actuated_joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
             raise ValueError(f"step: non-finite torque for {bad}")
-        self._last_tau = tau.copy()
+        np.copyto(self._last_tau, tau)
+        self._stepped = True
         m, d = self.model, self.data
         if self._ctrl_slice is not None:
             d.ctrl[self._ctrl_slice] = tau
         else:
             d.ctrl[self.actuator_ids] = tau
+        clock = self.timer
         if self._pushes or self._drags:
+            sim_s = 0.0
             for _ in range(self.n_substeps):
                 self._apply_disturbances()
+                t0 = clock()
                 mujoco.mj_step(m, d)
-        elif self.n_substeps == 1:
-            mujoco.mj_step(m, d)
+                sim_s += clock() - t0
+            self.last_sim_step_s = sim_s
         else:
-            mujoco.mj_step(m, d, self.n_substeps)
+            t0 = clock()
+            if self.n_substeps == 1:
+                mujoco.mj_step(m, d)
+            else:
+                mujoco.mj_step(m, d, self.n_substeps)
+            self.last_sim_step_s = clock() - t0
         if not (d.qpos.dot(self._zeros_mjq) == 0.0 and d.qvel.dot(self._zeros_mjv) == 0.0):
             raise FloatingPointError(f"simulation diverged at t = {d.time:.4f} s (non-finite state)")
 
@@ -415,7 +442,7 @@ class Plant:
     def last_saturated(self) -> np.ndarray:
         """(nu,) bool: the actuators whose torque of the last `step` was beyond the limits (and saturated)."""
         tau = self._last_tau
-        if tau is None:
+        if not self._stepped:
             return np.zeros(self.robot.nu, dtype=bool)
         return (tau < self._ctrl_lo) | (tau > self._ctrl_hi)
 
@@ -476,62 +503,33 @@ class Plant:
                 out.append((g1, g2, c.pos.copy(), -f_W, -n_W))
         return out
 
+    def read_contacts(self, out: ContactReading | None = None) -> ContactReading:
+        """The robot's contacts in one bulk read (see `locoqp.simulation.contacts`): per foot the net force,
+        normal force, centre of pressure and contact count, and the force on other robot bodies.
+
+        Fills ``out`` (a preallocated `ContactReading`, reused tick after tick) and returns it; without
+        ``out``, a new one. Forces are those of the last simulation step (MuJoCo computes them at the state
+        the step started from). This is the per-tick contact query of the scenario loop: a plant of
+        another simulator implements the same method."""
+        return self._contact_reader.read(self.data, ContactReading() if out is None else out)
+
     def foot_contacts(self) -> dict:
-        """{"left": FootContact, "right": FootContact} measured from MuJoCo's contact forces."""
-        acc = {s: [np.zeros(3), 0.0, np.zeros(3), 0] for s in ("left", "right")}
-        for g_robot, _, pos, f_W, n_W in self.contacts():
-            k = self._geom_side[g_robot]
-            if k < 0:
-                continue
-            a = acc["left" if k == 0 else "right"]
-            fn = float(f_W @ n_W)
-            a[0] += f_W
-            a[1] += fn
-            a[2] += fn * pos
-            a[3] += 1
+        """{"left": FootContact, "right": FootContact} measured from MuJoCo's contact forces (`read_contacts`)."""
+        r = self.read_contacts(self._reading)
         out = {}
-        for s, (f, fn, mom, n) in acc.items():
-            out[s] = FootContact(f, fn, mom / fn if fn > 1e-9 else None, n)
+        for k, s in enumerate(("left", "right")):
+            cop = r.p_W_cop_feet[k]
+            out[s] = FootContact(r.f_W_feet[k].copy(), float(r.fn_feet_N[k]),
+                                 None if np.isnan(cop[0]) else cop.copy(), int(r.n_contacts[k]))
         return out
 
     def foot_normal_forces_N(self) -> list:
-        """[left, right] net normal force on each foot (N): the ``normal_force_N`` of :meth:`foot_contacts`
-        (same contacts), without building the contact list, for every control tick.
-
-        The normal force of a contact is read from the constraint forces directly: the sum of its pyramid
-        edge forces (MuJoCo's pyramidal cone; with an elliptic cone or a frictionless contact the first
-        entry), which is what ``mj_contactForce`` returns as its normal component (f_W . n_W in
-        `foot_contacts`, equal up to rounding)."""
-        d = self.data
-        fn = [0.0, 0.0]
-        if d.ncon == 0:
-            return fn
-        if self._fast_geom_tables is None:
-            import mujoco
-
-            self._fast_geom_tables = (self._robot_geom.tolist(), self._geom_side.tolist(),
-                                      int(self.model.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL))
-        robot, side, pyramidal = self._fast_geom_tables
-        con = d.contact
-        efc = None
-        for g1, g2, adr, dim in zip(con.geom1.tolist(), con.geom2.tolist(), con.efc_address.tolist(), con.dim.tolist()):
-            r1, r2 = robot[g1], robot[g2]
-            if r1 == r2 or adr < 0:
-                continue
-            k = side[g2 if r2 else g1]
-            if k < 0:
-                continue
-            if efc is None:
-                efc = d.efc_force.tolist()
-            if pyramidal and dim > 1:
-                fn[k] += sum(efc[adr : adr + 2 * (dim - 1)])
-            else:
-                fn[k] += efc[adr]
-        return fn
+        """[left, right] net normal force on each foot (N): the ``normal_force_N`` of :meth:`foot_contacts`."""
+        return self.read_contacts(self._reading).fn_feet_N.tolist()
 
     def non_foot_contact_force_N(self) -> float:
         """Total magnitude of contact forces on robot geoms other than the foot contacts, N."""
-        return float(sum(np.linalg.norm(f) for g, _, _, f, _ in self.contacts() if self._geom_side[g] < 0))
+        return float(self.read_contacts(self._reading).non_foot_force_N)
 
     def cop_W(self) -> np.ndarray | None:
         """Centre of pressure of all foot normal forces (the ZMP on flat ground), world frame, m; None if airborne."""
