@@ -4,6 +4,8 @@
                         [--goal X,Y,YAW] [--impulse NS] [--seed N] [--video FILE.mp4] [--plots DIR] [--json FILE]
                         [--viewer] [--record-qps FILE.npz]
     locoqp bench solvers [--qps FILE.npz | --robot NAME] [--out DIR] [--solvers a,b] [--repeats N]
+    locoqp sweep SPEC.toml --out DIR [--workers N] [--address auto|ray://HOST:PORT] [--resume] [--limit N]
+    locoqp sweep report DIR
     locoqp list
 
 Errors in the invocation (unknown scenario, robot or option, a goal that cannot be reached) print one
@@ -85,6 +87,9 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
     solvers.add_argument("--solvers", help="comma-separated subset of solvers")
     solvers.add_argument("--repeats", type=int, default=3, help="timing repetitions per QP")
 
+    from locoqp.sweeps.cli import add_arguments as add_sweep_arguments
+
+    add_sweep_arguments(sub.add_parser("sweep", help="robustness sweeps on Ray (see locoqp.sweeps)"))
     sub.add_parser("list", help="list scenarios and robots")
     return parser
 
@@ -235,6 +240,12 @@ def _cmd_bench(args) -> int:
     raise UsageError(f"unknown benchmark {args.bench!r}")
 
 
+def _cmd_sweep(args) -> int:
+    from locoqp.sweeps.cli import run
+
+    return run(args)
+
+
 def _cmd_list(args) -> int:
     from locoqp import scenarios
     from locoqp.robots.robot import builtin_robots
@@ -256,7 +267,7 @@ def main(argv=None) -> int:
     parser = _build_parser(names)
     try:
         args = parser.parse_args(argv)
-        handler = {"run": _cmd_run, "bench": _cmd_bench, "list": _cmd_list}[args.command]
+        handler = {"run": _cmd_run, "bench": _cmd_bench, "list": _cmd_list, "sweep": _cmd_sweep}[args.command]
         return handler(args)
     except UsageError as exc:
         print(f"locoqp: error: {exc}", file=sys.stderr)

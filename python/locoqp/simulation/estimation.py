@@ -92,3 +92,35 @@ class StateEstimator:
         vm[3:6] += np.asarray(n.base_angular_velocity_bias) + n.base_angular_velocity_std * g.standard_normal(3)
         vm[6:] += self._jvb + n.joint_velocity_std * g.standard_normal(nj)
         return qm, vm
+
+
+class MeasurementDelay:
+    """Latency and dropout of the state estimate, applied to the stream of measurements, one per tick.
+
+    ``delay(q, v)`` takes tick k's measurement and returns the one the controller sees at tick k: the
+    measurement of tick k - n with n = round(latency_s / dt_s) (the first one while fewer than n exist),
+    except that with probability ``dropout`` a tick gets no new estimate and the controller sees the same
+    state as at the previous tick (a seeded Bernoulli draw per tick).
+    """
+
+    def __init__(self, latency_s: float, dt_s: float, dropout: float = 0.0, seed: int = 0):
+        if not (np.isfinite(latency_s) and latency_s >= 0):
+            raise ValueError(f"MeasurementDelay.latency_s: expected a finite value >= 0 s, got {latency_s!r}")
+        if not (np.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"MeasurementDelay.dt_s: expected a positive tick period, got {dt_s!r}")
+        if not (np.isfinite(dropout) and 0 <= dropout < 1):
+            raise ValueError(f"MeasurementDelay.dropout: expected a probability in [0, 1), got {dropout!r}")
+        self.latency_ticks = int(round(latency_s / dt_s))
+        self.dropout = float(dropout)
+        self.rng = np.random.default_rng(seed)
+        self._buffer = []  # the last latency_ticks + 1 measurements, oldest first
+        self._last = None
+
+    def __call__(self, q: np.ndarray, v: np.ndarray):
+        self._buffer.append((q.copy(), v.copy()))
+        if len(self._buffer) > self.latency_ticks + 1:
+            del self._buffer[0]
+        if self._last is not None and self.dropout > 0 and self.rng.random() < self.dropout:
+            return self._last[0].copy(), self._last[1].copy()
+        self._last = self._buffer[0]
+        return self._last[0].copy(), self._last[1].copy()
