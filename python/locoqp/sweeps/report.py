@@ -1,0 +1,217 @@
+"""``locoqp sweep report DIR``: success rates per parameter bin, and plots, from ``DIR/trials.jsonl``.
+
+Writes ``DIR/report.md`` (returned as text) and ``DIR/plots/*.png`` (matplotlib, Agg):
+
+- for every parameter that varies, a table of the success rate per bin and robot (a numeric parameter with
+  at most 16 distinct values has a bin per value, else 8 equal bins; push directions 16 bins of 22.5 deg);
+  a trial that raised counts in "errors", not in the rate;
+- with exactly two varying parameters, their cross table per robot;
+- plots where the parameter exists: ``push_directions.png`` (polar: fraction of pushes recovered per
+  direction, one curve per robot and gait phase), ``success_vs_<parameter>.png`` for the terrain
+  amplitude, every model-error key and the estimation latency.
+
+The success rate of a bin is successes / trials run to the end (no error), shown as ``k/n (p %)``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+
+from locoqp.sweeps.store import MANIFEST, SweepFolderError, read_records
+
+MAX_EXACT_BINS = 16
+N_BINS = 8
+PLOTTED = ("terrain.amplitude_m", "estimation.latency_s")
+
+
+def _flat_params(rec: dict) -> dict:
+    return {f"{s}.{k}": v for s, keys in (rec.get("params") or {}).items() for k, v in keys.items()}
+
+
+class Binner:
+    """Bins of one parameter over the values seen: exact values (few, or names) or equal-width intervals."""
+
+    def __init__(self, key: str, values):
+        self.key = key
+        vals = sorted(set(values), key=lambda v: (isinstance(v, str), v))
+        self.numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals)
+        self.exact = not self.numeric or len(vals) <= MAX_EXACT_BINS
+        self.values = vals
+        if key == "push.direction_deg" and not self.exact:
+            self.edges = [22.5 * i - 11.25 for i in range(17)]
+        elif not self.exact:
+            lo, hi = float(vals[0]), float(vals[-1])
+            self.edges = [lo + (hi - lo) * i / N_BINS for i in range(N_BINS + 1)]
+
+    def bin(self, v):
+        if self.exact:
+            return v
+        if self.key == "push.direction_deg":
+            v = (v + 11.25) % 360.0 - 11.25
+        for i in range(len(self.edges) - 1):
+            if v < self.edges[i + 1] or i == len(self.edges) - 2:
+                return i
+        return len(self.edges) - 2
+
+    def bins(self) -> list:
+        return self.values if self.exact else list(range(len(self.edges) - 1))
+
+    def label(self, b) -> str:
+        if self.exact:
+            return f"{b:g}" if self.numeric else str(b)
+        return f"[{self.edges[b]:.4g}, {self.edges[b + 1]:.4g})"
+
+    def centre(self, b) -> float:
+        return float(b) if self.exact else 0.5 * (self.edges[b] + self.edges[b + 1])
+
+
+class Tally:
+    def __init__(self):
+        self.ok = self.n = self.errors = 0
+
+    def add(self, rec: dict) -> None:
+        if rec.get("error"):
+            self.errors += 1
+        else:
+            self.n += 1
+            self.ok += bool(rec.get("success"))
+
+    @property
+    def rate(self) -> float:
+        return self.ok / self.n if self.n else float("nan")
+
+    def cell(self) -> str:
+        if not self.n:
+            return f"- ({self.errors} errors)" if self.errors else "-"
+        text = f"{self.ok}/{self.n} ({100 * self.rate:.0f} %)"
+        return text + (f", {self.errors} err" if self.errors else "")
+
+
+def _group(rec: dict) -> str:
+    return f"{rec['robot']} {rec['scenario']}"
+
+
+def _table(header: list, rows: list) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def varying_parameters(records) -> dict:
+    """{key: Binner} of the parameters that take more than one value."""
+    values = defaultdict(list)
+    for r in records:
+        for k, v in _flat_params(r).items():
+            values[k].append(v)
+    return {k: Binner(k, vs) for k, vs in values.items() if len(set(vs)) > 1}
+
+
+def success_by_bin(records, binner: Binner) -> dict:
+    """{group: {bin: Tally}} with group "robot scenario"."""
+    out = defaultdict(lambda: defaultdict(Tally))
+    for r in records:
+        v = _flat_params(r).get(binner.key)
+        if v is not None:
+            out[_group(r)][binner.bin(v)].add(r)
+    return out
+
+
+def write_report(folder: str | Path) -> str:
+    folder = Path(folder)
+    records = read_records(folder)
+    if not records:
+        raise SweepFolderError(f"sweep report: {str(folder)!r} holds no trials (no {folder / 'trials.jsonl'})")
+    manifest = json.loads((folder / MANIFEST).read_text()) if (folder / MANIFEST).is_file() else {}
+    groups = sorted({_group(r) for r in records})
+    name = (manifest.get("spec", {}).get("sweep", {}) or {}).get("name", folder.name)
+    c = manifest.get("counts", {})
+    parts = [f"# Sweep {name}", "",
+             f"{len(records)} trials recorded of {c.get('trials', '?')} ({folder}); success: not fallen, every "
+             f"planned footstep completed.", ""]
+    overall = defaultdict(Tally)
+    for r in records:
+        overall[_group(r)].add(r)
+    parts += [_table(["robot scenario", "succeeded"], [[g, overall[g].cell()] for g in groups]), ""]
+    params = varying_parameters(records)
+    for key, binner in params.items():
+        tallies = success_by_bin(records, binner)
+        rows = [[binner.label(b)] + [tallies[g][b].cell() for g in groups] for b in binner.bins()]
+        parts += [f"## Success by {key}", "", _table([key] + groups, rows), ""]
+    if len(params) == 2:
+        parts += _cross_tables(records, *params.values(), groups)
+    plots = write_plots(folder / "plots", records, params, groups)
+    if plots:
+        parts += ["Plots: " + ", ".join(str(p.relative_to(folder)) for p in plots), ""]
+    text = "\n".join(parts)
+    (folder / "report.md").write_text(text + "\n")
+    return text
+
+
+def _cross_tables(records, a: Binner, b: Binner, groups) -> list:
+    parts = []
+    for g in groups:
+        t = defaultdict(Tally)
+        for r in records:
+            if _group(r) == g:
+                p = _flat_params(r)
+                t[(a.bin(p[a.key]), b.bin(p[b.key]))].add(r)
+        rows = [[a.label(x)] + [t[(x, y)].cell() for y in b.bins()] for x in a.bins()]
+        parts += [f"## {g}: success by {a.key} x {b.key}", "",
+                  _table([f"{a.key} \\ {b.key}"] + [b.label(y) for y in b.bins()], rows), ""]
+    return parts
+
+
+def write_plots(out: Path, records, params: dict, groups) -> list:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    out.mkdir(parents=True, exist_ok=True)
+    if "push.direction_deg" in params:
+        d = params["push.direction_deg"]
+        phase = params.get("push.phase")
+        fig = plt.figure(figsize=(5.5, 5.5))
+        ax = fig.add_subplot(projection="polar")
+        for g in groups:
+            for ph in (phase.bins() if phase else [None]):
+                sub = [r for r in records if _group(r) == g and (ph is None or phase.bin(_flat_params(r)["push.phase"]) == ph)]
+                t = success_by_bin(sub, d)[g]
+                bins = [b for b in d.bins() if t[b].n]
+                if not bins:
+                    continue
+                th = [math.radians(d.centre(b)) for b in bins] + [math.radians(d.centre(bins[0]))]
+                rr = [t[b].rate for b in bins] + [t[bins[0]].rate]
+                ax.plot(th, rr, marker="o", label=g + ("" if ph is None else f", phase {phase.label(ph)}"))
+        ax.set_ylim(0, 1.05)
+        ax.set_title("pushes recovered (fraction) by force direction\n0 deg = pushed forward (+x), 90 deg = to the left")
+        ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(-0.15, -0.2))
+        written.append(_save(fig, out / "push_directions.png"))
+    for key, binner in params.items():
+        if not binner.numeric or not (key in PLOTTED or key.startswith("model_error.")):
+            continue
+        fig, ax = plt.subplots(figsize=(6, 4))
+        t = success_by_bin(records, binner)
+        for g in groups:
+            bins = [b for b in binner.bins() if t[g][b].n]
+            ax.plot([binner.centre(b) for b in bins], [t[g][b].rate for b in bins], marker="o", label=g)
+        ax.set_xlabel(key)
+        ax.set_ylabel("success rate")
+        ax.set_ylim(-0.05, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend()
+        written.append(_save(fig, out / f"success_vs_{key.replace('.', '_')}.png"))
+    return written
+
+
+def _save(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
