@@ -137,14 +137,15 @@ def test_resume_refuses_another_spec_and_a_fresh_run_refuses_a_used_folder(tmp_p
         f.write('{"id": "cut sho')  # a line cut short by a crash: dropped, that trial runs again
     again = ResultStore(tmp_path, spec, resume=True)
     assert again.done_ids == {spec.trials()[0].id}
+    again.append({**spec.trials()[1].to_dict(), "metrics": None, "success": None, "error": "y"})
     again.close()
-    assert (tmp_path / "trials.jsonl").read_text().count("\n") == 1
+    assert [r["error"] for r in lines(tmp_path)] == ["x", "y"]  # whole lines only, the new one not glued to the cut one
     other = tmp_path / "other.toml"
     other.write_text('[sweep]\nscenario = "stand"\nrobot = "talos"\n')
     assert main(["sweep", str(other), "--out", str(tmp_path), "--resume"]) == 2
     assert "--resume: " in capsys.readouterr().err
     assert main(["sweep", str(other), "--out", str(tmp_path)]) == 2
-    assert "already holds 1 trials; pass --resume" in capsys.readouterr().err
+    assert "already holds 2 trials; pass --resume" in capsys.readouterr().err
 
 
 def test_example_specs_parse():

@@ -1,0 +1,81 @@
+"""Plant-side sweep parameters: model error in the plant only, foot friction, state latency and dropout."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from locoqp.robots import Robot
+from locoqp.simulation import Payload, Plant
+from locoqp.simulation.estimation import MeasurementDelay
+from locoqp.simulation.model_error import ModelError, apply_model_error, set_foot_friction
+
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def atlas():
+    return Robot.load("atlas")
+
+
+def weight_N(plant) -> float:
+    """The plant's gravity force on the free joint (z), at rest: sum of masses x g from the dynamics."""
+    import mujoco
+
+    plant.reset(plant.robot.q_nominal)
+    mujoco.mj_forward(plant.model, plant.data)
+    return float(plant.data.qfrc_bias[plant._root_dofadr + 2])
+
+
+def test_link_mass_error_scales_the_plant_weight_not_the_controller_model(atlas):
+    plant = Plant(atlas, visual_meshes=False)
+    w0, m_model = weight_N(plant), pin.computeTotalMass(atlas.model)
+    apply_model_error(plant, ModelError(link_mass_scale=1.2, motor_torque_scale=0.8, joint_damping_Nms_per_rad=2.0))
+    assert weight_N(plant) == pytest.approx(1.2 * w0, rel=1e-9)
+    assert plant.total_mass_kg == pytest.approx(1.2 * m_model, rel=1e-6)
+    assert pin.computeTotalMass(atlas.model) == m_model  # the controller's model is untouched
+    assert np.all(plant.model.actuator_gainprm[plant.actuator_ids, 0] == 0.8)
+    dofs = [plant.model.jnt_dofadr[plant.model.actuator_trnid[a, 0]] for a in plant.actuator_ids]
+    assert np.all(plant.model.dof_damping[dofs] >= 2.0) and plant.model.dof_damping[plant._root_dofadr] == 0.0
+
+
+def test_com_scale_moves_the_plant_com(atlas):
+    plant = Plant(atlas, visual_meshes=False)
+    plant.reset(atlas.q_nominal)
+    c0 = plant.com_W()
+    apply_model_error(plant, ModelError(com_scale=0.0))
+    plant.reset(atlas.q_nominal)
+    assert np.linalg.norm(plant.com_W() - c0) > 1e-3  # every link COM now at its body origin
+
+
+def test_model_error_refuses_a_plant_with_payloads(atlas):
+    plant = Plant(atlas, visual_meshes=False, payloads=[Payload(2.0, atlas.links["left_hand"])])
+    with pytest.raises(ValueError, match="payloads"):
+        apply_model_error(plant, ModelError(link_mass_scale=1.1))
+
+
+def test_foot_friction_sets_the_feet_and_rejects_nonpositive(atlas):
+    plant = Plant(atlas, visual_meshes=False)
+    set_foot_friction(plant, 0.2)
+    for ids in plant.foot_geom_ids.values():
+        assert np.all(plant.model.geom_friction[ids, 0] == 0.2) and np.all(plant.model.geom_priority[ids] > 0)
+    with pytest.raises(ValueError, match="friction coefficient"):
+        set_foot_friction(plant, 0.0)
+
+
+def test_latency_returns_the_measurement_of_n_ticks_ago():
+    d = MeasurementDelay(latency_s=0.003, dt_s=0.001)
+    seen = [d(np.array([k]), np.array([-k]))[0][0] for k in range(8)]
+    assert seen == [0, 0, 0, 0, 1, 2, 3, 4]
+    assert MeasurementDelay(0.0, 0.001)(np.ones(1), np.ones(1))[0][0] == 1.0
+
+
+def test_dropout_holds_the_previous_estimate_at_about_its_rate():
+    d = MeasurementDelay(latency_s=0.0, dt_s=0.001, dropout=0.3, seed=4)
+    seen = [d(np.array([float(k)]), np.zeros(1))[0][0] for k in range(2000)]
+    held = sum(1 for a, b in zip(seen, seen[1:]) if a == b)
+    assert 0.25 < held / 1999 < 0.35
+    assert all(b in (a, k + 1) for k, (a, b) in enumerate(zip(seen, seen[1:])))  # held, or the new sample
+    with pytest.raises(ValueError, match="dropout"):
+        MeasurementDelay(0.0, 0.001, dropout=1.0)
