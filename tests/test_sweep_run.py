@@ -68,6 +68,11 @@ def test_four_trial_sweep_records_metrics_errors_and_manifest(embedded_ray, tmp_
     assert m["engine"] == "ray" and m["status"] == "complete" and m["spec"] == spec.raw
     assert m["counts"] == {"trials": 4, "recorded": 4, "succeeded": 2, "unsuccessful": 0, "errors": 2, "missing": 0}
     assert m["versions"]["ray"] == ray.__version__
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "trials.parquet").to_pylist()
+    assert sorted(r["id"] for r in table) == sorted(r["id"] for r in recs)
+    assert {r["params.push.body"] for r in table} == {"torso", "no_such_link"}
     report = write_report(out)
     assert "| 0 | 1/1 (100 %), 1 err |" in report.replace("- (1 errors)", "")
     assert (out / "plots" / "push_directions.png").is_file()

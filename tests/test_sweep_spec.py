@@ -79,3 +79,17 @@ def test_missing_spec_file_and_missing_out_exit_2(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
     assert main(["sweep", str(tmp_path / "none.toml")]) == 2
     assert "--out DIR is required" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flags, needle", [
+    (["--address", "bad host"], "--address: expected auto, HOST:PORT or ray://HOST:PORT, got 'bad host'"),
+    (["--address", "127.0.0.1:1"], "--address 127.0.0.1:1: cannot reach the Ray head"),
+    (["--workers", "0"], "--workers: expected an integer >= 1, got 0"),
+    (["--limit", "-1"], "--limit: expected an integer >= 0, got -1"),
+])
+def test_bad_engine_flags_exit_2_before_ray_starts(tmp_path, capsys, flags, needle):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\nscenario = "stand"\nrobot = "atlas"\n')
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), *flags]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err

@@ -51,10 +51,8 @@ def _start_ray(workers: int | None, address: str | None):
     """Start or join Ray; returns (ray module, number of workers, whether we started it)."""
     import ray
 
-    if address is not None and not _ADDRESS.match(address):
-        raise SweepEngineError(f"--address: expected auto, HOST:PORT or ray://HOST:PORT, got {address!r}")
-    if workers is not None and workers < 1:
-        raise SweepEngineError(f"--workers: expected an integer >= 1, got {workers}")
+    if address not in (None, "auto"):
+        _check_reachable(address)
     if ray.is_initialized():
         started = False
     else:
@@ -71,6 +69,17 @@ def _start_ray(workers: int | None, address: str | None):
     if workers is None:
         workers = max(int(ray.cluster_resources().get("CPU", 1)), 1)
     return ray, workers, started
+
+
+def _check_reachable(address: str, timeout_s: float = 10.0) -> None:
+    """A TCP connection to HOST:PORT (Ray itself retries an unreachable head for minutes)."""
+    import socket
+
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise SweepEngineError(f"--address {address}: cannot reach the Ray head ({exc.strerror or exc})") from None
 
 
 class _Bar:
@@ -103,6 +112,10 @@ def run_sweep(spec, out_dir, *, workers: int | None = None, address: str | None 
     on_record(record, worker_pids) is called after each trial is recorded (tests use it to kill a worker)."""
     if limit is not None and limit < 0:
         raise SweepEngineError(f"--limit: expected an integer >= 0, got {limit}")
+    if address is not None and not _ADDRESS.match(address):
+        raise SweepEngineError(f"--address: expected auto, HOST:PORT or ray://HOST:PORT, got {address!r}")
+    if workers is not None and workers < 1:
+        raise SweepEngineError(f"--workers: expected an integer >= 1, got {workers}")
     trials = spec.trials()
     store = ResultStore(out_dir, spec, resume)
     todo = [t for t in trials if t.id not in store.done_ids]
@@ -143,6 +156,7 @@ def run_sweep(spec, out_dir, *, workers: int | None = None, address: str | None 
     try:
         for _ in range(min(n_workers, len(todo))):
             add_actor()
+        _check_workers_start(ray, pids, address)
         while True:
             for a in actors:
                 feed(a)
@@ -185,6 +199,17 @@ def run_sweep(spec, out_dir, *, workers: int | None = None, address: str | None 
                                                             "trials_run": ran, "wall_s": wall})
         store.close()
     return SweepSummary(counts, ran, wall, n_workers, interrupted)
+
+
+def _check_workers_start(ray, pids: dict, address) -> None:
+    """Every actor starts (it imports locoqp): else one error for the sweep, not one per trial."""
+    try:
+        ray.get(list(pids.values()))
+    except ray.exceptions.RayError as exc:
+        where = "the cluster's nodes" if address else "this machine"
+        cause = next((s for s in str(exc).splitlines() if "Error" in s and "ray::" not in s), type(exc).__name__)
+        raise SweepEngineError(f"the Ray workers cannot start a locoqp TrialWorker ({cause.strip()}); is locoqp "
+                               f"installed on {where}?") from None
 
 
 def _worker_died(trial: dict, exc, deaths: collections.Counter):
