@@ -7,7 +7,7 @@ Writes ``DIR/report.md`` (returned as text) and ``DIR/plots/*.png`` (matplotlib,
   a trial that raised counts in "errors", not in the rate;
 - with exactly two varying parameters, their cross table per robot;
 - plots where the parameter exists: ``push_directions.png`` (polar: fraction of pushes recovered per
-  direction, one curve per robot and gait phase), ``success_vs_<parameter>.png`` for the terrain
+  direction, over every other parameter, one panel per robot and scenario), ``success_vs_<parameter>.png`` for the terrain
   amplitude, every model-error key and the estimation latency.
 
 The success rate of a bin is successes / trials run to the end (no error), shown as ``k/n (p %)``.
@@ -83,7 +83,10 @@ class Tally:
     def rate(self) -> float:
         return self.ok / self.n if self.n else float("nan")
 
-    def cell(self) -> str:
+    def cell(self, single: bool = False) -> str:
+        """``k/n (p %)``; with ``single`` (a table of one trial per cell) "yes", "no" or "err"."""
+        if single and self.n + self.errors == 1:
+            return "err" if self.errors else ("yes" if self.ok else "no")
         if not self.n:
             return f"- ({self.errors} errors)" if self.errors else "-"
         text = f"{self.ok}/{self.n} ({100 * self.rate:.0f} %)"
@@ -158,8 +161,9 @@ def _cross_tables(records, a: Binner, b: Binner, groups) -> list:
             if _group(r) == g:
                 p = _flat_params(r)
                 t[(a.bin(p[a.key]), b.bin(p[b.key]))].add(r)
-        rows = [[a.label(x)] + [t[(x, y)].cell() for y in b.bins()] for x in a.bins()]
-        parts += [f"## {g}: success by {a.key} x {b.key}", "",
+        single = all(v.n + v.errors <= 1 for v in t.values())
+        rows = [[a.label(x)] + [t[(x, y)].cell(single) for y in b.bins()] for x in a.bins()]
+        parts += [f"## {g}: success by {a.key} x {b.key}" + (" (one trial a cell)" if single else ""), "",
                   _table([f"{a.key} \\ {b.key}"] + [b.label(y) for y in b.bins()], rows), ""]
     return parts
 
@@ -174,22 +178,19 @@ def write_plots(out: Path, records, params: dict, groups) -> list:
     out.mkdir(parents=True, exist_ok=True)
     if "push.direction_deg" in params:
         d = params["push.direction_deg"]
-        phase = params.get("push.phase")
-        fig = plt.figure(figsize=(5.5, 5.5))
-        ax = fig.add_subplot(projection="polar")
-        for g in groups:
-            for ph in (phase.bins() if phase else [None]):
-                sub = [r for r in records if _group(r) == g and (ph is None or phase.bin(_flat_params(r)["push.phase"]) == ph)]
-                t = success_by_bin(sub, d)[g]
-                bins = [b for b in d.bins() if t[b].n]
-                if not bins:
-                    continue
-                th = [math.radians(d.centre(b)) for b in bins] + [math.radians(d.centre(bins[0]))]
-                rr = [t[b].rate for b in bins] + [t[bins[0]].rate]
-                ax.plot(th, rr, marker="o", label=g + ("" if ph is None else f", phase {phase.label(ph)}"))
-        ax.set_ylim(0, 1.05)
-        ax.set_title("pushes recovered (fraction) by force direction\n0 deg = pushed forward (+x), 90 deg = to the left")
-        ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(-0.15, -0.2))
+        t = success_by_bin(records, d)
+        fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 4.6), subplot_kw={"projection": "polar"},
+                                 squeeze=False)
+        for ax, g in zip(axes[0], groups):
+            bins = [b for b in d.bins() if t[g][b].n]
+            if bins:
+                th = [math.radians(d.centre(b)) for b in bins + bins[:1]]
+                ax.plot(th, [t[g][b].rate for b in bins + bins[:1]], marker="o")
+                ax.fill(th, [t[g][b].rate for b in bins + bins[:1]], alpha=0.2)
+            ax.set_ylim(0, 1.0)
+            ax.set_title(f"{g}: {sum(t[g][b].n for b in bins)} pushes", fontsize=10)
+        fig.suptitle("fraction of pushes recovered by force direction (0 deg: pushed forward, 90: to the left)",
+                     fontsize=10)
         written.append(_save(fig, out / "push_directions.png"))
     for key, binner in params.items():
         if not binner.numeric or not (key in PLOTTED or key.startswith("model_error.")):
