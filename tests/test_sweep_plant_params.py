@@ -79,3 +79,26 @@ def test_dropout_holds_the_previous_estimate_at_about_its_rate():
     assert all(b in (a, k + 1) for k, (a, b) in enumerate(zip(seen, seen[1:])))  # held, or the new sample
     with pytest.raises(ValueError, match="dropout"):
         MeasurementDelay(0.0, 0.001, dropout=1.0)
+
+
+def test_push_parameters_give_the_force_direction_impulse_and_body(atlas):
+    from locoqp.sweeps.adapter import TrialError, _push
+
+    p = _push(atlas, {"impulse_Ns": 10.0, "direction_deg": 90.0, "duration_s": 0.05, "time_s": 2.0}, None)
+    assert np.allclose(p.force_N, (0.0, 200.0, 0.0), atol=1e-9)  # +y (to the left), 10 N s over 0.05 s
+    assert p.start_s == 2.0 and p.body == atlas.links["torso"]
+    with pytest.raises(TrialError, match="push.body: robot 'atlas' has no link 'tail'"):
+        _push(atlas, {"impulse_Ns": 1.0, "body": "tail"}, None)
+
+
+def test_estimation_scales_multiply_the_plausible_estimator_noise():
+    from locoqp.scenarios import SCENARIOS
+    from locoqp.scenarios.presets import _noise
+    from locoqp.sweeps.adapter import _noise as sweep_noise
+
+    base = _noise(3)
+    n = sweep_noise({"noise_scale": 2.0, "bias_scale": 0.0, "seed": 3}, SCENARIOS["walk"])
+    assert n.joint_velocity_std == 2 * base.joint_velocity_std and n.base_orientation_std == 2 * base.base_orientation_std
+    assert n.joint_position_bias == 0.0 and n.base_orientation_bias == (0.0, 0.0, 0.0)
+    assert sweep_noise({"latency_s": 0.01}, SCENARIOS["walk"]) is None  # latency alone: no noise
+    assert sweep_noise({}, SCENARIOS["noisy"]) == _noise(0)  # the noisy preset keeps its noise
