@@ -5,6 +5,7 @@ Writes ``DIR/report.md`` (returned as text) and ``DIR/plots/*.png`` (matplotlib,
 - for every parameter that varies, a table of the success rate per bin and robot (a numeric parameter with
   at most 16 distinct values has a bin per value, else 8 equal bins; push directions 16 bins of 22.5 deg);
   a trial that raised counts in "errors", not in the rate;
+- below each, the median ZMP tracking RMS (mm) per bin of the trials that did not fall;
 - with exactly two varying parameters, their cross table per robot;
 - plots where the parameter exists: ``push_directions.png`` (polar: fraction of pushes recovered per
   direction, over every other parameter, one panel per robot and scenario), ``success_vs_<parameter>.png`` for the terrain
@@ -143,6 +144,7 @@ def write_report(folder: str | Path) -> str:
         tallies = success_by_bin(records, binner)
         rows = [[binner.label(b)] + [tallies[g][b].cell() for g in groups] for b in binner.bins()]
         parts += [f"## Success by {key}", "", _table([key] + groups, rows), ""]
+        parts += _tracking_table(records, binner, groups)
     if len(params) == 2:
         parts += _cross_tables(records, *params.values(), groups)
     plots = write_plots(folder / "plots", records, params, groups)
@@ -151,6 +153,29 @@ def write_report(folder: str | Path) -> str:
     text = "\n".join(parts)
     (folder / "report.md").write_text(text + "\n")
     return text
+
+
+def _tracking_table(records, binner: Binner, groups) -> list:
+    """Median ZMP tracking RMS (mm) per bin and group, over the trials that ran to the end."""
+    vals = defaultdict(list)
+    for r in records:
+        m = r.get("metrics") or {}
+        v = _flat_params(r).get(binner.key)
+        if v is not None and m.get("zmp_tracking_rms_m") is not None and not m.get("fell"):
+            vals[(_group(r), binner.bin(v))].append(1e3 * m["zmp_tracking_rms_m"])
+    if not vals:
+        return []
+
+    def cell(g, b):
+        xs = sorted(vals.get((g, b), []))
+        if not xs:
+            return "-"
+        mid = len(xs) // 2
+        return f"{(xs[mid] if len(xs) % 2 else 0.5 * (xs[mid - 1] + xs[mid])):.1f}"
+
+    rows = [[binner.label(b)] + [cell(g, b) for g in groups] for b in binner.bins()]
+    return [f"Median ZMP tracking RMS (mm) of the trials that did not fall, by {binner.key}:", "",
+            _table([binner.key] + groups, rows), ""]
 
 
 def _cross_tables(records, a: Binner, b: Binner, groups) -> list:
