@@ -64,6 +64,7 @@ def test_four_trial_sweep_records_metrics_errors_and_manifest(embedded_ray, tmp_
         assert r["error"].startswith("TrialError: push.body: robot 'atlas' has no link 'no_such_link'")
     # one worker process per actor, each loading its robot once: trials on both, two per worker
     assert len({r["worker"]["pid"] for r in recs}) == 2
+    assert all(r["worker"]["robot_loads"] == 1 for r in recs)  # the robot built once per worker, then reused
     m = json.loads((out / "sweep.json").read_text())
     assert m["engine"] == "ray" and m["status"] == "complete" and m["spec"] == spec.raw
     assert m["counts"] == {"trials": 4, "recorded": 4, "succeeded": 2, "unsuccessful": 0, "errors": 2, "missing": 0}

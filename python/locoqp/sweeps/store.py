@@ -4,7 +4,7 @@
 
     {"id": ..., "robot": ..., "scenario": ..., "params": {section: {key: value}},
      "metrics": <locoqp.run/1 metrics, or null>, "success": true|false|null,
-     "error": null | "ExceptionType: message", "worker": {"host": ..., "pid": ...}, "trial_wall_s": ...}
+     "error": null | "ExceptionType: message", "worker": {"host", "pid", "robot_loads"}, "trial_wall_s": ...}
 
 A trial that raised has ``metrics`` and ``success`` null and its exception in ``error``. A line cut short
 by a crash (the last one) is dropped when the folder is reopened, so that trial runs again on --resume.

@@ -15,16 +15,18 @@ import traceback
 class TrialWorker:
     def __init__(self):
         self._robots = {}  # name -> Robot, built on first use and kept for every later trial
+        self.robot_loads = 0
 
     def robot(self, name: str):
         if name not in self._robots:
             from locoqp.robots import Robot
 
             self._robots[name] = Robot.load(name)
+            self.robot_loads += 1
         return self._robots[name]
 
     def identity(self) -> dict:
-        return {"host": socket.gethostname(), "pid": os.getpid()}
+        return {"host": socket.gethostname(), "pid": os.getpid(), "robot_loads": self.robot_loads}
 
     def run(self, trial: dict, options: dict) -> dict:
         """Run one trial (``Trial.to_dict()``); returns its record for ``trials.jsonl``. An exception in the
