@@ -198,14 +198,15 @@ def load_spec(path: str | Path) -> SweepSpec:
     except ImportError:  # Python < 3.11
         import tomli as tomllib
 
-    p = Path(path)
-    if not p.is_file():
-        raise SweepSpecError(f"sweep spec: no such file {str(path)!r}")
     try:
-        raw = tomllib.loads(p.read_text())
+        with Path(path).open("rb") as f:
+            return parse_spec(tomllib.load(f))
+    except FileNotFoundError:
+        raise SweepSpecError(f"sweep spec: no such file {str(path)!r}") from None
+    except OSError as exc:
+        raise SweepSpecError(f"sweep spec {str(path)!r}: cannot read it ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise SweepSpecError(f"sweep spec {str(path)!r}: not valid TOML: {exc}") from None
-    return parse_spec(raw)
 
 
 def parse_spec(raw: dict) -> SweepSpec:
