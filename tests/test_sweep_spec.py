@@ -93,3 +93,14 @@ def test_bad_engine_flags_exit_2_before_ray_starts(tmp_path, capsys, flags, need
     assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), *flags]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0], err
+
+
+def test_report_bins_draws_into_round_intervals_and_directions_into_sectors():
+    from locoqp.sweeps.report import Binner
+
+    b = Binner("push.impulse_Ns", [0.02 + 59.78 * k / 99 for k in range(100)])
+    assert b.edges == [0, 10, 20, 30, 40, 50, 60]
+    assert [b.bin(v) for v in (0.02, 9.99, 10.0, 59.8)] == [0, 0, 1, 5]  # the last bin holds its top edge
+    d = Binner("push.direction_deg", [float(k) for k in range(0, 360, 7)])
+    assert [d.bin(v) for v in (0.0, 11.0, 12.0, 340.0, 350.0)] == [0, 0, 1, 15, 0]  # 16 sectors centred on 0, 22.5...
+    assert Binner("push.impulse_Ns", [5.0, 10.0]).bins() == [5.0, 10.0]  # few values: one bin each

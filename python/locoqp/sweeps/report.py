@@ -3,7 +3,8 @@
 Writes ``DIR/report.md`` (returned as text) and ``DIR/plots/*.png`` (matplotlib, Agg):
 
 - for every parameter that varies, a table of the success rate per bin and robot (a numeric parameter with
-  at most 16 distinct values has a bin per value, else 8 equal bins; push directions 16 bins of 22.5 deg);
+  at most 16 distinct values has a bin per value, else about 8 equal bins of a round width; push directions
+  16 bins of 22.5 deg);
   a trial that raised counts in "errors", not in the rate;
 - below each, the median ZMP tracking RMS (mm) per bin of the trials that did not fall;
 - with exactly two varying parameters, their cross table per robot;
@@ -44,8 +45,7 @@ class Binner:
         if key == "push.direction_deg" and not self.exact:
             self.edges = [22.5 * i - 11.25 for i in range(17)]
         elif not self.exact:
-            lo, hi = float(vals[0]), float(vals[-1])
-            self.edges = [lo + (hi - lo) * i / N_BINS for i in range(N_BINS + 1)]
+            self.edges = _round_edges(float(vals[0]), float(vals[-1]))
 
     def bin(self, v):
         if self.exact:
@@ -67,6 +67,17 @@ class Binner:
 
     def centre(self, b) -> float:
         return float(b) if self.exact else 0.5 * (self.edges[b] + self.edges[b + 1])
+
+
+def _round_edges(lo: float, hi: float) -> list:
+    """About N_BINS equal bins covering [lo, hi], the width 1, 2, 2.5 or 5 x 10^k, the edges its multiples."""
+    raw = (hi - lo) / N_BINS or 1.0
+    k = 10.0 ** math.floor(math.log10(raw))
+    step = next(m * k for m in (1, 2, 2.5, 5, 10) if m * k >= raw * (1 - 1e-9))
+    first = math.floor(lo / step + 1e-9) * step
+    n = max(int(math.ceil((hi - first) / step - 1e-9)), 1)  # the last bin is closed: hi is in it
+    digits = max(0, 2 - int(math.floor(math.log10(step))))
+    return [round(first + i * step, digits) for i in range(n + 1)]
 
 
 class Tally:
