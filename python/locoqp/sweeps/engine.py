@@ -49,7 +49,11 @@ class SweepSummary:
 
 def _start_ray(workers: int | None, address: str | None):
     """Start or join Ray; returns (ray module, number of workers, whether we started it)."""
-    import ray
+    try:
+        import ray
+    except ImportError:
+        raise SweepEngineError("locoqp sweep runs on Ray, which is not installed: pip install \"locoqp[sweep]\" "
+                               "(or pip install ray tqdm)") from None
 
     if address not in (None, "auto"):
         _check_reachable(address)
@@ -89,7 +93,10 @@ class _Bar:
         self.failed = self.errors = 0
         self.bar = None
         if enabled:
-            from tqdm import tqdm
+            try:
+                from tqdm import tqdm
+            except ImportError:  # no bar without tqdm; the summary line still says what was done
+                return
 
             self.bar = tqdm(total=total, unit="trial", desc="sweep", file=sys.stderr, dynamic_ncols=True)
 
