@@ -5,6 +5,8 @@
                         [--viewer] [--record-qps FILE.npz]
     locoqp bench solvers [--qps FILE.npz | --robot NAME] [--out DIR] [--solvers a,b] [--repeats N]
     locoqp robot check CONFIG.toml [--out DIR] [--no-smoke]
+    locoqp sweep SPEC.toml --out DIR [--workers N] [--address auto|ray://HOST:PORT] [--resume] [--limit N]
+    locoqp sweep report DIR
     locoqp list
 
 Errors in the invocation (unknown scenario, robot or option, a goal that cannot be reached) print one
@@ -122,6 +124,9 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
     check.add_argument("--out", help="folder for the picture (default results/robot_check/NAME)")
     check.add_argument("--no-smoke", action="store_true", help="skip the stand and walk smoke tests")
 
+    from locoqp.sweeps.cli import add_arguments as add_sweep_arguments
+
+    add_sweep_arguments(sub.add_parser("sweep", help="robustness sweeps on Ray (see locoqp.sweeps)"))
     sub.add_parser("list", help="list scenarios and robots")
     return parser
 
@@ -287,6 +292,12 @@ def _cmd_robot(args) -> int:
     return check(args.config, out_dir=args.out, smoke=not args.no_smoke)
 
 
+def _cmd_sweep(args) -> int:
+    from locoqp.sweeps.cli import run
+
+    return run(args)
+
+
 def _cmd_list(args) -> int:
     from locoqp import scenarios
     from locoqp.robots.robot import builtin_robots
@@ -308,7 +319,7 @@ def main(argv=None) -> int:
     parser = _build_parser(names)
     try:
         args = parser.parse_args(argv)
-        handler = {"run": _cmd_run, "bench": _cmd_bench, "list": _cmd_list, "robot": _cmd_robot}[args.command]
+        handler = {"run": _cmd_run, "bench": _cmd_bench, "list": _cmd_list, "robot": _cmd_robot, "sweep": _cmd_sweep}[args.command]
         return handler(args)
     except UsageError as exc:
         print(f"locoqp: error: {exc}", file=sys.stderr)
