@@ -2,7 +2,7 @@
 
     locoqp run SCENARIO [--robot NAME|CONFIG.toml] [--duration S] [--steps N] [--speed M/S]
                         [--goal X,Y,YAW] [--impulse NS] [--seed N] [--video FILE.mp4] [--plots DIR] [--json FILE]
-                        [--viewer] [--record-qps FILE.npz]
+                        [--viewer] [--record-qps FILE.npz] [--sim mujoco|drake]
     locoqp bench solvers [--qps FILE.npz | --robot NAME] [--out DIR] [--solvers a,b] [--repeats N]
     locoqp list
 
@@ -57,7 +57,7 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     sub.required = True
 
-    run = sub.add_parser("run", help="run a scenario in MuJoCo")
+    run = sub.add_parser("run", help="run a scenario in MuJoCo or Drake (--sim)")
     run.add_argument("scenario", help="one of: " + ", ".join(scenario_names))
     run.add_argument("--robot", default="talos", help="built-in robot name (talos, atlas) or a robot TOML file")
     run.add_argument("--duration", type=_positive("--duration"), help="simulated time (s)")
@@ -70,6 +70,8 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
     run.add_argument("--video", help="write an MP4 rendered offscreen, camera following the robot")
     run.add_argument("--plots", help="write PNG figures into this folder")
     run.add_argument("--json", help="write the run's metrics (schema locoqp.run/1) to this file")
+    run.add_argument("--sim", choices=("mujoco", "drake"), default="mujoco",
+                     help="simulator: mujoco (default) or drake (needs the drake extra: pip install \".[drake]\")")
     run.add_argument("--viewer", action="store_true", help="show the live MuJoCo viewer (needs a display)")
     run.add_argument("--record-qps", help="record every tick's QP into this .npz file")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -133,7 +135,7 @@ def _summary_table(metrics: dict) -> str:
     st = metrics["solve_time_us"]
     ct = metrics["control_step_time_us"]
     rows = [
-        ("robot / scenario", f"{metrics['robot']} / {metrics['scenario']}"),
+        ("robot / scenario", f"{metrics['robot']} / {metrics['scenario']} ({metrics['simulator']})"),
         ("fell", fmt(metrics["fell"])),
         ("sim time / wall time", f"{fmt(metrics['sim_time_s'], ' s')} / {fmt(metrics['wall_time_s'], ' s')} "
                                  f"(x{fmt(metrics['real_time_factor'])} real time)"),
@@ -177,6 +179,7 @@ def _cmd_run(args) -> int:
         video_path=args.video,
         viewer=args.viewer,
         record_qps_path=args.record_qps,
+        sim=args.sim,
     )
     for path_arg, suffix in ((args.video, ".mp4"), (args.record_qps, ".npz"), (args.json, ".json")):
         if path_arg and not path_arg.endswith(suffix):

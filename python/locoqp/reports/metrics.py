@@ -28,6 +28,7 @@ fallback_count                 ticks solved by the fallback solver (ProxQP)
 safe_fallback_count            ticks where the controller used its safe fallback torques
 torque_limit_violations        ticks whose commanded torque left [tau_lower, tau_upper] (must be 0)
 largest_recovered_push_Ns      {direction: impulse} for push scenarios, else null
+simulator                      "mujoco" or "drake" (``locoqp run --sim``)
 =============================  ===========================================================================
 """
 
@@ -68,6 +69,7 @@ class RunMetrics:
     safe_fallback_count: int
     torque_limit_violations: int
     largest_recovered_push_Ns: dict | None
+    simulator: str = "mujoco"
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -101,6 +103,7 @@ def compute_metrics(
     goal_error_m: float | None = None,
     goal_error_yaw: float | None = None,
     largest_recovered_push_Ns: dict | None = None,
+    simulator: str = "mujoco",
     torque_tolerance: float = 1e-6,
 ) -> RunMetrics:
     """Summarise a run log into the ``locoqp.run/1`` schema."""
@@ -147,4 +150,5 @@ def compute_metrics(
         safe_fallback_count=int(np.sum(paths == PATH_SAFE_FALLBACK)),
         torque_limit_violations=violations,
         largest_recovered_push_Ns=largest_recovered_push_Ns,
+        simulator=simulator,
     )

@@ -53,7 +53,7 @@ def run_scenario(name: str, options: ScenarioOptions | None = None, progress=Non
 def run_spec(spec: ScenarioSpec, options: ScenarioOptions | None = None, progress=None) -> RunResult:
     """Run a scenario given by its spec (a preset or a variant of one, e.g. other terrain); see run_scenario."""
     from locoqp.scenarios import standing
-    from locoqp.simulation import Plant
+    from locoqp.simulation import make_plant
 
     options = options or ScenarioOptions()
     name = spec.name
@@ -82,7 +82,7 @@ def run_spec(spec: ScenarioSpec, options: ScenarioOptions | None = None, progres
             for i, direction in enumerate(directions):
                 if progress is not None:
                     progress(0.8 * i / len(directions))
-                pushes_recovered[direction] = standing.largest_recovered_impulse(robot, direction)
+                pushes_recovered[direction] = standing.largest_recovered_impulse(robot, direction, sim=options.sim)
             impulses = pushes_recovered
         else:
             if not options.impulse_Ns > 0:
@@ -94,11 +94,11 @@ def run_spec(spec: ScenarioSpec, options: ScenarioOptions | None = None, progres
                                                           start_s=0.5 + i * period))
         duration = max(duration, 0.5 + len(directions) * period)
 
-    plant = Plant(robot, terrain=spec.terrain(options.seed) if spec.terrain else None,
-                  noise=_noise(options.seed) if spec.noise else None,
-                  payloads=_payload(robot, spec) if spec.payload_kg > 0 else (),
-                  disturbances=disturbances, visual_meshes=bool(options.video_path or options.viewer),
-                  hoses=[_hose(robot, spec.hose_kg)] if spec.hose_kg > 0 else ())
+    plant = make_plant(robot, options.sim, terrain=spec.terrain(options.seed) if spec.terrain else None,
+                       noise=_noise(options.seed) if spec.noise else None,
+                       payloads=_payload(robot, spec) if spec.payload_kg > 0 else (),
+                       disturbances=disturbances, visual_meshes=bool(options.video_path or options.viewer),
+                       hoses=[_hose(robot, spec.hose_kg)] if spec.hose_kg > 0 else ())
     walk = None
     if spec.task == "walk":
         from locoqp.scenarios import walking
@@ -149,7 +149,7 @@ def run_spec(spec: ScenarioSpec, options: ScenarioOptions | None = None, progres
         summary = controller.summary()
         walk_metrics = {k: summary[k] for k in ("steps_planned", "steps_completed", "goal_error_m", "goal_error_yaw")}
     metrics = compute_metrics(out.log, seed=options.seed, fell=out.fell, wall_time_s=out.wall_time_s,
-                              largest_recovered_push_Ns=pushes_recovered, **walk_metrics)
+                              largest_recovered_push_Ns=pushes_recovered, simulator=options.sim, **walk_metrics)
     return RunResult(metrics=metrics, log=out.log, interrupted=out.interrupted)
 
 

@@ -20,6 +20,7 @@ class ScenarioOptions:
     video_path: str | None = None
     viewer: bool = False
     record_qps_path: str | None = None
+    sim: str = "mujoco"  # the simulator: "mujoco" or "drake" (locoqp.simulation.make_plant)
 
 
 @dataclass(frozen=True)

@@ -59,12 +59,13 @@ def push_disturbance(robot, direction: str, impulse_Ns: float, start_s: float, d
 
 
 def recovers_from_push(robot, direction: str, impulse_Ns: float, *, settle_s: float = 0.5, recover_s: float = 3.0,
-                       com_tolerance_m: float = 0.03) -> bool:
-    """One trial: stand, push, and check the robot is up with its COM back near the target at the end."""
-    from locoqp.simulation import Plant
+                       com_tolerance_m: float = 0.03, sim: str = "mujoco") -> bool:
+    """One trial in simulator ``sim``: stand, push, and check the robot is up with its COM back near the
+    target at the end."""
+    from locoqp.simulation import make_plant
 
     push = push_disturbance(robot, direction, impulse_Ns, start_s=settle_s)
-    plant = Plant(robot, disturbances=[push], visual_meshes=False)
+    plant = make_plant(robot, sim, disturbances=[push], visual_meshes=False)
     plant.reset(robot.q_nominal)
     ctrl = StandingController(robot)
     out = run_loop(plant, robot, ctrl, settle_s + PUSH_DURATION_S + recover_s, scenario="push-trial")

@@ -23,6 +23,7 @@ import numpy as np
 
 from .disturbances import Drag, Hose, Payload, Push
 from .estimation import StateEstimator, StateNoise
+from .hose_layout import hose_rest_points
 from .scene import FREE_JOINT, ContactOptions, build_spec, hose_names, locate_frame
 from .state import StateMap
 from .terrain import Terrain
@@ -294,23 +295,10 @@ class Plant:
         m, d = self.model, self.data
         mujoco.mj_kinematics(m, d)
         R_WB = d.xmat[self.root_body_id].reshape(3, 3)
-        back = -R_WB[:2, 0]
-        n = np.linalg.norm(back)
-        back = back / n if n > 1e-6 else np.array([-1.0, 0.0])
         for hz in self._hoses:
             hose = hz["hose"]
-            L, r = hose.link_length_m, hose.radius_m
-            dz_max = L * math.sin(max_slope_rad)
-            pts = [d.site_xpos[hz["anchor"]].copy()]
-            for _ in range(hose.n_links):
-                p = pts[-1]
-                dz = 0.0
-                for _ in range(4):  # the terrain height where the link ends (fixed point)
-                    xy = p[:2] + math.sqrt(L * L - dz * dz) * back
-                    z_rest = float(self.terrain.height(xy[0], xy[1])) + r
-                    dz = float(np.clip(z_rest - p[2], -dz_max, dz_max))
-                xy = p[:2] + math.sqrt(L * L - dz * dz) * back
-                pts.append(np.array([xy[0], xy[1], p[2] + dz]))
+            L = hose.link_length_m
+            pts = hose_rest_points(d.site_xpos[hz["anchor"]], R_WB[:2, 0], hose, self.terrain, max_slope_rad)
             R_prev = None
             for i in range(hose.n_links):
                 x = (pts[i + 1] - pts[i]) / L

@@ -1,0 +1,370 @@
+"""`DrakePlant`: a `Robot` simulated by Drake's discrete `MultibodyPlant`, with the interface of `Plant`.
+
+    plant = DrakePlant(Robot.load("atlas"), terrain=Terrain.flat(), dt_sim=0.001)
+    plant.reset()                  # nominal pose, feet on the ground
+    q, v = plant.state()           # Pinocchio conventions (see locoqp.simulation.drake_state)
+    plant.step(tau)                # tau (nu,) N m in robot.actuated_joint_names order, held for control_dt
+    plant.foot_contacts()["left"].normal_force_N, plant.cop_W(), plant.com_W()
+
+The scene (contact model, terrain, payloads) is described in `locoqp.simulation.drake_scene`. Stepping is
+Drake's `Simulator` advancing the discrete plant (SAP by default) by dt_sim per discrete update. Contact
+forces are the plant's sampled outputs: those of the last discrete step (use_sampled_output_ports), so
+reading them costs no extra contact solve.
+
+Disturbances (`locoqp.simulation.disturbances`), as in the MuJoCo plant:
+- `Push`: an `ExternallyAppliedSpatialForce` at the push point, while ``push.active(t)`` at a step's start;
+- `Drag` (mud): f = -c v_com (W) at the COM of each listed body whose COM is below the height, per dt_sim;
+- `Payload`: a box body welded to its link (a part of the robot's model instance: in com_W, total_mass_kg);
+- `Hose`: a chain of capsule links (a free first link, `BallRpyJoint`s between links with the hose's
+  damping), pinned to the robot by SAP's ball constraint (force, no moment), in its own model instance, so
+  the robot's state and mass matrix are the Pinocchio model's. It touches the terrain only.
+Noise: the shared `StateEstimator` on the true state, drawn once per simulation step.
+
+Torques beyond the robot's limits saturate at the actuators (clamped to [lower, upper] before they are
+applied, as MuJoCo's ctrlrange does); `last_saturated` tells which did. Non-finite or wrongly shaped
+torques raise ValueError.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .disturbances import Drag, Hose, Payload, Push
+from .drake_scene import DrakeContactOptions, build_drake_scene, drake_body_of
+from .drake_state import DrakeStateMap
+from .estimation import StateEstimator, StateNoise
+from .plant import FootContact, combined_cop_W
+from .scene import locate_frame
+from .terrain import Terrain
+
+
+class DrakePlant:
+    """Drake simulation of a robot (see the module docstring). Arguments as `Plant`'s, and:
+
+    contact: `DrakeContactOptions` (point spheres with SAP by default; hydroelastic boxes as an option).
+    visual_meshes: add visual geometry (the terrain, the foot contacts, payloads and hoses) for rendering.
+    """
+
+    def __init__(self, robot, terrain: Terrain | None = None, dt_sim: float = 0.001, control_dt: float | None = None,
+                 noise: StateNoise | None = None, payloads=(), disturbances=(), contact: DrakeContactOptions | None = None,
+                 visual_meshes: bool = False, hoses=()):
+        from pydrake.systems.analysis import Simulator
+
+        if not (np.isfinite(dt_sim) and 0 < dt_sim <= 0.001):
+            raise ValueError(f"dt_sim must be in (0, 0.001] s (a discrete plant at 1 kHz or finer), got {dt_sim}")
+        control_dt = dt_sim if control_dt is None else control_dt
+        n_sub = control_dt / dt_sim
+        if not (np.isfinite(n_sub) and n_sub >= 1 - 1e-9 and abs(n_sub - round(n_sub)) < 1e-6):
+            raise ValueError(f"control_dt ({control_dt} s) must be a positive multiple of dt_sim ({dt_sim} s)")
+        self.robot = robot
+        self.terrain = terrain or Terrain.flat()
+        self.dt_sim, self.control_dt, self.n_substeps = float(dt_sim), float(control_dt), int(round(n_sub))
+        self.contact_options = contact or DrakeContactOptions()
+        for p in payloads:
+            if not isinstance(p, Payload):
+                raise ValueError(f"payloads: expected Payload objects, got {p!r}")
+        for h in hoses:
+            if not isinstance(h, Hose):
+                raise ValueError(f"hoses: expected Hose objects, got {h!r}")
+            locate_frame(robot, h.attach_link)
+        if hoses and self.contact_options.approximation == "tamsi":
+            raise ValueError("a Hose needs SAP's ball constraint: DrakeContactOptions.approximation must not be 'tamsi'")
+        self.payloads, self.hoses = tuple(payloads), tuple(hoses)
+        builder, plant, sg, inst, feet, terrain_ids = build_drake_scene(
+            robot, self.terrain, self.contact_options, dt_sim, self.payloads, with_visuals=visual_meshes)
+        from .drake_hose import add_hose
+
+        self._hoses = [add_hose(plant, robot, inst, k, h, visual_meshes) for k, h in enumerate(self.hoses)]
+        plant.Finalize()
+        self._filter_robot_collisions(plant, sg, [inst] + [hz.instance for hz in self._hoses])
+        self._with_visuals = visual_meshes
+        self._builder_parts = (builder, sg)
+        if visual_meshes:
+            from .drake_render import add_camera
+
+            self._camera = add_camera(builder, plant, sg, robot)
+        self.diagram = builder.Build()
+        self.plant, self.scene_graph, self.instance = plant, sg, inst
+        self.simulator = Simulator(self.diagram)
+        self.context = self.simulator.get_mutable_context()
+        self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
+        self.map = DrakeStateMap(robot.model, plant, inst, robot.root_link)
+        self._root_body = plant.GetBodyByName(robot.root_link, inst)
+        self._geom_side = {g: k for k, side in enumerate(("left", "right")) for g in feet[side]}
+        self._terrain_ids = set(terrain_ids)
+        self.foot_geometry_ids = feet
+        self._u = np.zeros(plant.num_actuated_dofs())
+        B = plant.MakeActuationMatrix()  # (nv_drake, nu): checks the actuators' order against the robot's
+        for i, name in enumerate(robot.actuated_joint_names):
+            if B[plant.GetJointByName(name, inst).velocity_start(), i] != 1.0:
+                raise RuntimeError(f"actuator {i} of the Drake plant does not drive joint {name!r}")
+        self._u_fixed = plant.get_actuation_input_port().FixValue(self.plant_context, self._u)
+        self._force_port = plant.get_applied_spatial_force_input_port()
+        self._force_port.FixValue(self.plant_context, [])
+        self._lo, self._hi = np.asarray(robot.torque_lower, float), np.asarray(robot.torque_upper, float)
+        self.estimator = StateEstimator(robot.nq, robot.nv, noise)
+        self._pushes, self._drags = [], []
+        for d in disturbances:
+            self.add_disturbance(d)
+        self._last_tau = None
+        self._meas_cache = None
+        self._n_steps = 0
+        self.reset()
+
+    @staticmethod
+    def _filter_robot_collisions(plant, sg, instances):
+        """No collision among the robot's (and the hoses') geometries: they touch the terrain only."""
+        from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+
+        ids = [g for inst in instances for b in plant.GetBodyIndices(inst)
+               for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
+        sg.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def time(self) -> float:
+        """Simulation time, s."""
+        return float(self.context.get_time())
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Mass of the simulated robot including payloads, kg (not the hoses)."""
+        return float(self.plant.CalcTotalMass(self.plant_context, [self.instance]))
+
+    @property
+    def hose_mass_kg(self) -> float:
+        return float(sum(self.plant.CalcTotalMass(self.plant_context, [hz.instance]) for hz in self._hoses))
+
+    def add_disturbance(self, d) -> None:
+        """Add a `Push` or `Drag` (payloads and hoses are given at construction: they change the model)."""
+        if isinstance(d, Push):
+            body, R, p = drake_body_of(self.plant, self.robot, self.instance, d.body)
+            self._pushes.append((d, body.index(), R @ np.asarray(d.point_m, dtype=float) + p, np.asarray(d.force_N, float)))
+        elif isinstance(d, Drag):
+            bodies = {drake_body_of(self.plant, self.robot, self.instance, b)[0].index() for b in d.bodies}
+            self._drags.append((d, sorted(bodies)))
+        elif isinstance(d, Payload):
+            raise ValueError("a Payload changes the model: pass it as DrakePlant(..., payloads=[...])")
+        elif isinstance(d, Hose):
+            raise ValueError("a Hose changes the model: pass it as DrakePlant(..., hoses=[...])")
+        else:
+            raise ValueError(f"expected a Push or Drag, got {d!r}")
+
+    # ------------------------------------------------------------------ state
+    def reset(self, q: np.ndarray | None = None, v: np.ndarray | None = None, height_offset_m: float = 0.0,
+              preload: bool = False) -> None:
+        """Set the state (Pinocchio conventions; default the robot's nominal pose at rest), time 0.
+
+        preload: a robot at rest with feet on (or up to 5 mm above) the ground and no height offset is
+        lowered to the static penetration of the point contacts, dz = -(m g / (n k) + gap), n the foot
+        spheres within 5 mm of the ground, k their stiffness (exact for a level stance on flat ground).
+        Nothing is changed for the hydroelastic model, a moving robot or no ground within 5 mm."""
+        q = self.robot.q_nominal.copy() if q is None else np.array(q, dtype=float)
+        v = np.zeros(self.robot.nv) if v is None else np.array(v, dtype=float)
+        if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"reset: q must be {self.robot.nq} finite values, got shape {q.shape}")
+        if v.shape != (self.robot.nv,) or not np.all(np.isfinite(v)):
+            raise ValueError(f"reset: v must be {self.robot.nv} finite values, got shape {v.shape}")
+        nrm = np.linalg.norm(q[3:7])
+        if not abs(nrm - 1.0) < 1e-6:
+            raise ValueError(f"reset: the base quaternion q[3:7] (x, y, z, w) must have unit norm, got {nrm}")
+        q[2] += height_offset_m
+        if preload and height_offset_m == 0.0 and not np.any(v) and self.contact_options.model == "point":
+            q[2] += self._static_penetration_m(q)
+        self.context.SetTime(0.0)
+        plant, pc = self.plant, self.plant_context
+        qd = plant.GetPositions(pc)
+        vd = np.zeros(plant.num_velocities())
+        plant.SetPositions(pc, self.map.q_pin_to_drake(q, qd))
+        plant.SetVelocities(pc, self.map.v_pin_to_drake(q, v, vd))
+        if self._hoses:
+            from .drake_hose import lay_out_hoses
+
+            lay_out_hoses(self)
+        self._n_steps = 0
+        self._meas_cache = None
+        self._last_tau = None
+        self._u[:] = 0.0
+        self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(self._u)
+        self.simulator.Initialize()
+
+    def _static_penetration_m(self, q, gap_max_m: float = 0.005) -> float:
+        import pinocchio as pin
+
+        pts = self.robot.contact_points_world(q)
+        gaps = [float(p[2] - self.terrain.height(p[0], p[1])) for side in pts.values() for p in side]
+        n = sum(1 for g in gaps if g <= gap_max_m)
+        if n == 0 or min(gaps) < -1e-9:
+            return 0.0
+        weight_N = float(pin.computeTotalMass(self.robot.model)) * 9.81
+        weight_N += sum(p.mass_kg for p in self.payloads) * 9.81
+        return -(weight_N / (n * self.contact_options.point_stiffness_N_per_m) + min(gaps))
+
+    def true_state(self):
+        """(q, v): the simulator's exact state in Pinocchio's conventions."""
+        x = self.plant.GetPositionsAndVelocities(self.plant_context)
+        nq = self.map.d_nq
+        qd, vd = x[:nq], x[nq:]
+        return self.map.q_drake_to_pin(qd), self.map.v_drake_to_pin(qd, vd)
+
+    def state(self):
+        """(q, v) as the controller sees it: ground truth, or with the configured noise (drawn once per step)."""
+        if self.estimator.ground_truth:
+            return self.true_state()
+        key = self._n_steps
+        if self._meas_cache is None or self._meas_cache[0] != key:
+            self._meas_cache = (key, self.estimator.measure(*self.true_state()))
+        q, v = self._meas_cache[1]
+        return q.copy(), v.copy()
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, tau: np.ndarray) -> None:
+        """Apply joint torques tau (nu,) N m (robot.actuated_joint_names order) for control_dt."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.robot.nu,):
+            raise ValueError(f"step: tau must have shape ({self.robot.nu},) (actuated joints), got {tau.shape}")
+        if not np.all(np.isfinite(tau)):
+            bad = [self.robot.actuated_joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
+            raise ValueError(f"step: non-finite torque for {bad}")
+        self._last_tau = tau.copy()
+        np.clip(tau, self._lo, self._hi, out=self._u)
+        self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(self._u)
+        n0 = self._n_steps * self.n_substeps
+        if self._pushes or self._drags:
+            for i in range(self.n_substeps):
+                self._apply_disturbances()
+                self.simulator.AdvanceTo((n0 + i + 1) * self.dt_sim)
+        else:
+            self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
+        self._n_steps += 1
+        if not np.all(np.isfinite(self.plant.GetPositionsAndVelocities(self.plant_context))):
+            raise FloatingPointError(f"simulation diverged at t = {self.time:.4f} s (non-finite state)")
+
+    @property
+    def last_saturated(self) -> np.ndarray:
+        """(nu,) bool: the actuators whose torque of the last `step` was beyond the limits (and saturated)."""
+        tau = self._last_tau
+        if tau is None:
+            return np.zeros(self.robot.nu, dtype=bool)
+        return (tau < self._lo) | (tau > self._hi)
+
+    def _apply_disturbances(self):
+        from pydrake.multibody.math import SpatialForce
+        from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+
+        plant, pc, t = self.plant, self.plant_context, self.time
+        forces = []
+
+        def force(body_index, p_BoBq_B, f_W):
+            F = ExternallyAppliedSpatialForce()
+            F.body_index = body_index
+            F.p_BoBq_B = p_BoBq_B
+            F.F_Bq_W = SpatialForce(np.zeros(3), f_W)
+            forces.append(F)
+
+        for push, bi, p_B, f_W in self._pushes:
+            if push.active(t):
+                force(bi, p_B, f_W)
+        for drag, bodies in self._drags:
+            for bi in bodies:
+                body = plant.get_body(bi)
+                if body.CalcCenterOfMassInWorld(pc)[2] < drag.below_height_m:
+                    v_W = body.CalcCenterOfMassTranslationalVelocityInWorld(pc)
+                    force(bi, body.CalcCenterOfMassInBodyFrame(pc), -drag.damping_Ns_per_m * v_W)
+        self._force_port.FixValue(pc, forces)
+
+    # ------------------------------------------------------------------ measurements
+    def com_W(self) -> np.ndarray:
+        """Centre of mass of the simulated robot (with payloads, without hoses) in the world frame, m."""
+        return np.array(self.plant.CalcCenterOfMassPositionInWorld(self.plant_context, [self.instance]))
+
+    def _contact_results(self):
+        return self.plant.get_contact_results_output_port().Eval(self.plant_context)
+
+    def contacts(self):
+        """List of (geometry_robot, geometry_other, pos_W, force_on_robot_W, normal_W) for every contact of a
+        robot geometry with the terrain (the normal points from the terrain into the robot). Point contacts
+        at their contact point; hydroelastic ones at their centre of pressure."""
+        res = self._contact_results()
+        out = []
+        for i in range(res.num_point_pair_contacts()):
+            info = res.point_pair_contact_info(i)
+            pp = info.point_pair()
+            a_robot, b_robot = pp.id_A in self._geom_side, pp.id_B in self._geom_side
+            if a_robot == b_robot:
+                continue
+            f_B = np.array(info.contact_force())
+            n_BA = np.array(pp.nhat_BA_W)
+            if a_robot:
+                out.append((pp.id_A, pp.id_B, np.array(info.contact_point()), -f_B, n_BA))
+            else:
+                out.append((pp.id_B, pp.id_A, np.array(info.contact_point()), f_B, -n_BA))
+        for i in range(res.num_hydroelastic_contacts()):
+            info = res.hydroelastic_contact_info(i)
+            s = info.contact_surface()
+            m_robot, n_robot = s.id_M() in self._geom_side, s.id_N() in self._geom_side
+            if m_robot == n_robot:
+                continue
+            F = info.F_Ac_W()  # on body A (geometry M's body), at the surface's centroid C
+            f, tau_C = np.array(F.translational()), np.array(F.rotational())
+            n = np.array(s.face_normal(0)) if s.num_faces() else np.array([0.0, 0.0, 1.0])  # out of N, into M
+            sign = 1.0 if m_robot else -1.0
+            f, tau_C, n_robot_W = sign * f, sign * tau_C, (n if m_robot else -n)
+            c = np.array(s.centroid())
+            fn = float(f @ n_robot_W)
+            cop = c + np.cross(n_robot_W, tau_C) / fn if fn > 1e-9 else c
+            g_robot, g_other = (s.id_M(), s.id_N()) if m_robot else (s.id_N(), s.id_M())
+            out.append((g_robot, g_other, cop, f, n_robot_W))
+        return out
+
+    def foot_contacts(self) -> dict:
+        """{"left": FootContact, "right": FootContact} from Drake's contact results (n_contacts: point pairs
+        or hydroelastic surfaces)."""
+        acc = {s: [np.zeros(3), 0.0, np.zeros(3), 0] for s in ("left", "right")}
+        for g, _, pos, f_W, n_W in self.contacts():
+            a = acc["left" if self._geom_side[g] == 0 else "right"]
+            fn = float(f_W @ n_W)
+            a[0] += f_W
+            a[1] += fn
+            a[2] += fn * pos
+            a[3] += 1
+        return {s: FootContact(f, fn, mom / fn if fn > 1e-9 else None, n) for s, (f, fn, mom, n) in acc.items()}
+
+    def foot_normal_forces_N(self) -> list:
+        """[left, right] net normal force on each foot (N), as `foot_contacts`."""
+        fc = self.foot_contacts()
+        return [fc["left"].normal_force_N, fc["right"].normal_force_N]
+
+    def non_foot_contact_force_N(self) -> float:
+        """Contact force on robot geometries other than the feet, N: always 0 here, since the Drake scene gives
+        the robot no collision geometry besides its feet (a fall is seen from the base height)."""
+        return 0.0
+
+    def cop_W(self) -> np.ndarray | None:
+        """Centre of pressure of all foot normal forces, world frame, m; None if airborne."""
+        return combined_cop_W(self.foot_contacts())
+
+    def mass_matrix(self) -> np.ndarray:
+        """Drake's joint-space mass matrix of the robot at the current state, in Pinocchio's coordinates (nv, nv)."""
+        M = self.plant.CalcMassMatrix(self.plant_context)
+        q, _ = self.true_state()
+        T = self.map.velocity_map(q)
+        return T.T @ M @ T
+
+    def hose_points_W(self, k: int = 0) -> np.ndarray:
+        """Hose k's link end points (n_links + 1, 3) in the world frame, m (row 0 the pinned end)."""
+        from .drake_hose import hose_points_W
+
+        if not 0 <= k < len(self._hoses):
+            raise ValueError(f"hose_points_W: k must be in [0, {len(self._hoses)}), got {k}")
+        return hose_points_W(self, self._hoses[k])
+
+    # ------------------------------------------------------------------ viewing
+    def renderer(self, width: int = 640, height: int = 480):
+        """A renderer with ``render() -> (height, width, 3) uint8`` from Drake's VTK engine (headless)."""
+        from .drake_render import DrakeRenderer
+
+        return DrakeRenderer(self, width, height)
+
+    def launch_viewer(self):
+        raise RuntimeError("the Drake plant has no live viewer here: use --video (Drake's VTK renderer)")

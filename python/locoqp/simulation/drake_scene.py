@@ -1,0 +1,230 @@
+"""Build the Drake scene of a `Robot` in a terrain: a discrete `MultibodyPlant` + `SceneGraph` from the robot's URDF.
+
+What the scene contains (the Drake counterpart of `locoqp.simulation.scene`):
+- the URDF, parsed by Drake, with its <visual>, <collision>, <transmission> and <mimic> elements removed
+  (Drake rejects <mimic> on 0-DOF joints, e.g. Talos' grippers; transmissions would add actuators of
+  their own). The root link becomes a free body (Drake's quaternion floating joint);
+- a `JointActuator` per actuated joint, added in ``robot.actuated_joint_names`` order, so the actuation
+  input vector u is tau in the robot's order; effort limit max(|lower|, |upper|) (the plant clamps to the
+  possibly asymmetric [lower, upper] itself before applying u);
+- foot contacts (`DrakeContactOptions.model`):
+  - "point": per config contact point p_F a sphere of radius r centred at p_F + r z_F (its lowest point is
+    p_F when the sole is flat), point contact with stiffness k and dissipation (SAP: relaxation time tau_d;
+    TAMSI: Hunt-Crossley d);
+  - "hydroelastic": one compliant hydroelastic box per foot spanning the contact points' rectangle
+    (thickness `hydro_box_thickness_m`, top at the sole plane + thickness), against rigid terrain;
+- friction: Coulomb mu_s = mu_d = robot.mu on the feet and the terrain (Drake combines two geometries'
+  frictions as 2 mu1 mu2 / (mu1 + mu2), so equal values give robot.mu, as MuJoCo's foot priority does);
+- the robot's geometries never collide with each other (one collision filter over all of them);
+- terrain: a half space z <= 0, `Box` pieces as boxes, a `HeightField` as one box column per grid cell
+  whose top is the mean of the cell's four corner heights (a stepped surface within the field's slope
+  times half a cell of `Terrain.height`);
+- payloads (`Payload`) as rigid bodies welded to links; hoses (`Hose`): see `drake_plant`.
+
+The URDF's own collision shapes are not used (Talos' are meshes): a fall is detected from the base
+height alone in Drake (MuJoCo adds body-ground contacts; see `DrakePlant.non_foot_contact_force_N`).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from .scene import locate_frame
+from .terrain import Box, HeightField, Terrain
+
+
+@dataclass(frozen=True)
+class DrakeContactOptions:
+    """Contact model of the feet in Drake.
+
+    model: "point" (spheres at the contact points) or "hydroelastic" (a compliant box per foot).
+    approximation: the discrete solver, "sap" (default) or "tamsi" (also "lagged", "similar": SAP variants).
+    sphere_radius_m: radius of the foot spheres (point model).
+    point_stiffness_N_per_m: stiffness k of each foot sphere's contact with the terrain (Drake combines two
+    geometries' stiffnesses in series, k1 k2 / (k1 + k2), so the sphere and the terrain each get 2k). With
+    k = 1e6 N/m a 90 kg robot on 8 spheres sinks 0.1 mm (MuJoCo's soft contacts here: 0.03 mm).
+    relaxation_time_s: SAP's dissipation time scale tau_d (normal force k (phi - tau_d phidot) with phi the
+    penetration); hunt_crossley_dissipation_s_per_m: TAMSI's.
+    hydroelastic_modulus_Pa, hydro_box_thickness_m, hydro_resolution_m: the compliant foot boxes.
+    """
+
+    model: str = "point"
+    approximation: str = "sap"
+    sphere_radius_m: float = 0.005
+    point_stiffness_N_per_m: float = 1.0e6
+    relaxation_time_s: float = 0.005
+    hunt_crossley_dissipation_s_per_m: float = 20.0
+    hydroelastic_modulus_Pa: float = 5.0e6
+    hydro_box_thickness_m: float = 0.02
+    hydro_resolution_m: float = 0.02
+
+    def __post_init__(self):
+        if self.model not in ("point", "hydroelastic"):
+            raise ValueError(f"DrakeContactOptions.model must be 'point' or 'hydroelastic', got {self.model!r}")
+        if self.approximation not in ("sap", "tamsi", "lagged", "similar"):
+            raise ValueError("DrakeContactOptions.approximation must be one of sap, tamsi, lagged, similar, "
+                             f"got {self.approximation!r}")
+        for k in ("sphere_radius_m", "point_stiffness_N_per_m", "relaxation_time_s", "hydroelastic_modulus_Pa",
+                  "hydro_box_thickness_m", "hydro_resolution_m"):
+            x = getattr(self, k)
+            if not (np.isfinite(x) and x > 0):
+                raise ValueError(f"DrakeContactOptions.{k} must be positive and finite, got {x!r}")
+
+
+def urdf_for_drake(xml: str) -> str:
+    """The robot's URDF without visuals, collisions, transmissions and mimic tags (see the module docstring)."""
+    for tag in ("visual", "collision", "transmission"):
+        xml = re.sub(rf"<{tag}\b.*?</{tag}>", "", xml, flags=re.S)
+    return re.sub(r"<mimic\b[^>]*/>", "", xml)
+
+
+def drake_body_of(plant, robot, instance, link: str):
+    """(Drake body, X_BF as (R, p)) for a link or frame of the robot: the child body of the frame's Pinocchio
+    parent joint (the root link for the free flyer), and the frame's placement in it."""
+    jname, R_JF, p_JF = locate_frame(robot, link)
+    if jname in ("root_joint", "universe"):
+        return plant.GetBodyByName(robot.root_link, instance), R_JF, p_JF
+    return plant.GetJointByName(jname, instance).child_body(), R_JF, p_JF
+
+
+def _contact_properties(opts: DrakeContactOptions, mu: float, *, stiffness_N_per_m: float | None = None,
+                        hydro: str | None = None):
+    from pydrake.geometry import AddCompliantHydroelasticProperties, AddContactMaterial, AddRigidHydroelasticProperties, ProximityProperties
+    from pydrake.multibody.plant import CoulombFriction
+
+    props = ProximityProperties()
+    AddContactMaterial(dissipation=opts.hunt_crossley_dissipation_s_per_m,
+                       point_stiffness=2.0 * opts.point_stiffness_N_per_m if stiffness_N_per_m is None else stiffness_N_per_m,
+                       friction=CoulombFriction(mu, mu), properties=props)
+    props.AddProperty("material", "relaxation_time", opts.relaxation_time_s)
+    if hydro == "compliant":
+        AddCompliantHydroelasticProperties(opts.hydro_resolution_m, opts.hydroelastic_modulus_Pa, props)
+    elif hydro == "rigid":
+        AddRigidHydroelasticProperties(props)
+    return props
+
+
+def _add_terrain(plant, terrain: Terrain, props, with_visuals: bool) -> list:
+    """Ground, boxes and height-field columns on the world body; returns their geometry ids."""
+    from pydrake.geometry import Box as DBox, HalfSpace
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    world = plant.world_body()
+    ids = [plant.RegisterCollisionGeometry(world, RigidTransform(), HalfSpace(), "ground", props)]
+    shapes = []
+    for i, p in enumerate(terrain.pieces):
+        if isinstance(p, Box):
+            X = RigidTransform(RotationMatrix.MakeZRotation(p.yaw), np.asarray(p.center, dtype=float))
+            shapes.append((f"terrain_{i}", X, DBox(*map(float, p.size))))
+        elif isinstance(p, HeightField):
+            shapes.extend(_height_field_columns(p, i))
+        else:
+            raise ValueError(f"the Drake plant has no model of terrain piece {p!r}")
+    for name, X, shape in shapes:
+        ids.append(plant.RegisterCollisionGeometry(world, X, shape, name, props))
+        if with_visuals:
+            plant.RegisterVisualGeometry(world, X, shape, name, np.array([0.55, 0.5, 0.42, 1.0]))
+    return ids
+
+
+def _height_field_columns(hf: HeightField, i: int) -> list:
+    """One box per grid cell with a non-zero mean height: top at the mean of its 4 corners, bottom at z = -0.05."""
+    from pydrake.geometry import Box as DBox
+    from pydrake.math import RigidTransform
+
+    Z = hf.elevation * hf.amplitude_m
+    nrow, ncol = Z.shape
+    xs, ys = hf._grid(nrow, ncol)
+    dx, dy = xs[1] - xs[0], ys[1] - ys[0]
+    top = 0.25 * (Z[:-1, :-1] + Z[1:, :-1] + Z[:-1, 1:] + Z[1:, 1:])
+    out = []
+    bottom = -0.05
+    for r, c in zip(*np.nonzero(top > 1e-5)):
+        h = float(top[r, c]) - bottom
+        centre = np.array([xs[c] + 0.5 * dx, ys[r] + 0.5 * dy, bottom + 0.5 * h])
+        out.append((f"terrain_{i}_{r}_{c}", RigidTransform(centre), DBox(float(dx), float(dy), h)))
+    return out
+
+
+def foot_geometries(plant, robot, instance, opts: DrakeContactOptions, with_visuals: bool) -> dict:
+    """Register the feet's contact geometries; {"left": [GeometryId], "right": [...]}."""
+    from pydrake.geometry import Box as DBox, Sphere
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    out = {}
+    for side, foot in robot.feet.items():
+        body, R_BF, p_BF = drake_body_of(plant, robot, instance, foot.frame)
+        pts = np.asarray(foot.contact_points_F, dtype=float)
+        ids = []
+        if opts.model == "point":
+            props = _contact_properties(opts, robot.mu)
+            r = opts.sphere_radius_m
+            for i, p_F in enumerate(pts):
+                X = RigidTransform(R_BF @ (p_F + np.array([0.0, 0.0, r])) + p_BF)
+                ids.append(plant.RegisterCollisionGeometry(body, X, Sphere(r), f"{side}_foot_contact_{i}", props))
+                if with_visuals:
+                    plant.RegisterVisualGeometry(body, X, Sphere(r), f"{side}_foot_contact_{i}", np.array([0.9, 0.1, 0.1, 1.0]))
+        else:
+            props = _contact_properties(opts, robot.mu, hydro="compliant")
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            t = opts.hydro_box_thickness_m
+            size = (float(hi[0] - lo[0]), float(hi[1] - lo[1]), t)
+            c_F = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), float(lo[2]) + 0.5 * t])
+            X = RigidTransform(RotationMatrix(R_BF), R_BF @ c_F + p_BF)
+            ids.append(plant.RegisterCollisionGeometry(body, X, DBox(*size), f"{side}_foot_box", props))
+            if with_visuals:
+                plant.RegisterVisualGeometry(body, X, DBox(*size), f"{side}_foot_box", np.array([0.9, 0.1, 0.1, 1.0]))
+        out[side] = ids
+    return out
+
+
+def add_payloads(plant, robot, instance, payloads, with_visuals: bool) -> None:
+    """Each `Payload` a rigid box body welded to its link (in the robot's model instance: its mass is the robot's)."""
+    from pydrake.geometry import Box as DBox
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+
+    for k, pl in enumerate(payloads):
+        parent, R_BF, p_BF = drake_body_of(plant, robot, instance, pl.body)
+        I = RotationalInertia(*pl.inertia_diag())
+        M = SpatialInertia.MakeFromCentralInertia(pl.mass_kg, np.zeros(3), I)
+        body = plant.AddRigidBody(f"payload_{k}", instance, M)
+        X = RigidTransform(RotationMatrix(R_BF), R_BF @ np.asarray(pl.offset_m, dtype=float) + p_BF)
+        plant.WeldFrames(parent.body_frame(), body.body_frame(), X)
+        if with_visuals:
+            plant.RegisterVisualGeometry(body, RigidTransform(), DBox(*map(float, pl.size_m)), f"payload_{k}",
+                                         np.array([0.2, 0.5, 0.9, 0.8]))
+
+
+def build_drake_scene(robot, terrain: Terrain, opts: DrakeContactOptions, dt_sim: float, payloads=(),
+                      with_visuals: bool = False):
+    """(builder, plant, scene_graph, robot instance, {side: [GeometryId]}, terrain geometry ids), plant not finalized."""
+    import logging
+
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    cfg = MultibodyPlantConfig(time_step=float(dt_sim), discrete_contact_approximation=opts.approximation,
+                               contact_model="hydroelastic_with_fallback" if opts.model == "hydroelastic" else "point",
+                               use_sampled_output_ports=True)
+    plant, scene_graph = AddMultibodyPlant(cfg, builder)
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.ERROR)  # the URDF's joint friction is ignored by Drake: said in the README
+    try:
+        (instance,) = Parser(plant).AddModelsFromString(urdf_for_drake(robot.urdf_xml), "urdf")
+    finally:
+        drake_log.setLevel(level)
+    for name, lo, hi in zip(robot.actuated_joint_names, robot.torque_lower, robot.torque_upper):
+        plant.AddJointActuator(f"{name}_motor", plant.GetJointByName(name, instance), float(max(abs(lo), abs(hi))))
+    feet = foot_geometries(plant, robot, instance, opts, with_visuals)
+    add_payloads(plant, robot, instance, payloads, with_visuals)
+    ground_mu = robot.mu
+    hydro = "rigid" if opts.model == "hydroelastic" else None
+    terrain_ids = _add_terrain(plant, terrain, _contact_properties(opts, ground_mu, hydro=hydro), with_visuals)
+    return builder, plant, scene_graph, instance, feet, terrain_ids
