@@ -107,7 +107,7 @@ class DrakePlant:
         for d in disturbances:
             self.add_disturbance(d)
         self._last_tau = None
-        self._meas_cache = None
+        self._meas_cache = self._truth_cache = self._feet_cache = None
         self._n_steps = 0
         self.reset()
 
@@ -182,7 +182,7 @@ class DrakePlant:
 
             lay_out_hoses(self)
         self._n_steps = 0
-        self._meas_cache = None
+        self._meas_cache = self._truth_cache = self._feet_cache = None
         self._last_tau = None
         self._u[:] = 0.0
         self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(self._u)
@@ -201,11 +201,13 @@ class DrakePlant:
         return -(weight_N / (n * self.contact_options.point_stiffness_N_per_m) + min(gaps))
 
     def true_state(self):
-        """(q, v): the simulator's exact state in Pinocchio's conventions."""
-        x = self.plant.GetPositionsAndVelocities(self.plant_context)
-        nq = self.map.d_nq
-        qd, vd = x[:nq], x[nq:]
-        return self.map.q_drake_to_pin(qd), self.map.v_drake_to_pin(qd, vd)
+        """(q, v): the simulator's exact state in Pinocchio's conventions (converted once per step)."""
+        if self._truth_cache is None or self._truth_cache[0] != self._n_steps:
+            x = self.plant.GetPositionsAndVelocities(self.plant_context)
+            nq = self.map.d_nq
+            qd, vd = x[:nq], x[nq:]
+            self._truth_cache = (self._n_steps, self.map.q_drake_to_pin(qd), self.map.v_drake_to_pin(qd, vd))
+        return self._truth_cache[1].copy(), self._truth_cache[2].copy()
 
     def state(self):
         """(q, v) as the controller sees it: ground truth, or with the configured noise (drawn once per step)."""
@@ -237,6 +239,7 @@ class DrakePlant:
         else:
             self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
         self._n_steps += 1
+        self._truth_cache = self._feet_cache = None
         if not np.all(np.isfinite(self.plant.GetPositionsAndVelocities(self.plant_context))):
             raise FloatingPointError(f"simulation diverged at t = {self.time:.4f} s (non-finite state)")
 
@@ -268,9 +271,10 @@ class DrakePlant:
         for drag, bodies in self._drags:
             for bi in bodies:
                 body = plant.get_body(bi)
-                if body.CalcCenterOfMassInWorld(pc)[2] < drag.below_height_m:
+                p_BoBcm_B = body.CalcCenterOfMassInBodyFrame(pc)
+                if body.EvalPoseInWorld(pc).multiply(p_BoBcm_B)[2] < drag.below_height_m:
                     v_W = body.CalcCenterOfMassTranslationalVelocityInWorld(pc)
-                    force(bi, body.CalcCenterOfMassInBodyFrame(pc), -drag.damping_Ns_per_m * v_W)
+                    force(bi, p_BoBcm_B, -drag.damping_Ns_per_m * v_W)
         self._force_port.FixValue(pc, forces)
 
     # ------------------------------------------------------------------ measurements
@@ -318,8 +322,14 @@ class DrakePlant:
         return out
 
     def foot_contacts(self) -> dict:
-        """{"left": FootContact, "right": FootContact} from Drake's contact results (n_contacts: point pairs
-        or hydroelastic surfaces)."""
+        """{"left": FootContact, "right": FootContact} from Drake's contact results of the last step (n_contacts:
+        point pairs or hydroelastic surfaces); computed once per step. Before the first step (after reset)
+        there are none: Drake's sampled contact results start empty."""
+        if self._feet_cache is None:
+            self._feet_cache = self._measure_feet()
+        return self._feet_cache
+
+    def _measure_feet(self) -> dict:
         acc = {s: [np.zeros(3), 0.0, np.zeros(3), 0] for s in ("left", "right")}
         for g, _, pos, f_W, n_W in self.contacts():
             a = acc["left" if self._geom_side[g] == 0 else "right"]

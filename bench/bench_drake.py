@@ -1,0 +1,114 @@
+"""MuJoCo against Drake: every scenario for each robot in both simulators, the same controller settings.
+
+    python bench/bench_drake.py --out bench/results/drake [--robots talos,atlas] [--scenarios stand,walk,...]
+                                [--sims mujoco,drake] [--table-only]
+
+One `locoqp run` per (robot, scenario, simulator), in-process, default options (seed 0), its metrics JSON
+kept in --out (a run whose JSON exists is not repeated: delete it to redo it). Then drake.md, with
+- the side-by-side table: fell, steps completed / planned, ZMP tracking RMS, goal error, the loop's
+  real-time factor (controller + simulator, one process) per simulator;
+- the push table: the largest recovered push per direction (bisection, 5 N s resolution), MuJoCo, Drake
+  and their ratio (the issue's target: within 20 %).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+SCENARIO_ORDER = ("stand", "walk", "turn", "stairs", "push", "rough", "payload", "mud", "noisy", "hose")
+
+
+def run_one(robot: str, scenario: str, sim: str, out: Path) -> dict:
+    from locoqp.scenarios import ScenarioOptions, run_scenario
+
+    path = out / f"{robot}_{scenario}_{sim}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    t0 = time.perf_counter()
+    m = run_scenario(scenario, ScenarioOptions(robot=robot, sim=sim)).metrics.to_dict()
+    m["process_wall_s"] = time.perf_counter() - t0
+    path.write_text(json.dumps(m, indent=1) + "\n")
+    return m
+
+
+def _f(x, fmt="{:.3g}"):
+    return "-" if x is None else fmt.format(x)
+
+
+def table(results: dict, robots, scenarios, sims) -> str:
+    """results[(robot, scenario, sim)] = metrics."""
+    head = ["robot", "scenario"]
+    for col in ("fell", "steps", "ZMP RMS (mm)", "goal error (mm)", "real-time factor"):
+        head += [f"{col} {s}" for s in sims]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in robots:
+        for sc in scenarios:
+            ms = [results.get((r, sc, s)) for s in sims]
+            if all(m is None for m in ms):
+                continue
+            row = [r, sc]
+            row += ["-" if m is None else ("yes" if m["fell"] else "no") for m in ms]
+            row += ["-" if m is None else f"{m['steps_completed']}/{m['steps_planned']}" for m in ms]
+            row += ["-" if m is None else _f(None if m["zmp_tracking_rms_m"] is None else 1e3 * m["zmp_tracking_rms_m"])
+                    for m in ms]
+            row += ["-" if m is None else _f(None if m["goal_error_m"] is None else 1e3 * m["goal_error_m"]) for m in ms]
+            row += ["-" if m is None else _f(m["real_time_factor"], "{:.2f}") for m in ms]
+            lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def push_table(results: dict, robots) -> str:
+    lines = ["| robot | direction | MuJoCo (N s) | Drake (N s) | Drake / MuJoCo |", "|---|---|---|---|---|"]
+    for r in robots:
+        pm, pd = results.get((r, "push", "mujoco")), results.get((r, "push", "drake"))
+        if pm is None and pd is None:
+            continue
+        for d in ("front", "back", "left", "right"):
+            a = None if pm is None else pm["largest_recovered_push_Ns"][d]
+            b = None if pd is None else pd["largest_recovered_push_Ns"][d]
+            ratio = "-" if a is None or b is None or a == 0 else f"{b / a:.2f}"
+            lines.append(f"| {r} | {d} | {_f(a, '{:.1f}')} | {_f(b, '{:.1f}')} | {ratio} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="bench/results/drake")
+    ap.add_argument("--robots", default="talos,atlas")
+    ap.add_argument("--scenarios", default=",".join(SCENARIO_ORDER))
+    ap.add_argument("--sims", default="mujoco,drake")
+    ap.add_argument("--table-only", action="store_true", help="only rebuild drake.md from the JSON files present")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    robots, scenarios, sims = a.robots.split(","), a.scenarios.split(","), a.sims.split(",")
+    results = {}
+    for sc in scenarios:
+        for r in robots:
+            for s in sims:
+                path = out / f"{r}_{sc}_{s}.json"
+                if a.table_only:
+                    if path.is_file():
+                        results[(r, sc, s)] = json.loads(path.read_text())
+                    continue
+                try:
+                    m = run_one(r, sc, s, out)
+                except Exception as exc:  # a failing run is reported and the others go on
+                    print(f"{r:6s} {sc:8s} {s:6s} ERROR {type(exc).__name__}: {exc}", flush=True)
+                    continue
+                results[(r, sc, s)] = m
+                print(f"{r:6s} {sc:8s} {s:6s} fell={m['fell']!s:5s} steps={m['steps_completed']}/{m['steps_planned']} "
+                      f"rtf={m['real_time_factor']:.2f}", flush=True)
+    md = ["# MuJoCo against Drake (bench/bench_drake.py)", "", f"python {sys.version.split()[0]}", "",
+          table(results, robots, scenarios, sims), "", "Largest recovered push:", "", push_table(results, robots), ""]
+    (out / "drake.md").write_text("\n".join(md))
+    print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
