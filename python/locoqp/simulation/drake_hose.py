@@ -87,7 +87,7 @@ def lay_out_hoses(dp, max_slope_rad: float = math.radians(60.0)) -> None:
             R = np.column_stack([x, y, np.cross(x, y)])
             if i == 0:
                 plant.SetFreeBodyPose(pc, body, RigidTransform(RotationMatrix(R), pts[0]))
-                plant.SetFreeBodySpatialVelocity(body, SpatialVelocity(np.zeros(6)), pc)
+                plant.SetFreeBodySpatialVelocity(pc, body, SpatialVelocity(np.zeros(6)))
             else:
                 ball = hz.balls[i - 1]
                 ball.set_angles(pc, RollPitchYaw(RotationMatrix(R_prev.T @ R)).vector())
