@@ -42,7 +42,7 @@ class DrakePlant:
     """Drake simulation of a robot (see the module docstring). Arguments as `Plant`'s, and:
 
     contact: `DrakeContactOptions` (point spheres with SAP by default; hydroelastic boxes as an option).
-    visual_meshes: add visual geometry (the terrain, the foot contacts, payloads and hoses) for rendering.
+    visual_meshes: add the URDF's visuals, the terrain's, the feet's, payloads' and hoses' and a VTK renderer (video).
     """
 
     def __init__(self, robot, terrain: Terrain | None = None, dt_sim: float = 0.001, control_dt: float | None = None,
@@ -78,11 +78,6 @@ class DrakePlant:
         plant.Finalize()
         self._filter_robot_collisions(plant, sg, [inst] + [hz.instance for hz in self._hoses])
         self._with_visuals = visual_meshes
-        self._builder_parts = (builder, sg)
-        if visual_meshes:
-            from .drake_render import add_camera
-
-            self._camera = add_camera(builder, plant, sg, robot)
         self.diagram = builder.Build()
         self.plant, self.scene_graph, self.instance = plant, sg, inst
         self.simulator = Simulator(self.diagram)
@@ -370,11 +365,11 @@ class DrakePlant:
         return hose_points_W(self, self._hoses[k])
 
     # ------------------------------------------------------------------ viewing
-    def renderer(self, width: int = 640, height: int = 480):
-        """A renderer with ``render() -> (height, width, 3) uint8`` from Drake's VTK engine (headless)."""
+    def renderer(self, width: int = 640, height: int = 480, **camera):
+        """A `drake_render.DrakeRenderer` (Drake's VTK engine, headless; needs visual_meshes=True)."""
         from .drake_render import DrakeRenderer
 
-        return DrakeRenderer(self, width, height)
+        return DrakeRenderer(self, width, height, **camera)
 
     def launch_viewer(self):
         raise RuntimeError("the Drake plant has no live viewer here: use --video (Drake's VTK renderer)")

@@ -19,7 +19,8 @@ What the scene contains (the Drake counterpart of `locoqp.simulation.scene`):
 - terrain: a half space z <= 0, `Box` pieces as boxes, a `HeightField` as one box column per grid cell
   whose top is the mean of the cell's four corner heights (a stepped surface within the field's slope
   times half a cell of `Terrain.height`);
-- payloads (`Payload`) as rigid bodies welded to links; hoses (`Hose`): see `drake_plant`.
+- payloads (`Payload`) as rigid bodies welded to links; hoses (`Hose`): see `drake_hose`;
+- with visuals (for video): the URDF's visuals, the ground, terrain, feet, payloads, and a VTK renderer.
 
 The URDF's own collision shapes are not used (Talos' are meshes): a fall is detected from the base
 height alone in Drake (MuJoCo adds body-ground contacts; see `DrakePlant.non_foot_contact_force_N`).
@@ -74,10 +75,17 @@ class DrakeContactOptions:
                 raise ValueError(f"DrakeContactOptions.{k} must be positive and finite, got {x!r}")
 
 
-def urdf_for_drake(xml: str) -> str:
-    """The robot's URDF without visuals, collisions, transmissions and mimic tags (see the module docstring)."""
-    for tag in ("visual", "collision", "transmission"):
+def urdf_for_drake(xml: str, visuals: bool = False) -> str:
+    """The robot's URDF without collisions, transmissions and mimic tags, and without visuals unless ``visuals``
+    (their absolute mesh paths as file:// URIs, which Drake wants when it parses a string; STL meshes as
+    OBJ, which Drake's renderer draws)."""
+    for tag in ("collision", "transmission") + (() if visuals else ("visual",)):
         xml = re.sub(rf"<{tag}\b.*?</{tag}>", "", xml, flags=re.S)
+    if visuals:
+        from .drake_meshes import stl_uris_as_obj
+
+        xml = stl_uris_as_obj(xml)
+    xml = re.sub(r'filename="/', 'filename="file:///', xml)
     return re.sub(r"<mimic\b[^>]*/>", "", xml)
 
 
@@ -114,6 +122,9 @@ def _add_terrain(plant, terrain: Terrain, props, with_visuals: bool) -> list:
 
     world = plant.world_body()
     ids = [plant.RegisterCollisionGeometry(world, RigidTransform(), HalfSpace(), "ground", props)]
+    if with_visuals:
+        plant.RegisterVisualGeometry(world, RigidTransform([0.0, 0.0, -0.05]), DBox(400.0, 400.0, 0.1), "ground",
+                                     np.array([0.55, 0.6, 0.65, 1.0]))
     shapes = []
     for i, p in enumerate(terrain.pieces):
         if isinstance(p, Box):
@@ -213,11 +224,15 @@ def build_drake_scene(robot, terrain: Terrain, opts: DrakeContactOptions, dt_sim
                                contact_model="hydroelastic_with_fallback" if opts.model == "hydroelastic" else "point",
                                use_sampled_output_ports=True)
     plant, scene_graph = AddMultibodyPlant(cfg, builder)
+    if with_visuals:
+        from .drake_render import add_renderer
+
+        add_renderer(scene_graph)
     drake_log = logging.getLogger("drake")
     level = drake_log.level
     drake_log.setLevel(logging.ERROR)  # the URDF's joint friction is ignored by Drake: said in the README
     try:
-        (instance,) = Parser(plant).AddModelsFromString(urdf_for_drake(robot.urdf_xml), "urdf")
+        (instance,) = Parser(plant).AddModelsFromString(urdf_for_drake(robot.urdf_xml, with_visuals), "urdf")
     finally:
         drake_log.setLevel(level)
     for name, lo, hi in zip(robot.actuated_joint_names, robot.torque_lower, robot.torque_upper):

@@ -535,11 +535,11 @@ class Plant:
         return self.map.mass_matrix_mj_to_pin(q, M)
 
     # ------------------------------------------------------------------ viewing
-    def renderer(self, width: int = 640, height: int = 480):
+    def renderer(self, width: int = 640, height: int = 480, **camera):
         """A `locoqp.simulation.rendering.PlantRenderer` (offscreen; MUJOCO_GL=egl works headless)."""
         from .rendering import PlantRenderer
 
-        return PlantRenderer(self, width, height)
+        return PlantRenderer(self, width, height, **camera)
 
     def launch_viewer(self):
         """Open MuJoCo's passive viewer (needs a display); call ``handle.sync()`` after steps."""

@@ -60,7 +60,7 @@ class VideoRecorder:
         self.plant = plant
         self.path = str(path)
         self.fps = fps
-        self.view = PlantRenderer(plant, width, height, **camera)
+        self.view = plant.renderer(width, height, **camera)  # MuJoCo's PlantRenderer, or Drake's VTK one
         self._writer = imageio_ffmpeg.write_frames(self.path, (width, height), fps=fps, codec="libx264",
                                                    pix_fmt_out="yuv420p", macro_block_size=8, quality=7)
         self._writer.send(None)
