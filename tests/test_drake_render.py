@@ -48,3 +48,21 @@ def test_the_robot_is_in_the_rendered_image():
     empty_right = view.render()
     assert changed_pixels(empty_left, empty_right) < 0.005  # the background is the same everywhere
     assert changed_pixels(with_robot, empty_left) > 0.03  # the robot covers a good part of the image
+
+
+def test_height_field_mesh_is_the_terrain_surface():
+    """Every triangle of the rough ground's mesh faces up, and a point inside it at barycentric weights w has
+    the height Terrain.height gives (the MuJoCo surface), up to the OBJ's 7 digits."""
+    from locoqp.simulation import Terrain
+    from locoqp.simulation.drake_meshes import height_field_obj
+
+    terrain = Terrain.rough(seed=3)
+    lines = open(height_field_obj(terrain.pieces[0])).read().splitlines()
+    V = np.array([[float(t) for t in ln.split()[1:]] for ln in lines if ln.startswith("v ")])
+    F = np.array([[int(t.split("/")[0]) - 1 for t in ln.split()[1:]] for ln in lines if ln.startswith("f ")])
+    P = V[F]
+    n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    assert len(F) > 1000 and np.all(n[:, 2] > 0)
+    w = np.random.default_rng(0).dirichlet(np.ones(3), size=len(F))
+    pts = np.einsum("fk,fkd->fd", w, P)
+    np.testing.assert_allclose(pts[:, 2], terrain.height(pts[:, 0], pts[:, 1]), atol=1e-6)

@@ -1,4 +1,5 @@
-"""STL meshes as Wavefront OBJ for Drake's VTK renderer (it draws .obj / .gltf, not .stl).
+"""Meshes as Wavefront OBJ for Drake: STL visuals (its VTK renderer draws .obj / .gltf, not .stl) and the
+surface of a `HeightField` (a rigid hydroelastic mesh: Drake's point contact would take a mesh's convex hull).
 
 A binary STL is an 80-byte header, a uint32 triangle count n, then n records of 50 bytes: the facet normal
 and three vertices (12 float32) and a uint16 attribute. An ASCII STL lists ``vertex x y z`` lines. Each
@@ -55,3 +56,33 @@ def obj_for_stl(path) -> str:
 def stl_uris_as_obj(xml: str) -> str:
     """The URDF text with every absolute ``filename="/...stl"`` replaced by its cached OBJ."""
     return re.sub(r'filename="(/[^"]+\.[sS][tT][lL])"', lambda m: f'filename="{obj_for_stl(m.group(1))}"', xml)
+
+
+def height_field_obj(hf) -> str:
+    """An OBJ of a `HeightField`'s surface (cached like the STL conversions): MuJoCo's triangles, each grid
+    cell (r, c) split along its (r, c) - (r + 1, c + 1) diagonal, so `HeightField.height` is this surface.
+    Triangles whose three corners are at zero height are left out (the ground plane is there)."""
+    Z = hf.elevation * hf.amplitude_m
+    nrow, ncol = Z.shape
+    xs, ys = hf._grid(nrow, ncol)
+    key = hashlib.sha1(np.ascontiguousarray(Z).tobytes() + np.array([xs[0], ys[0], xs[-1], ys[-1]]).tobytes()).hexdigest()[:16]
+    folder = Path(tempfile.gettempdir()) / "locoqp_drake_meshes"
+    out = folder / f"height_field_{key}.obj"
+    if out.is_file():
+        return str(out)
+    X, Y = np.meshgrid(xs, ys)
+    lines = [f"v {x:.7g} {y:.7g} {z:.7g}" for x, y, z in zip(X.ravel(), Y.ravel(), Z.ravel())]
+    i = (np.arange(nrow - 1)[:, None] * ncol + np.arange(ncol - 1)[None, :]).ravel() + 1  # (r, c), 1-based
+    faces = np.concatenate([np.column_stack([i, i + 1, i + ncol + 1]), np.column_stack([i, i + ncol + 1, i + ncol])])
+    z = Z.ravel()
+    faces = faces[np.any(z[faces - 1] > 0.0, axis=1)]
+    P = np.column_stack([X.ravel(), Y.ravel(), z])[faces - 1]  # (n, 3 corners, 3)
+    nrm = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    lines += [f"vn {x:.6g} {y:.6g} {w:.6g}" for x, y, w in nrm]
+    lines += [f"f {a}//{k} {b}//{k} {c}//{k}" for k, (a, b, c) in enumerate(faces, start=1)]
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(out)
+    return str(out)

@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from .disturbances import Drag, Hose, Payload, Push
-from .drake_scene import DrakeContactOptions, build_drake_scene, drake_body_of
+from .drake_scene import DrakeContactOptions, build_drake_scene, drake_body_of, terrain_needs_hydroelastic
 from .drake_state import DrakeStateMap
 from .estimation import StateEstimator, StateNoise
 from .plant import FootContact, combined_cop_W
@@ -88,6 +88,7 @@ class DrakePlant:
         self._geom_side = {g: k for k, side in enumerate(("left", "right")) for g in feet[side]}
         self._terrain_ids = set(terrain_ids)
         self.foot_geometry_ids = feet
+        self.hydroelastic = self.contact_options.model == "hydroelastic" or terrain_needs_hydroelastic(self.terrain)
         self._u = np.zeros(plant.num_actuated_dofs())
         B = plant.MakeActuationMatrix()  # (nv_drake, nu): checks the actuators' order against the robot's
         for i, name in enumerate(robot.actuated_joint_names):
@@ -153,7 +154,8 @@ class DrakePlant:
         preload: a robot at rest with feet on (or up to 5 mm above) the ground and no height offset is
         lowered to the static penetration of the point contacts, dz = -(m g / (n k) + gap), n the foot
         spheres within 5 mm of the ground, k their stiffness (exact for a level stance on flat ground).
-        Nothing is changed for the hydroelastic model, a moving robot or no ground within 5 mm."""
+        Nothing is changed with hydroelastic contact (its model, or a height field), a moving robot or no
+        ground within 5 mm."""
         q = self.robot.q_nominal.copy() if q is None else np.array(q, dtype=float)
         v = np.zeros(self.robot.nv) if v is None else np.array(v, dtype=float)
         if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
@@ -164,7 +166,7 @@ class DrakePlant:
         if not abs(nrm - 1.0) < 1e-6:
             raise ValueError(f"reset: the base quaternion q[3:7] (x, y, z, w) must have unit norm, got {nrm}")
         q[2] += height_offset_m
-        if preload and height_offset_m == 0.0 and not np.any(v) and self.contact_options.model == "point":
+        if preload and height_offset_m == 0.0 and not np.any(v) and not self.hydroelastic:
             q[2] += self._static_penetration_m(q)
         self.context.SetTime(0.0)
         plant, pc = self.plant, self.plant_context
@@ -372,4 +374,6 @@ class DrakePlant:
         return DrakeRenderer(self, width, height, **camera)
 
     def launch_viewer(self):
-        raise RuntimeError("the Drake plant has no live viewer here: use --video (Drake's VTK renderer)")
+        from .factory import SimulatorUnavailableError
+
+        raise SimulatorUnavailableError("--viewer is MuJoCo's live viewer: with --sim drake use --video (Drake's VTK renderer)")

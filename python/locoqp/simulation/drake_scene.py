@@ -16,9 +16,11 @@ What the scene contains (the Drake counterpart of `locoqp.simulation.scene`):
 - friction: Coulomb mu_s = mu_d = robot.mu on the feet and the terrain (Drake combines two geometries'
   frictions as 2 mu1 mu2 / (mu1 + mu2), so equal values give robot.mu, as MuJoCo's foot priority does);
 - the robot's geometries never collide with each other (one collision filter over all of them);
-- terrain: a half space z <= 0, `Box` pieces as boxes, a `HeightField` as one box column per grid cell
-  whose top is the mean of the cell's four corner heights (a stepped surface within the field's slope
-  times half a cell of `Terrain.height`);
+- terrain: a half space z <= 0, `Box` pieces as boxes, a `HeightField` as a triangle mesh of the same
+  surface as MuJoCo's (`drake_meshes.height_field_obj`). Drake's point contact would see only a mesh's
+  convex hull, so with a height field the contact model is hydroelastic: the terrain is rigid
+  hydroelastic and the foot spheres are compliant hydroelastic spheres (modulus
+  `sphere_hydroelastic_modulus_Pa`), each giving a small pressure patch instead of a point;
 - payloads (`Payload`) as rigid bodies welded to links; hoses (`Hose`): see `drake_hose`;
 - with visuals (for video): the URDF's visuals, the ground, terrain, feet, payloads, and a VTK renderer.
 
@@ -50,6 +52,8 @@ class DrakeContactOptions:
     relaxation_time_s: SAP's dissipation time scale tau_d (normal force k (phi - tau_d phidot) with phi the
     penetration); hunt_crossley_dissipation_s_per_m: TAMSI's.
     hydroelastic_modulus_Pa, hydro_box_thickness_m, hydro_resolution_m: the compliant foot boxes.
+    sphere_hydroelastic_modulus_Pa: the foot spheres' modulus on a height field (3e8 Pa: a 90 kg robot on
+    8 spheres sinks about 0.2 mm, as with the point contacts).
     """
 
     model: str = "point"
@@ -61,6 +65,7 @@ class DrakeContactOptions:
     hydroelastic_modulus_Pa: float = 5.0e6
     hydro_box_thickness_m: float = 0.02
     hydro_resolution_m: float = 0.02
+    sphere_hydroelastic_modulus_Pa: float = 3.0e8
 
     def __post_init__(self):
         if self.model not in ("point", "hydroelastic"):
@@ -98,6 +103,10 @@ def drake_body_of(plant, robot, instance, link: str):
     return plant.GetJointByName(jname, instance).child_body(), R_JF, p_JF
 
 
+def terrain_needs_hydroelastic(terrain: Terrain) -> bool:
+    return any(isinstance(p, HeightField) for p in terrain.pieces)
+
+
 def _contact_properties(opts: DrakeContactOptions, mu: float, *, stiffness_N_per_m: float | None = None,
                         hydro: str | None = None):
     from pydrake.geometry import AddCompliantHydroelasticProperties, AddContactMaterial, AddRigidHydroelasticProperties, ProximityProperties
@@ -110,6 +119,8 @@ def _contact_properties(opts: DrakeContactOptions, mu: float, *, stiffness_N_per
     props.AddProperty("material", "relaxation_time", opts.relaxation_time_s)
     if hydro == "compliant":
         AddCompliantHydroelasticProperties(opts.hydro_resolution_m, opts.hydroelastic_modulus_Pa, props)
+    elif hydro == "compliant_sphere":
+        AddCompliantHydroelasticProperties(0.5 * opts.sphere_radius_m, opts.sphere_hydroelastic_modulus_Pa, props)
     elif hydro == "rigid":
         AddRigidHydroelasticProperties(props)
     return props
@@ -131,7 +142,11 @@ def _add_terrain(plant, terrain: Terrain, props, with_visuals: bool) -> list:
             X = RigidTransform(RotationMatrix.MakeZRotation(p.yaw), np.asarray(p.center, dtype=float))
             shapes.append((f"terrain_{i}", X, DBox(*map(float, p.size))))
         elif isinstance(p, HeightField):
-            shapes.extend(_height_field_columns(p, i))
+            from pydrake.geometry import Mesh
+
+            from .drake_meshes import height_field_obj
+
+            shapes.append((f"terrain_{i}", RigidTransform(), Mesh(height_field_obj(p))))
         else:
             raise ValueError(f"the Drake plant has no model of terrain piece {p!r}")
     for name, X, shape in shapes:
@@ -141,26 +156,8 @@ def _add_terrain(plant, terrain: Terrain, props, with_visuals: bool) -> list:
     return ids
 
 
-def _height_field_columns(hf: HeightField, i: int) -> list:
-    """One box per grid cell with a non-zero mean height: top at the mean of its 4 corners, bottom at z = -0.05."""
-    from pydrake.geometry import Box as DBox
-    from pydrake.math import RigidTransform
-
-    Z = hf.elevation * hf.amplitude_m
-    nrow, ncol = Z.shape
-    xs, ys = hf._grid(nrow, ncol)
-    dx, dy = xs[1] - xs[0], ys[1] - ys[0]
-    top = 0.25 * (Z[:-1, :-1] + Z[1:, :-1] + Z[:-1, 1:] + Z[1:, 1:])
-    out = []
-    bottom = -0.05
-    for r, c in zip(*np.nonzero(top > 1e-5)):
-        h = float(top[r, c]) - bottom
-        centre = np.array([xs[c] + 0.5 * dx, ys[r] + 0.5 * dy, bottom + 0.5 * h])
-        out.append((f"terrain_{i}_{r}_{c}", RigidTransform(centre), DBox(float(dx), float(dy), h)))
-    return out
-
-
-def foot_geometries(plant, robot, instance, opts: DrakeContactOptions, with_visuals: bool) -> dict:
+def foot_geometries(plant, robot, instance, opts: DrakeContactOptions, with_visuals: bool,
+                    hydro_spheres: bool = False) -> dict:
     """Register the feet's contact geometries; {"left": [GeometryId], "right": [...]}."""
     from pydrake.geometry import Box as DBox, Sphere
     from pydrake.math import RigidTransform, RotationMatrix
@@ -171,7 +168,7 @@ def foot_geometries(plant, robot, instance, opts: DrakeContactOptions, with_visu
         pts = np.asarray(foot.contact_points_F, dtype=float)
         ids = []
         if opts.model == "point":
-            props = _contact_properties(opts, robot.mu)
+            props = _contact_properties(opts, robot.mu, hydro="compliant_sphere" if hydro_spheres else None)
             r = opts.sphere_radius_m
             for i, p_F in enumerate(pts):
                 X = RigidTransform(R_BF @ (p_F + np.array([0.0, 0.0, r])) + p_BF)
@@ -220,8 +217,10 @@ def build_drake_scene(robot, terrain: Terrain, opts: DrakeContactOptions, dt_sim
     from pydrake.systems.framework import DiagramBuilder
 
     builder = DiagramBuilder()
+    rough = terrain_needs_hydroelastic(terrain)
+    hydro = opts.model == "hydroelastic" or rough
     cfg = MultibodyPlantConfig(time_step=float(dt_sim), discrete_contact_approximation=opts.approximation,
-                               contact_model="hydroelastic_with_fallback" if opts.model == "hydroelastic" else "point",
+                               contact_model="hydroelastic_with_fallback" if hydro else "point",
                                use_sampled_output_ports=True)
     plant, scene_graph = AddMultibodyPlant(cfg, builder)
     if with_visuals:
@@ -237,9 +236,8 @@ def build_drake_scene(robot, terrain: Terrain, opts: DrakeContactOptions, dt_sim
         drake_log.setLevel(level)
     for name, lo, hi in zip(robot.actuated_joint_names, robot.torque_lower, robot.torque_upper):
         plant.AddJointActuator(f"{name}_motor", plant.GetJointByName(name, instance), float(max(abs(lo), abs(hi))))
-    feet = foot_geometries(plant, robot, instance, opts, with_visuals)
+    feet = foot_geometries(plant, robot, instance, opts, with_visuals, hydro_spheres=rough and opts.model == "point")
     add_payloads(plant, robot, instance, payloads, with_visuals)
-    ground_mu = robot.mu
-    hydro = "rigid" if opts.model == "hydroelastic" else None
-    terrain_ids = _add_terrain(plant, terrain, _contact_properties(opts, ground_mu, hydro=hydro), with_visuals)
+    terrain_ids = _add_terrain(plant, terrain, _contact_properties(opts, robot.mu, hydro="rigid" if hydro else None),
+                               with_visuals)
     return builder, plant, scene_graph, instance, feet, terrain_ids
