@@ -2,6 +2,7 @@
 
     python bench/bench_drake.py --out bench/results/drake [--robots talos,atlas] [--scenarios stand,walk,...]
                                 [--sims mujoco,drake] [--table-only]
+    taskset -c 0 python bench/bench_drake.py --rtf 3     # the loop's real-time factor on one core
 
 One `locoqp run` per (robot, scenario, simulator), in-process, default options (seed 0), its metrics JSON
 kept in --out (a run whose JSON exists is not repeated: delete it to redo it). Then drake.md, with
@@ -75,6 +76,28 @@ def push_table(results: dict, robots) -> str:
     return "\n".join(lines)
 
 
+def rtf_table(robots, repeats: int, steps: int = 6) -> str:
+    """The closed loop's real-time factor (sim time / wall time of controller + simulator, no rendering) of a
+    `steps`-step walk, MuJoCo and Drake alternated `repeats` times in this process (run it pinned to one core,
+    e.g. ``taskset -c 0``): median, min and max per simulator, and the per-run ratio Drake / MuJoCo."""
+    import numpy as np
+
+    from locoqp.scenarios import ScenarioOptions, run_scenario
+
+    lines = ["| robot | MuJoCo RTF median (min-max) | Drake RTF median (min-max) | Drake / MuJoCo median |",
+             "|---|---|---|---|"]
+    for r in robots:
+        rtf = {"mujoco": [], "drake": []}
+        for _ in range(repeats):
+            for sim in rtf:
+                m = run_scenario("walk", ScenarioOptions(robot=r, steps=steps, sim=sim)).metrics
+                rtf[sim].append(m.real_time_factor)
+        ratio = np.array(rtf["drake"]) / np.array(rtf["mujoco"])
+        cell = {k: f"{np.median(v):.2f} ({min(v):.2f}-{max(v):.2f})" for k, v in rtf.items()}
+        lines.append(f"| {r} | {cell['mujoco']} | {cell['drake']} | {np.median(ratio):.2f} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="bench/results/drake")
@@ -82,10 +105,17 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", default=",".join(SCENARIO_ORDER))
     ap.add_argument("--sims", default="mujoco,drake")
     ap.add_argument("--table-only", action="store_true", help="only rebuild drake.md from the JSON files present")
+    ap.add_argument("--rtf", type=int, metavar="REPEATS",
+                    help="instead: the real-time factor of a 6-step walk, both simulators alternated REPEATS times (rtf.md)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     robots, scenarios, sims = a.robots.split(","), a.scenarios.split(","), a.sims.split(",")
+    if a.rtf:
+        md = rtf_table(robots, a.rtf)
+        (out / "rtf.md").write_text(md + "\n")
+        print(md)
+        return 0
     results = {}
     for sc in scenarios:
         for r in robots:
