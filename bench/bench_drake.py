@@ -77,24 +77,27 @@ def push_table(results: dict, robots) -> str:
 
 
 def rtf_table(robots, repeats: int, steps: int = 6) -> str:
-    """The closed loop's real-time factor (sim time / wall time of controller + simulator, no rendering) of a
-    `steps`-step walk, MuJoCo and Drake alternated `repeats` times in this process (run it pinned to one core,
-    e.g. ``taskset -c 0``): median, min and max per simulator, and the per-run ratio Drake / MuJoCo."""
+    """The closed loop's real-time factor of a `steps`-step walk, MuJoCo and Drake alternated `repeats` times in
+    this process (run it pinned to one core, e.g. ``taskset -c 0``): sim time over the loop's wall time
+    (controller + simulator, as the JSON's real_time_factor) and over the whole run's CPU time (this
+    process's, planning and plant building included: it holds when other jobs share the core), medians, and
+    the per-run ratio Drake / MuJoCo of the CPU-time factor."""
     import numpy as np
 
     from locoqp.scenarios import ScenarioOptions, run_scenario
 
-    lines = ["| robot | MuJoCo RTF median (min-max) | Drake RTF median (min-max) | Drake / MuJoCo median |",
-             "|---|---|---|---|"]
+    lines = ["| robot | MuJoCo RTF wall / CPU | Drake RTF wall / CPU | Drake / MuJoCo (CPU) |", "|---|---|---|---|"]
     for r in robots:
         rtf = {"mujoco": [], "drake": []}
         for _ in range(repeats):
             for sim in rtf:
+                c0 = time.process_time()
                 m = run_scenario("walk", ScenarioOptions(robot=r, steps=steps, sim=sim)).metrics
-                rtf[sim].append(m.real_time_factor)
-        ratio = np.array(rtf["drake"]) / np.array(rtf["mujoco"])
-        cell = {k: f"{np.median(v):.2f} ({min(v):.2f}-{max(v):.2f})" for k, v in rtf.items()}
-        lines.append(f"| {r} | {cell['mujoco']} | {cell['drake']} | {np.median(ratio):.2f} |")
+                rtf[sim].append((m.real_time_factor, m.sim_time_s / (time.process_time() - c0)))
+        a = {k: np.array(v) for k, v in rtf.items()}
+        cell = {k: f"{np.median(v[:, 0]):.2f} / {np.median(v[:, 1]):.2f}" for k, v in a.items()}
+        ratio = np.median(a["drake"][:, 1] / a["mujoco"][:, 1])
+        lines.append(f"| {r} | {cell['mujoco']} | {cell['drake']} | {ratio:.2f} |")
     return "\n".join(lines)
 
 
