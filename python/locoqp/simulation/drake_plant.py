@@ -33,8 +33,8 @@ from .disturbances import Drag, Hose, Payload, Push
 from .drake_scene import DrakeContactOptions, build_drake_scene, drake_body_of, terrain_needs_hydroelastic
 from .drake_state import DrakeStateMap
 from .estimation import StateEstimator, StateNoise
-from .plant import FootContact, combined_cop_W
-from .scene import locate_frame
+from .plant import combined_cop_W
+from .plant_checks import check_attachments, check_rates, checked_reset_state, sum_foot_contacts
 from .terrain import Terrain
 
 
@@ -50,26 +50,14 @@ class DrakePlant:
                  visual_meshes: bool = False, hoses=()):
         from pydrake.systems.analysis import Simulator
 
-        if not (np.isfinite(dt_sim) and 0 < dt_sim <= 0.001):
-            raise ValueError(f"dt_sim must be in (0, 0.001] s (a discrete plant at 1 kHz or finer), got {dt_sim}")
-        control_dt = dt_sim if control_dt is None else control_dt
-        n_sub = control_dt / dt_sim
-        if not (np.isfinite(n_sub) and n_sub >= 1 - 1e-9 and abs(n_sub - round(n_sub)) < 1e-6):
-            raise ValueError(f"control_dt ({control_dt} s) must be a positive multiple of dt_sim ({dt_sim} s)")
+        self.control_dt, self.n_substeps = check_rates(dt_sim, control_dt, 0.001, " (a discrete plant at 1 kHz or finer)")
         self.robot = robot
         self.terrain = terrain or Terrain.flat()
-        self.dt_sim, self.control_dt, self.n_substeps = float(dt_sim), float(control_dt), int(round(n_sub))
+        self.dt_sim = float(dt_sim)
         self.contact_options = contact or DrakeContactOptions()
-        for p in payloads:
-            if not isinstance(p, Payload):
-                raise ValueError(f"payloads: expected Payload objects, got {p!r}")
-        for h in hoses:
-            if not isinstance(h, Hose):
-                raise ValueError(f"hoses: expected Hose objects, got {h!r}")
-            locate_frame(robot, h.attach_link)
+        self.payloads, self.hoses = check_attachments(robot, payloads, hoses)
         if hoses and self.contact_options.approximation == "tamsi":
             raise ValueError("a Hose needs SAP's ball constraint: DrakeContactOptions.approximation must not be 'tamsi'")
-        self.payloads, self.hoses = tuple(payloads), tuple(hoses)
         builder, plant, sg, inst, feet, terrain_ids = build_drake_scene(
             robot, self.terrain, self.contact_options, dt_sim, self.payloads, with_visuals=visual_meshes)
         from .drake_hose import add_hose
@@ -156,16 +144,7 @@ class DrakePlant:
         spheres within 5 mm of the ground, k their stiffness (exact for a level stance on flat ground).
         Nothing is changed with hydroelastic contact (its model, or a height field), a moving robot or no
         ground within 5 mm."""
-        q = self.robot.q_nominal.copy() if q is None else np.array(q, dtype=float)
-        v = np.zeros(self.robot.nv) if v is None else np.array(v, dtype=float)
-        if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"reset: q must be {self.robot.nq} finite values, got shape {q.shape}")
-        if v.shape != (self.robot.nv,) or not np.all(np.isfinite(v)):
-            raise ValueError(f"reset: v must be {self.robot.nv} finite values, got shape {v.shape}")
-        nrm = np.linalg.norm(q[3:7])
-        if not abs(nrm - 1.0) < 1e-6:
-            raise ValueError(f"reset: the base quaternion q[3:7] (x, y, z, w) must have unit norm, got {nrm}")
-        q[2] += height_offset_m
+        q, v = checked_reset_state(self.robot, q, v, height_offset_m)
         if preload and height_offset_m == 0.0 and not np.any(v) and not self.hydroelastic:
             q[2] += self._static_penetration_m(q)
         self.context.SetTime(0.0)
@@ -327,15 +306,7 @@ class DrakePlant:
         return self._feet_cache
 
     def _measure_feet(self) -> dict:
-        acc = {s: [np.zeros(3), 0.0, np.zeros(3), 0] for s in ("left", "right")}
-        for g, _, pos, f_W, n_W in self.contacts():
-            a = acc["left" if self._geom_side[g] == 0 else "right"]
-            fn = float(f_W @ n_W)
-            a[0] += f_W
-            a[1] += fn
-            a[2] += fn * pos
-            a[3] += 1
-        return {s: FootContact(f, fn, mom / fn if fn > 1e-9 else None, n) for s, (f, fn, mom, n) in acc.items()}
+        return sum_foot_contacts(self.contacts(), lambda g: self._geom_side.get(g, -1))
 
     def foot_normal_forces_N(self) -> list:
         """[left, right] net normal force on each foot (N), as `foot_contacts`."""

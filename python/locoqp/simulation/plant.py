@@ -24,6 +24,7 @@ import numpy as np
 from .disturbances import Drag, Hose, Payload, Push
 from .estimation import StateEstimator, StateNoise
 from .hose_layout import hose_rest_points
+from .plant_checks import check_attachments, check_rates, checked_reset_state, sum_foot_contacts
 from .scene import FREE_JOINT, ContactOptions, build_spec, hose_names, locate_frame
 from .state import StateMap
 from .terrain import Terrain
@@ -94,26 +95,11 @@ class Plant:
                  visual_meshes: bool = True, hoses=()):
         import mujoco
 
-        if not (np.isfinite(dt_sim) and 0 < dt_sim <= 0.01):
-            raise ValueError(f"dt_sim must be in (0, 0.01] s, got {dt_sim}")
-        control_dt = dt_sim if control_dt is None else control_dt
-        n_sub = control_dt / dt_sim
-        if not (np.isfinite(n_sub) and n_sub >= 1 - 1e-9 and abs(n_sub - round(n_sub)) < 1e-6):
-            raise ValueError(f"control_dt ({control_dt} s) must be a positive multiple of dt_sim ({dt_sim} s)")
+        self.control_dt, self.n_substeps = check_rates(dt_sim, control_dt, 0.01, "")
         self.robot = robot
         self.terrain = terrain or Terrain.flat()
         self.dt_sim = float(dt_sim)
-        self.control_dt = float(control_dt)
-        self.n_substeps = int(round(n_sub))
-        for p in payloads:
-            if not isinstance(p, Payload):
-                raise ValueError(f"payloads: expected Payload objects, got {p!r}")
-        self.payloads = tuple(payloads)
-        for h in hoses:
-            if not isinstance(h, Hose):
-                raise ValueError(f"hoses: expected Hose objects, got {h!r}")
-            locate_frame(robot, h.attach_link)  # ValueError naming the link if it is not the robot's
-        self.hoses = tuple(hoses)
+        self.payloads, self.hoses = check_attachments(robot, payloads, hoses)
         self.spec, foot_geom_names = build_spec(robot, self.terrain, contact, self.payloads, dt_sim, integrator,
                                                 collide_body_with_terrain, visual_meshes, hoses=self.hoses)
         self.model = self.spec.compile()
@@ -261,16 +247,7 @@ class Plant:
         the robot moves or there is no ground within 5 mm below its feet."""
         import mujoco
 
-        q = self.robot.q_nominal.copy() if q is None else np.array(q, dtype=float)
-        v = np.zeros(self.robot.nv) if v is None else np.array(v, dtype=float)
-        if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"reset: q must be {self.robot.nq} finite values, got shape {q.shape}")
-        if v.shape != (self.robot.nv,) or not np.all(np.isfinite(v)):
-            raise ValueError(f"reset: v must be {self.robot.nv} finite values, got shape {v.shape}")
-        nrm = np.linalg.norm(q[3:7])
-        if not abs(nrm - 1.0) < 1e-6:
-            raise ValueError(f"reset: the base quaternion q[3:7] (x, y, z, w) must have unit norm, got {nrm}")
-        q[2] += height_offset_m
+        q, v = checked_reset_state(self.robot, q, v, height_offset_m)
         mujoco.mj_resetData(self.model, self.data)
         self.map.q_pin_to_mj(q, self.data.qpos)
         self.map.v_pin_to_mj(q, v, self.data.qvel)
@@ -466,21 +443,7 @@ class Plant:
 
     def foot_contacts(self) -> dict:
         """{"left": FootContact, "right": FootContact} measured from MuJoCo's contact forces."""
-        acc = {s: [np.zeros(3), 0.0, np.zeros(3), 0] for s in ("left", "right")}
-        for g_robot, _, pos, f_W, n_W in self.contacts():
-            k = self._geom_side[g_robot]
-            if k < 0:
-                continue
-            a = acc["left" if k == 0 else "right"]
-            fn = float(f_W @ n_W)
-            a[0] += f_W
-            a[1] += fn
-            a[2] += fn * pos
-            a[3] += 1
-        out = {}
-        for s, (f, fn, mom, n) in acc.items():
-            out[s] = FootContact(f, fn, mom / fn if fn > 1e-9 else None, n)
-        return out
+        return sum_foot_contacts(self.contacts(), self._geom_side.__getitem__)
 
     def foot_normal_forces_N(self) -> list:
         """[left, right] net normal force on each foot (N): the ``normal_force_N`` of :meth:`foot_contacts`
