@@ -3,6 +3,7 @@
     python bench/bench_drake.py --out bench/results/drake [--robots talos,atlas] [--scenarios stand,walk,...]
                                 [--sims mujoco,drake] [--table-only]
     taskset -c 0 python bench/bench_drake.py --rtf 3     # the loop's real-time factor on one core
+    python bench/bench_drake.py --push-check             # Drake at MuJoCo's largest push -20 % / +20 %
 
 One `locoqp run` per (robot, scenario, simulator), in-process, default options (seed 0), its metrics JSON
 kept in --out (a run whose JSON exists is not repeated: delete it to redo it). Then drake.md, with
@@ -101,6 +102,32 @@ def rtf_table(robots, repeats: int, steps: int = 6) -> str:
     return "\n".join(lines)
 
 
+def push_check(robots, out: Path, margin: float = 0.2) -> str:
+    """The issue's push target tested directly: for each robot and direction, MuJoCo's largest recovered push P
+    (its push run's JSON in ``out``) is given in Drake at (1 - margin) P and (1 + margin) P (one trial each, as
+    the bisection's trials). Drake's own threshold lies within margin of P when it recovers from the first and
+    not from the second (then "yes"); "above" / "below" say on which side it lies otherwise."""
+    from locoqp.robots import Robot
+    from locoqp.scenarios.standing import PUSH_DIRECTIONS, recovers_from_push
+
+    lines = ["| robot | direction | MuJoCo largest (N s) | Drake at -20 % | Drake at +20 % | within 20 % |",
+             "|---|---|---|---|---|---|"]
+    for r in robots:
+        path = out / f"{r}_push_mujoco.json"
+        if not path.is_file():
+            continue
+        ref = json.loads(path.read_text())["largest_recovered_push_Ns"]
+        robot = Robot.load(r)
+        for d in PUSH_DIRECTIONS:
+            lo = recovers_from_push(robot, d, (1 - margin) * ref[d], sim="drake")
+            hi = recovers_from_push(robot, d, (1 + margin) * ref[d], sim="drake")
+            verdict = "yes" if lo and not hi else ("above" if hi else "below")
+            lines.append(f"| {r} | {d} | {ref[d]:.1f} | {'recovered' if lo else 'fell'} | "
+                         f"{'recovered' if hi else 'fell'} | {verdict} |")
+            print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="bench/results/drake")
@@ -108,12 +135,19 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", default=",".join(SCENARIO_ORDER))
     ap.add_argument("--sims", default="mujoco,drake")
     ap.add_argument("--table-only", action="store_true", help="only rebuild drake.md from the JSON files present")
+    ap.add_argument("--push-check", action="store_true",
+                    help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
     ap.add_argument("--rtf", type=int, metavar="REPEATS",
                     help="instead: the real-time factor of a 6-step walk, both simulators alternated REPEATS times (rtf.md)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     robots, scenarios, sims = a.robots.split(","), a.scenarios.split(","), a.sims.split(",")
+    if a.push_check:
+        md = push_check(robots, out)
+        (out / "push_check.md").write_text(md + "\n")
+        print(md)
+        return 0
     if a.rtf:
         md = rtf_table(robots, a.rtf)
         (out / "rtf.md").write_text(md + "\n")
