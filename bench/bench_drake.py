@@ -4,6 +4,7 @@
                                 [--sims mujoco,drake] [--table-only]
     taskset -c 0 python bench/bench_drake.py --rtf 3     # the loop's real-time factor on one core
     python bench/bench_drake.py --push-check             # Drake at MuJoCo's largest push -20 % / +20 %
+    python bench/bench_drake.py --ablate mujoco,mujoco_no_joint_friction,drake,drake_k1e7,drake_tamsi --robots talos
 
 One `locoqp run` per (robot, scenario, simulator), in-process, default options (seed 0), its metrics JSON
 kept in --out (a run whose JSON exists is not repeated: delete it to redo it). Then drake.md, with
@@ -128,6 +129,49 @@ def push_check(robots, out: Path, margin: float = 0.2) -> str:
     return "\n".join(lines)
 
 
+ABLATIONS = {
+    # name: (simulator, what is changed from the default plant)
+    "mujoco": ("mujoco", "default: URDF joint friction imported as frictionloss (Talos: 20 joints, 1 N m)"),
+    "mujoco_no_joint_friction": ("mujoco", "frictionloss 0 on every joint (as Drake, which has no joint friction)"),
+    "drake": ("drake", "default: point contacts k = 1e6 N/m, SAP"),
+    "drake_k1e7": ("drake", "point contacts 10x stiffer (k = 1e7 N/m)"),
+    "drake_tamsi": ("drake", "TAMSI instead of SAP"),
+}
+
+
+def ablate(robot_name: str, names) -> str:
+    """Where the simulators differ, one change at a time: the 10-step walk with each variant of ABLATIONS."""
+    from locoqp.robots import Robot
+    from locoqp.scenarios import SCENARIOS, ScenarioOptions
+    from locoqp.scenarios.walking import prepare_walk, run_walk
+    from locoqp.simulation import make_plant
+    from locoqp.simulation.drake_scene import DrakeContactOptions
+
+    robot = Robot.load(robot_name)
+    lines = ["| variant | change | fell | steps | ZMP RMS (mm) | COM RMS (mm) | goal error (mm) |", "|---|---|---|---|---|---|---|"]
+    for name in names:
+        sim, what = ABLATIONS[name]
+        extra = {}
+        if name == "drake_k1e7":
+            extra["contact"] = DrakeContactOptions(point_stiffness_N_per_m=1e7)
+        elif name == "drake_tamsi":
+            extra["contact"] = DrakeContactOptions(approximation="tamsi")
+        plant = make_plant(robot, sim, visual_meshes=False, **extra)
+        if name == "mujoco_no_joint_friction":
+            plant.model.dof_frictionloss[:] = 0.0
+        walk = prepare_walk(robot, SCENARIOS["walk"], ScenarioOptions(robot=robot_name, sim=sim), plant)
+        run = run_walk(robot, walk.plan, plant, goal=walk.goal)
+        from locoqp.reports.metrics import compute_metrics
+
+        s = run.summary
+        m = compute_metrics(run.outcome.log, seed=0, fell=run.outcome.fell, wall_time_s=run.outcome.wall_time_s)
+        lines.append(f"| {name} | {what} | {'yes' if run.outcome.fell else 'no'} | {s['steps_completed']}/{s['steps_planned']} | "
+                     f"{_f(1e3 * m.zmp_tracking_rms_m)} | {_f(1e3 * m.com_tracking_rms_m)} | "
+                     f"{_f(None if s['goal_error_m'] is None else 1e3 * s['goal_error_m'])} |")
+        print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="bench/results/drake")
@@ -135,6 +179,8 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", default=",".join(SCENARIO_ORDER))
     ap.add_argument("--sims", default="mujoco,drake")
     ap.add_argument("--table-only", action="store_true", help="only rebuild drake.md from the JSON files present")
+    ap.add_argument("--ablate", metavar="VARIANTS",
+                    help="instead: the 10-step walk with plant variants, one change each (" + ", ".join(ABLATIONS) + ")")
     ap.add_argument("--push-check", action="store_true",
                     help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
     ap.add_argument("--rtf", type=int, metavar="REPEATS",
@@ -143,6 +189,11 @@ def main(argv=None) -> int:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     robots, scenarios, sims = a.robots.split(","), a.scenarios.split(","), a.sims.split(",")
+    if a.ablate:
+        md = "\n\n".join(f"{r}:\n\n" + ablate(r, a.ablate.split(",")) for r in robots)
+        (out / "ablate.md").write_text(md + "\n")
+        print(md)
+        return 0
     if a.push_check:
         md = push_check(robots, out)
         (out / "push_check.md").write_text(md + "\n")
