@@ -194,3 +194,32 @@ def test_state_map_rejects_a_model_without_the_robots_joints():
     other = Robot.load("talos")
     with pytest.raises(ValueError, match="missing from the Drake model"):
         DrakeStateMap(other.model, plant.plant, plant.instance, robot.root_link)
+
+
+@pytest.mark.parametrize("options", [{"model": "hydroelastic"}, {"approximation": "tamsi"}], ids=["hydroelastic", "tamsi"])
+def test_contact_options_carry_the_weight_standing(options):
+    """The optional contact models: compliant hydroelastic foot boxes (SAP), and TAMSI with the point contacts."""
+    from locoqp.scenarios.runner import run_loop
+    from locoqp.scenarios.standing import StandingController
+    from locoqp.simulation.drake_scene import DrakeContactOptions
+
+    robot = Robot.load("atlas")
+    plant = make_plant(robot, "drake", contact=DrakeContactOptions(**options))
+    plant.reset(robot.q_nominal)
+    out = run_loop(plant, robot, StandingController(robot), 0.5, scenario="stand")
+    fc = plant.foot_contacts()
+    assert not out.fell and fc["left"].in_contact and fc["right"].in_contact
+    assert fc["left"].normal_force_N + fc["right"].normal_force_N == pytest.approx(plant.total_mass_kg * 9.81, rel=0.02)
+    cop = plant.cop_W()
+    feet = robot.contact_points_world(robot.q_nominal)
+    pts = np.vstack([feet["left"], feet["right"]])
+    assert pts[:, 0].min() < cop[0] < pts[:, 0].max() and pts[:, 1].min() < cop[1] < pts[:, 1].max()
+
+
+def test_bad_contact_option_is_named():
+    from locoqp.simulation.drake_scene import DrakeContactOptions
+
+    with pytest.raises(ValueError, match="DrakeContactOptions.model"):
+        DrakeContactOptions(model="soft")
+    with pytest.raises(ValueError, match="DrakeContactOptions.point_stiffness_N_per_m"):
+        DrakeContactOptions(point_stiffness_N_per_m=-1.0)
