@@ -162,6 +162,19 @@ class DrakePlant:
         self._last_tau = None
         self._u[:] = 0.0
         self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(self._u)
+        self._force_port.FixValue(pc, [])
+        self._sample_contacts_at_rest()
+
+    def _sample_contacts_at_rest(self) -> None:
+        """Fill Drake's sampled contact results for the state just set (they start empty): one discrete step
+        with zero torques, then the state and time put back. The contact forces read before the first
+        `step` are then those of the reset state under zero torques, as MuJoCo's reset reports them."""
+        plant, pc = self.plant, self.plant_context
+        x0 = plant.GetPositionsAndVelocities(pc).copy()
+        self.simulator.Initialize()
+        self.simulator.AdvanceTo(self.dt_sim)
+        plant.SetPositionsAndVelocities(pc, x0)
+        self.context.SetTime(0.0)
         self.simulator.Initialize()
 
     def _static_penetration_m(self, q, gap_max_m: float = 0.005) -> float:
