@@ -38,6 +38,7 @@ controller_call_time_us        {median, p99, max} of the controller call as the 
 sim_step_time_us               {median, p99, max} of the simulator's own step (MuJoCo's mj_step) (us)
 loop_to_sim_step_ratio         {"loop": median loop tick / median mj_step, "loop_without_controller": median
                                (loop tick - controller call) / median mj_step}, measured in the same run
+simulator                      "mujoco" or "drake" (``locoqp run --sim``)
 =============================  ===========================================================================
 """
 
@@ -83,6 +84,7 @@ class RunMetrics:
     controller_call_time_us: dict | None = None
     sim_step_time_us: dict | None = None
     loop_to_sim_step_ratio: dict | None = None
+    simulator: str = "mujoco"
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -117,6 +119,7 @@ def compute_metrics(
     goal_error_yaw: float | None = None,
     largest_recovered_push_Ns: dict | None = None,
     ended_by: str = "completed",
+    simulator: str = "mujoco",
     torque_tolerance: float = 1e-6,
     torque_excess_tolerance_Nm: float = 1e-5,
 ) -> RunMetrics:
@@ -166,6 +169,7 @@ def compute_metrics(
         torque_limit_violations=violations,
         largest_recovered_push_Ns=largest_recovered_push_Ns,
         ended_by=ended_by,
+        simulator=simulator,
         **loop_figures(a),
     )
 

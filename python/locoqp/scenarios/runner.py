@@ -101,7 +101,7 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
                                                                  "controller_time_s", "sim_step_time_s",
                                                                  "torque_excess_Nm"))
     noisy = not plant.estimator.ground_truth
-    com = plant.data.subtree_com[plant.root_body_id]  # a view: MuJoCo updates it in every step
+    com = plant.live_com_W()  # an array the plant updates in place in every step
     contacts = ContactReading()
     fell, fall_time, interrupted = False, None, False
     render_s = 0.0  # video and viewer time, kept out of the loop's wall time (the real-time factor)

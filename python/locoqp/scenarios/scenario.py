@@ -34,7 +34,7 @@ from locoqp.scenarios.presets import SCENARIOS, ScenarioOptions, ScenarioSpec, s
 from locoqp.scenarios.pushes import PushSpec
 from locoqp.scenarios.qp_recorder import QpRecorder
 from locoqp.scenarios.runner import run_loop
-from locoqp.simulation import Plant
+from locoqp.simulation import make_plant
 from locoqp.simulation.disturbances import Payload
 
 PUSH_SEARCH_SHARE = 0.8  # of the progress bar, for the push preset's search
@@ -91,7 +91,7 @@ class Scenario:
             for i, direction in enumerate(standing.PUSH_DIRECTIONS):
                 if progress is not None:
                     progress(PUSH_SEARCH_SHARE * i / len(standing.PUSH_DIRECTIONS))
-                found[direction] = standing.largest_recovered_impulse(self.robot, direction)
+                found[direction] = standing.largest_recovered_impulse(self.robot, direction, sim=self.options.sim)
                 self.largest_recovered_push_Ns = dict(found)
             return standing.demonstration_pushes(found)
         # --impulse: that push from each side in turn, spread over the run (at least 1 s apart)
@@ -117,11 +117,11 @@ class Scenario:
                 else standing.DEMO_SPACING_S
             end_s = max((p.time_s for p in self.pushes), default=0.0) + spacing
             self.duration_s = max(self.duration_s or 0.0, end_s)
-        self.plant = Plant(robot, terrain=spec.terrain(options.seed) if spec.terrain else None,
-                           noise=scenario_noise(options.seed) if spec.noise else None, payloads=self._payloads(),
-                           disturbances=[p.disturbance(robot) for p in self.pushes],
-                           visual_meshes=bool(options.video_path or options.viewer),
-                           hoses=[scenario_hose(robot, spec.hose_kg)] if spec.hose_kg > 0 else ())
+        self.plant = make_plant(robot, options.sim, terrain=spec.terrain(options.seed) if spec.terrain else None,
+                                noise=scenario_noise(options.seed) if spec.noise else None, payloads=self._payloads(),
+                                disturbances=[p.disturbance(robot) for p in self.pushes],
+                                visual_meshes=bool(options.video_path or options.viewer),
+                                hoses=[scenario_hose(robot, spec.hose_kg)] if spec.hose_kg > 0 else ())
         if spec.task == "walk":
             self.walk = walking.prepare_walk(robot, spec, options, self.plant)
             self.controller = self.walk.controller
@@ -190,7 +190,7 @@ class Scenario:
             walk_metrics = {k: summary[k] for k in ("steps_planned", "steps_completed", "goal_error_m", "goal_error_yaw")}
         metrics = compute_metrics(log, seed=self.options.seed, fell=fell, wall_time_s=wall_time_s,
                                   largest_recovered_push_Ns=self.largest_recovered_push_Ns, ended_by=ended_by,
-                                  **walk_metrics)
+                                  simulator=self.options.sim, **walk_metrics)
         return RunResult(metrics=metrics, log=log, interrupted=interrupted, error=error)
 
 

@@ -20,7 +20,7 @@ from locoqp.robots.controllers import balance_controller
 from locoqp.robots.robot import convex_hull_2d
 from locoqp.scenarios.pushes import NAMED_DIRECTIONS_DEG, PUSH_DURATION_S, PushSpec
 from locoqp.scenarios.runner import run_loop
-from locoqp.simulation import Plant
+from locoqp.simulation import make_plant
 
 PUSH_DIRECTIONS = tuple(NAMED_DIRECTIONS_DEG)  # front, back, left, right: the side a push comes from
 SETTLE_WINDOW_S = 0.5
@@ -101,11 +101,12 @@ class SettleMonitor:
         return False
 
 
-def push_trial(robot, push: PushSpec, *, recover_s: float = 4.0, com_tolerance_m: float = 0.03) -> dict:
-    """One trial: stand, push, and watch for ``recover_s`` after the push for a settled stance.
+def push_trial(robot, push: PushSpec, *, recover_s: float = 4.0, com_tolerance_m: float = 0.03,
+               sim: str = "mujoco") -> dict:
+    """One trial in simulator ``sim``: stand, push, and watch for ``recover_s`` after the push for a settled stance.
 
     Returns {"recovered": bool, "fell": bool, "settled_at_s": float | None, "com_error_m": float}."""
-    plant = Plant(robot, disturbances=[push.disturbance(robot)], visual_meshes=False)
+    plant = make_plant(robot, sim, disturbances=[push.disturbance(robot)], visual_meshes=False)
     plant.reset(robot.q_nominal)
     ctrl = StandingController(robot)
     monitor = SettleMonitor(plant, after_s=push.time_s + PUSH_DURATION_S)

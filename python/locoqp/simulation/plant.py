@@ -33,6 +33,8 @@ import numpy as np
 from .contacts import ContactReader, ContactReading
 from .disturbances import Drag, Hose, Payload, Push
 from .estimation import StateEstimator, StateNoise
+from .hose_layout import hose_rest_points
+from .plant_checks import check_attachments, check_rates, checked_reset_state, sum_foot_contacts
 from .scene import FREE_JOINT, ContactOptions, build_spec, hose_names, locate_frame
 from .state import StateMap
 from .terrain import Terrain
@@ -103,26 +105,11 @@ class Plant:
                  visual_meshes: bool = True, hoses=()):
         import mujoco
 
-        if not (np.isfinite(dt_sim) and 0 < dt_sim <= 0.01):
-            raise ValueError(f"dt_sim must be in (0, 0.01] s, got {dt_sim}")
-        control_dt = dt_sim if control_dt is None else control_dt
-        n_sub = control_dt / dt_sim
-        if not (np.isfinite(n_sub) and n_sub >= 1 - 1e-9 and abs(n_sub - round(n_sub)) < 1e-6):
-            raise ValueError(f"control_dt ({control_dt} s) must be a positive multiple of dt_sim ({dt_sim} s)")
+        self.control_dt, self.n_substeps = check_rates(dt_sim, control_dt, 0.01, "")
         self.robot = robot
         self.terrain = terrain or Terrain.flat()
         self.dt_sim = float(dt_sim)
-        self.control_dt = float(control_dt)
-        self.n_substeps = int(round(n_sub))
-        for p in payloads:
-            if not isinstance(p, Payload):
-                raise ValueError(f"payloads: expected Payload objects, got {p!r}")
-        self.payloads = tuple(payloads)
-        for h in hoses:
-            if not isinstance(h, Hose):
-                raise ValueError(f"hoses: expected Hose objects, got {h!r}")
-            locate_frame(robot, h.attach_link)  # ValueError naming the link if it is not the robot's
-        self.hoses = tuple(hoses)
+        self.payloads, self.hoses = check_attachments(robot, payloads, hoses)
         self.spec, foot_geom_names = build_spec(robot, self.terrain, contact, self.payloads, dt_sim, integrator,
                                                 collide_body_with_terrain, visual_meshes, hoses=self.hoses)
         self.model = self.spec.compile()
@@ -275,16 +262,7 @@ class Plant:
         the robot moves or there is no ground within 5 mm below its feet."""
         import mujoco
 
-        q = self.robot.q_nominal.copy() if q is None else np.array(q, dtype=float)
-        v = np.zeros(self.robot.nv) if v is None else np.array(v, dtype=float)
-        if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"reset: q must be {self.robot.nq} finite values, got shape {q.shape}")
-        if v.shape != (self.robot.nv,) or not np.all(np.isfinite(v)):
-            raise ValueError(f"reset: v must be {self.robot.nv} finite values, got shape {v.shape}")
-        nrm = np.linalg.norm(q[3:7])
-        if not abs(nrm - 1.0) < 1e-6:
-            raise ValueError(f"reset: the base quaternion q[3:7] (x, y, z, w) must have unit norm, got {nrm}")
-        q[2] += height_offset_m
+        q, v = checked_reset_state(self.robot, q, v, height_offset_m)
         mujoco.mj_resetData(self.model, self.data)
         self.map.q_pin_to_mj(q, self.data.qpos)
         self.map.v_pin_to_mj(q, v, self.data.qvel)
@@ -309,23 +287,10 @@ class Plant:
         m, d = self.model, self.data
         mujoco.mj_kinematics(m, d)
         R_WB = d.xmat[self.root_body_id].reshape(3, 3)
-        back = -R_WB[:2, 0]
-        n = np.linalg.norm(back)
-        back = back / n if n > 1e-6 else np.array([-1.0, 0.0])
         for hz in self._hoses:
             hose = hz["hose"]
-            L, r = hose.link_length_m, hose.radius_m
-            dz_max = L * math.sin(max_slope_rad)
-            pts = [d.site_xpos[hz["anchor"]].copy()]
-            for _ in range(hose.n_links):
-                p = pts[-1]
-                dz = 0.0
-                for _ in range(4):  # the terrain height where the link ends (fixed point)
-                    xy = p[:2] + math.sqrt(L * L - dz * dz) * back
-                    z_rest = float(self.terrain.height(xy[0], xy[1])) + r
-                    dz = float(np.clip(z_rest - p[2], -dz_max, dz_max))
-                xy = p[:2] + math.sqrt(L * L - dz * dz) * back
-                pts.append(np.array([xy[0], xy[1], p[2] + dz]))
+            L = hose.link_length_m
+            pts = hose_rest_points(d.site_xpos[hz["anchor"]], R_WB[:2, 0], hose, self.terrain, max_slope_rad)
             R_prev = None
             for i in range(hose.n_links):
                 x = (pts[i + 1] - pts[i]) / L
@@ -472,6 +437,12 @@ class Plant:
                         d.xfrc_applied[bid, 0:3] += -drag.damping_Ns_per_m * vel[3:6]
 
     # ------------------------------------------------------------------ measurements
+    def live_com_W(self) -> np.ndarray:
+        """The robot's centre of mass in W (m) as a view that every `step` updates in place (MuJoCo's
+        ``subtree_com`` of the root, computed at the state each step started from): read it per tick without a
+        call. The scenario loop logs it."""
+        return self.data.subtree_com[self.root_body_id]
+
     def com_W(self) -> np.ndarray:
         """Centre of mass of the simulated robot (with payloads, without hoses) in the world frame, m (at the current state)."""
         import mujoco
@@ -545,11 +516,11 @@ class Plant:
         return self.map.mass_matrix_mj_to_pin(q, M)
 
     # ------------------------------------------------------------------ viewing
-    def renderer(self, width: int = 640, height: int = 480):
+    def renderer(self, width: int = 640, height: int = 480, **camera):
         """A `locoqp.simulation.rendering.PlantRenderer` (offscreen; MUJOCO_GL=egl works headless)."""
         from .rendering import PlantRenderer
 
-        return PlantRenderer(self, width, height)
+        return PlantRenderer(self, width, height, **camera)
 
     def launch_viewer(self):
         """Open MuJoCo's passive viewer (needs a display); call ``handle.sync()`` after steps."""

@@ -1,0 +1,232 @@
+"""MuJoCo against Drake: every scenario for each robot in both simulators, the same controller settings.
+
+    python bench/bench_drake.py --out bench/results/drake [--robots talos,atlas] [--scenarios stand,walk,...]
+                                [--sims mujoco,drake] [--table-only]
+    taskset -c 0 python bench/bench_drake.py --rtf 3     # the loop's real-time factor on one core
+    python bench/bench_drake.py --push-check             # Drake at MuJoCo's largest push -20 % / +20 %
+    python bench/bench_drake.py --ablate mujoco,mujoco_no_joint_friction,drake,drake_k1e7,drake_tamsi --robots talos
+
+One `locoqp run` per (robot, scenario, simulator), in-process, default options (seed 0), its metrics JSON
+kept in --out (a run whose JSON exists is not repeated: delete it to redo it). Then drake.md, with
+- the side-by-side table: fell, steps completed / planned, ZMP tracking RMS, goal error, the loop's
+  real-time factor (controller + simulator, one process) per simulator;
+- the push table: the largest recovered push per direction (bisection, 5 N s resolution), MuJoCo, Drake
+  and their ratio (the issue's target: within 20 %).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+SCENARIO_ORDER = ("stand", "walk", "turn", "stairs", "push", "rough", "payload", "mud", "noisy", "hose")
+
+
+def run_one(robot: str, scenario: str, sim: str, out: Path) -> dict:
+    from locoqp.scenarios import ScenarioOptions, run_scenario
+
+    path = out / f"{robot}_{scenario}_{sim}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    t0 = time.perf_counter()
+    m = run_scenario(scenario, ScenarioOptions(robot=robot, sim=sim)).metrics.to_dict()
+    m["process_wall_s"] = time.perf_counter() - t0
+    path.write_text(json.dumps(m, indent=1) + "\n")
+    return m
+
+
+def _f(x, fmt="{:.3g}"):
+    return "-" if x is None else fmt.format(x)
+
+
+def table(results: dict, robots, scenarios, sims) -> str:
+    """results[(robot, scenario, sim)] = metrics."""
+    head = ["robot", "scenario"]
+    for col in ("fell", "steps", "ZMP RMS (mm)", "goal error (mm)", "real-time factor"):
+        head += [f"{col} {s}" for s in sims]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in robots:
+        for sc in scenarios:
+            ms = [results.get((r, sc, s)) for s in sims]
+            if all(m is None for m in ms):
+                continue
+            row = [r, sc]
+            row += ["-" if m is None else ("yes" if m["fell"] else "no") for m in ms]
+            row += ["-" if m is None else f"{m['steps_completed']}/{m['steps_planned']}" for m in ms]
+            row += ["-" if m is None else _f(None if m["zmp_tracking_rms_m"] is None else 1e3 * m["zmp_tracking_rms_m"])
+                    for m in ms]
+            row += ["-" if m is None else _f(None if m["goal_error_m"] is None else 1e3 * m["goal_error_m"]) for m in ms]
+            row += ["-" if m is None else _f(m["real_time_factor"], "{:.2f}") for m in ms]
+            lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def push_table(results: dict, robots) -> str:
+    lines = ["| robot | direction | MuJoCo (N s) | Drake (N s) | Drake / MuJoCo |", "|---|---|---|---|---|"]
+    for r in robots:
+        pm, pd = results.get((r, "push", "mujoco")), results.get((r, "push", "drake"))
+        if pm is None and pd is None:
+            continue
+        for d in ("front", "back", "left", "right"):
+            a = None if pm is None else pm["largest_recovered_push_Ns"][d]
+            b = None if pd is None else pd["largest_recovered_push_Ns"][d]
+            ratio = "-" if a is None or b is None or a == 0 else f"{b / a:.2f}"
+            lines.append(f"| {r} | {d} | {_f(a, '{:.1f}')} | {_f(b, '{:.1f}')} | {ratio} |")
+    return "\n".join(lines)
+
+
+def rtf_table(robots, repeats: int, steps: int = 6) -> str:
+    """The closed loop's real-time factor of a `steps`-step walk, MuJoCo and Drake alternated `repeats` times in
+    this process (run it pinned to one core, e.g. ``taskset -c 0``): sim time over the loop's wall time
+    (controller + simulator, as the JSON's real_time_factor) and over the whole run's CPU time (this
+    process's, planning and plant building included: it holds when other jobs share the core), medians, and
+    the per-run ratio Drake / MuJoCo of the CPU-time factor."""
+    import numpy as np
+
+    from locoqp.scenarios import ScenarioOptions, run_scenario
+
+    lines = ["| robot | MuJoCo RTF wall / CPU | Drake RTF wall / CPU | Drake / MuJoCo (CPU) |", "|---|---|---|---|"]
+    for r in robots:
+        rtf = {"mujoco": [], "drake": []}
+        for _ in range(repeats):
+            for sim in rtf:
+                c0 = time.process_time()
+                m = run_scenario("walk", ScenarioOptions(robot=r, steps=steps, sim=sim)).metrics
+                rtf[sim].append((m.real_time_factor, m.sim_time_s / (time.process_time() - c0)))
+        a = {k: np.array(v) for k, v in rtf.items()}
+        cell = {k: f"{np.median(v[:, 0]):.2f} / {np.median(v[:, 1]):.2f}" for k, v in a.items()}
+        ratio = np.median(a["drake"][:, 1] / a["mujoco"][:, 1])
+        lines.append(f"| {r} | {cell['mujoco']} | {cell['drake']} | {ratio:.2f} |")
+    return "\n".join(lines)
+
+
+def push_check(robots, out: Path, margin: float = 0.2) -> str:
+    """The issue's push target tested directly: for each robot and direction, MuJoCo's largest recovered push P
+    (its push run's JSON in ``out``) is given in Drake at (1 - margin) P and (1 + margin) P (one trial each, as
+    the bisection's trials). Drake's own threshold lies within margin of P when it recovers from the first and
+    not from the second (then "yes"); "above" / "below" say on which side it lies otherwise."""
+    from locoqp.robots import Robot
+    from locoqp.scenarios.standing import PUSH_DIRECTIONS, recovers_from_push
+
+    lines = ["| robot | direction | MuJoCo largest (N s) | Drake at -20 % | Drake at +20 % | within 20 % |",
+             "|---|---|---|---|---|---|"]
+    for r in robots:
+        path = out / f"{r}_push_mujoco.json"
+        if not path.is_file():
+            continue
+        ref = json.loads(path.read_text())["largest_recovered_push_Ns"]
+        robot = Robot.load(r)
+        for d in PUSH_DIRECTIONS:
+            lo = recovers_from_push(robot, d, (1 - margin) * ref[d], sim="drake")
+            hi = recovers_from_push(robot, d, (1 + margin) * ref[d], sim="drake")
+            verdict = "yes" if lo and not hi else ("above" if hi else "below")
+            lines.append(f"| {r} | {d} | {ref[d]:.1f} | {'recovered' if lo else 'fell'} | "
+                         f"{'recovered' if hi else 'fell'} | {verdict} |")
+            print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
+ABLATIONS = {
+    # name: (simulator, what is changed from the default plant)
+    "mujoco": ("mujoco", "default: URDF joint friction imported as frictionloss (Talos: 20 joints, 1 N m)"),
+    "mujoco_no_joint_friction": ("mujoco", "frictionloss 0 on every joint (as Drake, which has no joint friction)"),
+    "drake": ("drake", "default: point contacts k = 1e6 N/m, SAP"),
+    "drake_k1e7": ("drake", "point contacts 10x stiffer (k = 1e7 N/m)"),
+    "drake_tamsi": ("drake", "TAMSI instead of SAP"),
+}
+
+
+def ablate(robot_name: str, names) -> str:
+    """Where the simulators differ, one change at a time: the 10-step walk with each variant of ABLATIONS."""
+    from locoqp.robots import Robot
+    from locoqp.scenarios import SCENARIOS, ScenarioOptions
+    from locoqp.scenarios.walking import prepare_walk, run_walk
+    from locoqp.simulation import make_plant
+    from locoqp.simulation.drake_scene import DrakeContactOptions
+
+    robot = Robot.load(robot_name)
+    lines = ["| variant | change | fell | steps | ZMP RMS (mm) | COM RMS (mm) | goal error (mm) |", "|---|---|---|---|---|---|---|"]
+    for name in names:
+        sim, what = ABLATIONS[name]
+        extra = {}
+        if name == "drake_k1e7":
+            extra["contact"] = DrakeContactOptions(point_stiffness_N_per_m=1e7)
+        elif name == "drake_tamsi":
+            extra["contact"] = DrakeContactOptions(approximation="tamsi")
+        plant = make_plant(robot, sim, visual_meshes=False, **extra)
+        if name == "mujoco_no_joint_friction":
+            plant.model.dof_frictionloss[:] = 0.0
+        walk = prepare_walk(robot, SCENARIOS["walk"], ScenarioOptions(robot=robot_name, sim=sim), plant)
+        run = run_walk(robot, walk.plan, plant, goal=walk.goal)
+        from locoqp.reports.metrics import compute_metrics
+
+        s = run.summary
+        m = compute_metrics(run.outcome.log, seed=0, fell=run.outcome.fell, wall_time_s=run.outcome.wall_time_s)
+        lines.append(f"| {name} | {what} | {'yes' if run.outcome.fell else 'no'} | {s['steps_completed']}/{s['steps_planned']} | "
+                     f"{_f(1e3 * m.zmp_tracking_rms_m)} | {_f(1e3 * m.com_tracking_rms_m)} | "
+                     f"{_f(None if s['goal_error_m'] is None else 1e3 * s['goal_error_m'])} |")
+        print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="bench/results/drake")
+    ap.add_argument("--robots", default="talos,atlas")
+    ap.add_argument("--scenarios", default=",".join(SCENARIO_ORDER))
+    ap.add_argument("--sims", default="mujoco,drake")
+    ap.add_argument("--table-only", action="store_true", help="only rebuild drake.md from the JSON files present")
+    ap.add_argument("--ablate", metavar="VARIANTS",
+                    help="instead: the 10-step walk with plant variants, one change each (" + ", ".join(ABLATIONS) + ")")
+    ap.add_argument("--push-check", action="store_true",
+                    help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
+    ap.add_argument("--rtf", type=int, metavar="REPEATS",
+                    help="instead: the real-time factor of a 6-step walk, both simulators alternated REPEATS times (rtf.md)")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    robots, scenarios, sims = a.robots.split(","), a.scenarios.split(","), a.sims.split(",")
+    if a.ablate:
+        md = "\n\n".join(f"{r}:\n\n" + ablate(r, a.ablate.split(",")) for r in robots)
+        (out / "ablate.md").write_text(md + "\n")
+        print(md)
+        return 0
+    if a.push_check:
+        md = push_check(robots, out)
+        (out / "push_check.md").write_text(md + "\n")
+        print(md)
+        return 0
+    if a.rtf:
+        md = rtf_table(robots, a.rtf)
+        (out / "rtf.md").write_text(md + "\n")
+        print(md)
+        return 0
+    results = {}
+    for sc in scenarios:
+        for r in robots:
+            for s in sims:
+                path = out / f"{r}_{sc}_{s}.json"
+                if a.table_only:
+                    if path.is_file():
+                        results[(r, sc, s)] = json.loads(path.read_text())
+                    continue
+                try:
+                    m = run_one(r, sc, s, out)
+                except Exception as exc:  # a failing run is reported and the others go on
+                    print(f"{r:6s} {sc:8s} {s:6s} ERROR {type(exc).__name__}: {exc}", flush=True)
+                    continue
+                results[(r, sc, s)] = m
+                print(f"{r:6s} {sc:8s} {s:6s} fell={m['fell']!s:5s} steps={m['steps_completed']}/{m['steps_planned']} "
+                      f"rtf={m['real_time_factor']:.2f}", flush=True)
+    md = ["# MuJoCo against Drake (bench/bench_drake.py)", "", f"python {sys.version.split()[0]}", "",
+          table(results, robots, scenarios, sims), "", "Largest recovered push:", "", push_table(results, robots), ""]
+    (out / "drake.md").write_text("\n".join(md))
+    print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
