@@ -3,6 +3,8 @@ write the locoqp.run/1 JSON with every field present and finite."""
 
 import json
 import math
+import re
+import signal
 import subprocess
 import sys
 
@@ -20,12 +22,14 @@ def run_cli(*args, timeout=600):
     [
         (["run", "dance"], "unknown scenario 'dance'"),
         (["run", "stand", "--robot", "no_such_robot"], "no_such_robot"),
-        (["run", "stand", "--duration", "-1"], "--duration must be positive"),
+        (["run", "stand", "--duration", "-1"], "argument --duration: expected a number in (0, 86400], got '-1'"),
+        (["run", "push", "--impulse", "1e300"], "argument --impulse: expected a number in (0, 200]"),
         (["run", "stand", "--bogus"], "unrecognized arguments: --bogus"),
         (["run", "stand", "--steps", "4"], "--steps does not apply"),
         (["run", "stand", "--impulse", "10"], "--impulse applies to the push scenario only"),
-        (["run", "push", "--goal", "1,2"], "--goal expects X,Y,YAW"),
-        (["run", "stand", "--json", "out.txt"], "expected a .json file name"),
+        (["run", "push", "--goal", "1,2"], "argument --goal: expected X,Y,YAW"),
+        (["run", "stand", "--json", "out.txt"], "--json expects a .json file name"),
+        (["run", "stand", "--json", "/proc/locoqp_test.json"], "--json: cannot write"),
         (["bench", "nothing"], "invalid choice: 'nothing'"),
     ],
 )
@@ -94,23 +98,37 @@ def test_each_walking_scenario_runs_headless_in_short_form(tmp_path, scenario):
     assert metrics["zmp_tracking_rms_m"] is not None and math.isfinite(metrics["zmp_tracking_rms_m"])
 
 
-def test_ctrl_c_keeps_what_was_written(tmp_path):
-    """SIGINT during a run ends it early; the JSON and plots of the ticks done are still written, exit 130."""
-    import signal
-    import time
+def _wait_for_progress(stream, pattern=re.compile(r"\b([1-9][0-9]*)%\|")):
+    """Read the progress bar on ``stream`` until it shows 1 % or more of the run done (the loop is running);
+    returns what was read. EOF first (the process ended) returns what was read too."""
+    seen = ""
+    while True:
+        ch = stream.read(1)
+        if not ch:
+            return seen
+        seen += ch
+        if pattern.search(seen[-40:]):
+            return seen
 
+
+def test_ctrl_c_keeps_what_was_written(tmp_path):
+    """SIGINT during a run ends it early; the JSON and plots of the ticks done are still written, exit 130.
+    The signal is sent when the progress bar shows the loop running (a condition, not a time)."""
     out = tmp_path / "stand.json"
     plots = tmp_path / "plots"
-    proc = subprocess.Popen([sys.executable, "-m", "locoqp.cli", "run", "stand", "--duration", "60", "--json", str(out),
-                             "--plots", str(plots), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(8.0)  # start-up (imports, model build) then a few seconds of the loop
+    duration_s = 600.0  # long enough that the run cannot end before the signal on any machine
+    proc = subprocess.Popen([sys.executable, "-m", "locoqp.cli", "run", "stand", "--duration", str(duration_s),
+                             "--json", str(out), "--plots", str(plots)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen = _wait_for_progress(proc.stderr)
+    assert proc.poll() is None, seen  # still running: the signal lands inside the loop
     proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130, stderr
+    stdout, stderr = proc.communicate()
+    assert proc.returncode == 130, seen + stderr
     assert "interrupted" in stderr
     metrics = json.loads(out.read_text())
     _check_schema(metrics)
-    assert 0.0 < metrics["sim_time_s"] < 60.0
+    assert 0.0 < metrics["sim_time_s"] < duration_s
     assert (plots / "zmp.png").exists()
 
 

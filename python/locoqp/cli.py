@@ -16,40 +16,38 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
+from tqdm import tqdm
 
-class UsageError(Exception):
-    """A bad invocation: reported in one line, exit code 2."""
+from locoqp import scenarios
+from locoqp.cli_args import (
+    MAX_IMPULSE_NS,
+    UsageError,
+    check_display,
+    check_input_file,
+    check_output_file,
+    check_output_folder,
+    goal_pose,
+    impulse_Ns,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+)
+from locoqp.errors import LocoqpInputError
+from locoqp.planning.footsteps import StepLimits
+from locoqp.reports.plots import write_plots
+from locoqp.robots.robot import builtin_robots
+from locoqp.scenarios.recording import record_benchmark_sequence
+from locoqp.solver import benchmark
+
+MAX_STEPS = StepLimits.max_steps  # the footstep planner's own bound on a plan's length
+MAX_DURATION_S = 86400.0  # one day of simulated time: the bound of --duration (the tick log grows with it)
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # argparse's own errors: one line, exit 2
         raise UsageError(message)
-
-
-def _parse_goal(text: str):
-    parts = text.split(",")
-    if len(parts) != 3:
-        raise UsageError(f"--goal expects X,Y,YAW (metres, metres, radians), got {text!r}")
-    try:
-        return tuple(float(p) for p in parts)
-    except ValueError:
-        raise UsageError(f"--goal expects three numbers X,Y,YAW, got {text!r}") from None
-
-
-def _positive(name):
-    def parse(text):
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} expects a number, got {text!r}") from None
-        if not value > 0:
-            raise argparse.ArgumentTypeError(f"{name} must be positive, got {text!r}")
-        return value
-
-    return parse
 
 
 def _build_parser(scenario_names) -> argparse.ArgumentParser:
@@ -60,13 +58,16 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scenario in MuJoCo")
     run.add_argument("scenario", help="one of: " + ", ".join(scenario_names))
     run.add_argument("--robot", default="talos", help="built-in robot name (talos, atlas) or a robot TOML file")
-    run.add_argument("--duration", type=_positive("--duration"), help="simulated time (s)")
-    run.add_argument("--steps", type=int, help="number of footsteps (walking scenarios)")
-    run.add_argument("--speed", type=_positive("--speed"), help="forward speed (m/s) for walking scenarios")
-    run.add_argument("--goal", help="goal pose X,Y,YAW (m, m, rad) for walking scenarios")
-    run.add_argument("--impulse", type=_positive("--impulse"),
-                     help="push scenario: push with this impulse (N s) from each side instead of searching the largest")
-    run.add_argument("--seed", type=int, default=0, help="random seed (terrain, noise)")
+    run.add_argument("--duration", type=positive_float(high=MAX_DURATION_S),
+                     help="simulated time (s, at most one day)")
+    run.add_argument("--steps", type=positive_int(high=MAX_STEPS),
+                     help=f"number of footsteps (walking scenarios, at most {MAX_STEPS})")
+    run.add_argument("--speed", type=positive_float(), help="forward speed (m/s) for walking scenarios")
+    run.add_argument("--goal", type=goal_pose(), help="goal pose X,Y,YAW (m, m, rad) for walking scenarios")
+    run.add_argument("--impulse", type=impulse_Ns(),
+                     help=f"push scenario: push with this impulse (N s, at most {MAX_IMPULSE_NS:g}) from each side instead of "
+                          "searching the largest")
+    run.add_argument("--seed", type=nonnegative_int(), default=0, help="random seed >= 0 (terrain, noise)")
     run.add_argument("--video", help="write an MP4 rendered offscreen, camera following the robot")
     run.add_argument("--plots", help="write PNG figures into this folder")
     run.add_argument("--json", help="write the run's metrics (schema locoqp.run/1) to this file")
@@ -83,41 +84,32 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
     solvers.add_argument("--robot", default="talos", help="robot whose controller QPs are recorded (without --qps)")
     solvers.add_argument("--out", default="bench/results", help="output folder for the markdown table and the PNG")
     solvers.add_argument("--solvers", help="comma-separated subset of solvers")
-    solvers.add_argument("--repeats", type=int, default=3, help="timing repetitions per QP")
+    solvers.add_argument("--repeats", type=positive_int(), default=3, help="timing repetitions per QP")
 
     sub.add_parser("list", help="list scenarios and robots")
     return parser
 
 
 class ProgressBar:
-    """A one-line progress bar on stderr, drawn at most 10 times a second."""
+    """A progress bar on stderr (tqdm) fed with the fraction done, 0..1. It appears at the first update, so a
+    run rejected before it starts prints its one error line only."""
 
-    def __init__(self, total: float, label: str, enabled: bool = True):
-        self.total = max(float(total), 1e-9)
+    def __init__(self, label: str, enabled: bool = True):
         self.label = label
-        self.enabled = enabled and sys.stderr.isatty()
-        self._last = 0.0
-        self._start = time.perf_counter()
+        self.enabled = enabled
+        self._bar = None
 
-    def update(self, done: float) -> None:
+    def update(self, fraction_done: float) -> None:
         if not self.enabled:
             return
-        now = time.perf_counter()
-        if now - self._last < 0.1 and done < self.total:
-            return
-        self._last = now
-        frac = min(done / self.total, 1.0)
-        width = 30
-        bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
-        elapsed = now - self._start
-        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
-        sys.stderr.write(f"\r{self.label} [{bar}] {frac * 100:5.1f}%  {elapsed:5.1f}s elapsed, {eta:5.1f}s left")
-        sys.stderr.flush()
+        if self._bar is None:
+            self._bar = tqdm(total=1.0, desc=self.label, file=sys.stderr,
+                             bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]")
+        self._bar.update(min(max(fraction_done, 0.0), 1.0) - self._bar.n)
 
     def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+        if self._bar is not None:
+            self._bar.close()
 
 
 def _summary_table(metrics: dict) -> str:
@@ -154,40 +146,35 @@ def _summary_table(metrics: dict) -> str:
     return "\n".join(f"  {k.ljust(width)}  {v}" for k, v in rows)
 
 
-def _make_folder(folder: Path, what: str) -> None:
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"cannot create the folder for {what!r}: {exc.strerror}") from None
+def check_run_args(args) -> None:
+    """The run's flags that argparse's types cannot check alone, checked before anything is built."""
+    if args.scenario not in scenarios.SCENARIOS:
+        raise UsageError(f"unknown scenario {args.scenario!r}; expected one of: {', '.join(scenarios.SCENARIOS)}")
+    for flag, path, suffix in (("--video", args.video, ".mp4"), ("--record-qps", args.record_qps, ".npz"),
+                               ("--json", args.json, ".json")):
+        if path is not None:  # the folders exist before the run starts (the video encoder writes from the first tick)
+            check_output_file(path, flag, suffix)
+    if args.plots is not None:
+        check_output_folder(args.plots, "--plots")
+    if args.viewer:
+        check_display("--viewer")
 
 
 def _cmd_run(args) -> int:
-    from locoqp import scenarios
-
-    if args.scenario not in scenarios.SCENARIOS:
-        raise UsageError(f"unknown scenario {args.scenario!r}; expected one of: {', '.join(scenarios.SCENARIOS)}")
+    check_run_args(args)
     options = scenarios.ScenarioOptions(
         robot=args.robot,
         duration_s=args.duration,
         steps=args.steps,
         speed_mps=args.speed,
-        goal=_parse_goal(args.goal) if args.goal else None,
+        goal=args.goal,
         seed=args.seed,
         impulse_Ns=args.impulse,
         video_path=args.video,
         viewer=args.viewer,
         record_qps_path=args.record_qps,
     )
-    for path_arg, suffix in ((args.video, ".mp4"), (args.record_qps, ".npz"), (args.json, ".json")):
-        if path_arg and not path_arg.endswith(suffix):
-            raise UsageError(f"expected a {suffix} file name, got {path_arg!r}")
-    # Output folders exist before the run starts (the video encoder writes from the first tick on).
-    for path_arg in (args.video, args.record_qps, args.json):
-        if path_arg:
-            _make_folder(Path(path_arg).parent, path_arg)
-    if args.plots:
-        _make_folder(Path(args.plots), args.plots)
-    bar = ProgressBar(1.0, f"{args.scenario} ({args.robot})", enabled=not args.quiet)
+    bar = ProgressBar(f"{args.scenario} ({args.robot})", enabled=not args.quiet)
     try:
         result = scenarios.run_scenario(args.scenario, options, progress=bar.update)
     finally:
@@ -196,8 +183,6 @@ def _cmd_run(args) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(metrics, indent=2) + "\n")
     if args.plots:
-        from locoqp.reports.plots import write_plots
-
         write_plots(result.log, args.plots)
     print(_summary_table(metrics))
     if result.interrupted:
@@ -207,38 +192,31 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    if args.bench == "solvers":
-        from locoqp.solver import benchmark
-
-        qps = args.qps
-        if qps is None:
-            # The default data set: QPs recorded from real closed-loop runs of the controller.
-            from locoqp.scenarios.recording import record_benchmark_sequence
-
-            qps = str(Path(args.out) / "recorded_qps.npz")
-            Path(args.out).mkdir(parents=True, exist_ok=True)
-            bar = ProgressBar(1.0, f"recording controller QPs ({args.robot})")
-            try:
-                seq = record_benchmark_sequence(qps, robot=args.robot, progress=bar.update)
-            finally:
-                bar.close()
-            print(f"recorded {len(seq)} QPs from {', '.join(r['scenario'] for r in seq.meta['runs'])} into {qps}")
-            for r in seq.meta["runs"]:
-                if r["fell"]:
-                    print(f"note: the robot fell in the {r['scenario']} run; its QPs end there", file=sys.stderr)
-        elif not Path(qps).is_file():
-            raise UsageError(f"--qps: no such file {qps!r} (expected a .npz written by locoqp run --record-qps)")
+    if args.bench != "solvers":
+        raise UsageError(f"unknown benchmark {args.bench!r}")
+    check_output_folder(args.out, "--out")
+    qps = args.qps
+    if qps is not None:
+        check_input_file(qps, "--qps", "a .npz written by locoqp run --record-qps")
+    else:
+        # The default data set: QPs recorded from real closed-loop runs of the controller.
+        qps = str(Path(args.out) / "recorded_qps.npz")
+        bar = ProgressBar(f"recording controller QPs ({args.robot})")
         try:
-            return benchmark.run(qps_path=qps, out_dir=args.out, solver_names=args.solvers, repeats=args.repeats)
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
-    raise UsageError(f"unknown benchmark {args.bench!r}")
+            seq = record_benchmark_sequence(qps, robot=args.robot, progress=bar.update)
+        finally:
+            bar.close()
+        print(f"recorded {len(seq)} QPs from {', '.join(r['scenario'] for r in seq.meta['runs'])} into {qps}")
+        for r in seq.meta["runs"]:
+            if r["fell"]:
+                print(f"note: the robot fell in the {r['scenario']} run; its QPs end there", file=sys.stderr)
+    try:
+        return benchmark.run(qps_path=qps, out_dir=args.out, solver_names=args.solvers, repeats=args.repeats)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _cmd_list(args) -> int:
-    from locoqp import scenarios
-    from locoqp.robots.robot import builtin_robots
-
     print("scenarios:")
     for name, spec in scenarios.SCENARIOS.items():
         print(f"  {name:10s} {spec.description}")
@@ -247,30 +225,17 @@ def _cmd_list(args) -> int:
 
 
 def main(argv=None) -> int:
-    try:
-        from locoqp import scenarios
-
-        names = list(scenarios.SCENARIOS)
-    except ImportError:  # pragma: no cover - a broken install is reported by the command itself
-        names = []
-    parser = _build_parser(names)
+    parser = _build_parser(list(scenarios.SCENARIOS))
     try:
         args = parser.parse_args(argv)
         handler = {"run": _cmd_run, "bench": _cmd_bench, "list": _cmd_list}[args.command]
         return handler(args)
-    except UsageError as exc:
+    except (UsageError, LocoqpInputError) as exc:  # a bad invocation or an input the library rejects: one line
         print(f"locoqp: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("locoqp: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # errors that name a bad input: one line, exit 2
-        from locoqp.errors import LocoqpInputError
-
-        if isinstance(exc, LocoqpInputError):
-            print(f"locoqp: error: {exc}", file=sys.stderr)
-            return 2
-        raise
 
 
 if __name__ == "__main__":

@@ -1,0 +1,126 @@
+"""Every bad invocation of ``locoqp`` ends in one line naming the flag, exit code 2, before any model is
+built or any tick simulated (the checks run in-process here: ``run_scenario`` and the QP recording are
+replaced by a guard that fails the test if a run starts)."""
+
+import random
+import string
+
+import pytest
+
+from locoqp import cli
+
+
+@pytest.fixture
+def no_run(monkeypatch):
+    """Fail the test if the command gets as far as building a scenario or recording QPs."""
+
+    def started(*args, **kwargs):
+        raise AssertionError("the run started: the bad flag was not rejected up front")
+
+    monkeypatch.setattr(cli.scenarios, "run_scenario", started)
+    monkeypatch.setattr(cli, "record_benchmark_sequence", started)
+    monkeypatch.setattr(cli.benchmark, "run", started)
+
+
+def expect_usage_error(capsys, argv, flag):
+    assert cli.main(argv) == 2
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("locoqp: error:"), lines[0]
+    assert flag in lines[0], lines[0]
+    assert "Traceback" not in captured.err and captured.out == ""
+
+
+@pytest.fixture
+def paths(tmp_path):
+    folder = tmp_path / "a_folder.json"  # a folder named like the file the flag expects
+    folder.mkdir()
+    (tmp_path / "a_folder.mp4").mkdir()
+    (tmp_path / "a_folder.npz").mkdir()
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    # Unwritable even for root: a path below a regular file, and a file procfs does not let anyone create.
+    return {"dir": tmp_path / "a_folder", "under_file": a_file / "x", "proc": "/proc/locoqp_test", "file": a_file}
+
+
+OUTPUT_FLAGS = [("--json", ".json"), ("--video", ".mp4"), ("--record-qps", ".npz")]
+
+
+@pytest.mark.parametrize("flag, suffix", OUTPUT_FLAGS)
+@pytest.mark.parametrize("where", ["dir", "under_file", "proc"])
+def test_unusable_output_file_is_rejected_before_the_run(capsys, no_run, paths, flag, suffix, where):
+    expect_usage_error(capsys, ["run", "stand", "--quiet", flag, f"{paths[where]}{suffix}"], flag)
+
+
+@pytest.mark.parametrize("where", ["file", "under_file", "proc"])
+def test_unusable_plots_folder_is_rejected_before_the_run(capsys, no_run, paths, where):
+    expect_usage_error(capsys, ["run", "stand", "--quiet", "--plots", str(paths[where])], "--plots")
+
+
+def test_unusable_bench_out_and_missing_qps_are_rejected(capsys, no_run, paths, tmp_path):
+    expect_usage_error(capsys, ["bench", "solvers", "--out", str(paths["file"])], "--out")
+    expect_usage_error(capsys, ["bench", "solvers", "--out", str(tmp_path), "--qps", str(tmp_path / "no.npz")], "--qps")
+
+
+def test_output_check_leaves_no_file_behind(capsys, no_run, tmp_path):
+    """The writability probe of --json removes the file it created (the run itself then fails on the guard)."""
+    out = tmp_path / "sub" / "run.json"
+    with pytest.raises(AssertionError, match="the run started"):
+        cli.main(["run", "stand", "--quiet", "--json", str(out)])
+    assert out.parent.is_dir() and not out.exists()
+
+
+BAD_VALUES = [
+    (["run", "stand"], "--duration", ["inf", "-inf", "nan", "-1", "0", "1e300", "abc", ""]),
+    (["run", "push"], "--impulse", ["inf", "nan", "1e300", "201", "-5", "0", "x"]),
+    (["run", "rough"], "--seed", ["-1", "1.5", "nan", ""]),
+    (["run", "noisy"], "--seed", ["-1"]),
+    (["run", "walk"], "--steps", ["0", "-3", "201", "2.5", "inf"]),
+    (["run", "walk"], "--speed", ["inf", "nan", "-0.1", "0"]),
+    (["run", "turn"], "--goal", ["", "1,2", "1,2,3,4", "nan,0,0", "inf,0,0", "a,b,c", ",,"]),
+    (["bench", "solvers"], "--repeats", ["0", "-1", "1.5", "inf"]),
+]
+
+
+@pytest.mark.parametrize("prefix, flag, value",
+                         [(p, f, v) for p, f, values in BAD_VALUES for v in values])
+def test_bad_value_is_rejected_naming_the_flag(capsys, no_run, prefix, flag, value):
+    expect_usage_error(capsys, [*prefix, flag, value], flag)
+
+
+def test_viewer_without_display_is_rejected_before_the_run(capsys, no_run, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    expect_usage_error(capsys, ["run", "stand", "--viewer"], "--viewer")
+
+
+def _fuzz_strings(rng, n):
+    """Random non-numeric strings: letters, punctuation and the odd digit, never a valid number."""
+    alphabet = string.ascii_letters + string.punctuation + " "
+    out = []
+    while len(out) < n:
+        s = "".join(rng.choice(alphabet + "0123456789") for _ in range(rng.randint(1, 12)))
+        try:
+            float(s)
+        except ValueError:
+            if "," not in s:  # commas would make a --goal with three fields; those are fuzzed below
+                out.append(s)
+    return out
+
+
+FUZZ_FLAGS = [(["run", "stand"], "--duration"), (["run", "push"], "--impulse"), (["run", "rough"], "--seed"),
+              (["run", "walk"], "--steps"), (["run", "walk"], "--speed"), (["run", "turn"], "--goal"),
+              (["bench", "solvers"], "--repeats")]
+
+
+@pytest.mark.parametrize("prefix, flag", FUZZ_FLAGS)
+def test_fuzzed_values_are_rejected_naming_the_flag(capsys, no_run, prefix, flag):
+    rng = random.Random(flag)
+    bad = _fuzz_strings(rng, 5)
+    bad.append(",".join(rng.choice(["1", "x", "nan", "", "1e999"]) for _ in range(3)) if flag == "--goal"
+               else str(-rng.randint(1, 10**6)))
+    if flag == "--goal" and all(p not in ("x", "nan", "", "1e999") for p in bad[-1].split(",")):
+        bad[-1] += ",0"  # four fields
+    for value in bad:
+        expect_usage_error(capsys, [*prefix, flag, value], flag)
