@@ -15,6 +15,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
+from scipy.spatial import ConvexHull, QhullError
 
 from .config import RobotConfig, RobotConfigError, parse_config
 
@@ -129,24 +131,23 @@ def _srdf_state(srdf_path, state: str) -> dict:
 
 
 def convex_hull_2d(pts: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (Andrew's monotone chain) of 2D points."""
-    P = sorted(map(tuple, np.round(pts, 12)))
-    if len(P) <= 2:
-        return np.array(P)
+    """Counter-clockwise convex hull of 2D points (m), starting at the lexicographically smallest vertex.
 
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for p in P:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(P):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+    Qhull (scipy.spatial.ConvexHull) for a hull with an area. Degenerate inputs have no area, which Qhull
+    rejects: fewer than three distinct points are returned as they are, sorted; collinear points as the two
+    ends of their segment. Both have fewer than three vertices, which ``point_in_convex_polygon`` treats as
+    containing no point.
+    """
+    P = np.unique(np.asarray(pts, dtype=float).reshape(-1, 2), axis=0)  # sorted lexicographically
+    if len(P) < 3:
+        return P
+    try:
+        hull = ConvexHull(P)
+    except QhullError:  # all points on one line
+        return P[[0, -1]]
+    v = hull.vertices  # counter-clockwise in 2-D (Qhull's order)
+    k = int(np.argmin(v))  # P is sorted, so the smallest index is the lexicographically smallest vertex
+    return P[np.roll(v, -k)]
 
 
 def point_in_convex_polygon(p, hull: np.ndarray, margin: float = 0.0) -> bool:
@@ -180,8 +181,6 @@ class Robot:
     """
 
     def __init__(self, config: RobotConfig):
-        import pinocchio as pin
-
         self.config = config
         self.name = config.name
         self.urdf_path = config.urdf_path
@@ -341,8 +340,6 @@ class Robot:
 
     # ------------------------------------------------------------------ helpers
     def _contact_points_world(self, q, data=None):
-        import pinocchio as pin
-
         data = data or self.model.createData()
         pin.framesForwardKinematics(self.model, data, q)
         out = {}
