@@ -30,6 +30,44 @@ execute_process(
   COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
   OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
 
+
+# pip builds each install in a new isolated environment: a new temporary folder whose files are all newly
+# written. Compiled against it directly, the second `pip install` (e.g. ".[test]" after ".") would
+# recompile everything: new include paths, newer headers. So under scikit-build-core the dependencies'
+# headers (the cmeel prefix's include/ and the nanobind package, whose sources are compiled too) are
+# mirrored into the build folder, keyed on the names and versions of the wheels in the build environment
+# (cmake/mirror_build_deps.py), and every compile line names the mirror. The libraries are linked from
+# where they are: a relink is cheap.
+if(DEFINED SKBUILD AND NOT CMAKE_VERSION VERSION_LESS 3.21)
+  set(_locoqp_mirror_default ON)
+else()
+  set(_locoqp_mirror_default OFF)
+endif()
+option(LOCOQP_MIRROR_BUILD_DEPS "Compile against a mirror of the build dependencies' headers in the build folder"
+       ${_locoqp_mirror_default})
+set(LOCOQP_DEPS_INCLUDE "${LOCOQP_CMEEL_PREFIX}/include")
+if(LOCOQP_MIRROR_BUILD_DEPS)
+  get_filename_component(_cmeel_site "${LOCOQP_CMEEL_PREFIX}" DIRECTORY)
+  get_filename_component(_nb_package "${nanobind_ROOT}" DIRECTORY)
+  get_filename_component(_nb_site "${_nb_package}" DIRECTORY)
+  file(GLOB _dists RELATIVE "${_cmeel_site}" "${_cmeel_site}/*.dist-info")
+  file(GLOB _nb_dists RELATIVE "${_nb_site}" "${_nb_site}/nanobind-*.dist-info")
+  list(APPEND _dists ${_nb_dists})
+  list(REMOVE_DUPLICATES _dists)
+  list(SORT _dists)
+  string(REPLACE ";" "," _mirror_key "${_dists}")
+  set(LOCOQP_DEPS_MIRROR "${CMAKE_BINARY_DIR}/deps")
+  execute_process(
+    COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/cmake/mirror_build_deps.py" "${_mirror_key}"
+            "${LOCOQP_DEPS_MIRROR}" "include=${LOCOQP_CMEEL_PREFIX}/include" "nanobind=${_nb_package}"
+    RESULT_VARIABLE _mirror_rc)
+  if(NOT _mirror_rc EQUAL 0)
+    message(FATAL_ERROR "locoqp: could not mirror the build dependencies' headers into ${LOCOQP_DEPS_MIRROR}")
+  endif()
+  set(LOCOQP_DEPS_INCLUDE "${LOCOQP_DEPS_MIRROR}/include")
+  set(nanobind_ROOT "${LOCOQP_DEPS_MIRROR}/nanobind/cmake")
+endif()
+
 find_package(nanobind CONFIG REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
@@ -61,7 +99,7 @@ if(LOCOQP_SOLVER_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/so
   add_library(locoqp_solver STATIC ${LOCOQP_SOLVER_SOURCES})
   target_include_directories(locoqp_solver PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/cpp/include")
   target_link_libraries(locoqp_solver PUBLIC Eigen3::Eigen)
-  target_include_directories(locoqp_solver SYSTEM PRIVATE "${LOCOQP_CMEEL_PREFIX}/include")
+  target_include_directories(locoqp_solver SYSTEM PRIVATE "${LOCOQP_DEPS_INCLUDE}")
   # -Wno-psabi: the 4-wide vector helpers are always inlined (no call passes a vector across the ABI)
   target_compile_options(locoqp_solver PRIVATE ${LOCOQP_WARNINGS} -Wno-psabi)
   locoqp_add_module(_solver cpp/bindings/solver_module.cpp)
@@ -89,4 +127,20 @@ if(LOCOQP_CONTROL_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/c
   target_compile_options(locoqp_control PRIVATE ${LOCOQP_WARNINGS})
   locoqp_add_module(_control cpp/bindings/control_module.cpp)
   target_link_libraries(_control PRIVATE locoqp_control)
+endif()
+
+# ---- the imported targets' headers from the mirror (see LOCOQP_MIRROR_BUILD_DEPS above) -------------
+# Eigen's, Pinocchio's, Boost's, coal's ... CMake packages name include folders under a cmeel prefix (the
+# current build environment's, or a cached one of an earlier environment): all now name the mirror.
+if(LOCOQP_MIRROR_BUILD_DEPS)
+  get_property(_imported DIRECTORY PROPERTY IMPORTED_TARGETS)
+  foreach(_target IN LISTS _imported)
+    foreach(_prop INTERFACE_INCLUDE_DIRECTORIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES)
+      get_target_property(_dirs ${_target} ${_prop})
+      if(_dirs)
+        string(REGEX REPLACE "[^;]*/cmeel\\.prefix/include" "${LOCOQP_DEPS_INCLUDE}" _dirs "${_dirs}")
+        set_target_properties(${_target} PROPERTIES ${_prop} "${_dirs}")
+      endif()
+    endforeach()
+  endforeach()
 endif()
