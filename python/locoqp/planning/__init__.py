@@ -19,12 +19,12 @@ compiled module.
 from importlib import import_module as _import_module
 
 _EXPORTS = {
-    "FootPose": "locoqp.planning.footsteps",
+    "FootPose": "locoqp.vocabulary",
     "Footstep": "locoqp.planning.footsteps",
     "FootstepPlan": "locoqp.planning.footsteps",
     "FootstepPlanner": "locoqp.planning.footsteps",
     "FootstepPlanningError": "locoqp.planning.footsteps",
-    "Side": "locoqp.planning.footsteps",
+    "Side": "locoqp.vocabulary",
     "StepLimits": "locoqp.planning.footsteps",
     "SwingTrajectory": "locoqp.planning.swing",
     "SwingSample": "locoqp.planning.swing",

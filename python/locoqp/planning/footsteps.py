@@ -35,16 +35,14 @@ the sole, x forward, z normal to the sole; ``R_WF = Rz(yaw) Ry(pitch) Rx(roll)``
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, replace
-from typing import Callable, Iterable, Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 
 from locoqp.errors import LocoqpInputError
-
-HeightFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+from locoqp.vocabulary import FootPose, HeightFn, Side, wrap_angle
 
 
 class FootstepPlanningError(LocoqpInputError):
@@ -56,40 +54,7 @@ class FootstepPlanningError(LocoqpInputError):
         self.limit = limit
 
 
-class Side(str, enum.Enum):
-    LEFT = "left"
-    RIGHT = "right"
-
-    @property
-    def other(self) -> "Side":
-        return Side.RIGHT if self is Side.LEFT else Side.LEFT
-
-    @property
-    def sign(self) -> float:
-        """+1 for the left foot (lies at +y of the body), -1 for the right."""
-        return 1.0 if self is Side.LEFT else -1.0
-
-
 _STEP_UP_M = 0.01  # a foot that lands higher than this above the stance foot steps up (_pull_back_step_up)
-
-
-def wrap_angle(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def rotation_zyx(yaw: float, pitch: float = 0.0, roll: float = 0.0) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll) (3x3)."""
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cr, sr = math.cos(roll), math.sin(roll)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
 
 
 @dataclass(frozen=True)
@@ -198,43 +163,6 @@ class StepLimits:
         )
         base.update(overrides)
         return cls(**base)
-
-
-@dataclass(frozen=True, eq=False)
-class FootPose:
-    """Where a foot is (or will be) placed: sole frame F in the world frame W."""
-
-    side: Side
-    position: np.ndarray  # p_WF, (3,), m
-    yaw: float = 0.0  # rad
-    pitch: float = 0.0  # rad, positive = toes down
-    roll: float = 0.0  # rad, positive = left edge up
-
-    def __post_init__(self):
-        object.__setattr__(self, "side", Side(self.side))
-        p = np.asarray(self.position, dtype=float).reshape(-1)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"FootPose.position must be 3 finite numbers (m), got {self.position!r}")
-        p.setflags(write=False)
-        object.__setattr__(self, "position", p)
-
-    @property
-    def rotation(self) -> np.ndarray:
-        """R_WF (3x3)."""
-        return rotation_zyx(self.yaw, self.pitch, self.roll)
-
-    def transform(self) -> np.ndarray:
-        """X_WF as a 4x4 homogeneous matrix."""
-        X = np.eye(4)
-        X[:3, :3] = self.rotation
-        X[:3, 3] = self.position
-        return X
-
-    def polygon_world(self, polygon: np.ndarray) -> np.ndarray:
-        """Foot polygon points (n, 2) in F mapped to W, (n, 3)."""
-        poly = np.asarray(polygon, dtype=float)
-        pts = np.column_stack([poly, np.zeros(len(poly))])
-        return self.position + pts @ self.rotation.T
 
 
 @dataclass(frozen=True, eq=False)

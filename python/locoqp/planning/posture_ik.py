@@ -43,7 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-SIDES = ("left", "right")
+from locoqp.solver import QpSolver
+from locoqp.vocabulary import FOOT_NAMES
 
 
 class PostureIkError(RuntimeError):
@@ -126,7 +127,7 @@ class PostureIk:
             raise ValueError(f"PostureIk: q_nominal must have shape ({model.nq},), got {q_nominal.shape}")
         self.model = pin.Model(model)
         self.frame_ids = {}
-        for side in SIDES:
+        for side in FOOT_NAMES:
             name = foot_frames.get(side)
             if name is None or not self.model.existFrame(name):
                 raise ValueError(f"PostureIk: foot_frames[{side!r}] = {name!r} is not a frame of the model")
@@ -176,8 +177,6 @@ class PostureIk:
         self._jq = np.arange(7, self.model.nq)  # joint q indices (1-DOF joints after the free flyer)
         self._jv = np.arange(6, nv)
         if qp_solver is None:
-            from locoqp.solver import QpSolver
-
             qp_solver = QpSolver()
         self.qp_solver = qp_solver
         self._J = np.zeros((15, nv))
@@ -187,9 +186,9 @@ class PostureIk:
         """From a ``locoqp.robots.Robot``: its model, foot frames, sole centres and nominal posture."""
         return cls(
             robot.model,
-            {s: robot.feet[s].frame for s in SIDES},
+            {s: robot.feet[s].frame for s in FOOT_NAMES},
             robot.q_nominal,
-            sole_offsets={s: robot.feet[s].sole_center_F for s in SIDES},
+            sole_offsets={s: robot.feet[s].sole_center_F for s in FOOT_NAMES},
             **kwargs,
         )
 
@@ -206,7 +205,7 @@ class PostureIk:
     def sole_poses(self, q) -> dict:
         """{side: pin.SE3 X_WS} at q."""
         pin.framesForwardKinematics(self.model, self.data, q)
-        return {s: pin.SE3(self.data.oMf[self.frame_ids[s]]) for s in SIDES}
+        return {s: pin.SE3(self.data.oMf[self.frame_ids[s]]) for s in FOOT_NAMES}
 
     def com(self, q) -> np.ndarray:
         return np.array(pin.centerOfMass(self.model, self.data, q, False))
@@ -219,7 +218,7 @@ class PostureIk:
         c = pin.centerOfMass(m, d, q, False)
         err = np.empty(15)
         foot_err = 0.0
-        for i, s in enumerate(SIDES):
+        for i, s in enumerate(FOOT_NAMES):
             p_des, R_des = targets.feet[s]
             X = d.oMf[self.frame_ids[s]]
             ep = np.asarray(p_des) - X.translation
@@ -292,8 +291,8 @@ class PostureIk:
     def _initial_guess(self, targets: IkTargets) -> np.ndarray:
         q = self.reference(targets.base_yaw)
         pin.framesForwardKinematics(self.model, self.data, q)
-        mid_now = 0.5 * sum(self.data.oMf[self.frame_ids[s]].translation for s in SIDES)
-        mid_des = 0.5 * sum(np.asarray(targets.feet[s][0]) for s in SIDES)
+        mid_now = 0.5 * sum(self.data.oMf[self.frame_ids[s]].translation for s in FOOT_NAMES)
+        mid_des = 0.5 * sum(np.asarray(targets.feet[s][0]) for s in FOOT_NAMES)
         q[:3] += mid_des - mid_now
         c = self.com(q)
         q[2] += targets.com[2] - c[2]
@@ -321,7 +320,7 @@ class PostureIk:
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
         J = np.empty((15, self.nv))
-        for i, s in enumerate(SIDES):
+        for i, s in enumerate(FOOT_NAMES):
             J[6 * i: 6 * i + 6] = pin.getFrameJacobian(m, d, self.frame_ids[s], pin.LOCAL_WORLD_ALIGNED)
         J[12:15] = pin.jacobianCenterOfMass(m, d, q, False)
         return J
@@ -339,7 +338,7 @@ class PostureIk:
         J = self.task_jacobian(q)
         pin.forwardKinematics(m, d, q, v, np.zeros(self.nv))
         drift = np.empty(15)
-        for i, s in enumerate(SIDES):
+        for i, s in enumerate(FOOT_NAMES):
             acc = pin.getFrameClassicalAcceleration(m, d, self.frame_ids[s], pin.LOCAL_WORLD_ALIGNED)
             drift[6 * i: 6 * i + 3], drift[6 * i + 3: 6 * i + 6] = acc.linear, acc.angular
         pin.centerOfMass(m, d, q, v, np.zeros(self.nv), False)

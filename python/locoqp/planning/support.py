@@ -33,7 +33,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .footsteps import FootstepPlan, Side
+from locoqp.vocabulary import Side
+
+from .footsteps import FootstepPlan
 
 
 class FootMode(str, enum.Enum):

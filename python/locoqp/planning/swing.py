@@ -40,72 +40,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
-from .footsteps import FootPose, HeightFn
+from locoqp.vocabulary import FootPose, HeightFn
 
-def _S(x):
-    """Minimum-jerk s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 (scalars or arrays)."""
-    return x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
-
-
-def _S1(x):
-    return 30.0 * x * x * (1.0 - x) * (1.0 - x)
-
-
-def _S2(x):
-    return 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x)
-
-
-def _B(x):
-    """Bump b(tau) = 64 tau^3 (1 - tau)^3."""
-    y = x * (1.0 - x)
-    return 64.0 * y * y * y
-
-
-def _B1(x):
-    y = x * (1.0 - x)
-    return 192.0 * y * y * (1.0 - 2.0 * x)
-
-
-def _B2(x):
-    y = x * (1.0 - x)
-    return 384.0 * y * (1.0 - 2.0 * x) ** 2 - 384.0 * y * y
-
+from .profiles import bump, bump_d1, bump_d2, min_jerk, min_jerk_d1, min_jerk_d2
 
 _MAX_APEX_M = 1.0
-
-
-def _skew(w):
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
-_EYE3 = np.eye(3)
-_EYE3.setflags(write=False)
-
-
-def _exp3(w: np.ndarray) -> np.ndarray:
-    th = float(np.linalg.norm(w))
-    K = _skew(w)
-    if th < 1e-9:
-        return _EYE3 + K
-    return _EYE3 + (math.sin(th) / th) * K + ((1.0 - math.cos(th)) / th**2) * (K @ K)
-
-
-def _log3(R: np.ndarray) -> np.ndarray:
-    c = max(-1.0, min(1.0, 0.5 * (np.trace(R) - 1.0)))
-    th = math.acos(c)
-    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if th < 1e-9:
-        return 0.5 * v
-    if th > math.pi - 1e-6:
-        # near pi: axis from the symmetric part
-        A = 0.5 * (R + np.eye(3))
-        axis = np.sqrt(np.maximum(np.diag(A), 0.0))
-        i = int(np.argmax(axis))
-        axis = A[:, i] / max(axis[i], 1e-12)
-        axis /= np.linalg.norm(axis)
-        return th * axis
-    return th / (2.0 * math.sin(th)) * v
 
 
 @dataclass(frozen=True)
@@ -141,13 +82,9 @@ class SwingTrajectory:
         self.p0 = np.array(start.position, dtype=float)
         self.dp = np.array(end.position, dtype=float) - self.p0
         self.R0 = start.rotation
-        self.w_rel = _log3(self.R0.T @ end.rotation)
+        self.w_rel = pin.log3(self.R0.T @ end.rotation)
         self.w_world = self.R0 @ self.w_rel  # fixed rotation axis * angle, in W
         self.R1 = end.rotation
-        # R0 exp(g [w]x) = R0 + sin(g th)/th R0 K + (1 - cos(g th))/th^2 R0 K^2, th = |w|, K = [w]x (Rodrigues)
-        self._th = float(np.linalg.norm(self.w_rel))
-        K = _skew(self.w_rel)
-        self._R0K, self._R0KK = self.R0 @ K, self.R0 @ (K @ K)
         self.lead_a, self.lead_b = 0.0, 0.0  # the horizontal window [a, 1 - b] of tau
         if self.dp[2] > 1e-3:
             self.lead_a, self.lead_b = float(vertical_fraction), float(set_down_fraction)
@@ -162,14 +99,14 @@ class SwingTrajectory:
             pts = np.vstack([poly, 0.5 * (poly + np.roll(poly, -1, axis=0))])
             pts3 = np.column_stack([pts, np.zeros(len(pts))])
             tau = np.linspace(0.0, 1.0, n_samples + 2)[1:-1]
-            b = _B(tau)
+            b = bump(tau)
             keep = b >= 0.1
             tau, b = tau[keep], b[keep]
-            s = _S(tau)
+            s = min_jerk(tau)
             sig = self._sigma(tau)[0]
             corners = np.empty((len(tau), len(pts), 3))
             for i, (si, gi) in enumerate(zip(s, sig)):
-                R = self.R0 @ _exp3(gi * self.w_rel)
+                R = self.R0 @ pin.exp3(gi * self.w_rel)
                 p = self.p0 + gi * self.dp
                 p[2] = self.p0[2] + si * self.dp[2]
                 corners[i] = p + pts3 @ R.T  # without the bump
@@ -197,56 +134,52 @@ class SwingTrajectory:
         span = 1.0 - self.lead_a - self.lead_b
         u = np.clip((tau - self.lead_a) / span, 0.0, 1.0)
         k = 1.0 / (span * self.T)
-        return _S(u), _S1(u) * k, _S2(u) * k * k
+        return min_jerk(u), min_jerk_d1(u) * k, min_jerk_d2(u) * k * k
 
     def _sigma_scalar(self, tau: float) -> tuple:
         """`_sigma` for one tau (floats; the same arithmetic without NumPy's per-call overhead)."""
         span = 1.0 - self.lead_a - self.lead_b
         u = min(1.0, max(0.0, (tau - self.lead_a) / span))
         k = 1.0 / (span * self.T)
-        return _S(u), _S1(u) * k, _S2(u) * k * k
+        return min_jerk(u), min_jerk_d1(u) * k, min_jerk_d2(u) * k * k
 
     def sample(self, t: float) -> SwingSample:
         """Desired sole pose, velocity and acceleration at time t (s)."""
         tau = self._tau(t)
         inside = 0.0 < tau < 1.0
-        s = _S(tau)
+        s = min_jerk(tau)
         g, g1, g2 = self._sigma_scalar(tau)
         p = self.p0 + g * self.dp
-        p[2] = self.p0[2] + s * self.dp[2] + self.apex_height_m * _B(tau)
-        gth = g * self._th
-        if gth < 1e-9:
-            R = self.R0 @ _exp3(g * self.w_rel)
-        else:
-            R = self.R0 + (math.sin(gth) / self._th) * self._R0K + ((1.0 - math.cos(gth)) / self._th ** 2) * self._R0KK
+        p[2] = self.p0[2] + s * self.dp[2] + self.apex_height_m * bump(tau)
+        R = self.R0 @ pin.exp3(g * self.w_rel)
         if not inside:
             z = np.zeros(3)
             return SwingSample(p, z, z.copy(), R, z.copy(), z.copy())
         T = self.T
-        s1, s2 = _S1(tau) / T, _S2(tau) / T**2
+        s1, s2 = min_jerk_d1(tau) / T, min_jerk_d2(tau) / T**2
         v = g1 * self.dp
         a = g2 * self.dp
-        v[2] = s1 * self.dp[2] + self.apex_height_m * _B1(tau) / T
-        a[2] = s2 * self.dp[2] + self.apex_height_m * _B2(tau) / T**2
+        v[2] = s1 * self.dp[2] + self.apex_height_m * bump_d1(tau) / T
+        a[2] = s2 * self.dp[2] + self.apex_height_m * bump_d2(tau) / T**2
         return SwingSample(p, v, a, R, g1 * self.w_world, g2 * self.w_world)
 
     def positions(self, ts) -> np.ndarray:
         """Vectorized sole positions (n, 3) at times ts."""
         tau = np.clip((np.asarray(ts, dtype=float) - self.t0) / self.T, 0.0, 1.0)
         p = self.p0 + self._sigma(tau)[0][:, None] * self.dp
-        p[:, 2] = self.p0[2] + _S(tau) * self.dp[2] + self.apex_height_m * _B(tau)
+        p[:, 2] = self.p0[2] + min_jerk(tau) * self.dp[2] + self.apex_height_m * bump(tau)
         return p
 
     def velocities(self, ts) -> np.ndarray:
         tau = np.clip((np.asarray(ts, dtype=float) - self.t0) / self.T, 0.0, 1.0)
         v = self._sigma(tau)[1][:, None] * self.dp
-        v[:, 2] = _S1(tau) / self.T * self.dp[2] + self.apex_height_m * _B1(tau) / self.T
+        v[:, 2] = min_jerk_d1(tau) / self.T * self.dp[2] + self.apex_height_m * bump_d1(tau) / self.T
         return v
 
     def accelerations(self, ts) -> np.ndarray:
         tau = np.clip((np.asarray(ts, dtype=float) - self.t0) / self.T, 0.0, 1.0)
         a = self._sigma(tau)[2][:, None] * self.dp
-        a[:, 2] = _S2(tau) / self.T**2 * self.dp[2] + self.apex_height_m * _B2(tau) / self.T**2
+        a[:, 2] = min_jerk_d2(tau) / self.T**2 * self.dp[2] + self.apex_height_m * bump_d2(tau) / self.T**2
         inside = (tau > 0) & (tau < 1)
         a[~inside] = 0.0
         return a

@@ -31,8 +31,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .footsteps import FootPose, FootstepPlan, Side
-from .swing import SwingSample, _S, _S1, _S2
+from locoqp.vocabulary import FootPose, Side
+
+from .footsteps import FootstepPlan
+from .profiles import min_jerk, min_jerk_d1, min_jerk_d2
+from .swing import SwingSample
 
 _MIN_DURATION_S = 0.05  # a shorter double support gets no toe-off
 
@@ -65,10 +68,10 @@ class ToeOff:
         """Sole pose, velocity and acceleration at t (W; held flat before t_begin_s, pitched after t_end_s)."""
         T = self.t_end_s - self.t_begin_s
         tau = min(1.0, max(0.0, (t - self.t_begin_s) / T))
-        phi = self.pitch_rad * _S(tau)
+        phi = self.pitch_rad * min_jerk(tau)
         inside = 0.0 < tau < 1.0
-        phid = self.pitch_rad * _S1(tau) / T if inside else 0.0
-        phidd = self.pitch_rad * _S2(tau) / T ** 2 if inside else 0.0
+        phid = self.pitch_rad * min_jerk_d1(tau) / T if inside else 0.0
+        phidd = self.pitch_rad * min_jerk_d2(tau) / T ** 2 if inside else 0.0
         R0 = self.start.rotation
         c, s = math.cos(phi), math.sin(phi)
         R = R0 @ np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])

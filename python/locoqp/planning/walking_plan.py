@@ -50,12 +50,16 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from .footsteps import FootPose, FootstepPlan, FootstepPlanner, HeightFn, Side, StepLimits, wrap_angle
-from .posture_ik import IkTargets, PostureIk, PostureIkError
-from .swing import SwingSample, SwingTrajectory, _S, _S1, _S2
-from .toe_off import plan_toe_offs
+from locoqp.vocabulary import SIDES, FootPose, HeightFn, Side, wrap_angle
 
-SIDES = (Side.LEFT, Side.RIGHT)
+from .footsteps import FootstepPlan, FootstepPlanner, StepLimits
+from .posture_ik import IkTargets, PostureIk, PostureIkError
+from .profiles import min_jerk, min_jerk_d1, min_jerk_d2
+from .swing import SwingSample, SwingTrajectory
+from .toe_off import plan_toe_offs
+from .zmp import ZmpPlanner
+from .zmp_reference import zmp_reference_from_footstep_plan
+
 # Width of a COM height transition as a fraction of the span from the start of the single support before
 # the height change to the end of the one after it (1: from lift-off of the step onto the new height to
 # the end of the following single support).
@@ -207,8 +211,6 @@ class WalkingPlan:
             dt_s: grid step of the posture table (s).
         Raises PostureIkError (with the plan time) when a posture cannot be reached.
         """
-        from locoqp.planning import ZmpPlanner, zmp_reference_from_footstep_plan
-
         t_build = time.perf_counter()
         if not (math.isfinite(dt_s) and dt_s > 0):
             raise ValueError(f"WalkingPlan.build: dt_s must be finite and > 0, got {dt_s}")
@@ -255,7 +257,7 @@ class WalkingPlan:
                     vel[6 * j: 6 * j + 6] = np.concatenate([sw.velocity, sw.angular_velocity])
                     acc[6 * j: 6 * j + 6] = np.concatenate([sw.acceleration, sw.angular_acceleration])
                     tau = min(1.0, max(0.0, (t - step.t_liftoff_s) / step.swing_duration_s))
-                    yaws.append(step.start.yaw + _S(tau) * wrap_angle(step.yaw - step.start.yaw))
+                    yaws.append(step.start.yaw + min_jerk(tau) * wrap_angle(step.yaw - step.start.yaw))
                 else:
                     p = footsteps.foot_pose_at(side, t)
                     toe = _toe_off_at(toe_windows, t)
@@ -307,9 +309,9 @@ class WalkingPlan:
                 continue
             T = b - a
             tau = (t - a) / T
-            z += dz * _S(tau)
-            zd += dz * _S1(tau) / T
-            zdd += dz * _S2(tau) / T ** 2
+            z += dz * min_jerk(tau)
+            zd += dz * min_jerk_d1(tau) / T
+            zdd += dz * min_jerk_d2(tau) / T ** 2
         return z, zd, zdd
 
     def posture(self, t: float) -> tuple:
@@ -436,7 +438,7 @@ def _blend(z0, blends, t):
     for a, b, dz in blends:
         T = b - a
         tau = np.clip((t - a) / T, 0.0, 1.0)
-        z += dz * _S(tau)
-        zd += dz * _S1(tau) / T
-        zdd += dz * _S2(tau) / T ** 2
+        z += dz * min_jerk(tau)
+        zd += dz * min_jerk_d1(tau) / T
+        zdd += dz * min_jerk_d2(tau) / T ** 2
     return z, zd, zdd

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from locoqp import _planning
 from locoqp.errors import LocoqpInputError
@@ -154,8 +155,6 @@ class ZmpPlanner:
             raise ZmpPlanningError(f"height: COM heights must be > 0 (m), got min {z.min()}")
         if height_dot is None or height_ddot is None:
             if th.size >= 4:
-                from scipy.interpolate import CubicSpline
-
                 spline = CubicSpline(th, z)
                 zd_fit, zdd_fit = spline(th, 1), spline(th, 2)
             else:

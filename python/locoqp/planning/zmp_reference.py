@@ -19,6 +19,7 @@ from typing import Sequence
 import numpy as np
 
 from locoqp.planning.zmp import ZmpPlanningError
+from locoqp.vocabulary import FOOT_NAMES, Side
 
 __all__ = [
     "ZmpReference",
@@ -167,8 +168,8 @@ def zmp_reference_from_footsteps(
     The stance during step k is the other foot's latest position; the walk starts and ends with the
     ZMP midway between the feet.
     """
-    if first_swing not in ("left", "right"):
-        raise ZmpPlanningError(f"first_swing: expected 'left' or 'right', got {first_swing!r}")
+    if first_swing not in FOOT_NAMES:
+        raise ZmpPlanningError(f"first_swing: expected one of {FOOT_NAMES}, got {first_swing!r}")
     L = _point("initial_left", initial_left)
     R = _point("initial_right", initial_right)
     land = np.asarray(landings, dtype=float)
@@ -176,18 +177,18 @@ def zmp_reference_from_footsteps(
         land = land.reshape(0, 2)
     if land.ndim != 2 or land.shape[1] not in (2, 3) or not np.all(np.isfinite(land)):
         raise ZmpPlanningError(f"landings: expected a finite (n, 2) array of foot positions (m), got shape {land.shape}")
-    feet = {"left": L, "right": R}
-    side = first_swing
+    feet = {Side.LEFT: L, Side.RIGHT: R}
+    side = Side(first_swing)
     stance = []
     for p in land[:, :2]:
-        other = "right" if side == "left" else "left"
+        other = side.other
         stance.append(feet[other].copy())
         feet[side] = p.copy()
         side = other
     return zmp_reference_from_support_points(
         np.array(stance).reshape(-1, 2),
         initial_zmp=0.5 * (L + R),
-        final_zmp=0.5 * (feet["left"] + feet["right"]),
+        final_zmp=0.5 * (feet[Side.LEFT] + feet[Side.RIGHT]),
         **timing,
     )
 

@@ -60,6 +60,7 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
 from __future__ import annotations
 
 import math
+import os
 import pathlib
 import sys
 from dataclasses import dataclass, field
@@ -156,8 +157,6 @@ class RobotConfig:
 def default_package_dirs() -> list[pathlib.Path]:
     """Folders searched for ``package://<pkg>/...``: ``<prefix>/share`` of each cmeel prefix on sys.path
     (where example-robot-data installs), then ``$ROS_PACKAGE_PATH``."""
-    import os
-
     dirs = []
     for p in sys.path:
         share = pathlib.Path(p) / "cmeel.prefix" / "share"

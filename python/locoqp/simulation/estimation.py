@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 
 @dataclass(frozen=True)
@@ -38,23 +39,12 @@ class StateNoise:
                 raise ValueError(f"StateNoise.{k}: expected a finite standard deviation >= 0, got {v!r}")
 
 
-def _rotvec_to_quat_xyzw(r):
-    a = np.linalg.norm(r)
-    if a < 1e-12:
-        return np.array([0.5 * r[0], 0.5 * r[1], 0.5 * r[2], 1.0]) / np.sqrt(1 + 0.25 * a * a)
-    s = np.sin(0.5 * a) / a
-    return np.array([r[0] * s, r[1] * s, r[2] * s, np.cos(0.5 * a)])
-
-
-def quat_mul_xyzw(a, b):
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array([
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ])
+def perturb_quat_xyzw(quat_xyzw, r) -> np.ndarray:
+    """The unit quaternion (x, y, z, w) of R exp([r]x): ``quat_xyzw`` (of R) rotated by the rotation vector
+    r (rad) in its own (body) frame. Pinocchio's SO(3) exponential and quaternion product."""
+    quat = pin.Quaternion(np.asarray(quat_xyzw, dtype=float)) * pin.Quaternion(pin.exp3_quat(np.asarray(r, dtype=float)))
+    quat.normalize()
+    return quat.coeffs()
 
 
 class StateEstimator:
@@ -85,8 +75,7 @@ class StateEstimator:
         qm, vm = q.copy(), v.copy()
         qm[0:3] += np.asarray(n.base_position_bias) + n.base_position_std * g.standard_normal(3)
         r = np.asarray(n.base_orientation_bias, dtype=float) + n.base_orientation_std * g.standard_normal(3)
-        quat = quat_mul_xyzw(q[3:7], _rotvec_to_quat_xyzw(r))
-        qm[3:7] = quat / np.linalg.norm(quat)
+        qm[3:7] = perturb_quat_xyzw(q[3:7], r)
         qm[7:] += self._jpb + n.joint_position_std * g.standard_normal(nj)
         vm[0:3] += np.asarray(n.base_linear_velocity_bias) + n.base_linear_velocity_std * g.standard_normal(3)
         vm[3:6] += np.asarray(n.base_angular_velocity_bias) + n.base_angular_velocity_std * g.standard_normal(3)

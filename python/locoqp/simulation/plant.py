@@ -19,19 +19,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from .disturbances import Drag, Hose, Payload, Push
 from .estimation import StateEstimator, StateNoise
 from .scene import FREE_JOINT, ContactOptions, build_spec, hose_names, locate_frame
+from .rendering import PlantRenderer, launch_viewer
 from .state import StateMap
 from .terrain import Terrain
 
 
 def full_mass_matrix(m, d) -> np.ndarray:
     """MuJoCo's dense mass matrix (nv, nv) in MuJoCo's coordinates (after mj_forward or mj_crb)."""
-    import mujoco
-
     M = np.zeros((m.nv, m.nv))
     if hasattr(d, "qM"):  # mujoco < 4
         mujoco.mj_fullM(m, M, d.qM)
@@ -91,8 +91,6 @@ class Plant:
                  integrator: str = "implicitfast", noise: StateNoise | None = None, payloads=(), disturbances=(),
                  contact: ContactOptions | None = None, collide_body_with_terrain: bool = True,
                  visual_meshes: bool = True, hoses=()):
-        import mujoco
-
         if not (np.isfinite(dt_sim) and 0 < dt_sim <= 0.01):
             raise ValueError(f"dt_sim must be in (0, 0.01] s, got {dt_sim}")
         control_dt = dt_sim if control_dt is None else control_dt
@@ -180,8 +178,6 @@ class Plant:
         return float(sum(self.model.body_subtreemass[hz["bodies"][0]] for hz in self._hoses))
 
     def _hose_ids(self, k: int, hose: Hose) -> dict:
-        import mujoco
-
         m = self.model
         names = hose_names(k, hose.n_links)
 
@@ -207,8 +203,6 @@ class Plant:
 
     def hose_points_W(self, k: int = 0) -> np.ndarray:
         """Hose k's link end points (n_links + 1, 3) in the world frame, m: row 0 the pinned end, last the far end."""
-        import mujoco
-
         if not 0 <= k < len(self._hoses):
             raise ValueError(f"hose_points_W: k must be in [0, {len(self._hoses)}), got {k}")
         hz = self._hoses[k]
@@ -220,8 +214,6 @@ class Plant:
         return np.array(pts)
 
     def _mj_body_for(self, link: str):
-        import mujoco
-
         jname, R_JF, p_JF = locate_frame(self.robot, link)
         body = self.robot.root_link if jname in ("root_joint", "universe") else None
         if body is None:
@@ -258,8 +250,6 @@ class Plant:
         dynamics, r(dz) = qfrc_inverse_z(q + dz e_z, v = 0, qdot = 0) (weight minus contact force), found
         by bisection: the equilibrium depth that solref/solimp give for this load. Nothing is changed when
         the robot moves or there is no ground within 5 mm below its feet."""
-        import mujoco
-
         q = self.robot.q_nominal.copy() if q is None else np.array(q, dtype=float)
         v = np.zeros(self.robot.nv) if v is None else np.array(v, dtype=float)
         if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
@@ -289,8 +279,6 @@ class Plant:
         """Place each hose at rest from its anchor on the robot backwards (against the base's heading, in
         the horizontal plane) and down to the terrain at up to max_slope_rad below the horizontal, then
         along the terrain (its capsules touching it)."""
-        import mujoco
-
         m, d = self.model, self.data
         mujoco.mj_kinematics(m, d)
         R_WB = d.xmat[self.root_body_id].reshape(3, 3)
@@ -333,8 +321,6 @@ class Plant:
 
     def _static_penetration_m(self, depth_max_m: float = 0.005) -> float:
         """Base height change dz in [-depth_max_m, 0] at which the contacts carry the robot at rest (see reset)."""
-        import mujoco
-
         m, d = self.model, self.data
         z0 = float(d.qpos[self._root_qadr + 2])
 
@@ -385,8 +371,6 @@ class Plant:
     # ------------------------------------------------------------------ stepping
     def step(self, tau: np.ndarray) -> None:
         """Apply joint torques tau (nu,) N m (robot.actuated_joint_names order) for control_dt."""
-        import mujoco
-
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.robot.nu,):
             raise ValueError(f"step: tau must have shape ({self.robot.nu},) (actuated joints), got {tau.shape}")
@@ -420,8 +404,6 @@ class Plant:
         return (tau < self._ctrl_lo) | (tau > self._ctrl_hi)
 
     def _apply_disturbances(self):
-        import mujoco
-
         m, d = self.model, self.data
         d.xfrc_applied[:] = 0.0
         t = d.time
@@ -447,8 +429,6 @@ class Plant:
     # ------------------------------------------------------------------ measurements
     def com_W(self) -> np.ndarray:
         """Centre of mass of the simulated robot (with payloads, without hoses) in the world frame, m (at the current state)."""
-        import mujoco
-
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
         return self.data.subtree_com[self.root_body_id].copy()
@@ -456,8 +436,6 @@ class Plant:
     def contacts(self):
         """List of (geom_robot, geom_other, pos_W, force_on_robot_W, normal_W) for every robot-terrain contact
         (a hose's contacts with the terrain are not the robot's: not listed)."""
-        import mujoco
-
         m, d = self.model, self.data
         out = []
         for i in range(d.ncon):
@@ -507,8 +485,6 @@ class Plant:
         if d.ncon == 0:
             return fn
         if self._fast_geom_tables is None:
-            import mujoco
-
             self._fast_geom_tables = (self._robot_geom.tolist(), self._geom_side.tolist(),
                                       int(self.model.opt.cone) == int(mujoco.mjtCone.mjCONE_PYRAMIDAL))
         robot, side, pyramidal = self._fast_geom_tables
@@ -539,8 +515,6 @@ class Plant:
 
     def mass_matrix(self) -> np.ndarray:
         """MuJoCo's joint-space mass matrix at the current state, in Pinocchio's coordinates (nv, nv)."""
-        import mujoco
-
         mujoco.mj_forward(self.model, self.data)
         M = full_mass_matrix(self.model, self.data)
         q, _ = self.true_state()
@@ -549,12 +523,8 @@ class Plant:
     # ------------------------------------------------------------------ viewing
     def renderer(self, width: int = 640, height: int = 480):
         """A `locoqp.simulation.rendering.PlantRenderer` (offscreen; MUJOCO_GL=egl works headless)."""
-        from .rendering import PlantRenderer
-
         return PlantRenderer(self, width, height)
 
     def launch_viewer(self):
         """Open MuJoCo's passive viewer (needs a display); call ``handle.sync()`` after steps."""
-        from .rendering import launch_viewer
-
         return launch_viewer(self)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 
+import mujoco
 import numpy as np
 
 
@@ -16,8 +17,6 @@ class PlantRenderer:
 
     def __init__(self, plant, width: int = 640, height: int = 480, distance_m: float = 3.5,
                  azimuth_deg: float = 135.0, elevation_deg: float = -15.0):
-        import mujoco
-
         m = plant.model
         if width > m.vis.global_.offwidth or height > m.vis.global_.offheight:
             raise ValueError(f"renderer size {width}x{height} exceeds the offscreen buffer "
@@ -54,7 +53,7 @@ class VideoRecorder:
 
     def __init__(self, plant, path, fps: int = 30, width: int = 640, height: int = 480, **camera):
         try:
-            import imageio_ffmpeg
+            import imageio_ffmpeg  # optional at import time: only --video needs it (one clear error without it)
         except ImportError:
             raise ImportError("video recording needs the imageio-ffmpeg package: pip install imageio-ffmpeg") from None
         self.plant = plant
@@ -92,6 +91,6 @@ def launch_viewer(plant):
     """MuJoCo's passive viewer on the plant; raises RuntimeError without a display."""
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         raise RuntimeError("no display (DISPLAY/WAYLAND_DISPLAY unset): use PlantRenderer/VideoRecorder instead")
-    import mujoco.viewer
+    import mujoco.viewer  # optional: loads GLFW, which needs a display
 
     return mujoco.viewer.launch_passive(plant.model, plant.data)

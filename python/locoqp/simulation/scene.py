@@ -26,7 +26,9 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
+import pinocchio as pin
 
 from .terrain import CONTACT_BODY, CONTACT_FEET, Terrain
 
@@ -63,12 +65,10 @@ class ContactOptions:
     cone: str = "pyramidal"
 
 
-def _quat_wxyz_from_R(R):
-    import mujoco
-
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.asarray(R, dtype=float).ravel())
-    return q
+def quat_wxyz_from_R(R) -> np.ndarray:
+    """MuJoCo's (w, x, y, z) unit quaternion of a rotation matrix (Pinocchio's conversion)."""
+    x, y, z, w = pin.Quaternion(np.asarray(R, dtype=float)).coeffs()
+    return np.array([w, x, y, z])
 
 
 def locate_frame(robot, name: str):
@@ -108,8 +108,6 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
                dt_sim: float = 0.001, integrator: str = "implicitfast", collide_body_with_terrain: bool = True,
                visual_meshes: bool = True, offscreen_size=(1280, 720), hoses=()):
     """The MjSpec of the scene (not compiled). See the module docstring."""
-    import mujoco
-
     terrain = terrain or Terrain.flat()
     contact = contact or ContactOptions()
     try:
@@ -218,7 +216,7 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
         b = parent.add_body()
         b.name = f"payload_{k}"
         b.pos = (R_JF @ np.asarray(pl.offset_m, dtype=float) + p_JF).tolist()
-        b.quat = _quat_wxyz_from_R(R_JF).tolist()
+        b.quat = quat_wxyz_from_R(R_JF).tolist()
         b.mass = float(pl.mass_kg)
         b.inertia = pl.inertia_diag()
         b.explicitinertial = True
@@ -247,8 +245,6 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
 def _add_hose(spec, robot, joint_body, k: int, hose) -> None:
     """Hose k (a `Hose`): links along +x of their frames (origin at the end nearer the robot), straight
     along -x from the world origin here; `Plant.reset` lays it out."""
-    import mujoco
-
     names = hose_names(k, hose.n_links)
     jname, R_JF, p_JF = locate_frame(robot, hose.attach_link)
     parent = spec.body(_mj_body_of_joint(joint_body, robot, jname))

@@ -18,6 +18,7 @@ be a joint of the Pinocchio model.
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 
@@ -42,8 +43,6 @@ class StateMap:
     """
 
     def __init__(self, pin_model, mj_model, free_joint_name: str):
-        import mujoco
-
         jid = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, free_joint_name)
         if jid < 0 or mj_model.jnt_type[jid] != mujoco.mjtJoint.mjJNT_FREE:
             raise ValueError(f"MuJoCo model has no free joint named {free_joint_name!r}")

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
+from scipy.ndimage import gaussian_filter
 
 # geom contact bits: terrain has conaffinity FEET | BODY so that feet (contype FEET) and optionally
 # the robot's own collision geoms (contype BODY) touch it, but never each other.
@@ -43,8 +45,6 @@ class Box:
         return np.where(inside, self.center[2] + 0.5 * self.size[2], -np.inf)
 
     def add_to_spec(self, spec, name, rgba, friction):
-        import mujoco
-
         g = spec.worldbody.add_geom()
         g.name = name
         g.type = mujoco.mjtGeom.mjGEOM_BOX
@@ -77,8 +77,6 @@ class HeightField:
     elevation: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        from scipy.ndimage import gaussian_filter
-
         if self.cell_m <= 0 or self.amplitude_m <= 0 or min(self.half_extent) <= 0:
             raise ValueError("HeightField: cell_m, amplitude_m and half_extent must be positive")
         ncol = int(round(2 * self.half_extent[0] / self.cell_m)) + 1
@@ -122,8 +120,6 @@ class HeightField:
         return np.where(inside, h, -np.inf)
 
     def add_to_spec(self, spec, name, rgba, friction):
-        import mujoco
-
         nrow, ncol = self.elevation.shape
         hf = spec.add_hfield()
         hf.name = name
@@ -203,8 +199,6 @@ class Terrain:
 
     def add_to_spec(self, spec, friction):
         """Add the ground plane and the pieces to a MjSpec (friction triple from the robot if not set)."""
-        import mujoco
-
         fr = friction if self.friction is None else [self.friction, friction[1], friction[2]]
         tex = spec.add_texture()
         tex.name = "ground_tex"
