@@ -1,12 +1,14 @@
-"""`locoqp run ... --record-qps FILE.npz` records every tick's QP; replaying the file through a fresh
-solver gives the controller's solutions back, and the recorded QPs are the controller's (same shape,
-structured Hessian)."""
+"""`locoqp run ... --record-qps FILE.npz` records every tick's QP; the controller's recorded solutions
+and a replay through a fresh solver both equal quadprog's on every recorded QP (an independent dense
+Goldfarb-Idnani solver: the QPs are strictly convex, so the minimizer is unique), and the recorded QPs
+are the controller's (same shape, structured Hessian)."""
 
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+import quadprog
 
 from locoqp.scenarios.recording import recorded_solutions
 from locoqp.solver import QpSolver, QpStatus
@@ -36,17 +38,36 @@ def test_one_qp_per_tick_with_the_paper_structure(recorded):
     assert all(k == K.Diagonal for k in kinds[1:])
 
 
-def test_replay_reproduces_the_controller_solutions(recorded):
+def solve_with_quadprog(qp):
+    """quadprog on the recorded QP: min 1/2 z'Wz - a'z s.t. C'z >= c, the first meq rows equalities."""
+    n = qp.n
+    fin = np.isfinite(qp.f)
+    kl, ku = np.isfinite(qp.lb), np.isfinite(qp.ub)
+    C = np.hstack([qp.A.T, -qp.P[fin].T, np.eye(n)[:, kl], -np.eye(n)[:, ku]])
+    c = np.concatenate([qp.b, -qp.f[fin], qp.lb[kl], -qp.ub[ku]])
+    z, objective = quadprog.solve_qp(np.ascontiguousarray(qp.dense_W()), -qp.g, np.ascontiguousarray(C), c,
+                                     meq=len(qp.b))[:2]
+    return z, objective
+
+
+def objective(qp, z):
+    return 0.5 * z @ qp.dense_W() @ z + qp.g @ z
+
+
+def test_recorded_and_replayed_solutions_equal_an_independent_solver(recorded):
     solutions = recorded_solutions(recorded)
     assert len(solutions) == len(recorded)
     solver = QpSolver()
     compared = 0
     for qp, z_ctrl in zip(recorded, solutions):
+        z_ref, obj_ref = solve_with_quadprog(qp)
+        scale = 1.0 + np.max(np.abs(z_ref))
         res = solver.solve(*qp.as_tuple())
         assert res.status == QpStatus.Optimal
-        if z_ctrl is not None:
-            scale = 1.0 + np.max(np.abs(z_ctrl))
-            assert np.max(np.abs(res.z - z_ctrl)) <= 1e-6 * scale
+        assert np.max(np.abs(res.z - z_ref)) <= 1e-6 * scale
+        assert abs(objective(qp, res.z) - obj_ref) <= 1e-8 * (1.0 + abs(obj_ref))
+        if z_ctrl is not None:  # the tick's answer as the controller recorded it
+            assert np.max(np.abs(z_ctrl - z_ref)) <= 1e-6 * scale
             compared += 1
     assert compared >= 0.95 * len(recorded)
 
