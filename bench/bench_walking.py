@@ -2,7 +2,7 @@
 
     python bench/bench_walking.py --out bench/results/walking [--robots talos,atlas] [--quick]
 
-Rows: straight 20 steps at the fastest forward speed the robot sustains (searched on short walks, then
+Rows: straight 20 steps at the fastest speed of SPEED_GRID_MPS the robot sustains (searched on short walks, then
 confirmed on 20 steps), turn in place + curve, curve to a goal, side steps, stairs (10 cm up and down),
 the highest single stair climbed, rough ground (the preset, then 16 terrain seeds), 10 kg payload at the left
 hand, a dragged hose (3 m, 6 kg, 8 links, from the back of the pelvis), mud, noisy estimates.
@@ -71,9 +71,13 @@ def fastest_straight(robot: str, speeds, quick_steps: int, steps: int, log=print
 ROUGH_SEEDS = 16  # terrain seeds of the rough-ground row
 
 
+SPEED_GRID_MPS = (0.2, 0.25, 0.3, 0.35, 0.4, 0.45)  # forward speeds tried for the fastest straight walk
+QUICK_SPEED_GRID_MPS = (0.25, 0.3)
+
+
 def suite(robot: str, quick: bool, log=print):
     rows = []
-    speeds = [0.2, 0.25, 0.3, 0.35, 0.4, 0.45] if not quick else [0.25, 0.3]
+    speeds = list(QUICK_SPEED_GRID_MPS if quick else SPEED_GRID_MPS)
     v, m = fastest_straight(robot, speeds, 4 if quick else 6, 6 if quick else 20, log)
     rows.append((f"straight {6 if quick else 20} steps at {v if v else '-'} m/s", m))
     walk = SCENARIOS["walk"]
@@ -198,11 +202,14 @@ def main(argv=None):
             from locoqp.reports.plots import write_plots
 
             write_plots(rows[0][1]["_log"], out / f"{robot}_straight")
+    grid = QUICK_SPEED_GRID_MPS if args.quick else SPEED_GRID_MPS
     md = [
         "# Walking benchmark", "",
         f"Measured {time.strftime('%Y-%m-%d')} on {platform.node()} ({platform.processor() or platform.machine()}, "
         f"Python {platform.python_version()}), {time.perf_counter() - t0:.0f} s wall in all.", "",
-        "Fastest sustained straight speed: " + ", ".join(f"{r} {v if v else '-'} m/s" for r, v in fastest.items()), "",
+        "Fastest sustained straight speed on the grid " + ", ".join(f"{v:g}" for v in grid) + " m/s: "
+        + ", ".join(f"{r} {v if v else '-'} m/s" + (" (the top of the grid: the real maximum was not searched)"
+                                                   if v == grid[-1] else "") for r, v in fastest.items()), "",
         table(results), "",
         "![solve times](walking.png)", "",
     ]
