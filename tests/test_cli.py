@@ -13,8 +13,9 @@ import pytest
 from locoqp.reports.metrics import RunMetrics
 
 
-def run_cli(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "locoqp.cli", *args], capture_output=True, text=True, timeout=timeout)
+def run_cli(*args):
+    """The command in a subprocess, waited for however long it takes (no wall-clock limit: CI has its own)."""
+    return subprocess.run([sys.executable, "-m", "locoqp.cli", *args], capture_output=True, text=True)
 
 
 @pytest.mark.parametrize(

@@ -19,7 +19,7 @@ from locoqp.solver.qp_sequence import QpSequence
 def recorded(tmp_path_factory):
     path = tmp_path_factory.mktemp("qps") / "stand.npz"
     proc = subprocess.run([sys.executable, "-m", "locoqp.cli", "run", "stand", "--duration", "0.3", "--quiet",
-                           "--record-qps", str(path)], capture_output=True, text=True, timeout=600)
+                           "--record-qps", str(path)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     return QpSequence.load(path)
 

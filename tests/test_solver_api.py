@@ -82,7 +82,9 @@ def test_result_exposes_point_multipliers_active_set_and_diagnostics():
     for name in ("z", "y_eq", "y_ineq", "y_bound"):
         assert isinstance(getattr(res, name), np.ndarray)
     assert res.z.shape == (4,) and res.y_eq.shape == (1,) and res.y_ineq.shape == (2,) and res.y_bound.shape == (4,)
-    assert res.solve_time_s > 0 and res.iterations >= 0 and res.factorizations >= 1
+    # a cold start adds each active constraint once (dual active set from the unconstrained minimum)
+    n_active = len(res.active_set.ineq) + len(res.active_set.lower) + len(res.active_set.upper)
+    assert res.solve_time_s > 0 and res.iterations >= n_active >= 1 and res.factorizations >= 1
     assert isinstance(res.path, QpPath)
     z_ref = solve_quadprog(qp["W"], qp["g"], qp["A"], qp["b"], qp["P"], qp["f"], qp["lb"], qp["ub"])
     np.testing.assert_allclose(res.z, z_ref, atol=1e-12)

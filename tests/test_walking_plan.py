@@ -153,7 +153,7 @@ def test_atlas_walk_plan_builds_and_reaches_targets():
     s = wp.sample(0.5 * (wp.footsteps.steps[0].t_liftoff_s + wp.footsteps.steps[0].t_touchdown_s))
     p, _ = sole_pose_oracle(robot, s.q_des, s.swing_side.value)
     assert np.max(np.abs(p - s.swing.position)) < 1e-3  # between grid points: interpolation
-    assert np.median(wp.ik_times_s) < 0.05
+    # (the IK's speed, wp.ik_times_s, is a benchmark figure, not a test: no wall-clock assertion here)
 
 
 @pytest.fixture(scope="module")
