@@ -5,22 +5,21 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from locoqp.reports.log import RunLog
+from locoqp.vocabulary import FOOT_NAMES
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+def _figure(nrows: int = 1, ncols: int = 1, **kwargs):
+    """A figure and its axes, without pyplot: Matplotlib's object API draws with the Agg canvas and never
+    touches the global backend (a notebook or GUI session importing locoqp keeps its own)."""
+    fig = Figure(figsize=kwargs.pop("figsize"))
+    return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
 def write_plots(log: RunLog, out_dir: str | Path) -> list[Path]:
     """Write the run's figures into ``out_dir``; returns the files written."""
-    plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     a = log.arrays()
@@ -33,11 +32,10 @@ def write_plots(log: RunLog, out_dir: str | Path) -> list[Path]:
         path = out / name
         fig.tight_layout()
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         files.append(path)
 
     # ZMP: top view with support polygons, and x/y against time.
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, axes = _figure(1, 2, figsize=(12, 4.5))
     ax = axes[0]
     for _, _, poly in log.support_polygons:
         poly = np.asarray(poly)
@@ -62,7 +60,7 @@ def write_plots(log: RunLog, out_dir: str | Path) -> list[Path]:
     save(fig, "zmp.png")
 
     # COM against the nominal COM.
-    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    fig, axes = _figure(3, 1, figsize=(10, 7), sharex=True)
     for i, name in enumerate("xyz"):
         axes[i].plot(t, a["p_W_com_ref"][:, i], "k--", lw=1.0, label="nominal")
         axes[i].plot(t, a["p_W_com"][:, i], "C0", lw=1.0, label="measured")
@@ -72,16 +70,16 @@ def write_plots(log: RunLog, out_dir: str | Path) -> list[Path]:
     save(fig, "com.png")
 
     # Contact timeline and forces.
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    for i, foot in enumerate(("left", "right")):
+    fig, axes = _figure(2, 1, figsize=(10, 6), sharex=True)
+    for i, foot in enumerate(FOOT_NAMES):
         axes[0].fill_between(t, i + 0.05, i + 0.45, where=a["contact_plan"][:, i].astype(bool), color="0.6", step="post",
                              label="plan" if i == 0 else None)
         axes[0].fill_between(t, i + 0.55, i + 0.95, where=a["contact_measured"][:, i].astype(bool), color="C2", step="post",
                              label="measured" if i == 0 else None)
-    axes[0].set_yticks([0.5, 1.5], ["left", "right"])
+    axes[0].set_yticks([0.5, 1.5], list(FOOT_NAMES))
     axes[0].set_title("Foot contact")
     axes[0].legend(fontsize=8, loc="upper right")
-    for i, foot in enumerate(("left", "right")):
+    for i, foot in enumerate(FOOT_NAMES):
         axes[1].plot(t, a["f_W_feet"][:, i, 2], f"C{i}", label=f"{foot} normal")
         axes[1].plot(t, np.linalg.norm(a["f_W_feet"][:, i, :2], axis=1), f"C{i}:", label=f"{foot} tangential")
     axes[1].set_ylabel("N")
@@ -90,7 +88,7 @@ def write_plots(log: RunLog, out_dir: str | Path) -> list[Path]:
     save(fig, "contacts.png")
 
     # Torques normalised by their limits: 1 is the limit.
-    fig, ax = plt.subplots(figsize=(10, 4))
+    fig, ax = _figure(figsize=(10, 4))
     tau = a["tau"]
     upper = np.asarray(log.tau_upper)
     lower = np.asarray(log.tau_lower)
@@ -105,7 +103,7 @@ def write_plots(log: RunLog, out_dir: str | Path) -> list[Path]:
     save(fig, "torques.png")
 
     # Solve time per tick and its histogram, coloured by solver path.
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    fig, axes = _figure(1, 2, figsize=(12, 4))
     us = a["solve_time_s"] * 1e6
     names = ["warm start", "active set", "fallback solver", "safe fallback"]
     for p, name in enumerate(names):

@@ -24,6 +24,7 @@ What the scene contains:
 from __future__ import annotations
 
 import re
+import warnings
 from dataclasses import dataclass
 
 import mujoco
@@ -116,8 +117,6 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
         if not visual_meshes:
             raise
         # e.g. .dae meshes (unsupported by MuJoCo): fall back to a model without meshes
-        import warnings
-
         warnings.warn(f"MuJoCo could not load the meshes of {robot.name} ({e}); building the plant without meshes")
         spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(robot.urdf_xml, strip_meshes=True))
 
