@@ -36,14 +36,13 @@ import pinocchio as pin
 
 import locoqp.solver  # noqa: F401  (import _solver before _control: see the report on ControllerQpSettings)
 from locoqp import _control, _planning
-from locoqp.planning.footsteps import FootPose, Side
 from locoqp.planning.support import FootMode, SupportTracker, late_touchdown_target
+from locoqp.vocabulary import SIDES, FootPose, Side
 
 from .com_offset import ComOffsetEstimator
 from .wbc_outputs import WbcOutputs
 from .whole_body import ControllerError, WholeBodyController, _vec
 
-SIDES = (Side.LEFT, Side.RIGHT)
 _ON_SWING = (FootMode.SWING, FootMode.LIFTING, FootMode.EARLY_TOUCHDOWN)  # free feet that follow the swing
 _DESCENDING = (FootMode.LATE_TOUCHDOWN, FootMode.LOST_CONTACT)  # free feet that keep coming down
 _Z3 = np.zeros(3)

@@ -13,6 +13,7 @@ import locoqp._planning as _planning  # binds ZmpPlanSample / ZmpPlan, which loc
 import locoqp._solver  # noqa: F401  (binds QpSettings, the type of the params' qp field)
 from locoqp import _control
 from locoqp.errors import LocoqpInputError
+from locoqp.vocabulary import FOOT_NAMES
 
 TickInfo = _control.TickInfo
 
@@ -21,7 +22,7 @@ class ControllerError(LocoqpInputError):
     """Bad controller input or configuration (the message names the argument)."""
 
 
-FOOT_ORDER = ("left", "right")
+FOOT_ORDER = FOOT_NAMES  # the compiled controller's contact order (locoqp.vocabulary.SIDES)
 
 
 def _vec(name, x, n):

@@ -66,6 +66,7 @@ import sys
 from dataclasses import dataclass, field
 
 from locoqp.errors import LocoqpInputError
+from locoqp.vocabulary import FOOT_NAMES
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -296,7 +297,7 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
 
     feet_t = top.sub("feet")
     feet = {}
-    for side in ("left", "right"):
+    for side in FOOT_NAMES:
         ft = feet_t.sub(side)
         frame = ft.take("frame", str)
         pts = ft.take("contact_points", list)
@@ -305,7 +306,7 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
         pts = tuple(_point(p, ft, "contact_points", i) for i, p in enumerate(pts))
         ft.finish({"frame", "contact_points"})
         feet[side] = FootConfig(frame, pts)
-    feet_t.finish({"left", "right"})
+    feet_t.finish(set(FOOT_NAMES))
 
     ct = top.sub("contact")
     mu = ct.take("mu", float, positive=True)

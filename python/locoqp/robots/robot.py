@@ -18,6 +18,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial import ConvexHull, QhullError
 
+from locoqp.vocabulary import FOOT_NAMES
+
 from .config import RobotConfig, RobotConfigError, parse_config
 
 DATA_DIR = pathlib.Path(__file__).resolve().parent / "data"
@@ -306,7 +308,7 @@ class Robot:
         z = np.concatenate([P["left"][:, 2], P["right"][:, 2]])
         q[2] = -z.min()
         P = self._contact_points_world(q, data)
-        for side in ("left", "right"):
+        for side in FOOT_NAMES:
             h = P[side][:, 2]
             if h.max() > _FLAT_FEET_TOL_M:
                 raise RobotConfigError(

@@ -27,7 +27,8 @@ import numpy as np
 import pinocchio as pin
 
 from locoqp.errors import LocoqpInputError
-from locoqp.planning.footsteps import FootPose, FootstepPlanner, Side, StepLimits, wrap_angle
+from locoqp.planning.footsteps import FootstepPlanner, StepLimits
+from locoqp.vocabulary import FootPose, Side, wrap_angle
 
 MIN_SINGLE_SUPPORT_S = 0.5
 TURN_IN_PLACE_RAD = -0.6

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from locoqp.vocabulary import FOOT_NAMES
+
 from .disturbances import Drag, Hose, Payload, Push
 from .estimation import StateEstimator, StateNoise
 from .scene import FREE_JOINT, ContactOptions, build_spec, hose_names, locate_frame
@@ -134,7 +136,7 @@ class Plant:
             for side, names in foot_geom_names.items()
         }
         self._geom_side = np.full(m.ngeom, -1, dtype=int)
-        for k, side in enumerate(("left", "right")):
+        for k, side in enumerate(FOOT_NAMES):
             self._geom_side[self.foot_geom_ids[side]] = k
         self._robot_geom = np.zeros(m.ngeom, dtype=bool)
         root_id = self.root_body_id
@@ -456,12 +458,12 @@ class Plant:
 
     def foot_contacts(self) -> dict:
         """{"left": FootContact, "right": FootContact} measured from MuJoCo's contact forces."""
-        acc = {s: [np.zeros(3), 0.0, np.zeros(3), 0] for s in ("left", "right")}
+        acc = {s: [np.zeros(3), 0.0, np.zeros(3), 0] for s in FOOT_NAMES}
         for g_robot, _, pos, f_W, n_W in self.contacts():
             k = self._geom_side[g_robot]
             if k < 0:
                 continue
-            a = acc["left" if k == 0 else "right"]
+            a = acc[FOOT_NAMES[k]]
             fn = float(f_W @ n_W)
             a[0] += f_W
             a[1] += fn
