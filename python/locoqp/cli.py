@@ -6,8 +6,10 @@
     locoqp bench solvers [--qps FILE.npz | --robot NAME] [--out DIR] [--solvers a,b] [--repeats N]
     locoqp list
 
-Errors in the invocation (unknown scenario, robot or option, a goal that cannot be reached) print one
-line to stderr and exit with code 2, without a traceback. Ctrl-C stops the run and still writes what
+Errors in the invocation (unknown scenario, robot or option, a goal that cannot be reached, a value out of
+range, an output that cannot be written, --viewer without a display) print one line to stderr that names
+the flag, and exit with code 2, without a traceback. Values and outputs are checked (``locoqp.cli_args``)
+before any model is built. Ctrl-C stops the run and still writes what
 was asked for (JSON, plots, recorded QPs) from the ticks simulated so far; the exit code is then 130.
 """
 
