@@ -32,8 +32,9 @@ execute_process(
 
 
 # pip builds each install in a new isolated environment: a new temporary folder whose files are all newly
-# written. Compiled against it directly, the second `pip install` (e.g. ".[test]" after ".") would
-# recompile everything: new include paths, newer headers. So under scikit-build-core the dependencies'
+# written, and scikit-build-core then deletes the build folder's CMakeFiles/ (the object files). Compiled
+# against that environment directly, the second `pip install` (e.g. ".[test]" after ".") would recompile
+# everything: objects gone, new include paths, newer headers. So under scikit-build-core the dependencies'
 # headers (the cmeel prefix's include/ and the nanobind package, whose sources are compiled too) are
 # mirrored into the build folder, keyed on the names and versions of the wheels in the build environment
 # (cmake/mirror_build_deps.py), and every compile line names the mirror. The libraries are linked from
@@ -66,6 +67,16 @@ if(LOCOQP_MIRROR_BUILD_DEPS)
   endif()
   set(LOCOQP_DEPS_INCLUDE "${LOCOQP_DEPS_MIRROR}/include")
   set(nanobind_ROOT "${LOCOQP_DEPS_MIRROR}/nanobind/cmake")
+  # scikit-build-core deletes CMakeFiles/ (the object files) in every new isolated environment: the
+  # objects of the last build are kept in a stash beside it and put back here (cmake/object_stash.py).
+  set(LOCOQP_OBJECT_STASH "${CMAKE_BINARY_DIR}/object-stash")
+  execute_process(
+    COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/cmake/object_stash.py" restore
+            "${CMAKE_BINARY_DIR}/CMakeFiles" "${LOCOQP_OBJECT_STASH}"
+    RESULT_VARIABLE _restore_rc)
+  if(NOT _restore_rc EQUAL 0)
+    message(WARNING "locoqp: could not restore the object files of the last build (everything is compiled)")
+  endif()
 endif()
 
 find_package(nanobind CONFIG REQUIRED)
@@ -127,6 +138,19 @@ if(LOCOQP_CONTROL_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/c
   target_compile_options(locoqp_control PRIVATE ${LOCOQP_WARNINGS})
   locoqp_add_module(_control cpp/bindings/control_module.cpp)
   target_link_libraries(_control PRIVATE locoqp_control)
+endif()
+
+# ---- the object files into the stash after each build (see LOCOQP_MIRROR_BUILD_DEPS above) ---------
+if(LOCOQP_MIRROR_BUILD_DEPS)
+  add_custom_target(locoqp_object_stash ALL
+    COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/cmake/object_stash.py" stash
+            "${CMAKE_BINARY_DIR}/CMakeFiles" "${LOCOQP_OBJECT_STASH}"
+    VERBATIM)
+  foreach(_module _solver _planning _control)
+    if(TARGET ${_module})
+      add_dependencies(locoqp_object_stash ${_module})
+    endif()
+  endforeach()
 endif()
 
 # ---- the imported targets' headers from the mirror (see LOCOQP_MIRROR_BUILD_DEPS above) -------------

@@ -48,3 +48,31 @@ def test_mirror_survives_the_deletion_of_its_source(tmp_path):
     for p in sorted(env.rglob("*"), reverse=True):
         p.unlink() if p.is_file() else p.rmdir()
     assert (dest / "include" / "pkg" / "a.hpp").read_text() == "// v1"
+
+
+STASH = SCRIPT.parent / "object_stash.py"
+
+
+def stash(mode, cmakefiles, store):
+    subprocess.run([sys.executable, str(STASH), mode, str(cmakefiles), str(store)], check=True)
+
+
+def test_objects_wiped_by_a_new_environment_come_back_with_their_times(tmp_path):
+    """scikit-build-core deletes CMakeFiles/ in each new isolated environment; the stash puts the objects back
+    as they were (same time: Ninja then finds them up to date), and never over an object built since."""
+    cmakefiles, store = tmp_path / "CMakeFiles", tmp_path / "object-stash"
+    obj = cmakefiles / "locoqp_solver.dir" / "cpp" / "src" / "qp_solver.cpp.o"
+    obj.parent.mkdir(parents=True)
+    obj.write_bytes(b"object v1")
+    os.utime(obj, (1_000_000, 1_000_000))
+    stash("stash", cmakefiles, store)
+    for p in sorted(cmakefiles.rglob("*"), reverse=True):  # the wipe
+        p.unlink() if p.is_file() else p.rmdir()
+    stash("restore", cmakefiles, store)
+    assert obj.read_bytes() == b"object v1" and obj.stat().st_mtime == 1_000_000
+    obj.unlink()
+    obj.write_bytes(b"object v2")  # rebuilt since: restore keeps it, stash takes it
+    stash("restore", cmakefiles, store)
+    assert obj.read_bytes() == b"object v2"
+    stash("stash", cmakefiles, store)
+    assert (store / obj.relative_to(cmakefiles)).read_bytes() == b"object v2"
