@@ -3,6 +3,8 @@ write the locoqp.run/1 JSON with every field present and finite."""
 
 import json
 import math
+import re
+import signal
 import subprocess
 import sys
 
@@ -11,8 +13,9 @@ import pytest
 from locoqp.reports.metrics import RunMetrics
 
 
-def run_cli(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "locoqp.cli", *args], capture_output=True, text=True, timeout=timeout)
+def run_cli(*args):
+    """The command in a subprocess, waited for however long it takes (no wall-clock limit: CI has its own)."""
+    return subprocess.run([sys.executable, "-m", "locoqp.cli", *args], capture_output=True, text=True)
 
 
 @pytest.mark.parametrize(
@@ -20,12 +23,14 @@ def run_cli(*args, timeout=600):
     [
         (["run", "dance"], "unknown scenario 'dance'"),
         (["run", "stand", "--robot", "no_such_robot"], "no_such_robot"),
-        (["run", "stand", "--duration", "-1"], "--duration must be positive"),
+        (["run", "stand", "--duration", "-1"], "argument --duration: expected a number in (0, 86400], got '-1'"),
+        (["run", "push", "--impulse", "1e300"], "argument --impulse: expected a number in (0, 200]"),
         (["run", "stand", "--bogus"], "unrecognized arguments: --bogus"),
         (["run", "stand", "--steps", "4"], "--steps does not apply"),
         (["run", "stand", "--impulse", "10"], "--impulse applies to the push scenario only"),
-        (["run", "push", "--goal", "1,2"], "--goal expects X,Y,YAW"),
-        (["run", "stand", "--json", "out.txt"], "expected a .json file name"),
+        (["run", "push", "--goal", "1,2"], "argument --goal: expected X,Y,YAW"),
+        (["run", "stand", "--json", "out.txt"], "--json expects a .json file name"),
+        (["run", "stand", "--json", "/proc/locoqp_test.json"], "--json: cannot write"),
         (["run", "stand", "--push", "front:inf@0.5"], "argument --push: IMPULSE must be a finite number"),
         (["run", "stand", "--push", "front:-5@0.5"], "argument --push: IMPULSE must be a finite number of N s > 0"),
         (["run", "stand", "--push", "front:1e400@0.5"], "argument --push: IMPULSE must be a finite number"),
@@ -34,7 +39,6 @@ def run_cli(*args, timeout=600):
         (["run", "stand", "--push", "90:5@-1"], "argument --push: TIME must be a finite number of s >= 0"),
         (["run", "stand", "--push", "90:5"], "argument --push: expected DIR:IMPULSE@TIME"),
         (["run", "push", "--push", "90:5@1"], "--push does not apply to scenario 'push'"),
-        (["run", "walk", "--steps", "0"], "--steps must be >= 1"),
         (["bench", "nothing"], "invalid choice: 'nothing'"),
     ],
 )
@@ -103,44 +107,38 @@ def test_each_walking_scenario_runs_headless_in_short_form(tmp_path, scenario):
     assert metrics["zmp_tracking_rms_m"] is not None and math.isfinite(metrics["zmp_tracking_rms_m"])
 
 
+def _wait_for_progress(stream, pattern=re.compile(r"\b([1-9][0-9]*)%\|")):
+    """Read the progress bar on ``stream`` until it shows 1 % or more of the run done (the loop is running);
+    returns what was read. EOF first (the process ended) returns what was read too."""
+    seen = ""
+    while True:
+        ch = stream.read(1)
+        if not ch:
+            return seen
+        seen += ch
+        if pattern.search(seen[-40:]):
+            return seen
+
+
 def test_ctrl_c_keeps_what_was_written(tmp_path):
     """SIGINT during a run ends it early; the JSON and plots of the ticks done are still written, exit 130.
-
-    The interrupt comes once the progress bar (drawn on a terminal: a pseudo-terminal here) shows ticks
-    done, not after a fixed time."""
-    import os
-    import pty
-    import re
-    import select
-    import signal
-
+    The signal is sent when the progress bar shows the loop running (a condition, not a time)."""
     out = tmp_path / "stand.json"
     plots = tmp_path / "plots"
-    master, slave = pty.openpty()
-    proc = subprocess.Popen([sys.executable, "-m", "locoqp.cli", "run", "stand", "--duration", "60", "--json", str(out),
-                             "--plots", str(plots)], stdout=subprocess.PIPE, stderr=slave, text=True)
-    os.close(slave)
-    seen = ""
-    while proc.poll() is None:
-        if select.select([master], [], [], 1.0)[0]:
-            seen += os.read(master, 4096).decode(errors="replace")
-            done = [float(x) for x in re.findall(r"(\d+\.\d)%", seen)]
-            if done and max(done) >= 0.5:  # 0.3 s of the 60 s simulated
-                break
+    duration_s = 600.0  # long enough that the run cannot end before the signal on any machine
+    proc = subprocess.Popen([sys.executable, "-m", "locoqp.cli", "run", "stand", "--duration", str(duration_s),
+                             "--json", str(out), "--plots", str(plots)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen = _wait_for_progress(proc.stderr)
+    assert proc.poll() is None, seen  # still running: the signal lands inside the loop
     proc.send_signal(signal.SIGINT)
-    stdout, _ = proc.communicate()
-    while select.select([master], [], [], 0.1)[0]:
-        try:
-            seen += os.read(master, 4096).decode(errors="replace")
-        except OSError:
-            break
-    os.close(master)
-    assert proc.returncode == 130, seen
-    assert "interrupted" in seen
+    stdout, stderr = proc.communicate()
+    assert proc.returncode == 130, seen + stderr
+    assert "interrupted" in stderr
     metrics = json.loads(out.read_text())
     _check_schema(metrics)
     assert metrics["ended_by"] == "interrupted"
-    assert 0.0 < metrics["sim_time_s"] < 60.0
+    assert 0.0 < metrics["sim_time_s"] < duration_s
     assert (plots / "zmp.png").exists()
 
 

@@ -36,14 +36,13 @@ import pinocchio as pin
 
 import locoqp.solver  # noqa: F401  (import _solver before _control: see the report on ControllerQpSettings)
 from locoqp import _control
-from locoqp.planning.footsteps import FootPose, Side
 from locoqp.planning.support import FootMode, SupportState
+from locoqp.vocabulary import SIDES, FootPose, Side
 
 from .com_offset import ComOffsetEstimator
 from .wbc_outputs import WbcOutputs
 from .whole_body import ControllerError, WholeBodyController, _vec
 
-SIDES = (Side.LEFT, Side.RIGHT)
 # the C++ controller's events as the texts of WalkingController.events ({side}: "left" / "right")
 _EVENT_TEXT = {"early_touchdown": "early_touchdown:{side}", "late_touchdown": "late_touchdown:{side}",
                "touchdown_after_late": "touchdown_after_late:{side}", "lost_contact": "lost_contact:{side}",

@@ -69,11 +69,13 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
 from __future__ import annotations
 
 import math
+import os
 import pathlib
 import sys
 from dataclasses import dataclass, field
 
 from locoqp.errors import LocoqpInputError
+from locoqp.vocabulary import FOOT_NAMES
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -180,8 +182,6 @@ class RobotConfig:
 def default_package_dirs() -> list[pathlib.Path]:
     """Folders searched for ``package://<pkg>/...``: ``<prefix>/share`` of each cmeel prefix on sys.path
     (where example-robot-data installs), then ``$ROS_PACKAGE_PATH``."""
-    import os
-
     dirs = []
     for p in sys.path:
         share = pathlib.Path(p) / "cmeel.prefix" / "share"
@@ -327,7 +327,7 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
 
     feet_t = top.sub("feet")
     feet = {}
-    for side in ("left", "right"):
+    for side in FOOT_NAMES:
         ft = feet_t.sub(side)
         frame = ft.take("frame", str)
         pts = ft.take("contact_points", list)
@@ -336,7 +336,7 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
         pts = tuple(_point(p, ft, "contact_points", i) for i, p in enumerate(pts))
         ft.finish({"frame", "contact_points"})
         feet[side] = FootConfig(frame, pts)
-    feet_t.finish({"left", "right"})
+    feet_t.finish(set(FOOT_NAMES))
 
     ct = top.sub("contact")
     mu = ct.take("mu", float, positive=True)

@@ -27,13 +27,14 @@ import numpy as np
 import pinocchio as pin
 
 from locoqp.errors import LocoqpInputError
-from locoqp.planning.footsteps import FootPose, FootstepPlanner, FootstepPlanningError, Side, StepLimits, wrap_angle
+from locoqp.planning.footsteps import FootstepPlanner, FootstepPlanningError, StepLimits
 from locoqp.planning.posture_ik import PostureIk, PostureIkError
 from locoqp.planning.walking_plan import WalkingPlan
 from locoqp.robots.controllers import walking_controller, zmp_planner
 from locoqp.robots.robot import convex_hull_2d
 from locoqp.scenarios.runner import run_loop
 from locoqp.simulation.disturbances import Drag
+from locoqp.vocabulary import FootPose, Side, wrap_angle
 
 MIN_SINGLE_SUPPORT_S = 0.5
 TURN_IN_PLACE_RAD = -0.6

@@ -28,22 +28,24 @@ import math
 from dataclasses import dataclass
 import time
 
+import mujoco
 import numpy as np
 
 from .contacts import ContactReader, ContactReading
+from locoqp.vocabulary import FOOT_NAMES
+
 from .disturbances import Drag, Hose, Payload, Push
 from .estimation import StateEstimator, StateNoise
 from .hose_layout import hose_rest_points
 from .plant_checks import check_attachments, check_rates, checked_reset_state, sum_foot_contacts
 from .scene import FREE_JOINT, ContactOptions, build_spec, hose_names, locate_frame
+from .rendering import PlantRenderer, launch_viewer
 from .state import StateMap
 from .terrain import Terrain
 
 
 def full_mass_matrix(m, d) -> np.ndarray:
     """MuJoCo's dense mass matrix (nv, nv) in MuJoCo's coordinates (after mj_forward or mj_crb)."""
-    import mujoco
-
     M = np.zeros((m.nv, m.nv))
     if hasattr(d, "qM"):  # mujoco < 4
         mujoco.mj_fullM(m, M, d.qM)
@@ -103,8 +105,6 @@ class Plant:
                  integrator: str = "implicitfast", noise: StateNoise | None = None, payloads=(), disturbances=(),
                  contact: ContactOptions | None = None, collide_body_with_terrain: bool = True,
                  visual_meshes: bool = True, hoses=()):
-        import mujoco
-
         self.control_dt, self.n_substeps = check_rates(dt_sim, control_dt, 0.01, "")
         self.robot = robot
         self.terrain = terrain or Terrain.flat()
@@ -133,7 +133,7 @@ class Plant:
             for side, names in foot_geom_names.items()
         }
         self._geom_side = np.full(m.ngeom, -1, dtype=int)
-        for k, side in enumerate(("left", "right")):
+        for k, side in enumerate(FOOT_NAMES):
             self._geom_side[self.foot_geom_ids[side]] = k
         self._robot_geom = np.zeros(m.ngeom, dtype=bool)
         root_id = self.root_body_id
@@ -182,8 +182,6 @@ class Plant:
         return float(sum(self.model.body_subtreemass[hz["bodies"][0]] for hz in self._hoses))
 
     def _hose_ids(self, k: int, hose: Hose) -> dict:
-        import mujoco
-
         m = self.model
         names = hose_names(k, hose.n_links)
 
@@ -209,8 +207,6 @@ class Plant:
 
     def hose_points_W(self, k: int = 0) -> np.ndarray:
         """Hose k's link end points (n_links + 1, 3) in the world frame, m: row 0 the pinned end, last the far end."""
-        import mujoco
-
         if not 0 <= k < len(self._hoses):
             raise ValueError(f"hose_points_W: k must be in [0, {len(self._hoses)}), got {k}")
         hz = self._hoses[k]
@@ -222,8 +218,6 @@ class Plant:
         return np.array(pts)
 
     def _mj_body_for(self, link: str):
-        import mujoco
-
         jname, R_JF, p_JF = locate_frame(self.robot, link)
         body = self.robot.root_link if jname in ("root_joint", "universe") else None
         if body is None:
@@ -260,8 +254,6 @@ class Plant:
         dynamics, r(dz) = qfrc_inverse_z(q + dz e_z, v = 0, qdot = 0) (weight minus contact force), found
         by bisection: the equilibrium depth that solref/solimp give for this load. Nothing is changed when
         the robot moves or there is no ground within 5 mm below its feet."""
-        import mujoco
-
         q, v = checked_reset_state(self.robot, q, v, height_offset_m)
         mujoco.mj_resetData(self.model, self.data)
         self.map.q_pin_to_mj(q, self.data.qpos)
@@ -282,8 +274,6 @@ class Plant:
         """Place each hose at rest from its anchor on the robot backwards (against the base's heading, in
         the horizontal plane) and down to the terrain at up to max_slope_rad below the horizontal, then
         along the terrain (its capsules touching it)."""
-        import mujoco
-
         m, d = self.model, self.data
         mujoco.mj_kinematics(m, d)
         R_WB = d.xmat[self.root_body_id].reshape(3, 3)
@@ -313,8 +303,6 @@ class Plant:
 
     def _static_penetration_m(self, depth_max_m: float = 0.005) -> float:
         """Base height change dz in [-depth_max_m, 0] at which the contacts carry the robot at rest (see reset)."""
-        import mujoco
-
         m, d = self.model, self.data
         z0 = float(d.qpos[self._root_qadr + 2])
 
@@ -368,8 +356,6 @@ class Plant:
 
         ``last_sim_step_s`` is then the time the simulator's own steps took (by ``timer``), for the loop's
         figures; a plant of another simulator sets it too."""
-        import mujoco
-
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.robot.nu,):
             raise ValueError(f"step: tau must have shape ({self.robot.nu},) (actuated joints), got {tau.shape}")
@@ -412,8 +398,6 @@ class Plant:
         return (tau < self._ctrl_lo) | (tau > self._ctrl_hi)
 
     def _apply_disturbances(self):
-        import mujoco
-
         m, d = self.model, self.data
         d.xfrc_applied[:] = 0.0
         t = d.time
@@ -445,8 +429,6 @@ class Plant:
 
     def com_W(self) -> np.ndarray:
         """Centre of mass of the simulated robot (with payloads, without hoses) in the world frame, m (at the current state)."""
-        import mujoco
-
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
         return self.data.subtree_com[self.root_body_id].copy()
@@ -454,8 +436,6 @@ class Plant:
     def contacts(self):
         """List of (geom_robot, geom_other, pos_W, force_on_robot_W, normal_W) for every robot-terrain contact
         (a hose's contacts with the terrain are not the robot's: not listed)."""
-        import mujoco
-
         m, d = self.model, self.data
         out = []
         for i in range(d.ncon):
@@ -508,8 +488,6 @@ class Plant:
 
     def mass_matrix(self) -> np.ndarray:
         """MuJoCo's joint-space mass matrix at the current state, in Pinocchio's coordinates (nv, nv)."""
-        import mujoco
-
         mujoco.mj_forward(self.model, self.data)
         M = full_mass_matrix(self.model, self.data)
         q, _ = self.true_state()
@@ -524,6 +502,4 @@ class Plant:
 
     def launch_viewer(self):
         """Open MuJoCo's passive viewer (needs a display); call ``handle.sync()`` after steps."""
-        from .rendering import launch_viewer
-
         return launch_viewer(self)

@@ -25,9 +25,12 @@ from __future__ import annotations
 
 import pathlib
 import re
+import warnings
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
+import pinocchio as pin
 
 from .terrain import CONTACT_BODY, CONTACT_FEET, Terrain
 
@@ -64,12 +67,10 @@ class ContactOptions:
     cone: str = "pyramidal"
 
 
-def _quat_wxyz_from_R(R):
-    import mujoco
-
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.asarray(R, dtype=float).ravel())
-    return q
+def quat_wxyz_from_R(R) -> np.ndarray:
+    """MuJoCo's (w, x, y, z) unit quaternion of a rotation matrix (Pinocchio's conversion)."""
+    x, y, z, w = pin.Quaternion(np.asarray(R, dtype=float)).coeffs()
+    return np.array([w, x, y, z])
 
 
 def locate_frame(robot, name: str):
@@ -130,8 +131,6 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
                dt_sim: float = 0.001, integrator: str = "implicitfast", collide_body_with_terrain: bool = True,
                visual_meshes: bool = True, offscreen_size=(1280, 720), hoses=()):
     """The MjSpec of the scene (not compiled). See the module docstring."""
-    import mujoco
-
     terrain = terrain or Terrain.flat()
     contact = contact or ContactOptions()
     urdf_xml, dropped = drop_unsupported_meshes(robot.urdf_xml)
@@ -152,8 +151,6 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
         if not visual_meshes or getattr(robot, "mjcf_path", None) is not None:
             raise
         # e.g. .dae meshes (unsupported by MuJoCo): fall back to a model without meshes
-        import warnings
-
         warnings.warn(f"MuJoCo could not load the meshes of {robot.name} ({e}); building the plant without meshes")
         spec = mujoco.MjSpec.from_string(_urdf_for_mujoco(urdf_xml, strip_meshes=True))
 
@@ -268,7 +265,7 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
         b = parent.add_body()
         b.name = f"payload_{k}"
         b.pos = (R_JF @ np.asarray(pl.offset_m, dtype=float) + p_JF).tolist()
-        b.quat = _quat_wxyz_from_R(R_JF).tolist()
+        b.quat = quat_wxyz_from_R(R_JF).tolist()
         b.mass = float(pl.mass_kg)
         b.inertia = pl.inertia_diag()
         b.explicitinertial = True
@@ -297,8 +294,6 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
 def _add_hose(spec, robot, joint_body, k: int, hose) -> None:
     """Hose k (a `Hose`): links along +x of their frames (origin at the end nearer the robot), straight
     along -x from the world origin here; `Plant.reset` lays it out."""
-    import mujoco
-
     names = hose_names(k, hose.n_links)
     jname, R_JF, p_JF = locate_frame(robot, hose.attach_link)
     parent = spec.body(_mj_body_of_joint(joint_body, robot, jname))
