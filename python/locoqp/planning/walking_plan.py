@@ -398,8 +398,12 @@ def _tick_table_arrays(plan: "WalkingPlan") -> dict:
     swing_rows = np.empty((len(steps), 45))
     for i, s in enumerate(steps):
         w = plan.swings[s.index]
-        swing_rows[i] = np.concatenate([[w.t0, w.T], w.p0, w.dp, np.ravel(w.R0), np.ravel(w._R0K), np.ravel(w._R0KK),
-                                        w.w_rel, w.w_world, [w._th, w.apex_height_m, w.lead_a, w.lead_b]])
+        # the C++ table samples R0 exp(g [w]x) by Rodrigues: R0 + sin(g th)/th R0 K + (1 - cos(g th))/th^2 R0 K^2,
+        # th = |w_rel|, K = [w_rel]x
+        K = pin.skew(w.w_rel)
+        swing_rows[i] = np.concatenate([[w.t0, w.T], w.p0, w.dp, np.ravel(w.R0), np.ravel(w.R0 @ K), np.ravel(w.R0 @ K @ K),
+                                        w.w_rel, w.R0 @ w.w_rel, [np.linalg.norm(w.w_rel), w.apex_height_m, w.lead_a,
+                                                                  w.lead_b]])
     touchdowns = [-math.inf] + [s.t_touchdown_s for s in steps]  # the pose after k touch-downs, k = 0..n
     stance = {side: np.array([np.concatenate([p.position, np.ravel(p.rotation)])
                               for p in (fp.foot_pose_at(side, t) for t in touchdowns)]) for side in SIDES}
