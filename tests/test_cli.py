@@ -120,7 +120,10 @@ def test_ctrl_c_keeps_what_was_written(tmp_path):
     duration_s = 600.0  # long enough that the run cannot end before the signal on any machine
     proc = subprocess.Popen([sys.executable, "-m", "locoqp.cli", "run", "stand", "--duration", str(duration_s),
                              "--json", str(out), "--plots", str(plots)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            # SIGINT handled as Ctrl-C even where this test runs with it ignored (a background
+                            # job of a non-interactive shell), which the child would inherit
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen = _wait_for_progress(proc.stderr)
     assert proc.poll() is None, seen  # still running: the signal lands inside the loop
     proc.send_signal(signal.SIGINT)
