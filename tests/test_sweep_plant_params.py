@@ -93,7 +93,7 @@ def test_push_parameters_give_the_force_direction_impulse_and_body(atlas):
 
 def test_estimation_scales_multiply_the_plausible_estimator_noise():
     from locoqp.scenarios import SCENARIOS
-    from locoqp.scenarios.presets import _noise
+    from locoqp.scenarios.presets import scenario_noise as _noise
     from locoqp.sweeps.adapter import _noise as sweep_noise
 
     base = _noise(3)

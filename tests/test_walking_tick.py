@@ -177,7 +177,7 @@ def test_the_tick_report_carries_the_qp_torque_excess_before_the_clamp(talos_pla
     from locoqp.control import WalkingController
 
     robot, wp = talos_plan
-    ctrl = WalkingController(robot, wp, qp_settings={"primal_tolerance": 0.1})
+    ctrl = WalkingController(robot, wp, qp_settings={"primal_tolerance": 1.0})  # per-row relative: loose enough to leave a torque row violated
     t = wp.t_start_s + 0.3
     q, v, _ = wp.posture(t)
     ctrl.step(t, q, v)

@@ -170,7 +170,7 @@ def _summary_table(metrics: dict) -> str:
     st = metrics["solve_time_us"]
     ct = metrics["control_step_time_us"]
     rows = [
-        ("robot / scenario", f"{metrics['robot']} / {metrics['scenario']}"),
+        ("robot / scenario", f"{metrics['robot']} / {metrics['scenario']} ({metrics['simulator']})"),
         ("fell", fmt(metrics["fell"])),
         ("sim time / wall time", f"{fmt(metrics['sim_time_s'], ' s')} / {fmt(metrics['wall_time_s'], ' s')} "
                                  f"(x{fmt(metrics['real_time_factor'])} real time)"),
@@ -180,6 +180,11 @@ def _summary_table(metrics: dict) -> str:
         ("ZMP / COM tracking RMS", f"{fmt(metrics['zmp_tracking_rms_m'], ' m')} / {fmt(metrics['com_tracking_rms_m'], ' m')}"),
         ("QP solve (median/p99/max)", f"{fmt(st['median'])} / {fmt(st['p99'])} / {fmt(st['max'])} us"),
         ("control step (median/p99/max)", f"{fmt(ct['median'])} / {fmt(ct['p99'])} / {fmt(ct['max'])} us"),
+        *[(f"{label} (median/p99/max)", f"{fmt(x['median'])} / {fmt(x['p99'])} / {fmt(x['max'])} us")
+          for label, x in (("loop tick", metrics["loop_time_us"]), ("controller call", metrics["controller_call_time_us"]),
+                           ("MuJoCo mj_step", metrics["sim_step_time_us"]))],
+        ("loop / mj_step (medians)", "-" if not metrics["loop_to_sim_step_ratio"] else
+         "{loop:.2f}x, without the controller call {loop_without_controller:.2f}x".format(**metrics["loop_to_sim_step_ratio"])),
         ("warm-start ticks", f"{metrics['warm_start_fraction'] * 100:.1f} %"),
         ("fallback solver / safe fallback", f"{metrics['fallback_count']} / {metrics['safe_fallback_count']}"),
         ("torque limit violations", str(metrics["torque_limit_violations"])),

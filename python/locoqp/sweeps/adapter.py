@@ -81,7 +81,7 @@ def _terrain(p: dict, spec):
 
 
 def _noise(p: dict, spec):
-    from locoqp.scenarios.presets import _noise as plausible_noise
+    from locoqp.scenarios.presets import scenario_noise as plausible_noise
 
     if not p.keys() & {"noise_scale", "bias_scale"} and not spec.noise:
         return None
@@ -144,7 +144,7 @@ def run_trial(robot, scenario: str, params: dict, options: dict) -> dict:
                                 size_m=(0.1, 0.1, 0.1)))
     hoses = []
     if spec.hose_kg > 0:
-        from locoqp.scenarios.presets import _hose
+        from locoqp.scenarios.presets import scenario_hose as _hose
 
         hoses.append(_hose(robot, spec.hose_kg))
     est = params.get("estimation", {})
