@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+import locoqp
+
 from locoqp.sweeps.engine import run_sweep
 from locoqp.sweeps.report import write_report
 from locoqp.sweeps.spec import load_spec, parse_spec
@@ -106,7 +108,9 @@ def test_killed_command_resumes_with_each_trial_once(tmp_path):
     spec_path.write_text('[sweep]\nscenario = "stand"\nrobot = "atlas"\nduration_s = 0.3\n'
                          '[push]\ndirection_deg = { linspace = [0, 315, 8] }\nimpulse_Ns = 5\ntime_s = 0.1\n')
     out = tmp_path / "sweep"
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "python")}
+    # the command imports the same locoqp as this test (the installed package or a development tree)
+    src = Path(locoqp.__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(src), os.environ.get("PYTHONPATH", "")])}
     cmd = [sys.executable, "-m", "locoqp.cli", "sweep", str(spec_path), "--out", str(out), "--workers", "2", "--quiet"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     deadline = time.monotonic() + 240
