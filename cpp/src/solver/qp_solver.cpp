@@ -62,45 +62,29 @@ QpSolverImpl::QpSolverImpl(int n_max, int neq_max, int nin_max, const QpSettings
   lam.setZero(mmax);
   bst.setZero(nmax);
   freev.setConstant(nmax, true);
-  eqst.setZero(std::max(1, neqmax));
-  inst.setZero(std::max(1, ninmax));
-  z.setZero(nmax);
-  ybnd.setZero(nmax);
-  for (Eigen::VectorXd* v : {&t1, &t2, &t3, &t4, &t5, &av, &wv, &dz, &dyb}) v->setZero(nmax);
-  Pz.setZero(std::max(1, ninmax));
-  pnorm.setZero(std::max(1, ninmax));
-  Pzp.setZero(std::max(1, ninmax));
-  pmetric.setZero(std::max(1, ninmax));
-  Pd.setZero(std::max(1, ninmax));
-  zp.setZero(nmax);
-  Az.setZero(std::max(1, neqmax));
-  lam_eq.setZero(std::max(1, neqmax));
-  eqnorm.setZero(std::max(1, neqmax));
+  // the per-size buffers (sizes: n, equality rows, inequality rows, working rows; at least 1 where a size may be 0)
+  const int neq1 = std::max(1, neqmax), nin1 = std::max(1, ninmax);
+  for (Eigen::VectorXd* v : {&z, &ybnd, &t1, &t2, &t3, &t4, &t5, &av, &wv, &dz, &dyb, &zp, &fb_z, &fb_yb, &ray_b,
+                             &res.z_, &res.y_bound_})
+    v->setZero(nmax);
+  for (Eigen::VectorXd* v : {&Az, &lam_eq, &eqnorm, &ray_eq, &fb_yeq, &res.y_eq_}) v->setZero(neq1);
+  for (Eigen::VectorXd* v : {&Pz, &pnorm, &Pzp, &pmetric, &Pd, &ray_in, &scratch_in, &fb_yin, &res.y_ineq_})
+    v->setZero(nin1);
   for (Eigen::VectorXd* v : {&cv, &lv, &rv, &dlam, &scratch}) v->setZero(mmax);
+  eqst.setZero(neq1);
+  inst.setZero(nin1);
+  bulk_fixed.setZero(nmax);
+  ws_in.setZero(nin1);
+  ws_b.setZero(nmax);
   S.setZero(mmax, mmax);
   a_idx.setZero(mmax);
   p_idx.setZero(mmax);
-  bulk_fixed.setZero(nmax);
   Rc.setZero(mmax + 4, nmax);
   kept.setConstant(mmax, false);
   codes_tmp.setZero(mmax);
-  fb_z.setZero(nmax);
   all_minus_inf.setConstant(nmax, -kInf);
   all_plus_inf.setConstant(nmax, kInf);
-  fb_yb.setZero(nmax);
-  ray_eq.setZero(std::max(1, neqmax));
-  ray_in.setZero(std::max(1, ninmax));
-  scratch_in.setZero(std::max(1, ninmax));
-  ray_b.setZero(nmax);
-  fb_yeq.setZero(std::max(1, neqmax));
-  fb_yin.setZero(std::max(1, ninmax));
-  ws_in.setZero(std::max(1, ninmax));
-  ws_b.setZero(nmax);
-  res.z_.setZero(nmax);
-  res.y_eq_.setZero(std::max(1, neqmax));
-  res.y_ineq_.setZero(std::max(1, ninmax));
-  res.y_bound_.setZero(nmax);
-  res.ineq_state_.setZero(std::max(1, ninmax));
+  res.ineq_state_.setZero(nin1);
   res.bound_state_.setZero(nmax);
 }
 
