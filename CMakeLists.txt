@@ -148,6 +148,26 @@ if(LOCOQP_CONTROL_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/c
   locoqp_add_module(_control_testing cpp/testing/control_testing_module.cpp)
   target_link_libraries(_control_testing PRIVATE locoqp_control)
 
+  # The scenario loop's walking ticks against MuJoCo in C++ (locoqp._mujoco_loop): MuJoCo's headers and
+  # libmujoco.so.* from the mujoco wheel, the same library that `import mujoco` loads (its soname carries the
+  # version, so a module built against another MuJoCo does not load, and the loop runs in Python instead).
+  execute_process(COMMAND "${Python_EXECUTABLE}" -c "import mujoco, os; print(os.path.dirname(mujoco.__file__))"
+                  OUTPUT_VARIABLE LOCOQP_MUJOCO_DIR OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET
+                  RESULT_VARIABLE _mj_loop_rc)
+  file(GLOB _mj_loop_libs "${LOCOQP_MUJOCO_DIR}/libmujoco.so.*")
+  if(_mj_loop_rc EQUAL 0 AND _mj_loop_libs AND EXISTS "${LOCOQP_MUJOCO_DIR}/include/mujoco/mujoco.h")
+    list(GET _mj_loop_libs 0 _mj_loop_lib)
+    locoqp_add_module(_mujoco_loop cpp/bindings/mujoco_loop_module.cpp)
+    target_include_directories(_mujoco_loop SYSTEM PRIVATE "${LOCOQP_MUJOCO_DIR}/include")
+    target_link_libraries(_mujoco_loop PRIVATE locoqp_control "${_mj_loop_lib}")
+    # installed: site-packages/locoqp/ beside site-packages/mujoco/ (the wheel's libmujoco)
+    set_target_properties(_mujoco_loop PROPERTIES BUILD_RPATH "${LOCOQP_CMEEL_PREFIX}/lib;${LOCOQP_MUJOCO_DIR}"
+                          INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib;$ORIGIN/../mujoco")
+  else()
+    message(STATUS "locoqp: _mujoco_loop not built (needs the mujoco wheel's headers and libmujoco.so.*): "
+                   "the scenario loop runs in Python")
+  endif()
+
   # ---- C++ API for integrators: headers, static libraries and a CMake package under <prefix>/locoqp/cpp
   # (in a wheel: site-packages/locoqp/cpp). find_package(locoqp CONFIG) then target locoqp::locoqp_control.
   option(LOCOQP_INSTALL_CPP_API "Install the C++ headers, libraries and CMake package config" ON)

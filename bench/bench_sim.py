@@ -7,7 +7,8 @@ Writes ``bench_sim.md`` (table) and ``bench_sim.png`` into --out.
 
 Every row runs the scenario loop of ``locoqp run`` (`locoqp.scenarios.Scenario`, i.e.
 ``locoqp.scenarios.runner.run_loop``: state, one bulk contact read, fall check, controller, log row into
-preallocated arrays, plant step) and reports the loop figures that ``locoqp run`` reports (its JSON's
+preallocated arrays, plant step; a walk's ticks run in C++, see `locoqp.simulation.mujoco_loop`) and reports
+the loop figures that ``locoqp run`` reports (its JSON's
 ``loop_time_us``, ``controller_call_time_us``, ``sim_step_time_us``), pooled over every tick of every
 repeat: per tick the whole loop, the controller call, MuJoCo's own ``mj_step`` (timed inside
 ``Plant.step``), their medians' ratios, and the real-time factor. Loops: ``PD standing`` (a joint PD in
@@ -70,15 +71,17 @@ CLOCKS = {"wall": time.perf_counter, "CPU": time.thread_time}
 def bench_robot(name, seconds, repeats, clock_name):
     rows = []
     for loop in LOOPS:
-        parts, fell, wall, sim = [], False, 0.0, 0.0
+        parts, fell, wall, sim, ran = [], False, 0.0, 0.0, set()
         for _ in range(repeats):
             result = scenario(loop, name, seconds).run(clock=CLOCKS[clock_name])
             parts.append(result.log.arrays())
+            ran.add(result.log.loop)
             fell |= result.metrics.fell
             wall += result.metrics.wall_time_s
             sim += result.metrics.sim_time_s
         pooled = {k: np.concatenate([p[k] for p in parts]) for k in ("loop_time_s", "controller_time_s", "sim_step_time_s")}
-        rows.append({"robot": name, "loop": loop, "clock": clock_name, "ticks": len(pooled["loop_time_s"]), "fell": fell,
+        rows.append({"robot": name, "loop": loop, "in": "/".join(sorted(ran)), "clock": clock_name,
+                     "ticks": len(pooled["loop_time_s"]), "fell": fell,
                      "rtf": sim / wall if wall > 0 else float("nan"), **loop_figures(pooled)})
     return rows
 
@@ -111,16 +114,18 @@ def main(argv=None):
         f"Python {platform.python_version()}. {args.repeats} runs of {args.seconds:g} s simulated per row, every tick pooled. "
         "Per tick, us: median / p99 / max. Ratios: of the medians, measured in the same runs.",
         "",
-        "| clock | robot | loop | ticks | loop tick | controller call | mj_step | loop / mj_step | (loop - controller) / mj_step | RTF | fell |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| clock | robot | loop | loop runs in | ticks | loop tick | controller call | mj_step | loop / mj_step | (loop - controller) / mj_step | RTF | fell |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         ratio = r["loop_to_sim_step_ratio"]
-        lines.append(f"| {r['clock']} | {r['robot']} | {r['loop']} | {r['ticks']} | {_stats(r['loop_time_us'])} | "
+        lines.append(f"| {r['clock']} | {r['robot']} | {r['loop']} | {r['in']} | {r['ticks']} | {_stats(r['loop_time_us'])} | "
                      f"{_stats(r['controller_call_time_us'])} | {_stats(r['sim_step_time_us'])} | {ratio['loop']:.2f} | "
                      f"{ratio['loop_without_controller']:.2f} | {r['rtf']:.2f} | {'yes' if r['fell'] else 'no'} |")
     lines += ["", "loop tick = one whole tick of `locoqp run`'s loop; controller call = the controller's step and "
-              "references as the loop calls them; mj_step = MuJoCo's own step, timed inside Plant.step."]
+              "references as the loop calls them; mj_step = MuJoCo's own step (timed inside Plant.step, or around "
+              "mj_step in the C++ loop); loop runs in = Python (locoqp.scenarios.runner) or C++ (its walking ticks "
+              "in locoqp._mujoco_loop: same tick, same figures)."]
     (args.out / "bench_sim.md").write_text("\n".join(lines) + "\n")
 
     import matplotlib
@@ -131,12 +136,12 @@ def main(argv=None):
     fig, ax = plt.subplots(figsize=(7, 3.5))
     width = 0.8 / len(LOOPS)
     for k, loop in enumerate(LOOPS):
-        vals = [next(r["loop_to_sim_step_ratio"]["loop_without_controller"] for r in rows
+        vals = [next(r["loop_to_sim_step_ratio"]["loop"] for r in rows
                      if r["robot"] == n and r["loop"] == loop and r["clock"] == args.clocks[-1]) for n in args.robots]
         ax.bar(np.arange(len(args.robots)) + k * width, vals, width, label=loop)
     ax.axhline(2.0, color="r", lw=0.8, ls=":", label="target 2x")
     ax.set_xticks(np.arange(len(args.robots)) + 0.5 * width * (len(LOOPS) - 1), args.robots)
-    ax.set_ylabel(f"(loop tick - controller) / mj_step ({args.clocks[-1]})")
+    ax.set_ylabel(f"loop tick / mj_step ({args.clocks[-1]})")
     ax.set_title("Scenario loop per tick, against MuJoCo's mj_step")
     ax.legend()
     fig.tight_layout()

@@ -59,6 +59,7 @@ class RunLog:
     tau_upper: np.ndarray
     support_polygons: list = field(default_factory=list)  # (t_start_s, t_end_s, (k,2) vertices in W)
     events: list = field(default_factory=list)  # (t_s, text), e.g. pushes
+    loop: str = ""  # which scenario loop wrote the rows: "C++" or "Python" (locoqp.scenarios.runner.run_loop)
     n_rows: int = 0
     buffers: dict = field(default_factory=dict)
 

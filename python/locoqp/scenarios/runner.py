@@ -29,9 +29,11 @@ from locoqp.reports.log import (
     RunLog,
 )
 from locoqp.simulation.contacts import ContactReading
+from locoqp.simulation.mujoco_loop import compiled_walking_loop
 
 _QP_PATH_CODES = {"WarmStart": PATH_WARM_START, "ActiveSet": PATH_ACTIVE_SET, "Fallback": PATH_FALLBACK_SOLVER}
 FALL_CONTACT_FORCE_N = 5.0  # fallen: a body other than the feet pushes on the ground with more than this
+PROGRESS_TICKS = 50  # ticks between progress reports
 
 
 @dataclass
@@ -67,7 +69,7 @@ def tick_path_code(info) -> int:
 
 def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, progress=None, on_tick=None,
              stop_on_fall: bool = True, video=None, viewer=None, log: RunLog | None = None,
-             clock=time.perf_counter) -> LoopOutcome:
+             clock=time.perf_counter, compiled: bool = True) -> LoopOutcome:
     """Run the closed loop for ``duration_s`` of simulated time (see the module doc for one tick).
 
     on_tick(t, q, v, tau, contacts), if given, is called after each control step (before the plant steps);
@@ -77,6 +79,9 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
     clock: the clock of the per-tick timings (default wall time; ``time.thread_time`` gives CPU time, which
     a busy machine disturbs less); the plant's ``timer`` is set to it for the run. The outcome's
     ``wall_time_s`` is wall time in any case.
+    compiled: run the ticks in C++ where `locoqp.simulation.mujoco_loop.compiled_walking_loop` applies (a walk in
+    MuJoCo without on_tick, video or viewer: the same tick, the same figures); False: always the Python loop.
+    ``extras["loop"]`` says which ran ("C++" or "Python").
     Ctrl-C ends the loop early; the outcome says so and holds the ticks done. Any other exception in the
     loop propagates, with the ticks done in ``log`` (the caller can still report them).
     """
@@ -106,8 +111,24 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
     fell, fall_time, interrupted = False, None, False
     render_s = 0.0  # video and viewer time, kept out of the loop's wall time (the real-time factor)
     plant.timer = clock
+    fast = None
+    if compiled and on_tick is None and video is None and viewer is None:
+        fast = compiled_walking_loop(plant, controller, log, clock=clock,
+                                     fall_height_m=robot.fall_height_m(nominal_base_height),
+                                     fall_contact_force_N=FALL_CONTACT_FORCE_N)
     wall_start = time.perf_counter()
     row = log.n_rows
+    if fast is not None:
+        fell, fall_time, interrupted, completed = _run_compiled(fast, plant, log, n_ticks, stop_on_fall, progress,
+                                                                t0, duration_s)
+        if completed:
+            q_true = plant.true_state()[0]
+            plant.read_contacts(contacts)
+            if fall_detected(robot, q_true[2] - ground(q_true[0], q_true[1]), nominal_base_height, contacts):
+                fell, fall_time = True, plant.time
+        if progress is not None:
+            progress(1.0)
+        return _outcome(plant, log, fell, fall_time, wall_start, render_s, interrupted, "C++")
     try:
         for k in range(n_ticks):
             tick_start = clock()
@@ -160,7 +181,7 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
                         break
                     viewer.sync()
                 render_s += time.perf_counter() - t_render
-            if progress is not None and k % 50 == 0:
+            if progress is not None and k % PROGRESS_TICKS == 0:
                 progress((t - t0) / duration_s)
         else:  # the outcome of the last step
             q_true = plant.true_state()[0]
@@ -171,7 +192,46 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
         interrupted = True
     if progress is not None:
         progress(1.0)
-    q_final, _ = plant.true_state()
+    return _outcome(plant, log, fell, fall_time, wall_start, render_s, interrupted, "Python")
+
+
+def _outcome(plant, log, fell, fall_time, wall_start, render_s, interrupted, loop) -> LoopOutcome:
+    log.loop = loop
     return LoopOutcome(log=log, fell=fell, fall_time_s=fall_time,
                        wall_time_s=time.perf_counter() - wall_start - render_s,
-                       interrupted=interrupted, final_q=q_final, extras={"render_time_s": render_s})
+                       interrupted=interrupted, final_q=plant.true_state()[0],
+                       extras={"render_time_s": render_s, "loop": loop})
+
+
+def _run_compiled(fast, plant, log, n_ticks, stop_on_fall, progress, t0, duration_s):
+    """`run_loop`'s ticks in C++, in chunks of PROGRESS_TICKS between progress reports (Ctrl-C is seen between
+    chunks). Returns (fell, fall_time_s, interrupted, completed: every tick ran). The exceptions of the Python
+    loop's plant step (non-finite torque, a diverged simulation) are raised the same way."""
+    fell, fall_time, interrupted, completed = False, None, False, False
+    first = log.n_rows
+    try:
+        while True:
+            done = fast.row - first
+            if done >= n_ticks:
+                completed = True
+                break
+            status = fast.run(min(PROGRESS_TICKS, n_ticks - done), stop_on_fall)
+            log.n_rows = fast.row
+            if status == fast.module.FELL:
+                break
+            if status == fast.module.NON_FINITE_TORQUE:
+                tau = log.buffers["tau"][fast.row]
+                bad = [plant.robot.actuated_joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
+                raise ValueError(f"step: non-finite torque for {bad}")
+            if status == fast.module.DIVERGED:
+                raise FloatingPointError(f"simulation diverged at t = {plant.data.time:.4f} s (non-finite state)")
+            if progress is not None:
+                progress((plant.time - t0) / duration_s)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        log.n_rows = fast.row
+        fast.finish()
+    if fast.fell:
+        fell, fall_time = True, fast.fall_time_s
+    return fell, fall_time, interrupted, completed

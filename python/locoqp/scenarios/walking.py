@@ -250,9 +250,47 @@ class WalkingScenarioController:
                 rec.landed, rec.landed_yaw = p, yaw
             self._next += 1
 
+    # ------------------------------------------------------------------ the compiled loop (simulation/mujoco_loop.py)
+    @property
+    def walking_core(self):
+        """The C++ walking tick the compiled scenario loop calls in place of `step` (None: `step` must run)."""
+        if type(self).step is not WalkingScenarioController.step or "step" in vars(self):
+            return None  # a step of its own (a subclass, a test's wrapper) runs in Python
+        return getattr(self.ctrl, "core", None) if self.ctrl.plan is not None else None
+
+    def loop_bookkeeping(self) -> dict:
+        """`_bookkeep`'s state as arrays for the compiled loop: per step its touch-down window [from, until] (s),
+        its settle time (s), its side (0 left, 1 right), its touch-down time so far (NaN: none); the next step to
+        settle, buffers for the state and measured contact at each settle, the contact threshold (N)."""
+        steps = self.plan.footsteps.steps
+        recs = self.records
+        return {"touchdown_from_s": np.array([s.t_liftoff_s + 0.5 * s.swing_duration_s for s in steps[:len(recs)]]),
+                "touchdown_until_s": np.array([self._settle_t[r.index] for r in recs], dtype=float),
+                "settle_s": np.array(self._settle_t[:len(recs)], dtype=float),
+                "step_side": np.array([0 if r.side == "left" else 1 for r in recs], dtype=np.int64),
+                "touchdown_s": np.array([np.nan if r.t_touchdown_s is None else r.t_touchdown_s for r in recs]),
+                "settle_q": np.zeros((len(recs), self.robot.nq)), "settle_measured": np.zeros(len(recs), dtype=bool),
+                "next_settle": self._next, "contact_threshold_N": self.contact_threshold_N}
+
+    def apply_loop_bookkeeping(self, tables: dict, first: int, next_settle: int, measured_mask: int) -> None:
+        """The compiled loop's touch-downs, and the landings of steps first..next_settle-1 from their settle states
+        (as `_bookkeep` at each settle time)."""
+        for rec, t in zip(self.records, tables["touchdown_s"].tolist()):
+            if rec.t_touchdown_s is None and t == t:
+                rec.t_touchdown_s = float(t)
+        for i in range(first, next_settle):
+            rec = self.records[i]
+            if rec.t_touchdown_s is not None and (tables["settle_measured"][i] or not self._loaded_at_settle[i]):
+                rec.landed, rec.landed_yaw = self.sole_at(tables["settle_q"][i], rec.side)
+        self._next = next_settle
+        self.last_measured = {"left": bool(measured_mask & 1), "right": bool(measured_mask & 2)}
+
     def true_sole(self, side: str):
         """(sole centre (3,), yaw) of a foot from the plant's true state."""
-        q, _ = self.plant.true_state()
+        return self.sole_at(self.plant.true_state()[0], side)
+
+    def sole_at(self, q, side: str):
+        """(sole centre (3,), yaw) of a foot at configuration q."""
         m, d = self.robot.model, self._data
         pin.framesForwardKinematics(m, d, q)
         X = d.oMf[self._fids[side]]

@@ -389,6 +389,30 @@ class Plant:
         if not (d.qpos.dot(self._zeros_mjq) == 0.0 and d.qvel.dot(self._zeros_mjv) == 0.0):
             raise FloatingPointError(f"simulation diverged at t = {d.time:.4f} s (non-finite state)")
 
+    # ------------------------------------------------------------------ the compiled loop (simulation/mujoco_loop.py)
+    def compiled_loop_applies(self) -> bool:
+        """Whether the scenario loop's C++ ticks can stand in for `state`, `read_contacts` and `step`: ground-truth
+        state, flat ground (height 0), no pushes or drags (applied in Python before each substep)."""
+        return (self.estimator.ground_truth and not self.terrain.pieces and not self._pushes and not self._drags)
+
+    def loop_tables(self) -> dict:
+        """The tables the C++ ticks need: the state gathers of `StateMap`, the free joint's addresses, the
+        actuators in robot order, the contact reader's geom-pair codes and signs, the root body, the substeps."""
+        reader = self._contact_reader
+        return {"q_gather": np.ascontiguousarray(self.map._q_gather, dtype=np.int64),
+                "v_gather": np.ascontiguousarray(self.map._v_gather, dtype=np.int64),
+                "free_qadr": self.map.mj_free_qadr, "free_dadr": self.map.mj_free_dadr,
+                "actuator_ids": np.ascontiguousarray(self.actuator_ids, dtype=np.int64),
+                "pair": reader._pair, "sign": reader._sign, "root_body": self.root_body_id,
+                "n_substeps": self.n_substeps}
+
+    def note_steps(self, tau: np.ndarray, sim_step_s: float) -> None:
+        """After C++ ticks: the last step's torque (`last_saturated`) and its simulator time (`last_sim_step_s`)."""
+        np.copyto(self._last_tau, tau)
+        self._stepped = True
+        self.last_sim_step_s = float(sim_step_s)
+        self._meas_cache = None
+
     @property
     def last_saturated(self) -> np.ndarray:
         """(nu,) bool: the actuators whose torque of the last `step` was beyond the limits (and saturated)."""

@@ -1,0 +1,415 @@
+// locoqp._mujoco_loop: the scenario loop's walking ticks against MuJoCo in C++, one Python call per chunk of ticks.
+//
+// `locoqp run walk` (locoqp.scenarios.runner.run_loop) runs each tick as
+//   state (MuJoCo -> Pinocchio) -> bulk contact read -> fall check -> walking tick + references -> log row
+//   -> ctrl = tau -> mj_step (n_substeps) -> divergence check,
+// and this module runs exactly that sequence, with the same arithmetic in the same order as the Python path
+// (locoqp.simulation.state.StateMap, locoqp.simulation.contacts, locoqp.simulation.plant.Plant.step, the runner),
+// on MuJoCo's own mjModel / mjData (the Python objects' memory, no copy) and writing the rows into the RunLog's
+// preallocated NumPy arrays. Nothing allocates per tick and no Python runs between ticks; the GIL is released.
+//
+// Per tick, by the run's clock (wall: CLOCK_MONOTONIC as time.perf_counter; CPU: CLOCK_THREAD_CPUTIME_ID as
+// time.thread_time): loop_time_s (the whole tick), controller_time_s (walking tick, touch-down bookkeeping,
+// the tick's info and references), sim_step_time_s (the mj_step calls alone).
+//
+// State: q = qpos[q_gather] (the base quaternion reordered (w, x, y, z) -> (x, y, z, w) by the gather),
+// v = qvel[v_gather] except v[0:3] = R_WB^T qvel[a:a+3] with R_WB of the normalized quaternion (MuJoCo's free-joint
+// linear velocity is in W, Pinocchio's in the base frame B).
+// Contacts (per foot, force ON the robot in W): pyramidal cone f_n = sum of the edge forces, f_t1 = mu_1 (e0 - e1),
+// f_t2 = mu_2 (e2 - e3); elliptic: (f_n, f_t1, f_t2) as stored; f_W = s (f_n n + f_t1 t1 + f_t2 t2) with the rows of
+// contact.frame and s = -1 when the robot's geom is geom1; centre of pressure sum(f_n p) / sum(f_n); other robot
+// bodies: the sum of |f| (mj_contactForce) for the fall check.
+// Touch-down bookkeeping of the scenario (WalkingScenarioController): a step's touch-down is the first tick in its
+// window [lo, hi] with its foot's measured contact; at its settle time the true state is kept for its landing pose.
+
+#include <mujoco/mujoco.h>
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+
+#include <time.h>
+
+#include <Eigen/Core>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "locoqp/control/walking_controller.hpp"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using namespace locoqp;
+
+namespace {
+
+template <class T, int N>
+using Array = nb::ndarray<T, nb::ndim<N>, nb::c_contig, nb::device::cpu>;
+
+constexpr int kPairNone = 2, kPairBody = 3;  // locoqp.simulation.contacts: 0 / 1 left / right foot
+constexpr double kCopMinForceN = 1e-9;       // as the Python contact read
+enum LoopStatus : int { kRan = 0, kFell = 1, kNonFiniteTorque = 2, kDiverged = 3 };
+enum PathCode : std::int8_t { kWarmStart = 0, kActiveSet = 1, kFallbackSolver = 2, kSafeFallback = 3 };
+
+template <class T, int N>
+Array<T, N> take(const nb::dict& d, const char* key) {
+  if (!d.contains(key)) throw std::invalid_argument(std::string("MujocoWalkingLoop: missing '") + key + "'");
+  Array<T, N> a;
+  if (!nb::try_cast(d[key], a, /*convert=*/false))  // written in place: never a converted copy
+    throw std::invalid_argument(std::string("MujocoWalkingLoop: '") + key + "' must be a C-contiguous " +
+                                std::to_string(N) + "-D array of the right dtype");
+  return a;
+}
+
+template <class T>
+T scalar(const nb::dict& d, const char* key) {
+  if (!d.contains(key)) throw std::invalid_argument(std::string("MujocoWalkingLoop: missing '") + key + "'");
+  return nb::cast<T>(d[key]);
+}
+
+/// One tick's robot contacts (the fields of locoqp.simulation.contacts.ContactReading).
+struct ContactSums {
+  double f_W[2][3], fn_N[2], p_W_cop_feet[2][3], p_W_cop[3], moment[2][3], non_foot_force_N;
+  int n[2];
+  bool inContact(int side, double threshold_N) const { return n[side] > 0 && fn_N[side] > threshold_N; }
+};
+
+class MujocoWalkingLoop {
+ public:
+  MujocoWalkingLoop(nb::object model, nb::object data, WalkingController& walk, const nb::dict& cfg, const nb::dict& log)
+      : model_obj_(std::move(model)), data_obj_(std::move(data)), walk_(walk) {
+    m_ = reinterpret_cast<const mjModel*>(nb::cast<std::uintptr_t>(model_obj_.attr("_address")));
+    d_ = reinterpret_cast<mjData*>(nb::cast<std::uintptr_t>(data_obj_.attr("_address")));
+    if (mj_version() != mjVERSION_HEADER)
+      throw std::runtime_error("MujocoWalkingLoop: libmujoco " + std::to_string(mj_version()) + " is not the version "
+                               "this module was built against (" + std::to_string(mjVERSION_HEADER) + ")");
+    q_gather_ = take<const std::int64_t, 1>(cfg, "q_gather");
+    v_gather_ = take<const std::int64_t, 1>(cfg, "v_gather");
+    actuators_ = take<const std::int64_t, 1>(cfg, "actuator_ids");
+    pair_ = take<const std::uint8_t, 2>(cfg, "pair");
+    sign_ = take<const double, 2>(cfg, "sign");
+    td_lo_ = take<const double, 1>(cfg, "touchdown_from_s");
+    td_hi_ = take<const double, 1>(cfg, "touchdown_until_s");
+    settle_ = take<const double, 1>(cfg, "settle_s");
+    td_side_ = take<const std::int64_t, 1>(cfg, "step_side");
+    td_t_ = take<double, 1>(cfg, "touchdown_s");
+    settle_q_ = take<double, 2>(cfg, "settle_q");
+    settle_meas_ = take<bool, 1>(cfg, "settle_measured");
+    next_settle_ = scalar<long>(cfg, "next_settle");
+    free_qadr_ = scalar<int>(cfg, "free_qadr");
+    free_dadr_ = scalar<int>(cfg, "free_dadr");
+    root_body_ = scalar<int>(cfg, "root_body");
+    n_substeps_ = scalar<int>(cfg, "n_substeps");
+    threshold_N_ = scalar<double>(cfg, "contact_threshold_N");
+    fall_height_m_ = scalar<double>(cfg, "fall_height_m");
+    fall_force_N_ = scalar<double>(cfg, "fall_contact_force_N");
+    const std::string clock = scalar<std::string>(cfg, "clock");
+    if (clock != "wall" && clock != "cpu") throw std::invalid_argument("MujocoWalkingLoop: clock must be 'wall' or 'cpu'");
+    clock_id_ = clock == "wall" ? CLOCK_MONOTONIC : CLOCK_THREAD_CPUTIME_ID;
+    row_ = scalar<long>(cfg, "row");
+
+    const WholeBodyController& wbc = walk_.wholeBody();
+    nq_ = static_cast<int>(wbc.model().nq());
+    nv_ = static_cast<int>(wbc.model().nv());
+    na_ = static_cast<int>(wbc.model().na());
+    const std::size_t ng = static_cast<std::size_t>(m_->ngeom);
+    const std::size_t n_rec = td_lo_.shape(0);
+    if (q_gather_.shape(0) != static_cast<std::size_t>(nq_) || v_gather_.shape(0) != static_cast<std::size_t>(nv_) ||
+        actuators_.shape(0) != static_cast<std::size_t>(na_))
+      throw std::invalid_argument("MujocoWalkingLoop: q_gather (nq), v_gather (nv), actuator_ids (na) do not fit the controller");
+    check(q_gather_, m_->nq, "q_gather");
+    check(v_gather_, m_->nv, "v_gather");
+    check(actuators_, m_->nu, "actuator_ids");
+    if (pair_.shape(0) != ng || pair_.shape(1) != ng || sign_.shape(0) != ng || sign_.shape(1) != ng)
+      throw std::invalid_argument("MujocoWalkingLoop: pair and sign must be (ngeom, ngeom)");
+    if (td_hi_.shape(0) != n_rec || settle_.shape(0) != n_rec || td_side_.shape(0) != n_rec || td_t_.shape(0) != n_rec ||
+        settle_meas_.shape(0) != n_rec || settle_q_.shape(0) != n_rec || settle_q_.shape(1) != static_cast<std::size_t>(nq_))
+      throw std::invalid_argument("MujocoWalkingLoop: the step tables must have one row per step (settle_q: (steps, nq))");
+    for (std::size_t i = 0; i < n_rec; ++i)
+      if (td_side_(i) != 0 && td_side_(i) != 1) throw std::invalid_argument("MujocoWalkingLoop: step_side must be 0 or 1");
+    if (free_qadr_ < 0 || free_qadr_ + 7 > m_->nq || free_dadr_ < 0 || free_dadr_ + 6 > m_->nv || root_body_ < 0 ||
+        root_body_ >= m_->nbody || n_substeps_ < 1)
+      throw std::invalid_argument("MujocoWalkingLoop: free joint, root body or n_substeps out of range");
+
+    t_s_ = take<double, 1>(log, "t_s");
+    capacity_ = static_cast<long>(t_s_.shape(0));
+    com_ = column<double, 2>(log, "p_W_com", 3);
+    com_ref_ = column<double, 2>(log, "p_W_com_ref", 3);
+    zmp_ = column<double, 2>(log, "p_W_zmp", 2);
+    zmp_ref_ = column<double, 2>(log, "p_W_zmp_ref", 2);
+    plan_ = column<bool, 2>(log, "contact_plan", 2);
+    meas_ = column<bool, 2>(log, "contact_measured", 2);
+    tau_ = column<double, 2>(log, "tau", static_cast<std::size_t>(na_));
+    f_feet_ = take<double, 3>(log, "f_W_feet");
+    if (f_feet_.shape(0) != static_cast<std::size_t>(capacity_) || f_feet_.shape(1) != 2 || f_feet_.shape(2) != 3)
+      throw std::invalid_argument("MujocoWalkingLoop: log 'f_W_feet' must be (rows, 2, 3)");
+    excess_ = column<double, 1>(log, "torque_excess_Nm");
+    solve_ = column<double, 1>(log, "solve_time_s");
+    ctrl_time_ = column<double, 1>(log, "control_time_s");
+    iterations_ = column<std::int32_t, 1>(log, "iterations");
+    path_ = column<std::int8_t, 1>(log, "path");
+    base_ = column<double, 1>(log, "base_height_m");
+    loop_ = column<double, 1>(log, "loop_time_s");
+    call_ = column<double, 1>(log, "controller_time_s");
+    sim_ = column<double, 1>(log, "sim_step_time_s");
+    if (row_ < 0 || row_ > capacity_) throw std::invalid_argument("MujocoWalkingLoop: row beyond the log's capacity");
+    q_.resize(nq_);
+    v_.resize(nv_);
+    applied_tau_ = Eigen::VectorXd::Zero(na_);
+  }
+
+  /// Up to n_ticks ticks (fewer when the log is full); returns a LoopStatus. row, fell, fall_time_s tell the rest.
+  int run(long n_ticks, bool stop_on_fall) {
+    nb::gil_scoped_release release;
+    const long end = std::min(capacity_, row_ + n_ticks);
+    while (row_ < end) {
+      const int status = tick(stop_on_fall);
+      if (status != kRan) return status;
+    }
+    return kRan;
+  }
+
+  long row() const { return row_; }
+  bool fell() const { return fell_; }
+  double fall_time_s() const { return fall_time_s_; }
+  double last_sim_step_s() const { return last_sim_s_; }
+  long next_settle() const { return next_settle_; }
+  std::uint32_t measured_mask() const { return measured_mask_; }
+  const Eigen::VectorXd& applied_tau() const { return applied_tau_; }
+  bool stepped() const { return stepped_; }
+
+ private:
+  /// The log channel `key`: (rows,) for N = 1, (rows, width) for N = 2.
+  template <class T, int N>
+  Array<T, N> column(const nb::dict& log, const char* key, std::size_t width = 0) {
+    Array<T, N> a = take<T, N>(log, key);
+    if (a.shape(0) != static_cast<std::size_t>(capacity_) || (N == 2 && a.shape(N - 1) != width))
+      throw std::invalid_argument(std::string("MujocoWalkingLoop: log '") + key + "' has the wrong shape");
+    return a;
+  }
+
+  static void check(const Array<const std::int64_t, 1>& idx, int size, const char* name) {
+    for (std::size_t i = 0; i < idx.shape(0); ++i)
+      if (idx(i) < 0 || idx(i) >= size) throw std::invalid_argument(std::string("MujocoWalkingLoop: ") + name + " out of range");
+  }
+
+  double now() const {
+    timespec ts;
+    clock_gettime(clock_id_, &ts);
+    return static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) * 1e-9;
+  }
+
+  /// q, v in Pinocchio's conventions from qpos, qvel (as StateMap.q_mj_to_pin / v_mj_to_pin, same arithmetic).
+  void readState() {
+    const double* qpos = d_->qpos;
+    const double* qvel = d_->qvel;
+    for (int i = 0; i < nq_; ++i) q_[i] = qpos[q_gather_(i)];
+    for (int i = 0; i < nv_; ++i) v_[i] = qvel[v_gather_(i)];
+    const double w = qpos[free_qadr_ + 3], x = qpos[free_qadr_ + 4], y = qpos[free_qadr_ + 5], z = qpos[free_qadr_ + 6];
+    const double u0 = qvel[free_dadr_], u1 = qvel[free_dadr_ + 1], u2 = qvel[free_dadr_ + 2];
+    const double s = 1.0 / (w * w + x * x + y * y + z * z);
+    const double xx = x * x, yy = y * y, zz = z * z, xy = x * y, xz = x * z, yz = y * z, wx = w * x, wy = w * y, wz = w * z;
+    const double t = 2.0 * s;
+    v_[0] = (1.0 - t * (yy + zz)) * u0 + t * (xy + wz) * u1 + t * (xz - wy) * u2;
+    v_[1] = t * (xy - wz) * u0 + (1.0 - t * (xx + zz)) * u1 + t * (yz + wx) * u2;
+    v_[2] = t * (xz + wy) * u0 + t * (yz - wx) * u1 + (1.0 - t * (xx + yy)) * u2;
+  }
+
+  /// The per-foot sums of locoqp.simulation.contacts (same order of operations), and the other bodies' force.
+  void readContacts() {
+    ContactSums& c = contacts_;
+    for (int k = 0; k < 2; ++k) {
+      c.fn_N[k] = 0.0;
+      c.n[k] = 0;
+      for (int j = 0; j < 3; ++j) c.f_W[k][j] = c.moment[k][j] = 0.0;
+    }
+    c.non_foot_force_N = 0.0;
+    const bool pyramidal = m_->opt.cone == mjCONE_PYRAMIDAL;
+    const std::size_t ng = static_cast<std::size_t>(m_->ngeom);
+    const std::uint8_t* pair = pair_.data();
+    const double* sign = sign_.data();
+    for (int i = 0; i < d_->ncon; ++i) {
+      const mjContact& con = d_->contact[i];
+      const std::size_t g = static_cast<std::size_t>(con.geom[0]) * ng + static_cast<std::size_t>(con.geom[1]);
+      const int code = pair[g];
+      const int a = con.efc_address;
+      if (code == kPairNone || a < 0) continue;
+      if (code == kPairBody) {  // the fall check's force on other robot bodies (in contact order)
+        mjtNum f[6];
+        mj_contactForce(m_, d_, i, f);
+        c.non_foot_force_N += std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+        continue;
+      }
+      const double* e = d_->efc_force + a;
+      double f_n, f_t1, f_t2;
+      if (con.dim == 1) {
+        f_n = e[0], f_t1 = 0.0, f_t2 = 0.0;
+      } else if (pyramidal) {
+        f_n = e[0] + e[1] + e[2] + e[3];
+        f_t1 = con.friction[0] * (e[0] - e[1]);
+        f_t2 = con.friction[1] * (e[2] - e[3]);
+        if (con.dim > 3)
+          for (int r = 4; r < 2 * (con.dim - 1); ++r) f_n += e[r];
+      } else {
+        f_n = e[0], f_t1 = e[1], f_t2 = e[2];
+      }
+      const double s = sign[g];
+      for (int j = 0; j < 3; ++j) {
+        c.f_W[code][j] += s * (f_n * con.frame[j] + f_t1 * con.frame[3 + j] + f_t2 * con.frame[6 + j]);
+        c.moment[code][j] += f_n * con.pos[j];
+      }
+      c.fn_N[code] += f_n;
+      c.n[code] += 1;
+    }
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double total = c.fn_N[0] + c.fn_N[1];
+    for (int j = 0; j < 3; ++j) {
+      for (int k = 0; k < 2; ++k) c.p_W_cop_feet[k][j] = c.fn_N[k] > kCopMinForceN ? c.moment[k][j] / c.fn_N[k] : nan;
+      c.p_W_cop[j] = total > kCopMinForceN ? (c.moment[0][j] + c.moment[1][j]) / total : nan;
+    }
+  }
+
+  /// WalkingScenarioController's touch-down and settle bookkeeping for the tick at t (measured contact meas).
+  void bookkeep(double t, const bool meas[2]) {
+    const long n = static_cast<long>(td_lo_.shape(0));
+    for (long i = 0; i < n; ++i)
+      if (std::isnan(td_t_(i)) && meas[td_side_(i)] && t >= td_lo_(i) && t <= td_hi_(i)) td_t_(i) = t;
+    while (next_settle_ < n && t >= settle_(next_settle_)) {
+      for (int j = 0; j < nq_; ++j) settle_q_(next_settle_, j) = q_[j];
+      settle_meas_(next_settle_) = meas[td_side_(next_settle_)];
+      ++next_settle_;
+    }
+  }
+
+  static std::int8_t pathCode(const TickInfo& info) {
+    if (info.status != ControllerStatus::Optimal) return kSafeFallback;
+    switch (info.qp_path) {
+      case QpPath::WarmStart: return kWarmStart;
+      case QpPath::ActiveSet: return kActiveSet;
+      case QpPath::Fallback: return kFallbackSolver;
+      default: throw std::logic_error("MujocoWalkingLoop: an optimal tick without a solver path");
+    }
+  }
+
+  int tick(bool stop_on_fall) {
+    const double tick_start = now();
+    const double t = d_->time;
+    readState();
+    readContacts();
+    const ContactSums& c = contacts_;
+    const double base_height = q_[2] - 0.0;  // flat ground at height 0 (the loop's fast path is for flat ground)
+    if (base_height < fall_height_m_ || c.non_foot_force_N > fall_force_N_) {
+      fell_ = true;
+      fall_time_s_ = t;
+      if (stop_on_fall) return kFell;
+    }
+    const double call_start = now();
+    const bool meas[2] = {c.inContact(0, threshold_N_), c.inContact(1, threshold_N_)};
+    walk_.step(t, q_, v_, meas[0], meas[1]);
+    measured_mask_ = (meas[0] ? 1u : 0u) | (meas[1] ? 2u : 0u);
+    bookkeep(t, meas);
+    const TickInfo& info = walk_.wholeBody().info();
+    const std::uint32_t plan_mask = walk_.references(t, com_ref_W_, zmp_ref_W_);
+    const double call_s = now() - call_start;
+
+    const long r = row_;
+    t_s_(r) = t;
+    for (int j = 0; j < 3; ++j) {
+      com_(r, j) = d_->subtree_com[3 * root_body_ + j];
+      com_ref_(r, j) = com_ref_W_[j];
+    }
+    for (int j = 0; j < 2; ++j) {
+      zmp_(r, j) = c.p_W_cop[j];
+      zmp_ref_(r, j) = zmp_ref_W_[j];
+      plan_(r, j) = (plan_mask >> j & 1u) != 0;
+      meas_(r, j) = c.inContact(j, 0.0);
+      for (int i = 0; i < 3; ++i) f_feet_(r, j, i) = c.f_W[j][i];
+    }
+    const Eigen::VectorXd& tau = walk_.tau();
+    for (int i = 0; i < na_; ++i) tau_(r, i) = tau[i];
+    solve_(r) = info.time_solve_s;
+    ctrl_time_(r) = info.time_total_s;
+    iterations_(r) = info.qp_iterations;
+    excess_(r) = info.torque_violation_Nm;
+    path_(r) = pathCode(info);
+    base_(r) = base_height;
+    call_(r) = call_s;
+
+    // Plant.step: finite torques only, ctrl = tau (actuators saturate at their ctrlrange), mj_step, finite state
+    for (int i = 0; i < na_; ++i)
+      if (!std::isfinite(tau[i])) return kNonFiniteTorque;
+    for (int i = 0; i < na_; ++i) d_->ctrl[actuators_(i)] = tau[i];
+    applied_tau_ = tau;  // same size: no allocation
+    stepped_ = true;
+    const double sim_start = now();
+    for (int s = 0; s < n_substeps_; ++s) mj_step(m_, d_);
+    last_sim_s_ = now() - sim_start;
+    for (int i = 0; i < m_->nq; ++i)
+      if (!std::isfinite(d_->qpos[i])) return kDiverged;
+    for (int i = 0; i < m_->nv; ++i)
+      if (!std::isfinite(d_->qvel[i])) return kDiverged;
+    sim_(r) = last_sim_s_;
+    loop_(r) = now() - tick_start;
+    row_ = r + 1;
+    return kRan;
+  }
+
+  nb::object model_obj_, data_obj_;  // keep MuJoCo's Python objects (and so mjModel / mjData) alive
+  const mjModel* m_ = nullptr;
+  mjData* d_ = nullptr;
+  WalkingController& walk_;
+  Array<const std::int64_t, 1> q_gather_, v_gather_, actuators_, td_side_;
+  Array<const std::uint8_t, 2> pair_;
+  Array<const double, 2> sign_;
+  Array<const double, 1> td_lo_, td_hi_, settle_;
+  Array<double, 1> td_t_;
+  Array<double, 2> settle_q_;
+  Array<bool, 1> settle_meas_;
+  Array<double, 1> t_s_, excess_, solve_, ctrl_time_, base_, loop_, call_, sim_;
+  Array<double, 2> com_, com_ref_, zmp_, zmp_ref_, tau_;
+  Array<double, 3> f_feet_;
+  Array<bool, 2> plan_, meas_;
+  Array<std::int32_t, 1> iterations_;
+  Array<std::int8_t, 1> path_;
+  long capacity_ = 0, row_ = 0, next_settle_ = 0;
+  int free_qadr_ = 0, free_dadr_ = 0, root_body_ = 0, n_substeps_ = 1, nq_ = 0, nv_ = 0, na_ = 0;
+  double threshold_N_ = 0.0, fall_height_m_ = 0.0, fall_force_N_ = 0.0;
+  clockid_t clock_id_ = CLOCK_MONOTONIC;
+  Eigen::VectorXd q_, v_, applied_tau_;
+  bool stepped_ = false;
+  Eigen::Vector3d com_ref_W_ = Eigen::Vector3d::Zero(), zmp_ref_W_ = Eigen::Vector3d::Zero();
+  ContactSums contacts_{};
+  bool fell_ = false;
+  double fall_time_s_ = std::numeric_limits<double>::quiet_NaN(), last_sim_s_ = 0.0;
+  std::uint32_t measured_mask_ = 0;
+};
+
+}  // namespace
+
+NB_MODULE(_mujoco_loop, m) {
+  m.doc() = "The scenario loop's walking ticks against MuJoCo in C++ (see locoqp.simulation.mujoco_loop)";
+  nb::module_::import_("locoqp._control");  // WalkingControllerCore's type
+  m.attr("MUJOCO_VERSION") = mjVERSION_HEADER;
+  m.attr("RAN") = static_cast<int>(kRan);
+  m.attr("FELL") = static_cast<int>(kFell);
+  m.attr("NON_FINITE_TORQUE") = static_cast<int>(kNonFiniteTorque);
+  m.attr("DIVERGED") = static_cast<int>(kDiverged);
+  nb::class_<MujocoWalkingLoop>(m, "MujocoWalkingLoop", "The walking loop's ticks in C++ (module doc)")
+      .def(nb::init<nb::object, nb::object, WalkingController&, const nb::dict&, const nb::dict&>(), "model"_a, "data"_a,
+           "walking"_a, "config"_a, "log"_a, nb::keep_alive<1, 4>(),
+           "model, data: mujoco.MjModel / MjData; walking: a WalkingControllerCore; config: the plant's and the "
+           "scenario's tables (locoqp.simulation.mujoco_loop); log: the RunLog's buffers (rows written from config['row'])")
+      .def("run", &MujocoWalkingLoop::run, "n_ticks"_a, "stop_on_fall"_a,
+           "Up to n_ticks ticks; returns RAN, FELL (stopped before the falling tick), NON_FINITE_TORQUE (the tick's "
+           "row written, not counted) or DIVERGED (stepped, not counted)")
+      .def_prop_ro("row", &MujocoWalkingLoop::row, "the next row of the log (rows done = row - first row)")
+      .def_prop_ro("fell", &MujocoWalkingLoop::fell)
+      .def_prop_ro("fall_time_s", &MujocoWalkingLoop::fall_time_s, "time of the last tick that saw a fall")
+      .def_prop_ro("last_sim_step_s", &MujocoWalkingLoop::last_sim_step_s)
+      .def_prop_ro("next_settle", &MujocoWalkingLoop::next_settle)
+      .def_prop_ro("applied_tau", &MujocoWalkingLoop::applied_tau, "the torque of the last step taken (N m)")
+      .def_prop_ro("stepped", &MujocoWalkingLoop::stepped, "whether a step was taken")
+      .def_prop_ro("measured_mask", &MujocoWalkingLoop::measured_mask, "the last tick's measured contact (bit side)");
+}

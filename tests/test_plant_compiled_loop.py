@@ -1,0 +1,117 @@
+"""The scenario loop's C++ walking ticks (locoqp.simulation.mujoco_loop) against the Python loop they replace.
+
+The oracle is the Python loop itself (`run_loop(..., compiled=False)`): the same walk, from the same state, must
+give the same log row by row (every channel but the clock readings, bit for bit), the same touch-downs and landings, the
+same final state and the same fall outcome. The negative control: the same comparison on a walk started 1e-9 rad/s
+apart in one joint's velocity finds the logs different.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from locoqp.reports.log import TIMING_CHANNELS
+from locoqp.scenarios import SCENARIOS, Scenario, ScenarioOptions
+from locoqp.scenarios.runner import run_loop
+from locoqp.simulation.mujoco_loop import loop_module
+from locoqp.simulation.disturbances import Push
+from locoqp.simulation.estimation import StateEstimator, StateNoise
+
+pytestmark = pytest.mark.skipif(loop_module() is None, reason="locoqp._mujoco_loop is not built for this MuJoCo")
+
+
+def walk(robot="talos", steps=2, duration_s=3.9):
+    return Scenario(SCENARIOS["walk"], ScenarioOptions(robot=robot, steps=steps, duration_s=duration_s)).prepare()
+
+
+def run(scenario, compiled, **kwargs):
+    return run_loop(scenario.plant, scenario.robot, scenario.controller, scenario.duration_s, scenario="walk",
+                    log=scenario.new_log(), compiled=compiled, **kwargs)
+
+
+TIMES = (*TIMING_CHANNELS, "solve_time_s", "control_time_s")  # clock readings: differ from run to run
+
+
+def differing_channels(a, b) -> list:
+    """The log channels (times aside) in which two runs differ, bit for bit (NaN equal to NaN)."""
+    A, B = a.log.arrays(), b.log.arrays()
+    if len(a.log) != len(b.log):
+        return ["n_rows"]
+    return [k for k in A if k not in TIMES and not np.array_equal(A[k], B[k], equal_nan=True)]
+
+
+def records(scenario):
+    return [(r.t_touchdown_s, None if r.landed is None else r.landed.tolist(), r.landed_yaw)
+            for r in scenario.controller.records]
+
+
+@pytest.fixture(scope="module")
+def talos_walks():
+    fast, slow = walk(), walk()
+    return fast, run(fast, True), slow, run(slow, False)
+
+
+def test_compiled_walk_logs_the_same_ticks_as_the_python_loop(talos_walks):
+    fast, out_fast, slow, out_slow = talos_walks
+    assert out_fast.extras["loop"] == "C++" and out_slow.extras["loop"] == "Python"
+    assert len(out_fast.log) == round(fast.duration_s / fast.plant.control_dt)
+    assert differing_channels(out_fast, out_slow) == []
+    assert np.array_equal(out_fast.final_q, out_slow.final_q)
+    assert (out_fast.fell, out_fast.fall_time_s) == (out_slow.fell, out_slow.fall_time_s) == (False, None)
+
+
+def test_compiled_walk_records_the_same_touchdowns_and_landings(talos_walks):
+    fast, _, slow, _ = talos_walks
+    assert records(fast) == records(slow)
+    assert all(r.completed for r in fast.controller.records)  # both steps landed and settled
+    assert fast.controller.last_measured == slow.controller.last_measured
+    assert np.array_equal(fast.plant.last_saturated, slow.plant.last_saturated)
+
+
+def test_compiled_walk_times_every_tick(talos_walks):
+    _, out_fast, _, _ = talos_walks
+    A = out_fast.log.arrays()
+    loop, call, sim = (A[k] for k in TIMING_CHANNELS)
+    assert np.all(sim > 0) and np.all(call > 0) and np.all(loop >= call + sim)
+
+
+def test_the_comparison_finds_a_walk_started_apart(talos_walks):
+    """Negative control: a velocity 1e-9 rad/s off in one joint makes the logs differ (so equality means something)."""
+    _, out_fast, _, _ = talos_walks
+    other = walk()
+    q, v = other.plant.true_state()
+    v[-1] += 1e-9
+    other.plant.reset(q, v)
+    assert differing_channels(out_fast, run(other, True)) != []
+
+
+def test_a_fall_ends_both_loops_on_the_same_tick(monkeypatch):
+    """The fall check (here every tick is a fall: the fall height above the base) stops both loops before the
+    first tick; without stop_on_fall both run on and report the last tick that saw the fall."""
+    fast, slow = walk(duration_s=0.05), walk(duration_s=0.05)
+    for s in (fast, slow):
+        monkeypatch.setattr(s.robot, "fall_height_m", lambda nominal: 10.0)
+    a, b = run(fast, True), run(slow, False)
+    assert a.extras["loop"] == "C++" and (a.fell, a.fall_time_s, len(a.log)) == (b.fell, b.fall_time_s, len(b.log))
+    assert a.fell and len(a.log) == 0
+    fast, slow = walk(duration_s=0.05), walk(duration_s=0.05)
+    for s in (fast, slow):
+        monkeypatch.setattr(s.robot, "fall_height_m", lambda nominal: 10.0)
+    a, b = run(fast, True, stop_on_fall=False), run(slow, False, stop_on_fall=False)
+    assert (a.fell, a.fall_time_s, len(a.log)) == (b.fell, b.fall_time_s, len(b.log))
+    assert a.fell and len(a.log) == 50 and differing_channels(a, b) == []
+
+
+def test_loops_that_need_python_per_tick_run_in_python():
+    """A push (applied in Python before each substep), state noise or an on_tick callback: the Python loop runs."""
+    s = walk(duration_s=0.02)
+    s.plant.add_disturbance(Push(force_N=(1.0, 0.0, 0.0), body=s.robot.root_link, start_s=0.0, duration_s=0.01))
+    assert run(s, True).extras["loop"] == "Python"
+    s = walk(duration_s=0.02)
+    assert run(s, True, on_tick=lambda *a: False).extras["loop"] == "Python"
+    s = walk(duration_s=0.02)
+    s.plant.estimator = StateEstimator(s.robot.nq, s.robot.nv, StateNoise(seed=1))
+    assert run(s, True).extras["loop"] == "Python"
