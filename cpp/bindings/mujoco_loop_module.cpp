@@ -164,8 +164,9 @@ class MujocoWalkingLoop {
   int run(long n_ticks, bool stop_on_fall) {
     nb::gil_scoped_release release;
     const long end = std::min(capacity_, row_ + n_ticks);
+    double tick_start = now();
     while (row_ < end) {
-      const int status = tick(stop_on_fall);
+      const int status = tick(stop_on_fall, tick_start);  // the tick's end is the next tick's start
       if (status != kRan) return status;
     }
     return kRan;
@@ -293,8 +294,8 @@ class MujocoWalkingLoop {
     }
   }
 
-  int tick(bool stop_on_fall) {
-    const double tick_start = now();
+  /// One tick from tick_start (by the run's clock); on a tick that ran, tick_start becomes its end.
+  int tick(bool stop_on_fall, double& tick_start) {
     const double t = d_->time;
     readState();
     readContacts();
@@ -351,7 +352,9 @@ class MujocoWalkingLoop {
     for (int i = 0; i < m_->nv; ++i)
       if (!std::isfinite(d_->qvel[i])) return kDiverged;
     sim_(r) = last_sim_s_;
-    loop_(r) = now() - tick_start;
+    const double tick_end = now();
+    loop_(r) = tick_end - tick_start;
+    tick_start = tick_end;
     row_ = r + 1;
     return kRan;
   }
