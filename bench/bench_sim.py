@@ -13,7 +13,8 @@ the loop figures that ``locoqp run`` reports (its JSON's
 repeat: per tick the whole loop, the controller call, MuJoCo's own ``mj_step`` (timed inside
 ``Plant.step``), their medians' ratios, and the real-time factor. Loops: ``PD standing`` (a joint PD in
 NumPy: the loop's own cost with a near-free controller), ``QP standing`` (the `stand` preset's
-`BalanceController`), ``QP walking`` (the `walk` preset, 6 steps, with measured contact). Each row by
+`BalanceController`), ``QP walking`` (the `walk` preset, 6 steps, with measured contact: its ticks in C++),
+``QP walking, Python loop`` (the same walk in the runner's Python loop, for comparison). Each row by
 wall time and by the thread's CPU time (``--clocks``); RTF is always simulated over wall time.
 """
 
@@ -30,8 +31,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from locoqp.reports.metrics import loop_figures  # noqa: E402
+from locoqp.reports.metrics import _time_stats_us, loop_figures  # noqa: E402
 from locoqp.scenarios import SCENARIOS, Scenario, ScenarioOptions  # noqa: E402
+from locoqp.scenarios.runner import run_loop  # noqa: E402
 
 
 class PdStanding:
@@ -54,7 +56,7 @@ class PdStanding:
 
 
 def scenario(loop: str, robot: str, seconds: float) -> Scenario:
-    if loop == "QP walking":
+    if loop.startswith("QP walking"):
         return Scenario(SCENARIOS["walk"], ScenarioOptions(robot=robot, steps=6, duration_s=seconds)).prepare()
     s = Scenario(SCENARIOS["stand"], ScenarioOptions(robot=robot, duration_s=seconds)).prepare()
     if loop == "PD standing":
@@ -62,26 +64,66 @@ def scenario(loop: str, robot: str, seconds: float) -> Scenario:
     return s
 
 
-LOOPS = ("PD standing", "QP standing", "QP walking")
+PYTHON_WALK = "QP walking, Python loop"
+LOOPS = ("PD standing", "QP standing", "QP walking", PYTHON_WALK)
+
+
+def run_once(loop, name, seconds, clock):
+    """(log, fell, wall time s, simulated time s, final qpos) of one run of a row's loop. PYTHON_WALK: the same walk in the
+    runner's Python loop (``run_loop(..., compiled=False)``), for comparison with the C++ ticks."""
+    s = scenario(loop, name, seconds)
+    if loop == PYTHON_WALK:
+        out = run_loop(s.plant, s.robot, s.controller, s.duration_s, scenario="walk", log=s.new_log(), clock=clock,
+                       compiled=False)
+        return out.log, out.fell, out.wall_time_s, len(out.log) * s.plant.control_dt, s.plant.data.qpos.copy()
+    result = s.run(clock=clock)
+    return (result.log, result.metrics.fell, result.metrics.wall_time_s, result.metrics.sim_time_s,
+            s.plant.data.qpos.copy())
 
 
 CLOCKS = {"wall": time.perf_counter, "CPU": time.thread_time}
 
 
+def bare_mj_step_s(loop, name, seconds, clock, log):
+    """MuJoCo's mj_step alone on the run's own trajectory: a fresh plant of the same scenario (same start state)
+    stepped with the run's logged torques and nothing else, each ``mujoco.mj_step`` timed by ``clock``. MuJoCo is
+    deterministic, so this replays the run exactly (checked: the replay's final state equals the run's).
+    Returns (per-step times (s), exact)."""
+    import mujoco
+
+    s = scenario(loop, name, seconds)
+    plant = s.plant
+    m, d = plant.model, plant.data
+    ids = plant.actuator_ids
+    taus = log.arrays()["tau"]
+    times = np.empty(len(taus))
+    for k, tau in enumerate(taus):
+        d.ctrl[ids] = tau
+        t0 = clock()
+        mujoco.mj_step(m, d, plant.n_substeps)
+        times[k] = clock() - t0
+    return times, plant
+
+
 def bench_robot(name, seconds, repeats, clock_name):
     rows = []
     for loop in LOOPS:
-        parts, fell, wall, sim, ran = [], False, 0.0, 0.0, set()
+        parts, fell, wall, sim, ran, bare, exact = [], False, 0.0, 0.0, set(), [], True
         for _ in range(repeats):
-            result = scenario(loop, name, seconds).run(clock=CLOCKS[clock_name])
-            parts.append(result.log.arrays())
-            ran.add(result.log.loop)
-            fell |= result.metrics.fell
-            wall += result.metrics.wall_time_s
-            sim += result.metrics.sim_time_s
+            log, fell_once, wall_s, sim_s, final_qpos = run_once(loop, name, seconds, CLOCKS[clock_name])
+            parts.append(log.arrays())
+            times, replay = bare_mj_step_s(loop, name, seconds, CLOCKS[clock_name], log)
+            bare.append(times)
+            exact &= bool(np.array_equal(replay.data.qpos, final_qpos))
+            ran.add(log.loop)
+            fell |= fell_once
+            wall += wall_s
+            sim += sim_s
         pooled = {k: np.concatenate([p[k] for p in parts]) for k in ("loop_time_s", "controller_time_s", "sim_step_time_s")}
+        bare_s = np.concatenate(bare)
         rows.append({"robot": name, "loop": loop, "in": "/".join(sorted(ran)), "clock": clock_name,
-                     "ticks": len(pooled["loop_time_s"]), "fell": fell,
+                     "ticks": len(pooled["loop_time_s"]), "fell": fell, "bare_mj_step_us": _time_stats_us(bare_s),
+                     "loop_to_bare": float(np.median(pooled["loop_time_s"]) / np.median(bare_s)), "replay_exact": exact,
                      "rtf": sim / wall if wall > 0 else float("nan"), **loop_figures(pooled)})
     return rows
 
@@ -114,18 +156,22 @@ def main(argv=None):
         f"Python {platform.python_version()}. {args.repeats} runs of {args.seconds:g} s simulated per row, every tick pooled. "
         "Per tick, us: median / p99 / max. Ratios: of the medians, measured in the same runs.",
         "",
-        "| clock | robot | loop | loop runs in | ticks | loop tick | controller call | mj_step | loop / mj_step | (loop - controller) / mj_step | RTF | fell |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| clock | robot | loop | loop runs in | ticks | loop tick | controller call | mj_step in the loop | bare mj_step (replay) | loop / mj_step | loop / bare mj_step | (loop - controller) / mj_step | RTF | fell |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         ratio = r["loop_to_sim_step_ratio"]
         lines.append(f"| {r['clock']} | {r['robot']} | {r['loop']} | {r['in']} | {r['ticks']} | {_stats(r['loop_time_us'])} | "
-                     f"{_stats(r['controller_call_time_us'])} | {_stats(r['sim_step_time_us'])} | {ratio['loop']:.2f} | "
+                     f"{_stats(r['controller_call_time_us'])} | {_stats(r['sim_step_time_us'])} | "
+                     f"{_stats(r['bare_mj_step_us'])}{'' if r['replay_exact'] else ' (replay inexact)'} | {ratio['loop']:.2f} | "
+                     f"{r['loop_to_bare']:.2f} | "
                      f"{ratio['loop_without_controller']:.2f} | {r['rtf']:.2f} | {'yes' if r['fell'] else 'no'} |")
     lines += ["", "loop tick = one whole tick of `locoqp run`'s loop; controller call = the controller's step and "
               "references as the loop calls them; mj_step = MuJoCo's own step (timed inside Plant.step, or around "
               "mj_step in the C++ loop); loop runs in = Python (locoqp.scenarios.runner) or C++ (its walking ticks "
-              "in locoqp._mujoco_loop: same tick, same figures)."]
+              "in locoqp._mujoco_loop: same tick, same figures); bare mj_step (replay) = MuJoCo's mj_step alone, called from "
+              "Python on a fresh plant replaying the run's torques (the same trajectory, checked exactly), nothing "
+              "else between steps."]
     (args.out / "bench_sim.md").write_text("\n".join(lines) + "\n")
 
     import matplotlib
