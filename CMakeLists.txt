@@ -151,15 +151,19 @@ if(LOCOQP_CONTROL_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/c
   # The scenario loop's walking ticks against MuJoCo in C++ (locoqp._mujoco_loop): MuJoCo's headers and
   # libmujoco.so.* from the mujoco wheel, the same library that `import mujoco` loads (its soname carries the
   # version, so a module built against another MuJoCo does not load, and the loop runs in Python instead).
+  # LOCOQP_MUJOCO_LIB: that library (empty when the wheel is missing); the walk_mujoco example links it too.
   execute_process(COMMAND "${Python_EXECUTABLE}" -c "import mujoco, os; print(os.path.dirname(mujoco.__file__))"
                   OUTPUT_VARIABLE LOCOQP_MUJOCO_DIR OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET
-                  RESULT_VARIABLE _mj_loop_rc)
-  file(GLOB _mj_loop_libs "${LOCOQP_MUJOCO_DIR}/libmujoco.so.*")
-  if(_mj_loop_rc EQUAL 0 AND _mj_loop_libs AND EXISTS "${LOCOQP_MUJOCO_DIR}/include/mujoco/mujoco.h")
-    list(GET _mj_loop_libs 0 _mj_loop_lib)
+                  RESULT_VARIABLE _mj_rc)
+  file(GLOB _mj_libs "${LOCOQP_MUJOCO_DIR}/libmujoco.so.*")
+  set(LOCOQP_MUJOCO_LIB "")
+  if(_mj_rc EQUAL 0 AND _mj_libs AND EXISTS "${LOCOQP_MUJOCO_DIR}/include/mujoco/mujoco.h")
+    list(GET _mj_libs 0 LOCOQP_MUJOCO_LIB)
+  endif()
+  if(LOCOQP_MUJOCO_LIB)
     locoqp_add_module(_mujoco_loop cpp/bindings/mujoco_loop_module.cpp)
     target_include_directories(_mujoco_loop SYSTEM PRIVATE "${LOCOQP_MUJOCO_DIR}/include")
-    target_link_libraries(_mujoco_loop PRIVATE locoqp_control "${_mj_loop_lib}")
+    target_link_libraries(_mujoco_loop PRIVATE locoqp_control "${LOCOQP_MUJOCO_LIB}")
     # installed: site-packages/locoqp/ beside site-packages/mujoco/ (the wheel's libmujoco)
     set_target_properties(_mujoco_loop PROPERTIES BUILD_RPATH "${LOCOQP_CMEEL_PREFIX}/lib;${LOCOQP_MUJOCO_DIR}"
                           INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib;$ORIGIN/../mujoco")
@@ -191,16 +195,12 @@ if(LOCOQP_CONTROL_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/c
     target_compile_options(walk_replay PRIVATE ${LOCOQP_WARNINGS})
     set_target_properties(walk_replay PROPERTIES BUILD_RPATH "${LOCOQP_CMEEL_PREFIX}/lib")
     # walk_mujoco: the closed loop against MuJoCo's C API from the mujoco wheel (headers and libmujoco.so.*)
-    execute_process(COMMAND "${Python_EXECUTABLE}" -c "import mujoco, os; print(os.path.dirname(mujoco.__file__))"
-                    OUTPUT_VARIABLE _mj_dir OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET RESULT_VARIABLE _mj_rc)
-    file(GLOB _mj_libs "${_mj_dir}/libmujoco.so.*")
-    if(_mj_rc EQUAL 0 AND _mj_libs AND EXISTS "${_mj_dir}/include/mujoco/mujoco.h")
-      list(GET _mj_libs 0 _mj_lib)
+    if(LOCOQP_MUJOCO_LIB)
       add_executable(walk_mujoco cpp/examples/walk_mujoco.cpp)
-      target_include_directories(walk_mujoco SYSTEM PRIVATE "${_mj_dir}/include")
-      target_link_libraries(walk_mujoco PRIVATE locoqp_control "${_mj_lib}")
+      target_include_directories(walk_mujoco SYSTEM PRIVATE "${LOCOQP_MUJOCO_DIR}/include")
+      target_link_libraries(walk_mujoco PRIVATE locoqp_control "${LOCOQP_MUJOCO_LIB}")
       target_compile_options(walk_mujoco PRIVATE ${LOCOQP_WARNINGS})
-      set_target_properties(walk_mujoco PROPERTIES BUILD_RPATH "${LOCOQP_CMEEL_PREFIX}/lib;${_mj_dir}")
+      set_target_properties(walk_mujoco PROPERTIES BUILD_RPATH "${LOCOQP_CMEEL_PREFIX}/lib;${LOCOQP_MUJOCO_DIR}")
     else()
       message(STATUS "locoqp: walk_mujoco not built (needs the mujoco wheel's headers and libmujoco.so.*)")
     endif()
