@@ -63,6 +63,19 @@ def test_compiled_walk_logs_the_same_ticks_as_the_python_loop(talos_walks):
     assert (out_fast.fell, out_fast.fall_time_s) == (out_slow.fell, out_slow.fall_time_s) == (False, None)
 
 
+@pytest.mark.parametrize("preset, robot", [("turn", "atlas"), ("hose", "talos")])
+def test_other_walks_log_the_same_ticks_in_both_loops(preset, robot):
+    """Atlas turning, and Talos dragging a hose (a second kinematic tree in MuJoCo, contacts that are not the
+    robot's): the same rows and the same final MuJoCo state (the hose's too)."""
+    outs = []
+    for compiled in (True, False):
+        s = Scenario(SCENARIOS[preset], ScenarioOptions(robot=robot, duration_s=0.8)).prepare()
+        outs.append((s, run(s, compiled)))
+    (a, out_a), (b, out_b) = outs
+    assert out_a.extras["loop"] == "C++" and differing_channels(out_a, out_b) == []
+    assert np.array_equal(a.plant.data.qpos, b.plant.data.qpos) and np.array_equal(a.plant.data.qvel, b.plant.data.qvel)
+
+
 def test_compiled_walk_records_the_same_touchdowns_and_landings(talos_walks):
     fast, _, slow, _ = talos_walks
     assert records(fast) == records(slow)
