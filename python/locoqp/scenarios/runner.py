@@ -12,6 +12,9 @@ from that same read), call the controller, write the tick's row into the log's p
 the plant. Per tick it times the whole tick, the controller call (``step``, ``last_info`` and
 ``references``: the controller's work) and the simulator's own step
 (``plant.last_sim_step_s``): `locoqp run` and ``bench/bench_sim.py`` report these same figures.
+
+A walk in a MuJoCo plant (flat ground, true state, no pushes, nothing per tick in Python) runs these same
+ticks in C++ (`locoqp.simulation.mujoco_loop`): the same rows, bit for bit, and the same figures, timed in C++.
 """
 
 from __future__ import annotations

@@ -16,7 +16,8 @@ The scenario loop's interface (a plant of another simulator provides the same): 
 into a reused `ContactReading`: per-foot force, normal force, centre of pressure, contact count, and the
 force on other bodies for the fall check), ``last_sim_step_s`` (the time the simulator's own step took in
 the last ``step``, by the clock ``timer``), ``data.subtree_com[root_body_id]`` (the COM at the state the
-contact forces were computed at), ``foot_geom_ids``.
+contact forces were computed at), ``foot_geom_ids``. A MuJoCo plant also hands the scenario loop's C++ ticks
+their tables (`compiled_loop_applies`, `loop_tables`, `note_steps`; see `locoqp.simulation.mujoco_loop`).
 
 Torques beyond the robot's limits saturate at the actuators (as a real drive would);
 `plant.last_saturated` tells which did. Non-finite or wrongly shaped torques raise ValueError.
