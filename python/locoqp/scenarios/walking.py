@@ -3,7 +3,7 @@
 Routes (all start from the robot's nominal stance at the origin, heading +x, standing on the terrain):
 
 * ``straight``: ``n`` steps forward at a speed (the step length is speed x step period; above the
-  robot's step length the step timing is shortened, down to ``MIN_SINGLE_SUPPORT_S``).
+  robot's step length the step timing is shortened, down to `min_single_support_s`).
 * ``goal``: steps to a goal pose (x, y, yaw): turn in place if the goal lies far off the heading, walk a
   curve, turn to the goal yaw (``FootstepPlanner.plan_to_goal``).
 * ``turn``: a turn in place by ``TURN_IN_PLACE_RAD`` first, then a curve from that heading to the goal.
@@ -32,11 +32,12 @@ from locoqp.planning.posture_ik import PostureIk, PostureIkError
 from locoqp.planning.walking_plan import WalkingPlan
 from locoqp.robots.controllers import walking_controller, zmp_planner
 from locoqp.robots.robot import convex_hull_2d
+from locoqp.robots.structure import pendulum_time_s
 from locoqp.scenarios.runner import run_loop
 from locoqp.simulation.disturbances import Drag
 from locoqp.vocabulary import FootPose, Side, wrap_angle
 
-MIN_SINGLE_SUPPORT_S = 0.5
+MIN_SINGLE_SUPPORT_TC = 1.0  # the shortest single support, in pendulum time constants (min_single_support_s)
 TURN_IN_PLACE_RAD = -0.6
 SETTLE_S = 1.0  # simulated time after the plan's end
 MUD_DAMPING_NS_PER_M = 60.0  # per link (shin, ankle, foot of each leg)
@@ -62,23 +63,38 @@ def nominal_feet(robot, height_fn=None) -> tuple:
     return tuple(feet)
 
 
-def straight_limits(robot, speed_mps: float) -> StepLimits:
-    """Step limits whose timing and length walk at ``speed_mps``; raises WalkingScenarioError beyond the robot."""
+def min_single_support_s(robot) -> float:
+    """The shortest single support a fast straight walk may use (s): ``MIN_SINGLE_SUPPORT_TC`` pendulum time
+    constants sqrt(h / g) of the robot's walking COM height h (Talos 0.30 s, Atlas 0.33 s)."""
+    return MIN_SINGLE_SUPPORT_TC * pendulum_time_s(robot.walking_com_height_m)
+
+
+def straight_limits(robot, speed_mps: float, step_length_m: float | None = None) -> StepLimits:
+    """Step limits whose timing and length walk at ``speed_mps``; raises WalkingScenarioError beyond the robot.
+
+    Without ``step_length_m`` the configured timing is kept while speed x step period is within 95 % of the
+    longest step; above, the steps are 95 % of the longest one and the period shrinks (same single / double
+    support ratio). With ``step_length_m`` (at most the longest step) the period is step_length_m / speed_mps.
+    Either way the single support may not fall below `min_single_support_s`."""
     L = StepLimits.from_robot(robot)
     if not (math.isfinite(speed_mps) and speed_mps > 0):
         raise WalkingScenarioError(f"--speed must be positive, got {speed_mps}")
     T = L.single_support_s + L.double_support_s
-    length = speed_mps * T
-    if length <= 0.95 * L.max_step_length_m:
-        return L
-    # shorten the timing (same single/double support ratio) at 95 % of the longest step
-    T_new = 0.95 * L.max_step_length_m / speed_mps
+    if step_length_m is None:
+        if speed_mps * T <= 0.95 * L.max_step_length_m:
+            return L
+        step_length_m = 0.95 * L.max_step_length_m
+    elif not (math.isfinite(step_length_m) and 0 < step_length_m <= L.max_step_length_m):
+        raise WalkingScenarioError(
+            f"step_length_m must be in (0, max_step_length_m={L.max_step_length_m:.3f}], got {step_length_m}")
+    T_new = step_length_m / speed_mps
     ss = L.single_support_s * T_new / T
-    if ss < MIN_SINGLE_SUPPORT_S:
-        vmax = 0.95 * L.max_step_length_m / (MIN_SINGLE_SUPPORT_S * T / L.single_support_s)
+    ss_min = min_single_support_s(robot)
+    if ss < ss_min - 1e-12:
+        vmax = step_length_m / (ss_min * T / L.single_support_s)
         raise WalkingScenarioError(
             f"--speed {speed_mps} m/s is beyond {robot.name}'s walking limits (at most {vmax:.2f} m/s: steps of "
-            f"{0.95 * L.max_step_length_m:.2f} m with single support >= {MIN_SINGLE_SUPPORT_S} s)")
+            f"{step_length_m:.2f} m with single support >= {ss_min:.3f} s)")
     return StepLimits.from_robot(robot, single_support_s=ss, double_support_s=L.double_support_s * T_new / T)
 
 
