@@ -32,11 +32,11 @@ RISER_X_M = 0.3
 GOAL_X_M = 0.7
 
 
-def stair_terrain(rise_m: float, down: bool) -> Terrain:
-    """One riser at x = RISER_X_M: a step up onto a 1.3 m tread, or the edge of a 1.8 m platform (down)."""
+def stair_terrain(rise_m: float, down: bool, riser_x_m: float = RISER_X_M) -> Terrain:
+    """One riser at x = riser_x_m: a step up onto a 1.3 m tread, or the edge of a 1.8 m platform (down)."""
     if down:
-        return Terrain([Box((RISER_X_M - 0.9, 0.0, 0.5 * rise_m), (1.8, 1.5, rise_m))])
-    return Terrain.stairs(start_x=RISER_X_M, n_steps=1, rise_m=rise_m, run_m=0.3, landing_m=1.0, descend=False)
+        return Terrain([Box((riser_x_m - 0.9, 0.0, 0.5 * rise_m), (1.8, 1.5, rise_m))])
+    return Terrain.stairs(start_x=riser_x_m, n_steps=1, rise_m=rise_m, run_m=0.3, landing_m=1.0, descend=False)
 
 
 def knee_joints(robot) -> list:
@@ -44,17 +44,19 @@ def knee_joints(robot) -> list:
             or "leg_right_4" in n]
 
 
-def walk_stair(robot, rise_m: float, down: bool, **limit_overrides) -> dict:
-    """One closed-loop walk over one riser (see the module doc); a dict of what happened."""
-    terrain = stair_terrain(rise_m, down)
+def walk_stair(robot, rise_m: float, down: bool, riser_x_m: float = RISER_X_M, goal_x_m: float = GOAL_X_M,
+               **limit_overrides) -> dict:
+    """One closed-loop walk over one riser at ``riser_x_m`` to a goal at ``goal_x_m`` (see the module doc); a dict
+    of what happened."""
+    terrain = stair_terrain(rise_m, down, riser_x_m)
     limits = StepLimits.from_robot(robot, max_step_up_m=max(rise_m, 1e-3) + 1e-6,
                                    max_step_down_m=max(rise_m, 1e-3) + 1e-6, **limit_overrides)
     t0 = time.perf_counter()
     try:
-        fp, _ = W.plan_footsteps(robot, "goal", goal=(GOAL_X_M, 0.0, 0.0), height_fn=terrain.height, limits=limits)
+        fp, _ = W.plan_footsteps(robot, "goal", goal=(goal_x_m, 0.0, 0.0), height_fn=terrain.height, limits=limits)
         plan = W.build_plan(robot, fp, height_fn=terrain.height)
     except Exception as e:  # a walk that cannot be planned is a failure with its reason
-        return {"rise_m": rise_m, "ok": False, "error": f"{type(e).__name__}: {e}"[:200]}
+        return {"rise_m": rise_m, "riser_x_m": riser_x_m, "goal_x_m": goal_x_m, "ok": False, "error": f"{type(e).__name__}: {e}"[:200]}
     plant = Plant(robot, terrain=terrain, visual_meshes=False)
     fl, fr = fp.final_left, fp.final_right
     m = 0.5 * (fl.position + fr.position)
@@ -68,7 +70,7 @@ def walk_stair(robot, rise_m: float, down: bool, **limit_overrides) -> dict:
     ok = (not run.outcome.fell and s["steps_completed"] == s["steps_planned"]
           and all(abs(zi - z_goal) < 0.01 for zi in z))
     return {
-        "rise_m": rise_m, "ok": bool(ok), "fell": bool(run.outcome.fell), "fall_time_s": run.outcome.fall_time_s,
+        "rise_m": rise_m, "riser_x_m": riser_x_m, "goal_x_m": goal_x_m, "ok": bool(ok), "fell": bool(run.outcome.fell), "fall_time_s": run.outcome.fall_time_s,
         "steps": f"{s['steps_completed']}/{s['steps_planned']}", "goal_error_m": s["goal_error_m"],
         "knee_tau_min_Nm": float(tau[:, kn].min()) if len(tau) else None,
         "knee_tau_max_Nm": float(tau[:, kn].max()) if len(tau) else None,
