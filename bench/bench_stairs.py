@@ -1,6 +1,7 @@
 """Stair benchmark: the highest single riser each robot walks up and down, found by bisection.
 
     python bench/bench_stairs.py --out bench/results/stairs [--robots talos,atlas] [--max-rise 0.3] [--tol 0.005]
+    python bench/bench_stairs.py --layouts --rises 0.15,0.2 --out bench/results/stairs_layouts [--robots talos,atlas]
 
 One riser at x = 0.3 m ahead of the start: up, the robot starts on the ground and walks to a goal 0.7 m
 ahead on the higher level; down, it starts on a platform of that height and walks off its edge to the
@@ -9,6 +10,10 @@ the search, so the limit found is the controller's and the hardware's, not the c
 as walked when the robot does not fall, completes every planned step and both soles end on the goal
 level within 1 cm. Each row also reports the peak knee torque against its limit (the joint that limits
 Atlas on stairs). Writes stairs.md and stairs.json; prints the table.
+
+With ``--layouts``: no bisection; each riser of ``--rises``, up and down, in the 9 layouts of LAYOUTS (the riser
+0.28, 0.30, 0.32 m ahead x the goal 0.65, 0.70, 0.75 m), counted walked per robot and direction (same criterion);
+the failures are listed with their layout and cause. Writes stairs_layouts.md and stairs_layouts.json.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from locoqp.simulation.terrain import Box, Terrain
 
 RISER_X_M = 0.3
 GOAL_X_M = 0.7
+LAYOUTS = [(rx, gx) for rx in (0.28, 0.30, 0.32) for gx in (0.65, 0.70, 0.75)]  # (riser x, goal x), m
 
 
 def stair_terrain(rise_m: float, down: bool, riser_x_m: float = RISER_X_M) -> Terrain:
@@ -107,16 +113,58 @@ def highest(robot, down: bool, max_rise_m: float, tol_m: float, check_step_m: fl
     return lo, runs
 
 
+def failure_text(r: dict) -> str:
+    """Why a run did not walk, in a few words."""
+    if r["ok"]:
+        return "ok"
+    return r.get("error") or (f"fell at {r['fall_time_s']:.2f} s" if r["fell"] else f"{r['steps']} steps")
+
+
+def layouts_table(robots, rises, directions=("up", "down"), log=print) -> tuple:
+    """(markdown lines, results): each riser up and down in every layout of LAYOUTS (see the module doc)."""
+    lines = ["| robot | direction | riser | layouts walked | failures (riser x, goal x: cause) |", "|---|---|---|---|---|"]
+    results = {}
+    for name in robots:
+        robot = Robot.load(name)
+        for d in directions:
+            down = d == "down"
+            for rise in rises:
+                runs = []
+                for rx, gx in LAYOUTS:
+                    r = walk_stair(robot, rise, down, rx, gx)
+                    runs.append(r)
+                    log(f"  {name} {d} {rise * 100:.1f} cm, riser {rx:.2f} m, goal {gx:.2f} m: {failure_text(r)}")
+                results[f"{name} {d} {rise:.3f}"] = runs
+                bad = [f"{r['riser_x_m']:.2f}, {r['goal_x_m']:.2f}: {failure_text(r)[:60]}" for r in runs if not r["ok"]]
+                lines.append(f"| {name} | {d} | {rise * 100:.1f} cm | {sum(r['ok'] for r in runs)} of {len(runs)} "
+                             f"| {'; '.join(bad) or '-'} |")
+    return lines, results
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="bench/results/stairs")
     ap.add_argument("--robots", default="talos,atlas")
     ap.add_argument("--max-rise", type=float, default=0.3, help="upper end of the search (m)")
     ap.add_argument("--tol", type=float, default=0.005, help="bisection tolerance (m)")
+    ap.add_argument("--layouts", action="store_true", help="count the 9 layouts walked at each of --rises instead")
+    ap.add_argument("--rises", default="0.15,0.2", help="risers (m) of --layouts, comma-separated")
+    ap.add_argument("--directions", default="up,down", help="directions of --layouts: up, down or both")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    if args.layouts:
+        rises = [float(x) for x in args.rises.split(",")]
+        lines, results = layouts_table(args.robots.split(","), rises, args.directions.split(","))
+        md = ["# Stair benchmark: one riser in 9 layouts", "",
+              f"Measured {time.strftime('%Y-%m-%d')} on {platform.node()} (Python {platform.python_version()}), "
+              f"{len(LAYOUTS)} layouts (riser x {sorted({a for a, _ in LAYOUTS})} m, goal x "
+              f"{sorted({b for _, b in LAYOUTS})} m), {time.perf_counter() - t0:.0f} s wall in all.", "", *lines, ""]
+        (out / "stairs_layouts.md").write_text("\n".join(md))
+        (out / "stairs_layouts.json").write_text(json.dumps(results, indent=1, default=str) + "\n")
+        print("\n".join(md))
+        return
     results = {}
     lines = ["| robot | direction | highest riser walked | first failure above it | failures below it "
              "| knee torque at the highest (min / max, limits) |",

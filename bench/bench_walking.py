@@ -2,8 +2,8 @@
 
     python bench/bench_walking.py --out bench/results/walking [--robots talos,atlas] [--quick]
 
-Rows: straight 20 steps at the fastest speed of SPEED_GRID_MPS the robot sustains (searched on short walks, then
-confirmed on 20 steps), turn in place + curve, curve to a goal, side steps, stairs (10 cm up and down),
+Rows: straight 20 steps at the fastest speed the robot sustains (bisection over speed, `bench_speed.fastest`, with
+the command line's step length: 0.95 x max_step_length, the timing shortened down to the single-support floor), turn in place + curve, curve to a goal, side steps, stairs (10 cm up and down),
 the highest single stair climbed, rough ground (the preset, then 16 terrain seeds), 10 kg payload at the left
 hand, a dragged hose (3 m, 6 kg, 8 links, from the back of the pelvis), mud, noisy estimates.
 Each row: fell, distance, steps completed / planned, goal error, ZMP and COM tracking RMS, per-tick QP
@@ -48,38 +48,27 @@ def _run(robot: str, spec, options=None):
     return m
 
 
-def fastest_straight(robot: str, speeds, quick_steps: int, steps: int, log=print):
-    """Fastest speed (m/s) at which a short walk does not fall, confirmed on ``steps`` steps."""
-    base = SCENARIOS["walk"]
-    ok = []
-    for v in speeds:
-        m = _run(robot, base, ScenarioOptions(robot=robot, steps=quick_steps, speed_mps=v))
-        good = "error" not in m and not m["fell"] and m["steps_completed"] == m["steps_planned"]
-        log(f"  {robot}: {quick_steps} steps at {v:.2f} m/s: {'ok' if good else 'failed'}")
-        if not good:
-            break
-        ok.append(v)
-    for v in reversed(ok):
-        m = _run(robot, base, ScenarioOptions(robot=robot, steps=steps, speed_mps=v))
-        good = "error" not in m and not m["fell"] and m["steps_completed"] == m["steps_planned"]
-        log(f"  {robot}: {steps} steps at {v:.2f} m/s: {'ok' if good else 'failed'}")
-        if good:
-            return v, m
-    return None, (m if ok else None)
+def fastest_straight(robot: str, quick: bool, log=print):
+    """Fastest speed (m/s) walked for 20 steps (6 with ``quick``) by `bench_speed.fastest`, and the metrics of
+    that walk as a scenario run (the `walk` scenario with --steps and --speed, as a user runs it)."""
+    from bench_speed import fastest
+
+    from locoqp.robots import Robot
+
+    steps = 6 if quick else 20
+    v, _, _ = fastest(Robot.load(robot), steps, 0.3, 1.5, 0.1 if quick else 0.02, (1.0,), 10.0, log)
+    if v is None:
+        return None, None
+    return v, _run(robot, SCENARIOS["walk"], ScenarioOptions(robot=robot, steps=steps, speed_mps=v))
 
 
 ROUGH_SEEDS = 16  # terrain seeds of the rough-ground row
 
 
-SPEED_GRID_MPS = (0.2, 0.25, 0.3, 0.35, 0.4, 0.45)  # forward speeds tried for the fastest straight walk
-QUICK_SPEED_GRID_MPS = (0.25, 0.3)
-
-
 def suite(robot: str, quick: bool, log=print):
     rows = []
-    speeds = list(QUICK_SPEED_GRID_MPS if quick else SPEED_GRID_MPS)
-    v, m = fastest_straight(robot, speeds, 4 if quick else 6, 6 if quick else 20, log)
-    rows.append((f"straight {6 if quick else 20} steps at {v if v else '-'} m/s", m))
+    v, m = fastest_straight(robot, quick, log)
+    rows.append((f"straight {6 if quick else 20} steps at {f'{v:.3f}' if v else '-'} m/s (the fastest walked)", m))
     walk = SCENARIOS["walk"]
     variants = [
         ("turn in place + curve to (1.0, 0.5, 0.8)", SCENARIOS["turn"], None),
@@ -202,14 +191,12 @@ def main(argv=None):
             from locoqp.reports.plots import write_plots
 
             write_plots(rows[0][1]["_log"], out / f"{robot}_straight")
-    grid = QUICK_SPEED_GRID_MPS if args.quick else SPEED_GRID_MPS
     md = [
         "# Walking benchmark", "",
         f"Measured {time.strftime('%Y-%m-%d')} on {platform.node()} ({platform.processor() or platform.machine()}, "
         f"Python {platform.python_version()}), {time.perf_counter() - t0:.0f} s wall in all.", "",
-        "Fastest sustained straight speed on the grid " + ", ".join(f"{v:g}" for v in grid) + " m/s: "
-        + ", ".join(f"{r} {v if v else '-'} m/s" + (" (the top of the grid: the real maximum was not searched)"
-                                                   if v == grid[-1] else "") for r, v in fastest.items()), "",
+        "Fastest sustained straight speed (bisection, `bench/bench_speed.py`): "
+        + ", ".join(f"{r} {f'{v:.3f}' if v else '-'} m/s" for r, v in fastest.items()), "",
         table(results), "",
         "![solve times](walking.png)", "",
     ]

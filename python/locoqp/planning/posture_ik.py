@@ -183,6 +183,7 @@ class PostureIk:
         self.posture_decay = float(posture_decay)
         self._jq = np.arange(7, self.model.nq)  # joint q indices (1-DOF joints after the free flyer)
         self._jv = np.arange(6, nv)
+        self._joint_names = [self.model.names[j] for j in range(2, self.model.njoints)]  # in _jv order
         if qp_solver is None:
             qp_solver = QpSolver()
         self.qp_solver = qp_solver
@@ -312,7 +313,17 @@ class PostureIk:
         raise PostureIkError(
             f"PostureIk: no convergence in {self.max_iterations} iterations: sole error {foot_err:.2e} (m or rad), "
             f"COM error {com_err:.2e} m (tolerance {self.tolerance}); targets out of reach?"
+            + self._limits_hit(q)
         )
+
+    def _limits_hit(self, q: np.ndarray) -> str:
+        """' Joints at a limit: name (lower|upper), ...' for the 1-DOF joints of q at a position limit ('' if none)."""
+        qj = q[self._jq]
+        at_lo = qj <= self.lower[self._jv] + 1e-6
+        at_hi = qj >= self.upper[self._jv] - 1e-6
+        names = [self._joint_names[k] + (" (lower)" if at_lo[k] else " (upper)")
+                 for k in np.flatnonzero(at_lo | at_hi)]
+        return f" Joints at a limit: {', '.join(names)}" if names else ""
 
     def _initial_guess(self, targets: IkTargets) -> np.ndarray:
         q = self.reference(targets.base_yaw)

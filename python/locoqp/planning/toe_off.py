@@ -38,6 +38,7 @@ from .profiles import min_jerk, min_jerk_d1, min_jerk_d2
 from .swing import SwingSample
 
 _MIN_DURATION_S = 0.05  # a shorter double support gets no toe-off
+TOE_OFF_STEPPING_DOWN = True  # also a foot leaving a tread above the stance foot's (see the module doc)
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +100,8 @@ def plan_toe_offs(footsteps: FootstepPlan) -> dict:
     out = {}
     for s in footsteps.steps:
         stance = footsteps.foot_pose_at(s.side.other, s.t_liftoff_s)
-        if stance.position[2] - s.start.position[2] < L.toe_off_min_rise_m:
+        rise = stance.position[2] - s.start.position[2]
+        if not (rise >= L.toe_off_min_rise_m or (TOE_OFF_STEPPING_DOWN and -rise >= L.toe_off_min_rise_m)):
             continue
         # the double support before the lift-off: since the last touch-down of either foot
         t_ds = max([p.t_touchdown_s for p in footsteps.steps if p.t_touchdown_s <= s.t_liftoff_s + 1e-9],

@@ -30,12 +30,15 @@ between the feet in double support (in step with the ZMP reference moving betwee
 reference in 3-D is (y_d(t), z_s(t)). The COM height reference is z_c(t) = h + z_0 + sum_k dz_k s_k(t): one
 C2 minimum-jerk transition per change dz_k of the stance height, ``COM_HEIGHT_BLEND_FRACTION`` (1.0) of
 the span from the single support before the change to the end of the one after it (1.8 s for Talos'
-0.8 s + 0.2 s timing). Going up it is centred on the double support that shifts the weight onto the
-higher foot (``COM_RISE_CENTRE``), so that the COM is half raised when that foot's single support begins
-(left low there, the COM bends the stance knee and saturates it; raised fully, the trailing leg on the
-lower tread is stretched straight before it lifts off); going down it is centred on the touch-down of
-the lower foot (half lowered then, so that the swing leg can reach down while the stance knee is not
-yet bent much). What this neglects:
+0.8 s + 0.2 s timing), centred on a time c and cut to that span. Going up, c is the lift-off of the trailing
+foot, at the end of the double support that shifts the weight onto the higher foot (``COM_RISE_CENTRE``): the
+COM is about half raised when the trailing leg on the lower tread, pivoting on its toes, lifts off, so that it
+still reaches its foothold (with c mid double support that leg's knee reached its 0 limit on 20 cm risers and
+Talos fell; raising later loads the stance knee on the upper tread: Atlas' -300 N m knee runs at its limit for
+some ticks). Going down, c is the lift-off of the foot that steps down (``COM_DROP_CENTRE``), so, cut to the span,
+the COM is lowered during that foot's swing and all but down when it touches down: its leg reaches the lower
+tread with the knee still bent (with c at the touch-down, Talos' stepping leg was stretched straight before it
+landed on a 20 cm drop and the stance foot lost contact). What this neglects:
 the vertical COM acceleration in the ZMP equation (y = c - z/(z_ddot + g) c_ddot is evaluated with
 z_ddot = 0); with 0.1 m risers and ~1 s transitions |z_ddot| <= 0.6 m/s^2, a 6 % change of the ZMP's
 lever arm, which the whole-body QP absorbs (``ZmpPlanner.plan_with_height`` could take it into account).
@@ -64,7 +67,8 @@ from .zmp_reference import zmp_reference_from_footstep_plan
 # the height change to the end of the one after it (1: from lift-off of the step onto the new height to
 # the end of the following single support).
 COM_HEIGHT_BLEND_FRACTION = 1.0
-COM_RISE_CENTRE = 0.5  # where in the double support onto the higher foot the rise is half done (0 touch-down, 1 lift-off)
+COM_RISE_CENTRE = 1.0  # where in the double support onto the higher foot the rise is half done (0 touch-down, 1 lift-off)
+COM_DROP_CENTRE = 0.0  # where in the swing onto the lower foot the drop is half done (0 lift-off, 1 touch-down)
 
 
 class WalkingSample:
@@ -479,7 +483,8 @@ def _support_heights(fp: FootstepPlan, ref):
         # centred on the weight transfer going up (the COM is close to its height above the higher foot
         # when that foot's single support begins: a low COM there saturates the stance knee), on the
         # touch-down going down (half lowered when the lower foot lands, so that it can reach down)
-        c = COM_RISE_CENTRE * ds_end + (1 - COM_RISE_CENTRE) * ds_begin if dz > 0 else ds_begin
+        c = (COM_RISE_CENTRE * ds_end + (1 - COM_RISE_CENTRE) * ds_begin if dz > 0
+             else COM_DROP_CENTRE * ds_begin + (1 - COM_DROP_CENTRE) * (pa.t_begin_s if pa is not None else t_begin))
         half = 0.5 * (hi - lo) * COM_HEIGHT_BLEND_FRACTION
         a, b = max(lo, c - half), min(hi, c + half)
         if b - a < 1e-6:
