@@ -35,10 +35,14 @@ foot, at the end of the double support that shifts the weight onto the higher fo
 COM is about half raised when the trailing leg on the lower tread, pivoting on its toes, lifts off, so that it
 still reaches its foothold (with c mid double support that leg's knee reached its 0 limit on 20 cm risers and
 Talos fell; raising later loads the stance knee on the upper tread: Atlas' -300 N m knee runs at its limit for
-some ticks). Going down, c is the lift-off of the foot that steps down (``COM_DROP_CENTRE``), so, cut to the span,
-the COM is lowered during that foot's swing and all but down when it touches down: its leg reaches the lower
-tread with the knee still bent (with c at the touch-down, Talos' stepping leg was stretched straight before it
-landed on a 20 cm drop and the stance foot lost contact). What this neglects:
+some ticks). Going down, c lies between the lift-off (0) and the touch-down (1) of the foot that steps down: the
+earliest of ``COM_DROP_CENTRES`` (0, 0.5, 1) whose plan the robot can carry, i.e. whose planned single-support
+joint torques (`_torque_overload`: the static load of the posture table) are within the limits (else the least
+overloaded). An early drop lowers the COM during that foot's swing, so its leg reaches the lower tread with
+the knee still bent (with c at the touch-down, Talos' stepping leg was stretched straight before it landed on a
+20 cm drop and the stance foot lost contact); but the stance knee on the upper tread then carries the robot bent,
+which a robot with weaker knees cannot (Atlas' -300 N m knees fell on a 15 cm drop with c = 0, walked it with
+c = 0.5 or 1). What this neglects:
 the vertical COM acceleration in the ZMP equation (y = c - z/(z_ddot + g) c_ddot is evaluated with
 z_ddot = 0); with 0.1 m risers and ~1 s transitions |z_ddot| <= 0.6 m/s^2, a 6 % change of the ZMP's
 lever arm, which the whole-body QP absorbs (``ZmpPlanner.plan_with_height`` could take it into account).
@@ -68,7 +72,9 @@ from .zmp_reference import zmp_reference_from_footstep_plan
 # the end of the following single support).
 COM_HEIGHT_BLEND_FRACTION = 1.0
 COM_RISE_CENTRE = 1.0  # where in the double support onto the higher foot the rise is half done (0 touch-down, 1 lift-off)
-COM_DROP_CENTRE = 0.0  # where in the swing onto the lower foot the drop is half done (0 lift-off, 1 touch-down)
+# where the COM drop onto a lower tread is centred, between the lift-off (0) and the touch-down (1) of the foot that
+# steps down: the first of these whose planned single-support torques are within the limits (`_torque_overload`)
+COM_DROP_CENTRES = (0.0, 0.5, 1.0)
 
 
 class WalkingSample:
@@ -182,6 +188,8 @@ class WalkingPlan:
         self._pose_cache = {}  # (Side, number of touch-downs before t) -> (FootPose, R_WF)
         self._zmp_start_s = self.zmp_plan.start_time
         self._tick_table = None
+        self.com_drop_centre = 1.0  # where the COM drops onto a lower tread (COM_DROP_CENTRES; set by build)
+        self.torque_overload = None  # _torque_overload of a plan with a drop (set by build), else None
 
     # ------------------------------------------------------------------ building
     @classmethod
@@ -221,6 +229,29 @@ class WalkingPlan:
             raise ValueError(f"WalkingPlan.build: dt_s must be finite and > 0, got {dt_s}")
         if not (math.isfinite(com_height_m) and com_height_m > 0):
             raise ValueError(f"WalkingPlan.build: com_height_m must be finite and > 0, got {com_height_m}")
+        drops = any(p.position[2] < p.start.position[2] - 1e-3 for p in footsteps.steps)
+        best, error = None, None
+        for centre in (COM_DROP_CENTRES if drops else COM_DROP_CENTRES[-1:]):
+            try:
+                plan = cls._build(footsteps, ik, com_height_m, height_fn, zmp_planner, x0, q_init, dt_s, centre, t_build)
+            except PostureIkError as e:  # out of reach with this drop: try the next one
+                error = error or e
+                continue
+            plan.com_drop_centre = centre
+            if not drops:
+                return plan
+            plan.torque_overload = _torque_overload(plan)
+            if plan.torque_overload <= 1.0:
+                return plan
+            if best is None or plan.torque_overload < best.torque_overload:
+                best = plan
+        if best is None:
+            raise error
+        return best
+
+    @classmethod
+    def _build(cls, footsteps, ik, com_height_m, height_fn, zmp_planner, x0, q_init, dt_s, drop_centre, t_build):
+        """`build` with the COM drop centred at ``drop_centre`` (see COM_DROP_CENTRES)."""
         L = footsteps.limits
         ref = zmp_reference_from_footstep_plan(footsteps)
         planner = zmp_planner if zmp_planner is not None else ZmpPlanner(com_height=com_height_m)
@@ -233,7 +264,7 @@ class WalkingPlan:
             for s in footsteps.steps
         }
         toe_windows = _toe_windows(toe_offs)
-        support_knots, com_knots = _support_heights(footsteps, ref)
+        support_knots, com_knots = _support_heights(footsteps, ref, drop_centre)
 
         t0, t1 = footsteps.t_start_s, footsteps.t_end_s
         n = int(math.floor((t1 - t0) / dt_s + 1e-9)) + 1
@@ -434,6 +465,31 @@ def _build_tick_table(plan: "WalkingPlan"):
                                      a["com_blends"], a["support_t"], a["support_z"])
 
 
+def _torque_overload(plan: "WalkingPlan", stride: int = 5) -> float:
+    """The largest static joint torque of the planned single-support postures over its limit, max |tau_j| / tau_max_j
+    (every ``stride``-th grid sample): tau = g(q) - J_S' f, with g Pinocchio's generalized gravity and f the stance
+    sole's wrench that the floating base's six rows determine (J_S,base' f = g_base). Static, because the posture
+    table's accelerations (differences of IK solutions) are too rough for the inverse dynamics of light joints; in
+    double support the split of the load between the feet is the QP's choice, so those samples are not checked."""
+    m = plan.model
+    d = m.createData()
+    lim = np.asarray(m.effortLimit[6:], dtype=float)
+    lim = np.where(lim > 0, lim, np.inf)
+    worst = 0.0
+    for i in range(0, len(plan.grid_t), stride):
+        step = plan.step_in_flight(float(plan.grid_t[i]))
+        if step is None:
+            continue
+        q = plan.q_table[i]
+        g = pin.computeGeneralizedGravity(m, d, q)
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        J = pin.getFrameJacobian(m, d, plan.ik.frame_ids[step.side.other.value], pin.LOCAL_WORLD_ALIGNED)
+        f = np.linalg.lstsq(J[:, :6].T, g[:6], rcond=None)[0]
+        worst = max(worst, float(np.max(np.abs(g[6:] - J[:, 6:].T @ f) / lim)))
+    return worst
+
+
 def _toe_windows(toe_offs: dict) -> list:
     """The plan's toe-offs (step index -> ToeOff) in time order."""
     return sorted(toe_offs.values(), key=lambda x: x.t_begin_s)
@@ -449,7 +505,7 @@ def _toe_off_at(windows: list, t: float):
     return None
 
 
-def _support_heights(fp: FootstepPlan, ref):
+def _support_heights(fp: FootstepPlan, ref, drop_centre: float = 1.0):
     """Support-plane height at the ZMP knots, and the COM-blend knots (times, heights above z = 0)."""
     phases = fp.phases()
     zs = []
@@ -484,7 +540,7 @@ def _support_heights(fp: FootstepPlan, ref):
         # when that foot's single support begins: a low COM there saturates the stance knee), on the
         # touch-down going down (half lowered when the lower foot lands, so that it can reach down)
         c = (COM_RISE_CENTRE * ds_end + (1 - COM_RISE_CENTRE) * ds_begin if dz > 0
-             else COM_DROP_CENTRE * ds_begin + (1 - COM_DROP_CENTRE) * (pa.t_begin_s if pa is not None else t_begin))
+             else drop_centre * ds_begin + (1 - drop_centre) * (pa.t_begin_s if pa is not None else t_begin))
         half = 0.5 * (hi - lo) * COM_HEIGHT_BLEND_FRACTION
         a, b = max(lo, c - half), min(hi, c + half)
         if b - a < 1e-6:
