@@ -21,8 +21,6 @@ length is the 0.95 x max_step_length of f = 1).
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import time
 import warnings
 from pathlib import Path
@@ -33,6 +31,8 @@ import locoqp.solver  # noqa: F401  (before locoqp.control)
 from locoqp.robots import Robot
 from locoqp.scenarios import walking as W
 from locoqp.simulation import Plant
+
+from bench_stairs import write_report  # noqa: E402  (bench/ is the script's directory)
 
 
 def sustained_speed_mps(records) -> float | None:
@@ -111,6 +111,10 @@ def fastest(robot, steps: int, v_lo: float, v_hi: float, tol: float, fractions, 
     return lo, best, runs
 
 
+HEADER = ("| robot | fastest speed walked | setting (step length, period, single / double support) "
+          "| measured sustained speed | goal error | first failure above it | failures below it | runs |")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="bench/results/speed")
@@ -127,12 +131,9 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    results = {}
-    lines = ["| robot | fastest speed walked | setting (step length, period, single / double support) "
-             "| measured sustained speed | goal error | first failure above it | failures below it | runs |",
-             "|---|---|---|---|---|---|---|---|"]
-    for name in args.robots.split(","):
-        robot = Robot.load(name)
+    results, lines = {}, [HEADER, "|" + "---|" * HEADER.count(" | ") + "---|"]
+    for robot in map(Robot.load, args.robots.split(",")):
+        name = robot.name
         v, best, runs = fastest(robot, args.steps, args.v_lo, args.v_hi, args.tol, fractions, args.check_step)
         results[name] = {"fastest_mps": v, "best": best, "runs": runs}
         if v is None:
@@ -150,14 +151,10 @@ def main(argv=None):
         lines.append(f"| {name} | {v:.3f} m/s ({best['steps']} steps) | {setting} | "
                      f"{'-' if vs is None else f'{vs:.3f} m/s'} | {best['goal_error_m']:.3f} m | {fail} | "
                      f"{', '.join(f'{b:g} m/s' for b in below) or 'none'} | {len(runs)} |")
-    md = ["# Speed benchmark: fastest sustained straight walk", "",
-          f"Measured {time.strftime('%Y-%m-%d')} on {platform.node()} (Python {platform.python_version()}), "
-          f"{args.steps} steps on flat ground, bisection to {args.tol} m/s between {args.v_lo} and {args.v_hi} m/s, "
-          f"step lengths {args.step_fractions} x 0.95 max_step_length, {time.perf_counter() - t0:.0f} s wall in all.",
-          "", *lines, ""]
-    (out / "speed.md").write_text("\n".join(md))
-    (out / "speed.json").write_text(json.dumps(results, indent=1, default=str) + "\n")
-    print("\n".join(md))
+    write_report(out / "speed", "Speed benchmark: fastest sustained straight walk",
+                 f"{args.steps} steps on flat ground, bisection to {args.tol} m/s between {args.v_lo} and {args.v_hi} m/s, "
+                 f"step lengths {args.step_fractions} x 0.95 max_step_length, {time.perf_counter() - t0:.0f} s wall in all.",
+                 lines, results)
 
 
 if __name__ == "__main__":

@@ -113,6 +113,15 @@ def highest(robot, down: bool, max_rise_m: float, tol_m: float, check_step_m: fl
     return lo, runs
 
 
+def write_report(stem: Path, title: str, note: str, lines: list, results) -> None:
+    """stem.md (title, where and when it was measured, ``note``, the table ``lines``) and stem.json; prints the md."""
+    md = [f"# {title}", "", f"Measured {time.strftime('%Y-%m-%d')} on {platform.node()} (Python "
+          f"{platform.python_version()}), {note}", "", *lines, ""]
+    stem.with_suffix(".md").write_text("\n".join(md))
+    stem.with_suffix(".json").write_text(json.dumps(results, indent=1, default=str) + "\n")
+    print("\n".join(md))
+
+
 def failure_text(r: dict) -> str:
     """Why a run did not walk, in a few words."""
     if r["ok"]:
@@ -157,13 +166,9 @@ def main(argv=None):
     if args.layouts:
         rises = [float(x) for x in args.rises.split(",")]
         lines, results = layouts_table(args.robots.split(","), rises, args.directions.split(","))
-        md = ["# Stair benchmark: one riser in 9 layouts", "",
-              f"Measured {time.strftime('%Y-%m-%d')} on {platform.node()} (Python {platform.python_version()}), "
-              f"{len(LAYOUTS)} layouts (riser x {sorted({a for a, _ in LAYOUTS})} m, goal x "
-              f"{sorted({b for _, b in LAYOUTS})} m), {time.perf_counter() - t0:.0f} s wall in all.", "", *lines, ""]
-        (out / "stairs_layouts.md").write_text("\n".join(md))
-        (out / "stairs_layouts.json").write_text(json.dumps(results, indent=1, default=str) + "\n")
-        print("\n".join(md))
+        write_report(out / "stairs_layouts", "Stair benchmark: one riser in 9 layouts",
+                     f"{len(LAYOUTS)} layouts (riser x {sorted({a for a, _ in LAYOUTS})} m, goal x "
+                     f"{sorted({b for _, b in LAYOUTS})} m), {time.perf_counter() - t0:.0f} s wall in all.", lines, results)
         return
     results = {}
     lines = ["| robot | direction | highest riser walked | first failure above it | failures below it "
@@ -182,13 +187,9 @@ def main(argv=None):
                                        f"({good[0]['knee_limits_Nm'][0]:.0f} / {good[0]['knee_limits_Nm'][1]:.0f})")
             below = ", ".join(f"{r['rise_m'] * 100:.1f} cm" for r in runs if not r["ok"] and r["rise_m"] < best) or "none"
             lines.append(f"| {name} | {'down' if down else 'up'} | {best * 100:.1f} cm | {fail} | {below} | {kt} |")
-    md = ["# Stair benchmark: highest single riser", "",
-          f"Measured {time.strftime('%Y-%m-%d')} on {platform.node()} (Python {platform.python_version()}), "
-          f"bisection to {args.tol * 100:.1f} cm between 0 and {args.max_rise * 100:.0f} cm, "
-          f"{time.perf_counter() - t0:.0f} s wall in all.", "", *lines, ""]
-    (out / "stairs.md").write_text("\n".join(md))
-    (out / "stairs.json").write_text(json.dumps(results, indent=1, default=str) + "\n")
-    print("\n".join(md))
+    write_report(out / "stairs", "Stair benchmark: highest single riser",
+                 f"bisection to {args.tol * 100:.1f} cm between 0 and {args.max_rise * 100:.0f} cm, "
+                 f"{time.perf_counter() - t0:.0f} s wall in all.", lines, results)
 
 
 if __name__ == "__main__":
