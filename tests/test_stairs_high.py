@@ -94,7 +94,7 @@ def test_talos_walks_one_20cm_riser_and_stands_on_the_goal_level(talos, talos_st
 
 def test_com_drop_is_the_earliest_whose_single_support_load_the_robot_carries():
     # Talos' knees carry an early drop (lowered during the stepping-down swing); Atlas' -300 N m knees carry none
-    # of the candidates within their limits (not even flat walking), so it gets the least overloaded: the latest
+    # of the candidates on a 20 cm drop within their limits, so it gets the least overloaded: the latest
     from locoqp.planning import walking_plan as WP
 
     centres = {}

@@ -41,8 +41,8 @@ joint torques (`_torque_overload`: the static load of the posture table) are wit
 overloaded). An early drop lowers the COM during that foot's swing, so its leg reaches the lower tread with
 the knee still bent (with c at the touch-down, Talos' stepping leg was stretched straight before it landed on a
 20 cm drop and the stance foot lost contact); but the stance knee on the upper tread then carries the robot bent,
-which a robot with weaker knees cannot (Atlas' -300 N m knees fell on a 15 cm drop with c = 0, walked it with
-c = 0.5 or 1). What this neglects:
+which a robot with weaker knees cannot (Atlas' -300 N m knees: on a 15 cm drop one run with c = 0 fell, one
+each with c = 0.5 and 1 walked). What this neglects:
 the vertical COM acceleration in the ZMP equation (y = c - z/(z_ddot + g) c_ddot is evaluated with
 z_ddot = 0); with 0.1 m risers and ~1 s transitions |z_ddot| <= 0.6 m/s^2, a 6 % change of the ZMP's
 lever arm, which the whole-body QP absorbs (``ZmpPlanner.plan_with_height`` could take it into account).
