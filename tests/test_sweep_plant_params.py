@@ -102,3 +102,26 @@ def test_estimation_scales_multiply_the_plausible_estimator_noise():
     assert n.joint_position_bias == 0.0 and n.base_orientation_bias == (0.0, 0.0, 0.0)
     assert sweep_noise({"latency_s": 0.01}, SCENARIOS["walk"]) is None  # latency alone: no noise
     assert sweep_noise({}, SCENARIOS["noisy"]) == _noise(0)  # the noisy preset keeps its noise
+
+
+@pytest.mark.parametrize("simulator", ["mujoco", "drake"])
+def test_a_trial_runs_as_a_scenario_in_the_sweeps_simulator(atlas, simulator):
+    if simulator == "drake":
+        pytest.importorskip("pydrake", reason="the drake extra (pip install '.[drake]') is part of the test extra")
+    from locoqp.sweeps.adapter import run_trial
+
+    calm = run_trial(atlas, "stand", {"push": {"impulse_Ns": 5.0, "time_s": 0.1}}, {"duration_s": 0.3, "simulator": simulator})
+    hard = run_trial(atlas, "stand", {"push": {"impulse_Ns": 150.0, "time_s": 0.1}}, {"duration_s": 1.0, "simulator": simulator})
+    assert calm["simulator"] == hard["simulator"] == simulator
+    assert calm["ended_by"] == "completed" and not calm["fell"]
+    assert calm["sim_time_s"] == pytest.approx(0.3, abs=2e-3)
+    assert hard["ended_by"] == "fell" and hard["fell"]  # the trial's push reached this simulator's plant
+
+
+def test_latency_reaches_what_the_controller_sees(atlas):
+    from locoqp.sweeps.adapter import run_trial
+
+    plain = run_trial(atlas, "stand", {}, {"duration_s": 0.3})
+    late = run_trial(atlas, "stand", {"estimation": {"latency_s": 0.02}}, {"duration_s": 0.3})
+    # the controller acts on a 20 ms old state: its COM tracks the reference worse
+    assert late["com_tracking_rms_m"] > 1.5 * plain["com_tracking_rms_m"]

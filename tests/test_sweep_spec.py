@@ -55,13 +55,25 @@ def test_trial_ids_are_stable_and_change_with_the_parameters():
     (spec_with(push={"direction_deg": 10}), "push.impulse_Ns: missing"),
     (spec_with(sweep={"steps": 4}), "sweep.steps: applies to straight walks only"),
     (spec_with(model_error={"link_mass_scale": "big"}), "model_error.link_mass_scale: expected a number"),
-    (spec_with(sweep={"simulator": "drake"}), "sweep.simulator: expected one of 'mujoco'"),
+    (spec_with(sweep={"simulator": "bullet"}), "sweep.simulator: expected one of 'mujoco', 'drake', got 'bullet'"),
+    (spec_with(sweep={"simulator": "drake"}, friction={"coefficient": 0.5}), "[friction]: applies to sweep.simulator = 'mujoco' only"),
+    (spec_with(sweep={"simulator": "drake"}, model_error={"link_mass_scale": [0.9, 1.1]}),
+     "[model_error]: applies to sweep.simulator = 'mujoco' only"),
 ])
 def test_bad_spec_names_the_field(raw, field):
     with pytest.raises(SweepSpecError) as e:
         parse_spec(raw)
     assert str(e.value).startswith(field), str(e.value)
     assert "\n" not in str(e.value)
+
+
+def test_drake_sweep_without_drake_installed_names_the_extra(monkeypatch):
+    import locoqp.sweeps.spec as spec_module
+
+    monkeypatch.setattr(spec_module, "drake_available", lambda: False)  # as on a machine without the drake wheel
+    with pytest.raises(SweepSpecError, match=r"^sweep.simulator: 'drake' needs Drake, which is not installed: pip "):
+        parse_spec(spec_with(sweep={"simulator": "drake"}))
+    assert parse_spec(BASE).run_options()["simulator"] == "mujoco"  # the default needs nothing more
 
 
 def test_bad_spec_file_exits_2_with_one_line(tmp_path, capsys):

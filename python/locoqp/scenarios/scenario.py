@@ -18,6 +18,9 @@ What a run is made of (`Scenario.prepare`):
   the preset's route with the options);
 * the push preset first finds its pushes (the largest recovered without a step per direction, by
   bisection over separate trials; see `locoqp.scenarios.standing`) unless ``options.impulse_Ns`` is given.
+
+A caller that changes the run beyond the preset and its options (a sweep trial: model error, a push timed
+on the walk's plan, a delayed state) passes `ScenarioHooks`, and may pass a loaded ``robot`` to reuse it.
 """
 
 from __future__ import annotations
@@ -55,6 +58,22 @@ class RunResult:
     error: BaseException | None = None
 
 
+class ScenarioHooks:
+    """What a caller changes in the run a `Scenario` builds; the defaults change nothing. Each method gets the
+    scenario (its robot, spec, options; then its plant, controller, walk)."""
+
+    def plant_conditions(self, scenario) -> dict:
+        """Conditions of ``make_plant`` that replace the preset's (e.g. noise, payloads)."""
+        return {}
+
+    def plant_built(self, scenario) -> None:
+        """The plant is built and not yet reset: changes to its model go here."""
+
+    def prepared(self, scenario) -> None:
+        """The plant is reset and the controller built: disturbances timed on the walk's plan, and
+        ``scenario.observed_plant`` (what the loop reads the state from; default the plant) go here."""
+
+
 def check_options(spec: ScenarioSpec, options: ScenarioOptions) -> None:
     """ScenarioError for the first option that ``spec`` does not take."""
     bad = spec.inapplicable_options(options)
@@ -68,17 +87,21 @@ def check_options(spec: ScenarioSpec, options: ScenarioOptions) -> None:
 
 class Scenario:
     """One run of ``spec`` with ``options`` (see the module doc). Attributes after `prepare`: robot, plant,
-    controller, duration_s, pushes (the `PushSpec`s applied), walk (the `PreparedWalk` of a walk, else None),
-    largest_recovered_push_Ns (the push preset's search result, else None)."""
+    controller, observed_plant, duration_s, pushes (the `PushSpec`s applied), walk (the `PreparedWalk` of a walk,
+    else None), largest_recovered_push_Ns (the push preset's search result, else None).
 
-    def __init__(self, spec: ScenarioSpec, options: ScenarioOptions | None = None):
+    robot: the loaded `Robot` of ``options.robot`` to use (default: loaded here); hooks: `ScenarioHooks`."""
+
+    def __init__(self, spec: ScenarioSpec, options: ScenarioOptions | None = None, *, robot=None,
+                 hooks: ScenarioHooks | None = None):
         self.spec = spec
         self.options = options or ScenarioOptions()
         check_options(spec, self.options)
         if self.options.impulse_Ns is not None and not self.options.impulse_Ns > 0:
             raise ScenarioError(f"ScenarioOptions.impulse_Ns must be positive (N s), got {self.options.impulse_Ns}")
-        self.robot = Robot.load(self.options.robot)
-        self.plant = self.controller = self.walk = None
+        self.robot = robot if robot is not None else Robot.load(self.options.robot)
+        self.hooks = hooks or ScenarioHooks()
+        self.plant = self.observed_plant = self.controller = self.walk = None
         self.largest_recovered_push_Ns = None
         self.pushes = list(self.options.pushes)
         self.duration_s = spec.duration_s if self.options.duration_s is None else self.options.duration_s
@@ -117,11 +140,14 @@ class Scenario:
                 else standing.DEMO_SPACING_S
             end_s = max((p.time_s for p in self.pushes), default=0.0) + spacing
             self.duration_s = max(self.duration_s or 0.0, end_s)
-        self.plant = make_plant(robot, options.sim, terrain=spec.terrain(options.seed) if spec.terrain else None,
-                                noise=scenario_noise(options.seed) if spec.noise else None, payloads=self._payloads(),
-                                disturbances=[p.disturbance(robot) for p in self.pushes],
-                                visual_meshes=bool(options.video_path or options.viewer),
-                                hoses=[scenario_hose(robot, spec.hose_kg)] if spec.hose_kg > 0 else ())
+        conditions = dict(terrain=spec.terrain(options.seed) if spec.terrain else None,
+                          noise=scenario_noise(options.seed) if spec.noise else None, payloads=self._payloads(),
+                          disturbances=[p.disturbance(robot) for p in self.pushes],
+                          visual_meshes=bool(options.video_path or options.viewer),
+                          hoses=[scenario_hose(robot, spec.hose_kg)] if spec.hose_kg > 0 else ())
+        conditions.update(self.hooks.plant_conditions(self))
+        self.plant = self.observed_plant = make_plant(robot, options.sim, **conditions)
+        self.hooks.plant_built(self)
         if spec.task == "walk":
             self.walk = walking.prepare_walk(robot, spec, options, self.plant)
             self.controller = self.walk.controller
@@ -131,6 +157,7 @@ class Scenario:
         else:
             self.controller = standing.StandingController(robot)
             self.plant.reset(robot.q_nominal)
+        self.hooks.prepared(self)
         return self
 
     # ------------------------------------------------------------------ running
@@ -161,7 +188,7 @@ class Scenario:
                 video = VideoRecorder(self.plant, options.video_path)
             if options.viewer:
                 viewer = self.plant.launch_viewer()
-            out = run_loop(self.plant, self.robot, self.controller, self.duration_s, scenario=self.spec.name,
+            out = run_loop(self.observed_plant, self.robot, self.controller, self.duration_s, scenario=self.spec.name,
                            progress=loop_progress, video=video, viewer=viewer, log=log, clock=clock,
                            on_tick=None if recorder is None else recorder.record)
         except Exception as exc:  # the ticks done stay in the log and are reported

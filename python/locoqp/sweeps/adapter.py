@@ -1,22 +1,19 @@
 """The one place where a sweep trial meets the scenario layer: `run_trial`.
 
-A trial is a scenario preset (task "stand" or "walk") of ``locoqp.scenarios`` run with a robot the worker
-has loaded once, in a plant changed by the trial's parameters:
+A trial is a scenario preset (task "stand" or "walk") of ``locoqp.scenarios`` run as a `Scenario` with a robot
+the worker has loaded once, in the simulator of the sweep (``sweep.simulator``: "mujoco" or "drake"), its plant
+changed by the trial's parameters through `TrialHooks` (the scenario's `ScenarioHooks`):
 
 - ``terrain``: kind "flat" or "rough" (``Terrain.rough(seed, amplitude_m)``), replacing the preset's;
-- ``friction.coefficient``: of the feet on the ground, plant only (`set_foot_friction`);
+- ``friction.coefficient``: of the feet on the ground, plant only (`set_foot_friction`; MuJoCo only);
 - ``payload``: mass_kg at link (default the config's left_hand), unknown to the controller;
-- ``model_error``: `ModelError` applied to the plant only;
+- ``model_error``: `ModelError` applied to the plant only (MuJoCo only);
 - ``estimation``: noise_scale / bias_scale x the scenario layer's plausible estimator noise
-  (``presets._noise``), then latency_s and dropout (`MeasurementDelay`) on what the controller sees;
+  (``presets.scenario_noise``), then latency_s and dropout (`MeasurementDelay`) on what the controller sees;
 - ``push``: one `Push` of impulse_Ns over duration_s (default 0.1 s) at body (default the torso), the
   force horizontal at direction_deg from +x towards +y, starting at time_s (stands: default 1.0 s) or,
   on walks, at the gait ``phase`` in [0, 1) of the stride from the liftoff of footstep ``step`` (default 2)
   to the liftoff of footstep step + 2.
-
-It builds on the scenario layer's public pieces (the presets, ``standing.StandingController``,
-``walking.prepare_walk``, ``runner.run_loop``, ``compute_metrics``) as they are today; a Scenario object
-with hooks for the plant would let this become a thin call.
 
 A trial succeeds when the robot did not fall, and walks completed every planned footstep.
 """
@@ -29,6 +26,13 @@ import math
 import numpy as np
 
 from locoqp.errors import LocoqpInputError
+from locoqp.scenarios import SCENARIOS, Scenario, ScenarioOptions
+from locoqp.scenarios.presets import scenario_noise
+from locoqp.scenarios.scenario import ScenarioHooks
+from locoqp.simulation.disturbances import Payload, Push
+from locoqp.simulation.estimation import MeasurementDelay
+from locoqp.simulation.model_error import ModelError, apply_model_error, set_foot_friction
+from locoqp.simulation.terrain import Terrain
 
 
 class TrialError(LocoqpInputError):
@@ -59,6 +63,12 @@ class _DelayedStatePlant:
     def __getattr__(self, name):
         return getattr(self._plant, name)
 
+    def __setattr__(self, name, value):  # e.g. the loop's ``timer``: the plant's own
+        if name.startswith("_"):
+            object.__setattr__(self, name, value)
+        else:
+            setattr(self._plant, name, value)
+
 
 def _link(robot, name: str, where: str) -> str:
     link = robot.links.get(name, name)
@@ -68,8 +78,6 @@ def _link(robot, name: str, where: str) -> str:
 
 
 def _terrain(p: dict, spec):
-    from locoqp.simulation.terrain import Terrain
-
     if not p:
         return spec.terrain(0) if spec.terrain else None
     if p["kind"] == "flat":
@@ -81,11 +89,9 @@ def _terrain(p: dict, spec):
 
 
 def _noise(p: dict, spec):
-    from locoqp.scenarios.presets import scenario_noise as plausible_noise
-
     if not p.keys() & {"noise_scale", "bias_scale"} and not spec.noise:
         return None
-    base = plausible_noise(p.get("seed", 0))
+    base = scenario_noise(p.get("seed", 0))
     k_std, k_bias = p.get("noise_scale", 1.0), p.get("bias_scale", 1.0)
     changes = {}
     for f in dataclasses.fields(base):
@@ -110,8 +116,6 @@ def _push_start_s(p: dict, walk) -> float:
 
 
 def _push(robot, p: dict, walk):
-    from locoqp.simulation.disturbances import Push
-
     duration = p.get("duration_s", DEFAULT_PUSH_DURATION_S)
     a = math.radians(p.get("direction_deg", 0.0))
     f = p["impulse_Ns"] / duration
@@ -120,64 +124,49 @@ def _push(robot, p: dict, walk):
                 duration_s=duration)
 
 
+class TrialHooks(ScenarioHooks):
+    """A trial's parameters applied to the `Scenario` (see the module doc)."""
+
+    def __init__(self, params: dict):
+        self.params = params
+
+    def plant_conditions(self, scenario) -> dict:
+        robot, spec, params = scenario.robot, scenario.spec, self.params
+        out = {"noise": _noise(params.get("estimation", {}), spec)}
+        pay = params.get("payload", {})
+        if pay.get("mass_kg", 0.0) > 0:
+            out["payloads"] = [Payload(mass_kg=pay["mass_kg"], body=_link(robot, pay.get("link", "left_hand"),
+                                                                          "payload.link"), size_m=(0.1, 0.1, 0.1))]
+        return out
+
+    def plant_built(self, scenario) -> None:
+        if "model_error" in self.params:
+            apply_model_error(scenario.plant, ModelError(**self.params["model_error"]))
+        if "friction" in self.params:
+            set_foot_friction(scenario.plant, self.params["friction"]["coefficient"])
+
+    def prepared(self, scenario) -> None:
+        plant, est = scenario.plant, self.params.get("estimation", {})
+        if "push" in self.params:
+            plant.add_disturbance(_push(scenario.robot, self.params["push"], scenario.walk))
+        if est.get("latency_s", 0.0) > 0 or est.get("dropout", 0.0) > 0:
+            delay = MeasurementDelay(est.get("latency_s", 0.0), plant.control_dt, est.get("dropout", 0.0),
+                                     seed=est.get("seed", 0))
+            scenario.observed_plant = _DelayedStatePlant(plant, delay)
+
+
 def run_trial(robot, scenario: str, params: dict, options: dict) -> dict:
     """Run one trial with ``robot`` (a loaded `Robot`, reused across trials); returns its metrics
-    (schema ``locoqp.run/1``, as a dict). ``options``: duration_s, steps, speed_mps (None: the preset's)."""
-    from locoqp.reports.metrics import compute_metrics
-    from locoqp.scenarios import SCENARIOS, ScenarioOptions, standing, walking
-    from locoqp.scenarios.runner import run_loop
-    from locoqp.simulation import Plant, Payload
-    from locoqp.simulation.estimation import MeasurementDelay
-    from locoqp.simulation.model_error import ModelError, apply_model_error, set_foot_friction
-
+    (schema ``locoqp.run/1``, as a dict). ``options``: duration_s, steps, speed_mps (None: the preset's) and
+    simulator ("mujoco" or "drake", default mujoco). An exception that ends the loop is raised again."""
     spec = SCENARIOS[scenario]
     terrain = _terrain(params.get("terrain", {}), spec)
     if terrain is not None:
         spec = dataclasses.replace(spec, terrain=lambda seed, t=terrain: t)
-    payloads = []
-    pay = params.get("payload", {})
-    if pay.get("mass_kg", 0.0) > 0:
-        payloads.append(Payload(mass_kg=pay["mass_kg"], body=_link(robot, pay.get("link", "left_hand"), "payload.link"),
-                                size_m=(0.1, 0.1, 0.1)))
-    elif spec.payload_kg > 0:
-        payloads.append(Payload(mass_kg=spec.payload_kg, body=_link(robot, "left_hand", "payload.link"),
-                                size_m=(0.1, 0.1, 0.1)))
-    hoses = []
-    if spec.hose_kg > 0:
-        from locoqp.scenarios.presets import scenario_hose as _hose
-
-        hoses.append(_hose(robot, spec.hose_kg))
-    est = params.get("estimation", {})
-    plant = Plant(robot, terrain=terrain, noise=_noise(est, spec), payloads=payloads, hoses=hoses,
-                  visual_meshes=False)
-    if "model_error" in params:
-        apply_model_error(plant, ModelError(**params["model_error"]))
-    if "friction" in params:
-        set_foot_friction(plant, params["friction"]["coefficient"])
-
-    walk = None
-    if spec.task == "walk":
-        opts = ScenarioOptions(robot=robot.name, steps=options.get("steps"), speed_mps=options.get("speed_mps"))
-        walk = walking.prepare_walk(robot, spec, opts, plant)
-        controller = walk.controller
-        plant.reset(walk.q_initial, preload=True)
-    else:
-        plant.reset(robot.q_nominal)
-        controller = standing.StandingController(robot)
-    if "push" in params:
-        plant.add_disturbance(_push(robot, params["push"], walk))
-    duration = options.get("duration_s") or spec.duration_s or walk.duration_s
-
-    seen = plant
-    if est.get("latency_s", 0.0) > 0 or est.get("dropout", 0.0) > 0:
-        delay = MeasurementDelay(est.get("latency_s", 0.0), plant.control_dt, est.get("dropout", 0.0),
-                                 seed=est.get("seed", 0))
-        seen = _DelayedStatePlant(plant, delay)
-    out = run_loop(seen, robot, controller, duration, scenario=scenario)
-    walk_metrics = {}
-    if walk is not None:
-        s = controller.summary()
-        walk_metrics = {k: s[k] for k in ("steps_planned", "steps_completed", "goal_error_m", "goal_error_yaw")}
-    seed = params.get("terrain", {}).get("seed", 0)
-    metrics = compute_metrics(out.log, seed=seed, fell=out.fell, wall_time_s=out.wall_time_s, **walk_metrics)
-    return metrics.to_dict()
+    opts = ScenarioOptions(robot=robot.name, duration_s=options.get("duration_s"), steps=options.get("steps"),
+                           speed_mps=options.get("speed_mps"), seed=params.get("terrain", {}).get("seed", 0),
+                           sim=options.get("simulator") or "mujoco")
+    result = Scenario(spec, opts, robot=robot, hooks=TrialHooks(params)).run()
+    if result.error is not None:
+        raise result.error
+    return result.metrics.to_dict()

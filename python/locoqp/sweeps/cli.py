@@ -12,6 +12,9 @@ from __future__ import annotations
 import sys
 
 from locoqp.errors import LocoqpInputError
+from locoqp.sweeps.engine import run_sweep
+from locoqp.sweeps.report import write_report
+from locoqp.sweeps.spec import load_spec
 
 
 class SweepUsageError(LocoqpInputError):
@@ -33,8 +36,6 @@ def run(args) -> int:
     if args.spec == "report":
         if args.dir is None:
             raise SweepUsageError("sweep report: expected the sweep's output folder: locoqp sweep report DIR")
-        from locoqp.sweeps.report import write_report
-
         print(write_report(args.dir))
         return 0
     if args.dir is not None:
@@ -43,9 +44,6 @@ def run(args) -> int:
         raise SweepUsageError("sweep: --out DIR is required (where trials.jsonl and sweep.json go)")
     if args.limit is not None and args.limit < 0:
         raise SweepUsageError(f"--limit: expected an integer >= 0, got {args.limit}")
-    from locoqp.sweeps.engine import run_sweep
-    from locoqp.sweeps.spec import load_spec
-
     spec = load_spec(args.spec)
     summary = run_sweep(spec, args.out, workers=args.workers, address=args.address, resume=args.resume,
                         limit=args.limit, progress=not args.quiet)

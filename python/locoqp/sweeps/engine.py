@@ -18,12 +18,16 @@ import collections
 import logging
 import os
 import re
+import socket
 import sys
 import time
 from dataclasses import dataclass
 
+from tqdm import tqdm
+
 from locoqp.errors import LocoqpInputError
 from locoqp.sweeps.store import ResultStore
+from locoqp.sweeps.worker import TrialWorker
 
 MAX_WORKER_DEATHS = 3
 IN_FLIGHT_PER_WORKER = 2
@@ -77,8 +81,6 @@ def _start_ray(workers: int | None, address: str | None):
 
 def _check_reachable(address: str, timeout_s: float = 10.0) -> None:
     """A TCP connection to HOST:PORT (Ray itself retries an unreachable head for minutes)."""
-    import socket
-
     host, _, port = address.removeprefix("ray://").rpartition(":")
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
@@ -93,11 +95,6 @@ class _Bar:
         self.failed = self.errors = 0
         self.bar = None
         if enabled:
-            try:
-                from tqdm import tqdm
-            except ImportError:  # no bar without tqdm; the summary line still says what was done
-                return
-
             self.bar = tqdm(total=total, unit="trial", desc="sweep", file=sys.stderr, dynamic_ncols=True)
 
     def update(self, record: dict) -> None:
@@ -136,8 +133,6 @@ def run_sweep(spec, out_dir, *, workers: int | None = None, address: str | None 
         return SweepSummary(store.counts(len(trials)), 0, 0.0, 0, False)
 
     ray, n_workers, started = _start_ray(workers, address)
-    from locoqp.sweeps.worker import TrialWorker
-
     Actor = ray.remote(num_cpus=1, max_restarts=0)(TrialWorker)
     options = spec.run_options()
     queue = collections.deque(t.to_dict() for t in todo)

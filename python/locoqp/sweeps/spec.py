@@ -7,7 +7,7 @@
     steps = 6                       # walking scenarios on a straight route: footsteps (speed_mps likewise)
     samples = 1                     # random draws per grid point (see below)
     seed = 0                        # seed of the random draws
-    simulator = "mujoco"
+    simulator = "mujoco"            # or "drake" (the optional drake extra): the simulator of every trial
 
     [push]                          # one push per trial
     direction_deg = { linspace = [0, 337.5, 16] }   # force direction in W, from +x (forward) towards +y
@@ -39,7 +39,16 @@ from pathlib import Path
 
 import numpy as np
 
+try:
+    import tomllib
+except ImportError:  # Python < 3.11
+    import tomli as tomllib
+
 from locoqp.errors import LocoqpInputError
+from locoqp.scenarios import SCENARIOS
+from locoqp.simulation.factory import SIMULATORS, drake_available
+
+MUJOCO_ONLY_SECTIONS = ("friction", "model_error")  # they change the compiled MuJoCo model
 
 
 class SweepSpecError(LocoqpInputError):
@@ -103,7 +112,7 @@ SWEEP_KEYS = {
     "duration_s": Key("float", 0.01, 3600.0, "s"),
     "steps": Key("int", 1, 200), "speed_mps": Key("float", 0.01, 2.0, "m/s"),
     "samples": Key("int", 1, 10**7), "seed": Key("int", 0, 2**31 - 1),
-    "simulator": Key("str", choices=("mujoco",), note="the Drake plant is not merged yet"),
+    "simulator": Key("str", choices=SIMULATORS, note="the simulator of every trial"),
     "name": Key("str"), "description": Key("str"),
 }
 
@@ -135,6 +144,7 @@ class SweepSpec:
     speed_mps: float | None
     samples: int
     seed: int
+    simulator: str = "mujoco"
     fixed: dict = field(default_factory=dict)  # (section, key) -> value
     grids: dict = field(default_factory=dict)  # (section, key) -> list of values
     draws: dict = field(default_factory=dict)  # (section, key) -> (form, args)
@@ -145,7 +155,8 @@ class SweepSpec:
 
     def run_options(self) -> dict:
         """The per-trial options that are not parameters (the same for every trial)."""
-        return {"duration_s": self.duration_s, "steps": self.steps, "speed_mps": self.speed_mps}
+        return {"duration_s": self.duration_s, "steps": self.steps, "speed_mps": self.speed_mps,
+                "simulator": self.simulator}
 
     def trials(self) -> list:
         """All trials, in a stable order: the grid points (sections and keys in spec order, the first key
@@ -194,11 +205,6 @@ def trial_id(robot: str, scenario: str, params: dict) -> str:
 def load_spec(path: str | Path) -> SweepSpec:
     """Read and check a sweep spec file (see the module docstring)."""
     try:
-        import tomllib
-    except ImportError:  # Python < 3.11
-        import tomli as tomllib
-
-    try:
         with Path(path).open("rb") as f:
             return parse_spec(tomllib.load(f))
     except FileNotFoundError:
@@ -211,8 +217,6 @@ def load_spec(path: str | Path) -> SweepSpec:
 
 def parse_spec(raw: dict) -> SweepSpec:
     """Check a parsed spec and build the `SweepSpec` (raises `SweepSpecError` naming the field)."""
-    from locoqp.scenarios import SCENARIOS
-
     for section in raw:
         if section != "sweep" and section not in SECTIONS:
             raise SweepSpecError(f"[{section}]: unknown section; expected one of: sweep, {', '.join(SECTIONS)}")
@@ -242,7 +246,7 @@ def parse_spec(raw: dict) -> SweepSpec:
                 raise SweepSpecError(f"sweep.{key}: applies to straight walks only, not to {', '.join(bad)}")
     spec = SweepSpec(raw=raw, scenarios=scenarios, robots=robots, duration_s=head.get("duration_s"),
                      steps=head.get("steps"), speed_mps=head.get("speed_mps"), samples=head.get("samples", 1),
-                     seed=head.get("seed", 0))
+                     seed=head.get("seed", 0), simulator=head.get("simulator", "mujoco"))
     for section, keys in SECTIONS.items():
         table = raw.get(section)
         if table is None:
@@ -254,6 +258,7 @@ def parse_spec(raw: dict) -> SweepSpec:
                 raise SweepSpecError(f"{section}.{key}: unknown key; expected one of: {', '.join(keys)}")
             _parse_param(spec, section, key, value, keys[key])
     _check_combinations(spec, specs)
+    _check_simulator(spec)
     return spec
 
 
@@ -365,3 +370,15 @@ def _check_combinations(spec: SweepSpec, scenario_specs) -> None:
     if _keys(spec, "payload") and _keys(spec, "model_error"):
         raise SweepSpecError("[model_error]: cannot be combined with [payload] (MuJoCo fuses the payload into its "
                              "link, which the link scaling would scale too)")
+
+
+def _check_simulator(spec: SweepSpec) -> None:
+    if spec.simulator != "drake":
+        return
+    for section in MUJOCO_ONLY_SECTIONS:
+        if _keys(spec, section):
+            raise SweepSpecError(f"[{section}]: applies to sweep.simulator = 'mujoco' only (it changes the compiled "
+                                 f"MuJoCo model), not to 'drake'")
+    if not drake_available():
+        raise SweepSpecError("sweep.simulator: 'drake' needs Drake, which is not installed: pip install \".[drake]\" "
+                             "(the drake wheel, >= 1.51)")

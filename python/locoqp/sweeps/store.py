@@ -18,8 +18,10 @@ import os
 import platform
 import sys
 import time
+from importlib import metadata
 from pathlib import Path
 
+import locoqp
 from locoqp.errors import LocoqpInputError
 
 TRIALS = "trials.jsonl"
@@ -48,8 +50,6 @@ def read_records(folder: str | Path) -> list:
 
 
 def versions() -> dict:
-    from importlib import metadata
-
     out = {"python": platform.python_version()}
     for dist in ("locoqp", "ray", "mujoco", "pin", "numpy"):
         try:
@@ -58,8 +58,6 @@ def versions() -> dict:
             mod = sys.modules.get(dist)
             out[dist] = getattr(mod, "__version__", None)
     if out.get("locoqp") is None:
-        import locoqp
-
         out["locoqp"] = getattr(locoqp, "__version__", None)
     return out
 

@@ -11,6 +11,9 @@ import socket
 import time
 import traceback
 
+from locoqp.robots import Robot
+from locoqp.sweeps.adapter import run_trial, trial_success
+
 
 class TrialWorker:
     def __init__(self):
@@ -19,8 +22,6 @@ class TrialWorker:
 
     def robot(self, name: str):
         if name not in self._robots:
-            from locoqp.robots import Robot
-
             self._robots[name] = Robot.load(name)
             self.robot_loads += 1
         return self._robots[name]
@@ -31,8 +32,6 @@ class TrialWorker:
     def run(self, trial: dict, options: dict) -> dict:
         """Run one trial (``Trial.to_dict()``); returns its record for ``trials.jsonl``. An exception in the
         trial is caught and recorded (its type, message and the last frame), never raised."""
-        from locoqp.sweeps.adapter import run_trial, trial_success
-
         t0 = time.perf_counter()
         record = dict(trial)
         try:
