@@ -12,14 +12,14 @@ excluded (it is reported separately: the wall time of ``ctrl.step`` from Python)
 state sequence is also replayed in a C++ loop (``locoqp._control_testing.run_ticks``: no Python, no simulator between ticks),
 which shows the controller's own cost without cache pollution from MuJoCo.
 
-Push recovery: for each direction, the largest impulse (N s) of a push of fixed duration (0.1 s, at the
-torso link, horizontal) after which the robot is still standing without a step, found by bisection.
-"Recovered" means, over 3 s after the push: the base never drops more than 0.1 m, no foot contact point
-moves more than 1 cm horizontally (no step, no slip; a heel or toe may lift and come back), and at the end
-both feet are flat (every contact point within 5 mm of its start height) and the COM is within 3 cm of
-the support-polygon centre.
-Directions name where the push comes from: "front" pushes backwards (force along -x of the robot),
-"back" forwards (+x), "left" to the right (-y), "right" to the left (+y).
+Push recovery: for each direction, the largest impulse (N s) of a 0.1 s push at the torso recovered without a
+step, found by bisection: the scenario layer's trial and criterion (`locoqp.scenarios.standing.push_trial`:
+not fallen, and settled, feet flat and loaded, base and joints still, COM back within 3 cm), the same as
+``locoqp run push`` reports. Directions name where the push comes from: "front" pushes backwards (force
+along -x), "back" forwards (+x), "left" to the right (-y), "right" to the left (+y).
+
+Both parts run the controller the scenarios run (`locoqp.robots.controllers.balance_controller`: the robot
+config's gains and weights); ``--controller`` overrides its keyword arguments for the timing run.
 """
 
 from __future__ import annotations
@@ -37,84 +37,22 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from locoqp import _control_testing  # noqa: E402  (the C++ replay loop)
-from locoqp.control import BalanceController  # noqa: E402
 from locoqp.robots import Robot  # noqa: E402
+from locoqp.robots.controllers import balance_controller  # noqa: E402
+from locoqp.scenarios import standing  # noqa: E402
+from locoqp.scenarios.pushes import PUSH_DURATION_S, PushSpec  # noqa: E402
 from locoqp.simulation import Plant  # noqa: E402
-from locoqp.simulation.disturbances import Push  # noqa: E402
-
-TORSO = {"talos": "torso_2_link", "atlas": "utorso"}
-DIRECTIONS = {"front": (-1.0, 0.0), "back": (1.0, 0.0), "left": (0.0, -1.0), "right": (0.0, 1.0)}
-PUSH_DURATION_S = 0.1
-PUSH_START_S = 0.5
-SETTLE_S = 3.0
-
-
-def torso_link(robot):
-    """The robot config's torso link (``[links] torso``), else a known one, else the root link."""
-    return getattr(robot, "links", {}).get("torso") or TORSO.get(robot.name, robot.root_link)
-
-
-def feet_points(robot, q):
-    pts = robot.contact_points_world(q)
-    return np.vstack([pts["left"], pts["right"]])
-
-
-def push_trial(robot, impulse_Ns, direction, controller_kwargs=None):
-    """One push of `impulse_Ns` (N s) over PUSH_DURATION_S from `direction`; returns (recovered, details)."""
-    dx, dy = DIRECTIONS[direction]
-    force = impulse_Ns / PUSH_DURATION_S
-    push = Push((force * dx, force * dy, 0.0), torso_link(robot), start_s=PUSH_START_S, duration_s=PUSH_DURATION_S)
-    plant = Plant(robot, disturbances=[push], visual_meshes=False)
-    ctrl = BalanceController(robot, **(controller_kwargs or {}))
-    q0, _ = plant.state()
-    feet0 = feet_points(robot, q0)
-    n = int(round((PUSH_START_S + PUSH_DURATION_S + SETTLE_S) / plant.control_dt))
-    fallbacks = 0
-    reason = ""
-    try:
-        for _ in range(n):
-            q, v = plant.state()
-            tau = ctrl.step(plant.time, q, v)
-            fallbacks += ctrl.last_info.status != "Optimal"
-            plant.step(tau)
-            if q[2] < q0[2] - 0.1:
-                reason = "fell"
-                break
-            if np.abs(feet_points(robot, q)[:, :2] - feet0[:, :2]).max() > 0.01:
-                reason = "foot slid or stepped"
-                break
-    except FloatingPointError:
-        reason = "simulation diverged"
-    if not reason:
-        com = plant.com_W()
-        q, _ = plant.state()
-        if np.abs(feet_points(robot, q)[:, 2] - feet0[:, 2]).max() > 0.005:
-            reason = "feet not flat at the end"
-        elif np.linalg.norm(com[:2] - ctrl.zmp_target) > 0.03:
-            reason = "COM did not return"
-    return not reason, {"reason": reason, "fallback_ticks": int(fallbacks)}
-
-
-def largest_recovered_impulse(robot, direction, lo=0.0, hi=160.0, tol=1.0, controller_kwargs=None):
-    """Bisection on the impulse: largest recovered (N s) to within `tol`, assuming monotone behaviour."""
-    ok, _ = push_trial(robot, hi, direction, controller_kwargs)
-    if ok:
-        return hi, True
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        ok, _ = push_trial(robot, mid, direction, controller_kwargs)
-        lo, hi = (mid, hi) if ok else (lo, mid)
-    return lo, False
-
 
 TIMING_PUSH_NS = 20.0
+TIMING_PUSH_S = 1.0
+PUSH_UPPER_NS = 160.0  # the bisection's upper end
 
 
 def tick_times(robot, seconds, controller_kwargs=None):
     """Closed-loop standing for `seconds` with a 20 N s push from the front at 1 s; per-tick times and paths."""
-    push = Push((-TIMING_PUSH_NS / 0.1, 0.0, 0.0), torso_link(robot), start_s=1.0, duration_s=0.1)
+    push = PushSpec.named("front", TIMING_PUSH_NS, TIMING_PUSH_S).disturbance(robot)
     plant = Plant(robot, disturbances=[push], visual_meshes=False)
-    ctrl = BalanceController(robot, **(controller_kwargs or {}))
+    ctrl = balance_controller(robot, **(controller_kwargs or {}))
     n = int(round(seconds / plant.control_dt))
     rec = {k: np.zeros(n) for k in ("model", "build", "solve", "total", "python", "iterations", "active")}
     paths, statuses = [], []
@@ -157,8 +95,9 @@ def main(argv=None):
     ap.add_argument("--out", default="results/bench_control")
     ap.add_argument("--robots", nargs="+", default=["talos", "atlas"])
     ap.add_argument("--seconds", type=float, default=10.0, help="length of the timed closed-loop run (s)")
-    ap.add_argument("--quick", action="store_true", help="coarse push bisection (4 N s) and a 3 s timing run")
-    ap.add_argument("--controller", default="{}", help="JSON dict of BalanceController keyword arguments")
+    ap.add_argument("--quick", action="store_true", help="coarse push bisection (10 N s) and a 3 s timing run")
+    ap.add_argument("--controller", default="{}",
+                    help="JSON dict of BalanceController keyword arguments for the timing run (with --timing-only)")
     ap.add_argument("--cpu", type=int, default=None,
                     help="pin the process to this core (as a real-time control thread would be); default: not pinned")
     ap.add_argument("--timing-only", action="store_true", help="skip the push-recovery bisection")
@@ -170,8 +109,11 @@ def main(argv=None):
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     kwargs = json.loads(args.controller)
+    if kwargs and not args.timing_only:
+        ap.error("--controller: applies to the timing run only (the push table measures the scenarios' standing "
+                 "controller, as `locoqp run push` does); add --timing-only")
     seconds = 3.0 if args.quick else args.seconds
-    tol = 4.0 if args.quick else 1.0
+    tol = 10.0 if args.quick else 1.0
 
     timing, pushes = {}, {}
     for name in args.robots:
@@ -179,17 +121,19 @@ def main(argv=None):
         print(f"[{name}] timing {seconds:g} s closed loop ...", flush=True)
         timing[name] = tick_times(robot, seconds, kwargs)
         pushes[name] = {}
-        for d in ([] if args.timing_only else DIRECTIONS):
+        for d in ([] if args.timing_only else standing.PUSH_DIRECTIONS):
             t0 = time.perf_counter()
-            pushes[name][d] = largest_recovered_impulse(robot, d, tol=tol, controller_kwargs=kwargs)
-            print(f"[{name}] push from the {d}: {pushes[name][d][0]:.1f} N s ({time.perf_counter() - t0:.0f} s)", flush=True)
+            impulse = standing.largest_recovered_impulse(robot, d, upper_Ns=PUSH_UPPER_NS, resolution_Ns=tol)
+            pushes[name][d] = (impulse, impulse >= PUSH_UPPER_NS)
+            print(f"[{name}] push from the {d}: {impulse:.1f} N s ({time.perf_counter() - t0:.0f} s)", flush=True)
 
     lines = ["# Whole-body QP controller benchmark", ""]
     lines += [f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
               f"controller options: `{json.dumps(kwargs)}`; "
               f"{'pinned to core %d' % args.cpu if args.cpu is not None else 'not pinned to a core'}.", ""]
     lines += ["## Time per control tick (C++ clock: model update + QP build + solve)", "",
-              f"Closed loop in MuJoCo at 1 kHz, {seconds:g} s: standing with a {TIMING_PUSH_NS:g} N s push from the front at t = 1 s. "
+              f"Closed loop in MuJoCo at 1 kHz, {seconds:g} s: standing with a {TIMING_PUSH_NS:g} N s push from the front "
+              f"at t = {TIMING_PUSH_S:g} s. "
               "Goal: median <= 50 us, p99 <= 100 us.", "",
               "| robot | nv | QP size (n, n_eq, n_ineq) | median total (us) | p99 total (us) | max (us) | median model / build / solve (us) "
               "| p99 solve (us) | C++ replay median / p99 (us) | Python call median (us) | warm-start ticks | fallback ticks | stood |",
@@ -213,9 +157,10 @@ def main(argv=None):
         pushes = {}
     else:
         lines += ["", f"## Push recovery without a step (push of {PUSH_DURATION_S:g} s at the torso, bisection to {tol:g} N s)", "",
-                  "Largest impulse (N s) recovered; '>=' means the upper end of the search (160 N s) was recovered.", "",
-                  "| robot | " + " | ".join(f"from the {d}" for d in DIRECTIONS) + " |",
-                  "|---|" + "---|" * len(DIRECTIONS)]
+                  "Largest impulse (N s) recovered and settled (`locoqp.scenarios.standing.push_trial`); '>=' means the "
+                  f"upper end of the search ({PUSH_UPPER_NS:g} N s) was recovered.", "",
+                  "| robot | " + " | ".join(f"from the {d}" for d in standing.PUSH_DIRECTIONS) + " |",
+                  "|---|" + "---|" * len(standing.PUSH_DIRECTIONS)]
     for name, res in pushes.items():
         lines.append(f"| {name} | " + " | ".join(("&ge; " if top else "") + f"{imp:.0f}" for imp, top in res.values()) + " |")
     (out / "bench_control.md").write_text("\n".join(lines) + "\n")
@@ -241,11 +186,12 @@ def main(argv=None):
     axes[0].set_title("Control tick time (C++)")
     width = 0.8 / max(1, len(pushes))
     for k, (name, res) in enumerate(pushes.items()):
-        axes[1].bar(np.arange(len(DIRECTIONS)) + k * width, [v[0] for v in res.values()], width, label=name)
-    axes[1].set_xticks(np.arange(len(DIRECTIONS)) + width * (len(pushes) - 1) / 2)
-    axes[1].set_xticklabels([f"from the {d}" for d in DIRECTIONS])
+        axes[1].bar(np.arange(len(standing.PUSH_DIRECTIONS)) + k * width, [v[0] for v in res.values()], width, label=name)
+    axes[1].set_xticks(np.arange(len(standing.PUSH_DIRECTIONS)) + width * (len(pushes) - 1) / 2)
+    axes[1].set_xticklabels([f"from the {d}" for d in standing.PUSH_DIRECTIONS])
     axes[1].set_ylabel("largest recovered impulse (N s)")
-    axes[1].legend()
+    if pushes:
+        axes[1].legend()
     axes[1].set_title(f"Push recovery ({PUSH_DURATION_S:g} s push at the torso)")
     fig.tight_layout()
     fig.savefig(out / "bench_control.png", dpi=120)
