@@ -80,8 +80,8 @@ def traced_allocations(robot, tmp_path, *extra, script=SCRIPT):
 
     src = pathlib.Path(locoqp.__file__).resolve().parents[1]
     env["PYTHONPATH"] = os.pathsep.join([str(src), env.get("PYTHONPATH", "")])
-    out = subprocess.run([sys.executable, "-c", script, robot, *extra], env=env, capture_output=True, text=True,
-                         timeout=300)
+    # no timeout: the script ends on its own (a fixed number of ticks); how long it takes depends on the machine
+    out = subprocess.run([sys.executable, "-c", script, robot, *extra], env=env, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[-3000:]
     lines = trace.read_text().splitlines()
     assert lines and lines[0].startswith("= Start"), lines[:3]

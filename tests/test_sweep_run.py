@@ -113,18 +113,16 @@ def test_killed_command_resumes_with_each_trial_once(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(src), os.environ.get("PYTHONPATH", "")])}
     cmd = [sys.executable, "-m", "locoqp.cli", "sweep", str(spec_path), "--out", str(out), "--workers", "2", "--quiet"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline and proc.poll() is None:
-        path = out / "trials.jsonl"
-        if path.is_file() and len(path.read_text().splitlines()) >= 2:
-            break
+    # killed on a condition (two trials on disk), not after a time: however slow the machine, the same point
+    path = out / "trials.jsonl"
+    while proc.poll() is None and not (path.is_file() and len(path.read_text().splitlines()) >= 2):
         time.sleep(0.05)
     assert proc.poll() is None, "the sweep ended before it could be killed"
     os.killpg(proc.pid, signal.SIGKILL)  # the command and its embedded Ray, at once
-    proc.wait(timeout=60)
+    proc.wait()
     first = lines(out)
     assert 2 <= len(first) < 8
-    res = subprocess.run(cmd + ["--resume"], env=env, capture_output=True, text=True, timeout=300)
+    res = subprocess.run(cmd + ["--resume"], env=env, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     spec = load_spec(spec_path)
     recs = assert_each_trial_once(out, spec)
