@@ -26,6 +26,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from locoqp import scenarios
+from locoqp.robots.check import check as check_robot
+from locoqp.sweeps import cli as sweep_cli
 from locoqp.cli_args import (
     MAX_IMPULSE_NS,
     UsageError,
@@ -128,9 +130,7 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
     check.add_argument("--out", help="folder for the picture (default results/robot_check/NAME)")
     check.add_argument("--no-smoke", action="store_true", help="skip the stand and walk smoke tests")
 
-    from locoqp.sweeps.cli import add_arguments as add_sweep_arguments
-
-    add_sweep_arguments(sub.add_parser("sweep", help="robustness sweeps on Ray (see locoqp.sweeps)"))
+    sweep_cli.add_arguments(sub.add_parser("sweep", help="robustness sweeps on Ray (see locoqp.sweeps)"))
     sub.add_parser("list", help="list scenarios and robots")
     return parser
 
@@ -272,15 +272,11 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_robot(args) -> int:
-    from locoqp.robots.check import check
-
-    return check(args.config, out_dir=args.out, smoke=not args.no_smoke)
+    return check_robot(args.config, out_dir=args.out, smoke=not args.no_smoke)
 
 
 def _cmd_sweep(args) -> int:
-    from locoqp.sweeps.cli import run
-
-    return run(args)
+    return sweep_cli.run(args)
 
 
 def _cmd_list(args) -> int:
