@@ -125,3 +125,12 @@ def test_latency_reaches_what_the_controller_sees(atlas):
     late = run_trial(atlas, "stand", {"estimation": {"latency_s": 0.02}}, {"duration_s": 0.3})
     # the controller acts on a 20 ms old state: its COM tracks the reference worse
     assert late["com_tracking_rms_m"] > 1.5 * plain["com_tracking_rms_m"]
+
+
+def test_trial_success_needs_no_fall_and_every_footstep():
+    from locoqp.sweeps.adapter import trial_success
+
+    assert trial_success({"fell": False, "steps_planned": 0, "steps_completed": 0})  # a stand
+    assert trial_success({"fell": False, "steps_planned": 6, "steps_completed": 6})
+    assert not trial_success({"fell": True, "steps_planned": 0, "steps_completed": 0})
+    assert not trial_success({"fell": False, "steps_planned": 6, "steps_completed": 5})  # up, but not arrived

@@ -1,0 +1,87 @@
+"""The run's own verdicts, each criterion on its own: a fall (base height, a body other than the feet on the
+ground), a failed QP tick in the log, a torque outside the limits in the metrics. Each test gives one case per
+criterion on each side of its threshold, so that dropping any one criterion fails it (tests/mutations)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from locoqp import _control_testing
+from locoqp.control import BalanceController
+from locoqp.reports.log import PATH_SAFE_FALLBACK, PATH_WARM_START, PATH_ACTIVE_SET, RunLog
+from locoqp.reports.metrics import compute_metrics
+from locoqp.robots import Robot
+from locoqp.scenarios.runner import FALL_CONTACT_FORCE_N, fall_detected, tick_path_code
+from locoqp.simulation import Plant
+from locoqp.simulation.contacts import ContactReading
+
+
+@pytest.fixture(scope="module")
+def atlas():
+    return Robot.load("atlas")
+
+
+def test_fall_detection_reads_the_base_height_and_the_non_foot_contacts(atlas):
+    nominal = float(atlas.q_nominal[2])
+    low = atlas.fall_height_m(nominal)
+    assert 0.0 < low < nominal
+    calm = ContactReading()
+    assert not fall_detected(atlas, nominal, nominal, calm)
+    assert not fall_detected(atlas, low + 1e-3, nominal, calm)
+    assert fall_detected(atlas, low - 1e-3, nominal, calm)  # the base sank below the fall height
+    knee_down = ContactReading()
+    knee_down.non_foot_force_N = FALL_CONTACT_FORCE_N + 1.0
+    assert fall_detected(atlas, nominal, nominal, knee_down)  # up, but another body pushes on the ground
+    knee_down.non_foot_force_N = FALL_CONTACT_FORCE_N - 1.0
+    assert not fall_detected(atlas, nominal, nominal, knee_down)
+
+
+def test_a_robot_lying_on_the_ground_is_a_fall_by_both_criteria(atlas):
+    """The oracle is MuJoCo's own contact list: the robot laid on its back touches the ground with its torso."""
+    plant = Plant(atlas, visual_meshes=False)
+    q = atlas.q_nominal.copy()
+    q[2] = 0.2
+    q[3:7] = (0.0, np.sin(np.pi / 4), 0.0, np.cos(np.pi / 4))  # pitched 90 deg: on its back
+    plant.reset(q)
+    for _ in range(20):
+        plant.step(np.zeros(atlas.nu))
+    contacts = plant.read_contacts(ContactReading())
+    q, _ = plant.true_state()
+    assert contacts.non_foot_force_N > FALL_CONTACT_FORCE_N
+    assert q[2] < atlas.fall_height_m(float(atlas.q_nominal[2]))
+    assert fall_detected(atlas, q[2], float(atlas.q_nominal[2]), contacts)
+
+
+def test_a_failed_tick_is_logged_as_the_safe_fallback(atlas):
+    """The log's solver path of a tick whose QP failed (the solver failure injected by the test hooks) is the
+    safe fallback; a solved tick keeps its solver path."""
+    ctrl = BalanceController(atlas)
+    q, v = atlas.q_nominal.copy(), np.zeros(atlas.nv)
+    ctrl.step(0.0, q, v)
+    assert ctrl.last_info.status == "Optimal"
+    assert tick_path_code(ctrl.last_info) in (PATH_WARM_START, PATH_ACTIVE_SET)
+    _control_testing.inject_solver_failure(ctrl.wbc.core, 1)
+    ctrl.step(0.001, q, v)
+    assert ctrl.last_info.status != "Optimal"
+    assert tick_path_code(ctrl.last_info) == PATH_SAFE_FALLBACK
+    assert tick_path_code(None) == -1  # a controller without a QP
+
+
+def _log(taus, excess):
+    log = RunLog(robot="r", scenario="s", tau_lower=-np.ones(2), tau_upper=np.ones(2))
+    for k, (tau, e) in enumerate(zip(taus, excess)):
+        log.append(t_s=0.001 * k, p_W_com=np.zeros(3), p_W_com_ref=np.zeros(3), p_W_zmp=np.zeros(2),
+                   p_W_zmp_ref=np.zeros(2), contact_plan=np.ones(2, bool), contact_measured=np.ones(2, bool),
+                   f_W_feet=np.zeros((2, 3)), tau=np.asarray(tau, float), torque_excess_Nm=e, solve_time_s=1e-5,
+                   control_time_s=2e-5, iterations=0, path=0, base_height_m=1.0)
+    return log
+
+
+def test_torque_limit_violations_count_commanded_torques_outside_the_limits_too():
+    """Ticks whose commanded torque leaves [-1, 1] N m count, as do ticks whose QP torque exceeded it before the
+    clamp; a tick at the limit, or within the 1e-6 N m tolerance, does not."""
+    taus = [(1.0, -1.0), (1.0 + 5e-7, 0.0), (1.5, 0.0), (0.0, -1.01), (0.0, 0.0)]
+    excess = [0.0, 0.0, 0.0, 0.0, 0.5]
+    m = compute_metrics(_log(taus, excess), seed=0, fell=False, wall_time_s=1.0)
+    assert m.torque_limit_violations == 3
