@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 
@@ -91,6 +92,4 @@ def set_foot_friction(plant, mu: float) -> None:
 
 def _recompute_derived(plant) -> None:
     """Subtree masses and the constant parts MuJoCo derives from the masses (mj_setConst)."""
-    import mujoco
-
     mujoco.mj_setConst(plant.model, plant.data)
