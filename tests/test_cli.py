@@ -153,7 +153,8 @@ def test_a_fall_still_writes_the_json_of_the_ticks_done(tmp_path):
     metrics = json.loads(out.read_text())
     _check_schema(metrics)
     assert metrics["fell"] is True and metrics["ended_by"] == "fell"
-    assert 0.3 < metrics["sim_time_s"] < 4.0
+    # the run stops at the fall (about 0.3 s after the push), not at the end of --duration
+    assert 0.3 < metrics["sim_time_s"] < 1.5
 
 
 def test_loop_figures_are_reported(tmp_path):
