@@ -1,5 +1,5 @@
 """The run's own verdicts, each criterion on its own: a fall (base height, a body other than the feet on the
-ground), a failed QP tick in the log, a torque outside the limits in the metrics. Each test gives one case per
+ground), a failed QP tick in the log, a torque outside the limits in the metrics, a settled stance. Each test gives one case per
 criterion on each side of its threshold, so that dropping any one criterion fails it (tests/mutations)."""
 
 from __future__ import annotations
@@ -9,9 +9,10 @@ import pytest
 
 from locoqp import _control_testing
 from locoqp.control import BalanceController
-from locoqp.reports.log import PATH_SAFE_FALLBACK, PATH_WARM_START, PATH_ACTIVE_SET, RunLog
+from locoqp.reports.log import PATH_ACTIVE_SET, PATH_SAFE_FALLBACK, PATH_WARM_START, RunLog
 from locoqp.reports.metrics import compute_metrics
 from locoqp.robots import Robot
+from locoqp.scenarios import standing
 from locoqp.scenarios.runner import FALL_CONTACT_FORCE_N, fall_detected, tick_path_code
 from locoqp.simulation import Plant
 from locoqp.simulation.contacts import ContactReading
@@ -85,3 +86,25 @@ def test_torque_limit_violations_count_commanded_torques_outside_the_limits_too(
     excess = [0.0, 0.0, 0.0, 0.0, 0.5]
     m = compute_metrics(_log(taus, excess), seed=0, fell=False, wall_time_s=1.0)
     assert m.torque_limit_violations == 3
+
+
+def test_settled_means_both_feet_loaded_and_base_and_joints_still(atlas):
+    """`SettleMonitor.still` on a real standing state (MuJoCo's contacts after 0.2 s of balance): still; the same
+    state with the base or one joint moving just over its threshold, or with a foot unloaded, is not."""
+    plant = Plant(atlas, visual_meshes=False)
+    plant.reset(atlas.q_nominal)
+    ctrl = standing.StandingController(atlas)
+    for _ in range(200):
+        q, v = plant.state()
+        plant.step(ctrl.step(plant.time, q, v))
+    contacts = plant.read_contacts(ContactReading())
+    monitor = standing.SettleMonitor(plant, after_s=0.0)
+    _, v = plant.true_state()
+    assert monitor.still(v, contacts)
+    for index, speed in ((0, standing.SETTLE_BASE_SPEED_MPS), (4, standing.SETTLE_BASE_RATE_RADPS),
+                         (9, standing.SETTLE_JOINT_RATE_RADPS)):
+        moving = v.copy()
+        moving[index] = 1.01 * speed + abs(v[index])
+        assert not monitor.still(moving, contacts), index
+    contacts.fn_feet_N[1] = 0.0  # the right foot carries nothing
+    assert not monitor.still(v, contacts)

@@ -1,0 +1,127 @@
+"""The mutations of ``check.py``: for each kind of check in the test suite, a way to break the code it guards.
+
+A `Mutation` is one or more replacements ``(file, text, replacement)`` (each text found exactly once) and the
+tests that must then fail. Keep the tests named here cheap (seconds), so the whole catalog runs in minutes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Mutation:
+    id: str
+    kind: str  # the kind of check the tests make
+    what: str  # what the mutation breaks
+    edits: tuple  # ((file, text, replacement), ...)
+    tests: tuple  # pytest node ids
+
+    @property
+    def needs_build(self) -> bool:
+        return any(f.startswith("cpp/") for f, _, _ in self.edits)
+
+
+M = Mutation
+WALK_TICK = "tests/test_walking_tick.py"
+CLI_CHECKS = ("tests/test_cli_checks.py",)
+RUN_CHECKS = "tests/test_run_checks.py"
+
+MUTATIONS = [
+    # ---------------------------------------------------------------- torque limits
+    M("torque-excess-uncounted", "torque limits", "the metric ignores the QP's torque excess before the clamp",
+      (("python/locoqp/reports/metrics.py", '(a["torque_excess_Nm"] > torque_excess_tolerance_Nm)',
+        '(a["torque_excess_Nm"] > 1e9)'),),
+      (f"{WALK_TICK}::test_torque_limit_violations_count_the_qp_excess_before_the_clamp",)),
+    M("torque-commanded-uncounted", "torque limits", "the metric ignores commanded torques outside the limits",
+      (("python/locoqp/reports/metrics.py", "violations = int(np.sum(commanded_out | (", "violations = int(np.sum(("),),
+      (f"{RUN_CHECKS}::test_torque_limit_violations_count_commanded_torques_outside_the_limits_too",)),
+    M("cpp-torque-limit-accepted", "torque limits", "the controller accepts a QP torque beyond the limits (C++)",
+      (("cpp/src/control/whole_body_controller.cpp", "if (violation <= params_.torque_limit_tolerance_Nm) {",
+        "if (true) {"),),
+      (f"{WALK_TICK}::test_the_tick_report_carries_the_qp_torque_excess_before_the_clamp",)),
+    # ---------------------------------------------------------------- falls
+    M("fall-height-ignored", "falls", "a base sunk below the fall height is not a fall",
+      (("python/locoqp/scenarios/runner.py", "return (base_height_m < robot.fall_height_m(nominal_base_height_m)",
+        "return (base_height_m < -1e9"),),
+      (f"{RUN_CHECKS}::test_fall_detection_reads_the_base_height_and_the_non_foot_contacts",)),
+    M("fall-contact-ignored", "falls", "a body other than the feet on the ground is not a fall",
+      (("python/locoqp/scenarios/runner.py", "or contacts.non_foot_force_N > FALL_CONTACT_FORCE_N)",
+        "or contacts.non_foot_force_N > 1e9)"),),
+      (f"{RUN_CHECKS}::test_fall_detection_reads_the_base_height_and_the_non_foot_contacts",)),
+    M("fall-never", "falls", "the loop never detects a fall",
+      (("python/locoqp/scenarios/runner.py", "            if fall_detected(robot, base_height, nominal_base_height, contacts):",
+        "            if False:"),),
+      ("tests/test_cli.py::test_a_fall_still_writes_the_json_of_the_ticks_done",)),
+    # ---------------------------------------------------------------- solver status, KKT
+    M("safe-fallback-unlogged", "solver status", "a tick whose QP failed is logged as a solved one",
+      (("python/locoqp/scenarios/runner.py", 'if info.status != "Optimal":', "if False:"),),
+      (f"{RUN_CHECKS}::test_a_failed_tick_is_logged_as_the_safe_fallback",)),
+    M("cpp-kkt-unchecked", "solver status / KKT", "the solver reports Optimal without checking its KKT residuals (C++)",
+      (("cpp/src/solver/kkt_residuals.cpp",
+        "  return *finite && res.primal_residual <= st.primal_tolerance && res.dual_residual <= st.dual_tolerance &&\n"
+        "         res.complementarity <= st.primal_tolerance;", "  return *finite;"),),
+      ("tests/test_solver.py", "tests/test_solver_api.py")),
+    M("kkt-primal-inequalities", "KKT (benchmark rule)", "the KKT rule ignores violated inequality rows",
+      (("python/locoqp/bench/kkt.py", "viol = np.where(is_eq, np.abs(Rz - c), np.maximum(Rz - c, 0.0))",
+        "viol = np.where(is_eq, np.abs(Rz - c), 0.0 * Rz)"),),
+      ("tests/test_bench_tooling.py",)),
+    M("kkt-dual-dropped", "KKT (benchmark rule)", "the KKT rule never measures stationarity",
+      (("python/locoqp/bench/kkt.py", "dual = float((np.abs(stat) / dden).max(initial=0.0))", "dual = 0.0"),),
+      ("tests/test_bench_tooling.py",)),
+    # ---------------------------------------------------------------- allocation
+    M("cpp-tick-allocates", "allocation", "the control tick allocates a scratch vector (C++)",
+      (("cpp/src/control/whole_body_controller.cpp", "    info_.objective = res->objective;\n",
+        "    info_.objective = res->objective;\n    { std::vector<double> scratch(16, 0.0); info_.objective += scratch[3]; }\n"),),
+      ("tests/test_control_allocation.py::test_control_tick_does_not_allocate",)),
+    # ---------------------------------------------------------------- friction cone
+    M("cpp-friction-cone-widened", "friction cone", "the friction pyramid's +x edge is twice as wide (C++)",
+      (("cpp/src/control/whole_body_controller.cpp", "  V_ << mu, -mu, 0, 0,  //", "  V_ << 2 * mu, -mu, 0, 0,  //"),),
+      ("tests/test_control_qp.py",)),
+    # ---------------------------------------------------------------- pushes and the settle criterion
+    M("push-reversed", "pushes", "a push's force points away from its direction",
+      (("python/locoqp/scenarios/pushes.py", "force = self.u_W * (self.impulse_Ns / PUSH_DURATION_S)",
+        "force = -self.u_W * (self.impulse_Ns / PUSH_DURATION_S)"),),
+      ("tests/test_scenarios.py::test_a_push_moves_the_com_in_its_direction_and_the_robot_recovers",)),
+    M("settle-always-still", "push recovery", "a moving robot counts as settled",
+      (("python/locoqp/scenarios/standing.py", "return bool(np.linalg.norm(v[0:3]) <= SETTLE_BASE_SPEED_MPS",
+        "return True or bool(np.linalg.norm(v[0:3]) <= SETTLE_BASE_SPEED_MPS"),),
+      (f"{RUN_CHECKS}::test_settled_means_both_feet_loaded_and_base_and_joints_still",)),
+    # ---------------------------------------------------------------- CLI: one line, exit code 2
+    M("cli-exit-1", "CLI exit code 2", "a bad invocation exits with 1",
+      (("python/locoqp/cli.py", "        return 2\n", "        return 1\n"),), CLI_CHECKS),
+    M("cli-infinite-accepted", "CLI value checks", "--duration inf and --impulse inf are accepted",
+      (("python/locoqp/cli_args.py", "    if not math.isfinite(value):\n        raise argparse.ArgumentTypeError",
+        "    if False:\n        raise argparse.ArgumentTypeError"),), CLI_CHECKS),
+    M("cli-output-unchecked", "CLI output checks", "an unwritable --json/--video/--record-qps passes the up-front check",
+      (("python/locoqp/cli_args.py", 'with open(p, "ab"):', 'with open("/dev/null", "ab"):'),), CLI_CHECKS),
+    # ---------------------------------------------------------------- JSON schema
+    M("schema-field-dropped", "JSON schema", "the run JSON loses its ended_by field",
+      (("python/locoqp/reports/metrics.py", "        return asdict(self)",
+        '        return {k: v for k, v in asdict(self).items() if k != "ended_by"}'),),
+      ("tests/test_cli.py::test_a_fall_still_writes_the_json_of_the_ticks_done",)),
+    M("schema-version", "JSON schema", "the run JSON carries another schema version",
+      (("python/locoqp/reports/metrics.py", 'SCHEMA_VERSION = "locoqp.run/1"', 'SCHEMA_VERSION = "locoqp.run/2"'),),
+      ("tests/test_cli.py::test_a_fall_still_writes_the_json_of_the_ticks_done",)),
+    # ---------------------------------------------------------------- sweeps
+    M("sweep-range-unchecked", "sweep spec checks", "values above a key's range are accepted",
+      (("python/locoqp/sweeps/spec.py", "above = v >= key.hi if key.hi_open else v > key.hi", "above = False"),),
+      ("tests/test_sweep_spec.py",)),
+    M("sweep-success-ignores-steps", "sweep success", "a walk that did not finish its footsteps counts as a success",
+      (("python/locoqp/sweeps/adapter.py",
+        'return (not metrics["fell"]) and metrics["steps_completed"] >= metrics["steps_planned"]',
+        'return not metrics["fell"]'),),
+      ("tests/test_sweep_plant_params.py::test_trial_success_needs_no_fall_and_every_footstep",)),
+    M("sweep-trial-lost", "sweep bookkeeping", "a trial of a killed worker is not run again",
+      (("python/locoqp/sweeps/engine.py", "                        queue.appendleft(trial)\n",
+        "                        pass\n"),),
+      ("tests/test_sweep_run.py::test_worker_killed_mid_sweep_is_replaced_and_each_trial_recorded_once",)),
+    M("sweep-drake-params-accepted", "sweep spec checks", "model_error is accepted for a Drake sweep (where it does nothing)",
+      (("python/locoqp/sweeps/spec.py", 'MUJOCO_ONLY_SECTIONS = ("friction", "model_error")',
+        'MUJOCO_ONLY_SECTIONS = ("friction",)'),),
+      ("tests/test_sweep_spec.py",)),
+    M("sweep-latency-dropped", "sweep parameters", "the trial's state latency never reaches the controller",
+      (("python/locoqp/sweeps/adapter.py", "            scenario.observed_plant = _DelayedStatePlant(plant, delay)",
+        "            pass"),),
+      ("tests/test_sweep_plant_params.py::test_latency_reaches_what_the_controller_sees",)),
+]
