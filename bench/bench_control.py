@@ -14,8 +14,8 @@ which shows the controller's own cost without cache pollution from MuJoCo.
 
 Push recovery: for each direction, the largest impulse (N s) of a 0.1 s push at the torso recovered without a
 step, found by bisection: the scenario layer's trial and criterion (`locoqp.scenarios.standing.push_trial`:
-not fallen, and settled, feet flat and loaded, base and joints still, COM back within 3 cm), the same as
-``locoqp run push`` reports. Directions name where the push comes from: "front" pushes backwards (force
+not fallen, and settled, feet flat and loaded, base and joints still, COM back within 3 cm), the trial
+``locoqp run push`` bisects on (there up to 200 N s, to 5 N s). Directions name where the push comes from: "front" pushes backwards (force
 along -x), "back" forwards (+x), "left" to the right (-y), "right" to the left (+y).
 
 Both parts run the controller the scenarios run (`locoqp.robots.controllers.balance_controller`: the robot
