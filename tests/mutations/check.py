@@ -97,15 +97,18 @@ def apply(tree: Path, mutation) -> dict | str:
     originals = {}
     for rel, old, new in mutation.edits:
         path = tree / rel
-        text = originals.get(path) or path.read_text()
         current = path.read_text()
         if current.count(old) != 1:
-            for p, t in originals.items():
-                p.write_text(t)
+            restore(originals)
             return f"{rel}: the text occurs {current.count(old)} times, expected once"
-        originals.setdefault(path, text)
+        originals.setdefault(path, current)  # the first edit of a file keeps its original text
         path.write_text(current.replace(old, new))
     return originals
+
+
+def restore(originals: dict) -> None:
+    for path, text in originals.items():
+        path.write_text(text)
 
 
 def main(argv=None) -> int:
@@ -146,8 +149,7 @@ def main(argv=None) -> int:
                 builder.build()
             code, detail = run_tests(tree, m.tests)
         finally:
-            for path, text in originals.items():
-                path.write_text(text)
+            restore(originals)
             if m.needs_build:
                 builder.build()
         verdict = {0: "SURVIVED", 1: "KILLED"}.get(code, f"ERROR (pytest exit {code})")
