@@ -45,9 +45,12 @@ def tracked_files(root: Path) -> list:
     return [p for p in out.decode().split("\0") if p]
 
 
-def sync_tree(src: Path, dst: Path) -> None:
-    """Copy the tracked files and the compiled modules of ``src`` into ``dst`` (rewriting only what differs)."""
-    files = tracked_files(src) + [str(p.relative_to(src)) for p in (src / "python" / "locoqp").glob("*.so")]
+def sync_tree(src: Path, dst: Path, modules: bool = True) -> None:
+    """Copy the tracked files and (``modules``) the compiled modules of ``src`` into ``dst`` (rewriting only what
+    differs)."""
+    files = tracked_files(src)
+    if modules:
+        files += [str(p.relative_to(src)) for p in (src / "python" / "locoqp").glob("*.so")]
     for rel in files:
         a, b = src / rel, dst / rel
         if not a.is_file():
@@ -127,8 +130,8 @@ def main(argv=None) -> int:
             print(f"{m.id:24s} {m.kind:18s} {m.what}")
         return 0
     tree = args.work / "tree"
-    sync_tree(ROOT, tree)
     builder = Builder(tree, args.work / "build")
+    sync_tree(ROOT, tree, modules=not builder.configured)  # a copy with its own build keeps its modules
     if any(m.needs_build for m in chosen):
         builder.build()  # the unmutated modules of this tree (a no-op when up to date)
     rows, baseline = [], {}
