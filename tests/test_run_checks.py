@@ -108,3 +108,22 @@ def test_settled_means_both_feet_loaded_and_base_and_joints_still(atlas):
         assert not monitor.still(moving, contacts), index
     contacts.fn_feet_N[1] = 0.0  # the right foot carries nothing
     assert not monitor.still(v, contacts)
+
+
+@pytest.mark.parametrize("v_x", [-0.5, 0.5])
+def test_saturated_contact_forces_stay_in_the_friction_cone(atlas, v_x):
+    """Standing Atlas moving at 0.5 m/s backwards (forwards) on feet of friction 0.05: the QP wants more
+    horizontal force than friction allows, so the forces reach the edge of their pyramid; every contact force
+    must still satisfy |f_xy| <= mu f_z (the oracle: the Coulomb cone itself, not the QP's own basis), and the
+    total pushes against the motion."""
+    mu = 0.05
+    ctrl = BalanceController(atlas, mu=mu)
+    q, v = atlas.q_nominal.copy(), np.zeros(atlas.nv)
+    v[0] = v_x  # base linear velocity in the base frame (aligned with W at the nominal pose)
+    ctrl.step(0.0, q, v)
+    assert ctrl.last_info.status == "Optimal"
+    lam = ctrl.wbc.contact_forces
+    assert np.all(lam[:, 2] >= -1e-9)
+    assert np.all(np.linalg.norm(lam[:, :2], axis=1) <= mu * lam[:, 2] + 1e-6)
+    total = lam.sum(axis=0)
+    assert -np.sign(v_x) * total[0] > 0.9 * mu * total[2]  # at the cone's edge: friction saturated

@@ -77,7 +77,7 @@ MUTATIONS = [
     # ---------------------------------------------------------------- friction cone
     M("cpp-friction-cone-widened", "friction cone", "the friction pyramid's +x edge is twice as wide (C++)",
       (("cpp/src/control/whole_body_controller.cpp", "  V_ << mu, -mu, 0, 0,  //", "  V_ << 2 * mu, -mu, 0, 0,  //"),),
-      ("tests/test_control_qp.py",)),
+      (f"{RUN_CHECKS}::test_saturated_contact_forces_stay_in_the_friction_cone",)),
     # ---------------------------------------------------------------- pushes and the settle criterion
     M("push-reversed", "pushes", "a push's force points away from its direction",
       (("python/locoqp/scenarios/pushes.py", "force = self.u_W * (self.impulse_Ns / PUSH_DURATION_S)",
