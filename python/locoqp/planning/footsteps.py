@@ -136,12 +136,12 @@ class StepLimits:
     def from_robot(cls, robot, **overrides) -> "StepLimits":
         """From a ``locoqp.robots.Robot``: every length, height and time of its ``robot.walking`` (the config's
         [walking] values, the rest derived from the robot's sizes by `locoqp.robots.derived`) and its sole
-        polygon (the left foot's contact points, x-y, about their centroid: footsteps place the sole centre).
+        polygon (the left foot's contact points, x-y, about its sole centre: the point footsteps place).
         Only the foot's pitch and roll bounds, the foothold search distance (half the longest step), the step
         count bound and the toe-off rise keep their defaults."""
         w = robot.walking
         pts = np.asarray(robot.feet["left"].contact_points_F, dtype=float)
-        c = pts.mean(axis=0)
+        c = np.asarray(robot.feet["left"].sole_center_F, dtype=float)
         poly = pts[:, :2] - c[:2]
         ang = np.arctan2(poly[:, 1], poly[:, 0])
         poly = poly[np.argsort(ang)]

@@ -42,17 +42,20 @@ class Foot:
     """One foot: a Pinocchio frame and its contact points.
 
     contact_points_F (n, 3): points in the foot frame F, m. The QP applies point contact forces at these.
+    holdable_F: the sole centre the ankles can hold (`locoqp.robots.ankle`), None: the contact points' centroid.
     """
 
     side: str
     frame: str
     frame_id: int
     contact_points_F: np.ndarray
+    holdable_F: np.ndarray | None = None
 
     @property
     def sole_center_F(self) -> np.ndarray:
-        """Centroid of the contact points in the foot frame (m): the point footstep plans place."""
-        return self.contact_points_F.mean(axis=0)
+        """The point footstep plans place, in the foot frame (m): the centroid of the contact points, or of the part
+        of the sole within the ankles' torque limits when the limits cut the sole (`locoqp.robots.ankle`)."""
+        return self.contact_points_F.mean(axis=0) if self.holdable_F is None else self.holdable_F
 
 
 def _resolve_package_uris(text: str, package_dirs) -> str:
@@ -383,14 +386,44 @@ class Robot:
                 "is outside the support polygon of the contact points; fix nominal.joints or the contact points"
             )
         self.com_height_m = float(config.com_height if config.com_height is not None else self.com_nominal_W[2])
-        self.structure = analyse(model, {s: f.frame for s, f in self.feet.items()},
-                                 {s: f.sole_center_F for s, f in self.feet.items()},
-                                 {s: f.contact_points_F for s, f in self.feet.items()}, q)
+        self.structure = self._analyse(q)
+        if self._hold_soles_within_ankle_limits(q, data):
+            self.structure = self._analyse(q)
         # every [walking] key the config leaves out, derived from the robot's sizes (locoqp.robots.derived)
         self.walking = resolve_walking(config.walking, self.structure, self.com_height_m)
         # walking COM height above the support plane ([walking] com_height_m; default from leg reach)
         self.walking_com_height_m = float(self.walking.com_height_m)
         self._walking_posture = None
+
+    def _analyse(self, q):
+        return analyse(self.model, {s: f.frame for s, f in self.feet.items()},
+                       {s: f.sole_center_F for s, f in self.feet.items()},
+                       {s: f.contact_points_F for s, f in self.feet.items()}, q)
+
+    def _hold_soles_within_ankle_limits(self, q, data) -> bool:
+        """Move each sole centre into the part of the sole its ankle joints (the leg joints below the knee) can hold
+        the weight over (`locoqp.robots.ankle`); noted on the card. True if a sole centre moved."""
+        from .ankle import holdable_sole_center, joint_slabs
+
+        m, s = self.model, self.structure
+        pin.framesForwardKinematics(m, data, q)
+        moved = False
+        for side, foot in self.feet.items():
+            chain = s.leg_joints[side]
+            below = [n for n in chain[chain.index(s.knee_joint[side]) + 1:] if n in self.actuated_joint_names]
+            idx = [self.actuated_joint_names.index(n) for n in below]
+            slabs = joint_slabs(m, data, foot.frame_id, [m.getJointId(n) for n in below], self.torque_lower[idx],
+                                self.torque_upper[idx], self.mass_kg)
+            centre, poly = holdable_sole_center(foot.contact_points_F, convex_hull_2d(foot.contact_points_F[:, :2]),
+                                                slabs)
+            if not np.allclose(centre, foot.contact_points_F.mean(axis=0)):
+                self.feet[side] = Foot(side, foot.frame, foot.frame_id, foot.contact_points_F, centre)
+                self.notes.append(
+                    f"{side} sole centre moved from the contact points' centroid {np.round(foot.contact_points_F.mean(axis=0), 4).tolist()} "
+                    f"to {np.round(centre, 4).tolist()} m (foot frame): the ankle joints ({', '.join(below)}) hold "
+                    f"the weight only over part of the sole")
+                moved = True
+        return moved
 
     def _urdf_xml(self, config, upath) -> str:
         """The URDF text, checked, with package:// and relative mesh paths made absolute, massless joints fixed and
