@@ -38,24 +38,27 @@ def _vec(name, x, n):
 class WholeBodyController:
     """The whole-body QP controller for a `locoqp.robots.Robot`.
 
-    Gains and weights (defaults from ``robot.gains``, see `locoqp.robots.config.Gains`):
-        joint_kp, joint_kd: posture PD on the joints (1/s^2, 1/s); default gains.posture_kp / posture_kd.
-        base_kp, base_kd: posture PD on the floating base (pelvis); default gains.pelvis_kp / pelvis_kd.
-        joint_weight: w of (q_ddot_des - q_ddot)^2 on the joints; default gains.weights["posture"].
-        base_height_weight, base_orientation_weight: w on the base's z and angular dofs.
-        base_xy_weight: w on the base's x, y dofs (small: the COM LQR owns the horizontal motion).
-        force_weight: eps on |beta|^2. slack_weight, slack_bound: w_eta and eta_max (m/s^2).
-        contact_velocity_gain: alpha (1/s) of the no-slip rows J q_ddot + J_dot v = -alpha J v + c + eta
-            (default 5; BalanceController uses 20).
-        mu: friction coefficient of the pyramid; default robot.mu.
+    Gains and weights: each None takes its value from ``robot.gains`` (the config, whose defaults are
+    `locoqp.robots.config.Gains` and ``DEFAULT_WEIGHTS``: their one source):
+        joint_kp, joint_kd: posture PD on the joints (1/s^2, 1/s); gains.posture_kp / posture_kd.
+        base_kp, base_kd: posture PD on the floating base (pelvis); gains.pelvis_kp / pelvis_kd.
+        joint_weight: w of (q_ddot_des - q_ddot)^2 on the joints; gains.weights["posture"].
+        base_height_weight, base_orientation_weight, base_xy_weight: w on the base's z, angular and x, y dofs;
+            gains.weights["pelvis_height"], ["pelvis"], ["pelvis_xy"] (x, y small: the COM LQR moves the COM).
+        force_weight: eps on |beta|^2 (N^-2); gains.weights["force"].
+        fallback_kp, fallback_kd: the gravity-PD fallback (1/s^2, 1/s); gains.fallback_kp / fallback_kd.
+        mu: friction coefficient of the pyramid; robot.mu.
+    QP settings that are no robot config keys (None: the C++ ``WholeBodyControllerParams`` default, their one
+    source): slack_weight, slack_bound (w_eta, eta_max m/s^2), contact_velocity_gain (alpha, 1/s, of the no-slip
+    rows J q_ddot + J_dot v = -alpha J v + c + eta; C++ default 5, BalanceController uses 20).
         qp_settings: dict of solver settings (``locoqp.QpSettings`` field names).
     Torque limits are robot.torque_lower / torque_upper, position limits robot.q_lower / q_upper.
     """
 
     def __init__(self, robot, *, joint_kp=None, joint_kd=None, base_kp=None, base_kd=None, joint_weight=None,
-                 base_height_weight=1e-2, base_orientation_weight=1e-2, base_xy_weight=1e-5,
-                 force_weight=1e-8, slack_weight=10.0, slack_bound=1.0, contact_velocity_gain=5.0, mu=None,
-                 qp_settings=None):
+                 base_height_weight=None, base_orientation_weight=None, base_xy_weight=None, force_weight=None,
+                 fallback_kp=None, fallback_kd=None, slack_weight=None, slack_bound=None, contact_velocity_gain=None,
+                 mu=None, qp_settings=None):
         if robot.nu != robot.nv - 6 or not np.array_equal(robot.actuated_v_indices, np.arange(6, robot.nv)):
             raise ControllerError(
                 f"{robot.name}: the whole-body controller needs every joint actuated "
@@ -68,22 +71,28 @@ class WholeBodyController:
         self.points_per_foot = [len(b[1]) for b in bodies]
         g = robot.gains
         nv = robot.nv
-        p = _control.WholeBodyControllerParams.defaults(self.model)
-        jw = g.weights.get("posture", 1e-3) if joint_weight is None else joint_weight
-        w = np.full(nv, float(jw))
-        w[0:2] = base_xy_weight
-        w[2] = base_height_weight
-        w[3:6] = base_orientation_weight
+        p = _control.WholeBodyControllerParams.defaults(self.model)  # limits from the model; weights unset (NaN)
+
+        def pick(value, default):
+            return float(default if value is None else value)
+
+        w = np.full(nv, pick(joint_weight, g.weights["posture"]))
+        w[0:2] = pick(base_xy_weight, g.weights["pelvis_xy"])
+        w[2] = pick(base_height_weight, g.weights["pelvis_height"])
+        w[3:6] = pick(base_orientation_weight, g.weights["pelvis"])
         p.posture_weight = w
-        kp = np.full(nv, float(g.posture_kp if joint_kp is None else joint_kp))
-        kd = np.full(nv, float(g.posture_kd if joint_kd is None else joint_kd))
-        kp[:6] = g.pelvis_kp if base_kp is None else base_kp
-        kd[:6] = g.pelvis_kd if base_kd is None else base_kd
+        kp = np.full(nv, pick(joint_kp, g.posture_kp))
+        kd = np.full(nv, pick(joint_kd, g.posture_kd))
+        kp[:6] = pick(base_kp, g.pelvis_kp)
+        kd[:6] = pick(base_kd, g.pelvis_kd)
         p.kp, p.kd = kp, kd
-        p.force_weight = force_weight
-        p.slack_weight = slack_weight
-        p.slack_bound_mps2 = slack_bound
-        p.contact_velocity_gain = contact_velocity_gain
+        p.force_weight = pick(force_weight, g.weights["force"])
+        p.fallback_kp = pick(fallback_kp, g.fallback_kp)
+        p.fallback_kd = pick(fallback_kd, g.fallback_kd)
+        for name, value in (("slack_weight", slack_weight), ("slack_bound_mps2", slack_bound),
+                            ("contact_velocity_gain", contact_velocity_gain)):
+            if value is not None:
+                setattr(p, name, float(value))
         p.friction_coefficient = float(robot.mu if mu is None else mu)
         p.tau_min = np.asarray(robot.torque_lower, dtype=float)
         p.tau_max = np.asarray(robot.torque_upper, dtype=float)

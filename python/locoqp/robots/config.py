@@ -42,10 +42,14 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     swing_kp = 400.0, swing_kd = 40.0      # swing foot task-space PD (WalkingController swing_kp/kd)
     pd_kp = 2000.0, pd_kd = 50.0           # joint-space PD hold of the simulated robot without the QP
                                            #   (Robot.pd_gains: plant tests, bench_sim), N m/rad, N m s/rad
+    fallback_kp = 100.0, fallback_kd = 20.0  # the whole-body controller's gravity-PD fallback (a failed QP and
+                                           #   no recent optimal torque), 1/s^2, 1/s
     [gains.weights]                        # QP cost weights (all ?)
     com = 1.0                              # ZMP tracking weight Q = com * I of the ZMP LQR (1/m^2)
     posture = 0.001                        # w of the joint posture rows
     pelvis = 0.01                          # w of the base orientation rows
+    pelvis_height = 0.01                   # w of the base height row
+    pelvis_xy = 1e-5                       # w of the base x, y rows (small: the ZMP LQR moves the COM)
     swing = 0.01                           # w of the leg joints' rows while walking (the swing foot task)
     force = 1e-8                           # eps on the friction-cone coordinates |beta|^2 (N^-2)
     [gains.pd_scale]                       # ? per-joint multipliers of pd_kp/pd_kd: name = factor
@@ -110,11 +114,14 @@ class Gains:
     swing_kd: float = 40.0
     pd_kp: float = 2000.0
     pd_kd: float = 50.0
+    fallback_kp: float = 100.0
+    fallback_kd: float = 20.0
     weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     pd_scale: dict = field(default_factory=dict)  # joint name -> multiplier of pd_kp and pd_kd
 
 
-DEFAULT_WEIGHTS = {"com": 1.0, "posture": 1e-3, "pelvis": 1e-2, "swing": 1e-2, "force": 1e-8}
+DEFAULT_WEIGHTS = {"com": 1.0, "posture": 1e-3, "pelvis": 1e-2, "pelvis_height": 1e-2, "pelvis_xy": 1e-5,
+                   "swing": 1e-2, "force": 1e-8}
 # keys that were documented but never read by any controller: a config naming them gets this reason
 REMOVED_KEYS = {
     "com_kp": "the COM is driven by the ZMP LQR (its weight: gains.weights.com), not a PD",

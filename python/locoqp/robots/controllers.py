@@ -63,15 +63,26 @@ def walking_controller(robot, plan=None, **overrides):
 
 def lowered_posture(robot) -> np.ndarray:
     """See `Robot.walking_posture`."""
+    if float(robot.com_nominal_W[2] - robot.walking_com_height_m) <= 1e-4:
+        return robot.q_nominal.copy()
+    return posture_at_com_height(robot, robot.walking_com_height_m)
+
+
+def posture_at_com_height(robot, com_height_m: float) -> np.ndarray:
+    """The nominal pose with the COM moved to ``com_height_m`` above the soles (feet at their nominal poses, pelvis
+    level), by the IK. Lowering starts from a seed whose knees are bent by KNEE_SEED_BEND_RAD toward the middle of
+    their range (a straight knee is a singular point where the IK cannot lower the hips)."""
     from locoqp.planning.posture_ik import IkTargets, PostureIk
 
     q0 = robot.q_nominal
-    drop = float(robot.com_nominal_W[2] - robot.walking_com_height_m)
-    if drop <= 1e-4:
+    drop = float(robot.com_nominal_W[2] - com_height_m)
+    if abs(drop) <= 1e-6:
         return q0.copy()
     m = robot.model
     seed = q0.copy()
     for side, knee in robot.structure.knee_joint.items():
+        if drop <= 1e-4:
+            break
         jm = m.joints[m.getJointId(knee)]
         lo, hi = m.lowerPositionLimit[jm.idx_q], m.upperPositionLimit[jm.idx_q]
         mid = 0.5 * (lo + hi) if np.isfinite(lo) and np.isfinite(hi) else q0[jm.idx_q] + 1.0

@@ -42,7 +42,7 @@ class Foot:
     """One foot: a Pinocchio frame and its contact points.
 
     contact_points_F (n, 3): points in the foot frame F, m. The QP applies point contact forces at these.
-    holdable_F: the sole centre the ankles can hold (`locoqp.robots.ankle`), None: the contact points' centroid.
+    holdable_F: the sole centre the ankles can hold (`locoqp.robots.statics`), None: the contact points' centroid.
     """
 
     side: str
@@ -54,7 +54,7 @@ class Foot:
     @property
     def sole_center_F(self) -> np.ndarray:
         """The point footstep plans place, in the foot frame (m): the centroid of the contact points, or of the part
-        of the sole within the ankles' torque limits when the limits cut the sole (`locoqp.robots.ankle`)."""
+        of the sole within the ankles' torque limits when the limits cut the sole (`locoqp.robots.statics`)."""
         return self.contact_points_F.mean(axis=0) if self.holdable_F is None else self.holdable_F
 
 
@@ -391,9 +391,29 @@ class Robot:
             self.structure = self._analyse(q)
         # every [walking] key the config leaves out, derived from the robot's sizes (locoqp.robots.derived)
         self.walking = resolve_walking(config.walking, self.structure, self.com_height_m)
-        # walking COM height above the support plane ([walking] com_height_m; default from leg reach)
+        if config.walking.com_height_m is None:  # high enough for the knees to hold the weight on one sole
+            self._raise_walking_com_for_the_knees()
+        # walking COM height above the support plane ([walking] com_height_m; default from leg reach and knee torque)
         self.walking_com_height_m = float(self.walking.com_height_m)
         self._walking_posture = None
+
+    def _raise_walking_com_for_the_knees(self) -> None:
+        """Raise the derived walking COM height until a knee holds the weight on one sole within
+        `statics.KNEE_TORQUE_FRACTION` of its limit (`statics.knee_holding_com_height`); noted on the card."""
+        from dataclasses import replace
+
+        from .controllers import posture_at_com_height
+        from .statics import KNEE_TORQUE_FRACTION, knee_holding_com_height, static_knee_torque_ratio
+
+        h0 = float(self.walking.com_height_m)
+        h = knee_holding_com_height(self, h0, lambda x: posture_at_com_height(self, x))
+        if h <= h0 + 1e-4:
+            return
+        ratio0 = static_knee_torque_ratio(self, posture_at_com_height(self, h0))
+        self.walking = resolve_walking(replace(self.config.walking, com_height_m=h), self.structure, self.com_height_m)
+        self.notes.append(
+            f"walking COM height raised from {h0:.3f} m (leg reach) to {h:.3f} m: at {h0:.3f} m a knee holds the weight "
+            f"on one sole with {100 * ratio0:.0f} % of its torque limit, more than {100 * KNEE_TORQUE_FRACTION:.0f} %")
 
     def _analyse(self, q):
         return analyse(self.model, {s: f.frame for s, f in self.feet.items()},
@@ -402,8 +422,8 @@ class Robot:
 
     def _hold_soles_within_ankle_limits(self, q, data) -> bool:
         """Move each sole centre into the part of the sole its ankle joints (the leg joints below the knee) can hold
-        the weight over (`locoqp.robots.ankle`); noted on the card. True if a sole centre moved."""
-        from .ankle import holdable_sole_center, joint_slabs
+        the weight over (`locoqp.robots.statics`); noted on the card. True if a sole centre moved."""
+        from .statics import holdable_sole_center, joint_slabs
 
         m, s = self.model, self.structure
         pin.framesForwardKinematics(m, data, q)

@@ -90,3 +90,51 @@ def holdable_sole_center(points_F: np.ndarray, hull_xy: np.ndarray, slabs: list)
         xy = np.clip(np.linalg.lstsq(A, b, rcond=None)[0], P[:, :2].min(axis=0), P[:, :2].max(axis=0))
         poly = None
     return np.array([xy[0], xy[1], float(P[:, 2].mean())]), poly
+
+
+# ------------------------------------------------------------------------------------------ the knee
+KNEE_TORQUE_FRACTION = 0.75  # of the knee's limit, statically, the weight on one sole (Talos 0.42, iCub 0.71)
+TOP_REACH_FRACTION = 0.99  # the highest walking hip: this fraction of the leg's reach above the sole
+
+
+def static_knee_torque_ratio(robot, q) -> float:
+    """The knee torque that holds the whole weight over one sole centre statically, over the knee's limit in that
+    direction (the larger of the two legs) at the posture q (feet flat): tau = -m g n . (c - o) with the knee's
+    (n, o) of `joint_slabs` and c the sole centre (see the module doc)."""
+    import pinocchio as pin
+
+    m, s = robot.model, robot.structure
+    data = m.createData()
+    pin.framesForwardKinematics(m, data, q)
+    mg = robot.mass_kg * GRAVITY_MPS2
+    worst = 0.0
+    for side, foot in robot.feet.items():
+        knee = s.knee_joint[side]
+        i = robot.actuated_joint_names.index(knee)
+        (n, o, _, _), = joint_slabs(m, data, foot.frame_id, [m.getJointId(knee)], [-1.0], [1.0], robot.mass_kg)
+        tau = -mg * float(n @ (np.asarray(foot.sole_center_F)[:2] - o))
+        limit = robot.torque_upper[i] if tau >= 0 else -robot.torque_lower[i]
+        worst = max(worst, abs(tau) / limit)
+    return worst
+
+
+def knee_holding_com_height(robot, h_low_m: float, posture_at, fraction: float = KNEE_TORQUE_FRACTION,
+                            iterations: int = 12) -> float:
+    """The lowest walking COM height >= h_low_m (m) whose posture (``posture_at(h) -> q``, the IK with the feet at
+    their nominal poses) holds the weight on one sole with at most ``fraction`` of the knee's torque limit
+    (`static_knee_torque_ratio`), by bisection; at most the height whose hip stands at TOP_REACH_FRACTION of the
+    leg's reach (a weaker knee walks there: nearly straight legs)."""
+    s = robot.structure
+    h_top = float(robot.com_nominal_W[2] + TOP_REACH_FRACTION * s.leg_length_m - s.hip_height_m)
+    if h_top <= h_low_m or static_knee_torque_ratio(robot, posture_at(h_low_m)) <= fraction:
+        return float(h_low_m)
+    if static_knee_torque_ratio(robot, posture_at(h_top)) > fraction:
+        return h_top
+    lo, hi = h_low_m, h_top
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if static_knee_torque_ratio(robot, posture_at(mid)) <= fraction:
+            hi = mid
+        else:
+            lo = mid
+    return float(hi)
