@@ -1,7 +1,7 @@
 """`BalanceController`: standing balance on both feet (the paper's section 5 balance controller).
 
-The ZMP plan is the infinite-horizon LQR of the COM-ZMP model (Q = I, R = 0) about the centre k of the
-support polygon measured at the first tick: x_bar = x - [k; 0], S the algebraic Riccati solution,
+The ZMP plan is the infinite-horizon LQR of the COM-ZMP model (Q = gains.weights.com x I, R = 0: the robot's
+`locoqp.robots.controllers.zmp_planner`) about the centre k of the support polygon measured at the first tick: x_bar = x - [k; 0], S the algebraic Riccati solution,
 s1 = 0. The posture reference is the robot's nominal pose, moved horizontally with the feet (the
 nominal pose stands at the origin; the robot may stand anywhere), with zero velocity and acceleration.
 """
@@ -9,8 +9,6 @@ nominal pose stands at the origin; the robot may stand anywhere), with zero velo
 from __future__ import annotations
 
 import numpy as np
-
-from locoqp.planning import ZmpPlanner
 
 from .wbc_outputs import WbcOutputs
 from .whole_body import FOOT_ORDER, ControllerError, WholeBodyController, _vec
@@ -23,7 +21,7 @@ class BalanceController(WbcOutputs):
         robot: a `locoqp.robots.Robot`.
         zmp_target: the LQR's ZMP target k (2,) in W (m); default the support-polygon centre at the first tick.
         com_height: COM height (m) of the COM-ZMP model; default robot.com_height_m.
-        contact_velocity_gain: alpha (1/s) of the no-slip rows; 20 here (the whole-body default is 5): a
+        contact_velocity_gain: alpha (1/s) of the no-slip rows; 20 here (the whole-body QP's default is 5): a
             stiffer hold of the feet roughly doubles the sideways push a robot recovers from (measured by
             bench/bench_control.py: Talos 25 -> 35 N s, Atlas 29 -> 55 N s), at some cost from the back.
         **kwargs: weights and gains of `WholeBodyController`.
@@ -35,7 +33,9 @@ class BalanceController(WbcOutputs):
         self.robot = robot
         self.wbc = WholeBodyController(robot, contact_velocity_gain=contact_velocity_gain, **kwargs)
         self.com_height_m = float(robot.com_height_m if com_height is None else com_height)
-        self.planner = ZmpPlanner(com_height=self.com_height_m)
+        from locoqp.robots.controllers import zmp_planner
+
+        self.planner = zmp_planner(robot, self.com_height_m)
         self._fixed_target = None if zmp_target is None else _vec("zmp_target", zmp_target, 2)
         self.plan = None
         self.zmp_target = None

@@ -57,7 +57,7 @@ class WalkingController(WbcOutputs):
     Args:
         robot: a `locoqp.robots.Robot`.
         plan: the `WalkingPlan` to follow (may be set later with :meth:`set_plan`).
-        leg_weight: posture weight w of the leg joints (default 10 x the robot's posture weight).
+        leg_weight: posture weight w of the leg joints (default the robot's gains.weights["swing"]).
         leg_kp, leg_kd: posture PD gains of the leg joints (1/s^2, 1/s; default the robot's posture gains).
         swing_kp, swing_kd: task-space PD of a free foot (1/s^2, 1/s; default robot.gains.swing_kp / swing_kd).
         swing_damping: least damping lambda of the leg's damped least-squares inverse.
@@ -92,8 +92,7 @@ class WalkingController(WbcOutputs):
         for idx in self.leg_v_indices.values():
             leg[np.asarray(idx, dtype=int) - 6] = True
         w = np.array(p.posture_weight)
-        base_w = float(robot.gains.weights.get("posture", 1e-3))
-        w[6:][leg] = 10.0 * base_w if leg_weight is None else float(leg_weight)
+        w[6:][leg] = float(robot.gains.weights["swing"] if leg_weight is None else leg_weight)
         p.posture_weight = w
         if leg_kp is not None or leg_kd is not None:
             kp, kd = np.array(p.kp), np.array(p.kd)
@@ -243,15 +242,17 @@ class WalkingController(WbcOutputs):
         """Plan from the measured feet and COM state at (q, v, t_s) to ``goal = (x, y, yaw)``, and follow it.
         kwargs go to ``WalkingPlan.from_goal``. Returns the plan."""
         from locoqp.planning import FootstepPlanner, PostureIk, StepLimits, WalkingPlan
+        from locoqp.robots.controllers import zmp_planner
 
         q = _vec("q", q, self.robot.nq)
         v = _vec("v", v, self.robot.nv)
         left, right = self.measured_feet(q)
         limits = kwargs.pop("limits", None) or StepLimits.from_robot(self.robot)
         fp = FootstepPlanner(limits, height_fn).plan_to_goal(left, right, goal, t_start_s=float(t_s))
-        plan = WalkingPlan.build(fp, kwargs.pop("ik", None) or PostureIk.from_robot(self.robot),
-                                 com_height_m=kwargs.pop("com_height_m", self.robot.walking_com_height_m), height_fn=height_fn,
-                                 x0=self.com_state(q, v), q_init=q, **kwargs)
+        h = kwargs.pop("com_height_m", self.robot.walking_com_height_m)
+        kwargs.setdefault("zmp_planner", zmp_planner(self.robot, h))
+        plan = WalkingPlan.build(fp, kwargs.pop("ik", None) or PostureIk.from_robot(self.robot), com_height_m=h,
+                                 height_fn=height_fn, x0=self.com_state(q, v), q_init=q, **kwargs)
         self.set_plan(plan)
         return plan
 

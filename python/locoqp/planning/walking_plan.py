@@ -194,6 +194,10 @@ class WalkingPlan:
         fp = FootstepPlanner(limits, height_fn).plan_to_goal(left, right, goal, t_start_s=t_start_s)
         kwargs.setdefault("q_init", robot.q_nominal)
         kwargs.setdefault("com_height_m", getattr(robot, "walking_com_height_m", robot.com_height_m))
+        if "zmp_planner" not in kwargs:  # the robot's LQR (its gains.weights.com)
+            from locoqp.robots.controllers import zmp_planner
+
+            kwargs["zmp_planner"] = zmp_planner(robot, kwargs["com_height_m"])
         return cls.build(fp, ik, height_fn=height_fn, **kwargs)
 
     @classmethod

@@ -18,6 +18,17 @@ STAND_S = 2.0
 WALK_STEPS = 4
 
 
+def qp_parameters_line(robot) -> str:
+    """The weights and gains the compiled whole-body controller holds when built for ``robot`` (what reached it)."""
+    from locoqp.control.whole_body import WholeBodyController
+
+    p = WholeBodyController(robot).core.params
+    w, kp, kd = (np.asarray(x) for x in (p.posture_weight, p.kp, p.kd))
+    return (f"posture weight joints {w[6]:g}, base x/y {w[0]:g}, z {w[2]:g}, rotation {w[3]:g}; kp joints {kp[6]:g}, "
+            f"base {kp[0]:g}; kd joints {kd[6]:g}, base {kd[0]:g}; force_weight {p.force_weight:g}; fallback kp "
+            f"{p.fallback_kp:g}, kd {p.fallback_kd:g}")
+
+
 def robot_card(robot) -> str:
     """The robot card (plain text, one fact a line)."""
     from locoqp.planning.footsteps import StepLimits
@@ -54,8 +65,7 @@ def robot_card(robot) -> str:
     lines.append("  gains: " + ", ".join(f"{k} {getattr(g, k):g}" for k in g.__dataclass_fields__
                                           if k not in ("weights", "pd_scale")))
     lines.append("  QP weights: " + ", ".join(f"{k} {v:g}" for k, v in g.weights.items()))
-    lines.append("  controller keyword arguments: " + ", ".join(f"{k}={v:g}" for k, v in
-                                                             robot.controller_kwargs(walking=True).items()))
+    lines.append("  as the whole-body QP got them: " + qp_parameters_line(robot))
     from locoqp.simulation.scene import drop_unsupported_meshes
 
     dropped = drop_unsupported_meshes(robot.urdf_xml)[1] if robot.mjcf_path is None else []

@@ -1,19 +1,23 @@
-"""The Robot -> controller boundary: the config's gains and weights handed to the controllers.
+"""The Robot -> controller boundary: where each [gains] key acts, and the controllers built with them.
 
-Where each [gains] key acts (the controllers in `locoqp.control` read the first group from ``robot.gains``
-themselves; this module passes the rest as the keyword arguments they take):
+Every default lives in `locoqp.robots.config` (``Gains``, ``DEFAULT_WEIGHTS``); the controllers read
+``robot.gains`` themselves (an explicit keyword argument wins):
 
-    posture_kp / posture_kd     WholeBodyController joint_kp / joint_kd (read from robot.gains)
-    pelvis_kp / pelvis_kd       WholeBodyController base_kp / base_kd (read from robot.gains)
-    swing_kp / swing_kd         WalkingController swing_kp / swing_kd (read from robot.gains)
-    weights.posture             WholeBodyController joint_weight (read from robot.gains)
-    weights.pelvis              WholeBodyController base_orientation_weight (passed here)
-    weights.force               WholeBodyController force_weight: eps on |beta|^2 (passed here)
-    weights.swing               WalkingController leg_weight: the leg joints' rows while walking (passed here)
-    weights.com                 the ZMP LQR's Q = com * I (`zmp_planner`): the COM-ZMP cost of the QP is
-                                y_bar' Q y_bar + 2 x_bar' S (A x_bar + B u), and S scales with Q (R = 0)
+    posture_kp / posture_kd     WholeBodyController joint_kp / joint_kd
+    pelvis_kp / pelvis_kd       WholeBodyController base_kp / base_kd
+    fallback_kp / fallback_kd   WholeBodyController fallback_kp / fallback_kd (the gravity-PD fallback)
+    swing_kp / swing_kd         WalkingController swing_kp / swing_kd
+    weights.posture             WholeBodyController joint_weight
+    weights.pelvis              WholeBodyController base_orientation_weight
+    weights.pelvis_height       WholeBodyController base_height_weight
+    weights.pelvis_xy           WholeBodyController base_xy_weight
+    weights.force               WholeBodyController force_weight: eps on |beta|^2
+    weights.swing               WalkingController leg_weight: the leg joints' rows while walking
+    weights.com                 the ZMP LQR's Q = com * I (`zmp_planner`: BalanceController, the walking plans and
+                                their re-plans): the COM-ZMP cost of the QP is y_bar' Q y_bar + 2 x_bar' S (A x_bar +
+                                B u), and S scales with Q (R = 0)
 
-`balance_controller` and `walking_controller` build the controllers with all of them; the scenarios use these.
+`balance_controller` and `walking_controller` build the controllers; the scenarios use these.
 """
 
 from __future__ import annotations
@@ -21,15 +25,6 @@ from __future__ import annotations
 import numpy as np
 
 KNEE_SEED_BEND_RAD = 0.3
-
-
-def controller_kwargs(robot, walking: bool = False) -> dict:
-    """Keyword arguments of `WholeBodyController` (and `WalkingController` when ``walking``) from robot.gains."""
-    w = robot.gains.weights
-    out = {"force_weight": float(w["force"]), "base_orientation_weight": float(w["pelvis"])}
-    if walking:
-        out["leg_weight"] = float(w["swing"])
-    return out
 
 
 def zmp_planner(robot, com_height_m: float):
@@ -40,25 +35,22 @@ def zmp_planner(robot, com_height_m: float):
 
 
 def balance_controller(robot, **overrides):
-    """`BalanceController` with the robot's gains and weights (``overrides`` win), balancing about the nominal
-    pose's COM (x, y) in W: the point the posture reference (the nominal pose) holds the COM over. That is the
-    robot standing at its nominal stance, as the scenarios start it; ``zmp_target=None`` balances about the centre
-    of the measured support polygon instead (BalanceController's default), which a robot whose nominal COM is off
-    that centre (iCub's, 5.8 cm behind it, over its heels) can only reach against its posture task."""
+    """`BalanceController` of the robot (``overrides`` win), balancing about the nominal pose's COM (x, y) in W: the
+    point the posture reference (the nominal pose) holds the COM over. That is the robot standing at its nominal
+    stance, as the scenarios start it; ``zmp_target=None`` balances about the centre of the measured support polygon
+    instead (BalanceController's default), which a robot whose nominal COM is off that centre (iCub's, 5.8 cm behind
+    it, over its heels) can only reach against its posture task."""
     from locoqp.control import BalanceController
 
-    kwargs = {**controller_kwargs(robot), "zmp_target": np.array(robot.com_nominal_W[:2]), **overrides}
-    ctrl = BalanceController(robot, **kwargs)
-    ctrl.planner = zmp_planner(robot, ctrl.com_height_m)  # plans at the first tick (BalanceController._setup)
-    return ctrl
+    return BalanceController(robot, **{"zmp_target": np.array(robot.com_nominal_W[:2]), **overrides})
 
 
 def walking_controller(robot, plan=None, **overrides):
-    """`WalkingController` with the robot's gains and weights (``overrides`` win). The plan's ZMP LQR should come
-    from `zmp_planner` (``WalkingPlan.build(..., zmp_planner=zmp_planner(robot, h))``)."""
+    """`WalkingController` of the robot (``overrides`` win). The plan's ZMP LQR should come from `zmp_planner`
+    (``WalkingPlan.build(..., zmp_planner=zmp_planner(robot, h))``; ``WalkingPlan.from_goal`` does so)."""
     from locoqp.control.walking import WalkingController
 
-    return WalkingController(robot, plan, **{**controller_kwargs(robot, walking=True), **overrides})
+    return WalkingController(robot, plan, **overrides)
 
 
 def lowered_posture(robot) -> np.ndarray:

@@ -553,12 +553,6 @@ class Robot:
             self._walking_posture = lowered_posture(self)
         return self._walking_posture
 
-    def controller_kwargs(self, walking: bool = False) -> dict:
-        """The config's gains and weights as keyword arguments of the controllers (`locoqp.robots.controllers`)."""
-        from .controllers import controller_kwargs
-
-        return controller_kwargs(self, walking=walking)
-
     def actuated_joint_index(self, name: str) -> int:
         """Index of an actuated joint in tau (raises KeyError naming the joint)."""
         try:
@@ -608,7 +602,6 @@ class Robot:
                 "pd_kp": self.pd_gains()[0],
                 "pd_kd": self.pd_gains()[1],
             },
-            "controller_kwargs": self.controller_kwargs(),
             "leg_joints": {s: list(v) for s, v in self.structure.leg_joints.items()},
             "walking": {k: getattr(self.walking, k) for k in self.walking.__dataclass_fields__},
         }
