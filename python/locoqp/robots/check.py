@@ -53,9 +53,9 @@ def robot_card(robot) -> str:
         roles.setdefault(r, []).append(n)
     lines.append("  chains: " + "; ".join(f"{r} {len(v)}" for r, v in sorted(roles.items())))
     lines.append("  support polygon (W, m): " + ", ".join(f"({x:.3f}, {y:.3f})" for x, y in hull))
-    lines.append("  torque limits (N m):")
-    for n, lo, hi in zip(robot.actuated_joint_names, robot.torque_lower, robot.torque_upper):
-        lines.append(f"    {n:28s} [{lo:9.2f}, {hi:9.2f}]")
+    lines.append("  torque limits (N m), velocity limits (rad/s):")
+    for n, lo, hi, vel in zip(robot.actuated_joint_names, robot.torque_lower, robot.torque_upper, robot.velocity_limit):
+        lines.append(f"    {n:28s} [{lo:9.2f}, {hi:9.2f}]  {'none' if not np.isfinite(vel) else f'{vel:.3g}'}")
     L = StepLimits.from_robot(robot)
     lines.append("  step limits (StepLimits.from_robot):")
     for f in dataclasses.fields(L):

@@ -244,7 +244,7 @@ class Robot:
         joint_names: movable joints (not the root) in Pinocchio order,
         actuated_joint_names (nu,), actuated_v_indices (nu,) into v, actuated_q_indices (nu,) into q,
         torque_lower, torque_upper (nu,) N m (asymmetric allowed),
-        q_lower, q_upper (nu,) rad, velocity_limit (nu,) rad/s  (of the actuated joints),
+        q_lower, q_upper (nu,) rad, velocity_limit (nu,) rad/s, inf: none (of the actuated joints),
         feet: {"left": Foot, "right": Foot}, mu, q_nominal (nq,), com_nominal_W (3,), com_height_m,
         walking_com_height_m,
         gains (Gains), walking (WalkingLimits), root_link.
@@ -335,6 +335,10 @@ class Robot:
         self.q_lower = np.array(model.lowerPositionLimit[self.actuated_q_indices])
         self.q_upper = np.array(model.upperPositionLimit[self.actuated_q_indices])
         self.velocity_limit = np.array(model.velocityLimit[self.actuated_v_indices])
+        if config.mjcf:  # MJCF has no joint velocity limits: the URDF stand-in (mjcf.UNLIMITED_VELOCITY) means none
+            from .mjcf import UNLIMITED_VELOCITY
+
+            self.velocity_limit[self.velocity_limit >= UNLIMITED_VELOCITY] = np.inf
         for n in config.gains.pd_scale:
             if n not in act:
                 raise RobotConfigError(f"{config.path}: gains.pd_scale.{n}: not an actuated joint")
