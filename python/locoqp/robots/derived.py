@@ -16,7 +16,8 @@ tuned first, so a robot of other size gets limits of the same proportions:
 Walking COM height (:func:`walking_com_height`): the trailing leg must reach a foot half a longest step behind
 the hip with its knee still bent: the hip may stand at most h_hip,max = sqrt((0.95 L)^2 - (s_max / 2)^2) above
 the sole. The walking COM height is the nominal one lowered by what the nominal hip height exceeds that
-(a straight-legged nominal pose walks with bent knees; Talos' and Atlas' bent stances are not changed).
+(a straight-legged nominal pose walks with bent knees; Talos' and Atlas' bent stances are not changed). `Robot`
+then raises it when the knees cannot hold the weight on one sole there (`locoqp.robots.statics`).
 """
 
 from __future__ import annotations
