@@ -236,13 +236,16 @@ def test_missing_urdf_file_is_named(atlas_copy):
         Robot.load(atlas_copy)
 
 
-def test_walking_com_height_comes_from_the_config_and_defaults_to_the_nominal_one(atlas_copy, talos):
+def test_walking_com_height_comes_from_the_config_else_from_the_robot(atlas_copy, talos):
     r = Robot.load(atlas_copy)
     assert r.walking_com_height_m == pytest.approx(1.05)
     assert r.walking_com_height_m > r.com_height_m  # Atlas walks above its bent-knee stance
     assert talos.walking_com_height_m == pytest.approx(talos.com_height_m)  # no [walking] com_height_m
     _edit(atlas_copy, "com_height_m = 1.05\n", "")
-    assert Robot.load(atlas_copy).walking_com_height_m == pytest.approx(Robot.load(atlas_copy).com_nominal_W[2])
+    derived = Robot.load(atlas_copy)
+    # without the key: raised above the bent-knee stance for the knees (locoqp.robots.statics), toward the 1.05 m
+    # that was tuned by hand
+    assert derived.com_nominal_W[2] + 0.01 < derived.walking_com_height_m < 1.05
 
 
 def test_non_positive_walking_com_height_is_named(atlas_copy):
