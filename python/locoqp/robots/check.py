@@ -48,6 +48,14 @@ def robot_card(robot) -> str:
     for side in ("left", "right"):
         lines.append(f"  {side} leg (root -> {robot.feet[side].frame}): {', '.join(s.leg_joints[side])} "
                      f"(knee {s.knee_joint[side]})")
+    from locoqp.robots.controllers import posture_at_com_height
+    from locoqp.robots.statics import KNEE_TORQUE_FRACTION, static_knee_torque_ratio
+
+    ratio = static_knee_torque_ratio(robot, posture_at_com_height(robot, robot.walking_com_height_m))
+    lines.append("  sole centres (foot frame, m; the point footsteps place): " + ", ".join(
+        f"{side} {np.round(robot.feet[side].sole_center_F, 4).tolist()}" for side in ("left", "right"))
+        + f"; at the walking height a knee holds the weight on one sole with {100 * ratio:.0f} % of its limit "
+        f"(derived heights keep it within {100 * KNEE_TORQUE_FRACTION:.0f} %)")
     roles = {}
     for n, r in s.joint_roles.items():
         roles.setdefault(r, []).append(n)
