@@ -64,11 +64,23 @@ KEYS = [
     ("weights.pelvis = 0.05", False, lambda c, p: np.array(p.posture_weight)[3:6]),
     ("weights.force = 1e-6", False, lambda c, p: p.force_weight),
     ("weights.swing = 0.05", True, lambda c, p: np.array(p.posture_weight)[6:]),
+    ("weights.pelvis_height = 0.05", False, lambda c, p: np.array(p.posture_weight)[2]),
+    ("weights.pelvis_xy = 1e-4", False, lambda c, p: np.array(p.posture_weight)[:2]),
+    ("fallback_kp = 50.0", False, lambda c, p: p.fallback_kp),
+    ("fallback_kd = 10.0", False, lambda c, p: p.fallback_kd),
     ("weights.com = 3.0", False, lambda c, p: c.planner.S),
+    ("weights.com = 3.0", True, lambda c, p: _replan(c).zmp_plan.S(0.0)),
 ]
 
 
-@pytest.mark.parametrize("line, walking, read", KEYS, ids=[k[0].split(" =")[0] for k in KEYS])
+def _replan(ctrl):
+    """A re-plan of the walking controller from its robot's nominal state (``plan_to_goal``)."""
+    r = ctrl.robot
+    return ctrl.plan_to_goal((0.2, 0.0, 0.0), r.q_nominal, np.zeros(r.nv), 0.0)
+
+
+@pytest.mark.parametrize("line, walking, read", KEYS,
+                         ids=[k[0].split(" =")[0] + ("-walking" if k[1] else "") for k in KEYS])
 def test_each_gain_key_changes_the_controllers_parameters(atlas, atlas_copy, line, walking, read):
     before = np.asarray(read(*_params(atlas, walking)), dtype=float)
     changed = np.asarray(read(*_params(_with_gains(atlas_copy, line), walking)), dtype=float)
@@ -92,6 +104,23 @@ def test_defaults_have_one_source_the_config_module(atlas):
     ctrl, p = _params(atlas)
     assert p.force_weight == DEFAULT_WEIGHTS["force"] == Gains().weights["force"]
     assert np.allclose(np.array(p.posture_weight)[3:6], DEFAULT_WEIGHTS["pelvis"])
+    assert (p.fallback_kp, p.fallback_kd) == (Gains().fallback_kp, Gains().fallback_kd)
+
+
+def test_the_compiled_params_have_no_robot_defaults_of_their_own(atlas):
+    """The C++ WholeBodyControllerParams leave the robot's weights and gains unset (NaN): a caller that does not
+    give them gets an error naming the field, never a second set of defaults."""
+    from locoqp import _control
+    from locoqp.control.whole_body import WholeBodyController
+
+    model = WholeBodyController(atlas).model
+    p = _control.WholeBodyControllerParams.defaults(model)
+    for name in ("force_weight", "fallback_kp", "fallback_kd"):
+        assert np.isnan(getattr(p, name)), name
+    for name in ("posture_weight", "kp", "kd"):
+        assert np.all(np.isnan(np.array(getattr(p, name)))), name
+    with pytest.raises(ValueError, match="params.posture_weight"):
+        p.validate(model)
 
 
 @pytest.mark.parametrize("key, table", [("com_kp = 40.0", "gains"), ("torso_kd = 1.0", "gains"),
@@ -207,7 +236,8 @@ def test_robot_check_prints_the_card_draws_the_pose_and_walks(tmp_path, capsys):
 
     assert main(["robot", "check", str(G1), "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    for text in ("mass 33.341 kg", "walking", "support polygon", "max_step_back_m", "weights", "4/4 steps landed"):
+    for text in ("mass 33.341 kg", "walking", "support polygon", "max_step_back_m", "weights", "sole centres",
+                 "as the whole-body QP got them", "4/4 steps landed"):
         assert text in out
     assert (tmp_path / "nominal_pose.png").stat().st_size > 10_000
 
@@ -245,6 +275,7 @@ def test_an_mjcf_that_mujoco_writes_from_atlas_loads_the_same_robot_and_stands(a
     np.testing.assert_allclose(m.q_nominal, atlas.q_nominal, atol=1e-9)
     np.testing.assert_allclose(m.com_nominal_W, atlas.com_nominal_W, atol=1e-6)
     np.testing.assert_allclose(m.torque_upper, atlas.torque_upper)
+    assert np.all(np.isinf(m.velocity_limit))  # MJCF has no joint velocity limits: none, not the URDF stand-in
     assert m.actuated_joint_names == atlas.actuated_joint_names
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -262,3 +293,20 @@ def test_an_mjcf_with_another_root_is_named(tmp_path):
     (tmp_path / "a.toml").write_text(cfg)
     with pytest.raises(RobotConfigError, match=r"robot\.root_link is 'pelvis' but the root body of a\.xml is 'torso'"):
         Robot.load(tmp_path / "a.toml")
+
+
+# ------------------------------------------------------------------------------- standing posture
+def test_a_straight_legged_robot_balances_in_its_walking_posture(g1, atlas):
+    """G1's URDF pose has straight knees: it balances with the knees bent to its walking height (and recovers a
+    0.15 m/s push from the front, which its straight-legged pose did not); Atlas balances in its nominal pose."""
+    from locoqp.robots.controllers import standing_posture
+    from locoqp.scenarios.pushes import PushSpec
+    from locoqp.scenarios.standing import push_trial
+
+    q, h = standing_posture(atlas)
+    np.testing.assert_array_equal(q, atlas.q_nominal)
+    q, h = standing_posture(g1)
+    assert h == pytest.approx(g1.walking_com_height_m)
+    assert balance_controller(g1).q_reference == pytest.approx(g1.walking_posture)
+    out = push_trial(g1, PushSpec.named("front", 0.15 * g1.mass_kg, 0.5))
+    assert out["recovered"], out

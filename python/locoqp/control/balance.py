@@ -21,6 +21,7 @@ class BalanceController(WbcOutputs):
         robot: a `locoqp.robots.Robot`.
         zmp_target: the LQR's ZMP target k (2,) in W (m); default the support-polygon centre at the first tick.
         com_height: COM height (m) of the COM-ZMP model; default robot.com_height_m.
+        q_reference: the posture reference (nq,), feet flat at the nominal stance; default robot.q_nominal.
         contact_velocity_gain: alpha (1/s) of the no-slip rows; 20 here (the whole-body QP's default is 5): a
             stiffer hold of the feet roughly doubles the sideways push a robot recovers from (measured by
             bench/bench_control.py: Talos 25 -> 35 N s, Atlas 29 -> 55 N s), at some cost from the back.
@@ -29,8 +30,10 @@ class BalanceController(WbcOutputs):
     ``tau = ctrl.step(t, q, v)``; ``ctrl.last_info`` for the tick's diagnostics.
     """
 
-    def __init__(self, robot, *, zmp_target=None, com_height=None, contact_velocity_gain=20.0, **kwargs):
+    def __init__(self, robot, *, zmp_target=None, com_height=None, q_reference=None, contact_velocity_gain=20.0,
+                 **kwargs):
         self.robot = robot
+        self.q_reference = robot.q_nominal.copy() if q_reference is None else _vec("q_reference", q_reference, robot.nq)
         self.wbc = WholeBodyController(robot, contact_velocity_gain=contact_velocity_gain, **kwargs)
         self.com_height_m = float(robot.com_height_m if com_height is None else com_height)
         from locoqp.robots.controllers import zmp_planner
@@ -56,7 +59,7 @@ class BalanceController(WbcOutputs):
         centre_nominal = np.vstack([nominal[s] for s in FOOT_ORDER])[:, :2].mean(axis=0)
         self.zmp_target = centre if self._fixed_target is None else self._fixed_target
         self.plan = self.planner.balance(self.zmp_target)
-        self.q_des = self.robot.q_nominal.copy()
+        self.q_des = self.q_reference.copy()
         self.q_des[:2] += centre - centre_nominal
 
     def step(self, t, q, v) -> np.ndarray:

@@ -35,14 +35,31 @@ def zmp_planner(robot, com_height_m: float):
 
 
 def balance_controller(robot, **overrides):
-    """`BalanceController` of the robot (``overrides`` win), balancing about the nominal pose's COM (x, y) in W: the
-    point the posture reference (the nominal pose) holds the COM over. That is the robot standing at its nominal
+    """`BalanceController` of the robot (``overrides`` win) in its `standing_posture`, balancing about that posture's
+    COM (x, y) in W: the point the posture reference holds the COM over. That is the robot standing at its nominal
     stance, as the scenarios start it; ``zmp_target=None`` balances about the centre of the measured support polygon
     instead (BalanceController's default), which a robot whose nominal COM is off that centre (iCub's, 5.8 cm behind
     it, over its heels) can only reach against its posture task."""
     from locoqp.control import BalanceController
 
-    return BalanceController(robot, **{"zmp_target": np.array(robot.com_nominal_W[:2]), **overrides})
+    q, h = standing_posture(robot)
+    com = _com_W(robot, q)
+    return BalanceController(robot, **{"zmp_target": com[:2], "q_reference": q, "com_height": h, **overrides})
+
+
+def standing_posture(robot) -> tuple:
+    """(q (nq,), COM height m) the robot balances in: its walking posture when that lowers the nominal pose (legs
+    straighter than a step allows: a straight knee cannot lower the hips to absorb a push; G1's URDF pose fell to a
+    0.15 m/s push from the front, its walking posture recovers it), else the nominal pose (Talos, Atlas, Romeo)."""
+    if float(robot.com_nominal_W[2] - robot.walking_com_height_m) <= 1e-4:
+        return robot.q_nominal.copy(), float(robot.com_height_m)
+    return robot.walking_posture.copy(), float(robot.walking_com_height_m)
+
+
+def _com_W(robot, q) -> np.ndarray:
+    import pinocchio as pin
+
+    return np.array(pin.centerOfMass(robot.model, robot.model.createData(), q))
 
 
 def walking_controller(robot, plan=None, **overrides):
