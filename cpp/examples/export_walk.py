@@ -97,7 +97,7 @@ def export(robot_name: str, steps: int, out: str, mjb_path: str | None = None) -
         for name in ("posture_weight", "kp", "kd", "tau_min", "tau_max", "q_min", "q_max"):
             _write(f, f"wbc.{name}", getattr(p, name))
         _write(f, "wbc.scalars", [p.force_weight, p.slack_weight, p.slack_bound_mps2, p.contact_velocity_gain,
-                                  p.friction_coefficient, p.torque_limit_tolerance_Nm])
+                                  p.friction_coefficient, p.torque_limit_tolerance_Nm, p.fallback_kp, p.fallback_kd])
         est = ctrl.com_offset_estimator
         _write(f, "walking.params", [ctrl.early_touchdown_phase, ctrl.late_descend_speed_mps, ctrl.late_max_depth_m,
                                      float(est is not None), est.weight_N if est else 0.0,

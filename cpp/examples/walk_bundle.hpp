@@ -130,6 +130,8 @@ inline Walk buildWalk(const Bundle& b) {
     p.contact_velocity_gain = sc[3];
     p.friction_coefficient = sc[4];
     p.torque_limit_tolerance_Nm = sc[5];
+    p.fallback_kp = sc[6];
+    p.fallback_kd = sc[7];
     out.wbc = std::make_unique<WholeBodyController>(out.model, p);
     for (int body = 0; body < 2; ++body) {
       const std::string key = "swing." + std::to_string(body);

@@ -54,11 +54,10 @@ const char* toString(ControllerStatus status) {
 WholeBodyControllerParams WholeBodyControllerParams::defaults(const RobotModel& model) {
   WholeBodyControllerParams p;
   const int nv = model.nv();
-  p.posture_weight = Eigen::VectorXd::Constant(nv, 1e-3);
-  p.posture_weight.head<2>().setConstant(1e-5);
-  p.posture_weight.segment<4>(2).setConstant(1e-2);
-  p.kp = Eigen::VectorXd::Constant(nv, 100.0);
-  p.kd = Eigen::VectorXd::Constant(nv, 20.0);
+  const double unset = std::numeric_limits<double>::quiet_NaN();  // the robot config's (see the header)
+  p.posture_weight = Eigen::VectorXd::Constant(nv, unset);
+  p.kp = Eigen::VectorXd::Constant(nv, unset);
+  p.kd = Eigen::VectorXd::Constant(nv, unset);
   p.tau_max = model.effort_limit();
   for (Eigen::Index i = 0; i < p.tau_max.size(); ++i) {
     if (!(p.tau_max[i] > 0.0)) p.tau_max[i] = kInf;  // effort 0 or missing in the URDF: no limit

@@ -69,6 +69,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -84,12 +85,16 @@
 namespace locoqp {
 
 /// Weights, gains and limits of the whole-body QP. Vectors indexed like v have nv entries, like tau
-/// na = nv - 6, like q nq. defaults() fills every field from the model.
+/// na = nv - 6, like q nq.
+/// The robot's weights and gains (posture_weight, kp, kd, force_weight, fallback_kp, fallback_kd) have no default
+/// here: NaN until the caller sets them, which validate() rejects naming the field. Their one source is the robot
+/// config (Python: locoqp.robots.config.Gains and DEFAULT_WEIGHTS, which locoqp.control.WholeBodyController
+/// copies in). The QP's own settings below (slack, contact velocity gain, tolerances) keep their defaults here.
 struct WholeBodyControllerParams {
-  Eigen::VectorXd posture_weight;  ///< w (nv, > 0): weight of (q_ddot_des - q_ddot)^2 per dof
-  Eigen::VectorXd kp;              ///< Kp (nv, 1/s^2)
-  Eigen::VectorXd kd;              ///< Kd (nv, 1/s)
-  double force_weight = 1e-8;      ///< eps on |beta|^2 (N^-2)
+  Eigen::VectorXd posture_weight;  ///< w (nv, > 0): weight of (q_ddot_des - q_ddot)^2 per dof (robot config)
+  Eigen::VectorXd kp;              ///< Kp (nv, 1/s^2) (robot config)
+  Eigen::VectorXd kd;              ///< Kd (nv, 1/s) (robot config)
+  double force_weight = std::numeric_limits<double>::quiet_NaN();  ///< eps on |beta|^2 (N^-2) (robot config)
   double slack_weight = 10.0;      ///< w_eta on |eta|^2 ((m/s^2)^-2)
   double slack_bound_mps2 = 1.0;   ///< eta_max (m/s^2)
   double contact_velocity_gain = 5.0;  ///< alpha (1/s) of the no-slip rows
@@ -109,13 +114,13 @@ struct WholeBodyControllerParams {
   /// the friction weights) lets a torque row exceed its limit by up to ~1e-5 N m: a tighter check rejects
   /// optimal answers (at 1e-6, 3 ticks of Talos' stairs walk, excess 1.4-2.1e-6 N m).
   double torque_limit_tolerance_Nm = 1e-5;
-  double fallback_kp = 100.0;      ///< Kp_fb of the gravity-PD fallback (1/s^2)
-  double fallback_kd = 20.0;       ///< Kd_fb (1/s)
+  double fallback_kp = std::numeric_limits<double>::quiet_NaN();  ///< Kp_fb of the gravity-PD fallback (1/s^2) (robot config)
+  double fallback_kd = std::numeric_limits<double>::quiet_NaN();  ///< Kd_fb (1/s) (robot config)
   int fallback_hold_ticks = 50;    ///< how long the last optimal torque may be held
   QpSettings qp;                   ///< solver settings
 
-  /// Defaults: w = 1e-3 on joints, 1e-2 on the base height and orientation, 1e-5 on base x and y;
-  /// Kp = 100, Kd = 20; torque limits +-effort from the URDF; position limits from the URDF.
+  /// From the model: torque limits +-effort and position limits from the URDF; posture_weight, kp and kd sized
+  /// nv and NaN (the robot config's, to be set by the caller).
   static WholeBodyControllerParams defaults(const RobotModel& model);
   /// Throws std::invalid_argument naming the first field with a wrong size or value.
   void validate(const RobotModel& model) const;
