@@ -18,6 +18,17 @@ STAND_S = 2.0
 WALK_STEPS = 4
 
 
+def qp_parameters_line(robot) -> str:
+    """The weights and gains the compiled whole-body controller holds when built for ``robot`` (what reached it)."""
+    from locoqp.control.whole_body import WholeBodyController
+
+    p = WholeBodyController(robot).core.params
+    w, kp, kd = (np.asarray(x) for x in (p.posture_weight, p.kp, p.kd))
+    return (f"posture weight joints {w[6]:g}, base x/y {w[0]:g}, z {w[2]:g}, rotation {w[3]:g}; kp joints {kp[6]:g}, "
+            f"base {kp[0]:g}; kd joints {kd[6]:g}, base {kd[0]:g}; force_weight {p.force_weight:g}; fallback kp "
+            f"{p.fallback_kp:g}, kd {p.fallback_kd:g}")
+
+
 def robot_card(robot) -> str:
     """The robot card (plain text, one fact a line)."""
     from locoqp.planning.footsteps import StepLimits
@@ -37,14 +48,22 @@ def robot_card(robot) -> str:
     for side in ("left", "right"):
         lines.append(f"  {side} leg (root -> {robot.feet[side].frame}): {', '.join(s.leg_joints[side])} "
                      f"(knee {s.knee_joint[side]})")
+    from locoqp.robots.controllers import posture_at_com_height
+    from locoqp.robots.statics import KNEE_TORQUE_FRACTION, static_knee_torque_ratio
+
+    ratio = static_knee_torque_ratio(robot, posture_at_com_height(robot, robot.walking_com_height_m))
+    lines.append("  sole centres (foot frame, m; the point footsteps place): " + ", ".join(
+        f"{side} {np.round(robot.feet[side].sole_center_F, 4).tolist()}" for side in ("left", "right"))
+        + f"; at the walking height a knee holds the weight on one sole with {100 * ratio:.0f} % of its limit "
+        f"(derived heights keep it within {100 * KNEE_TORQUE_FRACTION:.0f} %)")
     roles = {}
     for n, r in s.joint_roles.items():
         roles.setdefault(r, []).append(n)
     lines.append("  chains: " + "; ".join(f"{r} {len(v)}" for r, v in sorted(roles.items())))
     lines.append("  support polygon (W, m): " + ", ".join(f"({x:.3f}, {y:.3f})" for x, y in hull))
-    lines.append("  torque limits (N m):")
-    for n, lo, hi in zip(robot.actuated_joint_names, robot.torque_lower, robot.torque_upper):
-        lines.append(f"    {n:28s} [{lo:9.2f}, {hi:9.2f}]")
+    lines.append("  torque limits (N m), velocity limits (rad/s):")
+    for n, lo, hi, vel in zip(robot.actuated_joint_names, robot.torque_lower, robot.torque_upper, robot.velocity_limit):
+        lines.append(f"    {n:28s} [{lo:9.2f}, {hi:9.2f}]  {'none' if not np.isfinite(vel) else f'{vel:.3g}'}")
     L = StepLimits.from_robot(robot)
     lines.append("  step limits (StepLimits.from_robot):")
     for f in dataclasses.fields(L):
@@ -54,8 +73,7 @@ def robot_card(robot) -> str:
     lines.append("  gains: " + ", ".join(f"{k} {getattr(g, k):g}" for k in g.__dataclass_fields__
                                           if k not in ("weights", "pd_scale")))
     lines.append("  QP weights: " + ", ".join(f"{k} {v:g}" for k, v in g.weights.items()))
-    lines.append("  controller keyword arguments: " + ", ".join(f"{k}={v:g}" for k, v in
-                                                             robot.controller_kwargs(walking=True).items()))
+    lines.append("  as the whole-body QP got them: " + qp_parameters_line(robot))
     from locoqp.simulation.scene import drop_unsupported_meshes
 
     dropped = drop_unsupported_meshes(robot.urdf_xml)[1] if robot.mjcf_path is None else []

@@ -42,17 +42,20 @@ class Foot:
     """One foot: a Pinocchio frame and its contact points.
 
     contact_points_F (n, 3): points in the foot frame F, m. The QP applies point contact forces at these.
+    holdable_F: the sole centre the ankles can hold (`locoqp.robots.statics`), None: the contact points' centroid.
     """
 
     side: str
     frame: str
     frame_id: int
     contact_points_F: np.ndarray
+    holdable_F: np.ndarray | None = None
 
     @property
     def sole_center_F(self) -> np.ndarray:
-        """Centroid of the contact points in the foot frame (m): the point footstep plans place."""
-        return self.contact_points_F.mean(axis=0)
+        """The point footstep plans place, in the foot frame (m): the centroid of the contact points, or of the part
+        of the sole within the ankles' torque limits when the limits cut the sole (`locoqp.robots.statics`)."""
+        return self.contact_points_F.mean(axis=0) if self.holdable_F is None else self.holdable_F
 
 
 def _resolve_package_uris(text: str, package_dirs) -> str:
@@ -241,7 +244,7 @@ class Robot:
         joint_names: movable joints (not the root) in Pinocchio order,
         actuated_joint_names (nu,), actuated_v_indices (nu,) into v, actuated_q_indices (nu,) into q,
         torque_lower, torque_upper (nu,) N m (asymmetric allowed),
-        q_lower, q_upper (nu,) rad, velocity_limit (nu,) rad/s  (of the actuated joints),
+        q_lower, q_upper (nu,) rad, velocity_limit (nu,) rad/s, inf: none (of the actuated joints),
         feet: {"left": Foot, "right": Foot}, mu, q_nominal (nq,), com_nominal_W (3,), com_height_m,
         walking_com_height_m,
         gains (Gains), walking (WalkingLimits), root_link.
@@ -332,6 +335,10 @@ class Robot:
         self.q_lower = np.array(model.lowerPositionLimit[self.actuated_q_indices])
         self.q_upper = np.array(model.upperPositionLimit[self.actuated_q_indices])
         self.velocity_limit = np.array(model.velocityLimit[self.actuated_v_indices])
+        if config.mjcf:  # MJCF has no joint velocity limits: the URDF stand-in (mjcf.UNLIMITED_VELOCITY) means none
+            from .mjcf import UNLIMITED_VELOCITY
+
+            self.velocity_limit[self.velocity_limit >= UNLIMITED_VELOCITY] = np.inf
         for n in config.gains.pd_scale:
             if n not in act:
                 raise RobotConfigError(f"{config.path}: gains.pd_scale.{n}: not an actuated joint")
@@ -383,14 +390,64 @@ class Robot:
                 "is outside the support polygon of the contact points; fix nominal.joints or the contact points"
             )
         self.com_height_m = float(config.com_height if config.com_height is not None else self.com_nominal_W[2])
-        self.structure = analyse(model, {s: f.frame for s, f in self.feet.items()},
-                                 {s: f.sole_center_F for s, f in self.feet.items()},
-                                 {s: f.contact_points_F for s, f in self.feet.items()}, q)
+        self.structure = self._analyse(q)
+        if self._hold_soles_within_ankle_limits(q, data):
+            self.structure = self._analyse(q)
         # every [walking] key the config leaves out, derived from the robot's sizes (locoqp.robots.derived)
         self.walking = resolve_walking(config.walking, self.structure, self.com_height_m)
-        # walking COM height above the support plane ([walking] com_height_m; default from leg reach)
+        if config.walking.com_height_m is None:  # high enough for the knees to hold the weight on one sole
+            self._raise_walking_com_for_the_knees()
+        # walking COM height above the support plane ([walking] com_height_m; default from leg reach and knee torque)
         self.walking_com_height_m = float(self.walking.com_height_m)
         self._walking_posture = None
+
+    def _raise_walking_com_for_the_knees(self) -> None:
+        """Raise the derived walking COM height until a knee holds the weight on one sole within
+        `statics.KNEE_TORQUE_FRACTION` of its limit (`statics.knee_holding_com_height`); noted on the card."""
+        from dataclasses import replace
+
+        from .controllers import posture_at_com_height
+        from .statics import KNEE_TORQUE_FRACTION, knee_holding_com_height, static_knee_torque_ratio
+
+        h0 = float(self.walking.com_height_m)
+        h = knee_holding_com_height(self, h0, lambda x: posture_at_com_height(self, x))
+        if h <= h0 + 1e-4:
+            return
+        ratio0 = static_knee_torque_ratio(self, posture_at_com_height(self, h0))
+        self.walking = resolve_walking(replace(self.config.walking, com_height_m=h), self.structure, self.com_height_m)
+        self.notes.append(
+            f"walking COM height raised from {h0:.3f} m (leg reach) to {h:.3f} m: at {h0:.3f} m a knee holds the weight "
+            f"on one sole with {100 * ratio0:.0f} % of its torque limit, more than {100 * KNEE_TORQUE_FRACTION:.0f} %")
+
+    def _analyse(self, q):
+        return analyse(self.model, {s: f.frame for s, f in self.feet.items()},
+                       {s: f.sole_center_F for s, f in self.feet.items()},
+                       {s: f.contact_points_F for s, f in self.feet.items()}, q)
+
+    def _hold_soles_within_ankle_limits(self, q, data) -> bool:
+        """Move each sole centre into the part of the sole its ankle joints (the leg joints below the knee) can hold
+        the weight over (`locoqp.robots.statics`); noted on the card. True if a sole centre moved."""
+        from .statics import holdable_sole_center, joint_slabs
+
+        m, s = self.model, self.structure
+        pin.framesForwardKinematics(m, data, q)
+        moved = False
+        for side, foot in self.feet.items():
+            chain = s.leg_joints[side]
+            below = [n for n in chain[chain.index(s.knee_joint[side]) + 1:] if n in self.actuated_joint_names]
+            idx = [self.actuated_joint_names.index(n) for n in below]
+            slabs = joint_slabs(m, data, foot.frame_id, [m.getJointId(n) for n in below], self.torque_lower[idx],
+                                self.torque_upper[idx], self.mass_kg)
+            centre, poly = holdable_sole_center(foot.contact_points_F, convex_hull_2d(foot.contact_points_F[:, :2]),
+                                                slabs)
+            if not np.allclose(centre, foot.contact_points_F.mean(axis=0)):
+                self.feet[side] = Foot(side, foot.frame, foot.frame_id, foot.contact_points_F, centre)
+                self.notes.append(
+                    f"{side} sole centre moved from the contact points' centroid {np.round(foot.contact_points_F.mean(axis=0), 4).tolist()} "
+                    f"to {np.round(centre, 4).tolist()} m (foot frame): the ankle joints ({', '.join(below)}) hold "
+                    f"the weight only over part of the sole")
+                moved = True
+        return moved
 
     def _urdf_xml(self, config, upath) -> str:
         """The URDF text, checked, with package:// and relative mesh paths made absolute, massless joints fixed and
@@ -500,12 +557,6 @@ class Robot:
             self._walking_posture = lowered_posture(self)
         return self._walking_posture
 
-    def controller_kwargs(self, walking: bool = False) -> dict:
-        """The config's gains and weights as keyword arguments of the controllers (`locoqp.robots.controllers`)."""
-        from .controllers import controller_kwargs
-
-        return controller_kwargs(self, walking=walking)
-
     def actuated_joint_index(self, name: str) -> int:
         """Index of an actuated joint in tau (raises KeyError naming the joint)."""
         try:
@@ -555,7 +606,6 @@ class Robot:
                 "pd_kp": self.pd_gains()[0],
                 "pd_kd": self.pd_gains()[1],
             },
-            "controller_kwargs": self.controller_kwargs(),
             "leg_joints": {s: list(v) for s, v in self.structure.leg_joints.items()},
             "walking": {k: getattr(self.walking, k) for k in self.walking.__dataclass_fields__},
         }
