@@ -9,6 +9,7 @@
 #include <optional>
 #include <vector>
 
+#include "locoqp/planning/capture_point_stepper.hpp"
 #include "locoqp/planning/com_height_trajectory.hpp"
 #include "locoqp/planning/riccati.hpp"
 #include "locoqp/planning/zmp_plan.hpp"
@@ -70,6 +71,93 @@ nb::dict sampleArrays(const ZmpPlan& plan, const Eigen::VectorXd& ts) {
   d["com_height"] = z;
   d["com_height_ddot"] = zdd;
   return d;
+}
+
+using PointMat = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
+
+locoqp::ConvexPolygon2 hullOf(const PointMat& pts) {
+  if (pts.rows() > locoqp::ConvexPolygon2::kCapacity)
+    throw std::invalid_argument("points: at most " + std::to_string(locoqp::ConvexPolygon2::kCapacity) + " rows");
+  std::vector<Eigen::Vector2d> v(static_cast<std::size_t>(pts.rows()));
+  for (Eigen::Index i = 0; i < pts.rows(); ++i) v[static_cast<std::size_t>(i)] = pts.row(i).transpose();
+  locoqp::ConvexPolygon2 poly;
+  poly.setHull(v.data(), static_cast<int>(v.size()));
+  return poly;
+}
+
+// The capture-point stepper (capture_point_stepper.hpp): its parameters, decisions and maths, for the Python
+// layer and the tests.
+void bindStepper(nb::module_& m) {
+  using locoqp::CapturePointStepper;
+  using locoqp::CapturePointStepperParams;
+  using locoqp::StepDecision;
+  using P = CapturePointStepperParams;
+  nb::class_<P>(m, "CapturePointStepperParams", "Settings of the capture-point stepper (capture_point_stepper.hpp)")
+      .def(nb::init<>())
+      .def("validate", &P::validate)
+      .def_rw("gravity_mps2", &P::gravity_mps2)
+      .def_rw("com_height_m", &P::com_height_m)
+      .def_rw("margin_m", &P::margin_m)
+      .def_rw("offset_m", &P::offset_m)
+      .def_rw("max_step_length_m", &P::max_step_length_m)
+      .def_rw("max_step_back_m", &P::max_step_back_m)
+      .def_rw("min_step_width_m", &P::min_step_width_m)
+      .def_rw("max_step_width_m", &P::max_step_width_m)
+      .def_rw("max_step_reach_m", &P::max_step_reach_m)
+      .def_rw("min_swing_s", &P::min_swing_s)
+      .def_rw("max_swing_s", &P::max_swing_s)
+      .def_rw("timing_samples", &P::timing_samples)
+      .def_rw("weight_shift_s", &P::weight_shift_s)
+      .def_rw("foot_half_length_m", &P::foot_half_length_m)
+      .def_rw("foot_half_width_m", &P::foot_half_width_m);
+  nb::class_<StepDecision>(m, "StepDecision", "A recovery step (capture_point_stepper.hpp)")
+      .def_ro("swing_side", &StepDecision::swing_side)
+      .def_ro("shift_s", &StepDecision::shift_s)
+      .def_ro("swing_s", &StepDecision::swing_s)
+      .def_ro("p_target_W", &StepDecision::p_target_W)
+      .def_ro("yaw_target_rad", &StepDecision::yaw_target_rad)
+      .def_ro("xi_touchdown_W", &StepDecision::xi_touchdown_W)
+      .def_ro("zmp_swing_W", &StepDecision::zmp_swing_W)
+      .def_ro("clamp_m", &StepDecision::clamp_m)
+      .def_ro("capture_margin_m", &StepDecision::capture_margin_m)
+      .def_ro("capturable", &StepDecision::capturable);
+  nb::class_<CapturePointStepper>(m, "CapturePointStepper", "Step placement and timing from the DCM")
+      .def(nb::init<const P&>(), "params"_a)
+      .def_prop_ro("omega", &CapturePointStepper::omega)
+      .def("choose_step",
+           [](CapturePointStepper& s, const Eigen::Vector2d& xi, const Eigen::Vector2d& zmp, const Eigen::Vector2d& left,
+              double left_yaw, const Eigen::Vector2d& right, double right_yaw, int swing_side, double min_swing_s,
+              double max_swing_s) {
+             locoqp::StepQuery q;
+             q.xi_W = xi;
+             q.zmp_W = zmp;
+             q.feet[0] = locoqp::SolePose2{left, left_yaw};
+             q.feet[1] = locoqp::SolePose2{right, right_yaw};
+             q.swing_side = swing_side;
+             q.min_swing_s = min_swing_s;
+             q.max_swing_s = max_swing_s;
+             return StepDecision(s.chooseStep(q));
+           },
+           "xi"_a, "zmp"_a, "left"_a, "left_yaw"_a, "right"_a, "right_yaw"_a, "swing_side"_a = -1,
+           "min_swing_s"_a = -1.0, "max_swing_s"_a = -1.0, "The recovery step for a DCM xi and soles (x, y), yaw")
+      .def("clamp_placement",
+           [](const CapturePointStepper& s, const Eigen::Vector2d& p, const Eigen::Vector2d& stance, double stance_yaw,
+              int swing_side) {
+             if (swing_side != 0 && swing_side != 1) throw std::invalid_argument("swing_side must be 0 (left) or 1 (right)");
+             return Eigen::Vector2d(s.clampPlacement(p, locoqp::SolePose2{stance, stance_yaw}, swing_side));
+           },
+           "p"_a, "stance"_a, "stance_yaw"_a, "swing_side"_a);
+  m.def("lip_omega", &locoqp::lipOmega, "gravity_mps2"_a, "com_height_m"_a);
+  m.def("capture_point", &locoqp::capturePoint, "c"_a, "c_dot"_a, "omega"_a);
+  m.def("predict_capture_point", &locoqp::predictCapturePoint, "xi"_a, "zmp"_a, "omega"_a, "T_s"_a);
+  m.def("convex_hull", [](const PointMat& pts) {
+          const locoqp::ConvexPolygon2 poly = hullOf(pts);
+          PointMat out(poly.size(), 2);
+          for (int i = 0; i < poly.size(); ++i) out.row(i) = poly.vertex(i).transpose();
+          return out;
+        }, "points"_a, "Counter-clockwise hull vertices (ConvexPolygon2)");
+  m.def("hull_signed_distance", [](const PointMat& pts, const Eigen::Vector2d& x) { return hullOf(pts).signedDistance(x); },
+        "points"_a, "x"_a, "Signed distance of x to the hull of the points (> 0 inside, m)");
 }
 
 }  // namespace
@@ -152,6 +240,7 @@ NB_MODULE(_planning, m) {
       .def_prop_ro("S", &ZmpPlanner::S)
       .def_prop_ro("K", &ZmpPlanner::K);
 
+  bindStepper(m);
   m.def("expm4", &locoqp::expm4, "M"_a, "4x4 matrix exponential (test hook)");
   m.def("solve_continuous_are4", &locoqp::solveContinuousAre4, "A"_a, "B"_a, "Q"_a, "R"_a, "N"_a,
         "Stabilizing CARE solution with cross term (test hook)");

@@ -5,6 +5,7 @@
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
 #include <nanobind/stl/shared_ptr.h>
+#include <nanobind/stl/array.h>
 #include <nanobind/stl/string.h>
 
 #include <memory>
@@ -12,6 +13,8 @@
 #include <string>
 
 #include "locoqp/control/com_offset_estimator.hpp"
+#include "locoqp/control/recovery_planner.hpp"
+#include "locoqp/control/robot_dynamics.hpp"
 #include "locoqp/control/support_tracker.hpp"
 #include "locoqp/control/walking_controller.hpp"
 #include "locoqp/control/walking_plan_table.hpp"
@@ -46,6 +49,12 @@ void bindWalking(nb::module_& m) {
       .def_prop_ro("t_start_s", &WalkingPlanTable::startTime)
       .def_prop_ro("t_end_s", &WalkingPlanTable::endTime)
       .def_prop_ro("num_steps", [](const WalkingPlanTable& p) { return p.steps().size(); })
+      .def_prop_ro("steps", [](const WalkingPlanTable& p) {
+             Eigen::MatrixXd out(static_cast<Eigen::Index>(p.steps().size()), 3);
+             for (std::size_t i = 0; i < p.steps().size(); ++i)
+               out.row(static_cast<Eigen::Index>(i)) << p.steps()[i].side, p.steps()[i].t_liftoff_s, p.steps()[i].t_touchdown_s;
+             return out;
+           }, "(n, 3) [side, t_liftoff_s, t_touchdown_s] of the steps")
       .def("step_in_flight", &WalkingPlanTable::stepInFlight, "t_s"_a, "Index of the step in flight at t, or -1")
       .def("toe_off_side", &WalkingPlanTable::toeOffSide, "t_s"_a)
       .def("foot_pose", [](const WalkingPlanTable& p, int side, double t) {
@@ -76,6 +85,48 @@ void bindWalking(nb::module_& m) {
       .def_prop_ro("time_constant_s", &ComOffsetEstimator::time_constant_s)
       .def_prop_ro("max_offset_m", &ComOffsetEstimator::max_offset_m);
 
+  using RP = RecoveryPlannerParams;
+  nb::class_<RP>(m, "RecoveryPlannerParams", "Settings of push recovery by stepping (recovery_planner.hpp)")
+      .def(nb::init<>())
+      .def("validate", &RP::validate)
+      .def_rw("stepper", &RP::stepper, "CapturePointStepperParams (locoqp._planning)")
+      .def_rw("walking_error_m", &RP::walking_error_m)
+      .def_rw("settle_double_support_s", &RP::settle_double_support_s)
+      .def_rw("hold_s", &RP::hold_s)
+      .def_rw("apex_height_m", &RP::apex_height_m)
+      .def_rw("lead_a", &RP::lead_a)
+      .def_rw("lead_b", &RP::lead_b)
+      .def_rw("min_remaining_swing_s", &RP::min_remaining_swing_s)
+      .def_rw("min_replan_interval_s", &RP::min_replan_interval_s)
+      .def_rw("reaim_distance_m", &RP::reaim_distance_m)
+      .def_rw("Q", &RP::Q)
+      .def_rw("R", &RP::R);
+
+  nb::class_<RecoveryCheck>(m, "RecoveryCheck", "What the recovery trigger saw (recovery_planner.hpp)")
+      .def_ro("xi_W", &RecoveryCheck::xi_W)
+      .def_ro("holdable_margin_m", &RecoveryCheck::holdable_margin_m)
+      .def_ro("walking_error_m", &RecoveryCheck::walking_error_m)
+      .def_ro("standing", &RecoveryCheck::standing)
+      .def_ro("in_recovery_swing", &RecoveryCheck::in_recovery_swing)
+      .def_ro("capturable", &RecoveryCheck::capturable)
+      .def_ro("triggered", &RecoveryCheck::triggered);
+
+  nb::class_<RecoveryPlanner>(m, "RecoveryPlanner", "Push recovery by stepping: trigger and re-plan (recovery_planner.hpp)")
+      .def(nb::init<std::shared_ptr<const RobotModel>, const std::array<Eigen::Vector3d, 2>&, const Eigen::VectorXd&,
+                    const RP&>(),
+           "model"_a, "sole_offset_F"_a, "q_hold"_a, "params"_a)
+      .def("stand_plan",
+           [](RecoveryPlanner& p, double t, const Eigen::Vector2d& target, CRef q) {
+             RobotDynamics dyn(p.modelPtr());
+             dyn.update(q, Eigen::VectorXd::Zero(p.model().nv()));
+             return std::const_pointer_cast<WalkingPlanTable>(p.standPlan(t, target, dyn));
+           },
+           "t_s"_a, "zmp_target_W"_a, "q"_a, "A table with no step from t: balance about zmp_target with the feet at q")
+      .def_prop_ro("last_decision", &RecoveryPlanner::lastDecision, nb::rv_policy::copy)
+      .def_prop_ro("last_check", &RecoveryPlanner::lastCheck, nb::rv_policy::copy)
+      .def_prop_ro("omega", &RecoveryPlanner::omega)
+      .def_prop_ro("params", &RecoveryPlanner::params, nb::rv_policy::copy);
+
   using WP = WalkingControllerParams;
   nb::class_<WP>(m, "WalkingControllerParams", "Settings of the C++ walking tick (walking_controller.hpp)")
       .def(nb::init<>())
@@ -102,6 +153,10 @@ void bindWalking(nb::module_& m) {
       .def_ro("num_events", &WalkingTickReport::num_events)
       .def_ro("torque_excess_Nm", &WalkingTickReport::torque_excess_Nm,
               "the QP torque's largest excess over the limits before saturation (N m)")
+      .def_ro("capture_point_W", &WalkingTickReport::capture_point_W)
+      .def_ro("replanned", &WalkingTickReport::replanned)
+      .def_ro("fall_predicted", &WalkingTickReport::fall_predicted)
+      .def_ro("time_replan_s", &WalkingTickReport::time_replan_s)
       .def_ro("time_plan_s", &WalkingTickReport::time_plan_s)
       .def_ro("time_total_s", &WalkingTickReport::time_total_s);
 
@@ -110,6 +165,15 @@ void bindWalking(nb::module_& m) {
       .def("set_plan", [](WalkingController& c, std::shared_ptr<WalkingPlanTable> p) { c.setPlan(std::move(p)); },
            "plan"_a)
       .def_prop_ro("has_plan", &WalkingController::hasPlan)
+      .def("set_recovery_planner",
+           [](WalkingController& c, std::shared_ptr<RecoveryPlanner> p) { c.setRecoveryPlanner(std::move(p)); },
+           "planner"_a.none(), "Step to recover from pushes with this RecoveryPlanner (None: stop)")
+      .def_prop_ro("plan_is_recovery", &WalkingController::planIsRecovery)
+      .def_prop_ro("recoveries", &WalkingController::recoveries)
+      .def_prop_ro("fall_predicted_at_s", &WalkingController::fallPredictedAt)
+      .def_prop_ro("plan_table", [](const WalkingController& c) {
+             return std::const_pointer_cast<WalkingPlanTable>(c.planPtr());
+           }, "The table now followed (None without a plan)")
       .def("step",
            [](WalkingController& c, double t, CRef q, CRef v, nb::handle left, nb::handle right) {
              // the contacts as Python truth values (bool, numpy.bool_, ...), like bool(x)

@@ -84,6 +84,15 @@ void WalkingController::setPlan(std::shared_ptr<const WalkingPlanTable> plan) {
   if (!plan) throw std::invalid_argument("WalkingController::setPlan: the plan is empty");
   if (plan->nq() != wbc_.model().nq() || plan->nv() != wbc_.model().nv())
     throw std::invalid_argument("WalkingController::setPlan: the plan's posture table does not fit the model (nq, nv)");
+  handOver(std::move(plan));
+  plan_is_recovery_ = false;
+}
+
+void WalkingController::setRecoveryPlanner(std::shared_ptr<RecoveryPlanner> planner) {
+  recovery_ = std::move(planner);
+}
+
+void WalkingController::handOver(std::shared_ptr<const WalkingPlanTable> plan) {
   if (plan_) {
     ++replans_;
     pushEvent(plan->startTime(), WalkingEventKind::Replan, -1);
@@ -91,6 +100,25 @@ void WalkingController::setPlan(std::shared_ptr<const WalkingPlanTable> plan) {
   plan_ = std::move(plan);
   tracker_.reset();
   wbc_.reset();
+}
+
+void WalkingController::recover(double t_s) {
+  WalkingTickReport& r = report_;
+  const Clock::time_point t0 = Clock::now();
+  const RobotDynamics& dyn = wbc_.dynamics();
+  const RecoveryCheck& c = recovery_->check(t_s, *plan_, dyn, plan_is_recovery_);
+  r.capture_point_W = c.xi_W;
+  r.fall_predicted = !c.capturable;
+  if (c.triggered) {
+    std::shared_ptr<const WalkingPlanTable> next = recovery_->replan(t_s, *plan_, dyn);
+    r.fall_predicted = !recovery_->lastDecision().capturable;
+    handOver(std::move(next));  // the old table is released here (keep a reference elsewhere to free it off the tick)
+    plan_is_recovery_ = true;
+    ++recoveries_;
+    r.replanned = true;
+  }
+  if (r.fall_predicted && std::isnan(fall_predicted_at_s_)) fall_predicted_at_s_ = t_s;
+  r.time_replan_s = seconds(t0, Clock::now());
 }
 
 const WalkingPlanTable& WalkingController::plan() const {
@@ -202,6 +230,9 @@ const WalkingTickReport& WalkingController::tick(double t_s, const Eigen::Ref<co
   }
   for (int side = 0; side < 2; ++side)
     if (st.modes[side] != FootMode::LateTouchdown && st.modes[side] != FootMode::LostContact) free_since_[side] = kNaN;
+  r.replanned = r.fall_predicted = false;
+  r.time_replan_s = 0.0;
+  if (recovery_) recover(t_s);  // on this tick's kinematics; a new plan applies from the next tick
   r.num_events = static_cast<int>(num_events_ - events_before);
   r.time_plan_s = seconds(t0, t1);
   r.time_total_s = seconds(t0, Clock::now());

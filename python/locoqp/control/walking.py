@@ -22,6 +22,12 @@ no Python runs between the state in and the torques out, and nothing allocates b
 Re-planning: :meth:`WalkingController.set_plan` (a new `WalkingPlan`) restarts the support tracker and the
 solver's warm start; :meth:`WalkingController.plan_to_goal` plans from the measured feet and COM state.
 
+Push recovery by stepping: :meth:`WalkingController.enable_stepping` gives the C++ tick a ``RecoveryPlanner``
+(cpp/include/locoqp/control/recovery_planner.hpp, the capture-point maths in
+cpp/include/locoqp/planning/capture_point_stepper.hpp): when the capture point leaves the region the feet hold,
+the tick re-plans a recovery step in C++ and follows it; :meth:`WalkingController.stand` follows a plan with no
+step (built in C++) so that a standing robot steps when pushed.
+
 Frames and conventions: world frame W; q, v in Pinocchio's conventions (base quaternion x, y, z, w;
 base twist in the base frame); tau in ``robot.actuated_joint_names`` order.
 """
@@ -35,7 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 import locoqp.solver  # noqa: F401  (import _solver before _control: see the report on ControllerQpSettings)
-from locoqp import _control
+from locoqp import _control, _planning
 from locoqp.planning.support import FootMode, SupportState
 from locoqp.vocabulary import SIDES, FootPose, Side
 
@@ -261,6 +267,52 @@ class WalkingController(WbcOutputs):
         c, cd = self.data.com[0], self.data.vcom[0]
         return np.array([c[0], c[1], cd[0], cd[1]])
 
+    # ------------------------------------------------------------------ stepping
+    def enable_stepping(self, com_height_m: float | None = None, q_hold=None, **overrides):
+        """Recover from pushes by stepping (see the module doc). com_height_m: the LIP height above the ground
+        (default the robot's walking COM height); q_hold: the posture held during a recovery (default the robot's
+        walking posture); overrides: fields of `recovery_planner_params`. Returns the C++ ``RecoveryPlanner``."""
+        h = float(self.robot.walking_com_height_m if com_height_m is None else com_height_m)
+        q_hold = self.robot.walking_posture if q_hold is None else q_hold
+        params = recovery_planner_params(self.robot, h, **overrides)
+        try:
+            planner = _control.RecoveryPlanner(self.wbc.model, [self._sole_offset["left"], self._sole_offset["right"]],
+                                               _vec("q_hold", q_hold, self.robot.nq), params)
+        except ValueError as e:
+            raise ControllerError(str(e)) from None
+        self._core.set_recovery_planner(planner)
+        self.recovery_planner = planner
+        return planner
+
+    def stand(self, q, zmp_target_W, t_s: float = 0.0) -> None:
+        """Follow a plan with no step from t_s: balance about zmp_target_W (x, y in W, m) with the feet where they
+        are at q (built in C++ by the recovery planner: call `enable_stepping` first)."""
+        planner = getattr(self, "recovery_planner", None)
+        if planner is None:
+            raise ControllerError("WalkingController.stand: call enable_stepping first")
+        try:
+            self._core.set_plan(planner.stand_plan(float(t_s), np.asarray(zmp_target_W, dtype=float)[:2],
+                                                   _vec("q", q, self.robot.nq)))
+        except ValueError as e:
+            raise ControllerError(f"stand: {e}") from None
+        self.plan = None
+
+    @property
+    def plan_is_recovery(self) -> bool:
+        """The tick follows a recovery plan it made itself (not the last `set_plan`)."""
+        return self._core.plan_is_recovery
+
+    @property
+    def recoveries(self) -> int:
+        """Recovery steps re-planned by the tick so far."""
+        return self._core.recoveries
+
+    @property
+    def fall_predicted_at_s(self) -> float | None:
+        """First time (s) the capture point was beyond every reachable step; None if never."""
+        t = self._core.fall_predicted_at_s
+        return None if t != t else float(t)
+
     # ------------------------------------------------------------------ ticks
     def step(self, t, q, v, measured_contact=None) -> np.ndarray:
         """One control tick at time t (s, the plan's clock); returns tau (nu,).
@@ -329,4 +381,39 @@ class WalkingController(WbcOutputs):
         return com, zmp[:2], (bool(mask & 1), bool(mask & 2))
 
 
-__all__ = ["WalkingController"]
+def recovery_planner_params(robot, com_height_m: float, **overrides):
+    """``locoqp._control.RecoveryPlannerParams`` of a robot: the step limits of `StepLimits.from_robot` (length,
+    width, the sole rectangle; backwards as far as forwards), the LIP at com_height_m, the ZMP LQR's Q = gains.weights.com x I. overrides:
+    fields of the params or of their ``stepper`` (CapturePointStepperParams), by name."""
+    from locoqp.planning import StepLimits
+
+    L = StepLimits.from_robot(robot)
+    sp = _planning.CapturePointStepperParams()
+    sp.gravity_mps2 = float(-robot.model.gravity.linear[2])
+    sp.com_height_m = float(com_height_m)
+    sp.max_step_length_m = float(L.max_step_length_m)
+    # a recovery step may go back as far as forward (the walking limit on stepping back is a gait choice)
+    sp.max_step_back_m = float(max(L.max_step_back_m, L.max_step_length_m))
+    sp.min_step_width_m = float(L.min_step_width_m)
+    sp.max_step_width_m = float(L.max_step_width_m)
+    sp.max_step_reach_m = float(math.hypot(L.max_step_length_m, L.max_step_width_m))
+    poly = np.asarray(L.foot_polygon, dtype=float)
+    sp.foot_half_length_m = float(0.5 * np.ptp(poly[:, 0]))
+    sp.foot_half_width_m = float(0.5 * np.ptp(poly[:, 1]))
+    rp = _control.RecoveryPlannerParams()
+    rp.apex_height_m = float(L.swing_height_m)
+    rp.Q = float(robot.gains.weights["com"]) * np.eye(2)
+    for name, value in overrides.items():
+        target = sp if hasattr(sp, name) else rp if hasattr(rp, name) else None
+        if target is None:
+            raise ControllerError(f"recovery planner: unknown setting {name!r}")
+        setattr(target, name, value)
+    rp.stepper = sp
+    try:
+        rp.validate()
+    except ValueError as e:
+        raise ControllerError(str(e)) from None
+    return rp
+
+
+__all__ = ["WalkingController", "recovery_planner_params"]

@@ -29,7 +29,11 @@ safe_fallback_count            ticks where the controller used its safe fallback
 torque_limit_violations        ticks whose QP torque exceeded [tau_lower, tau_upper] before the clamp by more
                                than the acceptance tolerance (WholeBodyControllerParams.torque_limit_tolerance_Nm,
                                1e-5 N m), or whose commanded torque left the limits (must be 0)
-largest_recovered_push_Ns      {direction: impulse} for push scenarios, else null
+largest_recovered_push_Ns      {direction: impulse} for push scenarios, else null (without a step)
+largest_recovered_push_with_steps_Ns  {direction: impulse} recovered with steps (push preset), else null
+fall_predicted_at_s            first time the capture point was beyond every reachable step (controllers that
+                               step, `locoqp.control.walking`), else null
+recovery_steps                 recovery steps re-planned on the tick (controllers that step), else null
 ended_by                       "completed", "fell", "interrupted" (Ctrl-C, viewer closed) or "error: ..." (an
                                exception in the loop): the metrics always cover the ticks that ran
 loop_time_us                   {median, p99, max} of the wall time of a whole loop tick (state, contact read,
@@ -80,6 +84,9 @@ class RunMetrics:
     torque_limit_violations: int
     largest_recovered_push_Ns: dict | None
     ended_by: str = "completed"
+    largest_recovered_push_with_steps_Ns: dict | None = None
+    fall_predicted_at_s: float | None = None
+    recovery_steps: int | None = None
     loop_time_us: dict | None = None
     controller_call_time_us: dict | None = None
     sim_step_time_us: dict | None = None
@@ -119,6 +126,9 @@ def compute_metrics(
     goal_error_yaw: float | None = None,
     largest_recovered_push_Ns: dict | None = None,
     ended_by: str = "completed",
+    largest_recovered_push_with_steps_Ns: dict | None = None,
+    fall_predicted_at_s: float | None = None,
+    recovery_steps: int | None = None,
     simulator: str = "mujoco",
     torque_tolerance: float = 1e-6,
     torque_excess_tolerance_Nm: float = 1e-5,
@@ -169,6 +179,9 @@ def compute_metrics(
         torque_limit_violations=violations,
         largest_recovered_push_Ns=largest_recovered_push_Ns,
         ended_by=ended_by,
+        largest_recovered_push_with_steps_Ns=largest_recovered_push_with_steps_Ns,
+        fall_predicted_at_s=fall_predicted_at_s,
+        recovery_steps=recovery_steps,
         simulator=simulator,
         **loop_figures(a),
     )

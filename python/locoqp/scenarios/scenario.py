@@ -80,6 +80,7 @@ class Scenario:
         self.robot = Robot.load(self.options.robot)
         self.plant = self.controller = self.walk = None
         self.largest_recovered_push_Ns = None
+        self.largest_recovered_push_with_steps_Ns = None
         self.pushes = list(self.options.pushes)
         self.duration_s = spec.duration_s if self.options.duration_s is None else self.options.duration_s
 
@@ -87,13 +88,11 @@ class Scenario:
     def _push_preset_pushes(self, progress=None) -> list:
         """The push preset's pushes: the search (or --impulse), then one push per direction, spaced."""
         if self.options.impulse_Ns is None:
-            found = {}
-            for i, direction in enumerate(standing.PUSH_DIRECTIONS):
-                if progress is not None:
-                    progress(PUSH_SEARCH_SHARE * i / len(standing.PUSH_DIRECTIONS))
-                found[direction] = standing.largest_recovered_impulse(self.robot, direction, sim=self.options.sim)
-                self.largest_recovered_push_Ns = dict(found)
-            return standing.demonstration_pushes(found)
+            without, with_steps = standing.push_preset_search(
+                self.robot, sim=self.options.sim,
+                progress=None if progress is None else (lambda f: progress(PUSH_SEARCH_SHARE * f)))
+            self.largest_recovered_push_Ns, self.largest_recovered_push_with_steps_Ns = without, with_steps
+            return standing.demonstration_pushes({d: max(without[d], with_steps[d]) for d in without})
         # --impulse: that push from each side in turn, spread over the run (at least 1 s apart)
         spacing = max((self.duration_s or 0.0) / len(standing.PUSH_DIRECTIONS), 1.0)
         return standing.demonstration_pushes({d: self.options.impulse_Ns for d in standing.PUSH_DIRECTIONS},
@@ -128,8 +127,8 @@ class Scenario:
             if self.duration_s is None:
                 self.duration_s = self.walk.duration_s
             self.plant.reset(self.walk.q_initial, preload=True)  # feet loaded from the first tick
-        else:
-            self.controller = standing.StandingController(robot)
+        else:  # the push preset and a stand with pushes step to recover (standing.SteppingStandingController)
+            self.controller = standing.standing_controller(robot, stepping=bool(self.pushes))
             self.plant.reset(robot.q_nominal)
         return self
 
@@ -190,6 +189,9 @@ class Scenario:
             walk_metrics = {k: summary[k] for k in ("steps_planned", "steps_completed", "goal_error_m", "goal_error_yaw")}
         metrics = compute_metrics(log, seed=self.options.seed, fell=fell, wall_time_s=wall_time_s,
                                   largest_recovered_push_Ns=self.largest_recovered_push_Ns, ended_by=ended_by,
+                                  largest_recovered_push_with_steps_Ns=self.largest_recovered_push_with_steps_Ns,
+                                  fall_predicted_at_s=getattr(self.controller, "fall_predicted_at_s", None),
+                                  recovery_steps=getattr(self.controller, "recoveries", None),
                                   simulator=self.options.sim, **walk_metrics)
         return RunResult(metrics=metrics, log=log, interrupted=interrupted, error=error)
 

@@ -1,8 +1,10 @@
-"""Standing scenarios: balance on both feet, and the largest push recovered without a step.
+"""Standing scenarios: balance on both feet, the largest push recovered without a step, and with steps.
 
-The push preset finds, per direction, the largest impulse recovered without a step by bisection over
-separate trials, then shows each at ``DEMO_FRACTION`` of that value in one run, one push after the other
-with ``DEMO_SPACING_S`` between them.
+The push preset finds, per direction, the largest impulse recovered without a step (`StandingController`,
+feet fixed) and the largest recovered with steps (`SteppingStandingController`: the C++ walking tick steps
+when the capture point leaves the feet's holdable region), each by bisection over separate trials; then it
+shows, in one run with the stepping controller, one push per direction at ``DEMO_FRACTION`` of the larger
+figure, one after the other with ``DEMO_SPACING_S`` between them.
 
 A trial counts as recovered only when the robot has not fallen and has SETTLED (`SettleMonitor`):
 for ``SETTLE_WINDOW_S`` without a break, both feet flat (every contact point of each sole touching, with
@@ -65,6 +67,59 @@ class StandingController:
         return self.ctrl.wbc
 
 
+class SteppingStandingController:
+    """Stand with the C++ walking tick on a plan with no step (balance about the nominal COM's x, y), and step
+    when a push sends the capture point out of the feet's holdable region (`WalkingController.enable_stepping`):
+    one or more recovery steps, re-planned in C++ on the tick, then a stance again.
+
+    ``contact_threshold_N``: net normal force above which a foot counts as in contact (default 3 % of the
+    weight); overrides: `recovery_planner_params` fields."""
+
+    def __init__(self, robot, contact_threshold_N: float | None = None, **overrides):
+        from locoqp.robots.controllers import walking_controller
+
+        self.robot = robot
+        self.ctrl = walking_controller(robot)
+        q0 = robot.q_nominal
+        soles = robot.contact_points_world(q0)
+        ground_z = float(np.mean(np.vstack([soles["left"], soles["right"]])[:, 2]))
+        self.com_height_m = float(robot.com_nominal_W[2] - ground_z)
+        self.ctrl.enable_stepping(com_height_m=self.com_height_m, q_hold=q0, **overrides)
+        self.zmp_target = np.array(robot.com_nominal_W[:2], dtype=float)
+        self.ctrl.stand(q0, self.zmp_target, 0.0)
+        mass = float(np.sum([i.mass for i in robot.model.inertias]))
+        self.contact_threshold_N = 0.03 * mass * 9.81 if contact_threshold_N is None else float(contact_threshold_N)
+
+    def step(self, t, q, v, contacts=None):
+        """Torques of tick t, with the measured foot contact of ``contacts`` (the loop's ContactReading)."""
+        if contacts is None:
+            return self.ctrl.step(t, q, v)
+        left, right = contacts.in_contact(self.contact_threshold_N)
+        return self.ctrl.step_contacts(t, q, v, left, right)
+
+    @property
+    def last_info(self):
+        return self.ctrl.last_info
+
+    @property
+    def recoveries(self) -> int:
+        return self.ctrl.recoveries
+
+    @property
+    def fall_predicted_at_s(self):
+        return self.ctrl.fall_predicted_at_s
+
+    def support_polygons(self, q0):
+        return StandingController.support_polygons(self, q0)
+
+    def references(self, t):
+        return self.ctrl.references(t)
+
+    @property
+    def whole_body(self):
+        return self.ctrl.wbc
+
+
 class SettleMonitor:
     """``on_tick`` of a trial: has the robot settled (see the module doc) after ``after_s``?
 
@@ -101,24 +156,34 @@ class SettleMonitor:
         return False
 
 
-def push_trial(robot, push: PushSpec, *, recover_s: float = 4.0, com_tolerance_m: float = 0.03,
-               sim: str = "mujoco") -> dict:
-    """One trial in simulator ``sim``: stand, push, and watch for ``recover_s`` after the push for a settled stance.
+def standing_controller(robot, stepping: bool = False):
+    """The standing controller: `SteppingStandingController` when ``stepping``, else `StandingController`."""
+    return SteppingStandingController(robot) if stepping else StandingController(robot)
 
-    Returns {"recovered": bool, "fell": bool, "settled_at_s": float | None, "com_error_m": float}."""
+
+def push_trial(robot, push: PushSpec, *, recover_s: float = 4.0, com_tolerance_m: float = 0.03,
+               sim: str = "mujoco", stepping: bool = False) -> dict:
+    """One trial in simulator ``sim``: stand, push, and watch for ``recover_s`` after the push for a settled stance
+    (with ``stepping``: the stepping controller, whose settled stance may be a new one; the COM is then compared
+    with the balance target of the plan it ends on).
+
+    Returns {"recovered": bool, "fell": bool, "settled_at_s": float | None, "com_error_m": float,
+    "recovery_steps": int, "fall_predicted_at_s": float | None}."""
     plant = make_plant(robot, sim, disturbances=[push.disturbance(robot)], visual_meshes=False)
     plant.reset(robot.q_nominal)
-    ctrl = StandingController(robot)
+    ctrl = standing_controller(robot, stepping)
     monitor = SettleMonitor(plant, after_s=push.time_s + PUSH_DURATION_S)
     out = run_loop(plant, robot, ctrl, push.time_s + PUSH_DURATION_S + recover_s, scenario="push-trial",
                    on_tick=monitor)
-    com_error = float(np.linalg.norm(plant.com_W()[:2] - ctrl.ctrl.zmp_target))
+    target = ctrl.references(plant.time)[1] if stepping else ctrl.ctrl.zmp_target
+    com_error = float(np.linalg.norm(plant.com_W()[:2] - np.asarray(target)[:2]))
     recovered = (not out.fell and not out.interrupted and monitor.settled_at_s is not None
                  and com_error < com_tolerance_m)
     if out.interrupted:
         raise KeyboardInterrupt
     return {"recovered": bool(recovered), "fell": bool(out.fell), "settled_at_s": monitor.settled_at_s,
-            "com_error_m": com_error}
+            "com_error_m": com_error, "recovery_steps": int(getattr(ctrl, "recoveries", 0)),
+            "fall_predicted_at_s": getattr(ctrl, "fall_predicted_at_s", None)}
 
 
 def recovers_from_push(robot, direction: str, impulse_Ns: float, *, settle_s: float = 0.5, **trial) -> bool:
@@ -127,13 +192,14 @@ def recovers_from_push(robot, direction: str, impulse_Ns: float, *, settle_s: fl
 
 
 def largest_recovered_impulse(robot, direction: str, *, upper_Ns: float = 200.0, resolution_Ns: float = 5.0,
-                              **trial) -> float:
-    """Bisection for the largest impulse (N s) from ``direction`` recovered without a step (and settled).
+                              lower_Ns: float = 0.0, **trial) -> float:
+    """Bisection for the largest impulse (N s) from ``direction`` recovered (and settled): without a step, or with
+    steps when ``stepping=True`` is among the trial options. ``lower_Ns``: an impulse known to be recovered.
 
-    Assumes recovery is monotone in the impulse (true in practice for a standing balance controller);
-    the answer is within ``resolution_Ns`` below the true threshold.
+    Assumes recovery is monotone in the impulse (true in practice for a standing balance controller; with steps
+    it is an assumption the figure rests on); the answer is within ``resolution_Ns`` below the threshold found.
     """
-    lo, hi = 0.0, upper_Ns
+    lo, hi = float(lower_Ns), upper_Ns
     if recovers_from_push(robot, direction, hi, **trial):
         return hi
     while hi - lo > resolution_Ns:
@@ -143,6 +209,24 @@ def largest_recovered_impulse(robot, direction: str, *, upper_Ns: float = 200.0,
         else:
             hi = mid
     return lo
+
+
+def push_preset_search(robot, *, sim: str = "mujoco", directions=PUSH_DIRECTIONS, progress=None,
+                       upper_Ns: float = 200.0, resolution_Ns: float = 5.0) -> tuple:
+    """The push preset's search: per direction the largest impulse recovered without a step, then with steps
+    (bisection from the no-step figure up when the stepping controller recovers that one too, else from 0). Returns ({direction: N s} without, {direction: N s} with steps)."""
+    without, with_steps = {}, {}
+    for i, direction in enumerate(directions):
+        if progress is not None:
+            progress(i / len(directions))
+        without[direction] = largest_recovered_impulse(robot, direction, sim=sim, upper_Ns=upper_Ns,
+                                                       resolution_Ns=resolution_Ns)
+        # the stepping controller is another controller: its lower bound is a trial of its own, not assumed
+        known = without[direction] if without[direction] > 0 and recovers_from_push(
+            robot, direction, without[direction], sim=sim, stepping=True) else 0.0
+        with_steps[direction] = largest_recovered_impulse(robot, direction, sim=sim, upper_Ns=upper_Ns,
+                                                          resolution_Ns=resolution_Ns, lower_Ns=known, stepping=True)
+    return without, with_steps
 
 
 def demonstration_pushes(largest_Ns: dict, fraction: float = DEMO_FRACTION, spacing_s: float = DEMO_SPACING_S,

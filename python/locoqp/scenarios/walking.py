@@ -39,6 +39,7 @@ from locoqp.vocabulary import FootPose, Side, wrap_angle
 MIN_SINGLE_SUPPORT_S = 0.5
 TURN_IN_PLACE_RAD = -0.6
 SETTLE_S = 1.0  # simulated time after the plan's end
+RECOVERY_SETTLE_S = 0.5  # after a recovery step is down, before walking on to the goal
 MUD_DAMPING_NS_PER_M = 60.0  # per link (shin, ankle, foot of each leg)
 MUD_DEPTH_M = 0.3
 
@@ -202,10 +203,16 @@ class WalkingScenarioController:
         **controller_kwargs: `WalkingController` options.
     """
 
-    def __init__(self, robot, plant, plan, goal=None, contact_threshold_N: float | None = None, **controller_kwargs):
+    def __init__(self, robot, plant, plan, goal=None, contact_threshold_N: float | None = None, stepping: bool = False,
+                 **controller_kwargs):
         self.robot = robot
         self.plant = plant
         self.ctrl = walking_controller(robot, plan, **controller_kwargs)
+        self.stepping = bool(stepping)
+        if self.stepping:
+            self.ctrl.enable_stepping()
+        self._done_before = []  # step records of plans given up for a recovery (completed ones count)
+        self._recovery_end_s = None
         self.contact_threshold_N = (0.03 * _mass_kg(robot) * 9.81 if contact_threshold_N is None
                                     else float(contact_threshold_N))
         fp = plan.footsteps
@@ -234,8 +241,46 @@ class WalkingScenarioController:
             meas = {"left": left, "right": right}
         self.last_measured = meas
         tau = self.ctrl.step(t, q, v, meas)
-        self._bookkeep(t, meas)
+        if self.stepping and self.ctrl.plan_is_recovery:
+            self._after_recovery(t, q, v)
+        else:
+            self._bookkeep(t, meas)
         return tau
+
+    def _after_recovery(self, t, q, v):
+        """While the tick follows a recovery plan of its own: once its last step is down and the double support
+        has settled (RECOVERY_SETTLE_S), plan again from the measured state to the goal (`plan_to_goal`: a Python
+        re-plan, an event) and go on."""
+        table = self.ctrl.core.plan_table
+        steps = table.steps
+        end = (float(steps[-1, 2]) if len(steps) else table.t_start_s) + RECOVERY_SETTLE_S
+        if self._recovery_end_s is None or end != self._recovery_end_s:
+            self._recovery_end_s = end
+        if t < end or self.goal is None:
+            return
+        try:
+            plan = self.ctrl.plan_to_goal(self.goal, q, v, t,
+                                          zmp_planner=zmp_planner(self.robot, walking_com_height(self.robot)))
+        except (FootstepPlanningError, PostureIkError):
+            return  # stay in the recovery stance (it balances), try again on the next tick
+        self._done_before.extend(r for r in self.records if r.completed)
+        fp = plan.footsteps
+        self.records = [StepRecord(s.index, s.side.value, np.array(s.position, dtype=float), float(s.yaw))
+                        for s in fp.steps]
+        self._settle_t = [settle_time_s(fp.steps, i, fp.t_end_s) for i in range(len(fp.steps))]
+        self._loaded_at_settle = [loaded_at_settle(fp.steps, i) for i in range(len(fp.steps))]
+        self._next = 0
+        self._recovery_end_s = None
+
+    @property
+    def recoveries(self) -> int:
+        """Recovery steps re-planned on the tick."""
+        return self.ctrl.recoveries
+
+    @property
+    def fall_predicted_at_s(self):
+        """First time the capture point was beyond every reachable step (None if never)."""
+        return self.ctrl.fall_predicted_at_s
 
     def _bookkeep(self, t, meas):
         fp = self.plan.footsteps
@@ -292,8 +337,9 @@ class WalkingScenarioController:
         """Steps planned / completed, landing errors (m), final error to the goal (m, rad)."""
         done = [r for r in self.records if r.completed]
         errs = [r.landing_error_m for r in done]
+        done = self._done_before + done  # with steps of plans given up for a recovery (their landing errors aside)
         out = {
-            "steps_planned": len(self.records),
+            "steps_planned": len(self._done_before) + len(self.records),
             "steps_completed": len(done),
             "landing_error_max_m": max(errs) if errs else None,
             "landing_error_rms_m": float(np.sqrt(np.mean(np.square(errs)))) if errs else None,
@@ -319,9 +365,10 @@ class PreparedWalk:
     q_initial: np.ndarray  # the plan's first posture (feet where the robot stands, COM at the walking height)
 
 
-def prepare_walk(robot, spec, options, plant) -> PreparedWalk:
+def prepare_walk(robot, spec, options, plant, stepping: bool | None = None) -> PreparedWalk:
     """Plan the walk of a walking `ScenarioSpec` (with the command line's options) and build its controller;
-    adds the mud drag to ``plant`` when the spec asks for it."""
+    adds the mud drag to ``plant`` when the spec asks for it. ``stepping``: recover from pushes by stepping
+    (default: when the options carry pushes)."""
     height_fn = plant.terrain.height if spec.terrain is not None else None
     steps = spec.steps if options.steps is None else options.steps
     speed = spec.speed_mps if options.speed_mps is None else options.speed_mps
@@ -335,7 +382,8 @@ def prepare_walk(robot, spec, options, plant) -> PreparedWalk:
         raise WalkingScenarioError(f"scenario {spec.name!r}: {e}") from None
     if spec.mud:
         plant.add_disturbance(Drag(tuple(mud_bodies(robot)), MUD_DAMPING_NS_PER_M, MUD_DEPTH_M))
-    ctrl = WalkingScenarioController(robot, plant, plan, goal=goal)
+    ctrl = WalkingScenarioController(robot, plant, plan, goal=goal,
+                                     stepping=bool(options.pushes) if stepping is None else stepping)
     return PreparedWalk(ctrl, plan, goal, plan.t_end_s - plan.t_start_s + SETTLE_S, plan.q_table[0].copy())
 
 

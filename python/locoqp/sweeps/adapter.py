@@ -12,7 +12,7 @@ has loaded once, in a plant changed by the trial's parameters:
 - ``push``: one `Push` of impulse_Ns over duration_s (default 0.1 s) at body (default the torso), the
   force horizontal at direction_deg from +x towards +y, starting at time_s (stands: default 1.0 s) or,
   on walks, at the gait ``phase`` in [0, 1) of the stride from the liftoff of footstep ``step`` (default 2)
-  to the liftoff of footstep step + 2.
+  to the liftoff of footstep step + 2; ``stepping`` = 1: the controller recovers by stepping.
 
 It builds on the scenario layer's public pieces (the presets, ``standing.StandingController``,
 ``walking.prepare_walk``, ``runner.run_loop``, ``compute_metrics``) as they are today; a Scenario object
@@ -156,14 +156,15 @@ def run_trial(robot, scenario: str, params: dict, options: dict) -> dict:
         set_foot_friction(plant, params["friction"]["coefficient"])
 
     walk = None
+    stepping = bool(params.get("push", {}).get("stepping", 0))
     if spec.task == "walk":
         opts = ScenarioOptions(robot=robot.name, steps=options.get("steps"), speed_mps=options.get("speed_mps"))
-        walk = walking.prepare_walk(robot, spec, opts, plant)
+        walk = walking.prepare_walk(robot, spec, opts, plant, stepping=stepping)
         controller = walk.controller
         plant.reset(walk.q_initial, preload=True)
     else:
         plant.reset(robot.q_nominal)
-        controller = standing.StandingController(robot)
+        controller = standing.standing_controller(robot, stepping)
     if "push" in params:
         plant.add_disturbance(_push(robot, params["push"], walk))
     duration = options.get("duration_s") or spec.duration_s or walk.duration_s
@@ -179,5 +180,7 @@ def run_trial(robot, scenario: str, params: dict, options: dict) -> dict:
         s = controller.summary()
         walk_metrics = {k: s[k] for k in ("steps_planned", "steps_completed", "goal_error_m", "goal_error_yaw")}
     seed = params.get("terrain", {}).get("seed", 0)
-    metrics = compute_metrics(out.log, seed=seed, fell=out.fell, wall_time_s=out.wall_time_s, **walk_metrics)
+    metrics = compute_metrics(out.log, seed=seed, fell=out.fell, wall_time_s=out.wall_time_s,
+                              fall_predicted_at_s=getattr(controller, "fall_predicted_at_s", None),
+                              recovery_steps=getattr(controller, "recoveries", None), **walk_metrics)
     return metrics.to_dict()

@@ -68,6 +68,7 @@ SECTIONS: dict[str, dict[str, Key]] = {
         "phase": Key("float", 0.0, 1.0, "fraction of the stride", hi_open=True),
         "step": Key("int", 0, 1000, "footstep whose liftoff starts the stride"),
         "body": Key("str", note="a robot link (or its config's [links] alias: torso, left_hand...)"),
+        "stepping": Key("int", 0, 1, "1: the controller recovers by stepping (C++ re-plan on the tick), 0: not"),
     },
     "terrain": {
         "kind": Key("str", choices=("flat", "rough")),

@@ -29,6 +29,14 @@
 /// support tracker and the QP's warm start and logs a Replan event at the new plan's start; the COM-offset
 /// estimate, the toe-off masks and a late foot's descent carry over. setPlan does not allocate.
 ///
+/// Push recovery by stepping (optional, setRecoveryPlanner): after step 6, on this tick's kinematics, the
+/// RecoveryPlanner's trigger (the capture point no longer holdable, recovery_planner.hpp); when it fires, the
+/// recovery plan is built in C++ (footsteps, ZMP reference and TVLQR, swing, posture) and handed over with setPlan
+/// for the next tick (a Replan event). While a recovery step is in flight, each tick checks whether any step within
+/// the limits still captures the DCM. A fall is predicted on a tick when the capture point is beyond every
+/// reachable step (WalkingTickReport::fall_predicted; fallPredictedAt() is the first such time, NaN if never).
+/// The re-plan allocates (once per recovery event, see recovery_planner.hpp); the check does not.
+///
 /// Events (support events, toe-off begins / ends, re-plans) go to a ring of kEventCapacity entries (the oldest
 /// are overwritten; numEvents() counts all).
 ///
@@ -41,10 +49,12 @@
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <vector>
 
 #include "locoqp/control/com_offset_estimator.hpp"
+#include "locoqp/control/recovery_planner.hpp"
 #include "locoqp/control/support_tracker.hpp"
 #include "locoqp/control/walking_plan_table.hpp"
 #include "locoqp/control/whole_body_controller.hpp"
@@ -88,6 +98,13 @@ struct WalkingTickReport {
   /// The QP torque's largest excess over [tau_min, tau_max] before saturation (N m; 0 when within, and on a
   /// tick whose QP was not solved). The commanded tau() never leaves the limits.
   double torque_excess_Nm = 0.0;
+  /// Push recovery (with a RecoveryPlanner): the measured capture point xi = c + c_dot / omega (m, W; NaN
+  /// without), whether this tick re-planned a recovery step, and whether a fall is predicted (the DCM is
+  /// beyond every reachable step).
+  Eigen::Vector2d capture_point_W = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
+  bool replanned = false;
+  bool fall_predicted = false;
+  double time_replan_s = 0.0;  ///< the recovery check and re-plan of this tick (s)
   double time_plan_s = 0.0;   ///< plan sample, support tracker, masks and swing targets
   double time_total_s = 0.0;  ///< the whole tick, state in to torques out
 };
@@ -105,6 +122,7 @@ class WalkingController {
   /// fit the model. No allocation.
   void setPlan(std::shared_ptr<const WalkingPlanTable> plan);
   bool hasPlan() const { return plan_ != nullptr; }
+  std::shared_ptr<const WalkingPlanTable> planPtr() const { return plan_; }
   const WalkingPlanTable& plan() const;
 
   /// One tick with the measured contact of the feet (see the file comment). Throws std::invalid_argument
@@ -114,6 +132,16 @@ class WalkingController {
   /// Same, with the planned contacts taken as measured (open-loop support).
   const WalkingTickReport& stepOpenLoop(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
                                         const Eigen::Ref<const Eigen::VectorXd>& v);
+
+  /// Step to recover from pushes with `planner` (not null; shared: the caller may read its last decision), or
+  /// stop doing so (nullptr). Throws std::invalid_argument if the planner's model does not fit.
+  void setRecoveryPlanner(std::shared_ptr<RecoveryPlanner> planner);
+  const RecoveryPlanner* recoveryPlanner() const { return recovery_.get(); }
+  /// The plan now followed was made by the recovery planner (not handed over by setPlan).
+  bool planIsRecovery() const { return plan_is_recovery_; }
+  int recoveries() const { return recoveries_; }
+  /// First plan time (s) at which a fall was predicted; NaN if never.
+  double fallPredictedAt() const { return fall_predicted_at_s_; }
 
   /// Forget the QP's warm start and restart the support tracker (the COM-offset estimate is kept).
   void reset();
@@ -144,6 +172,8 @@ class WalkingController {
                                 const Eigen::Ref<const Eigen::VectorXd>& v, int measured_mask);
   void freeFootTarget(int side, FootMode mode, int step, double t_s);
   void pushEvent(double t_s, WalkingEventKind kind, int side);
+  void recover(double t_s);
+  void handOver(std::shared_ptr<const WalkingPlanTable> plan);
 
   WholeBodyController& wbc_;
   WalkingControllerParams params_;
@@ -160,6 +190,10 @@ class WalkingController {
   std::vector<WalkingEvent> events_;
   long num_events_ = 0;
   int replans_ = 0;
+  std::shared_ptr<RecoveryPlanner> recovery_;
+  bool plan_is_recovery_ = false;
+  int recoveries_ = 0;
+  double fall_predicted_at_s_ = std::numeric_limits<double>::quiet_NaN();
 };
 
 }  // namespace locoqp

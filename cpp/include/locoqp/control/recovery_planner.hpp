@@ -1,0 +1,138 @@
+#pragma once
+/// @file
+/// Push recovery by stepping, on the walking tick: the trigger (is the capture point still holdable?) and the
+/// re-plan (a WalkingPlanTable with the recovery step, built in C++ from the measured state, no Python).
+///
+/// Trigger (check), at plan time t, from the measured COM c, c_dot (RobotDynamics) and the LIP DCM
+/// xi = c + c_dot / omega (capture_point_stepper.hpp):
+///   - in double support with no step left in the plan (standing, or the end of a walk): xi outside the convex
+///     hull of the measured contact points of both feet shrunk by margin_m (the ankle and hip strategies hold
+///     what is inside);
+///   - while the plan still has steps (walking): |xi - xi_d| > walking_error_m, xi_d = x_d + x_d_dot / omega of
+///     the ZMP plan's nominal COM state (the LQR absorbs smaller errors by moving the ZMP within the support).
+///   - while a recovery step is in flight (its own DCM is outside the support by design): the best step from
+///     now is chosen again (captureFeasible: a fall is predicted when it does not capture), and the step is
+///     re-aimed when the DCM predicted at its planned touch-down, xi_td = z_s + (xi - z_s) e^{omega (t_td - t)},
+///     is outside the support of the stance sole and the planned foothold while the new choice lies more than
+///     reaim_distance_m from it (a push still acting when the step was planned), if at least
+///     min_remaining_swing_s of swing is left;
+///   - never within min_replan_interval_s of the last re-plan.
+///
+/// Re-plan (replan), from t, with the step chosen by CapturePointStepper::chooseStep (the foot on the side the
+/// DCM went to, or the step in flight, placed from the predicted DCM at touch-down, clamped to the step limits):
+///   - footsteps: one step of the swing foot (lift-off t + shift, touch-down + T); a step in flight keeps its
+///     foot and lift-off and is re-aimed from where the sole is now;
+///   - ZMP reference (piecewise linear): the ZMP now -> z_s on the stance sole (StepDecision::zmp_swing_W) over
+///     the weight shift, held there until
+///     touch-down, then to the midpoint of the two soles over settle_double_support_s, held for hold_s;
+///   - the TVLQR: ZmpPlanner::plan (closed form at the constant COM height; the ARE solved once, at
+///     construction) from the measured COM state x0 = [c; c_dot]; beyond its end the plan balances about the
+///     final ZMP, i.e. the robot stands in its new stance;
+///   - the swing trajectory (SwingTrajectoryTable): from the sole pose now to the target (yaw of the stance
+///     foot, level with it), apex_height_m;
+///   - the posture table: one configuration that holds the legs (the hold posture given at construction, its
+///     base moved over the new stance midpoint and turned to the stance yaw); the swing task and the QP's
+///     COM-ZMP Lyapunov cost do the rest.
+/// standPlan builds the same kind of table with no step: balance about a ZMP target in the current stance.
+///
+/// Allocation: check() does not allocate. replan() and standPlan() do (the new table's arrays and the ZMP plan's
+/// segments: a few dozen small blocks), once per recovery event, never on an ordinary tick (docs/realtime.md).
+
+#include <Eigen/Core>
+
+#include <array>
+#include <memory>
+#include <vector>
+
+#include "locoqp/control/robot_dynamics.hpp"
+#include "locoqp/control/walking_plan_table.hpp"
+#include "locoqp/planning/capture_point_stepper.hpp"
+#include "locoqp/planning/zmp_planner.hpp"
+
+namespace locoqp {
+
+struct RecoveryPlannerParams {
+  CapturePointStepperParams stepper;
+  double walking_error_m = 0.06;         ///< walking trigger: |xi - xi_d| (m, > 0)
+  double settle_double_support_s = 0.3;  ///< ZMP to the new stance midpoint after touch-down (s, > 0)
+  double hold_s = 1.0;                   ///< then held there (s, > 0; the plan balances after it)
+  double apex_height_m = 0.05;           ///< swing apex above the straight line (m, >= 0)
+  double lead_a = 0.1, lead_b = 0.1;     ///< vertical-only fractions at the swing's start and end (sum < 1)
+  double min_remaining_swing_s = 0.2;    ///< a step in flight is re-aimed with at least this much swing (s, > 0)
+  double min_replan_interval_s = 0.05;   ///< (s, >= 0)
+  double reaim_distance_m = 0.02;        ///< re-aim a recovery step in flight only beyond this change (m, >= 0)
+  Eigen::Matrix2d Q = Eigen::Matrix2d::Identity();  ///< the ZMP LQR's weights (zmp_planner.hpp)
+  Eigen::Matrix2d R = Eigen::Matrix2d::Zero();
+  /// Throws std::invalid_argument naming the first field out of range.
+  void validate() const;
+};
+
+/// What the last check() saw.
+struct RecoveryCheck {
+  Eigen::Vector2d xi_W = Eigen::Vector2d::Zero();  ///< measured DCM (m)
+  double holdable_margin_m = 0.0;  ///< signed distance of xi to the support hull minus margin_m (standing; > 0 ok)
+  double walking_error_m = 0.0;    ///< |xi - xi_d| (walking)
+  bool standing = true;            ///< the standing rule applied (else the walking one)
+  bool in_recovery_swing = false;  ///< a recovery step was in flight
+  bool capturable = true;          ///< in a recovery swing: some step within the limits still captures the DCM
+  bool triggered = false;
+};
+
+class RecoveryPlanner {
+ public:
+  /// model: the controller's model (contact bodies 0, 1: the left and right foot); sole_offset_F: the sole
+  /// centre p_FS of each foot in its frame (m); q_hold: the posture held during a recovery (nq). Throws
+  /// std::invalid_argument for bad params or sizes.
+  RecoveryPlanner(std::shared_ptr<const RobotModel> model, const std::array<Eigen::Vector3d, 2>& sole_offset_F,
+                  const Eigen::VectorXd& q_hold, const RecoveryPlannerParams& params);
+
+  /// The trigger at t (see the file comment) on the kinematics of `dyn` (updated at this tick's state).
+  /// `plan_is_recovery`: the plan is one this planner made. No allocation.
+  const RecoveryCheck& check(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn, bool plan_is_recovery);
+
+  /// A step in flight at t of a plan made by this planner: the best step from now (re-aimed from the sole's
+  /// position, the step's remaining time) into lastDecision(). No allocation. Returns lastDecision().capturable.
+  bool captureFeasible(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn);
+
+  /// The recovery plan from t (see the file comment); lastDecision() says which step and whether it captures.
+  std::shared_ptr<const WalkingPlanTable> replan(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn);
+
+  /// A plan with no step from t: balance about zmp_target_W (m) with the feet where they are now.
+  std::shared_ptr<const WalkingPlanTable> standPlan(double t_s, const Eigen::Vector2d& zmp_target_W,
+                                                    const RobotDynamics& dyn);
+
+  const RobotModel& model() const { return *model_; }
+  std::shared_ptr<const RobotModel> modelPtr() const { return model_; }
+  const StepDecision& lastDecision() const { return decision_; }
+  const RecoveryCheck& lastCheck() const { return check_; }
+  const RecoveryPlannerParams& params() const { return params_; }
+  CapturePointStepper& stepper() { return stepper_; }
+  double omega() const { return stepper_.omega(); }
+  double lastReplanTime() const { return last_replan_s_; }
+
+ private:
+  void measureFeet(const RobotDynamics& dyn);
+  StepQuery& query(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn, int step_in_flight);
+  std::shared_ptr<const WalkingPlanTable> pack(double t_s, const RobotDynamics& dyn, const Eigen::VectorXd& times,
+                                               const Eigen::Matrix2Xd& knots, std::vector<PlannedStep> steps,
+                                               const Eigen::Vector2d& stance_mid, double yaw);
+
+  std::shared_ptr<const RobotModel> model_;
+  std::array<Eigen::Vector3d, 2> p_FS_;
+  Eigen::VectorXd q_hold_;
+  RecoveryPlannerParams params_;
+  CapturePointStepper stepper_;
+  ZmpPlanner planner_;
+  std::array<int, 3> point_begin_{};  // contact points of body 0 and 1 in RobotDynamics::contact_positions
+  std::array<Eigen::Vector2d, ConvexPolygon2::kCapacity> pts_{};
+  ConvexPolygon2 hull_;
+  std::array<Eigen::Vector3d, 2> sole_W_{};
+  std::array<Eigen::Matrix3d, 2> R_WF_{};
+  StepQuery query_;
+  StepDecision decision_;
+  RecoveryCheck check_;
+  ZmpPlanSample sample_;
+  double last_replan_s_ = -1e300;
+};
+
+}  // namespace locoqp

@@ -1,0 +1,268 @@
+#include "locoqp/control/recovery_planner.hpp"
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace locoqp {
+
+namespace {
+
+void require(const char* name, double value, bool ok) {
+  if (!ok) {
+    std::ostringstream msg;
+    msg << "RecoveryPlannerParams." << name << " is out of range: " << value;
+    throw std::invalid_argument(msg.str());
+  }
+}
+
+double yawOf(const Eigen::Matrix3d& R) { return std::atan2(R(1, 0), R(0, 0)); }
+
+Eigen::Matrix3d yawRotation(double yaw) { return Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
+
+Eigen::Matrix3d skew(const Eigen::Vector3d& w) {
+  Eigen::Matrix3d K;
+  K << 0.0, -w.z(), w.y(), w.z(), 0.0, -w.x(), -w.y(), w.x(), 0.0;
+  return K;
+}
+
+ZmpPlannerSettings plannerSettings(const RecoveryPlannerParams& p) {
+  p.validate();
+  ZmpPlannerSettings s;
+  s.Q = p.Q;
+  s.R = p.R;
+  s.gravity_mps2 = p.stepper.gravity_mps2;
+  return s;
+}
+
+}  // namespace
+
+void RecoveryPlannerParams::validate() const {
+  stepper.validate();
+  require("walking_error_m", walking_error_m, std::isfinite(walking_error_m) && walking_error_m > 0.0);
+  require("settle_double_support_s", settle_double_support_s,
+          std::isfinite(settle_double_support_s) && settle_double_support_s > 0.0);
+  require("hold_s", hold_s, std::isfinite(hold_s) && hold_s > 0.0);
+  require("apex_height_m", apex_height_m, std::isfinite(apex_height_m) && apex_height_m >= 0.0);
+  require("lead_a", lead_a, std::isfinite(lead_a) && lead_a >= 0.0);
+  require("lead_b", lead_b, std::isfinite(lead_b) && lead_b >= 0.0 && lead_a + lead_b < 1.0);
+  require("min_remaining_swing_s", min_remaining_swing_s,
+          std::isfinite(min_remaining_swing_s) && min_remaining_swing_s > 0.0);
+  require("reaim_distance_m", reaim_distance_m, std::isfinite(reaim_distance_m) && reaim_distance_m >= 0.0);
+  require("min_replan_interval_s", min_replan_interval_s,
+          std::isfinite(min_replan_interval_s) && min_replan_interval_s >= 0.0);
+}
+
+RecoveryPlanner::RecoveryPlanner(std::shared_ptr<const RobotModel> model,
+                                 const std::array<Eigen::Vector3d, 2>& sole_offset_F, const Eigen::VectorXd& q_hold,
+                                 const RecoveryPlannerParams& params)
+    : model_(std::move(model)), p_FS_(sole_offset_F), q_hold_(q_hold), params_(params), stepper_(params.stepper),
+      planner_(params.stepper.com_height_m, plannerSettings(params)) {
+  if (!model_) throw std::invalid_argument("RecoveryPlanner: the model is empty");
+  if (model_->num_contact_bodies() < 2)
+    throw std::invalid_argument("RecoveryPlanner: the model needs two contact bodies (0: left foot, 1: right foot)");
+  if (q_hold_.size() != model_->nq() || !q_hold_.allFinite())
+    throw std::invalid_argument("RecoveryPlanner: q_hold must have nq finite entries");
+  for (int side = 0; side < 2; ++side)
+    if (!p_FS_[side].allFinite()) throw std::invalid_argument("RecoveryPlanner: sole_offset_F must be finite");
+  point_begin_[0] = model_->contact_point_offset(0);
+  point_begin_[1] = model_->contact_point_offset(1);
+  point_begin_[2] = point_begin_[1] + static_cast<int>(model_->contact_body(1).p_FP_m.size());
+}
+
+void RecoveryPlanner::measureFeet(const RobotDynamics& dyn) {
+  for (int side = 0; side < 2; ++side) {
+    R_WF_[side] = dyn.contact_body_rotation(side);
+    sole_W_[side] = dyn.contact_body_position(side) + R_WF_[side] * p_FS_[side];
+  }
+}
+
+const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn,
+                                            bool plan_is_recovery) {
+  RecoveryCheck& c = check_;
+  const double w = omega();
+  c.xi_W = capturePoint(dyn.com_position().head<2>(), dyn.com_velocity().head<2>(), w);
+  c.triggered = false;
+  const std::vector<PlannedStep>& steps = plan.steps();
+  const bool steps_left = !steps.empty() && t_s < steps.back().t_touchdown_s;
+  c.standing = !steps_left;
+  c.holdable_margin_m = 0.0;
+  c.walking_error_m = 0.0;
+  if (steps_left) {
+    const ZmpPlan& zmp = plan.zmpPlan();
+    zmp.sample(std::max(t_s, zmp.startTime()), sample_);
+    const Eigen::Vector2d xi_d = sample_.x_d.head<2>() + sample_.x_d.tail<2>() / w;
+    c.walking_error_m = (c.xi_W - xi_d).norm();
+  } else {
+    const Eigen::Matrix3Xd& P = dyn.contact_positions();
+    int n = 0;
+    for (int j = point_begin_[0]; j < point_begin_[2] && n < ConvexPolygon2::kCapacity; ++j) pts_[n++] = P.col(j).head<2>();
+    hull_.setHull(pts_.data(), n);
+    c.holdable_margin_m = hull_.signedDistance(c.xi_W) - params_.stepper.margin_m;
+  }
+  c.in_recovery_swing = false;
+  c.capturable = true;
+  if (plan_is_recovery && steps_left) {  // its own DCM is outside until the step is down: re-aim if it must
+    const int i = plan.stepInFlight(t_s);
+    if (i < 0) return c;
+    const PlannedStep& s = plan.steps()[static_cast<std::size_t>(i)];
+    c.in_recovery_swing = true;
+    c.capturable = captureFeasible(t_s, plan, dyn);
+    const double rest = s.t_touchdown_s - t_s;
+    if (rest < params_.min_remaining_swing_s || t_s - last_replan_s_ < params_.min_replan_interval_s) return c;
+    // does the planned foothold still capture the DCM predicted at the planned touch-down?
+    const Eigen::Vector2d target = (s.swing.p0_W + s.swing.dp_W).head<2>();
+    const int stance = 1 - s.side;
+    const SolePose2 st{sole_W_[stance].head<2>(), yawOf(R_WF_[stance])};
+    const Eigen::Vector2d xi_td = predictCapturePoint(c.xi_W, decision_.zmp_swing_W, omega(), rest);
+    stepper_.feetPolygon(st, SolePose2{target, st.yaw_rad}, hull_);
+    c.triggered = !hull_.contains(xi_td) && (decision_.p_target_W - target).norm() > params_.reaim_distance_m;
+    return c;
+  }
+  if (t_s - last_replan_s_ < params_.min_replan_interval_s) return c;
+  c.triggered = steps_left ? c.walking_error_m > params_.walking_error_m : c.holdable_margin_m < 0.0;
+  return c;
+}
+
+StepQuery& RecoveryPlanner::query(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn,
+                                  int step_in_flight) {
+  measureFeet(dyn);
+  StepQuery& q = query_;
+  q.xi_W = capturePoint(dyn.com_position().head<2>(), dyn.com_velocity().head<2>(), omega());
+  q.zmp_W = plan.zmpPlan().zmpReference(std::max(t_s, plan.zmpPlan().startTime()));
+  for (int side = 0; side < 2; ++side) q.feet[side] = SolePose2{sole_W_[side].head<2>(), yawOf(R_WF_[side])};
+  q.swing_side = -1;
+  q.min_swing_s = q.max_swing_s = -1.0;
+  if (step_in_flight >= 0) {
+    const PlannedStep& s = plan.steps()[static_cast<std::size_t>(step_in_flight)];
+    q.swing_side = s.side;
+    const double rest = s.t_touchdown_s - t_s;
+    q.min_swing_s = params_.min_remaining_swing_s;
+    q.max_swing_s = std::max(params_.min_remaining_swing_s, rest + 0.1);
+    // the stance foot carries the ZMP already: the DCM evolves about it from now
+    q.zmp_W = q.feet[static_cast<std::size_t>(1 - s.side)].p_W;
+  }
+  return q;
+}
+
+bool RecoveryPlanner::captureFeasible(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn) {
+  const int i = plan.stepInFlight(t_s);
+  decision_ = stepper_.chooseStep(query(t_s, plan, dyn, i));
+  return decision_.capturable;
+}
+
+std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::replan(double t_s, const WalkingPlanTable& plan,
+                                                                const RobotDynamics& dyn) {
+  const int in_flight = plan.stepInFlight(t_s);
+  const StepQuery& q = query(t_s, plan, dyn, in_flight);
+  decision_ = stepper_.chooseStep(q);
+  const StepDecision& d = decision_;
+  const int swing = d.swing_side, stance = 1 - swing;
+  const Eigen::Vector2d p_st = q.feet[static_cast<std::size_t>(stance)].p_W;
+  const Eigen::Vector2d mid = 0.5 * (p_st + d.p_target_W);
+  const double t_lo = t_s + d.shift_s, t_td = t_lo + d.swing_s;
+  const double t_ds = t_td + params_.settle_double_support_s, t_end = t_ds + params_.hold_s;
+
+  // ZMP reference knots
+  const bool shift = d.shift_s > 1e-6;
+  Eigen::VectorXd times(shift ? 5 : 4);
+  Eigen::Matrix2Xd knots(2, times.size());
+  int k = 0;
+  if (shift) {
+    times(k) = t_s;
+    knots.col(k++) = q.zmp_W;
+  }
+  times(k) = shift ? t_lo : t_s;
+  knots.col(k++) = d.zmp_swing_W;
+  times(k) = t_td;
+  knots.col(k++) = d.zmp_swing_W;
+  times(k) = t_ds;
+  knots.col(k++) = mid;
+  times(k) = t_end;
+  knots.col(k++) = mid;
+
+  // the swing: from the sole now to the target, level with the stance sole, at the stance yaw
+  PlannedStep step;
+  step.side = swing;
+  step.t_liftoff_s = in_flight >= 0 ? std::min(plan.steps()[static_cast<std::size_t>(in_flight)].t_liftoff_s, t_s) : t_lo;
+  step.t_touchdown_s = t_td;
+  SwingTrajectoryTable& w = step.swing;
+  w.t0_s = in_flight >= 0 ? t_s : t_lo;
+  w.duration_s = d.swing_s;
+  w.p0_W = sole_W_[swing];
+  const Eigen::Vector3d target(d.p_target_W.x(), d.p_target_W.y(), sole_W_[stance].z());
+  w.dp_W = target - w.p0_W;
+  w.R0_WF = R_WF_[swing];
+  const Eigen::AngleAxisd rel(R_WF_[swing].transpose() * yawRotation(d.yaw_target_rad));
+  w.w_rel = rel.angle() * rel.axis();
+  w.angle_rad = w.w_rel.norm();
+  const Eigen::Matrix3d K = skew(w.w_rel);
+  w.R0K = w.R0_WF * K;
+  w.R0KK = w.R0_WF * K * K;
+  w.w_W = w.R0_WF * w.w_rel;
+  w.apex_height_m = in_flight >= 0 ? 0.5 * params_.apex_height_m : params_.apex_height_m;
+  w.lead_a = in_flight >= 0 ? 0.0 : params_.lead_a;
+  w.lead_b = params_.lead_b;
+  std::vector<PlannedStep> steps(1, step);
+  last_replan_s_ = t_s;
+  return pack(t_s, dyn, times, knots, std::move(steps), mid, d.yaw_target_rad);
+}
+
+std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::standPlan(double t_s, const Eigen::Vector2d& zmp_target_W,
+                                                                   const RobotDynamics& dyn) {
+  if (!zmp_target_W.allFinite()) throw std::invalid_argument("RecoveryPlanner::standPlan: zmp_target must be finite");
+  measureFeet(dyn);
+  Eigen::VectorXd times(2);
+  times << t_s, t_s + params_.hold_s;
+  Eigen::Matrix2Xd knots(2, 2);
+  knots << zmp_target_W, zmp_target_W;
+  const Eigen::Vector2d mid = 0.5 * (sole_W_[0] + sole_W_[1]).head<2>();
+  const double yaw = 0.5 * (yawOf(R_WF_[0]) + yawOf(R_WF_[1]));
+  return pack(t_s, dyn, times, knots, {}, mid, yaw);
+}
+
+std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::pack(double t_s, const RobotDynamics& dyn,
+                                                              const Eigen::VectorXd& times,
+                                                              const Eigen::Matrix2Xd& knots,
+                                                              std::vector<PlannedStep> steps,
+                                                              const Eigen::Vector2d& stance_mid, double yaw) {
+  const Eigen::Vector4d x0(dyn.com_position().x(), dyn.com_position().y(), dyn.com_velocity().x(),
+                           dyn.com_velocity().y());
+  auto zmp = std::make_shared<const ZmpPlan>(planner_.plan(times, knots, x0));
+  // the held posture: the hold configuration with its base over the stance midpoint, turned to the stance yaw
+  Eigen::VectorXd qh = q_hold_;
+  qh[0] = stance_mid.x();
+  qh[1] = stance_mid.y();
+  const Eigen::Quaterniond base(q_hold_[6], q_hold_[3], q_hold_[4], q_hold_[5]);
+  const Eigen::Quaterniond turned = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ())) * base;
+  qh[3] = turned.x();
+  qh[4] = turned.y();
+  qh[5] = turned.z();
+  qh[6] = turned.w();
+  const int nq = model_->nq(), nv = model_->nv();
+  const Eigen::MatrixXd q_table = qh.transpose().replicate(2, 1);
+  const Eigen::MatrixXd zeros = Eigen::MatrixXd::Zero(2, nv);
+  const Eigen::MatrixXd dq = Eigen::MatrixXd::Zero(1, nv);
+  (void)nq;
+  std::array<std::vector<PlannedFootPose>, 2> poses;
+  for (int side = 0; side < 2; ++side) poses[side].push_back(PlannedFootPose{sole_W_[side], R_WF_[side]});
+  for (const PlannedStep& s : steps) {
+    for (int side = 0; side < 2; ++side) {
+      PlannedFootPose p = poses[side].back();
+      if (side == s.side) p = PlannedFootPose{s.swing.p0_W + s.swing.dp_W, yawRotation(yaw)};
+      poses[side].push_back(p);
+    }
+  }
+  const double t_end = times(times.size() - 1);
+  const double z_com = dyn.com_position().z();
+  const double z_support = 0.5 * (sole_W_[0].z() + sole_W_[1].z());
+  return std::make_shared<const WalkingPlanTable>(t_s, std::max(t_end - t_s, 1e-3), q_table, zeros, zeros, dq,
+                                                  std::move(steps), std::move(poses), std::vector<ToeOffWindow>{},
+                                                  std::move(zmp), z_com, std::vector<ComHeightBlend>{},
+                                                  std::vector<double>{t_s}, std::vector<double>{z_support});
+}
+
+}  // namespace locoqp

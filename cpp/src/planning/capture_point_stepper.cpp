@@ -1,0 +1,202 @@
+#include "locoqp/planning/capture_point_stepper.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+namespace locoqp {
+
+namespace {
+
+constexpr double kClampTieM = 0.01;  // clampings within 1 cm count as equal (then the capture margin decides)
+
+double cross(const Eigen::Vector2d& o, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
+}
+
+Eigen::Vector2d rotate(double yaw, const Eigen::Vector2d& x) {
+  const double c = std::cos(yaw), s = std::sin(yaw);
+  return Eigen::Vector2d(c * x.x() - s * x.y(), s * x.x() + c * x.y());
+}
+
+void require(const char* name, double value, bool ok) {
+  if (!ok) {
+    std::ostringstream msg;
+    msg << "CapturePointStepperParams." << name << " is out of range: " << value;
+    throw std::invalid_argument(msg.str());
+  }
+}
+
+}  // namespace
+
+void ConvexPolygon2::setHull(const Eigen::Vector2d* points, int n) {
+  truncated_ = n > kCapacity;
+  n = std::min(std::max(n, 0), kCapacity);
+  for (int i = 0; i < n; ++i) scratch_[static_cast<std::size_t>(i)] = points[i];
+  std::sort(scratch_.begin(), scratch_.begin() + n, [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    return a.x() < b.x() || (a.x() == b.x() && a.y() < b.y());
+  });
+  if (n < 3) {
+    for (int i = 0; i < n; ++i) v_[static_cast<std::size_t>(i)] = scratch_[static_cast<std::size_t>(i)];
+    n_ = n;
+    return;
+  }
+  int k = 0;
+  for (int i = 0; i < n; ++i) {  // lower hull
+    while (k >= 2 && cross(v_[k - 2], v_[k - 1], scratch_[i]) <= 0.0) --k;
+    v_[k++] = scratch_[i];
+  }
+  for (int i = n - 2, lower = k + 1; i >= 0; --i) {  // upper hull
+    while (k >= lower && cross(v_[k - 2], v_[k - 1], scratch_[i]) <= 0.0) --k;
+    v_[k++] = scratch_[i];
+  }
+  n_ = k - 1;  // the last point repeats the first
+}
+
+double ConvexPolygon2::signedDistance(const Eigen::Vector2d& x) const {
+  if (n_ == 0) return -std::numeric_limits<double>::infinity();
+  if (n_ == 1) return -(x - v_[0]).norm();
+  double inside = std::numeric_limits<double>::infinity();  // min over edges of the distance to the edge's line
+  double outside = std::numeric_limits<double>::infinity();  // distance to the polygon when outside
+  bool out = false;
+  for (int i = 0; i < n_; ++i) {
+    const Eigen::Vector2d& a = v_[static_cast<std::size_t>(i)];
+    const Eigen::Vector2d& b = v_[static_cast<std::size_t>((i + 1) % n_)];
+    const Eigen::Vector2d e = b - a;
+    const double len = e.norm();
+    if (len <= 0.0) continue;
+    const double d = cross(a, b, x) / len;  // > 0: left of the edge (inside for counter-clockwise)
+    inside = std::min(inside, d);
+    if (d < 0.0) out = true;
+    const double s = std::min(1.0, std::max(0.0, (x - a).dot(e) / (len * len)));
+    outside = std::min(outside, (x - (a + s * e)).norm());
+  }
+  return out ? -outside : inside;
+}
+
+double lipOmega(double gravity_mps2, double com_height_m) { return std::sqrt(gravity_mps2 / com_height_m); }
+
+Eigen::Vector2d capturePoint(const Eigen::Vector2d& c_m, const Eigen::Vector2d& c_dot_mps, double omega) {
+  return c_m + c_dot_mps / omega;
+}
+
+Eigen::Vector2d predictCapturePoint(const Eigen::Vector2d& xi_m, const Eigen::Vector2d& zmp_m, double omega,
+                                    double T_s) {
+  return zmp_m + (xi_m - zmp_m) * std::exp(omega * T_s);
+}
+
+void CapturePointStepperParams::validate() const {
+  require("gravity_mps2", gravity_mps2, std::isfinite(gravity_mps2) && gravity_mps2 > 0.0);
+  require("com_height_m", com_height_m, std::isfinite(com_height_m) && com_height_m > 0.0);
+  require("margin_m", margin_m, std::isfinite(margin_m) && margin_m >= 0.0);
+  require("offset_m", offset_m, std::isfinite(offset_m) && offset_m >= 0.0);
+  require("max_step_length_m", max_step_length_m, std::isfinite(max_step_length_m) && max_step_length_m > 0.0);
+  require("max_step_back_m", max_step_back_m, std::isfinite(max_step_back_m) && max_step_back_m >= 0.0);
+  require("min_step_width_m", min_step_width_m, std::isfinite(min_step_width_m) && min_step_width_m > 0.0);
+  require("max_step_width_m", max_step_width_m, std::isfinite(max_step_width_m) && max_step_width_m > min_step_width_m);
+  require("max_step_reach_m", max_step_reach_m, std::isfinite(max_step_reach_m) && max_step_reach_m > 0.0);
+  require("min_swing_s", min_swing_s, std::isfinite(min_swing_s) && min_swing_s > 0.0);
+  require("max_swing_s", max_swing_s, std::isfinite(max_swing_s) && max_swing_s >= min_swing_s);
+  require("timing_samples", timing_samples, timing_samples >= 1 && timing_samples <= 100);
+  require("weight_shift_s", weight_shift_s, std::isfinite(weight_shift_s) && weight_shift_s >= 0.0);
+  require("foot_half_length_m", foot_half_length_m, std::isfinite(foot_half_length_m) && foot_half_length_m > 0.0);
+  require("foot_half_width_m", foot_half_width_m, std::isfinite(foot_half_width_m) && foot_half_width_m > 0.0);
+}
+
+static const CapturePointStepperParams& validated(const CapturePointStepperParams& p) {
+  p.validate();
+  return p;
+}
+
+CapturePointStepper::CapturePointStepper(const CapturePointStepperParams& params)
+    : params_(validated(params)), omega_(lipOmega(params.gravity_mps2, params.com_height_m)) {}
+
+void CapturePointStepper::feetPolygon(const SolePose2& a, const SolePose2& b, ConvexPolygon2& out) const {
+  const double L = params_.foot_half_length_m, W = params_.foot_half_width_m;
+  const Eigen::Vector2d corners[4] = {{L, W}, {L, -W}, {-L, -W}, {-L, W}};
+  Eigen::Vector2d pts[8];
+  for (int i = 0; i < 4; ++i) {
+    pts[i] = a.p_W + rotate(a.yaw_rad, corners[i]);
+    pts[4 + i] = b.p_W + rotate(b.yaw_rad, corners[i]);
+  }
+  out.setHull(pts, 8);
+}
+
+Eigen::Vector2d CapturePointStepper::clampPlacement(const Eigen::Vector2d& p_desired_W, const SolePose2& stance,
+                                                    int swing_side) const {
+  const CapturePointStepperParams& P = params_;
+  const double sign = swing_side == 0 ? 1.0 : -1.0;  // the swing side is +y (left) or -y (right) of the stance
+  Eigen::Vector2d d = rotate(-stance.yaw_rad, p_desired_W - stance.p_W);
+  d.x() = std::min(P.max_step_length_m, std::max(-P.max_step_back_m, d.x()));
+  d.y() = sign * std::min(P.max_step_width_m, std::max(P.min_step_width_m, sign * d.y()));
+  const double r = d.norm();
+  if (r > P.max_step_reach_m) {  // shrink along x first (keeps the width that stops the legs crossing)
+    const double y = std::min(std::abs(d.y()), P.max_step_reach_m);
+    const double x_max = std::sqrt(std::max(0.0, P.max_step_reach_m * P.max_step_reach_m - y * y));
+    d.x() = std::min(x_max, std::max(-x_max, d.x()));
+    d.y() = sign * y;
+  }
+  return stance.p_W + rotate(stance.yaw_rad, d);
+}
+
+const StepDecision& CapturePointStepper::chooseStep(const StepQuery& q) {
+  have_ = false;
+  if (q.swing_side == 0 || q.swing_side == 1) {
+    tryFoot(q, q.swing_side, 0.0);
+    return best_;
+  }
+  // from double support: both feet are tried; on a tie the foot on the side the DCM went to (heading frame)
+  const double yaw = 0.5 * (q.feet[0].yaw_rad + q.feet[1].yaw_rad);
+  const Eigen::Vector2d mid = 0.5 * (q.feet[0].p_W + q.feet[1].p_W);
+  const int first = rotate(-yaw, q.xi_W - mid).y() >= 0.0 ? 0 : 1;
+  tryFoot(q, first, params_.weight_shift_s);
+  tryFoot(q, 1 - first, params_.weight_shift_s);
+  return best_;
+}
+
+void CapturePointStepper::tryFoot(const StepQuery& q, int swing, double shift) {
+  const CapturePointStepperParams& P = params_;
+  const SolePose2& stance = q.feet[static_cast<std::size_t>(1 - swing)];
+  const double t_min = q.min_swing_s > 0.0 ? q.min_swing_s : P.min_swing_s;
+  const double t_max = q.max_swing_s > 0.0 ? std::max(q.max_swing_s, t_min) : P.max_swing_s;
+  const Eigen::Vector2d xi_lo = predictCapturePoint(q.xi_W, q.zmp_W, omega_, shift);
+  // the ZMP during the swing: the point of the stance sole (shrunk by margin_m) nearest the DCM at lift-off
+  Eigen::Vector2d local = rotate(-stance.yaw_rad, xi_lo - stance.p_W);
+  const double hx = std::max(0.0, P.foot_half_length_m - P.margin_m), hy = std::max(0.0, P.foot_half_width_m - P.margin_m);
+  local.x() = std::min(hx, std::max(-hx, local.x()));
+  local.y() = std::min(hy, std::max(-hy, local.y()));
+  const Eigen::Vector2d zmp_swing = stance.p_W + rotate(stance.yaw_rad, local);
+  for (int k = 0; k < P.timing_samples; ++k) {
+    const double T = P.timing_samples == 1 ? t_min : t_min + (t_max - t_min) * k / (P.timing_samples - 1);
+    StepDecision& d = trial_;
+    d.swing_side = swing;
+    d.shift_s = shift;
+    d.swing_s = T;
+    d.yaw_target_rad = stance.yaw_rad;
+    d.zmp_swing_W = zmp_swing;
+    d.xi_touchdown_W = predictCapturePoint(xi_lo, zmp_swing, omega_, T);
+    const Eigen::Vector2d away = d.xi_touchdown_W - stance.p_W;
+    const double n = away.norm();
+    const Eigen::Vector2d desired = n > 1e-9 ? Eigen::Vector2d(d.xi_touchdown_W + (P.offset_m / n) * away) : d.xi_touchdown_W;
+    d.p_target_W = clampPlacement(desired, stance, swing);
+    d.clamp_m = (desired - d.p_target_W).norm();
+    feetPolygon(stance, SolePose2{d.p_target_W, stance.yaw_rad}, poly_);
+    d.capture_margin_m = poly_.signedDistance(d.xi_touchdown_W);
+    d.capturable = d.capture_margin_m >= 0.0;
+    bool better = !have_;
+    if (have_) {
+      if (d.capturable != best_.capturable) better = d.capturable;
+      else if (d.capturable) better = d.clamp_m < best_.clamp_m - 1e-6;
+      else if (std::abs(d.clamp_m - best_.clamp_m) > kClampTieM) better = d.clamp_m < best_.clamp_m;
+      else better = d.capture_margin_m > best_.capture_margin_m + 1e-6;
+    }
+    if (better) {
+      best_ = d;
+      have_ = true;
+    }
+  }
+}
+
+}  // namespace locoqp
