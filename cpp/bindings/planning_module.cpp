@@ -118,6 +118,7 @@ void bindStepper(nb::module_& m) {
       .def_ro("yaw_target_rad", &StepDecision::yaw_target_rad)
       .def_ro("xi_touchdown_W", &StepDecision::xi_touchdown_W)
       .def_ro("zmp_swing_W", &StepDecision::zmp_swing_W)
+      .def_ro("zmp_shift_W", &StepDecision::zmp_shift_W)
       .def_ro("clamp_m", &StepDecision::clamp_m)
       .def_ro("capture_margin_m", &StepDecision::capture_margin_m)
       .def_ro("capturable", &StepDecision::capturable);

@@ -8,6 +8,7 @@
 #include <nanobind/stl/array.h>
 #include <nanobind/stl/string.h>
 
+#include <chrono>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -109,6 +110,7 @@ void bindWalking(nb::module_& m) {
       .def_ro("standing", &RecoveryCheck::standing)
       .def_ro("in_recovery_swing", &RecoveryCheck::in_recovery_swing)
       .def_ro("capturable", &RecoveryCheck::capturable)
+      .def_ro("outside_support", &RecoveryCheck::outside_support)
       .def_ro("triggered", &RecoveryCheck::triggered);
 
   nb::class_<RecoveryPlanner>(m, "RecoveryPlanner", "Push recovery by stepping: trigger and re-plan (recovery_planner.hpp)")
@@ -122,6 +124,39 @@ void bindWalking(nb::module_& m) {
              return std::const_pointer_cast<WalkingPlanTable>(p.standPlan(t, target, dyn));
            },
            "t_s"_a, "zmp_target_W"_a, "q"_a, "A table with no step from t: balance about zmp_target with the feet at q")
+      .def("time_replan",
+           [](RecoveryPlanner& p, const WalkingPlanTable& plan, double t, CRef q, CRef v, int repeats) {
+             // the re-plan's latency, timed in C++ around replan() alone (the state's kinematics are computed
+             // once before); one entry per call (s)
+             if (repeats < 1) throw std::invalid_argument("repeats must be >= 1");
+             RobotDynamics dyn(p.modelPtr());
+             dyn.update(q, v);
+             Eigen::VectorXd out(repeats);
+             std::shared_ptr<const WalkingPlanTable> keep;
+             for (int i = 0; i < repeats; ++i) {
+               const auto t0 = std::chrono::steady_clock::now();
+               keep = p.replan(t, plan, dyn);
+               out(i) = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+               keep.reset();
+             }
+             return out;
+           },
+           "plan"_a, "t_s"_a, "q"_a, "v"_a, "repeats"_a = 1,
+           "Per-call wall time (s, steady clock in C++) of replan() at the state (q, v) on `plan` at t")
+      .def("replan",
+           [](RecoveryPlanner& p, const WalkingPlanTable& plan, double t, CRef q, CRef v) {
+             RobotDynamics dyn(p.modelPtr());
+             dyn.update(q, v);
+             return std::const_pointer_cast<WalkingPlanTable>(p.replan(t, plan, dyn));
+           },
+           "plan"_a, "t_s"_a, "q"_a, "v"_a, "The recovery plan from the state (q, v) (see last_decision)")
+      .def("check",
+           [](RecoveryPlanner& p, const WalkingPlanTable& plan, double t, CRef q, CRef v, bool plan_is_recovery) {
+             RobotDynamics dyn(p.modelPtr());
+             dyn.update(q, v);
+             return RecoveryCheck(p.check(t, plan, dyn, plan_is_recovery));
+           },
+           "plan"_a, "t_s"_a, "q"_a, "v"_a, "plan_is_recovery"_a = false, "The trigger at the state (q, v)")
       .def_prop_ro("last_decision", &RecoveryPlanner::lastDecision, nb::rv_policy::copy)
       .def_prop_ro("last_check", &RecoveryPlanner::lastCheck, nb::rv_policy::copy)
       .def_prop_ro("omega", &RecoveryPlanner::omega)

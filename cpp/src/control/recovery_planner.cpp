@@ -105,6 +105,7 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
   }
   c.in_recovery_swing = false;
   c.capturable = true;
+  c.outside_support = !steps_left && c.holdable_margin_m + params_.stepper.margin_m < 0.0;
   if (plan_is_recovery && steps_left) {  // its own DCM is outside until the step is down: re-aim if it must
     const int i = plan.stepInFlight(t_s);
     if (i < 0) return c;
@@ -123,7 +124,15 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
     return c;
   }
   if (t_s - last_replan_s_ < params_.min_replan_interval_s) return c;
-  c.triggered = steps_left ? c.walking_error_m > params_.walking_error_m : c.holdable_margin_m < 0.0;
+  if (steps_left) {
+    c.triggered = c.walking_error_m > params_.walking_error_m;
+    return c;
+  }
+  if (c.holdable_margin_m >= 0.0) return c;
+  // out of the holdable region: step when a step captures the DCM, or when the support itself no longer holds it
+  // (a step that cannot capture does no good while the ankles and hips still might)
+  c.capturable = captureFeasible(t_s, plan, dyn);
+  c.triggered = c.capturable || c.holdable_margin_m + params_.stepper.margin_m < 0.0;
   return c;
 }
 

@@ -108,7 +108,9 @@ void WalkingController::recover(double t_s) {
   const RobotDynamics& dyn = wbc_.dynamics();
   const RecoveryCheck& c = recovery_->check(t_s, *plan_, dyn, plan_is_recovery_);
   r.capture_point_W = c.xi_W;
-  r.fall_predicted = !c.capturable;
+  // a fall is predicted when no reachable step captures the DCM while it is beyond the support (or a step is
+  // in flight): the stance cannot hold it and no step can
+  r.fall_predicted = !c.capturable && (c.in_recovery_swing || c.outside_support);
   if (c.triggered) {
     std::shared_ptr<const WalkingPlanTable> next = recovery_->replan(t_s, *plan_, dyn);
     r.fall_predicted = !recovery_->lastDecision().capturable;

@@ -76,6 +76,24 @@ double ConvexPolygon2::signedDistance(const Eigen::Vector2d& x) const {
   return out ? -outside : inside;
 }
 
+Eigen::Vector2d ConvexPolygon2::nearestPoint(const Eigen::Vector2d& x) const {
+  if (n_ == 0 || signedDistance(x) >= 0.0) return x;
+  Eigen::Vector2d best = v_[0];
+  double best_d = (x - best).norm();
+  for (int i = 0; i < n_; ++i) {
+    const Eigen::Vector2d& a = v_[static_cast<std::size_t>(i)];
+    const Eigen::Vector2d e = v_[static_cast<std::size_t>((i + 1) % n_)] - a;
+    const double l2 = e.squaredNorm();
+    const double s = l2 > 0.0 ? std::min(1.0, std::max(0.0, (x - a).dot(e) / l2)) : 0.0;
+    const Eigen::Vector2d p = a + s * e;
+    if ((x - p).norm() < best_d) {
+      best_d = (x - p).norm();
+      best = p;
+    }
+  }
+  return best;
+}
+
 double lipOmega(double gravity_mps2, double com_height_m) { return std::sqrt(gravity_mps2 / com_height_m); }
 
 Eigen::Vector2d capturePoint(const Eigen::Vector2d& c_m, const Eigen::Vector2d& c_dot_mps, double omega) {
@@ -113,8 +131,10 @@ static const CapturePointStepperParams& validated(const CapturePointStepperParam
 CapturePointStepper::CapturePointStepper(const CapturePointStepperParams& params)
     : params_(validated(params)), omega_(lipOmega(params.gravity_mps2, params.com_height_m)) {}
 
-void CapturePointStepper::feetPolygon(const SolePose2& a, const SolePose2& b, ConvexPolygon2& out) const {
-  const double L = params_.foot_half_length_m, W = params_.foot_half_width_m;
+void CapturePointStepper::feetPolygon(const SolePose2& a, const SolePose2& b, ConvexPolygon2& out,
+                                      double shrink_m) const {
+  const double L = std::max(0.0, params_.foot_half_length_m - shrink_m);
+  const double W = std::max(0.0, params_.foot_half_width_m - shrink_m);
   const Eigen::Vector2d corners[4] = {{L, W}, {L, -W}, {-L, -W}, {-L, W}};
   Eigen::Vector2d pts[8];
   for (int i = 0; i < 4; ++i) {
@@ -144,6 +164,7 @@ Eigen::Vector2d CapturePointStepper::clampPlacement(const Eigen::Vector2d& p_des
 const StepDecision& CapturePointStepper::chooseStep(const StepQuery& q) {
   have_ = false;
   if (q.swing_side == 0 || q.swing_side == 1) {
+    shift_zmp_ = q.xi_W;  // no weight shift
     tryFoot(q, q.swing_side, 0.0);
     return best_;
   }
@@ -151,6 +172,10 @@ const StepDecision& CapturePointStepper::chooseStep(const StepQuery& q) {
   const double yaw = 0.5 * (q.feet[0].yaw_rad + q.feet[1].yaw_rad);
   const Eigen::Vector2d mid = 0.5 * (q.feet[0].p_W + q.feet[1].p_W);
   const int first = rotate(-yaw, q.xi_W - mid).y() >= 0.0 ? 0 : 1;
+  // the ZMP during the weight shift: the point of the two soles (shrunk by margin_m) nearest the DCM
+  const double m = params_.margin_m;
+  feetPolygon(q.feet[0], q.feet[1], poly_, m);
+  shift_zmp_ = poly_.nearestPoint(q.xi_W);
   tryFoot(q, first, params_.weight_shift_s);
   tryFoot(q, 1 - first, params_.weight_shift_s);
   return best_;
@@ -161,7 +186,7 @@ void CapturePointStepper::tryFoot(const StepQuery& q, int swing, double shift) {
   const SolePose2& stance = q.feet[static_cast<std::size_t>(1 - swing)];
   const double t_min = q.min_swing_s > 0.0 ? q.min_swing_s : P.min_swing_s;
   const double t_max = q.max_swing_s > 0.0 ? std::max(q.max_swing_s, t_min) : P.max_swing_s;
-  const Eigen::Vector2d xi_lo = predictCapturePoint(q.xi_W, q.zmp_W, omega_, shift);
+  const Eigen::Vector2d xi_lo = predictCapturePoint(q.xi_W, shift_zmp_, omega_, shift);
   // the ZMP during the swing: the point of the stance sole (shrunk by margin_m) nearest the DCM at lift-off
   Eigen::Vector2d local = rotate(-stance.yaw_rad, xi_lo - stance.p_W);
   const double hx = std::max(0.0, P.foot_half_length_m - P.margin_m), hy = std::max(0.0, P.foot_half_width_m - P.margin_m);
@@ -173,6 +198,7 @@ void CapturePointStepper::tryFoot(const StepQuery& q, int swing, double shift) {
     StepDecision& d = trial_;
     d.swing_side = swing;
     d.shift_s = shift;
+    d.zmp_shift_W = shift_zmp_;
     d.swing_s = T;
     d.yaw_target_rad = stance.yaw_rad;
     d.zmp_swing_W = zmp_swing;

@@ -7,7 +7,8 @@
 /// xi = c + c_dot / omega (capture_point_stepper.hpp):
 ///   - in double support with no step left in the plan (standing, or the end of a walk): xi outside the convex
 ///     hull of the measured contact points of both feet shrunk by margin_m (the ankle and hip strategies hold
-///     what is inside);
+///     what is inside), and either a step within the limits captures it or xi is outside the hull itself (a step
+///     that cannot capture is not taken while the support may still hold the DCM);
 ///   - while the plan still has steps (walking): |xi - xi_d| > walking_error_m, xi_d = x_d + x_d_dot / omega of
 ///     the ZMP plan's nominal COM state (the LQR absorbs smaller errors by moving the ZMP within the support).
 ///   - while a recovery step is in flight (its own DCM is outside the support by design): the best step from
@@ -74,7 +75,8 @@ struct RecoveryCheck {
   double walking_error_m = 0.0;    ///< |xi - xi_d| (walking)
   bool standing = true;            ///< the standing rule applied (else the walking one)
   bool in_recovery_swing = false;  ///< a recovery step was in flight
-  bool capturable = true;          ///< in a recovery swing: some step within the limits still captures the DCM
+  bool capturable = true;          ///< some step within the limits captures the DCM (evaluated when it matters)
+  bool outside_support = false;    ///< standing: xi outside the support hull itself
   bool triggered = false;
 };
 

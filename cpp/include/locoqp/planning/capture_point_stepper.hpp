@@ -20,9 +20,9 @@
 ///     thus taken with the outer foot, and the placement clamp below never lets the legs cross; a step in flight
 ///     keeps its foot;
 ///   - the stance foot s (sole centre p_s, yaw psi_s) carries the ZMP during the swing; before lift-off the weight
-///     moves onto it for weight_shift_s, with the ZMP taken at the current ZMP r0; during the swing the ZMP is
-///     taken at z_s, the point of the stance sole shrunk by margin_m nearest to xi_lo (the ZMP goes to the edge
-///     towards the DCM, which slows the DCM most):
+///     moves onto it for weight_shift_s (from double support), with the ZMP taken at r0, the point of both soles
+///     (shrunk by margin_m) nearest the DCM; during the swing the ZMP is taken at z_s, the point of the stance
+///     sole shrunk by margin_m nearest to xi_lo (the ZMP goes to the edge towards the DCM, which slows it most):
 ///       xi_lo = r0 + (xi - r0) e^{omega t_shift},   xi_td = z_s + (xi_lo - z_s) e^{omega T};
 ///   - the foot is placed beyond the predicted DCM at touch-down: p* = xi_td + offset_m u, u = (xi_td - p_s) / |.|,
 ///     so that the DCM lands inside the new support, offset_m from the new sole centre towards the stance foot;
@@ -53,6 +53,8 @@ class ConvexPolygon2 {
   int size() const { return n_; }
   const Eigen::Vector2d& vertex(int i) const { return v_[static_cast<std::size_t>(i)]; }
   bool truncated() const { return truncated_; }
+  /// The point of the polygon nearest to x (x itself when inside).
+  Eigen::Vector2d nearestPoint(const Eigen::Vector2d& x) const;
   /// Signed distance (m) from x to the boundary: > 0 inside, < 0 outside (the distance to the polygon then).
   /// -infinity for an empty polygon.
   double signedDistance(const Eigen::Vector2d& x) const;
@@ -100,7 +102,7 @@ struct SolePose2 {
 
 struct StepQuery {
   Eigen::Vector2d xi_W = Eigen::Vector2d::Zero();   ///< the measured DCM (m)
-  Eigen::Vector2d zmp_W = Eigen::Vector2d::Zero();  ///< the ZMP now (m; used during the weight shift)
+  Eigen::Vector2d zmp_W = Eigen::Vector2d::Zero();  ///< the ZMP reference now (m; the recovery plan starts there)
   std::array<SolePose2, 2> feet{};                  ///< left, right sole (the swing foot's: where it is now)
   int swing_side = -1;        ///< -1: choose (from standing / double support); 0 or 1: a step in flight
   double min_swing_s = -1.0;  ///< a step in flight: its remaining swing bounds (s); < 0: the params'
@@ -115,6 +117,7 @@ struct StepDecision {
   double yaw_target_rad = 0.0;          ///< the stance foot's yaw
   Eigen::Vector2d xi_touchdown_W = Eigen::Vector2d::Zero();  ///< predicted DCM at touch-down (m)
   Eigen::Vector2d zmp_swing_W = Eigen::Vector2d::Zero();     ///< the ZMP assumed during the swing, z_s (m)
+  Eigen::Vector2d zmp_shift_W = Eigen::Vector2d::Zero();     ///< and during the weight shift, r0 (m)
   double clamp_m = 0.0;                 ///< |p* - p_target| (m): how far the step limits moved the foot
   double capture_margin_m = 0.0;        ///< signed distance of xi_td to the support after touch-down (> 0 inside)
   bool capturable = false;              ///< xi_td inside that support (else a fall is predicted)
@@ -128,8 +131,8 @@ class CapturePointStepper {
 
   /// The recovery step (see the file comment). No allocation.
   const StepDecision& chooseStep(const StepQuery& query);
-  /// The support polygon of the two soles (rectangles of the params) at these poses into `out`.
-  void feetPolygon(const SolePose2& a, const SolePose2& b, ConvexPolygon2& out) const;
+  /// The support polygon of the two soles (rectangles of the params, shrunk by shrink_m) at these poses into `out`.
+  void feetPolygon(const SolePose2& a, const SolePose2& b, ConvexPolygon2& out, double shrink_m = 0.0) const;
   /// Clamp a placement p* of the swing sole to the step limits about the stance sole (see the file comment).
   Eigen::Vector2d clampPlacement(const Eigen::Vector2d& p_desired_W, const SolePose2& stance, int swing_side) const;
 
@@ -138,6 +141,7 @@ class CapturePointStepper {
   CapturePointStepperParams params_;
   double omega_;
   bool have_ = false;
+  Eigen::Vector2d shift_zmp_ = Eigen::Vector2d::Zero();
   StepDecision best_, trial_;
   ConvexPolygon2 poly_;
 };

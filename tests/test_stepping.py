@@ -1,0 +1,181 @@
+"""The capture-point stepper's maths (cpp/include/locoqp/planning/capture_point_stepper.hpp) against independent
+oracles: the LIP integrated numerically, scipy's convex hull, brute-force distances, and the step limits written
+out again here. Cheap: no simulation."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+
+from locoqp import _planning as P
+
+G, Z = 9.81, 0.9
+OMEGA = math.sqrt(G / Z)
+
+
+def params(**kw):
+    p = P.CapturePointStepperParams()
+    p.gravity_mps2, p.com_height_m = G, Z
+    p.max_step_length_m, p.max_step_back_m = 0.3, 0.3
+    p.min_step_width_m, p.max_step_width_m, p.max_step_reach_m = 0.16, 0.35, 0.46
+    p.foot_half_length_m, p.foot_half_width_m = 0.1, 0.065
+    for k, v in kw.items():
+        setattr(p, k, v)
+    return p
+
+
+def lip_rollout(c0, cd0, zmp, T, n=4000):
+    """The LIP c_ddot = omega^2 (c - p) integrated by RK4 in n steps (an oracle independent of the closed form)."""
+    x = np.concatenate([c0, cd0]).astype(float)
+    dt = T / n
+
+    def f(x):
+        return np.concatenate([x[2:], OMEGA**2 * (x[:2] - zmp)])
+
+    for _ in range(n):
+        k1 = f(x)
+        k2 = f(x + 0.5 * dt * k1)
+        k3 = f(x + 0.5 * dt * k2)
+        k4 = f(x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x[:2], x[2:]
+
+
+def test_capture_point_is_com_plus_velocity_over_omega():
+    c, cd = np.array([0.1, -0.2]), np.array([0.5, 0.3])
+    omega = P.lip_omega(G, Z)
+    assert omega == pytest.approx(OMEGA)
+    np.testing.assert_allclose(P.capture_point(c, cd, omega), c + cd / OMEGA)
+
+
+def test_predicted_capture_point_matches_the_integrated_lip():
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        c0, cd0, zmp = rng.normal(0, 0.1, 2), rng.normal(0, 0.4, 2), rng.normal(0, 0.05, 2)
+        T = float(rng.uniform(0.1, 0.6))
+        c1, cd1 = lip_rollout(c0, cd0, zmp, T)
+        xi0 = P.capture_point(c0, cd0, OMEGA)
+        np.testing.assert_allclose(P.predict_capture_point(xi0, zmp, OMEGA, T), c1 + cd1 / OMEGA, atol=1e-7)
+
+
+def test_a_capture_point_on_the_zmp_stays_there_and_the_com_converges_to_it():
+    c0, zmp = np.array([0.0, 0.0]), np.array([0.1, 0.05])
+    cd0 = (zmp - c0) * OMEGA  # xi = zmp: the captured state
+    c1, cd1 = lip_rollout(c0, cd0, zmp, 2.0, n=20000)
+    np.testing.assert_allclose(c1 + cd1 / OMEGA, zmp, atol=1e-6)
+    assert np.linalg.norm(c1 - zmp) < 0.01 * np.linalg.norm(c0 - zmp)
+
+
+def brute_signed_distance(hull_pts, x):
+    """> 0 inside (distance to the nearest edge), < 0 outside (distance to the polygon), by brute force."""
+    h = ConvexHull(hull_pts)
+    v = hull_pts[h.vertices]
+    d_edges = []
+    for a, b in zip(v, np.roll(v, -1, axis=0)):
+        e = b - a
+        s = np.clip(np.dot(x - a, e) / np.dot(e, e), 0, 1)
+        d_edges.append(np.linalg.norm(x - (a + s * e)))
+    inside = np.all(h.equations[:, :2] @ x + h.equations[:, 2] <= 0)
+    return min(d_edges) if inside else -min(d_edges)
+
+
+def test_hull_and_signed_distance_match_scipy_and_brute_force():
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        pts = rng.normal(0, 0.1, (12, 2))
+        mine = P.convex_hull(pts)
+        ref = pts[ConvexHull(pts).vertices]
+        assert sorted(map(tuple, np.round(mine, 12))) == sorted(map(tuple, np.round(ref, 12)))
+        area = 0.5 * np.sum(mine[:, 0] * np.roll(mine[:, 1], -1) - np.roll(mine[:, 0], -1) * mine[:, 1])
+        assert area > 0  # counter-clockwise
+        for x in rng.normal(0, 0.15, (20, 2)):
+            assert P.hull_signed_distance(pts, x) == pytest.approx(brute_signed_distance(pts, x), abs=1e-12)
+
+
+def in_stance_frame(p, stance, yaw):
+    c, s = math.cos(yaw), math.sin(yaw)
+    d = np.asarray(p) - np.asarray(stance)
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+
+
+def within_limits(local, swing_side, p, tol=1e-9):
+    """The step limits of the stepper, written out: forward/back, width towards the swing side (no crossing), reach."""
+    sign = 1.0 if swing_side == 0 else -1.0
+    return (-p.max_step_back_m - tol <= local[0] <= p.max_step_length_m + tol
+            and p.min_step_width_m - tol <= sign * local[1] <= p.max_step_width_m + tol
+            and np.hypot(*local) <= p.max_step_reach_m + tol)
+
+
+def test_placements_are_clamped_to_the_step_limits_without_leg_crossing():
+    p = params()
+    stepper = P.CapturePointStepper(p)
+    rng = np.random.default_rng(2)
+    crossing_desired = 0
+    for _ in range(300):
+        stance, yaw = rng.normal(0, 0.2, 2), float(rng.uniform(-1, 1))
+        side = int(rng.integers(0, 2))
+        desired = stance + rng.normal(0, 0.4, 2)
+        out = stepper.clamp_placement(desired, stance, yaw, side)
+        assert within_limits(in_stance_frame(out, stance, yaw), side, p)
+        # a placement already within the limits is kept as it is
+        if within_limits(in_stance_frame(desired, stance, yaw), side, p):
+            np.testing.assert_allclose(out, desired, atol=1e-12)
+        # negative control: the unclamped placements include leg crossings, which the check flags
+        if not within_limits(in_stance_frame(desired, stance, yaw), side, p):
+            crossing_desired += 1
+    assert crossing_desired > 50
+
+
+def test_a_small_push_is_captured_by_a_step_beyond_the_predicted_capture_point():
+    p = params()
+    stepper = P.CapturePointStepper(p)
+    left, right = np.array([0.0, 0.1]), np.array([0.0, -0.1])
+    xi = np.array([0.15, 0.0])  # forward, out of the feet (their front edge is at x = 0.1)
+    d = stepper.choose_step(xi, np.zeros(2), left, 0.0, right, 0.0)
+    assert d.capturable and d.capture_margin_m >= 0
+    stance = right if d.swing_side == 0 else left
+    assert p.min_swing_s - 1e-12 <= d.swing_s <= p.max_swing_s + 1e-12
+    # the LIP: the weight shift about the ZMP now, then the swing about the stance sole's nearest point
+    xi_lo = P.predict_capture_point(xi, d.zmp_shift_W, stepper.omega, d.shift_s)
+    np.testing.assert_allclose(d.xi_touchdown_W, P.predict_capture_point(xi_lo, d.zmp_swing_W, stepper.omega, d.swing_s))
+    u = (d.xi_touchdown_W - stance) / np.linalg.norm(d.xi_touchdown_W - stance)
+    if d.clamp_m == 0:
+        np.testing.assert_allclose(d.p_target_W, d.xi_touchdown_W + p.offset_m * u, atol=1e-12)
+    assert within_limits(in_stance_frame(d.p_target_W, stance, 0.0), d.swing_side, p)
+    assert d.p_target_W[0] > 0.1  # a step forward
+
+
+def test_lateral_capture_points_never_make_the_legs_cross():
+    p = params()
+    stepper = P.CapturePointStepper(p)
+    left, right = np.array([0.0, 0.1]), np.array([0.0, -0.1])
+    for y in np.linspace(-0.3, 0.3, 13):
+        for x in (-0.15, 0.0, 0.15):
+            d = stepper.choose_step(np.array([x, y]), np.zeros(2), left, 0.0, right, 0.0)
+            stance = right if d.swing_side == 0 else left
+            local = in_stance_frame(d.p_target_W, stance, 0.0)
+            assert within_limits(local, d.swing_side, p)
+            # the swing foot stays on its own side of the stance foot, at least the minimum width away
+            assert (local[1] if d.swing_side == 0 else -local[1]) >= p.min_step_width_m - 1e-9
+
+
+def test_a_capture_point_beyond_every_reachable_step_predicts_a_fall():
+    stepper = P.CapturePointStepper(params())
+    left, right = np.array([0.0, 0.1]), np.array([0.0, -0.1])
+    d = stepper.choose_step(np.array([1.5, 0.0]), np.zeros(2), left, 0.0, right, 0.0)
+    assert not d.capturable and d.capture_margin_m < 0 and d.clamp_m > 0
+
+
+def test_a_step_in_flight_keeps_its_foot_and_its_remaining_time():
+    stepper = P.CapturePointStepper(params())
+    left, right = np.array([0.2, 0.1]), np.array([0.0, -0.1])
+    d = stepper.choose_step(np.array([0.25, 0.05]), right, left, 0.0, right, 0.0, 0, 0.2, 0.3)
+    assert d.swing_side == 0 and d.shift_s == 0.0 and 0.2 - 1e-12 <= d.swing_s <= 0.3 + 1e-12
+
+
+def test_bad_stepper_settings_are_named():
+    with pytest.raises(ValueError, match="min_step_width_m"):
+        P.CapturePointStepper(params(min_step_width_m=-0.1))
+    with pytest.raises(ValueError, match="max_swing_s"):
+        P.CapturePointStepper(params(min_swing_s=0.5, max_swing_s=0.3))
