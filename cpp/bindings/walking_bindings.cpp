@@ -100,6 +100,7 @@ void bindWalking(nb::module_& m) {
       .def_rw("min_remaining_swing_s", &RP::min_remaining_swing_s)
       .def_rw("min_replan_interval_s", &RP::min_replan_interval_s)
       .def_rw("reaim_distance_m", &RP::reaim_distance_m)
+      .def_rw("fall_prediction_hold_s", &RP::fall_prediction_hold_s)
       .def_rw("Q", &RP::Q)
       .def_rw("R", &RP::R);
 

@@ -51,6 +51,8 @@ void RecoveryPlannerParams::validate() const {
   require("lead_b", lead_b, std::isfinite(lead_b) && lead_b >= 0.0 && lead_a + lead_b < 1.0);
   require("min_remaining_swing_s", min_remaining_swing_s,
           std::isfinite(min_remaining_swing_s) && min_remaining_swing_s > 0.0);
+  require("fall_prediction_hold_s", fall_prediction_hold_s,
+          std::isfinite(fall_prediction_hold_s) && fall_prediction_hold_s >= 0.0);
   require("reaim_distance_m", reaim_distance_m, std::isfinite(reaim_distance_m) && reaim_distance_m >= 0.0);
   require("min_replan_interval_s", min_replan_interval_s,
           std::isfinite(min_replan_interval_s) && min_replan_interval_s >= 0.0);

@@ -110,11 +110,15 @@ void WalkingController::recover(double t_s) {
   r.capture_point_W = c.xi_W;
   // a fall is predicted when no reachable step captures the DCM while it is beyond the support (or a step is
   // in flight): the stance cannot hold it and no step can
-  r.fall_predicted = !c.capturable && (c.in_recovery_swing || c.outside_support);
+  // (held for fall_prediction_hold_s: a push still acting, or the hips' share, can make it pass)
+  const bool hopeless = !c.capturable && (c.in_recovery_swing || c.outside_support);
+  if (!hopeless) hopeless_since_s_ = kNaN;
+  else if (std::isnan(hopeless_since_s_)) hopeless_since_s_ = t_s;
+  r.fall_predicted = hopeless && t_s - hopeless_since_s_ >= recovery_->params().fall_prediction_hold_s - 1e-9;
   if (c.triggered) {
     std::shared_ptr<const WalkingPlanTable> next = recovery_->replan(t_s, *plan_, dyn);
-    r.fall_predicted = !recovery_->lastDecision().capturable;
     handOver(std::move(next));  // the old table is released here (keep a reference elsewhere to free it off the tick)
+    if (!recovery_->lastDecision().capturable && std::isnan(hopeless_since_s_)) hopeless_since_s_ = t_s;
     plan_is_recovery_ = true;
     ++recoveries_;
     r.replanned = true;

@@ -40,6 +40,7 @@ MIN_SINGLE_SUPPORT_S = 0.5
 TURN_IN_PLACE_RAD = -0.6
 SETTLE_S = 1.0  # simulated time after the plan's end
 RECOVERY_SETTLE_S = 0.5  # after a recovery step is down, before walking on to the goal
+RECOVERY_EXTRA_S = 4.0  # simulated time added to a walk that may step to recover (its re-planned walk is longer)
 MUD_DAMPING_NS_PER_M = 60.0  # per link (shin, ankle, foot of each leg)
 MUD_DEPTH_M = 0.3
 
@@ -382,9 +383,10 @@ def prepare_walk(robot, spec, options, plant, stepping: bool | None = None) -> P
         raise WalkingScenarioError(f"scenario {spec.name!r}: {e}") from None
     if spec.mud:
         plant.add_disturbance(Drag(tuple(mud_bodies(robot)), MUD_DAMPING_NS_PER_M, MUD_DEPTH_M))
-    ctrl = WalkingScenarioController(robot, plant, plan, goal=goal,
-                                     stepping=bool(options.pushes) if stepping is None else stepping)
-    return PreparedWalk(ctrl, plan, goal, plan.t_end_s - plan.t_start_s + SETTLE_S, plan.q_table[0].copy())
+    stepping = bool(options.pushes) if stepping is None else stepping
+    ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, stepping=stepping)
+    extra = RECOVERY_EXTRA_S if stepping else 0.0  # a recovery, then the walk re-planned to the goal, take longer
+    return PreparedWalk(ctrl, plan, goal, plan.t_end_s - plan.t_start_s + SETTLE_S + extra, plan.q_table[0].copy())
 
 
 # ------------------------------------------------------------------------------------------- a run

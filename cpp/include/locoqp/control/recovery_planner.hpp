@@ -62,6 +62,7 @@ struct RecoveryPlannerParams {
   double min_remaining_swing_s = 0.2;    ///< a step in flight is re-aimed with at least this much swing (s, > 0)
   double min_replan_interval_s = 0.05;   ///< (s, >= 0)
   double reaim_distance_m = 0.02;        ///< re-aim a recovery step in flight only beyond this change (m, >= 0)
+  double fall_prediction_hold_s = 0.1;   ///< a fall is predicted once no step captures for this long (s, >= 0)
   Eigen::Matrix2d Q = Eigen::Matrix2d::Identity();  ///< the ZMP LQR's weights (zmp_planner.hpp)
   Eigen::Matrix2d R = Eigen::Matrix2d::Zero();
   /// Throws std::invalid_argument naming the first field out of range.

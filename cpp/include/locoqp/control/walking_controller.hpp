@@ -33,8 +33,10 @@
 /// RecoveryPlanner's trigger (the capture point no longer holdable, recovery_planner.hpp); when it fires, the
 /// recovery plan is built in C++ (footsteps, ZMP reference and TVLQR, swing, posture) and handed over with setPlan
 /// for the next tick (a Replan event). While a recovery step is in flight, each tick checks whether any step within
-/// the limits still captures the DCM. A fall is predicted on a tick when the capture point is beyond every
-/// reachable step (WalkingTickReport::fall_predicted; fallPredictedAt() is the first such time, NaN if never).
+/// the limits still captures the DCM. A fall is predicted on a tick when the capture point has been beyond every
+/// reachable step (and beyond the support, or with a recovery step in flight) for the last
+/// RecoveryPlannerParams::fall_prediction_hold_s (WalkingTickReport::fall_predicted; fallPredictedAt() is the
+/// first such time, NaN if never).
 /// The re-plan allocates (once per recovery event, see recovery_planner.hpp); the check does not.
 ///
 /// Events (support events, toe-off begins / ends, re-plans) go to a ring of kEventCapacity entries (the oldest
@@ -194,6 +196,7 @@ class WalkingController {
   bool plan_is_recovery_ = false;
   int recoveries_ = 0;
   double fall_predicted_at_s_ = std::numeric_limits<double>::quiet_NaN();
+  double hopeless_since_s_ = std::numeric_limits<double>::quiet_NaN();
 };
 
 }  // namespace locoqp

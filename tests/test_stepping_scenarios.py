@@ -1,0 +1,54 @@
+"""Push recovery by stepping in closed loop (MuJoCo), both robots: the push preset (reduced: its demonstration at a
+given impulse, no search) and a push while walking, each run to completion without a fall, with the recovery
+step re-planned on the C++ tick. A few seconds of simulated time each."""
+
+import math
+
+import pytest
+
+from locoqp.robots import Robot
+from locoqp.scenarios import ScenarioOptions, run_scenario
+from locoqp.scenarios.pushes import PushSpec
+
+# the push preset's demonstration impulse (N s, from each side in turn): above the no-step limit from the back
+# (Talos 22 N s, Atlas 69 N s without a step), within the with-step one in every direction
+PRESET_IMPULSE_NS = {"talos": 35.0, "atlas": 70.0}
+# a push towards +y at a quarter of the stride from footstep 2's lift-off, walking at 0.3 m/s (issue 17 targets)
+WALK_PUSH = {"talos": (25.0, 3.37), "atlas": (40.0, 4.09)}
+
+
+@pytest.fixture(scope="module", params=["talos", "atlas"])
+def robot_name(request):
+    Robot.load(request.param)  # fails here, not inside a run, if the robot does not load
+    return request.param
+
+
+def test_push_preset_demonstration_steps_and_does_not_fall(robot_name):
+    res = run_scenario("push", ScenarioOptions(robot=robot_name, impulse_Ns=PRESET_IMPULSE_NS[robot_name]))
+    m = res.metrics
+    assert m.ended_by == "completed" and not m.fell
+    assert m.recovery_steps >= 1  # at least one push was recovered by a step re-planned on the tick
+    assert m.fall_predicted_at_s is None
+
+
+def test_walking_push_replans_a_step_and_walks_on_to_the_goal(robot_name):
+    impulse, t = WALK_PUSH[robot_name]
+    opts = ScenarioOptions(robot=robot_name, steps=6, speed_mps=0.3, pushes=(PushSpec(90.0, impulse, t),))
+    m = run_scenario("walk", opts).metrics
+    assert m.ended_by == "completed" and not m.fell
+    assert m.recovery_steps >= 1
+    assert m.steps_completed >= m.steps_planned
+    assert m.goal_error_m is not None and m.goal_error_m < 0.05
+    assert m.fall_predicted_at_s is None
+    assert math.isfinite(m.sim_time_s)
+
+
+def test_a_push_beyond_every_reachable_step_is_flagged_before_the_fall():
+    """The fall prediction: a push no step can recover (Talos, 150 N s from the front) is flagged before the robot
+    falls; a push recovered by a step (the negative control, 35 N s from the back) is not."""
+    big = run_scenario("stand", ScenarioOptions(robot="talos", duration_s=3.0,
+                                                pushes=(PushSpec.named("front", 150.0, 0.5),))).metrics
+    assert big.fell and big.fall_predicted_at_s is not None and big.fall_predicted_at_s < big.sim_time_s
+    small = run_scenario("stand", ScenarioOptions(robot="talos", duration_s=3.0,
+                                                  pushes=(PushSpec.named("back", 35.0, 0.5),))).metrics
+    assert not small.fell and small.recovery_steps >= 1 and small.fall_predicted_at_s is None
