@@ -13,8 +13,9 @@ from locoqp.scenarios.pushes import PushSpec
 # the push preset's demonstration impulse (N s, from each side in turn): above the no-step limit from the back
 # (Talos 22 N s, Atlas 69 N s without a step), within the with-step one in every direction
 PRESET_IMPULSE_NS = {"talos": 35.0, "atlas": 70.0}
-# a push towards +y at a quarter of the stride from footstep 2's lift-off, walking at 0.3 m/s (issue 17 targets)
-WALK_PUSH = {"talos": (25.0, 3.37), "atlas": (40.0, 4.09)}
+# (direction deg, impulse N s, time s): a quarter of the stride from footstep 2's lift-off, walking at 0.3 m/s, at the
+# issue 17 impulses; without stepping both robots fall from these pushes (Talos towards +y, Atlas towards +x)
+WALK_PUSH = {"talos": (90.0, 25.0, 3.37), "atlas": (0.0, 40.0, 4.09)}
 
 
 @pytest.fixture(scope="module", params=["talos", "atlas"])
@@ -32,8 +33,8 @@ def test_push_preset_demonstration_steps_and_does_not_fall(robot_name):
 
 
 def test_walking_push_replans_a_step_and_walks_on_to_the_goal(robot_name):
-    impulse, t = WALK_PUSH[robot_name]
-    opts = ScenarioOptions(robot=robot_name, steps=6, speed_mps=0.3, pushes=(PushSpec(90.0, impulse, t),))
+    direction, impulse, t = WALK_PUSH[robot_name]
+    opts = ScenarioOptions(robot=robot_name, steps=6, speed_mps=0.3, pushes=(PushSpec(direction, impulse, t),))
     m = run_scenario("walk", opts).metrics
     assert m.ended_by == "completed" and not m.fell
     assert m.recovery_steps >= 1

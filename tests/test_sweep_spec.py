@@ -70,7 +70,7 @@ def test_bad_spec_file_exits_2_with_one_line(tmp_path, capsys):
     assert main(["sweep", str(spec), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["locoqp: error: push.direction: unknown key; expected one of: direction_deg, impulse_Ns, duration_s, "
-                   "time_s, phase, step, body"]
+                   "time_s, phase, step, body, stepping"]
     assert not (tmp_path / "out").exists()  # nothing written for a spec that cannot run
 
 
