@@ -381,6 +381,14 @@ class WalkingController(WbcOutputs):
         return com, zmp[:2], (bool(mask & 1), bool(mask & 2))
 
 
+class SteppingOutputs:
+    """Mixin of an adapter that holds a `WalkingController` as ``self.ctrl``: its push-recovery outputs."""
+
+    recoveries = property(lambda self: self.ctrl.recoveries, doc="Recovery steps re-planned on the tick.")
+    fall_predicted_at_s = property(lambda self: self.ctrl.fall_predicted_at_s,
+                                   doc="First time (s) the capture point was beyond every reachable step; None if never.")
+
+
 def recovery_planner_params(robot, com_height_m: float, **overrides):
     """``locoqp._control.RecoveryPlannerParams`` of a robot: the step limits of `StepLimits.from_robot` (length,
     width, the sole rectangle; backwards as far as forwards), the LIP at com_height_m, the ZMP LQR's Q = gains.weights.com x I. overrides:
@@ -416,4 +424,4 @@ def recovery_planner_params(robot, com_height_m: float, **overrides):
     return rp
 
 
-__all__ = ["WalkingController", "recovery_planner_params"]
+__all__ = ["SteppingOutputs", "WalkingController", "recovery_planner_params"]

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from locoqp.control.walking import SteppingOutputs
 from locoqp.robots.controllers import balance_controller
 from locoqp.robots.robot import convex_hull_2d
 from locoqp.scenarios.pushes import NAMED_DIRECTIONS_DEG, PUSH_DURATION_S, PushSpec
@@ -67,7 +68,7 @@ class StandingController:
         return self.ctrl.wbc
 
 
-class SteppingStandingController:
+class SteppingStandingController(SteppingOutputs):
     """Stand with the C++ walking tick on a plan with no step (balance about the nominal COM's x, y), and step
     when a push sends the capture point out of the feet's holdable region (`WalkingController.enable_stepping`):
     one or more recovery steps, re-planned in C++ on the tick, then a stance again.
@@ -100,14 +101,6 @@ class SteppingStandingController:
     @property
     def last_info(self):
         return self.ctrl.last_info
-
-    @property
-    def recoveries(self) -> int:
-        return self.ctrl.recoveries
-
-    @property
-    def fall_predicted_at_s(self):
-        return self.ctrl.fall_predicted_at_s
 
     def support_polygons(self, q0):
         return StandingController.support_polygons(self, q0)

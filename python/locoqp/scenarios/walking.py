@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from locoqp.control.walking import SteppingOutputs
 from locoqp.errors import LocoqpInputError
 from locoqp.planning.footsteps import FootstepPlanner, FootstepPlanningError, StepLimits
 from locoqp.planning.posture_ik import PostureIk, PostureIkError
@@ -193,7 +194,7 @@ class FootContactSensor:
         return {"left": fl > th, "right": fr > th}
 
 
-class WalkingScenarioController:
+class WalkingScenarioController(SteppingOutputs):
     """`WalkingController` in a scenario: measured contact from the plant, step bookkeeping, references.
 
     Args:
@@ -216,13 +217,8 @@ class WalkingScenarioController:
         self._recovery_end_s = None
         self.contact_threshold_N = (0.03 * _mass_kg(robot) * 9.81 if contact_threshold_N is None
                                     else float(contact_threshold_N))
-        fp = plan.footsteps
         self.goal = goal
-        self.records = [StepRecord(s.index, s.side.value, np.array(s.position, dtype=float), float(s.yaw))
-                        for s in fp.steps]
-        self._settle_t = [settle_time_s(fp.steps, i, fp.t_end_s) for i in range(len(fp.steps))]
-        self._loaded_at_settle = [loaded_at_settle(fp.steps, i) for i in range(len(fp.steps))]
-        self._next = 0
+        self._track(plan.footsteps)
         self._data = robot.model.createData()
         self._fids = {s: robot.model.getFrameId(robot.feet[s].frame) for s in ("left", "right")}
         self._sole = {s: np.asarray(robot.feet[s].sole_center_F, dtype=float) for s in ("left", "right")}
@@ -265,23 +261,16 @@ class WalkingScenarioController:
         except (FootstepPlanningError, PostureIkError):
             return  # stay in the recovery stance (it balances), try again on the next tick
         self._done_before.extend(r for r in self.records if r.completed)
-        fp = plan.footsteps
+        self._track(plan.footsteps)
+        self._recovery_end_s = None
+
+    def _track(self, fp):
+        """Step records and their settle times for the footstep plan ``fp`` (from its first step)."""
         self.records = [StepRecord(s.index, s.side.value, np.array(s.position, dtype=float), float(s.yaw))
                         for s in fp.steps]
         self._settle_t = [settle_time_s(fp.steps, i, fp.t_end_s) for i in range(len(fp.steps))]
         self._loaded_at_settle = [loaded_at_settle(fp.steps, i) for i in range(len(fp.steps))]
         self._next = 0
-        self._recovery_end_s = None
-
-    @property
-    def recoveries(self) -> int:
-        """Recovery steps re-planned on the tick."""
-        return self.ctrl.recoveries
-
-    @property
-    def fall_predicted_at_s(self):
-        """First time the capture point was beyond every reachable step (None if never)."""
-        return self.ctrl.fall_predicted_at_s
 
     def _bookkeep(self, t, meas):
         fp = self.plan.footsteps
