@@ -103,9 +103,10 @@ def scenario_hose(robot, mass_kg: float):
 SCENARIOS: dict[str, ScenarioSpec] = {
     s.name: s
     for s in (
-        ScenarioSpec("stand", "stand on both feet (infinite-horizon LQR about the support-polygon centre)", "stand", 10.0),
-        ScenarioSpec("push", "largest push recovered without a step from the front, back, left and right (bisection), "
-                             "then all four in one run", "push", 12.0),
+        ScenarioSpec("stand", "stand on both feet (infinite-horizon LQR about the support-polygon centre; with --push it "
+                              "steps to recover)", "stand", 10.0),
+        ScenarioSpec("push", "largest push recovered without a step and with steps from the front, back, left and "
+                             "right (bisection), then all four in one run, stepping to recover", "push", 12.0),
         ScenarioSpec("walk", "walk straight (--steps, default 10; --speed m/s)", "walk", None, route="straight"),
         ScenarioSpec("turn", "turn in place, then walk a curve to --goal (default 1.0,0.5,0.8)", "walk", None,
                      route="turn", goal=(1.0, 0.5, 0.8)),
