@@ -33,7 +33,7 @@ from locoqp.simulation import Plant, make_plant
 def stats_us(seconds) -> dict:
     us = np.asarray(seconds, dtype=float) * 1e6
     return {"n": int(us.size), "median": float(np.median(us)), "p99": float(np.percentile(us, 99)),
-            "max": float(np.max(us))}
+            "max": float(np.max(us)), "over_2ms": int(np.sum(us > 2000.0))}
 
 
 def collect(plant, robot, ctrl, core, duration_s: float) -> tuple:
@@ -88,21 +88,22 @@ def main(argv=None) -> int:
         os.sched_setaffinity(0, {args.cpu})
     impulses = {"talos": (45.0, 25.0), "atlas": (100.0, 40.0)}
     out = {}
-    print("| robot | kind | re-plans | replan() median us | p99 us | max us | tick (check + re-plan) median us | max us |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| robot | kind | re-plans | calls | replan() median us | p99 us | max us | calls > 2 ms | "
+          "tick (check + re-plan) median us | max us |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name in args.robots.split(","):
         robot = Robot.load(name)
         stand_Ns, walk_Ns = impulses.get(name, (40.0, 25.0))
         for kind, (planner, (states, tick_times)) in (("standing", standing_states(robot, stand_Ns)),
                                                       ("walking", walking_states(robot, walk_Ns))):
             if not states:
-                print(f"| {name} | {kind} | 0 | - | - | - | - | - |")
+                print(f"| {name} | {kind} | 0 | - | - | - | - | - | - | - |")
                 continue
             times = np.concatenate([planner.time_replan(table, t, q, v, args.repeats) for t, q, v, table in states])
             a, b = stats_us(times), stats_us(tick_times)
             out[f"{name}/{kind}"] = {"replan_us": a, "tick_replan_us": b}
-            print(f"| {name} | {kind} | {len(states)} | {a['median']:.1f} | {a['p99']:.1f} | {a['max']:.1f} | "
-                  f"{b['median']:.1f} | {b['max']:.1f} |")
+            print(f"| {name} | {kind} | {len(states)} | {a['n']} | {a['median']:.1f} | {a['p99']:.1f} | {a['max']:.1f} | "
+                  f"{a['over_2ms']} | {b['median']:.1f} | {b['max']:.1f} |")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=2)

@@ -89,6 +89,8 @@ void WalkingController::setPlan(std::shared_ptr<const WalkingPlanTable> plan) {
 }
 
 void WalkingController::setRecoveryPlanner(std::shared_ptr<RecoveryPlanner> planner) {
+  if (planner && (planner->model().nq() != wbc_.model().nq() || planner->model().nv() != wbc_.model().nv()))
+    throw std::invalid_argument("WalkingController::setRecoveryPlanner: the planner's model does not fit (nq, nv)");
   recovery_ = std::move(planner);
 }
 
