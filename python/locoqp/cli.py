@@ -192,6 +192,13 @@ def _summary_table(metrics: dict) -> str:
     if metrics.get("largest_recovered_push_Ns"):
         pushes = ", ".join(f"{k} {v:.0f}" for k, v in metrics["largest_recovered_push_Ns"].items())
         rows.append(("largest recovered push (N s)", pushes))
+    if metrics.get("largest_recovered_push_with_steps_Ns"):
+        pushes = ", ".join(f"{k} {v:.0f}" for k, v in metrics["largest_recovered_push_with_steps_Ns"].items())
+        rows.append(("... with steps (N s)", pushes))
+    if metrics.get("recovery_steps") is not None:
+        t = metrics.get("fall_predicted_at_s")
+        rows.append(("recovery steps / fall predicted", f"{metrics['recovery_steps']} / "
+                     + ("no" if t is None else f"at {t:.3f} s")))
     width = max(len(r[0]) for r in rows)
     return "\n".join(f"  {k.ljust(width)}  {v}" for k, v in rows)
 
