@@ -4,7 +4,8 @@ TVLQR, swing table, posture table, packed into a WalkingPlanTable), on states wh
 For each robot, closed-loop runs in MuJoCo through the Python API: a standing push (the stepping standing
 controller) and a push while walking at 0.3 m/s; at every tick that re-planned, the state (t, q, v) and the plan
 the tick followed before are kept. Each kept state is then re-planned ``--repeats`` times by
-``RecoveryPlanner.time_replan`` (timed in C++ with the steady clock around replan() alone: no Python inside),
+``RecoveryPlanner.time_replan`` (timed in C++ with the steady clock around replan() alone: no Python inside; and
+the thread's CPU time, which a preempted call does not accrue),
 pinned to one CPU when ``--cpu`` is given. Every call counts. Also reported: the tick's own figure
 ``WalkingTickReport.time_replan_s`` (the trigger check and the re-plan, as the closed loop ran them).
 
@@ -89,21 +90,22 @@ def main(argv=None) -> int:
     impulses = {"talos": (45.0, 25.0), "atlas": (100.0, 40.0)}
     out = {}
     print("| robot | kind | re-plans | calls | replan() median us | p99 us | max us | calls > 2 ms | "
-          "tick (check + re-plan) median us | max us |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "thread CPU median / p99 / max us | tick (check + re-plan) median us | max us |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name in args.robots.split(","):
         robot = Robot.load(name)
         stand_Ns, walk_Ns = impulses.get(name, (40.0, 25.0))
         for kind, (planner, (states, tick_times)) in (("standing", standing_states(robot, stand_Ns)),
                                                       ("walking", walking_states(robot, walk_Ns))):
             if not states:
-                print(f"| {name} | {kind} | 0 | - | - | - | - | - | - | - |")
+                print(f"| {name} | {kind} | 0 | - | - | - | - | - | - | - | - |")
                 continue
-            times = np.concatenate([planner.time_replan(table, t, q, v, args.repeats) for t, q, v, table in states])
-            a, b = stats_us(times), stats_us(tick_times)
-            out[f"{name}/{kind}"] = {"replan_us": a, "tick_replan_us": b}
+            times = np.vstack([planner.time_replan(table, t, q, v, args.repeats) for t, q, v, table in states])
+            a, c, b = stats_us(times[:, 0]), stats_us(times[:, 1]), stats_us(tick_times)
+            out[f"{name}/{kind}"] = {"replan_us": a, "replan_cpu_us": c, "tick_replan_us": b}
             print(f"| {name} | {kind} | {len(states)} | {a['n']} | {a['median']:.1f} | {a['p99']:.1f} | {a['max']:.1f} | "
-                  f"{a['over_2ms']} | {b['median']:.1f} | {b['max']:.1f} |")
+                  f"{a['over_2ms']} | {c['median']:.1f} / {c['p99']:.1f} / {c['max']:.1f} | {b['median']:.1f} | "
+                  f"{b['max']:.1f} |")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=2)

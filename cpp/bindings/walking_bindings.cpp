@@ -9,6 +9,7 @@
 #include <nanobind/stl/string.h>
 
 #include <chrono>
+#include <ctime>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -132,18 +133,23 @@ void bindWalking(nb::module_& m) {
              if (repeats < 1) throw std::invalid_argument("repeats must be >= 1");
              RobotDynamics dyn(p.modelPtr());
              dyn.update(q, v);
-             Eigen::VectorXd out(repeats);
+             Eigen::MatrixXd out(repeats, 2);
              std::shared_ptr<const WalkingPlanTable> keep;
+             timespec c0{}, c1{};
              for (int i = 0; i < repeats; ++i) {
+               clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c0);
                const auto t0 = std::chrono::steady_clock::now();
                keep = p.replan(t, plan, dyn);
-               out(i) = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+               out(i, 0) = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+               clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1);
+               out(i, 1) = double(c1.tv_sec - c0.tv_sec) + 1e-9 * double(c1.tv_nsec - c0.tv_nsec);
                keep.reset();
              }
              return out;
            },
            "plan"_a, "t_s"_a, "q"_a, "v"_a, "repeats"_a = 1,
-           "Per-call wall time (s, steady clock in C++) of replan() at the state (q, v) on `plan` at t")
+           "(repeats, 2) [wall (steady clock), thread CPU time] (s) of each replan() call at the state (q, v) on "
+           "`plan` at t, timed in C++")
       .def("replan",
            [](RecoveryPlanner& p, const WalkingPlanTable& plan, double t, CRef q, CRef v) {
              RobotDynamics dyn(p.modelPtr());
