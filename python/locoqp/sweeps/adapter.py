@@ -13,7 +13,7 @@ changed by the trial's parameters through `TrialHooks` (the scenario's `Scenario
 - ``push``: one `Push` of impulse_Ns over duration_s (default 0.1 s) at body (default the torso), the
   force horizontal at direction_deg from +x towards +y, starting at time_s (stands: default 1.0 s) or,
   on walks, at the gait ``phase`` in [0, 1) of the stride from the liftoff of footstep ``step`` (default 2)
-  to the liftoff of footstep step + 2.
+  to the liftoff of footstep step + 2; ``stepping`` = 1: the controller recovers by stepping.
 
 A trial succeeds when the robot did not fall, and walks completed every planned footstep.
 """
@@ -165,7 +165,8 @@ def run_trial(robot, scenario: str, params: dict, options: dict) -> dict:
         spec = dataclasses.replace(spec, terrain=lambda seed, t=terrain: t)
     opts = ScenarioOptions(robot=robot.name, duration_s=options.get("duration_s"), steps=options.get("steps"),
                            speed_mps=options.get("speed_mps"), seed=params.get("terrain", {}).get("seed", 0),
-                           sim=options.get("simulator") or "mujoco")
+                           sim=options.get("simulator") or "mujoco",
+                           stepping=bool(params.get("push", {}).get("stepping", 0)))
     result = Scenario(spec, opts, robot=robot, hooks=TrialHooks(params)).run()
     if result.error is not None:
         raise result.error
