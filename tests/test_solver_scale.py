@@ -162,10 +162,10 @@ def test_random_feasible_qps_of_varied_scale_and_conditioning():
     counts, examples = random_set_counts(1000, seed=13)
     bad = {k: v for k, v in counts.items() if k not in ("ok", "unsolved", "unsolved_by_all")}
     assert not bad, (dict(counts), examples)
-    # Open (issue 13's target is 0): 12 of these 1000 end NumericalFailure although DAQP or quadprog
-    # solves them (ill-conditioned factor updates; the fallback's answer misses the 1e-6 check).
-    assert counts["unsolved"] <= 12, (dict(counts), examples)
-    assert counts["ok"] >= 975
+    # 25 of them leave the active-set method (ill-conditioned factor updates) and reach the fallback; all
+    # but one (which DAQP and quadprog fail too) end Optimal there.
+    assert counts["unsolved"] == 0, (dict(counts), examples)
+    assert counts["ok"] >= 999
 
 
 @pytest.mark.parametrize(

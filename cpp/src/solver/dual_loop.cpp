@@ -196,6 +196,7 @@ AddOutcome QpSolverImpl::addConstraint(const Cand& p) {
 // Runs the active-set method from the current working set (already factored).
 // Returns the status; on Optimal the solution is exported in res.
 // have_point: computeSolution has run on the current working set already.
+constexpr int kMaxCleanups = 2;  // refactorizations from scratch before the loop gives up (more do not help: measured)
 QpStatus QpSolverImpl::activeSetLoop(const char** msg, bool have_point) {
   int cleanups = 0;
   // After a full Goldfarb-Idnani step, (z, lam, ybnd) are already the minimizer on the new working
@@ -280,7 +281,7 @@ QpStatus QpSolverImpl::activeSetLoop(const char** msg, bool have_point) {
       if (refined_ok) return QpStatus::Optimal;
       // Residuals above tolerance although the working set looks optimal: refactor once from
       // scratch (clears the drift of the updates) and try again.
-      if (cleanups++ >= 2) {
+      if (cleanups++ >= kMaxCleanups) {
         // A dependent equality that does not hold although the rest is clean: the equalities are
         // inconsistent.
         const double zs = zScale();
@@ -313,7 +314,7 @@ QpStatus QpSolverImpl::activeSetLoop(const char** msg, bool have_point) {
     }
     if (out == AddOutcome::Uncertified) {
       // the factor's rounding may hide an independent row: refactor from scratch and go on
-      if (cleanups++ >= 2) {
+      if (cleanups++ >= kMaxCleanups) {
         *msg = "a violated constraint looked dependent on the active ones, but no infeasibility certificate holds";
         return QpStatus::NumericalFailure;
       }
@@ -326,7 +327,7 @@ QpStatus QpSolverImpl::activeSetLoop(const char** msg, bool have_point) {
     }
     if (out == AddOutcome::Failure) {
       // rebuild the factorization from scratch for the current working set and go on
-      if (cleanups++ >= 2) {
+      if (cleanups++ >= kMaxCleanups) {
         *msg = "factorization update failed";
         return QpStatus::NumericalFailure;
       }

@@ -9,19 +9,32 @@ namespace locoqp {
 bool QpSolverImpl::runFallback() {
   fb_certified_infeasible = false;
   exportWorkingSolution();  // the warm start: the last active-set point and its multipliers
+  // Attempt 0 from that point; attempt 1 (only if attempt 0's answer fails both the polish and the
+  // acceptance check) cold on row-normalised rows at a tighter tolerance (see solveWithProxQP).
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    if (attempt > 0 && timeUp()) return false;
+    if (polishFallbackAnswer(attempt)) return true;
+    if (fb_certified_infeasible) return false;
+  }
+  return false;
+}
+
+bool QpSolverImpl::polishFallbackAnswer(int attempt) {
   detail::FallbackProblem fp{W, g, A, lda, b, P, ldp, f, lb, ub, n, neq, nin};
   fp.z0 = res.z_.data();
   fp.y_eq0 = res.y_eq_.data();
   fp.y_ineq0 = res.y_ineq_.data();
   fp.y_bound0 = res.y_bound_.data();
-  detail::FallbackOutput out = detail::solveWithProxQP(fp, st, fb_z.data(), fb_yeq.data(), fb_yin.data(), fb_yb.data());
+  detail::FallbackOutput out =
+      detail::solveWithProxQP(fp, st, attempt, fb_z.data(), fb_yeq.data(), fb_yin.data(), fb_yb.data());
   iterations += out.iterations;
   if (out.infeasible) {
     for (int i = 0; i < neq; ++i) ray_eq[i] = fb_yeq[i];
     for (int i = 0; i < nin; ++i) ray_in[i] = fb_yin[i];
     for (int j = 0; j < n; ++j) ray_b[j] = fb_yb[j];
     fb_certified_infeasible = certifyInfeasible();
-    return false;
+    if (fb_certified_infeasible) return false;
+    // an uncertified claim: ProxQP's point goes on to the polish like any other
   }
   // Polish: ProxQP's active set as a guess, its KKT system solved exactly. A multiplier counts as
   // active only if its term in the stationarity, |y| |row|, is above fallback_tolerance times the

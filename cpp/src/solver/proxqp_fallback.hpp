@@ -38,8 +38,12 @@ struct FallbackOutput {
 /// Writes z (n), y_eq (neq), y_ineq (nin, >= 0) and y_bound (n, signed) in locoqp's sign convention
 /// (W z + g + A'y_eq + P'y_ineq + y_bound = 0). ProxQP runs with eps_abs = eps_rel =
 /// settings.fallback_tolerance, at most settings.fallback_max_iterations outer iterations (10 times as
-/// many inner ones), warm-started from p.z0 / p.y_*0 when given.
-FallbackOutput solveWithProxQP(const FallbackProblem& p, const QpSettings& settings, double* z, double* y_eq,
-                               double* y_ineq, double* y_bound);
+/// many inner ones), warm-started from p.z0 / p.y_*0 when given; if it does not converge, once more
+/// on row-normalised rows from its point (ProxQP's own infeasibility test is nearly off: its claims are
+/// checked as Farkas certificates by the caller).
+/// attempt = 1 (after the caller rejected attempt 0's answer): cold, row-normalised, at a tolerance
+/// 100 times tighter.
+FallbackOutput solveWithProxQP(const FallbackProblem& p, const QpSettings& settings, int attempt, double* z,
+                               double* y_eq, double* y_ineq, double* y_bound);
 
 }  // namespace locoqp::detail

@@ -522,6 +522,9 @@ struct QpSolverImpl {
   // Sets fb_certified_infeasible when ProxQP reports infeasibility and its multipliers are a Farkas ray.
   bool fb_certified_infeasible = false;
   bool runFallback();
+  // One fallback attempt (0: warm-started ProxQP; 1: cold, row-normalised, tighter), then the polish
+  // and, if that fails, the acceptance check of ProxQP's own answer. Returns true if accepted (res set).
+  bool polishFallbackAnswer(int attempt);
 
   const QpResult& solve(const BlockDiagonalHessian& Wh, const Eigen::Ref<const Eigen::VectorXd>& g_,
                         const Eigen::Ref<const Eigen::MatrixXd>& A_, const Eigen::Ref<const Eigen::VectorXd>& b_,
