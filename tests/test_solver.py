@@ -211,6 +211,55 @@ def test_structured_and_dense_hessian_give_the_same_answer():
     assert [H.block_size(i) for i in range(H.num_blocks)] == [34, 56]
 
 
+def test_one_dense_block_w_gives_the_structured_answer_along_a_warm_started_sequence():
+    """W given as one plain dense block (as a user passes their own QP): the solver splits it into its
+    uncoupled parts and updates the dense part's factor when bounds fix or free its variables; along a
+    warm-started sequence with contact switches every answer matches the structured W's."""
+    seq = controller_like_sequence(60, seed=11, switch_every=20)
+    structured, dense = QpSolver(), QpSolver()
+    for q in seq:
+        W = q.W.to_dense()
+        H = BlockDiagonalHessian()
+        H.add_dense_block(q.n)
+        H.set_dense(0, W)
+        rs = structured.solve(*q.as_tuple())
+        zs = rs.z.copy()
+        rd = dense.solve(H, q.g, q.A, q.b, q.P, q.f, q.lb, q.ub)
+        assert rs.status == QpStatus.Optimal and rd.status == QpStatus.Optimal
+        assert relative_gap(rd.z, zs) < 1e-8
+
+
+def test_dense_block_factor_updates_match_quadprog_when_many_bounds_change():
+    """A dense W made of two coupled blocks and uncoupled variables in between, given as one dense block;
+    box bounds tight enough that the active-set iterations fix and free many of its variables."""
+    rng = np.random.default_rng(8)
+    n = 30
+    W = np.zeros((n, n))
+    for lo, hi in ((0, 12), (18, 30)):
+        M = rng.standard_normal((hi - lo, hi - lo))
+        W[lo:hi, lo:hi] = M @ M.T + 0.5 * np.eye(hi - lo)
+    W[12:18, 12:18] = np.diag(rng.uniform(0.5, 2.0, 6))
+    H = BlockDiagonalHessian()
+    H.add_dense_block(n)
+    H.set_dense(0, W)
+    solver = QpSolver()
+    coupled = np.r_[0:12, 18:30]
+    at_bound_in_coupled_blocks = 0
+    for k in range(20):
+        g = rng.standard_normal(n) * 5.0
+        P = rng.standard_normal((10, n))
+        f = np.abs(rng.standard_normal(10))
+        lb, ub = -0.3 * np.ones(n), 0.3 * np.ones(n)
+        res = solver.solve(H, g, None, None, P, f, lb, ub)
+        assert res.status == QpStatus.Optimal
+        # updated, not refactored: a wrong update shows as refactorizations (the KKT check catches it)
+        assert res.factorizations <= 2, (k, res.factorizations)
+        z_ref = solve_quadprog(W, g, None, None, P, f, lb, ub)
+        assert relative_gap(res.z, z_ref) < 1e-7, k
+        at_bound_in_coupled_blocks += np.isin(np.r_[res.active_set.lower, res.active_set.upper], coupled).sum()
+    assert at_bound_in_coupled_blocks > 20  # the factor updates of the dense parts did run
+
+
 def test_block_structure_detection_of_dense_matrices():
     K = BlockDiagonalHessian.BlockKind
     rng = np.random.default_rng(0)

@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 
 #include <memory>
+#include <string>
 
 #include "locoqp/solver/block_diagonal_hessian.hpp"
 
@@ -24,6 +25,11 @@ constexpr int kMaxLowRank = 8;
 /// used). Below, W is singular to working precision (condition number above ~1e14) and prepare() /
 /// setFree() throw std::invalid_argument naming W's block.
 constexpr double kPdRelativeTolerance = 1e-14;
+
+/// Throws std::invalid_argument "W block i <what>".
+[[noreturn]] void throwBadBlock(int i, const std::string& what);
+/// %.3g
+std::string sci(double v);
 
 class HessianFactor {
  public:
@@ -66,12 +72,14 @@ class HessianFactor {
  private:
   struct Block {
     BlockDiagonalHessian::BlockKind kind;
+    int src = 0;  // the block of W it comes from (a dense block of W may split into several, see splitDense)
     int off = 0, size = 0, rank = 0;
     // LowRankPlusDiagonal
     double* V = nullptr;  // rank x size (col-major, ld = rank)
     SmallMatrix M, LM;    // M = I + V_F D_F^-1 V_F', LM its Cholesky factor
     // Dense
-    const double* Wd = nullptr;  // size x size (col-major) in the Hessian
+    const double* Wd = nullptr;  // size x size (col-major, leading dimension ldw) in the Hessian
+    int ldw = 0;
     double* Ld = nullptr;        // Cholesky of the free sub-block, nfree x nfree, ld = size
     int* free_idx = nullptr;     // local indices of the free variables (nfree)
     int nfree = 0;
@@ -80,8 +88,24 @@ class HessianFactor {
   /// Takes the d values of the variables [off, off + size) (unless bitwise unchanged). Returns the
   /// local index of the first entry that is not finite and positive (nothing stored then), else -1.
   int updateDiagonal(int off, int size, const double* v);
+  int updateDiagonalOutOfLine(int off, int size, const double* v);  // (the same, for other files)
   void checkRelativeDiagonal(int block_index, int size, const double* d) const;
-  void refactorDense(Block& b, int block_index) const;
+  // ---- dense blocks (hessian_dense.cpp)
+  /// Appends the internal blocks of the dense block `src` of W (size x size at Wd, variables from off):
+  /// its finest partition into consecutive blocks with zero coupling, in one scan of the lower
+  /// triangle from the bottom of each column (a column stops at the reach of the blocks so far, so a
+  /// block-diagonal W costs about n^2 / 2 compares): coupled blocks stay Dense (factored on their own),
+  /// runs of uncoupled variables become Diagonal blocks.
+  void splitDense(const double* Wd, int off, int size, int src, int* nb, double** lptr, int** iptr);
+  /// Cholesky factor of W[F, F] for the block's free variables F (ascending), from scratch.
+  void refactorDense(Block& b) const;
+  /// Variable jl (local index) leaves / enters F: the factor is updated in O(|F|^2) (deletion by a
+  /// rank-one update of the trailing factor; insertion by bordering at the end), never refactored
+  /// (unless a bordering pivot falls below the positive-definiteness floor: then refactorDense decides).
+  void denseFix(Block& b, int jl);
+  void denseUnfix(Block& b, int jl);
+  /// t <- W[F, F]^-1 t (t in the order of b.free_idx)
+  void denseSolve(const Block& b, double* t) const;
   void refactorLowRank(Block& b) const;
   void lowRankSolveM(const Block& b, double* s) const;  // s <- M^-1 s
   template <int K, int NB>
