@@ -6,7 +6,9 @@
 ///   LowRankPlusDiagonal:   W = D + V'V with V = Lambda^1/2 E' U (Q = E Lambda E'), and by the matrix
 ///                          inversion lemma W_FF^-1 = D_F^-1 - D_F^-1 V_F' M^-1 V_F D_F^-1,
 ///                          M = I + V_F D_F^-1 V_F' (k x k, Cholesky-factored)
-///   Dense:                 Cholesky factor of the free sub-block (refactored when F changes in it)
+///   Dense:                 split first into its uncoupled parts (a W passed as one plain dense block,
+///                          if block diagonal, costs what its blocks cost); each coupled part keeps the
+///                          Cholesky factor of its free sub-block, updated in O(|F|^2) when F changes
 /// All storage is sized by reserve(); nothing else allocates.
 
 #include <Eigen/Core>

@@ -125,10 +125,14 @@ FallbackOutput solveWithProxQP(const FallbackProblem& p, const QpSettings& setti
     return runProxQP(d, p, tight, nullptr, z, y_eq, y_ineq, y_bound);
   }
   FallbackOutput out = runProxQP(d, p, settings, p.z0, z, y_eq, y_ineq, y_bound);
-  if (out.converged) return out;
-  // Not converged (iteration cap, or an infeasibility claim): once more on row-normalised rows, from
-  // the first run's point. ProxQP's equilibration leaves rows whose norms differ by orders of magnitude
-  // badly scaled (measured on the random set: converges on 4 of the 7 QPs that hit the cap unscaled).
+  // Not converged (an infeasibility claim, or the iteration cap): once more on row-normalised rows, from
+  // the first run's point, with the iterations left of the same cap (the worst case stays one capped run).
+  // ProxQP's equilibration leaves rows whose norms differ by orders of magnitude badly scaled (measured
+  // on the random set: converges on 4 of the 7 QPs that hit the cap unscaled).
+  const int left = settings.fallback_max_iterations - out.iterations;
+  if (out.converged || left <= 0) return out;
+  QpSettings rest = settings;
+  rest.fallback_max_iterations = left;
   normalizeRows(d);
   const Eigen::VectorXd z_first = Eigen::Map<const Eigen::VectorXd>(z, p.n);
   const Eigen::VectorXd ye = Eigen::Map<const Eigen::VectorXd>(y_eq, p.neq);
@@ -138,7 +142,7 @@ FallbackOutput solveWithProxQP(const FallbackProblem& p, const QpSettings& setti
   p2.y_eq0 = ye.data();
   p2.y_ineq0 = yi.data();
   p2.y_bound0 = yb.data();
-  FallbackOutput second = runProxQP(d, p2, settings, z_first.data(), z, y_eq, y_ineq, y_bound);
+  FallbackOutput second = runProxQP(d, p2, rest, z_first.data(), z, y_eq, y_ineq, y_bound);
   second.iterations += out.iterations;
   second.infeasible = out.infeasible && second.infeasible;
   return second;

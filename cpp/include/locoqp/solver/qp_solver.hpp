@@ -31,8 +31,11 @@
 ///     Otherwise the solver refactors and goes on, then falls back.
 ///  4. After max_iterations (or a numerical failure, or an uncertified "infeasible"), ProxQP (dense) is
 ///     run if use_fallback, warm-started from the active-set point, at eps fallback_tolerance, for at
-///     most fallback_max_iterations; its active set is then polished by the active-set method (at most
-///     max(50, max_iterations / 4) iterations): path Fallback.
+///     most fallback_max_iterations (rerun on row-normalised rows with the iterations left if it does not
+///     converge; its own infeasibility claims count only as checked Farkas certificates); its active set
+///     is then polished by the active-set method (at most max(50, max_iterations / 4) iterations): path
+///     Fallback. If the polish fails and ProxQP's answer misses fallback_acceptance_tolerance, a second
+///     attempt runs the same way from a cold start on row-normalised rows at fallback_tolerance / 100.
 ///
 /// Every returned point has its KKT residuals computed; status Optimal is reported only if they are
 /// within tolerance (see QpResult). Constraint rows are judged each by its own norm, so the answer
@@ -42,11 +45,14 @@
 /// ProxQP run of at most fallback_max_iterations outer iterations and a polish of at most
 /// max(50, max_iterations / 4) iterations; with a finite time_limit_s it also stops at the first
 /// iteration boundary past the deadline (status TimeLimit; ProxQP's run itself cannot be interrupted).
-/// Measured with the fallback forced on every tick of a recorded Talos walk (n = 94, 30 equalities,
-/// 64 inequalities; 3000 ticks; thread CPU time per solve; bench/bench_solver_worst_case.py --cpu-time):
-/// median 534 us, p99 956 us, max 2.2 ms per QP (every one Optimal), against ~13 us on the fast path.
-/// The 1 kHz target (<= 1 ms) holds to the p99, not in the max; ProxQP's set-up (dense copy,
-/// equilibration, factorization) is most of it.
+/// Measured with the fallback forced on every tick of the recorded Talos QPs (n = 94, 12-30 equalities,
+/// 64 inequalities; 3000 ticks; thread CPU time per solve; bench/bench_solver_worst_case.py --cpu-time,
+/// pinned, load average ~16 on 2 cores): median ~420 us, p99 ~960 us, max ~1.8 ms per QP (every one
+/// Optimal), against ~12 us on the fast path. The 1 kHz target (<= 1 ms) holds to the p99, not in the
+/// max; ProxQP's set-up (dense copy, equilibration, KKT factorization) is about 400 us of every call.
+/// If ProxQP's answer fails both the polish and the acceptance check, one more attempt runs (cold,
+/// row-normalised, tighter; same caps), so the bound above doubles in that case (never seen on the
+/// recorded QPs; the random set needs it).
 /// Products that overflow (finite data, non-finite residuals) end the solve at once (NumericalFailure,
 /// no fallback). n = 0 is rejected (std::invalid_argument).
 ///
@@ -112,8 +118,12 @@ struct QpSettings {
   /// setting whose answers pass that check on the controller's recorded QPs
   /// (bench/bench_solver_worst_case.py measures it).
   double fallback_tolerance = 1e-7;
-  /// ProxQP's iteration cap (outer iterations; its inner iterations are capped at 10 times this).
-  int fallback_max_iterations = 100;
+  /// ProxQP's iteration cap (outer iterations; its inner iterations are capped at 10 times this), shared
+  /// by its run and its row-normalised rerun. The polish that follows does most of the accuracy: measured
+  /// with the fallback forced on the 3000 recorded Talos QPs (thread CPU time), every answer Optimal with
+  /// 5, 10, 20 or 100; the max per QP 1.7, 1.6, 1.8 and 6.5 ms; on the 1000-QP random set 20 is the lowest
+  /// of these that leaves no QP unsolved that DAQP or quadprog solves (10 leaves 2).
+  int fallback_max_iterations = 20;
   QpMethod method = QpMethod::ActiveSet;
   /// Start from the previous solve's active set (the paper's warm start). Off: from the equalities only.
   bool warm_start = true;
