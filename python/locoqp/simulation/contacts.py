@@ -13,6 +13,9 @@ available, the same sums in NumPy (a few tens of us):
   of geom1 on geom2, negated when the robot's geom is geom1 (so every force is the one ON the robot).
 * Per foot (sum over its contacts): the net force f_W (3,) N, the normal force f_n N, the centre of
   pressure sum(f_n p_W) / sum(f_n) m, the number of contacts.
+* Per contact point of a foot (the sphere geom ``{side}_foot_contact_{i}`` of the robot config's point i, the
+  order of the controller's contact points): its normal force f_n N, summed over its MuJoCo contacts. A foot
+  rolling about an edge shows as points whose force drops to zero while the others carry the foot.
 * Other robot bodies touching anything (the fall check): the sum of the magnitudes of their contact
   forces, by ``mj_contactForce`` for those contacts only (none while the robot stands or walks).
 
@@ -26,12 +29,29 @@ A plant of another simulator provides the same ``read_contacts(out) -> ContactRe
 from __future__ import annotations
 
 import math
+import re
 
 import mujoco
 import numpy as np
 
 
 PAIR_LEFT, PAIR_RIGHT, PAIR_NONE, PAIR_BODY = 0, 1, 2, 3  # PAIR_NONE: not a robot contact
+MAX_FOOT_POINTS = 16  # contact points per foot that ContactReading.fn_points_N holds (the C++ point masks: 32)
+_POINT_GEOM = re.compile(r"^(left|right)_foot_contact_(\d+)$")  # the foot sphere geoms of simulation.scene
+
+
+def foot_point_of_geom(model) -> np.ndarray:
+    """(ngeom,) int: index i of the foot contact point a geom ``{side}_foot_contact_{i}`` stands for, -1 for other
+    geoms. Raises ValueError for a point index beyond MAX_FOOT_POINTS."""
+    out = np.full(model.ngeom, -1, dtype=np.int64)
+    for g in range(model.ngeom):
+        m = _POINT_GEOM.match(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "")
+        if m is not None:
+            i = int(m.group(2))
+            if i >= MAX_FOOT_POINTS:
+                raise ValueError(f"foot contact geom {m.group(0)!r}: at most {MAX_FOOT_POINTS} points per foot")
+            out[g] = i
+    return out
 
 
 class ContactReading:
@@ -41,10 +61,11 @@ class ContactReading:
     (sum over contacts of the force along each contact normal); p_W_cop_feet (2, 3) m: centre of pressure of
     each foot's normal forces (NaN when the foot carries nothing); p_W_cop (3,) m: centre of pressure of both
     feet's normal forces (the ZMP on flat ground; NaN when neither foot carries load); n_contacts (2,): active contacts per
-    foot; non_foot_force_N: sum of |f| over contacts of other robot bodies.
+    foot; fn_points_N (2, MAX_FOOT_POINTS) N: normal force of each contact point of each foot (0 for a point that
+    does not touch, and beyond the foot's points); non_foot_force_N: sum of |f| over contacts of other robot bodies.
     """
 
-    __slots__ = ("f_W_feet", "fn_feet_N", "p_W_cop_feet", "p_W_cop", "n_contacts", "non_foot_force_N")
+    __slots__ = ("f_W_feet", "fn_feet_N", "p_W_cop_feet", "p_W_cop", "n_contacts", "fn_points_N", "non_foot_force_N")
 
     def __init__(self):
         self.f_W_feet = np.zeros((2, 3))
@@ -52,6 +73,7 @@ class ContactReading:
         self.p_W_cop_feet = np.full((2, 3), np.nan)
         self.p_W_cop = np.full(3, np.nan)
         self.n_contacts = np.zeros(2, dtype=int)
+        self.fn_points_N = np.zeros((2, MAX_FOOT_POINTS))
         self.non_foot_force_N = 0.0
 
     def clear(self) -> None:
@@ -60,6 +82,7 @@ class ContactReading:
         self.p_W_cop_feet.fill(np.nan)
         self.p_W_cop.fill(np.nan)
         self.n_contacts.fill(0)
+        self.fn_points_N.fill(0.0)
         self.non_foot_force_N = 0.0
 
     def in_contact(self, threshold_N: float = 0.0) -> tuple:
@@ -68,14 +91,25 @@ class ContactReading:
         nl, nr = self.n_contacts.tolist()
         return (nl > 0 and fl > threshold_N), (nr > 0 and fr > threshold_N)
 
+    def point_masks(self, threshold_N: float = 0.0) -> tuple:
+        """(left, right) bit masks of the contact points whose normal force is above threshold_N (bit i: point i)."""
+        bits = (self.fn_points_N > threshold_N) @ _POINT_BITS
+        return int(bits[0]), int(bits[1])
+
+
+_POINT_BITS = (1 << np.arange(MAX_FOOT_POINTS)).astype(np.int64)
+
 class ContactReader:
     """The per-plant tables of `ContactReading` (see the module doc); ``read(data, out)`` per tick.
 
-    geom_side (ngeom,): 0 / 1 for the left / right foot geoms, -1 else; robot_geom (ngeom,) bool.
+    geom_side (ngeom,): 0 / 1 for the left / right foot geoms, -1 else; robot_geom (ngeom,) bool; geom_point
+    (ngeom,): the contact point index of a foot geom, -1 else (default: from the geom names, `foot_point_of_geom`).
     """
 
-    def __init__(self, model, geom_side: np.ndarray, robot_geom: np.ndarray):
+    def __init__(self, model, geom_side: np.ndarray, robot_geom: np.ndarray, geom_point: np.ndarray | None = None):
         self.model = model
+        self._point = np.ascontiguousarray(foot_point_of_geom(model) if geom_point is None else geom_point,
+                                           dtype=np.int64)
         side = np.asarray(geom_side, dtype=int)
         robot = np.asarray(robot_geom, dtype=bool)
         code = np.where(side >= 0, side, PAIR_BODY)  # what the robot geom of a pair is
@@ -112,8 +146,9 @@ class ContactReader:
             self._body_idx = np.zeros(2 * n, dtype=np.int64)
         con = data.contact
         n_body = self._kernel(n, con.geom, con.efc_address, con.dim, data.efc_force, con.frame, con.pos,
-                                  con.friction, self._pair, self._sign, self.pyramidal, out.f_W_feet, out.fn_feet_N,
-                                  out.p_W_cop_feet, out.p_W_cop, out.n_contacts, self._moment, self._body_idx)
+                                  con.friction, self._pair, self._sign, self._point, self.pyramidal, out.f_W_feet,
+                                  out.fn_feet_N, out.p_W_cop_feet, out.p_W_cop, out.n_contacts, out.fn_points_N,
+                                  self._moment, self._body_idx)
         out.non_foot_force_N = self._body_force_N(data, self._body_idx[:n_body]) if n_body else 0.0
         return out
 
@@ -137,6 +172,11 @@ class ContactReader:
         f_W = np.einsum("mi,mij->mj", f_c, con.frame.reshape(-1, 3, 3))
         wf = w[:, :2].T  # (2, n)
         fn = wf @ f_c[:, 0]
+        out.fn_points_N.fill(0.0)
+        robot_g = np.where(self._sign[g1, g2] > 0, g2, g1)
+        pt = self._point[robot_g]
+        on_foot = (wf.sum(axis=0) > 0) & (pt >= 0)
+        np.add.at(out.fn_points_N, (np.argmax(wf[:, on_foot], axis=0), pt[on_foot]), f_c[on_foot, 0])
         out.fn_feet_N[:] = fn
         out.f_W_feet[:] = ws.T @ f_W
         moment = wf @ (f_c[:, :1] * con.pos)  # (2, 3): sum of f_n p_W per foot
@@ -162,8 +202,8 @@ class ContactReader:
         return s
 
 
-def _reduce_contacts_py(n, geom, efc_address, dim, efc_force, frame, pos, friction, pair, sign, pyramidal,
-                        f_W_feet, fn_feet_N, p_W_cop_feet, p_W_cop, n_contacts, moment, body_idx):
+def _reduce_contacts_py(n, geom, efc_address, dim, efc_force, frame, pos, friction, pair, sign, point, pyramidal,
+                        f_W_feet, fn_feet_N, p_W_cop_feet, p_W_cop, n_contacts, fn_points_N, moment, body_idx):
     """The per-foot sums of the module doc over contacts 0..n-1, into the output arrays; the indices of
     other robot bodies' contacts into ``body_idx``; returns their number. (Compiled by numba.)"""
     for k in range(2):
@@ -172,6 +212,8 @@ def _reduce_contacts_py(n, geom, efc_address, dim, efc_force, frame, pos, fricti
         for j in range(3):
             f_W_feet[k, j] = 0.0
             moment[k, j] = 0.0
+        for j in range(fn_points_N.shape[1]):
+            fn_points_N[k, j] = 0.0
     n_body = 0
     for i in range(n):
         code = pair[geom[i, 0], geom[i, 1]]
@@ -200,6 +242,9 @@ def _reduce_contacts_py(n, geom, efc_address, dim, efc_force, frame, pos, fricti
             moment[code, j] += f_n * pos[i, j]
         fn_feet_N[code] += f_n
         n_contacts[code] += 1
+        pt = point[geom[i, 1]] if s > 0 else point[geom[i, 0]]
+        if pt >= 0:
+            fn_points_N[code, pt] += f_n
     total = fn_feet_N[0] + fn_feet_N[1]
     for j in range(3):
         for k in range(2):
