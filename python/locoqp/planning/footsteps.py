@@ -44,6 +44,8 @@ import numpy as np
 from locoqp.errors import LocoqpInputError
 from locoqp.vocabulary import FootPose, HeightFn, Side, wrap_angle
 
+from .footholds import choose_foothold
+
 
 class FootstepPlanningError(LocoqpInputError):
     """A goal, command or step list that cannot be planned within the limits. The message names the goal
@@ -328,9 +330,12 @@ class FootstepPlanner:
         L = self.limits
         return resid <= L.flatness_tolerance_m and abs(pitch) <= L.max_foot_pitch_rad and abs(roll) <= L.max_foot_roll_rad
 
-    def foothold(self, side: Side, x: float, y: float, yaw: float, shift: bool = True, what: str = "step") -> FootPose:
+    def foothold(self, side: Side, x: float, y: float, yaw: float, shift: bool = True, what: str = "step",
+                 stance: FootPose | None = None) -> FootPose:
         """A foothold at (x, y, yaw) on the terrain: height, pitch and roll from the footprint's plane.
-        Shifts it to the nearest flat spot if ``shift`` (else refuses)."""
+        Shifts it to the nearest flat spot if ``shift`` (else refuses). On a terrain the sole is planned on its
+        resting plane, where its corners carry it (`locoqp.planning.footholds`; with ``stance``, only a spot
+        whose step from ``stance`` is within the limits)."""
         L = self.limits
         offsets = [(0.0, 0.0)]
         if shift and L.max_foothold_shift_m > 0:
@@ -340,6 +345,10 @@ class FootstepPlanner:
             cand += [(sx * di, sy * dj) for di in d for dj in d for sx in (-1.0, 1.0) for sy in (-1.0, 1.0)]
             cand.sort(key=lambda o: math.hypot(*o))
             offsets += cand
+        if self.height_fn is not None:
+            rest = choose_foothold(self, side, x, y, yaw, offsets, stance, what)
+            if rest is not None:
+                return rest
         c, s = math.cos(yaw), math.sin(yaw)
         worst = None
         for du, dv in offsets:
@@ -623,7 +632,7 @@ class FootstepPlanner:
             c, s = math.cos(b.yaw), math.sin(b.yaw)
             x, y = b.x - s * side.sign * w2, b.y + c * side.sign * w2
             k = len(out)
-            p = self.foothold(side, x, y, b.yaw, shift=shift, what=f"{what}, step {k}")
+            p = self.foothold(side, x, y, b.yaw, shift=shift, what=f"{what}, step {k}", stance=feet[side.other])
             if shift and p.position[2] > feet[side.other].position[2] + _STEP_UP_M:
                 p = self._pull_back_step_up(p, feet[side.other], b.yaw)
             self.check_step(feet[side.other], p, f"{what}, step {k} ({side.value})")
