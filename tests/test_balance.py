@@ -107,3 +107,73 @@ def test_stands_holding_unmodeled_10kg(robot):
     assert np.abs(v1[:3]).max() < 0.02
     assert np.abs(log["com"][-1] - log["com"][-500]).max() < 0.002  # settled
     assert all(s == "Optimal" for s in log["status"])
+
+
+def run_measured(robot, plant, ctrl, duration_s, use_contacts=True):
+    """Closed loop with the tick's measured contacts (or without, the controller's old blind mode); per tick the
+    measured point forces, the QP's planned normal force per point, the rolling flags and the base height."""
+    reading = plant.read_contacts()
+    n_pts = [len(robot.feet[s].contact_points_F) for s in ("left", "right")]
+    log = {k: [] for k in ("fn_meas", "fn_qp", "rolling", "base_z", "status")}
+    for _ in range(int(round(duration_s / plant.control_dt))):
+        q, v = plant.state()
+        plant.read_contacts(reading)
+        tau = ctrl.step(plant.time, q, v, reading if use_contacts else None)
+        lam = ctrl.wbc.contact_forces[:, 2]  # planned normal force per model point, left's then right's
+        log["fn_meas"].append(np.concatenate([reading.fn_points_N[0, :n_pts[0]], reading.fn_points_N[1, :n_pts[1]]]))
+        log["fn_qp"].append(np.array(lam))
+        log["rolling"].append(ctrl.rolling)
+        log["base_z"].append(q[2])
+        log["status"].append(ctrl.last_info.status)
+        plant.step(tau)
+    return {k: np.array(v) for k, v in log.items()}
+
+
+@pytest.mark.parametrize("use_contacts", [True, False])
+def test_a_foot_rolled_onto_its_edge_is_not_pushed_through_it(robot, use_contacts):
+    """A sideways push (the torso toward +y) rolls the feet onto their outer edges. With the measured contacts the
+    QP puts no force on the points in the air and the robot recovers; the blind controller (negative control) asks
+    the lifted points for force on those same ticks."""
+    impulse = {"talos": 26.0, "atlas": 45.0}[robot.name]
+    push = Push((0.0, impulse / 0.1, 0.0), torso(robot), start_s=0.5, duration_s=0.1)
+    plant = Plant(robot, disturbances=[push], visual_meshes=False)
+    ctrl = BalanceController(robot)
+    q0, _ = plant.state()
+    log = run_measured(robot, plant, ctrl, 3.0, use_contacts)
+    lifted = (log["fn_meas"] < 1.0) & (log["fn_meas"].sum(axis=1, keepdims=True) > 50.0)  # points in the air
+    ticks = lifted.any(axis=1)
+    assert ticks.sum() > 20  # the push did roll a foot onto an edge
+    f_lifted = np.where(lifted, log["fn_qp"], 0.0).max(axis=1)[ticks]
+    if use_contacts:
+        # a point drops from the QP within the filter's hold time (measured: 0.03-0.08 % of those ticks)
+        assert np.mean(f_lifted > 1.0) < 0.01
+        assert log["rolling"].any()
+        assert log["base_z"].min() > q0[2] - 0.1  # recovered
+    else:
+        # the blind QP pushes on points that are off the ground (measured: 28 % of those ticks, mean 12-66 N)
+        assert np.mean(f_lifted > 1.0) > 0.1 and f_lifted.mean() > 5.0
+
+
+@pytest.mark.parametrize("mu", [0.05, 1.0])
+def test_foot_slip_is_detected_on_ice_and_not_on_dry_ground(mu):
+    """A sideways push on Talos standing on ice (mu = 0.05, the controller assumes its own mu): the soles slide and
+    the QP's slip flags say so; on dry ground (mu = 1, the negative control) the same push slides nothing."""
+    from locoqp.simulation.model_error import set_foot_friction
+
+    robot = Robot.load("talos")
+    push = Push((0.0, 150.0, 0.0), torso(robot), start_s=0.3, duration_s=0.1)
+    plant = Plant(robot, disturbances=[push], visual_meshes=False)
+    set_foot_friction(plant, mu)
+    ctrl = BalanceController(robot)
+    reading = plant.read_contacts()
+    slips, speed = 0, 0.0
+    for _ in range(800):
+        q, v = plant.state()
+        tau = ctrl.step(plant.time, q, v, plant.read_contacts(reading))
+        slips += any(ctrl.slipping)
+        speed = max(speed, ctrl.last_info.max_slip_speed_mps)
+        plant.step(tau)
+    if mu < 0.1:
+        assert slips > 10 and speed > 0.05
+    else:
+        assert slips == 0 and speed < 0.05

@@ -85,3 +85,77 @@ def test_lost_contact_of_a_confirmed_stance_foot_leaves_the_qp(plan):
     st = tr.update(0.2, both(True, False))
     assert st.modes[Side.RIGHT] == FootMode.LOST_CONTACT and st.active == (Side.LEFT,)
     assert "lost_contact:right" in st.events
+
+
+# ---- contact points of a foot (C++ ContactPointFilter, support_tracker.hpp) ---------------------------------
+
+def test_point_filter_enters_above_on_and_leaves_after_hold_ticks_below_off():
+    import numpy as np
+
+    from locoqp._control import ContactPointFilter
+
+    f = ContactPointFilter(4, on_N=10.0, off_N=3.0, hold_ticks=3)
+    assert f.update(np.array([50.0, 50.0, 5.0, 0.0])) == 0b0011  # 5 N is not yet "on"
+    assert f.rolling  # a loaded foot on part of its points
+    assert f.update(np.array([50.0, 50.0, 11.0, 11.0])) == 0b1111 and not f.rolling
+    # point 3 unloads: kept for two ticks below off_N, dropped on the third
+    for k in range(2):
+        assert f.update(np.array([50.0, 50.0, 20.0, 1.0])) == 0b1111
+    assert f.update(np.array([50.0, 50.0, 20.0, 1.0])) == 0b0111
+    # between the thresholds a point keeps its state (hysteresis), and a bounce back resets the count
+    assert f.update(np.array([50.0, 50.0, 5.0, 5.0])) == 0b0111
+    f.update(np.array([50.0, 50.0, 1.0, 0.0]))
+    f.update(np.array([50.0, 50.0, 20.0, 0.0]))
+    assert f.update(np.array([50.0, 50.0, 1.0, 0.0])) == 0b0111
+    f.reset()
+    assert f.mask == 0
+
+
+def test_point_filter_rejects_bad_settings_by_name():
+    import numpy as np
+
+    from locoqp._control import ContactPointFilter
+
+    with pytest.raises(ValueError, match="on_N"):
+        ContactPointFilter(4, on_N=2.0, off_N=3.0)
+    with pytest.raises(ValueError, match="hold_ticks"):
+        ContactPointFilter(4, hold_ticks=0)
+    with pytest.raises(ValueError, match="num_points"):
+        ContactPointFilter(0)
+    with pytest.raises(ValueError, match="fn_N"):
+        ContactPointFilter(4).update(np.zeros(3))
+
+
+def test_walking_tick_gives_force_only_to_the_points_that_carry_a_foot():
+    """The walking tick with measured point forces: a stance foot measured on two of its points gets QP force on
+    those two only (report.point_masks, the QP's contact forces); without point forces (the negative control)
+    all four carry."""
+    import numpy as np
+
+    from locoqp.control import WalkingController
+    from locoqp.planning.posture_ik import PostureIk
+    from locoqp.planning.walking_plan import WalkingPlan
+    from locoqp.robots import Robot
+
+    from test_posture_ik import qp_solver
+
+    robot = Robot.load("talos")
+    plan = WalkingPlan.from_goal(robot, (0.3, 0.0, 0.0), ik=PostureIk.from_robot(robot, qp_solver=qp_solver()))
+    ctrl = WalkingController(robot, plan)
+    q, v = plan.q_table[0].copy(), np.zeros(robot.nv)
+    t = plan.t_start_s + 0.1  # double support
+    fn = np.zeros((2, 16))
+    fn[0, :4] = [200.0, 200.0, 0.0, 0.0]  # left foot on points 0 and 1 only (rolled onto that edge)
+    fn[1, :4] = 100.0
+    both = {"left": True, "right": True}
+    for _ in range(3):  # a point leaves after the filter's hold ticks
+        ctrl.step(t, q, v, both, fn)
+    assert ctrl.report.point_masks == (0b0011, 0b1111)
+    assert ctrl.report.rolling_mask == 0b01
+    lam = np.asarray(ctrl.wbc.contact_forces)
+    assert np.allclose(lam[2:4], 0.0) and lam[:2, 2].sum() > 50.0 and lam[4:8, 2].sum() > 50.0  # (Np, 3) in W
+    ctrl.reset()
+    ctrl.step(t, q, v, both)  # blind to the points: all carry
+    ctrl.step(t, q, v, both)
+    lam = np.asarray(ctrl.wbc.contact_forces)
+    assert ctrl.report.point_masks == (0b1111, 0b1111) and lam[2:4, 2].max() > 1.0

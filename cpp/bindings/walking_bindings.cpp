@@ -76,6 +76,27 @@ void bindWalking(nb::module_& m) {
       .def_prop_ro("time_constant_s", &ComOffsetEstimator::time_constant_s)
       .def_prop_ro("max_offset_m", &ComOffsetEstimator::max_offset_m);
 
+  nb::class_<ContactPointFilter>(m, "ContactPointFilter",
+                                 "The carrying contact points of one foot, with hysteresis (support_tracker.hpp)")
+      .def("__init__",
+           [](ContactPointFilter* f, int num_points, double on_N, double off_N, int hold_ticks) {
+             new (f) ContactPointFilter(num_points, ContactPointFilter::Params{on_N, off_N, hold_ticks});
+           },
+           "num_points"_a, "on_N"_a = 1.0, "off_N"_a = 0.1, "hold_ticks"_a = 5)
+      .def("update",
+           [](ContactPointFilter& f, CRef fn_N) {
+             if (fn_N.size() < f.numPoints())
+               throw std::invalid_argument("ContactPointFilter.update: fn_N has " + std::to_string(fn_N.size()) +
+                                           " entries, expected at least " + std::to_string(f.numPoints()));
+             return f.update(fn_N.data());
+           },
+           "fn_N"_a, "One update with the points' normal forces (N); returns the mask of carrying points")
+      .def("reset", &ContactPointFilter::reset)
+      .def_prop_ro("mask", &ContactPointFilter::mask)
+      .def_prop_ro("all_points", &ContactPointFilter::allPoints)
+      .def_prop_ro("rolling", &ContactPointFilter::rolling)
+      .def_prop_ro("num_points", &ContactPointFilter::numPoints);
+
   using WP = WalkingControllerParams;
   nb::class_<WP>(m, "WalkingControllerParams", "Settings of the C++ walking tick (walking_controller.hpp)")
       .def(nb::init<>())
@@ -99,6 +120,9 @@ void bindWalking(nb::module_& m) {
       .def_prop_ro("modes", [](const WalkingTickReport& r) {
         return nb::make_tuple(std::string(toString(r.modes[0])), std::string(toString(r.modes[1])));
       }, "(left, right) foot modes (locoqp.planning.support.FootMode values)")
+      .def_prop_ro("point_masks", [](const WalkingTickReport& r) { return nb::make_tuple(r.point_masks[0], r.point_masks[1]); },
+                   "(left, right) contact points given force in the QP (bit j: point j)")
+      .def_ro("rolling_mask", &WalkingTickReport::rolling_mask, "bit side: a foot carrying on part of its points")
       .def_ro("num_events", &WalkingTickReport::num_events)
       .def_ro("torque_excess_Nm", &WalkingTickReport::torque_excess_Nm,
               "the QP torque's largest excess over the limits before saturation (N m)")
@@ -119,6 +143,15 @@ void bindWalking(nb::module_& m) {
              return c.tau();
            },
            "t"_a, "q"_a, "v"_a, "left_contact"_a, "right_contact"_a, "One tick with measured contact; returns tau (na,)")
+      .def("step_points",
+           [](WalkingController& c, double t, CRef q, CRef v, nb::handle left, nb::handle right, CRef fn_points_N) {
+             const int l = PyObject_IsTrue(left.ptr()), r = PyObject_IsTrue(right.ptr());
+             if (l < 0 || r < 0) throw nb::python_error();
+             c.stepWithPoints(t, q, v, l != 0, r != 0, fn_points_N);
+             return c.tau();
+           },
+           "t"_a, "q"_a, "v"_a, "left_contact"_a, "right_contact"_a, "fn_points_N"_a,
+           "One tick with measured contact and each contact point's normal force (2 K, left's K then right's, N)")
       .def("step_open_loop",
            [](WalkingController& c, double t, CRef q, CRef v) {
              c.stepOpenLoop(t, q, v);
@@ -143,6 +176,11 @@ void bindWalking(nb::module_& m) {
              return out;
            },
            "first"_a, "[(t_s, kind, side)] of the events numbered first.. (side 0 left, 1 right, -1 none)")
+      .def("set_point_filter",
+           [](WalkingController& c, double on_N, double off_N, int hold_ticks) {
+             c.supportTracker().setPointFilterParams(ContactPointFilter::Params{on_N, off_N, hold_ticks});
+           },
+           "on_N"_a, "off_N"_a, "hold_ticks"_a, "Hysteresis of the feet's contact-point filters (support_tracker.hpp)")
       .def("late_since", [](const WalkingController& c, int side) { return c.supportTracker().lateSince(side); },
            "side"_a)
       .def_prop_ro("com_offset_estimator", [](WalkingController& c) -> ComOffsetEstimator& { return c.comOffsetEstimator(); },

@@ -19,6 +19,44 @@ const char* toString(FootMode mode) {
   return "unknown";
 }
 
+void ContactPointFilter::Params::validate() const {
+  if (!(off_N >= 0.0) || !std::isfinite(off_N))
+    throw std::invalid_argument("ContactPointFilter: off_N must be finite and >= 0, got " + std::to_string(off_N));
+  if (!(on_N > off_N) || !std::isfinite(on_N))
+    throw std::invalid_argument("ContactPointFilter: on_N must be finite and > off_N, got " + std::to_string(on_N));
+  if (hold_ticks < 1)
+    throw std::invalid_argument("ContactPointFilter: hold_ticks must be >= 1, got " + std::to_string(hold_ticks));
+}
+
+ContactPointFilter::ContactPointFilter(int num_points, const Params& params) : n_(num_points), params_(params) {
+  if (num_points < 1 || num_points > 32)
+    throw std::invalid_argument("ContactPointFilter: num_points must be in 1..32, got " + std::to_string(num_points));
+  params.validate();
+  all_ = num_points == 32 ? ~0u : (1u << num_points) - 1u;
+  reset();
+}
+
+void ContactPointFilter::reset() {
+  mask_ = 0u;
+  below_.fill(0);
+}
+
+std::uint32_t ContactPointFilter::update(const double* fn_N) {
+  for (int j = 0; j < n_; ++j) {
+    const std::uint32_t bit = 1u << j;
+    const double f = fn_N[j];
+    if (f > params_.on_N) {
+      mask_ |= bit;
+      below_[j] = 0;
+    } else if (f < params_.off_N || !(f == f)) {
+      if (++below_[j] >= params_.hold_ticks) mask_ &= ~bit;
+    } else {
+      below_[j] = 0;  // between the thresholds: the point keeps its state
+    }
+  }
+  return mask_;
+}
+
 SupportTracker::SupportTracker(double early_touchdown_phase) : early_touchdown_phase_(early_touchdown_phase) {
   if (!(early_touchdown_phase > 0.0 && early_touchdown_phase <= 1.0))
     throw std::invalid_argument("SupportTracker: early_touchdown_phase must be in (0, 1], got " +
@@ -31,7 +69,23 @@ void SupportTracker::reset() {
   confirmed_ = {true, true};
   late_since_.fill(std::numeric_limits<double>::quiet_NaN());
   last_mode_ = {FootMode::Stance, FootMode::Stance};
+  for (auto& f : points_) f.reset();
   result_ = Result{};
+}
+
+void SupportTracker::setPointFilterParams(const ContactPointFilter::Params& params) {
+  params.validate();
+  point_params_ = params;
+  for (auto& f : points_) f = ContactPointFilter(f.numPoints(), params);
+}
+
+void SupportTracker::updatePoints(int side, const double* fn_N, int num_points) {
+  if (side != 0 && side != 1) throw std::invalid_argument("SupportTracker::updatePoints: side must be 0 or 1");
+  ContactPointFilter& f = points_[side];
+  if (f.numPoints() != num_points) f = ContactPointFilter(num_points, point_params_);
+  result_.point_masks[side] = f.update(fn_N);
+  const std::uint32_t bit = 1u << side;
+  result_.rolling_mask = f.rolling() ? (result_.rolling_mask | bit) : (result_.rolling_mask & ~bit);
 }
 
 const SupportTracker::Result& SupportTracker::update(const WalkingPlanTable& plan, double t_s, bool left_contact,

@@ -5,6 +5,7 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 
 namespace locoqp {
 
@@ -120,6 +121,18 @@ const WalkingTickReport& WalkingController::step(double t_s, const Eigen::Ref<co
   return tick(t_s, q, v, (left_contact ? 1 : 0) | (right_contact ? 2 : 0));
 }
 
+const WalkingTickReport& WalkingController::stepWithPoints(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
+                                                           const Eigen::Ref<const Eigen::VectorXd>& v, bool left_contact,
+                                                           bool right_contact,
+                                                           const Eigen::Ref<const Eigen::VectorXd>& fn_points_N) {
+  const int k = static_cast<int>(fn_points_N.size() / 2);
+  const int need = static_cast<int>(std::max(wbc_.model().contact_body(0).p_FP_m.size(), wbc_.model().contact_body(1).p_FP_m.size()));
+  if (fn_points_N.size() % 2 != 0 || k < need)
+    throw std::invalid_argument("WalkingController::stepWithPoints: fn_points_N has " + std::to_string(fn_points_N.size()) +
+                                " entries, expected 2 K with K >= " + std::to_string(need));
+  return tick(t_s, q, v, (left_contact ? 1 : 0) | (right_contact ? 2 : 0), fn_points_N.data(), k);
+}
+
 const WalkingTickReport& WalkingController::stepOpenLoop(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
                                                          const Eigen::Ref<const Eigen::VectorXd>& v) {
   return tick(t_s, q, v, -1);
@@ -149,7 +162,8 @@ void WalkingController::freeFootTarget(int side, FootMode mode, int step, double
 }
 
 const WalkingTickReport& WalkingController::tick(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
-                                                 const Eigen::Ref<const Eigen::VectorXd>& v, int measured) {
+                                                 const Eigen::Ref<const Eigen::VectorXd>& v, int measured,
+                                                 const double* fn_points_N, int points_stride) {
   const Clock::time_point t0 = Clock::now();
   if (!plan_) throw std::invalid_argument("WalkingController::step: no plan (setPlan)");
   if (!std::isfinite(t_s)) throw std::invalid_argument("WalkingController::step: t_s must be finite");
@@ -174,11 +188,20 @@ const WalkingTickReport& WalkingController::tick(double t_s, const Eigen::Ref<co
   for (int side = 0; side < 2; ++side) {
     const bool toe = r.toe_off_side == side;
     if (toe != toe_off_[side]) {
-      wbc_.setContactPointMask(side, toe ? toe_points_[side] : full_points_[side]);
       toe_off_[side] = toe;
       pushEvent(t_s, toe ? WalkingEventKind::ToeOffBegins : WalkingEventKind::ToeOffEnds, side);
     }
+    std::uint32_t points = toe ? toe_points_[side] : full_points_[side];
+    if (fn_points_N != nullptr) {  // only the points that carry the foot (all of them when none is measured)
+      tracker_.updatePoints(side, fn_points_N + side * points_stride,
+                            static_cast<int>(wbc_.model().contact_body(side).p_FP_m.size()));
+      const std::uint32_t carrying = points & st.point_masks[side];
+      if (carrying != 0u) points = carrying;
+    }
+    if (points != wbc_.contactPointMask(side)) wbc_.setContactPointMask(side, points);
+    r.point_masks[side] = points;
   }
+  r.rolling_mask = fn_points_N != nullptr ? st.rolling_mask : 0u;
   r.active_mask = st.active_mask;
   r.modes = st.modes;
   if (st.active_mask != 3u) {  // a free foot: its leg follows the task-space PD (on this tick's kinematics)

@@ -85,6 +85,7 @@ void WholeBodyControllerParams::validate(const RobotModel& model) const {
     fail("params.contact_velocity_gain must be finite and >= 0");
   if (!(friction_coefficient > 0.0) || !std::isfinite(friction_coefficient))
     fail("params.friction_coefficient must be finite and > 0");
+  if (!(slip_speed_mps > 0.0) || !std::isfinite(slip_speed_mps)) fail("params.slip_speed_mps must be finite and > 0");
   checkNoNan("tau_min", tau_min, na);
   checkNoNan("tau_max", tau_max, na);
   for (int i = 0; i < na; ++i) {
@@ -357,7 +358,15 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
         ++body_active;
       }
     }
-    if (body_active > 0) wwr_C /= body_active;
+    if (body_active > 0) {
+      wwr_C /= body_active;
+      Eigen::Vector2d v_xy = Eigen::Vector2d::Zero();  // mean horizontal velocity of the active points (W)
+      for (int k = first; k < first + count; ++k)
+        if ((point_mask_ >> k) & 1u) v_xy += Jv.segment<2>(3 * k);
+      const double speed = v_xy.norm() / body_active;
+      info_.max_slip_speed_mps = std::max(info_.max_slip_speed_mps, speed);
+      if (speed > params_.slip_speed_mps) info_.slip_mask |= 1u << body;
+    }
     for (int k = first; k < first + count; ++k) {
       const bool active = (point_mask_ >> k) & 1u;
       if (active) {

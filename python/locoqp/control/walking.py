@@ -66,6 +66,8 @@ class WalkingController(WbcOutputs):
             stretched to reach down a step is nearly singular).
         swing_max_acceleration_mps2: bound on the PD part of a free foot's linear acceleration (m/s^2).
         early_touchdown_phase: swing phase after which measured contact is a touch-down (SupportTracker).
+        point_on_N, point_off_N, point_hold_ticks: hysteresis of the feet's contact-point filters (a point carries
+            from point_on_N up and stops after point_hold_ticks ticks below point_off_N; support_tracker.hpp).
         late_descend_speed_mps, late_max_depth_m: descent of a late foot below its planned pose.
         com_offset_estimator: a `ComOffsetEstimator` of an unmodeled COM offset (e.g. a payload), "auto"
             (default: one with the model's weight and default settings) or None (no compensation). Updated
@@ -81,7 +83,8 @@ class WalkingController(WbcOutputs):
                  swing_damping: float = 1e-3, swing_singular_damping: float = SINGULAR_DAMPING,
                  swing_singular_threshold: float = SINGULAR_THRESHOLD, swing_max_acceleration_mps2: float = math.inf,
                  early_touchdown_phase: float = 0.5, late_descend_speed_mps: float = 0.1,
-                 late_max_depth_m: float = 0.05, com_offset_estimator="auto", **wbc_kwargs):
+                 late_max_depth_m: float = 0.05, com_offset_estimator="auto", point_on_N: float = 1.0,
+                 point_off_N: float = 0.1, point_hold_ticks: int = 5, **wbc_kwargs):
         self.robot = robot
         self.wbc = WholeBodyController(robot, **wbc_kwargs)
         core = self.wbc.core
@@ -153,6 +156,10 @@ class WalkingController(WbcOutputs):
         except ValueError as e:
             raise ControllerError(str(e)) from None
         self._params = wp
+        try:
+            self._core.set_point_filter(float(point_on_N), float(point_off_N), int(point_hold_ticks))
+        except ValueError as e:
+            raise ControllerError(str(e)) from None
         self._step_measured = self._core.step
         self._step_open_loop = self._core.step_open_loop
         self.plan = None
@@ -262,15 +269,21 @@ class WalkingController(WbcOutputs):
         return np.array([c[0], c[1], cd[0], cd[1]])
 
     # ------------------------------------------------------------------ ticks
-    def step(self, t, q, v, measured_contact=None) -> np.ndarray:
+    def step(self, t, q, v, measured_contact=None, fn_points_N=None) -> np.ndarray:
         """One control tick at time t (s, the plan's clock); returns tau (nu,).
 
         measured_contact: {"left": bool, "right": bool} from the robot's contact sensing (None: as planned).
-        q and v go to C++ without a copy when they are contiguous float64 arrays; anything else is converted (and
-        bad input named) on a slower path."""
+        fn_points_N: the measured normal force of each contact point (2, K) N (a
+        `locoqp.simulation.contacts.ContactReading`'s ``fn_points_N``), with measured_contact: only the points that
+        carry a foot get force in the QP (a foot rolling on an edge is not pushed through it; see
+        support_tracker.hpp). q and v go to C++ without a copy when they are contiguous float64 arrays; anything
+        else is converted (and bad input named) on a slower path."""
         try:
             if measured_contact is None:
                 return self._step_open_loop(t, q, v)
+            if fn_points_N is not None:
+                return self._core.step_points(t, q, v, measured_contact["left"], measured_contact["right"],
+                                              fn_points_N.reshape(-1))
             return self._step_measured(t, q, v, measured_contact["left"], measured_contact["right"])
         except (TypeError, ValueError):
             contacts = None if measured_contact is None else (measured_contact["left"], measured_contact["right"])

@@ -199,10 +199,14 @@ class WalkingScenarioController:
         plan: the `WalkingPlan`.
         goal: (x, y, yaw) the run should reach (default the plan's final stance).
         contact_threshold_N: net normal force above which a foot counts as in contact (default 3 % of the weight).
+        use_contact_points: give the controller each contact point's measured normal force (only the points that
+            carry a foot get force in the QP). Off by default: on 5 cm rough ground it made Atlas fall more often
+            (6 of 12 seeds walked against 9 of 12 without), see the README.
         **controller_kwargs: `WalkingController` options.
     """
 
-    def __init__(self, robot, plant, plan, goal=None, contact_threshold_N: float | None = None, **controller_kwargs):
+    def __init__(self, robot, plant, plan, goal=None, contact_threshold_N: float | None = None,
+                 use_contact_points: bool = False, **controller_kwargs):
         self.robot = robot
         self.plant = plant
         self.ctrl = walking_controller(robot, plan, **controller_kwargs)
@@ -219,6 +223,7 @@ class WalkingScenarioController:
         self._fids = {s: robot.model.getFrameId(robot.feet[s].frame) for s in ("left", "right")}
         self._sole = {s: np.asarray(robot.feet[s].sole_center_F, dtype=float) for s in ("left", "right")}
         self.last_measured = None
+        self.use_contact_points = bool(use_contact_points)
         self._sense = FootContactSensor(plant, self.contact_threshold_N)
 
     @property
@@ -233,7 +238,8 @@ class WalkingScenarioController:
             left, right = contacts.in_contact(self.contact_threshold_N)
             meas = {"left": left, "right": right}
         self.last_measured = meas
-        tau = self.ctrl.step(t, q, v, meas)
+        points = contacts.fn_points_N if contacts is not None and self.use_contact_points else None
+        tau = self.ctrl.step(t, q, v, meas, points)
         self._bookkeep(t, meas)
         return tau
 

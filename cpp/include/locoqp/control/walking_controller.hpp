@@ -10,6 +10,8 @@
 ///      the measured contact agree;
 ///   3. toe-off: while the heel of a trailing foot is up only its toe points (the contact points within 1 mm of
 ///      the foremost, along the foot frame's x) carry force: WholeBodyController::setContactPointMask;
+///      with the measured normal force of each contact point (stepWithPoints), only the points that carry the
+///      foot (SupportTracker::updatePoints) among those: a foot rolling on an edge is not pushed through it;
 ///   4. a free foot (not in the QP) with a SwingFootTask follows, in order of precedence,
 ///        - its swing trajectory, when it is the swinging foot and its mode is Swing, Lifting or EarlyTouchdown;
 ///        - its planned touch-down pose lowered at late_descend_speed_mps (down to late_max_depth_m below it),
@@ -83,6 +85,8 @@ struct WalkingTickReport {
   int swing_side = -1;      ///< the planned swinging side, -1 none
   int toe_off_side = -1;    ///< the side whose heel is up, -1 none
   std::uint32_t planned_mask = 0, measured_mask = 0, active_mask = 0;  ///< bit side
+  std::array<std::uint32_t, 2> point_masks{0u, 0u};  ///< contact points given force in the QP (bit j: point j)
+  std::uint32_t rolling_mask = 0;  ///< bit side: a foot carrying on part of its points (stepWithPoints)
   std::array<FootMode, 2> modes{FootMode::Stance, FootMode::Stance};
   int num_events = 0;  ///< events this tick (the last num_events of the ring)
   /// The QP torque's largest excess over [tau_min, tau_max] before saturation (N m; 0 when within, and on a
@@ -111,6 +115,12 @@ class WalkingController {
   /// without a plan or for bad q, v (the whole-body controller's checks).
   const WalkingTickReport& step(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
                                 const Eigen::Ref<const Eigen::VectorXd>& v, bool left_contact, bool right_contact);
+  /// Same, with the measured normal force of every contact point: fn_points_N (2 K, N) holds the K >= the
+  /// feet's point count values of the left foot's points, then K of the right's (a row-major (2, K) array).
+  /// Throws std::invalid_argument if K is too small.
+  const WalkingTickReport& stepWithPoints(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
+                                          const Eigen::Ref<const Eigen::VectorXd>& v, bool left_contact,
+                                          bool right_contact, const Eigen::Ref<const Eigen::VectorXd>& fn_points_N);
   /// Same, with the planned contacts taken as measured (open-loop support).
   const WalkingTickReport& stepOpenLoop(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
                                         const Eigen::Ref<const Eigen::VectorXd>& v);
@@ -122,6 +132,7 @@ class WalkingController {
   const WalkingTickReport& report() const { return report_; }
   const WholeBodyController& wholeBody() const { return wbc_; }
   const SupportTracker& supportTracker() const { return tracker_; }
+  SupportTracker& supportTracker() { return tracker_; }  ///< e.g. setPointFilterParams
   ComOffsetEstimator& comOffsetEstimator() { return estimator_; }
   const WalkingControllerParams& params() const { return params_; }
   /// The posture reference of the last tick (nq, nv, nv; the swing legs' entries before the swing task).
@@ -141,7 +152,8 @@ class WalkingController {
  private:
   using Clock = std::chrono::steady_clock;
   const WalkingTickReport& tick(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
-                                const Eigen::Ref<const Eigen::VectorXd>& v, int measured_mask);
+                                const Eigen::Ref<const Eigen::VectorXd>& v, int measured_mask,
+                                const double* fn_points_N = nullptr, int points_stride = 0);
   void freeFootTarget(int side, FootMode mode, int step, double t_s);
   void pushEvent(double t_s, WalkingEventKind kind, int side);
 

@@ -94,6 +94,9 @@ struct WholeBodyControllerParams {
   double slack_bound_mps2 = 1.0;   ///< eta_max (m/s^2)
   double contact_velocity_gain = 5.0;  ///< alpha (1/s) of the no-slip rows
   double friction_coefficient = 0.7;   ///< mu of the friction pyramid
+  /// A contact body in the QP slips when the mean horizontal speed of its active points exceeds this (m/s):
+  /// TickInfo::slip_mask (detection only; the no-slip rows already pull such a foot to rest at rate alpha).
+  double slip_speed_mps = 0.05;
   /// Estimated offset d of the true centre of mass from the model's, horizontal, in W (m), e.g. of an
   /// unmodeled payload (see locoqp.control.ComOffsetEstimator): the COM-ZMP cost takes c_model,xy + d as the
   /// COM (see the file comment).
@@ -144,6 +147,8 @@ struct TickInfo {
   std::uint32_t contact_mask = 0;
   std::uint64_t point_mask = 0;  ///< active contact points (bit k: point k of the model, over all bodies)
   std::uint32_t swing_mask = 0;  ///< bodies whose swing-foot task set the leg's posture reference this tick
+  std::uint32_t slip_mask = 0;   ///< bodies in contact whose active points slide (params.slip_speed_mps)
+  double max_slip_speed_mps = 0.0;  ///< the largest mean horizontal speed of a body's active points (m/s, W)
   double torque_violation_Nm = 0.0;  ///< largest limit violation of the QP torque before saturation
   double time_model_update_s = 0.0;
   double time_qp_build_s = 0.0;
