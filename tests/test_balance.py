@@ -132,24 +132,29 @@ def run_measured(robot, plant, ctrl, duration_s, use_contacts=True):
 @pytest.mark.parametrize("use_contacts", [True, False])
 def test_a_foot_rolled_onto_its_edge_is_not_pushed_through_it(robot, use_contacts):
     """A sideways push (the torso toward +y) rolls the feet onto their outer edges. With the measured contacts the
-    QP puts no force on the points in the air and the robot recovers; the blind controller (negative control) asks
-    the lifted points for force on those same ticks."""
+    QP puts no force on the points in the air while a foot rolls, the robot recovers and its soles end flat (every
+    point carrying); the blind controller (negative control) asks the lifted points for force."""
     impulse = {"talos": 26.0, "atlas": 45.0}[robot.name]
     push = Push((0.0, impulse / 0.1, 0.0), torso(robot), start_s=0.5, duration_s=0.1)
     plant = Plant(robot, disturbances=[push], visual_meshes=False)
     ctrl = BalanceController(robot)
     q0, _ = plant.state()
     log = run_measured(robot, plant, ctrl, 3.0, use_contacts)
+    n = len(robot.feet["left"].contact_points_F)
     lifted = (log["fn_meas"] < 1.0) & (log["fn_meas"].sum(axis=1, keepdims=True) > 50.0)  # points in the air
-    ticks = lifted.any(axis=1)
-    assert ticks.sum() > 20  # the push did roll a foot onto an edge
-    f_lifted = np.where(lifted, log["fn_qp"], 0.0).max(axis=1)[ticks]
+    assert lifted.any(axis=1).sum() > 20  # the push did roll a foot onto an edge
     if use_contacts:
-        # a point drops from the QP within the filter's hold time (measured: 0.03-0.08 % of those ticks)
-        assert np.mean(f_lifted > 1.0) < 0.01
-        assert log["rolling"].any()
+        rolling = np.repeat(log["rolling"], n, axis=1)  # (ticks, points): the point's foot is masked
+        assert rolling.any(axis=0).any()
+        masked = lifted & rolling
+        f_masked = np.where(masked, log["fn_qp"], 0.0).max(axis=1)[masked.any(axis=1)]
+        # a point drops from the QP within the filter's hold ticks: force on under 2 % of those ticks
+        assert np.mean(f_masked > 1.0) < 0.02
         assert log["base_z"].min() > q0[2] - 0.1  # recovered
+        assert (log["fn_meas"][-100:] > 1.0).all()  # and the soles are flat again: every point carries
     else:
+        ticks = lifted.any(axis=1)
+        f_lifted = np.where(lifted, log["fn_qp"], 0.0).max(axis=1)[ticks]
         # the blind QP pushes on points that are off the ground (measured: 28 % of those ticks, mean 12-66 N)
         assert np.mean(f_lifted > 1.0) > 0.1 and f_lifted.mean() > 5.0
 

@@ -7,12 +7,15 @@ nominal pose stands at the origin; the robot may stand anywhere), with zero velo
 
 Measured contact (``step(t, q, v, contacts)`` with the tick's `locoqp.simulation.contacts.ContactReading`):
 
-* a foot is a contact of the QP only while its measured normal force exceeds ``contact_threshold_N``
-  (both feet when neither does: there is nothing better to push on);
-* of a foot in contact, only the points that carry it get force (``ContactPointFilter``, one per foot, with
-  hysteresis; all points when none is measured): a foot rolling about an edge of its sole (tipped by a push)
-  has its centre of pressure kept on that edge instead of being asked for a moment it cannot take, which
-  would push it further over. ``rolling`` says which feet carry on part of their points;
+* both feet stay contacts of the QP (a standing foot has no landing task: one dropped when a push unloads it
+  stayed in the air, and the robot ended on one leg);
+* of a foot in contact that is rolling, only the points that carry it get force (``ContactPointFilter``, one
+  per foot, with hysteresis): a foot rolling about an edge of its sole (tipped by a push) has its centre of
+  pressure kept on that edge instead of being asked for a moment it cannot take, which would push it further
+  over. Rolling: the foot carries on part of its points and its set of carrying points changed within the last
+  ``roll_hold_s``. A foot that has come to rest on part of its points gets all of them again, so that the QP
+  presses the lifted ones down and the sole ends flat (a point given no force is never pressed down: with the
+  mask kept, a standing foot stayed on three corners). ``rolling`` says which feet are masked;
 * ``slipping``: the feet in the QP whose active points slide (the QP's ``TickInfo.slip_mask``, horizontal
   speed above ``WholeBodyControllerParams.slip_speed_mps``).
 
@@ -40,9 +43,9 @@ class BalanceController(WbcOutputs):
         contact_velocity_gain: alpha (1/s) of the no-slip rows; 20 here (the whole-body default is 5): a
             stiffer hold of the feet roughly doubles the sideways push a robot recovers from (measured by
             bench/bench_control.py: Talos 25 -> 35 N s, Atlas 29 -> 55 N s), at some cost from the back.
-        contact_threshold_N: measured normal force above which a foot is a contact (default 3 % of the weight).
         point_on_N, point_off_N, point_hold_ticks: hysteresis of the per-point filters (a point carries from
             point_on_N up, and stops after point_hold_ticks ticks below point_off_N).
+        roll_hold_s: how long after its last change a partial set of carrying points still masks a foot (s).
         **kwargs: weights and gains of `WholeBodyController`.
 
     ``tau = ctrl.step(t, q, v)`` or ``ctrl.step(t, q, v, contacts)`` (see the module doc); ``ctrl.last_info``
@@ -50,7 +53,8 @@ class BalanceController(WbcOutputs):
     """
 
     def __init__(self, robot, *, zmp_target=None, com_height=None, contact_velocity_gain=20.0,
-                 contact_threshold_N=None, point_on_N=1.0, point_off_N=0.1, point_hold_ticks=5, **kwargs):
+                 point_on_N=1.0, point_off_N=0.1, point_hold_ticks=5, roll_hold_s=0.3,
+                 **kwargs):
         self.robot = robot
         self.wbc = WholeBodyController(robot, contact_velocity_gain=contact_velocity_gain, **kwargs)
         self.com_height_m = float(robot.com_height_m if com_height is None else com_height)
@@ -60,15 +64,17 @@ class BalanceController(WbcOutputs):
         self.zmp_target = None
         self.q_des = None
         self.mask = self.wbc.contact_mask(FOOT_ORDER)
-        self._both = self.mask
-        weight_N = float(robot.mass_kg) * 9.81
-        self.contact_threshold_N = 0.03 * weight_N if contact_threshold_N is None else float(contact_threshold_N)
         try:
             self._filters = [_control.ContactPointFilter(len(robot.feet[s].contact_points_F), float(point_on_N),
                                                          float(point_off_N), int(point_hold_ticks)) for s in FOOT_ORDER]
         except ValueError as e:
             raise ControllerError(str(e)) from None
         self._point_masks = [f.all_points for f in self._filters]
+        self.roll_hold_s = float(roll_hold_s)
+        if not (self.roll_hold_s >= 0.0 and np.isfinite(self.roll_hold_s)):
+            raise ControllerError(f"roll_hold_s: expected a finite number >= 0 (s), got {roll_hold_s!r}")
+        self._carrying = [f.all_points for f in self._filters]
+        self._changed_s = [-np.inf, -np.inf]  # when each foot's set of carrying points last changed
         self.rolling = (False, False)  # (left, right): the foot carries on part of its points (last tick)
 
     @property
@@ -78,16 +84,18 @@ class BalanceController(WbcOutputs):
         m = 0 if info is None else info.slip_mask
         return bool(m & 1), bool(m & 2)
 
-    def _use_contacts(self, contacts) -> None:
+    def _use_contacts(self, t, contacts) -> None:
         """Contact and point masks of the QP from the tick's measured contacts (see the module doc)."""
-        fn = contacts.fn_feet_N
-        mask = sum(1 << k for k in range(2) if fn[k] > self.contact_threshold_N)
-        self.mask = mask or self._both
         core = self.wbc.core
         rolling = []
         for k, f in enumerate(self._filters):
-            pts = f.update(contacts.fn_points_N[k]) or f.all_points
-            rolling.append(f.rolling)
+            carrying = f.update(contacts.fn_points_N[k])
+            if carrying != self._carrying[k]:
+                self._carrying[k] = carrying
+                self._changed_s[k] = t
+            roll = f.rolling and t - self._changed_s[k] <= self.roll_hold_s
+            pts = carrying if roll else f.all_points
+            rolling.append(roll)
             if pts != self._point_masks[k]:
                 core.set_contact_point_mask(k, pts)
                 self._point_masks[k] = pts
@@ -116,7 +124,7 @@ class BalanceController(WbcOutputs):
         if self.plan is None:
             self._setup(_vec("q", q, self.robot.nq))
         if contacts is not None:
-            self._use_contacts(contacts)
+            self._use_contacts(float(t), contacts)
         return self.wbc.step(t, q, v, self.mask, self.plan, self.q_des)
 
 
