@@ -42,8 +42,8 @@ class StandingController:
         self.ctrl = balance_controller(robot, **kwargs)
 
     def step(self, t, q, v, contacts=None):
-        """Torques of tick t; ``contacts``: the tick's measured `ContactReading` (the feet and points in the QP)."""
-        return self.ctrl.step(t, q, v, contacts)
+        """Torques of tick t (the standing controller does not use the measured ``contacts``)."""
+        return self.ctrl.step(t, q, v)
 
     @property
     def last_info(self):
