@@ -57,8 +57,9 @@ class DrakePlant:
         self.robot = robot
         self.terrain = terrain or Terrain.flat()
         self.dt_sim = float(dt_sim)
-        self.contact_options = contact or DrakeContactOptions()
         self.payloads, self.hoses = check_attachments(robot, payloads, hoses)
+        self.contact_options = (contact or DrakeContactOptions()).for_weight(
+            self._weight_N(), sum(len(f.contact_points_F) for f in robot.feet.values()))
         if hoses and self.contact_options.approximation == "tamsi":
             raise ValueError("a Hose needs SAP's ball constraint: DrakeContactOptions.approximation must not be 'tamsi'")
         builder, plant, sg, inst, feet, terrain_ids = build_drake_scene(
@@ -185,16 +186,18 @@ class DrakePlant:
         self.simulator.Initialize()
 
     def _static_penetration_m(self, q, gap_max_m: float = 0.005) -> float:
-        import pinocchio as pin
-
         pts = self.robot.contact_points_world(q)
         gaps = [float(p[2] - self.terrain.height(p[0], p[1])) for side in pts.values() for p in side]
         n = sum(1 for g in gaps if g <= gap_max_m)
         if n == 0 or min(gaps) < -1e-9:
             return 0.0
-        weight_N = float(pin.computeTotalMass(self.robot.model)) * 9.81
-        weight_N += sum(p.mass_kg for p in self.payloads) * 9.81
-        return -(weight_N / (n * self.contact_options.point_stiffness_N_per_m) + min(gaps))
+        return -(self._weight_N() / (n * self.contact_options.point_stiffness_N_per_m) + min(gaps))
+
+    def _weight_N(self) -> float:
+        """The weight the feet carry standing: the robot's and its payloads' (not the hoses'), N."""
+        import pinocchio as pin
+
+        return (float(pin.computeTotalMass(self.robot.model)) + sum(p.mass_kg for p in self.payloads)) * 9.81
 
     def true_state(self):
         """(q, v): the simulator's exact state in Pinocchio's conventions (converted once per step)."""

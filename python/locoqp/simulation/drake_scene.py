@@ -31,7 +31,7 @@ height alone in Drake (MuJoCo adds body-ground contacts; see `DrakePlant.non_foo
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -47,8 +47,20 @@ class DrakeContactOptions:
     approximation: the discrete solver, "sap" (default) or "tamsi" (also "lagged", "similar": SAP variants).
     sphere_radius_m: radius of the foot spheres (point model).
     point_stiffness_N_per_m: stiffness k of each foot sphere's contact with the terrain (Drake combines two
-    geometries' stiffnesses in series, k1 k2 / (k1 + k2), so the sphere and the terrain each get 2k). With
-    k = 1e6 N/m a 90 kg robot on 8 spheres sinks 0.1 mm (MuJoCo's soft contacts here: 0.03 mm).
+    geometries' stiffnesses in series, k1 k2 / (k1 + k2), so the sphere and the terrain each get 2k). None
+    (the default): derived from the robot's weight by `for_weight`, k = W / (n delta) with W = m g the weight
+    (robot and payloads), n the foot spheres and delta = ``static_penetration_m``: the robot standing on all
+    n spheres sinks delta. Why (measured, README): in the 10 kg payload walk Atlas' stance foot carries its
+    1550 N on the sole's outer edge, 2 of its 4 spheres; with a fixed k = 1e6 N/m each sinks about 1 mm
+    there, the foot rolls about that edge and Atlas falls at 3.5 s (k = 2e6 too); with k >= 3e6 N/m it
+    walks the 10 steps, as in MuJoCo. delta = 0.03 mm lies in MuJoCo's own static penetrations here (0.014
+    mm Talos, 0.044 mm Atlas: solref 4 ms), and gives Atlas (148 kg) 6.0e6 N/m, Talos (90 kg) 3.7e6 N/m.
+    static_penetration_m: delta of the derived stiffness.
+    sap_near_rigid_threshold: SAP's beta (Castro, Permenter, Han, "An unconstrained convex formulation of
+    compliant contact", T-RO 2022, sec. V.B): a contact whose regularization 1 / (dt (dt + tau_d) k) is below
+    beta^2 w / (4 pi^2) (w its Delassus diagonal, 1/kg) is near-rigid and gets that regularization instead:
+    its stiffness saturates. 0.5 here: with Drake's default 1.0 Atlas' toe spheres standing get 0.67 k (their
+    force over k times their depth, measured), with 0.5 all spheres get k.
     relaxation_time_s: SAP's dissipation time scale tau_d (normal force k (phi - tau_d phidot) with phi the
     penetration); hunt_crossley_dissipation_s_per_m: TAMSI's.
     hydroelastic_modulus_Pa, hydro_box_thickness_m, hydro_resolution_m: the compliant foot boxes.
@@ -59,8 +71,10 @@ class DrakeContactOptions:
     model: str = "point"
     approximation: str = "sap"
     sphere_radius_m: float = 0.005
-    point_stiffness_N_per_m: float = 1.0e6
+    point_stiffness_N_per_m: float | None = None
+    static_penetration_m: float = 3.0e-5
     relaxation_time_s: float = 0.005
+    sap_near_rigid_threshold: float = 0.5
     hunt_crossley_dissipation_s_per_m: float = 20.0
     hydroelastic_modulus_Pa: float = 5.0e6
     hydro_box_thickness_m: float = 0.02
@@ -73,11 +87,26 @@ class DrakeContactOptions:
         if self.approximation not in ("sap", "tamsi", "lagged", "similar"):
             raise ValueError("DrakeContactOptions.approximation must be one of sap, tamsi, lagged, similar, "
                              f"got {self.approximation!r}")
-        for k in ("sphere_radius_m", "point_stiffness_N_per_m", "relaxation_time_s", "hydroelastic_modulus_Pa",
-                  "hydro_box_thickness_m", "hydro_resolution_m"):
+        if not (np.isfinite(self.sap_near_rigid_threshold) and self.sap_near_rigid_threshold >= 0):
+            raise ValueError("DrakeContactOptions.sap_near_rigid_threshold must be >= 0 and finite, got "
+                             f"{self.sap_near_rigid_threshold!r}")
+        for k in ("sphere_radius_m", "point_stiffness_N_per_m", "static_penetration_m", "relaxation_time_s",
+                  "hydroelastic_modulus_Pa", "hydro_box_thickness_m", "hydro_resolution_m"):
             x = getattr(self, k)
+            if x is None and k == "point_stiffness_N_per_m":
+                continue
             if not (np.isfinite(x) and x > 0):
                 raise ValueError(f"DrakeContactOptions.{k} must be positive and finite, got {x!r}")
+
+
+    def for_weight(self, weight_N: float, n_spheres: int) -> "DrakeContactOptions":
+        """These options with the point stiffness resolved: as given, or k = weight_N / (n_spheres delta)."""
+        if self.point_stiffness_N_per_m is not None:
+            return self
+        if not (weight_N > 0 and n_spheres > 0):
+            raise ValueError(f"DrakeContactOptions.for_weight: weight_N and n_spheres must be positive, got "
+                             f"{weight_N!r}, {n_spheres!r}")
+        return replace(self, point_stiffness_N_per_m=float(weight_N) / (n_spheres * self.static_penetration_m))
 
 
 def urdf_for_drake(xml: str, visuals: bool = False) -> str:
@@ -221,7 +250,7 @@ def build_drake_scene(robot, terrain: Terrain, opts: DrakeContactOptions, dt_sim
     hydro = opts.model == "hydroelastic" or rough
     cfg = MultibodyPlantConfig(time_step=float(dt_sim), discrete_contact_approximation=opts.approximation,
                                contact_model="hydroelastic_with_fallback" if hydro else "point",
-                               use_sampled_output_ports=True)
+                               use_sampled_output_ports=True, sap_near_rigid_threshold=opts.sap_near_rigid_threshold)
     plant, scene_graph = AddMultibodyPlant(cfg, builder)
     if with_visuals:
         from .drake_render import add_renderer

@@ -1,0 +1,67 @@
+"""Drake's foot contacts: the point stiffness derived from the robot's weight, checked by the penetrations and
+forces Drake itself reports for the standing robot (its contact results)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from locoqp.robots import Robot
+from locoqp.simulation import Payload, make_plant
+
+pytest.importorskip("pydrake", reason="the drake extra (pip install '.[drake]') is part of the test extra")
+
+
+def _standing_contacts(plant, robot, duration_s: float = 0.2):
+    """(depths m, normal forces N) of the foot spheres from Drake's contact results after standing ``duration_s``."""
+    from locoqp.scenarios.runner import run_loop
+    from locoqp.scenarios.standing import StandingController
+
+    plant.reset(robot.q_nominal, preload=True)
+    out = run_loop(plant, robot, StandingController(robot), duration_s, scenario="stand")
+    assert not out.fell
+    res = plant.plant.get_contact_results_output_port().Eval(plant.plant_context)
+    infos = [res.point_pair_contact_info(i) for i in range(res.num_point_pair_contacts())]
+    return (np.array([c.point_pair().depth for c in infos]),
+            np.array([-np.dot(c.contact_force(), c.point_pair().nhat_BA_W) for c in infos]))
+
+
+@pytest.mark.parametrize("name", ["talos", "atlas"])
+def test_derived_stiffness_sinks_the_standing_robot_by_the_static_penetration(name):
+    robot = Robot.load(name)
+    plant = make_plant(robot, "drake")
+    opts = plant.contact_options
+    n = sum(len(f.contact_points_F) for f in robot.feet.values())
+    assert opts.point_stiffness_N_per_m == pytest.approx(plant.total_mass_kg * 9.81 / (n * opts.static_penetration_m))
+    depths, fn = _standing_contacts(plant, robot)
+    assert depths.size == n
+    # each sphere a linear spring of stiffness k (none in SAP's near-rigid regime, where it would saturate)
+    assert np.allclose(np.abs(fn), opts.point_stiffness_N_per_m * depths, rtol=0.01)
+    # every sphere carries part of the weight: the mean depth is delta (the loads differ a little per sphere)
+    assert np.mean(depths) == pytest.approx(opts.static_penetration_m, rel=0.02)
+    assert np.max(depths) < 1.5 * opts.static_penetration_m
+
+
+def test_payload_adds_its_weight_to_the_derived_stiffness():
+    robot = Robot.load("atlas")
+    bare = make_plant(robot, "drake").contact_options.point_stiffness_N_per_m
+    loaded = make_plant(robot, "drake", payloads=[Payload(mass_kg=10.0, body=robot.links["left_hand"],
+                                                          size_m=(0.1, 0.1, 0.1))]).contact_options.point_stiffness_N_per_m
+    assert loaded / bare == pytest.approx((robot_mass_kg(robot) + 10.0) / robot_mass_kg(robot))
+
+
+def robot_mass_kg(robot) -> float:
+    import pinocchio as pin
+
+    return float(pin.computeTotalMass(robot.model))
+
+
+def test_given_stiffness_is_kept_and_checked():
+    from locoqp.simulation.drake_scene import DrakeContactOptions
+
+    assert DrakeContactOptions(point_stiffness_N_per_m=1e6).for_weight(900.0, 8).point_stiffness_N_per_m == 1e6
+    assert DrakeContactOptions(static_penetration_m=1e-4).for_weight(800.0, 8).point_stiffness_N_per_m == pytest.approx(1e6)
+    with pytest.raises(ValueError, match="DrakeContactOptions.static_penetration_m"):
+        DrakeContactOptions(static_penetration_m=0.0)
+    with pytest.raises(ValueError, match="for_weight"):
+        DrakeContactOptions().for_weight(0.0, 8)
