@@ -65,3 +65,35 @@ def test_given_stiffness_is_kept_and_checked():
         DrakeContactOptions(static_penetration_m=0.0)
     with pytest.raises(ValueError, match="for_weight"):
         DrakeContactOptions().for_weight(0.0, 8)
+
+
+def test_read_contacts_sums_the_contact_list_per_foot():
+    """The per-tick bulk read against the per-contact list (`contacts`, summed by `sum_foot_contacts`), on a
+    stance with the feet unevenly loaded and one foot partly off the ground (a push sideways)."""
+    from locoqp.scenarios.runner import run_loop
+    from locoqp.scenarios.standing import StandingController
+    from locoqp.simulation import Push
+    from locoqp.simulation.contacts import ContactReading
+    from locoqp.simulation.plant_checks import sum_foot_contacts
+
+    robot = Robot.load("talos")
+    plant = make_plant(robot, "drake", disturbances=[Push(body=robot.root_link, force_N=(0.0, 400.0, 0.0),
+                                                          start_s=0.05, duration_s=0.1)])
+    plant.reset(robot.q_nominal, preload=True)
+    reading, seen_partial = ContactReading(), False
+
+    def check(t, q, v, tau, contacts):
+        nonlocal seen_partial
+        fc = sum_foot_contacts(plant.contacts(), lambda g: plant._geom_side.get(g, -1))
+        plant.read_contacts(reading)
+        for k, side in enumerate(("left", "right")):
+            assert reading.n_contacts[k] == fc[side].n_contacts
+            assert np.allclose(reading.f_W_feet[k], fc[side].force_W, atol=1e-9)
+            assert reading.fn_feet_N[k] == pytest.approx(fc[side].normal_force_N, abs=1e-9)
+            if fc[side].cop_W is not None:
+                assert np.allclose(reading.p_W_cop_feet[k], fc[side].cop_W, atol=1e-12)
+        seen_partial |= 0 < min(reading.n_contacts) < 4
+        return False
+
+    run_loop(plant, robot, StandingController(robot), 0.4, scenario="stand", on_tick=check)
+    assert seen_partial

@@ -45,7 +45,8 @@ def add_hose(plant, robot, robot_instance, k: int, hose, with_visuals: bool) -> 
     L, r, m = hose.link_length_m, hose.radius_m, hose.link_mass_kg
     I = RotationalInertia(0.5 * m * r * r, m * (3 * r * r + L * L) / 12, m * (3 * r * r + L * L) / 12)
     M = SpatialInertia.MakeFromCentralInertia(m, np.array([0.5 * L, 0.0, 0.0]), I)
-    props = _contact_properties(DrakeContactOptions(), h * a / (2 * a - h))
+    # the capsules' point stiffness 2e6 N/m (a light chain: in series with the terrain's, 1.6-1.7e6 N/m)
+    props = _contact_properties(DrakeContactOptions(point_stiffness_N_per_m=1.0e6), h * a / (2 * a - h))
     X_capsule = RigidTransform(RotationMatrix.MakeYRotation(0.5 * math.pi), [0.5 * L, 0.0, 0.0])
     links, balls = [], []
     for i in range(hose.n_links):

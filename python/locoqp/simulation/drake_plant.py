@@ -27,9 +27,10 @@ torques raise ValueError.
 
 from __future__ import annotations
 
-import numpy as np
-
+import math
 import time
+
+import numpy as np
 
 from .contacts import ContactReading
 from .disturbances import Drag, Hose, Payload, Push
@@ -88,6 +89,7 @@ class DrakePlant:
                 raise RuntimeError(f"actuator {i} of the Drake plant does not drive joint {name!r}")
         self._u_fixed = plant.get_actuation_input_port().FixValue(self.plant_context, self._u)
         self._force_port = plant.get_applied_spatial_force_input_port()
+        self._contact_port = plant.get_contact_results_output_port()
         self._force_port.FixValue(self.plant_context, [])
         self._lo, self._hi = np.asarray(robot.torque_lower, float), np.asarray(robot.torque_upper, float)
         self.estimator = StateEstimator(robot.nq, robot.nv, noise)
@@ -100,6 +102,7 @@ class DrakePlant:
         self.timer = time.perf_counter  # the clock of last_sim_step_s (the scenario loop sets its own)
         self.last_sim_step_s = 0.0  # time Drake's own steps of the last `step` took, by `timer` (s)
         self._com_W = np.zeros(3)  # live_com_W: updated at the end of every step
+        self._reading = ContactReading()  # foot_contacts' buffer
         self.foot_geom_ids = {s: np.array(sorted(int(g.get_value()) for g in ids)) for s, ids in feet.items()}
         self.reset()
 
@@ -171,6 +174,7 @@ class DrakePlant:
         self._u[:] = 0.0
         self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(self._u)
         self._force_port.FixValue(pc, [])
+        self._forces_applied = False
         self._sample_contacts_at_rest()
 
     def _sample_contacts_at_rest(self) -> None:
@@ -203,9 +207,7 @@ class DrakePlant:
         """(q, v): the simulator's exact state in Pinocchio's conventions (converted once per step)."""
         if self._truth_cache is None or self._truth_cache[0] != self._n_steps:
             x = self.plant.GetPositionsAndVelocities(self.plant_context)
-            nq = self.map.d_nq
-            qd, vd = x[:nq], x[nq:]
-            self._truth_cache = (self._n_steps, self.map.q_drake_to_pin(qd), self.map.v_drake_to_pin(qd, vd))
+            self._truth_cache = (self._n_steps, *self.map.x_drake_to_pin(x))
         return self._truth_cache[1].copy(), self._truth_cache[2].copy()
 
     def state(self):
@@ -224,7 +226,7 @@ class DrakePlant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.robot.nu,):
             raise ValueError(f"step: tau must have shape ({self.robot.nu},) (actuated joints), got {tau.shape}")
-        if not np.all(np.isfinite(tau)):
+        if not math.isfinite(tau.sum()) and not np.all(np.isfinite(tau)):  # (a finite sum: all finite)
             bad = [self.robot.actuated_joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
             raise ValueError(f"step: non-finite torque for {bad}")
         self._last_tau = tau.copy()
@@ -240,10 +242,12 @@ class DrakePlant:
             self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
         self.last_sim_step_s = self.timer() - t0
         self._n_steps += 1
-        self._truth_cache = self._feet_cache = None
-        self._com_W[:] = self.com_W()
-        if not np.all(np.isfinite(self.plant.GetPositionsAndVelocities(self.plant_context))):
+        self._feet_cache = None
+        x = self.plant.GetPositionsAndVelocities(self.plant_context)
+        if not math.isfinite(x.sum()):
             raise FloatingPointError(f"simulation diverged at t = {self.time:.4f} s (non-finite state)")
+        self._truth_cache = (self._n_steps, *self.map.x_drake_to_pin(x))
+        self._com_W[:] = self.com_W()
 
     @property
     def last_saturated(self) -> np.ndarray:
@@ -277,7 +281,9 @@ class DrakePlant:
                 if body.EvalPoseInWorld(pc).multiply(p_BoBcm_B)[2] < drag.below_height_m:
                     v_W = body.CalcCenterOfMassTranslationalVelocityInWorld(pc)
                     force(bi, p_BoBcm_B, -drag.damping_Ns_per_m * v_W)
-        self._force_port.FixValue(pc, forces)
+        if forces or self._forces_applied:  # a new value only when there is or was a force
+            self._force_port.FixValue(pc, forces)
+            self._forces_applied = bool(forces)
 
     # ------------------------------------------------------------------ measurements
     def com_W(self) -> np.ndarray:
@@ -285,7 +291,7 @@ class DrakePlant:
         return np.array(self.plant.CalcCenterOfMassPositionInWorld(self.plant_context, [self.instance]))
 
     def _contact_results(self):
-        return self.plant.get_contact_results_output_port().Eval(self.plant_context)
+        return self._contact_port.Eval(self.plant_context)
 
     def contacts(self):
         """List of (geometry_robot, geometry_other, pos_W, force_on_robot_W, normal_W) for every contact of a
@@ -325,14 +331,16 @@ class DrakePlant:
 
     def foot_contacts(self) -> dict:
         """{"left": FootContact, "right": FootContact} from Drake's contact results of the last step (n_contacts:
-        point pairs or hydroelastic surfaces); computed once per step. Before the first step (after reset)
-        there are none: Drake's sampled contact results start empty."""
+        point pairs or hydroelastic surfaces), as `read_contacts`; computed once per step."""
         if self._feet_cache is None:
-            self._feet_cache = self._measure_feet()
-        return self._feet_cache
+            from .plant import FootContact
 
-    def _measure_feet(self) -> dict:
-        return sum_foot_contacts(self.contacts(), lambda g: self._geom_side.get(g, -1))
+            r = self.read_contacts(self._reading)
+            self._feet_cache = {
+                s: FootContact(r.f_W_feet[k].copy(), float(r.fn_feet_N[k]),
+                               None if np.isnan(r.p_W_cop_feet[k, 0]) else r.p_W_cop_feet[k].copy(), int(r.n_contacts[k]))
+                for k, s in enumerate(("left", "right"))}
+        return self._feet_cache
 
     def live_com_W(self) -> np.ndarray:
         """The robot's centre of mass in W (m), an array updated in place at the end of every `step` (as
@@ -341,10 +349,59 @@ class DrakePlant:
 
     def read_contacts(self, out: ContactReading | None = None) -> ContactReading:
         """The robot's contacts of the last step as a `ContactReading` (the scenario loop's per-tick query, as
-        `Plant.read_contacts`), filled from `foot_contacts`."""
+        `Plant.read_contacts`): per foot the net force, the normal force sum(f . n), the centre of pressure
+        sum((f . n) p) / sum(f . n) and the number of contacts.
+
+        With point contacts one pass over Drake's point pairs, six binding calls each, sums in plain floats; with hydroelastic contact through
+        `contacts`. A pair (A, B) with the foot geometry A: the force on the robot is -f (Drake's
+        ``contact_force`` acts on B), the normal into the robot nhat_BA, so f_n = -f . nhat_BA; with the
+        foot geometry B: +f and -nhat_BA, the same f_n."""
         out = ContactReading() if out is None else out
         out.clear()
-        fc = self.foot_contacts()
+        if self.hydroelastic:
+            self._fill_reading(out, sum_foot_contacts(self.contacts(), lambda g: self._geom_side.get(g, -1)))
+            return out
+        res = self._contact_results()
+        side_of = self._geom_side
+        acc = ([0.0] * 7, [0.0] * 7)  # per foot: f_W (3), f_n, sum f_n p (3); plain floats (no numpy per contact)
+        n = out.n_contacts
+        for i in range(res.num_point_pair_contacts()):
+            info = res.point_pair_contact_info(i)
+            pp = info.point_pair()
+            k = side_of.get(pp.id_A, -1)
+            sign = -1.0
+            if k < 0:
+                k = side_of.get(pp.id_B, -1)
+                if k < 0:
+                    continue  # a hose on the terrain
+                sign = 1.0
+            fx, fy, fz = info.contact_force().tolist()
+            nx, ny, nz = pp.nhat_BA_W.tolist()
+            px, py, pz = info.contact_point().tolist()
+            fn = -(fx * nx + fy * ny + fz * nz)
+            a = acc[k]
+            a[0] += sign * fx
+            a[1] += sign * fy
+            a[2] += sign * fz
+            a[3] += fn
+            a[4] += fn * px
+            a[5] += fn * py
+            a[6] += fn * pz
+            n[k] += 1
+        (l, r) = acc
+        out.f_W_feet[0] = l[0:3]
+        out.f_W_feet[1] = r[0:3]
+        out.fn_feet_N[:] = (l[3], r[3])
+        for k, a in enumerate(acc):
+            if a[3] > 1e-9:
+                out.p_W_cop_feet[k] = (a[4] / a[3], a[5] / a[3], a[6] / a[3])
+        total = l[3] + r[3]
+        if total > 1e-9:
+            out.p_W_cop[:] = ((l[4] + r[4]) / total, (l[5] + r[5]) / total, (l[6] + r[6]) / total)
+        return out
+
+    @staticmethod
+    def _fill_reading(out: ContactReading, fc: dict) -> None:
         for k, side in enumerate(("left", "right")):
             c = fc[side]
             out.f_W_feet[k] = c.force_W
@@ -355,8 +412,6 @@ class DrakePlant:
         cop = combined_cop_W(fc)
         if cop is not None:
             out.p_W_cop[:] = cop
-        out.non_foot_force_N = self.non_foot_contact_force_N()
-        return out
 
     def foot_normal_forces_N(self) -> list:
         """[left, right] net normal force on each foot (N), as `foot_contacts`."""

@@ -51,6 +51,7 @@ class DrakeStateMap:
         self._v_gather = np.empty(self.nv, dtype=np.intp)
         self._v_gather[:6] = [fv + 3, fv + 4, fv + 5, fv, fv + 1, fv + 2]
         self._v_gather[self.pin_v_idx] = self.d_v_idx
+        self._x_v_gather = self._v_gather + self.d_nq  # into [q_d, v_d]
 
     def q_pin_to_drake(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Drake q (d_nq,) with the robot's entries from Pinocchio's q (the others as in ``out``)."""
@@ -59,6 +60,15 @@ class DrakeStateMap:
 
     def q_drake_to_pin(self, q_d: np.ndarray) -> np.ndarray:
         return q_d.take(self._q_gather)
+
+    def x_drake_to_pin(self, x_d: np.ndarray) -> tuple:
+        """(q, v) in Pinocchio's conventions from Drake's [q_d, v_d] (one gather each, one 2x3 by 3x3 product:
+        the base's linear and angular velocity rows times R_WB, i.e. R_WB^T applied to each)."""
+        q = x_d.take(self._q_gather)
+        v = x_d.take(self._x_v_gather)
+        base = v[0:6].reshape(2, 3)
+        base[:] = base @ quat_xyzw_to_rotation(q[3:7])
+        return q, v
 
     def v_pin_to_drake(self, q: np.ndarray, v: np.ndarray, out: np.ndarray) -> np.ndarray:
         R_WB = quat_xyzw_to_rotation(q[3:7])
