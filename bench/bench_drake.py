@@ -1,7 +1,7 @@
 """MuJoCo against Drake: every scenario for each robot in both simulators, the same controller settings.
 
     python bench/bench_drake.py --out bench/results/drake [--robots talos,atlas] [--scenarios stand,walk,...]
-                                [--sims mujoco,drake] [--table-only]
+                                [--sims mujoco,drake] [--seeds 0,1,2] [--table-only]
     taskset -c 0 python bench/bench_drake.py --rtf 3     # the loop's real-time factor on one core
     python bench/bench_drake.py --push-check             # Drake at MuJoCo's largest push -20 % / +20 %
     python bench/bench_drake.py --ablate mujoco,mujoco_no_joint_friction,drake,drake_k1e7,drake_tamsi --robots talos
@@ -25,14 +25,18 @@ from pathlib import Path
 SCENARIO_ORDER = ("stand", "walk", "turn", "stairs", "push", "rough", "payload", "mud", "noisy", "hose")
 
 
-def run_one(robot: str, scenario: str, sim: str, out: Path) -> dict:
+def result_path(out: Path, robot: str, scenario: str, sim: str, seed: int = 0) -> Path:
+    return out / (f"{robot}_{scenario}_{sim}.json" if seed == 0 else f"{robot}_{scenario}_{sim}_seed{seed}.json")
+
+
+def run_one(robot: str, scenario: str, sim: str, out: Path, seed: int = 0) -> dict:
     from locoqp.scenarios import ScenarioOptions, run_scenario
 
-    path = out / f"{robot}_{scenario}_{sim}.json"
+    path = result_path(out, robot, scenario, sim, seed)
     if path.is_file():
         return json.loads(path.read_text())
     t0 = time.perf_counter()
-    m = run_scenario(scenario, ScenarioOptions(robot=robot, sim=sim)).metrics.to_dict()
+    m = run_scenario(scenario, ScenarioOptions(robot=robot, sim=sim, seed=seed)).metrics.to_dict()
     m["process_wall_s"] = time.perf_counter() - t0
     path.write_text(json.dumps(m, indent=1) + "\n")
     return m
@@ -42,18 +46,18 @@ def _f(x, fmt="{:.3g}"):
     return "-" if x is None else fmt.format(x)
 
 
-def table(results: dict, robots, scenarios, sims) -> str:
-    """results[(robot, scenario, sim)] = metrics."""
+def table(results: dict, robots, scenarios, sims, seeds=(0,)) -> str:
+    """results[(robot, scenario, sim)] = metrics (seed 0); results[(robot, scenario, sim, seed)] for other seeds."""
     head = ["robot", "scenario"]
     for col in ("fell", "steps", "ZMP RMS (mm)", "goal error (mm)", "real-time factor"):
         head += [f"{col} {s}" for s in sims]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in robots:
-        for sc in scenarios:
-            ms = [results.get((r, sc, s)) for s in sims]
+        for sc, seed in ((sc, seed) for sc in scenarios for seed in seeds):
+            ms = [results.get((r, sc, s) if seed == 0 else (r, sc, s, seed)) for s in sims]
             if all(m is None for m in ms):
                 continue
-            row = [r, sc]
+            row = [r, sc if seed == 0 else f"{sc} (seed {seed})"]
             row += ["-" if m is None else ("yes" if m["fell"] else "no") for m in ms]
             row += ["-" if m is None else f"{m['steps_completed']}/{m['steps_planned']}" for m in ms]
             row += ["-" if m is None else _f(None if m["zmp_tracking_rms_m"] is None else 1e3 * m["zmp_tracking_rms_m"])
@@ -178,6 +182,7 @@ def main(argv=None) -> int:
     ap.add_argument("--robots", default="talos,atlas")
     ap.add_argument("--scenarios", default=",".join(SCENARIO_ORDER))
     ap.add_argument("--sims", default="mujoco,drake")
+    ap.add_argument("--seeds", default="0", help="seeds of the runs (comma-separated; 0 the default)")
     ap.add_argument("--table-only", action="store_true", help="only rebuild drake.md from the JSON files present")
     ap.add_argument("--ablate", metavar="VARIANTS",
                     help="instead: the 10-step walk with plant variants, one change each (" + ", ".join(ABLATIONS) + ")")
@@ -189,6 +194,7 @@ def main(argv=None) -> int:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     robots, scenarios, sims = a.robots.split(","), a.scenarios.split(","), a.sims.split(",")
+    seeds = [int(x) for x in a.seeds.split(",")]
     if a.ablate:
         md = "\n\n".join(f"{r}:\n\n" + ablate(r, a.ablate.split(",")) for r in robots)
         (out / "ablate.md").write_text(md + "\n")
@@ -205,24 +211,25 @@ def main(argv=None) -> int:
         print(md)
         return 0
     results = {}
-    for sc in scenarios:
+    for sc, seed in ((sc, seed) for sc in scenarios for seed in seeds):
         for r in robots:
             for s in sims:
-                path = out / f"{r}_{sc}_{s}.json"
+                key = (r, sc, s) if seed == 0 else (r, sc, s, seed)
+                path = result_path(out, r, sc, s, seed)
                 if a.table_only:
                     if path.is_file():
-                        results[(r, sc, s)] = json.loads(path.read_text())
+                        results[key] = json.loads(path.read_text())
                     continue
                 try:
-                    m = run_one(r, sc, s, out)
+                    m = run_one(r, sc, s, out, seed)
                 except Exception as exc:  # a failing run is reported and the others go on
-                    print(f"{r:6s} {sc:8s} {s:6s} ERROR {type(exc).__name__}: {exc}", flush=True)
+                    print(f"{r:6s} {sc:8s} {s:6s} seed {seed} ERROR {type(exc).__name__}: {exc}", flush=True)
                     continue
-                results[(r, sc, s)] = m
-                print(f"{r:6s} {sc:8s} {s:6s} fell={m['fell']!s:5s} steps={m['steps_completed']}/{m['steps_planned']} "
-                      f"rtf={m['real_time_factor']:.2f}", flush=True)
+                results[key] = m
+                print(f"{r:6s} {sc:8s} {s:6s} seed {seed} fell={m['fell']!s:5s} "
+                      f"steps={m['steps_completed']}/{m['steps_planned']} rtf={m['real_time_factor']:.2f}", flush=True)
     md = ["# MuJoCo against Drake (bench/bench_drake.py)", "", f"python {sys.version.split()[0]}", "",
-          table(results, robots, scenarios, sims), "", "Largest recovered push:", "", push_table(results, robots), ""]
+          table(results, robots, scenarios, sims, seeds), "", "Largest recovered push:", "", push_table(results, robots), ""]
     (out / "drake.md").write_text("\n".join(md))
     print("\n".join(md))
     return 0

@@ -84,7 +84,7 @@ def test_read_contacts_sums_the_contact_list_per_foot():
 
     def check(t, q, v, tau, contacts):
         nonlocal seen_partial
-        fc = sum_foot_contacts(plant.contacts(), lambda g: plant._geom_side.get(g, -1))
+        fc = sum_foot_contacts(plant.contacts(), lambda g: plant._side_of_id.get(g, -1))
         plant.read_contacts(reading)
         for k, side in enumerate(("left", "right")):
             assert reading.n_contacts[k] == fc[side].n_contacts
@@ -97,3 +97,27 @@ def test_read_contacts_sums_the_contact_list_per_foot():
 
     run_loop(plant, robot, StandingController(robot), 0.4, scenario="stand", on_tick=check)
     assert seen_partial
+
+
+@pytest.mark.parametrize("sim", ["mujoco", "drake"])
+def test_settle_monitor_sees_every_sole_contact_in_either_simulator(sim):
+    """The push trials' flat-feet check reads the plant's own contacts(): true standing, false with the robot
+    rolled 0.03 rad about the base's x axis (the outer spheres of one foot lifted by a few mm)."""
+    import pinocchio as pin
+
+    from locoqp.scenarios.runner import run_loop
+    from locoqp.scenarios.standing import SettleMonitor, StandingController
+
+    robot = Robot.load("talos")
+    plant = make_plant(robot, sim)
+    plant.reset(robot.q_nominal, preload=True)
+    run_loop(plant, robot, StandingController(robot), 0.2, scenario="stand")
+    monitor = SettleMonitor(plant, after_s=0.0)
+    assert monitor.soles_flat()
+    q = robot.q_nominal.copy()
+    q[3:7] = (pin.Quaternion(pin.rpy.rpyToMatrix(0.03, 0.0, 0.0)) * pin.Quaternion(q[6], *q[3:6])).coeffs()
+    plant.reset(q, height_offset_m=-0.002)
+    plant.step(np.zeros(robot.nu))
+    lifted = sum(len(ids) for ids in monitor.sole_geoms) - len(
+        {int(g) for g, _, _, f, n in plant.contacts() if float(f @ n) > 0.0})
+    assert lifted > 0 and not monitor.soles_flat()

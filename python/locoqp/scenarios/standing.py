@@ -75,17 +75,25 @@ class SettleMonitor:
         self.after_s = float(after_s)
         self.window_s = float(window_s)
         self.stop = stop_when_settled
-        self.points = [int(plant.foot_geom_ids[s].size) for s in ("left", "right")]
+        self.plant = plant
+        self.sole_geoms = [set(np.asarray(plant.foot_geom_ids[s]).tolist()) for s in ("left", "right")]
         self.since_s = None
         self.settled_at_s = None
 
+    def soles_flat(self) -> bool:
+        """Every contact geometry of each sole touching with load, from the plant's own ``contacts()`` (any
+        simulator: its geometry ids are those of ``plant.foot_geom_ids``)."""
+        touching = {int(g) for g, _, _, f_W, n_W in self.plant.contacts() if float(f_W @ n_W) > 0.0}
+        return all(ids <= touching for ids in self.sole_geoms)
+
     def still(self, v, contacts) -> bool:
-        nl, nr = contacts.n_contacts.tolist()
         fl, fr = contacts.fn_feet_N.tolist()
-        if not (nl == self.points[0] and nr == self.points[1] and fl > 0.0 and fr > 0.0):
+        if not (fl > 0.0 and fr > 0.0):
             return False
-        return bool(np.linalg.norm(v[0:3]) <= SETTLE_BASE_SPEED_MPS and np.linalg.norm(v[3:6]) <= SETTLE_BASE_RATE_RADPS
-                    and np.max(np.abs(v[6:]), initial=0.0) <= SETTLE_JOINT_RATE_RADPS)
+        if not (np.linalg.norm(v[0:3]) <= SETTLE_BASE_SPEED_MPS and np.linalg.norm(v[3:6]) <= SETTLE_BASE_RATE_RADPS
+                and np.max(np.abs(v[6:]), initial=0.0) <= SETTLE_JOINT_RATE_RADPS):
+            return False
+        return self.soles_flat()  # the per-contact list last: only once the rest holds
 
     def __call__(self, t, q, v, tau, contacts) -> bool:
         if self.settled_at_s is not None:

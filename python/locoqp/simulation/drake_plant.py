@@ -103,7 +103,9 @@ class DrakePlant:
         self.last_sim_step_s = 0.0  # time Drake's own steps of the last `step` took, by `timer` (s)
         self._com_W = np.zeros(3)  # live_com_W: updated at the end of every step
         self._reading = ContactReading()  # foot_contacts' buffer
+        # the feet's geometries as the ints `contacts` names them (GeometryId.get_value()), as MuJoCo's geom ids
         self.foot_geom_ids = {s: np.array(sorted(int(g.get_value()) for g in ids)) for s, ids in feet.items()}
+        self._side_of_id = {int(g.get_value()): k for g, k in self._geom_side.items()}
         self.reset()
 
     @staticmethod
@@ -295,8 +297,9 @@ class DrakePlant:
 
     def contacts(self):
         """List of (geometry_robot, geometry_other, pos_W, force_on_robot_W, normal_W) for every contact of a
-        robot geometry with the terrain (the normal points from the terrain into the robot). Point contacts
-        at their contact point; hydroelastic ones at their centre of pressure."""
+        robot geometry with the terrain (the normal points from the terrain into the robot), the geometries as
+        ints (``GeometryId.get_value()``, the ids of ``foot_geom_ids``). Point contacts at their contact point;
+        hydroelastic ones at their centre of pressure."""
         res = self._contact_results()
         out = []
         for i in range(res.num_point_pair_contacts()):
@@ -307,10 +310,11 @@ class DrakePlant:
                 continue
             f_B = np.array(info.contact_force())
             n_BA = np.array(pp.nhat_BA_W)
+            a, b = int(pp.id_A.get_value()), int(pp.id_B.get_value())
             if a_robot:
-                out.append((pp.id_A, pp.id_B, np.array(info.contact_point()), -f_B, n_BA))
+                out.append((a, b, np.array(info.contact_point()), -f_B, n_BA))
             else:
-                out.append((pp.id_B, pp.id_A, np.array(info.contact_point()), f_B, -n_BA))
+                out.append((b, a, np.array(info.contact_point()), f_B, -n_BA))
         for i in range(res.num_hydroelastic_contacts()):
             info = res.hydroelastic_contact_info(i)
             s = info.contact_surface()
@@ -326,7 +330,7 @@ class DrakePlant:
             fn = float(f @ n_robot_W)
             cop = c + np.cross(n_robot_W, tau_C) / fn if fn > 1e-9 else c
             g_robot, g_other = (s.id_M(), s.id_N()) if m_robot else (s.id_N(), s.id_M())
-            out.append((g_robot, g_other, cop, f, n_robot_W))
+            out.append((int(g_robot.get_value()), int(g_other.get_value()), cop, f, n_robot_W))
         return out
 
     def foot_contacts(self) -> dict:
@@ -359,7 +363,7 @@ class DrakePlant:
         out = ContactReading() if out is None else out
         out.clear()
         if self.hydroelastic:
-            self._fill_reading(out, sum_foot_contacts(self.contacts(), lambda g: self._geom_side.get(g, -1)))
+            self._fill_reading(out, sum_foot_contacts(self.contacts(), lambda g: self._side_of_id.get(g, -1)))
             return out
         res = self._contact_results()
         side_of = self._geom_side
