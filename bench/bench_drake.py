@@ -84,26 +84,38 @@ def push_table(results: dict, robots) -> str:
 
 def rtf_table(robots, repeats: int, steps: int = 6) -> str:
     """The closed loop's real-time factor of a `steps`-step walk, MuJoCo and Drake alternated `repeats` times in
-    this process (run it pinned to one core, e.g. ``taskset -c 0``): sim time over the loop's wall time
-    (controller + simulator, as the JSON's real_time_factor) and over the whole run's CPU time (this
-    process's, planning and plant building included: it holds when other jobs share the core), medians, and
-    the per-run ratio Drake / MuJoCo of the CPU-time factor."""
+    this process (run it pinned to one core, e.g. ``taskset -c 0``). The loop's per-tick times are taken on this
+    thread's CPU clock (``time.thread_time``: what the loop itself costs, not the time other jobs on the core
+    take), so the loop's RTF is sim time over the sum of the ticks' CPU times; the process' RTF is sim time
+    over the whole run's CPU time (planning and building the plant included). Medians over the repeats; per
+    tick the medians of the simulator's step, the controller call and the rest (the glue: state, contacts,
+    logging); the ratio Drake / MuJoCo of the loop's RTF per repeat, median."""
     import numpy as np
 
-    from locoqp.scenarios import ScenarioOptions, run_scenario
+    from locoqp.scenarios import SCENARIOS, ScenarioOptions
+    from locoqp.scenarios.scenario import Scenario
 
-    lines = ["| robot | MuJoCo RTF wall / CPU | Drake RTF wall / CPU | Drake / MuJoCo (CPU) |", "|---|---|---|---|"]
+    head = ["robot", "simulator", "loop RTF (CPU)", "process RTF (CPU)", "sim step (ms)", "controller (ms)",
+            "glue (ms)", "Drake / MuJoCo (loop RTF)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in robots:
-        rtf = {"mujoco": [], "drake": []}
+        rows = {"mujoco": [], "drake": []}
         for _ in range(repeats):
-            for sim in rtf:
+            for sim in rows:
                 c0 = time.process_time()
-                m = run_scenario("walk", ScenarioOptions(robot=r, steps=steps, sim=sim)).metrics
-                rtf[sim].append((m.real_time_factor, m.sim_time_s / (time.process_time() - c0)))
-        a = {k: np.array(v) for k, v in rtf.items()}
-        cell = {k: f"{np.median(v[:, 0]):.2f} / {np.median(v[:, 1]):.2f}" for k, v in a.items()}
-        ratio = np.median(a["drake"][:, 1] / a["mujoco"][:, 1])
-        lines.append(f"| {r} | {cell['mujoco']} | {cell['drake']} | {ratio:.2f} |")
+                res = Scenario(SCENARIOS["walk"], ScenarioOptions(robot=r, steps=steps, sim=sim)).run(clock=time.thread_time)
+                cpu_s = time.process_time() - c0
+                a = res.log.arrays()
+                loop, call, step = a["loop_time_s"], a["controller_time_s"], a["sim_step_time_s"]
+                T = res.metrics.sim_time_s
+                rows[sim].append((T / loop.sum(), T / cpu_s, np.median(step), np.median(call), np.median(loop - call - step)))
+                print(r, sim, "loop RTF %.2f process RTF %.2f" % rows[sim][-1][:2], flush=True)
+        a = {k: np.array(v) for k, v in rows.items()}
+        ratio = np.median(a["drake"][:, 0] / a["mujoco"][:, 0])
+        for sim, x in a.items():
+            med = np.median(x, axis=0)
+            lines.append(f"| {r} | {sim} | {med[0]:.2f} | {med[1]:.2f} | {1e3 * med[2]:.3f} | {1e3 * med[3]:.3f} | "
+                         f"{1e3 * med[4]:.3f} | {ratio:.2f} |")
     return "\n".join(lines)
 
 
@@ -134,37 +146,47 @@ def push_check(robots, out: Path, margin: float = 0.2) -> str:
 
 
 ABLATIONS = {
-    # name: (simulator, what is changed from the default plant)
-    "mujoco": ("mujoco", "default: URDF joint friction imported as frictionloss (Talos: 20 joints, 1 N m)"),
-    "mujoco_no_joint_friction": ("mujoco", "frictionloss 0 on every joint (as Drake, which has no joint friction)"),
-    "drake": ("drake", "default: point contacts k = 1e6 N/m, SAP"),
-    "drake_k1e7": ("drake", "point contacts 10x stiffer (k = 1e7 N/m)"),
-    "drake_tamsi": ("drake", "TAMSI instead of SAP"),
+    # name: (simulator, what is changed from the default plant, DrakeContactOptions fields)
+    "mujoco": ("mujoco", "default: URDF joint friction imported as frictionloss (Talos: 20 joints, 1 N m)", {}),
+    "mujoco_no_joint_friction": ("mujoco", "frictionloss 0 on every joint (as Drake, which has no joint friction)", {}),
+    "drake": ("drake", "default: point stiffness from the weight (standing sinks 0.03 mm), SAP", {}),
+    "drake_k1e6": ("drake", "point contacts k = 1e6 N/m (the former default)", {"point_stiffness_N_per_m": 1e6}),
+    "drake_k2e6": ("drake", "point contacts k = 2e6 N/m", {"point_stiffness_N_per_m": 2e6}),
+    "drake_k3e6": ("drake", "point contacts k = 3e6 N/m", {"point_stiffness_N_per_m": 3e6}),
+    "drake_k1e7": ("drake", "point contacts k = 1e7 N/m", {"point_stiffness_N_per_m": 1e7}),
+    "drake_k1e6_tau20ms": ("drake", "k = 1e6 N/m, SAP dissipation time 20 ms (4x the default)",
+                           {"point_stiffness_N_per_m": 1e6, "relaxation_time_s": 0.02}),
+    "drake_beta1": ("drake", "SAP's near-rigid threshold 1.0 (Drake's default; stiff spheres saturate)",
+                    {"sap_near_rigid_threshold": 1.0}),
+    "drake_tamsi": ("drake", "TAMSI instead of SAP", {"approximation": "tamsi"}),
 }
 
 
-def ablate(robot_name: str, names) -> str:
-    """Where the simulators differ, one change at a time: the 10-step walk with each variant of ABLATIONS."""
+def ablate(robot_name: str, names, scenario: str = "walk") -> str:
+    """Where the simulators differ, one change at a time: a walking scenario (default the 10-step walk) with
+    each variant of ABLATIONS."""
     from locoqp.robots import Robot
     from locoqp.scenarios import SCENARIOS, ScenarioOptions
+    from locoqp.scenarios.scenario import Scenario
     from locoqp.scenarios.walking import prepare_walk, run_walk
     from locoqp.simulation import make_plant
     from locoqp.simulation.drake_scene import DrakeContactOptions
 
     robot = Robot.load(robot_name)
+    spec = SCENARIOS[scenario]
     lines = ["| variant | change | fell | steps | ZMP RMS (mm) | COM RMS (mm) | goal error (mm) |", "|---|---|---|---|---|---|---|"]
     for name in names:
-        sim, what = ABLATIONS[name]
-        extra = {}
-        if name == "drake_k1e7":
-            extra["contact"] = DrakeContactOptions(point_stiffness_N_per_m=1e7)
-        elif name == "drake_tamsi":
-            extra["contact"] = DrakeContactOptions(approximation="tamsi")
+        sim, what, fields = ABLATIONS[name]
+        extra = {"contact": DrakeContactOptions(**fields)} if sim == "drake" else {}
+        options = ScenarioOptions(robot=robot_name, sim=sim)
+        extra["payloads"] = Scenario(spec, options)._payloads()
+        if spec.terrain:
+            extra["terrain"] = spec.terrain(0)
         plant = make_plant(robot, sim, visual_meshes=False, **extra)
         if name == "mujoco_no_joint_friction":
             plant.model.dof_frictionloss[:] = 0.0
-        walk = prepare_walk(robot, SCENARIOS["walk"], ScenarioOptions(robot=robot_name, sim=sim), plant)
-        run = run_walk(robot, walk.plan, plant, goal=walk.goal)
+        walk = prepare_walk(robot, spec, options, plant)
+        run = run_walk(robot, walk.plan, plant, goal=walk.goal, scenario=scenario)
         from locoqp.reports.metrics import compute_metrics
 
         s = run.summary
@@ -186,6 +208,7 @@ def main(argv=None) -> int:
     ap.add_argument("--table-only", action="store_true", help="only rebuild drake.md from the JSON files present")
     ap.add_argument("--ablate", metavar="VARIANTS",
                     help="instead: the 10-step walk with plant variants, one change each (" + ", ".join(ABLATIONS) + ")")
+    ap.add_argument("--ablate-scenario", default="walk", help="the walking scenario of --ablate (e.g. payload)")
     ap.add_argument("--push-check", action="store_true",
                     help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
     ap.add_argument("--rtf", type=int, metavar="REPEATS",
@@ -196,8 +219,9 @@ def main(argv=None) -> int:
     robots, scenarios, sims = a.robots.split(","), a.scenarios.split(","), a.sims.split(",")
     seeds = [int(x) for x in a.seeds.split(",")]
     if a.ablate:
-        md = "\n\n".join(f"{r}:\n\n" + ablate(r, a.ablate.split(",")) for r in robots)
-        (out / "ablate.md").write_text(md + "\n")
+        md = "\n\n".join(f"{r} ({a.ablate_scenario}):\n\n" + ablate(r, a.ablate.split(","), a.ablate_scenario)
+                           for r in robots)
+        (out / f"ablate_{a.ablate_scenario}.md").write_text(md + "\n")
         print(md)
         return 0
     if a.push_check:
