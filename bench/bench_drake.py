@@ -4,6 +4,7 @@
                                 [--sims mujoco,drake] [--seeds 0,1,2] [--table-only]
     taskset -c 0 python bench/bench_drake.py --rtf 3     # the loop's real-time factor on one core
     python bench/bench_drake.py --push-check             # Drake at MuJoCo's largest push -20 % / +20 %
+    python bench/bench_drake.py --penetration            # the feet's static penetration standing, both simulators
     python bench/bench_drake.py --ablate mujoco,mujoco_no_joint_friction,drake,drake_k1e7,drake_tamsi --robots talos
 
 One `locoqp run` per (robot, scenario, simulator), in-process, default options (seed 0), its metrics JSON
@@ -145,6 +146,45 @@ def push_check(robots, out: Path, margin: float = 0.2) -> str:
     return "\n".join(lines)
 
 
+def penetration_table(robots, stand_s: float = 1.0) -> str:
+    """The feet's static penetration standing (the StandingController for ``stand_s`` from the nominal pose):
+    per simulator the foot spheres' mean and max depth (MuJoCo: -contact.dist; Drake: its point pairs' depth)
+    and the total normal force over the weight; for Drake also its stiffness k and min / max over the spheres
+    of force / (k depth) (1 for a linear spring; below 1 where SAP's near-rigid regime saturates it)."""
+    import numpy as np
+
+    from locoqp.robots import Robot
+    from locoqp.scenarios.runner import run_loop
+    from locoqp.scenarios.standing import StandingController
+    from locoqp.simulation import make_plant
+
+    lines = ["| robot | simulator | spheres | depth mean (mm) | depth max (mm) | normal force / weight | k (N/m) | "
+             "force / (k depth) |", "|---|---|---|---|---|---|---|---|"]
+    for r in robots:
+        robot = Robot.load(r)
+        for sim in ("mujoco", "drake"):
+            plant = make_plant(robot, sim, visual_meshes=False)
+            plant.reset(robot.q_nominal, preload=True)
+            run_loop(plant, robot, StandingController(robot), stand_s, scenario="stand")
+            fn = sum(plant.foot_normal_forces_N())
+            k, spring = "-", "-"
+            if sim == "mujoco":
+                d = plant.data
+                depth = np.array([-d.contact[i].dist for i in range(d.ncon)])
+            else:
+                res = plant.plant.get_contact_results_output_port().Eval(plant.plant_context)
+                infos = [res.point_pair_contact_info(i) for i in range(res.num_point_pair_contacts())]
+                depth = np.array([c.point_pair().depth for c in infos])
+                kk = plant.contact_options.point_stiffness_N_per_m
+                ratio = [abs(float(np.dot(c.contact_force(), c.point_pair().nhat_BA_W))) / (kk * c.point_pair().depth)
+                         for c in infos]
+                k, spring = f"{kk:.3g}", f"{min(ratio):.3f} / {max(ratio):.3f}"
+            lines.append(f"| {r} | {sim} | {depth.size} | {1e3 * depth.mean():.4f} | {1e3 * depth.max():.4f} | "
+                         f"{fn / (plant.total_mass_kg * 9.81):.3f} | {k} | {spring} |")
+            print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
 ABLATIONS = {
     # name: (simulator, what is changed from the default plant, DrakeContactOptions fields)
     "mujoco": ("mujoco", "default: URDF joint friction imported as frictionloss (Talos: 20 joints, 1 N m)", {}),
@@ -211,6 +251,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ablate-scenario", default="walk", help="the walking scenario of --ablate (e.g. payload)")
     ap.add_argument("--push-check", action="store_true",
                     help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
+    ap.add_argument("--penetration", action="store_true",
+                    help="instead: the feet's static penetration standing, both simulators (penetration.md)")
     ap.add_argument("--rtf", type=int, metavar="REPEATS",
                     help="instead: the real-time factor of a 6-step walk, both simulators alternated REPEATS times (rtf.md)")
     a = ap.parse_args(argv)
@@ -227,6 +269,11 @@ def main(argv=None) -> int:
     if a.push_check:
         md = push_check(robots, out)
         (out / "push_check.md").write_text(md + "\n")
+        print(md)
+        return 0
+    if a.penetration:
+        md = penetration_table(robots)
+        (out / "penetration.md").write_text(md + "\n")
         print(md)
         return 0
     if a.rtf:
