@@ -5,6 +5,7 @@
     taskset -c 0 python bench/bench_drake.py --rtf 3     # the loop's real-time factor on one core
     python bench/bench_drake.py --push-check             # Drake at MuJoCo's largest push -20 % / +20 %
     python bench/bench_drake.py --penetration            # the feet's static penetration standing, both simulators
+    taskset -c 0 python bench/bench_drake.py --step-cost # Drake's step cost per SAP / contact option
     python bench/bench_drake.py --ablate mujoco,mujoco_no_joint_friction,drake,drake_k1e7,drake_tamsi --robots talos
 
 One `locoqp run` per (robot, scenario, simulator), in-process, default options (seed 0), its metrics JSON
@@ -146,6 +147,57 @@ def push_check(robots, out: Path, margin: float = 0.2) -> str:
     return "\n".join(lines)
 
 
+STEP_COST_VARIANTS = {
+    # name: DrakeContactOptions fields
+    "default": {},
+    "near-rigid threshold 1.0": {"sap_near_rigid_threshold": 1.0},
+    "k = 1e6 N/m": {"point_stiffness_N_per_m": 1e6},
+    "dissipation time 1 ms": {"relaxation_time_s": 0.001},
+    "dissipation time 20 ms": {"relaxation_time_s": 0.02},
+    "lagged": {"approximation": "lagged"},
+    "similar": {"approximation": "similar"},
+    "tamsi": {"approximation": "tamsi"},
+}
+
+
+def step_cost_table(robots, blocks: int = 6, ticks: int = 100) -> str:
+    """The cost of Drake's own step (``last_sim_step_s`` on the thread's CPU clock) standing, per contact
+    option of STEP_COST_VARIANTS: the variants' plants stepped in turn, ``ticks`` at a time, ``blocks`` times
+    (the first block not counted), so that they share the machine's load alike; median and p99, and the
+    ratio of the medians to the default's."""
+    import numpy as np
+
+    from locoqp.robots import Robot
+    from locoqp.scenarios.standing import StandingController
+    from locoqp.simulation import make_plant
+    from locoqp.simulation.contacts import ContactReading
+    from locoqp.simulation.drake_scene import DrakeContactOptions
+
+    lines = ["| robot | contact option | step median (ms) | step p99 (ms) | / default |", "|---|---|---|---|---|"]
+    for r in robots:
+        robot = Robot.load(r)
+        runs = {}
+        for name, fields in STEP_COST_VARIANTS.items():
+            plant = make_plant(robot, "drake", visual_meshes=False, contact=DrakeContactOptions(**fields))
+            plant.timer = time.thread_time
+            plant.reset(robot.q_nominal, preload=True)
+            runs[name] = (plant, StandingController(robot), ContactReading(), [])
+        for b in range(blocks):
+            for plant, ctrl, reading, cost in runs.values():
+                for _ in range(ticks):
+                    q, v = plant.state()
+                    plant.read_contacts(reading)
+                    plant.step(ctrl.step(plant.time, q, v, reading))
+                    if b:
+                        cost.append(plant.last_sim_step_s)
+        ref = np.median(runs["default"][3])
+        for name, (_, _, _, cost) in runs.items():
+            c = np.array(cost)
+            lines.append(f"| {r} | {name} | {1e3 * np.median(c):.3f} | {1e3 * np.percentile(c, 99):.3f} | "
+                         f"{np.median(c) / ref:.2f} |")
+    return "\n".join(lines)
+
+
 def penetration_table(robots, stand_s: float = 1.0) -> str:
     """The feet's static penetration standing (the StandingController for ``stand_s`` from the nominal pose):
     per simulator the foot spheres' mean and max depth (MuJoCo: -contact.dist; Drake: its point pairs' depth)
@@ -251,6 +303,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ablate-scenario", default="walk", help="the walking scenario of --ablate (e.g. payload)")
     ap.add_argument("--push-check", action="store_true",
                     help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
+    ap.add_argument("--step-cost", action="store_true",
+                    help="instead: the cost of Drake's step standing per SAP / contact option (step_cost.md)")
     ap.add_argument("--penetration", action="store_true",
                     help="instead: the feet's static penetration standing, both simulators (penetration.md)")
     ap.add_argument("--rtf", type=int, metavar="REPEATS",
@@ -269,6 +323,11 @@ def main(argv=None) -> int:
     if a.push_check:
         md = push_check(robots, out)
         (out / "push_check.md").write_text(md + "\n")
+        print(md)
+        return 0
+    if a.step_cost:
+        md = step_cost_table(robots)
+        (out / "step_cost.md").write_text(md + "\n")
         print(md)
         return 0
     if a.penetration:
