@@ -1,9 +1,11 @@
 """MuJoCo against Drake: every scenario for each robot in both simulators, the same controller settings.
 
     python bench/bench_drake.py --out bench/results/drake [--robots talos,atlas] [--scenarios stand,walk,...]
-                                [--sims mujoco,drake] [--table-only]
+                                [--sims mujoco,drake] [--seeds 0,1,2] [--table-only]
     taskset -c 0 python bench/bench_drake.py --rtf 3     # the loop's real-time factor on one core
     python bench/bench_drake.py --push-check             # Drake at MuJoCo's largest push -20 % / +20 %
+    python bench/bench_drake.py --penetration            # the feet's static penetration standing, both simulators
+    taskset -c 0 python bench/bench_drake.py --step-cost # Drake's step cost per SAP / contact option
     python bench/bench_drake.py --ablate mujoco,mujoco_no_joint_friction,drake,drake_k1e7,drake_tamsi --robots talos
 
 One `locoqp run` per (robot, scenario, simulator), in-process, default options (seed 0), its metrics JSON
@@ -25,14 +27,18 @@ from pathlib import Path
 SCENARIO_ORDER = ("stand", "walk", "turn", "stairs", "push", "rough", "payload", "mud", "noisy", "hose")
 
 
-def run_one(robot: str, scenario: str, sim: str, out: Path) -> dict:
+def result_path(out: Path, robot: str, scenario: str, sim: str, seed: int = 0) -> Path:
+    return out / (f"{robot}_{scenario}_{sim}.json" if seed == 0 else f"{robot}_{scenario}_{sim}_seed{seed}.json")
+
+
+def run_one(robot: str, scenario: str, sim: str, out: Path, seed: int = 0) -> dict:
     from locoqp.scenarios import ScenarioOptions, run_scenario
 
-    path = out / f"{robot}_{scenario}_{sim}.json"
+    path = result_path(out, robot, scenario, sim, seed)
     if path.is_file():
         return json.loads(path.read_text())
     t0 = time.perf_counter()
-    m = run_scenario(scenario, ScenarioOptions(robot=robot, sim=sim)).metrics.to_dict()
+    m = run_scenario(scenario, ScenarioOptions(robot=robot, sim=sim, seed=seed)).metrics.to_dict()
     m["process_wall_s"] = time.perf_counter() - t0
     path.write_text(json.dumps(m, indent=1) + "\n")
     return m
@@ -42,18 +48,18 @@ def _f(x, fmt="{:.3g}"):
     return "-" if x is None else fmt.format(x)
 
 
-def table(results: dict, robots, scenarios, sims) -> str:
-    """results[(robot, scenario, sim)] = metrics."""
+def table(results: dict, robots, scenarios, sims, seeds=(0,)) -> str:
+    """results[(robot, scenario, sim)] = metrics (seed 0); results[(robot, scenario, sim, seed)] for other seeds."""
     head = ["robot", "scenario"]
     for col in ("fell", "steps", "ZMP RMS (mm)", "goal error (mm)", "real-time factor"):
         head += [f"{col} {s}" for s in sims]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in robots:
-        for sc in scenarios:
-            ms = [results.get((r, sc, s)) for s in sims]
+        for sc, seed in ((sc, seed) for sc in scenarios for seed in seeds):
+            ms = [results.get((r, sc, s) if seed == 0 else (r, sc, s, seed)) for s in sims]
             if all(m is None for m in ms):
                 continue
-            row = [r, sc]
+            row = [r, sc if seed == 0 else f"{sc} (seed {seed})"]
             row += ["-" if m is None else ("yes" if m["fell"] else "no") for m in ms]
             row += ["-" if m is None else f"{m['steps_completed']}/{m['steps_planned']}" for m in ms]
             row += ["-" if m is None else _f(None if m["zmp_tracking_rms_m"] is None else 1e3 * m["zmp_tracking_rms_m"])
@@ -80,26 +86,38 @@ def push_table(results: dict, robots) -> str:
 
 def rtf_table(robots, repeats: int, steps: int = 6) -> str:
     """The closed loop's real-time factor of a `steps`-step walk, MuJoCo and Drake alternated `repeats` times in
-    this process (run it pinned to one core, e.g. ``taskset -c 0``): sim time over the loop's wall time
-    (controller + simulator, as the JSON's real_time_factor) and over the whole run's CPU time (this
-    process's, planning and plant building included: it holds when other jobs share the core), medians, and
-    the per-run ratio Drake / MuJoCo of the CPU-time factor."""
+    this process (run it pinned to one core, e.g. ``taskset -c 0``). The loop's per-tick times are taken on this
+    thread's CPU clock (``time.thread_time``: what the loop itself costs, not the time other jobs on the core
+    take), so the loop's RTF is sim time over the sum of the ticks' CPU times; the process' RTF is sim time
+    over the whole run's CPU time (planning and building the plant included). Medians over the repeats; per
+    tick the medians of the simulator's step, the controller call and the rest (the glue: state, contacts,
+    logging); the ratio Drake / MuJoCo of the loop's RTF per repeat, median."""
     import numpy as np
 
-    from locoqp.scenarios import ScenarioOptions, run_scenario
+    from locoqp.scenarios import SCENARIOS, ScenarioOptions
+    from locoqp.scenarios.scenario import Scenario
 
-    lines = ["| robot | MuJoCo RTF wall / CPU | Drake RTF wall / CPU | Drake / MuJoCo (CPU) |", "|---|---|---|---|"]
+    head = ["robot", "simulator", "loop RTF (CPU)", "process RTF (CPU)", "sim step (ms)", "controller (ms)",
+            "glue (ms)", "Drake / MuJoCo (loop RTF)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in robots:
-        rtf = {"mujoco": [], "drake": []}
+        rows = {"mujoco": [], "drake": []}
         for _ in range(repeats):
-            for sim in rtf:
+            for sim in rows:
                 c0 = time.process_time()
-                m = run_scenario("walk", ScenarioOptions(robot=r, steps=steps, sim=sim)).metrics
-                rtf[sim].append((m.real_time_factor, m.sim_time_s / (time.process_time() - c0)))
-        a = {k: np.array(v) for k, v in rtf.items()}
-        cell = {k: f"{np.median(v[:, 0]):.2f} / {np.median(v[:, 1]):.2f}" for k, v in a.items()}
-        ratio = np.median(a["drake"][:, 1] / a["mujoco"][:, 1])
-        lines.append(f"| {r} | {cell['mujoco']} | {cell['drake']} | {ratio:.2f} |")
+                res = Scenario(SCENARIOS["walk"], ScenarioOptions(robot=r, steps=steps, sim=sim)).run(clock=time.thread_time)
+                cpu_s = time.process_time() - c0
+                a = res.log.arrays()
+                loop, call, step = a["loop_time_s"], a["controller_time_s"], a["sim_step_time_s"]
+                T = res.metrics.sim_time_s
+                rows[sim].append((T / loop.sum(), T / cpu_s, np.median(step), np.median(call), np.median(loop - call - step)))
+                print(r, sim, "loop RTF %.2f process RTF %.2f" % rows[sim][-1][:2], flush=True)
+        a = {k: np.array(v) for k, v in rows.items()}
+        ratio = np.median(a["drake"][:, 0] / a["mujoco"][:, 0])
+        for sim, x in a.items():
+            med = np.median(x, axis=0)
+            lines.append(f"| {r} | {sim} | {med[0]:.2f} | {med[1]:.2f} | {1e3 * med[2]:.3f} | {1e3 * med[3]:.3f} | "
+                         f"{1e3 * med[4]:.3f} | {ratio:.2f} |")
     return "\n".join(lines)
 
 
@@ -129,38 +147,138 @@ def push_check(robots, out: Path, margin: float = 0.2) -> str:
     return "\n".join(lines)
 
 
-ABLATIONS = {
-    # name: (simulator, what is changed from the default plant)
-    "mujoco": ("mujoco", "default: URDF joint friction imported as frictionloss (Talos: 20 joints, 1 N m)"),
-    "mujoco_no_joint_friction": ("mujoco", "frictionloss 0 on every joint (as Drake, which has no joint friction)"),
-    "drake": ("drake", "default: point contacts k = 1e6 N/m, SAP"),
-    "drake_k1e7": ("drake", "point contacts 10x stiffer (k = 1e7 N/m)"),
-    "drake_tamsi": ("drake", "TAMSI instead of SAP"),
+STEP_COST_VARIANTS = {
+    # name: DrakeContactOptions fields
+    "default": {},
+    "near-rigid threshold 1.0": {"sap_near_rigid_threshold": 1.0},
+    "k = 1e6 N/m": {"point_stiffness_N_per_m": 1e6},
+    "dissipation time 1 ms": {"relaxation_time_s": 0.001},
+    "dissipation time 20 ms": {"relaxation_time_s": 0.02},
+    "lagged": {"approximation": "lagged"},
+    "similar": {"approximation": "similar"},
+    "tamsi": {"approximation": "tamsi"},
 }
 
 
-def ablate(robot_name: str, names) -> str:
-    """Where the simulators differ, one change at a time: the 10-step walk with each variant of ABLATIONS."""
+def step_cost_table(robots, blocks: int = 6, ticks: int = 100) -> str:
+    """The cost of Drake's own step (``last_sim_step_s`` on the thread's CPU clock) standing, per contact
+    option of STEP_COST_VARIANTS: the variants' plants stepped in turn, ``ticks`` at a time, ``blocks`` times
+    (the first block not counted), so that they share the machine's load alike; median and p99, and the
+    ratio of the medians to the default's."""
+    import numpy as np
+
+    from locoqp.robots import Robot
+    from locoqp.scenarios.standing import StandingController
+    from locoqp.simulation import make_plant
+    from locoqp.simulation.contacts import ContactReading
+    from locoqp.simulation.drake_scene import DrakeContactOptions
+
+    lines = ["| robot | contact option | step median (ms) | step p99 (ms) | / default |", "|---|---|---|---|---|"]
+    for r in robots:
+        robot = Robot.load(r)
+        runs = {}
+        for name, fields in STEP_COST_VARIANTS.items():
+            plant = make_plant(robot, "drake", visual_meshes=False, contact=DrakeContactOptions(**fields))
+            plant.timer = time.thread_time
+            plant.reset(robot.q_nominal, preload=True)
+            runs[name] = (plant, StandingController(robot), ContactReading(), [])
+        for b in range(blocks):
+            for plant, ctrl, reading, cost in runs.values():
+                for _ in range(ticks):
+                    q, v = plant.state()
+                    plant.read_contacts(reading)
+                    plant.step(ctrl.step(plant.time, q, v, reading))
+                    if b:
+                        cost.append(plant.last_sim_step_s)
+        ref = np.median(runs["default"][3])
+        for name, (_, _, _, cost) in runs.items():
+            c = np.array(cost)
+            lines.append(f"| {r} | {name} | {1e3 * np.median(c):.3f} | {1e3 * np.percentile(c, 99):.3f} | "
+                         f"{np.median(c) / ref:.2f} |")
+    return "\n".join(lines)
+
+
+def penetration_table(robots, stand_s: float = 1.0) -> str:
+    """The feet's static penetration standing (the StandingController for ``stand_s`` from the nominal pose):
+    per simulator the foot spheres' mean and max depth (MuJoCo: -contact.dist; Drake: its point pairs' depth)
+    and the total normal force over the weight; for Drake also its stiffness k and min / max over the spheres
+    of force / (k depth) (1 for a linear spring; below 1 where SAP's near-rigid regime saturates it)."""
+    import numpy as np
+
+    from locoqp.robots import Robot
+    from locoqp.scenarios.runner import run_loop
+    from locoqp.scenarios.standing import StandingController
+    from locoqp.simulation import make_plant
+
+    lines = ["| robot | simulator | spheres | depth mean (mm) | depth max (mm) | normal force / weight | k (N/m) | "
+             "force / (k depth) |", "|---|---|---|---|---|---|---|---|"]
+    for r in robots:
+        robot = Robot.load(r)
+        for sim in ("mujoco", "drake"):
+            plant = make_plant(robot, sim, visual_meshes=False)
+            plant.reset(robot.q_nominal, preload=True)
+            run_loop(plant, robot, StandingController(robot), stand_s, scenario="stand")
+            fn = sum(plant.foot_normal_forces_N())
+            k, spring = "-", "-"
+            if sim == "mujoco":
+                d = plant.data
+                depth = np.array([-d.contact[i].dist for i in range(d.ncon)])
+            else:
+                res = plant.plant.get_contact_results_output_port().Eval(plant.plant_context)
+                infos = [res.point_pair_contact_info(i) for i in range(res.num_point_pair_contacts())]
+                depth = np.array([c.point_pair().depth for c in infos])
+                kk = plant.contact_options.point_stiffness_N_per_m
+                ratio = [abs(float(np.dot(c.contact_force(), c.point_pair().nhat_BA_W))) / (kk * c.point_pair().depth)
+                         for c in infos]
+                k, spring = f"{kk:.3g}", f"{min(ratio):.3f} / {max(ratio):.3f}"
+            lines.append(f"| {r} | {sim} | {depth.size} | {1e3 * depth.mean():.4f} | {1e3 * depth.max():.4f} | "
+                         f"{fn / (plant.total_mass_kg * 9.81):.3f} | {k} | {spring} |")
+            print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
+ABLATIONS = {
+    # name: (simulator, what is changed from the default plant, DrakeContactOptions fields)
+    "mujoco": ("mujoco", "default: URDF joint friction imported as frictionloss (Talos: 20 joints, 1 N m)", {}),
+    "mujoco_no_joint_friction": ("mujoco", "frictionloss 0 on every joint (as Drake, which has no joint friction)", {}),
+    "drake": ("drake", "default: point stiffness from the weight (standing sinks 0.03 mm), SAP", {}),
+    "drake_k1e6": ("drake", "point contacts k = 1e6 N/m (the former default)", {"point_stiffness_N_per_m": 1e6}),
+    "drake_k2e6": ("drake", "point contacts k = 2e6 N/m", {"point_stiffness_N_per_m": 2e6}),
+    "drake_k3e6": ("drake", "point contacts k = 3e6 N/m", {"point_stiffness_N_per_m": 3e6}),
+    "drake_k1e7": ("drake", "point contacts k = 1e7 N/m", {"point_stiffness_N_per_m": 1e7}),
+    "drake_k1e6_tau20ms": ("drake", "k = 1e6 N/m, SAP dissipation time 20 ms (4x the default)",
+                           {"point_stiffness_N_per_m": 1e6, "relaxation_time_s": 0.02}),
+    "drake_beta1": ("drake", "SAP's near-rigid threshold 1.0 (Drake's default; stiff spheres saturate)",
+                    {"sap_near_rigid_threshold": 1.0}),
+    "drake_tamsi": ("drake", "TAMSI instead of SAP", {"approximation": "tamsi"}),
+}
+
+
+def ablate(robot_name: str, names, scenario: str = "walk") -> str:
+    """Where the simulators differ, one change at a time: a walking scenario (default the 10-step walk) with
+    each variant of ABLATIONS."""
     from locoqp.robots import Robot
     from locoqp.scenarios import SCENARIOS, ScenarioOptions
+    from locoqp.scenarios.scenario import Scenario
     from locoqp.scenarios.walking import prepare_walk, run_walk
     from locoqp.simulation import make_plant
     from locoqp.simulation.drake_scene import DrakeContactOptions
 
     robot = Robot.load(robot_name)
+    spec = SCENARIOS[scenario]
     lines = ["| variant | change | fell | steps | ZMP RMS (mm) | COM RMS (mm) | goal error (mm) |", "|---|---|---|---|---|---|---|"]
     for name in names:
-        sim, what = ABLATIONS[name]
-        extra = {}
-        if name == "drake_k1e7":
-            extra["contact"] = DrakeContactOptions(point_stiffness_N_per_m=1e7)
-        elif name == "drake_tamsi":
-            extra["contact"] = DrakeContactOptions(approximation="tamsi")
+        sim, what, fields = ABLATIONS[name]
+        extra = {"contact": DrakeContactOptions(**fields)} if sim == "drake" else {}
+        options = ScenarioOptions(robot=robot_name, sim=sim)
+        extra["payloads"] = Scenario(spec, options)._payloads()
+        if spec.terrain:
+            extra["terrain"] = spec.terrain(0)
         plant = make_plant(robot, sim, visual_meshes=False, **extra)
         if name == "mujoco_no_joint_friction":
             plant.model.dof_frictionloss[:] = 0.0
-        walk = prepare_walk(robot, SCENARIOS["walk"], ScenarioOptions(robot=robot_name, sim=sim), plant)
-        run = run_walk(robot, walk.plan, plant, goal=walk.goal)
+        walk = prepare_walk(robot, spec, options, plant)
+        run = run_walk(robot, walk.plan, plant, goal=walk.goal, scenario=scenario)
         from locoqp.reports.metrics import compute_metrics
 
         s = run.summary
@@ -178,25 +296,43 @@ def main(argv=None) -> int:
     ap.add_argument("--robots", default="talos,atlas")
     ap.add_argument("--scenarios", default=",".join(SCENARIO_ORDER))
     ap.add_argument("--sims", default="mujoco,drake")
+    ap.add_argument("--seeds", default="0", help="seeds of the runs (comma-separated; 0 the default)")
     ap.add_argument("--table-only", action="store_true", help="only rebuild drake.md from the JSON files present")
     ap.add_argument("--ablate", metavar="VARIANTS",
                     help="instead: the 10-step walk with plant variants, one change each (" + ", ".join(ABLATIONS) + ")")
+    ap.add_argument("--ablate-scenario", default="walk", help="the walking scenario of --ablate (e.g. payload)")
     ap.add_argument("--push-check", action="store_true",
                     help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
+    ap.add_argument("--step-cost", action="store_true",
+                    help="instead: the cost of Drake's step standing per SAP / contact option (step_cost.md)")
+    ap.add_argument("--penetration", action="store_true",
+                    help="instead: the feet's static penetration standing, both simulators (penetration.md)")
     ap.add_argument("--rtf", type=int, metavar="REPEATS",
                     help="instead: the real-time factor of a 6-step walk, both simulators alternated REPEATS times (rtf.md)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     robots, scenarios, sims = a.robots.split(","), a.scenarios.split(","), a.sims.split(",")
+    seeds = [int(x) for x in a.seeds.split(",")]
     if a.ablate:
-        md = "\n\n".join(f"{r}:\n\n" + ablate(r, a.ablate.split(",")) for r in robots)
-        (out / "ablate.md").write_text(md + "\n")
+        md = "\n\n".join(f"{r} ({a.ablate_scenario}):\n\n" + ablate(r, a.ablate.split(","), a.ablate_scenario)
+                           for r in robots)
+        (out / f"ablate_{a.ablate_scenario}.md").write_text(md + "\n")
         print(md)
         return 0
     if a.push_check:
         md = push_check(robots, out)
         (out / "push_check.md").write_text(md + "\n")
+        print(md)
+        return 0
+    if a.step_cost:
+        md = step_cost_table(robots)
+        (out / "step_cost.md").write_text(md + "\n")
+        print(md)
+        return 0
+    if a.penetration:
+        md = penetration_table(robots)
+        (out / "penetration.md").write_text(md + "\n")
         print(md)
         return 0
     if a.rtf:
@@ -205,24 +341,25 @@ def main(argv=None) -> int:
         print(md)
         return 0
     results = {}
-    for sc in scenarios:
+    for sc, seed in ((sc, seed) for sc in scenarios for seed in seeds):
         for r in robots:
             for s in sims:
-                path = out / f"{r}_{sc}_{s}.json"
+                key = (r, sc, s) if seed == 0 else (r, sc, s, seed)
+                path = result_path(out, r, sc, s, seed)
                 if a.table_only:
                     if path.is_file():
-                        results[(r, sc, s)] = json.loads(path.read_text())
+                        results[key] = json.loads(path.read_text())
                     continue
                 try:
-                    m = run_one(r, sc, s, out)
+                    m = run_one(r, sc, s, out, seed)
                 except Exception as exc:  # a failing run is reported and the others go on
-                    print(f"{r:6s} {sc:8s} {s:6s} ERROR {type(exc).__name__}: {exc}", flush=True)
+                    print(f"{r:6s} {sc:8s} {s:6s} seed {seed} ERROR {type(exc).__name__}: {exc}", flush=True)
                     continue
-                results[(r, sc, s)] = m
-                print(f"{r:6s} {sc:8s} {s:6s} fell={m['fell']!s:5s} steps={m['steps_completed']}/{m['steps_planned']} "
-                      f"rtf={m['real_time_factor']:.2f}", flush=True)
+                results[key] = m
+                print(f"{r:6s} {sc:8s} {s:6s} seed {seed} fell={m['fell']!s:5s} "
+                      f"steps={m['steps_completed']}/{m['steps_planned']} rtf={m['real_time_factor']:.2f}", flush=True)
     md = ["# MuJoCo against Drake (bench/bench_drake.py)", "", f"python {sys.version.split()[0]}", "",
-          table(results, robots, scenarios, sims), "", "Largest recovered push:", "", push_table(results, robots), ""]
+          table(results, robots, scenarios, sims, seeds), "", "Largest recovered push:", "", push_table(results, robots), ""]
     (out / "drake.md").write_text("\n".join(md))
     print("\n".join(md))
     return 0
