@@ -169,7 +169,7 @@ def test_loop_figures_are_reported(tmp_path):
     assert m["loop_time_us"]["median"] > m["controller_call_time_us"]["median"]
     assert m["loop_time_us"]["median"] > m["sim_step_time_us"]["median"]
     assert m["loop_to_sim_step_ratio"]["loop"] > m["loop_to_sim_step_ratio"]["loop_without_controller"] > 1.0
-    assert "loop / mj_step" in proc.stdout
+    assert "loop / simulator step" in proc.stdout
 
 
 def test_output_folders_are_created(tmp_path):

@@ -182,8 +182,8 @@ def _summary_table(metrics: dict) -> str:
         ("control step (median/p99/max)", f"{fmt(ct['median'])} / {fmt(ct['p99'])} / {fmt(ct['max'])} us"),
         *[(f"{label} (median/p99/max)", f"{fmt(x['median'])} / {fmt(x['p99'])} / {fmt(x['max'])} us")
           for label, x in (("loop tick", metrics["loop_time_us"]), ("controller call", metrics["controller_call_time_us"]),
-                           ("MuJoCo mj_step", metrics["sim_step_time_us"]))],
-        ("loop / mj_step (medians)", "-" if not metrics["loop_to_sim_step_ratio"] else
+                           ("simulator step", metrics["sim_step_time_us"]))],
+        ("loop / simulator step (medians)", "-" if not metrics["loop_to_sim_step_ratio"] else
          "{loop:.2f}x, without the controller call {loop_without_controller:.2f}x".format(**metrics["loop_to_sim_step_ratio"])),
         ("warm-start ticks", f"{metrics['warm_start_fraction'] * 100:.1f} %"),
         ("fallback solver / safe fallback", f"{metrics['fallback_count']} / {metrics['safe_fallback_count']}"),
