@@ -2,8 +2,9 @@
 
 The oracle is the Python loop itself (`run_loop(..., compiled=False)`): the same walk, from the same state, must
 give the same log row by row (every channel but the clock readings, bit for bit), the same touch-downs and landings, the
-same final state and the same fall outcome. The negative control: the same comparison on a walk started 1e-9 rad/s
-apart in one joint's velocity finds the logs different.
+same final state and the same fall outcome; with pushes (applied in C++), recovery steps and the re-plan after them too.
+The negative controls: the same comparison on a walk started 1e-9 rad/s apart in one joint's velocity, and on a push
+1 ms longer, finds the logs different.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from locoqp.reports.log import TIMING_CHANNELS
 from locoqp.scenarios import SCENARIOS, Scenario, ScenarioOptions
 from locoqp.scenarios.runner import run_loop
 from locoqp.simulation.mujoco_loop import loop_module
-from locoqp.simulation.disturbances import Push
+from locoqp.scenarios.pushes import PushSpec
+from locoqp.simulation.disturbances import Drag
 from locoqp.simulation.estimation import StateEstimator, StateNoise
 
 pytestmark = pytest.mark.skipif(loop_module() is None, reason="locoqp._mujoco_loop is not built for this MuJoCo")
@@ -118,10 +120,59 @@ def test_a_fall_ends_both_loops_on_the_same_tick(monkeypatch):
     assert a.fell and len(a.log) == 50 and differing_channels(a, b) == []
 
 
+def pushed(robot, impulse_Ns, time_s, duration_s, steps=0):
+    """A walk of `steps` steps (0: the stand scenario) pushed from the back; with the push it steps to recover."""
+    opts = dict(robot=robot, duration_s=duration_s, pushes=(PushSpec.named("back", impulse_Ns, time_s),))
+    if steps:
+        return Scenario(SCENARIOS["walk"], ScenarioOptions(steps=steps, **opts)).prepare()
+    return Scenario(SCENARIOS["stand"], ScenarioOptions(**opts)).prepare()
+
+
+def test_pushed_walk_with_a_recovery_and_a_replan_logs_the_same_ticks_in_both_loops():
+    """A push (xfrc_applied before each substep, in C++) makes the walk step to recover; once the recovery plan has
+    settled, the C++ loop hands back to Python for the re-plan to the goal and goes on: the same rows, state, touch-downs,
+    recoveries and re-plans as the Python loop."""
+    outs = []
+    for compiled in (True, False):
+        s = pushed("talos", 25.0, 1.2, 4.0, steps=3)
+        hand_backs, after = [], s.controller.loop_after_recovery
+        s.controller.loop_after_recovery = lambda t, q, v: (hand_backs.append(t), after(t, q, v))
+        outs.append((s, run(s, compiled), hand_backs))
+    (a, out_a, back_a), (b, out_b, back_b) = outs
+    assert out_a.extras["loop"] == "C++" and out_b.extras["loop"] == "Python"
+    assert len(back_a) == 1 and back_b == []  # the re-plan after the recovery was the Python hand-back
+    assert a.controller.recoveries == b.controller.recoveries >= 1
+    assert a.controller.ctrl.replans == b.controller.ctrl.replans >= 2  # the recovery, then the re-plan to the goal
+    assert differing_channels(out_a, out_b) == []
+    assert np.array_equal(a.plant.data.qpos, b.plant.data.qpos) and np.array_equal(a.plant.data.qvel, b.plant.data.qvel)
+    assert records(a) == records(b) and not out_a.fell
+
+
+def test_pushed_stand_that_steps_logs_the_same_ticks_in_both_loops():
+    """`stand --push`: the stepping standing controller (the C++ walking tick on a plan with no step) recovers with
+    steps, in the C++ loop as in the Python loop."""
+    outs = []
+    for compiled in (True, False):
+        s = pushed("talos", 45.0, 0.5, 2.0)
+        outs.append((s, run(s, compiled)))
+    (a, out_a), (b, out_b) = outs
+    assert out_a.extras["loop"] == "C++" and a.controller.recoveries == b.controller.recoveries >= 1
+    assert differing_channels(out_a, out_b) == []
+    assert np.array_equal(a.plant.data.qpos, b.plant.data.qpos) and np.array_equal(a.plant.data.qvel, b.plant.data.qvel)
+
+
+def test_the_comparison_finds_a_push_one_substep_longer():
+    """Negative control of the pushed runs: the same stand with the push lasting 1 ms longer is told apart."""
+    a, b = pushed("talos", 45.0, 0.5, 0.8), pushed("talos", 45.0, 0.5, 0.8)
+    (d, bid, p_B, f_W), = b.plant._pushes
+    b.plant._pushes[0] = (dataclasses.replace(d, duration_s=d.duration_s + 1e-3), bid, p_B, f_W)
+    assert differing_channels(run(a, True), run(b, True)) != []
+
+
 def test_loops_that_need_python_per_tick_run_in_python():
-    """A push (applied in Python before each substep), state noise or an on_tick callback: the Python loop runs."""
+    """A drag (applied in Python before each substep), state noise or an on_tick callback: the Python loop runs."""
     s = walk(duration_s=0.02)
-    s.plant.add_disturbance(Push(force_N=(1.0, 0.0, 0.0), body=s.robot.root_link, start_s=0.0, duration_s=0.01))
+    s.plant.add_disturbance(Drag(bodies=(s.robot.root_link,), damping_Ns_per_m=1.0, below_height_m=0.1))
     assert run(s, True).extras["loop"] == "Python"
     s = walk(duration_s=0.02)
     assert run(s, True, on_tick=lambda *a: False).extras["loop"] == "Python"

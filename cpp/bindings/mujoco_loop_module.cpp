@@ -21,6 +21,13 @@
 // bodies: the sum of |f| (mj_contactForce) for the fall check.
 // Touch-down bookkeeping of the scenario (WalkingScenarioController): a step's touch-down is the first tick in its
 // window [lo, hi] with its foot's measured contact; at its settle time the true state is kept for its landing pose.
+// While the tick follows a recovery plan of its own (stepping after a push) there is no bookkeeping; once that plan's
+// last touch-down is recovery_settle_s past (NaN: never), the tick ends the chunk (AFTER_RECOVERY) so that Python can
+// plan again to the goal from the tick's (t, q, v) (WalkingScenarioController._after_recovery), as its step would.
+// Pushes (Plant._apply_disturbances, same arithmetic): before each substep xfrc_applied = 0, mj_kinematics, and for
+// each push active at d->time (start <= t < start + duration) on body b, with p_B its point in b's frame and f_W its
+// force: xfrc[b, 0:3] += f_W, xfrc[b, 3:6] += (p_Wb + R_Wb p_B - p_Wcom_b) x f_W (mju_mulMatVec3, mju_cross: the
+// functions the Python path calls); sim_step_time_s sums the mj_step calls alone.
 
 #include <mujoco/mujoco.h>
 #include <nanobind/eigen/dense.h>
@@ -50,7 +57,7 @@ using Array = nb::ndarray<T, nb::ndim<N>, nb::c_contig, nb::device::cpu>;
 
 constexpr int kPairNone = 2, kPairBody = 3;  // locoqp.simulation.contacts: 0 / 1 left / right foot
 constexpr double kCopMinForceN = 1e-9;       // as the Python contact read
-enum LoopStatus : int { kRan = 0, kFell = 1, kNonFiniteTorque = 2, kDiverged = 3 };
+enum LoopStatus : int { kRan = 0, kFell = 1, kNonFiniteTorque = 2, kDiverged = 3, kAfterRecovery = 4 };
 enum PathCode : std::int8_t { kWarmStart = 0, kActiveSet = 1, kFallbackSolver = 2, kSafeFallback = 3 };
 
 template <class T, int N>
@@ -109,6 +116,12 @@ class MujocoWalkingLoop {
     if (clock != "wall" && clock != "cpu") throw std::invalid_argument("MujocoWalkingLoop: clock must be 'wall' or 'cpu'");
     clock_id_ = clock == "wall" ? CLOCK_MONOTONIC : CLOCK_THREAD_CPUTIME_ID;
     row_ = scalar<long>(cfg, "row");
+    recovery_settle_s_ = scalar<double>(cfg, "recovery_settle_s");
+    push_body_ = take<const std::int64_t, 1>(cfg, "push_body");
+    push_p_B_ = take<const double, 2>(cfg, "push_p_B");
+    push_f_W_ = take<const double, 2>(cfg, "push_f_W");
+    push_start_ = take<const double, 1>(cfg, "push_start_s");
+    push_duration_ = take<const double, 1>(cfg, "push_duration_s");
 
     const WholeBodyController& wbc = walk_.wholeBody();
     nq_ = static_cast<int>(wbc.model().nq());
@@ -129,6 +142,11 @@ class MujocoWalkingLoop {
       throw std::invalid_argument("MujocoWalkingLoop: the step tables must have one row per step (settle_q: (steps, nq))");
     for (std::size_t i = 0; i < n_rec; ++i)
       if (td_side_(i) != 0 && td_side_(i) != 1) throw std::invalid_argument("MujocoWalkingLoop: step_side must be 0 or 1");
+    const std::size_t n_push = push_body_.shape(0);
+    if (push_p_B_.shape(0) != n_push || push_p_B_.shape(1) != 3 || push_f_W_.shape(0) != n_push ||
+        push_f_W_.shape(1) != 3 || push_start_.shape(0) != n_push || push_duration_.shape(0) != n_push)
+      throw std::invalid_argument("MujocoWalkingLoop: the push tables must have one row per push (p_B, f_W: (pushes, 3))");
+    check(push_body_, m_->nbody, "push_body");
     if (free_qadr_ < 0 || free_qadr_ + 7 > m_->nq || free_dadr_ < 0 || free_dadr_ + 6 > m_->nv || root_body_ < 0 ||
         root_body_ >= m_->nbody || n_substeps_ < 1)
       throw std::invalid_argument("MujocoWalkingLoop: free joint, root body or n_substeps out of range");
@@ -178,6 +196,9 @@ class MujocoWalkingLoop {
   double last_sim_step_s() const { return last_sim_s_; }
   long next_settle() const { return next_settle_; }
   std::uint32_t measured_mask() const { return measured_mask_; }
+  double tick_t_s() const { return tick_t_s_; }
+  const Eigen::VectorXd& tick_q() const { return q_; }
+  const Eigen::VectorXd& tick_v() const { return v_; }
   const Eigen::VectorXd& applied_tau() const { return applied_tau_; }
   bool stepped() const { return stepped_; }
 
@@ -310,7 +331,10 @@ class MujocoWalkingLoop {
     const bool meas[2] = {c.inContact(0, threshold_N_), c.inContact(1, threshold_N_)};
     walk_.step(t, q_, v_, meas[0], meas[1]);
     measured_mask_ = (meas[0] ? 1u : 0u) | (meas[1] ? 2u : 0u);
-    bookkeep(t, meas);
+    tick_t_s_ = t;
+    bool hand_back = false;
+    if (!walk_.planIsRecovery()) bookkeep(t, meas);
+    else if (!std::isnan(recovery_settle_s_)) hand_back = t >= recoveryEnd();
     const TickInfo& info = walk_.wholeBody().info();
     const std::uint32_t plan_mask = walk_.references(t, com_ref_W_, zmp_ref_W_);
     const double call_s = now() - call_start;
@@ -344,9 +368,19 @@ class MujocoWalkingLoop {
     for (int i = 0; i < na_; ++i) d_->ctrl[actuators_(i)] = tau[i];
     applied_tau_ = tau;  // same size: no allocation
     stepped_ = true;
-    const double sim_start = now();
-    for (int s = 0; s < n_substeps_; ++s) mj_step(m_, d_);
-    last_sim_s_ = now() - sim_start;
+    if (push_body_.shape(0) == 0) {
+      const double sim_start = now();
+      for (int s = 0; s < n_substeps_; ++s) mj_step(m_, d_);
+      last_sim_s_ = now() - sim_start;
+    } else {
+      last_sim_s_ = 0.0;
+      for (int s = 0; s < n_substeps_; ++s) {
+        applyPushes();
+        const double sim_start = now();
+        mj_step(m_, d_);
+        last_sim_s_ += now() - sim_start;
+      }
+    }
     for (int i = 0; i < m_->nq; ++i)
       if (!std::isfinite(d_->qpos[i])) return kDiverged;
     for (int i = 0; i < m_->nv; ++i)
@@ -356,14 +390,43 @@ class MujocoWalkingLoop {
     loop_(r) = tick_end - tick_start;
     tick_start = tick_end;
     row_ = r + 1;
-    return kRan;
+    return hand_back ? kAfterRecovery : kRan;
+  }
+
+  /// When the recovery plan the tick follows has settled: its last touch-down (or its start) + recovery_settle_s.
+  double recoveryEnd() const {
+    const WalkingPlanTable& P = walk_.plan();
+    return (P.steps().empty() ? P.startTime() : P.steps().back().t_touchdown_s) + recovery_settle_s_;
+  }
+
+  /// Plant._apply_disturbances for the pushes (module doc), before one substep.
+  void applyPushes() {
+    mju_zero(d_->xfrc_applied, 6 * m_->nbody);
+    const double t = d_->time;
+    mj_kinematics(m_, d_);
+    for (std::size_t k = 0; k < push_body_.shape(0); ++k) {
+      if (!(push_start_(k) <= t && t < push_start_(k) + push_duration_(k))) continue;
+      const int b = static_cast<int>(push_body_(k));
+      const mjtNum p_B[3] = {push_p_B_(k, 0), push_p_B_(k, 1), push_p_B_(k, 2)};
+      const mjtNum f_W[3] = {push_f_W_(k, 0), push_f_W_(k, 1), push_f_W_(k, 2)};
+      mjtNum Rp[3], r[3], moment[3];
+      mju_mulMatVec3(Rp, d_->xmat + 9 * b, p_B);
+      for (int j = 0; j < 3; ++j) r[j] = (d_->xpos[3 * b + j] + Rp[j]) - d_->xipos[3 * b + j];
+      mju_cross(moment, r, f_W);
+      mjtNum* x = d_->xfrc_applied + 6 * b;
+      for (int j = 0; j < 3; ++j) x[j] += f_W[j];
+      for (int j = 0; j < 3; ++j) x[3 + j] += moment[j];
+    }
   }
 
   nb::object model_obj_, data_obj_;  // keep MuJoCo's Python objects (and so mjModel / mjData) alive
   const mjModel* m_ = nullptr;
   mjData* d_ = nullptr;
   WalkingController& walk_;
-  Array<const std::int64_t, 1> q_gather_, v_gather_, actuators_, td_side_;
+  Array<const std::int64_t, 1> q_gather_, v_gather_, actuators_, td_side_, push_body_;
+  Array<const double, 2> push_p_B_, push_f_W_;
+  Array<const double, 1> push_start_, push_duration_;
+  double recovery_settle_s_ = std::numeric_limits<double>::quiet_NaN(), tick_t_s_ = 0.0;
   Array<const std::uint8_t, 2> pair_;
   Array<const double, 2> sign_;
   Array<const double, 1> td_lo_, td_hi_, settle_;
@@ -399,6 +462,7 @@ NB_MODULE(_mujoco_loop, m) {
   m.attr("FELL") = static_cast<int>(kFell);
   m.attr("NON_FINITE_TORQUE") = static_cast<int>(kNonFiniteTorque);
   m.attr("DIVERGED") = static_cast<int>(kDiverged);
+  m.attr("AFTER_RECOVERY") = static_cast<int>(kAfterRecovery);
   nb::class_<MujocoWalkingLoop>(m, "MujocoWalkingLoop", "The walking loop's ticks in C++ (module doc)")
       .def(nb::init<nb::object, nb::object, WalkingController&, const nb::dict&, const nb::dict&>(), "model"_a, "data"_a,
            "walking"_a, "config"_a, "log"_a, nb::keep_alive<1, 4>(),
@@ -406,7 +470,8 @@ NB_MODULE(_mujoco_loop, m) {
            "scenario's tables (locoqp.simulation.mujoco_loop); log: the RunLog's buffers (rows written from config['row'])")
       .def("run", &MujocoWalkingLoop::run, "n_ticks"_a, "stop_on_fall"_a,
            "Up to n_ticks ticks; returns RAN, FELL (stopped before the falling tick), NON_FINITE_TORQUE (the tick's "
-           "row written, not counted) or DIVERGED (stepped, not counted)")
+           "row written, not counted), DIVERGED (stepped, not counted) or AFTER_RECOVERY (the tick done, its recovery plan "
+           "settled: plan again from tick_t_s, tick_q, tick_v)")
       .def_prop_ro("row", &MujocoWalkingLoop::row, "the next row of the log (rows done = row - first row)")
       .def_prop_ro("fell", &MujocoWalkingLoop::fell)
       .def_prop_ro("fall_time_s", &MujocoWalkingLoop::fall_time_s, "time of the last tick that saw a fall")
@@ -414,5 +479,8 @@ NB_MODULE(_mujoco_loop, m) {
       .def_prop_ro("next_settle", &MujocoWalkingLoop::next_settle)
       .def_prop_ro("applied_tau", &MujocoWalkingLoop::applied_tau, "the torque of the last step taken (N m)")
       .def_prop_ro("stepped", &MujocoWalkingLoop::stepped, "whether a step was taken")
-      .def_prop_ro("measured_mask", &MujocoWalkingLoop::measured_mask, "the last tick's measured contact (bit side)");
+      .def_prop_ro("measured_mask", &MujocoWalkingLoop::measured_mask, "the last tick's measured contact (bit side)")
+      .def_prop_ro("tick_t_s", &MujocoWalkingLoop::tick_t_s, "the last tick's time (s)")
+      .def_prop_ro("tick_q", &MujocoWalkingLoop::tick_q, "the last tick's q (Pinocchio's conventions)")
+      .def_prop_ro("tick_v", &MujocoWalkingLoop::tick_v, "the last tick's v");
 }

@@ -24,6 +24,7 @@ from locoqp.robots.robot import convex_hull_2d
 from locoqp.scenarios.pushes import NAMED_DIRECTIONS_DEG, PUSH_DURATION_S, PushSpec
 from locoqp.scenarios.runner import run_loop
 from locoqp.simulation import make_plant
+from locoqp.simulation.mujoco_loop import no_step_bookkeeping
 
 PUSH_DIRECTIONS = tuple(NAMED_DIRECTIONS_DEG)  # front, back, left, right: the side a push comes from
 SETTLE_WINDOW_S = 0.5
@@ -111,6 +112,18 @@ class SteppingStandingController(SteppingOutputs):
     @property
     def whole_body(self):
         return self.ctrl.wbc
+
+    # the compiled loop (locoqp.simulation.mujoco_loop): the C++ tick is this controller's whole step
+    @property
+    def walking_core(self):
+        own_step = type(self).step is SteppingStandingController.step and "step" not in vars(self)
+        return self.ctrl.core if own_step else None
+
+    def loop_bookkeeping(self) -> dict:
+        return no_step_bookkeeping(self.contact_threshold_N)
+
+    def apply_loop_bookkeeping(self, tables, first, next_settle, measured_mask) -> None:
+        pass  # no planned steps to record
 
 
 class SettleMonitor:

@@ -326,7 +326,12 @@ class WalkingScenarioController(SteppingOutputs):
                 "step_side": np.array([0 if r.side == "left" else 1 for r in recs], dtype=np.int64),
                 "touchdown_s": np.array([np.nan if r.t_touchdown_s is None else r.t_touchdown_s for r in recs]),
                 "settle_q": np.zeros((len(recs), self.robot.nq)), "settle_measured": np.zeros(len(recs), dtype=bool),
-                "next_settle": self._next, "contact_threshold_N": self.contact_threshold_N}
+                "next_settle": self._next, "contact_threshold_N": self.contact_threshold_N,
+                "recovery_settle_s": RECOVERY_SETTLE_S if self.stepping and self.goal is not None else float("nan")}
+
+    def loop_after_recovery(self, t, q, v) -> None:
+        """The compiled loop's hand-back once the recovery plan has settled: `_after_recovery` of the tick (t, q, v)."""
+        self._after_recovery(t, q, v)
 
     def apply_loop_bookkeeping(self, tables: dict, first: int, next_settle: int, measured_mask: int) -> None:
         """The compiled loop's touch-downs, and the landings of steps first..next_settle-1 from their settle states

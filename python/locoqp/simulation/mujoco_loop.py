@@ -10,11 +10,19 @@ runs in C++ (cpp/bindings/mujoco_loop_module.cpp) with the arithmetic of the Pyt
 mjModel / mjData and without the GIL; Python runs once per chunk of ticks (the progress bar). The per-tick figures
 (loop, controller call, mj_step) are the same quantities as the Python loop's, by the same clock.
 
+Pushes (`Push`, e.g. ``--push``) are applied in C++ before each substep with the arithmetic of
+`Plant._apply_disturbances`. A walk that steps to recover from a push hands back to Python once per recovery, when
+its recovery plan has settled (the module's AFTER_RECOVERY), for the re-plan to the goal
+(``WalkingScenarioController.loop_after_recovery``, from the tick's own t, q, v; that tick's references are then
+taken from the new plan, as in the Python loop), then goes on in C++. That tick's controller_time_s does not include
+the re-plan (the Python loop's does).
+
 It applies when: the compiled module loads and was built against the MuJoCo that is imported; the plant is a
-MuJoCo `Plant` with ground-truth state, flat ground and no pushes or drags (those run Python per substep); the
-controller is a walking scenario controller (``loop_bookkeeping``); the clock is ``time.perf_counter`` or
-``time.thread_time``; nothing runs per tick in Python (no ``on_tick``, video or viewer). Else
-`compiled_walking_loop` returns None and the runner runs its Python loop.
+MuJoCo `Plant` with ground-truth state, flat ground and no drags (a drag runs Python per substep); the
+controller holds the C++ walking tick (``walking_core`` and ``loop_bookkeeping``: `WalkingScenarioController`,
+`SteppingStandingController`); the clock is ``time.perf_counter`` or ``time.thread_time``; nothing runs per tick in
+Python (no ``on_tick``, video or viewer). Else `compiled_walking_loop` returns None and the runner runs its Python
+loop.
 """
 
 from __future__ import annotations
@@ -41,25 +49,62 @@ def loop_module():
     return _MODULE[0]
 
 
+def no_step_bookkeeping(contact_threshold_N: float) -> dict:
+    """``loop_bookkeeping`` of a controller with no planned steps to record (e.g. `SteppingStandingController`)."""
+    return {"touchdown_from_s": np.zeros(0), "touchdown_until_s": np.zeros(0), "settle_s": np.zeros(0),
+            "step_side": np.zeros(0, dtype=np.int64), "touchdown_s": np.zeros(0), "settle_q": np.zeros((0, 0)),
+            "settle_measured": np.zeros(0, dtype=bool), "next_settle": 0,
+            "contact_threshold_N": float(contact_threshold_N), "recovery_settle_s": float("nan")}
+
+
 class CompiledWalkingLoop:
     """The C++ ticks of one `run_loop` (see the module doc). ``run(n, stop_on_fall)`` returns the module's status
-    (RAN, FELL, NON_FINITE_TORQUE, DIVERGED); ``row`` is the log's next row; ``finish()`` hands the touch-down
-    bookkeeping back to the controller and the last step's torque and timing to the plant."""
+    (RAN, FELL, NON_FINITE_TORQUE, DIVERGED; an AFTER_RECOVERY hand-back is served inside); ``row`` is the log's next
+    row; ``finish()`` hands the touch-down bookkeeping back to the controller and the last step's torque and timing
+    to the plant."""
 
     def __init__(self, module, plant, controller, log, clock_name: str, fall_height_m: float, fall_contact_force_N: float):
-        self.module, self.plant, self.controller = module, plant, controller
-        self.tables = controller.loop_bookkeeping()
-        config = {**plant.loop_tables(), **self.tables, "fall_height_m": float(fall_height_m),
-                  "fall_contact_force_N": float(fall_contact_force_N), "clock": clock_name, "row": int(log.n_rows)}
+        self.module, self.plant, self.controller, self.log = module, plant, controller, log
+        self._fixed = {"fall_height_m": float(fall_height_m), "fall_contact_force_N": float(fall_contact_force_N),
+                       "clock": clock_name}
+        self._fell, self._fall_time_s = False, float("nan")  # of the loops before the last hand-back
+        self._start(int(log.n_rows))
+
+    def _start(self, row: int) -> None:
+        self.tables = self.controller.loop_bookkeeping()
+        config = {**self.plant.loop_tables(), **self.tables, **self._fixed, "row": row}
+        if config["settle_q"].shape[0] == 0:
+            config["settle_q"] = np.zeros((0, self.plant.robot.nq))
         self._next_settle = self.tables["next_settle"]
-        self._loop = module.MujocoWalkingLoop(plant.model, plant.data, controller.walking_core, config, log.buffers)
+        self._loop = self.module.MujocoWalkingLoop(self.plant.model, self.plant.data, self.controller.walking_core,
+                                                   config, self.log.buffers)
 
     def run(self, n_ticks: int, stop_on_fall: bool) -> int:
-        return self._loop.run(int(n_ticks), bool(stop_on_fall))
+        end = self.row + int(n_ticks)
+        while True:
+            status = self._loop.run(end - self.row, bool(stop_on_fall))
+            if status != self.module.AFTER_RECOVERY:
+                return status
+            self._plan_again()
+            if self.row >= end:
+                return self.module.RAN
+
+    def _plan_again(self) -> None:
+        """AFTER_RECOVERY: the controller plans again from the tick's state; a new C++ loop takes its tables."""
+        lp = self._loop
+        t, q, v = lp.tick_t_s, np.array(lp.tick_q), np.array(lp.tick_v)
+        if lp.fell:
+            self._fell, self._fall_time_s = True, lp.fall_time_s
+        self.finish()
+        self.controller.loop_after_recovery(t, q, v)
+        # the tick's references as the Python loop takes them: after the re-plan (the plan it hands over to)
+        row, B = lp.row - 1, self.log.buffers
+        B["p_W_com_ref"][row], B["p_W_zmp_ref"][row], B["contact_plan"][row] = self.controller.references(t)
+        self._start(lp.row)
 
     row = property(lambda self: self._loop.row)
-    fell = property(lambda self: self._loop.fell)
-    fall_time_s = property(lambda self: self._loop.fall_time_s)
+    fell = property(lambda self: self._fell or self._loop.fell)
+    fall_time_s = property(lambda self: self._loop.fall_time_s if self._loop.fell else self._fall_time_s)
 
     def finish(self) -> None:
         lp = self._loop
@@ -83,4 +128,4 @@ def compiled_walking_loop(plant, controller, log, *, clock, fall_height_m: float
     return CompiledWalkingLoop(module, plant, controller, log, clock_name, fall_height_m, fall_contact_force_N)
 
 
-__all__ = ["CompiledWalkingLoop", "compiled_walking_loop", "loop_module"]
+__all__ = ["CompiledWalkingLoop", "compiled_walking_loop", "loop_module", "no_step_bookkeeping"]

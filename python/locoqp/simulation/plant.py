@@ -159,6 +159,7 @@ class Plant:
                             if ids.size and np.array_equal(ids, np.arange(ids[0], ids[0] + ids.size)) else None)
         self._meas_cache = None
         self._cf = np.zeros(6)
+        self._push_scratch = (np.zeros(3), np.zeros(3))
         self._contact_reader = ContactReader(m, self._geom_side, self._robot_geom)
         self._reading = ContactReading()  # the buffer of the convenience queries (foot_contacts, ...)
         self.timer = time.perf_counter  # the clock of last_sim_step_s (e.g. time.thread_time for CPU time)
@@ -393,8 +394,8 @@ class Plant:
     # ------------------------------------------------------------------ the compiled loop (simulation/mujoco_loop.py)
     def compiled_loop_applies(self) -> bool:
         """Whether the scenario loop's C++ ticks can stand in for `state`, `read_contacts` and `step`: ground-truth
-        state, flat ground (height 0), no pushes or drags (applied in Python before each substep)."""
-        return (self.estimator.ground_truth and not self.terrain.pieces and not self._pushes and not self._drags)
+        state, flat ground (height 0), no drags (applied in Python before each substep; pushes are applied in C++)."""
+        return self.estimator.ground_truth and not self.terrain.pieces and not self._drags
 
     def loop_tables(self) -> dict:
         """The tables the C++ ticks need: the state gathers of `StateMap`, the free joint's addresses, the
@@ -405,7 +406,16 @@ class Plant:
                 "free_qadr": self.map.mj_free_qadr, "free_dadr": self.map.mj_free_dadr,
                 "actuator_ids": np.ascontiguousarray(self.actuator_ids, dtype=np.int64),
                 "pair": reader._pair, "sign": reader._sign, "root_body": self.root_body_id,
-                "n_substeps": self.n_substeps}
+                "n_substeps": self.n_substeps, **self._push_tables()}
+
+    def _push_tables(self) -> dict:
+        """The pushes as `_apply_disturbances` applies them: body, point in its frame (m), force in W (N), window (s)."""
+        pushes = self._pushes
+        return {"push_body": np.array([bid for _, bid, _, _ in pushes], dtype=np.int64),
+                "push_p_B": np.array([p_B for _, _, p_B, _ in pushes], dtype=float).reshape(-1, 3),
+                "push_f_W": np.array([f_W for _, _, _, f_W in pushes], dtype=float).reshape(-1, 3),
+                "push_start_s": np.array([p.start_s for p, _, _, _ in pushes], dtype=float),
+                "push_duration_s": np.array([p.duration_s for p, _, _, _ in pushes], dtype=float)}
 
     def note_steps(self, tau: np.ndarray, sim_step_s: float) -> None:
         """After C++ ticks: the last step's torque (`last_saturated`) and its simulator time (`last_sim_step_s`)."""
@@ -428,11 +438,13 @@ class Plant:
         t = d.time
         if self._pushes:
             mujoco.mj_kinematics(m, d)
+            Rp, moment = self._push_scratch
             for push, bid, p_B, f_W in self._pushes:
-                if push.active(t):
-                    p_W = d.xpos[bid] + d.xmat[bid].reshape(3, 3) @ p_B
+                if push.active(t):  # the moment (p_W - p_com) x f_W by MuJoCo's functions, as the C++ loop computes it
+                    mujoco.mju_mulMatVec3(Rp, d.xmat[bid], p_B)
+                    mujoco.mju_cross(moment, d.xpos[bid] + Rp - d.xipos[bid], f_W)
                     d.xfrc_applied[bid, 0:3] += f_W
-                    d.xfrc_applied[bid, 3:6] += np.cross(p_W - d.xipos[bid], f_W)
+                    d.xfrc_applied[bid, 3:6] += moment
         if self._drags:
             if not self._pushes:
                 mujoco.mj_kinematics(m, d)
