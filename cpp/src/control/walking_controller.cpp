@@ -274,9 +274,14 @@ std::uint32_t WalkingController::references(double t_s, Eigen::Ref<Eigen::Vector
                                             Eigen::Ref<Eigen::Vector3d> zmp_W) {
   const WalkingPlanTable& P = plan();
   const ZmpPlan& zmp = P.zmpPlan();
-  zmp.sample(std::max(t_s, zmp.startTime()), sample_);
-  com_W << sample_.x_d[0], sample_.x_d[1], P.comHeight(t_s);
-  zmp_W << sample_.y_d[0], sample_.y_d[1], P.supportHeight(t_s);
+  const double t_zmp = std::max(t_s, zmp.startTime());
+  const ZmpPlanSample* s = wbc_.lastPlanSample(zmp, t_zmp);  // the tick's own sample, when this is the tick's time
+  if (s == nullptr) {
+    zmp.sample(t_zmp, sample_);
+    s = &sample_;
+  }
+  com_W << s->x_d[0], s->x_d[1], P.comHeight(t_s);
+  zmp_W << s->y_d[0], s->y_d[1], P.supportHeight(t_s);
   const int step = P.stepInFlight(t_s);
   return step < 0 ? 3u : (P.steps()[step].side == 0 ? 2u : 1u);
 }

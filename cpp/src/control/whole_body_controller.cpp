@@ -172,6 +172,7 @@ void WholeBodyController::setComOffset(const Eigen::Vector2d& com_offset_xy_m) {
 
 void WholeBodyController::reset() {
   solver_.reset();
+  sampled_plan_ = nullptr;
   have_mask_ = false;
   ticks_since_good_ = -1;
   swing_pending_ = 0;
@@ -338,8 +339,12 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
   g_.head(nv_) -= 2.0 * params_.posture_weight.cwiseProduct(qdd_des_);
   g_.tail(nbeta + neta).setZero();
 
-  // Contact rows and bounds.
-  A_.setZero();
+  // Contact rows and bounds. With the same active points as the last tick every tick writes the same entries of A
+  // (the rest stays zero): A is cleared only when the active set changed (step() sets a_stale_).
+  if (a_stale_) {
+    A_.setZero();
+    a_stale_ = false;
+  }
   lb_.head(nv_).setConstant(-kInf);
   ub_.head(nv_).setConstant(kInf);
   n_eq_ = 6;
@@ -398,7 +403,7 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
   // Torque rows: tau = H_a q_ddot + C_a - G_a beta within [tau_min, tau_max].
   P_.block(0, 0, na_, nv_) = H.bottomRows(na_);
   P_.block(0, o_beta, na_, nbeta) = -G_.bottomRows(na_);
-  P_.bottomRows(na_) = -P_.topRows(na_);
+  P_.bottomLeftCorner(na_, o_eta) = -P_.topLeftCorner(na_, o_eta);  // the eta columns stay zero
   f_.head(na_) = params_.tau_max - C.tail(na_);
   f_.tail(na_) = C.tail(na_) - params_.tau_min;
 
@@ -416,8 +421,11 @@ const TickInfo& WholeBodyController::step(double t_s, const Eigen::Ref<const Eig
                                           const ZmpPlan& plan, const Eigen::Ref<const Eigen::VectorXd>& q_des,
                                           const Eigen::Ref<const Eigen::VectorXd>& v_des,
                                           const Eigen::Ref<const Eigen::VectorXd>& a_des) {
+  sampled_plan_ = nullptr;
   try {
     plan.sample(t_s, sample_);
+    sampled_plan_ = &plan;
+    sampled_t_s_ = t_s;
   } catch (const std::out_of_range& e) {
     fail(std::string("t_s is outside the ZMP plan: ") + e.what());
   } catch (const std::invalid_argument& e) {
@@ -452,6 +460,7 @@ const TickInfo& WholeBodyController::step(double t_s, const Eigen::Ref<const Eig
     info_.active_set_reset = have_mask_;
     point_mask_ = point_mask;
     have_mask_ = true;
+    a_stale_ = true;
   }
 
   dyn_.update(q, v);

@@ -223,6 +223,12 @@ class WholeBodyController {
   /// (N m, in W); NaN after a fallback tick. Against the measured rate it reveals unmodeled moments
   /// (see locoqp.control.ComOffsetEstimator).
   Eigen::Vector3d plannedAngularMomentumRate() const;
+  /// The sample of the ZmpPlan overload of step(): the last tick's, when that tick sampled `plan` at t_s (and no
+  /// reset() came since), else nullptr. Lets a caller reuse it (e.g. for the tick's references) instead of sampling
+  /// again. No allocation.
+  const ZmpPlanSample* lastPlanSample(const ZmpPlan& plan, double t_s) const {
+    return sampled_plan_ == &plan && sampled_t_s_ == t_s ? &sample_ : nullptr;
+  }
   const RobotModel& model() const { return *model_; }
   const RobotDynamics& dynamics() const { return dyn_; }
   const WholeBodyControllerParams& params() const { return params_; }
@@ -285,9 +291,12 @@ class WholeBodyController {
   std::vector<std::uint32_t> point_masks_;  // per contact body: its points that may carry force
   std::uint64_t point_mask_ = 0, last_good_mask_ = 0;  // active points of the model (bit k: point k)
   bool have_mask_ = false;
+  bool a_stale_ = true;  // A_ holds rows of another active set: clear it before the next build
   long ticks_since_good_ = -1;  // -1: no optimal tick yet
   int inject_failures_ = 0;
   ZmpPlanSample sample_;
+  const ZmpPlan* sampled_plan_ = nullptr;  // the plan and time of sample_ (nullptr: none valid)
+  double sampled_t_s_ = 0.0;
   TickInfo info_;
 };
 
