@@ -9,6 +9,12 @@ rounds (every tick counts, fallbacks included):
 - ``python``: ``WalkingController.step(t, q, v, {"left": .., "right": ..})`` from Python, timed around the call
   with ``time.perf_counter``; ``overhead`` is that time minus the C++ tick time the same call reported.
 
+Of the ``python`` rounds it also prints where the tick's time goes, by the controllers' own steady-clock stamps
+(medians): the walking part before the QP (``WalkingTickReport.time_plan_s``: plan table, support tracker, swing
+targets), the whole-body step's dynamics (``TickInfo.time_model_update_s``: input checks, Pinocchio's RNEA, CRBA,
+frame Jacobians), its QP build (``time_qp_build_s``: posture and swing-foot tasks, the QP's matrices), the solve
+(``time_solve_s``) and the rest of the tick (torque, COM-offset estimate, timing).
+
     PYTHONPATH=python python bench/bench_walking_tick.py [--robots talos,atlas] [--cpu 1] [--rounds 3] [--json FILE]
 
 Prints median / p99 / max (us) per robot; targets: tick median <= 35 us, p99 <= 80 us; overhead <= 5 us.
@@ -44,6 +50,7 @@ def bench_robot(name: str, rounds: int) -> dict:
     Q, V = np.asfortranarray(s["q"].T), np.asfortranarray(s["v"].T)
     contacts = s["contacts"].astype(np.int32)
     cpp, py, py_inner = [], [], []
+    parts = {k: [] for k in PARTS}
     step = ctrl.step
     report = ctrl.core
     for _ in range(rounds):  # side by side, round after round
@@ -57,10 +64,21 @@ def bench_robot(name: str, rounds: int) -> dict:
             step(t, q, v, meas)
             py.append(time.perf_counter() - t0)
             py_inner.append(report.report.time_total_s)
+            for k, x in tick_parts(report.report, ctrl.last_info).items():
+                parts[k].append(x)
     py, py_inner = np.asarray(py), np.asarray(py_inner)
     return {"robot": name, "ticks": int(len(s["t"])), "rounds": rounds, "cpp_tick_us": stats_us(cpp),
             "python_step_us": stats_us(py), "python_overhead_us": stats_us(py - py_inner),
-            "events": len(ctrl.events)}
+            "parts_median_us": {k: float(np.median(v) * 1e6) for k, v in parts.items()}, "events": len(ctrl.events)}
+
+
+PARTS = ("walking before the QP", "dynamics", "QP build", "QP solve", "rest")
+
+
+def tick_parts(report, info) -> dict:
+    """The tick's time (s) by part (module doc), from one tick's WalkingTickReport and TickInfo."""
+    wbc = (info.time_model_update_s, info.time_qp_build_s, info.time_solve_s)
+    return dict(zip(PARTS, (report.time_plan_s, *wbc, report.time_total_s - report.time_plan_s - sum(wbc))))
 
 
 def main() -> None:
@@ -79,6 +97,7 @@ def main() -> None:
         row = lambda k: " / ".join(f"{r[k][x]:.1f}" for x in ("median", "p99", "max"))  # noqa: E731
         print(f"{name}: {r['ticks']} ticks x {r['rounds']} rounds (median / p99 / max, us): C++ tick {row('cpp_tick_us')}; "
               f"Python step {row('python_step_us')}; binding overhead {row('python_overhead_us')}")
+        print("   median per part (us): " + "; ".join(f"{k} {x:.1f}" for k, x in r["parts_median_us"].items()))
     if a.json:
         pathlib.Path(a.json).write_text(json.dumps(out, indent=2))
 

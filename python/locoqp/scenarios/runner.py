@@ -13,8 +13,9 @@ the plant. Per tick it times the whole tick, the controller call (``step``, ``la
 ``references``: the controller's work) and the simulator's own step
 (``plant.last_sim_step_s``): `locoqp run` and ``bench/bench_sim.py`` report these same figures.
 
-A walk in a MuJoCo plant (flat ground, true state, no pushes, nothing per tick in Python) runs these same
-ticks in C++ (`locoqp.simulation.mujoco_loop`): the same rows, bit for bit, and the same figures, timed in C++.
+A run of the C++ walking tick in a MuJoCo plant (flat ground, true state, no drag, nothing per tick in Python; pushes
+are applied in C++) runs these same ticks in C++ (`locoqp.simulation.mujoco_loop`): the same rows, bit for bit, and
+the same figures, timed in C++.
 """
 
 from __future__ import annotations
