@@ -24,8 +24,8 @@
 // While the tick follows a recovery plan of its own (stepping after a push) there is no bookkeeping; once that plan's
 // last touch-down is recovery_settle_s past (NaN: never), the tick ends the chunk (AFTER_RECOVERY) so that Python can
 // plan again to the goal from the tick's (t, q, v) (WalkingScenarioController._after_recovery), as its step would.
-// Pushes (Plant._apply_disturbances, same arithmetic): before each substep xfrc_applied = 0, mj_kinematics, and for
-// each push active at d->time (start <= t < start + duration) on body b, with p_B its point in b's frame and f_W its
+// Pushes (Plant._apply_disturbances, same arithmetic): before each substep xfrc_applied = 0, and (after mj_kinematics,
+// which only a substep with an active push needs: mj_step recomputes all it writes) for each push active at d->time (start <= t < start + duration) on body b, with p_B its point in b's frame and f_W its
 // force: xfrc[b, 0:3] += f_W, xfrc[b, 3:6] += (p_Wb + R_Wb p_B - p_Wcom_b) x f_W (mju_mulMatVec3, mju_cross: the
 // functions the Python path calls); sim_step_time_s sums the mj_step calls alone.
 
@@ -403,9 +403,11 @@ class MujocoWalkingLoop {
   void applyPushes() {
     mju_zero(d_->xfrc_applied, 6 * m_->nbody);
     const double t = d_->time;
-    mj_kinematics(m_, d_);
+    bool kinematics = false;  // only for a push that acts (mj_step recomputes what mj_kinematics writes)
     for (std::size_t k = 0; k < push_body_.shape(0); ++k) {
       if (!(push_start_(k) <= t && t < push_start_(k) + push_duration_(k))) continue;
+      if (!kinematics) mj_kinematics(m_, d_);
+      kinematics = true;
       const int b = static_cast<int>(push_body_(k));
       const mjtNum p_B[3] = {push_p_B_(k, 0), push_p_B_(k, 1), push_p_B_(k, 2)};
       const mjtNum f_W[3] = {push_f_W_(k, 0), push_f_W_(k, 1), push_f_W_(k, 2)};
