@@ -17,6 +17,9 @@ namespace locoqp {
 struct RobotDynamics::Impl {
   explicit Impl(const pinocchio::Model& model) : data(model) {}
   pinocchio::Data data;
+  /// Per contact body: the columns of v its frame's Jacobian can have nonzero (the joints supporting it); the
+  /// other columns of its points' rows of J stay exactly zero.
+  std::vector<std::vector<int>> support_columns;
 };
 
 namespace {
@@ -72,6 +75,14 @@ RobotDynamics::RobotDynamics(std::shared_ptr<const RobotModel> model) : model_(s
   p_WCom_.setZero();
   v_WCom_.setZero();
   Jcom_dot_v_.setZero();
+  for (int b = 0; b < model_->num_contact_bodies(); ++b) {
+    std::vector<int> cols;
+    for (const pinocchio::JointIndex j : m.supports[m.frames[model_->impl().contact_frame_ids[b]].parentJoint]) {
+      if (j == 0) continue;  // the universe
+      for (int k = 0; k < m.joints[j].nv(); ++k) cols.push_back(m.joints[j].idx_v() + k);
+    }
+    impl_->support_columns.push_back(std::move(cols));
+  }
   R_WF_.assign(model_->num_contact_bodies(), Eigen::Matrix3d::Identity());
   p_WF_.assign(model_->num_contact_bodies(), Eigen::Vector3d::Zero());
   J_WF_.assign(model_->num_contact_bodies(), Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, nv));
@@ -146,9 +157,10 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
       const int row = 3 * (offset + static_cast<int>(k));
       const Eigen::Vector3d r = R_WF_[b] * body.p_FP_m[k];  // p_FP expressed in W
       p_WP_.col(offset + k) = p_WF_[b] + r;
-      // v_P = v_F + w x r  ->  J_P = J_lin - [r]x J_ang.
-      J_.middleRows<3>(row).noalias() = J6.topRows<3>();
-      J_.middleRows<3>(row).noalias() -= skew(r) * J6.bottomRows<3>();
+      // v_P = v_F + w x r  ->  J_P = J_lin - [r]x J_ang, on the body's support columns (the others stay 0).
+      const Eigen::Matrix3d S = skew(r);
+      for (const int c : impl_->support_columns[b])
+        J_.block<3, 1>(row, c) = J6.col(c).head<3>() - S * J6.col(c).tail<3>();
       J_v_.segment<3>(row) = v_F.linear() + w.cross(r);
       // a_P = a_F + alpha x r + w x (w x r), at q_ddot = 0.
       centripetal_.segment<3>(row) = w.cross(w.cross(r));
