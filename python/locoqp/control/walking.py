@@ -403,9 +403,47 @@ class SteppingOutputs:
                                    doc="First time (s) the capture point was beyond every reachable step; None if never.")
 
 
+RECOVERY_ABDUCTION_FRACTION = 0.6  # of the hip roll range a recovery step may use in each leg
+
+
+def recovery_step_width_m(robot, abduction_fraction: float = RECOVERY_ABDUCTION_FRACTION) -> float:
+    """The widest lateral recovery step (m, between the sole centres) that the hips' abduction allows: both legs
+    rolled out by alpha = abduction_fraction x the hip roll joint's smaller limit |q|, each sole then moving out by
+    h sin(alpha), h the hip roll joint's height above the soles in the nominal posture:
+        w_max = |y_L - y_R| + 2 h sin(alpha)          (sole centres' lateral distance at the nominal posture).
+    The hip roll joint of a leg is its joint whose axis is closest to the forward (x) axis at the nominal posture,
+    the first such in the chain (the hip's). The rest of the range is left to the balance at touch-down."""
+
+    m = robot.model
+    d = m.createData()
+    q = robot.q_nominal
+    pin.computeJointJacobians(m, d, q)
+    pin.framesForwardKinematics(m, d, q)
+    soles = robot.contact_points_world(q)
+    c = {side: np.mean(np.asarray(soles[side]), axis=0) for side in ("left", "right")}
+    reach = []
+    for side in ("left", "right"):
+        best = None
+        for name in robot.leg_joints[side]:
+            j = m.getJointId(name)
+            jm = m.joints[j]
+            if jm.nv != 1:
+                continue
+            axis = pin.getJointJacobian(m, d, j, pin.ReferenceFrame.WORLD)[3:, jm.idx_v]
+            score = abs(axis[0]) / max(np.linalg.norm(axis), 1e-12)
+            if best is None or score > best[0] + 1e-6:
+                best = (score, j)
+        j = best[1]
+        iq = m.joints[j].idx_q
+        alpha = abduction_fraction * min(abs(m.lowerPositionLimit[iq]), abs(m.upperPositionLimit[iq]))
+        h = float(d.oMi[j].translation[2] - c[side][2])
+        reach.append(h * math.sin(alpha))
+    return float(abs(c["left"][1] - c["right"][1]) + sum(reach))
+
+
 def recovery_planner_params(robot, com_height_m: float, **overrides):
     """``locoqp._control.RecoveryPlannerParams`` of a robot: the step limits of `StepLimits.from_robot` (length,
-    width, the sole rectangle; backwards as far as forwards), the LIP at com_height_m, the ZMP LQR's Q = gains.weights.com x I. overrides:
+    the sole rectangle; backwards as far as forwards; as wide as `recovery_step_width_m`), the LIP at com_height_m, the ZMP LQR's Q = gains.weights.com x I. overrides:
     fields of the params or of their ``stepper`` (CapturePointStepperParams), by name."""
     from locoqp.planning import StepLimits
 
@@ -417,8 +455,9 @@ def recovery_planner_params(robot, com_height_m: float, **overrides):
     # a recovery step may go back as far as forward (the walking limit on stepping back is a gait choice)
     sp.max_step_back_m = float(max(L.max_step_back_m, L.max_step_length_m))
     sp.min_step_width_m = float(L.min_step_width_m)
-    sp.max_step_width_m = float(L.max_step_width_m)
-    sp.max_step_reach_m = float(math.hypot(L.max_step_length_m, L.max_step_width_m))
+    # a recovery step may go as wide as the hips' abduction allows (the walking limit is a gait choice)
+    sp.max_step_width_m = float(max(L.max_step_width_m, recovery_step_width_m(robot)))
+    sp.max_step_reach_m = float(math.hypot(L.max_step_length_m, sp.max_step_width_m))
     poly = np.asarray(L.foot_polygon, dtype=float)
     sp.foot_half_length_m = float(0.5 * np.ptp(poly[:, 0]))
     sp.foot_half_width_m = float(0.5 * np.ptp(poly[:, 1]))
@@ -438,4 +477,4 @@ def recovery_planner_params(robot, com_height_m: float, **overrides):
     return rp
 
 
-__all__ = ["SteppingOutputs", "WalkingController", "recovery_planner_params"]
+__all__ = ["SteppingOutputs", "WalkingController", "recovery_planner_params", "recovery_step_width_m"]

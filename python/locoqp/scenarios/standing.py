@@ -157,13 +157,14 @@ class SettleMonitor:
         return False
 
 
-def standing_controller(robot, stepping: bool = False):
-    """The standing controller: `SteppingStandingController` when ``stepping``, else `StandingController`."""
-    return SteppingStandingController(robot) if stepping else StandingController(robot)
+def standing_controller(robot, stepping: bool = False, stepping_overrides: dict | None = None):
+    """The standing controller: `SteppingStandingController` (with `recovery_planner_params` overrides
+    ``stepping_overrides``) when ``stepping``, else `StandingController`."""
+    return SteppingStandingController(robot, **(stepping_overrides or {})) if stepping else StandingController(robot)
 
 
 def push_trial(robot, push: PushSpec, *, recover_s: float = 4.0, com_tolerance_m: float = 0.03,
-               sim: str = "mujoco", stepping: bool = False) -> dict:
+               sim: str = "mujoco", stepping: bool = False, stepping_overrides: dict | None = None) -> dict:
     """One trial in simulator ``sim``: stand, push, and watch for ``recover_s`` after the push for a settled stance
     (with ``stepping``: the stepping controller, whose settled stance may be a new one; the COM is then compared
     with the balance target of the plan it ends on).
@@ -172,7 +173,7 @@ def push_trial(robot, push: PushSpec, *, recover_s: float = 4.0, com_tolerance_m
     "recovery_steps": int, "fall_predicted_at_s": float | None}."""
     plant = make_plant(robot, sim, disturbances=[push.disturbance(robot)], visual_meshes=False)
     plant.reset(robot.q_nominal)
-    ctrl = standing_controller(robot, stepping)
+    ctrl = standing_controller(robot, stepping, stepping_overrides)
     monitor = SettleMonitor(plant, after_s=push.time_s + PUSH_DURATION_S)
     out = run_loop(plant, robot, ctrl, push.time_s + PUSH_DURATION_S + recover_s, scenario="push-trial",
                    on_tick=monitor)
