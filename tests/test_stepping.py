@@ -164,7 +164,7 @@ def test_a_capture_point_beyond_every_reachable_step_predicts_a_fall():
     stepper = P.CapturePointStepper(params())
     left, right = np.array([0.0, 0.1]), np.array([0.0, -0.1])
     d = stepper.choose_step(np.array([1.5, 0.0]), np.zeros(2), left, 0.0, right, 0.0)
-    assert not d.capturable and d.capture_margin_m < 0 and d.clamp_m > 0
+    assert not d.capturable and not d.capturable_in_two and d.capture_margin_m < 0 and d.clamp_m > 0
 
 
 def test_a_step_in_flight_keeps_its_foot_and_its_remaining_time():
@@ -179,3 +179,49 @@ def test_bad_stepper_settings_are_named():
         P.CapturePointStepper(params(min_step_width_m=-0.1))
     with pytest.raises(ValueError, match="max_swing_s"):
         P.CapturePointStepper(params(min_swing_s=0.5, max_swing_s=0.3))
+
+
+def test_the_swing_foot_is_placed_no_further_than_its_speed_allows():
+    """|p_target - p_swing_now| <= max_swing_speed_mps x T (the feet in a normal stance, so the step limits, a convex
+    region holding the swing sole now, never push the pulled-back placement out again)."""
+    left, right = np.array([0.0, 0.1]), np.array([0.0, -0.1])
+    rng = np.random.default_rng(3)
+    xis = rng.uniform([-0.5, -0.5], [0.5, 0.5], (200, 2))
+    slow = P.CapturePointStepper(params(max_swing_speed_mps=0.5))
+    fast = P.CapturePointStepper(params(max_swing_speed_mps=5.0))
+    bound, beyond_when_fast = 0, 0
+    for xi in xis:
+        d = slow.choose_step(xi, np.zeros(2), left, 0.0, right, 0.0)
+        start = left if d.swing_side == 0 else right
+        travel = np.linalg.norm(d.p_target_W - start)
+        assert travel <= 0.5 * d.swing_s + 1e-9
+        bound += travel > 0.5 * d.swing_s - 1e-6
+        f = fast.choose_step(xi, np.zeros(2), left, 0.0, right, 0.0)
+        # negative control: without the limit the same check fails on some of these pushes
+        beyond_when_fast += np.linalg.norm(f.p_target_W - (left if f.swing_side == 0 else right)) > 0.5 * f.swing_s + 1e-6
+    assert bound > 10 and beyond_when_fast > 10
+
+
+def test_two_steps_capture_what_one_cannot_and_agree_with_a_second_step_chosen_from_the_first_touchdown():
+    """capturable_in_two: the other foot steps from the first step's touch-down (weight_shift_s = 0 here, so the
+    oracle is choose_step for a step of that foot in flight from the first target as stance)."""
+    p = params(weight_shift_s=0.0)
+    stepper = P.CapturePointStepper(p)
+    left, right = np.array([0.0, 0.1]), np.array([0.0, -0.1])
+    only_two = 0
+    for x in np.linspace(-0.6, 0.8, 57):
+        for y in np.linspace(-0.4, 0.4, 17):
+            d = stepper.choose_step(np.array([x, y]), np.zeros(2), left, 0.0, right, 0.0)
+            assert d.capturable_in_two or not d.capturable  # one step capturing is two steps capturing
+            if d.capturable:
+                continue
+            other = 1 - d.swing_side
+            feet = [left, right]
+            feet[d.swing_side] = d.p_target_W
+            d2 = stepper.choose_step(d.xi_touchdown_W, d.zmp_swing_W, feet[0], 0.0, feet[1], 0.0, other,
+                                     p.min_swing_s, p.max_swing_s)
+            assert d.capturable_in_two == d2.capturable
+            only_two += d.capturable_in_two
+    assert only_two >= 2  # the two-step region is larger than the one-step one
+    far = stepper.choose_step(np.array([1.5, 0.0]), np.zeros(2), left, 0.0, right, 0.0)
+    assert not far.capturable and not far.capturable_in_two

@@ -108,6 +108,7 @@ void bindStepper(nb::module_& m) {
       .def_rw("max_swing_s", &P::max_swing_s)
       .def_rw("timing_samples", &P::timing_samples)
       .def_rw("weight_shift_s", &P::weight_shift_s)
+      .def_rw("max_swing_speed_mps", &P::max_swing_speed_mps)
       .def_rw("foot_half_length_m", &P::foot_half_length_m)
       .def_rw("foot_half_width_m", &P::foot_half_width_m);
   nb::class_<StepDecision>(m, "StepDecision", "A recovery step (capture_point_stepper.hpp)")
@@ -121,7 +122,8 @@ void bindStepper(nb::module_& m) {
       .def_ro("zmp_shift_W", &StepDecision::zmp_shift_W)
       .def_ro("clamp_m", &StepDecision::clamp_m)
       .def_ro("capture_margin_m", &StepDecision::capture_margin_m)
-      .def_ro("capturable", &StepDecision::capturable);
+      .def_ro("capturable", &StepDecision::capturable)
+      .def_ro("capturable_in_two", &StepDecision::capturable_in_two);
   nb::class_<CapturePointStepper>(m, "CapturePointStepper", "Step placement and timing from the DCM")
       .def(nb::init<const P&>(), "params"_a)
       .def_prop_ro("omega", &CapturePointStepper::omega)

@@ -162,7 +162,7 @@ StepQuery& RecoveryPlanner::query(double t_s, const WalkingPlanTable& plan, cons
 bool RecoveryPlanner::captureFeasible(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn) {
   const int i = plan.stepInFlight(t_s);
   decision_ = stepper_.chooseStep(query(t_s, plan, dyn, i));
-  return decision_.capturable;
+  return decision_.capturable_in_two;
 }
 
 std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::replan(double t_s, const WalkingPlanTable& plan,

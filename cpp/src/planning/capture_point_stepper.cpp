@@ -119,6 +119,7 @@ void CapturePointStepperParams::validate() const {
   require("max_swing_s", max_swing_s, std::isfinite(max_swing_s) && max_swing_s >= min_swing_s);
   require("timing_samples", timing_samples, timing_samples >= 1 && timing_samples <= 100);
   require("weight_shift_s", weight_shift_s, std::isfinite(weight_shift_s) && weight_shift_s >= 0.0);
+  require("max_swing_speed_mps", max_swing_speed_mps, std::isfinite(max_swing_speed_mps) && max_swing_speed_mps > 0.0);
   require("foot_half_length_m", foot_half_length_m, std::isfinite(foot_half_length_m) && foot_half_length_m > 0.0);
   require("foot_half_width_m", foot_half_width_m, std::isfinite(foot_half_width_m) && foot_half_width_m > 0.0);
 }
@@ -162,11 +163,37 @@ Eigen::Vector2d CapturePointStepper::clampPlacement(const Eigen::Vector2d& p_des
 }
 
 const StepDecision& CapturePointStepper::chooseStep(const StepQuery& q) {
+  chooseFrom(q);
+  best_.capturable_in_two = best_.capturable || captureInTwo(q, best_);
+  return best_;
+}
+
+bool CapturePointStepper::captureInTwo(const StepQuery& q, const StepDecision& first) {
+  // the other foot steps from the first step's touch-down: the first target is its stance
+  const int swing = 1 - first.swing_side;
+  StepQuery& q2 = second_;
+  q2.xi_W = first.xi_touchdown_W;
+  q2.zmp_W = first.zmp_swing_W;
+  q2.feet[static_cast<std::size_t>(first.swing_side)] = SolePose2{first.p_target_W, first.yaw_target_rad};
+  q2.feet[static_cast<std::size_t>(swing)] = q.feet[static_cast<std::size_t>(swing)];
+  q2.swing_side = -1;
+  q2.min_swing_s = q2.max_swing_s = -1.0;
+  const StepDecision keep = best_;
+  have_ = false;
+  feetPolygon(q2.feet[0], q2.feet[1], poly_, params_.margin_m);
+  shift_zmp_ = poly_.nearestPoint(q2.xi_W);
+  tryFoot(q2, swing, params_.weight_shift_s);
+  const bool ok = best_.capturable;
+  best_ = keep;
+  return ok;
+}
+
+void CapturePointStepper::chooseFrom(const StepQuery& q) {
   have_ = false;
   if (q.swing_side == 0 || q.swing_side == 1) {
     shift_zmp_ = q.xi_W;  // no weight shift
     tryFoot(q, q.swing_side, 0.0);
-    return best_;
+    return;
   }
   // from double support: both feet are tried; on a tie the foot on the side the DCM went to (heading frame)
   const double yaw = 0.5 * (q.feet[0].yaw_rad + q.feet[1].yaw_rad);
@@ -178,7 +205,6 @@ const StepDecision& CapturePointStepper::chooseStep(const StepQuery& q) {
   shift_zmp_ = poly_.nearestPoint(q.xi_W);
   tryFoot(q, first, params_.weight_shift_s);
   tryFoot(q, 1 - first, params_.weight_shift_s);
-  return best_;
 }
 
 void CapturePointStepper::tryFoot(const StepQuery& q, int swing, double shift) {
@@ -207,6 +233,11 @@ void CapturePointStepper::tryFoot(const StepQuery& q, int swing, double shift) {
     const double n = away.norm();
     const Eigen::Vector2d desired = n > 1e-9 ? Eigen::Vector2d(d.xi_touchdown_W + (P.offset_m / n) * away) : d.xi_touchdown_W;
     d.p_target_W = clampPlacement(desired, stance, swing);
+    // the swing sole's speed: no further than max_swing_speed_mps T from where it is now
+    const Eigen::Vector2d& p_now = q.feet[static_cast<std::size_t>(swing)].p_W;
+    const double travel = (d.p_target_W - p_now).norm(), travel_max = P.max_swing_speed_mps * T;
+    if (travel > travel_max)
+      d.p_target_W = clampPlacement(p_now + (travel_max / travel) * (d.p_target_W - p_now), stance, swing);
     d.clamp_m = (desired - d.p_target_W).norm();
     feetPolygon(stance, SolePose2{d.p_target_W, stance.yaw_rad}, poly_);
     d.capture_margin_m = poly_.signedDistance(d.xi_touchdown_W);

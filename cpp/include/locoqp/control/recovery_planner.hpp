@@ -7,12 +7,13 @@
 /// xi = c + c_dot / omega (capture_point_stepper.hpp):
 ///   - in double support with no step left in the plan (standing, or the end of a walk): xi outside the convex
 ///     hull of the measured contact points of both feet shrunk by margin_m (the ankle and hip strategies hold
-///     what is inside), and either a step within the limits captures it or xi is outside the hull itself (a step
+///     what is inside), and either a step within the limits (or two) captures it or xi is outside the hull itself (a step
 ///     that cannot capture is not taken while the support may still hold the DCM);
 ///   - while the plan still has steps (walking): |xi - xi_d| > walking_error_m, xi_d = x_d + x_d_dot / omega of
 ///     the ZMP plan's nominal COM state (the LQR absorbs smaller errors by moving the ZMP within the support).
 ///   - while a recovery step is in flight (its own DCM is outside the support by design): the best step from
-///     now is chosen again (captureFeasible: a fall is predicted when it does not capture), and the step is
+///     now is chosen again (captureFeasible: a fall is predicted when neither it nor a second step of the other
+///     foot after it captures, CapturePointStepper::captureInTwo), and the step is
 ///     re-aimed when the DCM predicted at its planned touch-down, xi_td = z_s + (xi - z_s) e^{omega (t_td - t)},
 ///     is outside the support of the stance sole and the planned foothold while the new choice lies more than
 ///     reaim_distance_m from it (a push still acting when the step was planned), if at least
@@ -76,7 +77,7 @@ struct RecoveryCheck {
   double walking_error_m = 0.0;    ///< |xi - xi_d| (walking)
   bool standing = true;            ///< the standing rule applied (else the walking one)
   bool in_recovery_swing = false;  ///< a recovery step was in flight
-  bool capturable = true;          ///< some step within the limits captures the DCM (evaluated when it matters)
+  bool capturable = true;          ///< one step within the limits, or two, capture the DCM (evaluated when it matters)
   bool outside_support = false;    ///< standing: xi outside the support hull itself
   bool triggered = false;
 };
@@ -93,8 +94,9 @@ class RecoveryPlanner {
   /// `plan_is_recovery`: the plan is one this planner made. No allocation.
   const RecoveryCheck& check(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn, bool plan_is_recovery);
 
-  /// A step in flight at t of a plan made by this planner: the best step from now (re-aimed from the sole's
-  /// position, the step's remaining time) into lastDecision(). No allocation. Returns lastDecision().capturable.
+  /// The best step from t (a step in flight of a plan made by this planner: re-aimed from the sole's position,
+  /// the step's remaining time) into lastDecision(). No allocation. Returns lastDecision().capturable_in_two:
+  /// that step captures the DCM, or a second step of the other foot after it does.
   bool captureFeasible(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn);
 
   /// The recovery plan from t (see the file comment); lastDecision() says which step and whether it captures.

@@ -33,7 +33,16 @@
 ///     clamped placement captures the DCM (xi_td inside the support polygon of both feet after touch-down) with
 ///     the least clamping |p* - p_clamped|, the shorter T on a tie; when none captures it, the least clamping
 ///     again (within 1 cm: the xi_td closest to that polygon), and the fall is predicted
-///     (StepDecision::capturable = false).
+///     (StepDecision::capturable = false);
+///   - the swing foot's speed: a placement more than max_swing_speed_mps T from where the swing sole is now is
+///     pulled back towards it to that distance (a step the swing cannot track lands short; this counts as
+///     clamping);
+///   - two steps (captureInTwo): when the best step does not capture, the other foot steps next, from the first
+///     step's touch-down (the first target its stance, the DCM starting at xi_td, a weight shift of
+///     weight_shift_s first, the same limits): StepDecision::capturable_in_two says whether that second step
+///     captures. A fall is predicted only when neither one step nor two capture (Koolen, de Boer, Rebula, Goswami,
+///     Pratt, "Capturability-based analysis and control of legged locomotion, Part 1", IJRR 2012: N-step
+///     capturability).
 /// Terrain: the placement is horizontal; the caller gives the height of the foothold (flat ground today) and
 /// checks it (a foothold check hook is not part of this class).
 
@@ -89,6 +98,7 @@ struct CapturePointStepperParams {
   double min_swing_s = 0.35, max_swing_s = 0.6;  ///< swing duration bounds (s, 0 < min <= max)
   int timing_samples = 6;                       ///< >= 1 (1: min_swing_s only)
   double weight_shift_s = 0.1;                  ///< double support before lift-off (s, >= 0)
+  double max_swing_speed_mps = 2.0;             ///< mean horizontal speed of the swing sole (m/s, > 0)
   double foot_half_length_m = 0.1, foot_half_width_m = 0.065;  ///< the sole rectangle about its centre (m, > 0)
   /// Throws std::invalid_argument naming the first field out of range.
   void validate() const;
@@ -120,7 +130,8 @@ struct StepDecision {
   Eigen::Vector2d zmp_shift_W = Eigen::Vector2d::Zero();     ///< and during the weight shift, r0 (m)
   double clamp_m = 0.0;                 ///< |p* - p_target| (m): how far the step limits moved the foot
   double capture_margin_m = 0.0;        ///< signed distance of xi_td to the support after touch-down (> 0 inside)
-  bool capturable = false;              ///< xi_td inside that support (else a fall is predicted)
+  bool capturable = false;              ///< xi_td inside that support
+  bool capturable_in_two = false;       ///< capturable, or a second step of the other foot captures (else a fall)
 };
 
 class CapturePointStepper {
@@ -129,7 +140,7 @@ class CapturePointStepper {
   const CapturePointStepperParams& params() const { return params_; }
   double omega() const { return omega_; }
 
-  /// The recovery step (see the file comment). No allocation.
+  /// The recovery step (see the file comment), with capturable_in_two evaluated. No allocation.
   const StepDecision& chooseStep(const StepQuery& query);
   /// The support polygon of the two soles (rectangles of the params, shrunk by shrink_m) at these poses into `out`.
   void feetPolygon(const SolePose2& a, const SolePose2& b, ConvexPolygon2& out, double shrink_m = 0.0) const;
@@ -138,6 +149,9 @@ class CapturePointStepper {
 
  private:
   void tryFoot(const StepQuery& query, int swing_side, double shift_s);
+  void chooseFrom(const StepQuery& query);
+  bool captureInTwo(const StepQuery& query, const StepDecision& first);
+  StepQuery second_;
   CapturePointStepperParams params_;
   double omega_;
   bool have_ = false;
