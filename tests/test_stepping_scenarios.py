@@ -53,3 +53,12 @@ def test_a_push_beyond_every_reachable_step_is_flagged_before_the_fall():
     small = run_scenario("stand", ScenarioOptions(robot="talos", duration_s=3.0,
                                                   pushes=(PushSpec.named("back", 35.0, 0.5),))).metrics
     assert not small.fell and small.recovery_steps >= 1 and small.fall_predicted_at_s is None
+
+
+def test_a_push_recovered_after_a_first_step_that_does_not_capture_is_not_flagged():
+    """The fall prediction's false positive of a multi-step recovery: Talos, 55 N s from the back, recovers in three
+    steps although its first step (by the LIP) captures the DCM neither alone nor with a second one; a fall is
+    predicted only from a second such step in a row (recovery_planner.hpp)."""
+    m = run_scenario("stand", ScenarioOptions(robot="talos", duration_s=3.0,
+                                              pushes=(PushSpec.named("back", 55.0, 0.5),))).metrics
+    assert not m.fell and m.recovery_steps >= 2 and m.fall_predicted_at_s is None

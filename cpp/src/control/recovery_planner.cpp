@@ -113,7 +113,13 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
     if (i < 0) return c;
     const PlannedStep& s = plan.steps()[static_cast<std::size_t>(i)];
     c.in_recovery_swing = true;
-    c.capturable = captureFeasible(t_s, plan, dyn);
+    // the first recovery step that cannot capture is not yet a fall (the ankles and hips save some of them);
+    // a second one in a row is
+    if (!captureFeasible(t_s, plan, dyn) && s.t_liftoff_s != uncaptured_liftoff_s_) {
+      uncaptured_liftoff_s_ = s.t_liftoff_s;
+      ++uncaptured_steps_;
+    }
+    c.capturable = decision_.capturable_in_two || uncaptured_steps_ < 2;
     const double rest = s.t_touchdown_s - t_s;
     if (rest < params_.min_remaining_swing_s || t_s - last_replan_s_ < params_.min_replan_interval_s) return c;
     // does the planned foothold still capture the DCM predicted at the planned touch-down?
@@ -130,7 +136,10 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
     c.triggered = c.walking_error_m > params_.walking_error_m;
     return c;
   }
-  if (c.holdable_margin_m >= 0.0) return c;
+  if (c.holdable_margin_m >= 0.0) {
+    uncaptured_steps_ = 0;  // held by the stance: the count of recovery steps that did not capture starts again
+    return c;
+  }
   // out of the holdable region: step when a step captures the DCM, or when the support itself no longer holds it
   // (a step that cannot capture does no good while the ankles and hips still might)
   c.capturable = captureFeasible(t_s, plan, dyn);

@@ -13,7 +13,9 @@
 ///     the ZMP plan's nominal COM state (the LQR absorbs smaller errors by moving the ZMP within the support).
 ///   - while a recovery step is in flight (its own DCM is outside the support by design): the best step from
 ///     now is chosen again (captureFeasible: a fall is predicted when neither it nor a second step of the other
-///     foot after it captures, CapturePointStepper::captureInTwo), and the step is
+///     foot after it captures, CapturePointStepper::captureInTwo, in a second recovery step in a row since the stance
+///     last held the DCM: the first such step is often saved by the ankles and hips, which the LIP leaves out,
+///     e.g. Talos 60 N s from the left, README), and the step is
 ///     re-aimed when the DCM predicted at its planned touch-down, xi_td = z_s + (xi - z_s) e^{omega (t_td - t)},
 ///     is outside the support of the stance sole and the planned foothold while the new choice lies more than
 ///     reaim_distance_m from it (a push still acting when the step was planned), if at least
@@ -63,7 +65,7 @@ struct RecoveryPlannerParams {
   double min_remaining_swing_s = 0.2;    ///< a step in flight is re-aimed with at least this much swing (s, > 0)
   double min_replan_interval_s = 0.05;   ///< (s, >= 0)
   double reaim_distance_m = 0.02;        ///< re-aim a recovery step in flight only beyond this change (m, >= 0)
-  double fall_prediction_hold_s = 0.1;   ///< a fall is predicted once no step captures for this long (s, >= 0)
+  double fall_prediction_hold_s = 0.05;  ///< a fall is predicted once no step captures for this long (s, >= 0)
   Eigen::Matrix2d Q = Eigen::Matrix2d::Identity();  ///< the ZMP LQR's weights (zmp_planner.hpp)
   Eigen::Matrix2d R = Eigen::Matrix2d::Zero();
   /// Throws std::invalid_argument naming the first field out of range.
@@ -77,7 +79,9 @@ struct RecoveryCheck {
   double walking_error_m = 0.0;    ///< |xi - xi_d| (walking)
   bool standing = true;            ///< the standing rule applied (else the walking one)
   bool in_recovery_swing = false;  ///< a recovery step was in flight
-  bool capturable = true;          ///< one step within the limits, or two, capture the DCM (evaluated when it matters)
+  bool capturable = true;          ///< one step within the limits, or two, capture the DCM (evaluated when it matters;
+                                   ///< in a recovery swing: also true in the first recovery step since the stance last
+                                   ///< held the DCM, see the file comment)
   bool outside_support = false;    ///< standing: xi outside the support hull itself
   bool triggered = false;
 };
@@ -138,6 +142,8 @@ class RecoveryPlanner {
   RecoveryCheck check_;
   ZmpPlanSample sample_;
   double last_replan_s_ = -1e300;
+  int uncaptured_steps_ = 0;                // recovery steps in flight that neither one nor two steps captured
+  double uncaptured_liftoff_s_ = -1e300;    // the lift-off of the last of them (a re-aimed step keeps it)
 };
 
 }  // namespace locoqp
