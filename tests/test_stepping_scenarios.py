@@ -62,3 +62,18 @@ def test_a_push_recovered_after_a_first_step_that_does_not_capture_is_not_flagge
     m = run_scenario("stand", ScenarioOptions(robot="talos", duration_s=3.0,
                                               pushes=(PushSpec.named("back", 55.0, 0.5),))).metrics
     assert not m.fell and m.recovery_steps >= 2 and m.fall_predicted_at_s is None
+
+
+def test_a_sideways_push_beyond_the_gait_step_width_is_recovered_by_a_wider_step():
+    """Talos, 60 N s from the left (1.4x its no-step limit): the recovery step may be as wide as the hips' abduction
+    allows (recovery_step_width_m, 0.63 m) and recovers it; the negative control, the same push with the recovery
+    step limited to the gait's 0.35 m, falls."""
+    from locoqp.scenarios.standing import push_trial
+
+    talos = Robot.load("talos")
+    push = PushSpec.named("left", 60.0, 0.5)
+    wide = push_trial(talos, push, stepping=True, recover_s=2.5)
+    assert wide["recovered"] and not wide["fell"] and wide["recovery_steps"] >= 1
+    narrow = push_trial(talos, push, stepping=True, recover_s=2.5,
+                        stepping_overrides={"max_step_width_m": 0.35, "max_step_reach_m": 0.46})
+    assert narrow["fell"] and not narrow["recovered"]
