@@ -487,7 +487,8 @@ class FootstepPlanner:
 
     # ---------------------------------------------------------------- goal pose
     def plan_to_goal(self, left: FootPose, right: FootPose, goal, t_start_s: float = 0.0,
-                     omni_radius_m: float | None = None, max_curve_heading_rad: float = 1.0) -> FootstepPlan:
+                     omni_radius_m: float | None = None, max_curve_heading_rad: float = 1.0,
+                     close_wide_stance: bool | None = None) -> FootstepPlan:
         """Steps that bring the body frame (midway between the feet, their mean yaw) to ``goal = (x, y, yaw)``
         (world, m, rad), feet side by side at the nominal width at the end.
 
@@ -495,7 +496,21 @@ class FootstepPlanner:
         (side steps, back steps, turns in place). Farther goals: turn in place toward the goal if it lies
         more than ``max_curve_heading_rad`` off the current heading, walk a curve (cubic Hermite from the
         current heading to the goal heading), turn in place to the goal yaw if needed.
+
+        close_wide_stance: first bring the foot farther from the goal back beside the other when the feet are more
+        than max_step_width_m apart sideways (a push-recovery step may leave them as far apart as the hips allow);
+        None: only when the plan from the stance as it is fails.
         """
+        if close_wide_stance is None:
+            args = (left, right, goal, t_start_s, omni_radius_m, max_curve_heading_rad)
+            try:
+                return self.plan_to_goal(*args, close_wide_stance=False)
+            except FootstepPlanningError:
+                wide = isinstance(left, FootPose) and isinstance(right, FootPose) and len(goal) >= 2 and \
+                    self._closing_step(left, right, goal[:2]) is not None
+                if not wide:
+                    raise
+                return self.plan_to_goal(*args, close_wide_stance=True)
         L = self.limits
         left, right = self._initial(left, Side.LEFT), self._initial(right, Side.RIGHT)
         gx, gy, gyaw = (float(v) for v in goal)
@@ -511,6 +526,11 @@ class FootstepPlanner:
         poses: list = []
         feet = {Side.LEFT: left, Side.RIGHT: right}
         cur = b0
+        closing = self._closing_step(left, right, (gx, gy)) if close_wide_stance else None
+        if closing is not None:  # from a stance wider than the gait allows (a recovery step may be wider)
+            poses.append(closing)
+            feet[closing.side] = closing
+            cur = self._body(feet[Side.LEFT], feet[Side.RIGHT])
 
         def run_phase(make_bodies, pairs, first, n_min):
             nonlocal cur
@@ -606,6 +626,23 @@ class FootstepPlanner:
         if abs(lateral) > 1e-6:
             return Side.LEFT if lateral > 0 else Side.RIGHT
         return Side.LEFT if dyaw >= 0 else Side.RIGHT
+
+    def _closing_step(self, left: FootPose, right: FootPose, goal_xy) -> FootPose | None:
+        """None when the feet are at most max_step_width_m apart sideways (in the left foot's frame); else the
+        step that brings the foot farther from goal_xy back beside the other, at nominal_step_width_m, level with
+        it and at its yaw (a push-recovery step may leave the feet as far apart as the hips allow)."""
+        L = self.limits
+        c, s = math.cos(left.yaw), math.sin(left.yaw)
+        d = np.asarray(right.position[:2], dtype=float) - np.asarray(left.position[:2], dtype=float)
+        if s * d[0] - c * d[1] <= L.max_step_width_m:
+            return None
+        g = np.asarray(goal_xy, dtype=float)
+        far_right = np.linalg.norm(right.position[:2] - g) > np.linalg.norm(left.position[:2] - g)
+        mover, stance = (Side.RIGHT, left) if far_right else (Side.LEFT, right)
+        off = -L.nominal_step_width_m if far_right else L.nominal_step_width_m
+        c, s = math.cos(stance.yaw), math.sin(stance.yaw)
+        x, y = stance.position[0] - s * off, stance.position[1] + c * off
+        return FootPose(mover, np.array([x, y, stance.position[2]]), stance.yaw)
 
     def _initial(self, pose: FootPose, side: Side) -> FootPose:
         if not isinstance(pose, FootPose):
