@@ -42,6 +42,7 @@ MIN_SINGLE_SUPPORT_TC = 1.0  # the shortest single support, in pendulum time con
 TURN_IN_PLACE_RAD = -0.6
 SETTLE_S = 1.0  # simulated time after the plan's end
 RECOVERY_SETTLE_S = 0.5  # after a recovery step is down, before walking on to the goal
+REPLAN_RETRY_S = 0.25  # a re-plan to the goal that failed is tried again this much later (not on every tick)
 RECOVERY_EXTRA_S = 4.0  # simulated time added to a walk that may step to recover (its re-planned walk is longer)
 MUD_DAMPING_NS_PER_M = 60.0  # per link (shin, ankle, foot of each leg)
 MUD_DEPTH_M = 0.3
@@ -274,13 +275,14 @@ class WalkingScenarioController(SteppingOutputs):
         end = (float(steps[-1, 2]) if len(steps) else table.t_start_s) + RECOVERY_SETTLE_S
         if self._recovery_end_s is None or end != self._recovery_end_s:
             self._recovery_end_s = end
-        if t < end or self.goal is None:
+        if t < end or self.goal is None or t < getattr(self, "_replan_retry_at_s", -math.inf):
             return
         try:
             plan = self.ctrl.plan_to_goal(self.goal, q, v, t,
                                           zmp_planner=zmp_planner(self.robot, walking_com_height(self.robot)))
         except (FootstepPlanningError, PostureIkError):
-            return  # stay in the recovery stance (it balances), try again on the next tick
+            self._replan_retry_at_s = t + REPLAN_RETRY_S  # stay in the recovery stance (it balances), try again later
+            return
         self._done_before.extend(r for r in self.records if r.completed)
         self._track(plan.footsteps)
         self._recovery_end_s = None
