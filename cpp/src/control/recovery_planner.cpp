@@ -142,8 +142,10 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
   }
   // out of the holdable region: step when a step captures the DCM, or when the support itself no longer holds it
   // (a step that cannot capture does no good while the ankles and hips still might)
-  c.capturable = captureFeasible(t_s, plan, dyn);
-  c.triggered = c.capturable || c.holdable_margin_m + params_.stepper.margin_m < 0.0;
+  const bool feasible = captureFeasible(t_s, plan, dyn);
+  c.triggered = feasible || c.holdable_margin_m + params_.stepper.margin_m < 0.0;
+  // after one recovery step that did not capture, the stance may still save it (as in a recovery swing)
+  c.capturable = feasible || (c.outside_support && uncaptured_steps_ == 1);
   return c;
 }
 

@@ -80,8 +80,8 @@ struct RecoveryCheck {
   bool standing = true;            ///< the standing rule applied (else the walking one)
   bool in_recovery_swing = false;  ///< a recovery step was in flight
   bool capturable = true;          ///< one step within the limits, or two, capture the DCM (evaluated when it matters;
-                                   ///< in a recovery swing: also true in the first recovery step since the stance last
-                                   ///< held the DCM, see the file comment)
+                                   ///< in a recovery swing, and standing outside the support after it: also true in
+                                   ///< the first recovery step since the stance last held the DCM, see the file comment)
   bool outside_support = false;    ///< standing: xi outside the support hull itself
   bool triggered = false;
 };
