@@ -7,12 +7,15 @@
 /// xi = c + c_dot / omega (capture_point_stepper.hpp):
 ///   - in double support with no step left in the plan (standing, or the end of a walk): xi outside the convex
 ///     hull of the measured contact points of both feet shrunk by margin_m (the ankle and hip strategies hold
-///     what is inside), and either a step within the limits captures it or xi is outside the hull itself (a step
+///     what is inside), and either a step within the limits (or two) captures it or xi is outside the hull itself (a step
 ///     that cannot capture is not taken while the support may still hold the DCM);
 ///   - while the plan still has steps (walking): |xi - xi_d| > walking_error_m, xi_d = x_d + x_d_dot / omega of
 ///     the ZMP plan's nominal COM state (the LQR absorbs smaller errors by moving the ZMP within the support).
 ///   - while a recovery step is in flight (its own DCM is outside the support by design): the best step from
-///     now is chosen again (captureFeasible: a fall is predicted when it does not capture), and the step is
+///     now is chosen again (captureFeasible: a fall is predicted when neither it nor a second step of the other
+///     foot after it captures, CapturePointStepper::captureInTwo, in a second recovery step in a row since the stance
+///     last held the DCM: the first such step is often saved by the ankles and hips, which the LIP leaves out,
+///     e.g. Talos 60 N s from the left, README), and the step is
 ///     re-aimed when the DCM predicted at its planned touch-down, xi_td = z_s + (xi - z_s) e^{omega (t_td - t)},
 ///     is outside the support of the stance sole and the planned foothold while the new choice lies more than
 ///     reaim_distance_m from it (a push still acting when the step was planned), if at least
@@ -62,7 +65,7 @@ struct RecoveryPlannerParams {
   double min_remaining_swing_s = 0.2;    ///< a step in flight is re-aimed with at least this much swing (s, > 0)
   double min_replan_interval_s = 0.05;   ///< (s, >= 0)
   double reaim_distance_m = 0.02;        ///< re-aim a recovery step in flight only beyond this change (m, >= 0)
-  double fall_prediction_hold_s = 0.1;   ///< a fall is predicted once no step captures for this long (s, >= 0)
+  double fall_prediction_hold_s = 0.05;  ///< a fall is predicted once no step captures for this long (s, >= 0)
   Eigen::Matrix2d Q = Eigen::Matrix2d::Identity();  ///< the ZMP LQR's weights (zmp_planner.hpp)
   Eigen::Matrix2d R = Eigen::Matrix2d::Zero();
   /// Throws std::invalid_argument naming the first field out of range.
@@ -76,7 +79,9 @@ struct RecoveryCheck {
   double walking_error_m = 0.0;    ///< |xi - xi_d| (walking)
   bool standing = true;            ///< the standing rule applied (else the walking one)
   bool in_recovery_swing = false;  ///< a recovery step was in flight
-  bool capturable = true;          ///< some step within the limits captures the DCM (evaluated when it matters)
+  bool capturable = true;          ///< one step within the limits, or two, capture the DCM (evaluated when it matters;
+                                   ///< in a recovery swing, and standing outside the support after it: also true in
+                                   ///< the first recovery step since the stance last held the DCM, see the file comment)
   bool outside_support = false;    ///< standing: xi outside the support hull itself
   bool triggered = false;
 };
@@ -93,8 +98,9 @@ class RecoveryPlanner {
   /// `plan_is_recovery`: the plan is one this planner made. No allocation.
   const RecoveryCheck& check(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn, bool plan_is_recovery);
 
-  /// A step in flight at t of a plan made by this planner: the best step from now (re-aimed from the sole's
-  /// position, the step's remaining time) into lastDecision(). No allocation. Returns lastDecision().capturable.
+  /// The best step from t (a step in flight of a plan made by this planner: re-aimed from the sole's position,
+  /// the step's remaining time) into lastDecision(). No allocation. Returns lastDecision().capturable_in_two:
+  /// that step captures the DCM, or a second step of the other foot after it does.
   bool captureFeasible(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn);
 
   /// The recovery plan from t (see the file comment); lastDecision() says which step and whether it captures.
@@ -136,6 +142,8 @@ class RecoveryPlanner {
   RecoveryCheck check_;
   ZmpPlanSample sample_;
   double last_replan_s_ = -1e300;
+  int uncaptured_steps_ = 0;                // recovery steps in flight that neither one nor two steps captured
+  double uncaptured_liftoff_s_ = -1e300;    // the lift-off of the last of them (a re-aimed step keeps it)
 };
 
 }  // namespace locoqp
