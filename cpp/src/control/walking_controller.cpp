@@ -36,6 +36,8 @@ void WalkingControllerParams::validate() const {
   requireRange("com_offset_weight_N", com_offset_weight_N, std::isfinite(com_offset_weight_N));
   requireRange("com_offset_time_constant_s", com_offset_time_constant_s,
                std::isfinite(com_offset_time_constant_s) && com_offset_time_constant_s > 0.0);
+  requireRange("landing_min_points", landing_min_points, landing_min_points >= 0 && landing_min_points <= 32);
+  requireRange("landing_max_wait_s", landing_max_wait_s, std::isfinite(landing_max_wait_s) && landing_max_wait_s >= 0.0);
   requireRange("com_offset_max_m", com_offset_max_m, std::isfinite(com_offset_max_m) && com_offset_max_m > 0.0);
 }
 
@@ -96,6 +98,7 @@ void WalkingController::setRecoveryPlanner(std::shared_ptr<RecoveryPlanner> plan
 }
 
 void WalkingController::handOver(std::shared_ptr<const WalkingPlanTable> plan) {
+  landed_ = {true, true};
   if (plan_) {
     ++replans_;
     pushEvent(plan->startTime(), WalkingEventKind::Replan, -1);
@@ -136,6 +139,7 @@ const WalkingPlanTable& WalkingController::plan() const {
 }
 
 void WalkingController::reset() {
+  landed_ = {true, true};
   wbc_.reset();
   tracker_.reset();
 }
@@ -197,6 +201,28 @@ void WalkingController::freeFootTarget(int side, FootMode mode, int step, double
   }
 }
 
+std::uint32_t WalkingController::gateLanding(double t_s, std::uint32_t measured) {
+  const WalkingPlanTable& P = *plan_;
+  const int step = report_.step;
+  for (int side = 0; side < 2; ++side) {
+    if (step >= 0 && P.steps()[step].side == side) {
+      const PlannedStep& s = P.steps()[step];
+      landing_td_s_[side] = s.t_touchdown_s;
+      // before the touch-down window the foot is lifting off: its next contact is a landing
+      if (t_s < s.t_liftoff_s + params_.early_touchdown_phase * (s.t_touchdown_s - s.t_liftoff_s)) landed_[side] = false;
+    }
+    const std::uint32_t bit = 1u << side;
+    if (landed_[side] || (measured & bit) == 0u || params_.landing_min_points == 0) continue;
+    const ContactPointFilter& f = tracker_.pointFilter(side);
+    const int need = std::min(params_.landing_min_points, f.numPoints());
+    if (__builtin_popcount(f.mask()) >= need || t_s >= landing_td_s_[side] + params_.landing_max_wait_s)
+      landed_[side] = true;
+    else
+      measured &= ~bit;  // touching on fewer corners: not yet a contact of the QP
+  }
+  return measured;
+}
+
 const WalkingTickReport& WalkingController::tick(double t_s, const Eigen::Ref<const Eigen::VectorXd>& q,
                                                  const Eigen::Ref<const Eigen::VectorXd>& v, int measured,
                                                  const double* fn_points_N, int points_stride) {
@@ -214,8 +240,14 @@ const WalkingTickReport& WalkingController::tick(double t_s, const Eigen::Ref<co
   P.samplePosture(wbc_.dynamics(), t_s, q_des_, v_des_, a_des_, dx_);
   r.toe_off_side = r.step < 0 ? P.toeOffSide(t_s) : -1;
 
-  const SupportTracker::Result& st =
-      tracker_.update(P, t_s, (r.measured_mask & 1u) != 0, (r.measured_mask & 2u) != 0, r.step);
+  std::uint32_t contact = r.measured_mask;
+  if (fn_points_N != nullptr) {
+    for (int side = 0; side < 2; ++side)
+      tracker_.updatePoints(side, fn_points_N + side * points_stride,
+                            static_cast<int>(wbc_.model().contact_body(side).p_FP_m.size()));
+    contact = gateLanding(t_s, contact);
+  }
+  const SupportTracker::Result& st = tracker_.update(P, t_s, (contact & 1u) != 0, (contact & 2u) != 0, r.step);
   static constexpr WalkingEventKind kSupportEvents[4] = {WalkingEventKind::EarlyTouchdown, WalkingEventKind::LateTouchdown,
                                                          WalkingEventKind::TouchdownAfterLate, WalkingEventKind::LostContact};
   for (int side = 0; side < 2; ++side)
@@ -228,9 +260,7 @@ const WalkingTickReport& WalkingController::tick(double t_s, const Eigen::Ref<co
       pushEvent(t_s, toe ? WalkingEventKind::ToeOffBegins : WalkingEventKind::ToeOffEnds, side);
     }
     std::uint32_t points = toe ? toe_points_[side] : full_points_[side];
-    if (fn_points_N != nullptr) {  // only the points that carry the foot (all of them when none is measured)
-      tracker_.updatePoints(side, fn_points_N + side * points_stride,
-                            static_cast<int>(wbc_.model().contact_body(side).p_FP_m.size()));
+    if (fn_points_N != nullptr && params_.mask_carrying_points) {  // only the points that carry the foot (all when none)
       const std::uint32_t carrying = points & st.point_masks[side];
       if (carrying != 0u) points = carrying;
     }

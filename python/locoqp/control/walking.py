@@ -75,6 +75,10 @@ class WalkingController(WbcOutputs):
         point_on_N, point_off_N, point_hold_ticks: hysteresis of the feet's contact-point filters (a point carries
             from point_on_N up and stops after point_hold_ticks ticks below point_off_N; support_tracker.hpp).
         late_descend_speed_mps, late_max_depth_m: descent of a late foot below its planned pose.
+        landing_min_points, landing_max_wait_s: with point forces (``step(..., fn_points_N=...)``), a landing foot
+            enters the QP once this many of its points carry it, or this long (s) after its planned touch-down
+            (0 points: at its first measured contact; walking_controller.hpp).
+        mask_carrying_points: with point forces, give force only to the points that carry a foot (False: to all).
         com_offset_estimator: a `ComOffsetEstimator` of an unmodeled COM offset (e.g. a payload), "auto"
             (default: one with the model's weight and default settings) or None (no compensation). Updated
             every tick from the angular momentum rate the QP did not plan; its estimate enters the
@@ -90,7 +94,8 @@ class WalkingController(WbcOutputs):
                  swing_singular_threshold: float = SINGULAR_THRESHOLD, swing_max_acceleration_mps2: float = math.inf,
                  early_touchdown_phase: float = 0.5, late_descend_speed_mps: float = 0.1,
                  late_max_depth_m: float = 0.05, com_offset_estimator="auto", point_on_N: float = 1.0,
-                 point_off_N: float = 0.1, point_hold_ticks: int = 5, **wbc_kwargs):
+                 point_off_N: float = 0.1, point_hold_ticks: int = 5, landing_min_points: int = 3,
+                 landing_max_wait_s: float = 0.1, mask_carrying_points: bool = True, **wbc_kwargs):
         self.robot = robot
         self.wbc = WholeBodyController(robot, **wbc_kwargs)
         core = self.wbc.core
@@ -145,6 +150,9 @@ class WalkingController(WbcOutputs):
         wp.early_touchdown_phase = float(early_touchdown_phase)
         wp.late_descend_speed_mps = float(late_descend_speed_mps)
         wp.late_max_depth_m = float(late_max_depth_m)
+        wp.landing_min_points = int(landing_min_points)
+        wp.landing_max_wait_s = float(landing_max_wait_s)
+        wp.mask_carrying_points = bool(mask_carrying_points)
         if isinstance(com_offset_estimator, str) and com_offset_estimator == "auto":
             com_offset_estimator = ComOffsetEstimator(float(pin.computeTotalMass(robot.model))
                                                       * float(-robot.model.gravity.linear[2]))

@@ -7,7 +7,8 @@
 ///   1. plan sample (WalkingPlanTable): the step in flight, the planned contacts, the posture reference
 ///      q_des, v_des, a_des (Hermite interpolation of the IK table), the toe-off side;
 ///   2. SupportTracker::update: a foot enters the QP only when the effective plan (with early touch-downs) and
-///      the measured contact agree;
+///      the measured contact agree; with point forces, a landing foot's contact counts only once enough of
+///      its points carry (the landing gate, WalkingControllerParams::landing_min_points);
 ///   3. toe-off: while the heel of a trailing foot is up only its toe points (the contact points within 1 mm of
 ///      the foremost, along the foot frame's x) carry force: WholeBodyController::setContactPointMask;
 ///      with the measured normal force of each contact point (stepWithPoints), only the points that carry the
@@ -73,6 +74,17 @@ struct WalkingControllerParams {
   double com_offset_weight_N = 0.0;     ///< M g of the estimator (N); <= 0: the model's mass times |g|
   double com_offset_time_constant_s = 1.0;
   double com_offset_max_m = 0.1;
+  /// Landing on uneven ground (stepWithPoints only): a landing foot enters the QP once at least
+  /// landing_min_points of its contact points carry it (SupportTracker::updatePoints), or landing_max_wait_s
+  /// after its planned touch-down, whichever comes first; until then it is free (its swing trajectory, then the
+  /// late foot's descent) and the sole keeps turning to its planned orientation. 0: as soon as its net force
+  /// says contact. A foot frozen in the QP on one or two corners (the contact holds its pose) carried the
+  /// robot on an edge and tipped it over on rough ground.
+  int landing_min_points = 3;
+  double landing_max_wait_s = 0.1;  ///< (s, >= 0)
+  /// With point forces: give force only to the points that carry a foot (a rolling foot kept on its edge);
+  /// false: to all its points (the landing gate above still applies).
+  bool mask_carrying_points = true;
   /// Throws std::invalid_argument naming the first field out of range.
   void validate() const;
 };
@@ -185,6 +197,9 @@ class WalkingController {
                                 const Eigen::Ref<const Eigen::VectorXd>& v, int measured_mask,
                                 const double* fn_points_N = nullptr, int points_stride = 0);
   void freeFootTarget(int side, FootMode mode, int step, double t_s);
+  /// The measured contact mask with the landing gate applied (WalkingControllerParams::landing_min_points),
+  /// from this tick's point filters; updates landed_.
+  std::uint32_t gateLanding(double t_s, std::uint32_t measured);
   void pushEvent(double t_s, WalkingEventKind kind, int side);
   void recover(double t_s);
   void handOver(std::shared_ptr<const WalkingPlanTable> plan);
@@ -197,6 +212,8 @@ class WalkingController {
   std::array<std::uint32_t, 2> full_points_{}, toe_points_{};
   std::array<bool, 2> toe_off_{false, false};
   std::array<double, 2> free_since_{};
+  std::array<bool, 2> landed_{true, true};  // the foot's last landing passed the landing gate (params)
+  std::array<double, 2> landing_td_s_{};    // planned touch-down of the foot's last step (s)
   Eigen::VectorXd q_des_, v_des_, a_des_, dx_;
   SwingFootReference ref_;
   ZmpPlanSample sample_;
