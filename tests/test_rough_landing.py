@@ -14,7 +14,7 @@ from test_walking_tick import talos_plan  # noqa: F401  (a fixture: a short Talo
 SIDES = ("left", "right")
 
 
-def _landing(robot, wp, corners_until_s, corners: int, **kwargs):
+def _landing(robot, wp, corners_until_s, corners: int, dip=None, **kwargs):
     """Tick a walk along its own posture table; step 1's foot touches down from 70 % of its swing on `corners`
     points (100 N each) until corners_until_s after its planned touch-down, then on all of them. Returns the step
     and, per tick, (t - planned touch-down, landing foot in the QP, its mode, its QP point mask)."""
@@ -35,6 +35,10 @@ def _landing(robot, wp, corners_until_s, corners: int, **kwargs):
             meas[step.side.value] = True
             fn[j] = 0.0
             fn[j, :(corners if t < step.t_touchdown_s + corners_until_s else n)] = 100.0
+            if dip is not None and dip[0] <= t - step.t_touchdown_s < dip[1]:
+                meas[step.side.value] = False
+                fn[j] = 0.0
+                fn[j, 0] = 20.0
         ctrl.step(t, s.q_des, s.v_des, meas, fn_points_N=fn)
         r = ctrl.report
         out.append((t - step.t_touchdown_s, bool(r.active_mask >> j & 1), str(r.modes[j]), r.point_masks[j]))
@@ -81,3 +85,19 @@ def test_mask_carrying_points_decides_a_foots_qp_points(talos_plan, mask):  # no
     step, n, out = _landing(robot, wp, corners_until_s=1.0, corners=1, mask_carrying_points=mask)
     masks = {pm for dt, active, _, pm in out if active and 0.12 < dt < 0.25}
     assert masks == ({1} if mask else {(1 << n) - 1}), masks
+
+
+@pytest.mark.parametrize("hold", [True, False])
+def test_landed_foot_stays_a_contact_while_a_corner_carries(talos_plan, hold):  # noqa: F811
+    """Its net force below the threshold for 50 ms with one corner carrying: a stance contact all along with
+    hold_contact_on_points; without it (the negative control) a lost contact, out of the QP."""
+    robot, wp = talos_plan
+    step, n, out = _landing(robot, wp, corners_until_s=0.0, corners=n_all(robot), dip=(0.1, 0.15),
+                            hold_contact_on_points=hold)
+    inside = [(active, m) for dt, active, m, _ in out if 0.101 < dt < 0.149]
+    assert inside and all(active == hold for active, _ in inside), inside
+    assert {m for _, m in inside} == ({"stance"} if hold else {"lost_contact"})
+
+
+def n_all(robot):
+    return len(robot.feet["left"].contact_points_F)

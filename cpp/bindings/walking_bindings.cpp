@@ -203,7 +203,8 @@ void bindWalking(nb::module_& m) {
       .def_rw("com_offset_max_m", &WP::com_offset_max_m)
       .def_rw("landing_min_points", &WP::landing_min_points)
       .def_rw("landing_max_wait_s", &WP::landing_max_wait_s)
-      .def_rw("mask_carrying_points", &WP::mask_carrying_points);
+      .def_rw("mask_carrying_points", &WP::mask_carrying_points)
+      .def_rw("hold_contact_on_points", &WP::hold_contact_on_points);
 
   nb::class_<WalkingTickReport>(m, "WalkingTickReport", "What one walking tick did (times in s)")
       .def_ro("t_s", &WalkingTickReport::t_s)

@@ -212,8 +212,12 @@ std::uint32_t WalkingController::gateLanding(double t_s, std::uint32_t measured)
       if (t_s < s.t_liftoff_s + params_.early_touchdown_phase * (s.t_touchdown_s - s.t_liftoff_s)) landed_[side] = false;
     }
     const std::uint32_t bit = 1u << side;
-    if (landed_[side] || (measured & bit) == 0u || params_.landing_min_points == 0) continue;
     const ContactPointFilter& f = tracker_.pointFilter(side);
+    if (landed_[side]) {  // a landed foot stays a contact while any of its points carries (its filter's hysteresis)
+      if (params_.hold_contact_on_points && f.mask() != 0u) measured |= bit;
+      continue;
+    }
+    if ((measured & bit) == 0u || params_.landing_min_points == 0) continue;
     const int need = std::min(params_.landing_min_points, f.numPoints());
     if (__builtin_popcount(f.mask()) >= need || t_s >= landing_td_s_[side] + params_.landing_max_wait_s)
       landed_[side] = true;

@@ -79,6 +79,7 @@ class WalkingController(WbcOutputs):
             enters the QP once this many of its points carry it, or this long (s) after its planned touch-down
             (0 points: at its first measured contact; walking_controller.hpp).
         mask_carrying_points: with point forces, give force only to the points that carry a foot (False: to all).
+        hold_contact_on_points: with point forces, a landed foot stays in contact while any of its points carries.
         com_offset_estimator: a `ComOffsetEstimator` of an unmodeled COM offset (e.g. a payload), "auto"
             (default: one with the model's weight and default settings) or None (no compensation). Updated
             every tick from the angular momentum rate the QP did not plan; its estimate enters the
@@ -95,7 +96,8 @@ class WalkingController(WbcOutputs):
                  early_touchdown_phase: float = 0.5, late_descend_speed_mps: float = 0.1,
                  late_max_depth_m: float = 0.05, com_offset_estimator="auto", point_on_N: float = 1.0,
                  point_off_N: float = 0.1, point_hold_ticks: int = 5, landing_min_points: int = 3,
-                 landing_max_wait_s: float = 0.1, mask_carrying_points: bool = True, **wbc_kwargs):
+                 landing_max_wait_s: float = 0.1, mask_carrying_points: bool = True,
+                 hold_contact_on_points: bool = True, **wbc_kwargs):
         self.robot = robot
         self.wbc = WholeBodyController(robot, **wbc_kwargs)
         core = self.wbc.core
@@ -153,6 +155,7 @@ class WalkingController(WbcOutputs):
         wp.landing_min_points = int(landing_min_points)
         wp.landing_max_wait_s = float(landing_max_wait_s)
         wp.mask_carrying_points = bool(mask_carrying_points)
+        wp.hold_contact_on_points = bool(hold_contact_on_points)
         if isinstance(com_offset_estimator, str) and com_offset_estimator == "auto":
             com_offset_estimator = ComOffsetEstimator(float(pin.computeTotalMass(robot.model))
                                                       * float(-robot.model.gravity.linear[2]))

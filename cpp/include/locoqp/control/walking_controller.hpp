@@ -82,6 +82,11 @@ struct WalkingControllerParams {
   /// robot on an edge and tipped it over on rough ground.
   int landing_min_points = 3;
   double landing_max_wait_s = 0.1;  ///< (s, >= 0)
+  /// With point forces: a landed foot stays a contact (in the QP when the plan says stance) while any of its
+  /// points carries (ContactPointFilter's hysteresis), also when its net force dips below the contact
+  /// threshold: a foot rocking on a corner as the weight comes onto it was dropped, sent back up to its planned
+  /// pose, and never loaded. false: the net force alone decides.
+  bool hold_contact_on_points = true;
   /// With point forces: give force only to the points that carry a foot (a rolling foot kept on its edge);
   /// false: to all its points (the landing gate above still applies).
   bool mask_carrying_points = true;
@@ -197,8 +202,8 @@ class WalkingController {
                                 const Eigen::Ref<const Eigen::VectorXd>& v, int measured_mask,
                                 const double* fn_points_N = nullptr, int points_stride = 0);
   void freeFootTarget(int side, FootMode mode, int step, double t_s);
-  /// The measured contact mask with the landing gate applied (WalkingControllerParams::landing_min_points),
-  /// from this tick's point filters; updates landed_.
+  /// The measured contact mask with the landing gate (WalkingControllerParams::landing_min_points) and the
+  /// contact hold (hold_contact_on_points) applied, from this tick's point filters; updates landed_.
   std::uint32_t gateLanding(double t_s, std::uint32_t measured);
   void pushEvent(double t_s, WalkingEventKind kind, int side);
   void recover(double t_s);
