@@ -218,9 +218,10 @@ class WalkingScenarioController(SteppingOutputs):
         plan: the `WalkingPlan`.
         goal: (x, y, yaw) the run should reach (default the plan's final stance).
         contact_threshold_N: net normal force above which a foot counts as in contact (default 3 % of the weight).
-        use_contact_points: give the controller each contact point's measured normal force (only the points that
-            carry a foot get force in the QP). Off by default: on 5 cm rough ground it made Atlas fall more often
-            (6 of 12 seeds walked against 9 of 12 without), see the README.
+        use_contact_points: give the controller each contact point's measured normal force: the landing gate and
+            the contact hold of walking_controller.hpp, and with ``mask_carrying_points`` (default True) only the
+            points that carry a foot get force in the QP. Off by default; `prepare_walk` turns it on over a height
+            field with the mask off (ROUGH_CONTROLLER_OPTIONS: with the mask Atlas fell more often on 5 cm ground).
         **controller_kwargs: `WalkingController` options.
     """
 
