@@ -415,7 +415,7 @@ class PreparedWalk:
     q_initial: np.ndarray  # the plan's first posture (feet where the robot stands, COM at the walking height)
 
 
-# On a height field the walk senses each contact point: a landing foot enters the QP once three of its corners
+# On a height field (in MuJoCo) the walk senses each contact point: a landing foot enters the QP once three of its corners
 # carry it (walking_controller.hpp, landing_min_points), not on the first corner that touches.
 ROUGH_CONTROLLER_OPTIONS = {"use_contact_points": True, "mask_carrying_points": False}
 
@@ -438,7 +438,10 @@ def prepare_walk(robot, spec, options, plant, stepping: bool | None = None) -> P
     if spec.mud:
         plant.add_disturbance(Drag(tuple(mud_bodies(robot)), MUD_DAMPING_NS_PER_M, MUD_DEPTH_M))
     stepping = bool(options.pushes) if stepping is None else stepping
-    rough = any(type(p).__name__ == "HeightField" for p in getattr(plant.terrain, "pieces", ()))
+    from locoqp.simulation.plant import Plant  # MuJoCo's: its readings carry each point's force (Drake's do not)
+    from locoqp.simulation.terrain import HeightField
+
+    rough = isinstance(plant, Plant) and any(isinstance(p, HeightField) for p in plant.terrain.pieces)
     ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, stepping=stepping,
                                      **(ROUGH_CONTROLLER_OPTIONS if rough else {}))
     extra = RECOVERY_EXTRA_S if stepping else 0.0  # a recovery, then the walk re-planned to the goal, take longer
