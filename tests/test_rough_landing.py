@@ -101,3 +101,16 @@ def test_landed_foot_stays_a_contact_while_a_corner_carries(talos_plan, hold):  
 
 def n_all(robot):
     return len(robot.feet["left"].contact_points_F)
+
+
+def test_the_rough_walk_senses_contact_points_and_the_flat_walk_does_not():
+    """On a height field in MuJoCo the walking scenario passes each point's force (the gate and the hold apply),
+    with the QP given every point of a foot; on flat ground (and stairs) the walk is as before."""
+    from locoqp.scenarios.presets import SCENARIOS
+    from locoqp.scenarios.scenario import Scenario, ScenarioOptions
+
+    got = {}
+    for name in ("rough", "walk"):
+        ctrl = Scenario(SCENARIOS[name], ScenarioOptions(robot="talos", steps=2)).prepare().controller
+        got[name] = (ctrl.use_contact_points, ctrl.ctrl._params.mask_carrying_points)
+    assert got == {"rough": (True, False), "walk": (False, True)}
