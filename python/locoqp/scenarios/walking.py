@@ -263,6 +263,9 @@ class WalkingScenarioController(SteppingOutputs):
         if self.stepping and self.ctrl.plan_is_recovery:
             self._after_recovery(t, q, v)
         else:
+            if points is not None:  # a stance foot the tick holds in the QP on its carrying points counts as landed
+                active = self.ctrl.report.active_mask
+                meas = {"left": meas["left"] or bool(active & 1), "right": meas["right"] or bool(active & 2)}
             self._bookkeep(t, meas)
         return tau
 
