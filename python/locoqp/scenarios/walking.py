@@ -219,9 +219,10 @@ class WalkingScenarioController(SteppingOutputs):
         plan: the `WalkingPlan`.
         goal: (x, y, yaw) the run should reach (default the plan's final stance).
         contact_threshold_N: net normal force above which a foot counts as in contact (default 3 % of the weight).
-        use_contact_points: give the controller each contact point's measured normal force (only the points that
-            carry a foot get force in the QP). Off by default: on 5 cm rough ground it made Atlas fall more often
-            (6 of 12 seeds walked against 9 of 12 without), see the README.
+        use_contact_points: give the controller each contact point's measured normal force: the landing gate and
+            the contact hold of walking_controller.hpp, and with ``mask_carrying_points`` (default True) only the
+            points that carry a foot get force in the QP. Off by default; `prepare_walk` turns it on over a height
+            field with the mask off (ROUGH_CONTROLLER_OPTIONS: with the mask Atlas fell more often on 5 cm ground).
         **controller_kwargs: `WalkingController` options.
     """
 
@@ -263,6 +264,9 @@ class WalkingScenarioController(SteppingOutputs):
         if self.stepping and self.ctrl.plan_is_recovery:
             self._after_recovery(t, q, v)
         else:
+            if points is not None:  # a stance foot the tick holds in the QP on its carrying points counts as landed
+                active = self.ctrl.report.active_mask
+                meas = {"left": meas["left"] or bool(active & 1), "right": meas["right"] or bool(active & 2)}
             self._bookkeep(t, meas)
         return tau
 
@@ -421,6 +425,11 @@ class PreparedWalk:
     q_initial: np.ndarray  # the plan's first posture (feet where the robot stands, COM at the walking height)
 
 
+# On a height field (in MuJoCo) the walk senses each contact point: a landing foot enters the QP once three of its corners
+# carry it (walking_controller.hpp, landing_min_points), not on the first corner that touches.
+ROUGH_CONTROLLER_OPTIONS = {"use_contact_points": True, "mask_carrying_points": False}
+
+
 def prepare_walk(robot, spec, options, plant, stepping: bool | None = None) -> PreparedWalk:
     """Plan the walk of a walking `ScenarioSpec` (with the command line's options) and build its controller;
     adds the mud drag to ``plant`` when the spec asks for it. ``stepping``: recover from pushes by stepping
@@ -439,7 +448,12 @@ def prepare_walk(robot, spec, options, plant, stepping: bool | None = None) -> P
     if spec.mud:
         plant.add_disturbance(Drag(tuple(mud_bodies(robot)), MUD_DAMPING_NS_PER_M, MUD_DEPTH_M))
     stepping = bool(options.pushes) if stepping is None else stepping
-    ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, stepping=stepping)
+    from locoqp.simulation.plant import Plant  # MuJoCo's: its readings carry each point's force (Drake's do not)
+    from locoqp.simulation.terrain import HeightField
+
+    rough = isinstance(plant, Plant) and any(isinstance(p, HeightField) for p in plant.terrain.pieces)
+    ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, stepping=stepping,
+                                     **(ROUGH_CONTROLLER_OPTIONS if rough else {}))
     extra = RECOVERY_EXTRA_S if stepping else 0.0  # a recovery, then the walk re-planned to the goal, take longer
     return PreparedWalk(ctrl, plan, goal, plan.t_end_s - plan.t_start_s + SETTLE_S + extra, plan.q_table[0].copy())
 
