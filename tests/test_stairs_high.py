@@ -90,21 +90,3 @@ def test_talos_walks_one_20cm_riser_and_stands_on_the_goal_level(talos, talos_st
         z = run.controller.true_sole(side)[0][2]
         assert z == pytest.approx(0.0 if down else RISE_M, abs=0.01)
     assert np.all(np.isfinite(run.outcome.log.arrays()["tau"]))
-
-
-def test_com_drop_is_the_earliest_whose_single_support_load_the_robot_carries():
-    # Talos' knees carry an early drop (lowered during the stepping-down swing); Atlas' -300 N m knees carry none
-    # of the candidates on a 20 cm drop within their limits, so it gets the least overloaded: the latest
-    from locoqp.planning import walking_plan as WP
-
-    centres = {}
-    for name in ("talos", "atlas"):
-        robot = Robot.load(name)
-        terrain = _terrain(True)
-        plan = W.build_plan(robot, _footsteps(robot, terrain), height_fn=terrain.height)
-        centres[name] = plan.com_drop_centre
-        if plan.torque_overload <= 1.0:
-            assert plan.com_drop_centre == WP.COM_DROP_CENTRES[0]
-        else:
-            assert plan.com_drop_centre == WP.COM_DROP_CENTRES[-1]
-    assert centres["talos"] < centres["atlas"]

@@ -96,6 +96,15 @@ class StepLimits:
     toe_off_pitch_rad: float = 0.0
     toe_off_duration_s: float = 0.3
     toe_off_min_rise_m: float = 0.02
+    # toe-first landing (locoqp.planning.toe_off): a foot stepping down at least toe_off_min_rise_m lands pitched
+    # toes down by toe_landing_pitch_rad (0: never, heel and toes together) and lowers its heel in the double support
+    toe_landing_pitch_rad: float = 0.0
+    # stepping down (a foot landing at least toe_off_min_rise_m below where it left): the double support after that
+    # touch-down lasts at least step_down_double_support_s (time to take the weight and lower the COM onto the lower
+    # tread), and in the single support before it the ZMP reference lies step_down_zmp_shift_m ahead of the stance
+    # foot's centre (toward its toes, under the bent stance knee: less knee torque while the COM lowers)
+    step_down_double_support_s: float = 0.0
+    step_down_zmp_shift_m: float = 0.0
 
     def __post_init__(self):
         for name in (
@@ -109,7 +118,8 @@ class StepLimits:
             "max_step_back_m", "max_step_up_m", "max_step_down_m", "max_foot_pitch_rad", "max_foot_roll_rad",
             "foothold_edge_margin_m", "flatness_tolerance_m", "max_foothold_shift_m", "double_support_s",
             "initial_double_support_s", "final_double_support_s", "swing_clearance_m", "toe_off_pitch_rad",
-            "toe_off_duration_s", "toe_off_min_rise_m",
+            "toe_off_duration_s", "toe_off_min_rise_m", "toe_landing_pitch_rad",
+            "step_down_double_support_s", "step_down_zmp_shift_m",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -122,8 +132,9 @@ class StepLimits:
         poly = np.asarray(self.foot_polygon, dtype=float)
         if poly.ndim != 2 or poly.shape[1] != 2 or poly.shape[0] < 3:
             raise ValueError(f"StepLimits.foot_polygon must be (n >= 3, 2) points, got shape {poly.shape}")
-        if not self.toe_off_pitch_rad < 0.5 * math.pi:
-            raise ValueError(f"StepLimits.toe_off_pitch_rad must be < pi/2, got {self.toe_off_pitch_rad}")
+        for name in ("toe_off_pitch_rad", "toe_landing_pitch_rad"):
+            if not getattr(self, name) < 0.5 * math.pi:
+                raise ValueError(f"StepLimits.{name} must be < pi/2, got {getattr(self, name)}")
 
     @property
     def step_duration_s(self) -> float:
@@ -156,7 +167,8 @@ class StepLimits:
             max_foothold_shift_m=0.5 * w.max_step_length, single_support_s=w.single_support_s,
             double_support_s=w.double_support_s, initial_double_support_s=w.initial_double_support_s,
             final_double_support_s=w.final_double_support_s, toe_off_pitch_rad=w.toe_off_pitch,
-            toe_off_duration_s=w.toe_off_duration_s, foot_polygon=tuple((float(a), float(b)) for a, b in poly),
+            toe_off_duration_s=w.toe_off_duration_s, toe_landing_pitch_rad=w.toe_landing_pitch,
+            step_down_double_support_s=w.step_down_double_support_s, step_down_zmp_shift_m=w.step_down_zmp_shift, foot_polygon=tuple((float(a), float(b)) for a, b in poly),
         )
         base.update(overrides)
         return cls(**base)
@@ -423,8 +435,9 @@ class FootstepPlanner:
         t = t_start_s + L.initial_double_support_s
         for i, p in enumerate(poses):
             steps.append(Footstep(p.side, p.position, p.yaw, p.pitch, p.roll, t, t + L.single_support_s, feet[p.side], i))
+            down = p.position[2] < feet[p.side].position[2] - L.toe_off_min_rise_m
             feet[p.side] = p
-            t += L.single_support_s + L.double_support_s
+            t += L.single_support_s + (max(L.double_support_s, L.step_down_double_support_s) if down else L.double_support_s)
         return FootstepPlan(left, right, tuple(steps), t_start_s, L)
 
     # ---------------------------------------------------------------- explicit steps

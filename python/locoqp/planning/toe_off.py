@@ -21,6 +21,16 @@ pitched pose at rest (``ToeOff.end_pose``). A toe-off is planned for a step whos
 least ``StepLimits.toe_off_min_rise_m`` below the stance foot's (climbing), over the last
 ``StepLimits.toe_off_duration_s`` of the double support before its lift-off (at most all of it), with
 phi_max = ``StepLimits.toe_off_pitch_rad`` (0: no toe-off).
+
+Toe-first landing (the reverse pivot, ``ToeOff.landing``): a foot that steps down onto a tread at least
+``toe_off_min_rise_m`` below the stance foot's lands on its toes, pitched by phi_max =
+``StepLimits.toe_landing_pitch_rad`` about the toe line of its flat foothold X_WF0 = (R0, p0), and lowers its
+heel over the first ``StepLimits.toe_off_duration_s`` of the double support after the touch-down (at most half
+of it, so that a toe-off of the other foot fits in the rest): phi(t) = phi_max (1 - s(tau)), the same pose,
+velocity and acceleration relations as above. Landing on the toes lengthens the stepping leg by about
+x_toe sin(phi_max) at the touch-down, so the stance knee on the upper tread need not fold as deep to let the
+foot reach down, and the COM lowers across the step while the heel comes down (a heel strike there would
+need the longest reach at the worst time). The step's swing ends at the pitched pose (``ToeOff.begin_pose``).
 """
 
 from __future__ import annotations
@@ -52,6 +62,7 @@ class ToeOff:
     t_end_s: float  # the step's lift-off
     pitch_rad: float  # phi_max
     toe_x_m: float  # the toe line's x in F (m, ahead of the sole centre)
+    landing: bool = False  # the reverse pivot: toes first at t_begin_s (the touch-down), flat at t_end_s
 
     def __post_init__(self):
         if not (math.isfinite(self.t_begin_s) and math.isfinite(self.t_end_s) and self.t_end_s > self.t_begin_s):
@@ -62,17 +73,19 @@ class ToeOff:
             raise ValueError(f"ToeOff.toe_x_m must be finite and > 0 (the toe line ahead of the sole centre), got {self.toe_x_m}")
 
     def active(self, t: float) -> bool:
-        """The heel is up (or lifting) at t: t_begin_s <= t < t_end_s."""
+        """The heel is up (or lifting, or lowering after a toe-first landing) at t: t_begin_s <= t < t_end_s."""
         return self.t_begin_s <= t < self.t_end_s
 
     def sample(self, t: float) -> SwingSample:
-        """Sole pose, velocity and acceleration at t (W; held flat before t_begin_s, pitched after t_end_s)."""
+        """Sole pose, velocity and acceleration at t (W; a toe-off is held flat before t_begin_s and pitched after
+        t_end_s, a landing pitched before t_begin_s and flat after t_end_s)."""
         T = self.t_end_s - self.t_begin_s
         tau = min(1.0, max(0.0, (t - self.t_begin_s) / T))
-        phi = self.pitch_rad * min_jerk(tau)
+        sign = -1.0 if self.landing else 1.0
+        phi = self.pitch_rad * (1.0 - min_jerk(tau) if self.landing else min_jerk(tau))
         inside = 0.0 < tau < 1.0
-        phid = self.pitch_rad * min_jerk_d1(tau) / T if inside else 0.0
-        phidd = self.pitch_rad * min_jerk_d2(tau) / T ** 2 if inside else 0.0
+        phid = sign * self.pitch_rad * min_jerk_d1(tau) / T if inside else 0.0
+        phidd = sign * self.pitch_rad * min_jerk_d2(tau) / T ** 2 if inside else 0.0
         R0 = self.start.rotation
         c, s = math.cos(phi), math.sin(phi)
         R = R0 @ np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
@@ -85,18 +98,50 @@ class ToeOff:
         return SwingSample(p_T + r, v, a, R, w, dw)
 
     def end_pose(self) -> FootPose:
-        """The pitched pose at lift-off, where the step's swing starts."""
-        X = self.sample(self.t_end_s)
+        """The pitched pose at lift-off, where the step's swing starts (a toe-off)."""
+        return self._pose_at(self.t_end_s)
+
+    def begin_pose(self) -> FootPose:
+        """The pitched pose at the touch-down, where the step's swing ends (a landing)."""
+        return self._pose_at(self.t_begin_s)
+
+    def _pose_at(self, t: float) -> FootPose:
+        X = self.sample(t)
         roll, pitch, yaw = pin.rpy.matrixToRpy(X.rotation)
         return FootPose(self.side, X.position, float(yaw), float(pitch), float(roll))
 
 
-def plan_toe_offs(footsteps: FootstepPlan) -> dict:
-    """The toe-offs of a footstep plan (step index -> `ToeOff`), by its limits' ``toe_off_*`` fields."""
+def plan_toe_landings(footsteps: FootstepPlan) -> dict:
+    """The toe-first landings of a footstep plan (step index -> `ToeOff` with ``landing``), by its limits'
+    ``toe_landing_pitch_rad`` (0: none), ``toe_off_duration_s`` and ``toe_off_min_rise_m``."""
+    L = footsteps.limits
+    if not L.toe_landing_pitch_rad > 0.0:
+        return {}
+    toe_x = float(max(x for x, _ in L.foot_polygon))
+    out = {}
+    for s in footsteps.steps:
+        stance = footsteps.foot_pose_at(s.side.other, s.t_touchdown_s)
+        if stance.position[2] - s.position[2] < L.toe_off_min_rise_m:
+            continue
+        # the double support after the touch-down: until the next lift-off of either foot
+        t_next = min([p.t_liftoff_s for p in footsteps.steps if p.t_liftoff_s >= s.t_touchdown_s - 1e-9],
+                     default=footsteps.t_end_s)
+        T = min(L.toe_off_duration_s, 0.5 * (t_next - s.t_touchdown_s))
+        if T < _MIN_DURATION_S:
+            continue
+        out[s.index] = ToeOff(s.side, s.index, s.pose(), s.t_touchdown_s, s.t_touchdown_s + T,
+                              L.toe_landing_pitch_rad, toe_x, landing=True)
+    return out
+
+
+def plan_toe_offs(footsteps: FootstepPlan, landings: dict | None = None) -> dict:
+    """The toe-offs of a footstep plan (step index -> `ToeOff`), by its limits' ``toe_off_*`` fields; a toe-off
+    begins after the end of a toe-first landing (of ``landings``) in the same double support."""
     L = footsteps.limits
     if not L.toe_off_pitch_rad > 0.0:
         return {}
     toe_x = float(max(x for x, _ in L.foot_polygon))
+    landed = [x.t_end_s for x in (landings or {}).values()]
     out = {}
     for s in footsteps.steps:
         stance = footsteps.foot_pose_at(s.side.other, s.t_liftoff_s)
@@ -106,6 +151,7 @@ def plan_toe_offs(footsteps: FootstepPlan) -> dict:
         # the double support before the lift-off: since the last touch-down of either foot
         t_ds = max([p.t_touchdown_s for p in footsteps.steps if p.t_touchdown_s <= s.t_liftoff_s + 1e-9],
                    default=footsteps.t_start_s)
+        t_ds = max([t_ds] + [t for t in landed if t <= s.t_liftoff_s + 1e-9])
         T = min(L.toe_off_duration_s, s.t_liftoff_s - t_ds)
         if T < _MIN_DURATION_S:
             continue

@@ -63,7 +63,7 @@ from .footsteps import FootstepPlan, FootstepPlanner, StepLimits
 from .posture_ik import IkTargets, PostureIk, PostureIkError
 from .profiles import min_jerk, min_jerk_d1, min_jerk_d2
 from .swing import SwingSample, SwingTrajectory
-from .toe_off import plan_toe_offs
+from .toe_off import plan_toe_landings, plan_toe_offs
 from .zmp import ZmpPlanner
 from .zmp_reference import zmp_reference_from_footstep_plan
 
@@ -74,7 +74,7 @@ COM_HEIGHT_BLEND_FRACTION = 1.0
 COM_RISE_CENTRE = 1.0  # where in the double support onto the higher foot the rise is half done (0 touch-down, 1 lift-off)
 # where the COM drop onto a lower tread is centred, between the lift-off (0) and the touch-down (1) of the foot that
 # steps down: the first of these whose planned single-support torques are within the limits (`_torque_overload`)
-COM_DROP_CENTRES = (0.0, 0.5, 1.0)
+COM_DROP_CENTRES = (0.0, 0.5, 1.0, 1.25, 1.5)
 
 
 class WalkingSample:
@@ -157,13 +157,14 @@ class WalkingPlan:
 
     def __init__(self, footsteps: FootstepPlan, zmp_reference, zmp_plan, swings: dict, ik: PostureIk, grid_t,
                  q, v, a, support_knots, com_knots, com_height_m: float, build_time_s: float, ik_times_s,
-                 toe_offs: dict | None = None):
+                 toe_offs: dict | None = None, toe_landings: dict | None = None):
         self.footsteps = footsteps
         self.zmp_reference = zmp_reference
         self.zmp_plan = zmp_plan
         self.swings = swings  # step index -> SwingTrajectory
         self.toe_offs = dict(toe_offs or {})  # step index -> ToeOff (the heel lift before that step's lift-off)
-        self._toe_windows = _toe_windows(self.toe_offs)
+        self.toe_landings = dict(toe_landings or {})  # step index -> ToeOff (landing: the heel lowers after it)
+        self._toe_windows = _toe_windows(self.toe_offs, self.toe_landings)
         self.ik = ik
         self.model = ik.model
         self.grid_t = grid_t
@@ -234,40 +235,53 @@ class WalkingPlan:
         if not (math.isfinite(com_height_m) and com_height_m > 0):
             raise ValueError(f"WalkingPlan.build: com_height_m must be finite and > 0, got {com_height_m}")
         drops = any(p.position[2] < p.start.position[2] - 1e-3 for p in footsteps.steps)
-        best, error = None, None
-        for centre in (COM_DROP_CENTRES if drops else COM_DROP_CENTRES[-1:]):
+        args = (footsteps, ik, com_height_m, height_fn, zmp_planner, x0, q_init, dt_s)
+        if not drops:
+            return cls._build(*args, 1.0, t_build)
+        # each COM-drop candidate screened on a sparse IK pass (the samples `_torque_overload` checks), the table
+        # built once, for the first candidate within the limits (else the least overloaded)
+        ranked, error = [], None
+        for centre in COM_DROP_CENTRES:
             try:
-                plan = cls._build(footsteps, ik, com_height_m, height_fn, zmp_planner, x0, q_init, dt_s, centre, t_build)
+                overload = cls._build(*args, centre, t_build, screen_stride=_OVERLOAD_STRIDE)
             except PostureIkError as e:  # out of reach with this drop: try the next one
                 error = error or e
                 continue
+            ranked.append((overload, centre))
+            if overload <= 1.0:
+                ranked = [ranked[-1]]
+                break
+        for _, centre in sorted(ranked):
+            try:
+                plan = cls._build(*args, centre, t_build)
+            except PostureIkError as e:  # reached on the sparse pass, not on the full grid
+                error = error or e
+                continue
             plan.com_drop_centre = centre
-            if not drops:
-                return plan
             plan.torque_overload = _torque_overload(plan)
-            if plan.torque_overload <= 1.0:
-                return plan
-            if best is None or plan.torque_overload < best.torque_overload:
-                best = plan
-        if best is None:
-            raise error
-        return best
+            return plan
+        raise error
 
     @classmethod
-    def _build(cls, footsteps, ik, com_height_m, height_fn, zmp_planner, x0, q_init, dt_s, drop_centre, t_build):
-        """`build` with the COM drop centred at ``drop_centre`` (see COM_DROP_CENTRES)."""
+    def _build(cls, footsteps, ik, com_height_m, height_fn, zmp_planner, x0, q_init, dt_s, drop_centre, t_build,
+               screen_stride: int | None = None):
+        """`build` with the COM drop centred at ``drop_centre`` (see COM_DROP_CENTRES). With ``screen_stride``: only
+        the posture of every ``screen_stride``-th grid sample in single support (warm-started from the previous one),
+        and the largest static overload of those postures (`_torque_overload`) instead of a plan."""
         L = footsteps.limits
         ref = zmp_reference_from_footstep_plan(footsteps)
         planner = zmp_planner if zmp_planner is not None else ZmpPlanner(com_height=com_height_m)
         zplan = planner.plan(ref.times, ref.knots, x0)
-        toe_offs = plan_toe_offs(footsteps)
-        swings = {  # a step after a toe-off starts from the pitched foot
-            s.index: SwingTrajectory(toe_offs[s.index].end_pose() if s.index in toe_offs else s.start, s.pose(),
+        landings = plan_toe_landings(footsteps)
+        toe_offs = plan_toe_offs(footsteps, landings)
+        swings = {  # a step after a toe-off starts from the pitched foot, one onto a toe-first landing ends pitched
+            s.index: SwingTrajectory(toe_offs[s.index].end_pose() if s.index in toe_offs else s.start,
+                                     landings[s.index].begin_pose() if s.index in landings else s.pose(),
                                      s.t_liftoff_s, s.t_touchdown_s, height_fn, L.foot_polygon,
                                      L.swing_height_m, L.swing_clearance_m)
             for s in footsteps.steps
         }
-        toe_windows = _toe_windows(toe_offs)
+        toe_windows = _toe_windows(toe_offs, landings)
         support_knots, com_knots = _support_heights(footsteps, ref, drop_centre)
 
         t0, t1 = footsteps.t_start_s, footsteps.t_end_s
@@ -287,9 +301,12 @@ class WalkingPlan:
         zc, zcd, zcdd = _blend(com_knots[0], com_knots[1], grid)
         zc = zc + com_height_m
         qk = q_init if q_init is not None else None
+        overload = _StaticOverload(ik) if screen_stride else None
         for i, t in enumerate(grid):
-            feet, vel, acc, yaws = {}, np.zeros(12), np.zeros(12), []
             step = footsteps.step_in_flight(t)
+            if overload is not None and (step is None or i % screen_stride):
+                continue
+            feet, vel, acc, yaws = {}, np.zeros(12), np.zeros(12), []
             for j, side in enumerate(SIDES):
                 if step is not None and step.side is side:
                     sw = swings[step.index].sample(t)
@@ -317,8 +334,13 @@ class WalkingPlan:
                 raise PostureIkError(f"WalkingPlan.build: posture at plan time t = {t:.3f} s: {e}") from None
             q[i] = qk = r.q
             ik_times[i] = r.total_time_s
+            if overload is not None:
+                overload.add(qk, step.side.other)
+                continue
             xdot[i] = np.concatenate([vel, [comd[i, 0], comd[i, 1], zcd[i]]])
             xddot[i] = np.concatenate([acc, [comdd[i, 0], comdd[i, 1], zcdd[i]]])
+        if overload is not None:
+            return overload.worst
         # v, a: projections of central differences onto J v = x_dot, J a = x_ddot - J_dot v
         v = np.zeros((N, nv))
         a = np.zeros((N, nv))
@@ -331,7 +353,7 @@ class WalkingPlan:
             aref = (v[hi] - v[lo]) / (grid[hi] - grid[lo]) if hi > lo else np.zeros(nv)
             a[i] = ik.acceleration(q[i], v[i], xddot[i], aref)
         return cls(footsteps, ref, zplan, swings, ik, grid, q, v, a, support_knots, com_knots, com_height_m,
-                   time.perf_counter() - t_build, ik_times, toe_offs)
+                   time.perf_counter() - t_build, ik_times, toe_offs, landings)
 
     # ------------------------------------------------------------------ per tick
     def support_height(self, t: float) -> float:
@@ -469,34 +491,47 @@ def _build_tick_table(plan: "WalkingPlan"):
                                      a["com_blends"], a["support_t"], a["support_z"])
 
 
-def _torque_overload(plan: "WalkingPlan", stride: int = 5) -> float:
+_OVERLOAD_STRIDE = 5  # grid samples between the postures whose static load is checked
+
+
+def _torque_overload(plan: "WalkingPlan", stride: int = _OVERLOAD_STRIDE) -> float:
     """The largest static joint torque of the planned single-support postures over its limit, max |tau_j| / tau_max_j
-    (every ``stride``-th grid sample): tau = g(q) - J_S' f, with g Pinocchio's generalized gravity and f the stance
-    sole's wrench that the floating base's six rows determine (J_S,base' f = g_base). Static, because the posture
-    table's accelerations (differences of IK solutions) are too rough for the inverse dynamics of light joints; in
-    double support the split of the load between the feet is the QP's choice, so those samples are not checked."""
-    m = plan.model
-    d = m.createData()
-    lim = np.asarray(m.effortLimit[6:], dtype=float)
-    lim = np.where(lim > 0, lim, np.inf)
-    worst = 0.0
+    (every ``stride``-th grid sample, `_StaticOverload`)."""
+    load = _StaticOverload(plan.ik)
     for i in range(0, len(plan.grid_t), stride):
         step = plan.step_in_flight(float(plan.grid_t[i]))
-        if step is None:
-            continue
-        q = plan.q_table[i]
+        if step is not None:
+            load.add(plan.q_table[i], step.side.other)
+    return load.worst
+
+
+class _StaticOverload:
+    """The largest static joint torque over its limit, max_j |tau_j| / tau_max_j, of single-support postures q:
+    tau = g(q) - J_S' f, with g Pinocchio's generalized gravity and f the stance sole's wrench that the floating
+    base's six rows determine (J_S,base' f = g_base). Static, because the posture table's accelerations (differences
+    of IK solutions) are too rough for the inverse dynamics of light joints; in double support the split of the
+    load between the feet is the QP's choice, so those postures are not checked."""
+
+    def __init__(self, ik: PostureIk):
+        self.ik, self.model = ik, ik.model
+        self.data = self.model.createData()
+        lim = np.asarray(self.model.effortLimit[6:], dtype=float)
+        self.limit = np.where(lim > 0, lim, np.inf)
+        self.worst = 0.0
+
+    def add(self, q: np.ndarray, stance: Side) -> None:
+        m, d = self.model, self.data
         g = pin.computeGeneralizedGravity(m, d, q)
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
-        J = pin.getFrameJacobian(m, d, plan.ik.frame_ids[step.side.other.value], pin.LOCAL_WORLD_ALIGNED)
+        J = pin.getFrameJacobian(m, d, self.ik.frame_ids[stance.value], pin.LOCAL_WORLD_ALIGNED)
         f = np.linalg.lstsq(J[:, :6].T, g[:6], rcond=None)[0]
-        worst = max(worst, float(np.max(np.abs(g[6:] - J[:, 6:].T @ f) / lim)))
-    return worst
+        self.worst = max(self.worst, float(np.max(np.abs(g[6:] - J[:, 6:].T @ f) / self.limit)))
 
 
-def _toe_windows(toe_offs: dict) -> list:
-    """The plan's toe-offs (step index -> ToeOff) in time order."""
-    return sorted(toe_offs.values(), key=lambda x: x.t_begin_s)
+def _toe_windows(toe_offs: dict, landings: dict | None = None) -> list:
+    """The plan's toe-offs and toe-first landings (step index -> ToeOff) in time order (they do not overlap)."""
+    return sorted([*toe_offs.values(), *(landings or {}).values()], key=lambda x: x.t_begin_s)
 
 
 def _toe_off_at(windows: list, t: float):

@@ -65,6 +65,9 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
                                            #   (default: from leg reach, locoqp.robots.derived.walking_com_height)
     toe_off_pitch = 0.0, toe_off_duration_s = 0.3  # heel lift (rad) of the trailing foot when climbing
                                            #   and its duration (0: no toe-off; see planning.toe_off)
+    toe_landing_pitch = 0.0                # toes-down pitch (rad) of a foot landing on a lower tread (0: flat)
+    step_down_double_support_s = 0.0       # least double support (s) after a step down (0: double_support_s)
+    step_down_zmp_shift = 0.0              # ZMP ahead of the stance foot's centre (m) while a foot steps down
 
     [links]                                # ? URDF links that scenarios refer to by role
     left_hand = "...", right_hand = "...", torso = "..."
@@ -155,10 +158,14 @@ class WalkingLimits:
     com_height_m: float | None = None  # walking COM height above the support plane (None: from leg reach)
     toe_off_pitch: float = 0.0  # rad: heel lift of the trailing foot when climbing (0: none; see planning.toe_off)
     toe_off_duration_s: float = 0.3
+    toe_landing_pitch: float = 0.0  # rad: toes-down pitch of a foot landing on a lower tread (0: flat landing)
+    step_down_double_support_s: float = 0.0  # s: least double support after a step down (0: double_support_s)
+    step_down_zmp_shift: float = 0.0  # m: ZMP ahead of the stance foot's centre in the single support of a step down
 
 
 # [walking] keys that may be zero
-_WALKING_NONNEGATIVE = ("max_step_height", "min_step_width", "toe_off_pitch", "max_step_back", "swing_clearance",
+_WALKING_NONNEGATIVE = ("max_step_height", "min_step_width", "toe_off_pitch", "toe_landing_pitch",
+                        "step_down_double_support_s", "step_down_zmp_shift", "max_step_back", "swing_clearance",
                         "foothold_edge_margin", "flatness_tolerance", "double_support_s")
 
 
