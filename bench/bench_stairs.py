@@ -1,6 +1,7 @@
 """Stair benchmark: the highest single riser each robot walks up and down, found by bisection.
 
     python bench/bench_stairs.py --out bench/results/stairs [--robots talos,atlas] [--max-rise 0.3] [--tol 0.005]
+        [--check-step 0.025]
     python bench/bench_stairs.py --layouts --rises 0.15,0.2 --out bench/results/stairs_layouts [--robots talos,atlas]
 
 One riser at x = 0.3 m ahead of the start: up, the robot starts on the ground and walks to a goal 0.7 m
@@ -156,6 +157,8 @@ def main(argv=None):
     ap.add_argument("--robots", default="talos,atlas")
     ap.add_argument("--max-rise", type=float, default=0.3, help="upper end of the search (m)")
     ap.add_argument("--tol", type=float, default=0.005, help="bisection tolerance (m)")
+    ap.add_argument("--check-step", type=float, default=0.025,
+                    help="the risers below the highest walked that are also walked, every CHECK_STEP m")
     ap.add_argument("--layouts", action="store_true", help="count the 9 layouts walked at each of --rises instead")
     ap.add_argument("--rises", default="0.15,0.2", help="risers (m) of --layouts, comma-separated")
     ap.add_argument("--directions", default="up,down", help="directions of --layouts: up, down or both")
@@ -177,7 +180,7 @@ def main(argv=None):
     for name in args.robots.split(","):
         robot = Robot.load(name)
         for down in (False, True):
-            best, runs = highest(robot, down, args.max_rise, args.tol)
+            best, runs = highest(robot, down, args.max_rise, args.tol, args.check_step)
             results[f"{name} {'down' if down else 'up'}"] = {"highest_m": best, "runs": runs}
             good = [r for r in runs if r["ok"] and r["rise_m"] == best]
             bad = sorted((r for r in runs if not r["ok"] and r["rise_m"] > best), key=lambda r: r["rise_m"])
@@ -188,7 +191,8 @@ def main(argv=None):
             below = ", ".join(f"{r['rise_m'] * 100:.1f} cm" for r in runs if not r["ok"] and r["rise_m"] < best) or "none"
             lines.append(f"| {name} | {'down' if down else 'up'} | {best * 100:.1f} cm | {fail} | {below} | {kt} |")
     write_report(out / "stairs", "Stair benchmark: highest single riser",
-                 f"bisection to {args.tol * 100:.1f} cm between 0 and {args.max_rise * 100:.0f} cm, "
+                 f"bisection to {args.tol * 100:.1f} cm between 0 and {args.max_rise * 100:.0f} cm (every "
+                 f"{args.check_step * 100:.1f} cm below the highest walked too), "
                  f"{time.perf_counter() - t0:.0f} s wall in all.", lines, results)
 
 
