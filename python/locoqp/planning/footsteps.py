@@ -400,6 +400,24 @@ class FootstepPlanner:
         return best
 
     # ---------------------------------------------------------------- checks
+    def _check_trailing_climb(self, start: FootPose, stance: FootPose, swing: FootPose, what: str) -> None:
+        """A trailing foot that climbs a riser onto the stance foot's tread lands at most half a step length
+        (``max_step_length_m / 2``) ahead of it (a retryable ``max_step_length_m`` violation: the planner adds a
+        step). It leaves the lower tread on its toes while the COM rises over the stance foot, and a longer
+        swing from there is more than its leg reaches: Talos, 20 cm up with the riser 0.32 m ahead and the goal
+        0.75 m, planned the trailing foot 0.28 m ahead (a 0.58 m swing up), and its toes lost the lower tread."""
+        L = self.limits
+        rise = swing.position[2] - start.position[2]
+        if rise < L.toe_off_min_rise_m or abs(swing.position[2] - stance.position[2]) > _STEP_UP_M:
+            return
+        c, s = math.cos(stance.yaw), math.sin(stance.yaw)
+        d = swing.position - stance.position
+        fwd = c * d[0] + s * d[1]
+        if fwd > 0.5 * L.max_step_length_m + 1e-9:
+            raise FootstepPlanningError(f"{what}: a trailing foot climbing {rise:.3f} m lands {fwd:.3f} m ahead of the "
+                                        f"stance foot > max_step_length_m / 2 = {0.5 * L.max_step_length_m}",
+                                        "max_step_length_m")
+
     def check_step(self, stance: FootPose, swing: FootPose, what: str = "step") -> None:
         """Raises FootstepPlanningError if placing ``swing`` while standing on ``stance`` breaks a limit."""
         L = self.limits
@@ -649,6 +667,7 @@ class FootstepPlanner:
             if shift and p.position[2] > feet[side.other].position[2] + _STEP_UP_M:
                 p = self._pull_back_step_up(p, feet[side.other], b.yaw)
             self.check_step(feet[side.other], p, f"{what}, step {k} ({side.value})")
+            self._check_trailing_climb(feet[side], feet[side.other], p, f"{what}, step {k} ({side.value})")
             feet[side] = p
             out.append(p)
 
