@@ -93,7 +93,7 @@ def test_talos_walks_one_20cm_riser_and_stands_on_the_goal_level(talos, talos_st
 
 
 @pytest.mark.parametrize("riser_x, goal_x", [(0.28, 0.65), (0.32, 0.75)])
-def test_a_trailing_foot_climbing_a_riser_lands_at_most_half_a_step_ahead_of_the_stance_foot(talos, riser_x, goal_x):
+def test_a_trailing_foot_climbing_a_riser_lands_at_most_3_4_of_a_step_ahead_of_the_stance_foot(talos, riser_x, goal_x):
     terrain = Terrain.stairs(start_x=riser_x, n_steps=1, rise_m=RISE_M, run_m=0.3, landing_m=1.0, descend=False)
     limits = StepLimits.from_robot(talos, max_step_up_m=RISE_M + 1e-6, max_step_down_m=RISE_M + 1e-6)
     fp, _ = W.plan_footsteps(talos, "goal", goal=(goal_x, 0.0, 0.0), height_fn=terrain.height, limits=limits)
@@ -101,6 +101,6 @@ def test_a_trailing_foot_climbing_a_riser_lands_at_most_half_a_step_ahead_of_the
     stance = fp.foot_pose_at(trail.side.other, trail.t_liftoff_s)
     assert stance.position[2] == pytest.approx(trail.position[2]) == pytest.approx(RISE_M, abs=1e-6)
     ahead = (trail.position - stance.position) @ stance.rotation[:, 0]
-    assert ahead <= 0.5 * limits.max_step_length_m + 1e-9
+    assert ahead <= 0.75 * limits.max_step_length_m + 1e-9
     final = 0.5 * (fp.final_left.position + fp.final_right.position)
     assert final[0] == pytest.approx(goal_x, abs=1e-6)  # still at the goal (the planner adds steps)

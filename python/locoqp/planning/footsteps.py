@@ -56,6 +56,7 @@ class FootstepPlanningError(LocoqpInputError):
         self.limit = limit
 
 
+_TRAILING_CLIMB_STEPS = 0.75  # how far (in step lengths) a trailing foot climbing a riser lands ahead (_check_trailing_climb)
 _STEP_UP_M = 0.01  # a foot that lands higher than this above the stance foot steps up (_pull_back_step_up)
 
 
@@ -401,11 +402,13 @@ class FootstepPlanner:
 
     # ---------------------------------------------------------------- checks
     def _check_trailing_climb(self, start: FootPose, stance: FootPose, swing: FootPose, what: str) -> None:
-        """A trailing foot that climbs a riser onto the stance foot's tread lands at most half a step length
-        (``max_step_length_m / 2``) ahead of it (a retryable ``max_step_length_m`` violation: the planner adds a
-        step). It leaves the lower tread on its toes while the COM rises over the stance foot, and a longer
-        swing from there is more than its leg reaches: Talos, 20 cm up with the riser 0.32 m ahead and the goal
-        0.75 m, planned the trailing foot 0.28 m ahead (a 0.58 m swing up), and its toes lost the lower tread."""
+        """A trailing foot that climbs a riser onto the stance foot's tread lands at most ``_TRAILING_CLIMB_STEPS``
+        (3/4) of a step length ahead of it (a retryable ``max_step_length_m`` violation: the planner adds a step).
+        It leaves the lower tread on its toes while the COM rises over the stance foot, and a longer swing from
+        there is more than its leg reaches: Talos, 20 cm up with the riser 0.32 m ahead and the goal 0.75 m,
+        planned the trailing foot 0.28 m ahead (a 0.58 m swing up), and its toes lost the lower tread; 0.18-0.22 m
+        ahead walked in every layout. At 1/2 a step length, goals 0.65 m ahead took a shuffle step on the lower
+        level first, and one of those fell."""
         L = self.limits
         rise = swing.position[2] - start.position[2]
         if rise < L.toe_off_min_rise_m or abs(swing.position[2] - stance.position[2]) > _STEP_UP_M:
@@ -413,10 +416,9 @@ class FootstepPlanner:
         c, s = math.cos(stance.yaw), math.sin(stance.yaw)
         d = swing.position - stance.position
         fwd = c * d[0] + s * d[1]
-        if fwd > 0.5 * L.max_step_length_m + 1e-9:
+        if fwd > _TRAILING_CLIMB_STEPS * L.max_step_length_m + 1e-9:
             raise FootstepPlanningError(f"{what}: a trailing foot climbing {rise:.3f} m lands {fwd:.3f} m ahead of the "
-                                        f"stance foot > max_step_length_m / 2 = {0.5 * L.max_step_length_m}",
-                                        "max_step_length_m")
+                                        f"stance foot > {_TRAILING_CLIMB_STEPS} max_step_length_m", "max_step_length_m")
 
     def check_step(self, stance: FootPose, swing: FootPose, what: str = "step") -> None:
         """Raises FootstepPlanningError if placing ``swing`` while standing on ``stance`` breaks a limit."""
