@@ -161,7 +161,7 @@ def main(argv=None):
                     help="the risers below the highest walked that are also walked, every CHECK_STEP m")
     ap.add_argument("--layouts", action="store_true", help="count the 9 layouts walked at each of --rises instead")
     ap.add_argument("--rises", default="0.15,0.2", help="risers (m) of --layouts, comma-separated")
-    ap.add_argument("--directions", default="up,down", help="directions of --layouts: up, down or both")
+    ap.add_argument("--directions", default="up,down", help="directions: up, down or both")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -179,7 +179,7 @@ def main(argv=None):
              "|---|---|---|---|---|---|"]
     for name in args.robots.split(","):
         robot = Robot.load(name)
-        for down in (False, True):
+        for down in [d == "down" for d in args.directions.split(",")]:
             best, runs = highest(robot, down, args.max_rise, args.tol, args.check_step)
             results[f"{name} {'down' if down else 'up'}"] = {"highest_m": best, "runs": runs}
             good = [r for r in runs if r["ok"] and r["rise_m"] == best]
