@@ -92,19 +92,15 @@ def test_talos_walks_one_20cm_riser_and_stands_on_the_goal_level(talos, talos_st
     assert np.all(np.isfinite(run.outcome.log.arrays()["tau"]))
 
 
-def test_com_drop_is_the_earliest_whose_single_support_load_the_robot_carries():
-    # Talos' knees carry an early drop (lowered during the stepping-down swing); Atlas' -300 N m knees carry none
-    # of the candidates on a 20 cm drop within their limits, so it gets the least overloaded: the latest
-    from locoqp.planning import walking_plan as WP
-
-    centres = {}
-    for name in ("talos", "atlas"):
-        robot = Robot.load(name)
-        terrain = _terrain(True)
-        plan = W.build_plan(robot, _footsteps(robot, terrain), height_fn=terrain.height)
-        centres[name] = plan.com_drop_centre
-        if plan.torque_overload <= 1.0:
-            assert plan.com_drop_centre == WP.COM_DROP_CENTRES[0]
-        else:
-            assert plan.com_drop_centre == WP.COM_DROP_CENTRES[-1]
-    assert centres["talos"] < centres["atlas"]
+@pytest.mark.parametrize("riser_x, goal_x", [(0.28, 0.65), (0.32, 0.75)])
+def test_a_trailing_foot_climbing_a_riser_lands_at_most_3_4_of_a_step_ahead_of_the_stance_foot(talos, riser_x, goal_x):
+    terrain = Terrain.stairs(start_x=riser_x, n_steps=1, rise_m=RISE_M, run_m=0.3, landing_m=1.0, descend=False)
+    limits = StepLimits.from_robot(talos, max_step_up_m=RISE_M + 1e-6, max_step_down_m=RISE_M + 1e-6)
+    fp, _ = W.plan_footsteps(talos, "goal", goal=(goal_x, 0.0, 0.0), height_fn=terrain.height, limits=limits)
+    lead, trail = _cross(fp, down=False)
+    stance = fp.foot_pose_at(trail.side.other, trail.t_liftoff_s)
+    assert stance.position[2] == pytest.approx(trail.position[2]) == pytest.approx(RISE_M, abs=1e-6)
+    ahead = (trail.position - stance.position) @ stance.rotation[:, 0]
+    assert ahead <= 0.75 * limits.max_step_length_m + 1e-9
+    final = 0.5 * (fp.final_left.position + fp.final_right.position)
+    assert final[0] == pytest.approx(goal_x, abs=1e-6)  # still at the goal (the planner adds steps)
