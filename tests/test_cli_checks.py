@@ -2,8 +2,11 @@
 built or any tick simulated (the checks run in-process here: ``run_scenario`` and the QP recording are
 replaced by a guard that fails the test if a run starts)."""
 
+import json
 import random
+import re
 import string
+from pathlib import Path
 
 import pytest
 
@@ -20,6 +23,7 @@ def no_run(monkeypatch):
     monkeypatch.setattr(cli.scenarios, "run_scenario", started)
     monkeypatch.setattr(cli, "record_benchmark_sequence", started)
     monkeypatch.setattr(cli.benchmark, "run", started)
+    monkeypatch.setattr(cli, "check_robot", started)
 
 
 def expect_usage_error(capsys, argv, flag):
@@ -60,6 +64,7 @@ def test_unusable_plots_folder_is_rejected_before_the_run(capsys, no_run, paths,
 
 def test_unusable_bench_out_and_missing_qps_are_rejected(capsys, no_run, paths, tmp_path):
     expect_usage_error(capsys, ["bench", "solvers", "--out", str(paths["file"])], "--out")
+    expect_usage_error(capsys, ["robot", "check", "talos", "--no-smoke", "--out", str(paths["under_file"])], "--out")
     expect_usage_error(capsys, ["bench", "solvers", "--out", str(tmp_path), "--qps", str(tmp_path / "no.npz")], "--qps")
 
 
@@ -74,6 +79,8 @@ def test_output_check_leaves_no_file_behind(capsys, no_run, tmp_path):
 BAD_VALUES = [
     (["run", "stand"], "--duration", ["inf", "-inf", "nan", "-1", "0", "1e300", "abc", ""]),
     (["run", "push"], "--impulse", ["inf", "nan", "1e300", "201", "-5", "0", "x"]),
+    (["run", "stand"], "--push", ["front:1e300@1", "front:201@1", "front:0@1", "up:1@1", "nan:1@1", "front:1@-1",
+                                  "front:1@inf", "front:1", ""]),
     (["run", "rough"], "--seed", ["-1", "1.5", "nan", ""]),
     (["run", "noisy"], "--seed", ["-1"]),
     (["run", "walk"], "--steps", ["0", "-3", "201", "2.5", "inf"]),
@@ -124,3 +131,14 @@ def test_fuzzed_values_are_rejected_naming_the_flag(capsys, no_run, prefix, flag
         bad[-1] += ",0"  # four fields
     for value in bad:
         expect_usage_error(capsys, [*prefix, flag, value], flag)
+
+
+def test_a_robot_config_whose_srdf_is_a_folder_is_rejected_naming_the_key(capsys, tmp_path):
+    """A robot TOML whose [nominal] srdf names a folder: one line naming nominal.srdf, exit 2 (it was an
+    IsADirectoryError traceback)."""
+    romeo = (Path(cli.__file__).parent / "robots" / "data" / "romeo" / "romeo.toml").read_text()
+    assert romeo.count("\nsrdf = ") == 1
+    config = tmp_path / "romeo.toml"
+    config.write_text(re.sub(r"\nsrdf = .*", f"\nsrdf = {json.dumps(str(tmp_path))}", romeo))
+    expect_usage_error(capsys, ["robot", "check", str(config), "--no-smoke", "--out", str(tmp_path / "out")],
+                       "nominal.srdf")

@@ -59,10 +59,15 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parse_push(text):
+    """argparse type of --push: a `PushSpec`, its impulse bounded as --impulse's (larger ones only diverge the
+    simulation)."""
     try:
-        return parse_push(text)
+        push = parse_push(text)
     except PushSpecError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+    if push.impulse_Ns > MAX_IMPULSE_NS:
+        raise argparse.ArgumentTypeError(f"IMPULSE must be at most {MAX_IMPULSE_NS:g} N s, got {push.impulse_Ns:g} in {text!r}")
+    return push
 
 
 # ScenarioOptions field -> the flag that sets it (for the "does not apply" errors)
@@ -279,6 +284,8 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_robot(args) -> int:
+    if args.out is not None:
+        check_output_folder(args.out, "--out")
     return check_robot(args.config, out_dir=args.out, smoke=not args.no_smoke)
 
 

@@ -356,6 +356,8 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
     srdf_state = None
     if nt.has("srdf"):
         srdf_path = resolve_path(nt.take("srdf", str), base, pkg_dirs, f"{path}: nominal.srdf")
+        if not srdf_path.is_file():
+            raise nt.error("srdf", f"{str(srdf_path)!r} is not a file (expected the robot's SRDF file)")
         srdf_state = nt.take("srdf_state", str)
     elif nt.has("srdf_state"):
         raise nt.error("srdf_state", "given without nominal.srdf (the SRDF file to read it from)")
