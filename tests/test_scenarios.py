@@ -127,3 +127,47 @@ def test_reduced_push_preset_search_and_demonstration_do_not_fall(robot_name):
     r = run_spec(SCENARIOS["stand"], ScenarioOptions(robot=robot_name, pushes=pushes,
                                                      duration_s=pushes[-1].time_s + standing.DEMO_SPACING_S))
     assert not r.metrics.fell and r.metrics.ended_by == "completed"
+
+
+# The stairs and rough presets whole, as ``locoqp run stairs|rough --robot NAME`` runs them (issue 19: the CLI's
+# short-form tests stop after 2.5 s, before the first riser). The stairs and rough ground keep these walks in the
+# Python loop (the C++ loop takes flat ground only): about 26 + 13 s (Talos) and 15 + 15 s (Atlas) simulated.
+GOAL_TOLERANCE_M = 0.02  # the feet's midpoint at the end against the goal (the presets end within 5 mm)
+GOAL_YAW_TOLERANCE_RAD = 0.05  # (Talos on rough ground ends 0.03 rad off)
+ATLAS_STAIRS_FALL = ("at main 9e83252 Atlas falls on the stairs preset after 6 of 11 planned steps (t = 8.9 s; the "
+                     "README's table, measured before, has 14/14): the stairs helper's issue; strict, so this marker "
+                     "must go once it walks")
+
+
+def stairs_top_m() -> float:
+    """The height of the stairs preset's landing above the ground (m), from its terrain."""
+    terrain = SCENARIOS["stairs"].terrain(0)
+    return max(terrain.height(x, 0.0) for x in np.linspace(0.0, 3.0, 301))
+
+
+@pytest.mark.parametrize("robot_name, preset", [
+    ("talos", "stairs"), ("talos", "rough"), ("atlas", "rough"),
+    pytest.param("atlas", "stairs", marks=pytest.mark.xfail(strict=True, reason=ATLAS_STAIRS_FALL)),
+])
+def test_stairs_and_rough_presets_walk_to_their_goal(robot_name, preset):
+    """The whole preset, default options (seed 0): no fall, the run completed, every planned footstep landed
+    (the rough preset's 10; on the stairs at least one per longest step to the goal), no torque beyond the limits,
+    the feet end at the goal; on the stairs the COM rose by the landing's height (it went up the steps, not around
+    them) and came down again."""
+    spec = SCENARIOS[preset]
+    scenario = Scenario(spec, ScenarioOptions(robot=robot_name))
+    r = scenario.run()
+    m = r.metrics
+    assert not m.fell and m.ended_by == "completed", (m.ended_by, m.steps_completed, m.steps_planned)
+    if preset == "rough":
+        assert m.steps_planned == spec.steps
+    else:
+        assert m.steps_planned >= math.ceil(spec.goal[0] / scenario.robot.walking.max_step_length), m.steps_planned
+    assert m.steps_completed == m.steps_planned
+    assert m.torque_limit_violations == 0 and m.safe_fallback_count == 0
+    assert m.goal_error_m < GOAL_TOLERANCE_M and m.goal_error_yaw < GOAL_YAW_TOLERANCE_RAD, (m.goal_error_m, m.goal_error_yaw)
+    if preset == "stairs":
+        z = r.log.arrays()["p_W_com"][:, 2]
+        top = stairs_top_m()
+        assert z.max() - z[0] > 0.9 * top, (z.max() - z[0], top)
+        assert abs(z[-1] - z[0]) < 0.1 * top, (z[-1] - z[0], top)
