@@ -1,6 +1,6 @@
 """locoqp's SO(3) maths is Pinocchio's (exp3, log3, rpy, Quaternion). These tests hold the hand-written
 formulas locoqp used before (swing.py's Rodrigues exp / log, footsteps.py's Rz Ry Rx, estimation.py's
-rotation-vector quaternion and Hamilton product, scene.py's MuJoCo matrix-to-quaternion) as oracles, and
+rotation-vector quaternion and Hamilton product, scene.py's MuJoCo matrix-to-quaternion, state.py's quaternion-to-matrix) as oracles, and
 check that the code that now calls Pinocchio gives the same numbers, also at the degenerate angles
 (0, tiny, near pi)."""
 
@@ -11,8 +11,11 @@ import numpy as np
 import pytest
 
 from locoqp.planning.swing import SwingTrajectory
+from locoqp.robots import Robot
+from locoqp.simulation import Plant
 from locoqp.simulation.estimation import StateEstimator, StateNoise, perturb_quat_xyzw
 from locoqp.simulation.scene import quat_wxyz_from_R
+from locoqp.simulation.state import quat_xyzw_to_rotation
 from locoqp.vocabulary import FootPose, Side, rotation_zyx
 
 # ---- the old formulas (oracles) -------------------------------------------------------------------
@@ -156,3 +159,31 @@ def test_swing_orientation_equals_the_old_geodesic(dyaw, dpitch):
         g = sw._sigma_scalar(sw._tau(t))[0]
         np.testing.assert_allclose(sw.sample(t).rotation, old_swing_rotation(start.rotation, end.rotation, g),
                                    rtol=0, atol=1e-13)
+
+
+def old_quat_xyzw_to_rotation(q):
+    x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def test_state_map_rotations_are_pinocchios():
+    """`quat_xyzw_to_rotation` (now Pinocchio's quaternion) against the hand-written formula it replaced, and the
+    base velocity of `StateMap.v_mj_to_pin` (the per-tick product it keeps in floats) against R_WB' u with R_WB
+    from Pinocchio: unit and non-unit quaternions (both normalize), to rounding."""
+    plant = Plant(Robot.load("atlas"))
+    m = plant.map
+    rng = np.random.default_rng(3)
+    qpos, qvel = plant.data.qpos.copy(), rng.normal(size=plant.model.nv)
+    qa, a = m.mj_free_qadr, m.mj_free_dadr
+    for scale in (1.0, 1.0 + 1e-9, 0.5, 3.0):
+        for _ in range(50):
+            xyzw = rng.normal(size=4)
+            xyzw *= scale / np.linalg.norm(xyzw)
+            R = quat_xyzw_to_rotation(xyzw)
+            assert np.allclose(R, old_quat_xyzw_to_rotation(xyzw), rtol=0, atol=1e-14)
+            qpos[qa + 3 : qa + 7] = [xyzw[3], *xyzw[:3]]
+            v = m.v_mj_to_pin(qpos, qvel)
+            assert np.allclose(v[0:3], R.T @ qvel[a : a + 3], rtol=0, atol=1e-13)
+            assert np.array_equal(v[3:], qvel.take(m._v_gather)[3:])

@@ -20,18 +20,12 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
 
 def quat_xyzw_to_rotation(qxyzw: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a unit quaternion (x, y, z, w); normalizes first."""
-    x, y, z, w = np.asarray(qxyzw, dtype=float) / np.linalg.norm(qxyzw)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    """R_WB (3, 3) of a quaternion (x, y, z, w), normalized first (Pinocchio's / Eigen's quaternion)."""
+    return pin.Quaternion(np.asarray(qxyzw, dtype=float)).normalized().toRotationMatrix()
 
 
 class StateMap:
@@ -125,8 +119,14 @@ class StateMap:
 
     def v_mj_to_pin(self, qpos: np.ndarray, qvel: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Pinocchio v (nv,) from MuJoCo qpos, qvel: v[0:3] = R_WB' qvel[a:a+3] (R_WB of the normalized
-        quaternion, as `quat_xyzw_to_rotation`, in floats: a 3-vector is cheaper without NumPy), the rest
-        one gather."""
+        quaternion, the rotation of `quat_xyzw_to_rotation`), the rest one gather.
+
+        The one quaternion product written out by hand, in Python floats, because it runs on every tick of the
+        Python loop: ``python bench/bench_state_map.py`` measures it against the same product through
+        Pinocchio's quaternion (2.1x its time side by side; the difference is about 7 % of the median Python-loop
+        standing tick of the same run, 2026-12-17, loaded machine), and the C++ loop (``locoqp._mujoco_loop``, ``readState``) repeats this arithmetic in this order so that
+        both loops log the same rows bit for bit (Eigen's rotation differs in the last bit for about half of
+        all quaternions)."""
         if out is None:
             out = qvel.take(self._v_gather)
         else:
