@@ -26,6 +26,7 @@ M = Mutation
 WALK_TICK = "tests/test_walking_tick.py"
 CLI_CHECKS = ("tests/test_cli_checks.py",)
 RUN_CHECKS = "tests/test_run_checks.py"
+SCENARIO_PRESETS = "tests/test_scenarios.py::test_stairs_and_rough_presets_walk_to_their_goal"
 
 MUTATIONS = [
     # ---------------------------------------------------------------- torque limits
@@ -95,6 +96,25 @@ MUTATIONS = [
         "    if False:\n        raise argparse.ArgumentTypeError"),), CLI_CHECKS),
     M("cli-output-unchecked", "CLI output checks", "an unwritable --json/--video/--record-qps passes the up-front check",
       (("python/locoqp/cli_args.py", 'with open(p, "ab"):', 'with open("/dev/null", "ab"):'),), CLI_CHECKS),
+    M("cli-push-unbounded", "CLI value checks", "--push accepts any impulse (front:1e300@1 diverges the simulation)",
+      (("python/locoqp/cli.py", "    if push.impulse_Ns > MAX_IMPULSE_NS:", "    if False:"),), CLI_CHECKS),
+    M("robot-srdf-folder-accepted", "CLI input checks", "a folder as a robot config's nominal.srdf passes the config check",
+      (("python/locoqp/robots/config.py", "        if not srdf_path.is_file():", "        if False:"),), CLI_CHECKS),
+    # ---------------------------------------------------------------- state conversion
+    M("state-base-rotation-transposed", "state conversion (Pinocchio oracle)",
+      "the per-tick base velocity is rotated by R_WB instead of R_WB' (one term)",
+      (("python/locoqp/simulation/state.py", "out[0] = (1.0 - t * (yy + zz)) * u0 + t * (xy + wz) * u1",
+        "out[0] = (1.0 - t * (yy + zz)) * u0 + t * (xy - wz) * u1"),),
+      ("tests/test_so3_pinocchio.py::test_state_map_rotations_are_pinocchios",)),
+    # ---------------------------------------------------------------- whole presets (stairs, rough)
+    M("walk-cut-short", "whole presets", "a walking preset ends at half its plan (as the 2.5 s short-form tests do)",
+      (("python/locoqp/scenarios/walking.py", "plan.t_end_s - plan.t_start_s + SETTLE_S + extra,",
+        "0.5 * (plan.t_end_s - plan.t_start_s),"),),
+      (f"{SCENARIO_PRESETS}[atlas-rough]",)),
+    M("walk-terrain-unseen", "whole presets", "the walking plan ignores the terrain (plans the stairs as flat ground)",
+      (("python/locoqp/scenarios/walking.py", "height_fn = plant.terrain.height if spec.terrain is not None else None",
+        "height_fn = None"),),
+      (f"{SCENARIO_PRESETS}[talos-stairs]",)),
     # ---------------------------------------------------------------- JSON schema
     M("schema-field-dropped", "JSON schema", "the run JSON loses its ended_by field",
       (("python/locoqp/reports/metrics.py", "        return asdict(self)",

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import filecmp
+import hashlib
 import os
 import shutil
 import subprocess
@@ -37,7 +38,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from catalog import MUTATIONS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_WORK = Path(os.environ.get("TMPDIR", "/tmp")) / "locoqp-mutations"
+# one copy per checkout (two checkouts sharing a copy would run each other's sources and modules)
+DEFAULT_WORK = Path(os.environ.get("TMPDIR", "/tmp")) / f"locoqp-mutations-{hashlib.sha1(str(ROOT).encode()).hexdigest()[:8]}"
 
 
 def tracked_files(root: Path) -> list:
@@ -132,8 +134,10 @@ def main(argv=None) -> int:
     tree = args.work / "tree"
     builder = Builder(tree, args.work / "build")
     sync_tree(ROOT, tree, modules=not builder.configured)  # a copy with its own build keeps its modules
-    if any(m.needs_build for m in chosen):
-        builder.build()  # the unmutated modules of this tree (a no-op when up to date)
+    if builder.configured or any(m.needs_build for m in chosen):
+        # the unmutated modules of this tree (a no-op when up to date): a copy with its own build keeps its
+        # modules, which must follow the C++ sources just synced even when no C++ mutation is chosen
+        builder.build()
     rows, baseline = [], {}
     for m in chosen:
         t0 = time.perf_counter()
