@@ -1,6 +1,7 @@
 """Scenarios through their Python entry point (`Scenario`, `run_spec`): pushes go where ``--push`` says,
 a run cut short by an error still reports the ticks done, and the push preset's trials count only a
-settled recovery; its reduced search and closing demonstration run without a fall for both robots."""
+settled recovery; its reduced search and closing demonstration run without a fall for both robots; the stairs
+and rough presets run whole for both robots and reach their goal."""
 
 import math
 
