@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from locoqp import _control
+from locoqp.robots.controllers import zmp_planner
 
 from .wbc_outputs import WbcOutputs
 from .whole_body import FOOT_ORDER, ControllerError, WholeBodyController, _vec
@@ -59,8 +60,6 @@ class BalanceController(WbcOutputs):
         self.q_reference = robot.q_nominal.copy() if q_reference is None else _vec("q_reference", q_reference, robot.nq)
         self.wbc = WholeBodyController(robot, contact_velocity_gain=contact_velocity_gain, **kwargs)
         self.com_height_m = float(robot.com_height_m if com_height is None else com_height)
-        from locoqp.robots.controllers import zmp_planner
-
         self.planner = zmp_planner(robot, self.com_height_m)
         self._fixed_target = None if zmp_target is None else _vec("zmp_target", zmp_target, 2)
         self.plan = None

@@ -42,7 +42,9 @@ import pinocchio as pin
 
 import locoqp.solver  # noqa: F401  (import _solver before _control: see the report on ControllerQpSettings)
 from locoqp import _control, _planning
+from locoqp.planning import FootstepPlanner, PostureIk, StepLimits, WalkingPlan
 from locoqp.planning.support import FootMode, SupportState
+from locoqp.robots.controllers import zmp_planner
 from locoqp.vocabulary import SIDES, FootPose, Side
 
 from .com_offset import ComOffsetEstimator
@@ -254,9 +256,6 @@ class WalkingController(WbcOutputs):
     def plan_to_goal(self, goal, q, v, t_s: float, height_fn=None, **kwargs):
         """Plan from the measured feet and COM state at (q, v, t_s) to ``goal = (x, y, yaw)``, and follow it.
         kwargs go to ``WalkingPlan.from_goal``. Returns the plan."""
-        from locoqp.planning import FootstepPlanner, PostureIk, StepLimits, WalkingPlan
-        from locoqp.robots.controllers import zmp_planner
-
         q = _vec("q", q, self.robot.nq)
         v = _vec("v", v, self.robot.nv)
         left, right = self.measured_feet(q)
@@ -407,8 +406,6 @@ def recovery_planner_params(robot, com_height_m: float, **overrides):
     """``locoqp._control.RecoveryPlannerParams`` of a robot: the step limits of `StepLimits.from_robot` (length,
     width, the sole rectangle; backwards as far as forwards), the LIP at com_height_m, the ZMP LQR's Q = gains.weights.com x I. overrides:
     fields of the params or of their ``stepper`` (CapturePointStepperParams), by name."""
-    from locoqp.planning import StepLimits
-
     L = StepLimits.from_robot(robot)
     sp = _planning.CapturePointStepperParams()
     sp.gravity_mps2 = float(-robot.model.gravity.linear[2])

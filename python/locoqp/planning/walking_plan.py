@@ -57,6 +57,9 @@ import time
 import numpy as np
 import pinocchio as pin
 
+import locoqp.solver  # noqa: F401  (import _solver before _control, as locoqp.control.walking does)
+from locoqp import _control
+from locoqp.robots.controllers import zmp_planner
 from locoqp.vocabulary import SIDES, FootPose, HeightFn, Side, wrap_angle
 
 from .footsteps import FootstepPlan, FootstepPlanner, StepLimits
@@ -207,8 +210,6 @@ class WalkingPlan:
         kwargs.setdefault("q_init", robot.q_nominal)
         kwargs.setdefault("com_height_m", getattr(robot, "walking_com_height_m", robot.com_height_m))
         if "zmp_planner" not in kwargs:  # the robot's LQR (its gains.weights.com)
-            from locoqp.robots.controllers import zmp_planner
-
             kwargs["zmp_planner"] = zmp_planner(robot, kwargs["com_height_m"])
         return cls.build(fp, ik, height_fn=height_fn, **kwargs)
 
@@ -460,8 +461,6 @@ def _tick_table_arrays(plan: "WalkingPlan") -> dict:
 
 def _build_tick_table(plan: "WalkingPlan"):
     """``locoqp._control.WalkingPlanTable`` of ``plan`` (see `WalkingPlan.tick_table`)."""
-    from locoqp import _control
-
     a = _tick_table_arrays(plan)
     zmp = getattr(plan.zmp_plan, "cpp", plan.zmp_plan)
     return _control.WalkingPlanTable(a["t_start"], a["dt"], a["q"], a["v"], a["a"], a["dq"], a["steps"], a["swings"],

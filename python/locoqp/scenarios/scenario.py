@@ -39,6 +39,7 @@ from locoqp.scenarios.qp_recorder import QpRecorder
 from locoqp.scenarios.runner import run_loop
 from locoqp.simulation import make_plant
 from locoqp.simulation.disturbances import Payload
+from locoqp.simulation.rendering import VideoRecorder
 
 PUSH_SEARCH_SHARE = 0.8  # of the progress bar, for the push preset's search
 
@@ -183,8 +184,6 @@ class Scenario:
         error, out = None, None
         try:
             if options.video_path:
-                from locoqp.simulation.rendering import VideoRecorder  # optional: needs imageio-ffmpeg and GL
-
                 video = VideoRecorder(self.plant, options.video_path)
             if options.viewer:
                 viewer = self.plant.launch_viewer()

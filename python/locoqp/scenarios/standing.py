@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from locoqp.control.walking import SteppingOutputs
-from locoqp.robots.controllers import balance_controller
+from locoqp.robots.controllers import balance_controller, walking_controller
 from locoqp.robots.robot import convex_hull_2d
 from locoqp.scenarios.pushes import NAMED_DIRECTIONS_DEG, PUSH_DURATION_S, PushSpec
 from locoqp.scenarios.runner import run_loop
@@ -77,8 +77,6 @@ class SteppingStandingController(SteppingOutputs):
     weight); overrides: `recovery_planner_params` fields."""
 
     def __init__(self, robot, contact_threshold_N: float | None = None, **overrides):
-        from locoqp.robots.controllers import walking_controller
-
         self.robot = robot
         self.ctrl = walking_controller(robot)
         q0 = robot.q_nominal

@@ -29,6 +29,7 @@ A plant of another simulator provides the same ``read_contacts(out) -> ContactRe
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 import re
 
 import mujoco
@@ -52,6 +53,25 @@ def foot_point_of_geom(model) -> np.ndarray:
                 raise ValueError(f"foot contact geom {m.group(0)!r}: at most {MAX_FOOT_POINTS} points per foot")
             out[g] = i
     return out
+
+
+@dataclass(frozen=True)
+class FootContact:
+    """Measured contact of one foot (world frame W).
+
+    force_W (3,) N: total contact force on the foot; normal_force_N: its component along the contact normals
+    (sum over contacts); cop_W (3,) m: centre of pressure of the normal forces (None when not in contact);
+    n_contacts: number of active MuJoCo contacts.
+    """
+
+    force_W: np.ndarray
+    normal_force_N: float
+    cop_W: np.ndarray | None
+    n_contacts: int
+
+    @property
+    def in_contact(self) -> bool:
+        return self.n_contacts > 0 and self.normal_force_N > 0.0
 
 
 class ContactReading:

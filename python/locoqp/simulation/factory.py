@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from locoqp.errors import LocoqpInputError
 
+from .plant import Plant
+
 SIMULATORS = ("mujoco", "drake")
 
 
@@ -30,8 +32,6 @@ def drake_available() -> bool:
 def make_plant(robot, sim: str = "mujoco", **conditions):
     """A plant of ``robot`` in the simulator ``sim`` ("mujoco" or "drake") with the given conditions."""
     if sim == "mujoco":
-        from .plant import Plant
-
         return Plant(robot, **conditions)
     if sim == "drake":
         if not drake_available():

@@ -26,13 +26,12 @@ Torques beyond the robot's limits saturate at the actuators (as a real drive wou
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 import time
 
 import mujoco
 import numpy as np
 
-from .contacts import ContactReader, ContactReading
+from .contacts import ContactReader, ContactReading, FootContact  # noqa: F401  (FootContact: re-exported)
 from locoqp.vocabulary import FOOT_NAMES
 
 from .disturbances import Drag, Hose, Payload, Push
@@ -53,25 +52,6 @@ def full_mass_matrix(m, d) -> np.ndarray:
     else:
         mujoco.mj_fullM(m, d, M)
     return M
-
-
-@dataclass(frozen=True)
-class FootContact:
-    """Measured contact of one foot (world frame W).
-
-    force_W (3,) N: total contact force on the foot; normal_force_N: its component along the contact normals
-    (sum over contacts); cop_W (3,) m: centre of pressure of the normal forces (None when not in contact);
-    n_contacts: number of active MuJoCo contacts.
-    """
-
-    force_W: np.ndarray
-    normal_force_N: float
-    cop_W: np.ndarray | None
-    n_contacts: int
-
-    @property
-    def in_contact(self) -> bool:
-        return self.n_contacts > 0 and self.normal_force_N > 0.0
 
 
 def combined_cop_W(foot_contacts: dict) -> np.ndarray | None:
@@ -521,8 +501,6 @@ class Plant:
     # ------------------------------------------------------------------ viewing
     def renderer(self, width: int = 640, height: int = 480, **camera):
         """A `locoqp.simulation.rendering.PlantRenderer` (offscreen; MUJOCO_GL=egl works headless)."""
-        from .rendering import PlantRenderer
-
         return PlantRenderer(self, width, height, **camera)
 
     def launch_viewer(self):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .contacts import FootContact
 from .disturbances import Hose, Payload
 from .scene import locate_frame
 
@@ -51,8 +52,6 @@ def sum_foot_contacts(contacts, side_of) -> dict:
     """{"left": FootContact, "right": FootContact} from (geometry, other, pos_W, f_W, n_W) contacts, with
     side_of(geometry) 0 (left), 1 (right) or -1 (not a foot): per foot the total force, the normal force
     sum(f . n) and the centre of pressure sum((f . n) pos) / sum(f . n)."""
-    from .plant import FootContact
-
     acc = {s: [np.zeros(3), 0.0, np.zeros(3), 0] for s in ("left", "right")}
     for g, _, pos, f_W, n_W in contacts:
         k = side_of(g)

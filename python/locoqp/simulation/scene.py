@@ -135,8 +135,6 @@ def build_spec(robot, terrain: Terrain | None = None, contact: ContactOptions | 
     contact = contact or ContactOptions()
     urdf_xml, dropped = drop_unsupported_meshes(robot.urdf_xml)
     if dropped:
-        import warnings
-
         kinds = sorted({pathlib.Path(f).suffix for f in dropped})
         warnings.warn(f"{robot.name}: MuJoCo cannot load {len(dropped)} mesh files ({', '.join(kinds)}): their visual "
                       "and collision geoms are left out of the plant; the feet stand on the config's contact points "
