@@ -22,6 +22,8 @@ import math
 from collections import defaultdict
 from pathlib import Path
 
+from matplotlib.figure import Figure
+
 from locoqp.sweeps.store import MANIFEST, SweepFolderError, read_records
 
 MAX_EXACT_BINS = 16
@@ -205,18 +207,14 @@ def _cross_tables(records, a: Binner, b: Binner, groups) -> list:
 
 
 def write_plots(out: Path, records, params: dict, groups) -> list:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """The report's PNG figures into ``out`` (Matplotlib's `Figure` objects: the global backend is left alone)."""
     written = []
     out.mkdir(parents=True, exist_ok=True)
     if "push.direction_deg" in params:
         d = params["push.direction_deg"]
         t = success_by_bin(records, d)
-        fig, axes = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 4.6), subplot_kw={"projection": "polar"},
-                                 squeeze=False)
+        fig = Figure(figsize=(4.2 * len(groups), 4.6))
+        axes = fig.subplots(1, len(groups), subplot_kw={"projection": "polar"}, squeeze=False)
         for ax, g in zip(axes[0], groups):
             bins = [b for b in d.bins() if t[g][b].n]
             if bins:
@@ -231,7 +229,8 @@ def write_plots(out: Path, records, params: dict, groups) -> list:
     for key, binner in params.items():
         if not binner.numeric or not (key in PLOTTED or key.startswith("model_error.")):
             continue
-        fig, ax = plt.subplots(figsize=(6, 4))
+        fig = Figure(figsize=(6, 4))
+        ax = fig.subplots()
         t = success_by_bin(records, binner)
         for g in groups:
             bins = [b for b in binner.bins() if t[g][b].n]
@@ -246,9 +245,6 @@ def write_plots(out: Path, records, params: dict, groups) -> list:
 
 
 def _save(fig, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
