@@ -146,9 +146,10 @@ def test_ctrl_c_keeps_what_was_written(tmp_path):
 
 
 def test_a_fall_still_writes_the_json_of_the_ticks_done(tmp_path):
-    """A push far beyond what standing recovers: the robot falls, the run stops there, the JSON says so."""
+    """A push far beyond what standing recovers (the largest --push takes, 200 N s): the robot falls, the run stops
+    there, the JSON says so."""
     out = tmp_path / "fall.json"
-    proc = run_cli("run", "stand", "--push", "front:400@0.3", "--duration", "4", "--json", str(out), "--quiet")
+    proc = run_cli("run", "stand", "--push", "front:200@0.3", "--duration", "4", "--json", str(out), "--quiet")
     assert proc.returncode == 0, proc.stderr
     metrics = json.loads(out.read_text())
     _check_schema(metrics)
