@@ -22,7 +22,8 @@ def assert_optimal_with_small_kkt(qp, res):
     # the solver's own residuals match the recomputed ones (its primal residual is an upper bound: rows
     # cleared by a lower bound of their norm are measured with that bound)
     assert rp <= res.primal_residual * (1 + 1e-12) + 1e-16
-    assert res.dual_residual == pytest.approx(rd, abs=1e-13)
+    # (per variable: rounding in each variable's own scale, hence the wider absolute margin, still 1e-2 of TOL)
+    assert res.dual_residual == pytest.approx(rd, abs=1e-11)
 
 
 def relative_gap(z, z_ref):

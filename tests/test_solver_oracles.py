@@ -96,7 +96,8 @@ def solve_proxsuite(W, g, A=None, b=None, P=None, f=None, lb=None, ub=None, eps=
 
 def kkt_residuals(W, g, A, b, P, f, lb, ub, res):
     """Scaled KKT residuals of a locoqp result, recomputed in numpy from the returned multipliers, with
-    the definitions of qp_solver.hpp (each row by its own norm). Also checks the multiplier signs.
+    the definitions of qp_solver.hpp (each row by its own norm, each variable by its own dual scale; the
+    solver's default dual tolerance 1e-9 assumed). Also checks the multiplier signs.
     Returns (primal, dual, compl)."""
     W = dense(W)
     n = W.shape[0]
@@ -118,7 +119,15 @@ def kkt_residuals(W, g, A, b, P, f, lb, ub, res):
             np.maximum(z - ub, 0)]
     rp = max([v.max() for v in viol if v.size] + [0.0]) / zs
     Wz, Ay, Py = W @ z, A.T @ y_eq, P.T @ y_in
-    rd = np.abs(Wz + g + Ay + Py + y_b).max()
+    # dual: each variable's stationarity residual against its own scale, the largest term of its equation
+    # (constraint terms summed in absolute value); the solver reports r_j / cheap_j where that is within
+    # the tolerance (cheap_j: the terms as computed, a lower bound of the scale, so an upper bound)
+    r = np.abs(Wz + g + Ay + Py + y_b)
+    cheap = np.max([np.abs(Wz), np.abs(g), np.abs(Ay), np.abs(Py), np.abs(y_b)], axis=0)
+    full = np.max([cheap, np.linalg.norm(W, axis=1) * zs, np.abs(A.T) @ np.abs(y_eq) + np.abs(P.T) @ np.abs(y_in)], axis=0)
+    tiny = np.finfo(float).tiny
+    rel = r / np.maximum(cheap, tiny)
+    rd = float(np.where(rel <= 1e-9, rel, r / np.maximum(full, tiny)).max(initial=0.0))
     sd = 1 + max(np.abs(Wz).max(), np.abs(g).max(), np.abs(Ay).max() if Ay.size else 0, np.abs(Py).max() if Py.size else 0,
                  np.abs(y_b).max())
     # complementarity: each constraint with a multiplier is tight or its multiplier is negligible
@@ -128,7 +137,7 @@ def kkt_residuals(W, g, A, b, P, f, lb, ub, res):
     act = (y_in > 0) & present
     terms.append(np.minimum(np.abs(Pz[act] - f[act]) / (zs * npn[act]), y_in[act] * npn[act] / sd))
     rc = max([t.max() for t in terms if t.size] + [0.0])
-    return rp, rd / sd, rc
+    return rp, rd, rc
 
 
 def test_oracles_agree_with_each_other():

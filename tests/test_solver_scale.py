@@ -7,7 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pathlib import Path
+
 from locoqp import BlockDiagonalHessian, QpPath, QpSettings, QpSolver, QpStatus
+from locoqp.bench import kkt as harness_kkt
+from locoqp.solver.qp_sequence import QpSequence
 from locoqp.solver.synthetic import random_qp
 from solver_checks import judge, lp_feasible, random_set_counts
 from test_solver_oracles import solve_daqp, solve_quadprog
@@ -61,6 +65,54 @@ def test_an_absent_row_with_large_entries_loosens_no_other_row():
     res = QpSolver().solve(*qp)
     assert res.status == QpStatus.Optimal
     np.testing.assert_allclose(res.z, [1.0, 1.0], atol=1e-12)
+
+
+def _soft_variable_qp(g_s):
+    """v (W 1, g -1: the QP's scale is 1); x (W 1e-6) and a soft s >= 0 (W 2e-8) with x + s = 1. With s at
+    its bound the row's multiplier is -1e-10: negligible for the QP, not for x and s, whose terms are
+    ~1e-6 and ~1e-8 (the feature of the recorded Talos tick below: variable 51, W_jj = 2e-8, at lb = 0)."""
+    inf = np.inf
+    return (np.diag([1.0, 1e-6, 2e-8]), np.array([-1.0, -1e-6 + 1e-10, g_s]), np.array([[0.0, 1.0, 1.0]]),
+            np.array([1.0]), None, None, np.array([-inf, -inf, 0.0]), np.full(3, inf))
+
+
+def _harness_rule(qp, z):
+    """(primal, dual) of the benchmark's per-row, per-variable KKT rule (locoqp.bench.kkt)."""
+    W, g, A, b, P, f, lb, ub = qp
+    n = len(g)
+    P = np.zeros((0, n)) if P is None else P
+    f = np.zeros(0) if f is None else f
+    return harness_kkt.kkt_residuals(harness_kkt.Qp(np.asarray(W), g, A, b, P, f, lb, ub), z)
+
+
+def test_a_soft_variable_warm_started_at_its_bound_is_judged_by_its_own_scale():
+    """The previous tick left s at its bound (g_s = 1e-6); now its multiplier has the wrong sign, by 1e-10.
+    Judged against the QP's scale the bound looked optimal (Optimal, while the benchmark's per-variable
+    dual rule fails by 1e-4); judged per variable it leaves the working set, as from a cold start."""
+    solver = QpSolver()
+    first = solver.solve(*_soft_variable_qp(1e-6))
+    assert first.status == QpStatus.Optimal and list(first.active_set.lower) == [2]
+    qp = _soft_variable_qp(0.0)
+    res = solver.solve(*qp)
+    assert res.status == QpStatus.Optimal, res.message
+    assert max(_harness_rule(qp, res.z)) <= 1e-9
+    cold = QpSolver().solve(*qp)
+    np.testing.assert_allclose(res.z, cold.z, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(res.z, solve_quadprog(*qp), rtol=1e-6, atol=1e-12)
+    assert res.z[2] == pytest.approx(1e-10 / (1e-6 + 2e-8), rel=1e-6)
+
+
+def test_recorded_talos_tick_976_passes_the_per_variable_dual_rule():
+    """Ticks 975 and 976 of the benchmark's 3000 recorded Talos QPs (tests/data; the harness reported tick
+    976 Optimal while it missed the per-variable dual rule by 1.7e-5): warm-started from 975, tick 976 is
+    Optimal and passes the benchmark's rule."""
+    seq = QpSequence.load(Path(__file__).parent / "data" / "solver_ticks_975_976.npz")
+    solver = QpSolver()
+    assert solver.solve(*seq[0].as_tuple()).status == QpStatus.Optimal
+    res = solver.solve(*seq[1].as_tuple())
+    assert res.status == QpStatus.Optimal, res.message
+    primal, dual = harness_kkt.kkt_residuals(harness_kkt.Qp.from_recorded(seq[1]), res.z)
+    assert primal <= 1e-9 and dual <= 1e-9, (primal, dual)
 
 
 @pytest.mark.parametrize("seed", range(5))

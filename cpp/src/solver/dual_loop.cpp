@@ -193,6 +193,53 @@ AddOutcome QpSolverImpl::addConstraint(const Cand& p) {
   }
 }
 
+// After a failed KKT check of a working-set point whose exported multipliers were clamped (res from
+// exportWorkingSolution, the products of computeResiduals still in t3, t5, dz): the working inequality
+// row or bound whose wrong-sign multiplier, clamped to 0, leaves the largest stationarity residual
+// relative to a variable's own dual scale (variableDualScale). mostNegative judges multipliers against
+// one scale for the whole QP, so a bound of a variable whose terms are all tiny (a soft variable with
+// W_jj ~ 1e-8 coupled through small multipliers) can keep a wrong-sign multiplier that is negligible
+// for the QP but not for that variable. If the largest such residual exceeds half the dual tolerance,
+// the constraint leaves the working set (an ordinary drop of a negative multiplier). Returns 1 if one
+// left, 0 if none qualifies, -1 if the factor update failed.
+int QpSolverImpl::dropWrongSignMultiplier() {
+  const double zs = 1.0 + normInf(res.z_.data(), n);
+  double* scale = t1.data();
+  for (int j = 0; j < n; ++j) scale[j] = std::max(variableDualScale(j, zs), kTinyScale);
+  double best = 0.5 * st.dual_tolerance;
+  bool is_row = false;
+  int idx = -1;
+  for (int j = 0; j < n; ++j) {
+    const signed char s = bst[j];
+    if ((s != kLower && s != kUpper) || !(s * ybnd[j] < 0.0)) continue;
+    const double e = std::abs(ybnd[j]) / scale[j];
+    if (e > best) {
+      best = e;
+      is_row = false;
+      idx = j;
+    }
+  }
+  for (int k = 0; k < m; ++k) {
+    if (wrow[k] < neq || !(lam[k] < 0.0)) continue;
+    const double* p = P + (wrow[k] - neq);
+    for (int j = 0; j < n; ++j) {
+      const double e = std::abs(lam[k] * p[j * ldp]) / scale[j];
+      if (e > best) {
+        best = e;
+        is_row = true;
+        idx = k;
+      }
+    }
+  }
+  if (idx < 0) return 0;
+  LOCOQP_TRACE("  drop %s %d (wrong-sign multiplier, %.3g of a variable's scale)\n", is_row ? "row" : "bound",
+               is_row ? wrow[idx] - neq : idx, best)
+  ++iterations;
+  if (is_row) dropRow(idx);
+  else if (!dropBound(idx)) return -1;
+  return 1;
+}
+
 // Runs the active-set method from the current working set (already factored).
 // Returns the status; on Optimal the solution is exported in res.
 // have_point: computeSolution has run on the current working set already.
@@ -270,6 +317,18 @@ QpStatus QpSolverImpl::activeSetLoop(const char** msg, bool have_point) {
         *msg = "non-finite values";
         nonfinite = true;
         return QpStatus::NumericalFailure;
+      }
+      if (clamped) {  // a wrong-sign multiplier that matters for its variable leaves the working set
+        if (budgetSpent()) {
+          *msg = "iteration limit";
+          return QpStatus::IterationLimit;
+        }
+        const int dropped = dropWrongSignMultiplier();
+        if (dropped < 0) {
+          *msg = "factorization update failed";
+          return QpStatus::NumericalFailure;
+        }
+        if (dropped > 0) continue;
       }
       // Residuals slightly above tolerance: iterative refinement on the same factorization.
       bool refined_ok = false;

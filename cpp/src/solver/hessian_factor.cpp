@@ -511,7 +511,34 @@ void HessianFactor::multiply(const double* x, double* y) const {
   }
 }
 
-LOCOQP_HOT
+double HessianFactor::rowNorm(int j) const {
+  const Block& b = blocks_[block_of_[j]];
+  const int jl = j - b.off;
+  double s = 0.0;
+  switch (b.kind) {
+    case Kind::Diagonal:
+      return d_[j];
+    case Kind::LowRankPlusDiagonal: {  // row j of D + V'V: d_j e_j + V' v_j
+      const int k = b.rank;
+      const double* vj = b.V + jl * k;
+      for (int il = 0; il < b.size; ++il) {
+        const double* vi = b.V + il * k;
+        double w = il == jl ? d_[j] : 0.0;
+        for (int c = 0; c < k; ++c) w += vi[c] * vj[c];
+        s += w * w;
+      }
+      break;
+    }
+    case Kind::Dense: {  // the lower triangle is stored: W(r, c) = Wd[r + c ld] for r >= c
+      const auto w = [&b](int r, int c) { return b.Wd[r + static_cast<Eigen::Index>(c) * b.ldw]; };
+      for (int c = 0; c <= jl; ++c) s += w(jl, c) * w(jl, c);
+      for (int r = jl + 1; r < b.size; ++r) s += w(r, jl) * w(r, jl);
+      break;
+    }
+  }
+  return std::sqrt(s);
+}
+
 void HessianFactor::setFree(const bool* free) {
   for (int j = 0; j < n_; ++j) {
     free_[j] = free[j];

@@ -54,6 +54,9 @@ class HessianFactor {
   void inverseColumn(int j, double* y, int* begin, int* end) const;
   /// y = W x (full W, all variables; no elimination).
   void multiply(const double* x, double* y) const;
+  /// |W e_j|_2, the Euclidean norm of row j of W (O(1) for a diagonal block, O(size) for a dense one,
+  /// O(size rank) for diag(d) + U'QU).
+  double rowNorm(int j) const;
 
   /// Variable j leaves / enters the free set.
   void fix(int j);

@@ -126,9 +126,13 @@ bool QpSolverImpl::computeResiduals(bool* finite, bool reuse) {
     if (neq > 0) detail::gemvTAdd(neq, n, A, lda, res.y_eq_.data(), ay);
   }
   // Dual residual and the variables' part of the primal residual: one pass over the variables, in
-  // 4-wide vectors. The reductions are exact (max) or order-insensitive checks (`fin` sums x * 0 over
-  // every term, which is 0 only if all are finite: max() would drop a NaN).
-  v4 vzs = {0, 0, 0, 0}, vz1 = vzs, vrb = vzs, vfin = vzs, vsd = vzs, vrd = vzs, vobj = vzs;
+  // 4-wide vectors. Each variable's stationarity residual is judged first against the largest of its
+  // terms as computed (a lower bound of its dual scale, see variableDualScale); only the variables that
+  // this does not clear are measured with the full scale. The reductions are exact (max) or
+  // order-insensitive checks (`fin` sums x * 0 over every term, which is 0 only if all are finite: max()
+  // would drop a NaN).
+  const v4 vtiny = {kTinyScale, kTinyScale, kTinyScale, kTinyScale};
+  v4 vzs = {0, 0, 0, 0}, vz1 = vzs, vrb = vzs, vfin = vzs, vsd = vzs, vrel = vzs, vobj = vzs;
   int j = 0;
   for (; j + 4 <= n; j += 4) {
     const v4 zj = load4(zz + j), l = load4(lb + j), u = load4(ub + j), y = load4(yb + j);
@@ -136,19 +140,21 @@ bool QpSolverImpl::computeResiduals(bool* finite, bool reuse) {
     vzs = vmax(vzs, vabs(zj));
     vz1 += vabs(zj);
     vrb = vmax(vrb, vmax(l - zj, zj - u));
-    vsd = vmax(vsd, vmax(vmax(vabs(wj), vabs(gj)), vmax(vmax(vabs(aj), vabs(pj)), vabs(y))));
-    vrd = vmax(vrd, vabs(wj + gj + aj + pj + y));
+    const v4 cj = vmax(vmax(vabs(wj), vabs(gj)), vmax(vmax(vabs(aj), vabs(pj)), vabs(y)));
+    vsd = vmax(vsd, cj);
+    vrel = vmax(vrel, vabs(wj + gj + aj + pj + y) / vmax(cj, vtiny));
     vobj += zj * (0.5 * wj + gj);
     vfin += zj * 0.0 + (wj + aj + pj + y) * 0.0;
   }
-  double zs = 0.0, z1 = 0.0, rb = 0.0, sd = 0.0, rd = 0.0, obj = 0.0, fin = 0.0;
+  double zs = 0.0, z1 = 0.0, rb = 0.0, sd = 0.0, rel = 0.0, obj = 0.0, fin = 0.0;
   for (; j < n; ++j) {
     const double zj = zz[j], wj = wz[j], gj = g[j], aj = ay[j], pj = py[j], y = yb[j];
     zs = std::max(zs, std::abs(zj));
     z1 += std::abs(zj);
     rb = std::max(rb, std::max(lb[j] - zj, zj - ub[j]));
-    sd = std::max(sd, std::max(std::max(std::abs(wj), std::abs(gj)), std::max(std::max(std::abs(aj), std::abs(pj)), std::abs(y))));
-    rd = std::max(rd, std::abs(wj + gj + aj + pj + y));
+    const double cj = std::max(std::max(std::abs(wj), std::abs(gj)), std::max(std::max(std::abs(aj), std::abs(pj)), std::abs(y)));
+    sd = std::max(sd, cj);
+    rel = std::max(rel, std::abs(wj + gj + aj + pj + y) / std::max(cj, kTinyScale));
     obj += zj * (0.5 * wj + gj);
     fin += zj * 0.0 + (wj + aj + pj + y) * 0.0;
   }
@@ -156,9 +162,18 @@ bool QpSolverImpl::computeResiduals(bool* finite, bool reuse) {
   z1 += (vz1[0] + vz1[1]) + (vz1[2] + vz1[3]);
   rb = std::max(rb, hmax(vrb));
   sd = 1.0 + std::max(sd, hmax(vsd));
-  rd = std::max(rd, hmax(vrd));
+  rel = std::max(rel, hmax(vrel));
   obj += (vobj[0] + vobj[1]) + (vobj[2] + vobj[3]);
   fin += (vfin[0] + vfin[1]) + (vfin[2] + vfin[3]);
+  if (rel > st.dual_tolerance) {  // some variable is not cleared by the lower bound of its scale
+    rel = 0.0;
+    for (j = 0; j < n; ++j) {
+      const double r = std::abs(wz[j] + g[j] + ay[j] + py[j] + yb[j]);
+      double rj = r / std::max(cheapDualScale(j), kTinyScale);
+      if (rj > st.dual_tolerance) rj = r / std::max(variableDualScale(j, zs), kTinyScale);
+      rel = std::max(rel, rj);
+    }
+  }
   // Bounds: violation / (1 + |z|); complementarity: min(|slack| / (1 + |z|), |y| / dual scale).
   double rp = rb / zs, rc = 0.0;
   for (j = 0; j < n; ++j) {
@@ -193,12 +208,26 @@ bool QpSolverImpl::computeResiduals(bool* finite, bool reuse) {
   }
   res.objective = obj;
   res.primal_residual = rp;
-  res.dual_residual = rd / sd;
+  res.dual_residual = rel;
   res.complementarity = rc;
   *finite = std::isfinite(res.primal_residual) && std::isfinite(res.dual_residual) && std::isfinite(res.complementarity) &&
             fin == 0.0;
   return *finite && res.primal_residual <= st.primal_tolerance && res.dual_residual <= st.dual_tolerance &&
          res.complementarity <= st.primal_tolerance;
+}
+
+double QpSolverImpl::cheapDualScale(int j) const {
+  return std::max(std::max(std::abs(t5[j]), std::abs(g[j])),
+                  std::max(std::max(std::abs(t3[j]), std::abs(dz[j])), std::abs(res.y_bound_[j])));
+}
+
+double QpSolverImpl::variableDualScale(int j, double zs) const {
+  double c = 0.0;  // the constraint terms in absolute value (absent rows have y = 0)
+  const double* a = A + j * lda;
+  for (int i = 0; i < neq; ++i) c += std::abs(res.y_eq_[i] * a[i]);
+  const double* p = P + j * ldp;
+  for (int i = 0; i < nin; ++i) c += std::abs(res.y_ineq_[i] * p[i]);
+  return std::max(std::max(hf.rowNorm(j) * zs, cheapDualScale(j)), c);
 }
 
 LOCOQP_HOT

@@ -235,6 +235,10 @@ struct QpSolverImpl {
   }
 
   void dropRow(int k);
+  // After a failed KKT check with clamped multipliers: drops the working row or bound whose wrong-sign
+  // multiplier matters most relative to a variable's own dual scale (see dual_loop.cpp). 1 dropped,
+  // 0 none qualifies, -1 the factor update failed.
+  int dropWrongSignMultiplier();
 
   // Frees variable j (its bound leaves the working set): S gains c c' / gamma.
   bool dropBound(int j);
@@ -423,6 +427,15 @@ struct QpSolverImpl {
   // With reuse (right after computeSolution + mostViolated at the same point, no multiplier clamped):
   // W z (t5), R' lam (t4 - t2) and P z come from those computations.
   bool computeResiduals(bool* finite, bool reuse = false);
+  // The dual scale of variable j at the point in res, with the products of the last computeResiduals
+  // (W z in t5, A'y_eq in t3, P'y_ineq in dz): the largest term of its stationarity equation
+  // (W z + g + A'y_eq + P'y_ineq + y_bound)_j, the constraint terms summed in absolute value,
+  //   max(|W_j|_2 zs, |(W z)_j|, |g_j|, sum_i |y_eq,i a_ij| + sum_i |y_ineq,i p_ij|, |y_bound,j|),
+  // (zs = 1 + |z|_inf), and its lower bound from the terms as computed, max(|(W z)_j|, |g_j|,
+  // |(A'y_eq)_j|, |(P'y_ineq)_j|, |y_bound,j|), which clears almost every variable without the sums.
+  double variableDualScale(int j, double zs) const;
+  double cheapDualScale(int j) const;
+  static constexpr double kTinyScale = std::numeric_limits<double>::min();  // a zero scale (all terms 0)
 
   // Copies the working-set solution into res (with exact multiplier signs).
   bool clamped = false;  // set by exportWorkingSolution: a multiplier sign was clamped

@@ -180,13 +180,20 @@ struct QpSettings {
 ///                       |a_i z - b_i| / (|a_i| zs),  (p_i z - f_i)_+ / (|p_i| zs),  (lb_j - z_j)_+ / zs,  (z_j - ub_j)_+ / zs
 ///                     (a row whose norm is not needed to clear the tolerance is measured with the lower
 ///                     bound |a_i z| / |z|_1 of its norm: the reported value is then an upper bound)
-///   dual_residual   = |Wz + g + A'y_eq + P'y_ineq + y_bound|_inf
-///                     / (1 + max(|Wz|, |g|, |A'y_eq|, |P'y_ineq|, |y_bound|))   (= 1 + ds: the dual scale)
+///   dual_residual   = max over variables j of |r_j| / s_j,   r = Wz + g + A'y_eq + P'y_ineq + y_bound,
+///                     s_j = max(|W_j| zs, |(Wz)_j|, |g_j|, sum_i |y_eq,i a_ij| + sum_i |y_ineq,i p_ij|, |y_bound,j|)
+///                     (each variable by its own scale, the largest term of its stationarity equation, as the
+///                     rows are: a soft variable with W_jj ~ 1e-8 is not judged against the QP's scale. A
+///                     variable cleared by the terms as computed, max(|(Wz)_j|, |g_j|, |(A'y_eq)_j|,
+///                     |(P'y_ineq)_j|, |y_bound,j|) <= s_j, is measured with that: an upper bound is reported)
 ///   complementarity = max over rows and bounds with a nonzero multiplier y of
-///                       min(|slack| / (|row| zs), |y| |row| / (1 + ds))        (|row| = 1 for a bound)
+///                       min(|slack| / (|row| zs), |y| |row| / (1 + ds))        (|row| = 1 for a bound;
+///                     ds = max over j of the terms above: the QP's dual scale)
 ///                     (a constraint is either tight or its multiplier is negligible in the stationarity)
 /// Optimal <=> primal_residual <= primal_tolerance, dual_residual <= dual_tolerance,
-///             complementarity <= primal_tolerance, and the multiplier signs above hold exactly
+///             complementarity <= primal_tolerance, and the multiplier signs above hold exactly (a
+///             wrong-sign multiplier is set to 0 in the result, so its term counts in the dual residual; the
+///             active-set loop drops a working constraint whose wrong-sign multiplier matters for its variable)
 ///             (on path Fallback, when the polish failed: all three <= fallback_acceptance_tolerance).
 class QpResult {
  public:
