@@ -2,6 +2,7 @@
 model, structure from the kinematic tree, the IK reaches every reachable posture, `locoqp robot check`."""
 
 import pathlib
+import re
 import shutil
 
 import numpy as np
@@ -24,10 +25,14 @@ def atlas_copy(tmp_path):
 
 
 def _with_gains(path, text):
-    """The config at ``path`` with ``text`` (TOML lines) added to its [gains] table."""
+    """The config at ``path`` with ``text`` (one TOML line) set in its [gains] table (replacing that key's line)."""
     s = path.read_text()
     assert "[gains]\n" in s
-    path.write_text(s.replace("[gains]\n", "[gains]\n" + text + "\n", 1))
+    key = text.split("=")[0].strip()
+    s, n = re.subn(rf"^{re.escape(key)}\s*=.*$", text, s, count=1, flags=re.M)
+    if n == 0:
+        s = s.replace("[gains]\n", "[gains]\n" + text + "\n", 1)
+    path.write_text(s)
     return Robot.load(path)
 
 
@@ -98,13 +103,58 @@ def test_the_com_weight_changes_the_balance_torque(atlas, atlas_copy):
     assert np.max(np.abs(taus[0] - taus[1])) > 1.0  # N m
 
 
-def test_defaults_have_one_source_the_config_module(atlas):
-    from locoqp.robots.config import DEFAULT_WEIGHTS, Gains
+def test_the_reference_config_sets_every_gain_and_derives_to_itself():
+    """Talos' config is the one source of the gain values: it sets each one, and the derivation at Talos' own COM
+    height and mass gives them back (so a robot of Talos' size and mass gets Talos' gains)."""
+    from locoqp.robots.config import Gains
+    from locoqp.robots.derived import (GAIN_NAMES, REFERENCE_COM_HEIGHT_M, REFERENCE_MASS_KG, reference_gains,
+                                       resolve_gains)
 
-    ctrl, p = _params(atlas)
-    assert p.force_weight == DEFAULT_WEIGHTS["force"] == Gains().weights["force"]
-    assert np.allclose(np.array(p.posture_weight)[3:6], DEFAULT_WEIGHTS["pelvis"])
-    assert (p.fallback_kp, p.fallback_kd) == (Gains().fallback_kp, Gains().fallback_kd)
+    talos = Robot.load("talos")
+    assert set(talos.gains_source.values()) == {"config"}
+    assert abs(talos.walking_com_height_m - REFERENCE_COM_HEIGHT_M) < 5e-4
+    assert abs(talos.mass_kg - REFERENCE_MASS_KG) < 1e-3
+    alone = resolve_gains(Gains(), REFERENCE_COM_HEIGHT_M, REFERENCE_MASS_KG, {}, 1.0)[0]
+    gains, weights = reference_gains()
+    for k in GAIN_NAMES:
+        assert getattr(alone, k) == pytest.approx(gains[k]) == getattr(talos.gains, k), k
+    assert alone.weights == pytest.approx(weights) == talos.gains.weights
+
+
+def test_derived_gains_scale_with_the_robot_by_similarity(g1):
+    """G1's config sets no gain: each is Talos' carried over by COM height h and mass m. Task gains keep omega T_c
+    and the damping ratio (kp h, kd sqrt(h) constant); each QP cost term keeps its share (Q h^2, w / h^2 of the
+    angular rows, eps m^2 constant; linear rows unchanged); the compiled QP holds these values."""
+    talos = Robot.load("talos")
+    assert set(g1.gains_source.values()) == {"derived"}
+    h, m = g1.walking_com_height_m, g1.mass_kg
+    h0, m0 = talos.walking_com_height_m, talos.mass_kg
+    a, b = g1.gains, talos.gains
+    for task in ("posture", "pelvis", "swing", "fallback"):
+        kp, kd = getattr(a, f"{task}_kp"), getattr(a, f"{task}_kd")
+        assert kp * h == pytest.approx(getattr(b, f"{task}_kp") * h0, rel=1e-3), task
+        assert kd * h**0.5 == pytest.approx(getattr(b, f"{task}_kd") * h0**0.5, rel=1e-3), task
+        assert kp > getattr(b, f"{task}_kp")  # a smaller robot is faster
+    assert a.weights["com"] * h**2 == pytest.approx(b.weights["com"] * h0**2, rel=1e-3)
+    for k in ("posture", "pelvis", "swing"):
+        assert a.weights[k] / h**2 == pytest.approx(b.weights[k] / h0**2, rel=1e-3), k
+    for k in ("pelvis_height", "pelvis_xy"):
+        assert a.weights[k] == b.weights[k]
+    assert a.weights["force"] * m**2 == pytest.approx(b.weights["force"] * m0**2, rel=1e-3)
+    assert a.pd_kp == pytest.approx(b.pd_kp * (m / m0) * (h / h0), rel=1e-3)
+    _, p = _params(g1)
+    assert np.array(p.kp)[6] == a.posture_kp and np.array(p.kd)[0] == a.pelvis_kd
+    assert p.force_weight == a.weights["force"] and np.array(p.posture_weight)[6] == a.weights["posture"]
+    assert (p.fallback_kp, p.fallback_kd) == (a.fallback_kp, a.fallback_kd)
+
+
+def test_derived_pd_scale_is_the_torque_limit_over_the_knees(g1):
+    """Without a [gains.pd_scale] table a joint's PD multiplier is min(1, its torque limit / the knee's)."""
+    kp, _ = g1.pd_gains()
+    lim = np.minimum(-g1.torque_lower, g1.torque_upper)
+    knee = min(lim[g1.actuated_joint_index(k)] for k in g1.structure.knee_joint.values())
+    assert np.allclose(kp / g1.gains.pd_kp, np.minimum(1.0, lim / knee))
+    assert kp.min() < 0.5 * kp.max()  # the wrists are softer than the legs
 
 
 def test_the_compiled_params_have_no_robot_defaults_of_their_own(atlas):

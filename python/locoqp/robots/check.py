@@ -29,6 +29,28 @@ def qp_parameters_line(robot) -> str:
             f"{p.fallback_kp:g}, kd {p.fallback_kd:g}")
 
 
+def gains_lines(robot) -> list:
+    """The gains and QP weights, each with its source: the config's value (with what would be derived, for
+    comparison) or derived from the robot (`derived.resolve_gains`: Talos' scaled by COM height and mass)."""
+    from locoqp.robots.config import Gains
+    from locoqp.robots.derived import GAIN_NAMES, resolve_gains
+
+    g, src = robot.gains, robot.gains_source
+    derived = resolve_gains(Gains(), robot.walking_com_height_m, robot.mass_kg, {}, 1.0)[0]
+
+    def cell(key, value, alone):
+        return f"{key} {value:.4g}" + ("" if src[key] == "derived" else f" (config; derived {alone:.4g})")
+
+    lines = [f"  gains and QP weights (derived: Talos' scaled by walking COM height {robot.walking_com_height_m:.3f} m "
+             f"and mass {robot.mass_kg:.1f} kg, see locoqp.robots.derived):",
+             "    gains: " + ", ".join(cell(k, getattr(g, k), getattr(derived, k)) for k in GAIN_NAMES),
+             "    weights: " + ", ".join(cell(f"weights.{k}", v, derived.weights[k]) for k, v in g.weights.items())]
+    scale = sorted(g.pd_scale.items(), key=lambda kv: kv[1])[:4]
+    lines.append(f"    pd_scale ({src['pd_scale']}): " + (", ".join(f"{n} {v:.3g}" for n, v in scale) + ", ..."
+                                                        if scale else "none"))
+    return lines
+
+
 def robot_card(robot) -> str:
     """The robot card (plain text, one fact a line)."""
     from locoqp.planning.footsteps import StepLimits
@@ -69,10 +91,7 @@ def robot_card(robot) -> str:
     for f in dataclasses.fields(L):
         if f.name != "foot_polygon":
             lines.append(f"    {f.name:28s} {getattr(L, f.name):.4g}")
-    g = robot.gains
-    lines.append("  gains: " + ", ".join(f"{k} {getattr(g, k):g}" for k in g.__dataclass_fields__
-                                          if k not in ("weights", "pd_scale")))
-    lines.append("  QP weights: " + ", ".join(f"{k} {v:g}" for k, v in g.weights.items()))
+    lines += gains_lines(robot)
     lines.append("  as the whole-body QP got them: " + qp_parameters_line(robot))
     from locoqp.simulation.scene import drop_unsupported_meshes
 

@@ -36,15 +36,17 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     [actuation.torque_limits]              # ? overrides of the URDF effort: name = limit | [lower, upper]
     l_leg_kny = [-300.0, 220.0]
 
-    [gains]                                # controller gains (all ? ; defaults: locoqp.robots.config.Gains)
+    [gains]                                # controller gains, all ?: each one left out is derived from the
+                                           #   robot (locoqp.robots.derived.resolve_gains: Talos' values, the
+                                           #   reference, carried over by COM height and mass); shown: Talos'
     posture_kp = 40.0, posture_kd = 12.0   # joint posture task, 1/s^2, 1/s (WholeBodyController joint_kp/kd)
     pelvis_kp = 100.0, pelvis_kd = 20.0    # floating-base posture task (base_kp/kd)
     swing_kp = 400.0, swing_kd = 40.0      # swing foot task-space PD (WalkingController swing_kp/kd)
-    pd_kp = 2000.0, pd_kd = 50.0           # joint-space PD hold of the simulated robot without the QP
+    pd_kp = 1500.0, pd_kd = 30.0           # joint-space PD hold of the simulated robot without the QP
                                            #   (Robot.pd_gains: plant tests, bench_sim), N m/rad, N m s/rad
     fallback_kp = 100.0, fallback_kd = 20.0  # the whole-body controller's gravity-PD fallback (a failed QP and
                                            #   no recent optimal torque), 1/s^2, 1/s
-    [gains.weights]                        # QP cost weights (all ?)
+    [gains.weights]                        # QP cost weights (all ?, derived likewise; shown: Talos')
     com = 1.0                              # ZMP tracking weight Q = com * I of the ZMP LQR (1/m^2)
     posture = 0.001                        # w of the joint posture rows
     pelvis = 0.01                          # w of the base orientation rows
@@ -52,7 +54,8 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     pelvis_xy = 1e-5                       # w of the base x, y rows (small: the ZMP LQR moves the COM)
     swing = 0.01                           # w of the leg joints' rows while walking (the swing foot task)
     force = 1e-8                           # eps on the friction-cone coordinates |beta|^2 (N^-2)
-    [gains.pd_scale]                       # ? per-joint multipliers of pd_kp/pd_kd: name = factor
+    [gains.pd_scale]                       # ? per-joint multipliers of pd_kp/pd_kd: name = factor (derived:
+                                           #   the joint's torque limit over the knee's, at most 1)
 
     [walking]                              # step limits and timing (all ?; default derived from the robot,
                                            #   see locoqp.robots.derived: leg length, foot size, stance width)
@@ -104,24 +107,25 @@ class FootConfig:
 
 @dataclass(frozen=True)
 class Gains:
-    """Controller gains and QP weights: the one source of their defaults (see the module doc for units)."""
+    """Controller gains and QP weights as the config gives them (see the module doc for units). None (a missing
+    weight): derived from the robot (`locoqp.robots.derived.resolve_gains`, Talos' values carried over by the
+    robot's size and mass), their one source. `Robot.gains` holds the resolved values."""
 
-    posture_kp: float = 40.0
-    posture_kd: float = 12.0
-    pelvis_kp: float = 100.0
-    pelvis_kd: float = 20.0
-    swing_kp: float = 400.0
-    swing_kd: float = 40.0
-    pd_kp: float = 2000.0
-    pd_kd: float = 50.0
-    fallback_kp: float = 100.0
-    fallback_kd: float = 20.0
-    weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
-    pd_scale: dict = field(default_factory=dict)  # joint name -> multiplier of pd_kp and pd_kd
+    posture_kp: float | None = None
+    posture_kd: float | None = None
+    pelvis_kp: float | None = None
+    pelvis_kd: float | None = None
+    swing_kp: float | None = None
+    swing_kd: float | None = None
+    pd_kp: float | None = None
+    pd_kd: float | None = None
+    fallback_kp: float | None = None
+    fallback_kd: float | None = None
+    weights: dict = field(default_factory=dict)  # QP weight name (WEIGHT_NAMES) -> value; a missing one is derived
+    pd_scale: dict = field(default_factory=dict)  # joint name -> multiplier of pd_kp and pd_kd; missing: derived
 
 
-DEFAULT_WEIGHTS = {"com": 1.0, "posture": 1e-3, "pelvis": 1e-2, "pelvis_height": 1e-2, "pelvis_xy": 1e-5,
-                   "swing": 1e-2, "force": 1e-8}
+WEIGHT_NAMES = ("com", "posture", "pelvis", "pelvis_height", "pelvis_xy", "swing", "force")
 # keys that were documented but never read by any controller: a config naming them gets this reason
 REMOVED_KEYS = {
     "com_kp": "the COM is driven by the ZMP LQR (its weight: gains.weights.com), not a PD",
@@ -398,19 +402,18 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
     at.finish({"joints", "torque_limits"})
 
     gt = top.sub("gains", required=False)
-    defaults = Gains()
     for key in list(gt.data):
         if key in REMOVED_KEYS:
             raise gt.error(key, f"no longer a config key: {REMOVED_KEYS[key]}")
     scalar_keys = [k for k in Gains.__dataclass_fields__ if k not in ("weights", "pd_scale")]
-    gvals = {key: gt.take(key, float, getattr(defaults, key), nonnegative=True) for key in scalar_keys}
+    gvals = {key: gt.take(key, float, None, nonnegative=True) for key in scalar_keys}
     wt = gt.sub("weights", required=False)
-    weights = dict(DEFAULT_WEIGHTS)
+    weights = {}
     for key in list(wt.data):
         if f"weights.{key}" in REMOVED_KEYS:
             raise wt.error(key, f"no longer a config key: {REMOVED_KEYS['weights.' + key]}")
-        if key not in weights:
-            raise wt.error(key, f"unknown QP weight (allowed: {', '.join(sorted(weights))})")
+        if key not in WEIGHT_NAMES:
+            raise wt.error(key, f"unknown QP weight (allowed: {', '.join(sorted(WEIGHT_NAMES))})")
         weights[key] = wt.take(key, float, positive=True)
     st = gt.sub("pd_scale", required=False)
     pd_scale = _number_table(st, "gains.pd_scale", positive=True)

@@ -1,4 +1,5 @@
-"""Defaults derived from the robot's own model: step limits, timing, the walking COM height, IK weights.
+"""Defaults derived from the robot's own model: step limits, timing, the walking COM height, gains, QP weights,
+IK weights.
 
 Each [walking] key the config does not give is a fraction of one of the robot's sizes (from
 `locoqp.robots.structure`): L the leg length (hip to sole, straight), l_f and w_f the foot's length and width,
@@ -18,13 +19,35 @@ the hip with its knee still bent: the hip may stand at most h_hip,max = sqrt((0.
 the sole. The walking COM height is the nominal one lowered by what the nominal hip height exceeds that
 (a straight-legged nominal pose walks with bent knees; Talos' and Atlas' bent stances are not changed). `Robot`
 then raises it when the knees cannot hold the weight on one sole there (`locoqp.robots.statics`).
+
+Gains and QP weights (:func:`resolve_gains`): Talos' tuned values (its config, talos.toml, sets every one:
+:func:`reference_gains`) carried over to a robot of walking COM height h and mass m by dynamic
+similarity: with lambda = h / h_ref and mu = m / m_ref (Talos: h_ref = 0.877 m, m_ref = 90.272 kg), lengths scale
+by lambda, times by sqrt(lambda) (T_c = sqrt(h / g), the pendulum's time constant, which also sets the step
+timing above), forces by mu. A gain keeps the task's settling time a fixed fraction of T_c (so its damping ratio
+is Talos'), and every QP cost term keeps its share of the cost, each error measured in the robot's own scales:
+
+    task gains (posture, pelvis, swing, fallback; 1/s^2, 1/s)   kp = kp_ref / lambda,  kd = kd_ref / sqrt(lambda)
+    joint PD hold (N m/rad, N m s/rad), torque ~ m g h           pd_kp = pd_kp_ref mu lambda,
+                                                                 pd_kd = pd_kd_ref mu lambda^1.5
+    com (Q on the ZMP error, m, ~ lambda)                        Q = Q_ref / lambda^2
+    posture, pelvis, swing (angular accelerations ~ 1/lambda)    w = w_ref lambda^2
+    pelvis_height, pelvis_xy (linear accelerations ~ g)          w = w_ref
+    force (eps on |beta|^2, forces ~ m g)                        eps = eps_ref / mu^2
+
+A joint's PD multiplier (``pd_scale``), when the config has no [gains.pd_scale] table, is its torque limit over
+the knee's (at most 1): a weaker joint is softer in proportion, so that a deflection saturates it no sooner than
+it saturates the knee. With a table, the joints it does not name keep factor 1.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import pathlib
+from dataclasses import replace
 
-from .config import WalkingLimits
+from .config import WEIGHT_NAMES, Gains, WalkingLimits
 from .structure import KinematicStructure, pendulum_time_s
 
 REACH_FRACTION = 0.95  # of the leg length, for the trailing leg at a longest step
@@ -70,3 +93,64 @@ def ik_joint_weights(s: KinematicStructure) -> dict:
     """IK posture weight per joint from its chain role (`structure.KinematicStructure.joint_roles`): the legs
     1, arms 3, trunk, head and distal joints 10 (see `locoqp.planning.posture_ik` for why the back is stiff)."""
     return {n: ROLE_IK_WEIGHTS[r] for n, r in s.joint_roles.items()}
+
+
+# The reference robot of the gains and weights: Talos, whose config (talos.toml, the one source of the values) sets
+# every gain and weight; its walking COM height and mass:
+REFERENCE_CONFIG = pathlib.Path(__file__).resolve().parent / "data" / "talos" / "talos.toml"
+REFERENCE_COM_HEIGHT_M = 0.877
+REFERENCE_MASS_KG = 90.272
+GAIN_NAMES = ("posture_kp", "posture_kd", "pelvis_kp", "pelvis_kd", "swing_kp", "swing_kd", "fallback_kp",
+              "fallback_kd", "pd_kp", "pd_kd")
+
+
+@functools.lru_cache(maxsize=1)
+def reference_gains() -> tuple[dict, dict]:
+    """(gains by name, QP weights by name) of the reference config (Talos'), each one given there."""
+    from .config import RobotConfigError, parse_config
+
+    g = parse_config(REFERENCE_CONFIG).gains
+    gains = {k: getattr(g, k) for k in GAIN_NAMES}
+    missing = [k for k, v in gains.items() if v is None] + [f"weights.{k}" for k in WEIGHT_NAMES if k not in g.weights]
+    if missing:
+        raise RobotConfigError(f"{REFERENCE_CONFIG}: the reference config must set every gain; missing: gains."
+                               + ", gains.".join(missing))
+    return gains, dict(g.weights)
+
+
+def gain_scale_factors(com_height_m: float, mass_kg: float) -> dict:
+    """Each gain's and weight's factor over Talos' value (see the module doc), by key of `Gains` and weight name."""
+    lam = float(com_height_m) / REFERENCE_COM_HEIGHT_M
+    mu = float(mass_kg) / REFERENCE_MASS_KG
+    f = {}
+    for k in GAIN_NAMES:
+        f[k] = 1.0 / lam if k.endswith("_kp") else 1.0 / math.sqrt(lam)
+    f["pd_kp"], f["pd_kd"] = mu * lam, mu * lam**1.5
+    w = {"com": lam**-2, "posture": lam**2, "pelvis": lam**2, "swing": lam**2, "pelvis_height": 1.0,
+         "pelvis_xy": 1.0, "force": mu**-2}
+    return {**f, **{f"weights.{k}": v for k, v in w.items()}}
+
+
+def resolve_gains(g: Gains, com_height_m: float, mass_kg: float, torque_limit_Nm: dict,
+                  knee_torque_limit_Nm: float) -> tuple[Gains, dict]:
+    """(gains with every None / missing entry derived, source by key: "config" or "derived"); see the module doc.
+    ``torque_limit_Nm``: joint name -> the smaller magnitude of its two limits, for the derived ``pd_scale``."""
+    factor = gain_scale_factors(com_height_m, mass_kg)
+    ref_gains, ref_weights = reference_gains()
+    source = {}
+    vals = {}
+    for k, ref in ref_gains.items():
+        given = getattr(g, k)
+        vals[k] = float(ref * factor[k]) if given is None else float(given)
+        source[k] = "derived" if given is None else "config"
+    weights = {}
+    for k in WEIGHT_NAMES:
+        given = g.weights.get(k)
+        weights[k] = float(ref_weights[k] * factor[f"weights.{k}"]) if given is None else float(given)
+        source[f"weights.{k}"] = "derived" if given is None else "config"
+    if g.pd_scale:  # a [gains.pd_scale] table: the joints it does not name keep factor 1
+        pd_scale = {n: float(g.pd_scale.get(n, 1.0)) for n in torque_limit_Nm}
+    else:
+        pd_scale = {n: min(1.0, float(t) / float(knee_torque_limit_Nm)) for n, t in torque_limit_Nm.items()}
+    source["pd_scale"] = "config" if g.pd_scale else "derived"
+    return replace(g, **vals, weights=weights, pd_scale=pd_scale), source

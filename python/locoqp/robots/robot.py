@@ -21,7 +21,7 @@ from scipy.spatial import ConvexHull, QhullError
 from locoqp.vocabulary import FOOT_NAMES
 
 from .config import RobotConfig, RobotConfigError, parse_config
-from .derived import ik_joint_weights, resolve_walking
+from .derived import ik_joint_weights, resolve_gains, resolve_walking
 from .structure import analyse
 
 DATA_DIR = pathlib.Path(__file__).resolve().parent / "data"
@@ -247,7 +247,8 @@ class Robot:
         q_lower, q_upper (nu,) rad, velocity_limit (nu,) rad/s, inf: none (of the actuated joints),
         feet: {"left": Foot, "right": Foot}, mu, q_nominal (nq,), com_nominal_W (3,), com_height_m,
         walking_com_height_m,
-        gains (Gains), walking (WalkingLimits), root_link.
+        gains (Gains, every entry resolved: the config's or derived), gains_source (key -> "config" | "derived"),
+        walking (WalkingLimits), root_link.
     """
 
     def __init__(self, config: RobotConfig):
@@ -342,7 +343,6 @@ class Robot:
         for n in config.gains.pd_scale:
             if n not in act:
                 raise RobotConfigError(f"{config.path}: gains.pd_scale.{n}: not an actuated joint")
-        self.gains = config.gains
 
         # nominal pose
         values = {}
@@ -400,6 +400,15 @@ class Robot:
         # walking COM height above the support plane ([walking] com_height_m; default from leg reach and knee torque)
         self.walking_com_height_m = float(self.walking.com_height_m)
         self._walking_posture = None
+        # every gain and QP weight the config leaves out: Talos' scaled by COM height and mass (derived.resolve_gains)
+        self.gains, self.gains_source = self._resolve_gains()
+
+    def _resolve_gains(self):
+        limit = {n: min(-lo, hi) for n, lo, hi in zip(self.actuated_joint_names, self.torque_lower, self.torque_upper)}
+        knee = min(limit.get(k, np.inf) for k in self.structure.knee_joint.values())
+        if not np.isfinite(knee):  # a passive knee: scale by the strongest actuated joint
+            knee = max(limit.values())
+        return resolve_gains(self.config.gains, self.walking_com_height_m, self.mass_kg, limit, knee)
 
     def _raise_walking_com_for_the_knees(self) -> None:
         """Raise the derived walking COM height until a knee holds the weight on one sole within
@@ -565,9 +574,10 @@ class Robot:
             raise KeyError(f"{name!r} is not an actuated joint of {self.name}") from None
 
     def pd_gains(self) -> tuple[np.ndarray, np.ndarray]:
-        """Joint-space PD gains (nu,) each: Kp N m/rad, Kd N m s/rad (gains.pd_kp/kd times gains.pd_scale): the
-        PD hold of the simulated robot without the QP (plant tests, bench_sim); not used by the QP controllers."""
-        scale = np.array([self.gains.pd_scale.get(n, 1.0) for n in self.actuated_joint_names])
+        """Joint-space PD gains (nu,) each: Kp N m/rad, Kd N m s/rad (gains.pd_kp/kd times gains.pd_scale, both
+        resolved: `derived.resolve_gains`): the PD hold of the simulated robot without the QP (plant tests,
+        bench_sim); not used by the QP controllers."""
+        scale = np.array([self.gains.pd_scale[n] for n in self.actuated_joint_names])
         return self.gains.pd_kp * scale, self.gains.pd_kd * scale
 
     def description(self) -> dict:
