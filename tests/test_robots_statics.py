@@ -93,3 +93,27 @@ def test_talos_walking_height_is_left_to_its_reach():
     talos = Robot.load("talos")
     assert not any("walking COM height raised" in n for n in talos.notes)
     assert static_knee_torque_ratio(talos, talos.walking_posture) < KNEE_TORQUE_FRACTION
+
+
+def test_a_raised_walking_height_cuts_the_longest_step_to_what_the_legs_reach(romeo):
+    """Romeo's knees raise its hips to ~0.97 of the leg length: the derived longest step is cut so that, in its
+    walking posture (Pinocchio's forward kinematics, not the derivation's hip estimate), a sole half a longest step
+    ahead of or behind the hip lies within RAISED_REACH_FRACTION of the leg's reach (at 0.37 L = 0.25 m it did not:
+    its trailing leg straightened, ZMP RMS 0.074 m at 0.25 m/s). The posture: the nominal one with the COM at the
+    walking height (the walk starts there and holds it to ~7 mm)."""
+    from locoqp.robots.derived import RAISED_REACH_FRACTION
+
+    s = romeo.structure
+    step = romeo.walking.max_step_length
+    assert step < 0.37 * s.leg_length_m - 0.02
+    assert romeo.walking.max_step_back == pytest.approx(0.5 * step)
+    m = romeo.model
+    d = m.createData()
+    pin.framesForwardKinematics(m, d, posture_at_com_height(romeo, romeo.walking_com_height_m))
+    for side in ("left", "right"):
+        hip = d.oMi[m.getJointId(s.leg_joints[side][0])].translation
+        sole = d.oMf[romeo.feet[side].frame_id].act(romeo.feet[side].sole_center_F)
+        reach = np.hypot(hip[2] - sole[2], 0.5 * step)
+        assert reach <= RAISED_REACH_FRACTION * s.leg_length_m + 0.003, side
+        assert np.hypot(hip[2] - sole[2], 0.5 * 0.37 * s.leg_length_m) > RAISED_REACH_FRACTION * s.leg_length_m
+    assert any("longest step cut" in n for n in romeo.notes)

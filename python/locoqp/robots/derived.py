@@ -18,7 +18,11 @@ Walking COM height (:func:`walking_com_height`): the trailing leg must reach a f
 the hip with its knee still bent: the hip may stand at most h_hip,max = sqrt((0.95 L)^2 - (s_max / 2)^2) above
 the sole. The walking COM height is the nominal one lowered by what the nominal hip height exceeds that
 (a straight-legged nominal pose walks with bent knees; Talos' and Atlas' bent stances are not changed). `Robot`
-then raises it when the knees cannot hold the weight on one sole there (`locoqp.robots.statics`).
+then raises it when the knees cannot hold the weight on one sole there (`locoqp.robots.statics`); a longest step
+left to be derived is then cut to what the legs reach from the raised hip (Pinocchio's kinematics of the posture at
+that height) within cos(0.175) = 98.5 % of L, a knee still bent by 0.35 rad (:func:`reachable_step_length`;
+Romeo: hip at 0.977 L, steps cut from 0.25 to 0.17 m: at 0.25 m its trailing leg straightened, the heel lifted and
+its ZMP tracking at 0.25 m/s was 0.074 m RMS with 328 contact switches in 10 steps).
 
 Gains and QP weights (:func:`resolve_gains`): Talos' tuned values (its config, talos.toml, sets every one:
 :func:`reference_gains`) carried over to a robot of walking COM height h and mass m by dynamic
@@ -51,6 +55,10 @@ from .config import WEIGHT_NAMES, Gains, WalkingLimits
 from .structure import KinematicStructure, pendulum_time_s
 
 REACH_FRACTION = 0.95  # of the leg length, for the trailing leg at a longest step
+# the same when the knees' torque raised the walking height: a leg of two equal segments stretched to cos(b / 2) of
+# its length has its knee bent by b; the trailing knee keeps b >= 0.35 rad (20 deg) at a longest step
+RAISED_MIN_KNEE_BEND_RAD = 0.35
+RAISED_REACH_FRACTION = math.cos(0.5 * RAISED_MIN_KNEE_BEND_RAD)
 ROLE_IK_WEIGHTS = {"leg": 1.0, "trunk": 10.0, "limb": 3.0, "head": 10.0, "distal": 10.0}
 
 
@@ -58,6 +66,12 @@ def walking_com_height(nominal_com_height_m: float, s: KinematicStructure, max_s
     """The default walking COM height above the support plane (m), see the module doc."""
     hip_max = math.sqrt(max((REACH_FRACTION * s.leg_length_m) ** 2 - (0.5 * max_step_length_m) ** 2, 0.0))
     return float(nominal_com_height_m - max(0.0, s.hip_height_m - hip_max))
+
+
+def reachable_step_length(s: KinematicStructure, hip_height_m: float, fraction: float = RAISED_REACH_FRACTION) -> float:
+    """The longest step (m) whose trailing and leading feet, half a step behind and ahead of a hip at
+    ``hip_height_m``, lie within ``fraction`` of the leg's reach: 2 sqrt((fraction L)^2 - h_hip^2) (0 if none)."""
+    return 2.0 * math.sqrt(max((fraction * s.leg_length_m) ** 2 - hip_height_m**2, 0.0))
 
 
 def resolve_walking(w: WalkingLimits, s: KinematicStructure, nominal_com_height_m: float) -> WalkingLimits:

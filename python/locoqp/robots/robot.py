@@ -21,7 +21,7 @@ from scipy.spatial import ConvexHull, QhullError
 from locoqp.vocabulary import FOOT_NAMES
 
 from .config import RobotConfig, RobotConfigError, parse_config
-from .derived import ik_joint_weights, resolve_gains, resolve_walking
+from .derived import RAISED_REACH_FRACTION, ik_joint_weights, reachable_step_length, resolve_gains, resolve_walking
 from .structure import analyse
 
 DATA_DIR = pathlib.Path(__file__).resolve().parent / "data"
@@ -410,6 +410,15 @@ class Robot:
             knee = max(limit.values())
         return resolve_gains(self.config.gains, self.walking_com_height_m, self.mass_kg, limit, knee)
 
+    def _hip_height_m(self, q) -> float:
+        """The legs' first joints above their soles in ``q`` (mean over the legs, m; Pinocchio's kinematics)."""
+        m = self.model
+        d = m.createData()
+        pin.framesForwardKinematics(m, d, q)
+        z = [d.oMi[m.getJointId(self.structure.leg_joints[side][0])].translation[2]
+             - d.oMf[self.feet[side].frame_id].act(self.feet[side].sole_center_F)[2] for side in FOOT_NAMES]
+        return float(np.mean(z))
+
     def _raise_walking_com_for_the_knees(self) -> None:
         """Raise the derived walking COM height until a knee holds the weight on one sole within
         `statics.KNEE_TORQUE_FRACTION` of its limit (`statics.knee_holding_com_height`); noted on the card."""
@@ -423,7 +432,19 @@ class Robot:
         if h <= h0 + 1e-4:
             return
         ratio0 = static_knee_torque_ratio(self, posture_at_com_height(self, h0))
-        self.walking = resolve_walking(replace(self.config.walking, com_height_m=h), self.structure, self.com_height_m)
+        w = replace(self.config.walking, com_height_m=h)
+        s_reach = None
+        if w.max_step_length is None:  # the legs must still reach a longest step from the raised hip
+            s_reach = reachable_step_length(self.structure, self._hip_height_m(posture_at_com_height(self, h)))
+            if s_reach < self.walking.max_step_length:
+                w = replace(w, max_step_length=s_reach)
+            else:
+                s_reach = None
+        self.walking = resolve_walking(w, self.structure, self.com_height_m)
+        if s_reach is not None:
+            self.notes.append(
+                f"longest step cut to {s_reach:.3f} m: what the legs reach from the raised hip within "
+                f"{100 * RAISED_REACH_FRACTION:.1f} % of the leg length (the trailing knee bent)")
         self.notes.append(
             f"walking COM height raised from {h0:.3f} m (leg reach) to {h:.3f} m: at {h0:.3f} m a knee holds the weight "
             f"on one sole with {100 * ratio0:.0f} % of its torque limit, more than {100 * KNEE_TORQUE_FRACTION:.0f} %")
