@@ -38,8 +38,8 @@ def _vec(name, x, n):
 class WholeBodyController:
     """The whole-body QP controller for a `locoqp.robots.Robot`.
 
-    Gains and weights: each None takes its value from ``robot.gains`` (the config, whose defaults are
-    `locoqp.robots.config.Gains` and ``DEFAULT_WEIGHTS``: their one source):
+    Gains and weights: each None takes its value from ``robot.gains`` (the config's, or derived from the robot by
+    `locoqp.robots.derived.resolve_gains` from Talos' config: their one source):
         joint_kp, joint_kd: posture PD on the joints (1/s^2, 1/s); gains.posture_kp / posture_kd.
         base_kp, base_kd: posture PD on the floating base (pelvis); gains.pelvis_kp / pelvis_kd.
         joint_weight: w of (q_ddot_des - q_ddot)^2 on the joints; gains.weights["posture"].

@@ -1,7 +1,8 @@
 """The Robot -> controller boundary: where each [gains] key acts, and the controllers built with them.
 
-Every default lives in `locoqp.robots.config` (``Gains``, ``DEFAULT_WEIGHTS``); the controllers read
-``robot.gains`` themselves (an explicit keyword argument wins):
+Every value is the config's or derived from the robot (`locoqp.robots.derived.resolve_gains`: Talos' config, their one
+source, scaled by COM height and mass); the controllers read ``robot.gains`` themselves (an explicit keyword argument
+wins):
 
     posture_kp / posture_kd     WholeBodyController joint_kp / joint_kd
     pelvis_kp / pelvis_kd       WholeBodyController base_kp / base_kd
