@@ -135,9 +135,6 @@ def test_reduced_push_preset_search_and_demonstration_do_not_fall(robot_name):
 # Python loop (the C++ loop takes flat ground only): about 26 + 13 s (Talos) and 15 + 15 s (Atlas) simulated.
 GOAL_TOLERANCE_M = 0.02  # the feet's midpoint at the end against the goal (the presets end within 5 mm)
 GOAL_YAW_TOLERANCE_RAD = 0.05  # (Talos on rough ground ends 0.03 rad off)
-ATLAS_STAIRS_FALL = ("at main 9e83252 Atlas falls on the stairs preset after 6 of 11 planned steps (t = 8.9 s; the "
-                     "README's table, measured before, has 14/14): the stairs helper's issue; strict, so this marker "
-                     "must go once it walks")
 
 
 def stairs_top_m() -> float:
@@ -147,8 +144,7 @@ def stairs_top_m() -> float:
 
 
 @pytest.mark.parametrize("robot_name, preset", [
-    ("talos", "stairs"), ("talos", "rough"), ("atlas", "rough"),
-    pytest.param("atlas", "stairs", marks=pytest.mark.xfail(strict=True, reason=ATLAS_STAIRS_FALL)),
+    ("talos", "stairs"), ("talos", "rough"), ("atlas", "rough"), ("atlas", "stairs"),
 ])
 def test_stairs_and_rough_presets_walk_to_their_goal(robot_name, preset):
     """The whole preset, default options (seed 0): no fall, the run completed, every planned footstep landed
