@@ -10,6 +10,7 @@ import pytest
 import locoqp.solver  # noqa: F401  (before locoqp.control)
 from locoqp.planning.footsteps import StepLimits
 from locoqp.robots import Robot
+from locoqp.scenarios import SCENARIOS
 from locoqp.scenarios import walking as W
 from locoqp.simulation import Plant
 from locoqp.simulation.terrain import Box, Terrain
@@ -104,3 +105,15 @@ def test_a_trailing_foot_climbing_a_riser_lands_at_most_3_4_of_a_step_ahead_of_t
     assert ahead <= 0.75 * limits.max_step_length_m + 1e-9
     final = 0.5 * (fp.final_left.position + fp.final_right.position)
     assert final[0] == pytest.approx(goal_x, abs=1e-6)  # still at the goal (the planner adds steps)
+
+
+def test_a_climb_between_tilted_rough_footholds_is_not_held_to_the_riser_rule():
+    # the 3/4-step rule is for a riser between level treads; on rough ground (Atlas' rough preset, 5 cm, seed 13)
+    # step 4 climbs 2.2 cm onto a tilted foothold 0.33 m ahead, which the walk plans and walks (it failed to plan)
+    atlas = Robot.load("atlas")
+    spec = SCENARIOS["rough"]
+    terrain = Terrain.rough(13, amplitude_m=0.05)
+    fp, _ = W.plan_footsteps(atlas, spec.route, steps=spec.steps, speed_mps=spec.speed_mps, goal=spec.goal,
+                             height_fn=terrain.height)
+    assert len(fp.steps) == spec.steps
+    assert any(max(abs(s.pitch), abs(s.roll)) > 1e-3 for s in fp.steps)

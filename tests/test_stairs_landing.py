@@ -106,14 +106,19 @@ def test_the_zmp_lies_toward_the_stance_toes_while_a_foot_steps_down(atlas_down)
 
 
 def test_a_swing_down_is_not_lifted_high_above_the_upper_tread_first():
-    # level or up: the apex swing_height above the higher foothold; down: swing_height above the chord (raised where
-    # the terrain needs it: every sole point clears the platform edge)
+    # level or up: the apex swing_height above the higher foothold; down: the drop counted up to swing_height (a
+    # rough-ground drop is swung as a step up; a riser deeper than the swing height is not lifted above the upper
+    # tread first), raised where the terrain needs it (every sole point clears the platform edge)
     a = FootPose(Side.LEFT, np.array([0.1, 0.1, RISE_M]), 0.0)
     b = FootPose(Side.LEFT, np.array([0.48, 0.1, 0.0]), 0.0)
-    assert SwingTrajectory(a, b, 0.0, 0.8, swing_height_m=0.07).apex_height_m == pytest.approx(0.07)
+    assert RISE_M > 0.07
+    assert SwingTrajectory(a, b, 0.0, 0.8, swing_height_m=0.07).apex_height_m == pytest.approx(0.07 + 0.5 * 0.07)
     assert SwingTrajectory(b, a, 0.0, 0.8, swing_height_m=0.07).apex_height_m == pytest.approx(0.07 + 0.5 * RISE_M)
+    shallow = FootPose(Side.LEFT, np.array([0.48, 0.1, RISE_M - 0.01]), 0.0)
+    down, up = SwingTrajectory(a, shallow, 0.0, 0.8, swing_height_m=0.07), SwingTrajectory(shallow, a, 0.0, 0.8, swing_height_m=0.07)
+    assert down.apex_height_m == pytest.approx(up.apex_height_m) == pytest.approx(0.07 + 0.5 * 0.01)
     sw = SwingTrajectory(a, b, 0.0, 0.8, height_fn=_platform().height, swing_height_m=0.07, clearance_m=0.03)
-    assert sw.apex_height_m == pytest.approx(max(0.07, sw.required_apex_m))
+    assert sw.apex_height_m == pytest.approx(max(0.07 + 0.5 * 0.07, sw.required_apex_m))
     assert sw.min_clearance_m > 0.0
 
 

@@ -57,6 +57,7 @@ class FootstepPlanningError(LocoqpInputError):
 
 
 _TRAILING_CLIMB_STEPS = 0.75  # how far (in step lengths) a trailing foot climbing a riser lands ahead (_check_trailing_climb)
+_LEVEL_TREAD_RAD = 1e-3  # a foothold tilted less than this (pitch and roll) is on a level tread (_check_trailing_climb)
 _STEP_UP_M = 0.01  # a foot that lands higher than this above the stance foot steps up (_pull_back_step_up)
 
 
@@ -413,6 +414,8 @@ class FootstepPlanner:
         rise = swing.position[2] - start.position[2]
         if rise < L.toe_off_min_rise_m or abs(swing.position[2] - stance.position[2]) > _STEP_UP_M:
             return
+        if max(abs(start.pitch), abs(start.roll), abs(swing.pitch), abs(swing.roll)) > _LEVEL_TREAD_RAD:
+            return  # not a riser between level treads: a climb between tilted footholds, as on rough ground
         c, s = math.cos(stance.yaw), math.sin(stance.yaw)
         d = swing.position - stance.position
         fwd = c * d[0] + s * d[1]

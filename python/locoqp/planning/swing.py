@@ -26,10 +26,12 @@ The short vertical phase at the other end lifts the foot off (or sets it down) s
 horizontal tracking lag does not put the heel on a stair's edge.
 
 The bump amplitude h (m, above the chord between the footholds) is the larger of
-``swing_height_m + max(p1_z - p0_z, 0) / 2`` (going up, the apex ``swing_height_m`` above the higher foothold;
-going down, ``swing_height_m`` above the chord: lifting the foot that far above the upper tread first only
-swings the heavy leg high, as Atlas' trailing leg did leaving a 20 cm platform, its hip and knee flexed to 1.1
-and 2.2 rad, the stance hip pitch at its limit) and the least h that keeps every sampled sole point (the foot polygon, with the interpolated orientation) at
+``swing_height_m + d / 2``, with d = p1_z - p0_z going up (the apex ``swing_height_m`` above the higher
+foothold) and d = min(p0_z - p1_z, ``swing_height_m``) going down (a drop up to the swing height, as on rough
+ground, is treated as a step up; a deeper one does not lift the foot that far above the upper tread first, which
+only swings the heavy leg high: Atlas' trailing leg leaving a 20 cm platform with the apex 7 cm above the upper
+tread flexed hip and knee to 1.1 and 2.2 rad, the stance hip pitch at its limit), and the least h that keeps every
+sampled sole point (the foot polygon, with the interpolated orientation) at
 least ``clearance_m * b(tau)`` above the terrain along the path (the margin is full at the apex and
 fades at the footholds, where the sole rests on the ground). Samples with b(tau) < 0.1 (the first and
 last ~12 % of the swing, when the foot has moved less than 2 % of the step) are on the footholds and
@@ -49,7 +51,6 @@ from locoqp.vocabulary import FootPose, HeightFn
 from .profiles import bump, bump_d1, bump_d2, min_jerk, min_jerk_d1, min_jerk_d2
 
 _MAX_APEX_M = 1.0
-
 
 
 @dataclass(frozen=True)
@@ -93,9 +94,10 @@ class SwingTrajectory:
             self.lead_a, self.lead_b = float(vertical_fraction), float(set_down_fraction)
         elif self.dp[2] < -1e-3:
             self.lead_a, self.lead_b = float(set_down_fraction), float(vertical_fraction)
-        # up (or level): the apex swing_height_m above the higher foothold; down: swing_height_m above the chord,
-        # raised below to what clears the terrain (see the module doc)
-        h = swing_height_m + max(0.0, 0.5 * self.dp[2])
+        # up (or level): the apex swing_height_m above the higher foothold; down: the drop counted up to
+        # swing_height_m, raised below to what clears the terrain (see the module doc)
+        rise_m = self.dp[2] if self.dp[2] >= 0.0 else min(-self.dp[2], swing_height_m)
+        h = swing_height_m + 0.5 * rise_m
         self.required_apex_m = 0.0
         self.min_clearance_m = math.inf
         if height_fn is not None:
