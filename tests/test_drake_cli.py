@@ -10,7 +10,12 @@ import sys
 import pytest
 
 
-def run_cli(*args, env=None, timeout=600):
+HANG_GUARD_S = 600  # only against a hung child: the outcome is its exit code and JSON (these runs take seconds)
+
+
+def run_cli(*args, env=None, timeout=HANG_GUARD_S):
+    """The CLI in a child process; ``timeout`` guards against a hang only (subprocess.TimeoutExpired fails the
+    test loudly, it never decides a pass)."""
     return subprocess.run([sys.executable, "-m", "locoqp.cli", *args], capture_output=True, text=True, timeout=timeout,
                           env=env)
 

@@ -171,7 +171,7 @@ def _summary_table(metrics: dict) -> str:
     ct = metrics["control_step_time_us"]
     rows = [
         ("robot / scenario", f"{metrics['robot']} / {metrics['scenario']} ({metrics['simulator']})"),
-        ("fell", fmt(metrics["fell"])),
+        ("fell", fmt(metrics["fell"]) + (f" ({metrics['fall_reason']})" if metrics.get("fall_reason") else "")),
         ("sim time / wall time", f"{fmt(metrics['sim_time_s'], ' s')} / {fmt(metrics['wall_time_s'], ' s')} "
                                  f"(x{fmt(metrics['real_time_factor'])} real time)"),
         ("distance", fmt(metrics["distance_m"], " m")),

@@ -43,6 +43,9 @@ sim_step_time_us               {median, p99, max} of the simulator's own step (M
 loop_to_sim_step_ratio         {"loop": median loop tick / median mj_step, "loop_without_controller": median
                                (loop tick - controller call) / median mj_step}, measured in the same run
 simulator                      "mujoco" or "drake" (``locoqp run --sim``)
+fall_reason                    why the run counts as a fall (the base below the fall height, a non-foot body on
+                               the ground, or the simulator's divergence: a non-finite state, Drake's contact
+                               solver failing), one line; null unless fell
 =============================  ===========================================================================
 """
 
@@ -92,6 +95,7 @@ class RunMetrics:
     sim_step_time_us: dict | None = None
     loop_to_sim_step_ratio: dict | None = None
     simulator: str = "mujoco"
+    fall_reason: str | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -130,6 +134,7 @@ def compute_metrics(
     fall_predicted_at_s: float | None = None,
     recovery_steps: int | None = None,
     simulator: str = "mujoco",
+    fall_reason: str | None = None,
     torque_tolerance: float = 1e-6,
     torque_excess_tolerance_Nm: float = 1e-5,
 ) -> RunMetrics:
@@ -183,6 +188,7 @@ def compute_metrics(
         fall_predicted_at_s=fall_predicted_at_s,
         recovery_steps=recovery_steps,
         simulator=simulator,
+        fall_reason=fall_reason if fell else None,
         **loop_figures(a),
     )
 

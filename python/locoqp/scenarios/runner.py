@@ -32,6 +32,7 @@ from locoqp.reports.log import (
     RunLog,
 )
 from locoqp.simulation.contacts import ContactReading
+from locoqp.simulation.plant_checks import SimulationDiverged
 from locoqp.simulation.mujoco_loop import compiled_walking_loop
 
 _QP_PATH_CODES = {"WarmStart": PATH_WARM_START, "ActiveSet": PATH_ACTIVE_SET, "Fallback": PATH_FALLBACK_SOLVER}
@@ -41,8 +42,9 @@ PROGRESS_TICKS = 50  # ticks between progress reports
 
 @dataclass
 class LoopOutcome:
-    """What the loop saw: the log, whether the robot fell (and when), the loop's wall time (without video
-    rendering and viewer time, which ``extras["render_time_s"]`` holds), interruption."""
+    """What the loop saw: the log, whether the robot fell (when, and why: `fall_reason`'s line, or the
+    simulator's `SimulationDiverged` message), the loop's wall time (without video rendering and viewer time,
+    which ``extras["render_time_s"]`` holds), interruption."""
 
     log: RunLog
     fell: bool
@@ -51,6 +53,7 @@ class LoopOutcome:
     interrupted: bool
     final_q: np.ndarray
     extras: dict = field(default_factory=dict)
+    fall_reason: str | None = None
 
 
 def fall_detected(robot, base_height_m: float, nominal_base_height_m: float, contacts: ContactReading) -> bool:
@@ -59,6 +62,17 @@ def fall_detected(robot, base_height_m: float, nominal_base_height_m: float, con
     contact reading)."""
     return (base_height_m < robot.fall_height_m(nominal_base_height_m)
             or contacts.non_foot_force_N > FALL_CONTACT_FORCE_N)
+
+
+def fall_reason(robot, base_height_m: float, nominal_base_height_m: float, contacts: ContactReading) -> str | None:
+    """Which of `fall_detected`'s two tests holds, as one line (None: neither)."""
+    low = robot.fall_height_m(nominal_base_height_m)
+    if base_height_m < low:
+        return f"the base is {base_height_m:.3f} m above the ground, below the fall height {low:.3f} m"
+    if contacts.non_foot_force_N > FALL_CONTACT_FORCE_N:
+        return (f"a body other than the feet pushes on the ground with {contacts.non_foot_force_N:.1f} N "
+                f"(> {FALL_CONTACT_FORCE_N:g} N)")
+    return None
 
 
 def tick_path_code(info) -> int:
@@ -85,8 +99,10 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
     compiled: run the ticks in C++ where `locoqp.simulation.mujoco_loop.compiled_walking_loop` applies (a walk in
     MuJoCo without on_tick, video or viewer: the same tick, the same figures); False: always the Python loop.
     ``extras["loop"]`` says which ran ("C++" or "Python").
-    Ctrl-C ends the loop early; the outcome says so and holds the ticks done. Any other exception in the
-    loop propagates, with the ticks done in ``log`` (the caller can still report them).
+    Ctrl-C ends the loop early; the outcome says so and holds the ticks done. A `SimulationDiverged` of the
+    plant's step (non-finite state, Drake's contact solver failing) is a fall at that time, its message the
+    reason. Any other exception in the loop propagates, with the ticks done in ``log`` (the caller can still
+    report them).
     """
     if log is None:
         log = RunLog(robot=robot.name, scenario=scenario, tau_lower=np.asarray(robot.torque_lower),
@@ -112,6 +128,7 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
     com = plant.live_com_W()  # an array the plant updates in place in every step
     contacts = ContactReading()
     fell, fall_time, interrupted = False, None, False
+    reason = None
     render_s = 0.0  # video and viewer time, kept out of the loop's wall time (the real-time factor)
     plant.timer = clock
     fast = None
@@ -121,17 +138,27 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
                                      fall_contact_force_N=FALL_CONTACT_FORCE_N)
     wall_start = time.perf_counter()
     row = log.n_rows
+
+    def reason_now():  # the fall test on the plant's present state
+        q_true = plant.true_state()[0]
+        plant.read_contacts(contacts)
+        return fall_reason(robot, q_true[2] - ground(q_true[0], q_true[1]), nominal_base_height, contacts)
+
     if fast is not None:
-        fell, fall_time, interrupted, completed = _run_compiled(fast, plant, log, n_ticks, stop_on_fall, progress,
-                                                                t0, duration_s)
-        if completed:
-            q_true = plant.true_state()[0]
-            plant.read_contacts(contacts)
-            if fall_detected(robot, q_true[2] - ground(q_true[0], q_true[1]), nominal_base_height, contacts):
-                fell, fall_time = True, plant.time
+        try:
+            fell, fall_time, interrupted, completed = _run_compiled(fast, plant, log, n_ticks, stop_on_fall, progress,
+                                                                    t0, duration_s)
+            if fell:  # the C++ tick stopped on the state it found fallen
+                reason = reason_now() or "fallen (the C++ loop's fall test)"
+            if completed:
+                last = reason_now()
+                if last is not None:
+                    fell, fall_time, reason = True, plant.time, last
+        except SimulationDiverged as e:
+            fell, fall_time, reason = True, plant.time, str(e)
         if progress is not None:
             progress(1.0)
-        return _outcome(plant, log, fell, fall_time, wall_start, render_s, interrupted, "C++")
+        return _outcome(plant, log, fell, fall_time, wall_start, render_s, interrupted, "C++", reason)
     try:
         for k in range(n_ticks):
             tick_start = clock()
@@ -142,6 +169,7 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
             base_height = q_true[2] - ground(q_true[0], q_true[1])
             if fall_detected(robot, base_height, nominal_base_height, contacts):
                 fell, fall_time = True, t
+                reason = fall_reason(robot, base_height, nominal_base_height, contacts)
                 if stop_on_fall:
                     break
             call_start = clock()
@@ -187,23 +215,25 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
             if progress is not None and k % PROGRESS_TICKS == 0:
                 progress((t - t0) / duration_s)
         else:  # the outcome of the last step
-            q_true = plant.true_state()[0]
-            plant.read_contacts(contacts)
-            if fall_detected(robot, q_true[2] - ground(q_true[0], q_true[1]), nominal_base_height, contacts):
-                fell, fall_time = True, plant.time
+            last = reason_now()
+            if last is not None:
+                fell, fall_time, reason = True, plant.time, last
     except KeyboardInterrupt:
         interrupted = True
+    except SimulationDiverged as e:  # the simulator cannot go on from this state: a fall
+        if not fell:
+            fell, fall_time, reason = True, plant.time, str(e)
     if progress is not None:
         progress(1.0)
-    return _outcome(plant, log, fell, fall_time, wall_start, render_s, interrupted, "Python")
+    return _outcome(plant, log, fell, fall_time, wall_start, render_s, interrupted, "Python", reason)
 
 
-def _outcome(plant, log, fell, fall_time, wall_start, render_s, interrupted, loop) -> LoopOutcome:
+def _outcome(plant, log, fell, fall_time, wall_start, render_s, interrupted, loop, reason) -> LoopOutcome:
     log.loop = loop
     return LoopOutcome(log=log, fell=fell, fall_time_s=fall_time,
                        wall_time_s=time.perf_counter() - wall_start - render_s,
                        interrupted=interrupted, final_q=plant.true_state()[0],
-                       extras={"render_time_s": render_s, "loop": loop})
+                       extras={"render_time_s": render_s, "loop": loop}, fall_reason=reason if fell else None)
 
 
 def _run_compiled(fast, plant, log, n_ticks, stop_on_fall, progress, t0, duration_s):
@@ -227,7 +257,7 @@ def _run_compiled(fast, plant, log, n_ticks, stop_on_fall, progress, t0, duratio
                 bad = [plant.robot.actuated_joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
                 raise ValueError(f"step: non-finite torque for {bad}")
             if status == fast.module.DIVERGED:
-                raise FloatingPointError(f"simulation diverged at t = {plant.data.time:.4f} s (non-finite state)")
+                raise SimulationDiverged(f"simulation diverged at t = {plant.data.time:.4f} s (non-finite state)")
             if progress is not None:
                 progress((plant.time - t0) / duration_s)
     except KeyboardInterrupt:

@@ -207,9 +207,9 @@ class Scenario:
                                 ended_by=f"error: {type(error).__name__}: {error}", interrupted=False, error=error)
         ended_by = "interrupted" if out.interrupted else "fell" if out.fell else "completed"
         return self._result(log, fell=out.fell, wall_time_s=out.wall_time_s, ended_by=ended_by,
-                            interrupted=out.interrupted)
+                            interrupted=out.interrupted, fall_reason=out.fall_reason)
 
-    def _result(self, log, *, fell, wall_time_s, ended_by, interrupted, error=None) -> RunResult:
+    def _result(self, log, *, fell, wall_time_s, ended_by, interrupted, error=None, fall_reason=None) -> RunResult:
         walk_metrics = {}
         if self.walk is not None:
             log.events.extend(self.controller.events)
@@ -220,7 +220,7 @@ class Scenario:
                                   largest_recovered_push_with_steps_Ns=self.largest_recovered_push_with_steps_Ns,
                                   fall_predicted_at_s=getattr(self.controller, "fall_predicted_at_s", None),
                                   recovery_steps=getattr(self.controller, "recoveries", None),
-                                  simulator=self.options.sim, **walk_metrics)
+                                  simulator=self.options.sim, fall_reason=fall_reason, **walk_metrics)
         return RunResult(metrics=metrics, log=log, interrupted=interrupted, error=error)
 
 

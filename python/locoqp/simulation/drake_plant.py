@@ -38,7 +38,7 @@ from .drake_scene import DrakeContactOptions, build_drake_scene, drake_body_of, 
 from .drake_state import DrakeStateMap
 from .estimation import StateEstimator, StateNoise
 from .plant import combined_cop_W
-from .plant_checks import check_attachments, check_rates, checked_reset_state, sum_foot_contacts
+from .plant_checks import SimulationDiverged, check_attachments, check_rates, checked_reset_state, sum_foot_contacts
 from .terrain import Terrain
 
 
@@ -78,6 +78,10 @@ class DrakePlant:
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.map = DrakeStateMap(robot.model, plant, inst, robot.root_link)
         self._root_body = plant.GetBodyByName(robot.root_link, inst)
+        # the first entries of the free bodies' quaternions (w, x, y, z) in Drake's q: the robot's, the hoses'
+        self._quat_starts = [plant.get_body(b).floating_positions_start() for b in plant.GetFloatingBaseBodies()
+                             if plant.get_body(b).has_quaternion_dofs()]
+        self._nq_drake = plant.num_positions()
         self._geom_side = {g: k for k, side in enumerate(("left", "right")) for g in feet[side]}
         self._terrain_ids = set(terrain_ids)
         self.foot_geometry_ids = feet
@@ -236,20 +240,39 @@ class DrakePlant:
         self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(self._u)
         n0 = self._n_steps * self.n_substeps
         t0 = self.timer()
-        if self._pushes or self._drags:
-            for i in range(self.n_substeps):
-                self._apply_disturbances()
-                self.simulator.AdvanceTo((n0 + i + 1) * self.dt_sim)
-        else:
-            self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
+        try:
+            if self._pushes or self._drags:
+                for i in range(self.n_substeps):
+                    self._apply_disturbances()
+                    self.simulator.AdvanceTo((n0 + i + 1) * self.dt_sim)
+            else:
+                self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
+        except RuntimeError as e:  # SAP's (or TAMSI's) failure to solve the step's contact problem
+            first = str(e).strip().split(". ")[0].splitlines()[0].rstrip(".") if str(e).strip() else type(e).__name__
+            raise SimulationDiverged(f"Drake's step failed at t = {self.time:.4f} s: {first}") from None
         self.last_sim_step_s = self.timer() - t0
         self._n_steps += 1
         self._feet_cache = None
         x = self.plant.GetPositionsAndVelocities(self.plant_context)
         if not math.isfinite(x.sum()):
-            raise FloatingPointError(f"simulation diverged at t = {self.time:.4f} s (non-finite state)")
+            raise SimulationDiverged(f"simulation diverged at t = {self.time:.4f} s (non-finite state)")
+        self._normalize_quaternions(x)
         self._truth_cache = (self._n_steps, *self.map.x_drake_to_pin(x))
         self._com_W[:] = self.com_W()
+
+    def _normalize_quaternions(self, x: np.ndarray) -> None:
+        """Rescale the free bodies' quaternions in ``x`` (Drake's [q, v], this step's) and in the context to unit
+        norm, as MuJoCo's step does. Drake's discrete update q+ = q + dt N(q) v+ is a first-order step on
+        the unit sphere: each step adds about (dt |w| / 2)^2 to the norm squared, and Drake does not rescale
+        (an Atlas 4-step walk ends at norm 1 + 1e-4, a fall reaches 1 + 2e-3, beyond the controller's 1e-3)."""
+        changed = False
+        for i in self._quat_starts:
+            n = math.sqrt(float(x[i] ** 2 + x[i + 1] ** 2 + x[i + 2] ** 2 + x[i + 3] ** 2))
+            if n != 1.0:
+                x[i : i + 4] /= n
+                changed = True
+        if changed:
+            self.plant.SetPositions(self.plant_context, x[: self._nq_drake])
 
     @property
     def last_saturated(self) -> np.ndarray:

@@ -38,7 +38,7 @@ from locoqp.vocabulary import FOOT_NAMES
 from .disturbances import Drag, Hose, Payload, Push
 from .estimation import StateEstimator, StateNoise
 from .hose_layout import hose_rest_points
-from .plant_checks import check_attachments, check_rates, checked_reset_state, sum_foot_contacts
+from .plant_checks import SimulationDiverged, check_attachments, check_rates, checked_reset_state, sum_foot_contacts
 from .scene import FREE_JOINT, ContactOptions, build_spec, hose_names, locate_frame
 from .rendering import PlantRenderer, launch_viewer
 from .state import StateMap
@@ -388,7 +388,7 @@ class Plant:
                 mujoco.mj_step(m, d, self.n_substeps)
             self.last_sim_step_s = clock() - t0
         if not (d.qpos.dot(self._zeros_mjq) == 0.0 and d.qvel.dot(self._zeros_mjv) == 0.0):
-            raise FloatingPointError(f"simulation diverged at t = {d.time:.4f} s (non-finite state)")
+            raise SimulationDiverged(f"simulation diverged at t = {d.time:.4f} s (non-finite state)")
 
     # ------------------------------------------------------------------ the compiled loop (simulation/mujoco_loop.py)
     def compiled_loop_applies(self) -> bool:

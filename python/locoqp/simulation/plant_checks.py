@@ -8,6 +8,12 @@ from .disturbances import Hose, Payload
 from .scene import locate_frame
 
 
+class SimulationDiverged(FloatingPointError):
+    """The simulator cannot go on from the robot's state: a non-finite state, or (Drake) its contact solver
+    failed on the step. The scenario loop reports it as a fall (``fell``, with this message as the reason):
+    a state the simulator cannot integrate is one a robot does not stand in."""
+
+
 def check_rates(dt_sim: float, control_dt: float | None, dt_max_s: float, what: str):
     """(control_dt, n_substeps) for a simulation step dt_sim in (0, dt_max_s] and a control period that is a
     positive multiple of it (default dt_sim); ValueError naming the bad one."""
