@@ -11,6 +11,7 @@ from locoqp.robots import Robot
 from locoqp.scenarios import standing
 from locoqp.scenarios.runner import run_loop
 from locoqp.simulation import Push, make_plant
+from locoqp.simulation.drake_plant import QUATERNION_NORM_TOLERANCE
 
 pytest.importorskip("pydrake", reason="the drake extra (pip install '.[drake]') is part of the test extra")
 
@@ -52,7 +53,8 @@ def test_a_run_that_stands_is_not_flagged(atlas, sim):
 
 def test_drake_quaternion_stays_unit_while_spinning(atlas):
     """A base spinning at 20 rad/s in free flight for 0.2 s: Drake's first-order quaternion update alone would
-    grow the norm by about 200 (dt w / 2)^2 / 2 = 0.01; the plant rescales it every step, as MuJoCo's does."""
+    grow the norm by about 200 (dt w / 2)^2 / 2 = 0.01; the plant rescales it whenever it is off by more than
+    QUATERNION_NORM_TOLERANCE (here every step), as MuJoCo's step does."""
     plant = make_plant(atlas, "drake")
     q = atlas.q_nominal.copy()
     q[2] += 5.0
@@ -62,6 +64,7 @@ def test_drake_quaternion_stays_unit_while_spinning(atlas):
     fq = plant.map.fq
     for _ in range(200):
         plant.step(np.zeros(atlas.nu))
-        assert abs(np.linalg.norm(plant.plant.GetPositions(plant.plant_context)[fq:fq + 4]) - 1.0) < 1e-12
+        n = np.linalg.norm(plant.plant.GetPositions(plant.plant_context)[fq:fq + 4])
+        assert abs(n - 1.0) <= 2 * QUATERNION_NORM_TOLERANCE
     q1, _ = plant.true_state()
-    assert abs(np.linalg.norm(q1[3:7]) - 1.0) < 1e-12
+    assert abs(np.linalg.norm(q1[3:7]) - 1.0) <= 2 * QUATERNION_NORM_TOLERANCE

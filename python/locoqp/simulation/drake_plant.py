@@ -42,6 +42,9 @@ from .plant_checks import SimulationDiverged, check_attachments, check_rates, ch
 from .terrain import Terrain
 
 
+QUATERNION_NORM_TOLERANCE = 1e-9  # |norm - 1| of a free body's quaternion beyond which a step rescales it
+
+
 class DrakePlant:
     """Drake simulation of a robot (see the module docstring). Arguments as `Plant`'s, and:
 
@@ -264,11 +267,13 @@ class DrakePlant:
         """Rescale the free bodies' quaternions in ``x`` (Drake's [q, v], this step's) and in the context to unit
         norm, as MuJoCo's step does. Drake's discrete update q+ = q + dt N(q) v+ is a first-order step on
         the unit sphere: each step adds about (dt |w| / 2)^2 to the norm squared, and Drake does not rescale
-        (an Atlas 4-step walk ends at norm 1 + 1e-4, a fall reaches 1 + 2e-3, beyond the controller's 1e-3)."""
+        (an Atlas 4-step walk ends at norm 1 + 1e-4, a fall reaches 1 + 2e-3, beyond the controller's 1e-3).
+        Rescaled once the norm is off by more than QUATERNION_NORM_TOLERANCE (a walk's slow turns: one
+        `SetPositions` in many steps)."""
         changed = False
         for i in self._quat_starts:
             n = math.sqrt(float(x[i] ** 2 + x[i + 1] ** 2 + x[i + 2] ** 2 + x[i + 3] ** 2))
-            if n != 1.0:
+            if abs(n - 1.0) > QUATERNION_NORM_TOLERANCE:
                 x[i : i + 4] /= n
                 changed = True
         if changed:
