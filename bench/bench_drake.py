@@ -7,6 +7,7 @@
     python bench/bench_drake.py --penetration            # the feet's static penetration standing, both simulators
     taskset -c 0 python bench/bench_drake.py --step-cost # Drake's step cost per SAP / contact option
     python bench/bench_drake.py --ablate mujoco,mujoco_no_joint_friction,drake,drake_k1e7,drake_tamsi --robots talos
+    python bench/bench_drake.py --push-ablate back:21.9,24,28.1 --robots talos   # the push trials traced per variant
 
 One `locoqp run` per (robot, scenario, simulator), in-process, default options (seed 0), its metrics JSON
 kept in --out (a run whose JSON exists is not repeated: delete it to redo it). Then drake.md, with
@@ -290,6 +291,91 @@ def ablate(robot_name: str, names, scenario: str = "walk") -> str:
     return "\n".join(lines)
 
 
+def _variant_plant(name: str):
+    """make_plant(robot, sim, **kw) -> the plant of ABLATIONS[name] (its contact fields; no joint friction)."""
+    from locoqp.simulation import make_plant
+    from locoqp.simulation.drake_scene import DrakeContactOptions
+
+    sim, _, fields = ABLATIONS[name]
+
+    def make(robot, _sim=None, **kw):
+        if sim == "drake" and fields:
+            kw["contact"] = DrakeContactOptions(**fields)
+        plant = make_plant(robot, sim, **kw)
+        if name == "mujoco_no_joint_friction":
+            plant.model.dof_frictionloss[:] = 0.0
+        return plant
+    return sim, make
+
+
+def push_trace(robot, name: str, direction: str, impulse_Ns: float) -> dict:
+    """A no-step push trial's physics in plant variant ``name`` (stand, push at 0.5 s for 0.1 s, 4 s after):
+    the impulse the plant delivered (m dv_com over the push minus the ground's horizontal impulse), v_com at
+    its end, the feet's largest pitch (rocking, from the sole's front and rear contact points) during and after
+    the push (from 1 s), the largest total normal force after 1 s, and the push trial's verdict."""
+    import numpy as np
+    import pinocchio as pin
+
+    from locoqp.scenarios import standing
+    from locoqp.scenarios.pushes import PUSH_DURATION_S, PushSpec
+    from locoqp.scenarios.runner import run_loop
+
+    sim, make = _variant_plant(name)
+    push = PushSpec.named(direction, impulse_Ns, 0.5)
+    plant = make(robot, disturbances=[push.disturbance(robot)], visual_meshes=False)
+    plant.reset(robot.q_nominal)
+    data, rows = robot.model.createData(), []
+    u = push.u_W
+
+    def on_tick(t, q, v, tau, contacts):
+        qt, vt = plant.true_state()
+        pin.centerOfMass(robot.model, data, qt, vt)
+        pitch = 0.0
+        for P in robot.contact_points_world(qt).values():
+            P = np.asarray(P)
+            front = P @ u > (P @ u).mean()
+            run = (P[front] - P[~front]).mean(axis=0)
+            pitch = max(pitch, abs(np.arctan2(run[2], np.hypot(run[0], run[1]))))
+        rows.append((t, float(data.vcom[0] @ u), float((contacts.f_W_feet[0] + contacts.f_W_feet[1]) @ u),
+                     pitch, float(contacts.fn_feet_N.sum())))
+        return False
+
+    ctrl = standing.standing_controller(robot)
+    monitor = standing.SettleMonitor(plant, after_s=push.time_s + PUSH_DURATION_S, stop_when_settled=False)
+    out = run_loop(plant, robot, ctrl, push.time_s + PUSH_DURATION_S + 4.0, scenario="push-trace",
+                   on_tick=lambda *a: (monitor(*a), on_tick(*a))[1])
+    a = np.array(rows)
+    dt = plant.control_dt
+    i0, i1 = np.searchsorted(a[:, 0], push.time_s - 1e-9), np.searchsorted(a[:, 0], push.time_s + PUSH_DURATION_S - 1e-9)
+    late = a[:, 0] >= 1.0
+    mass = pin.computeTotalMass(robot.model)
+    com_error = float(np.linalg.norm(plant.com_W()[:2] - np.asarray(ctrl.ctrl.zmp_target)[:2]))
+    return {"variant": name, "impulse_Ns": impulse_Ns, "fell": out.fell, "settled_at_s": monitor.settled_at_s,
+            "com_error_mm": 1e3 * com_error,
+            "delivered_Ns": float(mass * (a[i1, 1] - a[i0, 1]) - a[i0:i1, 2].sum() * dt), "v_com_end_mps": float(a[i1, 1]),
+            "pitch_push_deg": float(np.degrees(a[i0:i1 + 100, 3].max())),
+            "pitch_late_deg": float(np.degrees(a[late, 3].max())) if late.any() else None,
+            "fn_late_max_N": float(a[late, 4].max()) if late.any() else None}
+
+
+def push_ablate(robot_name: str, names, direction: str, impulses) -> str:
+    """push_trace per plant variant and impulse, as a table."""
+    from locoqp.robots import Robot
+
+    robot = Robot.load(robot_name)
+    lines = ["| variant | impulse (N s) | delivered (N s) | v_com after (m/s) | foot pitch in push (deg) | "
+             "foot pitch from 1 s (deg) | max normal force from 1 s (N) | fell | settled at (s) | COM error (mm) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for name in names:
+        for J in impulses:
+            r = push_trace(robot, name, direction, J)
+            lines.append(f"| {name} | {J:g} | {r['delivered_Ns']:.2f} | {r['v_com_end_mps']:.3f} | {r['pitch_push_deg']:.2f} | "
+                         f"{_f(r['pitch_late_deg'], '{:.2f}')} | {_f(r['fn_late_max_N'], '{:.0f}')} | "
+                         f"{'yes' if r['fell'] else 'no'} | {_f(r['settled_at_s'], '{:.2f}')} | {r['com_error_mm']:.1f} |")
+            print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="bench/results/drake")
@@ -301,6 +387,9 @@ def main(argv=None) -> int:
     ap.add_argument("--ablate", metavar="VARIANTS",
                     help="instead: the 10-step walk with plant variants, one change each (" + ", ".join(ABLATIONS) + ")")
     ap.add_argument("--ablate-scenario", default="walk", help="the walking scenario of --ablate (e.g. payload)")
+    ap.add_argument("--push-ablate", metavar="DIR:J1,J2,...",
+                    help="instead: no-step push trials from DIR with the --ablate VARIANTS (default mujoco,"
+                         "mujoco_no_joint_friction,drake), traced: delivered impulse, foot rocking, settling")
     ap.add_argument("--push-check", action="store_true",
                     help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
     ap.add_argument("--step-cost", action="store_true",
@@ -314,6 +403,14 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     robots, scenarios, sims = a.robots.split(","), a.scenarios.split(","), a.sims.split(",")
     seeds = [int(x) for x in a.seeds.split(",")]
+    if a.push_ablate:
+        d, _, js = a.push_ablate.partition(":")
+        names = (a.ablate or "mujoco,mujoco_no_joint_friction,drake").split(",")
+        md = "\n\n".join(f"{r}, push from the {d}:\n\n" + push_ablate(r, names, d, [float(j) for j in js.split(",")])
+                           for r in robots)
+        (out / f"push_ablate_{d}.md").write_text(md + "\n")
+        print(md)
+        return 0
     if a.ablate:
         md = "\n\n".join(f"{r} ({a.ablate_scenario}):\n\n" + ablate(r, a.ablate.split(","), a.ablate_scenario)
                            for r in robots)
