@@ -241,8 +241,10 @@ def penetration_table(robots, stand_s: float = 1.0) -> str:
 ABLATIONS = {
     # name: (simulator, what is changed from the default plant, DrakeContactOptions fields)
     "mujoco": ("mujoco", "default: URDF joint friction imported as frictionloss (Talos: 20 joints, 1 N m)", {}),
-    "mujoco_no_joint_friction": ("mujoco", "frictionloss 0 on every joint (as Drake, which has no joint friction)", {}),
-    "drake": ("drake", "default: point stiffness from the weight (standing sinks 0.03 mm), SAP", {}),
+    "mujoco_no_joint_friction": ("mujoco", "frictionloss 0 on every joint (as drake_no_joint_friction)", {}),
+    "drake": ("drake", "default: point stiffness from the weight (standing sinks 0.03 mm), SAP, URDF joint friction "
+                       "as a regularised Coulomb torque (drake_friction)", {}),
+    "drake_no_joint_friction": ("drake", "no joint friction (Drake's own MultibodyPlant ignores the URDF's)", {}),
     "drake_k1e6": ("drake", "point contacts k = 1e6 N/m (the former default)", {"point_stiffness_N_per_m": 1e6}),
     "drake_k2e6": ("drake", "point contacts k = 2e6 N/m", {"point_stiffness_N_per_m": 2e6}),
     "drake_k3e6": ("drake", "point contacts k = 3e6 N/m", {"point_stiffness_N_per_m": 3e6}),
@@ -271,6 +273,8 @@ def ablate(robot_name: str, names, scenario: str = "walk") -> str:
     for name in names:
         sim, what, fields = ABLATIONS[name]
         extra = {"contact": DrakeContactOptions(**fields)} if sim == "drake" else {}
+        if name == "drake_no_joint_friction":
+            extra["joint_friction"] = False
         options = ScenarioOptions(robot=robot_name, sim=sim)
         extra["payloads"] = Scenario(spec, options)._payloads()
         if spec.terrain:
@@ -301,6 +305,8 @@ def _variant_plant(name: str):
     def make(robot, _sim=None, **kw):
         if sim == "drake" and fields:
             kw["contact"] = DrakeContactOptions(**fields)
+        if name == "drake_no_joint_friction":
+            kw["joint_friction"] = False
         plant = make_plant(robot, sim, **kw)
         if name == "mujoco_no_joint_friction":
             plant.model.dof_frictionloss[:] = 0.0

@@ -18,6 +18,8 @@ Disturbances (`locoqp.simulation.disturbances`), as in the MuJoCo plant:
 - `Hose`: a chain of capsule links (a free first link, `BallRpyJoint`s between links with the hose's
   damping), pinned to the robot by SAP's ball constraint (force, no moment), in its own model instance, so
   the robot's state and mass matrix are the Pinocchio model's. It touches the terrain only.
+Joint dry friction: the URDF's ``<dynamics friction>`` (MuJoCo's frictionloss), a regularised Coulomb
+torque per dt_sim through the applied generalized force input (`locoqp.simulation.drake_friction`).
 Noise: the shared `StateEstimator` on the true state, drawn once per simulation step.
 
 Torques beyond the robot's limits saturate at the actuators (clamped to [lower, upper] before they are
@@ -34,6 +36,7 @@ import numpy as np
 
 from .contacts import ContactReading
 from .disturbances import Drag, Hose, Payload, Push
+from .drake_friction import JointFriction, urdf_joint_friction
 from .drake_scene import DrakeContactOptions, build_drake_scene, drake_body_of, terrain_needs_hydroelastic
 from .drake_state import DrakeStateMap
 from .estimation import StateEstimator, StateNoise
@@ -50,11 +53,13 @@ class DrakePlant:
 
     contact: `DrakeContactOptions` (point spheres with SAP by default; hydroelastic boxes as an option).
     visual_meshes: add the URDF's visuals, the terrain's, the feet's, payloads' and hoses' and a VTK renderer (video).
+    joint_friction: apply the URDF's joint dry friction (``<dynamics friction>``, MuJoCo's frictionloss) as
+    `locoqp.simulation.drake_friction` models it; False: none (Drake's own behaviour, for ablations).
     """
 
     def __init__(self, robot, terrain: Terrain | None = None, dt_sim: float = 0.001, control_dt: float | None = None,
                  noise: StateNoise | None = None, payloads=(), disturbances=(), contact: DrakeContactOptions | None = None,
-                 visual_meshes: bool = False, hoses=()):
+                 visual_meshes: bool = False, hoses=(), joint_friction: bool = True):
         from pydrake.systems.analysis import Simulator
 
         self.control_dt, self.n_substeps = check_rates(dt_sim, control_dt, 0.001, " (a discrete plant at 1 kHz or finer)")
@@ -113,7 +118,11 @@ class DrakePlant:
         # the feet's geometries as the ints `contacts` names them (GeometryId.get_value()), as MuJoCo's geom ids
         self.foot_geom_ids = {s: np.array(sorted(int(g.get_value()) for g in ids)) for s, ids in feet.items()}
         self._side_of_id = {int(g.get_value()): k for g, k in self._geom_side.items()}
+        self.joint_friction = None
         self.reset()
+        friction = urdf_joint_friction(robot.urdf_xml) if joint_friction and robot.mjcf_path is None else {}
+        if friction:  # v_s from the mass matrix at the reset pose (see drake_friction)
+            self.joint_friction = JointFriction(plant, inst, friction, self.dt_sim, self.plant_context)
 
     @staticmethod
     def _filter_robot_collisions(plant, sg, instances):
@@ -184,6 +193,8 @@ class DrakePlant:
         self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(self._u)
         self._force_port.FixValue(pc, [])
         self._forces_applied = False
+        if self.joint_friction is not None:
+            self.joint_friction.clear(pc)
         self._sample_contacts_at_rest()
 
     def _sample_contacts_at_rest(self) -> None:
@@ -244,9 +255,12 @@ class DrakePlant:
         n0 = self._n_steps * self.n_substeps
         t0 = self.timer()
         try:
-            if self._pushes or self._drags:
+            if self._pushes or self._drags or self.joint_friction is not None:
                 for i in range(self.n_substeps):
-                    self._apply_disturbances()
+                    if self._pushes or self._drags:
+                        self._apply_disturbances()
+                    if self.joint_friction is not None:
+                        self.joint_friction.apply(self.plant_context)
                     self.simulator.AdvanceTo((n0 + i + 1) * self.dt_sim)
             else:
                 self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
