@@ -42,7 +42,10 @@ def swing_rad(friction_Nm: float, with_friction: bool = True) -> float:
     friction = JointFriction(plant, inst, urdf_joint_friction(xml), DT_S, ctx)
     assert friction.names == ["pivot"] and np.isclose(friction.inertia[0], MASS_KG * ARM_M**2, rtol=1e-2)
     for i in range(round(T_S / DT_S)):
-        friction.apply(ctx) if with_friction else friction.clear(ctx)
+        if with_friction:
+            friction.apply(ctx)
+        else:
+            friction.clear(ctx)
         sim.AdvanceTo((i + 1) * DT_S)
     return abs(float(plant.GetPositions(ctx)[0]))
 
