@@ -18,6 +18,8 @@ Disturbances (`locoqp.simulation.disturbances`), as in the MuJoCo plant:
 - `Hose`: a chain of capsule links (a free first link, `BallRpyJoint`s between links with the hose's
   damping), pinned to the robot by SAP's ball constraint (force, no moment), in its own model instance, so
   the robot's state and mass matrix are the Pinocchio model's. It touches the terrain only.
+Joint dry friction: the URDF's ``<dynamics friction>`` (MuJoCo's frictionloss), a regularised Coulomb
+torque per dt_sim through the applied generalized force input (`locoqp.simulation.drake_friction`).
 Noise: the shared `StateEstimator` on the true state, drawn once per simulation step.
 
 Torques beyond the robot's limits saturate at the actuators (clamped to [lower, upper] before they are
@@ -34,12 +36,16 @@ import numpy as np
 
 from .contacts import ContactReading
 from .disturbances import Drag, Hose, Payload, Push
+from .drake_friction import JointFriction, urdf_joint_friction
 from .drake_scene import DrakeContactOptions, build_drake_scene, drake_body_of, terrain_needs_hydroelastic
 from .drake_state import DrakeStateMap
 from .estimation import StateEstimator, StateNoise
 from .plant import combined_cop_W
-from .plant_checks import check_attachments, check_rates, checked_reset_state, sum_foot_contacts
+from .plant_checks import SimulationDiverged, check_attachments, check_rates, checked_reset_state, sum_foot_contacts
 from .terrain import Terrain
+
+
+QUATERNION_NORM_TOLERANCE = 1e-9  # |norm - 1| of a free body's quaternion beyond which a step rescales it
 
 
 class DrakePlant:
@@ -47,11 +53,13 @@ class DrakePlant:
 
     contact: `DrakeContactOptions` (point spheres with SAP by default; hydroelastic boxes as an option).
     visual_meshes: add the URDF's visuals, the terrain's, the feet's, payloads' and hoses' and a VTK renderer (video).
+    joint_friction: apply the URDF's joint dry friction (``<dynamics friction>``, MuJoCo's frictionloss) as
+    `locoqp.simulation.drake_friction` models it; False: none (Drake's own behaviour, for ablations).
     """
 
     def __init__(self, robot, terrain: Terrain | None = None, dt_sim: float = 0.001, control_dt: float | None = None,
                  noise: StateNoise | None = None, payloads=(), disturbances=(), contact: DrakeContactOptions | None = None,
-                 visual_meshes: bool = False, hoses=()):
+                 visual_meshes: bool = False, hoses=(), joint_friction: bool = True):
         from pydrake.systems.analysis import Simulator
 
         self.control_dt, self.n_substeps = check_rates(dt_sim, control_dt, 0.001, " (a discrete plant at 1 kHz or finer)")
@@ -78,6 +86,10 @@ class DrakePlant:
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.map = DrakeStateMap(robot.model, plant, inst, robot.root_link)
         self._root_body = plant.GetBodyByName(robot.root_link, inst)
+        # the first entries of the free bodies' quaternions (w, x, y, z) in Drake's q: the robot's, the hoses'
+        self._quat_starts = [plant.get_body(b).floating_positions_start() for b in plant.GetFloatingBaseBodies()
+                             if plant.get_body(b).has_quaternion_dofs()]
+        self._nq_drake = plant.num_positions()
         self._geom_side = {g: k for k, side in enumerate(("left", "right")) for g in feet[side]}
         self._terrain_ids = set(terrain_ids)
         self.foot_geometry_ids = feet
@@ -106,7 +118,11 @@ class DrakePlant:
         # the feet's geometries as the ints `contacts` names them (GeometryId.get_value()), as MuJoCo's geom ids
         self.foot_geom_ids = {s: np.array(sorted(int(g.get_value()) for g in ids)) for s, ids in feet.items()}
         self._side_of_id = {int(g.get_value()): k for g, k in self._geom_side.items()}
+        self.joint_friction = None
         self.reset()
+        friction = urdf_joint_friction(robot.urdf_xml) if joint_friction and robot.mjcf_path is None else {}
+        if friction:  # v_s from the mass matrix at the reset pose (see drake_friction)
+            self.joint_friction = JointFriction(plant, inst, friction, self.dt_sim, self.plant_context)
 
     @staticmethod
     def _filter_robot_collisions(plant, sg, instances):
@@ -177,6 +193,8 @@ class DrakePlant:
         self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(self._u)
         self._force_port.FixValue(pc, [])
         self._forces_applied = False
+        if self.joint_friction is not None:
+            self.joint_friction.clear(pc)
         self._sample_contacts_at_rest()
 
     def _sample_contacts_at_rest(self) -> None:
@@ -236,20 +254,44 @@ class DrakePlant:
         self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(self._u)
         n0 = self._n_steps * self.n_substeps
         t0 = self.timer()
-        if self._pushes or self._drags:
-            for i in range(self.n_substeps):
-                self._apply_disturbances()
-                self.simulator.AdvanceTo((n0 + i + 1) * self.dt_sim)
-        else:
-            self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
+        try:
+            if self._pushes or self._drags or self.joint_friction is not None:
+                for i in range(self.n_substeps):
+                    if self._pushes or self._drags:
+                        self._apply_disturbances()
+                    if self.joint_friction is not None:
+                        self.joint_friction.apply(self.plant_context)
+                    self.simulator.AdvanceTo((n0 + i + 1) * self.dt_sim)
+            else:
+                self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
+        except RuntimeError as e:  # SAP's (or TAMSI's) failure to solve the step's contact problem
+            first = str(e).strip().split(". ")[0].splitlines()[0].rstrip(".") if str(e).strip() else type(e).__name__
+            raise SimulationDiverged(f"Drake's step failed at t = {self.time:.4f} s: {first}") from None
         self.last_sim_step_s = self.timer() - t0
         self._n_steps += 1
         self._feet_cache = None
         x = self.plant.GetPositionsAndVelocities(self.plant_context)
         if not math.isfinite(x.sum()):
-            raise FloatingPointError(f"simulation diverged at t = {self.time:.4f} s (non-finite state)")
+            raise SimulationDiverged(f"simulation diverged at t = {self.time:.4f} s (non-finite state)")
+        self._normalize_quaternions(x)
         self._truth_cache = (self._n_steps, *self.map.x_drake_to_pin(x))
         self._com_W[:] = self.com_W()
+
+    def _normalize_quaternions(self, x: np.ndarray) -> None:
+        """Rescale the free bodies' quaternions in ``x`` (Drake's [q, v], this step's) and in the context to unit
+        norm, as MuJoCo's step does. Drake's discrete update q+ = q + dt N(q) v+ is a first-order step on
+        the unit sphere: each step adds about (dt |w| / 2)^2 to the norm squared, and Drake does not rescale
+        (an Atlas 4-step walk ends at norm 1 + 1e-4, a fall reaches 1 + 2e-3, beyond the controller's 1e-3).
+        Rescaled once the norm is off by more than QUATERNION_NORM_TOLERANCE (a walk's slow turns: one
+        `SetPositions` in many steps)."""
+        changed = False
+        for i in self._quat_starts:
+            n = math.sqrt(float(x[i] ** 2 + x[i + 1] ** 2 + x[i + 2] ** 2 + x[i + 3] ** 2))
+            if abs(n - 1.0) > QUATERNION_NORM_TOLERANCE:
+                x[i : i + 4] /= n
+                changed = True
+        if changed:
+            self.plant.SetPositions(self.plant_context, x[: self._nq_drake])
 
     @property
     def last_saturated(self) -> np.ndarray:
