@@ -15,7 +15,7 @@ import pytest
 
 import locoqp
 
-from locoqp.sweeps.engine import run_sweep
+from locoqp.sweeps.engine import IN_FLIGHT_PER_WORKER, run_sweep
 from locoqp.sweeps.report import write_report
 from locoqp.sweeps.spec import load_spec, parse_spec
 
@@ -84,18 +84,22 @@ def test_four_trial_sweep_records_metrics_errors_and_manifest(embedded_ray, tmp_
 def test_worker_killed_mid_sweep_is_replaced_and_each_trial_recorded_once(embedded_ray, tmp_path):
     spec = parse_spec(stand_spec(8))
     out = tmp_path / "sweep"
-    killed = []
+    killed, originals = [], []
 
     def kill_a_worker(record, workers):
         if not killed:  # after the first trial: SIGKILL the process of another worker, which holds trials
-            others = [ray.get(p)["pid"] for p in workers.values()]
-            victim = next(p for p in others if p != record["worker"]["pid"])
+            originals.extend(ray.get(p)["pid"] for p in workers.values())
+            victim = next(p for p in originals if p != record["worker"]["pid"])
             os.kill(victim, signal.SIGKILL)
             killed.append(victim)
 
     summary = run_sweep(spec, out, workers=2, progress=False, on_record=kill_a_worker)
     recs = assert_each_trial_once(out, spec)
-    assert killed and killed[0] not in {r["worker"]["pid"] for r in recs[1:] if r["worker"]}
+    pids = [r["worker"]["pid"] for r in recs[1:] if r["worker"]]
+    assert killed and set(pids) - set(originals)  # a new worker process took the dead one's place
+    # after the kill the dead worker's pid can only be on trials it had finished before it died (their results
+    # already returned, recorded afterwards), at most the trials it held in flight
+    assert pids.count(killed[0]) <= IN_FLIGHT_PER_WORKER
     assert all(r["error"] is None for r in recs)
     assert summary.counts["missing"] == 0
     # nothing left to do: --resume runs no trial and adds no line
