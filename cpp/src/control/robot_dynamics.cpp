@@ -17,9 +17,6 @@ namespace locoqp {
 struct RobotDynamics::Impl {
   explicit Impl(const pinocchio::Model& model) : data(model) {}
   pinocchio::Data data;
-  /// Per contact body: the columns of v its frame's Jacobian can have nonzero (the joints supporting it); the
-  /// other columns of its points' rows of J stay exactly zero.
-  std::vector<std::vector<int>> support_columns;
 };
 
 namespace {
@@ -45,6 +42,77 @@ void check_configuration(const Eigen::Ref<const Eigen::VectorXd>& q, Eigen::Inde
     msg << "RobotDynamics: " << what << "[3:7] (base quaternion x, y, z, w) has norm " << norm << ", expected 1";
     throw std::invalid_argument(msg.str());
   }
+}
+
+using VectorRef = Eigen::Ref<const Eigen::VectorXd>;
+
+/// The forward passes of RNEA at zero acceleration (C(q, v), Featherstone's RNEA with q_ddot = 0, as pinocchio's
+/// NLEForwardStep) and of the CRBA in the WORLD convention (pinocchio's CrbaWorldConventionForwardStep), in one
+/// visit per joint: the joint's kinematics calc(q, v) gives the placement and motion subspace both passes use, so
+/// they are evaluated once (and liMi composed once) instead of twice. Same operations in the same order as the two
+/// pinocchio passes: the results are the same numbers.
+struct FusedForwardStep : pinocchio::fusion::JointUnaryVisitorBase<FusedForwardStep> {
+  typedef boost::fusion::vector<const pinocchio::Model&, pinocchio::Data&, const VectorRef&, const VectorRef&> ArgsType;
+
+  template <typename JointModel>
+  static void algo(const pinocchio::JointModelBase<JointModel>& jmodel,
+                   pinocchio::JointDataBase<typename JointModel::JointDataDerived>& jdata, const pinocchio::Model& model,
+                   pinocchio::Data& data, const VectorRef& q, const VectorRef& v) {
+    const pinocchio::JointIndex i = jmodel.id();
+    const pinocchio::JointIndex parent = model.parents[i];
+    jmodel.calc(jdata.derived(), q, v);
+    data.liMi[i] = model.jointPlacements[i] * jdata.M();
+    if (parent > 0)
+      data.oMi[i] = data.oMi[parent] * data.liMi[i];
+    else
+      data.oMi[i] = data.liMi[i];
+    // RNEA: body velocity, bias acceleration (gravity included through a_gf[0] = -g), body force at q_ddot = 0
+    data.v[i] = jdata.v();
+    if (parent > 0) data.v[i] += data.liMi[i].actInv(data.v[parent]);
+    data.a_gf[i] = jdata.c() + (data.v[i] ^ jdata.v());
+    data.a_gf[i] += data.liMi[i].actInv(data.a_gf[parent]);
+    data.f[i] = model.inertias[i] * data.a_gf[i] + model.inertias[i].vxiv(data.v[i]);
+    // CRBA (WORLD): the joint's columns of the world Jacobian and its body's inertia in W
+    jmodel.jointExtendedModelCols(data.J) = data.oMi[i].act(jdata.S());
+    data.oYcrb[i] = data.oMi[i].act(model.inertias[i]);
+  }
+};
+
+/// The backward passes of both, in one visit per joint: pinocchio's own NLEBackwardStep (C's entries of the joint,
+/// the force passed to the parent) and CrbaWorldConventionBackwardStep (the joint's columns of A_G, its rows of H,
+/// the composite inertia passed to the parent). They touch disjoint data, so interleaving them changes nothing.
+struct FusedBackwardStep : pinocchio::fusion::JointUnaryVisitorBase<FusedBackwardStep> {
+  typedef boost::fusion::vector<const pinocchio::Model&, pinocchio::Data&> ArgsType;
+
+  template <typename JointModel>
+  static void algo(const pinocchio::JointModelBase<JointModel>& jmodel,
+                   pinocchio::JointDataBase<typename JointModel::JointDataDerived>& jdata, const pinocchio::Model& model,
+                   pinocchio::Data& data) {
+    pinocchio::impl::NLEBackwardStep<double, 0, pinocchio::JointCollectionDefaultTpl>::algo(jmodel, jdata, model, data);
+    pinocchio::impl::CrbaWorldConventionBackwardStep<double, 0, pinocchio::JointCollectionDefaultTpl>::algo(jmodel, model,
+                                                                                                           data);
+  }
+};
+
+/// C(q, v) into data.nle and H(q) (upper triangle) into data.M with everything pinocchio::nonLinearEffects followed by
+/// pinocchio::crba(..., Convention::WORLD) leave in data (oMi, liMi, v, a_gf, J, Ag, mass[0], com[0]), in one forward
+/// and one backward pass. For a model without mimic joints (checked by the caller).
+void nonlinearEffectsAndWorldCrba(const pinocchio::Model& m, pinocchio::Data& d, const VectorRef& q, const VectorRef& v) {
+  d.nle.setZero();
+  d.v[0].setZero();
+  d.a_gf[0] = -m.gravity;
+  d.oYcrb[0].setZero();
+  for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(m.njoints); ++i)
+    FusedForwardStep::run(m.joints[i], d.joints[i], FusedForwardStep::ArgsType(m, d, q, v));
+  for (pinocchio::JointIndex i = static_cast<pinocchio::JointIndex>(m.njoints - 1); i > 0; --i)
+    FusedBackwardStep::run(m.joints[i], d.joints[i], FusedBackwardStep::ArgsType(m, d));
+  d.M.diagonal() += m.armature;
+  // the centroidal momentum matrix about the COM (as pinocchio's crbaWorldConvention ends)
+  d.mass[0] = d.oYcrb[0].mass();
+  d.com[0] = d.oYcrb[0].lever();
+  auto Ag_lin = d.Ag.middleRows<3>(pinocchio::Force::LINEAR);
+  auto Ag_ang = d.Ag.middleRows<3>(pinocchio::Force::ANGULAR);
+  for (Eigen::Index i = 0; i < m.nv; ++i) Ag_ang.col(i) += Ag_lin.col(i).cross(d.com[0]);
 }
 
 Eigen::Matrix3d skew(const Eigen::Vector3d& r) {
@@ -81,7 +149,7 @@ RobotDynamics::RobotDynamics(std::shared_ptr<const RobotModel> model) : model_(s
       if (j == 0) continue;  // the universe
       for (int k = 0; k < m.joints[j].nv(); ++k) cols.push_back(m.joints[j].idx_v() + k);
     }
-    impl_->support_columns.push_back(std::move(cols));
+    support_columns_.push_back(std::move(cols));
   }
   R_WF_.assign(model_->num_contact_bodies(), Eigen::Matrix3d::Identity());
   p_WF_.assign(model_->num_contact_bodies(), Eigen::Vector3d::Zero());
@@ -98,13 +166,18 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
   check_configuration(q, m.nq);
   check_vector("v", v, m.nv);
 
-  // C(q, v): one RNEA pass with zero acceleration. It leaves the joint velocities data.v and the
-  // accelerations data.a_gf = a_bias - g (in each joint frame, q_ddot = 0, gravity included).
-  pinocchio::nonLinearEffects(m, d, q, v);
-  // H(q) (upper triangle); in the WORLD convention it also fills the placements data.oMi, the joint
+  // C(q, v): RNEA with zero acceleration. It leaves the joint velocities data.v and the accelerations
+  // data.a_gf = a_bias - g (in each joint frame, q_ddot = 0, gravity included).
+  // H(q) (upper triangle): CRBA in the WORLD convention, which also fills the placements data.oMi, the joint
   // Jacobians data.J, the total mass and COM data.mass[0], data.com[0], and the centroidal momentum
   // matrix data.Ag (about the COM; its linear rows are m J_com).
-  pinocchio::crba(m, d, q, pinocchio::Convention::WORLD);
+  // Both in one forward and one backward pass (nonlinearEffectsAndWorldCrba) when the model has no mimic joints.
+  if (m.mimicking_joints.empty()) {
+    nonlinearEffectsAndWorldCrba(m, d, q, v);
+  } else {
+    pinocchio::nonLinearEffects(m, d, q, v);
+    pinocchio::crba(m, d, q, pinocchio::Convention::WORLD);
+  }
   d.M.triangularView<Eigen::StrictlyLower>() = d.M.transpose();  // H_ refers to data.M (no copy)
   const double mass = d.mass[0];
   p_WCom_ = d.com[0];
@@ -159,7 +232,7 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
       p_WP_.col(offset + k) = p_WF_[b] + r;
       // v_P = v_F + w x r  ->  J_P = J_lin - [r]x J_ang, on the body's support columns (the others stay 0).
       const Eigen::Matrix3d S = skew(r);
-      for (const int c : impl_->support_columns[b])
+      for (const int c : support_columns_[b])
         J_.block<3, 1>(row, c) = J6.col(c).head<3>() - S * J6.col(c).tail<3>();
       J_v_.segment<3>(row) = v_F.linear() + w.cross(r);
       // a_P = a_F + alpha x r + w x (w x r), at q_ddot = 0.

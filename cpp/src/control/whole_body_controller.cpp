@@ -371,11 +371,27 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
       info_.max_slip_speed_mps = std::max(info_.max_slip_speed_mps, speed);
       if (speed > params_.slip_speed_mps) info_.slip_mask |= 1u << body;
     }
+    // Point k's rows of J, and so its columns of G = J' V and its beta columns of the torque rows, are nonzero only
+    // on the body's support columns (the free flyer and the joints between it and the body): only those are written.
+    // The others keep the zeros they got at construction (G, P) or at the last clear (A).
+    const std::vector<int>& support = dyn_.contact_body_support_columns(body);
     for (int k = first; k < first + count; ++k) {
       const bool active = (point_mask_ >> k) & 1u;
+      const int o_k = o_beta + 4 * k;
+      for (const int c : support) {
+        Eigen::Matrix<double, 1, 4> g_c = Eigen::Matrix<double, 1, 4>::Zero();
+        if (active) {
+          const Eigen::Vector3d J_c = J.block<3, 1>(3 * k, c);
+          g_c.noalias() = J_c.transpose() * V_;
+          A_.block<3, 1>(n_eq_, c) = J_c;
+        }
+        G_.block<1, 4>(c, 4 * k) = g_c;
+        if (c >= 6) {  // torque rows: tau = ... - G_a beta  <=  tau_max, and its negation
+          P_.block<1, 4>(c - 6, o_k) = -g_c;
+          P_.block<1, 4>(na_ + c - 6, o_k) = g_c;
+        }
+      }
       if (active) {
-        G_.middleCols<4>(4 * k).noalias() = J.middleRows<3>(3 * k).transpose() * V_;
-        A_.block(n_eq_, 0, 3, nv_) = J.middleRows<3>(3 * k);
         A_.block<3, 3>(n_eq_, o_eta + 3 * k) = -Eigen::Matrix3d::Identity();
         b_.segment<3>(n_eq_) = -Jdv.segment<3>(3 * k) - alpha * Jv.segment<3>(3 * k) + wwr.segment<3>(3 * k) - wwr_C;
         n_eq_ += 3;
@@ -385,7 +401,6 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
         ub_.segment<3>(o_eta + 3 * k).setConstant(params_.slack_bound_mps2);
         ++num_active;
       } else {
-        G_.middleCols<4>(4 * k).setZero();
         lb_.segment<4>(o_beta + 4 * k).setZero();
         ub_.segment<4>(o_beta + 4 * k).setZero();
         lb_.segment<3>(o_eta + 3 * k).setZero();
@@ -400,10 +415,13 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
   A_.block(0, o_beta, 6, nbeta) = -G_.topRows<6>();
   b_.head<6>() = -C.head<6>();
 
-  // Torque rows: tau = H_a q_ddot + C_a - G_a beta within [tau_min, tau_max].
-  P_.block(0, 0, na_, nv_) = H.bottomRows(na_);
-  P_.block(0, o_beta, na_, nbeta) = -G_.bottomRows(na_);
-  P_.bottomLeftCorner(na_, o_eta) = -P_.topLeftCorner(na_, o_eta);  // the eta columns stay zero
+  // Torque rows: tau = H_a q_ddot + C_a - G_a beta within [tau_min, tau_max] (the beta columns are written above, the
+  // eta columns stay zero). Column j of H_a = H[6:, :] is H[6:, j]: one pass writes it and its negation.
+  for (int j = 0; j < nv_; ++j) {
+    const auto H_a_j = H.col(j).tail(na_);
+    P_.col(j).head(na_) = H_a_j;
+    P_.col(j).tail(na_) = -H_a_j;
+  }
   f_.head(na_) = params_.tau_max - C.tail(na_);
   f_.tail(na_) = C.tail(na_) - params_.tau_min;
 

@@ -65,6 +65,10 @@ class RobotDynamics {
   const Eigen::Matrix3d& contact_body_rotation(int i) const { return R_WF_.at(i); }
   const Eigen::Vector3d& contact_body_position(int i) const { return p_WF_.at(i); }
   const Eigen::Matrix<double, 6, Eigen::Dynamic>& contact_body_jacobian(int i) const { return J_WF_.at(i); }
+  /// The columns of v (ascending: the free flyer's 0-5, then the joints from the root out) on which contact body i's
+  /// Jacobian J_WF and its points' rows of contact_jacobian() can be nonzero: the joints supporting the body. Every
+  /// other column of those rows is exactly zero at every state.
+  const std::vector<int>& contact_body_support_columns(int i) const { return support_columns_.at(i); }
   /// Column i: twist of contact body i (see the file comment), 6 x Nb.
   const Eigen::Matrix<double, 6, Eigen::Dynamic>& contact_body_twists() const { return V_WF_; }
   /// Column i: classical acceleration of contact body i at zero q_ddot, 6 x Nb.
@@ -99,6 +103,7 @@ class RobotDynamics {
   std::vector<Eigen::Matrix3d> R_WF_;
   std::vector<Eigen::Vector3d> p_WF_;
   std::vector<Eigen::Matrix<double, 6, Eigen::Dynamic>> J_WF_;
+  std::vector<std::vector<int>> support_columns_;  // per contact body, see contact_body_support_columns()
   Eigen::Matrix<double, 6, Eigen::Dynamic> V_WF_, A_WF_;
 };
 
