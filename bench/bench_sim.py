@@ -2,6 +2,7 @@
 """Simulation loop speed: the scenario loop of `locoqp run` per tick against MuJoCo's bare mj_step, same run.
 
     python bench/bench_sim.py --out results/bench_sim [--seconds 5] [--repeats 3] [--robots talos atlas]
+        [--loops "QP walking" ...]
 
 Writes ``bench_sim.md`` (table) and ``bench_sim.png`` into --out.
 
@@ -105,9 +106,9 @@ def bare_mj_step_s(loop, name, seconds, clock, log):
     return times, plant
 
 
-def bench_robot(name, seconds, repeats, clock_name):
+def bench_robot(name, seconds, repeats, clock_name, loops=LOOPS):
     rows = []
-    for loop in LOOPS:
+    for loop in loops:
         parts, fell, wall, sim, ran, bare, exact = [], False, 0.0, 0.0, set(), [], True
         for _ in range(repeats):
             log, fell_once, wall_s, sim_s, final_qpos = run_once(loop, name, seconds, CLOCKS[clock_name])
@@ -138,6 +139,7 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--robots", nargs="+", default=["talos", "atlas"])
+    ap.add_argument("--loops", nargs="+", default=list(LOOPS), choices=list(LOOPS), help="the rows to run (default: all)")
     ap.add_argument("--clocks", nargs="+", default=list(CLOCKS), choices=list(CLOCKS),
                     help="per-tick timings by wall time (what a user waits) and by the thread's CPU time "
                          "(less disturbed by other jobs on a shared machine)")
@@ -146,7 +148,7 @@ def main(argv=None):
     rows = []
     for clock_name in args.clocks:
         for name in args.robots:
-            rows += bench_robot(name, args.seconds, args.repeats, clock_name)
+            rows += bench_robot(name, args.seconds, args.repeats, clock_name, args.loops)
     import mujoco
 
     lines = [
@@ -180,13 +182,13 @@ def main(argv=None):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    width = 0.8 / len(LOOPS)
-    for k, loop in enumerate(LOOPS):
+    width = 0.8 / len(args.loops)
+    for k, loop in enumerate(args.loops):
         vals = [next(r["loop_to_sim_step_ratio"]["loop"] for r in rows
                      if r["robot"] == n and r["loop"] == loop and r["clock"] == args.clocks[-1]) for n in args.robots]
         ax.bar(np.arange(len(args.robots)) + k * width, vals, width, label=loop)
     ax.axhline(2.0, color="r", lw=0.8, ls=":", label="target 2x")
-    ax.set_xticks(np.arange(len(args.robots)) + 0.5 * width * (len(LOOPS) - 1), args.robots)
+    ax.set_xticks(np.arange(len(args.robots)) + 0.5 * width * (len(args.loops) - 1), args.robots)
     ax.set_ylabel(f"loop tick / mj_step ({args.clocks[-1]})")
     ax.set_title("Scenario loop per tick, against MuJoCo's mj_step")
     ax.legend()
