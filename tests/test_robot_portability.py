@@ -75,6 +75,10 @@ KEYS = [
     ("fallback_kd = 10.0", False, lambda c, p: p.fallback_kd),
     ("weights.com = 3.0", False, lambda c, p: c.planner.S),
     ("weights.com = 3.0", True, lambda c, p: _replan(c).zmp_plan.S(0.0)),
+    ("weights.slack = 3.0", False, lambda c, p: p.slack_weight),
+    ("slack_bound = 2.0", True, lambda c, p: p.slack_bound_mps2),
+    ("contact_velocity_gain = 8.0", True, lambda c, p: p.contact_velocity_gain),
+    ("balance_contact_velocity_gain = 30.0", False, lambda c, p: p.contact_velocity_gain),
 ]
 
 
@@ -107,29 +111,39 @@ def test_the_reference_config_sets_every_gain_and_derives_to_itself():
     """Talos' config is the one source of the gain values: it sets each one, and the derivation at Talos' own COM
     height and mass gives them back (so a robot of Talos' size and mass gets Talos' gains)."""
     from locoqp.robots.config import Gains
-    from locoqp.robots.derived import (GAIN_NAMES, REFERENCE_COM_HEIGHT_M, REFERENCE_MASS_KG, reference_gains,
-                                       resolve_gains)
+    from locoqp.robots.derived import (GAIN_NAMES, REFERENCE_COM_HEIGHT_M, REFERENCE_KNEE_TORQUE_NM,
+                                       REFERENCE_MASS_KG, reference_gains, resolve_gains)
 
     talos = Robot.load("talos")
     assert set(talos.gains_source.values()) == {"config"}
     assert abs(talos.walking_com_height_m - REFERENCE_COM_HEIGHT_M) < 5e-4
     assert abs(talos.mass_kg - REFERENCE_MASS_KG) < 1e-3
-    alone = resolve_gains(Gains(), REFERENCE_COM_HEIGHT_M, REFERENCE_MASS_KG, {}, 1.0)[0]
+    assert _knee_limit_Nm(talos) == REFERENCE_KNEE_TORQUE_NM
+    alone = resolve_gains(Gains(), REFERENCE_COM_HEIGHT_M, REFERENCE_MASS_KG, {}, REFERENCE_KNEE_TORQUE_NM)[0]
     gains, weights = reference_gains()
     for k in GAIN_NAMES:
         assert getattr(alone, k) == pytest.approx(gains[k]) == getattr(talos.gains, k), k
     assert alone.weights == pytest.approx(weights) == talos.gains.weights
 
 
+def _knee_limit_Nm(robot):
+    lim = np.minimum(-robot.torque_lower, robot.torque_upper)
+    return min(lim[robot.actuated_joint_index(k)] for k in robot.structure.knee_joint.values())
+
+
 def test_derived_gains_scale_with_the_robot_by_similarity(g1):
-    """G1's config sets no gain: each is Talos' carried over by COM height h and mass m. Task gains keep omega T_c
-    and the damping ratio (kp h, kd sqrt(h) constant); each QP cost term keeps its share (Q h^2, w / h^2 of the
-    angular rows, eps m^2 constant; linear rows unchanged); the compiled QP holds these values."""
+    """G1's config sets no gain: each is Talos' carried over by COM height h and mass m. Task gains and the no-slip
+    rates keep omega T_c and the damping ratio (kp h, kd sqrt(h), alpha sqrt(h) constant); each QP cost term keeps
+    its share (Q h^2, w / h^2 of the angular rows; linear rows and the slack unchanged; eps F_k^2 constant, F_k the
+    knee's torque limit over h); the compiled QP holds these values."""
     talos = Robot.load("talos")
     assert set(g1.gains_source.values()) == {"derived"}
     h, m = g1.walking_com_height_m, g1.mass_kg
     h0, m0 = talos.walking_com_height_m, talos.mass_kg
     a, b = g1.gains, talos.gains
+    for key in ("contact_velocity_gain", "balance_contact_velocity_gain"):
+        assert getattr(a, key) * h**0.5 == pytest.approx(getattr(b, key) * h0**0.5, rel=1e-3), key
+    assert a.slack_bound == b.slack_bound and a.weights["slack"] == b.weights["slack"]
     for task in ("posture", "pelvis", "swing", "fallback"):
         kp, kd = getattr(a, f"{task}_kp"), getattr(a, f"{task}_kd")
         assert kp * h == pytest.approx(getattr(b, f"{task}_kp") * h0, rel=1e-3), task
@@ -140,11 +154,14 @@ def test_derived_gains_scale_with_the_robot_by_similarity(g1):
         assert a.weights[k] / h**2 == pytest.approx(b.weights[k] / h0**2, rel=1e-3), k
     for k in ("pelvis_height", "pelvis_xy"):
         assert a.weights[k] == b.weights[k]
-    assert a.weights["force"] * m**2 == pytest.approx(b.weights["force"] * m0**2, rel=1e-3)
+    F, F0 = _knee_limit_Nm(g1) / h, _knee_limit_Nm(talos) / h0
+    assert a.weights["force"] * F**2 == pytest.approx(b.weights["force"] * F0**2, rel=1e-3)
     assert a.pd_kp == pytest.approx(b.pd_kp * (m / m0) * (h / h0), rel=1e-3)
     _, p = _params(g1)
     assert np.array(p.kp)[6] == a.posture_kp and np.array(p.kd)[0] == a.pelvis_kd
     assert p.force_weight == a.weights["force"] and np.array(p.posture_weight)[6] == a.weights["posture"]
+    assert (p.slack_weight, p.slack_bound_mps2) == (a.weights["slack"], a.slack_bound)
+    assert p.contact_velocity_gain == a.balance_contact_velocity_gain
     assert (p.fallback_kp, p.fallback_kd) == (a.fallback_kp, a.fallback_kd)
 
 
@@ -204,6 +221,10 @@ def test_step_limits_scale_with_the_robot_when_not_configured(atlas_copy):
     tc = np.sqrt(r.walking_com_height_m / 9.81)
     assert L.initial_double_support_s == pytest.approx(3.33 * tc)
     assert L.swing_clearance_m == pytest.approx(0.6 * L.swing_height_m)
+    # the steepest foothold from the ankle's range: Atlas' aky stands at -0.58 rad in [-1.0, 0.7], akx at 0 in
+    # [-0.8, 0.8]
+    assert st.ankle_margin_rad == pytest.approx({"pitch": 0.42, "roll": 0.8})
+    assert (L.max_foot_pitch_rad, L.max_foot_roll_rad) == pytest.approx((0.41 * 0.42, 0.38 * 0.8))
 
 
 def test_a_straight_legged_robot_walks_with_bent_knees(g1):
@@ -287,7 +308,8 @@ def test_robot_check_prints_the_card_draws_the_pose_and_walks(tmp_path, capsys):
     assert main(["robot", "check", str(G1), "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     for text in ("mass 33.341 kg", "walking", "support polygon", "max_step_back_m", "weights", "sole centres",
-                 "as the whole-body QP got them", "4/4 steps landed"):
+                 "as the whole-body QP got them", "4/4 steps landed", "max_foot_pitch_rad", "max_foot_roll_rad",
+                 "weights.slack", "slack_bound", "contact_velocity_gain", "balance_contact_velocity_gain"):
         assert text in out
     assert (tmp_path / "nominal_pose.png").stat().st_size > 10_000
 
@@ -349,7 +371,7 @@ def test_an_mjcf_with_another_root_is_named(tmp_path):
 def test_a_straight_legged_robot_balances_in_its_walking_posture(g1, atlas):
     """G1's URDF pose has straight knees: it balances with the knees bent to its walking height (and recovers a
     0.15 m/s push from the front, which its straight-legged pose did not); Atlas balances in its nominal pose."""
-    from locoqp.robots.controllers import standing_posture
+    from locoqp.robots.references import standing_posture
     from locoqp.scenarios.pushes import PushSpec
     from locoqp.scenarios.standing import push_trial
 

@@ -6,7 +6,7 @@ import pinocchio as pin
 import pytest
 
 from locoqp.robots import Robot
-from locoqp.robots.controllers import posture_at_com_height
+from locoqp.robots.references import posture_at_com_height
 from locoqp.robots.statics import KNEE_TORQUE_FRACTION, static_knee_torque_ratio
 
 

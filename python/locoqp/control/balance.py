@@ -1,7 +1,7 @@
 """`BalanceController`: standing balance on both feet (the paper's section 5 balance controller).
 
 The ZMP plan is the infinite-horizon LQR of the COM-ZMP model (Q = gains.weights.com x I, R = 0: the robot's
-`locoqp.robots.controllers.zmp_planner`) about the centre k of the support polygon measured at the first tick: x_bar = x - [k; 0], S the algebraic Riccati solution,
+`locoqp.robots.references.zmp_planner`) about the centre k of the support polygon measured at the first tick: x_bar = x - [k; 0], S the algebraic Riccati solution,
 s1 = 0. The posture reference is the robot's nominal pose, moved horizontally with the feet (the
 nominal pose stands at the origin; the robot may stand anywhere), with zero velocity and acceleration.
 
@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from locoqp import _control
-from locoqp.robots.controllers import zmp_planner
+from locoqp.robots.references import zmp_planner
 
 from .wbc_outputs import WbcOutputs
 from .whole_body import FOOT_ORDER, ControllerError, WholeBodyController, _vec
@@ -41,9 +41,10 @@ class BalanceController(WbcOutputs):
         zmp_target: the LQR's ZMP target k (2,) in W (m); default the support-polygon centre at the first tick.
         com_height: COM height (m) of the COM-ZMP model; default robot.com_height_m.
         q_reference: the posture reference (nq,), feet flat at the nominal stance; default robot.q_nominal.
-        contact_velocity_gain: alpha (1/s) of the no-slip rows; 20 here (the whole-body QP's default is 5): a
-            stiffer hold of the feet roughly doubles the sideways push a robot recovers from (measured by
-            bench/bench_control.py: Talos 25 -> 35 N s, Atlas 29 -> 55 N s), at some cost from the back.
+        contact_velocity_gain: alpha (1/s) of the no-slip rows; default the robot's
+            gains.balance_contact_velocity_gain (Talos 20, walking's 5: a stiffer hold of the feet roughly doubles
+            the sideways push a robot recovers from, measured by bench/bench_control.py: Talos 25 -> 35 N s, Atlas
+            29 -> 55 N s, at some cost from the back).
         point_on_N, point_off_N, point_hold_ticks: hysteresis of the per-point filters (a point carries from
             point_on_N up, and stops after point_hold_ticks ticks below point_off_N).
         roll_hold_s: how long after its last change a partial set of carrying points still masks a foot (s).
@@ -53,12 +54,13 @@ class BalanceController(WbcOutputs):
     for the tick's diagnostics.
     """
 
-    def __init__(self, robot, *, zmp_target=None, com_height=None, q_reference=None, contact_velocity_gain=20.0,
+    def __init__(self, robot, *, zmp_target=None, com_height=None, q_reference=None, contact_velocity_gain=None,
                  point_on_N=1.0, point_off_N=0.1, point_hold_ticks=5, roll_hold_s=0.3,
                  **kwargs):
         self.robot = robot
         self.q_reference = robot.q_nominal.copy() if q_reference is None else _vec("q_reference", q_reference, robot.nq)
-        self.wbc = WholeBodyController(robot, contact_velocity_gain=contact_velocity_gain, **kwargs)
+        alpha = robot.gains.balance_contact_velocity_gain if contact_velocity_gain is None else contact_velocity_gain
+        self.wbc = WholeBodyController(robot, contact_velocity_gain=alpha, **kwargs)
         self.com_height_m = float(robot.com_height_m if com_height is None else com_height)
         self.planner = zmp_planner(robot, self.com_height_m)
         self._fixed_target = None if zmp_target is None else _vec("zmp_target", zmp_target, 2)

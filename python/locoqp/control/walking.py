@@ -44,7 +44,7 @@ import locoqp.solver  # noqa: F401  (import _solver before _control: see the rep
 from locoqp import _control, _planning
 from locoqp.planning import FootstepPlanner, PostureIk, StepLimits, WalkingPlan
 from locoqp.planning.support import FootMode, SupportState
-from locoqp.robots.controllers import zmp_planner
+from locoqp.robots.references import zmp_planner
 from locoqp.vocabulary import SIDES, FootPose, Side
 
 from .com_offset import ComOffsetEstimator

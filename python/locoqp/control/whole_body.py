@@ -47,10 +47,11 @@ class WholeBodyController:
             gains.weights["pelvis_height"], ["pelvis"], ["pelvis_xy"] (x, y small: the COM LQR moves the COM).
         force_weight: eps on |beta|^2 (N^-2); gains.weights["force"].
         fallback_kp, fallback_kd: the gravity-PD fallback (1/s^2, 1/s); gains.fallback_kp / fallback_kd.
+        slack_weight, slack_bound: w_eta and eta_max (m/s^2) of the no-slip rows' slack eta; gains.weights["slack"],
+            gains.slack_bound.
+        contact_velocity_gain: alpha (1/s) of the no-slip rows J q_ddot + J_dot v = -alpha J v + c + eta;
+            gains.contact_velocity_gain (BalanceController passes gains.balance_contact_velocity_gain).
         mu: friction coefficient of the pyramid; robot.mu.
-    QP settings that are no robot config keys (None: the C++ ``WholeBodyControllerParams`` default, their one
-    source): slack_weight, slack_bound (w_eta, eta_max m/s^2), contact_velocity_gain (alpha, 1/s, of the no-slip
-    rows J q_ddot + J_dot v = -alpha J v + c + eta; C++ default 5, BalanceController uses 20).
         qp_settings: dict of solver settings (``locoqp.QpSettings`` field names).
     Torque limits are robot.torque_lower / torque_upper, position limits robot.q_lower / q_upper.
     """
@@ -89,10 +90,9 @@ class WholeBodyController:
         p.force_weight = pick(force_weight, g.weights["force"])
         p.fallback_kp = pick(fallback_kp, g.fallback_kp)
         p.fallback_kd = pick(fallback_kd, g.fallback_kd)
-        for name, value in (("slack_weight", slack_weight), ("slack_bound_mps2", slack_bound),
-                            ("contact_velocity_gain", contact_velocity_gain)):
-            if value is not None:
-                setattr(p, name, float(value))
+        p.slack_weight = pick(slack_weight, g.weights["slack"])
+        p.slack_bound_mps2 = pick(slack_bound, g.slack_bound)
+        p.contact_velocity_gain = pick(contact_velocity_gain, g.contact_velocity_gain)
         p.friction_coefficient = float(robot.mu if mu is None else mu)
         p.tau_min = np.asarray(robot.torque_lower, dtype=float)
         p.tau_max = np.asarray(robot.torque_upper, dtype=float)

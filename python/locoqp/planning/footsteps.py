@@ -152,8 +152,8 @@ class StepLimits:
         """From a ``locoqp.robots.Robot``: every length, height and time of its ``robot.walking`` (the config's
         [walking] values, the rest derived from the robot's sizes by `locoqp.robots.derived`) and its sole
         polygon (the left foot's contact points, x-y, about its sole centre: the point footsteps place).
-        Only the foot's pitch and roll bounds, the foothold search distance (half the longest step), the step
-        count bound and the toe-off rise keep their defaults."""
+        Only the foothold search distance (half the longest step), the step count bound and the toe-off rise keep
+        their defaults."""
         w = robot.walking
         pts = np.asarray(robot.feet["left"].contact_points_F, dtype=float)
         c = np.asarray(robot.feet["left"].sole_center_F, dtype=float)
@@ -166,6 +166,7 @@ class StepLimits:
             max_step_yaw_rad=w.max_step_yaw, max_step_up_m=w.max_step_height, max_step_down_m=w.max_step_height,
             swing_height_m=w.swing_height, swing_clearance_m=w.swing_clearance,
             foothold_edge_margin_m=w.foothold_edge_margin, flatness_tolerance_m=w.flatness_tolerance,
+            max_foot_pitch_rad=w.max_foot_pitch, max_foot_roll_rad=w.max_foot_roll,
             max_foothold_shift_m=0.5 * w.max_step_length, single_support_s=w.single_support_s,
             double_support_s=w.double_support_s, initial_double_support_s=w.initial_double_support_s,
             final_double_support_s=w.final_double_support_s, toe_off_pitch_rad=w.toe_off_pitch,

@@ -59,7 +59,7 @@ import pinocchio as pin
 
 import locoqp.solver  # noqa: F401  (import _solver before _control, as locoqp.control.walking does)
 from locoqp import _control
-from locoqp.robots.controllers import zmp_planner
+from locoqp.robots.references import zmp_planner
 from locoqp.vocabulary import SIDES, FootPose, HeightFn, Side, wrap_angle
 
 from .footsteps import FootstepPlan, FootstepPlanner, StepLimits

@@ -10,9 +10,25 @@ the field; the CLI exits with code 2); a smoke test that falls makes the command
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
+from matplotlib.figure import Figure
+
+from locoqp.control.whole_body import WholeBodyController
+from locoqp.planning.footsteps import StepLimits
+from locoqp.scenarios import walking as W
+from locoqp.scenarios.runner import run_loop
+from locoqp.scenarios.standing import StandingController
+from locoqp.simulation import Plant
+from locoqp.simulation.scene import drop_unsupported_meshes
+
+from .derived import GAIN_NAMES
+from .references import posture_at_com_height
+from .robot import Robot, convex_hull_2d
+from .statics import KNEE_TORQUE_FRACTION, static_knee_torque_ratio
 
 STAND_S = 2.0
 WALK_STEPS = 4
@@ -20,29 +36,27 @@ WALK_STEPS = 4
 
 def qp_parameters_line(robot) -> str:
     """The weights and gains the compiled whole-body controller holds when built for ``robot`` (what reached it)."""
-    from locoqp.control.whole_body import WholeBodyController
-
     p = WholeBodyController(robot).core.params
     w, kp, kd = (np.asarray(x) for x in (p.posture_weight, p.kp, p.kd))
     return (f"posture weight joints {w[6]:g}, base x/y {w[0]:g}, z {w[2]:g}, rotation {w[3]:g}; kp joints {kp[6]:g}, "
             f"base {kp[0]:g}; kd joints {kd[6]:g}, base {kd[0]:g}; force_weight {p.force_weight:g}; fallback kp "
-            f"{p.fallback_kp:g}, kd {p.fallback_kd:g}")
+            f"{p.fallback_kp:g}, kd {p.fallback_kd:g}; slack_weight {p.slack_weight:g}, slack_bound_mps2 "
+            f"{p.slack_bound_mps2:g}; contact_velocity_gain {p.contact_velocity_gain:g}")
 
 
 def gains_lines(robot) -> list:
     """The gains and QP weights, each with its source: the config's value (with what would be derived, for
-    comparison) or derived from the robot (`derived.resolve_gains`: Talos' scaled by COM height and mass)."""
-    from locoqp.robots.config import Gains
-    from locoqp.robots.derived import GAIN_NAMES, resolve_gains
-
+    comparison) or derived from the robot (`derived.resolve_gains`: Talos' scaled by COM height, mass and knee
+    torque)."""
     g, src = robot.gains, robot.gains_source
-    derived = resolve_gains(Gains(), robot.walking_com_height_m, robot.mass_kg, {}, 1.0)[0]
+    derived = robot.derived_gains()
 
     def cell(key, value, alone):
         return f"{key} {value:.4g}" + ("" if src[key] == "derived" else f" (config; derived {alone:.4g})")
 
     lines = [f"  gains and QP weights (derived: Talos' scaled by walking COM height {robot.walking_com_height_m:.3f} m "
-             f"and mass {robot.mass_kg:.1f} kg, see locoqp.robots.derived):",
+             f"and mass {robot.mass_kg:.1f} kg, the force weight by the knee's torque limit over that height, see "
+             "locoqp.robots.derived):",
              "    gains: " + ", ".join(cell(k, getattr(g, k), getattr(derived, k)) for k in GAIN_NAMES),
              "    weights: " + ", ".join(cell(f"weights.{k}", v, derived.weights[k]) for k, v in g.weights.items())]
     scale = sorted(g.pd_scale.items(), key=lambda kv: kv[1])[:4]
@@ -53,9 +67,6 @@ def gains_lines(robot) -> list:
 
 def robot_card(robot) -> str:
     """The robot card (plain text, one fact a line)."""
-    from locoqp.planning.footsteps import StepLimits
-    from locoqp.robots.robot import convex_hull_2d
-
     s = robot.structure
     P = robot.contact_points_world(robot.q_nominal)
     hull = convex_hull_2d(np.vstack([P["left"][:, :2], P["right"][:, :2]]))
@@ -70,9 +81,6 @@ def robot_card(robot) -> str:
     for side in ("left", "right"):
         lines.append(f"  {side} leg (root -> {robot.feet[side].frame}): {', '.join(s.leg_joints[side])} "
                      f"(knee {s.knee_joint[side]})")
-    from locoqp.robots.controllers import posture_at_com_height
-    from locoqp.robots.statics import KNEE_TORQUE_FRACTION, static_knee_torque_ratio
-
     ratio = static_knee_torque_ratio(robot, posture_at_com_height(robot, robot.walking_com_height_m))
     lines.append("  sole centres (foot frame, m; the point footsteps place): " + ", ".join(
         f"{side} {np.round(robot.feet[side].sole_center_F, 4).tolist()}" for side in ("left", "right"))
@@ -93,8 +101,6 @@ def robot_card(robot) -> str:
             lines.append(f"    {f.name:28s} {getattr(L, f.name):.4g}")
     lines += gains_lines(robot)
     lines.append("  as the whole-body QP got them: " + qp_parameters_line(robot))
-    from locoqp.simulation.scene import drop_unsupported_meshes
-
     dropped = drop_unsupported_meshes(robot.urdf_xml)[1] if robot.mjcf_path is None else []
     notes = list(robot.notes)
     if dropped:
@@ -109,14 +115,6 @@ def robot_card(robot) -> str:
 def draw_nominal_pose(robot, path) -> Path:
     """A side view (x-z), a front view (y-z) and a top view of the nominal pose: the kinematic tree as segments
     between joint origins, the contact points (red), the COM (black) and the support polygon. Writes a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import pinocchio as pin
-
-    from locoqp.robots.robot import convex_hull_2d
-
     m = robot.model
     d = m.createData()
     pin.forwardKinematics(m, d, robot.q_nominal)
@@ -124,7 +122,8 @@ def draw_nominal_pose(robot, path) -> Path:
     P = robot.contact_points_world(robot.q_nominal)
     pts = np.vstack([P["left"], P["right"]])
     com = robot.com_nominal_W
-    fig, axes = plt.subplots(1, 3, figsize=(13, 5))
+    fig = Figure(figsize=(13, 5))
+    axes = fig.subplots(1, 3)
     for ax, (i, j, name) in zip(axes[:2], ((0, 2, "side (x-z)"), (1, 2, "front (y-z)"))):
         for k in range(2, m.njoints):
             p = m.parents[k]
@@ -145,19 +144,11 @@ def draw_nominal_pose(robot, path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 
 def smoke_tests(robot) -> dict:
     """A short stand (STAND_S) and a WALK_STEPS straight walk in MuJoCo: {"stand": {...}, "walk": {...}}."""
-    import warnings
-
-    from locoqp.scenarios import walking as W
-    from locoqp.scenarios.runner import run_loop
-    from locoqp.scenarios.standing import StandingController
-    from locoqp.simulation import Plant
-
     out = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the meshes note is on the card already
@@ -180,8 +171,6 @@ def smoke_tests(robot) -> dict:
 def check(config: str, out_dir: str | None = None, smoke: bool = True, echo=print) -> int:
     """The command: 0 if the config loads and the smoke tests pass, 1 if a smoke test fails (a bad config raises
     RobotConfigError)."""
-    from locoqp.robots import Robot
-
     robot = Robot.load(config)
     echo(robot_card(robot))
     folder = Path(out_dir) if out_dir else Path("results") / "robot_check" / robot.name

@@ -46,6 +46,10 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
                                            #   (Robot.pd_gains: plant tests, bench_sim), N m/rad, N m s/rad
     fallback_kp = 100.0, fallback_kd = 20.0  # the whole-body controller's gravity-PD fallback (a failed QP and
                                            #   no recent optimal torque), 1/s^2, 1/s
+    contact_velocity_gain = 5.0            # alpha (1/s) of the no-slip rows J q_ddot + J_dot v = -alpha J v + eta
+                                           #   while walking (WholeBodyController, WalkingController)
+    balance_contact_velocity_gain = 20.0   # the same for the standing BalanceController (a stiffer hold of the feet)
+    slack_bound = 1.0                      # eta_max (m/s^2) of the no-slip rows' slack eta
     [gains.weights]                        # QP cost weights (all ?, derived likewise; shown: Talos')
     com = 1.0                              # ZMP tracking weight Q = com * I of the ZMP LQR (1/m^2)
     posture = 0.001                        # w of the joint posture rows
@@ -53,6 +57,7 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     pelvis_height = 0.01                   # w of the base height row
     pelvis_xy = 1e-5                       # w of the base x, y rows (small: the ZMP LQR moves the COM)
     swing = 0.01                           # w of the leg joints' rows while walking (the swing foot task)
+    slack = 10.0                           # w_eta on the no-slip rows' slack |eta|^2 ((m/s^2)^-2)
     force = 1e-8                           # eps on the friction-cone coordinates |beta|^2 (N^-2)
     [gains.pd_scale]                       # ? per-joint multipliers of pd_kp/pd_kd: name = factor (derived:
                                            #   the joint's torque limit over the knee's, at most 1)
@@ -64,6 +69,7 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     max_step_height, swing_height, swing_clearance  # m
     foothold_edge_margin, flatness_tolerance        # m
     single_support_s, double_support_s, initial_double_support_s, final_double_support_s  # s
+    max_foot_pitch, max_foot_roll          # rad: steepest foothold slope (default: from the ankle's range)
     com_height_m                           # COM height above the support plane while walking, m
                                            #   (default: from leg reach, locoqp.robots.derived.walking_com_height)
     toe_off_pitch = 0.0, toe_off_duration_s = 0.3  # heel lift (rad) of the trailing foot when climbing
@@ -124,11 +130,14 @@ class Gains:
     pd_kd: float | None = None
     fallback_kp: float | None = None
     fallback_kd: float | None = None
+    contact_velocity_gain: float | None = None
+    balance_contact_velocity_gain: float | None = None
+    slack_bound: float | None = None
     weights: dict = field(default_factory=dict)  # QP weight name (WEIGHT_NAMES) -> value; a missing one is derived
     pd_scale: dict = field(default_factory=dict)  # joint name -> multiplier of pd_kp and pd_kd; missing: derived
 
 
-WEIGHT_NAMES = ("com", "posture", "pelvis", "pelvis_height", "pelvis_xy", "swing", "force")
+WEIGHT_NAMES = ("com", "posture", "pelvis", "pelvis_height", "pelvis_xy", "swing", "slack", "force")
 # keys that were documented but never read by any controller: a config naming them gets this reason
 REMOVED_KEYS = {
     "com_kp": "the COM is driven by the ZMP LQR (its weight: gains.weights.com), not a PD",
@@ -155,6 +164,8 @@ class WalkingLimits:
     swing_clearance: float | None = None
     foothold_edge_margin: float | None = None
     flatness_tolerance: float | None = None
+    max_foot_pitch: float | None = None  # rad: steepest foothold pitch (None: from the ankle pitch joints' range)
+    max_foot_roll: float | None = None  # rad: steepest foothold roll (None: from the ankle roll joints' range)
     single_support_s: float | None = None
     double_support_s: float | None = None
     initial_double_support_s: float | None = None

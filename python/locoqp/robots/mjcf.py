@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import os
 import tempfile
+import warnings
 from pathlib import Path
 
+import mujoco
 import numpy as np
+import pinocchio as pin
 
 from .config import RobotConfigError
 
@@ -27,8 +30,6 @@ UNLIMITED_VELOCITY = 1e9  # rad/s: the URDF's stand-in for an MJCF joint without
 
 def _with_free_root(path: Path, root_link: str, where) -> tuple:
     """(MJCF text with a free joint on its root body, root body name)."""
-    import mujoco
-
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except Exception as e:  # MuJoCo's own message names the element
@@ -46,10 +47,6 @@ def _with_free_root(path: Path, root_link: str, where) -> tuple:
 
 def load_mjcf(path: Path, root_link: str, where):
     """(pinocchio.Model with a free-flyer root, URDF text of the same model) of an MJCF file."""
-    import warnings
-
-    import pinocchio as pin
-
     xml, _ = _with_free_root(path, root_link, where)
     fd, tmp = tempfile.mkstemp(suffix=".xml", prefix=".locoqp_", dir=str(path.parent))
     try:
@@ -69,8 +66,6 @@ def load_mjcf(path: Path, root_link: str, where):
 
 
 def _origin(X) -> str:
-    import pinocchio as pin
-
     xyz = " ".join(repr(float(v)) for v in X.translation)
     rpy = " ".join(repr(float(v)) for v in pin.rpy.matrixToRpy(X.rotation))
     return f'<origin xyz="{xyz}" rpy="{rpy}"/>'
@@ -98,8 +93,6 @@ def _axis(jm) -> tuple:
 
 def urdf_from_model(model, root_link: str) -> str:
     """URDF text of a free-flyer Pinocchio model (see the module doc)."""
-    import pinocchio as pin
-
     body = {}  # joint id -> link name
     for f in model.frames:
         if f.type == pin.FrameType.BODY and f.parentJoint not in body and f.placement.isIdentity(1e-12):

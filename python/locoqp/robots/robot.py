@@ -12,7 +12,7 @@ from __future__ import annotations
 import pathlib
 import re
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -20,8 +20,12 @@ from scipy.spatial import ConvexHull, QhullError
 
 from locoqp.vocabulary import FOOT_NAMES
 
-from .config import RobotConfig, RobotConfigError, parse_config
+from .config import Gains, RobotConfig, RobotConfigError, parse_config
 from .derived import RAISED_REACH_FRACTION, ik_joint_weights, reachable_step_length, resolve_gains, resolve_walking
+from .mjcf import UNLIMITED_VELOCITY, load_mjcf
+from .references import lowered_posture, posture_at_com_height
+from .statics import (KNEE_TORQUE_FRACTION, holdable_sole_center, joint_slabs, knee_holding_com_height,
+                      static_knee_torque_ratio)
 from .structure import analyse
 
 DATA_DIR = pathlib.Path(__file__).resolve().parent / "data"
@@ -260,8 +264,6 @@ class Robot:
         self.notes = []  # what was changed from the files, and why (printed by locoqp robot check)
         self.mjcf_path = upath if config.mjcf else None
         if config.mjcf:
-            from .mjcf import load_mjcf
-
             _, self.urdf_xml = load_mjcf(upath, config.root_link, config.path)
         else:
             self.urdf_xml = self._urdf_xml(config, upath)
@@ -337,8 +339,6 @@ class Robot:
         self.q_upper = np.array(model.upperPositionLimit[self.actuated_q_indices])
         self.velocity_limit = np.array(model.velocityLimit[self.actuated_v_indices])
         if config.mjcf:  # MJCF has no joint velocity limits: the URDF stand-in (mjcf.UNLIMITED_VELOCITY) means none
-            from .mjcf import UNLIMITED_VELOCITY
-
             self.velocity_limit[self.velocity_limit >= UNLIMITED_VELOCITY] = np.inf
         for n in config.gains.pd_scale:
             if n not in act:
@@ -403,12 +403,19 @@ class Robot:
         # every gain and QP weight the config leaves out: Talos' scaled by COM height and mass (derived.resolve_gains)
         self.gains, self.gains_source = self._resolve_gains()
 
-    def _resolve_gains(self):
+    def _resolve_gains(self, given: Gains | None = None):
+        """`derived.resolve_gains` of the config's gains (or of ``given``: ``Gains()`` derives every one)."""
         limit = {n: min(-lo, hi) for n, lo, hi in zip(self.actuated_joint_names, self.torque_lower, self.torque_upper)}
         knee = min(limit.get(k, np.inf) for k in self.structure.knee_joint.values())
         if not np.isfinite(knee):  # a passive knee: scale by the strongest actuated joint
             knee = max(limit.values())
-        return resolve_gains(self.config.gains, self.walking_com_height_m, self.mass_kg, limit, knee)
+        g = self.config.gains if given is None else given
+        return resolve_gains(g, self.walking_com_height_m, self.mass_kg, limit, knee)
+
+    def derived_gains(self) -> Gains:
+        """Every gain and weight derived from the robot (what a config without [gains] would get; the card compares
+        the config's values with these)."""
+        return self._resolve_gains(Gains())[0]
 
     def _hip_height_m(self, q) -> float:
         """The legs' first joints above their soles in ``q`` (mean over the legs, m; Pinocchio's kinematics)."""
@@ -422,11 +429,6 @@ class Robot:
     def _raise_walking_com_for_the_knees(self) -> None:
         """Raise the derived walking COM height until a knee holds the weight on one sole within
         `statics.KNEE_TORQUE_FRACTION` of its limit (`statics.knee_holding_com_height`); noted on the card."""
-        from dataclasses import replace
-
-        from .controllers import posture_at_com_height
-        from .statics import KNEE_TORQUE_FRACTION, knee_holding_com_height, static_knee_torque_ratio
-
         h0 = float(self.walking.com_height_m)
         h = knee_holding_com_height(self, h0, lambda x: posture_at_com_height(self, x))
         if h <= h0 + 1e-4:
@@ -457,8 +459,6 @@ class Robot:
     def _hold_soles_within_ankle_limits(self, q, data) -> bool:
         """Move each sole centre into the part of the sole its ankle joints (the leg joints below the knee) can hold
         the weight over (`locoqp.robots.statics`); noted on the card. True if a sole centre moved."""
-        from .statics import holdable_sole_center, joint_slabs
-
         m, s = self.model, self.structure
         pin.framesForwardKinematics(m, data, q)
         moved = False
@@ -552,8 +552,6 @@ class Robot:
     def mud_bodies(self) -> list:
         """Links of the shins and feet: the bodies moved by the leg joints from the knee (the leg joint nearest half
         the hip height) down to each foot."""
-        import pinocchio as pin
-
         m = self.model
         out = []
         for s, js in self.leg_joints.items():
@@ -582,8 +580,6 @@ class Robot:
         IK from a seed whose knees are bent by 0.3 rad toward the middle of their range: a straight knee is a
         singular point where the IK cannot lower the hips)."""
         if self._walking_posture is None:
-            from .controllers import lowered_posture
-
             self._walking_posture = lowered_posture(self)
         return self._walking_posture
 

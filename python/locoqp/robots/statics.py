@@ -19,6 +19,9 @@ front of the ankle to below it.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
+
+from .structure import revolute_axis
 
 GRAVITY_MPS2 = 9.81
 
@@ -30,7 +33,7 @@ def joint_slabs(model, data, foot_frame_id: int, joint_ids, lower_Nm, upper_Nm, 
     mg = mass_kg * GRAVITY_MPS2
     out = []
     for jid, lo, hi in zip(joint_ids, lower_Nm, upper_Nm):
-        axis_j = _revolute_axis(model, jid)
+        axis_j = revolute_axis(model, jid)
         if axis_j is None:  # a prismatic joint holds no moment
             continue
         X_Wj = data.oMi[jid]
@@ -39,19 +42,6 @@ def joint_slabs(model, data, foot_frame_id: int, joint_ids, lower_Nm, upper_Nm, 
         n = np.array([-u_F[1], u_F[0]])
         out.append((n, o_F[:2].copy(), -float(hi) / mg, -float(lo) / mg))
     return out
-
-
-def _revolute_axis(model, jid: int) -> np.ndarray:
-    """The joint's rotation axis in its own frame (unit 3-vector), from its motion subspace; None if prismatic."""
-    import pinocchio as pin
-
-    data = model.createData()
-    q = pin.neutral(model)
-    pin.computeJointJacobians(model, data, q)
-    J = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.LOCAL)
-    col = J[3:, model.joints[jid].idx_v]
-    norm = float(np.linalg.norm(col))
-    return None if norm < 1e-9 else col / norm
 
 
 def clip_polygon(poly: np.ndarray, n: np.ndarray, o: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -101,8 +91,6 @@ def static_knee_torque_ratio(robot, q) -> float:
     """The knee torque that holds the whole weight over one sole centre statically, over the knee's limit in that
     direction (the larger of the two legs) at the posture q (feet flat): tau = -m g n . (c - o) with the knee's
     (n, o) of `joint_slabs` and c the sole centre (see the module doc)."""
-    import pinocchio as pin
-
     m, s = robot.model, robot.structure
     data = m.createData()
     pin.framesForwardKinematics(m, data, q)

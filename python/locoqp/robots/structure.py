@@ -15,7 +15,10 @@ configuration q_nominal (feet flat on z = 0):
   height of the leg chain's first joint; knee = the leg joint whose nominal origin is nearest half the hip
   height; the leg length is the longest hip-to-sole distance over the knee's range (the leg's reach);
 - feet: length and width of the contact points' bounding box (foot frame x, y), the nominal stance width (the
-  sole centres' distance along the mid-plane's normal).
+  sole centres' distance along the mid-plane's normal);
+- ankle range (``ankle_margin_rad``): the leg joints below the knee are pitch joints (axis nearest the foot frame's
+  y) or roll joints (nearest x); a kind's margin is the least distance of those joints' nominal angles to their
+  limits (over both legs, rad; 0 without such a joint): how far a foothold's slope can tilt the foot.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 SIDES = ("left", "right")
 TRUNK_MASS_FRACTION = 0.3  # a joint off the legs that moves this much of the mass is a trunk joint
@@ -47,6 +51,7 @@ class KinematicStructure:
     foot_width_m: float
     stance_width_m: float  # nominal distance between the sole centres, m
     joint_origin_W: dict = field(default_factory=dict)  # joint name -> (3,) nominal position in W
+    ankle_margin_rad: dict = field(default_factory=lambda: {"pitch": 0.0, "roll": 0.0})  # see the module doc
 
 
 def _chain_to_root(model, joint_id: int) -> list:
@@ -60,8 +65,6 @@ def _chain_to_root(model, joint_id: int) -> list:
 
 def analyse(model, foot_frames: dict, sole_centers_F: dict, contact_points_F: dict, q_nominal) -> KinematicStructure:
     """The `KinematicStructure` of a model (see the module doc)."""
-    import pinocchio as pin
-
     data = model.createData()
     pin.forwardKinematics(model, data, q_nominal)
     pin.updateFramePlacements(model, data)
@@ -114,6 +117,19 @@ def analyse(model, foot_frames: dict, sole_centers_F: dict, contact_points_F: di
         lengths.append(_leg_reach(model, k, leg_ids[s][0], model.getFrameId(foot_frames[s]),
                                   np.asarray(sole_centers_F[s], dtype=float), q_nominal))
     P = np.asarray(contact_points_F["left"], dtype=float)
+    ankle = {"pitch": [], "roll": []}
+    for s in SIDES:
+        X_WF = data.oMf[model.getFrameId(foot_frames[s])]
+        below = leg_ids[s][[names[j] for j in leg_ids[s]].index(knees[s]) + 1:]
+        for j in below:
+            axis = revolute_axis(model, j)
+            if axis is None:
+                continue
+            u_F = X_WF.rotation.T @ (data.oMi[j].rotation @ axis)
+            kind = "pitch" if abs(u_F[1]) >= abs(u_F[0]) else "roll"
+            iq = model.joints[j].idx_q
+            a, lo, hi = float(q_nominal[iq]), model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+            ankle[kind].append(min(a - lo, hi - a) if np.isfinite(lo) and np.isfinite(hi) else math.pi)
     return KinematicStructure(
         leg_joints={s: [names[j] for j in leg_ids[s]] for s in SIDES},
         joint_side=side,
@@ -127,13 +143,22 @@ def analyse(model, foot_frames: dict, sole_centers_F: dict, contact_points_F: di
         foot_width_m=float(np.ptp(P[:, 1])),
         stance_width_m=stance_width,
         joint_origin_W=origin,
+        ankle_margin_rad={k: float(max(0.0, min(v))) if v else 0.0 for k, v in ankle.items()},
     )
+
+
+def revolute_axis(model, jid: int) -> np.ndarray | None:
+    """The joint's rotation axis in its own frame (unit 3-vector), from its motion subspace; None if prismatic."""
+    data = model.createData()
+    pin.computeJointJacobians(model, data, pin.neutral(model))
+    J = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.LOCAL)
+    col = J[3:, model.joints[jid].idx_v]
+    norm = float(np.linalg.norm(col))
+    return None if norm < 1e-9 else col / norm
 
 
 def _leg_reach(model, knee: int, hip: int, foot_frame: int, sole_F, q_nominal, n: int = 61) -> float:
     """Longest hip-joint-to-sole distance over the knee's range (the other joints nominal): the leg's reach, m."""
-    import pinocchio as pin
-
     data = model.createData()
     jm = model.joints[knee]
     lo, hi = model.lowerPositionLimit[jm.idx_q], model.upperPositionLimit[jm.idx_q]

@@ -31,7 +31,8 @@ from locoqp.errors import LocoqpInputError
 from locoqp.planning.footsteps import FootstepPlanner, FootstepPlanningError, StepLimits
 from locoqp.planning.posture_ik import PostureIk, PostureIkError
 from locoqp.planning.walking_plan import WalkingPlan
-from locoqp.robots.controllers import walking_controller, zmp_planner
+from locoqp.robots.controllers import walking_controller
+from locoqp.robots.references import zmp_planner
 from locoqp.robots.robot import convex_hull_2d
 from locoqp.robots.structure import pendulum_time_s
 from locoqp.scenarios.runner import run_loop
