@@ -18,9 +18,9 @@ from locoqp.control.walking import WalkingController
 from locoqp.control.whole_body import ControllerError
 from locoqp.scenarios import walking as W
 
-# every built-in robot but Romeo, which does not walk yet: its URDF's torque limits (9.2 N m hip yaw, 38 N m knee for
-# 40.5 kg) saturate and the walking controller finds no swing-foot task for its legs (robots/README.md)
-ROBOTS = [name for name in builtin_robots() if name != "romeo"]
+# every built-in robot (Romeo too: its sole centre, walking COM height and longest step are derived from its low
+# torque limits, robots/README.md)
+ROBOTS = list(builtin_robots())
 # the 10 cm stair tests: the robots whose step limits were tuned on stairs (Romeo's and iCub's derived step height,
 # 0.12 leg lengths, is 8 and 5.7 cm)
 STAIR_ROBOTS = ["atlas", "talos"]

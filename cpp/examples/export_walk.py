@@ -2,7 +2,7 @@
 plan's sample table and a closed-loop walk recorded in MuJoCo through locoqp's Python API.
 
     PYTHONPATH=python python cpp/examples/export_walk.py --robot talos --steps 10 --out /tmp/talos_walk.bin \
-        [--mujoco /tmp/talos_scene.mjb]
+        [--mujoco /tmp/talos_scene.mjb] [--duration S]
 
 The bundle format is described in walk_replay.cpp (named float64 matrices and strings).
 """
@@ -31,9 +31,10 @@ def _write(f, name: str, value) -> None:
     f.write(struct.pack("<BQQ", 0, a.shape[0], a.shape[1]) + a.tobytes())
 
 
-def record(robot_name: str, steps: int = 10, speed_mps: float = 0.25):
-    """A closed-loop straight walk of ``steps`` steps in MuJoCo through the Python API. Returns (robot, plan, the
-    `WalkingController`, {"t" (k,), "q" (k, nq), "v" (k, nv), "contacts" (k,) bit 0 left / bit 1 right, "tau" (k, na)})."""
+def record(robot_name: str, steps: int = 10, speed_mps: float = 0.25, duration_s: float | None = None):
+    """A closed-loop straight walk of ``steps`` steps in MuJoCo through the Python API, to 0.5 s after the plan's end
+    (or its first ``duration_s``). Returns (robot, plan, the `WalkingController`, {"t" (k,), "q" (k, nq), "v" (k, nv),
+    "contacts" (k,) bit 0 left / bit 1 right, "tau" (k, na)})."""
     robot = Robot.load(robot_name)
     fp, goal = W.plan_footsteps(robot, "straight", steps=steps, speed_mps=speed_mps)
     plan = W.build_plan(robot, fp)
@@ -42,7 +43,8 @@ def record(robot_name: str, steps: int = 10, speed_mps: float = 0.25):
     plant.reset(plan.q_table[0], preload=True)
     ctrl = run.ctrl
     rows = {"t": [], "q": [], "v": [], "contacts": [], "tau": []}
-    while plant.time < plan.t_end_s + 0.5:
+    t_stop = plan.t_end_s + 0.5 if duration_s is None else plant.time + float(duration_s) - 0.5 * plant.control_dt
+    while plant.time < t_stop:
         q, v = plant.state()
         m = run._sense()
         tau = ctrl.step(plant.time, q, v, m)
@@ -77,8 +79,8 @@ def _write_mujoco(f, run, plan, mjb_path: str) -> None:
         _write(f, f"mujoco.{name}", np.asarray(value, dtype=float))
 
 
-def export(robot_name: str, steps: int, out: str, mjb_path: str | None = None) -> None:
-    robot, plan, ctrl, stream, run = record(robot_name, steps)
+def export(robot_name: str, steps: int, out: str, mjb_path: str | None = None, duration_s: float | None = None) -> None:
+    robot, plan, ctrl, stream, run = record(robot_name, steps, duration_s=duration_s)
     core = ctrl.wbc.core
     p = core.params
     with open(out, "wb") as f:
@@ -127,8 +129,10 @@ def main() -> None:
     ap.add_argument("--out", required=True)
     ap.add_argument("--mujoco", default=None, metavar="FILE.mjb",
                     help="also save the MuJoCo scene (for walk_mujoco: the closed loop in C++)")
+    ap.add_argument("--duration", type=float, default=None, metavar="S",
+                    help="record only the first S seconds of the walk (default: to 0.5 s after the plan's end)")
     a = ap.parse_args()
-    export(a.robot, a.steps, a.out, a.mujoco)
+    export(a.robot, a.steps, a.out, a.mujoco, a.duration)
 
 
 if __name__ == "__main__":
