@@ -134,8 +134,8 @@ def _knee_limit_Nm(robot):
 def test_derived_gains_scale_with_the_robot_by_similarity(g1):
     """G1's config sets no gain: each is Talos' carried over by COM height h and mass m. Task gains and the no-slip
     rates keep omega T_c and the damping ratio (kp h, kd sqrt(h), alpha sqrt(h) constant); each QP cost term keeps
-    its share (Q h^2, w / h^2 of the angular rows; linear rows and the slack unchanged; eps F_k^2 constant, F_k the
-    knee's torque limit over h); the compiled QP holds these values."""
+    its share (Q h^2, w / h^2 of the angular rows; linear rows and the slack unchanged; eps m^2 constant, G1's knees
+    being strong for its weight); the compiled QP holds these values."""
     talos = Robot.load("talos")
     assert set(g1.gains_source.values()) == {"derived"}
     h, m = g1.walking_com_height_m, g1.mass_kg
@@ -154,8 +154,7 @@ def test_derived_gains_scale_with_the_robot_by_similarity(g1):
         assert a.weights[k] / h**2 == pytest.approx(b.weights[k] / h0**2, rel=1e-3), k
     for k in ("pelvis_height", "pelvis_xy"):
         assert a.weights[k] == b.weights[k]
-    F, F0 = _knee_limit_Nm(g1) / h, _knee_limit_Nm(talos) / h0
-    assert a.weights["force"] * F**2 == pytest.approx(b.weights["force"] * F0**2, rel=1e-3)
+    assert a.weights["force"] * m**2 == pytest.approx(b.weights["force"] * m0**2, rel=1e-3)  # G1's knees are strong
     assert a.pd_kp == pytest.approx(b.pd_kp * (m / m0) * (h / h0), rel=1e-3)
     _, p = _params(g1)
     assert np.array(p.kp)[6] == a.posture_kp and np.array(p.kd)[0] == a.pelvis_kd
@@ -163,6 +162,17 @@ def test_derived_gains_scale_with_the_robot_by_similarity(g1):
     assert (p.slack_weight, p.slack_bound_mps2) == (a.weights["slack"], a.slack_bound)
     assert p.contact_velocity_gain == a.balance_contact_velocity_gain
     assert (p.fallback_kp, p.fallback_kd) == (a.fallback_kp, a.fallback_kd)
+
+
+def test_the_force_weight_of_weak_knees_is_scaled_by_what_the_knees_hold(atlas):
+    """Atlas' knees hold less for its weight than Talos' (tau_k / (m g h) 0.145 against 0.386): its force weight
+    keeps eps F_k^2 constant, F_k = tau_k / h the force its knee's limit holds at the COM height (with eps m^2
+    constant instead, its left knee saturated and it fell to a 0.15 m/s push from the left)."""
+    talos = Robot.load("talos")
+    assert atlas.gains_source["weights.force"] == "derived"
+    F, F0 = _knee_limit_Nm(atlas) / atlas.walking_com_height_m, _knee_limit_Nm(talos) / talos.walking_com_height_m
+    assert F / F0 < atlas.mass_kg / talos.mass_kg
+    assert atlas.gains.weights["force"] * F**2 == pytest.approx(talos.gains.weights["force"] * F0**2, rel=1e-3)
 
 
 def test_derived_pd_scale_is_the_torque_limit_over_the_knees(g1):

@@ -46,13 +46,15 @@ own scales:
     posture, pelvis, swing (angular accelerations ~ 1/lambda)    w = w_ref lambda^2
     pelvis_height, pelvis_xy (linear accelerations ~ g)          w = w_ref
     slack (w_eta on the contact rows' slack, m/s^2 ~ g)          w = w_ref;  its bound slack_bound (m/s^2) too
-    force (eps on |beta|^2, forces in units of F_k = tau_k / h)  eps = eps_ref (F_k,ref / F_k)^2
+    force (eps on |beta|^2, forces ~ min(m g, tau_k / h))       eps = eps_ref / min(mu, kappa)^2
 
-The force unit F_k is the vertical force the knee's torque limit tau_k holds at the lever h: for a robot similar to
-Talos (tau_k ~ m g h) it is ~ m, the similarity law eps / mu^2. The force term is the only one that chooses how the
-weight is shared between the feet and their points (the acceleration tasks leave that free), and an uneven share is
-what loads a knee: a robot whose knees are weak for its weight and height needs it held as firmly as Talos does in
-units of what its knees bear. Atlas (147.7 kg, knee -300 / 220 N m: tau_k / (m g h) = 0.145, Talos 0.386) with
+with kappa = (tau_k / h) / (tau_k,ref / h_ref): tau_k / h is the vertical force the knee's torque limit tau_k holds
+at the lever h. For a robot similar to Talos (tau_k ~ m g h) kappa = mu, the similarity law eps / mu^2. The force
+term is the only one that chooses how the weight is shared between the feet and their points (the acceleration
+tasks leave that free), and an uneven share is what loads a knee: a robot whose knees are weak for its weight and
+height (kappa < mu) needs it held as firmly as Talos does in units of what its knees bear; one whose knees are
+strong keeps the weight's unit (G1, kappa 1.7 mu: with eps / kappa^2 its 10-step walk tracked the ZMP with
+0.037 m RMS, with eps / mu^2 0.034 m). Atlas (147.7 kg, knee -300 / 220 N m: tau_k / (m g h) = 0.145, Talos 0.386) with
 eps_ref / mu^2 = 3.7e-9 ran its left knee at its limit for 972 of 3000 ticks after a 30 N s push from the left and
 recovered only pushes up to ~22 N s from that side (Talos' 1e-8: 47.5 N s); with F_k (2.7e-8): 47.5 N s.
 
@@ -155,13 +157,13 @@ def gain_scale_factors(com_height_m: float, mass_kg: float, knee_torque_limit_Nm
     """Each gain's and weight's factor over Talos' value (see the module doc), by key of `Gains` and weight name."""
     lam = float(com_height_m) / REFERENCE_COM_HEIGHT_M
     mu = float(mass_kg) / REFERENCE_MASS_KG
-    knee_force = (float(knee_torque_limit_Nm) / float(com_height_m)) / (REFERENCE_KNEE_TORQUE_NM / REFERENCE_COM_HEIGHT_M)
+    kappa = (float(knee_torque_limit_Nm) / float(com_height_m)) / (REFERENCE_KNEE_TORQUE_NM / REFERENCE_COM_HEIGHT_M)
     f = {}
     for k in GAIN_NAMES:
         f[k] = 1.0 / lam if k.endswith("_kp") else 1.0 / math.sqrt(lam)
     f["pd_kp"], f["pd_kd"], f["slack_bound"] = mu * lam, mu * lam**1.5, 1.0
     w = {"com": lam**-2, "posture": lam**2, "pelvis": lam**2, "swing": lam**2, "pelvis_height": 1.0,
-         "pelvis_xy": 1.0, "slack": 1.0, "force": knee_force**-2}
+         "pelvis_xy": 1.0, "slack": 1.0, "force": min(mu, kappa) ** -2}
     return {**f, **{f"weights.{k}": v for k, v in w.items()}}
 
 
