@@ -192,7 +192,8 @@ def test_the_compiled_params_have_no_robot_defaults_of_their_own(atlas):
 
     model = WholeBodyController(atlas).model
     p = _control.WholeBodyControllerParams.defaults(model)
-    for name in ("force_weight", "fallback_kp", "fallback_kd"):
+    for name in ("force_weight", "fallback_kp", "fallback_kd", "slack_weight", "slack_bound_mps2",
+                 "contact_velocity_gain"):
         assert np.isnan(getattr(p, name)), name
     for name in ("posture_weight", "kp", "kd"):
         assert np.all(np.isnan(np.array(getattr(p, name)))), name

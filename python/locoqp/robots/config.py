@@ -38,7 +38,7 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
 
     [gains]                                # controller gains, all ?: each one left out is derived from the
                                            #   robot (locoqp.robots.derived.resolve_gains: Talos' values, the
-                                           #   reference, carried over by COM height and mass); shown: Talos'
+                                           #   reference, carried over by COM height, mass and knee torque); shown: Talos'
     posture_kp = 40.0, posture_kd = 12.0   # joint posture task, 1/s^2, 1/s (WholeBodyController joint_kp/kd)
     pelvis_kp = 100.0, pelvis_kd = 20.0    # floating-base posture task (base_kp/kd)
     swing_kp = 400.0, swing_kd = 40.0      # swing foot task-space PD (WalkingController swing_kp/kd)

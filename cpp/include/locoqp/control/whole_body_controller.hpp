@@ -86,18 +86,20 @@ namespace locoqp {
 
 /// Weights, gains and limits of the whole-body QP. Vectors indexed like v have nv entries, like tau
 /// na = nv - 6, like q nq.
-/// The robot's weights and gains (posture_weight, kp, kd, force_weight, fallback_kp, fallback_kd) have no default
-/// here: NaN until the caller sets them, which validate() rejects naming the field. Their one source is the robot
-/// config (Python: locoqp.robots.config.Gains and DEFAULT_WEIGHTS, which locoqp.control.WholeBodyController
-/// copies in). The QP's own settings below (slack, contact velocity gain, tolerances) keep their defaults here.
+/// The robot's weights and gains (posture_weight, kp, kd, force_weight, slack_weight, slack_bound_mps2,
+/// contact_velocity_gain, fallback_kp, fallback_kd) have no default here: NaN until the caller sets them, which
+/// validate() rejects naming the field. Their one source is the robot config, or derived from the robot when the
+/// config leaves them out (Python: locoqp.robots.config.Gains and locoqp.robots.derived.resolve_gains, which
+/// locoqp.control.WholeBodyController copies in). The QP's own settings below (tolerances, slip speed) keep their
+/// defaults here.
 struct WholeBodyControllerParams {
   Eigen::VectorXd posture_weight;  ///< w (nv, > 0): weight of (q_ddot_des - q_ddot)^2 per dof (robot config)
   Eigen::VectorXd kp;              ///< Kp (nv, 1/s^2) (robot config)
   Eigen::VectorXd kd;              ///< Kd (nv, 1/s) (robot config)
   double force_weight = std::numeric_limits<double>::quiet_NaN();  ///< eps on |beta|^2 (N^-2) (robot config)
-  double slack_weight = 10.0;      ///< w_eta on |eta|^2 ((m/s^2)^-2)
-  double slack_bound_mps2 = 1.0;   ///< eta_max (m/s^2)
-  double contact_velocity_gain = 5.0;  ///< alpha (1/s) of the no-slip rows
+  double slack_weight = std::numeric_limits<double>::quiet_NaN();  ///< w_eta on |eta|^2 ((m/s^2)^-2) (robot config)
+  double slack_bound_mps2 = std::numeric_limits<double>::quiet_NaN();  ///< eta_max (m/s^2) (robot config)
+  double contact_velocity_gain = std::numeric_limits<double>::quiet_NaN();  ///< alpha (1/s) of the no-slip rows (robot config)
   double friction_coefficient = 0.7;   ///< mu of the friction pyramid
   /// A contact body in the QP slips when the mean horizontal speed of its active points exceeds this (m/s):
   /// TickInfo::slip_mask (detection only; the no-slip rows already pull such a foot to rest at rate alpha).
