@@ -176,7 +176,7 @@ def test_hessian_has_the_papers_structure(robot):
     Jcom = pin.jacobianCenterOfMass(robot.model, robot.model.createData(), q)[:2]
     w = ctrl.wbc.core.params.posture_weight
     h = ctrl.com_height_m
-    Qu = (h / G) ** 2 * np.eye(2)  # D'QD with Q = I, R = 0
+    Qu = (h / G) ** 2 * robot.gains.weights["com"] * np.eye(2)  # D'QD with Q = gains.weights.com I, R = 0
     assert np.allclose(W[:nv, :nv], np.diag(2 * w) + Jcom.T @ (2 * Qu) @ Jcom, rtol=1e-6, atol=1e-12)
     assert np.count_nonzero(W[nv:, :nv]) == 0
     rest = W[nv:, nv:]
