@@ -2,7 +2,8 @@
 
     PYTHONPATH=python python bench/bench_robots.py [--robots talos,atlas,romeo,icub,g1] [--out bench/results/robots]
 
-Per robot (a built-in name or a robot TOML file):
+Per robot (a built-in name or a robot TOML file; NAME:derived is that robot with the task gains and QP weights of
+its [gains] table left out, so derived from the robot: e.g. atlas:derived):
 - stand: ``locoqp run stand`` (10 s), fell or not;
 - walk: ``locoqp run walk --steps 10``: fell, steps completed / planned, goal error, ZMP tracking RMS;
 - turn: ``locoqp run turn``: the same figures;
@@ -16,16 +17,34 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
+import shutil
+import tempfile
 import time
 from pathlib import Path
+
+from locoqp.robots import Robot
+from locoqp.robots.config import WEIGHT_NAMES
+from locoqp.robots.derived import GAIN_NAMES
+from locoqp.scenarios import ScenarioOptions, run_scenario
+from locoqp.scenarios.standing import recovers_from_push
 
 PUSH_DELTA_V_MPS = 0.15
 DIRECTIONS = ("front", "back", "left", "right")
 
 
-def _scenario(robot: str, name: str, **kw) -> dict:
-    from locoqp.scenarios import ScenarioOptions, run_scenario
+def without_gains(name: str, folder: Path) -> str:
+    """A copy of robot ``name``'s config folder in ``folder`` whose TOML leaves out every task gain and QP weight
+    (GAIN_NAMES but the joint PD hold, WEIGHT_NAMES) of its [gains] table: the path of the copied TOML."""
+    src = Robot.load(name).config.path
+    dst = Path(shutil.copytree(src.parent, folder / src.parent.name)) / src.name
+    keys = [k for k in GAIN_NAMES if not k.startswith("pd_")] + [f"weights.{k}" for k in WEIGHT_NAMES]
+    text = re.sub(rf"^({'|'.join(re.escape(k) for k in keys)})\s*=.*\n", "", dst.read_text(), flags=re.M)
+    dst.write_text(text)
+    return str(dst)
 
+
+def _scenario(robot: str, name: str, **kw) -> dict:
     t0 = time.perf_counter()
     try:
         m = run_scenario(name, ScenarioOptions(robot=robot, **kw)).metrics.to_dict()
@@ -36,9 +55,6 @@ def _scenario(robot: str, name: str, **kw) -> dict:
 
 
 def _pushes(robot_name: str) -> dict:
-    from locoqp.robots import Robot
-    from locoqp.scenarios.standing import recovers_from_push
-
     robot = Robot.load(robot_name)
     impulse = PUSH_DELTA_V_MPS * robot.mass_kg
     out = {"impulse_Ns": impulse}
@@ -67,12 +83,14 @@ def main() -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = {}
-    for r in args.robots.split(","):
+    tmp = Path(tempfile.mkdtemp(prefix="bench_robots_"))
+    for spec in args.robots.split(","):
+        r = without_gains(spec[: -len(":derived")], tmp / str(len(rows))) if spec.endswith(":derived") else spec
         row = {"stand": _scenario(r, "stand"), "walk": _scenario(r, "walk", steps=10), "turn": _scenario(r, "turn")}
         if not args.skip_push:
             row["push"] = _pushes(r)
-        rows[r] = row
-        print(r, json.dumps({k: (v if k == "push" else {x: v.get(x) for x in ("fell", "steps_completed", "steps_planned",
+        rows[spec] = row
+        print(spec, json.dumps({k: (v if k == "push" else {x: v.get(x) for x in ("fell", "steps_completed", "steps_planned",
                                                                                  "goal_error_m", "zmp_tracking_rms_m", "error")})
                              for k, v in row.items()}), flush=True)
     lines = ["| robot | stand | walk 10 | steps | goal err m | ZMP RMS m | turn | steps | goal err m | ZMP RMS m | "

@@ -165,14 +165,14 @@ def test_derived_gains_scale_with_the_robot_by_similarity(g1):
 
 
 def test_the_force_weight_of_weak_knees_is_scaled_by_what_the_knees_hold(atlas):
-    """Atlas' knees hold less for its weight than Talos' (tau_k / (m g h) 0.145 against 0.386): its force weight
-    keeps eps F_k^2 constant, F_k = tau_k / h the force its knee's limit holds at the COM height (with eps m^2
+    """Atlas' knees hold less for its weight than Talos' (tau_k / (m g h) 0.145 against 0.386): its derived force
+    weight keeps eps F_k^2 constant, F_k = tau_k / h the force its knee's limit holds at the COM height (with eps m^2
     constant instead, its left knee saturated and it fell to a 0.15 m/s push from the left)."""
     talos = Robot.load("talos")
-    assert atlas.gains_source["weights.force"] == "derived"
     F, F0 = _knee_limit_Nm(atlas) / atlas.walking_com_height_m, _knee_limit_Nm(talos) / talos.walking_com_height_m
     assert F / F0 < atlas.mass_kg / talos.mass_kg
-    assert atlas.gains.weights["force"] * F**2 == pytest.approx(talos.gains.weights["force"] * F0**2, rel=1e-3)
+    eps = atlas.derived_gains().weights["force"]
+    assert eps * F**2 == pytest.approx(talos.gains.weights["force"] * F0**2, rel=1e-3)
 
 
 def test_derived_pd_scale_is_the_torque_limit_over_the_knees(g1):
