@@ -79,7 +79,8 @@ def _write_mujoco(f, run, plan, mjb_path: str) -> None:
         _write(f, f"mujoco.{name}", np.asarray(value, dtype=float))
 
 
-def export(robot_name: str, steps: int, out: str, mjb_path: str | None = None, duration_s: float | None = None) -> None:
+def export(robot_name: str, steps: int, out: str, mjb_path: str | None = None,
+           duration_s: float | None = None) -> None:
     robot, plan, ctrl, stream, run = record(robot_name, steps, duration_s=duration_s)
     core = ctrl.wbc.core
     p = core.params

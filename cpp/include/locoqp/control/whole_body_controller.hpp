@@ -99,7 +99,8 @@ struct WholeBodyControllerParams {
   double force_weight = std::numeric_limits<double>::quiet_NaN();  ///< eps on |beta|^2 (N^-2) (robot config)
   double slack_weight = std::numeric_limits<double>::quiet_NaN();  ///< w_eta on |eta|^2 ((m/s^2)^-2) (robot config)
   double slack_bound_mps2 = std::numeric_limits<double>::quiet_NaN();  ///< eta_max (m/s^2) (robot config)
-  double contact_velocity_gain = std::numeric_limits<double>::quiet_NaN();  ///< alpha (1/s) of the no-slip rows (robot config)
+  /// alpha (1/s) of the no-slip rows (robot config)
+  double contact_velocity_gain = std::numeric_limits<double>::quiet_NaN();
   double friction_coefficient = 0.7;   ///< mu of the friction pyramid
   /// A contact body in the QP slips when the mean horizontal speed of its active points exceeds this (m/s):
   /// TickInfo::slip_mask (detection only; the no-slip rows already pull such a foot to rest at rate alpha).
