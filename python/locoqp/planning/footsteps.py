@@ -57,7 +57,7 @@ class FootstepPlanningError(LocoqpInputError):
 
 
 _TRAILING_CLIMB_STEPS = 0.75  # how far (in step lengths) a trailing foot climbing a riser lands ahead (_check_trailing_climb)
-_LEVEL_TREAD_RAD = 1e-3  # a foothold tilted less than this (pitch and roll) is on a level tread (_check_trailing_climb)
+_LEVEL_TREAD_RAD = 1e-3  # a foothold tilted less than this (pitch and roll) is on a level tread (riser_rise_m)
 _STEP_UP_M = 0.01  # a foot that lands higher than this above the stance foot steps up (_pull_back_step_up)
 
 
@@ -92,16 +92,16 @@ class StepLimits:
     final_double_support_s: float = 1.0  # settle at the end
     swing_height_m: float = 0.05  # swing apex above the higher foothold on flat ground
     swing_clearance_m: float = 0.03  # least clearance of the swing sole above terrain between footholds
-    # toe-off (locoqp.planning.toe_off): a foot leaving a tread at least toe_off_min_rise_m below the stance
-    # foot's pivots about its toe line by toe_off_pitch_rad (0: never) over the last toe_off_duration_s of
+    # toe-off (locoqp.planning.toe_off): a foot leaving a tread a riser (riser_rise_m: level treads at least
+    # toe_off_min_rise_m apart) below the stance foot's pivots about its toe line by toe_off_pitch_rad (0: never) over the last toe_off_duration_s of
     # the double support before its lift-off
     toe_off_pitch_rad: float = 0.0
     toe_off_duration_s: float = 0.3
     toe_off_min_rise_m: float = 0.02
-    # toe-first landing (locoqp.planning.toe_off): a foot stepping down at least toe_off_min_rise_m lands pitched
+    # toe-first landing (locoqp.planning.toe_off): a foot stepping down a riser (riser_rise_m) lands pitched
     # toes down by toe_landing_pitch_rad (0: never, heel and toes together) and lowers its heel in the double support
     toe_landing_pitch_rad: float = 0.0
-    # stepping down (a foot landing at least toe_off_min_rise_m below where it left): the double support after that
+    # stepping down (a foot landing a riser below where it left, riser_rise_m): the double support after that
     # touch-down lasts at least step_down_double_support_s (time to take the weight and lower the COM onto the lower
     # tread), and in the single support before it the ZMP reference lies step_down_zmp_shift_m ahead of the stance
     # foot's centre (toward its toes, under the bent stance knee: less knee torque while the COM lowers)
@@ -185,6 +185,21 @@ class StepLimits:
         )
         base.update(overrides)
         return cls(**base)
+
+
+def riser_rise_m(lower: FootPose, upper: FootPose, limits: StepLimits) -> float:
+    """The height of a stair riser from the foothold ``lower`` up to ``upper`` (m, negative: down a riser), or 0.0
+    when the two are not treads of a stair: both level (pitch and roll below ``_LEVEL_TREAD_RAD``) and at least
+    ``limits.toe_off_min_rise_m`` apart in height. The one test of "this step goes up (or down) a riser" that the
+    stair rules share: the timing (the longer double support after a step down), the ZMP toward the stance toes,
+    the toe-offs and toe-first landings, the trailing-climb rule and the split pair (`FootstepPlanner._place`).
+    A height change between tilted footholds (rough ground) is no riser: none of these rules applies to it."""
+    dz = float(upper.position[2] - lower.position[2])
+    if abs(dz) < limits.toe_off_min_rise_m:
+        return 0.0
+    if max(abs(lower.pitch), abs(lower.roll), abs(upper.pitch), abs(upper.roll)) > _LEVEL_TREAD_RAD:
+        return 0.0
+    return dz
 
 
 @dataclass(frozen=True, eq=False)
@@ -411,17 +426,27 @@ class FootstepPlanner:
         ahead walked in every layout. At 1/2 a step length, goals 0.65 m ahead took a shuffle step on the lower
         level first, and one of those fell."""
         L = self.limits
-        rise = swing.position[2] - start.position[2]
-        if rise < L.toe_off_min_rise_m or abs(swing.position[2] - stance.position[2]) > _STEP_UP_M:
+        rise = riser_rise_m(start, swing, L)  # 0 between tilted footholds, as on rough ground
+        if rise <= 0.0 or abs(swing.position[2] - stance.position[2]) > _STEP_UP_M:
             return
-        if max(abs(start.pitch), abs(start.roll), abs(swing.pitch), abs(swing.roll)) > _LEVEL_TREAD_RAD:
-            return  # not a riser between level treads: a climb between tilted footholds, as on rough ground
         c, s = math.cos(stance.yaw), math.sin(stance.yaw)
         d = swing.position - stance.position
         fwd = c * d[0] + s * d[1]
         if fwd > _TRAILING_CLIMB_STEPS * L.max_step_length_m + 1e-9:
             raise FootstepPlanningError(f"{what}: a trailing foot climbing {rise:.3f} m lands {fwd:.3f} m ahead of the "
                                         f"stance foot > {_TRAILING_CLIMB_STEPS} max_step_length_m", "max_step_length_m")
+
+    def _check_split_pair(self, opening: FootPose, closing: FootPose, what: str) -> None:
+        """The two feet of a pair (side steps, turns, short goals: both step to one body pose) end on one tread: a
+        pair that the foothold search split across a riser (one foot shifted back onto the lower tread, the other
+        forward onto the upper one) is a retryable ``max_step_length_m`` violation, so the planner takes one more
+        body pose. Such a pair's closing foot is no closing step: Atlas, 20 cm up with the riser 0.32 m ahead and the
+        goal 0.65 m, got its closing foot a 0.49 m swing up the riser from 0.12 m behind the stance foot (its stance
+        foot yawed 0.1 rad while the swing leg swept forward, and the walk fell), and the trailing foot next a 0.52 m
+        swing up, where with the pair on one tread the feet climb one after the other from side by side."""
+        if riser_rise_m(opening, closing, self.limits) != 0.0:
+            raise FootstepPlanningError(f"{what}: the pair's feet end on treads {closing.position[2] - opening.position[2]:+.3f} m "
+                                        "apart (split across a riser)", "max_step_length_m")
 
     def check_step(self, stance: FootPose, swing: FootPose, what: str = "step") -> None:
         """Raises FootstepPlanningError if placing ``swing`` while standing on ``stance`` breaks a limit."""
@@ -458,7 +483,7 @@ class FootstepPlanner:
         t = t_start_s + L.initial_double_support_s
         for i, p in enumerate(poses):
             steps.append(Footstep(p.side, p.position, p.yaw, p.pitch, p.roll, t, t + L.single_support_s, feet[p.side], i))
-            down = p.position[2] < feet[p.side].position[2] - L.toe_off_min_rise_m
+            down = riser_rise_m(feet[p.side], p, L) < 0.0
             feet[p.side] = p
             t += L.single_support_s + (max(L.double_support_s, L.step_down_double_support_s) if down else L.double_support_s)
         return FootstepPlan(left, right, tuple(steps), t_start_s, L)
@@ -714,9 +739,10 @@ class FootstepPlanner:
             out.append(p)
 
         if pairs:
-            for b in bodies:
+            for k, b in enumerate(bodies):
                 put(first, b)
                 put(first.other, b)
+                self._check_split_pair(feet[first], feet[first.other], f"{what}, pair {k}")
         else:
             side = first
             for b in bodies:

@@ -17,13 +17,14 @@ s(tau) (zero velocity and acceleration at both ends):
 
 so the toe line stays where it is (the controller keeps only the toe contact points in the QP while the
 heel is up: ``WholeBodyController.set_contact_point_mask``) and the swing of that step starts from the
-pitched pose at rest (``ToeOff.end_pose``). A toe-off is planned for a step whose foot leaves a tread at
-least ``StepLimits.toe_off_min_rise_m`` below the stance foot's (climbing), over the last
+pitched pose at rest (``ToeOff.end_pose``). A toe-off is planned for a step whose foot leaves a tread a riser
+below the stance foot's (climbing; ``locoqp.planning.footsteps.riser_rise_m``: level treads at least
+``StepLimits.toe_off_min_rise_m`` apart, never between tilted footholds of rough ground), over the last
 ``StepLimits.toe_off_duration_s`` of the double support before its lift-off (at most all of it), with
 phi_max = ``StepLimits.toe_off_pitch_rad`` (0: no toe-off).
 
-Toe-first landing (the reverse pivot, ``ToeOff.landing``): a foot that steps down onto a tread at least
-``toe_off_min_rise_m`` below the stance foot's lands on its toes, pitched by phi_max =
+Toe-first landing (the reverse pivot, ``ToeOff.landing``): a foot that steps down onto a tread a riser below
+the stance foot's (``riser_rise_m``, as above) lands on its toes, pitched by phi_max =
 ``StepLimits.toe_landing_pitch_rad`` about the toe line of its flat foothold X_WF0 = (R0, p0), and lowers its
 heel over the first ``StepLimits.toe_off_duration_s`` of the double support after the touch-down (at most half
 of it, so that a toe-off of the other foot fits in the rest): phi(t) = phi_max (1 - s(tau)), the same pose,
@@ -43,7 +44,7 @@ import pinocchio as pin
 
 from locoqp.vocabulary import FootPose, Side
 
-from .footsteps import FootstepPlan
+from .footsteps import FootstepPlan, riser_rise_m
 from .profiles import min_jerk, min_jerk_d1, min_jerk_d2
 from .swing import SwingSample
 
@@ -121,7 +122,7 @@ def plan_toe_landings(footsteps: FootstepPlan) -> dict:
     out = {}
     for s in footsteps.steps:
         stance = footsteps.foot_pose_at(s.side.other, s.t_touchdown_s)
-        if stance.position[2] - s.position[2] < L.toe_off_min_rise_m:
+        if not riser_rise_m(s, stance, L) > 0.0:  # lands down a riser from the stance foot's tread
             continue
         # the double support after the touch-down: until the next lift-off of either foot
         t_next = min([p.t_liftoff_s for p in footsteps.steps if p.t_liftoff_s >= s.t_touchdown_s - 1e-9],
@@ -145,8 +146,8 @@ def plan_toe_offs(footsteps: FootstepPlan, landings: dict | None = None) -> dict
     out = {}
     for s in footsteps.steps:
         stance = footsteps.foot_pose_at(s.side.other, s.t_liftoff_s)
-        rise = stance.position[2] - s.start.position[2]
-        if not (rise >= L.toe_off_min_rise_m or (TOE_OFF_STEPPING_DOWN and -rise >= L.toe_off_min_rise_m)):
+        rise = riser_rise_m(s.start, stance, L)  # the stance foot's tread above (or below) the one this foot leaves
+        if not (rise > 0.0 or (TOE_OFF_STEPPING_DOWN and rise < 0.0)):
             continue
         # the double support before the lift-off: since the last touch-down of either foot
         t_ds = max([p.t_touchdown_s for p in footsteps.steps if p.t_touchdown_s <= s.t_liftoff_s + 1e-9],

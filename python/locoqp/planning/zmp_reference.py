@@ -18,6 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
+from locoqp.planning.footsteps import riser_rise_m
 from locoqp.planning.zmp import ZmpPlanningError
 from locoqp.vocabulary import FOOT_NAMES, Side
 
@@ -207,14 +208,14 @@ def zmp_reference_from_footstep_plan(footstep_plan, foot_polygon: Sequence | Non
     The ZMP sits at the stance foot's centre (the centroid of ``foot_polygon``, given in the foot frame;
     default ``footstep_plan.limits.foot_polygon`` if present, else the foot frame origin) in single
     support, moves linearly during double support, and starts and ends midway between the feet. While the
-    swing foot steps down (lands at least ``limits.toe_off_min_rise_m`` below where it left), the single-support
-    ZMP lies ``limits.step_down_zmp_shift_m`` ahead of that centre, along the stance foot's x axis.
+    swing foot steps down a riser (``locoqp.planning.footsteps.riser_rise_m`` from where it left to where it lands
+    < 0: level treads at least ``limits.toe_off_min_rise_m`` apart), the single-support ZMP lies
+    ``limits.step_down_zmp_shift_m`` ahead of that centre, along the stance foot's x axis.
     """
     limits = getattr(footstep_plan, "limits", None)
     if foot_polygon is None:
         foot_polygon = getattr(limits, "foot_polygon", None)
     shift_m = float(getattr(limits, "step_down_zmp_shift_m", 0.0))
-    min_drop_m = float(getattr(limits, "toe_off_min_rise_m", 0.0))
     hf = _duration("final_hold_s", final_hold_s, allow_zero=True)
     phases = list(footstep_plan.phases())
     if not phases:
@@ -238,7 +239,7 @@ def zmp_reference_from_footstep_plan(footstep_plan, foot_polygon: Sequence | Non
                 add(ph.t_end_s, np.mean([_foot_centre(p, foot_polygon) for p in ph.stance], axis=0))
         else:
             c = _foot_centre(ph.stance[0], foot_polygon)
-            if shift_m and ph.swing.position[2] < ph.swing.start.position[2] - min_drop_m:  # a step down
+            if shift_m and riser_rise_m(ph.swing.start, ph.swing, limits) < 0.0:  # a step down a riser
                 c = c + shift_m * np.asarray(ph.stance[0].rotation, dtype=float)[:2, 0]
             out.append(SupportInterval(ph.t_begin_s, ph.t_end_s, "single", k))
             add(ph.t_begin_s, c)
