@@ -236,6 +236,7 @@ class WalkingScenarioController(SteppingOutputs):
             self.ctrl.enable_stepping()
         self._done_before = []  # step records of plans given up for a recovery (completed ones count)
         self._recovery_end_s = None
+        self._replan_retry_at_s = -math.inf  # a failed re-plan to the goal is tried again from this time on (s)
         self.contact_threshold_N = (0.03 * _mass_kg(robot) * 9.81 if contact_threshold_N is None
                                     else float(contact_threshold_N))
         self.goal = goal
@@ -279,7 +280,7 @@ class WalkingScenarioController(SteppingOutputs):
         end = (float(steps[-1, 2]) if len(steps) else table.t_start_s) + RECOVERY_SETTLE_S
         if self._recovery_end_s is None or end != self._recovery_end_s:
             self._recovery_end_s = end
-        if t < end or self.goal is None or t < getattr(self, "_replan_retry_at_s", -math.inf):
+        if t < end or self.goal is None or t < self._replan_retry_at_s:
             return
         try:
             plan = self.ctrl.plan_to_goal(self.goal, q, v, t,
