@@ -1,7 +1,7 @@
 """One test of "this step goes up or down a riser" (issue 17): ``riser_rise_m``, level treads at least
-``toe_off_min_rise_m`` apart, shared by the step-down timing, the ZMP toward the stance toes, the toe-offs, the
-toe-first landings and the trailing-climb rule; a drop of rough ground between tilted footholds triggers none of
-them. And the pair that the foothold search split across a riser (Atlas, 20 cm up, riser 0.32 m / goal 0.65 m).
+``toe_off_min_rise_m`` apart, shared by the step-down timing, the ZMP toward the stance toes, the toe-first landings
+and the trailing-climb rule; a drop of rough ground between tilted footholds triggers none of them (the toe-off
+pivots off it still: it holds Atlas on 5 cm rough ground). And the pair that the foothold search split across a riser (Atlas, 20 cm up, riser 0.32 m / goal 0.65 m).
 Planning only (explicit footholds, one Atlas plan): cheap."""
 
 from __future__ import annotations
@@ -67,10 +67,11 @@ def test_a_stair_drop_triggers_every_stair_rule():
 
 @pytest.mark.parametrize("pitch, roll", [(0.06, 0.0), (0.0, 0.05)])
 def test_a_rough_ground_drop_between_tilted_footholds_triggers_no_stair_rule(pitch, roll):
-    # 3 cm lower (above toe_off_min_rise_m), tilted as rough ground's resting planes are: no riser
+    # 3 cm lower (above toe_off_min_rise_m), tilted as rough ground's resting planes are: no riser. The trailing
+    # foot's toe-off is no riser rule: it pivots off any tread toe_off_min_rise_m above or below the stance foot's
     assert 0.03 > LIMITS.toe_off_min_rise_m
     rules = _stair_rules(_walk_down(0.03, pitch, roll))
-    assert rules == {"landings": [], "toe_offs": [], "long_ds": [], "zmp_shift": []}
+    assert rules == {"landings": [], "toe_offs": [1], "long_ds": [], "zmp_shift": []}
 
 
 def test_a_pair_split_across_a_riser_is_replanned_so_the_feet_climb_from_side_by_side():

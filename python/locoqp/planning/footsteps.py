@@ -92,8 +92,8 @@ class StepLimits:
     final_double_support_s: float = 1.0  # settle at the end
     swing_height_m: float = 0.05  # swing apex above the higher foothold on flat ground
     swing_clearance_m: float = 0.03  # least clearance of the swing sole above terrain between footholds
-    # toe-off (locoqp.planning.toe_off): a foot leaving a tread a riser (riser_rise_m: level treads at least
-    # toe_off_min_rise_m apart) below the stance foot's pivots about its toe line by toe_off_pitch_rad (0: never) over the last toe_off_duration_s of
+    # toe-off (locoqp.planning.toe_off): a foot leaving a tread at least toe_off_min_rise_m below the stance
+    # foot's pivots about its toe line by toe_off_pitch_rad (0: never) over the last toe_off_duration_s of
     # the double support before its lift-off
     toe_off_pitch_rad: float = 0.0
     toe_off_duration_s: float = 0.3
@@ -192,8 +192,10 @@ def riser_rise_m(lower: FootPose, upper: FootPose, limits: StepLimits) -> float:
     when the two are not treads of a stair: both level (pitch and roll below ``_LEVEL_TREAD_RAD``) and at least
     ``limits.toe_off_min_rise_m`` apart in height. The one test of "this step goes up (or down) a riser" that the
     stair rules share: the timing (the longer double support after a step down), the ZMP toward the stance toes,
-    the toe-offs and toe-first landings, the trailing-climb rule and the split pair (`FootstepPlanner._place`).
-    A height change between tilted footholds (rough ground) is no riser: none of these rules applies to it."""
+    the toe-first landings, the trailing-climb rule and the split pair (`FootstepPlanner._place`). A height change
+    between tilted footholds (rough ground) is no riser: none of these rules applies to it. (The toe-off,
+    `locoqp.planning.toe_off.plan_toe_offs`, also pivots a foot off a tilted foothold: it holds Atlas on 5 cm rough
+    ground.)"""
     dz = float(upper.position[2] - lower.position[2])
     if abs(dz) < limits.toe_off_min_rise_m:
         return 0.0

@@ -17,9 +17,8 @@ s(tau) (zero velocity and acceleration at both ends):
 
 so the toe line stays where it is (the controller keeps only the toe contact points in the QP while the
 heel is up: ``WholeBodyController.set_contact_point_mask``) and the swing of that step starts from the
-pitched pose at rest (``ToeOff.end_pose``). A toe-off is planned for a step whose foot leaves a tread a riser
-below the stance foot's (climbing; ``locoqp.planning.footsteps.riser_rise_m``: level treads at least
-``StepLimits.toe_off_min_rise_m`` apart, never between tilted footholds of rough ground), over the last
+pitched pose at rest (``ToeOff.end_pose``). A toe-off is planned for a step whose foot leaves a tread at
+least ``StepLimits.toe_off_min_rise_m`` below the stance foot's (climbing; level or tilted, as on rough ground), over the last
 ``StepLimits.toe_off_duration_s`` of the double support before its lift-off (at most all of it), with
 phi_max = ``StepLimits.toe_off_pitch_rad`` (0: no toe-off).
 
@@ -146,8 +145,10 @@ def plan_toe_offs(footsteps: FootstepPlan, landings: dict | None = None) -> dict
     out = {}
     for s in footsteps.steps:
         stance = footsteps.foot_pose_at(s.side.other, s.t_liftoff_s)
-        rise = riser_rise_m(s.start, stance, L)  # the stance foot's tread above (or below) the one this foot leaves
-        if not (rise > 0.0 or (TOE_OFF_STEPPING_DOWN and rise < 0.0)):
+        # the stance foot above (or below) the one this foot leaves, level or not: not riser_rise_m, since on 5 cm rough
+        # ground the toe-off off a tilted foothold holds Atlas (seeds 0, 4, 5 fell without it)
+        rise = stance.position[2] - s.start.position[2]
+        if not (rise >= L.toe_off_min_rise_m or (TOE_OFF_STEPPING_DOWN and -rise >= L.toe_off_min_rise_m)):
             continue
         # the double support before the lift-off: since the last touch-down of either foot
         t_ds = max([p.t_touchdown_s for p in footsteps.steps if p.t_touchdown_s <= s.t_liftoff_s + 1e-9],
