@@ -107,6 +107,9 @@ class StepLimits:
     # foot's centre (toward its toes, under the bent stance knee: less knee torque while the COM lowers)
     step_down_double_support_s: float = 0.0
     step_down_zmp_shift_m: float = 0.0
+    # climbing: while the trailing foot climbs a riser (riser_rise_m) onto the stance foot's tread, the ZMP reference
+    # of that single support lies climb_zmp_back_m behind the stance foot's centre (toward its heel)
+    climb_zmp_back_m: float = 0.0
 
     def __post_init__(self):
         for name in (
@@ -121,7 +124,7 @@ class StepLimits:
             "foothold_edge_margin_m", "flatness_tolerance_m", "max_foothold_shift_m", "double_support_s",
             "initial_double_support_s", "final_double_support_s", "swing_clearance_m", "toe_off_pitch_rad",
             "toe_off_duration_s", "toe_off_min_rise_m", "toe_landing_pitch_rad",
-            "step_down_double_support_s", "step_down_zmp_shift_m",
+            "step_down_double_support_s", "step_down_zmp_shift_m", "climb_zmp_back_m",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -170,7 +173,8 @@ class StepLimits:
             double_support_s=w.double_support_s, initial_double_support_s=w.initial_double_support_s,
             final_double_support_s=w.final_double_support_s, toe_off_pitch_rad=w.toe_off_pitch,
             toe_off_duration_s=w.toe_off_duration_s, toe_landing_pitch_rad=w.toe_landing_pitch,
-            step_down_double_support_s=w.step_down_double_support_s, step_down_zmp_shift_m=w.step_down_zmp_shift, foot_polygon=tuple((float(a), float(b)) for a, b in poly),
+            step_down_double_support_s=w.step_down_double_support_s, step_down_zmp_shift_m=w.step_down_zmp_shift,
+            climb_zmp_back_m=w.climb_zmp_back, foot_polygon=tuple((float(a), float(b)) for a, b in poly),
         )
         base.update(overrides)
         return cls(**base)

@@ -210,12 +210,14 @@ def zmp_reference_from_footstep_plan(footstep_plan, foot_polygon: Sequence | Non
     support, moves linearly during double support, and starts and ends midway between the feet. While the
     swing foot steps down a riser (``locoqp.planning.footsteps.riser_rise_m`` from where it left to where it lands
     < 0: level treads at least ``limits.toe_off_min_rise_m`` apart), the single-support ZMP lies
-    ``limits.step_down_zmp_shift_m`` ahead of that centre, along the stance foot's x axis.
+    ``limits.step_down_zmp_shift_m`` ahead of that centre, along the stance foot's x axis; while the trailing foot
+    climbs a riser (from below both the stance foot and its landing), ``limits.climb_zmp_back_m`` behind it.
     """
     limits = getattr(footstep_plan, "limits", None)
     if foot_polygon is None:
         foot_polygon = getattr(limits, "foot_polygon", None)
     shift_m = float(getattr(limits, "step_down_zmp_shift_m", 0.0))
+    back_m = float(getattr(limits, "climb_zmp_back_m", 0.0))
     hf = _duration("final_hold_s", final_hold_s, allow_zero=True)
     phases = list(footstep_plan.phases())
     if not phases:
@@ -241,6 +243,9 @@ def zmp_reference_from_footstep_plan(footstep_plan, foot_polygon: Sequence | Non
             c = _foot_centre(ph.stance[0], foot_polygon)
             if shift_m and riser_rise_m(ph.swing.start, ph.swing, limits) < 0.0:  # a step down a riser
                 c = c + shift_m * np.asarray(ph.stance[0].rotation, dtype=float)[:2, 0]
+            elif back_m and riser_rise_m(ph.swing.start, ph.swing, limits) > 0.0 and \
+                    riser_rise_m(ph.swing.start, ph.stance[0], limits) > 0.0:  # the trailing foot climbs
+                c = c - back_m * np.asarray(ph.stance[0].rotation, dtype=float)[:2, 0]
             out.append(SupportInterval(ph.t_begin_s, ph.t_end_s, "single", k))
             add(ph.t_begin_s, c)
             add(ph.t_end_s, c)

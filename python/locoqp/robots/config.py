@@ -71,6 +71,7 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     toe_landing_pitch = 0.0                # toes-down pitch (rad) of a foot landing on a lower tread (0: flat)
     step_down_double_support_s = 0.0       # least double support (s) after a step down (0: double_support_s)
     step_down_zmp_shift = 0.0              # ZMP ahead of the stance foot's centre (m) while a foot steps down
+    climb_zmp_back = 0.0                   # ZMP behind the stance foot's centre (m) while the trailing foot climbs
 
     [links]                                # ? URDF links that scenarios refer to by role
     left_hand = "...", right_hand = "...", torso = "..."
@@ -165,11 +166,12 @@ class WalkingLimits:
     toe_landing_pitch: float = 0.0  # rad: toes-down pitch of a foot landing on a lower tread (0: flat landing)
     step_down_double_support_s: float = 0.0  # s: least double support after a step down (0: double_support_s)
     step_down_zmp_shift: float = 0.0  # m: ZMP ahead of the stance foot's centre in the single support of a step down
+    climb_zmp_back: float = 0.0  # m: ZMP behind the upper stance foot's centre while the trailing foot climbs a riser
 
 
 # [walking] keys that may be zero
 _WALKING_NONNEGATIVE = ("max_step_height", "min_step_width", "toe_off_pitch", "toe_landing_pitch",
-                        "step_down_double_support_s", "step_down_zmp_shift", "max_step_back", "swing_clearance",
+                        "step_down_double_support_s", "step_down_zmp_shift", "climb_zmp_back", "max_step_back", "swing_clearance",
                         "foothold_edge_margin", "flatness_tolerance", "double_support_s")
 
 
