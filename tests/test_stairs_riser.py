@@ -17,13 +17,13 @@ from locoqp.vocabulary import FootPose, Side
 # Atlas-sized limits with its stair options (atlas.toml), the step-height cap lifted as bench_stairs does
 LIMITS = StepLimits.atlas(max_step_up_m=0.25, max_step_down_m=0.25, toe_off_pitch_rad=0.6, toe_off_duration_s=0.35,
                           toe_landing_pitch_rad=0.5, step_down_double_support_s=0.8, step_down_zmp_shift_m=0.05,
-                          double_support_s=0.4)
+                          climb_zmp_back_m=0.03, double_support_s=0.4)
 W2 = 0.5 * LIMITS.nominal_step_width_m
 
 
 def _walk_down(drop_m: float, pitch_rad: float, roll_rad: float = 0.0):
-    """Two steps from level ground onto footholds ``drop_m`` lower, 0.3 m ahead, tilted by (pitch, roll) (explicit
-    footholds, no terrain): the right foot first, then the left beside it."""
+    """Two steps from level ground onto footholds ``drop_m`` lower (< 0: higher), 0.3 m ahead, tilted by (pitch, roll)
+    (explicit footholds, no terrain): the right foot first, then the left beside it."""
     left = FootPose(Side.LEFT, np.array([0.0, W2, 0.0]), 0.0)
     right = FootPose(Side.RIGHT, np.array([0.0, -W2, 0.0]), 0.0)
     steps = [FootPose(Side.RIGHT, np.array([0.3, -W2, -drop_m]), 0.0, pitch_rad, roll_rad),
@@ -100,3 +100,24 @@ def test_a_pair_split_across_a_riser_is_replanned_so_the_feet_climb_from_side_by
     assert abs(ahead_m(trail, trail)) < 0.01  # and the trailing one lands beside it
     final = 0.5 * (fp.final_left.position + fp.final_right.position)
     assert final[0] == pytest.approx(0.65, abs=1e-6) and final[2] == pytest.approx(0.2, abs=1e-6)
+
+
+def _zmp_behind_stance_centre_m(fp) -> list:
+    """Per step: how far the ZMP reference lies behind the stance foot's centre at mid swing (m, along its x axis)."""
+    ref = zmp_reference_from_footstep_plan(fp)
+    out = []
+    for s in fp.steps:
+        t = 0.5 * (s.t_liftoff_s + s.t_touchdown_s)
+        stance = fp.foot_pose_at(s.side.other, t)
+        centre = stance.polygon_world(np.asarray(LIMITS.foot_polygon))[:, :2].mean(axis=0)
+        out.append(float((centre - ref.at(t)) @ stance.rotation[:2, 0]))
+    return out
+
+
+def test_the_zmp_lies_toward_the_upper_stance_heel_while_the_trailing_foot_climbs():
+    # climbing a 20 cm riser: the leading foot's swing has the ZMP at the (lower) stance foot's centre, the trailing
+    # foot's climb climb_zmp_back_m toward the heel of the stance foot on the upper tread; a climb between tilted
+    # footholds of rough ground is no riser
+    assert LIMITS.climb_zmp_back_m == pytest.approx(0.03)
+    np.testing.assert_allclose(_zmp_behind_stance_centre_m(_walk_down(-0.2, 0.0)), [0.0, 0.03], atol=1e-9)
+    np.testing.assert_allclose(_zmp_behind_stance_centre_m(_walk_down(-0.03, 0.06)), [0.0, 0.0], atol=1e-9)
