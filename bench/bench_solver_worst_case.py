@@ -11,7 +11,9 @@
   skipped and ProxQP (warm-started from the previous tick's working set's point, at most
   ``fallback_max_iterations``) and its polish run: the worst case the iteration caps allow.
 
-Prints median / p99 / max of the per-QP solve time and the status and path counts. ``--dump-z`` writes
+Prints median / p99 / max of the per-QP solve time (every repeat's every solve) and the status and path
+counts; with ``--fallback-repeats`` R > 1 also ``per_qp_median``: the same figures of each QP's median
+over the R repeats (a scheduler stall on a busy machine then no longer sets the max). ``--dump-z`` writes
 the fast path's points (to compare two builds bitwise). Run two builds one after the other, alternately,
 several times (the machine is noisy) and compare the medians side by side.
 """
@@ -63,10 +65,13 @@ def main(argv=None):
     figures = {"qps": len(qps), "clock": "thread CPU time" if args.cpu_time else "wall (steady clock)", "fast_path": {**fast_s, "status": dict(fast_status), "path": dict(fast_path)}}
     if not args.fast_only:
         forced_settings = QpSettings(force_fallback=True)
-        _, forced_s, forced_status, forced_path = run(qps, forced_settings, args.fallback_repeats, args.cpu_time)
+        forced, forced_s, forced_status, forced_path = run(qps, forced_settings, args.fallback_repeats, args.cpu_time)
         figures["fallback_forced"] = {**forced_s, "status": dict(forced_status), "path": dict(forced_path),
                                       "fallback_max_iterations": forced_settings.fallback_max_iterations,
+                                      "fallback_quick_iterations": forced_settings.fallback_quick_iterations,
                                       "fallback_tolerance": forced_settings.fallback_tolerance}
+        if args.fallback_repeats > 1:
+            figures["fallback_forced"]["per_qp_median"] = summary(np.median(np.asarray(forced["time_s"]), axis=0))
     print(json.dumps(figures, indent=1))
     if args.dump_z:
         np.savez(args.dump_z, *[np.asarray(z) for z in fast["z"]])

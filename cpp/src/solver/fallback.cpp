@@ -9,24 +9,31 @@ namespace locoqp {
 bool QpSolverImpl::runFallback() {
   fb_certified_infeasible = false;
   exportWorkingSolution();  // the warm start: the last active-set point and its multipliers
-  // Attempt 0 from that point; attempt 1 (only if attempt 0's answer fails both the polish and the
-  // acceptance check) cold on row-normalised rows at a tighter tolerance (see solveWithProxQP).
-  for (int attempt = 0; attempt < 2; ++attempt) {
-    if (attempt > 0 && timeUp()) return false;
+  fb_z0.head(n) = res.z_.head(n);
+  fb_yb0.head(n) = res.y_bound_.head(n);
+  fb_yeq0.head(neq) = res.y_eq_.head(neq);
+  fb_yin0.head(nin) = res.y_ineq_.head(nin);
+  // Cheapest first; the next attempt runs only if the previous answer fails both the polish and the
+  // acceptance check (see detail::FallbackAttempt).
+  using detail::FallbackAttempt;
+  bool first = true;
+  for (FallbackAttempt attempt : {FallbackAttempt::Quick, FallbackAttempt::Full, FallbackAttempt::Cold}) {
+    if (attempt == FallbackAttempt::Quick && st.fallback_quick_iterations == 0) continue;
+    if (!first && timeUp()) return false;
+    first = false;
     if (polishFallbackAnswer(attempt)) return true;
     if (fb_certified_infeasible) return false;
   }
   return false;
 }
 
-bool QpSolverImpl::polishFallbackAnswer(int attempt) {
+bool QpSolverImpl::polishFallbackAnswer(detail::FallbackAttempt attempt) {
   detail::FallbackProblem fp{W, g, A, lda, b, P, ldp, f, lb, ub, n, neq, nin};
-  fp.z0 = res.z_.data();
-  fp.y_eq0 = res.y_eq_.data();
-  fp.y_ineq0 = res.y_ineq_.data();
-  fp.y_bound0 = res.y_bound_.data();
-  detail::FallbackOutput out =
-      detail::solveWithProxQP(fp, st, attempt, fb_z.data(), fb_yeq.data(), fb_yin.data(), fb_yb.data());
+  fp.z0 = fb_z0.data();
+  fp.y_eq0 = fb_yeq0.data();
+  fp.y_ineq0 = fb_yin0.data();
+  fp.y_bound0 = fb_yb0.data();
+  detail::FallbackOutput out = proxqp.solve(fp, st, attempt, fb_z.data(), fb_yeq.data(), fb_yin.data(), fb_yb.data());
   iterations += out.iterations;
   if (out.infeasible) {
     for (int i = 0; i < neq; ++i) ray_eq[i] = fb_yeq[i];

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 namespace locoqp::detail {
 
@@ -19,6 +20,13 @@ using Eigen::VectorXd;
 // set nearly off.
 constexpr double kInfeasibilityEps = 1e-12;
 constexpr double kBig = 1e20;  // ProxQP's convention for an absent side
+// Sweeps of ProxQP's Ruiz equilibration: its default (10, to accuracy 1e-3) in the Full and Cold attempts;
+// 1 in the Quick one, whose rows are normalised first. Measured with the fallback forced on the 3000
+// recorded Talos QPs (thread CPU time, pinned, kept workspace, side by side in one run, per-QP median of
+// 3 repeats; quick cap 5): median / max per QP 266 / 894 us with 3 sweeps, 195 / 696 us with 1; every
+// answer Optimal in each case (with no Quick attempt: 434 / 1749 us).
+constexpr int kFullRuizSweeps = 10;
+constexpr int kQuickRuizSweeps = 1;
 
 struct DenseCopy {
   MatrixXd H, A, C;
@@ -70,11 +78,14 @@ void normalizeRows(DenseCopy& d) {
   }
 }
 
-// One ProxQP run; the answer is written in locoqp's convention (multipliers of the unscaled rows).
-FallbackOutput runProxQP(const DenseCopy& d, const FallbackProblem& p, const QpSettings& settings, const double* z0,
-                         double* z, double* y_eq, double* y_ineq, double* y_bound) {
+using ProxQp = pq::dense::QP<double>;
+
+// One ProxQP run on the kept workspace qp (sized n, neq, nin), at most ruiz_sweeps sweeps of its Ruiz
+// equilibration; the answer is written in locoqp's convention (multipliers of the unscaled rows).
+FallbackOutput runProxQP(ProxQp& qp, const DenseCopy& d, const FallbackProblem& p, const QpSettings& settings,
+                         int ruiz_sweeps, const double* z0, double* z, double* y_eq, double* y_ineq,
+                         double* y_bound) {
   const int n = p.n, neq = p.neq, nin = p.nin;
-  pq::dense::QP<double> qp(n, neq, nin, true);
   qp.settings.eps_abs = settings.fallback_tolerance;
   qp.settings.eps_rel = settings.fallback_tolerance;
   qp.settings.eps_primal_inf = kInfeasibilityEps;
@@ -82,7 +93,9 @@ FallbackOutput runProxQP(const DenseCopy& d, const FallbackProblem& p, const QpS
   qp.settings.max_iter = settings.fallback_max_iterations;
   qp.settings.max_iter_in = 10 * settings.fallback_max_iterations;
   qp.settings.verbose = false;
-  if (z0 != nullptr) qp.settings.initial_guess = pq::InitialGuessStatus::WARM_START;
+  qp.settings.preconditioner_max_iter = ruiz_sweeps;
+  qp.settings.initial_guess = z0 != nullptr ? pq::InitialGuessStatus::WARM_START
+                                            : pq::InitialGuessStatus::EQUALITY_CONSTRAINED_INITIAL_GUESS;
   qp.init(d.H, d.g, d.A, d.b, d.C, d.l, d.u, d.lbox, d.ubox);
   if (z0 != nullptr) {
     // warm start from the active-set point. (ProxQP 0.8's solve(x, y, z) resizes z to the inequality
@@ -112,19 +125,70 @@ FallbackOutput runProxQP(const DenseCopy& d, const FallbackProblem& p, const QpS
 }
 }  // namespace
 
-FallbackOutput solveWithProxQP(const FallbackProblem& p, const QpSettings& settings, int attempt, double* z,
-                               double* y_eq, double* y_ineq, double* y_bound) {
+// ProxQP's workspace is sized (n, neq, nin) at construction; allocating one costs about as much as a
+// warm-started solve (~0.5 ms on the recorded Talos QPs), so one is kept per size for the last kSizes
+// sizes seen (a controller alternates between a few: single and double support).
+struct ProxQpWorkspace::Impl {
+  static constexpr int kSizes = 4;
+  std::unique_ptr<ProxQp> qp[kSizes];
+  unsigned long long last_use[kSizes] = {};
+  unsigned long long clock = 0;
+  ProxQp& sized(int n, int neq, int nin) {
+    auto fits = [&](int k) { return qp[k] && qp[k]->model.dim == n && qp[k]->model.n_eq == neq && qp[k]->model.n_in == nin; };
+    int slot = 0;
+    for (int k = 0; k < kSizes; ++k) {
+      if (fits(k)) {
+        slot = k;
+        break;
+      }
+      if (last_use[k] < last_use[slot]) slot = k;  // else the least recently used (or an empty) slot
+    }
+    if (!fits(slot)) qp[slot] = std::make_unique<ProxQp>(n, neq, nin, true);
+    last_use[slot] = ++clock;
+    return *qp[slot];
+  }
+};
+
+ProxQpWorkspace::ProxQpWorkspace() : impl_(std::make_unique<Impl>()) {}
+
+bool ProxQpWorkspace::reserve(int n, int neq, int nin) {
+  if (n <= 0) return false;
+  ProxQp& qp = impl_->sized(n, neq, nin);
+  // one solve of a trivial QP of those sizes (W = I, zero rows, unit bounds): ProxQP's buffers are
+  // touched (paged in) here rather than on the first fallback (measured: ~0.5 ms more on that one)
+  const MatrixXd H = MatrixXd::Identity(n, n), A = MatrixXd::Zero(neq, n), C = MatrixXd::Zero(nin, n);
+  const VectorXd g = VectorXd::Zero(n), b = VectorXd::Zero(neq), l = VectorXd::Constant(nin, -1.0),
+                 u = VectorXd::Constant(nin, 1.0), lbox = VectorXd::Constant(n, -1.0), ubox = VectorXd::Constant(n, 1.0);
+  qp.settings.verbose = false;
+  qp.settings.max_iter = 1;
+  qp.init(H, g, A, b, C, l, u, lbox, ubox);
+  qp.solve();
+  return true;
+}
+ProxQpWorkspace::~ProxQpWorkspace() = default;
+ProxQpWorkspace::ProxQpWorkspace(ProxQpWorkspace&&) noexcept = default;
+ProxQpWorkspace& ProxQpWorkspace::operator=(ProxQpWorkspace&&) noexcept = default;
+
+FallbackOutput ProxQpWorkspace::solve(const FallbackProblem& p, const QpSettings& settings, FallbackAttempt attempt,
+                                      double* z, double* y_eq, double* y_ineq, double* y_bound) {
+  ProxQp& qp = impl_->sized(p.n, p.neq, p.nin);
   DenseCopy d = denseCopy(p);
-  if (attempt > 0) {
-    // a second attempt (the first one's answer failed the checks): cold, on row-normalised rows, at a
-    // tolerance 100 times tighter (ProxQP's stopping test is absolute on its equilibrated problem: from
-    // the active-set point it can stop at once with rows violated by 1e-5 of their own norm)
+  if (attempt == FallbackAttempt::Quick) {
+    normalizeRows(d);
+    QpSettings quick = settings;
+    quick.fallback_max_iterations = settings.fallback_quick_iterations;
+    return runProxQP(qp, d, p, quick, kQuickRuizSweeps, p.z0, z, y_eq, y_ineq, y_bound);
+  }
+  if (attempt == FallbackAttempt::Cold) {
+    // the previous attempts' answers failed the checks: cold, on row-normalised rows, at a tolerance 100
+    // times tighter (ProxQP's stopping test is absolute on its equilibrated problem: from the active-set
+    // point it can stop at once with rows violated by 1e-5 of their own norm)
     normalizeRows(d);
     QpSettings tight = settings;
     tight.fallback_tolerance = settings.fallback_tolerance * 1e-2;
-    return runProxQP(d, p, tight, nullptr, z, y_eq, y_ineq, y_bound);
+    return runProxQP(qp, d, p, tight, kFullRuizSweeps, nullptr, z, y_eq, y_ineq, y_bound);
   }
-  FallbackOutput out = runProxQP(d, p, settings, p.z0, z, y_eq, y_ineq, y_bound);
+  FallbackOutput out = runProxQP(qp, d, p, settings, kFullRuizSweeps, p.z0, z, y_eq, y_ineq, y_bound);
   // Not converged (an infeasibility claim, or the iteration cap): once more on row-normalised rows, from
   // the first run's point, with the iterations left of the same cap (the worst case stays one capped run).
   // ProxQP's equilibration leaves rows whose norms differ by orders of magnitude badly scaled (measured
@@ -142,7 +206,7 @@ FallbackOutput solveWithProxQP(const FallbackProblem& p, const QpSettings& setti
   p2.y_eq0 = ye.data();
   p2.y_ineq0 = yi.data();
   p2.y_bound0 = yb.data();
-  FallbackOutput second = runProxQP(d, p2, rest, z_first.data(), z, y_eq, y_ineq, y_bound);
+  FallbackOutput second = runProxQP(qp, d, p2, rest, kFullRuizSweeps, z_first.data(), z, y_eq, y_ineq, y_bound);
   second.iterations += out.iterations;
   second.infeasible = out.infeasible && second.infeasible;
   return second;

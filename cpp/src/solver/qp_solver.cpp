@@ -64,11 +64,11 @@ QpSolverImpl::QpSolverImpl(int n_max, int neq_max, int nin_max, const QpSettings
   freev.setConstant(nmax, true);
   // the per-size buffers (sizes: n, equality rows, inequality rows, working rows; at least 1 where a size may be 0)
   const int neq1 = std::max(1, neqmax), nin1 = std::max(1, ninmax);
-  for (Eigen::VectorXd* v : {&z, &ybnd, &t1, &t2, &t3, &t4, &t5, &av, &wv, &dz, &dyb, &zp, &fb_z, &fb_yb, &ray_b,
-                             &res.z_, &res.y_bound_})
+  for (Eigen::VectorXd* v : {&z, &ybnd, &t1, &t2, &t3, &t4, &t5, &av, &wv, &dz, &dyb, &zp, &fb_z, &fb_yb, &fb_z0,
+                             &fb_yb0, &ray_b, &res.z_, &res.y_bound_})
     v->setZero(nmax);
-  for (Eigen::VectorXd* v : {&Az, &lam_eq, &eqnorm, &ray_eq, &fb_yeq, &res.y_eq_}) v->setZero(neq1);
-  for (Eigen::VectorXd* v : {&Pz, &pnorm, &Pzp, &pmetric, &Pd, &ray_in, &scratch_in, &fb_yin, &res.y_ineq_})
+  for (Eigen::VectorXd* v : {&Az, &lam_eq, &eqnorm, &ray_eq, &fb_yeq, &fb_yeq0, &res.y_eq_}) v->setZero(neq1);
+  for (Eigen::VectorXd* v : {&Pz, &pnorm, &Pzp, &pmetric, &Pd, &ray_in, &scratch_in, &fb_yin, &fb_yin0, &res.y_ineq_})
     v->setZero(nin1);
   for (Eigen::VectorXd* v : {&cv, &lv, &rv, &dlam, &scratch}) v->setZero(mmax);
   eqst.setZero(neq1);
@@ -77,6 +77,8 @@ QpSolverImpl::QpSolverImpl(int n_max, int neq_max, int nin_max, const QpSettings
   ws_in.setZero(nin1);
   ws_b.setZero(nmax);
   S.setZero(mmax, mmax);
+  // the fallback's ProxQP workspace for the capacity's sizes (a controller's double-support QP)
+  if (st.use_fallback) proxqp.reserve(nmax, neqmax, ninmax);
   a_idx.setZero(mmax);
   p_idx.setZero(mmax);
   Rc.setZero(mmax + 4, nmax);
@@ -96,6 +98,8 @@ void QpSolverImpl::checkSettings(const QpSettings& s) {
     throw std::invalid_argument("QpSettings.dependency_tolerance must be in (0, 1)");
   if (!(s.fallback_tolerance > 0.0)) throw std::invalid_argument("QpSettings.fallback_tolerance must be positive");
   if (s.fallback_max_iterations <= 0) throw std::invalid_argument("QpSettings.fallback_max_iterations must be positive");
+  if (s.fallback_quick_iterations < 0)
+    throw std::invalid_argument("QpSettings.fallback_quick_iterations must be >= 0");
   if (s.bulk_changes < 0) throw std::invalid_argument("QpSettings.bulk_changes must be >= 0, got " + std::to_string(s.bulk_changes));
   if (s.primal_iterations < 0)
     throw std::invalid_argument("QpSettings.primal_iterations must be >= 0, got " + std::to_string(s.primal_iterations));

@@ -25,6 +25,7 @@
 #include "hessian_factor.hpp"
 #include "locoqp/solver/qp_solver.hpp"
 #include "profile.hpp"
+#include "proxqp_fallback.hpp"
 #include "schur_factor.hpp"
 #include "small_kernels.hpp"
 
@@ -114,7 +115,9 @@ struct QpSolverImpl {
   Eigen::MatrixXd Rc;  // the working rows, in factor order (mmax + 4 rows incl. zero padding, n_max cols)
   Eigen::Matrix<bool, Eigen::Dynamic, 1> kept;
   Eigen::VectorXi codes_tmp;
-  Eigen::VectorXd fb_z, fb_yeq, fb_yin, fb_yb;  // raw fallback answer
+  Eigen::VectorXd fb_z, fb_yeq, fb_yin, fb_yb;      // raw fallback answer
+  Eigen::VectorXd fb_z0, fb_yeq0, fb_yin0, fb_yb0;  // the fallback's warm start (the active-set point)
+  detail::ProxQpWorkspace proxqp;                   // kept between fallback calls
   Eigen::VectorXd ray_eq, ray_in, ray_b, scratch_in;  // infeasibility certificate (neq, nin, n, nin)
   bool pz_current = false;  // Pz = P z for the current z (set by bulkCorrect, used once by mostViolated)
   bool pz_of_z = false;     // Pz = P z for the current z (set by mostViolated; read by computeResiduals)
@@ -535,9 +538,9 @@ struct QpSolverImpl {
   // Sets fb_certified_infeasible when ProxQP reports infeasibility and its multipliers are a Farkas ray.
   bool fb_certified_infeasible = false;
   bool runFallback();
-  // One fallback attempt (0: warm-started ProxQP; 1: cold, row-normalised, tighter), then the polish
-  // and, if that fails, the acceptance check of ProxQP's own answer. Returns true if accepted (res set).
-  bool polishFallbackAnswer(int attempt);
+  // One fallback attempt (detail::FallbackAttempt: Quick, Full, Cold), then the polish and, if that
+  // fails, the acceptance check of ProxQP's own answer. Returns true if accepted (res set).
+  bool polishFallbackAnswer(detail::FallbackAttempt attempt);
 
   const QpResult& solve(const BlockDiagonalHessian& Wh, const Eigen::Ref<const Eigen::VectorXd>& g_,
                         const Eigen::Ref<const Eigen::MatrixXd>& A_, const Eigen::Ref<const Eigen::VectorXd>& b_,

@@ -30,35 +30,41 @@
 ///     to tolerance, -d'y > |C'y|_1 * 1e6 (1 + |z|_inf) (no feasible point within that radius).
 ///     Otherwise the solver refactors and goes on, then falls back.
 ///  4. After max_iterations (or a numerical failure, or an uncertified "infeasible"), ProxQP (dense) is
-///     run if use_fallback, warm-started from the active-set point, at eps fallback_tolerance, for at
-///     most fallback_max_iterations (rerun on row-normalised rows with the iterations left if it does not
-///     converge; its own infeasibility claims count only as checked Farkas certificates); its active set
-///     is then polished by the active-set method (at most max(50, max_iterations / 4) iterations): path
-///     Fallback. If the polish fails and ProxQP's answer misses fallback_acceptance_tolerance, a second
-///     attempt runs the same way from a cold start on row-normalised rows at fallback_tolerance / 100.
+///     run if use_fallback, warm-started from the active-set point and its multipliers, its workspace kept
+///     between solves (one per size, for the last 4 sizes; the capacity's size allocated at construction).
+///     Cheapest attempt first, each followed by the polish of its answer by the active-set method from its
+///     active set (at most max(50, max_iterations / 4) iterations), path Fallback; the next attempt runs
+///     only if the polish fails and ProxQP's own answer misses fallback_acceptance_tolerance:
+///       Quick: rows normalised, one Ruiz sweep, at most fallback_quick_iterations, eps fallback_tolerance;
+///       Full:  ProxQP's Ruiz equilibration, at most fallback_max_iterations (rerun on row-normalised rows
+///              with the iterations left if it does not converge);
+///       Cold:  from ProxQP's own guess, row-normalised, at fallback_tolerance / 100, same cap.
+///     ProxQP's own infeasibility claims count only as checked Farkas certificates.
 ///
 /// Every returned point has its KKT residuals computed; status Optimal is reported only if they are
 /// within tolerance (see QpResult). Constraint rows are judged each by its own norm, so the answer
 /// does not change when a row and its right-hand side are scaled together.
 ///
-/// Worst case in time: a solve makes at most max_iterations active-set iterations, then (fallback) one
-/// ProxQP run of at most fallback_max_iterations outer iterations and a polish of at most
-/// max(50, max_iterations / 4) iterations; with a finite time_limit_s it also stops at the first
-/// iteration boundary past the deadline (status TimeLimit; ProxQP's run itself cannot be interrupted).
-/// Measured with the fallback forced on every tick of the recorded Talos QPs (n = 94, 12-30 equalities,
-/// 64 inequalities; 3000 ticks; thread CPU time per solve; bench/bench_solver_worst_case.py --cpu-time,
-/// pinned, load average ~16 on 2 cores): median ~420 us, p99 ~960 us, max ~1.8 ms per QP (every one
-/// Optimal), against ~12 us on the fast path. The 1 kHz target (<= 1 ms) holds to the p99, not in the
-/// max; ProxQP's set-up (dense copy, equilibration, KKT factorization) is about 400 us of every call.
-/// If ProxQP's answer fails both the polish and the acceptance check, one more attempt runs (cold,
-/// row-normalised, tighter; same caps), so the bound above doubles in that case (never seen on the
-/// recorded QPs; the random set needs it).
+/// Worst case in time: a solve makes at most max_iterations active-set iterations, then (fallback) the
+/// Quick ProxQP run (at most fallback_quick_iterations outer iterations, 10 inner ones each) and its
+/// polish; only if that answer fails the checks, the Full and then the Cold run (at most
+/// fallback_max_iterations each) with their polishes. With a finite time_limit_s it also stops at the
+/// first iteration boundary past the deadline and before any further attempt (status TimeLimit; a ProxQP
+/// run itself cannot be interrupted). Measured with the fallback forced on every tick of the recorded
+/// Talos QPs (n = 94, 18 or 30 equalities, 64 inequalities; 3000 ticks; thread CPU time per solve;
+/// bench/bench_solver_worst_case.py --cpu-time --fallback-repeats 3, pinned, load average ~27 on 2 cores):
+/// median ~210 us, p99 ~430 us, max ~760 us per QP (each QP's median over the 3 repeats; over every
+/// solve the max was 1.15 ms, a scheduler stall), every one Optimal from the Quick attempt, against
+/// ~10 us on the fast path; side by side without the Quick attempt (fallback_quick_iterations = 0):
+/// 2.3x the median and 2.8x the max. The Full and Cold attempts never ran on the recorded QPs (the random
+/// set needs them); when they run, the bound is the sum of the three attempts' caps.
 /// Products that overflow (finite data, non-finite residuals) end the solve at once (NumericalFailure,
 /// no fallback). n = 0 is rejected (std::invalid_argument).
 ///
 /// Real-time use: construct with a capacity; every solve() of a problem within capacity (any n,
 /// n_eq, n_ineq up to it, changing from call to call) performs no heap allocation on the
-/// active-set paths (the ProxQP fallback allocates).
+/// active-set paths (the ProxQP fallback allocates: its dense copies, and its workspace for a size not
+/// kept yet).
 
 #include <Eigen/Core>
 
@@ -118,11 +124,12 @@ struct QpSettings {
   /// setting whose answers pass that check on the controller's recorded QPs
   /// (bench/bench_solver_worst_case.py measures it).
   double fallback_tolerance = 1e-7;
-  /// ProxQP's iteration cap (outer iterations; its inner iterations are capped at 10 times this), shared
-  /// by its run and its row-normalised rerun. The polish that follows does most of the accuracy: measured
-  /// with the fallback forced on the 3000 recorded Talos QPs (thread CPU time), every answer Optimal with
-  /// 5, 10, 20 or 100; the max per QP 1.7, 1.6, 1.8 and 6.5 ms; on the 1000-QP random set 20 is the lowest
-  /// of these that leaves no QP unsolved that DAQP or quadprog solves (10 leaves 2).
+  /// ProxQP's iteration cap of the fallback's Full and Cold attempts (outer iterations; its inner
+  /// iterations are capped at 10 times this), shared by the Full run and its row-normalised rerun. The
+  /// polish that follows does most of the accuracy: measured (before the Quick attempt existed) with the
+  /// fallback forced on the 3000 recorded Talos QPs, every answer Optimal with 5, 10, 20 or 100; on the
+  /// 1000-QP random set 20 is the lowest of these that leaves no QP unsolved that DAQP or quadprog solves
+  /// (10 leaves 2).
   int fallback_max_iterations = 20;
   QpMethod method = QpMethod::ActiveSet;
   /// Start from the previous solve's active set (the paper's warm start). Off: from the equalities only.
@@ -167,6 +174,12 @@ struct QpSettings {
   /// Measurement of the worst case: skip the active-set method, run the fallback from the starting
   /// working set's point (then its polish, as usual). Off in normal use.
   bool force_fallback = false;
+  /// Outer-iteration cap of the fallback's first, quick ProxQP attempt (warm-started, rows normalised, one
+  /// Ruiz sweep); only if its polished answer fails the checks do the full attempts run (see QpSolver::solve).
+  /// 0: no quick attempt. Measured with the fallback forced on the 3000 recorded Talos QPs (thread CPU
+  /// time, pinned, per-QP median of 3 repeats, side by side): median / p99 / max per QP 187 / 390 / 632 us
+  /// with 3, 195 / 463 / 696 us with 5, 434 / 908 / 1749 us with 0; every answer Optimal with each.
+  int fallback_quick_iterations = 3;
 };
 
 /// Result of a solve. Vectors are views into the solver's preallocated storage, valid until the next
