@@ -15,7 +15,8 @@ solve's active set is tried first with one Schur-complement KKT solve. If it is 
 active-set method (Goldfarb-Idnani family) continues from it, adding the violated constraint farthest away
 in the metric of W (``QpSettings.metric_pricing``); optionally a feasible guess first goes through a
 primal active-set phase (``QpSettings.primal_iterations``, off by default). ProxQP is the fallback after
-the iteration cap (warm-started, at most ``fallback_max_iterations``, its answer polished and checked).
+the iteration cap (warm-started; a quick attempt of at most ``fallback_quick_iterations`` first, the full
+ones of at most ``fallback_max_iterations`` only if its answer fails; each answer polished and checked).
 ``res.path`` tells which one produced the answer (both active-set phases report ``ActiveSet``).
 
 Each constraint row is judged by its own norm (``primal_residual`` is row-normalised, absent rows take no
