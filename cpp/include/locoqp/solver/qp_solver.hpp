@@ -53,8 +53,9 @@
 /// run itself cannot be interrupted). Measured with the fallback forced on every tick of the recorded
 /// Talos QPs (n = 94, 18 or 30 equalities, 64 inequalities; 3000 ticks; thread CPU time per solve;
 /// bench/bench_solver_worst_case.py --cpu-time --fallback-repeats 3, pinned, load average ~27 on 2 cores):
-/// median ~210 us, p99 ~430 us, max ~760 us per QP (each QP's median over the 3 repeats; over every
-/// solve the max was 1.15 ms, a scheduler stall), every one Optimal from the Quick attempt, against
+/// median ~210 us, p99 ~430 us, max ~760 us per QP (each QP's median over the 3 repeats; single solves
+/// up to 1.15 ms at that load; the slowest QP is the first after a reset, cold: ~0.6 ms median), every
+/// one Optimal, against
 /// ~10 us on the fast path; side by side without the Quick attempt (fallback_quick_iterations = 0):
 /// 2.3x the median and 2.8x the max. The Full and Cold attempts never ran on the recorded QPs (the random
 /// set needs them); when they run, the bound is the sum of the three attempts' caps.
