@@ -25,6 +25,21 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+import pinocchio as pin
+
+from locoqp.reports.metrics import compute_metrics
+from locoqp.robots import Robot
+from locoqp.scenarios import SCENARIOS, ScenarioOptions, run_scenario, standing
+from locoqp.scenarios.pushes import PUSH_DURATION_S, PushSpec
+from locoqp.scenarios.runner import run_loop
+from locoqp.scenarios.scenario import Scenario
+from locoqp.scenarios.standing import PUSH_DIRECTIONS, StandingController, recovers_from_push
+from locoqp.scenarios.walking import prepare_walk, run_walk
+from locoqp.simulation import make_plant
+from locoqp.simulation.contacts import ContactReading
+from locoqp.simulation.drake_scene import DrakeContactOptions
+
 SCENARIO_ORDER = ("stand", "walk", "turn", "stairs", "push", "rough", "payload", "mud", "noisy", "hose")
 
 
@@ -33,7 +48,6 @@ def result_path(out: Path, robot: str, scenario: str, sim: str, seed: int = 0) -
 
 
 def run_one(robot: str, scenario: str, sim: str, out: Path, seed: int = 0) -> dict:
-    from locoqp.scenarios import ScenarioOptions, run_scenario
 
     path = result_path(out, robot, scenario, sim, seed)
     if path.is_file():
@@ -85,39 +99,36 @@ def push_table(results: dict, robots) -> str:
     return "\n".join(lines)
 
 
-def rtf_table(robots, repeats: int, steps: int = 6) -> str:
-    """The closed loop's real-time factor of a `steps`-step walk, MuJoCo and Drake alternated `repeats` times in
+def rtf_table(robots, repeats: int, steps: int = 6, scenarios=("stand", "walk")) -> str:
+    """The closed loop's real-time factor of each scenario (the walks with `steps` steps), MuJoCo and Drake
+    alternated `repeats` times in
     this process (run it pinned to one core, e.g. ``taskset -c 0``). The loop's per-tick times are taken on this
     thread's CPU clock (``time.thread_time``: what the loop itself costs, not the time other jobs on the core
     take), so the loop's RTF is sim time over the sum of the ticks' CPU times; the process' RTF is sim time
     over the whole run's CPU time (planning and building the plant included). Medians over the repeats; per
     tick the medians of the simulator's step, the controller call and the rest (the glue: state, contacts,
     logging); the ratio Drake / MuJoCo of the loop's RTF per repeat, median."""
-    import numpy as np
-
-    from locoqp.scenarios import SCENARIOS, ScenarioOptions
-    from locoqp.scenarios.scenario import Scenario
-
-    head = ["robot", "simulator", "loop RTF (CPU)", "process RTF (CPU)", "sim step (ms)", "controller (ms)",
+    head = ["robot", "scenario", "simulator", "loop RTF (CPU)", "process RTF (CPU)", "sim step (ms)", "controller (ms)",
             "glue (ms)", "Drake / MuJoCo (loop RTF)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in robots:
+    for r, sc in ((r, sc) for r in robots for sc in scenarios):
         rows = {"mujoco": [], "drake": []}
         for _ in range(repeats):
             for sim in rows:
                 c0 = time.process_time()
-                res = Scenario(SCENARIOS["walk"], ScenarioOptions(robot=r, steps=steps, sim=sim)).run(clock=time.thread_time)
+                walk = {"steps": steps} if SCENARIOS[sc].task != "stand" else {}
+                res = Scenario(SCENARIOS[sc], ScenarioOptions(robot=r, sim=sim, **walk)).run(clock=time.thread_time)
                 cpu_s = time.process_time() - c0
                 a = res.log.arrays()
                 loop, call, step = a["loop_time_s"], a["controller_time_s"], a["sim_step_time_s"]
                 T = res.metrics.sim_time_s
                 rows[sim].append((T / loop.sum(), T / cpu_s, np.median(step), np.median(call), np.median(loop - call - step)))
-                print(r, sim, "loop RTF %.2f process RTF %.2f" % rows[sim][-1][:2], flush=True)
+                print(r, sc, sim, "loop RTF %.2f process RTF %.2f" % rows[sim][-1][:2], flush=True)
         a = {k: np.array(v) for k, v in rows.items()}
         ratio = np.median(a["drake"][:, 0] / a["mujoco"][:, 0])
         for sim, x in a.items():
             med = np.median(x, axis=0)
-            lines.append(f"| {r} | {sim} | {med[0]:.2f} | {med[1]:.2f} | {1e3 * med[2]:.3f} | {1e3 * med[3]:.3f} | "
+            lines.append(f"| {r} | {sc} | {sim} | {med[0]:.2f} | {med[1]:.2f} | {1e3 * med[2]:.3f} | {1e3 * med[3]:.3f} | "
                          f"{1e3 * med[4]:.3f} | {ratio:.2f} |")
     return "\n".join(lines)
 
@@ -127,9 +138,6 @@ def push_check(robots, out: Path, margin: float = 0.2) -> str:
     (its push run's JSON in ``out``) is given in Drake at (1 - margin) P and (1 + margin) P (one trial each, as
     the bisection's trials). Drake's own threshold lies within margin of P when it recovers from the first and
     not from the second (then "yes"); "above" / "below" say on which side it lies otherwise."""
-    from locoqp.robots import Robot
-    from locoqp.scenarios.standing import PUSH_DIRECTIONS, recovers_from_push
-
     lines = ["| robot | direction | MuJoCo largest (N s) | Drake at -20 % | Drake at +20 % | within 20 % |",
              "|---|---|---|---|---|---|"]
     for r in robots:
@@ -166,14 +174,6 @@ def step_cost_table(robots, blocks: int = 6, ticks: int = 100) -> str:
     option of STEP_COST_VARIANTS: the variants' plants stepped in turn, ``ticks`` at a time, ``blocks`` times
     (the first block not counted), so that they share the machine's load alike; median and p99, and the
     ratio of the medians to the default's."""
-    import numpy as np
-
-    from locoqp.robots import Robot
-    from locoqp.scenarios.standing import StandingController
-    from locoqp.simulation import make_plant
-    from locoqp.simulation.contacts import ContactReading
-    from locoqp.simulation.drake_scene import DrakeContactOptions
-
     lines = ["| robot | contact option | step median (ms) | step p99 (ms) | / default |", "|---|---|---|---|---|"]
     for r in robots:
         robot = Robot.load(r)
@@ -204,13 +204,6 @@ def penetration_table(robots, stand_s: float = 1.0) -> str:
     per simulator the foot spheres' mean and max depth (MuJoCo: -contact.dist; Drake: its point pairs' depth)
     and the total normal force over the weight; for Drake also its stiffness k and min / max over the spheres
     of force / (k depth) (1 for a linear spring; below 1 where SAP's near-rigid regime saturates it)."""
-    import numpy as np
-
-    from locoqp.robots import Robot
-    from locoqp.scenarios.runner import run_loop
-    from locoqp.scenarios.standing import StandingController
-    from locoqp.simulation import make_plant
-
     lines = ["| robot | simulator | spheres | depth mean (mm) | depth max (mm) | normal force / weight | k (N/m) | "
              "force / (k depth) |", "|---|---|---|---|---|---|---|---|"]
     for r in robots:
@@ -251,6 +244,9 @@ ABLATIONS = {
     "drake_k1e7": ("drake", "point contacts k = 1e7 N/m", {"point_stiffness_N_per_m": 1e7}),
     "drake_k1e6_tau20ms": ("drake", "k = 1e6 N/m, SAP dissipation time 20 ms (4x the default)",
                            {"point_stiffness_N_per_m": 1e6, "relaxation_time_s": 0.02}),
+    "drake_tau1ms": ("drake", "SAP dissipation time 1 ms (the default 5 ms: the foot's contact overdamped)",
+                     {"relaxation_time_s": 0.001}),
+    "drake_tau2ms": ("drake", "SAP dissipation time 2 ms", {"relaxation_time_s": 0.002}),
     "drake_beta1": ("drake", "SAP's near-rigid threshold 1.0 (Drake's default; stiff spheres saturate)",
                     {"sap_near_rigid_threshold": 1.0}),
     "drake_tamsi": ("drake", "TAMSI instead of SAP", {"approximation": "tamsi"}),
@@ -260,13 +256,6 @@ ABLATIONS = {
 def ablate(robot_name: str, names, scenario: str = "walk") -> str:
     """Where the simulators differ, one change at a time: a walking scenario (default the 10-step walk) with
     each variant of ABLATIONS."""
-    from locoqp.robots import Robot
-    from locoqp.scenarios import SCENARIOS, ScenarioOptions
-    from locoqp.scenarios.scenario import Scenario
-    from locoqp.scenarios.walking import prepare_walk, run_walk
-    from locoqp.simulation import make_plant
-    from locoqp.simulation.drake_scene import DrakeContactOptions
-
     robot = Robot.load(robot_name)
     spec = SCENARIOS[scenario]
     lines = ["| variant | change | fell | steps | ZMP RMS (mm) | COM RMS (mm) | goal error (mm) |", "|---|---|---|---|---|---|---|"]
@@ -284,8 +273,6 @@ def ablate(robot_name: str, names, scenario: str = "walk") -> str:
             plant.model.dof_frictionloss[:] = 0.0
         walk = prepare_walk(robot, spec, options, plant)
         run = run_walk(robot, walk.plan, plant, goal=walk.goal, scenario=scenario)
-        from locoqp.reports.metrics import compute_metrics
-
         s = run.summary
         m = compute_metrics(run.outcome.log, seed=0, fell=run.outcome.fell, wall_time_s=run.outcome.wall_time_s)
         lines.append(f"| {name} | {what} | {'yes' if run.outcome.fell else 'no'} | {s['steps_completed']}/{s['steps_planned']} | "
@@ -297,9 +284,6 @@ def ablate(robot_name: str, names, scenario: str = "walk") -> str:
 
 def _variant_plant(name: str):
     """make_plant(robot, sim, **kw) -> the plant of ABLATIONS[name] (its contact fields; no joint friction)."""
-    from locoqp.simulation import make_plant
-    from locoqp.simulation.drake_scene import DrakeContactOptions
-
     sim, _, fields = ABLATIONS[name]
 
     def make(robot, _sim=None, **kw):
@@ -319,13 +303,6 @@ def push_trace(robot, name: str, direction: str, impulse_Ns: float) -> dict:
     the impulse the plant delivered (m dv_com over the push minus the ground's horizontal impulse), v_com at
     its end, the feet's largest pitch (rocking, from the sole's front and rear contact points) during and after
     the push (from 1 s), the largest total normal force after 1 s, and the push trial's verdict."""
-    import numpy as np
-    import pinocchio as pin
-
-    from locoqp.scenarios import standing
-    from locoqp.scenarios.pushes import PUSH_DURATION_S, PushSpec
-    from locoqp.scenarios.runner import run_loop
-
     sim, make = _variant_plant(name)
     push = PushSpec.named(direction, impulse_Ns, 0.5)
     plant = make(robot, disturbances=[push.disturbance(robot)], visual_meshes=False)
@@ -366,8 +343,6 @@ def push_trace(robot, name: str, direction: str, impulse_Ns: float) -> dict:
 
 def push_ablate(robot_name: str, names, direction: str, impulses) -> str:
     """push_trace per plant variant and impulse, as a table."""
-    from locoqp.robots import Robot
-
     robot = Robot.load(robot_name)
     lines = ["| variant | impulse (N s) | delivered (N s) | v_com after (m/s) | foot pitch in push (deg) | "
              "foot pitch from 1 s (deg) | max normal force from 1 s (N) | fell | settled at (s) | COM error (mm) |",
@@ -403,7 +378,9 @@ def main(argv=None) -> int:
     ap.add_argument("--penetration", action="store_true",
                     help="instead: the feet's static penetration standing, both simulators (penetration.md)")
     ap.add_argument("--rtf", type=int, metavar="REPEATS",
-                    help="instead: the real-time factor of a 6-step walk, both simulators alternated REPEATS times (rtf.md)")
+                    help="instead: the real-time factor of --rtf-scenarios (6-step walks), both simulators alternated "
+                         "REPEATS times (rtf.md)")
+    ap.add_argument("--rtf-scenarios", default="stand,walk", help="the scenarios of --rtf")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -439,7 +416,7 @@ def main(argv=None) -> int:
         print(md)
         return 0
     if a.rtf:
-        md = rtf_table(robots, a.rtf)
+        md = rtf_table(robots, a.rtf, scenarios=a.rtf_scenarios.split(","))
         (out / "rtf.md").write_text(md + "\n")
         print(md)
         return 0

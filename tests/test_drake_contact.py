@@ -4,19 +4,22 @@ forces Drake itself reports for the standing robot (its contact results)."""
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from locoqp.robots import Robot
-from locoqp.simulation import Payload, make_plant
+from locoqp.scenarios.runner import run_loop
+from locoqp.scenarios.standing import SettleMonitor, StandingController
+from locoqp.simulation import Payload, Push, make_plant
+from locoqp.simulation.contacts import ContactReading
+from locoqp.simulation.drake_scene import DrakeContactOptions
+from locoqp.simulation.plant_checks import sum_foot_contacts
 
 pytest.importorskip("pydrake", reason="the drake extra (pip install '.[drake]') is part of the test extra")
 
 
 def _standing_contacts(plant, robot, duration_s: float = 0.2):
     """(depths m, normal forces N) of the foot spheres from Drake's contact results after standing ``duration_s``."""
-    from locoqp.scenarios.runner import run_loop
-    from locoqp.scenarios.standing import StandingController
-
     plant.reset(robot.q_nominal, preload=True)
     out = run_loop(plant, robot, StandingController(robot), duration_s, scenario="stand")
     assert not out.fell
@@ -51,14 +54,10 @@ def test_payload_adds_its_weight_to_the_derived_stiffness():
 
 
 def robot_mass_kg(robot) -> float:
-    import pinocchio as pin
-
     return float(pin.computeTotalMass(robot.model))
 
 
 def test_given_stiffness_is_kept_and_checked():
-    from locoqp.simulation.drake_scene import DrakeContactOptions
-
     assert DrakeContactOptions(point_stiffness_N_per_m=1e6).for_weight(900.0, 8).point_stiffness_N_per_m == 1e6
     assert DrakeContactOptions(static_penetration_m=1e-4).for_weight(800.0, 8).point_stiffness_N_per_m == pytest.approx(1e6)
     with pytest.raises(ValueError, match="DrakeContactOptions.static_penetration_m"):
@@ -70,12 +69,6 @@ def test_given_stiffness_is_kept_and_checked():
 def test_read_contacts_sums_the_contact_list_per_foot():
     """The per-tick bulk read against the per-contact list (`contacts`, summed by `sum_foot_contacts`), on a
     stance with the feet unevenly loaded and one foot partly off the ground (a push sideways)."""
-    from locoqp.scenarios.runner import run_loop
-    from locoqp.scenarios.standing import StandingController
-    from locoqp.simulation import Push
-    from locoqp.simulation.contacts import ContactReading
-    from locoqp.simulation.plant_checks import sum_foot_contacts
-
     robot = Robot.load("talos")
     plant = make_plant(robot, "drake", disturbances=[Push(body=robot.root_link, force_N=(0.0, 400.0, 0.0),
                                                           start_s=0.05, duration_s=0.1)])
@@ -103,11 +96,6 @@ def test_read_contacts_sums_the_contact_list_per_foot():
 def test_settle_monitor_sees_every_sole_contact_in_either_simulator(sim):
     """The push trials' flat-feet check reads the plant's own contacts(): true standing, false with the robot
     rolled 0.03 rad about the base's x axis (the outer spheres of one foot lifted by a few mm)."""
-    import pinocchio as pin
-
-    from locoqp.scenarios.runner import run_loop
-    from locoqp.scenarios.standing import SettleMonitor, StandingController
-
     robot = Robot.load("talos")
     plant = make_plant(robot, sim)
     plant.reset(robot.q_nominal, preload=True)

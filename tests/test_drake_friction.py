@@ -3,9 +3,12 @@ the gravity torque's F and swinging above it; Talos' friction read as MuJoCo rea
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
+from locoqp.robots import Robot
+from locoqp.simulation import make_plant
 from locoqp.simulation.drake_friction import JointFriction, urdf_joint_friction
 
 pytest.importorskip("pydrake", reason="the drake extra (pip install '.[drake]') is part of the test extra")
@@ -65,14 +68,9 @@ def test_friction_below_the_load_lets_it_swing_and_no_friction_swings_freely():
 
 
 def test_talos_friction_is_mujocos_frictionloss():
-    from locoqp.robots import Robot
-    from locoqp.simulation import make_plant
-
     robot = Robot.load("talos")
     F = urdf_joint_friction(robot.urdf_xml)
     mj = make_plant(robot, "mujoco")
-    import mujoco
-
     loss = {mujoco.mj_id2name(mj.model, mujoco.mjtObj.mjOBJ_JOINT, j): float(mj.model.dof_frictionloss[mj.model.jnt_dofadr[j]])
             for j in range(mj.model.njnt) if mj.model.dof_frictionloss[mj.model.jnt_dofadr[j]] > 0}
     assert F == loss and len(F) == 20

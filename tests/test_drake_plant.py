@@ -8,7 +8,12 @@ import pinocchio as pin
 import pytest
 
 from locoqp.robots import Robot
-from locoqp.simulation import Payload, Push, make_plant
+from locoqp.scenarios import ScenarioOptions, run_scenario
+from locoqp.scenarios.runner import run_loop
+from locoqp.scenarios.standing import StandingController
+from locoqp.scenarios.walking import mud_bodies
+from locoqp.simulation import Drag, Payload, Push, make_plant
+from locoqp.simulation.drake_scene import DrakeContactOptions
 from locoqp.simulation.drake_state import DrakeStateMap
 from locoqp.simulation.state import quat_xyzw_to_rotation
 
@@ -113,9 +118,6 @@ def test_mud_drag_opposes_the_velocity_of_the_links_below_its_height(robot):
     """In free flight: the momentum changes by sum_k dt (m g - c sum_i v_i(t_k)), v_i the COM velocities of the
     dragged links' bodies at each step's start, computed by Pinocchio from the reported state (the bodies:
     those of the links' parent joints); with the drag's height below the robot nothing but gravity acts."""
-    from locoqp.scenarios.walking import mud_bodies
-    from locoqp.simulation import Drag
-
     links = tuple(mud_bodies(robot))
     joints = sorted({robot.model.frames[robot.model.getFrameId(b)].parentJoint for b in links})
     c, n_steps = 40.0, 20
@@ -162,9 +164,6 @@ def test_payload_adds_its_mass_and_torques_saturate(robot):
 
 
 def test_stands_with_the_feet_carrying_the_weight(robot):
-    from locoqp.scenarios.runner import run_loop
-    from locoqp.scenarios.standing import StandingController
-
     plant = make_plant(robot, "drake")
     plant.reset(robot.q_nominal)
     ctrl = StandingController(robot)
@@ -178,8 +177,6 @@ def test_stands_with_the_feet_carrying_the_weight(robot):
 
 
 def test_walks_six_steps_in_drake(robot):
-    from locoqp.scenarios import ScenarioOptions, run_scenario
-
     m = run_scenario("walk", ScenarioOptions(robot=robot.name, steps=6, sim="drake")).metrics
     assert m.simulator == "drake"
     assert not m.fell
@@ -199,10 +196,6 @@ def test_state_map_rejects_a_model_without_the_robots_joints():
 @pytest.mark.parametrize("options", [{"model": "hydroelastic"}, {"approximation": "tamsi"}], ids=["hydroelastic", "tamsi"])
 def test_contact_options_carry_the_weight_standing(options):
     """The optional contact models: compliant hydroelastic foot boxes (SAP), and TAMSI with the point contacts."""
-    from locoqp.scenarios.runner import run_loop
-    from locoqp.scenarios.standing import StandingController
-    from locoqp.simulation.drake_scene import DrakeContactOptions
-
     robot = Robot.load("atlas")
     plant = make_plant(robot, "drake", contact=DrakeContactOptions(**options))
     plant.reset(robot.q_nominal)
@@ -217,8 +210,6 @@ def test_contact_options_carry_the_weight_standing(options):
 
 
 def test_bad_contact_option_is_named():
-    from locoqp.simulation.drake_scene import DrakeContactOptions
-
     with pytest.raises(ValueError, match="DrakeContactOptions.model"):
         DrakeContactOptions(model="soft")
     with pytest.raises(ValueError, match="DrakeContactOptions.point_stiffness_N_per_m"):

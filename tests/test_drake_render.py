@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from locoqp.robots import Robot
-from locoqp.simulation import make_plant
-from locoqp.simulation.drake_meshes import obj_for_stl, stl_triangles
+from locoqp.simulation import Terrain, make_plant
+from locoqp.simulation.drake_meshes import height_field_obj, obj_for_stl, stl_triangles
 
 pytest.importorskip("pydrake", reason="the drake extra (pip install '.[drake]') is part of the test extra")
 
@@ -53,9 +53,6 @@ def test_the_robot_is_in_the_rendered_image():
 def test_height_field_mesh_is_the_terrain_surface():
     """Every triangle of the rough ground's mesh faces up, and a point inside it at barycentric weights w has
     the height Terrain.height gives (the MuJoCo surface), up to the OBJ's 7 digits."""
-    from locoqp.simulation import Terrain
-    from locoqp.simulation.drake_meshes import height_field_obj
-
     terrain = Terrain.rough(seed=3)
     lines = open(height_field_obj(terrain.pieces[0])).read().splitlines()
     V = np.array([[float(t) for t in ln.split()[1:]] for ln in lines if ln.startswith("v ")])

@@ -66,6 +66,7 @@ class JointFriction:
         self._tau = np.zeros(self._nv)
         self._plant = plant
         self.enabled = len(self.names) > 0
+        self._fixed = None  # the input's FixedInputPortValue, set in place each step (no new value per step)
 
     def torques(self, v: np.ndarray) -> np.ndarray:
         """(nv,) generalized forces for Drake's velocities v (nv,): tau_f on the friction joints, 0 elsewhere."""
@@ -75,9 +76,15 @@ class JointFriction:
 
     def apply(self, plant_context) -> None:
         """Set the applied generalized force input to this step's friction torques."""
-        self._port.FixValue(plant_context, self.torques(self._plant.GetVelocities(plant_context)))
+        self._set(plant_context, self.torques(self._plant.GetVelocities(plant_context)))
 
     def clear(self, plant_context) -> None:
         """No friction torque (the input set to zeros)."""
         self._tau[:] = 0.0
-        self._port.FixValue(plant_context, self._tau)
+        self._set(plant_context, self._tau)
+
+    def _set(self, plant_context, tau: np.ndarray) -> None:
+        if self._fixed is None:
+            self._fixed = self._port.FixValue(plant_context, tau)
+        else:
+            self._fixed.GetMutableData().get_mutable_value().SetFromVector(tau)

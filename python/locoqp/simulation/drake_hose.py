@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .drake_scene import _contact_properties, drake_body_of
+from .drake_scene import DrakeContactOptions, _contact_properties, drake_body_of
+from .hose_layout import hose_rest_points
 
 
 @dataclass
@@ -32,8 +33,6 @@ def add_hose(plant, robot, robot_instance, k: int, hose, with_visuals: bool) -> 
     from pydrake.geometry import Capsule
     from pydrake.math import RigidTransform, RotationMatrix
     from pydrake.multibody.tree import BallRpyJoint, FixedOffsetFrame, RotationalInertia, SpatialInertia
-
-    from .drake_scene import DrakeContactOptions
 
     if hose.joint_stiffness_Nm_per_rad != 0.0:
         raise ValueError("Hose.joint_stiffness_Nm_per_rad: the Drake plant models a hose without joint stiffness (0 expected)")
@@ -72,8 +71,6 @@ def lay_out_hoses(dp, max_slope_rad: float = math.radians(60.0)) -> None:
     max_slope_rad, then along it (as the MuJoCo plant lays it out)."""
     from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
     from pydrake.multibody.math import SpatialVelocity
-
-    from .hose_layout import hose_rest_points
 
     plant, pc = dp.plant, dp.plant_context
     R_WB = plant.EvalBodyPoseInWorld(pc, dp._root_body).rotation().matrix()

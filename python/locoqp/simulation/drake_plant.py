@@ -33,14 +33,18 @@ import math
 import time
 
 import numpy as np
+import pinocchio as pin
 
 from .contacts import ContactReading
 from .disturbances import Drag, Hose, Payload, Push
 from .drake_friction import JointFriction, urdf_joint_friction
+from .drake_hose import add_hose, hose_points_W, lay_out_hoses
+from .drake_render import DrakeRenderer
 from .drake_scene import DrakeContactOptions, build_drake_scene, drake_body_of, terrain_needs_hydroelastic
 from .drake_state import DrakeStateMap
 from .estimation import StateEstimator, StateNoise
-from .plant import combined_cop_W
+from .factory import SimulatorUnavailableError
+from .plant import FootContact, combined_cop_W
 from .plant_checks import SimulationDiverged, check_attachments, check_rates, checked_reset_state, sum_foot_contacts
 from .terrain import Terrain
 
@@ -73,8 +77,6 @@ class DrakePlant:
             raise ValueError("a Hose needs SAP's ball constraint: DrakeContactOptions.approximation must not be 'tamsi'")
         builder, plant, sg, inst, feet, terrain_ids = build_drake_scene(
             robot, self.terrain, self.contact_options, dt_sim, self.payloads, with_visuals=visual_meshes)
-        from .drake_hose import add_hose
-
         self._hoses = [add_hose(plant, robot, inst, k, h, visual_meshes) for k, h in enumerate(self.hoses)]
         plant.Finalize()
         self._filter_robot_collisions(plant, sg, [inst] + [hz.instance for hz in self._hoses])
@@ -183,8 +185,6 @@ class DrakePlant:
         plant.SetPositions(pc, self.map.q_pin_to_drake(q, qd))
         plant.SetVelocities(pc, self.map.v_pin_to_drake(q, v, vd))
         if self._hoses:
-            from .drake_hose import lay_out_hoses
-
             lay_out_hoses(self)
         self._n_steps = 0
         self._meas_cache = self._truth_cache = self._feet_cache = None
@@ -219,8 +219,6 @@ class DrakePlant:
 
     def _weight_N(self) -> float:
         """The weight the feet carry standing: the robot's and its payloads' (not the hoses'), N."""
-        import pinocchio as pin
-
         return (float(pin.computeTotalMass(self.robot.model)) + sum(p.mass_kg for p in self.payloads)) * 9.81
 
     def true_state(self):
@@ -379,8 +377,6 @@ class DrakePlant:
         """{"left": FootContact, "right": FootContact} from Drake's contact results of the last step (n_contacts:
         point pairs or hydroelastic surfaces), as `read_contacts`; computed once per step."""
         if self._feet_cache is None:
-            from .plant import FootContact
-
             r = self.read_contacts(self._reading)
             self._feet_cache = {
                 s: FootContact(r.f_W_feet[k].copy(), float(r.fn_feet_N[k]),
@@ -482,8 +478,6 @@ class DrakePlant:
 
     def hose_points_W(self, k: int = 0) -> np.ndarray:
         """Hose k's link end points (n_links + 1, 3) in the world frame, m (row 0 the pinned end)."""
-        from .drake_hose import hose_points_W
-
         if not 0 <= k < len(self._hoses):
             raise ValueError(f"hose_points_W: k must be in [0, {len(self._hoses)}), got {k}")
         return hose_points_W(self, self._hoses[k])
@@ -491,11 +485,7 @@ class DrakePlant:
     # ------------------------------------------------------------------ viewing
     def renderer(self, width: int = 640, height: int = 480, **camera):
         """A `drake_render.DrakeRenderer` (Drake's VTK engine, headless; needs visual_meshes=True)."""
-        from .drake_render import DrakeRenderer
-
         return DrakeRenderer(self, width, height, **camera)
 
     def launch_viewer(self):
-        from .factory import SimulatorUnavailableError
-
         raise SimulatorUnavailableError("--viewer is MuJoCo's live viewer: with --sim drake use --video (Drake's VTK renderer)")

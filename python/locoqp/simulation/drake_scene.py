@@ -30,11 +30,14 @@ height alone in Drake (MuJoCo adds body-ground contacts; see `DrakePlant.non_foo
 
 from __future__ import annotations
 
+import logging
 import re
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .drake_meshes import height_field_obj, stl_uris_as_obj
+from .drake_render import add_renderer
 from .scene import locate_frame
 from .terrain import Box, HeightField, Terrain
 
@@ -116,8 +119,6 @@ def urdf_for_drake(xml: str, visuals: bool = False) -> str:
     for tag in ("collision", "transmission") + (() if visuals else ("visual",)):
         xml = re.sub(rf"<{tag}\b.*?</{tag}>", "", xml, flags=re.S)
     if visuals:
-        from .drake_meshes import stl_uris_as_obj
-
         xml = stl_uris_as_obj(xml)
     xml = re.sub(r'filename="/', 'filename="file:///', xml)
     return re.sub(r"<mimic\b[^>]*/>", "", xml)
@@ -172,8 +173,6 @@ def _add_terrain(plant, terrain: Terrain, props, with_visuals: bool) -> list:
             shapes.append((f"terrain_{i}", X, DBox(*map(float, p.size))))
         elif isinstance(p, HeightField):
             from pydrake.geometry import Mesh
-
-            from .drake_meshes import height_field_obj
 
             shapes.append((f"terrain_{i}", RigidTransform(), Mesh(height_field_obj(p))))
         else:
@@ -239,8 +238,6 @@ def add_payloads(plant, robot, instance, payloads, with_visuals: bool) -> None:
 def build_drake_scene(robot, terrain: Terrain, opts: DrakeContactOptions, dt_sim: float, payloads=(),
                       with_visuals: bool = False):
     """(builder, plant, scene_graph, robot instance, {side: [GeometryId]}, terrain geometry ids), plant not finalized."""
-    import logging
-
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
     from pydrake.systems.framework import DiagramBuilder
@@ -253,8 +250,6 @@ def build_drake_scene(robot, terrain: Terrain, opts: DrakeContactOptions, dt_sim
                                use_sampled_output_ports=True, sap_near_rigid_threshold=opts.sap_near_rigid_threshold)
     plant, scene_graph = AddMultibodyPlant(cfg, builder)
     if with_visuals:
-        from .drake_render import add_renderer
-
         add_renderer(scene_graph)
     drake_log = logging.getLogger("drake")
     level = drake_log.level
