@@ -8,6 +8,7 @@
     taskset -c 0 python bench/bench_drake.py --step-cost # Drake's step cost per SAP / contact option
     python bench/bench_drake.py --ablate mujoco,mujoco_no_joint_friction,drake,drake_k1e7,drake_tamsi --robots talos
     python bench/bench_drake.py --push-ablate back:21.9,24,28.1 --robots talos   # the push trials traced per variant
+    python bench/bench_drake.py --friction-trace back:28.1 --robots talos       # joint friction torques, both plants
 
 One `locoqp run` per (robot, scenario, simulator), in-process, default options (seed 0), its metrics JSON
 kept in --out (a run whose JSON exists is not repeated: delete it to redo it). Then drake.md, with
@@ -25,6 +26,7 @@ import sys
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -235,6 +237,8 @@ ABLATIONS = {
     # name: (simulator, what is changed from the default plant, DrakeContactOptions fields)
     "mujoco": ("mujoco", "default: URDF joint friction imported as frictionloss (Talos: 20 joints, 1 N m)", {}),
     "mujoco_no_joint_friction": ("mujoco", "frictionloss 0 on every joint (as drake_no_joint_friction)", {}),
+    "mujoco_hard_joint_friction": ("mujoco", "frictionloss as a near-hard constraint: dof_solref 2 ms (MuJoCo's "
+                                   "default 20 ms), dof_solimp d = 0.99 (0.9)", {}),
     "drake": ("drake", "default: point stiffness from the weight (standing sinks 0.03 mm), SAP, URDF joint friction "
                        "as a regularised Coulomb torque (drake_friction)", {}),
     "drake_no_joint_friction": ("drake", "no joint friction (Drake's own MultibodyPlant ignores the URDF's)", {}),
@@ -247,6 +251,9 @@ ABLATIONS = {
     "drake_tau1ms": ("drake", "SAP dissipation time 1 ms (the default 5 ms: the foot's contact overdamped)",
                      {"relaxation_time_s": 0.001}),
     "drake_tau2ms": ("drake", "SAP dissipation time 2 ms", {"relaxation_time_s": 0.002}),
+    "drake_tau3p5ms": ("drake", "SAP dissipation time 3.5 ms = 2 sqrt(delta / g): each foot sphere's spring (k = its "
+                                "share of the weight / delta) critically damped standing, as MuJoCo's dampratio 1",
+                       {"relaxation_time_s": 0.0035}),
     "drake_beta1": ("drake", "SAP's near-rigid threshold 1.0 (Drake's default; stiff spheres saturate)",
                     {"sap_near_rigid_threshold": 1.0}),
     "drake_tamsi": ("drake", "TAMSI instead of SAP", {"approximation": "tamsi"}),
@@ -294,8 +301,23 @@ def _variant_plant(name: str):
         plant = make_plant(robot, sim, **kw)
         if name == "mujoco_no_joint_friction":
             plant.model.dof_frictionloss[:] = 0.0
+        if name == "mujoco_hard_joint_friction":
+            plant.model.dof_solref[:, 0] = 0.002
+            plant.model.dof_solimp[:, :2] = 0.99
         return plant
     return sim, make
+
+
+def sole_pitch_rad(robot, q, u_W) -> float:
+    """The feet's largest pitch along the horizontal direction u_W (rad): the slope from the mean of each sole's
+    rear contact points to the mean of its front ones (rocking heel-toe)."""
+    pitch = 0.0
+    for P in robot.contact_points_world(q).values():
+        P = np.asarray(P)
+        front = P @ u_W > (P @ u_W).mean()
+        run = (P[front] - P[~front]).mean(axis=0)
+        pitch = max(pitch, abs(np.arctan2(run[2], np.hypot(run[0], run[1]))))
+    return pitch
 
 
 def push_trace(robot, name: str, direction: str, impulse_Ns: float) -> dict:
@@ -313,14 +335,8 @@ def push_trace(robot, name: str, direction: str, impulse_Ns: float) -> dict:
     def on_tick(t, q, v, tau, contacts):
         qt, vt = plant.true_state()
         pin.centerOfMass(robot.model, data, qt, vt)
-        pitch = 0.0
-        for P in robot.contact_points_world(qt).values():
-            P = np.asarray(P)
-            front = P @ u > (P @ u).mean()
-            run = (P[front] - P[~front]).mean(axis=0)
-            pitch = max(pitch, abs(np.arctan2(run[2], np.hypot(run[0], run[1]))))
         rows.append((t, float(data.vcom[0] @ u), float((contacts.f_W_feet[0] + contacts.f_W_feet[1]) @ u),
-                     pitch, float(contacts.fn_feet_N.sum())))
+                     sole_pitch_rad(robot, qt, u), float(contacts.fn_feet_N.sum())))
         return False
 
     ctrl = standing.standing_controller(robot)
@@ -339,6 +355,64 @@ def push_trace(robot, name: str, direction: str, impulse_Ns: float) -> dict:
             "pitch_push_deg": float(np.degrees(a[i0:i1 + 100, 3].max())),
             "pitch_late_deg": float(np.degrees(a[late, 3].max())) if late.any() else None,
             "fn_late_max_N": float(a[late, 4].max()) if late.any() else None}
+
+
+FRICTION_TRACE_JOINTS = ("torso_1_joint", "torso_2_joint", "arm_left_1_joint", "arm_left_2_joint", "arm_left_4_joint",
+                         "arm_right_1_joint", "arm_right_2_joint", "head_1_joint")
+
+
+def joint_friction_torques(plant, names) -> np.ndarray:
+    """The joint dry friction torques (N m) of the plant's last step on the joints ``names``: MuJoCo's
+    frictionloss constraint forces (its efc rows of type FRICTION_DOF), Drake's `JointFriction` torques."""
+    if getattr(plant, "joint_friction", None) is not None:  # DrakePlant with friction
+        return plant.joint_friction.torques_of(names)
+    if not hasattr(plant, "data"):
+        return np.zeros(len(names))
+    m, d = plant.model, plant.data
+    rows = np.flatnonzero(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
+    by_dof = {int(d.efc_id[i]): float(d.efc_force[i]) for i in rows}
+    return np.array([by_dof.get(int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)]), 0.0) for n in names])
+
+
+def friction_trace(robot_name: str, names, direction: str, impulse_Ns: float, duration_s: float = 3.0,
+                   split_s: float | None = None) -> str:
+    """Per plant variant, a no-step push trial (push at 0.5 s) for ``duration_s``: per joint of
+    FRICTION_TRACE_JOINTS the mean |friction torque| and the joint's RMS rate, and the soles' largest pitch, in
+    two windows: from the push to ``split_s`` and from ``split_s`` on (default: the first tick after 1 s at
+    which a sole's pitch drops by more than half within 10 ms, the heel striking, in the first variant)."""
+    robot = Robot.load(robot_name)
+    push = PushSpec.named(direction, impulse_Ns, 0.5)
+    vidx = [robot.model.idx_vs[robot.model.getJointId(n)] for n in FRICTION_TRACE_JOINTS]
+    traces = {}
+    for name in names:
+        _, make = _variant_plant(name)
+        plant = make(robot, disturbances=[push.disturbance(robot)], visual_meshes=False)
+        plant.reset(robot.q_nominal)
+        rows = []
+
+        def on_tick(t, q, v, tau, contacts):
+            qt, vt = plant.true_state()
+            rows.append(np.concatenate([[t, sole_pitch_rad(robot, qt, push.u_W)], vt[vidx],
+                                        joint_friction_torques(plant, FRICTION_TRACE_JOINTS)]))
+            return False
+        run_loop(plant, robot, standing.standing_controller(robot), duration_s, scenario="friction-trace", on_tick=on_tick)
+        traces[name] = np.array(rows)
+    if split_s is None:
+        a = traces[names[0]]
+        drop = np.flatnonzero((a[:-10, 0] > 1.0) & (a[10:, 1] < 0.5 * a[:-10, 1]))
+        split_s = float(a[drop[0], 0]) if drop.size else 1.5
+    k = len(FRICTION_TRACE_JOINTS)
+    lines = [f"split at {split_s:.3f} s", "",
+             "| variant | window | sole pitch max (deg) | " + " | ".join(
+                 f"{j.replace('_joint', '')} |tau_f| (N m) / v rms (rad/s)" for j in FRICTION_TRACE_JOINTS) + " |",
+             "|" + "---|" * (3 + k)]
+    for name, a in traces.items():
+        for lo, hi in ((push.time_s, split_s), (split_s, duration_s + 1.0)):
+            w = (a[:, 0] >= lo) & (a[:, 0] < hi)
+            cells = [f"{np.abs(a[w, 2 + k + i]).mean():.2f} / {np.sqrt(np.mean(a[w, 2 + i] ** 2)):.3f}" for i in range(k)]
+            lines.append(f"| {name} | {lo:.2f}-{min(hi, duration_s):.2f} s | {np.degrees(a[w, 1]).max():.2f} | "
+                         + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def push_ablate(robot_name: str, names, direction: str, impulses) -> str:
@@ -371,6 +445,9 @@ def main(argv=None) -> int:
     ap.add_argument("--push-ablate", metavar="DIR:J1,J2,...",
                     help="instead: no-step push trials from DIR with the --ablate VARIANTS (default mujoco,"
                          "mujoco_no_joint_friction,drake), traced: delivered impulse, foot rocking, settling")
+    ap.add_argument("--friction-trace", metavar="DIR:J",
+                    help="instead: a no-step push trial of J N s from DIR per --ablate VARIANTS (default mujoco,drake): "
+                         "the joints' friction torques and rates and the soles' pitch before and after the heel strikes")
     ap.add_argument("--push-check", action="store_true",
                     help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
     ap.add_argument("--step-cost", action="store_true",
@@ -392,6 +469,13 @@ def main(argv=None) -> int:
         md = "\n\n".join(f"{r}, push from the {d}:\n\n" + push_ablate(r, names, d, [float(j) for j in js.split(",")])
                            for r in robots)
         (out / f"push_ablate_{d}.md").write_text(md + "\n")
+        print(md)
+        return 0
+    if a.friction_trace:
+        d, _, j = a.friction_trace.partition(":")
+        names = (a.ablate or "mujoco,drake").split(",")
+        md = "\n\n".join(f"{r}, push of {j} N s from the {d}:\n\n" + friction_trace(r, names, d, float(j)) for r in robots)
+        (out / f"friction_trace_{d}.md").write_text(md + "\n")
         print(md)
         return 0
     if a.ablate:

@@ -74,6 +74,11 @@ class JointFriction:
         self._tau[self.dofs] = -self.F * vi / np.maximum(np.abs(vi), self.v_s)
         return self._tau
 
+    def torques_of(self, names) -> np.ndarray:
+        """The friction torques of the last `apply` (N m) on the joints ``names`` (0 for a joint without friction)."""
+        index = dict(zip(self.names, self.dofs))
+        return np.array([self._tau[index[n]] if n in index else 0.0 for n in names])
+
     def apply(self, plant_context) -> None:
         """Set the applied generalized force input to this step's friction torques."""
         self._set(plant_context, self.torques(self._plant.GetVelocities(plant_context)))
