@@ -2,8 +2,10 @@
 
 Drake's parser ignores a URDF joint's ``friction`` (MultibodyPlant has no joint dry friction,
 RobotLocomotion/drake#18932); MuJoCo's URDF importer reads the same attribute as the joint's
-``frictionloss``. Talos' URDF gives F = 1 N m on its torso, head, arm and gripper joints; without it Drake's
-Talos keeps rocking less after a push than MuJoCo's (the push table's one outlier). `JointFriction` applies
+``frictionloss``. Talos' URDF gives F = 1 N m on its torso, head, arm and gripper joints; with it Drake's Talos
+walks the payload and hose scenarios as MuJoCo's does, and after a push from the back its friction torques
+are MuJoCo's joint by joint until the heels strike (README, Drake section: ``bench_drake.py --friction-trace``).
+`JointFriction` applies
 it, per discrete step of dt_s, through the plant's applied generalized force input, as a regularised
 Coulomb torque on each such joint i:
 
