@@ -8,6 +8,7 @@
     taskset -c 0 python bench/bench_drake.py --step-cost # Drake's step cost per SAP / contact option
     python bench/bench_drake.py --ablate mujoco,mujoco_no_joint_friction,drake,drake_k1e7,drake_tamsi --robots talos
     python bench/bench_drake.py --push-ablate back:21.9,24,28.1 --robots talos   # the push trials traced per variant
+    python bench/bench_drake.py --friction-trace back:28.1 --robots talos       # joint friction torques, both plants
 
 One `locoqp run` per (robot, scenario, simulator), in-process, default options (seed 0), its metrics JSON
 kept in --out (a run whose JSON exists is not repeated: delete it to redo it). Then drake.md, with
@@ -25,6 +26,22 @@ import sys
 import time
 from pathlib import Path
 
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from locoqp.reports.metrics import compute_metrics
+from locoqp.robots import Robot
+from locoqp.scenarios import SCENARIOS, ScenarioOptions, run_scenario, standing
+from locoqp.scenarios.pushes import PUSH_DURATION_S, PushSpec
+from locoqp.scenarios.runner import run_loop
+from locoqp.scenarios.scenario import Scenario
+from locoqp.scenarios.standing import PUSH_DIRECTIONS, StandingController, recovers_from_push
+from locoqp.scenarios.walking import prepare_walk, run_walk
+from locoqp.simulation import make_plant
+from locoqp.simulation.contacts import ContactReading
+from locoqp.simulation.drake_scene import DrakeContactOptions
+
 SCENARIO_ORDER = ("stand", "walk", "turn", "stairs", "push", "rough", "payload", "mud", "noisy", "hose")
 
 
@@ -33,7 +50,6 @@ def result_path(out: Path, robot: str, scenario: str, sim: str, seed: int = 0) -
 
 
 def run_one(robot: str, scenario: str, sim: str, out: Path, seed: int = 0) -> dict:
-    from locoqp.scenarios import ScenarioOptions, run_scenario
 
     path = result_path(out, robot, scenario, sim, seed)
     if path.is_file():
@@ -85,39 +101,36 @@ def push_table(results: dict, robots) -> str:
     return "\n".join(lines)
 
 
-def rtf_table(robots, repeats: int, steps: int = 6) -> str:
-    """The closed loop's real-time factor of a `steps`-step walk, MuJoCo and Drake alternated `repeats` times in
+def rtf_table(robots, repeats: int, steps: int = 6, scenarios=("stand", "walk")) -> str:
+    """The closed loop's real-time factor of each scenario (the walks with `steps` steps), MuJoCo and Drake
+    alternated `repeats` times in
     this process (run it pinned to one core, e.g. ``taskset -c 0``). The loop's per-tick times are taken on this
     thread's CPU clock (``time.thread_time``: what the loop itself costs, not the time other jobs on the core
     take), so the loop's RTF is sim time over the sum of the ticks' CPU times; the process' RTF is sim time
     over the whole run's CPU time (planning and building the plant included). Medians over the repeats; per
     tick the medians of the simulator's step, the controller call and the rest (the glue: state, contacts,
     logging); the ratio Drake / MuJoCo of the loop's RTF per repeat, median."""
-    import numpy as np
-
-    from locoqp.scenarios import SCENARIOS, ScenarioOptions
-    from locoqp.scenarios.scenario import Scenario
-
-    head = ["robot", "simulator", "loop RTF (CPU)", "process RTF (CPU)", "sim step (ms)", "controller (ms)",
+    head = ["robot", "scenario", "simulator", "loop RTF (CPU)", "process RTF (CPU)", "sim step (ms)", "controller (ms)",
             "glue (ms)", "Drake / MuJoCo (loop RTF)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in robots:
+    for r, sc in ((r, sc) for r in robots for sc in scenarios):
         rows = {"mujoco": [], "drake": []}
         for _ in range(repeats):
             for sim in rows:
                 c0 = time.process_time()
-                res = Scenario(SCENARIOS["walk"], ScenarioOptions(robot=r, steps=steps, sim=sim)).run(clock=time.thread_time)
+                walk = {"steps": steps} if SCENARIOS[sc].task != "stand" else {}
+                res = Scenario(SCENARIOS[sc], ScenarioOptions(robot=r, sim=sim, **walk)).run(clock=time.thread_time)
                 cpu_s = time.process_time() - c0
                 a = res.log.arrays()
                 loop, call, step = a["loop_time_s"], a["controller_time_s"], a["sim_step_time_s"]
                 T = res.metrics.sim_time_s
                 rows[sim].append((T / loop.sum(), T / cpu_s, np.median(step), np.median(call), np.median(loop - call - step)))
-                print(r, sim, "loop RTF %.2f process RTF %.2f" % rows[sim][-1][:2], flush=True)
+                print(r, sc, sim, "loop RTF %.2f process RTF %.2f" % rows[sim][-1][:2], flush=True)
         a = {k: np.array(v) for k, v in rows.items()}
         ratio = np.median(a["drake"][:, 0] / a["mujoco"][:, 0])
         for sim, x in a.items():
             med = np.median(x, axis=0)
-            lines.append(f"| {r} | {sim} | {med[0]:.2f} | {med[1]:.2f} | {1e3 * med[2]:.3f} | {1e3 * med[3]:.3f} | "
+            lines.append(f"| {r} | {sc} | {sim} | {med[0]:.2f} | {med[1]:.2f} | {1e3 * med[2]:.3f} | {1e3 * med[3]:.3f} | "
                          f"{1e3 * med[4]:.3f} | {ratio:.2f} |")
     return "\n".join(lines)
 
@@ -127,9 +140,6 @@ def push_check(robots, out: Path, margin: float = 0.2) -> str:
     (its push run's JSON in ``out``) is given in Drake at (1 - margin) P and (1 + margin) P (one trial each, as
     the bisection's trials). Drake's own threshold lies within margin of P when it recovers from the first and
     not from the second (then "yes"); "above" / "below" say on which side it lies otherwise."""
-    from locoqp.robots import Robot
-    from locoqp.scenarios.standing import PUSH_DIRECTIONS, recovers_from_push
-
     lines = ["| robot | direction | MuJoCo largest (N s) | Drake at -20 % | Drake at +20 % | within 20 % |",
              "|---|---|---|---|---|---|"]
     for r in robots:
@@ -166,14 +176,6 @@ def step_cost_table(robots, blocks: int = 6, ticks: int = 100) -> str:
     option of STEP_COST_VARIANTS: the variants' plants stepped in turn, ``ticks`` at a time, ``blocks`` times
     (the first block not counted), so that they share the machine's load alike; median and p99, and the
     ratio of the medians to the default's."""
-    import numpy as np
-
-    from locoqp.robots import Robot
-    from locoqp.scenarios.standing import StandingController
-    from locoqp.simulation import make_plant
-    from locoqp.simulation.contacts import ContactReading
-    from locoqp.simulation.drake_scene import DrakeContactOptions
-
     lines = ["| robot | contact option | step median (ms) | step p99 (ms) | / default |", "|---|---|---|---|---|"]
     for r in robots:
         robot = Robot.load(r)
@@ -204,13 +206,6 @@ def penetration_table(robots, stand_s: float = 1.0) -> str:
     per simulator the foot spheres' mean and max depth (MuJoCo: -contact.dist; Drake: its point pairs' depth)
     and the total normal force over the weight; for Drake also its stiffness k and min / max over the spheres
     of force / (k depth) (1 for a linear spring; below 1 where SAP's near-rigid regime saturates it)."""
-    import numpy as np
-
-    from locoqp.robots import Robot
-    from locoqp.scenarios.runner import run_loop
-    from locoqp.scenarios.standing import StandingController
-    from locoqp.simulation import make_plant
-
     lines = ["| robot | simulator | spheres | depth mean (mm) | depth max (mm) | normal force / weight | k (N/m) | "
              "force / (k depth) |", "|---|---|---|---|---|---|---|---|"]
     for r in robots:
@@ -242,6 +237,8 @@ ABLATIONS = {
     # name: (simulator, what is changed from the default plant, DrakeContactOptions fields)
     "mujoco": ("mujoco", "default: URDF joint friction imported as frictionloss (Talos: 20 joints, 1 N m)", {}),
     "mujoco_no_joint_friction": ("mujoco", "frictionloss 0 on every joint (as drake_no_joint_friction)", {}),
+    "mujoco_hard_joint_friction": ("mujoco", "frictionloss as a near-hard constraint: dof_solref 2 ms (MuJoCo's "
+                                   "default 20 ms), dof_solimp d = 0.99 (0.9)", {}),
     "drake": ("drake", "default: point stiffness from the weight (standing sinks 0.03 mm), SAP, URDF joint friction "
                        "as a regularised Coulomb torque (drake_friction)", {}),
     "drake_no_joint_friction": ("drake", "no joint friction (Drake's own MultibodyPlant ignores the URDF's)", {}),
@@ -251,6 +248,12 @@ ABLATIONS = {
     "drake_k1e7": ("drake", "point contacts k = 1e7 N/m", {"point_stiffness_N_per_m": 1e7}),
     "drake_k1e6_tau20ms": ("drake", "k = 1e6 N/m, SAP dissipation time 20 ms (4x the default)",
                            {"point_stiffness_N_per_m": 1e6, "relaxation_time_s": 0.02}),
+    "drake_tau1ms": ("drake", "SAP dissipation time 1 ms (the default 5 ms: the foot's contact overdamped)",
+                     {"relaxation_time_s": 0.001}),
+    "drake_tau2ms": ("drake", "SAP dissipation time 2 ms", {"relaxation_time_s": 0.002}),
+    "drake_tau3p5ms": ("drake", "SAP dissipation time 3.5 ms = 2 sqrt(delta / g): each foot sphere's spring (k = its "
+                                "share of the weight / delta) critically damped standing, as MuJoCo's dampratio 1",
+                       {"relaxation_time_s": 0.0035}),
     "drake_beta1": ("drake", "SAP's near-rigid threshold 1.0 (Drake's default; stiff spheres saturate)",
                     {"sap_near_rigid_threshold": 1.0}),
     "drake_tamsi": ("drake", "TAMSI instead of SAP", {"approximation": "tamsi"}),
@@ -260,13 +263,6 @@ ABLATIONS = {
 def ablate(robot_name: str, names, scenario: str = "walk") -> str:
     """Where the simulators differ, one change at a time: a walking scenario (default the 10-step walk) with
     each variant of ABLATIONS."""
-    from locoqp.robots import Robot
-    from locoqp.scenarios import SCENARIOS, ScenarioOptions
-    from locoqp.scenarios.scenario import Scenario
-    from locoqp.scenarios.walking import prepare_walk, run_walk
-    from locoqp.simulation import make_plant
-    from locoqp.simulation.drake_scene import DrakeContactOptions
-
     robot = Robot.load(robot_name)
     spec = SCENARIOS[scenario]
     lines = ["| variant | change | fell | steps | ZMP RMS (mm) | COM RMS (mm) | goal error (mm) |", "|---|---|---|---|---|---|---|"]
@@ -284,8 +280,6 @@ def ablate(robot_name: str, names, scenario: str = "walk") -> str:
             plant.model.dof_frictionloss[:] = 0.0
         walk = prepare_walk(robot, spec, options, plant)
         run = run_walk(robot, walk.plan, plant, goal=walk.goal, scenario=scenario)
-        from locoqp.reports.metrics import compute_metrics
-
         s = run.summary
         m = compute_metrics(run.outcome.log, seed=0, fell=run.outcome.fell, wall_time_s=run.outcome.wall_time_s)
         lines.append(f"| {name} | {what} | {'yes' if run.outcome.fell else 'no'} | {s['steps_completed']}/{s['steps_planned']} | "
@@ -297,9 +291,6 @@ def ablate(robot_name: str, names, scenario: str = "walk") -> str:
 
 def _variant_plant(name: str):
     """make_plant(robot, sim, **kw) -> the plant of ABLATIONS[name] (its contact fields; no joint friction)."""
-    from locoqp.simulation import make_plant
-    from locoqp.simulation.drake_scene import DrakeContactOptions
-
     sim, _, fields = ABLATIONS[name]
 
     def make(robot, _sim=None, **kw):
@@ -310,8 +301,23 @@ def _variant_plant(name: str):
         plant = make_plant(robot, sim, **kw)
         if name == "mujoco_no_joint_friction":
             plant.model.dof_frictionloss[:] = 0.0
+        if name == "mujoco_hard_joint_friction":
+            plant.model.dof_solref[:, 0] = 0.002
+            plant.model.dof_solimp[:, :2] = 0.99
         return plant
     return sim, make
+
+
+def sole_pitch_rad(robot, q, u_W) -> float:
+    """The feet's largest pitch along the horizontal direction u_W (rad): the slope from the mean of each sole's
+    rear contact points to the mean of its front ones (rocking heel-toe)."""
+    pitch = 0.0
+    for P in robot.contact_points_world(q).values():
+        P = np.asarray(P)
+        front = P @ u_W > (P @ u_W).mean()
+        run = (P[front] - P[~front]).mean(axis=0)
+        pitch = max(pitch, abs(np.arctan2(run[2], np.hypot(run[0], run[1]))))
+    return pitch
 
 
 def push_trace(robot, name: str, direction: str, impulse_Ns: float) -> dict:
@@ -319,13 +325,6 @@ def push_trace(robot, name: str, direction: str, impulse_Ns: float) -> dict:
     the impulse the plant delivered (m dv_com over the push minus the ground's horizontal impulse), v_com at
     its end, the feet's largest pitch (rocking, from the sole's front and rear contact points) during and after
     the push (from 1 s), the largest total normal force after 1 s, and the push trial's verdict."""
-    import numpy as np
-    import pinocchio as pin
-
-    from locoqp.scenarios import standing
-    from locoqp.scenarios.pushes import PUSH_DURATION_S, PushSpec
-    from locoqp.scenarios.runner import run_loop
-
     sim, make = _variant_plant(name)
     push = PushSpec.named(direction, impulse_Ns, 0.5)
     plant = make(robot, disturbances=[push.disturbance(robot)], visual_meshes=False)
@@ -336,14 +335,8 @@ def push_trace(robot, name: str, direction: str, impulse_Ns: float) -> dict:
     def on_tick(t, q, v, tau, contacts):
         qt, vt = plant.true_state()
         pin.centerOfMass(robot.model, data, qt, vt)
-        pitch = 0.0
-        for P in robot.contact_points_world(qt).values():
-            P = np.asarray(P)
-            front = P @ u > (P @ u).mean()
-            run = (P[front] - P[~front]).mean(axis=0)
-            pitch = max(pitch, abs(np.arctan2(run[2], np.hypot(run[0], run[1]))))
         rows.append((t, float(data.vcom[0] @ u), float((contacts.f_W_feet[0] + contacts.f_W_feet[1]) @ u),
-                     pitch, float(contacts.fn_feet_N.sum())))
+                     sole_pitch_rad(robot, qt, u), float(contacts.fn_feet_N.sum())))
         return False
 
     ctrl = standing.standing_controller(robot)
@@ -364,10 +357,66 @@ def push_trace(robot, name: str, direction: str, impulse_Ns: float) -> dict:
             "fn_late_max_N": float(a[late, 4].max()) if late.any() else None}
 
 
+FRICTION_TRACE_JOINTS = ("torso_1_joint", "torso_2_joint", "arm_left_1_joint", "arm_left_2_joint", "arm_left_4_joint",
+                         "arm_right_1_joint", "arm_right_2_joint", "head_1_joint")
+
+
+def joint_friction_torques(plant, names) -> np.ndarray:
+    """The joint dry friction torques (N m) of the plant's last step on the joints ``names``: MuJoCo's
+    frictionloss constraint forces (its efc rows of type FRICTION_DOF), Drake's `JointFriction` torques."""
+    if getattr(plant, "joint_friction", None) is not None:  # DrakePlant with friction
+        return plant.joint_friction.torques_of(names)
+    if not hasattr(plant, "data"):
+        return np.zeros(len(names))
+    m, d = plant.model, plant.data
+    rows = np.flatnonzero(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
+    by_dof = {int(d.efc_id[i]): float(d.efc_force[i]) for i in rows}
+    return np.array([by_dof.get(int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)]), 0.0) for n in names])
+
+
+def friction_trace(robot_name: str, names, direction: str, impulse_Ns: float, duration_s: float = 3.0,
+                   split_s: float | None = None) -> str:
+    """Per plant variant, a no-step push trial (push at 0.5 s) for ``duration_s``: per joint of
+    FRICTION_TRACE_JOINTS the mean |friction torque| and the joint's RMS rate, and the soles' largest pitch, in
+    two windows: from the push to ``split_s`` and from ``split_s`` on (default: the first tick after 1 s at
+    which a sole's pitch drops by more than half within 10 ms, the heel striking, in the first variant)."""
+    robot = Robot.load(robot_name)
+    push = PushSpec.named(direction, impulse_Ns, 0.5)
+    vidx = [robot.model.idx_vs[robot.model.getJointId(n)] for n in FRICTION_TRACE_JOINTS]
+    traces = {}
+    for name in names:
+        _, make = _variant_plant(name)
+        plant = make(robot, disturbances=[push.disturbance(robot)], visual_meshes=False)
+        plant.reset(robot.q_nominal)
+        rows = []
+
+        def on_tick(t, q, v, tau, contacts):
+            qt, vt = plant.true_state()
+            rows.append(np.concatenate([[t, sole_pitch_rad(robot, qt, push.u_W)], vt[vidx],
+                                        joint_friction_torques(plant, FRICTION_TRACE_JOINTS)]))
+            return False
+        run_loop(plant, robot, standing.standing_controller(robot), duration_s, scenario="friction-trace", on_tick=on_tick)
+        traces[name] = np.array(rows)
+    if split_s is None:
+        a = traces[names[0]]
+        drop = np.flatnonzero((a[:-10, 0] > 1.0) & (a[10:, 1] < 0.5 * a[:-10, 1]))
+        split_s = float(a[drop[0], 0]) if drop.size else 1.5
+    k = len(FRICTION_TRACE_JOINTS)
+    lines = [f"split at {split_s:.3f} s", "",
+             "| variant | window | sole pitch max (deg) | " + " | ".join(
+                 f"{j.replace('_joint', '')} |tau_f| (N m) / v rms (rad/s)" for j in FRICTION_TRACE_JOINTS) + " |",
+             "|" + "---|" * (3 + k)]
+    for name, a in traces.items():
+        for lo, hi in ((push.time_s, split_s), (split_s, duration_s + 1.0)):
+            w = (a[:, 0] >= lo) & (a[:, 0] < hi)
+            cells = [f"{np.abs(a[w, 2 + k + i]).mean():.2f} / {np.sqrt(np.mean(a[w, 2 + i] ** 2)):.3f}" for i in range(k)]
+            lines.append(f"| {name} | {lo:.2f}-{min(hi, duration_s):.2f} s | {np.degrees(a[w, 1]).max():.2f} | "
+                         + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def push_ablate(robot_name: str, names, direction: str, impulses) -> str:
     """push_trace per plant variant and impulse, as a table."""
-    from locoqp.robots import Robot
-
     robot = Robot.load(robot_name)
     lines = ["| variant | impulse (N s) | delivered (N s) | v_com after (m/s) | foot pitch in push (deg) | "
              "foot pitch from 1 s (deg) | max normal force from 1 s (N) | fell | settled at (s) | COM error (mm) |",
@@ -396,6 +445,9 @@ def main(argv=None) -> int:
     ap.add_argument("--push-ablate", metavar="DIR:J1,J2,...",
                     help="instead: no-step push trials from DIR with the --ablate VARIANTS (default mujoco,"
                          "mujoco_no_joint_friction,drake), traced: delivered impulse, foot rocking, settling")
+    ap.add_argument("--friction-trace", metavar="DIR:J",
+                    help="instead: a no-step push trial of J N s from DIR per --ablate VARIANTS (default mujoco,drake): "
+                         "the joints' friction torques and rates and the soles' pitch before and after the heel strikes")
     ap.add_argument("--push-check", action="store_true",
                     help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
     ap.add_argument("--step-cost", action="store_true",
@@ -403,7 +455,9 @@ def main(argv=None) -> int:
     ap.add_argument("--penetration", action="store_true",
                     help="instead: the feet's static penetration standing, both simulators (penetration.md)")
     ap.add_argument("--rtf", type=int, metavar="REPEATS",
-                    help="instead: the real-time factor of a 6-step walk, both simulators alternated REPEATS times (rtf.md)")
+                    help="instead: the real-time factor of --rtf-scenarios (6-step walks), both simulators alternated "
+                         "REPEATS times (rtf.md)")
+    ap.add_argument("--rtf-scenarios", default="stand,walk", help="the scenarios of --rtf")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -415,6 +469,13 @@ def main(argv=None) -> int:
         md = "\n\n".join(f"{r}, push from the {d}:\n\n" + push_ablate(r, names, d, [float(j) for j in js.split(",")])
                            for r in robots)
         (out / f"push_ablate_{d}.md").write_text(md + "\n")
+        print(md)
+        return 0
+    if a.friction_trace:
+        d, _, j = a.friction_trace.partition(":")
+        names = (a.ablate or "mujoco,drake").split(",")
+        md = "\n\n".join(f"{r}, push of {j} N s from the {d}:\n\n" + friction_trace(r, names, d, float(j)) for r in robots)
+        (out / f"friction_trace_{d}.md").write_text(md + "\n")
         print(md)
         return 0
     if a.ablate:
@@ -439,7 +500,7 @@ def main(argv=None) -> int:
         print(md)
         return 0
     if a.rtf:
-        md = rtf_table(robots, a.rtf)
+        md = rtf_table(robots, a.rtf, scenarios=a.rtf_scenarios.split(","))
         (out / "rtf.md").write_text(md + "\n")
         print(md)
         return 0

@@ -2,8 +2,10 @@
 
 Drake's parser ignores a URDF joint's ``friction`` (MultibodyPlant has no joint dry friction,
 RobotLocomotion/drake#18932); MuJoCo's URDF importer reads the same attribute as the joint's
-``frictionloss``. Talos' URDF gives F = 1 N m on its torso, head, arm and gripper joints; without it Drake's
-Talos keeps rocking less after a push than MuJoCo's (the push table's one outlier). `JointFriction` applies
+``frictionloss``. Talos' URDF gives F = 1 N m on its torso, head, arm and gripper joints; with it Drake's Talos
+walks the payload and hose scenarios as MuJoCo's does, and after a push from the back its friction torques
+are MuJoCo's joint by joint until the heels strike (README, Drake section: ``bench_drake.py --friction-trace``).
+`JointFriction` applies
 it, per discrete step of dt_s, through the plant's applied generalized force input, as a regularised
 Coulomb torque on each such joint i:
 
@@ -66,6 +68,7 @@ class JointFriction:
         self._tau = np.zeros(self._nv)
         self._plant = plant
         self.enabled = len(self.names) > 0
+        self._fixed = None  # the input's FixedInputPortValue, set in place each step (no new value per step)
 
     def torques(self, v: np.ndarray) -> np.ndarray:
         """(nv,) generalized forces for Drake's velocities v (nv,): tau_f on the friction joints, 0 elsewhere."""
@@ -73,11 +76,22 @@ class JointFriction:
         self._tau[self.dofs] = -self.F * vi / np.maximum(np.abs(vi), self.v_s)
         return self._tau
 
+    def torques_of(self, names) -> np.ndarray:
+        """The friction torques of the last `apply` (N m) on the joints ``names`` (0 for a joint without friction)."""
+        index = dict(zip(self.names, self.dofs))
+        return np.array([self._tau[index[n]] if n in index else 0.0 for n in names])
+
     def apply(self, plant_context) -> None:
         """Set the applied generalized force input to this step's friction torques."""
-        self._port.FixValue(plant_context, self.torques(self._plant.GetVelocities(plant_context)))
+        self._set(plant_context, self.torques(self._plant.GetVelocities(plant_context)))
 
     def clear(self, plant_context) -> None:
         """No friction torque (the input set to zeros)."""
         self._tau[:] = 0.0
-        self._port.FixValue(plant_context, self._tau)
+        self._set(plant_context, self._tau)
+
+    def _set(self, plant_context, tau: np.ndarray) -> None:
+        if self._fixed is None:
+            self._fixed = self._port.FixValue(plant_context, tau)
+        else:
+            self._fixed.GetMutableData().get_mutable_value().SetFromVector(tau)
