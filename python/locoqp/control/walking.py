@@ -264,14 +264,15 @@ class WalkingController(WbcOutputs):
             out.append(FootPose(Side(s), p, yaw))
         return tuple(out)
 
-    def plan_to_goal(self, goal, q, v, t_s: float, height_fn=None, **kwargs):
+    def plan_to_goal(self, goal, q, v, t_s: float, height_fn=None, close_wide_stance: bool | None = None, **kwargs):
         """Plan from the measured feet and COM state at (q, v, t_s) to ``goal = (x, y, yaw)``, and follow it.
-        kwargs go to ``WalkingPlan.from_goal``. Returns the plan."""
+        close_wide_stance: of ``FootstepPlanner.plan_to_goal``; kwargs go to ``WalkingPlan.build``. Returns the plan."""
         q = _vec("q", q, self.robot.nq)
         v = _vec("v", v, self.robot.nv)
         left, right = self.measured_feet(q)
         limits = kwargs.pop("limits", None) or StepLimits.from_robot(self.robot)
-        fp = FootstepPlanner(limits, height_fn).plan_to_goal(left, right, goal, t_start_s=float(t_s))
+        fp = FootstepPlanner(limits, height_fn).plan_to_goal(left, right, goal, t_start_s=float(t_s),
+                                                                 close_wide_stance=close_wide_stance)
         h = kwargs.pop("com_height_m", self.robot.walking_com_height_m)
         kwargs.setdefault("zmp_planner", zmp_planner(self.robot, h))
         plan = WalkingPlan.build(fp, kwargs.pop("ik", None) or PostureIk.from_robot(self.robot), com_height_m=h,

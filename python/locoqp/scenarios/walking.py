@@ -282,7 +282,9 @@ class WalkingScenarioController(SteppingOutputs):
         if t < end or self.goal is None or t < getattr(self, "_replan_retry_at_s", -math.inf):
             return
         try:
-            plan = self.ctrl.plan_to_goal(self.goal, q, v, t,
+            # a recovery step may leave the feet wider apart than the gait: close the stance first (planned from the
+            # wide stance as it is, the walk creeps to the goal in dozens of short steps)
+            plan = self.ctrl.plan_to_goal(self.goal, q, v, t, close_wide_stance=True,
                                           zmp_planner=zmp_planner(self.robot, walking_com_height(self.robot)))
         except (FootstepPlanningError, PostureIkError):
             self._replan_retry_at_s = t + REPLAN_RETRY_S  # stay in the recovery stance (it balances), try again later
