@@ -225,3 +225,29 @@ def test_two_steps_capture_what_one_cannot_and_agree_with_a_second_step_chosen_f
     assert only_two >= 2  # the two-step region is larger than the one-step one
     far = stepper.choose_step(np.array([1.5, 0.0]), np.zeros(2), left, 0.0, right, 0.0)
     assert not far.capturable and not far.capturable_in_two
+
+
+def test_steps_to_capture_follows_the_chain_of_steps_chosen_from_each_touchdown():
+    """steps_to_capture (N-step capturability, up to kMaxCaptureSteps = 3): the feet alternate, each step chosen from
+    the touch-down of the one before (weight_shift_s = 0 here: the oracle is choose_step for that foot in flight from
+    the previous target as stance). Three steps capture DCMs that two cannot; beyond every chain, 0 (a fall)."""
+    p = params(weight_shift_s=0.0)
+    stepper = P.CapturePointStepper(p)
+    left, right = np.array([0.0, 0.1]), np.array([0.0, -0.1])
+    counts = {0: 0, 1: 0, 2: 0, 3: 0}
+    for x in np.linspace(-0.9, 1.1, 41):
+        for y in np.linspace(-0.5, 0.5, 11):
+            d = stepper.choose_step(np.array([x, y]), np.zeros(2), left, 0.0, right, 0.0)
+            feet, prev, expected = [left, right], d, 1 if d.capturable else 0
+            for n in (2, 3):
+                if expected:
+                    break
+                feet[prev.swing_side] = prev.p_target_W
+                nxt = stepper.choose_step(prev.xi_touchdown_W, prev.zmp_swing_W, feet[0], 0.0, feet[1], 0.0,
+                                          1 - prev.swing_side, p.min_swing_s, p.max_swing_s)
+                expected = n if nxt.capturable else 0
+                prev = nxt
+            assert d.steps_to_capture == expected
+            assert d.capturable_in_two == (expected in (1, 2))
+            counts[expected] += 1
+    assert counts[3] >= 2 and counts[0] >= 2  # the three-step region is larger than the two-step one, and bounded

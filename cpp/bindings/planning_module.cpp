@@ -123,7 +123,8 @@ void bindStepper(nb::module_& m) {
       .def_ro("clamp_m", &StepDecision::clamp_m)
       .def_ro("capture_margin_m", &StepDecision::capture_margin_m)
       .def_ro("capturable", &StepDecision::capturable)
-      .def_ro("capturable_in_two", &StepDecision::capturable_in_two);
+      .def_ro("capturable_in_two", &StepDecision::capturable_in_two)
+      .def_ro("steps_to_capture", &StepDecision::steps_to_capture);
   nb::class_<CapturePointStepper>(m, "CapturePointStepper", "Step placement and timing from the DCM")
       .def(nb::init<const P&>(), "params"_a)
       .def_prop_ro("omega", &CapturePointStepper::omega)

@@ -88,6 +88,7 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
   const double w = omega();
   c.xi_W = capturePoint(dyn.com_position().head<2>(), dyn.com_velocity().head<2>(), w);
   c.triggered = false;
+  following_recovery_ = plan_is_recovery;
   const std::vector<PlannedStep>& steps = plan.steps();
   const bool steps_left = !steps.empty() && t_s < steps.back().t_touchdown_s;
   c.standing = !steps_left;
@@ -110,7 +111,25 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
   c.outside_support = !steps_left && c.holdable_margin_m + params_.stepper.margin_m < 0.0;
   if (plan_is_recovery && steps_left) {  // its own DCM is outside until the step is down: re-aim if it must
     const int i = plan.stepInFlight(t_s);
-    if (i < 0) return c;
+    if (i < 0) {  // the weight shift before the lift-off: a push still acting may call for another step
+      const PlannedStep& s = steps.front();
+      if (t_s >= s.t_liftoff_s || t_s - last_replan_s_ < params_.min_replan_interval_s) return c;
+      // does the planned step still capture the DCM predicted at its touch-down (its ZMP knots, the rest of the
+      // shift)? If not, and a step chosen now (lift-off kept, query: shift_s) does and differs: re-plan
+      const double w = omega();
+      const Eigen::Vector2d xi_lo = predictCapturePoint(c.xi_W, planned_.zmp_shift_W, w, s.t_liftoff_s - t_s);
+      const Eigen::Vector2d xi_td = predictCapturePoint(xi_lo, planned_.zmp_swing_W, w, s.t_touchdown_s - s.t_liftoff_s);
+      const Eigen::Vector2d target = (s.swing.p0_W + s.swing.dp_W).head<2>();
+      measureFeet(dyn);
+      const int stance = 1 - s.side;
+      stepper_.feetPolygon(SolePose2{sole_W_[stance].head<2>(), yawOf(R_WF_[stance])},
+                           SolePose2{target, planned_.yaw_target_rad}, hull_);
+      if (hull_.contains(xi_td)) return c;
+      captureFeasible(t_s, plan, dyn);
+      c.triggered = decision_.capturable && (decision_.swing_side != s.side ||
+                                             (decision_.p_target_W - target).norm() > params_.reaim_distance_m);
+      return c;
+    }
     const PlannedStep& s = plan.steps()[static_cast<std::size_t>(i)];
     c.in_recovery_swing = true;
     // the first recovery step that cannot capture is not yet a fall (the ankles and hips save some of them);
@@ -119,7 +138,7 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
       uncaptured_liftoff_s_ = s.t_liftoff_s;
       ++uncaptured_steps_;
     }
-    c.capturable = decision_.capturable_in_two || uncaptured_steps_ < 2;
+    c.capturable = decision_.steps_to_capture > 0 || uncaptured_steps_ < 2;
     const double rest = s.t_touchdown_s - t_s;
     if (rest < params_.min_remaining_swing_s || t_s - last_replan_s_ < params_.min_replan_interval_s) return c;
     // does the planned foothold still capture the DCM predicted at the planned touch-down?
@@ -134,6 +153,7 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
   if (t_s - last_replan_s_ < params_.min_replan_interval_s) return c;
   if (steps_left) {
     c.triggered = c.walking_error_m > params_.walking_error_m;
+    if (!c.triggered && !plan_is_recovery) uncaptured_steps_ = 0;  // the walk holds the DCM again
     return c;
   }
   if (c.holdable_margin_m >= 0.0) {
@@ -142,7 +162,7 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
   }
   // out of the holdable region: step when a step captures the DCM, or when the support itself no longer holds it
   // (a step that cannot capture does no good while the ankles and hips still might)
-  const bool feasible = captureFeasible(t_s, plan, dyn);
+  const bool feasible = captureFeasible(t_s, plan, dyn);  // a step, or a chain of them (steps_to_capture)
   c.triggered = feasible || c.holdable_margin_m + params_.stepper.margin_m < 0.0;
   // after one recovery step that did not capture, the stance may still save it (as in a recovery swing)
   c.capturable = feasible || (c.outside_support && uncaptured_steps_ == 1);
@@ -157,7 +177,9 @@ StepQuery& RecoveryPlanner::query(double t_s, const WalkingPlanTable& plan, cons
   q.zmp_W = plan.zmpPlan().zmpReference(std::max(t_s, plan.zmpPlan().startTime()));
   for (int side = 0; side < 2; ++side) q.feet[side] = SolePose2{sole_W_[side].head<2>(), yawOf(R_WF_[side])};
   q.swing_side = -1;
-  q.min_swing_s = q.max_swing_s = -1.0;
+  q.min_swing_s = q.max_swing_s = q.shift_s = -1.0;
+  if (step_in_flight < 0 && following_recovery_ && !plan.steps().empty() && t_s < plan.steps().front().t_liftoff_s)
+    q.shift_s = plan.steps().front().t_liftoff_s - t_s;  // a recovery plan's weight shift: its lift-off is kept
   if (step_in_flight >= 0) {
     const PlannedStep& s = plan.steps()[static_cast<std::size_t>(step_in_flight)];
     q.swing_side = s.side;
@@ -173,7 +195,7 @@ StepQuery& RecoveryPlanner::query(double t_s, const WalkingPlanTable& plan, cons
 bool RecoveryPlanner::captureFeasible(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn) {
   const int i = plan.stepInFlight(t_s);
   decision_ = stepper_.chooseStep(query(t_s, plan, dyn, i));
-  return decision_.capturable_in_two;
+  return decision_.steps_to_capture > 0;
 }
 
 std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::replan(double t_s, const WalkingPlanTable& plan,
@@ -181,6 +203,7 @@ std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::replan(double t_s, cons
   const int in_flight = plan.stepInFlight(t_s);
   const StepQuery& q = query(t_s, plan, dyn, in_flight);
   decision_ = stepper_.chooseStep(q);
+  planned_ = decision_;
   const StepDecision& d = decision_;
   const int swing = d.swing_side, stance = 1 - swing;
   const Eigen::Vector2d p_st = q.feet[static_cast<std::size_t>(stance)].p_W;

@@ -164,28 +164,34 @@ Eigen::Vector2d CapturePointStepper::clampPlacement(const Eigen::Vector2d& p_des
 
 const StepDecision& CapturePointStepper::chooseStep(const StepQuery& q) {
   chooseFrom(q);
-  best_.capturable_in_two = best_.capturable || captureInTwo(q, best_);
+  best_.steps_to_capture = best_.capturable ? 1 : captureInChain(q, best_);
+  best_.capturable_in_two = best_.steps_to_capture == 1 || best_.steps_to_capture == 2;
   return best_;
 }
 
-bool CapturePointStepper::captureInTwo(const StepQuery& q, const StepDecision& first) {
-  // the other foot steps from the first step's touch-down: the first target is its stance
-  const int swing = 1 - first.swing_side;
-  StepQuery& q2 = second_;
-  q2.xi_W = first.xi_touchdown_W;
-  q2.zmp_W = first.zmp_swing_W;
-  q2.feet[static_cast<std::size_t>(first.swing_side)] = SolePose2{first.p_target_W, first.yaw_target_rad};
-  q2.feet[static_cast<std::size_t>(swing)] = q.feet[static_cast<std::size_t>(swing)];
-  q2.swing_side = -1;
-  q2.min_swing_s = q2.max_swing_s = -1.0;
+int CapturePointStepper::captureInChain(const StepQuery& q, const StepDecision& first) {
+  // each next step with the other foot from the touch-down before: that target is the new stance
   const StepDecision keep = best_;
-  have_ = false;
-  feetPolygon(q2.feet[0], q2.feet[1], poly_, params_.margin_m);
-  shift_zmp_ = poly_.nearestPoint(q2.xi_W);
-  tryFoot(q2, swing, params_.weight_shift_s);
-  const bool ok = best_.capturable;
+  StepDecision prev = first;
+  StepQuery& q2 = second_;
+  q2.feet = q.feet;
+  int found = 0;
+  for (int n = 2; n <= kMaxCaptureSteps && found == 0; ++n) {
+    const int swing = 1 - prev.swing_side;
+    q2.xi_W = prev.xi_touchdown_W;
+    q2.zmp_W = prev.zmp_swing_W;
+    q2.feet[static_cast<std::size_t>(prev.swing_side)] = SolePose2{prev.p_target_W, prev.yaw_target_rad};
+    q2.swing_side = -1;
+    q2.min_swing_s = q2.max_swing_s = -1.0;
+    have_ = false;
+    feetPolygon(q2.feet[0], q2.feet[1], poly_, params_.margin_m);
+    shift_zmp_ = poly_.nearestPoint(q2.xi_W);
+    tryFoot(q2, swing, params_.weight_shift_s);
+    if (best_.capturable) found = n;
+    prev = best_;
+  }
   best_ = keep;
-  return ok;
+  return found;
 }
 
 void CapturePointStepper::chooseFrom(const StepQuery& q) {
@@ -203,8 +209,9 @@ void CapturePointStepper::chooseFrom(const StepQuery& q) {
   const double m = params_.margin_m;
   feetPolygon(q.feet[0], q.feet[1], poly_, m);
   shift_zmp_ = poly_.nearestPoint(q.xi_W);
-  tryFoot(q, first, params_.weight_shift_s);
-  tryFoot(q, 1 - first, params_.weight_shift_s);
+  const double shift = q.shift_s >= 0.0 ? q.shift_s : params_.weight_shift_s;
+  tryFoot(q, first, shift);
+  tryFoot(q, 1 - first, shift);
 }
 
 void CapturePointStepper::tryFoot(const StepQuery& q, int swing, double shift) {

@@ -43,7 +43,8 @@ TURN_IN_PLACE_RAD = -0.6
 SETTLE_S = 1.0  # simulated time after the plan's end
 RECOVERY_SETTLE_S = 0.5  # after a recovery step is down, before walking on to the goal
 REPLAN_RETRY_S = 0.25  # a re-plan to the goal that failed is tried again this much later (not on every tick)
-RECOVERY_EXTRA_S = 4.0  # simulated time added to a walk that may step to recover (its re-planned walk is longer)
+RECOVERY_EXTRA_S = 8.0  # simulated time added to a walk that may step to recover: the recovery, then the walk re-planned
+# to the goal (its closing step, initial and final double supports; at 4 s the last step of Atlas had not settled)
 MUD_DAMPING_NS_PER_M = 60.0  # per link (shin, ankle, foot of each leg)
 MUD_DEPTH_M = 0.3
 

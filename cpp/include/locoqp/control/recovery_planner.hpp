@@ -7,15 +7,21 @@
 /// xi = c + c_dot / omega (capture_point_stepper.hpp):
 ///   - in double support with no step left in the plan (standing, or the end of a walk): xi outside the convex
 ///     hull of the measured contact points of both feet shrunk by margin_m (the ankle and hip strategies hold
-///     what is inside), and either a step within the limits (or two) captures it or xi is outside the hull itself (a step
+///     what is inside), and either a step within the limits (or a chain of them) captures it or xi is outside the hull itself (a step
 ///     that cannot capture is not taken while the support may still hold the DCM);
 ///   - while the plan still has steps (walking): |xi - xi_d| > walking_error_m, xi_d = x_d + x_d_dot / omega of
 ///     the ZMP plan's nominal COM state (the LQR absorbs smaller errors by moving the ZMP within the support).
+///   - during the weight shift of a recovery plan (before its lift-off): when the planned step no longer captures the
+///     DCM predicted at its touch-down (with the plan's ZMP over the rest of the shift and the swing), the best step
+///     from double support is chosen again, with the lift-off kept (StepQuery::shift_s: the rest of the shift); a
+///     re-plan when that one captures and takes the other foot or lies more than reaim_distance_m from the planned
+///     foothold (a push still acting when the step was planned: the walking trigger fires within the first ticks of
+///     a push, on a DCM that is still moving);
 ///   - while a recovery step is in flight (its own DCM is outside the support by design): the best step from
-///     now is chosen again (captureFeasible: a fall is predicted when neither it nor a second step of the other
-///     foot after it captures, CapturePointStepper::captureInTwo, in a second recovery step in a row since the stance
-///     last held the DCM: the first such step is often saved by the ankles and hips, which the LIP leaves out,
-///     e.g. Talos 60 N s from the left, README), and the step is
+///     now is chosen again (captureFeasible: a fall is predicted when no chain of up to
+///     CapturePointStepper::kMaxCaptureSteps steps from it captures, StepDecision::steps_to_capture, in a second
+///     recovery step in a row since the stance or the walk last held the DCM: the first such step is often saved by
+///     the ankles and hips, which the LIP leaves out, e.g. Talos 60 N s from the left, README), and the step is
 ///     re-aimed when the DCM predicted at its planned touch-down, xi_td = z_s + (xi - z_s) e^{omega (t_td - t)},
 ///     is outside the support of the stance sole and the planned foothold while the new choice lies more than
 ///     reaim_distance_m from it (a push still acting when the step was planned), if at least
@@ -79,7 +85,7 @@ struct RecoveryCheck {
   double walking_error_m = 0.0;    ///< |xi - xi_d| (walking)
   bool standing = true;            ///< the standing rule applied (else the walking one)
   bool in_recovery_swing = false;  ///< a recovery step was in flight
-  bool capturable = true;          ///< one step within the limits, or two, capture the DCM (evaluated when it matters;
+  bool capturable = true;          ///< a step within the limits, or a chain of them, captures the DCM (when it matters;
                                    ///< in a recovery swing, and standing outside the support after it: also true in
                                    ///< the first recovery step since the stance last held the DCM, see the file comment)
   bool outside_support = false;    ///< standing: xi outside the support hull itself
@@ -99,8 +105,8 @@ class RecoveryPlanner {
   const RecoveryCheck& check(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn, bool plan_is_recovery);
 
   /// The best step from t (a step in flight of a plan made by this planner: re-aimed from the sole's position,
-  /// the step's remaining time) into lastDecision(). No allocation. Returns lastDecision().capturable_in_two:
-  /// that step captures the DCM, or a second step of the other foot after it does.
+  /// the step's remaining time) into lastDecision(). No allocation. Returns lastDecision().steps_to_capture > 0:
+  /// that step captures the DCM, or a chain of up to CapturePointStepper::kMaxCaptureSteps steps from it does.
   bool captureFeasible(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn);
 
   /// The recovery plan from t (see the file comment); lastDecision() says which step and whether it captures.
@@ -144,6 +150,8 @@ class RecoveryPlanner {
   double last_replan_s_ = -1e300;
   int uncaptured_steps_ = 0;                // recovery steps in flight that neither one nor two steps captured
   double uncaptured_liftoff_s_ = -1e300;    // the lift-off of the last of them (a re-aimed step keeps it)
+  bool following_recovery_ = false;         // the last check() was on a plan of this planner
+  StepDecision planned_;                    // the step of the last recovery plan made
 };
 
 }  // namespace locoqp

@@ -40,9 +40,14 @@
 ///   - two steps (captureInTwo): when the best step does not capture, the other foot steps next, from the first
 ///     step's touch-down (the first target its stance, the DCM starting at xi_td, a weight shift of
 ///     weight_shift_s first, the same limits): StepDecision::capturable_in_two says whether that second step
-///     captures. A fall is predicted only when neither one step nor two capture (Koolen, de Boer, Rebula, Goswami,
-///     Pratt, "Capturability-based analysis and control of legged locomotion, Part 1", IJRR 2012: N-step
-///     capturability).
+///     captures;
+///   - N steps (StepDecision::steps_to_capture): the same chain goes on, the feet alternating, each step from the
+///     touch-down of the one before (its target the new stance, the DCM at its xi_td, a weight shift first), for up
+///     to kMaxCaptureSteps steps; steps_to_capture is the first step of the chain that captures (1: the best step
+///     itself), 0 when none does. A fall is predicted only when no chain of kMaxCaptureSteps steps captures (Koolen,
+///     de Boer, Rebula, Goswami, Pratt, "Capturability-based analysis and control of legged locomotion, Part 1",
+///     IJRR 2012: N-step capturability; the N-step capture regions grow by a shrinking factor e^{-omega T} a step,
+///     so three steps come close to the limit of infinitely many).
 /// Terrain: the placement is horizontal; the caller gives the height of the foothold (flat ground today) and
 /// checks it (a foothold check hook is not part of this class).
 
@@ -117,6 +122,7 @@ struct StepQuery {
   int swing_side = -1;        ///< -1: choose (from standing / double support); 0 or 1: a step in flight
   double min_swing_s = -1.0;  ///< a step in flight: its remaining swing bounds (s); < 0: the params'
   double max_swing_s = -1.0;
+  double shift_s = -1.0;      ///< from double support: the weight shift before lift-off (s); < 0: the params'
 };
 
 struct StepDecision {
@@ -131,16 +137,19 @@ struct StepDecision {
   double clamp_m = 0.0;                 ///< |p* - p_target| (m): how far the step limits moved the foot
   double capture_margin_m = 0.0;        ///< signed distance of xi_td to the support after touch-down (> 0 inside)
   bool capturable = false;              ///< xi_td inside that support
-  bool capturable_in_two = false;       ///< capturable, or a second step of the other foot captures (else a fall)
+  bool capturable_in_two = false;       ///< capturable, or a second step of the other foot captures
+  int steps_to_capture = 0;             ///< the first step of the chain that captures (1..kMaxCaptureSteps; 0: none,
+                                        ///< a fall)
 };
 
 class CapturePointStepper {
  public:
+  static constexpr int kMaxCaptureSteps = 3;  ///< the longest chain of steps tried (file comment)
   explicit CapturePointStepper(const CapturePointStepperParams& params);
   const CapturePointStepperParams& params() const { return params_; }
   double omega() const { return omega_; }
 
-  /// The recovery step (see the file comment), with capturable_in_two evaluated. No allocation.
+  /// The recovery step (see the file comment), with capturable_in_two and steps_to_capture evaluated. No allocation.
   const StepDecision& chooseStep(const StepQuery& query);
   /// The support polygon of the two soles (rectangles of the params, shrunk by shrink_m) at these poses into `out`.
   void feetPolygon(const SolePose2& a, const SolePose2& b, ConvexPolygon2& out, double shrink_m = 0.0) const;
@@ -150,7 +159,8 @@ class CapturePointStepper {
  private:
   void tryFoot(const StepQuery& query, int swing_side, double shift_s);
   void chooseFrom(const StepQuery& query);
-  bool captureInTwo(const StepQuery& query, const StepDecision& first);
+  /// The chain after `first` (file comment): the number of the step that captures (2..kMaxCaptureSteps), 0 if none.
+  int captureInChain(const StepQuery& query, const StepDecision& first);
   StepQuery second_;
   CapturePointStepperParams params_;
   double omega_;
