@@ -55,6 +55,17 @@ def test_a_push_beyond_every_reachable_step_is_flagged_before_the_fall():
     assert not small.fell and small.recovery_steps >= 1 and small.fall_predicted_at_s is None
 
 
+def test_a_walking_push_beyond_every_reachable_step_is_flagged_before_the_fall():
+    """The fall prediction while walking: Talos, 100 N s towards +y at the instant of WALK_PUSH, falls and is flagged
+    before it does; the negative control is WALK_PUSH itself (25 N s, recovered, not flagged:
+    test_walking_push_replans_a_step_and_walks_on_to_the_goal)."""
+    direction, _, t = WALK_PUSH["talos"]
+    opts = ScenarioOptions(robot="talos", steps=6, speed_mps=0.3, duration_s=6.0,
+                           pushes=(PushSpec(direction, 100.0, t),))
+    m = run_scenario("walk", opts).metrics
+    assert m.fell and m.fall_predicted_at_s is not None and t < m.fall_predicted_at_s < m.sim_time_s
+
+
 def test_a_push_recovered_after_a_first_step_that_does_not_capture_is_not_flagged():
     """The fall prediction's false positive of a multi-step recovery: Talos, 55 N s from the back, recovers in three
     steps although its first step (by the LIP) captures the DCM neither alone nor with a second one; a fall is
