@@ -44,7 +44,8 @@ TURN_IN_PLACE_RAD = -0.6
 SETTLE_S = 1.0  # simulated time after the plan's end
 RECOVERY_SETTLE_S = 0.5  # after a recovery step is down, before walking on to the goal
 REPLAN_RETRY_S = 0.25  # a re-plan to the goal that failed is tried again this much later (not on every tick)
-RECOVERY_EXTRA_S = 4.0  # simulated time added to a walk that may step to recover (its re-planned walk is longer)
+RECOVERY_EXTRA_S = 8.0  # simulated time added to a walk that may step to recover: the recovery, then the walk re-planned
+# to the goal (its closing step, initial and final double supports; at 4 s the last step of Atlas had not settled)
 MUD_DAMPING_NS_PER_M = 60.0  # per link (shin, ankle, foot of each leg)
 MUD_DEPTH_M = 0.3
 
@@ -284,7 +285,9 @@ class WalkingScenarioController(SteppingOutputs):
         if t < end or self.goal is None or t < self._replan_retry_at_s:
             return
         try:
-            plan = self.ctrl.plan_to_goal(self.goal, q, v, t,
+            # a recovery step may leave the feet wider apart than the gait: close the stance first (planned from the
+            # wide stance as it is, the walk creeps to the goal in dozens of short steps)
+            plan = self.ctrl.plan_to_goal(self.goal, q, v, t, close_wide_stance=True,
                                           zmp_planner=zmp_planner(self.robot, walking_com_height(self.robot)))
         except (FootstepPlanningError, PostureIkError):
             self._replan_retry_at_s = t + REPLAN_RETRY_S  # stay in the recovery stance (it balances), try again later
