@@ -8,9 +8,10 @@ import re
 import string
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from locoqp import cli
+from locoqp import cli, scenarios
 
 
 @pytest.fixture
@@ -83,6 +84,8 @@ BAD_VALUES = [
                                   "front:1@inf", "front:1", ""]),
     (["run", "rough"], "--seed", ["-1", "1.5", "nan", ""]),
     (["run", "noisy"], "--seed", ["-1"]),
+    (["run", "stand"], "--seed", ["3"]),  # nothing in a stand or a flat walk is drawn at random
+    (["run", "walk"], "--seed", ["0"]),
     (["run", "walk"], "--steps", ["0", "-3", "201", "2.5", "inf"]),
     (["run", "walk"], "--speed", ["inf", "nan", "-0.1", "0"]),
     (["run", "turn"], "--goal", ["", "1,2", "1,2,3,4", "nan,0,0", "inf,0,0", "a,b,c", ",,"]),
@@ -142,3 +145,47 @@ def test_a_robot_config_whose_srdf_is_a_folder_is_rejected_naming_the_key(capsys
     config.write_text(re.sub(r"\nsrdf = .*", f"\nsrdf = {json.dumps(str(tmp_path))}", romeo))
     expect_usage_error(capsys, ["robot", "check", str(config), "--no-smoke", "--out", str(tmp_path / "out")],
                        "nominal.srdf")
+
+
+def test_a_binary_robot_config_or_sweep_spec_is_rejected_as_not_toml(capsys, tmp_path):
+    """A file that is not UTF-8 text (TOML is): one line, exit 2 (it was a UnicodeDecodeError traceback)."""
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(bytes(range(256)))
+    expect_usage_error(capsys, ["robot", "check", str(binary), "--no-smoke", "--out", str(tmp_path / "o")],
+                       "not valid TOML")
+    expect_usage_error(capsys, ["sweep", str(binary), "--out", str(tmp_path / "out")], "not valid TOML")
+
+
+@pytest.mark.parametrize("content", ["empty", "text", "npy"])
+def test_a_qps_file_that_is_not_an_npz_archive_is_rejected_naming_the_flag(capsys, no_run, tmp_path, content):
+    """--qps of an empty file, a text file or a single .npy array: one line naming --qps (an empty one was an
+    EOFError traceback)."""
+    path = tmp_path / "qps.npz"
+    if content == "npy":
+        with path.open("wb") as f:
+            np.save(f, np.zeros(3))
+    else:
+        path.write_text("" if content == "empty" else "not an archive\n")
+    expect_usage_error(capsys, ["bench", "solvers", "--qps", str(path), "--out", str(tmp_path / "out")], "--qps")
+
+
+def test_a_push_after_the_run_ends_is_rejected(capsys, monkeypatch, tmp_path):
+    """A --push that starts at or after the run's end would never act: one line naming --push, exit 2, before
+    any tick (the stand's duration is known up front; the check runs in `Scenario`, so the API refuses it too)."""
+
+    def build_then_stop(name, options, progress=None):
+        scenarios.Scenario(scenarios.SCENARIOS[name], options)
+        raise AssertionError("the run started: the late push was not rejected")
+
+    monkeypatch.setattr(cli.scenarios, "run_scenario", build_then_stop)
+    expect_usage_error(capsys, ["run", "stand", "--duration", "1", "--push", "front:10@1"], "--push")
+    expect_usage_error(capsys, ["run", "stand", "--push", "front:10@1e300"], "--push")
+    with pytest.raises(AssertionError, match="the run started"):  # negative control: a push inside the run
+        cli.main(["run", "stand", "--duration", "1", "--push", "front:10@0.5"])
+
+
+def test_a_push_after_the_planned_walk_is_rejected_once_the_plan_is_known(tmp_path):
+    """A walk's duration comes from its plan: `Scenario.prepare` refuses a push after it."""
+    options = scenarios.ScenarioOptions(steps=2, pushes=(scenarios.parse_push("front:10@1000"),))
+    with pytest.raises(scenarios.ScenarioError, match=r"--push.*run's end"):
+        scenarios.Scenario(scenarios.SCENARIOS["walk"], options).prepare()

@@ -32,7 +32,7 @@ from locoqp.cli_args import (
     MAX_IMPULSE_NS,
     UsageError,
     check_display,
-    check_input_file,
+    check_npz_file,
     check_output_file,
     check_output_folder,
     goal_pose,
@@ -83,6 +83,10 @@ def _check_flags(spec, options, args) -> None:
         raise UsageError(f"{_OPTION_FLAGS[name]} {why}")
     if args.steps is not None and args.steps < 1:
         raise UsageError(f"--steps must be >= 1, got {args.steps}")
+    if args.seed is not None and not spec.uses_seed:
+        seeded = ", ".join(name for name, s in scenarios.SCENARIOS.items() if s.uses_seed)
+        raise UsageError(f"--seed does not apply to scenario {spec.name!r} (nothing in it is drawn at random; "
+                         f"it applies to: {seeded})")
 
 
 def _build_parser(scenario_names) -> argparse.ArgumentParser:
@@ -106,7 +110,8 @@ def _build_parser(scenario_names) -> argparse.ArgumentParser:
                      help="stand and walking scenarios: push the torso for 0.1 s with IMPULSE N s at TIME s; DIR is "
                           "the side it comes from (front, back, left, right) or the direction it points in, in degrees "
                           "(0 = towards +x, 90 = towards +y); repeatable")
-    run.add_argument("--seed", type=nonnegative_int(), default=0, help="random seed >= 0 (terrain, noise)")
+    run.add_argument("--seed", type=nonnegative_int(), help="random seed >= 0 of the rough terrain or the estimation "
+                                                             "noise (rough, noisy; default 0)")
     run.add_argument("--video", help="write an MP4 rendered offscreen, camera following the robot")
     run.add_argument("--plots", help="write PNG figures into this folder")
     run.add_argument("--json", help="write the run's metrics (schema locoqp.run/1) to this file")
@@ -230,7 +235,7 @@ def _cmd_run(args) -> int:
         steps=args.steps,
         speed_mps=args.speed,
         goal=args.goal,
-        seed=args.seed,
+        seed=0 if args.seed is None else args.seed,
         impulse_Ns=args.impulse,
         pushes=tuple(args.push),
         video_path=args.video,
@@ -264,7 +269,7 @@ def _cmd_bench(args) -> int:
     check_output_folder(args.out, "--out")
     qps = args.qps
     if qps is not None:
-        check_input_file(qps, "--qps", "a .npz written by locoqp run --record-qps")
+        check_npz_file(qps, "--qps", "a .npz written by locoqp run --record-qps")
     else:
         # The default data set: QPs recorded from real closed-loop runs of the controller.
         qps = str(Path(args.out) / "recorded_qps.npz")

@@ -14,7 +14,10 @@ import argparse
 import math
 import os
 import tempfile
+import zipfile
 from pathlib import Path
+
+import numpy as np
 
 # The push scenario's bisection searches impulses up to this bound (``standing.largest_recovered_impulse``);
 # the largest pushes recovered are about a third of it (README). Larger impulses only test the simulator.
@@ -154,6 +157,20 @@ def check_input_file(path: str, flag: str, what: str) -> Path:
     p = Path(path)
     if not p.is_file():
         raise UsageError(f"{flag}: no such file {path!r} (expected {what})")
+    return p
+
+
+def check_npz_file(path: str, flag: str, what: str) -> Path:
+    """An input file the command reads with ``numpy.load``: a file, and a NumPy .npz archive without pickled
+    objects (an empty, truncated or foreign file gets one line naming the flag, not numpy's exception)."""
+    p = check_input_file(path, flag, what)
+    try:
+        data = np.load(p, allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise UsageError(f"{flag}: {path!r} is not a NumPy .npz archive (expected {what}): {exc}") from None
+    if not isinstance(data, np.lib.npyio.NpzFile):  # a plain .npy array
+        raise UsageError(f"{flag}: {path!r} holds one array, not a NumPy .npz archive (expected {what})")
+    data.close()
     return p
 
 

@@ -318,7 +318,7 @@ def parse_config(path: str | pathlib.Path) -> RobotConfig:
         raise RobotConfigError(f"robot config {str(path)!r} {what} (expected a .toml file or a built-in name)")
     try:
         data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:  # TOML is UTF-8 text
         raise RobotConfigError(f"{path}: not valid TOML: {e}") from None
     path = path.resolve()
     base = path.parent

@@ -48,6 +48,11 @@ class ScenarioSpec:
     mud: bool = False  # viscous drag on shins and feet below 0.3 m
     hose_kg: float = 0.0  # unmodeled hose dragged from the back of the pelvis (see scenario_hose)
 
+    @property
+    def uses_seed(self) -> bool:
+        """Whether ``ScenarioOptions.seed`` changes the run: it draws the rough terrain or the estimation noise."""
+        return self.noise or self.terrain is _rough
+
     def inapplicable_options(self, options: ScenarioOptions) -> list:
         """[(ScenarioOptions field, why it does not apply)] for the options set that this preset does not take."""
         out = []

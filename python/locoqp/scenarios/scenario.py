@@ -107,6 +107,17 @@ class Scenario:
         self.largest_recovered_push_with_steps_Ns = None
         self.pushes = list(self.options.pushes)
         self.duration_s = spec.duration_s if self.options.duration_s is None else self.options.duration_s
+        self._check_push_times()
+
+    def _check_push_times(self) -> None:
+        """ScenarioError for a push of ``options.pushes`` that starts at or after the run's end (it would never act).
+        Called once the duration is known: here for a stand, after the plan for a walk."""
+        if self.duration_s is None:
+            return
+        for p in self.options.pushes:
+            if p.time_s >= self.duration_s:
+                raise ScenarioError(f"{p.describe()} (--push, ScenarioOptions.pushes): not before the run's end at "
+                                    f"{self.duration_s:.4g} s, so it would never act")
 
     # ------------------------------------------------------------------ building
     def _push_preset_pushes(self, progress=None) -> list:
@@ -153,6 +164,7 @@ class Scenario:
             self.controller = self.walk.controller
             if self.duration_s is None:
                 self.duration_s = self.walk.duration_s
+                self._check_push_times()
             self.plant.reset(self.walk.q_initial, preload=True)  # feet loaded from the first tick
         else:  # the push preset and a stand with pushes step to recover (standing.SteppingStandingController)
             stepping = bool(self.pushes) if options.stepping is None else options.stepping

@@ -36,6 +36,8 @@ from locoqp.robots.robot import convex_hull_2d
 from locoqp.robots.structure import pendulum_time_s
 from locoqp.scenarios.runner import run_loop
 from locoqp.simulation.disturbances import Drag
+from locoqp.simulation.plant import Plant
+from locoqp.simulation.terrain import HeightField
 from locoqp.vocabulary import FootPose, Side, wrap_angle
 
 MIN_SINGLE_SUPPORT_TC = 1.0  # the shortest single support, in pendulum time constants (min_single_support_s)
@@ -448,9 +450,7 @@ def prepare_walk(robot, spec, options, plant, stepping: bool | None = None) -> P
     if spec.mud:
         plant.add_disturbance(Drag(tuple(mud_bodies(robot)), MUD_DAMPING_NS_PER_M, MUD_DEPTH_M))
     stepping = bool(options.pushes) if stepping is None else stepping
-    from locoqp.simulation.plant import Plant  # MuJoCo's: its readings carry each point's force (Drake's do not)
-    from locoqp.simulation.terrain import HeightField
-
+    # MuJoCo's plant: its readings carry each point's force (Drake's do not)
     rough = isinstance(plant, Plant) and any(isinstance(p, HeightField) for p in plant.terrain.pieces)
     ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, stepping=stepping,
                                      **(ROUGH_CONTROLLER_OPTIONS if rough else {}))

@@ -212,7 +212,7 @@ def load_spec(path: str | Path) -> SweepSpec:
         raise SweepSpecError(f"sweep spec: no such file {str(path)!r}") from None
     except OSError as exc:
         raise SweepSpecError(f"sweep spec {str(path)!r}: cannot read it ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:  # TOML is UTF-8 text
         raise SweepSpecError(f"sweep spec {str(path)!r}: not valid TOML: {exc}") from None
 
 
