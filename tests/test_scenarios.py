@@ -11,6 +11,7 @@ import pytest
 from locoqp.robots import Robot
 from locoqp.scenarios import SCENARIOS, PushSpec, PushSpecError, Scenario, ScenarioError, ScenarioOptions, parse_push, run_spec
 from locoqp.scenarios import standing
+from locoqp.scenarios.runner import run_loop
 
 
 @pytest.mark.parametrize("text, deg, impulse, t", [("front:20@0.5", 180.0, 20.0, 0.5), ("back:1@0", 0.0, 1.0, 0.0),
@@ -168,3 +169,22 @@ def test_stairs_and_rough_presets_walk_to_their_goal(robot_name, preset):
         top = stairs_top_m()
         assert z.max() - z[0] > 0.9 * top, (z.max() - z[0], top)
         assert abs(z[-1] - z[0]) < 0.1 * top, (z[-1] - z[0], top)
+
+
+@pytest.mark.parametrize("compiled, loop", [(True, "C++"), (False, "Python")])
+def test_a_fall_ends_the_run_in_either_loop(compiled, loop):
+    """A push far beyond what standing recovers (200 N s from the front at 0.3 s): each loop (the C++ one and the
+    Python one, which noise, terrain, video and QP recording use) detects the fall and stops the run there, well
+    before the 4 s asked for. Negative control: with stop_on_fall=False the same loop runs on to the end."""
+    from_front = Scenario(SCENARIOS["stand"], ScenarioOptions(duration_s=4.0, pushes=(parse_push("front:200@0.3"),)))
+    from_front.prepare()
+    out = run_loop(from_front.observed_plant, from_front.robot, from_front.controller, 4.0, scenario="stand",
+                   compiled=compiled)
+    assert out.log.loop == loop
+    assert out.fell and 0.3 < out.fall_time_s < 1.5
+    assert len(out.log) < 1500  # the ticks stop at the fall
+    if compiled:  # the negative control once (a whole 4 s run): the loop can run past a fall
+        again = Scenario(SCENARIOS["stand"], ScenarioOptions(duration_s=4.0, pushes=(parse_push("front:200@0.3"),)))
+        again.prepare()
+        cont = run_loop(again.observed_plant, again.robot, again.controller, 4.0, scenario="stand", stop_on_fall=False)
+        assert len(cont.log) == 4000

@@ -52,8 +52,8 @@ MUTATIONS = [
       (f"{RUN_CHECKS}::test_fall_detection_reads_the_base_height_and_the_non_foot_contacts",)),
     M("fall-never", "falls", "the loop never detects a fall",
       (("python/locoqp/scenarios/runner.py", "            if fall_detected(robot, base_height, nominal_base_height, contacts):",
-        "            if False:"),),
-      ("tests/test_cli.py::test_a_fall_still_writes_the_json_of_the_ticks_done",)),
+        "            if False:"),),  # the Python loop's check (the pushed stand of test_cli runs in C++)
+      ("tests/test_scenarios.py::test_a_fall_ends_the_run_in_either_loop[False-Python]",)),
     # ---------------------------------------------------------------- solver status, KKT
     M("safe-fallback-unlogged", "solver status", "a tick whose QP failed is logged as a solved one",
       (("python/locoqp/scenarios/runner.py", 'if info.status != "Optimal":', "if False:"),),
