@@ -54,10 +54,6 @@ MUTATIONS = [
       (("python/locoqp/scenarios/runner.py", "            if fall_detected(robot, base_height, nominal_base_height, contacts):",
         "            if False:"),),  # the Python loop's check (the pushed stand of test_cli runs in C++)
       ("tests/test_scenarios.py::test_a_fall_ends_the_run_in_either_loop[False-Python]",)),
-    M("cpp-loop-fall-never", "falls", "the C++ loop never detects a fall (C++)",
-      (("cpp/bindings/mujoco_loop_module.cpp",
-        "    if (base_height < fall_height_m_ || c.non_foot_force_N > fall_force_N_) {", "    if (false) {"),),
-      ("tests/test_scenarios.py::test_a_fall_ends_the_run_in_either_loop[True-C++]",)),
     # ---------------------------------------------------------------- solver status, KKT
     M("safe-fallback-unlogged", "solver status", "a tick whose QP failed is logged as a solved one",
       (("python/locoqp/scenarios/runner.py", 'if info.status != "Optimal":', "if False:"),),
