@@ -85,8 +85,8 @@ MUTATIONS = [
         "force = -self.u_W * (self.impulse_Ns / PUSH_DURATION_S)"),),
       ("tests/test_scenarios.py::test_a_push_moves_the_com_in_its_direction_and_the_robot_recovers",)),
     M("settle-always-still", "push recovery", "a moving robot counts as settled",
-      (("python/locoqp/scenarios/standing.py", "return bool(np.linalg.norm(v[0:3]) <= SETTLE_BASE_SPEED_MPS",
-        "return True or bool(np.linalg.norm(v[0:3]) <= SETTLE_BASE_SPEED_MPS"),),
+      (("python/locoqp/scenarios/standing.py", "        if not (np.linalg.norm(v[0:3]) <= SETTLE_BASE_SPEED_MPS",
+        "        if False and not (np.linalg.norm(v[0:3]) <= SETTLE_BASE_SPEED_MPS"),),
       (f"{RUN_CHECKS}::test_settled_means_both_feet_loaded_and_base_and_joints_still",)),
     # ---------------------------------------------------------------- CLI: one line, exit code 2
     M("cli-exit-1", "CLI exit code 2", "a bad invocation exits with 1",
