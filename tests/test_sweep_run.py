@@ -84,7 +84,7 @@ def test_four_trial_sweep_records_metrics_errors_and_manifest(embedded_ray, tmp_
 def test_worker_killed_mid_sweep_is_replaced_and_each_trial_recorded_once(embedded_ray, tmp_path):
     spec = parse_spec(stand_spec(8))
     out = tmp_path / "sweep"
-    killed, originals = [], []
+    killed, originals, later = [], [], set()
 
     def kill_a_worker(record, workers):
         if not killed:  # after the first trial: SIGKILL the process of another worker, which holds trials
@@ -92,11 +92,16 @@ def test_worker_killed_mid_sweep_is_replaced_and_each_trial_recorded_once(embedd
             victim = next(p for p in originals if p != record["worker"]["pid"])
             os.kill(victim, signal.SIGKILL)
             killed.append(victim)
+        else:  # the engine's workers at each later record
+            later.update(ray.get(p)["pid"] for p in workers.values())
 
     summary = run_sweep(spec, out, workers=2, progress=False, on_record=kill_a_worker)
     recs = assert_each_trial_once(out, spec)
     pids = [r["worker"]["pid"] for r in recs[1:] if r["worker"]]
-    assert killed and set(pids) - set(originals)  # a new worker process took the dead one's place
+    # A new worker process took the dead one's place: it is among the workers by the time the dead one's trials,
+    # run again, are recorded. Which worker runs them depends on the machine's speed (on a busy machine the other
+    # one may drain the queue before the new one has started), so the records' pids are not asserted on.
+    assert killed and later - set(originals)
     # after the kill the dead worker's pid can only be on trials it had finished before it died (their results
     # already returned, recorded afterwards), at most the trials it held in flight
     assert pids.count(killed[0]) <= IN_FLIGHT_PER_WORKER
