@@ -16,10 +16,13 @@ for the corners in order) rests on the three corners of its high diagonal and ro
 when the centre of pressure crosses it: a gap of a few mm is what made the rough-ground walks fall.
 
 `choose_foothold` plans a step's foothold from these: among the planner's candidate offsets (nearest
-first) the first within ``rest_search_m`` whose footprint passes the planner's flatness check, whose
-resting plane is within the pitch / roll limits, whose gap is at most ``rest_gap_tolerance_m`` and whose
-step passes the planner's step limits (width, length, ...); failing that, the one with the smallest gap
-within ``rest_search_m``, or beyond it the nearest that passes the checks. The foot is planned ON its resting
+first), each at the planned yaw and, where that hangs a corner, turned by the yaw changes ``rest_yaws_rad``
+(smallest first), the first within ``rest_search_m`` whose footprint passes the planner's flatness check,
+whose resting plane is within the pitch / roll limits, whose gap is at most ``rest_gap_tolerance_m`` and
+whose step passes the planner's step limits (width, length, ...); failing that, the one with the smallest
+gap within ``rest_search_m``, or beyond it the nearest that passes the checks. On a 3 cm field (Atlas,
+seeds 0-3, 24, 31, 35, 48) a 6 cm search at the planned yaw left 30 % of the footholds on three corners
+(gap > 1 mm, p90 2.4 mm); 10 cm and +/-0.05, 0.1 rad leave 9 % (p90 1.0 mm); at 5 cm 36 % -> 17 %. The foot is planned ON its resting
 plane (height, pitch and roll of the plane, not of a least-squares fit that lets some corners sink in and
 others hang).
 
@@ -38,7 +41,8 @@ import numpy as np
 from locoqp.vocabulary import FootPose, Side
 
 REST_GAP_TOLERANCE_M = 0.001  # a corner hanging less than this is pressed down by the soft contact under load
-REST_SEARCH_M = 0.06  # how far from the nominal foothold a spot with a small gap is looked for
+REST_SEARCH_M = 0.10  # how far from the nominal foothold a spot with a small gap is looked for (was 0.06)
+REST_YAWS_RAD = (0.0, 0.05, -0.05, 0.1, -0.1)  # yaw changes of the foot (rad) tried at each spot, the planned yaw first
 _ON_PLANE_M = 1e-6  # a corner this close to the resting plane carries the foot
 
 
@@ -111,27 +115,14 @@ def resting_support_at(planner, x: float, y: float, yaw: float) -> RestingSuppor
     return resting_support(poly, planner.terrain_height(xy[:, 0], xy[:, 1]).reshape(-1))
 
 
-def choose_foothold(planner, side: Side, x: float, y: float, yaw: float, offsets, stance: FootPose | None,
-                    what: str, rest_gap_tolerance_m: float = REST_GAP_TOLERANCE_M,
-                    rest_search_m: float = REST_SEARCH_M):
-    """The foothold of a step near (x, y, yaw) (see the module doc), or None when no candidate offset
-    (du, dv) (m, in the yawed frame, the planner's search order, nearest first) passes the footprint and
-    step checks. A small gap is searched for within ``rest_search_m`` of (x, y) only (a foot moved further
-    makes the next step longer): the first with gap <= rest_gap_tolerance_m, else the smallest gap there;
-    with none there, the nearest candidate further out that passes the checks.
-
-    planner: a `locoqp.planning.FootstepPlanner` (its terrain, limits, footprint samples and `check_step`);
-    stance: the stance foot of the step (None: no step check)."""
-    from .footsteps import FootstepPlanningError
-
+def _candidates(planner, px: np.ndarray, py: np.ndarray, yaw: float) -> tuple:
+    """For sole centres (px, py) (k,) (W, m) at `yaw`: W x, y, resting height, pitch, roll and gap of each candidate,
+    and whether it passes the planner's flatness check and the pitch / roll limits."""
     L = planner.limits
     c, s = math.cos(yaw), math.sin(yaw)
-    off = np.asarray(offsets, dtype=float).reshape(-1, 2)
-    px = x + c * off[:, 0] - s * off[:, 1]
-    py = y + s * off[:, 0] + c * off[:, 1]
     # the planner's flatness check of the inflated footprint (its least-squares plane), for all candidates
     su, sv = planner._samples[:, 0], planner._samples[:, 1]
-    z = planner.terrain_height(px[:, None] + c * su - s * sv, py[:, None] + s * su + c * sv).reshape(len(off), -1)
+    z = planner.terrain_height(px[:, None] + c * su - s * sv, py[:, None] + s * su + c * sv).reshape(len(px), -1)
     fit = z @ planner._fit_pinv.T
     resid = np.abs(fit @ planner._fit_matrix.T - z).max(axis=1)
     fit_pitch = -np.arctan(fit[:, 1])
@@ -139,20 +130,51 @@ def choose_foothold(planner, side: Side, x: float, y: float, yaw: float, offsets
     # the resting planes of the sole's corners
     P = planner._poly
     h = planner.terrain_height(px[:, None] + c * P[:, 0] - s * P[:, 1],
-                               py[:, None] + s * P[:, 0] + c * P[:, 1]).reshape(len(off), -1)
+                               py[:, None] + s * P[:, 0] + c * P[:, 1]).reshape(len(px), -1)
     rz, coef, above = _resting_planes(P, h, (0.0, 0.0))
     pitch = -np.arctan(coef[:, 1])
     roll = np.arctan(coef[:, 2] * np.cos(pitch))
-    gap = above.max(axis=1)
     ok = ((resid <= L.flatness_tolerance_m) & (np.abs(fit_pitch) <= L.max_foot_pitch_rad)
           & (np.abs(fit_roll) <= L.max_foot_roll_rad) & (np.abs(pitch) <= L.max_foot_pitch_rad)
           & (np.abs(roll) <= L.max_foot_roll_rad))
-    near = np.hypot(off[:, 0], off[:, 1]) <= rest_search_m + 1e-9
+    return px, py, rz, pitch, roll, above.max(axis=1), ok
+
+
+def choose_foothold(planner, side: Side, x: float, y: float, yaw: float, offsets, stance: FootPose | None,
+                    what: str, rest_gap_tolerance_m: float = REST_GAP_TOLERANCE_M,
+                    rest_search_m: float | None = None, rest_yaws_rad=None):
+    """The foothold of a step near (x, y, yaw) (see the module doc), or None when no candidate offset
+    (du, dv) (m, in the yawed frame, the planner's search order, nearest first) passes the footprint and
+    step checks. A small gap is searched for within ``rest_search_m`` of (x, y) only (a foot moved further
+    makes the next step longer): the first with gap <= rest_gap_tolerance_m, else the smallest gap there;
+    with none there, the nearest candidate further out that passes the checks. rest_yaws_rad: the yaw changes
+    tried (its first entry 0: the planned yaw), a turned candidate only where the planned yaw passes the checks
+    with a gap above the tolerance (on level treads the foot keeps its yaw). None: the module's defaults.
+
+    planner: a `locoqp.planning.FootstepPlanner` (its terrain, limits, footprint samples and `check_step`);
+    stance: the stance foot of the step (None: no step check)."""
+    from .footsteps import FootstepPlanningError
+
+    rest_yaws_rad = REST_YAWS_RAD if rest_yaws_rad is None else rest_yaws_rad
+    rest_search_m = REST_SEARCH_M if rest_search_m is None else rest_search_m
+    off = np.asarray(offsets, dtype=float).reshape(-1, 2)
+    c, s = math.cos(yaw), math.sin(yaw)
+    px0, py0 = x + c * off[:, 0] - s * off[:, 1], y + s * off[:, 0] + c * off[:, 1]
+    cands = [_candidates(planner, px0, py0, yaw + dyaw) for dyaw in rest_yaws_rad]
+    dist = np.tile(np.hypot(off[:, 0], off[:, 1]), len(cands))
+    turn = np.repeat(np.abs(np.asarray(rest_yaws_rad, dtype=float)), len(off))
+    px, py, rz, pitch, roll, gap, ok = (np.concatenate([c[k] for c in cands]) for k in range(7))
+    # a turned foot only where the planned yaw passes the checks but hangs a corner (never on level treads)
+    n = len(off)
+    ok[n:] &= np.tile(ok[:n] & (gap[:n] > rest_gap_tolerance_m), len(cands) - 1)
+    yaws = np.repeat(yaw + np.asarray(rest_yaws_rad, dtype=float), len(off))
+    order = np.lexsort((turn, dist))  # nearest first, the planned yaw first among equals
+    near = dist <= rest_search_m + 1e-9
     best = None  # (gap, pose): the smallest gap near (x, y)
-    for i in np.flatnonzero(ok).tolist():  # nearest first
+    for i in order[ok[order]].tolist():
         if best is not None and not near[i]:
             return best[1]
-        pose = FootPose(side, np.array([px[i], py[i], rz[i]]), yaw, float(pitch[i]), float(roll[i]))
+        pose = FootPose(side, np.array([px[i], py[i], rz[i]]), float(yaws[i]), float(pitch[i]), float(roll[i]))
         if stance is not None:
             try:
                 planner.check_step(stance, pose, what)
@@ -165,5 +187,5 @@ def choose_foothold(planner, side: Side, x: float, y: float, yaw: float, offsets
     return None if best is None else best[1]
 
 
-__all__ = ["REST_GAP_TOLERANCE_M", "REST_SEARCH_M", "RestingSupport", "choose_foothold", "corners_world", "resting_support",
-           "resting_support_at"]
+__all__ = ["REST_GAP_TOLERANCE_M", "REST_SEARCH_M", "REST_YAWS_RAD", "RestingSupport", "choose_foothold", "corners_world",
+           "resting_support", "resting_support_at"]
