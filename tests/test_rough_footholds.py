@@ -1,12 +1,14 @@
 """Footholds on rough ground (`locoqp.planning.footholds`): the resting plane of a rigid sole against an
 independent oracle (the same linear programme solved by scipy's linprog), and the planner's footholds on a
 height field resting on their corners (none sinks in, three or more touch), with smaller gaps than the
-unshifted spot."""
+unshifted spot; the wider, turning search leaves fewer feet on three corners, and never turns a foot on level
+treads."""
 
 import numpy as np
 import pytest
 from scipy.optimize import linprog
 
+import locoqp.planning.footholds as footholds
 from locoqp.planning import FootstepPlanner, StepLimits
 from locoqp.planning.footholds import corners_world, resting_support, resting_support_at
 from locoqp.simulation.terrain import Terrain
@@ -68,3 +70,46 @@ def test_planned_footholds_rest_on_their_corners(seed):
         gaps.append(rest.gap_m)
     # most footholds rest on (nearly) all four corners (the least-squares footholds before: median 2.2 mm)
     assert np.median(gaps) <= 2e-3
+
+
+def _walk(terrain, steps=12, speed=0.25):
+    planner = FootstepPlanner(StepLimits.atlas(), terrain.height)
+    fp = planner.plan_velocity(FootPose(Side.LEFT, np.array([0.0, 0.13, 0.0]), 0.0),
+                               FootPose(Side.RIGHT, np.array([0.0, -0.13, 0.0]), 0.0), speed, 0.0, 0.0, steps)
+    return planner, fp
+
+
+def _hanging(planner, fp):
+    """Footholds whose sole hangs a corner more than the tolerance (and a little) above the terrain."""
+    return sum(resting_support_at(planner, s.position[0], s.position[1], s.yaw).gap_m > 1.05 * footholds.REST_GAP_TOLERANCE_M
+               for s in fp.steps)
+
+
+def test_wider_turning_search_leaves_fewer_feet_on_three_corners(monkeypatch):
+    """Seeds whose Atlas walks fell (3 cm): the default search (10 cm, yaw changes up to 0.1 rad) against the
+    earlier one (6 cm, the planned yaw only), the negative control."""
+    now = sum(_hanging(*_walk(Terrain.rough(seed=k, amplitude_m=0.03))) for k in (24, 31, 48))
+    turned = sum(_walk(Terrain.rough(seed=k, amplitude_m=0.03))[1].steps[i].yaw != 0.0 for k in (24, 31, 48) for i in range(12))
+    monkeypatch.setattr(footholds, "REST_SEARCH_M", 0.06)
+    monkeypatch.setattr(footholds, "REST_YAWS_RAD", (0.0,))
+    before = sum(_hanging(*_walk(Terrain.rough(seed=k, amplitude_m=0.03))) for k in (24, 31, 48))
+    assert turned >= 1
+    assert now <= before - 3, (now, before)
+
+
+def test_level_treads_keep_the_planned_yaw_and_footholds(monkeypatch):
+    """On stairs every candidate rests on all four corners: the turning search never applies, the footholds are
+    those of the planned-yaw search."""
+    stairs = Terrain.stairs(start_x=0.5, n_steps=2, rise_m=0.1, run_m=0.4, landing_m=0.6)  # the stairs preset's
+
+    def plan():
+        return FootstepPlanner(StepLimits.atlas(), stairs.height).plan_to_goal(
+            FootPose(Side.LEFT, np.array([0.0, 0.13, 0.0]), 0.0), FootPose(Side.RIGHT, np.array([0.0, -0.13, 0.0]), 0.0),
+            (3.0, 0.0, 0.0))
+
+    fp = plan()
+    assert all(s.yaw == 0.0 for s in fp.steps) and max(s.position[2] for s in fp.steps) > 0.15
+    monkeypatch.setattr(footholds, "REST_YAWS_RAD", (0.0,))
+    monkeypatch.setattr(footholds, "REST_SEARCH_M", 0.06)
+    ref = plan()
+    assert [tuple(s.position) for s in fp.steps] == [tuple(s.position) for s in ref.steps]

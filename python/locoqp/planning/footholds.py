@@ -42,6 +42,7 @@ from locoqp.vocabulary import FootPose, Side
 
 REST_GAP_TOLERANCE_M = 0.001  # a corner hanging less than this is pressed down by the soft contact under load
 REST_SEARCH_M = 0.10  # how far from the nominal foothold a spot with a small gap is looked for (was 0.06)
+REST_ALONG_M = 0.06  # ... and at most this far along the foot (a longer shift made the next step too long)
 REST_YAWS_RAD = (0.0, 0.05, -0.05, 0.1, -0.1)  # yaw changes of the foot (rad) tried at each spot, the planned yaw first
 _ON_PLANE_M = 1e-6  # a corner this close to the resting plane carries the foot
 
@@ -142,7 +143,8 @@ def _candidates(planner, px: np.ndarray, py: np.ndarray, yaw: float) -> tuple:
 
 def choose_foothold(planner, side: Side, x: float, y: float, yaw: float, offsets, stance: FootPose | None,
                     what: str, rest_gap_tolerance_m: float = REST_GAP_TOLERANCE_M,
-                    rest_search_m: float | None = None, rest_yaws_rad=None):
+                    rest_search_m: float | None = None, rest_yaws_rad=None,
+                    rest_along_m: float | None = None):
     """The foothold of a step near (x, y, yaw) (see the module doc), or None when no candidate offset
     (du, dv) (m, in the yawed frame, the planner's search order, nearest first) passes the footprint and
     step checks. A small gap is searched for within ``rest_search_m`` of (x, y) only (a foot moved further
@@ -157,6 +159,7 @@ def choose_foothold(planner, side: Side, x: float, y: float, yaw: float, offsets
 
     rest_yaws_rad = REST_YAWS_RAD if rest_yaws_rad is None else rest_yaws_rad
     rest_search_m = REST_SEARCH_M if rest_search_m is None else rest_search_m
+    rest_along_m = REST_ALONG_M if rest_along_m is None else rest_along_m
     off = np.asarray(offsets, dtype=float).reshape(-1, 2)
     c, s = math.cos(yaw), math.sin(yaw)
     px0, py0 = x + c * off[:, 0] - s * off[:, 1], y + s * off[:, 0] + c * off[:, 1]
@@ -169,7 +172,9 @@ def choose_foothold(planner, side: Side, x: float, y: float, yaw: float, offsets
     ok[n:] &= np.tile(ok[:n] & (gap[:n] > rest_gap_tolerance_m), len(cands) - 1)
     yaws = np.repeat(yaw + np.asarray(rest_yaws_rad, dtype=float), len(off))
     order = np.lexsort((turn, dist))  # nearest first, the planned yaw first among equals
-    near = dist <= rest_search_m + 1e-9
+    # a spot moved along the foot by more than rest_along_m lengthens the next step beyond the limits
+    along = np.tile(np.abs(off[:, 0]), len(cands))
+    near = (dist <= rest_search_m + 1e-9) & (along <= rest_along_m + 1e-9)
     best = None  # (gap, pose): the smallest gap near (x, y)
     for i in order[ok[order]].tolist():
         if best is not None and not near[i]:
