@@ -102,10 +102,13 @@ def test_level_treads_keep_the_planned_yaw_and_footholds(monkeypatch):
     those of the planned-yaw search."""
     stairs = Terrain.stairs(start_x=0.5, n_steps=2, rise_m=0.1, run_m=0.4, landing_m=0.6)  # the stairs preset's
 
+    from locoqp.robots import Robot
+    from locoqp.scenarios.walking import plan_footsteps
+
+    robot = Robot.load("atlas")
+
     def plan():
-        return FootstepPlanner(StepLimits.atlas(), stairs.height).plan_to_goal(
-            FootPose(Side.LEFT, np.array([0.0, 0.13, 0.0]), 0.0), FootPose(Side.RIGHT, np.array([0.0, -0.13, 0.0]), 0.0),
-            (3.0, 0.0, 0.0))
+        return plan_footsteps(robot, "goal", goal=(3.0, 0.0, 0.0), height_fn=stairs.height)[0]
 
     fp = plan()
     assert all(s.yaw == 0.0 for s in fp.steps) and max(s.position[2] for s in fp.steps) > 0.15
