@@ -20,9 +20,11 @@ first), each at the planned yaw and, where that hangs a corner, turned by the ya
 (smallest first), the first within ``rest_search_m`` whose footprint passes the planner's flatness check,
 whose resting plane is within the pitch / roll limits, whose gap is at most ``rest_gap_tolerance_m`` and
 whose step passes the planner's step limits (width, length, ...); failing that, the one with the smallest
-gap within ``rest_search_m``, or beyond it the nearest that passes the checks. On a 3 cm field (Atlas,
-seeds 0-3, 24, 31, 35, 48) a 6 cm search at the planned yaw left 30 % of the footholds on three corners
-(gap > 1 mm, p90 2.4 mm); 10 cm and +/-0.05, 0.1 rad leave 9 % (p90 1.0 mm); at 5 cm 36 % -> 17 %. The foot is planned ON its resting
+gap within ``rest_search_m``, or beyond it the nearest that passes the checks. A candidate is at most
+``rest_along_m`` from the nominal spot along the foot (moved 10 cm back, the next step grew beyond the step
+length limit). Atlas, 50 seeds x 10 steps: a 6 cm search at the planned yaw left 25 % of the footholds on three
+corners at 3 cm (gap > 1.05 mm; p90 2.2 mm) and 33 % at 5 cm (p90 3.9 mm); 10 cm (6 cm along) with +/-0.05, 0.1
+rad leave 18 % (p90 1.8 mm) and 27 % (p90 3.0 mm). The foot is planned ON its resting
 plane (height, pitch and roll of the plane, not of a least-squares fit that lets some corners sink in and
 others hang).
 
@@ -151,7 +153,8 @@ def choose_foothold(planner, side: Side, x: float, y: float, yaw: float, offsets
     makes the next step longer): the first with gap <= rest_gap_tolerance_m, else the smallest gap there;
     with none there, the nearest candidate further out that passes the checks. rest_yaws_rad: the yaw changes
     tried (its first entry 0: the planned yaw), a turned candidate only where the planned yaw passes the checks
-    with a gap above the tolerance (on level treads the foot keeps its yaw). None: the module's defaults.
+    with a gap above the tolerance (on level treads the foot keeps its yaw). rest_along_m: the largest shift
+    along the foot of a spot searched for its gap. None: the module's defaults.
 
     planner: a `locoqp.planning.FootstepPlanner` (its terrain, limits, footprint samples and `check_step`);
     stance: the stance foot of the step (None: no step check)."""
