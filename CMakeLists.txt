@@ -141,6 +141,9 @@ if(LOCOQP_CONTROL_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/c
   target_include_directories(locoqp_control PUBLIC "$<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>")
   target_link_libraries(locoqp_control PUBLIC locoqp_solver locoqp_planning Eigen3::Eigen PRIVATE pinocchio::pinocchio)
   target_compile_options(locoqp_control PRIVATE ${LOCOQP_WARNINGS})
+  # Pinocchio's target brings -fopenmp; with it Eigen would run large matrix products on an OpenMP team, a
+  # thread hand-off on the control tick (and libgomp in every link line). The tick stays on the caller's thread.
+  target_compile_definitions(locoqp_control PRIVATE EIGEN_DONT_PARALLELIZE)
   locoqp_add_module(_control cpp/bindings/control_module.cpp cpp/bindings/walking_bindings.cpp)
   target_link_libraries(_control PRIVATE locoqp_control)
   # Test and benchmark hooks (allocation tracing, failure injection): a module of their own, which no shipped
