@@ -41,3 +41,17 @@ def test_video_recorder_writes_frames_at_its_rate(plant, view, tmp_path):
             rec.capture()
     assert rec.n_frames == 5  # at t = 0.001 (first capture), 0.05, 0.10, 0.15, 0.20
     assert path.stat().st_size > 1000
+
+
+def test_headless_backend_is_chosen_before_any_subpackage_imports_mujoco():
+    """MuJoCo fixes its GL backend at import; `locoqp.robots` imports it (MJCF input) before `locoqp.simulation`
+    does, so the EGL default must come from the package root. Without it the render tests above skip and `--video`
+    fails on a headless machine."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "MUJOCO_GL")}
+    code = "import sys, os, locoqp.robots; print('mujoco' in sys.modules, os.environ.get('MUJOCO_GL'))"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["True", "egl"]

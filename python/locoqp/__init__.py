@@ -14,7 +14,15 @@ The top-level names are loaded on first use, so that ``import locoqp`` stays che
 are imported only by the stages that need them).
 """
 
+import os as _os
+import sys as _sys
 from importlib import import_module as _import_module
+
+# Headless rendering: MuJoCo picks its GL backend when it is first imported, and several subpackages import it
+# (robots.mjcf, simulation), so the default is set here, before any of them: EGL when there is no display and
+# the user chose no backend (MUJOCO_GL=glfw|egl|osmesa is left as it is).
+if "mujoco" not in _sys.modules and "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
+    _os.environ["MUJOCO_GL"] = "egl"
 
 __version__ = "0.1.0"
 
