@@ -111,25 +111,10 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
   c.outside_support = !steps_left && c.holdable_margin_m + params_.stepper.margin_m < 0.0;
   if (plan_is_recovery && steps_left) {  // its own DCM is outside until the step is down: re-aim if it must
     const int i = plan.stepInFlight(t_s);
-    if (i < 0) {  // the weight shift before the lift-off: a push still acting may call for another step
-      const PlannedStep& s = steps.front();
-      if (t_s >= s.t_liftoff_s || t_s - last_replan_s_ < params_.min_replan_interval_s) return c;
-      // does the planned step still capture the DCM predicted at its touch-down (its ZMP knots, the rest of the
-      // shift)? If not, and a step chosen now (lift-off kept, query: shift_s) does and differs: re-plan
-      const double w = omega();
-      const Eigen::Vector2d xi_lo = predictCapturePoint(c.xi_W, planned_.zmp_shift_W, w, s.t_liftoff_s - t_s);
-      const Eigen::Vector2d xi_td = predictCapturePoint(xi_lo, planned_.zmp_swing_W, w, s.t_touchdown_s - s.t_liftoff_s);
-      const Eigen::Vector2d target = (s.swing.p0_W + s.swing.dp_W).head<2>();
-      measureFeet(dyn);
-      const int stance = 1 - s.side;
-      stepper_.feetPolygon(SolePose2{sole_W_[stance].head<2>(), yawOf(R_WF_[stance])},
-                           SolePose2{target, planned_.yaw_target_rad}, hull_);
-      if (hull_.contains(xi_td)) return c;
-      captureFeasible(t_s, plan, dyn);
-      c.triggered = decision_.capturable && (decision_.swing_side != s.side ||
-                                             (decision_.p_target_W - target).norm() > params_.reaim_distance_m);
-      return c;
-    }
+    // No re-choice during the weight shift before the lift-off: choosing the step again there (a push still
+    // acting) cost Atlas standing 107 -> 92 N s from the left and 141 -> 89 from the right, and its walking
+    // push grid was 109 of 128 with it against 110 without (README, push section)
+    if (i < 0) return c;
     const PlannedStep& s = plan.steps()[static_cast<std::size_t>(i)];
     c.in_recovery_swing = true;
     // the first recovery step that cannot capture is not yet a fall (the ankles and hips save some of them);
@@ -203,7 +188,6 @@ std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::replan(double t_s, cons
   const int in_flight = plan.stepInFlight(t_s);
   const StepQuery& q = query(t_s, plan, dyn, in_flight);
   decision_ = stepper_.chooseStep(q);
-  planned_ = decision_;
   const StepDecision& d = decision_;
   const int swing = d.swing_side, stance = 1 - swing;
   const Eigen::Vector2d p_st = q.feet[static_cast<std::size_t>(stance)].p_W;

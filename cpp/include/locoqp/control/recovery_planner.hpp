@@ -11,12 +11,6 @@
 ///     that cannot capture is not taken while the support may still hold the DCM);
 ///   - while the plan still has steps (walking): |xi - xi_d| > walking_error_m, xi_d = x_d + x_d_dot / omega of
 ///     the ZMP plan's nominal COM state (the LQR absorbs smaller errors by moving the ZMP within the support).
-///   - during the weight shift of a recovery plan (before its lift-off): when the planned step no longer captures the
-///     DCM predicted at its touch-down (with the plan's ZMP over the rest of the shift and the swing), the best step
-///     from double support is chosen again, with the lift-off kept (StepQuery::shift_s: the rest of the shift); a
-///     re-plan when that one captures and takes the other foot or lies more than reaim_distance_m from the planned
-///     foothold (a push still acting when the step was planned: the walking trigger fires within the first ticks of
-///     a push, on a DCM that is still moving);
 ///   - while a recovery step is in flight (its own DCM is outside the support by design): the best step from
 ///     now is chosen again (captureFeasible: a fall is predicted when no chain of up to
 ///     CapturePointStepper::kMaxCaptureSteps steps from it captures, StepDecision::steps_to_capture, in a second
@@ -151,7 +145,6 @@ class RecoveryPlanner {
   int uncaptured_steps_ = 0;                // recovery steps in flight that neither one nor two steps captured
   double uncaptured_liftoff_s_ = -1e300;    // the lift-off of the last of them (a re-aimed step keeps it)
   bool following_recovery_ = false;         // the last check() was on a plan of this planner
-  StepDecision planned_;                    // the step of the last recovery plan made
 };
 
 }  // namespace locoqp
