@@ -88,7 +88,6 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
   const double w = omega();
   c.xi_W = capturePoint(dyn.com_position().head<2>(), dyn.com_velocity().head<2>(), w);
   c.triggered = false;
-  following_recovery_ = plan_is_recovery;
   const std::vector<PlannedStep>& steps = plan.steps();
   const bool steps_left = !steps.empty() && t_s < steps.back().t_touchdown_s;
   c.standing = !steps_left;
@@ -162,9 +161,7 @@ StepQuery& RecoveryPlanner::query(double t_s, const WalkingPlanTable& plan, cons
   q.zmp_W = plan.zmpPlan().zmpReference(std::max(t_s, plan.zmpPlan().startTime()));
   for (int side = 0; side < 2; ++side) q.feet[side] = SolePose2{sole_W_[side].head<2>(), yawOf(R_WF_[side])};
   q.swing_side = -1;
-  q.min_swing_s = q.max_swing_s = q.shift_s = -1.0;
-  if (step_in_flight < 0 && following_recovery_ && !plan.steps().empty() && t_s < plan.steps().front().t_liftoff_s)
-    q.shift_s = plan.steps().front().t_liftoff_s - t_s;  // a recovery plan's weight shift: its lift-off is kept
+  q.min_swing_s = q.max_swing_s = -1.0;
   if (step_in_flight >= 0) {
     const PlannedStep& s = plan.steps()[static_cast<std::size_t>(step_in_flight)];
     q.swing_side = s.side;

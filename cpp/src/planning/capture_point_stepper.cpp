@@ -209,9 +209,8 @@ void CapturePointStepper::chooseFrom(const StepQuery& q) {
   const double m = params_.margin_m;
   feetPolygon(q.feet[0], q.feet[1], poly_, m);
   shift_zmp_ = poly_.nearestPoint(q.xi_W);
-  const double shift = q.shift_s >= 0.0 ? q.shift_s : params_.weight_shift_s;
-  tryFoot(q, first, shift);
-  tryFoot(q, 1 - first, shift);
+  tryFoot(q, first, params_.weight_shift_s);
+  tryFoot(q, 1 - first, params_.weight_shift_s);
 }
 
 void CapturePointStepper::tryFoot(const StepQuery& q, int swing, double shift) {

@@ -144,7 +144,6 @@ class RecoveryPlanner {
   double last_replan_s_ = -1e300;
   int uncaptured_steps_ = 0;                // recovery steps in flight that neither one nor two steps captured
   double uncaptured_liftoff_s_ = -1e300;    // the lift-off of the last of them (a re-aimed step keeps it)
-  bool following_recovery_ = false;         // the last check() was on a plan of this planner
 };
 
 }  // namespace locoqp

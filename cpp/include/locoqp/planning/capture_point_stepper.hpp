@@ -122,7 +122,6 @@ struct StepQuery {
   int swing_side = -1;        ///< -1: choose (from standing / double support); 0 or 1: a step in flight
   double min_swing_s = -1.0;  ///< a step in flight: its remaining swing bounds (s); < 0: the params'
   double max_swing_s = -1.0;
-  double shift_s = -1.0;      ///< from double support: the weight shift before lift-off (s); < 0: the params'
 };
 
 struct StepDecision {
