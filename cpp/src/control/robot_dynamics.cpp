@@ -6,6 +6,7 @@
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -151,6 +152,32 @@ RobotDynamics::RobotDynamics(std::shared_ptr<const RobotModel> model) : model_(s
     }
     support_columns_.push_back(std::move(cols));
   }
+  // H's structure from the tree (Featherstone's lambda and subtree): a joint's first velocity index has the last index
+  // of its parent joint as parent (none for a root joint), its other indices the one before; the subtree of index r
+  // in joint J runs from r to the end of J's subtree's (contiguous) indices. With mimic joints: dense.
+  h_supports_.assign(nv, {});
+  h_span_.assign(nv, 0);
+  std::vector<int> parent(nv, -1);
+  for (pinocchio::JointIndex jj = 1; jj < static_cast<pinocchio::JointIndex>(m.njoints); ++jj) {
+    const int first = m.joints[jj].idx_v(), count = m.joints[jj].nv();
+    const pinocchio::JointIndex pj = m.parents[jj];
+    int end = first + count;
+    for (const pinocchio::JointIndex s : m.subtrees[jj]) end = std::max(end, m.joints[s].idx_v() + m.joints[s].nv());
+    for (int k = 0; k < count; ++k) {
+      parent[first + k] = k > 0 ? first + k - 1 : (pj > 0 ? m.joints[pj].idx_v() + m.joints[pj].nv() - 1 : -1);
+      h_span_[first + k] = end - (first + k);
+    }
+  }
+  for (int j = 0; j < nv; ++j) {
+    std::vector<int>& up = h_supports_[j];
+    if (m.mimicking_joints.empty()) {
+      for (int i = parent[j]; i >= 0; i = parent[i]) up.push_back(i);
+      std::reverse(up.begin(), up.end());
+    } else {
+      for (int i = 0; i < j; ++i) up.push_back(i);
+      h_span_[j] = nv - j;
+    }
+  }
   R_WF_.assign(model_->num_contact_bodies(), Eigen::Matrix3d::Identity());
   p_WF_.assign(model_->num_contact_bodies(), Eigen::Vector3d::Zero());
   J_WF_.assign(model_->num_contact_bodies(), Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, nv));
@@ -178,7 +205,16 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
     pinocchio::nonLinearEffects(m, d, q, v);
     pinocchio::crba(m, d, q, pinocchio::Convention::WORLD);
   }
-  d.M.triangularView<Eigen::StrictlyLower>() = d.M.transpose();  // H_ refers to data.M (no copy)
+  // H_ refers to data.M (no copy). Its lower triangle from the upper one, on the structural non-zeros only (column
+  // j below the diagonal: rows j+1 .. j+span-1, contiguous); the other entries stay the zeros of data.M's start.
+  if (m.mimicking_joints.empty()) {
+    for (int j = 0; j < m.nv; ++j) {
+      const int below = h_span_[j] - 1;
+      if (below > 0) d.M.col(j).segment(j + 1, below) = d.M.row(j).segment(j + 1, below).transpose();
+    }
+  } else {
+    d.M.triangularView<Eigen::StrictlyLower>() = d.M.transpose();
+  }
   const double mass = d.mass[0];
   p_WCom_ = d.com[0];
   J_com_ = d.Ag.topRows<3>() / mass;

@@ -114,10 +114,16 @@ void SwingFootTask::apply(const RobotDynamics& dyn, const Eigen::Ref<const Eigen
   Eigen::Matrix<double, 6, 6> M = J_leg_ * J_leg_.transpose();
   double lambda2 = params_.damping * params_.damping;
   if (params_.singular_damping > 0.0) {  // sigma_min^2 = the smallest eigenvalue of J_leg J_leg'
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(M, Eigen::EigenvaluesOnly);
-    const double s2 = std::max(0.0, eig.eigenvalues()[0]);
     const double eps2 = params_.singular_value_threshold * params_.singular_value_threshold;
-    if (s2 < eps2) lambda2 += params_.singular_damping * params_.singular_damping * (1.0 - s2 / eps2);
+    // sigma_min^2 >= eps2 exactly when M - eps2 I is positive semi-definite: a Cholesky factorization that succeeds
+    // shows it (no extra damping) at a fraction of the eigenvalue solve's cost; only a near-singular leg needs s2.
+    Eigen::Matrix<double, 6, 6> shifted = M;
+    shifted.diagonal().array() -= eps2;
+    if (shifted.llt().info() != Eigen::Success) {
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(M, Eigen::EigenvaluesOnly);
+      const double s2 = std::max(0.0, eig.eigenvalues()[0]);
+      if (s2 < eps2) lambda2 += params_.singular_damping * params_.singular_damping * (1.0 - s2 / eps2);
+    }
   }
   last_damping_ = std::sqrt(lambda2);
   M.diagonal().array() += lambda2;

@@ -341,6 +341,9 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
 
   // Contact rows and bounds. With the same active points as the last tick every tick writes the same entries of A
   // (the rest stays zero): A is cleared only when the active set changed (step() sets a_stale_).
+  // An inactive point's entries (its G and P columns, its bounds) are the same zeros every tick: they are written only
+  // on the tick its point set changed.
+  const bool set_changed = a_stale_;
   if (a_stale_) {
     A_.setZero();
     a_stale_ = false;
@@ -377,6 +380,7 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
     const std::vector<int>& support = dyn_.contact_body_support_columns(body);
     for (int k = first; k < first + count; ++k) {
       const bool active = (point_mask_ >> k) & 1u;
+      if (!active && !set_changed) continue;
       const int o_k = o_beta + 4 * k;
       for (const int c : support) {
         Eigen::Matrix<double, 1, 4> g_c = Eigen::Matrix<double, 1, 4>::Zero();
@@ -416,11 +420,21 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
   b_.head<6>() = -C.head<6>();
 
   // Torque rows: tau = H_a q_ddot + C_a - G_a beta within [tau_min, tau_max] (the beta columns are written above, the
-  // eta columns stay zero). Column j of H_a = H[6:, :] is H[6:, j]: one pass writes it and its negation.
+  // eta columns stay zero). Column j of H_a = H[6:, :] is H[6:, j]: one pass writes it and its negation, on H's
+  // structural non-zeros only (RobotDynamics::mass_matrix_column_supports / _span: j's ancestors' rows and its
+  // subtree's contiguous rows); the other entries keep the zeros they got at construction.
   for (int j = 0; j < nv_; ++j) {
-    const auto H_a_j = H.col(j).tail(na_);
-    P_.col(j).head(na_) = H_a_j;
-    P_.col(j).tail(na_) = -H_a_j;
+    for (const int i : dyn_.mass_matrix_column_supports(j)) {
+      if (i < 6) continue;
+      P_(i - 6, j) = H(i, j);
+      P_(na_ + i - 6, j) = -H(i, j);
+    }
+    const int lo = std::max(j, 6), len = j + dyn_.mass_matrix_column_span(j) - lo;
+    if (len > 0) {
+      const auto H_sub = H.col(j).segment(lo, len);
+      P_.col(j).segment(lo - 6, len) = H_sub;
+      P_.col(j).segment(na_ + lo - 6, len) = -H_sub;
+    }
   }
   f_.head(na_) = params_.tau_max - C.tail(na_);
   f_.tail(na_) = C.tail(na_) - params_.tau_min;

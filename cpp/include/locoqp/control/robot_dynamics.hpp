@@ -69,6 +69,13 @@ class RobotDynamics {
   /// Jacobian J_WF and its points' rows of contact_jacobian() can be nonzero: the joints supporting the body. Every
   /// other column of those rows is exactly zero at every state.
   const std::vector<int>& contact_body_support_columns(int i) const { return support_columns_.at(i); }
+  /// The structural non-zeros of column j of H(q) (the same at every q): the rows mass_matrix_column_supports(j)
+  /// (the velocity indices that j's joint descends from, ascending, all < j) and the contiguous rows
+  /// j .. j + mass_matrix_column_span(j) - 1 (j and the indices of its joint's subtree; Featherstone, "Rigid Body
+  /// Dynamics Algorithms", 2008, sec. 6.4: H_ij = 0 unless i is an ancestor of j or j of i). Every other entry of
+  /// column j is exactly zero at every state. For a model with mimic joints: all rows (no structure used).
+  const std::vector<int>& mass_matrix_column_supports(int j) const { return h_supports_.at(j); }
+  int mass_matrix_column_span(int j) const { return h_span_.at(j); }
   /// Column i: twist of contact body i (see the file comment), 6 x Nb.
   const Eigen::Matrix<double, 6, Eigen::Dynamic>& contact_body_twists() const { return V_WF_; }
   /// Column i: classical acceleration of contact body i at zero q_ddot, 6 x Nb.
@@ -104,6 +111,8 @@ class RobotDynamics {
   std::vector<Eigen::Vector3d> p_WF_;
   std::vector<Eigen::Matrix<double, 6, Eigen::Dynamic>> J_WF_;
   std::vector<std::vector<int>> support_columns_;  // per contact body, see contact_body_support_columns()
+  std::vector<std::vector<int>> h_supports_;  // per column of H, see mass_matrix_column_supports()
+  std::vector<int> h_span_;                   // per column of H, see mass_matrix_column_span()
   Eigen::Matrix<double, 6, Eigen::Dynamic> V_WF_, A_WF_;
 };
 
