@@ -20,6 +20,7 @@
 #include "locoqp/control/robot_model.hpp"
 #include "locoqp/control/swing_foot_task.hpp"
 #include "locoqp/control/whole_body_controller.hpp"
+#include "numpy_out.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -217,7 +218,7 @@ NB_MODULE(_control, m) {
            [](WholeBodyController& c, double t, CRef q, CRef v, std::uint32_t mask, const ZmpPlanSample& plan, CRef q_des,
               CRef v_des, CRef a_des) {
              c.step(t, q, v, mask, plan, q_des, v_des, a_des);
-             return c.tau();
+             return bindings::freshVector(c.tau());
            },
            "t"_a, "q"_a, "v"_a, "contact_mask"_a, "plan"_a, "q_des"_a, "v_des"_a, "a_des"_a,
            "One tick with a ZMP plan sample; returns tau (na,)")
@@ -225,7 +226,7 @@ NB_MODULE(_control, m) {
            [](WholeBodyController& c, double t, CRef q, CRef v, std::uint32_t mask, const ZmpPlan& plan, CRef q_des,
               CRef v_des, CRef a_des) {
              c.step(t, q, v, mask, plan, q_des, v_des, a_des);
-             return c.tau();
+             return bindings::freshVector(c.tau());
            },
            "t"_a, "q"_a, "v"_a, "contact_mask"_a, "plan"_a, "q_des"_a, "v_des"_a, "a_des"_a,
            "One tick, sampling a C++ ZmpPlan at t; returns tau (na,)")

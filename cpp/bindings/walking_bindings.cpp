@@ -20,6 +20,7 @@
 #include "locoqp/control/support_tracker.hpp"
 #include "locoqp/control/walking_controller.hpp"
 #include "locoqp/control/walking_plan_table.hpp"
+#include "numpy_out.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -250,7 +251,7 @@ void bindWalking(nb::module_& m) {
              const int l = PyObject_IsTrue(left.ptr()), r = PyObject_IsTrue(right.ptr());
              if (l < 0 || r < 0) throw nb::python_error();
              c.step(t, q, v, l != 0, r != 0);
-             return c.tau();
+             return bindings::freshVector(c.tau());
            },
            "t"_a, "q"_a, "v"_a, "left_contact"_a, "right_contact"_a, "One tick with measured contact; returns tau (na,)")
       .def("step_points",
@@ -258,14 +259,14 @@ void bindWalking(nb::module_& m) {
              const int l = PyObject_IsTrue(left.ptr()), r = PyObject_IsTrue(right.ptr());
              if (l < 0 || r < 0) throw nb::python_error();
              c.stepWithPoints(t, q, v, l != 0, r != 0, fn_points_N);
-             return c.tau();
+             return bindings::freshVector(c.tau());
            },
            "t"_a, "q"_a, "v"_a, "left_contact"_a, "right_contact"_a, "fn_points_N"_a,
            "One tick with measured contact and each contact point's normal force (2 K, left's K then right's, N)")
       .def("step_open_loop",
            [](WalkingController& c, double t, CRef q, CRef v) {
              c.stepOpenLoop(t, q, v);
-             return c.tau();
+             return bindings::freshVector(c.tau());
            },
            "t"_a, "q"_a, "v"_a, "One tick with the planned contacts taken as measured; returns tau (na,)")
       .def("reset", &WalkingController::reset)
