@@ -4,7 +4,8 @@ The oracle is the Python loop itself (`run_loop(..., compiled=False)`): the same
 give the same log row by row (every channel but the clock readings, bit for bit), the same touch-downs and landings, the
 same final state and the same fall outcome; with pushes (applied in C++), recovery steps and the re-plan after them too.
 The negative controls: the same comparison on a walk started 1e-9 rad/s apart in one joint's velocity, and on a push
-1 ms longer, finds the logs different.
+1 ms longer, finds the logs different. On boxes (steps, stairs) the C++ fall check's ground height is checked against
+`Terrain.height` point by point, and a walk that starts on a yawed platform logs the same ticks in both loops.
 """
 
 from __future__ import annotations
@@ -17,10 +18,11 @@ import pytest
 from locoqp.reports.log import TIMING_CHANNELS
 from locoqp.scenarios import SCENARIOS, Scenario, ScenarioOptions
 from locoqp.scenarios.runner import run_loop
-from locoqp.simulation.mujoco_loop import loop_module
+from locoqp.simulation.mujoco_loop import ground_tables, loop_module
 from locoqp.scenarios.pushes import PushSpec
 from locoqp.simulation.disturbances import Drag
 from locoqp.simulation.estimation import StateEstimator, StateNoise
+from locoqp.simulation.terrain import Box, HeightField, Terrain
 
 pytestmark = pytest.mark.skipif(loop_module() is None, reason="locoqp._mujoco_loop is not built for this MuJoCo")
 
@@ -170,7 +172,8 @@ def test_the_comparison_finds_a_push_one_substep_longer():
 
 
 def test_loops_that_need_python_per_tick_run_in_python():
-    """A drag (applied in Python before each substep), state noise or an on_tick callback: the Python loop runs."""
+    """A drag (applied in Python before each substep), state noise, an on_tick callback or a height field: the
+    Python loop runs."""
     s = walk(duration_s=0.02)
     s.plant.add_disturbance(Drag(bodies=(s.robot.root_link,), damping_Ns_per_m=1.0, below_height_m=0.1))
     assert run(s, True).extras["loop"] == "Python"
@@ -179,3 +182,44 @@ def test_loops_that_need_python_per_tick_run_in_python():
     s = walk(duration_s=0.02)
     s.plant.estimator = StateEstimator(s.robot.nq, s.robot.nv, StateNoise(seed=1))
     assert run(s, True).extras["loop"] == "Python"
+    s = walk(duration_s=0.02)
+    s.plant.terrain = Terrain([HeightField()])  # a height field's ground height is not in the C++ loop
+    assert run(s, True).extras["loop"] == "Python"
+
+
+# A yawed platform the robot starts on (5 cm), a step beyond it and the stairs preset's flight further on.
+BOXES = [Box((0.2, 0.0, 0.025), (2.0, 1.2, 0.05), yaw=0.3), Box((1.5, 0.3, 0.06), (0.4, 0.5, 0.12), yaw=-1.1),
+         *Terrain.stairs(start_x=2.0, n_steps=2, rise_m=0.1, run_m=0.4, landing_m=0.6).pieces]
+
+
+def test_the_c_loops_ground_height_is_the_terrains_to_the_bit():
+    """The C++ ground height (module ground_height, what the fall check subtracts) against `Terrain.height` at points
+    spread over the boxes, their edges and the flat ground around them, and on flat ground (no box)."""
+    terrain = Terrain(BOXES)
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(-1.5, 5.5, 4000), rng.uniform(-1.2, 1.2, 4000)
+    corners = np.array([[b.center[0] + sx * 0.5 * b.size[0] * np.cos(b.yaw) - sy * 0.5 * b.size[1] * np.sin(b.yaw),
+                         b.center[1] + sx * 0.5 * b.size[0] * np.sin(b.yaw) + sy * 0.5 * b.size[1] * np.cos(b.yaw)]
+                        for b in BOXES for sx in (-1, 1) for sy in (-1, 1)])
+    x, y = np.concatenate([x, corners[:, 0], corners[:, 0] + 1e-12]), np.concatenate([y, corners[:, 1], corners[:, 1]])
+    h = loop_module().ground_height(ground_tables(terrain), x, y)
+    assert np.array_equal(h, terrain.height(x, y))
+    assert len(np.unique(h)) == 5  # 0, the two boxes' tops (5, 12 cm) and the flight's 10 and 20 cm
+    assert not loop_module().ground_height(ground_tables(Terrain()), x, y).any()
+
+
+def on_a_platform(compiled, duration_s=0.8):
+    spec = dataclasses.replace(SCENARIOS["stairs"], terrain=lambda seed: Terrain(BOXES[:1]))
+    s = Scenario(spec, ScenarioOptions(robot="talos", duration_s=duration_s, goal=(0.6, 0.0, 0.0))).prepare()
+    z0 = float(s.plant.true_state()[0][2])
+    return s, run(s, compiled), z0
+
+
+def test_a_walk_on_boxes_logs_the_same_ticks_in_both_loops():
+    """The stairs preset's walk, started on the yawed 5 cm platform: it runs in C++ and logs the same rows (the base
+    height above the platform, not above z = 0) and ends in the same state as the Python loop."""
+    (a, out_a, z0), (b, out_b, _) = on_a_platform(True), on_a_platform(False)
+    assert out_a.extras["loop"] == "C++" and out_b.extras["loop"] == "Python"
+    assert differing_channels(out_a, out_b) == []
+    assert np.array_equal(a.plant.data.qpos, b.plant.data.qpos) and np.array_equal(a.plant.data.qvel, b.plant.data.qvel)
+    assert out_a.log.arrays()["base_height_m"][0] == z0 - 0.05  # measured from the platform's top

@@ -12,6 +12,10 @@
 // time.thread_time): loop_time_s (the whole tick), controller_time_s (walking tick, touch-down bookkeeping,
 // the tick's info and references), sim_step_time_s (the mj_step calls alone).
 //
+// Ground: the fall check's base height is q[2] minus the terrain's top surface under the base (Terrain.height): flat
+// ground at 0 and yawed boxes (steps, stairs), each box a centre (x, y), (cos yaw, sin yaw), half sizes and its top z
+// as Python computes them, tested as Box.height does: lx = c dx + s dy, ly = -s dx + c dy, inside when
+// |lx| <= half_x and |ly| <= half_y; the height is max(0, the tops of the boxes that hold the point).
 // State: q = qpos[q_gather] (the base quaternion reordered (w, x, y, z) -> (x, y, z, w) by the gather),
 // v = qvel[v_gather] except v[0:3] = R_WB^T qvel[a:a+3] with R_WB of the normalized quaternion (MuJoCo's free-joint
 // linear velocity is in W, Pinocchio's in the base frame B).
@@ -38,6 +42,7 @@
 #include <time.h>
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -76,6 +81,36 @@ T scalar(const nb::dict& d, const char* key) {
   return nb::cast<T>(d[key]);
 }
 
+/// The terrain's boxes (module doc), from the config's ground_box_* tables.
+struct GroundBoxes {
+  Array<const double, 2> xy, cos_sin, half_xy;
+  Array<const double, 1> top_z;
+
+  explicit GroundBoxes(const nb::dict& cfg)
+      : xy(take<const double, 2>(cfg, "ground_box_xy")),
+        cos_sin(take<const double, 2>(cfg, "ground_box_cos_sin")),
+        half_xy(take<const double, 2>(cfg, "ground_box_half_xy")),
+        top_z(take<const double, 1>(cfg, "ground_box_top_z")) {
+    const std::size_t n = top_z.shape(0);
+    if (xy.shape(0) != n || xy.shape(1) != 2 || cos_sin.shape(0) != n || cos_sin.shape(1) != 2 || half_xy.shape(0) != n ||
+        half_xy.shape(1) != 2)
+      throw std::invalid_argument("MujocoWalkingLoop: the ground box tables must have one row per box (xy, cos_sin, "
+                                  "half_xy: (boxes, 2))");
+  }
+
+  /// The top surface under (x, y) (m, W), as Terrain.height: 0, or the highest box whose yawed rectangle holds (x, y).
+  double height(double x, double y) const {
+    double h = 0.0;
+    for (std::size_t k = 0; k < top_z.shape(0); ++k) {
+      const double c = cos_sin(k, 0), s = cos_sin(k, 1);
+      const double dx = x - xy(k, 0), dy = y - xy(k, 1);
+      const double lx = c * dx + s * dy, ly = -s * dx + c * dy;
+      if (std::abs(lx) <= half_xy(k, 0) && std::abs(ly) <= half_xy(k, 1)) h = std::max(h, top_z(k));
+    }
+    return h;
+  }
+};
+
 /// One tick's robot contacts (the fields of locoqp.simulation.contacts.ContactReading).
 struct ContactSums {
   double f_W[2][3], fn_N[2], p_W_cop_feet[2][3], p_W_cop[3], moment[2][3], non_foot_force_N;
@@ -86,7 +121,7 @@ struct ContactSums {
 class MujocoWalkingLoop {
  public:
   MujocoWalkingLoop(nb::object model, nb::object data, WalkingController& walk, const nb::dict& cfg, const nb::dict& log)
-      : model_obj_(std::move(model)), data_obj_(std::move(data)), walk_(walk) {
+      : model_obj_(std::move(model)), data_obj_(std::move(data)), walk_(walk), ground_(cfg) {
     m_ = reinterpret_cast<const mjModel*>(nb::cast<std::uintptr_t>(model_obj_.attr("_address")));
     d_ = reinterpret_cast<mjData*>(nb::cast<std::uintptr_t>(data_obj_.attr("_address")));
     if (mj_version() != mjVERSION_HEADER)
@@ -321,7 +356,7 @@ class MujocoWalkingLoop {
     readState();
     readContacts();
     const ContactSums& c = contacts_;
-    const double base_height = q_[2] - 0.0;  // flat ground at height 0 (the loop's fast path is for flat ground)
+    const double base_height = q_[2] - ground_.height(q_[0], q_[1]);
     if (base_height < fall_height_m_ || c.non_foot_force_N > fall_force_N_) {
       fell_ = true;
       fall_time_s_ = t;
@@ -425,6 +460,7 @@ class MujocoWalkingLoop {
   const mjModel* m_ = nullptr;
   mjData* d_ = nullptr;
   WalkingController& walk_;
+  GroundBoxes ground_;
   Array<const std::int64_t, 1> q_gather_, v_gather_, actuators_, td_side_, push_body_;
   Array<const double, 2> push_p_B_, push_f_W_;
   Array<const double, 1> push_start_, push_duration_;
@@ -465,6 +501,16 @@ NB_MODULE(_mujoco_loop, m) {
   m.attr("NON_FINITE_TORQUE") = static_cast<int>(kNonFiniteTorque);
   m.attr("DIVERGED") = static_cast<int>(kDiverged);
   m.attr("AFTER_RECOVERY") = static_cast<int>(kAfterRecovery);
+  m.def("ground_height",
+        [](const nb::dict& tables, Array<const double, 1> x, Array<const double, 1> y) {
+          if (x.shape(0) != y.shape(0)) throw std::invalid_argument("ground_height: x and y must have the same length");
+          const GroundBoxes ground(tables);
+          Eigen::VectorXd h(static_cast<Eigen::Index>(x.shape(0)));
+          for (std::size_t i = 0; i < x.shape(0); ++i) h[static_cast<Eigen::Index>(i)] = ground.height(x(i), y(i));
+          return h;
+        },
+        "tables"_a, "x"_a, "y"_a,
+        "The C++ loop's ground height (m) at each (x, y) for the ground_box_* tables (mujoco_loop.ground_tables)");
   nb::class_<MujocoWalkingLoop>(m, "MujocoWalkingLoop", "The walking loop's ticks in C++ (module doc)")
       .def(nb::init<nb::object, nb::object, WalkingController&, const nb::dict&, const nb::dict&>(), "model"_a, "data"_a,
            "walking"_a, "config"_a, "log"_a, nb::keep_alive<1, 4>(),

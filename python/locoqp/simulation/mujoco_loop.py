@@ -17,8 +17,11 @@ its recovery plan has settled (the module's AFTER_RECOVERY), for the re-plan to 
 taken from the new plan, as in the Python loop), then goes on in C++. That tick's controller_time_s does not include
 the re-plan (the Python loop's does).
 
+The fall check's base height is taken above the terrain's top surface under the base: flat ground, or boxes (steps,
+stairs: `ground_tables`, `Terrain.height`'s arithmetic in C++). A height field (rough ground) runs in Python.
+
 It applies when: the compiled module loads and was built against the MuJoCo that is imported; the plant is a
-MuJoCo `Plant` with ground-truth state, flat ground and no drags (a drag runs Python per substep); the
+MuJoCo `Plant` with ground-truth state, flat ground or boxes and no drags (a drag runs Python per substep); the
 controller holds the C++ walking tick (``walking_core`` and ``loop_bookkeeping``: `WalkingScenarioController`,
 `SteppingStandingController`); the clock is ``time.perf_counter`` or ``time.thread_time``; nothing runs per tick in
 Python (no ``on_tick``, video or viewer). Else `compiled_walking_loop` returns None and the runner runs its Python
@@ -57,6 +60,21 @@ def no_step_bookkeeping(contact_threshold_N: float) -> dict:
             "contact_threshold_N": float(contact_threshold_N), "recovery_settle_s": float("nan")}
 
 
+def ground_tables(terrain) -> dict:
+    """The terrain's boxes for the C++ fall check (`Box.height`'s quantities, computed here as it computes them):
+    centre (x, y) m, (cos yaw, sin yaw), half sizes (x, y) m, top z m; one row per box. Flat ground: no rows."""
+    from locoqp.simulation.terrain import Box
+
+    boxes = [p for p in terrain.pieces if isinstance(p, Box)]
+    if len(boxes) != len(terrain.pieces):
+        raise ValueError("ground_tables: only flat ground and boxes run in the C++ loop")
+    return {"ground_box_xy": np.array([b.center[:2] for b in boxes], dtype=float).reshape(-1, 2),
+            "ground_box_cos_sin": np.array([(np.cos(b.yaw), np.sin(b.yaw)) for b in boxes], dtype=float).reshape(-1, 2),
+            "ground_box_half_xy": np.array([(0.5 * b.size[0], 0.5 * b.size[1]) for b in boxes],
+                                           dtype=float).reshape(-1, 2),
+            "ground_box_top_z": np.array([b.center[2] + 0.5 * b.size[2] for b in boxes], dtype=float)}
+
+
 class CompiledWalkingLoop:
     """The C++ ticks of one `run_loop` (see the module doc). ``run(n, stop_on_fall)`` returns the module's status
     (RAN, FELL, NON_FINITE_TORQUE, DIVERGED; an AFTER_RECOVERY hand-back is served inside); ``row`` is the log's next
@@ -72,7 +90,8 @@ class CompiledWalkingLoop:
 
     def _start(self, row: int) -> None:
         self.tables = self.controller.loop_bookkeeping()
-        config = {**self.plant.loop_tables(), **self.tables, **self._fixed, "row": row}
+        config = {**self.plant.loop_tables(), **ground_tables(self.plant.terrain), **self.tables, **self._fixed,
+                  "row": row}
         if config["settle_q"].shape[0] == 0:
             config["settle_q"] = np.zeros((0, self.plant.robot.nq))
         self._next_settle = self.tables["next_settle"]
@@ -128,4 +147,4 @@ def compiled_walking_loop(plant, controller, log, *, clock, fall_height_m: float
     return CompiledWalkingLoop(module, plant, controller, log, clock_name, fall_height_m, fall_contact_force_N)
 
 
-__all__ = ["CompiledWalkingLoop", "compiled_walking_loop", "loop_module", "no_step_bookkeeping"]
+__all__ = ["CompiledWalkingLoop", "compiled_walking_loop", "ground_tables", "loop_module", "no_step_bookkeeping"]

@@ -41,7 +41,7 @@ from .plant_checks import SimulationDiverged, check_attachments, check_rates, ch
 from .scene import FREE_JOINT, ContactOptions, build_spec, hose_names, locate_frame
 from .rendering import PlantRenderer, launch_viewer
 from .state import StateMap
-from .terrain import Terrain
+from .terrain import Box, Terrain
 
 
 def full_mass_matrix(m, d) -> np.ndarray:
@@ -374,8 +374,10 @@ class Plant:
     # ------------------------------------------------------------------ the compiled loop (simulation/mujoco_loop.py)
     def compiled_loop_applies(self) -> bool:
         """Whether the scenario loop's C++ ticks can stand in for `state`, `read_contacts` and `step`: ground-truth
-        state, flat ground (height 0), no drags (applied in Python before each substep; pushes are applied in C++)."""
-        return self.estimator.ground_truth and not self.terrain.pieces and not self._drags
+        state, flat ground or boxes (the C++ fall check's ground height; a height field runs in Python), no drags
+        (applied in Python before each substep; pushes are applied in C++)."""
+        return (self.estimator.ground_truth and not self._drags
+                and all(isinstance(p, Box) for p in self.terrain.pieces))
 
     def loop_tables(self) -> dict:
         """The tables the C++ ticks need: the state gathers of `StateMap`, the free joint's addresses, the
