@@ -233,3 +233,59 @@ def test_no_shipped_module_imports_the_test_hooks():
             "assert not hasattr(_control.WholeBodyControllerCore, '_run_ticks')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[-2000:]
+
+
+def test_the_qp_torque_rows_equal_the_dense_formula_across_contact_switches(talos_plan):
+    """The torque rows [H_a, -G_a, 0; -H_a, G_a, 0] (G = J' V on the active points, zero columns for the others) are
+    written on H's structural non-zeros only, and an inactive point's columns only on the tick the point set changes:
+    through double support, each single support and double support again they equal the dense formula from
+    RobotDynamics (H, J) and the friction basis."""
+    from locoqp import _control
+    from locoqp.control import WalkingController
+
+    robot, wp = talos_plan
+    ctrl = WalkingController(robot, wp)
+    core = ctrl.wbc.core
+    dyn = _control.RobotDynamics(ctrl.wbc.model)
+    steps = wp.footsteps.steps
+    swing = lambda s: 0.5 * (s.t_liftoff_s + s.t_touchdown_s)  # noqa: E731
+    ts = [wp.t_start_s + 0.05, swing(steps[0]), swing(steps[1]), wp.t_end_s - 0.01, swing(steps[0])]
+    K = [len(robot.feet[s].contact_points_F) for s in ("left", "right")]
+    seen = set()
+    for t in ts:
+        q, v, _ = wp.posture(t)
+        ctrl.step(t, q, v)
+        report = ctrl.report
+        active = np.concatenate([[bool(report.active_mask >> b & 1) and bool(report.point_masks[b] >> j & 1)
+                                  for j in range(K[b])] for b in range(2)])
+        seen.add(tuple(active))
+        dyn.update(q, v)
+        H, J = dyn.mass_matrix, dyn.contact_jacobian
+        G = J.T @ np.kron(np.diag(active.astype(float)), core.friction_basis)
+        n_eta = 3 * len(active)
+        top = np.hstack([H[6:], -G[6:], np.zeros((robot.nv - 6, n_eta))])
+        expected = np.vstack([top, -top])
+        P, _ = core.qp_inequalities()
+        np.testing.assert_allclose(P, expected, rtol=0, atol=1e-12)
+        assert np.all(P[expected == 0] == 0)
+    assert len(seen) == 3  # both feet, the left alone, the right alone
+
+
+def test_a_tick_returns_a_fresh_writable_float64_torque(talos_plan):
+    """The binding's torque (numpy.empty filled in C++, not nanobind's export): (nu,) float64, C-contiguous, writable,
+    the core's tau, and a new array each tick: the caller may keep or overwrite it."""
+    from locoqp.control import WalkingController
+
+    robot, wp = talos_plan
+    ctrl = WalkingController(robot, wp)
+    t = wp.t_start_s + 0.3
+    q, v, _ = wp.posture(t)
+    tau = ctrl.step(t, q, v, {"left": True, "right": True})
+    assert tau.shape == (robot.nv - 6,) and tau.dtype == np.float64 and tau.flags.c_contiguous and tau.flags.writeable
+    assert np.array_equal(tau, ctrl.core.tau)
+    kept = tau.copy()
+    tau[:] = 1e6
+    q2, v2, _ = wp.posture(t + 0.001)
+    tau2 = ctrl.step(t + 0.001, q2, v2, {"left": True, "right": True})
+    assert not np.shares_memory(tau, tau2) and np.all(tau == 1e6) and np.array_equal(tau2, ctrl.core.tau)
+    assert not np.array_equal(tau2, kept)  # a new tick's torque, written into a new array
