@@ -132,8 +132,8 @@ def test_reduced_push_preset_search_and_demonstration_do_not_fall(robot_name):
 
 
 # The stairs and rough presets whole, as ``locoqp run stairs|rough --robot NAME`` runs them (issue 19: the CLI's
-# short-form tests stop after 2.5 s, before the first riser). The stairs and rough ground keep these walks in the
-# Python loop (the C++ loop takes flat ground only): about 26 + 13 s (Talos) and 15 + 15 s (Atlas) simulated.
+# short-form tests stop after 2.5 s, before the first riser). The stairs walk in the C++ loop (boxes), the rough
+# ground in the Python loop (a height field): about 26 + 13 s (Talos) and 15 + 15 s (Atlas) simulated.
 GOAL_TOLERANCE_M = 0.02  # the feet's midpoint at the end against the goal (the presets end within 5 mm)
 GOAL_YAW_TOLERANCE_RAD = 0.05  # (Talos on rough ground ends 0.03 rad off)
 
