@@ -143,6 +143,13 @@ def _candidates(planner, px: np.ndarray, py: np.ndarray, yaw: float) -> tuple:
     return px, py, rz, pitch, roll, above.max(axis=1), ok
 
 
+def resting_pose(planner, side: Side, x: float, y: float, yaw: float) -> tuple:
+    """The sole set down at (x, y, yaw) on its resting plane (a `FootPose` with the plane's height, pitch and roll),
+    the plane's gap (m) and whether it passes the planner's flatness check and the pitch / roll limits."""
+    _, _, rz, pitch, roll, gap, ok = _candidates(planner, np.array([x], dtype=float), np.array([y], dtype=float), yaw)
+    return FootPose(side, np.array([x, y, rz[0]]), yaw, float(pitch[0]), float(roll[0])), float(gap[0]), bool(ok[0])
+
+
 def choose_foothold(planner, side: Side, x: float, y: float, yaw: float, offsets, stance: FootPose | None,
                     what: str, rest_gap_tolerance_m: float = REST_GAP_TOLERANCE_M,
                     rest_search_m: float | None = None, rest_yaws_rad=None,
@@ -196,4 +203,4 @@ def choose_foothold(planner, side: Side, x: float, y: float, yaw: float, offsets
 
 
 __all__ = ["REST_GAP_TOLERANCE_M", "REST_SEARCH_M", "REST_YAWS_RAD", "RestingSupport", "choose_foothold", "corners_world",
-           "resting_support", "resting_support_at"]
+           "resting_pose", "resting_support", "resting_support_at"]

@@ -44,7 +44,7 @@ import numpy as np
 from locoqp.errors import LocoqpInputError
 from locoqp.vocabulary import FootPose, HeightFn, Side, wrap_angle
 
-from .footholds import choose_foothold
+from .footholds import REST_GAP_TOLERANCE_M, choose_foothold, resting_pose
 
 
 class FootstepPlanningError(LocoqpInputError):
@@ -409,18 +409,32 @@ class FootstepPlanner:
         most ``max_foothold_shift_m``, not behind the stance foot) to the rearmost flat spot at the same height:
         its heel just past the edge margin. On a step up the stance knee on the upper tread carries the robot
         while the COM comes over it from behind, so every cm of step length costs knee torque (Atlas: a 5 cm
-        riser with the upper foothold 2 cm beyond the edge margin already saturates the -300 N m knee)."""
+        riser with the upper foothold 2 cm beyond the edge margin already saturates the -300 N m knee).
+
+        On a terrain each spot is the sole on its resting plane (`locoqp.planning.footholds.resting_pose`: the
+        plane of the corners that carry it, at the foot's own yaw), and a spot whose resting plane hangs a corner
+        higher than ``p``'s (or than the rest-gap tolerance) ends the search: a least-squares plane there put
+        a tenth of Atlas' 5 cm rough-ground footholds off their resting plane (corners sinking in, others hanging).
+        On a level tread the resting plane is the tread, as before."""
         L = self.limits
         c, s = math.cos(yaw), math.sin(yaw)
+        on_terrain = self.height_fn is not None
+        gap_max = max(resting_pose(self, p.side, p.position[0], p.position[1], p.yaw)[1], REST_GAP_TOLERANCE_M) \
+            if on_terrain else 0.0
         best = p
         for k in range(1, int(round(L.max_foothold_shift_m / 0.01)) + 1):
             px, py = p.position[0] - 0.01 * k * c, p.position[1] - 0.01 * k * s
             if c * (px - stance.position[0]) + s * (py - stance.position[1]) < -1e-9:
                 break
-            z, pitch, roll, resid = self._fit(px, py, yaw)
-            if not (self._is_flat(pitch, roll, resid) and abs(z - p.position[2]) <= 1e-3):
+            if on_terrain:
+                pose, gap, ok = resting_pose(self, p.side, px, py, p.yaw)
+                ok = ok and gap <= gap_max + 1e-9
+            else:
+                z, pitch, roll, resid = self._fit(px, py, p.yaw)
+                pose, ok = FootPose(p.side, np.array([px, py, z]), p.yaw, pitch, roll), self._is_flat(pitch, roll, resid)
+            if not (ok and abs(pose.position[2] - p.position[2]) <= 1e-3):
                 break
-            best = FootPose(p.side, np.array([px, py, z]), yaw, pitch, roll)
+            best = pose
         return best
 
     # ---------------------------------------------------------------- checks
