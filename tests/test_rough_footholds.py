@@ -10,7 +10,6 @@ from scipy.optimize import linprog
 
 import locoqp.planning.footholds as footholds
 from locoqp.planning import FootstepPlanner, StepLimits
-from locoqp.planning.footsteps import _STEP_UP_M
 from locoqp.planning.footholds import corners_world, resting_support, resting_support_at
 from locoqp.simulation.terrain import Terrain
 from locoqp.vocabulary import FootPose, Side
@@ -49,7 +48,7 @@ def test_twisted_patch_rests_on_its_high_diagonal_with_the_twist_as_gap():
     assert flat.carrying.all() and flat.gap_m == pytest.approx(0.0, abs=1e-12) and flat.z_m == pytest.approx(0.01)
 
 
-@pytest.mark.parametrize("seed", [0, 4, 5])
+@pytest.mark.parametrize("seed", [0, 3, 4, 5])
 def test_planned_footholds_rest_on_their_corners(seed):
     terrain = Terrain.rough(seed=seed, amplitude_m=0.05)
     limits = StepLimits.atlas()
@@ -58,11 +57,9 @@ def test_planned_footholds_rest_on_their_corners(seed):
     right = FootPose(Side.RIGHT, np.array([0.0, -0.13, 0.0]), 0.0)
     fp = planner.plan_velocity(left, right, 0.25, 0.0, 0.0, 12)
     gaps = []
-    feet = {Side.LEFT: left, Side.RIGHT: right}
     for s in fp.steps:
-        stance, feet[s.side] = feet[s.side.other], s
-        if s.position[2] > stance.position[2] + _STEP_UP_M:
-            continue  # a step up is the riser rule's (FootstepPlanner._pull_back_step_up: the least-squares plane)
+        # a step up too: FootstepPlanner._pull_back_step_up moves it back onto a resting plane (seed 3: a
+        # least-squares plane there before, 1 mm off)
         rest = resting_support_at(planner, s.position[0], s.position[1], s.yaw)
         xy = corners_world(planner._poly, s.position[0], s.position[1], s.yaw)
         ground = terrain.height(xy[:, 0], xy[:, 1])
