@@ -74,10 +74,18 @@ def test_read_contacts_sums_the_contact_list_per_foot():
                                                           start_s=0.05, duration_s=0.1)])
     plant.reset(robot.q_nominal, preload=True)
     reading, seen_partial = ContactReading(), False
+    # each foot sphere's contact point index from its geometry's name, "{side}_foot_contact_{i}" (drake_scene)
+    inspector = plant.scene_graph.model_inspector()
+    point_of = {int(g.get_value()): (k, int(inspector.GetName(g).rsplit("_", 1)[1]))
+                for k, side in enumerate(("left", "right")) for g in plant.foot_geometry_ids[side]}
 
     def check(t, q, v, tau, contacts):
         nonlocal seen_partial
-        fc = sum_foot_contacts(plant.contacts(), lambda g: plant._side_of_id.get(g, -1))
+        listed = plant.contacts()
+        fc = sum_foot_contacts(listed, lambda g: plant._side_of_id.get(g, -1))
+        fn_points = np.zeros_like(reading.fn_points_N)
+        for g, _, _, f_W, n_W in listed:
+            fn_points[point_of[g]] += float(f_W @ n_W)
         plant.read_contacts(reading)
         for k, side in enumerate(("left", "right")):
             assert reading.n_contacts[k] == fc[side].n_contacts
@@ -85,7 +93,9 @@ def test_read_contacts_sums_the_contact_list_per_foot():
             assert reading.fn_feet_N[k] == pytest.approx(fc[side].normal_force_N, abs=1e-9)
             if fc[side].cop_W is not None:
                 assert np.allclose(reading.p_W_cop_feet[k], fc[side].cop_W, atol=1e-12)
-        seen_partial |= 0 < min(reading.n_contacts) < 4
+        # per contact point (what BalanceController's point filters see of a rolling foot, as from MuJoCo)
+        assert np.allclose(reading.fn_points_N, fn_points, atol=1e-9)
+        seen_partial |= 0 < min(reading.n_contacts) < 4 and (reading.fn_points_N[:, :4] > 0).sum() >= 5
         return False
 
     run_loop(plant, robot, StandingController(robot), 0.4, scenario="stand", on_tick=check)

@@ -66,14 +66,19 @@ class JointFriction:
         self.v_s = self.F * dt_s / (GAIN * self.inertia)  # rad/s
         self._nv = plant.num_velocities()
         self._tau = np.zeros(self._nv)
+        self._neg_F = -self.F
+        self._vi, self._den = np.zeros(len(self.dofs)), np.zeros(len(self.dofs))  # per-step buffers (no allocation)
         self._plant = plant
         self.enabled = len(self.names) > 0
         self._fixed = None  # the input's FixedInputPortValue, set in place each step (no new value per step)
 
     def torques(self, v: np.ndarray) -> np.ndarray:
         """(nv,) generalized forces for Drake's velocities v (nv,): tau_f on the friction joints, 0 elsewhere."""
-        vi = v[self.dofs]
-        self._tau[self.dofs] = -self.F * vi / np.maximum(np.abs(vi), self.v_s)
+        vi, den = self._vi, self._den
+        np.take(v, self.dofs, out=vi)
+        np.maximum(np.abs(vi, out=den), self.v_s, out=den)
+        np.multiply(self._neg_F, vi, out=vi)
+        self._tau.put(self.dofs, np.divide(vi, den, out=vi))
         return self._tau
 
     def torques_of(self, names) -> np.ndarray:

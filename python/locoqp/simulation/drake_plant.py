@@ -83,6 +83,7 @@ class DrakePlant:
         self._with_visuals = visual_meshes
         self.diagram = builder.Build()
         self.plant, self.scene_graph, self.instance = plant, sg, inst
+        self._robot_instances = [inst]
         self.simulator = Simulator(self.diagram)
         self.context = self.simulator.get_mutable_context()
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
@@ -111,6 +112,8 @@ class DrakePlant:
         for d in disturbances:
             self.add_disturbance(d)
         self._last_tau = None
+        self._tau_buf = np.zeros(robot.nu)  # the last step's torques (as given), reused
+        self._q_buf, self._v_buf = np.zeros(robot.nq), np.zeros(robot.nv)  # the true state of the last step, reused
         self._meas_cache = self._truth_cache = self._feet_cache = None
         self._n_steps = 0
         self.timer = time.perf_counter  # the clock of last_sim_step_s (the scenario loop sets its own)
@@ -120,6 +123,10 @@ class DrakePlant:
         # the feet's geometries as the ints `contacts` names them (GeometryId.get_value()), as MuJoCo's geom ids
         self.foot_geom_ids = {s: np.array(sorted(int(g.get_value()) for g in ids)) for s, ids in feet.items()}
         self._side_of_id = {int(g.get_value()): k for g, k in self._geom_side.items()}
+        # geometry value -> (side, contact point index): the spheres are registered in the config's point order
+        # (drake_scene.foot_geometries); a hydroelastic foot box has no point (index -1)
+        self._point_of_id = {int(g.get_value()): (k, i if self.contact_options.model == "point" else -1)
+                             for k, side in enumerate(("left", "right")) for i, g in enumerate(feet[side])}
         self.joint_friction = None
         self.reset()
         friction = urdf_joint_friction(robot.urdf_xml) if joint_friction and robot.mjcf_path is None else {}
@@ -247,7 +254,8 @@ class DrakePlant:
         if not math.isfinite(tau.sum()) and not np.all(np.isfinite(tau)):  # (a finite sum: all finite)
             bad = [self.robot.actuated_joint_names[i] for i in np.flatnonzero(~np.isfinite(tau))]
             raise ValueError(f"step: non-finite torque for {bad}")
-        self._last_tau = tau.copy()
+        np.copyto(self._tau_buf, tau)
+        self._last_tau = self._tau_buf
         np.clip(tau, self._lo, self._hi, out=self._u)
         self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(self._u)
         n0 = self._n_steps * self.n_substeps
@@ -272,8 +280,8 @@ class DrakePlant:
         if not math.isfinite(x.sum()):
             raise SimulationDiverged(f"simulation diverged at t = {self.time:.4f} s (non-finite state)")
         self._normalize_quaternions(x)
-        self._truth_cache = (self._n_steps, *self.map.x_drake_to_pin(x))
-        self._com_W[:] = self.com_W()
+        self._truth_cache = (self._n_steps, *self.map.x_drake_to_pin(x, self._q_buf, self._v_buf))
+        self._com_W[:] = self.plant.CalcCenterOfMassPositionInWorld(self.plant_context, self._robot_instances)
 
     def _normalize_quaternions(self, x: np.ndarray) -> None:
         """Rescale the free bodies' quaternions in ``x`` (Drake's [q, v], this step's) and in the context to unit
@@ -392,31 +400,39 @@ class DrakePlant:
     def read_contacts(self, out: ContactReading | None = None) -> ContactReading:
         """The robot's contacts of the last step as a `ContactReading` (the scenario loop's per-tick query, as
         `Plant.read_contacts`): per foot the net force, the normal force sum(f . n), the centre of pressure
-        sum((f . n) p) / sum(f . n) and the number of contacts.
+        sum((f . n) p) / sum(f . n) and the number of contacts; per contact point (sphere) of a foot its normal
+        force (``fn_points_N``, what `BalanceController` and the rough-ground walk see of a rolling foot, as in
+        MuJoCo; 0 for the hydroelastic foot boxes, which have no points).
 
-        With point contacts one pass over Drake's point pairs, six binding calls each, sums in plain floats; with hydroelastic contact through
-        `contacts`. A pair (A, B) with the foot geometry A: the force on the robot is -f (Drake's
+        With point contacts one pass over Drake's point pairs, seven binding calls each, the geometries looked up
+        by their int value, sums in plain floats; with hydroelastic contact through `contacts`. A pair (A, B) with the foot geometry A: the force on the robot is -f (Drake's
         ``contact_force`` acts on B), the normal into the robot nhat_BA, so f_n = -f . nhat_BA; with the
         foot geometry B: +f and -nhat_BA, the same f_n."""
         out = ContactReading() if out is None else out
         out.clear()
         if self.hydroelastic:
-            self._fill_reading(out, sum_foot_contacts(self.contacts(), lambda g: self._side_of_id.get(g, -1)))
+            contacts = self.contacts()
+            self._fill_reading(out, sum_foot_contacts(contacts, lambda g: self._side_of_id.get(g, -1)))
+            for g, _, _, f_W, n_W in contacts:
+                k, j = self._point_of_id.get(g, (-1, -1))
+                if j >= 0:
+                    out.fn_points_N[k, j] += float(f_W @ n_W)
             return out
         res = self._contact_results()
-        side_of = self._geom_side
+        point_of = self._point_of_id
         acc = ([0.0] * 7, [0.0] * 7)  # per foot: f_W (3), f_n, sum f_n p (3); plain floats (no numpy per contact)
-        n = out.n_contacts
+        n, fn_points = out.n_contacts, out.fn_points_N
         for i in range(res.num_point_pair_contacts()):
             info = res.point_pair_contact_info(i)
             pp = info.point_pair()
-            k = side_of.get(pp.id_A, -1)
+            kp = point_of.get(pp.id_A.get_value())
             sign = -1.0
-            if k < 0:
-                k = side_of.get(pp.id_B, -1)
-                if k < 0:
+            if kp is None:
+                kp = point_of.get(pp.id_B.get_value())
+                if kp is None:
                     continue  # a hose on the terrain
                 sign = 1.0
+            k, j = kp
             fx, fy, fz = info.contact_force().tolist()
             nx, ny, nz = pp.nhat_BA_W.tolist()
             px, py, pz = info.contact_point().tolist()
@@ -430,6 +446,7 @@ class DrakePlant:
             a[5] += fn * py
             a[6] += fn * pz
             n[k] += 1
+            fn_points[k, j] += fn
         (l, r) = acc
         out.f_W_feet[0] = l[0:3]
         out.f_W_feet[1] = r[0:3]

@@ -61,11 +61,12 @@ class DrakeStateMap:
     def q_drake_to_pin(self, q_d: np.ndarray) -> np.ndarray:
         return q_d.take(self._q_gather)
 
-    def x_drake_to_pin(self, x_d: np.ndarray) -> tuple:
+    def x_drake_to_pin(self, x_d: np.ndarray, q: np.ndarray | None = None, v: np.ndarray | None = None) -> tuple:
         """(q, v) in Pinocchio's conventions from Drake's [q_d, v_d] (one gather each, one 2x3 by 3x3 product:
-        the base's linear and angular velocity rows times R_WB, i.e. R_WB^T applied to each)."""
-        q = x_d.take(self._q_gather)
-        v = x_d.take(self._x_v_gather)
+        the base's linear and angular velocity rows times R_WB, i.e. R_WB^T applied to each); into ``q`` (nq,)
+        and ``v`` (nv,) if given, else new arrays."""
+        q = x_d.take(self._q_gather) if q is None else x_d.take(self._q_gather, out=q)
+        v = x_d.take(self._x_v_gather) if v is None else x_d.take(self._x_v_gather, out=v)
         base = v[0:6].reshape(2, 3)
         base[:] = base @ quat_xyzw_to_rotation(q[3:7])
         return q, v
