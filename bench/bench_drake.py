@@ -3,6 +3,7 @@
     python bench/bench_drake.py --out bench/results/drake [--robots talos,atlas] [--scenarios stand,walk,...]
                                 [--sims mujoco,drake] [--seeds 0,1,2] [--table-only]
     taskset -c 0 python bench/bench_drake.py --rtf 3     # the loop's real-time factor on one core
+    taskset -c 0 python bench/bench_drake.py --tick-parts  # one standing tick in parts, both simulators
     python bench/bench_drake.py --push-check             # Drake at MuJoCo's largest push -20 % / +20 %
     python bench/bench_drake.py --penetration            # the feet's static penetration standing, both simulators
     taskset -c 0 python bench/bench_drake.py --step-cost # Drake's step cost per SAP / contact option
@@ -201,6 +202,49 @@ def step_cost_table(robots, blocks: int = 6, ticks: int = 100) -> str:
     return "\n".join(lines)
 
 
+TICK_PARTS = ("state", "contacts", "controller", "step glue", "sim step")
+
+
+def tick_parts_table(robots, blocks: int = 6, ticks: int = 500) -> str:
+    """One standing tick in parts, on the thread's CPU clock, MuJoCo and Drake side by side: `state()`,
+    `read_contacts`, the controller's step, the rest of the plant's `step` (input, friction, state read and
+    converted, COM) and the simulator's own step (``last_sim_step_s``). The two plants are stepped in turn,
+    ``ticks`` at a time, ``blocks`` times (the first block not counted); per part median, p99 and max (ms)."""
+    clock = time.thread_time
+    lines = ["| robot | simulator | part | median (ms) | p99 (ms) | max (ms) |", "|---|---|---|---|---|---|"]
+    for r in robots:
+        robot = Robot.load(r)
+        runs = {}
+        for sim in ("mujoco", "drake"):
+            plant = make_plant(robot, sim, visual_meshes=False)
+            plant.timer = clock
+            plant.reset(robot.q_nominal)
+            runs[sim] = (plant, StandingController(robot), ContactReading(), [])
+        for b in range(blocks):
+            for plant, ctrl, reading, rows in runs.values():
+                for _ in range(ticks):
+                    t0 = clock()
+                    q, v = plant.state()
+                    t1 = clock()
+                    plant.read_contacts(reading)
+                    t2 = clock()
+                    tau = ctrl.step(plant.time, q, v, reading)
+                    t3 = clock()
+                    plant.step(tau)
+                    t4 = clock()
+                    if b:
+                        rows.append((t1 - t0, t2 - t1, t3 - t2, t4 - t3 - plant.last_sim_step_s, plant.last_sim_step_s))
+        for sim, (_, _, _, rows) in runs.items():
+            x = 1e3 * np.array(rows)
+            for k, part in enumerate(TICK_PARTS):
+                lines.append(f"| {r} | {sim} | {part} | {np.median(x[:, k]):.3f} | {np.percentile(x[:, k], 99):.3f} | "
+                             f"{x[:, k].max():.3f} |")
+            tick = x.sum(axis=1)
+            lines.append(f"| {r} | {sim} | tick (RTF {1.0 / np.median(tick):.2f}) | {np.median(tick):.3f} | "
+                         f"{np.percentile(tick, 99):.3f} | {tick.max():.3f} |")
+    return "\n".join(lines)
+
+
 def penetration_table(robots, stand_s: float = 1.0) -> str:
     """The feet's static penetration standing (the StandingController for ``stand_s`` from the nominal pose):
     per simulator the foot spheres' mean and max depth (MuJoCo: -contact.dist; Drake: its point pairs' depth)
@@ -254,6 +298,9 @@ ABLATIONS = {
     "drake_tau3p5ms": ("drake", "SAP dissipation time 3.5 ms = 2 sqrt(delta / g): each foot sphere's spring (k = its "
                                 "share of the weight / delta) critically damped standing, as MuJoCo's dampratio 1",
                        {"relaxation_time_s": 0.0035}),
+    "drake_tau8ms": ("drake", "SAP dissipation time 8 ms = 2 tc dampratio^2: MuJoCo's solref (tc 4 ms, dampratio 1) as "
+                              "the ratio of its damping 2 / (d tc) to its stiffness 1 / (d tc dampratio)^2",
+                     {"relaxation_time_s": 0.008}),
     "drake_beta1": ("drake", "SAP's near-rigid threshold 1.0 (Drake's default; stiff spheres saturate)",
                     {"sap_near_rigid_threshold": 1.0}),
     "drake_tamsi": ("drake", "TAMSI instead of SAP", {"approximation": "tamsi"}),
@@ -452,6 +499,8 @@ def main(argv=None) -> int:
                     help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
     ap.add_argument("--step-cost", action="store_true",
                     help="instead: the cost of Drake's step standing per SAP / contact option (step_cost.md)")
+    ap.add_argument("--tick-parts", action="store_true",
+                    help="instead: one standing tick's parts on the CPU clock, MuJoCo and Drake in turn (tick_parts.md)")
     ap.add_argument("--penetration", action="store_true",
                     help="instead: the feet's static penetration standing, both simulators (penetration.md)")
     ap.add_argument("--rtf", type=int, metavar="REPEATS",
@@ -492,6 +541,11 @@ def main(argv=None) -> int:
     if a.step_cost:
         md = step_cost_table(robots)
         (out / "step_cost.md").write_text(md + "\n")
+        print(md)
+        return 0
+    if a.tick_parts:
+        md = tick_parts_table(robots)
+        (out / "tick_parts.md").write_text(md + "\n")
         print(md)
         return 0
     if a.penetration:
