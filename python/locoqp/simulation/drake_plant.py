@@ -256,7 +256,7 @@ class DrakePlant:
             raise ValueError(f"step: non-finite torque for {bad}")
         np.copyto(self._tau_buf, tau)
         self._last_tau = self._tau_buf
-        np.clip(tau, self._lo, self._hi, out=self._u)
+        np.minimum(np.maximum(tau, self._lo, out=self._u), self._hi, out=self._u)  # np.clip, without its overhead
         self._u_fixed.GetMutableData().get_mutable_value().SetFromVector(self._u)
         n0 = self._n_steps * self.n_substeps
         t0 = self.timer()
