@@ -93,6 +93,7 @@ void bindWalking(nb::module_& m) {
       .def("validate", &RP::validate)
       .def_rw("stepper", &RP::stepper, "CapturePointStepperParams (locoqp._planning)")
       .def_rw("walking_error_m", &RP::walking_error_m)
+      .def_rw("walking_max_step_width_m", &RP::walking_max_step_width_m)
       .def_rw("settle_double_support_s", &RP::settle_double_support_s)
       .def_rw("hold_s", &RP::hold_s)
       .def_rw("apex_height_m", &RP::apex_height_m)
@@ -110,7 +111,9 @@ void bindWalking(nb::module_& m) {
       .def_ro("holdable_margin_m", &RecoveryCheck::holdable_margin_m)
       .def_ro("walking_error_m", &RecoveryCheck::walking_error_m)
       .def_ro("standing", &RecoveryCheck::standing)
+      .def_ro("from_walk", &RecoveryCheck::from_walk)
       .def_ro("in_recovery_swing", &RecoveryCheck::in_recovery_swing)
+      .def_ro("landing_steps_to_capture", &RecoveryCheck::landing_steps_to_capture)
       .def_ro("capturable", &RecoveryCheck::capturable)
       .def_ro("outside_support", &RecoveryCheck::outside_support)
       .def_ro("triggered", &RecoveryCheck::triggered);

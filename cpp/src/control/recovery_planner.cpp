@@ -11,6 +11,9 @@ namespace locoqp {
 
 namespace {
 
+// the shortest swing time a landing is predicted with (s): a step at or past its planned touch-down lands now
+constexpr double kMinLandingTimeS = 1e-3;
+
 void require(const char* name, double value, bool ok) {
   if (!ok) {
     std::ostringstream msg;
@@ -29,6 +32,13 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& w) {
   return K;
 }
 
+// the stepper of a recovery from a walk: the params' limits, no wider than walking_max_step_width_m
+CapturePointStepperParams walkingStepperParams(const RecoveryPlannerParams& p) {
+  CapturePointStepperParams s = p.stepper;
+  if (p.walking_max_step_width_m > 0.0) s.max_step_width_m = std::min(s.max_step_width_m, p.walking_max_step_width_m);
+  return s;
+}
+
 ZmpPlannerSettings plannerSettings(const RecoveryPlannerParams& p) {
   p.validate();
   ZmpPlannerSettings s;
@@ -43,6 +53,9 @@ ZmpPlannerSettings plannerSettings(const RecoveryPlannerParams& p) {
 void RecoveryPlannerParams::validate() const {
   stepper.validate();
   require("walking_error_m", walking_error_m, std::isfinite(walking_error_m) && walking_error_m > 0.0);
+  require("walking_max_step_width_m", walking_max_step_width_m,
+          std::isfinite(walking_max_step_width_m) &&
+              (walking_max_step_width_m == 0.0 || walking_max_step_width_m > stepper.min_step_width_m));
   require("settle_double_support_s", settle_double_support_s,
           std::isfinite(settle_double_support_s) && settle_double_support_s > 0.0);
   require("hold_s", hold_s, std::isfinite(hold_s) && hold_s > 0.0);
@@ -62,6 +75,7 @@ RecoveryPlanner::RecoveryPlanner(std::shared_ptr<const RobotModel> model,
                                  const std::array<Eigen::Vector3d, 2>& sole_offset_F, const Eigen::VectorXd& q_hold,
                                  const RecoveryPlannerParams& params)
     : model_(std::move(model)), p_FS_(sole_offset_F), q_hold_(q_hold), params_(params), stepper_(params.stepper),
+      walking_stepper_(walkingStepperParams(params)),
       planner_(params.stepper.com_height_m, plannerSettings(params)) {
   if (!model_) throw std::invalid_argument("RecoveryPlanner: the model is empty");
   if (model_->num_contact_bodies() < 2)
@@ -91,6 +105,9 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
   const std::vector<PlannedStep>& steps = plan.steps();
   const bool steps_left = !steps.empty() && t_s < steps.back().t_touchdown_s;
   c.standing = !steps_left;
+  // a recovery goes on with the limits it started with: from a walk (a plan of steps not made here) or not
+  if (!plan_is_recovery) from_walk_ = steps_left;
+  c.from_walk = from_walk_;
   c.holdable_margin_m = 0.0;
   c.walking_error_m = 0.0;
   if (steps_left) {
@@ -106,6 +123,7 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
     c.holdable_margin_m = hull_.signedDistance(c.xi_W) - params_.stepper.margin_m;
   }
   c.in_recovery_swing = false;
+  c.landing_steps_to_capture = -1;
   c.capturable = true;
   c.outside_support = !steps_left && c.holdable_margin_m + params_.stepper.margin_m < 0.0;
   if (plan_is_recovery && steps_left) {  // its own DCM is outside until the step is down: re-aim if it must
@@ -116,14 +134,18 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
     if (i < 0) return c;
     const PlannedStep& s = plan.steps()[static_cast<std::size_t>(i)];
     c.in_recovery_swing = true;
+    const double rest = s.t_touchdown_s - t_s;
+    // the fall prediction: the step as it will land, in the swing time it has left (landingCaptures)
+    const bool lands_capturing = landingCaptures(t_s, plan, dyn, i);
     // the first recovery step that cannot capture is not yet a fall (the ankles and hips save some of them);
     // a second one in a row is
-    if (!captureFeasible(t_s, plan, dyn) && s.t_liftoff_s != uncaptured_liftoff_s_) {
+    if (!lands_capturing && s.t_liftoff_s != uncaptured_liftoff_s_) {
       uncaptured_liftoff_s_ = s.t_liftoff_s;
       ++uncaptured_steps_;
     }
-    c.capturable = decision_.steps_to_capture > 0 || uncaptured_steps_ < 2;
-    const double rest = s.t_touchdown_s - t_s;
+    c.landing_steps_to_capture = decision_.steps_to_capture;
+    c.capturable = lands_capturing || uncaptured_steps_ < 2;
+    captureFeasible(t_s, plan, dyn);  // the re-aim below: the best step within the swing bounds
     if (rest < params_.min_remaining_swing_s || t_s - last_replan_s_ < params_.min_replan_interval_s) return c;
     // does the planned foothold still capture the DCM predicted at the planned touch-down?
     const Eigen::Vector2d target = (s.swing.p0_W + s.swing.dp_W).head<2>();
@@ -154,7 +176,7 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
 }
 
 StepQuery& RecoveryPlanner::query(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn,
-                                  int step_in_flight) {
+                                  int step_in_flight, bool remaining_time_only) {
   measureFeet(dyn);
   StepQuery& q = query_;
   q.xi_W = capturePoint(dyn.com_position().head<2>(), dyn.com_velocity().head<2>(), omega());
@@ -166,8 +188,12 @@ StepQuery& RecoveryPlanner::query(double t_s, const WalkingPlanTable& plan, cons
     const PlannedStep& s = plan.steps()[static_cast<std::size_t>(step_in_flight)];
     q.swing_side = s.side;
     const double rest = s.t_touchdown_s - t_s;
-    q.min_swing_s = params_.min_remaining_swing_s;
-    q.max_swing_s = std::max(params_.min_remaining_swing_s, rest + 0.1);
+    if (remaining_time_only) {  // the swing as planned: it lands in the time it has left
+      q.min_swing_s = q.max_swing_s = std::max(rest, kMinLandingTimeS);
+    } else {
+      q.min_swing_s = params_.min_remaining_swing_s;
+      q.max_swing_s = std::max(params_.min_remaining_swing_s, rest + 0.1);
+    }
     // the stance foot carries the ZMP already: the DCM evolves about it from now
     q.zmp_W = q.feet[static_cast<std::size_t>(1 - s.side)].p_W;
   }
@@ -176,7 +202,13 @@ StepQuery& RecoveryPlanner::query(double t_s, const WalkingPlanTable& plan, cons
 
 bool RecoveryPlanner::captureFeasible(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn) {
   const int i = plan.stepInFlight(t_s);
-  decision_ = stepper_.chooseStep(query(t_s, plan, dyn, i));
+  decision_ = activeStepper().chooseStep(query(t_s, plan, dyn, i));
+  return decision_.steps_to_capture > 0;
+}
+
+bool RecoveryPlanner::landingCaptures(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn,
+                                      int step_in_flight) {
+  decision_ = activeStepper().chooseStep(query(t_s, plan, dyn, step_in_flight, true));
   return decision_.steps_to_capture > 0;
 }
 
@@ -184,7 +216,7 @@ std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::replan(double t_s, cons
                                                                 const RobotDynamics& dyn) {
   const int in_flight = plan.stepInFlight(t_s);
   const StepQuery& q = query(t_s, plan, dyn, in_flight);
-  decision_ = stepper_.chooseStep(q);
+  decision_ = activeStepper().chooseStep(q);
   const StepDecision& d = decision_;
   const int swing = d.swing_side, stance = 1 - swing;
   const Eigen::Vector2d p_st = q.feet[static_cast<std::size_t>(stance)].p_W;

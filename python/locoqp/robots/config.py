@@ -172,6 +172,9 @@ class WalkingLimits:
     initial_double_support_s: float | None = None
     final_double_support_s: float | None = None
     com_height_m: float | None = None  # walking COM height above the support plane (None: from leg reach)
+    # m: a push-recovery step taken from a walk at most this wide, between the sole centres (None: as wide as the
+    # hips' abduction allows, locoqp.control.walking.recovery_step_width_m; recovery_planner.hpp)
+    max_recovery_step_width: float | None = None
     toe_off_pitch: float = 0.0  # rad: heel lift of the trailing foot when climbing (0: none; see planning.toe_off)
     toe_off_duration_s: float = 0.3
     toe_landing_pitch: float = 0.0  # rad: toes-down pitch of a foot landing on a lower tread (0: flat landing)

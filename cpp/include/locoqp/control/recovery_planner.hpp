@@ -11,8 +11,10 @@
 ///     that cannot capture is not taken while the support may still hold the DCM);
 ///   - while the plan still has steps (walking): |xi - xi_d| > walking_error_m, xi_d = x_d + x_d_dot / omega of
 ///     the ZMP plan's nominal COM state (the LQR absorbs smaller errors by moving the ZMP within the support).
-///   - while a recovery step is in flight (its own DCM is outside the support by design): the best step from
-///     now is chosen again (captureFeasible: a fall is predicted when no chain of up to
+///   - while a recovery step is in flight (its own DCM is outside the support by design): the fall prediction
+///     takes the step as it will land (landingCaptures: the swing time it has left, t_td - t, not the re-aim's
+///     bounds of at least min_remaining_swing_s, which near touch-down grew the predicted DCM by e^{omega 0.2 s}
+///     and flagged recovered walks as falls); a fall is predicted when no chain of up to
 ///     CapturePointStepper::kMaxCaptureSteps steps from it captures, StepDecision::steps_to_capture, in a second
 ///     recovery step in a row since the stance or the walk last held the DCM: the first such step is often saved by
 ///     the ankles and hips, which the LIP leaves out, e.g. Talos 60 N s from the left, README), and the step is
@@ -20,7 +22,14 @@
 ///     is outside the support of the stance sole and the planned foothold while the new choice lies more than
 ///     reaim_distance_m from it (a push still acting when the step was planned), if at least
 ///     min_remaining_swing_s of swing is left;
+///     (the re-aim chooses the best step from now within [min_remaining_swing_s, t_td - t + 0.1 s], captureFeasible);
 ///   - never within min_replan_interval_s of the last re-plan.
+///
+/// Step limits: those of params.stepper; a recovery from a walk (the plan had steps that this planner did not make,
+/// and the recovery steps that follow it) at most walking_max_step_width_m wide. A wider recovery step leaves a
+/// stance the walk cannot go on from: the far leg near its abduction limit unloads before its lift-off during the
+/// weight shift of the walk's first step, the DCM overshoots the inner foot and recovery steps cascade (README,
+/// walking push grid).
 ///
 /// Re-plan (replan), from t, with the step chosen by CapturePointStepper::chooseStep (the foot on the side the
 /// DCM went to, or the step in flight, placed from the predicted DCM at touch-down, clamped to the step limits):
@@ -58,6 +67,11 @@ namespace locoqp {
 struct RecoveryPlannerParams {
   CapturePointStepperParams stepper;
   double walking_error_m = 0.06;         ///< walking trigger: |xi - xi_d| (m, > 0)
+  /// A recovery from a walk (and the recovery steps after it, until a plan not made here) steps at most this wide
+  /// (m, between the sole centres; 0: stepper.max_step_width_m, else > stepper.min_step_width_m; the smaller of the
+  /// two applies): the walk goes on from the stance it leaves, whose far leg must carry its share of the weight
+  /// shift and then swing back in (see the file comment)
+  double walking_max_step_width_m = 0.0;
   double settle_double_support_s = 0.3;  ///< ZMP to the new stance midpoint after touch-down (s, > 0)
   double hold_s = 1.0;                   ///< then held there (s, > 0; the plan balances after it)
   double apex_height_m = 0.05;           ///< swing apex above the straight line (m, >= 0)
@@ -78,7 +92,10 @@ struct RecoveryCheck {
   double holdable_margin_m = 0.0;  ///< signed distance of xi to the support hull minus margin_m (standing; > 0 ok)
   double walking_error_m = 0.0;    ///< |xi - xi_d| (walking)
   bool standing = true;            ///< the standing rule applied (else the walking one)
+  bool from_walk = false;          ///< the limits of a recovery from a walk apply (walking_max_step_width_m)
   bool in_recovery_swing = false;  ///< a recovery step was in flight
+  int landing_steps_to_capture = -1;  ///< in a recovery swing: steps_to_capture of the step as it lands
+                                      ///< (landingCaptures); -1 otherwise
   bool capturable = true;          ///< a step within the limits, or a chain of them, captures the DCM (when it matters;
                                    ///< in a recovery swing, and standing outside the support after it: also true in
                                    ///< the first recovery step since the stance last held the DCM, see the file comment)
@@ -103,6 +120,12 @@ class RecoveryPlanner {
   /// that step captures the DCM, or a chain of up to CapturePointStepper::kMaxCaptureSteps steps from it does.
   bool captureFeasible(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn);
 
+  /// The fall prediction of a step in flight (index step_in_flight of plan): the step placed from where the swing
+  /// sole is now, landing at its planned touch-down (swing time t_td - t, at least 1 ms; the swing sole's speed
+  /// limit applies to that time), the DCM predicted over that time about the stance sole, into lastDecision().
+  /// Returns lastDecision().steps_to_capture > 0. No allocation.
+  bool landingCaptures(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn, int step_in_flight);
+
   /// The recovery plan from t (see the file comment); lastDecision() says which step and whether it captures.
   std::shared_ptr<const WalkingPlanTable> replan(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn);
 
@@ -121,7 +144,10 @@ class RecoveryPlanner {
 
  private:
   void measureFeet(const RobotDynamics& dyn);
-  StepQuery& query(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn, int step_in_flight);
+  /// remaining_time_only: a step in flight gets exactly the swing time it has left (the fall prediction), else the
+  /// bounds [min_remaining_swing_s, rest + 0.1 s] of a re-aim.
+  StepQuery& query(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn, int step_in_flight,
+                   bool remaining_time_only = false);
   std::shared_ptr<const WalkingPlanTable> pack(double t_s, const RobotDynamics& dyn, const Eigen::VectorXd& times,
                                                const Eigen::Matrix2Xd& knots, std::vector<PlannedStep> steps,
                                                const Eigen::Vector2d& stance_mid, double yaw);
@@ -131,6 +157,9 @@ class RecoveryPlanner {
   Eigen::VectorXd q_hold_;
   RecoveryPlannerParams params_;
   CapturePointStepper stepper_;
+  CapturePointStepper walking_stepper_;  // stepper_'s limits, no wider than walking_max_step_width_m
+  bool from_walk_ = false;               // the current recovery started from a walk
+  CapturePointStepper& activeStepper() { return from_walk_ ? walking_stepper_ : stepper_; }
   ZmpPlanner planner_;
   std::array<int, 3> point_begin_{};  // contact points of body 0 and 1 in RobotDynamics::contact_positions
   std::array<Eigen::Vector2d, ConvexPolygon2::kCapacity> pts_{};
