@@ -42,6 +42,39 @@ def lip_rollout(c0, cd0, zmp, T, n=4000):
     return x[:2], x[2:]
 
 
+def dcm_rollout(xi0, zmp0, zmp1, T, n=4000):
+    """xi_dot = omega (xi - p(t)), p going linearly from zmp0 to zmp1 over T, integrated by RK4 (an oracle)."""
+    xi, dt = np.asarray(xi0, dtype=float), T / n
+    zmp0, zmp1 = np.asarray(zmp0, dtype=float), np.asarray(zmp1, dtype=float)
+
+    def f(t, x):
+        return OMEGA * (x - (zmp0 + (zmp1 - zmp0) * t / T))
+
+    for i in range(n):
+        t = i * dt
+        k1 = f(t, xi)
+        k2 = f(t + 0.5 * dt, xi + 0.5 * dt * k1)
+        k3 = f(t + 0.5 * dt, xi + 0.5 * dt * k2)
+        k4 = f(t + dt, xi + dt * k3)
+        xi = xi + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return xi
+
+
+def test_the_capture_point_under_a_zmp_ramp_matches_the_integrated_dcm():
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        xi0, p0, p1 = rng.normal(0, 0.1, 2), rng.normal(0, 0.1, 2), rng.normal(0, 0.1, 2)
+        T = float(rng.uniform(0.05, 0.4))
+        np.testing.assert_allclose(P.predict_capture_point_ramp(xi0, p0, p1, OMEGA, T), dcm_rollout(xi0, p0, p1, T),
+                                   atol=1e-9)
+        # a ramp that does not move is the ZMP held
+        np.testing.assert_allclose(P.predict_capture_point_ramp(xi0, p0, p0, OMEGA, T),
+                                   P.predict_capture_point(xi0, p0, OMEGA, T), atol=1e-12)
+        # negative control: the ZMP held at either end misses the integrated DCM (the check tells them apart)
+        for held in (p0, p1):
+            assert np.linalg.norm(P.predict_capture_point(xi0, held, OMEGA, T) - dcm_rollout(xi0, p0, p1, T)) > 1e-4
+
+
 def test_capture_point_is_com_plus_velocity_over_omega():
     c, cd = np.array([0.1, -0.2]), np.array([0.5, 0.3])
     omega = P.lip_omega(G, Z)
@@ -136,9 +169,10 @@ def test_a_small_push_is_captured_by_a_step_beyond_the_predicted_capture_point()
     assert d.capturable and d.capture_margin_m >= 0
     stance = right if d.swing_side == 0 else left
     assert p.min_swing_s - 1e-12 <= d.swing_s <= p.max_swing_s + 1e-12
-    # the LIP: the weight shift about the ZMP now, then the swing about the stance sole's nearest point
-    xi_lo = P.predict_capture_point(xi, d.zmp_shift_W, stepper.omega, d.shift_s)
-    np.testing.assert_allclose(d.xi_touchdown_W, P.predict_capture_point(xi_lo, d.zmp_swing_W, stepper.omega, d.swing_s))
+    # the LIP: the weight shift (the ZMP from r0 to the planned swing ZMP z_s), then the swing about the predicted one
+    xi_lo = dcm_rollout(xi, d.zmp_shift_W, d.zmp_swing_W, d.shift_s)
+    np.testing.assert_allclose(d.xi_touchdown_W, P.predict_capture_point(xi_lo, d.zmp_predicted_W, stepper.omega,
+                                                                         d.swing_s))
     u = (d.xi_touchdown_W - stance) / np.linalg.norm(d.xi_touchdown_W - stance)
     if d.clamp_m == 0:
         np.testing.assert_allclose(d.p_target_W, d.xi_touchdown_W + p.offset_m * u, atol=1e-12)
@@ -251,3 +285,42 @@ def test_steps_to_capture_follows_the_chain_of_steps_chosen_from_each_touchdown(
             assert d.capturable_in_two == (expected in (1, 2))
             counts[expected] += 1
     assert counts[3] >= 2 and counts[0] >= 2  # the three-step region is larger than the two-step one, and bounded
+
+
+def test_the_touchdown_capture_point_is_predicted_with_the_zmp_ahead_of_the_heel_edge():
+    """swing_zmp_heel_margin_m: the ZMP of the touch-down prediction sits that far ahead of the stance sole's heel edge
+    (margin_m from its other edges), the planned swing ZMP stays at the edge (margin_m); pushed from the front, the
+    step back then lands further back, beyond the DCM the inset ZMP lets run; pushed from the back nothing changes.
+    The oracle: the sole rectangle written out again, nearest point by clamping in the sole frame (yawed feet)."""
+    left, right, yaw = np.array([0.0, 0.1]), np.array([0.0, -0.1]), 0.3
+    R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    left, right = R @ left, R @ right
+    xi = R @ np.array([-0.1005, 0.01])  # just behind the heels (at -0.1 in the feet's frame)
+    edge = P.CapturePointStepper(params()).choose_step(xi, np.zeros(2), left, yaw, right, yaw)
+    inset = P.CapturePointStepper(params(swing_zmp_heel_margin_m=0.07))
+    d = inset.choose_step(xi, np.zeros(2), left, yaw, right, yaw)
+    stance = right if d.swing_side == 0 else left
+    xi_lo = dcm_rollout(xi, d.zmp_shift_W, d.zmp_swing_W, d.shift_s)
+    p = params()
+
+    def nearest_on_sole(x, heel):
+        local = R.T @ (x - stance)
+        lo, hi = [-(0.1 - heel), -(0.065 - p.margin_m)], [0.1 - p.margin_m, 0.065 - p.margin_m]
+        return stance + R @ np.clip(local, lo, hi)
+
+    xi_lo_held = P.predict_capture_point(xi, d.zmp_shift_W, inset.omega, d.shift_s)
+    np.testing.assert_allclose(d.zmp_swing_W, nearest_on_sole(xi_lo_held, p.margin_m), atol=1e-12)
+    np.testing.assert_allclose(d.zmp_predicted_W, nearest_on_sole(xi_lo_held, 0.07), atol=1e-12)
+    np.testing.assert_allclose(d.xi_touchdown_W, P.predict_capture_point(xi_lo, d.zmp_predicted_W, inset.omega,
+                                                                         d.swing_s), atol=1e-12)
+    # negative control: at the default (margin_m) the predicted ZMP is the planned one
+    np.testing.assert_allclose(edge.zmp_predicted_W, edge.zmp_swing_W, atol=1e-12)
+    back = lambda dec: (R.T @ dec.p_target_W)[0]  # noqa: E731  (the step's x in the feet's frame)
+    assert back(d) < back(edge) - 0.05
+    # the same DCM mirrored ahead of the toes: the same step with and without the heel margin
+    ahead = R @ np.array([0.1005, 0.01])
+    np.testing.assert_allclose(inset.choose_step(ahead, np.zeros(2), left, yaw, right, yaw).p_target_W,
+                               P.CapturePointStepper(params()).choose_step(ahead, np.zeros(2), left, yaw, right,
+                                                                           yaw).p_target_W, atol=1e-12)
+    with pytest.raises(ValueError, match="swing_zmp_heel_margin_m"):
+        P.CapturePointStepper(params(swing_zmp_heel_margin_m=-0.01))

@@ -99,6 +99,7 @@ void bindStepper(nb::module_& m) {
       .def_rw("com_height_m", &P::com_height_m)
       .def_rw("margin_m", &P::margin_m)
       .def_rw("offset_m", &P::offset_m)
+      .def_rw("swing_zmp_heel_margin_m", &P::swing_zmp_heel_margin_m)
       .def_rw("max_step_length_m", &P::max_step_length_m)
       .def_rw("max_step_back_m", &P::max_step_back_m)
       .def_rw("min_step_width_m", &P::min_step_width_m)
@@ -119,6 +120,7 @@ void bindStepper(nb::module_& m) {
       .def_ro("yaw_target_rad", &StepDecision::yaw_target_rad)
       .def_ro("xi_touchdown_W", &StepDecision::xi_touchdown_W)
       .def_ro("zmp_swing_W", &StepDecision::zmp_swing_W)
+      .def_ro("zmp_predicted_W", &StepDecision::zmp_predicted_W)
       .def_ro("zmp_shift_W", &StepDecision::zmp_shift_W)
       .def_ro("clamp_m", &StepDecision::clamp_m)
       .def_ro("capture_margin_m", &StepDecision::capture_margin_m)
@@ -154,6 +156,8 @@ void bindStepper(nb::module_& m) {
   m.def("lip_omega", &locoqp::lipOmega, "gravity_mps2"_a, "com_height_m"_a);
   m.def("capture_point", &locoqp::capturePoint, "c"_a, "c_dot"_a, "omega"_a);
   m.def("predict_capture_point", &locoqp::predictCapturePoint, "xi"_a, "zmp"_a, "omega"_a, "T_s"_a);
+  m.def("predict_capture_point_ramp", &locoqp::predictCapturePointRamp, "xi"_a, "zmp0"_a, "zmp1"_a, "omega"_a, "T_s"_a,
+        "The DCM after T with the ZMP going linearly from zmp0 to zmp1 (capture_point_stepper.hpp)");
   m.def("convex_hull", [](const PointMat& pts) {
           const locoqp::ConvexPolygon2 poly = hullOf(pts);
           PointMat out(poly.size(), 2);

@@ -129,7 +129,7 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
     const Eigen::Vector2d target = (s.swing.p0_W + s.swing.dp_W).head<2>();
     const int stance = 1 - s.side;
     const SolePose2 st{sole_W_[stance].head<2>(), yawOf(R_WF_[stance])};
-    const Eigen::Vector2d xi_td = predictCapturePoint(c.xi_W, decision_.zmp_swing_W, omega(), rest);
+    const Eigen::Vector2d xi_td = predictCapturePoint(c.xi_W, decision_.zmp_predicted_W, omega(), rest);
     stepper_.feetPolygon(st, SolePose2{target, st.yaw_rad}, hull_);
     c.triggered = !hull_.contains(xi_td) && (decision_.p_target_W - target).norm() > params_.reaim_distance_m;
     return c;

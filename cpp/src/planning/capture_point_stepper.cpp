@@ -105,11 +105,21 @@ Eigen::Vector2d predictCapturePoint(const Eigen::Vector2d& xi_m, const Eigen::Ve
   return zmp_m + (xi_m - zmp_m) * std::exp(omega * T_s);
 }
 
+Eigen::Vector2d predictCapturePointRamp(const Eigen::Vector2d& xi_m, const Eigen::Vector2d& zmp0_m,
+                                        const Eigen::Vector2d& zmp1_m, double omega, double T_s) {
+  if (!(T_s > 0.0)) return xi_m;
+  const double e = std::exp(omega * T_s);
+  const Eigen::Vector2d rate = (zmp1_m - zmp0_m) / T_s;
+  return e * xi_m - (e - 1.0) * zmp0_m - ((e - 1.0 - omega * T_s) / omega) * rate;
+}
+
 void CapturePointStepperParams::validate() const {
   require("gravity_mps2", gravity_mps2, std::isfinite(gravity_mps2) && gravity_mps2 > 0.0);
   require("com_height_m", com_height_m, std::isfinite(com_height_m) && com_height_m > 0.0);
   require("margin_m", margin_m, std::isfinite(margin_m) && margin_m >= 0.0);
   require("offset_m", offset_m, std::isfinite(offset_m) && offset_m >= 0.0);
+  require("swing_zmp_heel_margin_m", swing_zmp_heel_margin_m,
+          std::isfinite(swing_zmp_heel_margin_m) && swing_zmp_heel_margin_m >= 0.0);
   require("max_step_length_m", max_step_length_m, std::isfinite(max_step_length_m) && max_step_length_m > 0.0);
   require("max_step_back_m", max_step_back_m, std::isfinite(max_step_back_m) && max_step_back_m >= 0.0);
   require("min_step_width_m", min_step_width_m, std::isfinite(min_step_width_m) && min_step_width_m > 0.0);
@@ -213,18 +223,30 @@ void CapturePointStepper::chooseFrom(const StepQuery& q) {
   tryFoot(q, 1 - first, params_.weight_shift_s);
 }
 
+Eigen::Vector2d CapturePointStepper::nearestOnSole(const SolePose2& sole, const Eigen::Vector2d& x_W, double shrink_heel_m,
+                                                   double shrink_m) const {
+  Eigen::Vector2d local = rotate(-sole.yaw_rad, x_W - sole.p_W);
+  const double toe = std::max(0.0, params_.foot_half_length_m - shrink_m);
+  const double heel = std::max(0.0, params_.foot_half_length_m - shrink_heel_m);
+  const double hy = std::max(0.0, params_.foot_half_width_m - shrink_m);
+  local.x() = std::min(toe, std::max(-heel, local.x()));
+  local.y() = std::min(hy, std::max(-hy, local.y()));
+  return sole.p_W + rotate(sole.yaw_rad, local);
+}
+
 void CapturePointStepper::tryFoot(const StepQuery& q, int swing, double shift) {
   const CapturePointStepperParams& P = params_;
   const SolePose2& stance = q.feet[static_cast<std::size_t>(1 - swing)];
   const double t_min = q.min_swing_s > 0.0 ? q.min_swing_s : P.min_swing_s;
   const double t_max = q.max_swing_s > 0.0 ? std::max(q.max_swing_s, t_min) : P.max_swing_s;
-  const Eigen::Vector2d xi_lo = predictCapturePoint(q.xi_W, shift_zmp_, omega_, shift);
-  // the ZMP during the swing: the point of the stance sole (shrunk by margin_m) nearest the DCM at lift-off
-  Eigen::Vector2d local = rotate(-stance.yaw_rad, xi_lo - stance.p_W);
-  const double hx = std::max(0.0, P.foot_half_length_m - P.margin_m), hy = std::max(0.0, P.foot_half_width_m - P.margin_m);
-  local.x() = std::min(hx, std::max(-hx, local.x()));
-  local.y() = std::min(hy, std::max(-hy, local.y()));
-  const Eigen::Vector2d zmp_swing = stance.p_W + rotate(stance.yaw_rad, local);
+  // the ZMP during the swing: planned at the point of the stance sole (shrunk by margin_m) nearest the DCM at
+  // lift-off predicted with r0 held, predicted at the point of the sole with its heel edge swing_zmp_heel_margin_m
+  // in (at least margin_m) nearest it; the weight shift takes the ZMP from r0 to z_s (file comment)
+  const Eigen::Vector2d xi_lo_held = predictCapturePoint(q.xi_W, shift_zmp_, omega_, shift);
+  const Eigen::Vector2d zmp_swing = nearestOnSole(stance, xi_lo_held, P.margin_m, P.margin_m);
+  const Eigen::Vector2d zmp_predicted =
+      nearestOnSole(stance, xi_lo_held, std::max(P.margin_m, P.swing_zmp_heel_margin_m), P.margin_m);
+  const Eigen::Vector2d xi_lo = predictCapturePointRamp(q.xi_W, shift_zmp_, zmp_swing, omega_, shift);
   for (int k = 0; k < P.timing_samples; ++k) {
     const double T = P.timing_samples == 1 ? t_min : t_min + (t_max - t_min) * k / (P.timing_samples - 1);
     StepDecision& d = trial_;
@@ -234,7 +256,8 @@ void CapturePointStepper::tryFoot(const StepQuery& q, int swing, double shift) {
     d.swing_s = T;
     d.yaw_target_rad = stance.yaw_rad;
     d.zmp_swing_W = zmp_swing;
-    d.xi_touchdown_W = predictCapturePoint(xi_lo, zmp_swing, omega_, T);
+    d.zmp_predicted_W = zmp_predicted;
+    d.xi_touchdown_W = predictCapturePoint(xi_lo, zmp_predicted, omega_, T);
     const Eigen::Vector2d away = d.xi_touchdown_W - stance.p_W;
     const double n = away.norm();
     const Eigen::Vector2d desired = n > 1e-9 ? Eigen::Vector2d(d.xi_touchdown_W + (P.offset_m / n) * away) : d.xi_touchdown_W;

@@ -20,10 +20,20 @@
 ///     thus taken with the outer foot, and the placement clamp below never lets the legs cross; a step in flight
 ///     keeps its foot;
 ///   - the stance foot s (sole centre p_s, yaw psi_s) carries the ZMP during the swing; before lift-off the weight
-///     moves onto it for weight_shift_s (from double support), with the ZMP taken at r0, the point of both soles
-///     (shrunk by margin_m) nearest the DCM; during the swing the ZMP is taken at z_s, the point of the stance
-///     sole shrunk by margin_m nearest to xi_lo (the ZMP goes to the edge towards the DCM, which slows it most):
-///       xi_lo = r0 + (xi - r0) e^{omega t_shift},   xi_td = z_s + (xi_lo - z_s) e^{omega T};
+///     moves onto it for weight_shift_s = t_shift (from double support): the ZMP goes linearly from r0, the point
+///     of both soles (shrunk by margin_m) nearest the DCM, to z_s, the point of the stance sole shrunk by margin_m
+///     nearest to xi_lo' = r0 + (xi - r0) e^{omega t_shift} (the DCM at lift-off with r0 held); during the swing the
+///     plan holds it at z_s (the ZMP goes to the edge towards the DCM, which slows it most). The ramp matters
+///     when the DCM has gone past the swing foot (a push from the side: r0 on the swing sole's outer edge, z_s on
+///     the stance sole's inner one, the whole stance width apart);
+///     the DCM at touch-down is predicted with the ZMP at z_p, the point nearest to xi_lo' of the stance sole
+///     shrunk by margin_m, its heel edge by max(margin_m, swing_zmp_heel_margin_m): the ZMP measured in single
+///     support stays well ahead of the heel edge the plan asks for (Atlas pushed from the front, the plan at the
+///     heel: the sole's ZMP 5-7 cm forward of it, while at the toe and sideways it reaches the edge), and a step
+///     back predicted from z_s lands short:
+///       xi_lo = e^{omega t_shift} xi - (e^{omega t_shift} - 1) r0 - (e^{omega t_shift} - 1 - omega t_shift) (z_s - r0)
+///               / (omega t_shift),
+///       xi_td = z_p + (xi_lo - z_p) e^{omega T};
 ///   - the foot is placed beyond the predicted DCM at touch-down: p* = xi_td + offset_m u, u = (xi_td - p_s) / |.|,
 ///     so that the DCM lands inside the new support, offset_m from the new sole centre towards the stance foot;
 ///   - clamped to the step limits in the stance foot's frame (x forward, y towards the swing side):
@@ -89,12 +99,20 @@ Eigen::Vector2d capturePoint(const Eigen::Vector2d& c_m, const Eigen::Vector2d& 
 /// xi(T) = p + (xi - p) e^{omega T}: the DCM after T (s) with the ZMP held at p.
 Eigen::Vector2d predictCapturePoint(const Eigen::Vector2d& xi_m, const Eigen::Vector2d& zmp_m, double omega,
                                     double T_s);
+/// The DCM after T (s) with the ZMP going linearly from p0 to p1 over T (xi_dot = omega (xi - p(t)) integrated):
+///   xi(T) = e^{omega T} xi - (e^{omega T} - 1) p0 - (e^{omega T} - 1 - omega T) (p1 - p0) / (omega T).
+/// T <= 0: xi.
+Eigen::Vector2d predictCapturePointRamp(const Eigen::Vector2d& xi_m, const Eigen::Vector2d& zmp0_m,
+                                        const Eigen::Vector2d& zmp1_m, double omega, double T_s);
 
 struct CapturePointStepperParams {
   double gravity_mps2 = 9.81;
   double com_height_m = 0.9;       ///< LIP height z (m, > 0)
   double margin_m = 0.02;          ///< holdable region: the support polygon shrunk by this (m, >= 0)
   double offset_m = 0.03;          ///< foot placed this far beyond xi_td (m, >= 0)
+  /// the ZMP during a swing is predicted on the stance sole with its heel edge moved in by this (at least
+  /// margin_m; m, >= 0; the half length or more: the heel edge at the sole's centre; see the file comment)
+  double swing_zmp_heel_margin_m = 0.02;
   double max_step_length_m = 0.4;  ///< forward of the stance sole centre (m, > 0)
   double max_step_back_m = 0.25;   ///< backward (m, >= 0)
   double min_step_width_m = 0.15;  ///< lateral, towards the swing side (m, > 0: no leg crossing)
@@ -131,7 +149,8 @@ struct StepDecision {
   Eigen::Vector2d p_target_W = Eigen::Vector2d::Zero();  ///< the swing sole centre at touch-down (m, clamped)
   double yaw_target_rad = 0.0;          ///< the stance foot's yaw
   Eigen::Vector2d xi_touchdown_W = Eigen::Vector2d::Zero();  ///< predicted DCM at touch-down (m)
-  Eigen::Vector2d zmp_swing_W = Eigen::Vector2d::Zero();     ///< the ZMP assumed during the swing, z_s (m)
+  Eigen::Vector2d zmp_swing_W = Eigen::Vector2d::Zero();     ///< the ZMP planned during the swing, z_s (m)
+  Eigen::Vector2d zmp_predicted_W = Eigen::Vector2d::Zero(); ///< the ZMP xi_td is predicted with, z_p (m)
   Eigen::Vector2d zmp_shift_W = Eigen::Vector2d::Zero();     ///< and during the weight shift, r0 (m)
   double clamp_m = 0.0;                 ///< |p* - p_target| (m): how far the step limits moved the foot
   double capture_margin_m = 0.0;        ///< signed distance of xi_td to the support after touch-down (> 0 inside)
@@ -157,6 +176,10 @@ class CapturePointStepper {
 
  private:
   void tryFoot(const StepQuery& query, int swing_side, double shift_s);
+  /// The point nearest to x_W of the sole rectangle with its heel edge moved in by shrink_heel_m and its other
+  /// edges by shrink_m (each half size at least 0: the centre line).
+  Eigen::Vector2d nearestOnSole(const SolePose2& sole, const Eigen::Vector2d& x_W, double shrink_heel_m,
+                                double shrink_m) const;
   void chooseFrom(const StepQuery& query);
   /// The chain after `first` (file comment): the number of the step that captures (2..kMaxCaptureSteps), 0 if none.
   int captureInChain(const StepQuery& query, const StepDecision& first);
