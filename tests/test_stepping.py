@@ -164,7 +164,7 @@ def test_a_small_push_is_captured_by_a_step_beyond_the_predicted_capture_point()
     p = params()
     stepper = P.CapturePointStepper(p)
     left, right = np.array([0.0, 0.1]), np.array([0.0, -0.1])
-    xi = np.array([0.15, 0.0])  # forward, out of the feet (their front edge is at x = 0.1)
+    xi = np.array([0.12, 0.0])  # forward, out of the feet (their front edge is at x = 0.1)
     d = stepper.choose_step(xi, np.zeros(2), left, 0.0, right, 0.0)
     assert d.capturable and d.capture_margin_m >= 0
     stance = right if d.swing_side == 0 else left
@@ -173,6 +173,12 @@ def test_a_small_push_is_captured_by_a_step_beyond_the_predicted_capture_point()
     xi_lo = dcm_rollout(xi, d.zmp_shift_W, d.zmp_swing_W, d.shift_s)
     np.testing.assert_allclose(d.xi_touchdown_W, P.predict_capture_point(xi_lo, d.zmp_predicted_W, stepper.omega,
                                                                          d.swing_s))
+    # weight_shift_ramp = False: r0 held over the weight shift, a DCM at lift-off that the ramp's oracle misses
+    held = P.CapturePointStepper(params(weight_shift_ramp=False)).choose_step(xi, np.zeros(2), left, 0.0, right, 0.0)
+    xi_lo_held = P.predict_capture_point(xi, held.zmp_shift_W, stepper.omega, held.shift_s)
+    np.testing.assert_allclose(held.xi_touchdown_W, P.predict_capture_point(xi_lo_held, held.zmp_predicted_W,
+                                                                            stepper.omega, held.swing_s))
+    assert np.linalg.norm(xi_lo_held - xi_lo) > 1e-3
     u = (d.xi_touchdown_W - stance) / np.linalg.norm(d.xi_touchdown_W - stance)
     if d.clamp_m == 0:
         np.testing.assert_allclose(d.p_target_W, d.xi_touchdown_W + p.offset_m * u, atol=1e-12)
@@ -324,3 +330,4 @@ def test_the_touchdown_capture_point_is_predicted_with_the_zmp_ahead_of_the_heel
                                                                            yaw).p_target_W, atol=1e-12)
     with pytest.raises(ValueError, match="swing_zmp_heel_margin_m"):
         P.CapturePointStepper(params(swing_zmp_heel_margin_m=-0.01))
+

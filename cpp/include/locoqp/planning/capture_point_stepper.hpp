@@ -25,9 +25,9 @@
 ///     nearest to xi_lo' = r0 + (xi - r0) e^{omega t_shift} (the DCM at lift-off with r0 held); during the swing the
 ///     plan holds it at z_s (the ZMP goes to the edge towards the DCM, which slows it most). The ramp matters
 ///     when the DCM has gone past the swing foot (a push from the side: r0 on the swing sole's outer edge, z_s on
-///     the stance sole's inner one, the whole stance width apart);
-///     the DCM at touch-down is predicted with the ZMP at z_p, the point nearest to xi_lo' of the stance sole
-///     shrunk by margin_m, its heel edge by max(margin_m, swing_zmp_heel_margin_m): the ZMP measured in single
+///     the stance sole's inner one, the whole stance width apart; weight_shift_ramp = false: r0 held instead);
+///     the DCM at touch-down is predicted with the ZMP at z_p = z_s, except when z_s is on the heel edge: then z_p
+///     is max(margin_m, swing_zmp_heel_margin_m) ahead of the heel (the sole's centre at most): the ZMP measured in single
 ///     support stays well ahead of the heel edge the plan asks for (Atlas pushed from the front, the plan at the
 ///     heel: the sole's ZMP 5-7 cm forward of it, while at the toe and sideways it reaches the edge), and a step
 ///     back predicted from z_s lands short:
@@ -121,6 +121,7 @@ struct CapturePointStepperParams {
   double min_swing_s = 0.35, max_swing_s = 0.6;  ///< swing duration bounds (s, 0 < min <= max)
   int timing_samples = 6;                       ///< >= 1 (1: min_swing_s only)
   double weight_shift_s = 0.1;                  ///< double support before lift-off (s, >= 0)
+  bool weight_shift_ramp = true;                ///< the DCM at lift-off with the ZMP ramped r0 -> z_s (else r0 held)
   double max_swing_speed_mps = 2.0;             ///< mean horizontal speed of the swing sole (m/s, > 0)
   double foot_half_length_m = 0.1, foot_half_width_m = 0.065;  ///< the sole rectangle about its centre (m, > 0)
   /// Throws std::invalid_argument naming the first field out of range.
