@@ -161,7 +161,7 @@ def test_placements_are_clamped_to_the_step_limits_without_leg_crossing():
 
 
 def test_a_small_push_is_captured_by_a_step_beyond_the_predicted_capture_point():
-    p = params()
+    p = params(weight_shift_ramp=True)
     stepper = P.CapturePointStepper(p)
     left, right = np.array([0.0, 0.1]), np.array([0.0, -0.1])
     xi = np.array([0.12, 0.0])  # forward, out of the feet (their front edge is at x = 0.1)
@@ -173,8 +173,8 @@ def test_a_small_push_is_captured_by_a_step_beyond_the_predicted_capture_point()
     xi_lo = dcm_rollout(xi, d.zmp_shift_W, d.zmp_swing_W, d.shift_s)
     np.testing.assert_allclose(d.xi_touchdown_W, P.predict_capture_point(xi_lo, d.zmp_predicted_W, stepper.omega,
                                                                          d.swing_s))
-    # weight_shift_ramp = False: r0 held over the weight shift, a DCM at lift-off that the ramp's oracle misses
-    held = P.CapturePointStepper(params(weight_shift_ramp=False)).choose_step(xi, np.zeros(2), left, 0.0, right, 0.0)
+    # weight_shift_ramp = False (the default): r0 held over the weight shift, a DCM at lift-off the ramp's oracle misses
+    held = P.CapturePointStepper(params()).choose_step(xi, np.zeros(2), left, 0.0, right, 0.0)
     xi_lo_held = P.predict_capture_point(xi, held.zmp_shift_W, stepper.omega, held.shift_s)
     np.testing.assert_allclose(held.xi_touchdown_W, P.predict_capture_point(xi_lo_held, held.zmp_predicted_W,
                                                                             stepper.omega, held.swing_s))
@@ -306,7 +306,7 @@ def test_the_touchdown_capture_point_is_predicted_with_the_zmp_ahead_of_the_heel
     inset = P.CapturePointStepper(params(swing_zmp_heel_margin_m=0.07))
     d = inset.choose_step(xi, np.zeros(2), left, yaw, right, yaw)
     stance = right if d.swing_side == 0 else left
-    xi_lo = dcm_rollout(xi, d.zmp_shift_W, d.zmp_swing_W, d.shift_s)
+    xi_lo = P.predict_capture_point(xi, d.zmp_shift_W, inset.omega, d.shift_s)  # r0 held (weight_shift_ramp off)
     p = params()
 
     def nearest_on_sole(x, heel):
@@ -328,6 +328,14 @@ def test_the_touchdown_capture_point_is_predicted_with_the_zmp_ahead_of_the_heel
     np.testing.assert_allclose(inset.choose_step(ahead, np.zeros(2), left, yaw, right, yaw).p_target_W,
                                P.CapturePointStepper(params()).choose_step(ahead, np.zeros(2), left, yaw, right,
                                                                            yaw).p_target_W, atol=1e-12)
+    # a DCM over the rear half of the stance sole: the inset moves the predicted ZMP ahead of it, unless
+    # heel_inset_on_edge_only (the planned ZMP is not on the heel edge there)
+    over = R @ np.array([-0.05, -0.05])
+    d_over = inset.choose_step(over, np.zeros(2), left, yaw, right, yaw)
+    assert np.linalg.norm(d_over.zmp_predicted_W - d_over.zmp_swing_W) > 1e-3
+    only = P.CapturePointStepper(params(swing_zmp_heel_margin_m=0.07, heel_inset_on_edge_only=True))
+    d_only = only.choose_step(over, np.zeros(2), left, yaw, right, yaw)
+    np.testing.assert_allclose(d_only.zmp_predicted_W, d_only.zmp_swing_W, atol=1e-12)
     with pytest.raises(ValueError, match="swing_zmp_heel_margin_m"):
         P.CapturePointStepper(params(swing_zmp_heel_margin_m=-0.01))
 

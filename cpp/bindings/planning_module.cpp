@@ -110,6 +110,7 @@ void bindStepper(nb::module_& m) {
       .def_rw("timing_samples", &P::timing_samples)
       .def_rw("weight_shift_s", &P::weight_shift_s)
       .def_rw("weight_shift_ramp", &P::weight_shift_ramp)
+      .def_rw("heel_inset_on_edge_only", &P::heel_inset_on_edge_only)
       .def_rw("max_swing_speed_mps", &P::max_swing_speed_mps)
       .def_rw("foot_half_length_m", &P::foot_half_length_m)
       .def_rw("foot_half_width_m", &P::foot_half_width_m);

@@ -240,14 +240,16 @@ void CapturePointStepper::tryFoot(const StepQuery& q, int swing, double shift) {
   const double t_min = q.min_swing_s > 0.0 ? q.min_swing_s : P.min_swing_s;
   const double t_max = q.max_swing_s > 0.0 ? std::max(q.max_swing_s, t_min) : P.max_swing_s;
   // the ZMP during the swing: planned at the point of the stance sole (shrunk by margin_m) nearest the DCM at
-  // lift-off predicted with r0 held; predicted there too, but swing_zmp_heel_margin_m (at least margin_m) from the
-  // heel when that point is on the heel edge; the weight shift takes the ZMP from r0 to z_s (file comment)
+  // lift-off predicted with r0 held; predicted at the point nearest it of the sole with its heel edge
+  // swing_zmp_heel_margin_m in (at least margin_m; with heel_inset_on_edge_only, only when z_s is on the heel edge);
+  // the weight shift takes the ZMP from r0 to z_s with weight_shift_ramp (file comment)
   const Eigen::Vector2d xi_lo_held = predictCapturePoint(q.xi_W, shift_zmp_, omega_, shift);
   const Eigen::Vector2d zmp_swing = nearestOnSole(stance, xi_lo_held, P.margin_m, P.margin_m);
   const bool on_heel = rotate(-stance.yaw_rad, xi_lo_held - stance.p_W).x() < -(P.foot_half_length_m - P.margin_m);
   const Eigen::Vector2d zmp_predicted =
-      on_heel ? nearestOnSole(stance, xi_lo_held, std::max(P.margin_m, P.swing_zmp_heel_margin_m), P.margin_m)
-              : zmp_swing;
+      on_heel || !P.heel_inset_on_edge_only
+          ? nearestOnSole(stance, xi_lo_held, std::max(P.margin_m, P.swing_zmp_heel_margin_m), P.margin_m)
+          : zmp_swing;
   const Eigen::Vector2d xi_lo =
       P.weight_shift_ramp ? predictCapturePointRamp(q.xi_W, shift_zmp_, zmp_swing, omega_, shift) : xi_lo_held;
   for (int k = 0; k < P.timing_samples; ++k) {

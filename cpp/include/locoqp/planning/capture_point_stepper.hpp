@@ -25,9 +25,11 @@
 ///     nearest to xi_lo' = r0 + (xi - r0) e^{omega t_shift} (the DCM at lift-off with r0 held); during the swing the
 ///     plan holds it at z_s (the ZMP goes to the edge towards the DCM, which slows it most). The ramp matters
 ///     when the DCM has gone past the swing foot (a push from the side: r0 on the swing sole's outer edge, z_s on
-///     the stance sole's inner one, the whole stance width apart; weight_shift_ramp = false: r0 held instead);
-///     the DCM at touch-down is predicted with the ZMP at z_p = z_s, except when z_s is on the heel edge: then z_p
-///     is max(margin_m, swing_zmp_heel_margin_m) ahead of the heel (the sole's centre at most): the ZMP measured in single
+///     the stance sole's inner one, the whole stance width apart); weight_shift_ramp = false (the default): r0 held
+///     instead (with the ramp Talos' sideways figures fell from 78 / 76 to 49 / 51 N s, Atlas' did not change);
+///     the DCM at touch-down is predicted with the ZMP at z_p, the point nearest to xi_lo' of the stance sole shrunk
+///     by margin_m, its heel edge by max(margin_m, swing_zmp_heel_margin_m) (the sole's centre at most; with
+///     heel_inset_on_edge_only, z_p = z_s unless z_s is on the heel edge): the ZMP measured in single
 ///     support stays well ahead of the heel edge the plan asks for (Atlas pushed from the front, the plan at the
 ///     heel: the sole's ZMP 5-7 cm forward of it, while at the toe and sideways it reaches the edge), and a step
 ///     back predicted from z_s lands short:
@@ -113,6 +115,7 @@ struct CapturePointStepperParams {
   /// the ZMP during a swing is predicted on the stance sole with its heel edge moved in by this (at least
   /// margin_m; m, >= 0; the half length or more: the heel edge at the sole's centre; see the file comment)
   double swing_zmp_heel_margin_m = 0.02;
+  bool heel_inset_on_edge_only = false;  ///< that inset only when the planned swing ZMP is on the heel edge
   double max_step_length_m = 0.4;  ///< forward of the stance sole centre (m, > 0)
   double max_step_back_m = 0.25;   ///< backward (m, >= 0)
   double min_step_width_m = 0.15;  ///< lateral, towards the swing side (m, > 0: no leg crossing)
@@ -121,7 +124,7 @@ struct CapturePointStepperParams {
   double min_swing_s = 0.35, max_swing_s = 0.6;  ///< swing duration bounds (s, 0 < min <= max)
   int timing_samples = 6;                       ///< >= 1 (1: min_swing_s only)
   double weight_shift_s = 0.1;                  ///< double support before lift-off (s, >= 0)
-  bool weight_shift_ramp = true;                ///< the DCM at lift-off with the ZMP ramped r0 -> z_s (else r0 held)
+  bool weight_shift_ramp = false;               ///< the DCM at lift-off with the ZMP ramped r0 -> z_s (else r0 held)
   double max_swing_speed_mps = 2.0;             ///< mean horizontal speed of the swing sole (m/s, > 0)
   double foot_half_length_m = 0.1, foot_half_width_m = 0.065;  ///< the sole rectangle about its centre (m, > 0)
   /// Throws std::invalid_argument naming the first field out of range.
