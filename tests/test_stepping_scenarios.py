@@ -4,8 +4,10 @@ step re-planned on the C++ tick. A few seconds of simulated time each."""
 
 import math
 
+import numpy as np
 import pytest
 
+from locoqp.planning.footsteps import StepLimits
 from locoqp.robots import Robot
 from locoqp.scenarios import ScenarioOptions, run_scenario
 from locoqp.scenarios.pushes import PushSpec
@@ -88,3 +90,22 @@ def test_a_sideways_push_beyond_the_gait_step_width_is_recovered_by_a_wider_step
     narrow = push_trial(talos, push, stepping=True, recover_s=2.5,
                         stepping_overrides={"max_step_width_m": 0.35, "max_step_reach_m": 0.46})
     assert narrow["fell"] and not narrow["recovered"]
+
+
+
+def test_a_push_from_the_front_is_recovered_by_a_step_back_placed_from_the_inset_heel_zmp():
+    """Atlas, 85 N s from the front (1.2x its no-step limit): with the touch-down DCM of the step back predicted from a
+    stance ZMP at the sole's centre instead of the planned heel edge (swing_zmp_heel_margin_m = the half length,
+    heel_inset_on_edge_only; the measured single-support ZMP stays 5-8 cm ahead of that edge), the robot steps back
+    and does not fall. The negative control, the default prediction from the heel edge itself, places the step
+    short and falls."""
+    from locoqp.scenarios.standing import push_trial
+
+    atlas = Robot.load("atlas")
+    push = PushSpec.named("front", 85.0, 0.5)
+    half_length = 0.5 * float(np.ptp(np.asarray(StepLimits.from_robot(atlas).foot_polygon)[:, 0]))
+    inset = push_trial(atlas, push, stepping=True, recover_s=2.0,
+                       stepping_overrides={"swing_zmp_heel_margin_m": half_length, "heel_inset_on_edge_only": True})
+    assert not inset["fell"] and inset["recovery_steps"] >= 1 and inset["fall_predicted_at_s"] is None
+    edge = push_trial(atlas, push, stepping=True, recover_s=2.0)
+    assert edge["fell"]

@@ -470,9 +470,6 @@ def recovery_planner_params(robot, com_height_m: float, **overrides):
     poly = np.asarray(L.foot_polygon, dtype=float)
     sp.foot_half_length_m = float(0.5 * np.ptp(poly[:, 0]))
     sp.foot_half_width_m = float(0.5 * np.ptp(poly[:, 1]))
-    # the touch-down DCM is predicted with the stance ZMP no further back than the sole's centre, not at its heel edge
-    # (Atlas pushed from the front: the measured single-support ZMP stays 5-8 cm ahead of the planned heel edge)
-    sp.swing_zmp_heel_margin_m = sp.foot_half_length_m
     rp = _control.RecoveryPlannerParams()
     rp.apex_height_m = float(L.swing_height_m)
     rp.Q = float(robot.gains.weights["com"]) * np.eye(2)
