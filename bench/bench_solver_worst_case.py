@@ -12,7 +12,9 @@
   ``fallback_max_iterations``) and its polish run: the worst case the iteration caps allow.
 
 Prints median / p99 / max of the per-QP solve time (every repeat's every solve) and the status and path
-counts; with ``--fallback-repeats`` R > 1 also ``per_qp_median``: the same figures of each QP's median
+counts, the cold first QP's time of each repeat and the tick of the slowest single solve; the fallback-forced
+solver reserves the fallback for every size of the sequence first, as the controller does for its contact
+layout (``--no-reserve``: only the capacity's, to compare); with ``--fallback-repeats`` R > 1 also ``per_qp_median``: the same figures of each QP's median
 over the R repeats (a scheduler stall on a busy machine then no longer sets the max). ``--dump-z`` writes
 the fast path's points (to compare two builds bitwise). Run two builds one after the other, alternately,
 several times (the machine is noisy) and compare the medians side by side.
@@ -39,9 +41,14 @@ def summary(times_s: np.ndarray) -> dict:
     return {"median_us": float(np.median(t)), "p99_us": float(np.percentile(t, 99)), "max_us": float(t.max())}
 
 
-def run(qps, settings, repeats, cpu_time=False):
-    out = benchmark_sequence(qps, settings, repeats, True, cpu_time) if cpu_time else benchmark_sequence(
-        qps, settings, repeats, True)
+def sizes_of(qps) -> list:
+    """The distinct (n, n_eq, n_ineq) of a sequence: what a controller reserves the fallback for from its
+    contact layout (``QpSolver::reserveFallback``; double and single support)."""
+    return sorted({(q[1].size, q[2].shape[0], q[4].shape[0]) for q in qps})
+
+
+def run(qps, settings, repeats, cpu_time=False, reserve=()):
+    out = benchmark_sequence(qps, settings, repeats, True, cpu_time, list(reserve))
     status = Counter(int(s) for s in out["status"])
     path = Counter(int(p) for p in out["path"])
     return out, summary(out["time_s"]), status, path
@@ -58,6 +65,8 @@ def main(argv=None):
                     help="time each solve by the thread's CPU time (immune to preemption on a busy machine)")
     ap.add_argument("--dump-z", help="write the fast path's points to this .npz")
     ap.add_argument("--json", help="write the figures to this file")
+    ap.add_argument("--no-reserve", action="store_true",
+                    help="do not reserve the fallback for the sequence's sizes first (only the capacity's is)")
     args = ap.parse_args(argv)
     seq = QpSequence.load(args.qps)
     qps = [q.as_tuple() for q in seq.qps[: args.ticks or None]]
@@ -65,8 +74,14 @@ def main(argv=None):
     figures = {"qps": len(qps), "clock": "thread CPU time" if args.cpu_time else "wall (steady clock)", "fast_path": {**fast_s, "status": dict(fast_status), "path": dict(fast_path)}}
     if not args.fast_only:
         forced_settings = QpSettings(force_fallback=True)
-        forced, forced_s, forced_status, forced_path = run(qps, forced_settings, args.fallback_repeats, args.cpu_time)
+        reserve = () if args.no_reserve else sizes_of(qps)
+        forced, forced_s, forced_status, forced_path = run(qps, forced_settings, args.fallback_repeats, args.cpu_time,
+                                                           reserve)
+        t_us = np.asarray(forced["time_s"]) * 1e6
         figures["fallback_forced"] = {**forced_s, "status": dict(forced_status), "path": dict(forced_path),
+                                      "reserved_sizes": [list(r) for r in reserve],
+                                      "first_qp_us": [float(x) for x in t_us[:, 0]],
+                                      "slowest_tick": int(np.argmax(t_us.max(axis=0))),
                                       "fallback_max_iterations": forced_settings.fallback_max_iterations,
                                       "fallback_quick_iterations": forced_settings.fallback_quick_iterations,
                                       "fallback_tolerance": forced_settings.fallback_tolerance}

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from locoqp import QpPath, QpSettings, QpSolver, QpStatus
+from locoqp._solver_testing import heap_allocations_in_sequence
 from locoqp.bench import kkt as harness_kkt
 from locoqp.solver.qp_sequence import QpSequence
 from locoqp.solver.synthetic import random_qp
@@ -58,3 +59,37 @@ def test_quick_attempt_cap_is_checked():
     with pytest.raises(ValueError, match="fallback_quick_iterations"):
         QpSolver(QpSettings(fallback_quick_iterations=-1)).solve(*random_qp(5, 1, 4, np.random.default_rng(0)))
     assert QpSettings().fallback_quick_iterations == 3
+
+
+def _single_support_like(qp, n_eq):
+    """The recorded double-support QP with only its first n_eq equality rows (the 6 floating-base rows
+    and the first contact body's points): the sizes of a controller's single-support QP."""
+    W, g, A, b, P, f, lb, ub = qp
+    return (W, g, A[:n_eq], b[:n_eq], P, f, lb, ub)
+
+
+def test_reserved_fallback_size_makes_a_size_change_allocate_nothing_more():
+    """A solver sized for the double-support QP (94 x 30 x 64) runs the forced fallback on both recorded
+    ticks and on their single-support cut (18 equality rows). With the single-support size reserved
+    (QpSolver::reserveFallback, as the controller does from its contact layout), the mixed sequence
+    allocates exactly as much as the same number of fallbacks of one size (what ProxQP's own init
+    allocates); without it, more (the negative control: ProxQP's workspace and the dense copy of the new
+    size)."""
+    qps = [tick.as_tuple() for tick in QpSequence.load(TICKS)]
+    mixed = qps + [_single_support_like(q, 18) for q in qps]
+    forced = QpSettings(force_fallback=True)
+    one_size = heap_allocations_in_sequence(qps * 2, forced)
+    if one_size == -1:
+        pytest.skip("the allocation counter needs glibc")
+    reserved = heap_allocations_in_sequence(mixed, forced, [(94, 18, 64)])
+    not_reserved = heap_allocations_in_sequence(mixed, forced)
+    assert reserved == one_size
+    assert not_reserved > reserved
+
+
+@pytest.mark.parametrize("size, name", [((0, 0, 0), "n = 0"), ((95, 18, 64), "n = 95"), ((94, 31, 64), "n_eq = 31"),
+                                        ((94, 18, -1), "n_ineq = -1")])
+def test_reserve_fallback_names_a_size_outside_the_capacity(size, name):
+    qps = [tick.as_tuple() for tick in QpSequence.load(TICKS)]
+    with pytest.raises(ValueError, match=f"reserveFallback: {name}, expected"):
+        heap_allocations_in_sequence(qps[:1], QpSettings(force_fallback=True), [size])

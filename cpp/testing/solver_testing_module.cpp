@@ -1,8 +1,8 @@
 // locoqp._solver_testing: test and benchmark hooks of the QP solver, in a module of their own so that
 // the shipped module (locoqp._solver) carries none. Installed with the package, never imported by it:
 // the tests and bench/ import it.
-//   benchmark_sequence(qps, settings, repeats, warm_cache, cpu_time): the C++ QpSolver::solve loop
-//   heap_allocations_in_sequence(qps, settings): heap allocations made inside solve() (-1 without glibc)
+//   benchmark_sequence(qps, settings, repeats, warm_cache, cpu_time, reserve): the C++ QpSolver::solve loop
+//   heap_allocations_in_sequence(qps, settings, reserve): heap allocations made inside solve() (-1 without glibc)
 // The allocation counter interposes malloc / operator new for the code linked into this module only
 // (its own copy of the solver library).
 
@@ -192,13 +192,23 @@ double threadCpuSeconds() {
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
+// QpSolver::reserveFallback for each (n, n_eq, n_ineq) tuple of the list (off the timed solves).
+void reserveFallbacks(QpSolver& solver, const nb::list& sizes) {
+  for (nb::handle h : sizes) {
+    const nb::tuple t = nb::cast<nb::tuple>(h);
+    if (t.size() != 3) throw std::invalid_argument("reserve: expected (n, n_eq, n_ineq) tuples");
+    solver.reserveFallback(nb::cast<int>(t[0]), nb::cast<int>(t[1]), nb::cast<int>(t[2]));
+  }
+}
+
 nb::dict benchmarkSequence(const nb::list& qps, std::optional<QpSettings> settings, int repeats, bool warm_cache,
-                           bool cpu_time) {
+                           bool cpu_time, const nb::list& reserve) {
   if (repeats < 1) throw std::invalid_argument("repeats must be >= 1");
   std::vector<CppQp> qs = convertSequence(qps);
   int n, ne, ni;
   capacityOf(qs, &n, &ne, &ni);
   QpSolver solver(n, ne, ni, settings ? *settings : QpSettings());
+  reserveFallbacks(solver, reserve);
   const size_t T = qs.size();
   Eigen::MatrixXd times(repeats, static_cast<Eigen::Index>(T));
   VectorXi status(T), path(T), iters(T);
@@ -243,12 +253,13 @@ nb::dict benchmarkSequence(const nb::list& qps, std::optional<QpSettings> settin
 
 // Counts heap allocations made inside solve() over the sequence (solver constructed beforehand);
 // -1 where the counter is not available (it needs glibc).
-long heapAllocationsInSequence(const nb::list& qps, std::optional<QpSettings> settings) {
+long heapAllocationsInSequence(const nb::list& qps, std::optional<QpSettings> settings, const nb::list& reserve) {
   if (!LOCOQP_COUNT_ALLOCATIONS) return -1;
   std::vector<CppQp> qs = convertSequence(qps);
   int n, ne, ni;
   capacityOf(qs, &n, &ne, &ni);
   QpSolver solver(n, ne, ni, settings ? *settings : QpSettings());
+  reserveFallbacks(solver, reserve);
   long total = 0;
   for (const CppQp& q : qs) {
     g_allocations.store(0);
@@ -267,10 +278,12 @@ NB_MODULE(_solver_testing, m) {
   m.doc() = "Test and benchmark hooks of locoqp's QP solver (not used by the package itself)";
   nb::module_::import_("locoqp._solver");  // registers QpSettings and BlockDiagonalHessian
   m.def("benchmark_sequence", &benchmarkSequence, "qps"_a, "settings"_a = nb::none(), "repeats"_a = 1, "warm_cache"_a = true,
-        "cpu_time"_a = false,
+        "cpu_time"_a = false, "reserve"_a = nb::list(),
         "Solves a list of (W, g, A, b, P, f, lb, ub) in a C++ loop (warm-started, reset between repeats); "
         "returns per-solve wall times (or, with cpu_time, the thread's CPU time: immune to preemption) and the "
-        "last repeat's results");
+        "last repeat's results. reserve: (n, n_eq, n_ineq) sizes whose fallback is reserved first");
   m.def("heap_allocations_in_sequence", &heapAllocationsInSequence, "qps"_a, "settings"_a = nb::none(),
-        "Number of heap allocations made inside solve() over the sequence (-1 where not available)");
+        "reserve"_a = nb::list(),
+        "Number of heap allocations made inside solve() over the sequence (-1 where not available), by a solver "
+        "sized to the sequence that first reserves the fallback for each (n, n_eq, n_ineq) in reserve");
 }

@@ -142,6 +142,12 @@ WholeBodyController::WholeBodyController(std::shared_ptr<const RobotModel> model
     if (count > 32) fail("contact body " + std::to_string(b) + " has more than 32 points (its point mask has 32 bits)");
     point_masks_[b] = count == 32 ? ~0u : (1u << count) - 1u;
   }
+  // The solver reserves its fallback for the capacity (every contact point active); the QP on one contact
+  // body alone (single support) has 6 + 3 * (its points) equality rows: reserved too, so that a fallback in
+  // single support does not allocate.
+  if (model_->num_contact_bodies() > 1)
+    for (int b = 0; b < model_->num_contact_bodies(); ++b)
+      solver_.reserveFallback(n_, 6 + 3 * static_cast<int>(model_->contact_body(b).p_FP_m.size()), 2 * na_);
   swing_tasks_.resize(model_->num_contact_bodies());
   swing_refs_.resize(model_->num_contact_bodies());
   q_des_w_.setZero(nq_);

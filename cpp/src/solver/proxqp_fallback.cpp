@@ -32,12 +32,15 @@ struct DenseCopy {
   MatrixXd H, A, C;
   VectorXd g, b, l, u, lbox, ubox;
   VectorXd rs_eq, rs_in;  // row scales: row i of A (C) and b_i (u_i) were multiplied by rs_eq[i] (rs_in[i])
+  VectorXd z1, y_eq1, y_in1, y_b1;  // the Full attempt's first answer (the warm start of its rerun)
 };
 
-DenseCopy denseCopy(const FallbackProblem& p) {
+// Copies the problem into d, in place: d keeps its storage between calls of the same sizes (no
+// allocation then).
+void denseCopy(const FallbackProblem& p, DenseCopy& d) {
   const int n = p.n, neq = p.neq, nin = p.nin;
-  DenseCopy d;
-  d.H = p.W->toDense();
+  d.H.resize(n, n);
+  p.W->toDense(d.H);
   d.g = Eigen::Map<const VectorXd>(p.g, n);
   d.A.resize(neq, n);
   d.C.resize(nin, n);
@@ -45,7 +48,8 @@ DenseCopy denseCopy(const FallbackProblem& p) {
     for (int i = 0; i < neq; ++i) d.A(i, j) = p.A[i + j * p.lda];
     for (int i = 0; i < nin; ++i) d.C(i, j) = p.P[i + j * p.ldp];
   }
-  d.b = neq ? VectorXd(Eigen::Map<const VectorXd>(p.b, neq)) : VectorXd(0);
+  d.b.resize(neq);
+  for (int i = 0; i < neq; ++i) d.b[i] = p.b[i];
   d.u.resize(nin);
   d.l.setConstant(nin, -kBig);
   for (int i = 0; i < nin; ++i) d.u[i] = std::min(p.f[i], kBig);
@@ -57,7 +61,9 @@ DenseCopy denseCopy(const FallbackProblem& p) {
   }
   d.rs_eq.setOnes(neq);
   d.rs_in.setOnes(nin);
-  return d;
+  for (VectorXd* v : {&d.z1, &d.y_b1}) v->resize(n);
+  d.y_eq1.resize(neq);
+  d.y_in1.resize(nin);
 }
 
 // Rows of A and C (and their right-hand sides) divided by their Euclidean norms (zero rows kept).
@@ -131,8 +137,10 @@ FallbackOutput runProxQP(ProxQp& qp, const DenseCopy& d, const FallbackProblem& 
 struct ProxQpWorkspace::Impl {
   static constexpr int kSizes = 4;
   std::unique_ptr<ProxQp> qp[kSizes];
+  DenseCopy copy[kSizes];  // the problem's dense copy for that slot's size (its storage kept)
   unsigned long long last_use[kSizes] = {};
   unsigned long long clock = 0;
+  int last_slot = 0;
   ProxQp& sized(int n, int neq, int nin) {
     auto fits = [&](int k) { return qp[k] && qp[k]->model.dim == n && qp[k]->model.n_eq == neq && qp[k]->model.n_in == nin; };
     int slot = 0;
@@ -145,6 +153,7 @@ struct ProxQpWorkspace::Impl {
     }
     if (!fits(slot)) qp[slot] = std::make_unique<ProxQp>(n, neq, nin, true);
     last_use[slot] = ++clock;
+    last_slot = slot;
     return *qp[slot];
   }
 };
@@ -154,14 +163,23 @@ ProxQpWorkspace::ProxQpWorkspace() : impl_(std::make_unique<Impl>()) {}
 bool ProxQpWorkspace::reserve(int n, int neq, int nin) {
   if (n <= 0) return false;
   ProxQp& qp = impl_->sized(n, neq, nin);
-  // one solve of a trivial QP of those sizes (W = I, zero rows, unit bounds): ProxQP's buffers are
-  // touched (paged in) here rather than on the first fallback (measured: ~0.5 ms more on that one)
-  const MatrixXd H = MatrixXd::Identity(n, n), A = MatrixXd::Zero(neq, n), C = MatrixXd::Zero(nin, n);
-  const VectorXd g = VectorXd::Zero(n), b = VectorXd::Zero(neq), l = VectorXd::Constant(nin, -1.0),
-                 u = VectorXd::Constant(nin, 1.0), lbox = VectorXd::Constant(n, -1.0), ubox = VectorXd::Constant(n, 1.0);
+  // the slot's dense copy sized now too, and one solve of a trivial QP of those sizes in it (W = I, zero
+  // rows, unit bounds): ProxQP's buffers and the copy are touched (paged in) here rather than on the
+  // first fallback (measured: ~0.5 ms more on that one)
+  DenseCopy& d = impl_->copy[impl_->last_slot];
+  d.H.setIdentity(n, n);
+  d.A.setZero(neq, n);
+  d.C.setZero(nin, n);
+  for (VectorXd* v : {&d.g, &d.z1, &d.y_b1}) v->setZero(n);
+  for (VectorXd* v : {&d.b, &d.rs_eq, &d.y_eq1}) v->setZero(neq);
+  for (VectorXd* v : {&d.rs_in, &d.y_in1}) v->setZero(nin);
+  d.l.setConstant(nin, -1.0);
+  d.u.setConstant(nin, 1.0);
+  d.lbox.setConstant(n, -1.0);
+  d.ubox.setConstant(n, 1.0);
   qp.settings.verbose = false;
   qp.settings.max_iter = 1;
-  qp.init(H, g, A, b, C, l, u, lbox, ubox);
+  qp.init(d.H, d.g, d.A, d.b, d.C, d.l, d.u, d.lbox, d.ubox);
   qp.solve();
   return true;
 }
@@ -172,7 +190,8 @@ ProxQpWorkspace& ProxQpWorkspace::operator=(ProxQpWorkspace&&) noexcept = defaul
 FallbackOutput ProxQpWorkspace::solve(const FallbackProblem& p, const QpSettings& settings, FallbackAttempt attempt,
                                       double* z, double* y_eq, double* y_ineq, double* y_bound) {
   ProxQp& qp = impl_->sized(p.n, p.neq, p.nin);
-  DenseCopy d = denseCopy(p);
+  DenseCopy& d = impl_->copy[impl_->last_slot];
+  denseCopy(p, d);
   if (attempt == FallbackAttempt::Quick) {
     normalizeRows(d);
     QpSettings quick = settings;
@@ -198,15 +217,15 @@ FallbackOutput ProxQpWorkspace::solve(const FallbackProblem& p, const QpSettings
   QpSettings rest = settings;
   rest.fallback_max_iterations = left;
   normalizeRows(d);
-  const Eigen::VectorXd z_first = Eigen::Map<const Eigen::VectorXd>(z, p.n);
-  const Eigen::VectorXd ye = Eigen::Map<const Eigen::VectorXd>(y_eq, p.neq);
-  const Eigen::VectorXd yi = Eigen::Map<const Eigen::VectorXd>(y_ineq, p.nin);
-  const Eigen::VectorXd yb = Eigen::Map<const Eigen::VectorXd>(y_bound, p.n);
+  d.z1 = Eigen::Map<const VectorXd>(z, p.n);
+  d.y_eq1 = Eigen::Map<const VectorXd>(y_eq, p.neq);
+  d.y_in1 = Eigen::Map<const VectorXd>(y_ineq, p.nin);
+  d.y_b1 = Eigen::Map<const VectorXd>(y_bound, p.n);
   FallbackProblem p2 = p;
-  p2.y_eq0 = ye.data();
-  p2.y_ineq0 = yi.data();
-  p2.y_bound0 = yb.data();
-  FallbackOutput second = runProxQP(qp, d, p2, rest, kFullRuizSweeps, z_first.data(), z, y_eq, y_ineq, y_bound);
+  p2.y_eq0 = d.y_eq1.data();
+  p2.y_ineq0 = d.y_in1.data();
+  p2.y_bound0 = d.y_b1.data();
+  FallbackOutput second = runProxQP(qp, d, p2, rest, kFullRuizSweeps, d.z1.data(), z, y_eq, y_ineq, y_bound);
   second.iterations += out.iterations;
   second.infeasible = out.infeasible && second.infeasible;
   return second;

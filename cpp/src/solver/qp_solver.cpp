@@ -336,6 +336,19 @@ void QpSolver::reset() {
   impl_->ws_nin_active = 0;
 }
 
+void QpSolver::reserveFallback(int n, int n_eq, int n_ineq) {
+  const QpSolverImpl& s = *impl_;
+  auto check = [](const char* name, int v, int lo, int hi, const char* cap) {
+    if (v < lo || v > hi)
+      throw std::invalid_argument(std::string("reserveFallback: ") + name + " = " + std::to_string(v) + ", expected " +
+                                  std::to_string(lo) + ".." + std::to_string(hi) + " (" + cap + ")");
+  };
+  check("n", n, 1, s.nmax, "max_variables");
+  check("n_eq", n_eq, 0, s.neqmax, "max_equalities");
+  check("n_ineq", n_ineq, 0, s.ninmax, "max_inequalities");
+  impl_->proxqp.reserve(n, n_eq, n_ineq);
+}
+
 void QpSolver::setWarmStart(const Eigen::Ref<const Eigen::VectorXi>& active_ineq, const Eigen::Ref<const Eigen::VectorXi>& bound_state) {
   QpSolverImpl& s = *impl_;
   if (active_ineq.size() > s.ninmax)

@@ -64,8 +64,9 @@
 ///
 /// Real-time use: construct with a capacity; every solve() of a problem within capacity (any n,
 /// n_eq, n_ineq up to it, changing from call to call) performs no heap allocation on the
-/// active-set paths (the ProxQP fallback allocates: its dense copies, and its workspace for a size not
-/// kept yet).
+/// active-set paths; the fallback does not allocate either for a size whose ProxQP workspace is kept
+/// (the capacity's, those of reserveFallback, and the last ones seen; 4 at most), and allocates that
+/// workspace and its dense copy on its first run of any other size.
 
 #include <Eigen/Core>
 
@@ -276,6 +277,14 @@ class QpSolver {
 
   /// Forgets the warm start: the next solve starts from the equality constraints only.
   void reset();
+
+  /// Allocates (and pages in) the fallback's ProxQP workspace and dense copy for problems of exactly
+  /// these sizes now, off the tick, so that a fallback of those sizes does not allocate. The capacity's
+  /// sizes are reserved at construction; a caller whose problems take other sizes too (a controller in
+  /// single support: fewer equality rows) reserves those. At most 4 sizes are kept (the least recently
+  /// used is replaced). Throws std::invalid_argument (naming the argument) for a size outside
+  /// 1..max_variables, 0..max_equalities or 0..max_inequalities.
+  void reserveFallback(int n, int n_eq, int n_ineq);
 
   /// Replaces the warm-start guess: inequality rows `active_ineq` (indices into P) and bound states
   /// (`bound_state[j]` in {-1, 0, +1}, length n, or empty for none). Used by the next solve only if
