@@ -223,3 +223,33 @@ def test_test_hooks_live_only_in_the_test_module():
             "assert not hasattr(s, 'benchmark_sequence') and not hasattr(s, '_heap_allocations_in_sequence'), 'hooks'")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
+
+
+# ---- the Schur-reuse measurement (locoqp.bench.schur_reuse) -----------------------------------------------
+def test_schur_reuse_iteration_count_is_what_refinement_takes():
+    """With S_new = (1 - rho) S_old, refinement with S_old's factor contracts the error by exactly rho per
+    iteration: the predicted count is the count that iterating takes to reach the target."""
+    from locoqp.bench.schur_reuse import TARGET, iterations_needed
+
+    rng = np.random.default_rng(3)
+    M = rng.standard_normal((6, 6))
+    S_old = M @ M.T + 6 * np.eye(6)
+    for rho in (0.3, 2e-3):
+        S_new = (1 - rho) * S_old
+        x_true = rng.standard_normal(6)
+        r, x, k = S_new @ x_true, np.zeros(6), 0
+        while np.linalg.norm(x - x_true) > TARGET * np.linalg.norm(x_true) * (1 + 1e-9):
+            x = x + np.linalg.solve(S_old, r - S_new @ x)
+            k += 1
+        refine, cg = iterations_needed(np.array([rho]))
+        assert refine[0] == k
+        assert 1 <= cg[0] <= refine[0]
+
+
+def test_schur_reuse_measures_consecutive_ticks_of_a_sequence():
+    from locoqp.bench.schur_reuse import measure
+
+    seq = QpSequence(controller_like_sequence(8, seed=2, switch_every=100).qps)
+    out = measure(seq)
+    assert out["ticks"] == 8 and 1 <= out["same_active_set_as_previous"] <= 7
+    assert 0.0 < out["rho"]["p50"] < 1.0

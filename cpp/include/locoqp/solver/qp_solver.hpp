@@ -55,7 +55,8 @@
 /// bench/bench_solver_worst_case.py --cpu-time --fallback-repeats 3, pinned, load average ~27 on 2 cores):
 /// median ~210 us, p99 ~430 us, max ~760 us per QP (each QP's median over the 3 repeats; single solves
 /// up to 1.15 ms at that load; the slowest QP is the first after a reset, cold: ~0.6 ms median), every
-/// one Optimal, against
+/// one Optimal (since the dense copy is kept and the single-support size reserved, 2026-12-17, two runs at
+/// load ~28: single solves 895 and 704 us max, each QP's median 621 and 617 us max), against
 /// ~10 us on the fast path; side by side without the Quick attempt (fallback_quick_iterations = 0):
 /// 2.3x the median and 2.8x the max. The Full and Cold attempts never ran on the recorded QPs (the random
 /// set needs them); when they run, the bound is the sum of the three attempts' caps.
