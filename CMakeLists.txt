@@ -86,6 +86,14 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 # so that PYTHONPATH=python runs the tests against a plain cmake build.
 set(LOCOQP_DEV_OUTPUT_DIR "" CACHE PATH "Where to write the extension modules in a development build")
 
+# Instruction-set level of locoqp's own targets: empty (the default, and the wheel's) is the portable
+# x86-64 baseline; e.g. -DLOCOQP_MARCH=x86-64-v3 (AVX2, FMA) or native adds -march=<value>. A module
+# built with it stops with "illegal instruction" on a CPU without that level: never for a wheel.
+set(LOCOQP_MARCH "" CACHE STRING "-march=<value> for locoqp's targets (empty: portable baseline)")
+if(LOCOQP_MARCH)
+  add_compile_options("-march=${LOCOQP_MARCH}")
+endif()
+
 set(LOCOQP_WARNINGS -Wall -Wextra -Wno-unused-parameter)
 
 function(locoqp_add_module name)

@@ -5,7 +5,10 @@
 #   cmake -S bench/cpp -B build/bench-cpp -DCMAKE_BUILD_TYPE=Release -DPython_EXECUTABLE=$(which python)
 #   cmake --build build/bench-cpp -j2            # -> build/bench-cpp/lqbench
 #
-# Every library compiles with the same flags (Release: -O3 -DNDEBUG, no -march), as locoqp's own build.
+# Every library compiles with the same flags (Release: -O3 -DNDEBUG), as locoqp's own build; no -march
+# unless -DLOCOQP_MARCH=<level> (e.g. x86-64-v3), which then applies to everything compiled here (locoqp,
+# DAQP, cvxpygen's code, and the peers' headers: ProxQP whole, qpOASES and eiquadprog wrappers; the
+# qpOASES and eiquadprog libraries themselves are the wheels' prebuilt portable binaries).
 # Peers, all from wheels in the Python environment's cmeel prefix unless noted:
 #   ProxQP (proxsuite, header-only), qpOASES (cmeel-qpoases), eiquadprog (eiquadprog), DAQP (C sources of
 #   the daqp sdist, -DLQBENCH_DAQP_SOURCE_DIR=<sdist>/csrc), cvxpygen's generated OSQP solver
@@ -17,6 +20,10 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
+endif()
+set(LOCOQP_MARCH "" CACHE STRING "-march=<value> for every library compiled here (empty: portable baseline)")
+if(LOCOQP_MARCH)
+  add_compile_options("-march=${LOCOQP_MARCH}")
 endif()
 get_filename_component(LOCOQP_ROOT "${CMAKE_CURRENT_SOURCE_DIR}/../.." ABSOLUTE)
 
