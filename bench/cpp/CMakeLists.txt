@@ -8,7 +8,9 @@
 # Every library compiles with the same flags (Release: -O3 -DNDEBUG), as locoqp's own build; no -march
 # unless -DLOCOQP_MARCH=<level> (e.g. x86-64-v3), which then applies to everything compiled here (locoqp,
 # DAQP, cvxpygen's code, and the peers' headers: ProxQP whole, qpOASES and eiquadprog wrappers; the
-# qpOASES and eiquadprog libraries themselves are the wheels' prebuilt portable binaries).
+# qpOASES and eiquadprog libraries themselves are the wheels' prebuilt portable binaries). With x86-64-v3
+# the eiquadprog rows crash (its prebuilt library and the AVX-compiled wrapper disagree on Eigen's
+# alignment): run such a build with --solvers locoqp,daqp,proxqp,qpoases.
 # Peers, all from wheels in the Python environment's cmeel prefix unless noted:
 #   ProxQP (proxsuite, header-only), qpOASES (cmeel-qpoases), eiquadprog (eiquadprog), DAQP (C sources of
 #   the daqp sdist, -DLQBENCH_DAQP_SOURCE_DIR=<sdist>/csrc), cvxpygen's generated OSQP solver
