@@ -55,7 +55,8 @@
 /// bench/bench_solver_worst_case.py --cpu-time --fallback-repeats 3, pinned, load average ~27 on 2 cores):
 /// median ~210 us, p99 ~430 us, max ~760 us per QP (each QP's median over the 3 repeats; single solves
 /// up to 1.15 ms at that load; the slowest QP is the first after a reset, cold: ~0.6 ms median), every
-/// one Optimal, against
+/// one Optimal (since the dense copy is kept and the single-support size reserved, 2026-12-17, two runs at
+/// load ~28: single solves 895 and 704 us max, each QP's median 621 and 617 us max), against
 /// ~10 us on the fast path; side by side without the Quick attempt (fallback_quick_iterations = 0):
 /// 2.3x the median and 2.8x the max. The Full and Cold attempts never ran on the recorded QPs (the random
 /// set needs them); when they run, the bound is the sum of the three attempts' caps.
@@ -64,8 +65,9 @@
 ///
 /// Real-time use: construct with a capacity; every solve() of a problem within capacity (any n,
 /// n_eq, n_ineq up to it, changing from call to call) performs no heap allocation on the
-/// active-set paths (the ProxQP fallback allocates: its dense copies, and its workspace for a size not
-/// kept yet).
+/// active-set paths; the fallback does not allocate either for a size whose ProxQP workspace is kept
+/// (the capacity's, those of reserveFallback, and the last ones seen; 4 at most), and allocates that
+/// workspace and its dense copy on its first run of any other size.
 
 #include <Eigen/Core>
 
@@ -276,6 +278,14 @@ class QpSolver {
 
   /// Forgets the warm start: the next solve starts from the equality constraints only.
   void reset();
+
+  /// Allocates (and pages in) the fallback's ProxQP workspace and dense copy for problems of exactly
+  /// these sizes now, off the tick, so that a fallback of those sizes does not allocate. The capacity's
+  /// sizes are reserved at construction; a caller whose problems take other sizes too (a controller in
+  /// single support: fewer equality rows) reserves those. At most 4 sizes are kept (the least recently
+  /// used is replaced). Throws std::invalid_argument (naming the argument) for a size outside
+  /// 1..max_variables, 0..max_equalities or 0..max_inequalities.
+  void reserveFallback(int n, int n_eq, int n_ineq);
 
   /// Replaces the warm-start guess: inequality rows `active_ineq` (indices into P) and bound states
   /// (`bound_state[j]` in {-1, 0, +1}, length n, or empty for none). Used by the next solve only if
