@@ -30,13 +30,27 @@ execute_process(
   COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
   OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
 
+# MuJoCo's headers and libmujoco.so.* from the mujoco wheel, the same library that `import mujoco` loads (its
+# soname carries the version, so a module built against another MuJoCo does not load, and the scenario loop
+# runs in Python instead). LOCOQP_MUJOCO_LIB: that library, empty when the wheel is missing;
+# LOCOQP_MUJOCO_INCLUDE: its headers (the mirror's copy under scikit-build-core, see below).
+execute_process(COMMAND "${Python_EXECUTABLE}" -c "import mujoco, os; print(os.path.dirname(mujoco.__file__))"
+                OUTPUT_VARIABLE LOCOQP_MUJOCO_DIR OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET
+                RESULT_VARIABLE _mj_rc)
+file(GLOB _mj_libs "${LOCOQP_MUJOCO_DIR}/libmujoco.so.*")
+set(LOCOQP_MUJOCO_LIB "")
+set(LOCOQP_MUJOCO_INCLUDE "")
+if(_mj_rc EQUAL 0 AND _mj_libs AND EXISTS "${LOCOQP_MUJOCO_DIR}/include/mujoco/mujoco.h")
+  list(GET _mj_libs 0 LOCOQP_MUJOCO_LIB)
+  set(LOCOQP_MUJOCO_INCLUDE "${LOCOQP_MUJOCO_DIR}/include")
+endif()
 
 # pip builds each install in a new isolated environment: a new temporary folder whose files are all newly
 # written, and scikit-build-core then deletes the build folder's CMakeFiles/ (the object files). Compiled
 # against that environment directly, the second `pip install` (e.g. ".[test]" after ".") would recompile
 # everything: objects gone, new include paths, newer headers. So under scikit-build-core the dependencies'
-# headers (the cmeel prefix's include/ and the nanobind package, whose sources are compiled too) are
-# mirrored into the build folder, keyed on the names and versions of the wheels in the build environment
+# headers (the cmeel prefix's include/, the nanobind package, whose sources are compiled too, and the mujoco
+# wheel's include/) are mirrored into the build folder, keyed on the names and versions of the wheels in the build environment
 # (cmake/mirror_build_deps.py), and every compile line names the mirror. The libraries are linked from
 # where they are: a relink is cheap.
 if(DEFINED SKBUILD AND NOT CMAKE_VERSION VERSION_LESS 3.21)
@@ -54,19 +68,29 @@ if(LOCOQP_MIRROR_BUILD_DEPS)
   file(GLOB _dists RELATIVE "${_cmeel_site}" "${_cmeel_site}/*.dist-info")
   file(GLOB _nb_dists RELATIVE "${_nb_site}" "${_nb_site}/nanobind-*.dist-info")
   list(APPEND _dists ${_nb_dists})
+  set(_mirror_sources "include=${LOCOQP_CMEEL_PREFIX}/include" "nanobind=${_nb_package}")
+  if(LOCOQP_MUJOCO_INCLUDE)
+    get_filename_component(_mj_site "${LOCOQP_MUJOCO_DIR}" DIRECTORY)
+    file(GLOB _mj_dists RELATIVE "${_mj_site}" "${_mj_site}/mujoco-*.dist-info")
+    list(APPEND _dists ${_mj_dists})
+    list(APPEND _mirror_sources "mujoco-include=${LOCOQP_MUJOCO_INCLUDE}")
+  endif()
   list(REMOVE_DUPLICATES _dists)
   list(SORT _dists)
   string(REPLACE ";" "," _mirror_key "${_dists}")
   set(LOCOQP_DEPS_MIRROR "${CMAKE_BINARY_DIR}/deps")
   execute_process(
     COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/cmake/mirror_build_deps.py" "${_mirror_key}"
-            "${LOCOQP_DEPS_MIRROR}" "include=${LOCOQP_CMEEL_PREFIX}/include" "nanobind=${_nb_package}"
+            "${LOCOQP_DEPS_MIRROR}" ${_mirror_sources}
     RESULT_VARIABLE _mirror_rc)
   if(NOT _mirror_rc EQUAL 0)
     message(FATAL_ERROR "locoqp: could not mirror the build dependencies' headers into ${LOCOQP_DEPS_MIRROR}")
   endif()
   set(LOCOQP_DEPS_INCLUDE "${LOCOQP_DEPS_MIRROR}/include")
   set(nanobind_ROOT "${LOCOQP_DEPS_MIRROR}/nanobind/cmake")
+  if(LOCOQP_MUJOCO_INCLUDE)
+    set(LOCOQP_MUJOCO_INCLUDE "${LOCOQP_DEPS_MIRROR}/mujoco-include")
+  endif()
   # scikit-build-core deletes CMakeFiles/ (the object files) in every new isolated environment: the
   # objects of the last build are kept in a stash beside it and put back here (cmake/object_stash.py).
   set(LOCOQP_OBJECT_STASH "${CMAKE_BINARY_DIR}/object-stash")
@@ -151,21 +175,11 @@ if(LOCOQP_CONTROL_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/c
   locoqp_add_module(_control_testing cpp/testing/control_testing_module.cpp)
   target_link_libraries(_control_testing PRIVATE locoqp_control)
 
-  # The scenario loop's walking ticks against MuJoCo in C++ (locoqp._mujoco_loop): MuJoCo's headers and
-  # libmujoco.so.* from the mujoco wheel, the same library that `import mujoco` loads (its soname carries the
-  # version, so a module built against another MuJoCo does not load, and the loop runs in Python instead).
-  # LOCOQP_MUJOCO_LIB: that library (empty when the wheel is missing); the walk_mujoco example links it too.
-  execute_process(COMMAND "${Python_EXECUTABLE}" -c "import mujoco, os; print(os.path.dirname(mujoco.__file__))"
-                  OUTPUT_VARIABLE LOCOQP_MUJOCO_DIR OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET
-                  RESULT_VARIABLE _mj_rc)
-  file(GLOB _mj_libs "${LOCOQP_MUJOCO_DIR}/libmujoco.so.*")
-  set(LOCOQP_MUJOCO_LIB "")
-  if(_mj_rc EQUAL 0 AND _mj_libs AND EXISTS "${LOCOQP_MUJOCO_DIR}/include/mujoco/mujoco.h")
-    list(GET _mj_libs 0 LOCOQP_MUJOCO_LIB)
-  endif()
+  # The scenario loop's walking ticks against MuJoCo in C++ (locoqp._mujoco_loop), with MuJoCo from the
+  # mujoco wheel (LOCOQP_MUJOCO_LIB, found at the top of this file).
   if(LOCOQP_MUJOCO_LIB)
     locoqp_add_module(_mujoco_loop cpp/bindings/mujoco_loop_module.cpp)
-    target_include_directories(_mujoco_loop SYSTEM PRIVATE "${LOCOQP_MUJOCO_DIR}/include")
+    target_include_directories(_mujoco_loop SYSTEM PRIVATE "${LOCOQP_MUJOCO_INCLUDE}")
     target_link_libraries(_mujoco_loop PRIVATE locoqp_control "${LOCOQP_MUJOCO_LIB}")
     # installed: site-packages/locoqp/ beside site-packages/mujoco/ (the wheel's libmujoco)
     set_target_properties(_mujoco_loop PROPERTIES BUILD_RPATH "${LOCOQP_CMEEL_PREFIX}/lib;${LOCOQP_MUJOCO_DIR}"
@@ -200,7 +214,7 @@ if(LOCOQP_CONTROL_SOURCES AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/bindings/c
     # walk_mujoco: the closed loop against MuJoCo's C API from the mujoco wheel (headers and libmujoco.so.*)
     if(LOCOQP_MUJOCO_LIB)
       add_executable(walk_mujoco cpp/examples/walk_mujoco.cpp)
-      target_include_directories(walk_mujoco SYSTEM PRIVATE "${LOCOQP_MUJOCO_DIR}/include")
+      target_include_directories(walk_mujoco SYSTEM PRIVATE "${LOCOQP_MUJOCO_INCLUDE}")
       target_link_libraries(walk_mujoco PRIVATE locoqp_control "${LOCOQP_MUJOCO_LIB}")
       target_compile_options(walk_mujoco PRIVATE ${LOCOQP_WARNINGS})
       set_target_properties(walk_mujoco PROPERTIES BUILD_RPATH "${LOCOQP_CMEEL_PREFIX}/lib;${LOCOQP_MUJOCO_DIR}")
