@@ -35,6 +35,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 from locoqp import _control_testing  # noqa: E402  (the C++ replay loop)
 from locoqp.robots import Robot  # noqa: E402
@@ -166,12 +167,8 @@ def main(argv=None):
     (out / "bench_control.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    fig = Figure(figsize=(11, 4))
+    axes = fig.subplots(1, 2)
     for name, r in timing.items():
         t = np.sort(us(r["total"]))
         axes[0].plot(t, np.linspace(0, 1, len(t)), label=f"{name} total")

@@ -19,10 +19,12 @@ import sys
 import tempfile
 import time
 
+from locoqp.sweeps.engine import run_sweep
+from locoqp.sweeps.spec import load_spec
+from locoqp.sweeps.worker import TrialWorker
+
 
 def serial_rate(trials, options) -> tuple:
-    from locoqp.sweeps.worker import TrialWorker
-
     w = TrialWorker()
     for name in {t.robot for t in trials}:
         w.robot(name)
@@ -42,9 +44,6 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", help="write the figures to this file")
     args = ap.parse_args(argv)
-
-    from locoqp.sweeps.engine import run_sweep
-    from locoqp.sweeps.spec import load_spec
 
     spec = load_spec(args.spec)
     trials = spec.trials()[: args.trials]

@@ -20,16 +20,19 @@ import platform
 import time
 from pathlib import Path
 
+import numpy as np
+from matplotlib.figure import Figure
 
-import numpy as np  # noqa: E402
+from locoqp.reports.plots import write_plots
+from locoqp.robots import Robot
+from locoqp.scenarios import SCENARIOS, ScenarioOptions, run_spec
+from locoqp.simulation.terrain import Terrain
 
-from locoqp.scenarios import SCENARIOS, ScenarioOptions, run_spec  # noqa: E402
+from bench_speed import fastest  # noqa: E402  (bench/ is the script's directory)
 
 
 def _stair(rise_m: float):
     def make(seed: int):
-        from locoqp.simulation.terrain import Terrain
-
         return Terrain.stairs(start_x=0.3, n_steps=1, rise_m=rise_m, run_m=0.3, landing_m=1.0, descend=False)
 
     return make
@@ -51,10 +54,6 @@ def _run(robot: str, spec, options=None):
 def fastest_straight(robot: str, quick: bool, log=print):
     """Fastest speed (m/s) walked for 20 steps (6 with ``quick``) by `bench_speed.fastest`, and the metrics of
     that walk as a scenario run (the `walk` scenario with --steps and --speed, as a user runs it)."""
-    from bench_speed import fastest
-
-    from locoqp.robots import Robot
-
     steps = 6 if quick else 20
     v, _, _ = fastest(Robot.load(robot), steps, 0.3, 1.5, 0.1 if quick else 0.02, (1.0,), 10.0, log)
     if v is None:
@@ -143,12 +142,8 @@ def table(results) -> str:
 
 
 def figure(results, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(len(results), 1, figsize=(11, 3.6 * len(results)), squeeze=False)
+    fig = Figure(figsize=(11, 3.6 * len(results)))
+    axes = fig.subplots(len(results), 1, squeeze=False)
     for ax, (robot, rows) in zip(axes[:, 0], results.items()):
         labels, med, p99, fell = [], [], [], []
         for label, m in rows:
@@ -170,7 +165,6 @@ def figure(results, path):
         ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def main(argv=None):
@@ -188,8 +182,6 @@ def main(argv=None):
         results[robot] = rows
         fastest[robot] = v
         if rows and rows[0][1] and "_log" in rows[0][1]:
-            from locoqp.reports.plots import write_plots
-
             write_plots(rows[0][1]["_log"], out / f"{robot}_straight")
     md = [
         "# Walking benchmark", "",

@@ -15,12 +15,12 @@ import warnings
 
 import numpy as np
 
+from locoqp.robots import Robot
+from locoqp.scenarios import walking as W
+from locoqp.simulation import Plant
+
 
 def main(configs) -> int:
-    from locoqp.robots import Robot
-    from locoqp.scenarios import walking as W
-    from locoqp.simulation import Plant
-
     warnings.simplefilter("ignore")
     for cfg in configs:
         r = Robot.load(cfg)

@@ -22,9 +22,11 @@ import subprocess
 import sys
 import textwrap
 import time
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from locoqp.planning import ZmpPlanner, zmp_reference_from_footsteps
 
@@ -83,8 +85,6 @@ def time_call(fn, repeats, warmup=3):
 def interleaved_with_drake(locoqp_fn, cfg):
     """(locoqp times, Drake result) measured alternately in this process, or None if pydrake is absent."""
     try:
-        from importlib.metadata import version
-
         from pydrake.planning import ZmpPlanner as DrakeZmpPlanner
         from pydrake.trajectories import PiecewisePolynomial
     except ImportError:
@@ -239,12 +239,8 @@ def main(argv=None):
     ]
     (out / "bench_zmp.md").write_text("\n".join(lines))
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4.5))
+    fig = Figure(figsize=(16, 4.5))
+    axes = fig.subplots(1, 3)
     ax = axes[0]
     ax.plot(plan_cf.zmp_ref(ts)[:, 0], plan_cf.zmp_ref(ts)[:, 1], "k--", lw=1, label="ZMP reference")
     ax.plot(plan_cf.zmp(ts)[:, 0], plan_cf.zmp(ts)[:, 1], "C1", lw=1, label="nominal ZMP")
