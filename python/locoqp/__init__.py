@@ -16,7 +16,8 @@ are imported only by the stages that need them).
 
 import os as _os
 import sys as _sys
-from importlib import import_module as _import_module
+
+from .lazy_exports import lazy_exports as _lazy_exports
 
 # Headless rendering: MuJoCo picks its GL backend when it is first imported, and several subpackages import it
 # (robots.mjcf, simulation), so the default is set here, before any of them: EGL when there is no display and
@@ -48,15 +49,4 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS) + ["__version__"]
 
-
-def __getattr__(name):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'locoqp' has no attribute {name!r}")
-    value = getattr(_import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = _lazy_exports(__name__, _EXPORTS, globals())

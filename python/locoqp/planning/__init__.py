@@ -16,7 +16,7 @@ Names are loaded on first use, so that pure-Python submodules (footsteps, swing)
 compiled module.
 """
 
-from importlib import import_module as _import_module
+from locoqp.lazy_exports import lazy_exports as _lazy_exports
 
 _EXPORTS = {
     "FootPose": "locoqp.vocabulary",
@@ -50,15 +50,4 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS)
 
-
-def __getattr__(name):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'locoqp.planning' has no attribute {name!r}")
-    value = getattr(_import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = _lazy_exports(__name__, _EXPORTS, globals())
