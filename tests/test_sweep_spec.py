@@ -56,6 +56,9 @@ def test_trial_ids_are_stable_and_change_with_the_parameters():
     (spec_with(sweep={"steps": 4}), "sweep.steps: applies to straight walks only"),
     (spec_with(model_error={"link_mass_scale": "big"}), "model_error.link_mass_scale: expected a number"),
     (spec_with(sweep={"simulator": "bullet"}), "sweep.simulator: expected one of 'mujoco', 'drake', got 'bullet'"),
+    # robots are checked before any worker starts (they were found only when Ray ran the first trial)
+    (spec_with(sweep={"robot": "robby"}), "sweep.robot: unknown robot 'robby'"),
+    (spec_with(sweep={"robot": ["atlas", "/no/such/robot.toml"]}), "sweep.robot: robot config '/no/such/robot.toml' does not exist"),
     (spec_with(sweep={"simulator": "drake"}, friction={"coefficient": 0.5}), "[friction]: applies to sweep.simulator = 'mujoco' only"),
     (spec_with(sweep={"simulator": "drake"}, model_error={"link_mass_scale": [0.9, 1.1]}),
      "[model_error]: applies to sweep.simulator = 'mujoco' only"),

@@ -212,4 +212,7 @@ MUTATIONS = [
       (("python/locoqp/robots/statics.py", "tau = -mg * float(n @ (np.asarray(foot.sole_center_F)[:2] - o))",
         "tau = -0.9 * mg * float(n @ (np.asarray(foot.sole_center_F)[:2] - o))"),),
       ("tests/test_robots_statics.py::test_the_knee_ratio_is_pinocchios_static_knee_torque",)),
+    M("sweep-robot-unchecked", "sweep spec checks", "an unknown robot in a sweep spec is found only when Ray runs a trial",
+      (("python/locoqp/sweeps/spec.py", "    for r in robots:\n        _check_robot(r)\n", ""),),
+      ("tests/test_sweep_spec.py::test_bad_spec_names_the_field",)),
 ]

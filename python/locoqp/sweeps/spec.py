@@ -45,6 +45,8 @@ except ImportError:  # Python < 3.11
     import tomli as tomllib
 
 from locoqp.errors import LocoqpInputError
+from locoqp.robots.config import RobotConfigError, parse_config
+from locoqp.robots.robot import builtin_robots
 from locoqp.scenarios import SCENARIOS
 from locoqp.simulation.factory import SIMULATORS, drake_available
 
@@ -216,6 +218,20 @@ def load_spec(path: str | Path) -> SweepSpec:
         raise SweepSpecError(f"sweep spec {str(path)!r}: not valid TOML: {exc}") from None
 
 
+def _check_robot(name: str) -> None:
+    """A built-in robot name or a robot TOML file that parses (checked before any worker starts, as `Robot.load`
+    would in every trial)."""
+    if "/" not in name and "\\" not in name and not name.endswith(".toml"):
+        if name not in builtin_robots():
+            raise SweepSpecError(f"sweep.robot: unknown robot {name!r}; expected one of {builtin_robots()} "
+                                 "or a robot TOML file")
+        return
+    try:
+        parse_config(name)
+    except RobotConfigError as exc:
+        raise SweepSpecError(f"sweep.robot: {exc}") from None
+
+
 def parse_spec(raw: dict) -> SweepSpec:
     """Check a parsed spec and build the `SweepSpec` (raises `SweepSpecError` naming the field)."""
     for section in raw:
@@ -236,6 +252,8 @@ def parse_spec(raw: dict) -> SweepSpec:
             raise SweepSpecError(f"sweep.scenario: unknown scenario {s!r}; expected one of: {', '.join(runnable)} "
                                  f"(the push scenario's bisection is a sweep of its own: use [push])")
     robots = _name_list(head.get("robot", "talos"), "sweep.robot")
+    for r in robots:
+        _check_robot(r)
     for key in ("duration_s", "steps", "speed_mps", "samples", "seed", "simulator", "name", "description"):
         if key in head:
             _check_value(head[key], f"sweep.{key}", SWEEP_KEYS[key])
