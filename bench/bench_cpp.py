@@ -25,6 +25,7 @@ from locoqp.bench.export import window_subset, write_binary
 from locoqp.bench.harness_results import read_results
 from locoqp.bench.kkt import Qp, kkt_residuals
 from locoqp.bench.tables import fmt, markdown_table, summarize
+from locoqp.scenarios.recording import record_benchmark_sequence
 from locoqp.solver.qp_sequence import QpSequence
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,8 +43,6 @@ DEFAULT_TOLERANCES = {"proxqp-eps": 1e-8, "qpoases-tol": 1e-9, "daqp-tol": 1e-9,
 def recorded_subset(qps: str | None, out: Path, per_run: int = 1000) -> QpSequence:
     """The benchmark's QPs: the middle per_run ticks of each run of the recorded sequence."""
     if qps is None:
-        from locoqp.scenarios.recording import record_benchmark_sequence
-
         qps = str(out / "recorded_qps.npz")
         if not Path(qps).is_file():
             print(f"recording the controller's QPs into {qps} (a few minutes)")

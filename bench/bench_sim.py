@@ -30,7 +30,9 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 from locoqp.reports.metrics import _time_stats_us, loop_figures  # noqa: E402
 from locoqp.scenarios import SCENARIOS, Scenario, ScenarioOptions  # noqa: E402
@@ -90,8 +92,6 @@ def bare_mj_step_s(loop, name, seconds, clock, log):
     stepped with the run's logged torques and nothing else, each ``mujoco.mj_step`` timed by ``clock``. MuJoCo is
     deterministic, so this replays the run exactly (checked: the replay's final state equals the run's).
     Returns (per-step times (s), exact)."""
-    import mujoco
-
     s = scenario(loop, name, seconds)
     plant = s.plant
     m, d = plant.model, plant.data
@@ -149,8 +149,6 @@ def main(argv=None):
     for clock_name in args.clocks:
         for name in args.robots:
             rows += bench_robot(name, args.seconds, args.repeats, clock_name, args.loops)
-    import mujoco
-
     lines = [
         "# Scenario loop speed (one core)",
         "",
@@ -176,12 +174,8 @@ def main(argv=None):
               "else between steps."]
     (args.out / "bench_sim.md").write_text("\n".join(lines) + "\n")
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    fig = Figure(figsize=(7, 3.5))
+    ax = fig.subplots()
     width = 0.8 / len(args.loops)
     for k, loop in enumerate(args.loops):
         vals = [next(r["loop_to_sim_step_ratio"]["loop"] for r in rows

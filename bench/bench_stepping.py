@@ -29,6 +29,7 @@ from locoqp.scenarios import SCENARIOS, ScenarioOptions, standing, walking
 from locoqp.scenarios.pushes import PushSpec
 from locoqp.scenarios.runner import run_loop
 from locoqp.simulation import Plant, make_plant
+from locoqp.simulation.disturbances import Push
 
 
 def stats_us(seconds) -> dict:
@@ -63,8 +64,6 @@ def standing_states(robot, impulse_Ns: float):
 
 
 def walking_states(robot, impulse_Ns: float):
-    from locoqp.simulation.disturbances import Push
-
     plant = Plant(robot, visual_meshes=False)
     walk = walking.prepare_walk(robot, SCENARIOS["walk"], ScenarioOptions(robot=robot.name, steps=6, speed_mps=0.3),
                                 plant, stepping=True)

@@ -3,8 +3,7 @@
 A function-local import is allowed only for an optional dependency (`OPTIONAL`, by module name), where the
 import itself is the check that the dependency is there, or where it would cost every command that never uses
 it. Anything else local hides an import cycle or a missing dependency until the line runs: move it to the top
-of the module (or break the cycle). `PENDING` lists, by file and module, the local imports of files other
-helpers changed this session; the lead moves them after the merge and empties the list.
+of the module (or break the cycle).
 """
 
 from __future__ import annotations
@@ -30,23 +29,6 @@ OPTIONAL = {
     "piqp": "bench peer", "clarabel": "bench peer", "casadi": "bench peer", "highspy": "bench peer",
     "gurobipy": "bench peer",
 }
-
-# (file, imported module) -> the line it is on at 840d9dd; files other helpers edit this session
-PENDING = {
-    ("bench/bench_cpp.py", "locoqp.scenarios.recording"): 45,
-    ("bench/bench_sim.py", "mujoco"): 93,
-    ("bench/bench_sim.py", "matplotlib"): 179,
-    ("bench/bench_sim.py", "matplotlib.pyplot"): 182,
-    ("bench/bench_stepping.py", "locoqp.simulation.disturbances"): 66,
-    ("python/locoqp/bench/peers.py", "scipy.sparse"): 56,
-    ("python/locoqp/bench/solvers.py", "matplotlib"): 103,
-    ("python/locoqp/bench/solvers.py", "matplotlib.pyplot"): 106,
-    ("python/locoqp/bench/solvers.py", "locoqp.bench.export"): 183,
-    ("python/locoqp/planning/footholds.py", "locoqp.planning.footsteps"): 161,  # a cycle: footsteps imports footholds
-    ("python/locoqp/simulation/mujoco_loop.py", "mujoco"): 42,
-    ("python/locoqp/simulation/mujoco_loop.py", "locoqp.simulation.plant"): 121,
-}
-
 
 def _package(path: Path) -> str:
     rel = path.relative_to(ROOT / "python").with_suffix("") if path.is_relative_to(ROOT / "python") else None
@@ -94,15 +76,9 @@ def scan() -> list:
 
 
 def test_no_function_local_import_except_of_optional_dependencies():
-    found = [(f, line, m) for f, line, m in scan() if (f, m) not in PENDING]
+    found = scan()
     assert not found, "imports inside functions (move them to module level, or add an optional dependency to " \
                       "OPTIONAL):\n" + "\n".join(f"{f}:{line}: {m}" for f, line, m in found)
-
-
-def test_pending_entries_are_still_there():
-    """An entry moved to module level must leave PENDING too (else the list hides a new local import)."""
-    present = {(f, m) for f, _, m in scan()}
-    assert not set(PENDING) - present, f"moved: remove from PENDING: {sorted(set(PENDING) - present)}"
 
 
 def test_the_scan_finds_a_local_import_and_allows_an_optional_one(tmp_path):

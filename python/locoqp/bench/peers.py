@@ -27,6 +27,7 @@ import os
 import sys
 
 import numpy as np
+import scipy.sparse as sp
 
 from locoqp.bench.kkt import Qp
 
@@ -53,8 +54,6 @@ def _quiet():
 
 def _csc(M: np.ndarray, mask: np.ndarray):
     """M as a scipy CSC matrix with exactly the entries of ``mask`` stored (zeros included)."""
-    import scipy.sparse as sp
-
     rows, cols = np.nonzero(mask.T)[::-1]  # column-major order
     indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=0))]).astype(np.int64)
     return sp.csc_matrix((M[rows, cols], rows, indptr), shape=M.shape)
@@ -304,8 +303,6 @@ class Highs(_Persistent):
     name, warm, tol = "HiGHS", True, 1e-9  # primal and dual feasibility tolerances
 
     def prepare(self, qp):
-        import scipy.sparse as sp
-
         C = sp.csr_matrix(np.vstack([qp.A, qp.P]))
         H = _csc(np.tril(qp.W), np.tril(qp.W != 0))
         rl = np.concatenate([qp.b, np.full(len(qp.f), -np.inf)])

@@ -32,7 +32,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
+from locoqp.bench.export import window_subset
 from locoqp.bench.kkt import Qp, kkt_residuals
 from locoqp.bench.peers import ALL_PEERS
 from locoqp.bench.tables import fmt, markdown_table, summarize
@@ -100,12 +102,8 @@ def run_sequence(seq: QpSequence, repeats: int, peers, chunk: int = 50, log=prin
 
 
 def plot(all_rows, path):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(all_rows), figsize=(7 * len(all_rows), 5), squeeze=False)
+    fig = Figure(figsize=(7 * len(all_rows), 5))
+    axes = fig.subplots(1, len(all_rows), squeeze=False)
     for ax, (title, rows) in zip(axes[0], all_rows.items()):
         for nm in sorted(rows, key=lambda k: rows[k]["median"]):
             t = np.sort(rows[nm]["per_tick"])
@@ -119,7 +117,6 @@ def plot(all_rows, path):
         ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def machine_info():
@@ -180,8 +177,6 @@ def main(argv=None):
     tolerances = json.loads(Path(args.tolerances).read_text()).get("python", {}) if args.tolerances else None
     peers = select_peers(args.solvers, tolerances)
     if args.qps:
-        from locoqp.bench.export import window_subset
-
         seq = QpSequence.load(args.qps)
         seqs = {f"recorded: {Path(args.qps).name}": window_subset(seq, args.per_run) if args.per_run else seq}
     else:

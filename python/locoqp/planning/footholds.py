@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from locoqp.errors import FootstepPlanningError
 from locoqp.vocabulary import FootPose, Side
 
 REST_GAP_TOLERANCE_M = 0.001  # a corner hanging less than this is pressed down by the soft contact under load
@@ -165,8 +166,6 @@ def choose_foothold(planner, side: Side, x: float, y: float, yaw: float, offsets
 
     planner: a `locoqp.planning.FootstepPlanner` (its terrain, limits, footprint samples and `check_step`);
     stance: the stance foot of the step (None: no step check)."""
-    from .footsteps import FootstepPlanningError
-
     rest_yaws_rad = REST_YAWS_RAD if rest_yaws_rad is None else rest_yaws_rad
     rest_search_m = REST_SEARCH_M if rest_search_m is None else rest_search_m
     rest_along_m = REST_ALONG_M if rest_along_m is None else rest_along_m

@@ -41,20 +41,10 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from locoqp.errors import LocoqpInputError
+from locoqp.errors import FootstepPlanningError  # noqa: F401  (re-exported: its home was this module)
 from locoqp.vocabulary import FootPose, HeightFn, Side, wrap_angle
 
 from .footholds import REST_GAP_TOLERANCE_M, choose_foothold, resting_pose
-
-
-class FootstepPlanningError(LocoqpInputError):
-    """A goal, command or step list that cannot be planned within the limits. The message names the goal
-    (or step) and the limit; ``limit`` holds the limit's field name (``None`` if not a single limit)."""
-
-    def __init__(self, message: str, limit: str | None = None):
-        super().__init__(message)
-        self.limit = limit
-
 
 _TRAILING_CLIMB_STEPS = 0.75  # how far (in step lengths) a trailing foot climbing a riser lands ahead (_check_trailing_climb)
 _LEVEL_TREAD_RAD = 1e-3  # a foothold tilted less than this (pitch and roll) is on a level tread (riser_rise_m)

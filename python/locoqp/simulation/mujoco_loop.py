@@ -32,7 +32,11 @@ from __future__ import annotations
 
 import time
 
+import mujoco
 import numpy as np
+
+from locoqp.simulation.plant import Plant
+from locoqp.simulation.terrain import Box
 
 _CLOCKS = {time.perf_counter: "wall", time.thread_time: "cpu"}
 _MODULE = []
@@ -42,8 +46,6 @@ def loop_module():
     """``locoqp._mujoco_loop`` when it is built and matches the imported MuJoCo, else None."""
     if not _MODULE:
         try:
-            import mujoco
-
             from locoqp import _mujoco_loop
         except ImportError:
             _MODULE.append(None)
@@ -63,8 +65,6 @@ def no_step_bookkeeping(contact_threshold_N: float) -> dict:
 def ground_tables(terrain) -> dict:
     """The terrain's boxes for the C++ fall check (`Box.height`'s quantities, computed here as it computes them):
     centre (x, y) m, (cos yaw, sin yaw), half sizes (x, y) m, top z m; one row per box. Flat ground: no rows."""
-    from locoqp.simulation.terrain import Box
-
     boxes = [p for p in terrain.pieces if isinstance(p, Box)]
     if len(boxes) != len(terrain.pieces):
         raise ValueError("ground_tables: only flat ground and boxes run in the C++ loop")
@@ -137,8 +137,6 @@ def compiled_walking_loop(plant, controller, log, *, clock, fall_height_m: float
                           fall_contact_force_N: float) -> CompiledWalkingLoop | None:
     """The C++ loop for this run, or None when it does not apply (module doc). fall_height_m: the base height
     below which the robot has fallen; fall_contact_force_N: the force on other robot bodies that means a fall."""
-    from locoqp.simulation.plant import Plant
-
     module = loop_module()
     clock_name = _CLOCKS.get(clock)
     if (module is None or clock_name is None or not isinstance(plant, Plant) or not plant.compiled_loop_applies()
