@@ -178,9 +178,10 @@ class Scenario:
         return RunLog(robot=self.robot.name, scenario=self.spec.name, tau_lower=self.robot.torque_lower,
                       tau_upper=self.robot.torque_upper)
 
-    def run(self, progress=None, clock=time.perf_counter) -> RunResult:
+    def run(self, progress=None, clock=time.perf_counter, on_tick=None) -> RunResult:
         """Prepare (if not done) and run the closed loop; the result covers the ticks that ran (module doc).
-        ``clock``: of the loop's per-tick timings (`locoqp.scenarios.runner.run_loop`)."""
+        ``clock``: of the loop's per-tick timings; ``on_tick``: called after each control step, as
+        `locoqp.scenarios.runner.run_loop`'s (it runs the Python loop; e.g. bench/trace_run.py's per-tick trace)."""
         log = self.new_log()
         try:
             if self.plant is None:
@@ -193,6 +194,8 @@ class Scenario:
         loop_progress = None if progress is None else (lambda f: progress(base + (1 - base) * f))
         if options.record_qps_path:
             recorder = QpRecorder(self.controller.whole_body, robot=self.robot.name, scenario=self.spec.name)
+            if on_tick is not None:
+                raise ScenarioError("Scenario.run: on_tick and options.record_qps_path each take the loop's on_tick")
         error, out = None, None
         try:
             if options.video_path:
@@ -201,7 +204,7 @@ class Scenario:
                 viewer = self.plant.launch_viewer()
             out = run_loop(self.observed_plant, self.robot, self.controller, self.duration_s, scenario=self.spec.name,
                            progress=loop_progress, video=video, viewer=viewer, log=log, clock=clock,
-                           on_tick=None if recorder is None else recorder.record)
+                           on_tick=on_tick if recorder is None else recorder.record)
         except Exception as exc:  # the ticks done stay in the log and are reported
             error = exc
         finally:

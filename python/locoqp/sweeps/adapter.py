@@ -155,10 +155,9 @@ class TrialHooks(ScenarioHooks):
             scenario.observed_plant = _DelayedStatePlant(plant, delay)
 
 
-def run_trial(robot, scenario: str, params: dict, options: dict) -> dict:
-    """Run one trial with ``robot`` (a loaded `Robot`, reused across trials); returns its metrics
-    (schema ``locoqp.run/1``, as a dict). ``options``: duration_s, steps, speed_mps (None: the preset's) and
-    simulator ("mujoco" or "drake", default mujoco). An exception that ends the loop is raised again."""
+def trial_scenario(robot, scenario: str, params: dict, options: dict) -> Scenario:
+    """The `Scenario` of one trial (not yet run): preset ``scenario`` with ``robot`` (a loaded `Robot`), the trial's
+    ``params`` as `TrialHooks`, and ``options`` (see `run_trial`)."""
     spec = SCENARIOS[scenario]
     terrain = _terrain(params.get("terrain", {}), spec)
     if terrain is not None:
@@ -167,7 +166,14 @@ def run_trial(robot, scenario: str, params: dict, options: dict) -> dict:
                            speed_mps=options.get("speed_mps"), seed=params.get("terrain", {}).get("seed", 0),
                            sim=options.get("simulator") or "mujoco",
                            stepping=bool(params.get("push", {}).get("stepping", 0)))
-    result = Scenario(spec, opts, robot=robot, hooks=TrialHooks(params)).run()
+    return Scenario(spec, opts, robot=robot, hooks=TrialHooks(params))
+
+
+def run_trial(robot, scenario: str, params: dict, options: dict) -> dict:
+    """Run one trial with ``robot`` (a loaded `Robot`, reused across trials); returns its metrics
+    (schema ``locoqp.run/1``, as a dict). ``options``: duration_s, steps, speed_mps (None: the preset's) and
+    simulator ("mujoco" or "drake", default mujoco). An exception that ends the loop is raised again."""
+    result = trial_scenario(robot, scenario, params, options).run()
     if result.error is not None:
         raise result.error
     return result.metrics.to_dict()
