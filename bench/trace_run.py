@@ -21,7 +21,8 @@ The run is built as a sweep trial is (`locoqp.sweeps.adapter.trial_scenario`: th
 
 It prints: the fall (time, reason), each step's touch-down against its planned one (the run's step records: first
 measured contact after mid swing), each landed foot's lowest and median normal force over the 0.3 s after its
-touch-down and its lost contacts there (measured contact on one tick, off on the next), the
+touch-down and its lost contacts there (measured contact on one tick, off on the next), per planned single support
+the measured ZMP against its reference (median and range of the difference), the
 ticks where a corner's force changed by more than 500 N from the tick before, the largest |ZMP - reference|,
 fallback ticks and torque excess (above 1e-6 N m: the QP's rounding is below it), and the joints at their torque
 limit (|tau| >= 99.9 % of it) and at their position limits (within 1 mrad), the five with the most ticks.
@@ -170,6 +171,7 @@ def summary_lines(robot, result, tr: dict, steps: list) -> list:
                          f"largest corner force {tr['fn_points_N'][:, j].max():.0f} N")
         else:
             lines.append(f"  {side} foot: no corner-force jump > {JUMP_N:.0f} N")
+    lines += _single_supports(t, tr)
     err = np.linalg.norm(tr["p_W_zmp"] - tr["p_W_zmp_ref"], axis=1)
     if np.isfinite(err).any():
         k = int(np.nanargmax(err))
@@ -188,6 +190,24 @@ def summary_lines(robot, result, tr: dict, steps: list) -> list:
     lines.append("  at the lower position limit: " + _at_limit(names, t, tr["at_q_lower"], q))
     lines.append("  at the upper position limit: " + _at_limit(names, t, tr["at_q_upper"], q))
     return lines
+
+
+def _single_supports(t, tr) -> list:
+    """Per planned single support (one foot in ``contact_plan``): measured ZMP - reference, median and range."""
+    plan = tr["contact_plan"]
+    single = plan.sum(axis=1) == 1
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], single.astype(int), [0]))))
+    out = []
+    for a, b in zip(edges[::2], edges[1::2]):
+        d = tr["p_W_zmp"][a:b] - tr["p_W_zmp_ref"][a:b]
+        d = d[np.isfinite(d).all(axis=1)]
+        if not len(d):
+            continue
+        side = SIDES[int(np.argmax(plan[a]))]
+        out.append(f"  single support on {side} {t[a]:.3f}-{t[b - 1]:.3f} s: ZMP - reference dx median "
+                   f"{np.median(d[:, 0]):+.3f} ({d[:, 0].min():+.3f}..{d[:, 0].max():+.3f}), dy median "
+                   f"{np.median(d[:, 1]):+.3f} ({d[:, 1].min():+.3f}..{d[:, 1].max():+.3f}) m")
+    return out
 
 
 def _at_limit(names, t, at, q) -> str:
