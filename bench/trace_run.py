@@ -32,11 +32,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 
 import numpy as np
 
+from locoqp.errors import LocoqpInputError
 from locoqp.robots import Robot
+from locoqp.scenarios import SCENARIOS
 from locoqp.simulation.contacts import MAX_FOOT_POINTS
 from locoqp.sweeps.adapter import trial_scenario
 
@@ -90,7 +93,8 @@ class TickTrace:
 
 
 def trial_params(args) -> dict:
-    """The sweep trial's parameters (its [terrain] and [push] tables) from the command line."""
+    """The sweep trial's parameters (its [terrain] and [push] tables) from the command line; ValueError (naming
+    the flag) for a malformed or impossible push."""
     params = {}
     if args.amplitude is not None:
         params["terrain"] = {"kind": "rough" if args.amplitude > 0 else "flat", "seed": args.seed,
@@ -104,13 +108,18 @@ def trial_params(args) -> dict:
             direction, impulse = where.split(":")
             push = {"direction_deg": float(direction), "impulse_Ns": float(impulse), "time_s": float(when)}
         except ValueError:
-            raise SystemExit(f"--push: expected DIR:IMPULSE@TIME (deg, N s, s), got {args.push!r}") from None
+            raise ValueError(f"--push: expected DIR:IMPULSE@TIME (deg, N s, s), got {args.push!r}") from None
     elif args.impulse is not None:
+        if SCENARIOS[args.scenario].task != "walk":
+            raise ValueError(f"--impulse: a push timed on the gait needs a walk; {args.scenario!r} is not one "
+                             "(use --push DIR:IMPULSE@TIME)")
+        if not 0.0 <= args.push_phase < 1.0:
+            raise ValueError(f"--push-phase: expected a gait phase in [0, 1), got {args.push_phase}")
         push = {"direction_deg": args.push_direction, "impulse_Ns": args.impulse, "phase": args.push_phase,
                 "step": args.push_step}
     if push:
         if not (math.isfinite(push["impulse_Ns"]) and push["impulse_Ns"] > 0):
-            raise SystemExit(f"--impulse / --push: the impulse must be positive and finite (N s), got {push['impulse_Ns']}")
+            raise ValueError(f"--impulse / --push: expected a positive finite impulse (N s), got {push['impulse_Ns']}")
         push["stepping"] = int(args.stepping)
         params["push"] = push
     return params
@@ -122,6 +131,8 @@ def trace(robot, scenario: str, params: dict, options: dict) -> tuple:
     n_ticks = int(round(sc.duration_s / sc.plant.control_dt)) + 1
     tracer = TickTrace(robot, sc.controller, n_ticks)
     result = sc.run(on_tick=tracer)
+    if result.error is not None:  # as a sweep trial: an exception that ended the loop is raised again
+        raise result.error
     log = result.log.arrays()
     n = tracer.n
     out = {k: log[k][:n] for k in ("t_s", "contact_plan", "contact_measured", "p_W_zmp", "p_W_zmp_ref", "p_W_com",
@@ -225,7 +236,7 @@ def _at_limit(names, t, at, q) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("scenario", help="a preset of locoqp.scenarios (rough, walk, stand, ...)")
+    ap.add_argument("scenario", choices=list(SCENARIOS), help="a preset of locoqp.scenarios")
     ap.add_argument("--robot", default="talos")
     ap.add_argument("--seed", type=int, default=0, help="terrain seed (rough ground)")
     ap.add_argument("--amplitude", type=float, help="height-field amplitude (m); 0: flat")
@@ -247,9 +258,18 @@ def main(argv=None) -> int:
         v = getattr(args, name)
         if v is not None and not (math.isfinite(v) and v >= 0):
             ap.error(f"--{name}: expected a finite non-negative number, got {v}")
-    robot = Robot.load(args.robot)
+    if args.out and not os.path.isdir(os.path.dirname(os.path.abspath(args.out))):
+        ap.error(f"--out: the folder of {args.out!r} does not exist")
     options = {"duration_s": args.duration, "steps": args.steps, "speed_mps": args.speed}
-    result, tr, steps = trace(robot, args.scenario, trial_params(args), options)
+    try:
+        params = trial_params(args)
+    except ValueError as e:
+        ap.error(str(e))
+    try:  # a robot, or trial parameters, the scenario layer rejects (TrialError, ScenarioError: one line each)
+        robot = Robot.load(args.robot)
+        result, tr, steps = trace(robot, args.scenario, params, options)
+    except LocoqpInputError as e:
+        ap.error(str(e))
     print("\n".join(summary_lines(robot, result, tr, steps)))
     if args.out:
         np.savez_compressed(args.out, joint_names=np.array(robot.actuated_joint_names), **tr)
