@@ -108,12 +108,22 @@ def test_a_trailing_foot_climbing_a_riser_lands_at_most_3_4_of_a_step_ahead_of_t
 
 
 def test_a_climb_between_tilted_rough_footholds_is_not_held_to_the_riser_rule():
-    # the 3/4-step rule is for a riser between level treads; on rough ground (Atlas' rough preset, 5 cm, seed 13)
-    # step 4 climbs 2.2 cm onto a tilted foothold 0.33 m ahead, which the walk plans and walks (it failed to plan)
+    # the 3/4-step rule is for a riser between level treads; on rough ground (Atlas' rough preset, 5 cm, seed 176)
+    # step 5 climbs 2.1 cm (above toe_off_min_rise_m) onto a foothold tilted 0.013 rad, 0.35 m ahead of the stance
+    # foot (beyond 3/4 of a step), which the planner keeps. (Seed 13's plan no longer has such a climb, so the test
+    # passed whatever the rule read: the climb is asserted below.)
     atlas = Robot.load("atlas")
     spec = SCENARIOS["rough"]
-    terrain = Terrain.rough(13, amplitude_m=0.05)
+    terrain = Terrain.rough(176, amplitude_m=0.05)
     fp, _ = W.plan_footsteps(atlas, spec.route, steps=spec.steps, speed_mps=spec.speed_mps, goal=spec.goal,
                              height_fn=terrain.height)
     assert len(fp.steps) == spec.steps
-    assert any(max(abs(s.pitch), abs(s.roll)) > 1e-3 for s in fp.steps)
+    L = fp.limits
+
+    def tilted_climb_beyond_3_4_of_a_step(s):
+        stance = fp.foot_pose_at(s.side.other, s.t_liftoff_s)
+        ahead = (s.position - stance.position) @ stance.rotation[:, 0]
+        return (s.position[2] - s.start.position[2] >= L.toe_off_min_rise_m and max(abs(s.pitch), abs(s.roll)) > 1e-3
+                and abs(s.position[2] - stance.position[2]) <= 0.01 and ahead > 0.75 * L.max_step_length_m)
+
+    assert any(tilted_climb_beyond_3_4_of_a_step(s) for s in fp.steps)

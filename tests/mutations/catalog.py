@@ -300,6 +300,10 @@ MUTATIONS = [
       (("python/locoqp/planning/footsteps.py", "        if fwd > _TRAILING_CLIMB_STEPS * L.max_step_length_m + 1e-9:",
         "        if fwd > L.max_step_length_m + 1e-9:"),),
       (f"{STAIRS_HIGH}::test_a_trailing_foot_climbing_a_riser_lands_at_most_3_4_of_a_step_ahead_of_the_stance_foot[0.32-0.75]",)),
+    M("trailing-climb-raw-height", "trailing climb rule on rough ground", "the 3/4-step rule reads the raw height change, not the riser predicate",
+      (("python/locoqp/planning/footsteps.py", "        rise = riser_rise_m(start, swing, L)  # 0 between tilted footholds, as on rough ground",
+        "        rise = float(swing.position[2] - start.position[2])"),),
+      (f"{STAIRS_HIGH}::test_a_climb_between_tilted_rough_footholds_is_not_held_to_the_riser_rule",)),
     # ---------------------------------------------------------------- the solver tests' oracles
     M("oracle-quadprog-no-equalities", "solver oracles agree", "the quadprog oracle treats the equalities as inequalities",
       (("tests/test_solver_oracles.py", "        meq = len(b)\n", "        meq = 0\n"),),
