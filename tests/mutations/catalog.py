@@ -30,6 +30,7 @@ SCENARIO_PRESETS = "tests/test_scenarios.py::test_stairs_and_rough_presets_walk_
 ROUGH_POINTS = "tests/test_rough_contact_points.py::test_point_normal_forces_equal_mj_contact_force_per_point"
 DRAKE_HOSE_LAYOUT = "tests/test_drake_hose.py::test_hose_is_laid_out_from_its_anchor_onto_the_ground_and_the_pin_holds"
 STAIRS_HIGH = "tests/test_stairs_high.py"
+DYNAMICS = "tests/test_control_dynamics.py"
 
 MUTATIONS = [
     # ---------------------------------------------------------------- torque limits
@@ -308,4 +309,9 @@ MUTATIONS = [
     M("oracle-quadprog-no-equalities", "solver oracles agree", "the quadprog oracle treats the equalities as inequalities",
       (("tests/test_solver_oracles.py", "        meq = len(b)\n", "        meq = 0\n"),),
       ("tests/test_solver_oracles.py::test_oracles_agree_with_each_other",)),
+    # ---------------------------------------------------------------- the controller's model update (Pinocchio oracle, C++)
+    M("cpp-com-bias-gravity-sign", "robot dynamics: COM terms (Pinocchio oracle)",
+      "the COM bias acceleration adds -g instead of g to RNEA's root force over m (C++)",
+      (("cpp/src/control/robot_dynamics.cpp", "  Jcom_dot_v_ += m.gravity.linear();\n", "  Jcom_dot_v_ -= m.gravity.linear();\n"),),
+      (f"{DYNAMICS}::test_com_terms_equal_pinocchios_center_of_mass[talos]",)),
 ]
