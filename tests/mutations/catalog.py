@@ -314,4 +314,13 @@ MUTATIONS = [
       "the COM bias acceleration adds -g instead of g to RNEA's root force over m (C++)",
       (("cpp/src/control/robot_dynamics.cpp", "  Jcom_dot_v_ += m.gravity.linear();\n", "  Jcom_dot_v_ -= m.gravity.linear();\n"),),
       (f"{DYNAMICS}::test_com_terms_equal_pinocchios_center_of_mass[talos]",)),
+    M("cpp-foot-bias-with-gravity", "robot dynamics: foot frames (Pinocchio oracle)",
+      "the contact bodies' bias accelerations keep RNEA's gravity term (C++)",
+      (("cpp/src/control/robot_dynamics.cpp", "    d.a[j] = d.a_gf[j] + d.oMi[j].actInv(m.gravity);\n", "    d.a[j] = d.a_gf[j];\n"),),
+      (f"{DYNAMICS}::test_mass_matrix_nonlinear_effects_and_foot_frames_equal_pinocchios[talos]",)),
+    M("cpp-angular-bias-arm-reversed", "robot dynamics: centroidal momentum (Pinocchio oracle)",
+      "the centroidal angular momentum rate takes the root force's moment arm from the base to the COM (C++)",
+      (("cpp/src/control/robot_dynamics.cpp", "    L_G_dot_bias_ += (d.oMi[1].translation() - p_WCom_).cross(f_W);\n",
+        "    L_G_dot_bias_ += (p_WCom_ - d.oMi[1].translation()).cross(f_W);\n"),),
+      (f"{DYNAMICS}::test_centroidal_angular_momentum_and_its_bias_rate_equal_pinocchios[talos]",)),
 ]
