@@ -123,14 +123,14 @@ class PySolver {
     return dense_W_;
   }
 
-  PyResult solve(nb::handle W, const Arr& g, std::optional<Arr> A, std::optional<Arr> b, std::optional<Arr> P,
-                 std::optional<Arr> f, std::optional<Arr> lb, std::optional<Arr> ub) {
+  // W, g, A, b, lb, ub into the buffers (the parts both kinds of rows share); returns W.
+  const BlockDiagonalHessian& copyCommon(nb::handle W, const Arr& g, const std::optional<Arr>& A, const std::optional<Arr>& b,
+                                         const std::optional<Arr>& lb, const std::optional<Arr>& ub) {
     const BlockDiagonalHessian& Wh = hessian(W);
     const Eigen::Index n = Wh.size();
     if (n == 0) throw std::invalid_argument("W has no variables (n = 0): a QP needs at least one");
     copyVector(g, "g", g_);
     if (A.has_value() != b.has_value()) throw std::invalid_argument(A ? "b is required when A is given" : "A is required when b is given");
-    if (P.has_value() != f.has_value()) throw std::invalid_argument(P ? "f is required when P is given" : "P is required when f is given");
     if (A) {
       copyMatrix(*A, "A", A_);
       copyVector(*b, "b", b_);
@@ -138,6 +138,19 @@ class PySolver {
       A_.resize(0, n);
       b_.resize(0);
     }
+    if (lb) copyVector(*lb, "lb", lb_);
+    else lb_.resize(0);
+    if (ub) copyVector(*ub, "ub", ub_);
+    else ub_.resize(0);
+    if (A_.rows() > 0 && A_.cols() != n) throw std::invalid_argument("A has " + std::to_string(A_.cols()) + " columns, expected n = " + std::to_string(n));
+    return Wh;
+  }
+
+  PyResult solve(nb::handle W, const Arr& g, std::optional<Arr> A, std::optional<Arr> b, std::optional<Arr> P,
+                 std::optional<Arr> f, std::optional<Arr> lb, std::optional<Arr> ub) {
+    if (P.has_value() != f.has_value()) throw std::invalid_argument(P ? "f is required when P is given" : "P is required when f is given");
+    const BlockDiagonalHessian& Wh = copyCommon(W, g, A, b, lb, ub);
+    const Eigen::Index n = Wh.size();
     if (P) {
       copyMatrix(*P, "P", P_);
       copyVector(*f, "f", f_);
@@ -145,18 +158,20 @@ class PySolver {
       P_.resize(0, n);
       f_.resize(0);
     }
-    if (lb) copyVector(*lb, "lb", lb_);
-    else lb_.resize(0);
-    if (ub) copyVector(*ub, "ub", ub_);
-    else ub_.resize(0);
-    if (A_.rows() > 0 && A_.cols() != n) throw std::invalid_argument("A has " + std::to_string(A_.cols()) + " columns, expected n = " + std::to_string(n));
     if (P_.rows() > 0 && P_.cols() != n) throw std::invalid_argument("P has " + std::to_string(P_.cols()) + " columns, expected n = " + std::to_string(n));
     reserve(static_cast<int>(n), static_cast<int>(A_.rows()), static_cast<int>(P_.rows()));
-    try {
-      return toPy(core_->solve(Wh, g_, A_, b_, P_, f_, lb_, ub_));
-    } catch (const std::invalid_argument&) {
-      throw;
-    }
+    return toPy(core_->solve(Wh, g_, A_, b_, P_, f_, lb_, ub_));
+  }
+
+  // Two-sided rows lo <= C z <= hi (QpSolver::solveTwoSided); C may have fewer columns than n.
+  PyResult solveTwoSided(nb::handle W, const Arr& g, std::optional<Arr> A, std::optional<Arr> b, const Arr& C, const Arr& lo,
+                         const Arr& hi, std::optional<Arr> lb, std::optional<Arr> ub) {
+    const BlockDiagonalHessian& Wh = copyCommon(W, g, A, b, lb, ub);
+    copyMatrix(C, "C", P_);
+    copyVector(lo, "lo", lo_);
+    copyVector(hi, "hi", f_);
+    reserve(static_cast<int>(Wh.size()), static_cast<int>(A_.rows()), 2 * static_cast<int>(P_.rows()));
+    return toPy(core_->solveTwoSided(Wh, g_, A_, b_, P_, lo_, f_, lb_, ub_));
   }
 
   void reset() {
@@ -173,7 +188,7 @@ class PySolver {
   std::unique_ptr<QpSolver> core_;
   BlockDiagonalHessian dense_W_;
   MatrixXd wbuf_, A_, P_;
-  VectorXd g_, b_, f_, lb_, ub_;
+  VectorXd g_, b_, f_, lo_, lb_, ub_;
 };
 
 }  // namespace
@@ -340,6 +355,8 @@ NB_MODULE(_solver, m) {
       .def(nb::init<std::optional<QpSettings>>(), "settings"_a = nb::none())
       .def("solve", &PySolver::solve, "W"_a, "g"_a, "A"_a = nb::none(), "b"_a = nb::none(), "P"_a = nb::none(),
            "f"_a = nb::none(), "lb"_a = nb::none(), "ub"_a = nb::none())
+      .def("solve_two_sided", &PySolver::solveTwoSided, "W"_a, "g"_a, "A"_a = nb::none(), "b"_a = nb::none(), "C"_a,
+           "lo"_a, "hi"_a, "lb"_a = nb::none(), "ub"_a = nb::none())
       .def("reset", &PySolver::reset)
       .def("reserve", &PySolver::reserve, "n"_a, "n_eq"_a, "n_ineq"_a)
       .def_prop_rw("settings", &PySolver::settings, &PySolver::setSettings);

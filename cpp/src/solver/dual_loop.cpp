@@ -8,7 +8,7 @@ namespace locoqp {
 
 LOCOQP_HOT
 bool QpSolverImpl::mostViolated(Cand* c) {
-  if (nin > 0 && !pz_current) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
+  if (nin > 0 && !pz_current) timesP(z.data(), Pz.data());
   pz_current = false;
   pz_of_z = true;
   const double zs = zScale(), thr = 0.5 * st.primal_tolerance * zs;
@@ -49,7 +49,7 @@ bool QpSolverImpl::mostViolated(Cand* c) {
 // Is z primal feasible (within mostViolated's threshold)? Computes Pz = P z (no pricing).
 LOCOQP_HOT
 bool QpSolverImpl::feasibleNow() {
-  if (nin > 0) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
+  if (nin > 0) timesP(z.data(), Pz.data());
   pz_current = false;
   pz_of_z = true;
   const double zs = zScale(), thr = 0.5 * st.primal_tolerance * zs;
@@ -221,8 +221,8 @@ int QpSolverImpl::dropWrongSignMultiplier() {
   }
   for (int k = 0; k < m; ++k) {
     if (wrow[k] < neq || !(lam[k] < 0.0)) continue;
-    const double* p = P + (wrow[k] - neq);
-    for (int j = 0; j < n; ++j) {
+    const double* p = P + storedRow(wrow[k] - neq);  // (|entries|: the sign of a mirrored row does not matter)
+    for (int j = 0; j < npc; ++j) {
       const double e = std::abs(lam[k] * p[j * ldp]) / scale[j];
       if (e > best) {
         best = e;
@@ -345,7 +345,7 @@ QpStatus QpSolverImpl::activeSetLoop(const char** msg, bool have_point) {
         // inconsistent.
         const double zs = zScale();
         for (int i = 0; i < neq; ++i) {
-          const double r = rowDot(i, z.data()) - b[i];
+          const double r = eqRowDot(i, z.data()) - b[i];
           if (eqst[i] == 1 && std::abs(r) > st.primal_tolerance * zs * eqRowNorm(i)) {
             if (certifyDependentEquality(i, r)) {
               *msg = "infeasible: linearly dependent equality rows with inconsistent right-hand sides (Farkas certificate checked)";
@@ -400,7 +400,7 @@ QpStatus QpSolverImpl::paperLoop(const char** msg) {
   for (;;) {
     computeSolution();
     const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
-    if (nin > 0) MapVecMut(Pz.data(), nin).noalias() = MapMat(P, nin, n, Eigen::OuterStride<>(ldp)) * MapVec(z.data(), n);
+    if (nin > 0) timesP(z.data(), Pz.data());
     const double zs = zScale(), pthr = 0.5 * st.primal_tolerance * zs;
     bool changed = false;
     // drop negative multipliers

@@ -28,7 +28,7 @@ bool QpSolverImpl::runFallback() {
 }
 
 bool QpSolverImpl::polishFallbackAnswer(detail::FallbackAttempt attempt) {
-  detail::FallbackProblem fp{W, g, A, lda, b, P, ldp, f, lb, ub, n, neq, nin};
+  detail::FallbackProblem fp{W, g, A, lda, b, P, ldp, f, lb, ub, n, neq, nin, npr, npc, mirrored};
   fp.z0 = fb_z0.data();
   fp.y_eq0 = fb_yeq0.data();
   fp.y_ineq0 = fb_yin0.data();

@@ -95,7 +95,7 @@ bool QpSolverImpl::computeResiduals(bool* finite, bool reuse) {
   if (neq > 0) detail::gemvN(neq, n, A, lda, zz, Az.data());
   // P z: computed by the pricing at this very point (res.z_ is a copy of z), or computed here
   const bool pz_known = reuse || (res_from_working && pz_of_z);
-  if (nin > 0 && !pz_known) detail::gemvN(nin, n, P, ldp, zz, Pz.data());
+  if (nin > 0 && !pz_known) timesP(zz, Pz.data());
   double* wz = t5.data();
   if (!reuse) hf.multiply(zz, wz);
   double* py = dz.data();  // P' y_ineq (scratch)
@@ -113,9 +113,10 @@ bool QpSolverImpl::computeResiduals(bool* finite, bool reuse) {
     if (m > ma) detail::gemvTAdd(m - ma, n, Rc.data() + ma, Rc.rows(), scratch.data() + ma, py);
   } else {
     for (int i = 0; i < nin; ++i) {
-      const double y = res.y_ineq_[i];
+      const double y = res.y_ineq_[i] * rowSign(i);
+      const double* p = P + storedRow(i);
       if (y != 0.0)
-        for (int j = 0; j < n; ++j) py[j] += y * P[i + j * ldp];
+        for (int j = 0; j < npc; ++j) py[j] += y * p[j * ldp];
     }
   }
   double* ay = t3.data();  // A' y_eq
@@ -225,8 +226,10 @@ double QpSolverImpl::variableDualScale(int j, double zs) const {
   double c = 0.0;  // the constraint terms in absolute value (absent rows have y = 0)
   const double* a = A + j * lda;
   for (int i = 0; i < neq; ++i) c += std::abs(res.y_eq_[i] * a[i]);
-  const double* p = P + j * ldp;
-  for (int i = 0; i < nin; ++i) c += std::abs(res.y_ineq_[i] * p[i]);
+  if (j < npc) {
+    const double* p = P + j * ldp;
+    for (int i = 0; i < nin; ++i) c += std::abs(res.y_ineq_[i] * p[storedRow(i)]);
+  }
   return std::max(std::max(hf.rowNorm(j) * zs, cheapDualScale(j)), c);
 }
 

@@ -33,7 +33,7 @@ bool QpSolverImpl::primalPhase(double dthr, int budget) {
       double* d = dz.data();
       for (int j = 0; j < n; ++j) d[j] = z[j] - zp[j];
       // P z at the minimizer (exact: at a full step it serves the pricing and the KKT check as is)
-      if (nin > 0) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
+      if (nin > 0) timesP(z.data(), Pz.data());
       for (int i = 0; i < nin; ++i) Pd[i] = Pz[i] - Pzp[i];
       // ratio test: the largest step in [0, 1] that keeps the inactive constraints satisfied
       double alpha = 1.0;

@@ -46,7 +46,10 @@ void denseCopy(const FallbackProblem& p, DenseCopy& d) {
   d.C.resize(nin, n);
   for (int j = 0; j < n; ++j) {
     for (int i = 0; i < neq; ++i) d.A(i, j) = p.A[i + j * p.lda];
-    for (int i = 0; i < nin; ++i) d.C(i, j) = p.P[i + j * p.ldp];
+    for (int i = 0; i < nin; ++i) {
+      const bool mirror = p.mirrored && i >= p.npr;
+      d.C(i, j) = j >= p.npc ? 0.0 : mirror ? -p.P[i - p.npr + j * p.ldp] : p.P[i + j * p.ldp];
+    }
   }
   d.b.resize(neq);
   for (int i = 0; i < neq; ++i) d.b[i] = p.b[i];

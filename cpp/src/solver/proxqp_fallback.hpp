@@ -25,6 +25,10 @@ struct FallbackProblem {
   const double* lb;  // nullptr: -inf
   const double* ub;  // nullptr: +inf
   int n, neq, nin;
+  // how the nin rows P z <= f are stored: npc <= n columns (the rest zero); mirrored: rows npr.. are the
+  // negated rows 0.. (two-sided rows, nin = 2 npr), else npr = nin
+  int npr, npc;
+  bool mirrored;
   // warm start (nullptr: none): a point and its multipliers in locoqp's sign convention
   const double* z0 = nullptr;
   const double* y_eq0 = nullptr;

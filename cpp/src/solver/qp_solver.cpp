@@ -68,7 +68,7 @@ QpSolverImpl::QpSolverImpl(int n_max, int neq_max, int nin_max, const QpSettings
                              &fb_yb0, &ray_b, &res.z_, &res.y_bound_})
     v->setZero(nmax);
   for (Eigen::VectorXd* v : {&Az, &lam_eq, &eqnorm, &ray_eq, &fb_yeq, &fb_yeq0, &res.y_eq_}) v->setZero(neq1);
-  for (Eigen::VectorXd* v : {&Pz, &pnorm, &Pzp, &pmetric, &Pd, &ray_in, &scratch_in, &fb_yin, &fb_yin0, &res.y_ineq_})
+  for (Eigen::VectorXd* v : {&Pz, &pnorm, &Pzp, &pmetric, &Pd, &ray_in, &scratch_in, &fb_yin, &fb_yin0, &res.y_ineq_, &f_two})
     v->setZero(nin1);
   for (Eigen::VectorXd* v : {&cv, &lv, &rv, &dlam, &scratch}) v->setZero(mmax);
   eqst.setZero(neq1);
@@ -141,12 +141,31 @@ void QpSolverImpl::validate(const BlockDiagonalHessian& Wh, const Eigen::Ref<con
   if (!noneNanOr(f_.data(), f_.size(), std::numeric_limits<double>::quiet_NaN()))
     for (Index i = 0; i < f_.size(); ++i)
       if (std::isnan(f_[i])) fail("f[" + std::to_string(i) + "] is NaN");
-  if (!noneNanOr(lb_.data(), lb_.size(), kInf))
-    for (Index j = 0; j < lb_.size(); ++j)
-      if (std::isnan(lb_[j]) || lb_[j] == kInf) fail("lb[" + std::to_string(j) + "] is " + (std::isnan(lb_[j]) ? "NaN" : "+inf"));
-  if (!noneNanOr(ub_.data(), ub_.size(), -kInf))
-    for (Index j = 0; j < ub_.size(); ++j)
-      if (std::isnan(ub_[j]) || ub_[j] == -kInf) fail("ub[" + std::to_string(j) + "] is " + (std::isnan(ub_[j]) ? "NaN" : "-inf"));
+  checkSide(lb_, "lb", kInf);
+  checkSide(ub_, "ub", -kInf);
+}
+
+// A lower (bad = +inf) or upper (bad = -inf) side: no NaN, no entry equal to bad (the entry named).
+void QpSolverImpl::checkSide(const Eigen::Ref<const Eigen::VectorXd>& v, const char* name, double bad) {
+  if (noneNanOr(v.data(), v.size(), bad)) return;
+  for (Index j = 0; j < v.size(); ++j)
+    if (std::isnan(v[j]) || v[j] == bad)
+      throw std::invalid_argument(std::string(name) + "[" + std::to_string(j) + "] is " + (std::isnan(v[j]) ? "NaN" : bad > 0 ? "+inf" : "-inf"));
+}
+
+void QpSolverImpl::validateTwoSided(Index nn, const Eigen::Ref<const Eigen::MatrixXd>& C_,
+                                    const Eigen::Ref<const Eigen::VectorXd>& lo_, const Eigen::Ref<const Eigen::VectorXd>& hi_) {
+  auto fail = [](const std::string& msg) { throw std::invalid_argument(msg); };
+  const std::string rows = std::to_string(C_.rows());
+  if (C_.cols() > nn)
+    fail("C has " + std::to_string(C_.cols()) + " columns, expected at most n = " + std::to_string(nn) + " (the rest are zero)");
+  if (2 * C_.rows() > ninmax)
+    fail("C has " + rows + " rows, above the solver capacity max_inequalities / 2 = " + std::to_string(ninmax / 2) +
+         " (a two-sided row counts as two inequalities)");
+  if (lo_.size() != C_.rows()) fail("lo has " + std::to_string(lo_.size()) + " entries, expected " + rows + " (rows of C)");
+  if (hi_.size() != C_.rows()) fail("hi has " + std::to_string(hi_.size()) + " entries, expected " + rows + " (rows of C)");
+  checkSide(lo_, "lo", kInf);
+  checkSide(hi_, "hi", -kInf);
 }
 
 // Full finiteness scan of A and P (only when the computed products were not finite).
@@ -155,10 +174,10 @@ void QpSolverImpl::checkMatricesFinite() {
     for (int i = 0; i < neq; ++i)
       if (!std::isfinite(A[i + j * lda]))
         throw std::invalid_argument("A[" + std::to_string(i) + ", " + std::to_string(j) + "] is not finite");
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < nin; ++i)
+  for (int j = 0; j < npc; ++j)
+    for (int i = 0; i < npr; ++i)
       if (!std::isfinite(P[i + j * ldp]))
-        throw std::invalid_argument("P[" + std::to_string(i) + ", " + std::to_string(j) + "] is not finite");
+        throw std::invalid_argument(std::string(mirrored ? "C[" : "P[") + std::to_string(i) + ", " + std::to_string(j) + "] is not finite");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -168,12 +187,20 @@ void QpSolverImpl::finish(QpStatus status, QpPath path, const char* msg) {
   res.message = msg;
   res.iterations = iterations;
   res.factorizations = factorizations;
+  if (mirrored) {  // one signed multiplier per two-sided row: y_i = y_hi,i - y_lo,i, state +1 at hi, -1 at lo
+    for (int i = 0; i < npr; ++i) {
+      res.y_ineq_[i] -= res.y_ineq_[npr + i];
+      res.ineq_state_[i] = static_cast<signed char>(res.ineq_state_[i] != 0 ? 1 : res.ineq_state_[npr + i] != 0 ? -1 : 0);
+    }
+    res.n_ineq_ = npr;
+  }
 }
 
 const QpResult& QpSolverImpl::solve(const BlockDiagonalHessian& Wh, const Eigen::Ref<const Eigen::VectorXd>& g_,
                       const Eigen::Ref<const Eigen::MatrixXd>& A_, const Eigen::Ref<const Eigen::VectorXd>& b_,
                       const Eigen::Ref<const Eigen::MatrixXd>& P_, const Eigen::Ref<const Eigen::VectorXd>& f_,
-                      const Eigen::Ref<const Eigen::VectorXd>& lb_, const Eigen::Ref<const Eigen::VectorXd>& ub_) {
+                      const Eigen::Ref<const Eigen::VectorXd>& lb_, const Eigen::Ref<const Eigen::VectorXd>& ub_,
+                      const Eigen::Ref<const Eigen::VectorXd>* lo_) {
   has_deadline = st.time_limit_s < 1e6;  // (+inf, or longer than any solve: no deadline)
   timed_out = false;
   nonfinite = false;
@@ -185,12 +212,21 @@ const QpResult& QpSolverImpl::solve(const BlockDiagonalHessian& Wh, const Eigen:
   res.factorizations = 0;
   res.message = "invalid input";
   LOCOQP_PROF_START
-  validate(Wh, g_, A_, b_, P_, f_, lb_, ub_);
+  if (lo_) {
+    static const double kNone = 0.0;
+    validate(Wh, g_, A_, b_, Eigen::MatrixXd::Map(&kNone, 0, 0), Eigen::VectorXd::Map(&kNone, 0), lb_, ub_);
+    validateTwoSided(Wh.size(), P_, *lo_, f_);
+  } else {
+    validate(Wh, g_, A_, b_, P_, f_, lb_, ub_);
+  }
   LOCOQP_PROF(8)
   W = &Wh;
   n = static_cast<int>(Wh.size());
   neq = static_cast<int>(A_.rows());
-  nin = static_cast<int>(P_.rows());
+  npr = static_cast<int>(P_.rows());
+  mirrored = lo_ != nullptr;
+  npc = mirrored ? static_cast<int>(P_.cols()) : n;
+  nin = mirrored ? 2 * npr : npr;
   g = g_.data();
   A = A_.data();
   lda = std::max<Index>(1, A_.outerStride());
@@ -198,6 +234,13 @@ const QpResult& QpSolverImpl::solve(const BlockDiagonalHessian& Wh, const Eigen:
   P = P_.data();
   ldp = std::max<Index>(1, P_.outerStride());
   f = f_.data();
+  if (mirrored) {  // f = (hi, -lo)
+    for (int i = 0; i < npr; ++i) {
+      f_two[i] = f_[i];
+      f_two[npr + i] = -(*lo_)[i];
+    }
+    f = f_two.data();
+  }
   lb = lb_.size() ? lb_.data() : all_minus_inf.data();
   ub = ub_.size() ? ub_.data() : all_plus_inf.data();
   res.n_ = n;
@@ -231,6 +274,13 @@ const QpResult& QpSolverImpl::solve(const BlockDiagonalHessian& Wh, const Eigen:
   } else if (minus_inf) {
     trivially_infeasible = true;
     msg = "infeasible: f has -inf";
+  } else if (mirrored) {
+    bool rows_crossed = false;  // lo_i > hi_i
+    for (int i = 0; i < npr; ++i) rows_crossed |= f[i] + f[npr + i] < 0.0;
+    if (rows_crossed) {
+      trivially_infeasible = true;
+      msg = "infeasible: lo > hi";
+    }
   }
   if (trivially_infeasible) {
     for (int j = 0; j < n; ++j) {
@@ -329,6 +379,14 @@ const QpResult& QpSolver::solve(const BlockDiagonalHessian& W, const Eigen::Ref<
                                 const Eigen::Ref<const Eigen::MatrixXd>& P, const Eigen::Ref<const Eigen::VectorXd>& f,
                                 const Eigen::Ref<const Eigen::VectorXd>& lb, const Eigen::Ref<const Eigen::VectorXd>& ub) {
   return impl_->solve(W, g, A, b, P, f, lb, ub);
+}
+
+const QpResult& QpSolver::solveTwoSided(const BlockDiagonalHessian& W, const Eigen::Ref<const Eigen::VectorXd>& g,
+                                        const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::VectorXd>& b,
+                                        const Eigen::Ref<const Eigen::MatrixXd>& C, const Eigen::Ref<const Eigen::VectorXd>& lo,
+                                        const Eigen::Ref<const Eigen::VectorXd>& hi, const Eigen::Ref<const Eigen::VectorXd>& lb,
+                                        const Eigen::Ref<const Eigen::VectorXd>& ub) {
+  return impl_->solve(W, g, A, b, C, hi, lb, ub, &lo);
 }
 
 void QpSolver::reset() {

@@ -38,8 +38,12 @@ int QpSolverImpl::factorFromScratch(int mc) {
         const double* src = A + j * lda;
         for (int k = 0; k < ma; ++k) col[k] = src[a_idx[k]];
       }
-      const double* srcp = P + j * ldp;
-      for (int k = 0; k < mp; ++k) col[ma + k] = srcp[p_idx[k]];
+      if (j < npc) {
+        const double* srcp = P + j * ldp;
+        for (int k = 0; k < mp; ++k) col[ma + k] = rowSign(p_idx[k]) * srcp[storedRow(p_idx[k])];
+      } else {
+        for (int k = 0; k < mp; ++k) col[ma + k] = 0.0;
+      }
       for (int k = mc; k < mc4; ++k) col[k] = 0.0;
     }
   }
@@ -142,7 +146,7 @@ int QpSolverImpl::refactorWithoutGuessedBounds() {
 bool QpSolverImpl::bulkCorrect(int min_changes, int mode) {
   computeSolution();
   const double dthr = 0.5 * st.dual_tolerance * (1.0 + normInf(g, n));
-  if (nin > 0) detail::gemvN(nin, n, P, ldp, z.data(), Pz.data());
+  if (nin > 0) timesP(z.data(), Pz.data());
   const double zs = zScale(), pthr = 0.5 * st.primal_tolerance * zs;
   int changes = 0;  // the changes `mode` would make
   if (mode & kBulkDrop)

@@ -84,9 +84,16 @@ struct QpSolverImpl {
   const double* A = nullptr;
   Index lda = 1;
   const double* b = nullptr;
+  // The inequality rows P z <= f (nin rows) are views of the caller's stored rows: npr rows of npc <= n
+  // columns at P (leading dimension ldp; the columns npc.. are zero). One-sided solve: nin = npr, f the
+  // caller's. Two-sided solve (lo <= C z <= hi, mirrored): nin = 2 npr, row npr + i is -C_i, and f is
+  // f_two = (hi, -lo) (a side at infinity: an absent row); the stored rows are read once for both sides.
   const double* P = nullptr;
   Index ldp = 1;
+  int npr = 0, npc = 0;
+  bool mirrored = false;
   const double* f = nullptr;
+  Eigen::VectorXd f_two;  // ninmax: (hi, -lo) of a two-sided solve
   const double* lb = nullptr;  // n entries (all -inf when the caller passed none)
   const double* ub = nullptr;  // n entries (all +inf when the caller passed none)
   Eigen::VectorXd all_minus_inf, all_plus_inf;  // nmax
@@ -155,26 +162,40 @@ struct QpSolverImpl {
   // Constraint rows
   double lbj(int j) const { return lb[j]; }
   double ubj(int j) const { return ub[j]; }
-  const double* rowPtr(int code, Index* stride) const {
-    if (code < neq) {
-      *stride = lda;
-      return A + code;
-    }
-    *stride = ldp;
-    return P + (code - neq);
-  }
+  // Inequality row i as stored: the stored row it reads (i itself, or i - npr for the mirrored side)
+  // and its sign (+1, or -1 for the mirrored side).
+  int storedRow(int i) const { return mirrored && i >= npr ? i - npr : i; }
+  double rowSign(int i) const { return mirrored && i >= npr ? -1.0 : 1.0; }
   double rowRhs(int code) const { return code < neq ? b[code] : f[code - neq]; }
-  double rowDot(int code, const double* x) const {
-    Index s;
-    const double* p = rowPtr(code, &s);
+  double eqRowDot(int i, const double* x) const {
+    const double* p = A + i;
     double acc = 0.0;
-    for (int j = 0; j < n; ++j) acc += p[j * s] * x[j];
+    for (int j = 0; j < n; ++j) acc += p[j * lda] * x[j];
     return acc;
   }
-  void rowAxpy(int code, double a, double* y) const {
-    Index s;
-    const double* p = rowPtr(code, &s);
-    for (int j = 0; j < n; ++j) y[j] += a * p[j * s];
+  // out = P x for the nin inequality rows (the stored rows once; the mirrored side negated)
+  void timesP(const double* x, double* out) const {
+    if (npr > 0) detail::gemvN(npr, npc, P, ldp, x, out);
+    if (mirrored)
+      for (int i = 0; i < npr; ++i) out[npr + i] = -out[i];
+  }
+  // out += P' y for the nin inequality rows (y of the mirrored side folded into the stored rows first;
+  // uses scratch_in when mirrored)
+  void addPTy(const double* y, double* out) {
+    if (npr == 0) return;
+    const double* yy = y;
+    if (mirrored) {
+      for (int i = 0; i < npr; ++i) scratch_in[i] = y[i] - y[npr + i];
+      yy = scratch_in.data();
+    }
+    detail::gemvTAdd(npr, npc, P, ldp, yy, out);
+  }
+  // av = inequality row i (n entries)
+  void loadIneqRow(int i, double* av_) const {
+    const double* p = P + storedRow(i);
+    const double s = rowSign(i);
+    for (int j = 0; j < npc; ++j) av_[j] = s * p[j * ldp];
+    for (int j = npc; j < n; ++j) av_[j] = 0.0;
   }
   // out[k] = R_k . x for the working rows
   void workingTimes(const double* x, double* out) {
@@ -265,13 +286,12 @@ struct QpSolverImpl {
   // computed on first use in a solve with the free set of that moment (a pricing heuristic: later
   // changes of the free set are not followed)
   double rowMetric(int i) {
-    if (pmetric[i] >= 0.0) return pmetric[i];
-    pmetric[i] = rowMetricNow(i);
-    return pmetric[i];
+    double& c = pmetric[storedRow(i)];  // a row and its mirror have the same length
+    if (c < 0.0) c = rowMetricNow(i);
+    return c;
   }
   double rowMetricNow(int i) {
-    const double* p = P + i;
-    for (int j = 0; j < n; ++j) av[j] = p[j * ldp];
+    loadIneqRow(i, av.data());
     hf.applyInverse(av.data(), wv.data());
     double s = 0.0;
     for (int j = 0; j < n; ++j) s += av[j] * wv[j];
@@ -287,16 +307,19 @@ struct QpSolverImpl {
 
   // Euclidean norm (1 for a zero row) of the row at p (stride ld), cached in *cache (< 0: not computed
   // yet in this solve): only the rows that the residual checks or the pricing need are measured.
-  double cachedRowNorm(const double* p, Index ld, double* cache) const {
+  double cachedRowNorm(const double* p, Index ld, int cols, double* cache) const {
     if (*cache < 0.0) {
       double s = 0.0;
-      for (int j = 0; j < n; ++j) s += p[j * ld] * p[j * ld];
+      for (int j = 0; j < cols; ++j) s += p[j * ld] * p[j * ld];
       *cache = s > 0.0 ? std::sqrt(s) : 1.0;
     }
     return *cache;
   }
-  double rowNorm(int i) { return cachedRowNorm(P + i, ldp, &pnorm[i]); }      // inequality row i
-  double eqRowNorm(int i) { return cachedRowNorm(A + i, lda, &eqnorm[i]); }  // equality row i
+  double rowNorm(int i) {  // inequality row i (a row and its mirror share the cache entry)
+    const int r = storedRow(i);
+    return cachedRowNorm(P + r, ldp, npc, &pnorm[r]);
+  }
+  double eqRowNorm(int i) { return cachedRowNorm(A + i, lda, n, &eqnorm[i]); }  // equality row i
   // Is row i (P z)_i - f_i = v violated beyond half the primal tolerance, judged by its own norm?
   bool rowViolated(int i, double v, double zs) { return v > 0.0 && v > 0.5 * st.primal_tolerance * zs * rowNorm(i); }
 
@@ -304,9 +327,7 @@ struct QpSolverImpl {
   // av = the normal of constraint p as a row of the form a z <= rhs (a bound: sigma e_j); returns rhs.
   double loadNormal(const Cand& p) {
     if (p.is_row) {
-      Index s;
-      const double* ptr = rowPtr(neq + p.idx, &s);
-      for (int j = 0; j < n; ++j) av[j] = ptr[j * s];
+      loadIneqRow(p.idx, av.data());
       return f[p.idx];
     }
     for (int j = 0; j < n; ++j) av[j] = 0.0;
@@ -404,8 +425,9 @@ struct QpSolverImpl {
     for (int j = 0; j < n; ++j) cy[j] = ray_b[j];
     if (neq > 0) detail::gemvTAdd(neq, n, A, lda, ray_eq.data(), cy);
     if (nin > 0) {
-      for (int i = 0; i < nin; ++i) scratch_in[i] = inst[i] == 2 ? 0.0 : ray_in[i];
-      detail::gemvTAdd(nin, n, P, ldp, scratch_in.data(), cy);
+      double* y = Pd.data();  // (free here: the primal phase's scratch)
+      for (int i = 0; i < nin; ++i) y[i] = inst[i] == 2 ? 0.0 : ray_in[i];
+      addPTy(y, cy);
     }
     double l1 = 0.0;
     for (int j = 0; j < n; ++j) l1 += std::abs(cy[j]);
@@ -455,6 +477,10 @@ struct QpSolverImpl {
                 const Eigen::Ref<const Eigen::MatrixXd>& A_, const Eigen::Ref<const Eigen::VectorXd>& b_,
                 const Eigen::Ref<const Eigen::MatrixXd>& P_, const Eigen::Ref<const Eigen::VectorXd>& f_,
                 const Eigen::Ref<const Eigen::VectorXd>& lb_, const Eigen::Ref<const Eigen::VectorXd>& ub_);
+  static void checkSide(const Eigen::Ref<const Eigen::VectorXd>& v, const char* name, double bad);
+  // the two-sided rows' own checks (C's columns, the capacity, lo and hi)
+  void validateTwoSided(Index nn, const Eigen::Ref<const Eigen::MatrixXd>& C_, const Eigen::Ref<const Eigen::VectorXd>& lo_,
+                        const Eigen::Ref<const Eigen::VectorXd>& hi_);
   // no NaN and no entry equal to `bad` (NaN: only NaN is checked)
   LOCOQP_HOT
   static bool noneNanOr(const double* x, Index n, double bad) {
@@ -545,7 +571,8 @@ struct QpSolverImpl {
   const QpResult& solve(const BlockDiagonalHessian& Wh, const Eigen::Ref<const Eigen::VectorXd>& g_,
                         const Eigen::Ref<const Eigen::MatrixXd>& A_, const Eigen::Ref<const Eigen::VectorXd>& b_,
                         const Eigen::Ref<const Eigen::MatrixXd>& P_, const Eigen::Ref<const Eigen::VectorXd>& f_,
-                        const Eigen::Ref<const Eigen::VectorXd>& lb_, const Eigen::Ref<const Eigen::VectorXd>& ub_);
+                        const Eigen::Ref<const Eigen::VectorXd>& lb_, const Eigen::Ref<const Eigen::VectorXd>& ub_,
+                        const Eigen::Ref<const Eigen::VectorXd>* lo_ = nullptr);  // lo_: two-sided (P_ = C, f_ = hi)
 };
 
 }  // namespace locoqp

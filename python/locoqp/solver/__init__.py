@@ -112,6 +112,24 @@ class QpSolver:
         except ValueError as e:
             raise QpInputError(str(e)) from None
 
+    def solve_two_sided(self, W, g, A=None, b=None, *, C, lo, hi, lb=None, ub=None) -> QpResult:
+        """Solves the QP with two-sided rows ``lo <= C z <= hi`` in place of ``P z <= f`` (each row stored
+        once; ``-inf`` / ``+inf``: that side absent). C: (n_rows, n_c) with n_c <= n (the columns n_c.. are
+        zero). The result has one signed multiplier per row, ``y_ineq = y_hi - y_lo`` (> 0 at the upper
+        side, < 0 at the lower one); ``active_set.ineq`` lists the rows with an active side. A two-sided
+        row counts as two inequalities of the capacity. Raises :class:`QpInputError` as :meth:`solve` does.
+        """
+        if not isinstance(W, BlockDiagonalHessian):
+            W = _f64(W, "W")
+        args = (W, _f64(g, "g"), _f64(A, "A"), _f64(b, "b"), _f64(C, "C"), _f64(lo, "lo"), _f64(hi, "hi"), _f64(lb, "lb"),
+                _f64(ub, "ub"))
+        if any(a is None for a in args[4:7]):
+            raise QpInputError("C, lo and hi are required (use solve() for one-sided rows)")
+        try:
+            return self._core.solve_two_sided(*args)
+        except ValueError as e:
+            raise QpInputError(str(e)) from None
+
     def reset(self) -> None:
         """Forgets the warm start: the next solve starts from the equalities only."""
         self._core.reset()

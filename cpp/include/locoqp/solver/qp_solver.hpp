@@ -6,6 +6,7 @@
 ///     subject to  A z  = b        (n_eq rows)
 ///                 P z <= f        (n_ineq rows; f_i = +inf: row absent)
 ///                 lb <= z <= ub   (handled natively, not as rows; +-inf: side absent)
+/// or, with QpSolver::solveTwoSided, two-sided rows lo <= C z <= hi in place of P z <= f (each row stored once).
 ///
 /// W is a BlockDiagonalHessian (dense, diagonal or diag(d) + U'QU blocks), strictly positive definite.
 ///
@@ -275,6 +276,25 @@ class QpSolver {
                         const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::VectorXd>& b,
                         const Eigen::Ref<const Eigen::MatrixXd>& P, const Eigen::Ref<const Eigen::VectorXd>& f,
                         const Eigen::Ref<const Eigen::VectorXd>& lb, const Eigen::Ref<const Eigen::VectorXd>& ub);
+
+  /// The same QP with two-sided inequality rows, lo <= C z <= hi (lo_i = -inf / hi_i = +inf: that side
+  /// absent), each row stored and read once: it is solved as the one-sided rows P = [C; -C], f = (hi, -lo)
+  /// (the same iterates, the same answers), but P z, the row norms and the working rows' copies read C
+  /// only. C may have fewer columns than n: its columns n_c.. are zero (e.g. rows over the first
+  /// variables only; C is n_rows x n_c, n_c <= n). A two-sided row counts as two inequalities of the
+  /// capacity (2 n_rows <= max_inequalities). The result has one signed multiplier per row,
+  /// y_ineq = y_hi - y_lo (> 0 only at an active upper side, < 0 only at an active lower side, as y_bound),
+  /// ineqState -1 / 0 / +1 (lower side / none / upper side), nIneq = n_rows; stationarity reads
+  /// W z + g + A'y_eq + C'y_ineq + y_bound = 0 (C zero-padded to n columns). setWarmStart's row indices
+  /// are then i for the upper side of row i and n_rows + i for its lower side. Throws
+  /// std::invalid_argument (naming the argument) as solve() does, and for C with more than n columns,
+  /// lo or hi of a length other than n_rows, NaN in them, lo = +inf or hi = -inf; lo > hi (finite) is
+  /// reported as Infeasible.
+  const QpResult& solveTwoSided(const BlockDiagonalHessian& W, const Eigen::Ref<const Eigen::VectorXd>& g,
+                                const Eigen::Ref<const Eigen::MatrixXd>& A, const Eigen::Ref<const Eigen::VectorXd>& b,
+                                const Eigen::Ref<const Eigen::MatrixXd>& C, const Eigen::Ref<const Eigen::VectorXd>& lo,
+                                const Eigen::Ref<const Eigen::VectorXd>& hi, const Eigen::Ref<const Eigen::VectorXd>& lb,
+                                const Eigen::Ref<const Eigen::VectorXd>& ub);
 
   /// Forgets the warm start: the next solve starts from the equality constraints only.
   void reset();
