@@ -123,8 +123,8 @@ WholeBodyController::WholeBodyController(std::shared_ptr<const RobotModel> model
   g_.setZero(n_);
   A_.setZero(6 + 3 * np_, n_);
   b_.setZero(6 + 3 * np_);
-  P_.setZero(2 * na_, n_);
-  f_.setZero(2 * na_);
+  P_.setZero(na_, nv_ + 4 * np_);  // torque rows, two-sided, over the q_ddot and beta columns (eta's are zero)
+  f_.setZero(2 * na_);             // (upper sides, lower sides)
   lb_.setZero(n_);
   ub_.setZero(n_);
   G_.setZero(nv_, 4 * np_);
@@ -396,10 +396,8 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
           A_.block<3, 1>(n_eq_, c) = J_c;
         }
         G_.block<1, 4>(c, 4 * k) = g_c;
-        if (c >= 6) {  // torque rows: tau = ... - G_a beta  <=  tau_max, and its negation
-          P_.block<1, 4>(c - 6, o_k) = -g_c;
-          P_.block<1, 4>(na_ + c - 6, o_k) = g_c;
-        }
+        if (c >= 6) P_.block<1, 4>(c - 6, o_k) = -g_c;  // torque rows: tau = ... - G_a beta
+
       }
       if (active) {
         A_.block<3, 3>(n_eq_, o_eta + 3 * k) = -Eigen::Matrix3d::Identity();
@@ -425,25 +423,18 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
   A_.block(0, o_beta, 6, nbeta) = -G_.topRows<6>();
   b_.head<6>() = -C.head<6>();
 
-  // Torque rows: tau = H_a q_ddot + C_a - G_a beta within [tau_min, tau_max] (the beta columns are written above, the
-  // eta columns stay zero). Column j of H_a = H[6:, :] is H[6:, j]: one pass writes it and its negation, on H's
-  // structural non-zeros only (RobotDynamics::mass_matrix_column_supports / _span: j's ancestors' rows and its
-  // subtree's contiguous rows); the other entries keep the zeros they got at construction.
+  // Torque rows, two-sided: tau_min - C_a <= H_a q_ddot - G_a beta <= tau_max - C_a, stored once over the q_ddot and
+  // beta columns (the beta columns are written above; the eta columns are zero and not stored). Column j of
+  // H_a = H[6:, :] is H[6:, j], written on H's structural non-zeros only (RobotDynamics::mass_matrix_column_supports /
+  // _span: j's ancestors' rows and its subtree's contiguous rows); the other entries keep their construction zeros.
   for (int j = 0; j < nv_; ++j) {
-    for (const int i : dyn_.mass_matrix_column_supports(j)) {
-      if (i < 6) continue;
-      P_(i - 6, j) = H(i, j);
-      P_(na_ + i - 6, j) = -H(i, j);
-    }
+    for (const int i : dyn_.mass_matrix_column_supports(j))
+      if (i >= 6) P_(i - 6, j) = H(i, j);
     const int lo = std::max(j, 6), len = j + dyn_.mass_matrix_column_span(j) - lo;
-    if (len > 0) {
-      const auto H_sub = H.col(j).segment(lo, len);
-      P_.col(j).segment(lo - 6, len) = H_sub;
-      P_.col(j).segment(na_ + lo - 6, len) = -H_sub;
-    }
+    if (len > 0) P_.col(j).segment(lo - 6, len) = H.col(j).segment(lo, len);
   }
   f_.head(na_) = params_.tau_max - C.tail(na_);
-  f_.tail(na_) = C.tail(na_) - params_.tau_min;
+  f_.tail(na_) = params_.tau_min - C.tail(na_);
 
   // Joint position limits: no acceleration further into a limit that is reached.
   const Eigen::VectorXi& qi = model_->actuated_q_index();
@@ -527,7 +518,7 @@ const TickInfo& WholeBodyController::finishStep(Clock::time_point t0, Clock::tim
   const QpResult* res = nullptr;
   const char* solve_error = nullptr;
   try {
-    res = &solver_.solve(W_, g_, A_.topRows(n_eq_), b_.head(n_eq_), P_, f_, lb_, ub_);
+    res = &solver_.solveTwoSided(W_, g_, A_.topRows(n_eq_), b_.head(n_eq_), P_, f_.tail(na_), f_.head(na_), lb_, ub_);
   } catch (const std::invalid_argument&) {
     solve_error = "the solver rejected the QP data (invalid_argument)";
   }

@@ -248,8 +248,19 @@ class WholeBodyController {
   Eigen::Map<const Eigen::VectorXd> qpGradient() const { return {g_.data(), n_}; }
   Eigen::Block<const Eigen::MatrixXd> qpEqualityMatrix() const { return A_.topRows(n_eq_); }
   Eigen::VectorBlock<const Eigen::VectorXd> qpEqualityVector() const { return b_.head(n_eq_); }
-  const Eigen::MatrixXd& qpInequalityMatrix() const { return P_; }
-  const Eigen::VectorXd& qpInequalityVector() const { return f_; }
+  /// The torque rows as one-sided rows P z <= f: P = [C 0; -C 0], f = (hi, -lo), from the two-sided rows
+  /// lo <= C z <= hi that the solver gets (C over the q_ddot and beta columns). Built on call (allocates).
+  Eigen::MatrixXd qpInequalityMatrix() const {
+    Eigen::MatrixXd P = Eigen::MatrixXd::Zero(2 * na_, n_);
+    P.topLeftCorner(na_, P_.cols()) = P_;
+    P.bottomLeftCorner(na_, P_.cols()) = -P_;
+    return P;
+  }
+  Eigen::VectorXd qpInequalityVector() const {
+    Eigen::VectorXd f(2 * na_);
+    f << f_.head(na_), -f_.tail(na_);
+    return f;
+  }
   const Eigen::VectorXd& qpLowerBound() const { return lb_; }
   const Eigen::VectorXd& qpUpperBound() const { return ub_; }
   const QpResult& qpResult() const { return solver_.result(); }
