@@ -87,3 +87,8 @@ if(TARGET lq_cvxpygen)
 endif()
 target_compile_options(lqbench PRIVATE -Wall -Wextra -Wno-unused-parameter -Wno-psabi)
 set_target_properties(lqbench PROPERTIES BUILD_RPATH "${CMEEL_PREFIX}/lib")
+
+# One-sided against two-sided rows of locoqp, side by side (rows_ab.cpp): build/bench-cpp/lqrows SEQ.bin [repeats]
+add_executable(lqrows rows_ab.cpp qp_sequence_file.cpp)
+target_link_libraries(lqrows PRIVATE lq_solver)
+target_compile_options(lqrows PRIVATE -Wall -Wextra -Wno-psabi)

@@ -7,6 +7,14 @@
 
 namespace lqbench {
 
+bool g_two_sided_rows = true;
+
+Eigen::MatrixXd paddedRows(const Qp& q) {
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(q.C.rows(), q.n());
+  C.leftCols(q.C.cols()) = q.C;
+  return C;
+}
+
 double touch(const double* data, Eigen::Index size) {
   double s = 0.0;
   for (Eigen::Index i = 0; i < size; ++i)

@@ -2,7 +2,13 @@
 // sequence, tick after tick, each warm-started from its own previous tick where its API allows.
 //
 //   lqbench --qps SEQ.bin --out RESULTS.bin [--repeats 3] [--chunk 50] [--ticks N] [--solvers a,b]
-//           [--proxqp-eps 1e-8] [--qpoases-tol 1e-9] [--daqp-tol 1e-9] [--cvxpygen-eps 1e-7]
+//           [--proxqp-eps 1e-8] [--qpoases-tol 1e-9] [--daqp-tol 1e-9] [--cvxpygen-eps 1e-7] [--rows two|one]
+//
+// Rows (--rows, default two): a QP whose inequality rows are pairs of exact negations, P = [C 0; -C 0] (the
+// controller's torque limits, recorded one-sided), goes as two-sided rows lo <= C z <= hi to the peers whose
+// API takes them (locoqp's solveTwoSided, with C over its nonzero columns only; DAQP, ProxQP and qpOASES
+// with C's full rows); eiquadprog and cvxpygen's generated solver get P z <= f. --rows one: every peer
+// gets P z <= f. The conversion happens in prepare() (not timed); the problem is the same.
 //
 // Protocol (a noisy shared machine): the solvers are interleaved by chunks of --chunk consecutive ticks
 // in an order that rotates from chunk to chunk and from repeat to repeat; each repeat starts every
@@ -37,6 +43,7 @@ struct Options {
   long ticks = -1;
   std::set<std::string> solvers;  // empty: all
   double proxqp_eps = 1e-8, qpoases_tol = 1e-9, daqp_tol = 1e-9, cvxpygen_eps = 1e-7;
+  bool two_sided = true;
 };
 
 [[noreturn]] void usage(const std::string& why) {
@@ -67,6 +74,11 @@ Options parse(int argc, char** argv) {
     else if (a == "--qpoases-tol") o.qpoases_tol = positive(a, v);
     else if (a == "--daqp-tol") o.daqp_tol = positive(a, v);
     else if (a == "--cvxpygen-eps") o.cvxpygen_eps = positive(a, v);
+    else if (a == "--rows") {
+      const std::string r = v;
+      if (r != "two" && r != "one") usage("--rows: expected 'two' or 'one', got '" + r + "'");
+      o.two_sided = r == "two";
+    }
     else if (a == "--solvers") {
       std::stringstream ss(v);
       for (std::string s; std::getline(ss, s, ',');)
@@ -88,6 +100,7 @@ std::string family(const std::string& name) {
 
 int main(int argc, char** argv) {
   const Options opt = parse(argc, argv);
+  g_two_sided_rows = opt.two_sided;
   std::vector<Qp> qps;
   try {
     qps = readQpSequence(opt.qps);

@@ -38,6 +38,13 @@ inline double touch(const Eigen::MatrixXd& m) { return touch(m.data(), m.size())
 inline double touch(const RowMatrix& m) { return touch(m.data(), m.size()); }
 inline double touch(const Eigen::VectorXd& v) { return touch(v.data(), v.size()); }
 
+/// Whether the peers that take two-sided rows natively (locoqp's solveTwoSided, DAQP, ProxQP, qpOASES) get
+/// the QP's rows in that form (Qp::two_sided) instead of the one-sided P z <= f (harness flag --rows).
+extern bool g_two_sided_rows;
+inline bool useTwoSided(const Qp& q) { return g_two_sided_rows && q.two_sided; }
+/// [C 0] (C padded with zero columns to n) for a peer that needs full rows.
+Eigen::MatrixXd paddedRows(const Qp& q);
+
 /// Each factory appends its solvers (with their tolerance) to the list.
 void addLocoqpPeers(PeerList& peers);
 void addProxqpPeer(PeerList& peers, double eps_abs);

@@ -3,7 +3,8 @@
 // A and bounds, then daqp_solve(), which starts from the previous tick's working set (kept in the
 // workspace). Two rows: DAQP factors H itself, and DAQP is given the upper Cholesky factor R of W
 // (problem_type 2: H holds R packed row by row, W = R'R), computed block by block outside the timed call.
-// Equalities are rows with lower = upper and the immutable-active sense; absent sides are +-1e30.
+// Equalities are rows with lower = upper and the immutable-active sense; absent sides are +-1e30. Two-sided
+// rows (harness --rows two) are DAQP's own two-sided constraints.
 extern "C" {
 #include "api.h"
 #include "utils.h"
@@ -23,7 +24,8 @@ class DaqpPeer : public Peer {
   std::string name() const override { return factor_given_ ? "DAQP (C, given chol(W))" : "DAQP (C)"; }
   void reset() override { release(); }
   void prepare(const Qp& q) override {
-    const int n = q.n(), ne = q.nEq(), ni = q.nIneq(), m = n + ne + ni;
+    const bool two = useTwoSided(q);
+    const int n = q.n(), ne = q.nEq(), ni = two ? static_cast<int>(q.C.rows()) : q.nIneq(), m = n + ne + ni;
     if (!ready_ || n != n_ || ne != ne_ || ni != ni_) {
       release();
       n_ = n, ne_ = ne, ni_ = ni;
@@ -41,11 +43,17 @@ class DaqpPeer : public Peer {
       H_ = Eigen::Map<const Eigen::VectorXd>(H.data(), H.size());
     }
     RowMatrix A(ne + ni, n);
-    A << q.A, q.P;
+    if (two) A << q.A, paddedRows(q);
+    else A << q.A, q.P;
     A_ = Eigen::Map<const Eigen::VectorXd>(A.data(), A.size());
     bu_.resize(m), bl_.resize(m);
-    bu_ << q.ub.cwiseMin(DAQP_INF), q.b, q.f.cwiseMin(DAQP_INF);
-    bl_ << q.lb.cwiseMax(-DAQP_INF), q.b, Eigen::VectorXd::Constant(ni, -DAQP_INF);
+    if (two) {
+      bu_ << q.ub.cwiseMin(DAQP_INF), q.b, q.hi.cwiseMin(DAQP_INF);
+      bl_ << q.lb.cwiseMax(-DAQP_INF), q.b, q.lo.cwiseMax(-DAQP_INF);
+    } else {
+      bu_ << q.ub.cwiseMin(DAQP_INF), q.b, q.f.cwiseMin(DAQP_INF);
+      bl_ << q.lb.cwiseMax(-DAQP_INF), q.b, Eigen::VectorXd::Constant(ni, -DAQP_INF);
+    }
     f_ = q.g;
     z_.resize(n), lam_.resize(m);
     problem_ = DAQPProblem{n, m, n, H_.data(), f_.data(), A_.data(), bu_.data(), bl_.data(), sense_.data(),

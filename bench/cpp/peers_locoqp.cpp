@@ -1,6 +1,7 @@
 // locoqp's C++ QpSolver, the call the controller makes, twice: with the structured Hessian the controller
 // builds (low-rank-plus-diagonal and diagonal blocks), and with the same W as one plain dense block (what a
 // user passing their own dense QP gives it). Warm start: the solver's own (previous tick's active set).
+// Two-sided rows (harness --rows two): solveTwoSided with C over its nonzero columns.
 #include "locoqp/solver/qp_solver.hpp"
 #include "peer.hpp"
 
@@ -24,11 +25,15 @@ class LocoqpPeer : public Peer {
     } else {
       touch(qp.W.toDense());
     }
-    touch(qp.g), touch(qp.A), touch(qp.b), touch(qp.P), touch(qp.f), touch(qp.lb), touch(qp.ub);
+    touch(qp.g), touch(qp.A), touch(qp.b), touch(qp.lb), touch(qp.ub);
+    if (useTwoSided(qp)) touch(qp.C), touch(qp.lo), touch(qp.hi);
+    else touch(qp.P), touch(qp.f);
   }
   bool solve() override {
     const Qp& q = *qp_;
-    const locoqp::QpResult& r = solver_.solve(dense_ ? W_ : q.W, q.g, q.A, q.b, q.P, q.f, q.lb, q.ub);
+    const locoqp::BlockDiagonalHessian& W = dense_ ? W_ : q.W;
+    const locoqp::QpResult& r = useTwoSided(q) ? solver_.solveTwoSided(W, q.g, q.A, q.b, q.C, q.lo, q.hi, q.lb, q.ub)
+                                               : solver_.solve(W, q.g, q.A, q.b, q.P, q.f, q.lb, q.ub);
     z_ = r.z();  // capacity-sized storage reused: no allocation after the first tick
     return r.status == locoqp::QpStatus::Optimal;
   }

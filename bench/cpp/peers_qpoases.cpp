@@ -1,7 +1,8 @@
 // qpOASES (C++, cmeel-qpoases wheel): SQProblem, whose hotstart() takes a new Hessian and constraint
 // matrix and starts from the previous tick's working set. A failed hot start falls back to a cold init()
 // within the same (timed) tick; a new problem shape starts cold. Default options (reliable settings),
-// no printing; terminationTolerance from bench/tune_tolerances.py.
+// no printing; terminationTolerance from bench/tune_tolerances.py. Two-sided rows (harness --rows two) are
+// qpOASES's lbA <= A x <= ubA.
 #include <qpOASES.hpp>
 
 #include "peer.hpp"
@@ -15,7 +16,8 @@ class QpoasesPeer : public Peer {
   std::string name() const override { return "qpOASES (C++ SQProblem, hot start)"; }
   void reset() override { sq_.reset(); }
   void prepare(const Qp& q) override {
-    const int nc = q.nEq() + q.nIneq();
+    const bool two = useTwoSided(q);
+    const int ni = two ? static_cast<int>(q.C.rows()) : q.nIneq(), nc = q.nEq() + ni;
     if (!sq_ || q.n() != n_ || nc != nc_) {
       n_ = q.n(), nc_ = nc;
       sq_ = std::make_unique<qpOASES::SQProblem>(n_, nc_);
@@ -28,10 +30,16 @@ class QpoasesPeer : public Peer {
     }
     H_ = q.W.toDense();
     C_.resize(nc_, n_);
-    C_ << q.A, q.P;
     lbA_.resize(nc_), ubA_.resize(nc_);
-    lbA_ << q.b, Eigen::VectorXd::Constant(q.nIneq(), -kBig);
-    ubA_ << q.b, q.f.cwiseMin(kBig);
+    if (two) {
+      C_ << q.A, paddedRows(q);
+      lbA_ << q.b, q.lo.cwiseMax(-kBig);
+      ubA_ << q.b, q.hi.cwiseMin(kBig);
+    } else {
+      C_ << q.A, q.P;
+      lbA_ << q.b, Eigen::VectorXd::Constant(ni, -kBig);
+      ubA_ << q.b, q.f.cwiseMin(kBig);
+    }
     lb_ = q.lb.cwiseMax(-kBig), ub_ = q.ub.cwiseMin(kBig);
     g_ = q.g;
     touch(H_), touch(C_), touch(lbA_), touch(ubA_), touch(lb_), touch(ub_), touch(g_);

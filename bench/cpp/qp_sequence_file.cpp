@@ -77,8 +77,22 @@ std::vector<Qp> readQpSequence(const std::string& path) {
     r.doubles(q.lb.data(), n);
     q.ub.resize(n);
     r.doubles(q.ub.data(), n);
+    detectTwoSidedRows(q);
   }
   return qps;
+}
+
+void detectTwoSidedRows(Qp& q) {
+  const Eigen::Index h = q.P.rows() / 2;
+  q.two_sided = false;
+  if (h == 0 || q.P.rows() != 2 * h || !(q.P.bottomRows(h) == -q.P.topRows(h))) return;
+  Eigen::Index cols = 0;
+  for (Eigen::Index j = 0; j < q.P.cols(); ++j)
+    if ((q.P.col(j).array() != 0.0).any()) cols = j + 1;
+  q.C = q.P.topLeftCorner(h, cols);
+  q.hi = q.f.head(h);
+  q.lo = -q.f.tail(h);
+  q.two_sided = true;
 }
 
 }  // namespace lqbench
