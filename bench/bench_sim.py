@@ -8,13 +8,13 @@ Writes ``bench_sim.md`` (table) and ``bench_sim.png`` into --out.
 
 Every row runs the scenario loop of ``locoqp run`` (`locoqp.scenarios.Scenario`, i.e.
 ``locoqp.scenarios.runner.run_loop``: state, one bulk contact read, fall check, controller, log row into
-preallocated arrays, plant step; a walk's ticks run in C++, see `locoqp.simulation.mujoco_loop`) and reports
+preallocated arrays, plant step; a walk's and a QP stand's ticks run in C++, see `locoqp.simulation.mujoco_loop`) and reports
 the loop figures that ``locoqp run`` reports (its JSON's
 ``loop_time_us``, ``controller_call_time_us``, ``sim_step_time_us``), pooled over every tick of every
 repeat: per tick the whole loop, the controller call, MuJoCo's own ``mj_step`` (timed inside
 ``Plant.step``), their medians' ratios, and the real-time factor. Loops: ``PD standing`` (a joint PD in
 NumPy: the loop's own cost with a near-free controller), ``QP standing`` (the `stand` preset's
-`BalanceController`), ``QP walking`` (the `walk` preset, 6 steps, with measured contact: its ticks in C++),
+`BalanceController`: its ticks in C++), ``QP walking`` (the `walk` preset, 6 steps, with measured contact: its ticks in C++),
 ``QP walking, Python loop`` (the same walk in the runner's Python loop, for comparison). Each row by
 wall time and by the thread's CPU time (``--clocks``); RTF is always simulated over wall time.
 """

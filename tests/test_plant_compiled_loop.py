@@ -2,7 +2,8 @@
 
 The oracle is the Python loop itself (`run_loop(..., compiled=False)`): the same walk, from the same state, must
 give the same log row by row (every channel but the clock readings, bit for bit), the same touch-downs and landings, the
-same final state and the same fall outcome; with pushes (applied in C++), recovery steps and the re-plan after them too.
+same final state and the same fall outcome; with pushes (applied in C++), recovery steps and the re-plan after them too,
+for a plain stand (the balance controller's tick in C++) and for a push trial (its settle test in C++).
 The negative controls: the same comparison on a walk started 1e-9 rad/s apart in one joint's velocity, and on a push
 1 ms longer, finds the logs different. On boxes (steps, stairs) the C++ fall check's ground height is checked against
 `Terrain.height` point by point, and a walk that starts on a yawed platform logs the same ticks in both loops.
@@ -19,7 +20,10 @@ from locoqp.reports.log import TIMING_CHANNELS
 from locoqp.scenarios import SCENARIOS, Scenario, ScenarioOptions
 from locoqp.scenarios.runner import run_loop
 from locoqp.simulation.mujoco_loop import ground_tables, loop_module
-from locoqp.scenarios.pushes import PushSpec
+from locoqp.robots import Robot
+from locoqp.scenarios.pushes import PUSH_DURATION_S, PushSpec
+from locoqp.scenarios.standing import SettleMonitor, standing_controller
+from locoqp.simulation import make_plant
 from locoqp.simulation.disturbances import Drag
 from locoqp.simulation.estimation import StateEstimator, StateNoise
 from locoqp.simulation.terrain import Box, HeightField, Terrain
@@ -161,6 +165,65 @@ def test_pushed_stand_that_steps_logs_the_same_ticks_in_both_loops():
     assert out_a.extras["loop"] == "C++" and a.controller.recoveries == b.controller.recoveries >= 1
     assert differing_channels(out_a, out_b) == []
     assert np.array_equal(a.plant.data.qpos, b.plant.data.qpos) and np.array_equal(a.plant.data.qvel, b.plant.data.qvel)
+
+
+def stand(robot, duration_s):
+    return Scenario(SCENARIOS["stand"], ScenarioOptions(robot=robot, duration_s=duration_s)).prepare()
+
+
+def test_plain_stand_logs_the_same_ticks_in_both_loops():
+    """`stand` without pushes: the balance controller's tick (its whole-body QP on both feet, set up from the first
+    state before the C++ loop starts) in the C++ loop gives the Python loop's rows and final state, bit for bit."""
+    outs = []
+    for compiled in (True, False):
+        s = stand("atlas", 0.6)
+        outs.append((s, run(s, compiled)))
+    (a, out_a), (b, out_b) = outs
+    assert out_a.extras["loop"] == "C++" and out_b.extras["loop"] == "Python"
+    assert len(out_a.log) == 600 and differing_channels(out_a, out_b) == []
+    assert np.array_equal(a.plant.data.qpos, b.plant.data.qpos) and np.array_equal(a.plant.data.qvel, b.plant.data.qvel)
+    assert np.array_equal(a.controller.ctrl.zmp_target, b.controller.ctrl.zmp_target) and not out_a.fell
+
+
+def test_a_stand_whose_step_is_replaced_runs_in_python(monkeypatch):
+    """The C++ standing tick stands for BalanceController's own step only: with that step replaced, the Python loop
+    runs (and calls the replacement)."""
+    s = stand("talos", 0.02)
+    calls = []
+    step = s.controller.ctrl.step
+    monkeypatch.setattr(s.controller.ctrl, "step", lambda *a, **k: (calls.append(1), step(*a, **k))[1])
+    assert run(s, True).extras["loop"] == "Python" and len(calls) == 20
+
+
+def push_trial_run(robot, impulse_Ns, compiled, stepping=False, monitor_cls=None):
+    """`push_trial`'s run (a stand pushed from the back at 0.5 s, its SettleMonitor as on_tick) in one loop."""
+    push, r = PushSpec.named("back", impulse_Ns, 0.5), Robot.load(robot)
+    plant = make_plant(r, "mujoco", disturbances=[push.disturbance(r)], visual_meshes=False)
+    plant.reset(r.q_nominal)
+    ctrl = standing_controller(r, stepping)
+    monitor = (monitor_cls or SettleMonitor)(plant, after_s=push.time_s + PUSH_DURATION_S)
+    out = run_loop(plant, r, ctrl, push.time_s + PUSH_DURATION_S + 2.0, scenario="push-trial",
+                   on_tick=monitor, compiled=compiled)
+    return plant, out, monitor
+
+
+def test_push_trial_settles_on_the_same_tick_in_both_loops():
+    """The push preset's trial: its settle test (SettleMonitor, the loop's on_tick) runs in C++ and stops the loop on
+    the tick the Python loop's on_tick stops it: the same rows, settle times and final state."""
+    (pa, a, ma), (pb, b, mb) = push_trial_run("talos", 10.0, True), push_trial_run("talos", 10.0, False)
+    assert a.extras["loop"] == "C++" and b.extras["loop"] == "Python"
+    assert ma.settled_at_s is not None and (ma.settled_at_s, ma.since_s) == (mb.settled_at_s, mb.since_s)
+    assert len(a.log) == len(b.log) < 2600 and differing_channels(a, b) == []  # stopped once settled, before the end
+    assert np.array_equal(pa.data.qpos, pb.data.qpos) and np.array_equal(pa.data.qvel, pb.data.qvel)
+
+
+def test_a_replaced_settle_test_runs_in_python():
+    class Stricter(SettleMonitor):
+        def still(self, v, contacts):
+            return False
+
+    _, out, monitor = push_trial_run("talos", 10.0, True, monitor_cls=Stricter)
+    assert out.extras["loop"] == "Python" and monitor.settled_at_s is None
 
 
 def test_the_comparison_finds_a_push_one_substep_longer():

@@ -3,6 +3,9 @@
 // `locoqp run walk` (locoqp.scenarios.runner.run_loop) runs each tick as
 //   state (MuJoCo -> Pinocchio) -> bulk contact read -> fall check -> walking tick + references -> log row
 //   -> ctrl = tau -> mj_step (n_substeps) -> divergence check,
+// (or, for `stand`, the standing tick of StandingController / BalanceController in place of the walking tick: the
+// whole-body QP on both feet with the balance plan and the posture reference, constant references, no bookkeeping;
+// and for a push trial, its settle test after the controller call, where the Python loop calls its on_tick: SettleTest),
 // and this module runs exactly that sequence, with the same arithmetic in the same order as the Python path
 // (locoqp.simulation.state.StateMap, locoqp.simulation.contacts, locoqp.simulation.plant.Plant.step, the runner),
 // on MuJoCo's own mjModel / mjData (the Python objects' memory, no copy) and writing the rows into the RunLog's
@@ -46,10 +49,14 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "locoqp/control/walking_controller.hpp"
+#include "locoqp/control/whole_body_controller.hpp"
+#include "locoqp/planning/zmp_plan.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -62,7 +69,7 @@ using Array = nb::ndarray<T, nb::ndim<N>, nb::c_contig, nb::device::cpu>;
 
 constexpr int kPairNone = 2, kPairBody = 3;  // locoqp.simulation.contacts: 0 / 1 left / right foot
 constexpr double kCopMinForceN = 1e-9;       // as the Python contact read
-enum LoopStatus : int { kRan = 0, kFell = 1, kNonFiniteTorque = 2, kDiverged = 3, kAfterRecovery = 4 };
+enum LoopStatus : int { kRan = 0, kFell = 1, kNonFiniteTorque = 2, kDiverged = 3, kAfterRecovery = 4, kSettled = 5 };
 enum PathCode : std::int8_t { kWarmStart = 0, kActiveSet = 1, kFallbackSolver = 2, kSafeFallback = 3 };
 
 template <class T, int N>
@@ -111,6 +118,30 @@ struct GroundBoxes {
   }
 };
 
+/// The push trial's settle test (locoqp.scenarios.standing.SettleMonitor, same tests in the same order) from the config's
+/// settle_* entries: from after_s on, a tick is still when both feet carry (f_n > 0), |v[0:3]| <= base_speed,
+/// |v[3:6]| <= base_rate, max |v[6:]| <= joint_rate (Pinocchio's v) and every sole geom of each foot (sole_side: 0 / 1,
+/// -1 for other geoms) touches with load: f_W . n_W > 0 with f_W = frame' f_c (mj_contactForce) and n_W = frame row 0,
+/// both negated when the robot's geom is geom1 (Plant.contacts). Settled at the first tick window_s after the start of
+/// an unbroken run of still ticks; the loop then stops after that tick (`stop`). NaN after_s: no monitor.
+struct SettleTest {
+  double after_s, window_s, base_speed, base_rate, joint_rate, since_s, settled_at_s;
+  bool stop;
+  Array<const std::int8_t, 1> sole_side;
+  int soles[2] = {0, 0};
+
+  explicit SettleTest(const nb::dict& cfg)
+      : after_s(scalar<double>(cfg, "settle_after_s")), window_s(scalar<double>(cfg, "settle_window_s")),
+        base_speed(scalar<double>(cfg, "settle_base_speed_mps")), base_rate(scalar<double>(cfg, "settle_base_rate_radps")),
+        joint_rate(scalar<double>(cfg, "settle_joint_rate_radps")), since_s(scalar<double>(cfg, "settle_since_s")),
+        settled_at_s(scalar<double>(cfg, "settled_at_s")), stop(scalar<bool>(cfg, "settle_stop")),
+        sole_side(take<const std::int8_t, 1>(cfg, "sole_side")) {
+    for (std::size_t g = 0; g < sole_side.shape(0); ++g)
+      if (sole_side(g) == 0 || sole_side(g) == 1) ++soles[sole_side(g)];
+  }
+  bool active() const { return !std::isnan(after_s); }
+};
+
 /// One tick's robot contacts (the fields of locoqp.simulation.contacts.ContactReading).
 struct ContactSums {
   double f_W[2][3], fn_N[2], p_W_cop_feet[2][3], p_W_cop[3], moment[2][3], non_foot_force_N;
@@ -118,10 +149,35 @@ struct ContactSums {
   bool inContact(int side, double threshold_N) const { return n[side] > 0 && fn_N[side] > threshold_N; }
 };
 
+/// The standing tick of `BalanceController` as `StandingController` calls it (no measured contact): the whole-body QP on
+/// the feet of contact_mask with the balance plan sampled at t and the posture reference (q_des, v_des = a_des = 0);
+/// its references are constant (the COM over the ZMP target at the model's height, both feet planned).
+struct StandingTick {
+  WholeBodyController& wbc;
+  const ZmpPlan& plan;
+  Eigen::VectorXd q_des, zero_v;
+  std::uint32_t contact_mask;
+  Eigen::Vector3d p_W_com_ref, p_W_zmp_ref;
+};
+
 class MujocoWalkingLoop {
  public:
   MujocoWalkingLoop(nb::object model, nb::object data, WalkingController& walk, const nb::dict& cfg, const nb::dict& log)
-      : model_obj_(std::move(model)), data_obj_(std::move(data)), walk_(walk), ground_(cfg) {
+      : MujocoWalkingLoop(std::move(model), std::move(data), walk.wholeBody(), &walk, cfg, log) {}
+
+  MujocoWalkingLoop(nb::object model, nb::object data, const StandingTick& stand, const nb::dict& cfg, const nb::dict& log)
+      : MujocoWalkingLoop(std::move(model), std::move(data), stand.wbc, nullptr, cfg, log) {
+    stand_.emplace(stand);
+    if (stand_->q_des.size() != nq_ || stand_->zero_v.size() != nv_)
+      throw std::invalid_argument("MujocoWalkingLoop: q_des must have nq entries");
+    com_ref_W_ = stand_->p_W_com_ref;
+    zmp_ref_W_ = stand_->p_W_zmp_ref;
+  }
+
+ private:
+  MujocoWalkingLoop(nb::object model, nb::object data, const WholeBodyController& wbc, WalkingController* walk,
+                    const nb::dict& cfg, const nb::dict& log)
+      : model_obj_(std::move(model)), data_obj_(std::move(data)), walk_(walk), wbc_(wbc), ground_(cfg), settle_test_(cfg) {
     m_ = reinterpret_cast<const mjModel*>(nb::cast<std::uintptr_t>(model_obj_.attr("_address")));
     d_ = reinterpret_cast<mjData*>(nb::cast<std::uintptr_t>(data_obj_.attr("_address")));
     if (mj_version() != mjVERSION_HEADER)
@@ -157,8 +213,10 @@ class MujocoWalkingLoop {
     push_f_W_ = take<const double, 2>(cfg, "push_f_W");
     push_start_ = take<const double, 1>(cfg, "push_start_s");
     push_duration_ = take<const double, 1>(cfg, "push_duration_s");
+    if (settle_test_.active() && settle_test_.sole_side.shape(0) != static_cast<std::size_t>(m_->ngeom))
+      throw std::invalid_argument("MujocoWalkingLoop: sole_side must have one entry per geom");
+    touched_.assign(static_cast<std::size_t>(m_->ngeom), 0);
 
-    const WholeBodyController& wbc = walk_.wholeBody();
     nq_ = static_cast<int>(wbc.model().nq());
     nv_ = static_cast<int>(wbc.model().nv());
     na_ = static_cast<int>(wbc.model().na());
@@ -213,6 +271,7 @@ class MujocoWalkingLoop {
     applied_tau_ = Eigen::VectorXd::Zero(na_);
   }
 
+ public:
   /// Up to n_ticks ticks (fewer when the log is full); returns a LoopStatus. row, fell, fall_time_s tell the rest.
   int run(long n_ticks, bool stop_on_fall) {
     nb::gil_scoped_release release;
@@ -236,6 +295,9 @@ class MujocoWalkingLoop {
   const Eigen::VectorXd& tick_v() const { return v_; }
   const Eigen::VectorXd& applied_tau() const { return applied_tau_; }
   bool stepped() const { return stepped_; }
+  double settle_since_s() const { return settle_test_.since_s; }
+  double settled_at_s() const { return settle_test_.settled_at_s; }
+  bool settle_stop() const { return settle_stop_; }
 
  private:
   /// The log channel `key`: (rows,) for N = 1, (rows, width) for N = 2.
@@ -364,15 +426,21 @@ class MujocoWalkingLoop {
     }
     const double call_start = now();
     const bool meas[2] = {c.inContact(0, threshold_N_), c.inContact(1, threshold_N_)};
-    walk_.step(t, q_, v_, meas[0], meas[1]);
     measured_mask_ = (meas[0] ? 1u : 0u) | (meas[1] ? 2u : 0u);
     tick_t_s_ = t;
     bool hand_back = false;
-    if (!walk_.planIsRecovery()) bookkeep(t, meas);
-    else if (!std::isnan(recovery_settle_s_)) hand_back = t >= recoveryEnd();
-    const TickInfo& info = walk_.wholeBody().info();
-    const std::uint32_t plan_mask = walk_.references(t, com_ref_W_, zmp_ref_W_);
+    std::uint32_t plan_mask = 3u;  // standing: both feet
+    if (walk_ != nullptr) {
+      walk_->step(t, q_, v_, meas[0], meas[1]);
+      if (!walk_->planIsRecovery()) bookkeep(t, meas);
+      else if (!std::isnan(recovery_settle_s_)) hand_back = t >= recoveryEnd();
+      plan_mask = walk_->references(t, com_ref_W_, zmp_ref_W_);
+    } else {
+      stand_->wbc.step(t, q_, v_, stand_->contact_mask, stand_->plan, stand_->q_des, stand_->zero_v, stand_->zero_v);
+    }
+    const TickInfo& info = wbc_.info();
     const double call_s = now() - call_start;
+    if (settle_test_.active()) settle_stop_ = settleTick(t);
 
     const long r = row_;
     t_s_(r) = t;
@@ -387,7 +455,7 @@ class MujocoWalkingLoop {
       meas_(r, j) = c.inContact(j, 0.0);
       for (int i = 0; i < 3; ++i) f_feet_(r, j, i) = c.f_W[j][i];
     }
-    const Eigen::VectorXd& tau = walk_.tau();
+    const Eigen::VectorXd& tau = wbc_.tau();
     for (int i = 0; i < na_; ++i) tau_(r, i) = tau[i];
     solve_(r) = info.time_solve_s;
     ctrl_time_(r) = info.time_total_s;
@@ -425,12 +493,59 @@ class MujocoWalkingLoop {
     loop_(r) = tick_end - tick_start;
     tick_start = tick_end;
     row_ = r + 1;
-    return hand_back ? kAfterRecovery : kRan;
+    return hand_back ? kAfterRecovery : (settle_stop_ ? kSettled : kRan);
+  }
+
+  /// SettleMonitor.__call__ for the tick at t (SettleTest); whether the loop stops after this tick.
+  bool settleTick(double t) {
+    SettleTest& S = settle_test_;
+    if (!std::isnan(S.settled_at_s)) return S.stop;
+    if (t < S.after_s || !still()) {
+      S.since_s = std::numeric_limits<double>::quiet_NaN();
+      return false;
+    }
+    if (std::isnan(S.since_s)) S.since_s = t;
+    if (t - S.since_s >= S.window_s) {
+      S.settled_at_s = t;
+      return S.stop;
+    }
+    return false;
+  }
+
+  bool still() {
+    const SettleTest& S = settle_test_;
+    if (!(contacts_.fn_N[0] > 0.0 && contacts_.fn_N[1] > 0.0)) return false;
+    const auto norm3 = [this](int i) { return std::sqrt(v_[i] * v_[i] + v_[i + 1] * v_[i + 1] + v_[i + 2] * v_[i + 2]); };
+    if (!(norm3(0) <= S.base_speed && norm3(3) <= S.base_rate)) return false;
+    double joint = 0.0;
+    for (int i = 6; i < nv_; ++i) joint = std::max(joint, std::abs(v_[i]));
+    if (!(joint <= S.joint_rate)) return false;
+    // the soles: each sole geom touching with load, counted once (touched_: cleared again below)
+    int flat[2] = {0, 0};
+    const std::size_t ng = static_cast<std::size_t>(m_->ngeom);
+    for (int i = 0; i < d_->ncon; ++i) {
+      const mjContact& con = d_->contact[i];
+      const std::size_t g = static_cast<std::size_t>(con.geom[0]) * ng + static_cast<std::size_t>(con.geom[1]);
+      if (pair_.data()[g] == kPairNone) continue;  // not a robot contact (Plant.contacts: r1 == r2)
+      const int robot_geom = sign_.data()[g] > 0.0 ? con.geom[1] : con.geom[0];
+      const int side = S.sole_side(static_cast<std::size_t>(robot_geom));
+      if (side < 0 || touched_[robot_geom]) continue;
+      mjtNum f[6];
+      mj_contactForce(m_, d_, i, f);
+      double load = 0.0;  // f_W . n_W (the signs cancel)
+      for (int k = 0; k < 3; ++k) load += (con.frame[k] * f[0] + con.frame[3 + k] * f[1] + con.frame[6 + k] * f[2]) * con.frame[k];
+      if (load > 0.0) {
+        touched_[robot_geom] = 1;
+        ++flat[side];
+      }
+    }
+    for (std::size_t g = 0; g < touched_.size(); ++g) touched_[g] = 0;
+    return flat[0] == S.soles[0] && flat[1] == S.soles[1];
   }
 
   /// When the recovery plan the tick follows has settled: its last touch-down (or its start) + recovery_settle_s.
   double recoveryEnd() const {
-    const WalkingPlanTable& P = walk_.plan();
+    const WalkingPlanTable& P = walk_->plan();
     return (P.steps().empty() ? P.startTime() : P.steps().back().t_touchdown_s) + recovery_settle_s_;
   }
 
@@ -459,8 +574,13 @@ class MujocoWalkingLoop {
   nb::object model_obj_, data_obj_;  // keep MuJoCo's Python objects (and so mjModel / mjData) alive
   const mjModel* m_ = nullptr;
   mjData* d_ = nullptr;
-  WalkingController& walk_;
+  WalkingController* walk_;  // null: the standing tick stand_
+  const WholeBodyController& wbc_;  // walk_'s or stand_'s
+  std::optional<StandingTick> stand_;
   GroundBoxes ground_;
+  SettleTest settle_test_;
+  bool settle_stop_ = false;
+  std::vector<std::uint8_t> touched_;  // per geom, within still() only
   Array<const std::int64_t, 1> q_gather_, v_gather_, actuators_, td_side_, push_body_;
   Array<const double, 2> push_p_B_, push_f_W_;
   Array<const double, 1> push_start_, push_duration_;
@@ -494,13 +614,15 @@ class MujocoWalkingLoop {
 
 NB_MODULE(_mujoco_loop, m) {
   m.doc() = "The scenario loop's walking ticks against MuJoCo in C++ (see locoqp.simulation.mujoco_loop)";
-  nb::module_::import_("locoqp._control");  // WalkingControllerCore's type
+  nb::module_::import_("locoqp._control");   // WalkingControllerCore's and WholeBodyControllerCore's types
+  nb::module_::import_("locoqp._planning");  // ZmpPlan's
   m.attr("MUJOCO_VERSION") = mjVERSION_HEADER;
   m.attr("RAN") = static_cast<int>(kRan);
   m.attr("FELL") = static_cast<int>(kFell);
   m.attr("NON_FINITE_TORQUE") = static_cast<int>(kNonFiniteTorque);
   m.attr("DIVERGED") = static_cast<int>(kDiverged);
   m.attr("AFTER_RECOVERY") = static_cast<int>(kAfterRecovery);
+  m.attr("SETTLED") = static_cast<int>(kSettled);
   m.def("ground_height",
         [](const nb::dict& tables, Array<const double, 1> x, Array<const double, 1> y) {
           if (x.shape(0) != y.shape(0)) throw std::invalid_argument("ground_height: x and y must have the same length");
@@ -516,6 +638,20 @@ NB_MODULE(_mujoco_loop, m) {
            "walking"_a, "config"_a, "log"_a, nb::keep_alive<1, 4>(),
            "model, data: mujoco.MjModel / MjData; walking: a WalkingControllerCore; config: the plant's and the "
            "scenario's tables (locoqp.simulation.mujoco_loop); log: the RunLog's buffers (rows written from config['row'])")
+      .def(
+          "__init__",
+          [](MujocoWalkingLoop* self, nb::object model, nb::object data, WholeBodyController& wbc, const ZmpPlan& plan,
+             const Eigen::VectorXd& q_des, std::uint32_t contact_mask, const Eigen::Vector3d& p_W_com_ref,
+             const Eigen::Vector2d& p_W_zmp_ref, const nb::dict& cfg, const nb::dict& log) {
+            const StandingTick stand{wbc, plan, q_des, Eigen::VectorXd::Zero(wbc.model().nv()), contact_mask,
+                                     p_W_com_ref, Eigen::Vector3d(p_W_zmp_ref.x(), p_W_zmp_ref.y(), 0.0)};
+            new (self) MujocoWalkingLoop(std::move(model), std::move(data), stand, cfg, log);
+          },
+          "model"_a, "data"_a, "whole_body"_a, "plan"_a, "q_des"_a, "contact_mask"_a, "p_W_com_ref"_a, "p_W_zmp_ref"_a,
+          "config"_a, "log"_a, nb::keep_alive<1, 4>(), nb::keep_alive<1, 5>(),
+          "The standing tick instead (StandingTick: BalanceController's QP on contact_mask's feet with a C++ ZmpPlan and "
+          "the posture q_des (nq, m / rad); references p_W_com_ref (3,) and p_W_zmp_ref (2,), m in W); config as above, "
+          "with no steps to record")
       .def("run", &MujocoWalkingLoop::run, "n_ticks"_a, "stop_on_fall"_a,
            "Up to n_ticks ticks; returns RAN, FELL (stopped before the falling tick), NON_FINITE_TORQUE (the tick's "
            "row written, not counted), DIVERGED (stepped, not counted) or AFTER_RECOVERY (the tick done, its recovery plan "
@@ -530,5 +666,8 @@ NB_MODULE(_mujoco_loop, m) {
       .def_prop_ro("measured_mask", &MujocoWalkingLoop::measured_mask, "the last tick's measured contact (bit side)")
       .def_prop_ro("tick_t_s", &MujocoWalkingLoop::tick_t_s, "the last tick's time (s)")
       .def_prop_ro("tick_q", &MujocoWalkingLoop::tick_q, "the last tick's q (Pinocchio's conventions)")
-      .def_prop_ro("tick_v", &MujocoWalkingLoop::tick_v, "the last tick's v");
+      .def_prop_ro("tick_v", &MujocoWalkingLoop::tick_v, "the last tick's v")
+      .def_prop_ro("settle_since_s", &MujocoWalkingLoop::settle_since_s, "the settle test's run of still ticks began (NaN: none)")
+      .def_prop_ro("settled_at_s", &MujocoWalkingLoop::settled_at_s, "the settle test's settled time (NaN: not yet)")
+      .def_prop_ro("settle_stop", &MujocoWalkingLoop::settle_stop, "the last tick asked the loop to stop (settled)");
 }

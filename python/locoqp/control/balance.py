@@ -122,11 +122,15 @@ class BalanceController(WbcOutputs):
         self.q_des = self.q_reference.copy()
         self.q_des[:2] += centre - centre_nominal
 
+    def prepare(self, q) -> None:
+        """What the first step does before its QP, if not done yet: the ZMP target, plan and posture from q."""
+        if self.plan is None:
+            self._setup(_vec("q", q, self.robot.nq))
+
     def step(self, t, q, v, contacts=None) -> np.ndarray:
         """One tick: tau (nu,) for the measured state (q, v) (Pinocchio conventions) and, if given, the tick's
         measured contacts (a `ContactReading`: see the module doc)."""
-        if self.plan is None:
-            self._setup(_vec("q", q, self.robot.nq))
+        self.prepare(q)
         if contacts is not None:
             self._use_contacts(float(t), contacts)
         return self.wbc.step(t, q, v, self.mask, self.plan, self.q_des)

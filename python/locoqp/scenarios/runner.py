@@ -133,10 +133,12 @@ def run_loop(plant, robot, controller, duration_s: float, *, scenario: str, prog
     render_s = 0.0  # video and viewer time, kept out of the loop's wall time (the real-time factor)
     plant.timer = clock
     fast = None
-    if compiled and on_tick is None and video is None and viewer is None:
+    # a SettleMonitor of this plant as on_tick: its test runs in the C++ loop
+    settle = on_tick if getattr(on_tick, "compiled_settle_test", False) and on_tick.plant is plant else None
+    if compiled and (on_tick is None or settle is not None) and video is None and viewer is None:
         fast = compiled_walking_loop(plant, controller, log, clock=clock,
                                      fall_height_m=robot.fall_height_m(nominal_base_height),
-                                     fall_contact_force_N=FALL_CONTACT_FORCE_N)
+                                     fall_contact_force_N=FALL_CONTACT_FORCE_N, settle=settle)
     wall_start = time.perf_counter()
     row = log.n_rows
 
@@ -251,7 +253,7 @@ def _run_compiled(fast, plant, log, n_ticks, stop_on_fall, progress, t0, duratio
                 break
             status = fast.run(min(PROGRESS_TICKS, n_ticks - done), stop_on_fall)
             log.n_rows = fast.row
-            if status == fast.module.FELL:
+            if status in (fast.module.FELL, fast.module.SETTLED):  # SETTLED: the settle test's on_tick stop
                 break
             if status == fast.module.NON_FINITE_TORQUE:
                 tau = log.buffers["tau"][fast.row]

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from locoqp.control.balance import BalanceController
 from locoqp.control.walking import SteppingOutputs
+from locoqp.control.whole_body import WholeBodyController
 from locoqp.robots.controllers import balance_controller, walking_controller
 from locoqp.robots.robot import convex_hull_2d
 from locoqp.scenarios.pushes import NAMED_DIRECTIONS_DEG, PUSH_DURATION_S, PushSpec
@@ -36,6 +38,11 @@ SETTLE_JOINT_RATE_RADPS = 0.2
 DEMO_FRACTION = 0.7
 DEMO_SPACING_S = 4.0  # between the demonstration's pushes (a trial settles within about 2 s of its push)
 DEMO_FIRST_S = 0.5
+
+
+def _own(obj, cls) -> bool:
+    """obj's step is cls's own (not replaced on obj or in a subclass)."""
+    return type(obj).step is cls.step and "step" not in vars(obj)
 
 
 class StandingController:
@@ -62,6 +69,26 @@ class StandingController:
         k = self.ctrl.zmp_target
         com_ref = np.array([k[0], k[1], self.ctrl.com_height_m])
         return com_ref, k, (True, True)
+
+    walking_core = None  # no walking tick: the C++ loop runs `standing_tick` instead
+
+    def standing_tick(self, q0) -> dict:
+        """The C++ loop's standing tick (`locoqp.simulation.mujoco_loop`) for a run that starts at q0 (the first tick's
+        q): the controller set up from q0 as its first step sets itself up, its C++ whole-body QP, the balance plan, the
+        posture reference and the references of `references`. None when the controller uses measured contact."""
+        c = self.ctrl
+        if not (_own(self, StandingController) and _own(c, BalanceController) and _own(c.wbc, WholeBodyController)):
+            return None  # a step replaced (e.g. by a test): the Python loop runs it
+        c.prepare(q0)
+        com_ref, zmp_ref, _ = self.references(0.0)
+        return {"whole_body": c.wbc.core, "plan": c.plan.cpp, "q_des": np.array(c.q_des, dtype=float),
+                "contact_mask": int(c.mask), "p_W_com_ref": com_ref, "p_W_zmp_ref": np.asarray(zmp_ref, dtype=float)}
+
+    def loop_bookkeeping(self) -> dict:
+        return no_step_bookkeeping(0.0)
+
+    def apply_loop_bookkeeping(self, tables, first, next_settle, measured_mask) -> None:
+        """Nothing to hand back: a standing run records no steps."""
 
     @property
     def whole_body(self):
@@ -114,8 +141,7 @@ class SteppingStandingController(SteppingOutputs):
     # the compiled loop (locoqp.simulation.mujoco_loop): the C++ tick is this controller's whole step
     @property
     def walking_core(self):
-        own_step = type(self).step is SteppingStandingController.step and "step" not in vars(self)
-        return self.ctrl.core if own_step else None
+        return self.ctrl.core if _own(self, SteppingStandingController) else None
 
     def loop_bookkeeping(self) -> dict:
         return no_step_bookkeeping(self.contact_threshold_N)
@@ -138,6 +164,29 @@ class SettleMonitor:
         self.sole_geoms = [set(np.asarray(plant.foot_geom_ids[s]).tolist()) for s in ("left", "right")]
         self.since_s = None
         self.settled_at_s = None
+
+    @property
+    def compiled_settle_test(self) -> bool:
+        """The scenario loop may run this test in C++ (`loop_tables`): its own tests, not replaced ones."""
+        return all(getattr(type(self), k) is getattr(SettleMonitor, k) for k in ("__call__", "still", "soles_flat"))
+
+    def loop_tables(self) -> dict:
+        """The C++ loop's settle test (`locoqp.simulation.mujoco_loop`): this monitor's thresholds and state, and
+        per MuJoCo geom the foot whose sole it is (0 left, 1 right, -1 none)."""
+        nan = float("nan")
+        sole_side = np.full(self.plant.model.ngeom, -1, dtype=np.int8)
+        for k, ids in enumerate(self.sole_geoms):
+            sole_side[sorted(ids)] = k
+        return {"settle_after_s": self.after_s, "settle_window_s": self.window_s,
+                "settle_base_speed_mps": SETTLE_BASE_SPEED_MPS, "settle_base_rate_radps": SETTLE_BASE_RATE_RADPS,
+                "settle_joint_rate_radps": SETTLE_JOINT_RATE_RADPS, "settle_stop": bool(self.stop), "sole_side": sole_side,
+                "settle_since_s": nan if self.since_s is None else float(self.since_s),
+                "settled_at_s": nan if self.settled_at_s is None else float(self.settled_at_s)}
+
+    def apply_loop_state(self, since_s: float, settled_at_s: float) -> None:
+        """The C++ settle test's state after its ticks (NaN: None)."""
+        self.since_s = None if np.isnan(since_s) else float(since_s)
+        self.settled_at_s = None if np.isnan(settled_at_s) else float(settled_at_s)
 
     def soles_flat(self) -> bool:
         """Every contact geometry of each sole touching with load, from the plant's own ``contacts()`` (any

@@ -23,9 +23,11 @@ stairs: `ground_tables`, `Terrain.height`'s arithmetic in C++). A height field (
 It applies when: the compiled module loads and was built against the MuJoCo that is imported; the plant is a
 MuJoCo `Plant` with ground-truth state, flat ground or boxes and no drags (a drag runs Python per substep); the
 controller holds the C++ walking tick (``walking_core`` and ``loop_bookkeeping``: `WalkingScenarioController`,
-`SteppingStandingController`); the clock is ``time.perf_counter`` or ``time.thread_time``; nothing runs per tick in
-Python (no ``on_tick``, video or viewer). Else `compiled_walking_loop` returns None and the runner runs its Python
-loop.
+`SteppingStandingController`) or is the plain standing controller (``standing_tick``: `StandingController`, whose
+`BalanceController` tick is the C++ whole-body QP alone, set up from the run's first state before the loop); the
+clock is ``time.perf_counter`` or ``time.thread_time``; nothing runs per tick in Python (no video or viewer, and no
+``on_tick`` but a push trial's `SettleMonitor`, whose settle test runs in C++ and stops the loop as its ``on_tick``
+would: the module's SETTLED). Else `compiled_walking_loop` returns None and the runner runs its Python loop.
 """
 
 from __future__ import annotations
@@ -62,6 +64,11 @@ def no_step_bookkeeping(contact_threshold_N: float) -> dict:
             "contact_threshold_N": float(contact_threshold_N), "recovery_settle_s": float("nan")}
 
 
+NO_SETTLE_TEST = {"settle_after_s": float("nan"), "settle_window_s": 0.0, "settle_base_speed_mps": 0.0,
+                  "settle_base_rate_radps": 0.0, "settle_joint_rate_radps": 0.0, "settle_stop": False,
+                  "sole_side": np.zeros(0, dtype=np.int8), "settle_since_s": float("nan"), "settled_at_s": float("nan")}
+
+
 def ground_tables(terrain) -> dict:
     """The terrain's boxes for the C++ fall check (`Box.height`'s quantities, computed here as it computes them):
     centre (x, y) m, (cos yaw, sin yaw), half sizes (x, y) m, top z m; one row per box. Flat ground: no rows."""
@@ -81,8 +88,11 @@ class CompiledWalkingLoop:
     row; ``finish()`` hands the touch-down bookkeeping back to the controller and the last step's torque and timing
     to the plant."""
 
-    def __init__(self, module, plant, controller, log, clock_name: str, fall_height_m: float, fall_contact_force_N: float):
+    def __init__(self, module, plant, controller, log, clock_name: str, fall_height_m: float, fall_contact_force_N: float,
+                 standing: dict | None = None, settle=None):
         self.module, self.plant, self.controller, self.log = module, plant, controller, log
+        self.settle = settle  # a SettleMonitor (the push trial's on_tick), tested in C++
+        self.standing = standing  # the standing tick's inputs (a controller without a walking tick)
         self._fixed = {"fall_height_m": float(fall_height_m), "fall_contact_force_N": float(fall_contact_force_N),
                        "clock": clock_name}
         self._fell, self._fall_time_s = False, float("nan")  # of the loops before the last hand-back
@@ -91,12 +101,16 @@ class CompiledWalkingLoop:
     def _start(self, row: int) -> None:
         self.tables = self.controller.loop_bookkeeping()
         config = {**self.plant.loop_tables(), **ground_tables(self.plant.terrain), **self.tables, **self._fixed,
-                  "row": row}
+                  **(NO_SETTLE_TEST if self.settle is None else self.settle.loop_tables()), "row": row}
         if config["settle_q"].shape[0] == 0:
             config["settle_q"] = np.zeros((0, self.plant.robot.nq))
         self._next_settle = self.tables["next_settle"]
-        self._loop = self.module.MujocoWalkingLoop(self.plant.model, self.plant.data, self.controller.walking_core,
-                                                   config, self.log.buffers)
+        core, M = self.controller.walking_core, self.module
+        if core is not None:
+            self._loop = M.MujocoWalkingLoop(self.plant.model, self.plant.data, core, config, self.log.buffers)
+        else:
+            self._loop = M.MujocoWalkingLoop(self.plant.model, self.plant.data, **self.standing, config=config,
+                                             log=self.log.buffers)
 
     def run(self, n_ticks: int, stop_on_fall: bool) -> int:
         end = self.row + int(n_ticks)
@@ -104,7 +118,10 @@ class CompiledWalkingLoop:
             status = self._loop.run(end - self.row, bool(stop_on_fall))
             if status != self.module.AFTER_RECOVERY:
                 return status
+            settled = self._loop.settle_stop  # the tick that handed back also settled: re-plan, then stop
             self._plan_again()
+            if settled:
+                return self.module.SETTLED
             if self.row >= end:
                 return self.module.RAN
 
@@ -129,20 +146,29 @@ class CompiledWalkingLoop:
         lp = self._loop
         self.controller.apply_loop_bookkeeping(self.tables, self._next_settle, lp.next_settle, lp.measured_mask)
         self._next_settle = lp.next_settle
+        if self.settle is not None:
+            self.settle.apply_loop_state(lp.settle_since_s, lp.settled_at_s)
         if lp.stepped:
             self.plant.note_steps(lp.applied_tau, lp.last_sim_step_s)
 
 
-def compiled_walking_loop(plant, controller, log, *, clock, fall_height_m: float,
-                          fall_contact_force_N: float) -> CompiledWalkingLoop | None:
+def compiled_walking_loop(plant, controller, log, *, clock, fall_height_m: float, fall_contact_force_N: float,
+                          settle=None) -> CompiledWalkingLoop | None:
     """The C++ loop for this run, or None when it does not apply (module doc). fall_height_m: the base height
-    below which the robot has fallen; fall_contact_force_N: the force on other robot bodies that means a fall."""
+    below which the robot has fallen; fall_contact_force_N: the force on other robot bodies that means a fall;
+    settle: the run's `SettleMonitor` (its test runs in C++; the loop stops once it says so), or None."""
     module = loop_module()
     clock_name = _CLOCKS.get(clock)
     if (module is None or clock_name is None or not isinstance(plant, Plant) or not plant.compiled_loop_applies()
-            or not hasattr(controller, "loop_bookkeeping") or controller.walking_core is None):
+            or not hasattr(controller, "loop_bookkeeping")):
         return None
-    return CompiledWalkingLoop(module, plant, controller, log, clock_name, fall_height_m, fall_contact_force_N)
+    standing = None
+    if controller.walking_core is None:
+        standing = controller.standing_tick(plant.state()[0]) if hasattr(controller, "standing_tick") else None
+        if standing is None:
+            return None
+    return CompiledWalkingLoop(module, plant, controller, log, clock_name, fall_height_m, fall_contact_force_N, standing,
+                               settle)
 
 
 __all__ = ["CompiledWalkingLoop", "compiled_walking_loop", "ground_tables", "loop_module", "no_step_bookkeeping"]
