@@ -6,6 +6,7 @@
     taskset -c 0 python bench/bench_drake.py --tick-parts  # one standing tick in parts, both simulators
     python bench/bench_drake.py --push-check             # Drake at MuJoCo's largest push -20 % / +20 %
     python bench/bench_drake.py --penetration            # the feet's static penetration standing, both simulators
+    taskset -c 0 python bench/bench_drake.py --contact-read  # Drake's contact read per tick in parts
     taskset -c 0 python bench/bench_drake.py --step-cost # Drake's step cost per SAP / contact option
     python bench/bench_drake.py --ablate mujoco,mujoco_no_joint_friction,drake,drake_k1e7,drake_tamsi --robots talos
     python bench/bench_drake.py --push-ablate back:21.9,24,28.1 --robots talos   # the push trials traced per variant
@@ -37,7 +38,7 @@ from locoqp.scenarios import SCENARIOS, ScenarioOptions, run_scenario, standing
 from locoqp.scenarios.pushes import PUSH_DURATION_S, PushSpec
 from locoqp.scenarios.runner import run_loop
 from locoqp.scenarios.scenario import Scenario
-from locoqp.scenarios.standing import PUSH_DIRECTIONS, StandingController, recovers_from_push
+from locoqp.scenarios.standing import PUSH_DIRECTIONS, StandingController, push_trial, recovers_from_push
 from locoqp.scenarios.walking import prepare_walk, run_walk
 from locoqp.simulation import make_plant
 from locoqp.simulation.contacts import ContactReading
@@ -245,6 +246,37 @@ def tick_parts_table(robots, blocks: int = 6, ticks: int = 500) -> str:
     return "\n".join(lines)
 
 
+def contact_read_table(robots, ticks: int = 1500, skip: int = 100) -> str:
+    """Drake's contact read per standing tick in parts, on the thread's CPU clock: the first ``Eval`` of the
+    contact results port after the step (Drake computing `ContactResults` from the step's sampled memory),
+    a second ``Eval`` (the cached value), and `read_contacts` on the cached results (the Python pass over
+    the point pairs); median, p99 and max (ms) over ``ticks`` ticks (the first ``skip`` not counted)."""
+    clock = time.thread_time
+    lines = ["| robot | part | median (ms) | p99 (ms) | max (ms) |", "|---|---|---|---|---|"]
+    for r in robots:
+        robot = Robot.load(r)
+        plant = make_plant(robot, "drake", visual_meshes=False)
+        plant.reset(robot.q_nominal, preload=True)
+        ctrl, reading, rows = StandingController(robot), ContactReading(), []
+        port = plant.plant.get_contact_results_output_port()
+        for k in range(ticks):
+            q, v = plant.state()
+            t0 = clock()
+            port.Eval(plant.plant_context)
+            t1 = clock()
+            port.Eval(plant.plant_context)
+            t2 = clock()
+            plant.read_contacts(reading)
+            t3 = clock()
+            plant.step(ctrl.step(plant.time, q, v, reading))
+            if k >= skip:
+                rows.append((t1 - t0, t2 - t1, t3 - t2))
+        x = 1e3 * np.array(rows)
+        for i, part in enumerate(("first Eval after the step", "second Eval (cached)", "read_contacts (cached results)")):
+            lines.append(f"| {r} | {part} | {np.median(x[:, i]):.3f} | {np.percentile(x[:, i], 99):.3f} | {x[:, i].max():.3f} |")
+    return "\n".join(lines)
+
+
 def penetration_table(robots, stand_s: float = 1.0) -> str:
     """The feet's static penetration standing (the StandingController for ``stand_s`` from the nominal pose):
     per simulator the foot spheres' mean and max depth (MuJoCo: -contact.dist; Drake: its point pairs' depth)
@@ -301,6 +333,11 @@ ABLATIONS = {
     "drake_tau8ms": ("drake", "SAP dissipation time 8 ms = 2 tc dampratio^2: MuJoCo's solref (tc 4 ms, dampratio 1) as "
                               "the ratio of its damping 2 / (d tc) to its stiffness 1 / (d tc dampratio)^2",
                      {"relaxation_time_s": 0.008}),
+    "drake_delta14um": ("drake", "point stiffness from a static penetration of 0.014 mm (MuJoCo's own for Talos "
+                                 "standing; the default 0.03 mm): 2.1x stiffer", {"static_penetration_m": 1.4e-5}),
+    "drake_delta14um_tau2p4ms": ("drake", "as drake_delta14um, SAP dissipation time 2.4 ms = 2 sqrt(delta / g): "
+                                          "critically damped standing, as MuJoCo's dampratio 1",
+                                 {"static_penetration_m": 1.4e-5, "relaxation_time_s": 0.0024}),
     "drake_beta1": ("drake", "SAP's near-rigid threshold 1.0 (Drake's default; stiff spheres saturate)",
                     {"sap_near_rigid_threshold": 1.0}),
     "drake_tamsi": ("drake", "TAMSI instead of SAP", {"approximation": "tamsi"}),
@@ -478,6 +515,36 @@ def push_ablate(robot_name: str, names, direction: str, impulses) -> str:
     return "\n".join(lines)
 
 
+def trial_verdict(r: dict) -> str:
+    """A `push_trial` result in one cell: recovered / fell / standing but not settled, with its recovery steps,
+    settle time and COM error."""
+    what = "recovered" if r["recovered"] else "fell" if r["fell"] else (
+        "not settled" if r["settled_at_s"] is None else "settled off target")  # (COM beyond the trial's tolerance)
+    settled = "" if r["settled_at_s"] is None else f", settled {r['settled_at_s']:.2f} s"
+    return f"{what} ({r['recovery_steps']} steps{settled}, COM {1e3 * r['com_error_m']:.0f} mm)"
+
+
+def push_grid(robot_name: str, direction: str, impulses, sims=("mujoco", "drake"), stepping: bool = True) -> str:
+    """One push trial per impulse of a dense grid and per simulator (the bisection's trial: `push_trial` of a
+    push from ``direction`` at 0.5 s, with the stepping controller when ``stepping``): where recovery is not
+    monotone in the impulse, the bisection's figure depends on which impulses it happens to try."""
+    robot = Robot.load(robot_name)
+    lines = ["| impulse (N s) | " + " | ".join(sims) + " |", "|---|" + "---|" * len(sims)]
+    for J in impulses:
+        cells = [trial_verdict(push_trial(robot, PushSpec.named(direction, J, 0.5), sim=s, stepping=stepping))
+                 for s in sims]
+        lines.append(f"| {J:g} | " + " | ".join(cells) + " |")
+        print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
+def _report(path: Path, md: str) -> int:
+    """Write one mode's Markdown table to path, print it, and give the exit code 0."""
+    path.write_text(md + "\n")
+    print(md)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="bench/results/drake")
@@ -495,12 +562,18 @@ def main(argv=None) -> int:
     ap.add_argument("--friction-trace", metavar="DIR:J",
                     help="instead: a no-step push trial of J N s from DIR per --ablate VARIANTS (default mujoco,drake): "
                          "the joints' friction torques and rates and the soles' pitch before and after the heel strikes")
+    ap.add_argument("--push-grid", metavar="DIR:J0:J1:DJ",
+                    help="instead: one push trial from DIR per impulse J0, J0 + DJ, ..., J1 in each of --sims, with the "
+                         "stepping controller (--no-step: without), to see whether recovery is monotone (push_grid_DIR.md)")
+    ap.add_argument("--no-step", action="store_true", help="--push-grid without the stepping controller")
     ap.add_argument("--push-check", action="store_true",
                     help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
     ap.add_argument("--step-cost", action="store_true",
                     help="instead: the cost of Drake's step standing per SAP / contact option (step_cost.md)")
     ap.add_argument("--tick-parts", action="store_true",
                     help="instead: one standing tick's parts on the CPU clock, MuJoCo and Drake in turn (tick_parts.md)")
+    ap.add_argument("--contact-read", action="store_true",
+                    help="instead: Drake's contact read per standing tick in parts (contact_read.md)")
     ap.add_argument("--penetration", action="store_true",
                     help="instead: the feet's static penetration standing, both simulators (penetration.md)")
     ap.add_argument("--rtf", type=int, metavar="REPEATS",
@@ -517,47 +590,40 @@ def main(argv=None) -> int:
         names = (a.ablate or "mujoco,mujoco_no_joint_friction,drake").split(",")
         md = "\n\n".join(f"{r}, push from the {d}:\n\n" + push_ablate(r, names, d, [float(j) for j in js.split(",")])
                            for r in robots)
-        (out / f"push_ablate_{d}.md").write_text(md + "\n")
-        print(md)
-        return 0
+        return _report(out / f"push_ablate_{d}.md", md)
+    if a.push_grid:
+        d, j0, j1, dj = a.push_grid.split(":")
+        grid = np.arange(float(j0), float(j1) + 1e-9, float(dj))
+        md = "\n\n".join(f"{r}, push from the {d}, {'without a step' if a.no_step else 'with steps'}:\n\n"
+                           + push_grid(r, d, grid, sims, not a.no_step) for r in robots)
+        return _report(out / f"push_grid_{d}{'_nostep' if a.no_step else ''}.md", md)
     if a.friction_trace:
         d, _, j = a.friction_trace.partition(":")
         names = (a.ablate or "mujoco,drake").split(",")
         md = "\n\n".join(f"{r}, push of {j} N s from the {d}:\n\n" + friction_trace(r, names, d, float(j)) for r in robots)
-        (out / f"friction_trace_{d}.md").write_text(md + "\n")
-        print(md)
-        return 0
+        return _report(out / f"friction_trace_{d}.md", md)
     if a.ablate:
         md = "\n\n".join(f"{r} ({a.ablate_scenario}):\n\n" + ablate(r, a.ablate.split(","), a.ablate_scenario)
                            for r in robots)
-        (out / f"ablate_{a.ablate_scenario}.md").write_text(md + "\n")
-        print(md)
-        return 0
+        return _report(out / f"ablate_{a.ablate_scenario}.md", md)
     if a.push_check:
         md = push_check(robots, out)
-        (out / "push_check.md").write_text(md + "\n")
-        print(md)
-        return 0
+        return _report(out / "push_check.md", md)
     if a.step_cost:
         md = step_cost_table(robots)
-        (out / "step_cost.md").write_text(md + "\n")
-        print(md)
-        return 0
+        return _report(out / "step_cost.md", md)
     if a.tick_parts:
         md = tick_parts_table(robots)
-        (out / "tick_parts.md").write_text(md + "\n")
-        print(md)
-        return 0
+        return _report(out / "tick_parts.md", md)
+    if a.contact_read:
+        md = contact_read_table(robots)
+        return _report(out / "contact_read.md", md)
     if a.penetration:
         md = penetration_table(robots)
-        (out / "penetration.md").write_text(md + "\n")
-        print(md)
-        return 0
+        return _report(out / "penetration.md", md)
     if a.rtf:
         md = rtf_table(robots, a.rtf, scenarios=a.rtf_scenarios.split(","))
-        (out / "rtf.md").write_text(md + "\n")
-        print(md)
-        return 0
+        return _report(out / "rtf.md", md)
     results = {}
     for sc, seed in ((sc, seed) for sc in scenarios for seed in seeds):
         for r in robots:

@@ -73,7 +73,7 @@ def test_read_contacts_sums_the_contact_list_per_foot():
     plant = make_plant(robot, "drake", disturbances=[Push(body=robot.root_link, force_N=(0.0, 400.0, 0.0),
                                                           start_s=0.05, duration_s=0.1)])
     plant.reset(robot.q_nominal, preload=True)
-    reading, seen_partial = ContactReading(), False
+    reading, stale, seen_partial = ContactReading(), ContactReading(), False
     # each foot sphere's contact point index from its geometry's name, "{side}_foot_contact_{i}" (drake_scene)
     inspector = plant.scene_graph.model_inspector()
     point_of = {int(g.get_value()): (k, int(inspector.GetName(g).rsplit("_", 1)[1]))
@@ -96,6 +96,14 @@ def test_read_contacts_sums_the_contact_list_per_foot():
         # per contact point (what BalanceController's point filters see of a rolling foot, as from MuJoCo)
         assert np.allclose(reading.fn_points_N, fn_points, atol=1e-9)
         seen_partial |= 0 < min(reading.n_contacts) < 4 and (reading.fn_points_N[:, :4] > 0).sum() >= 5
+        # a reused buffer holding another tick's (here: garbage) values is overwritten in full, points beyond the
+        # foot's and the centre of pressure of an unloaded foot (NaN) included
+        for f in ("f_W_feet", "fn_feet_N", "p_W_cop_feet", "p_W_cop", "n_contacts", "fn_points_N"):
+            getattr(stale, f).fill(7)
+        stale.non_foot_force_N = 7.0
+        plant.read_contacts(stale)
+        for f in ContactReading.__slots__:
+            assert np.array_equal(np.asarray(getattr(stale, f)), np.asarray(getattr(reading, f)), equal_nan=True), f
         return False
 
     run_loop(plant, robot, StandingController(robot), 0.4, scenario="stand", on_tick=check)

@@ -120,6 +120,8 @@ class DrakePlant:
         self.last_sim_step_s = 0.0  # time Drake's own steps of the last `step` took, by `timer` (s)
         self._com_W = np.zeros(3)  # live_com_W: updated at the end of every step
         self._reading = ContactReading()  # foot_contacts' buffer
+        # the contact points per foot that _read_point_contacts sums (the rest of fn_points_N stays 0)
+        self._n_points_buf = max(len(f.contact_points_F) for f in robot.feet.values())
         # the feet's geometries as the ints `contacts` names them (GeometryId.get_value()), as MuJoCo's geom ids
         self.foot_geom_ids = {s: np.array(sorted(int(g.get_value()) for g in ids)) for s, ids in feet.items()}
         self._side_of_id = {int(g.get_value()): k for g, k in self._geom_side.items()}
@@ -404,13 +406,13 @@ class DrakePlant:
         force (``fn_points_N``, what `BalanceController` and the rough-ground walk see of a rolling foot, as in
         MuJoCo; 0 for the hydroelastic foot boxes, which have no points).
 
-        With point contacts one pass over Drake's point pairs, seven binding calls each, the geometries looked up
-        by their int value, sums in plain floats; with hydroelastic contact through `contacts`. A pair (A, B) with the foot geometry A: the force on the robot is -f (Drake's
+        With point contacts `_read_point_contacts` (one pass over Drake's point pairs); with hydroelastic contact
+        through `contacts`. A pair (A, B) with the foot geometry A: the force on the robot is -f (Drake's
         ``contact_force`` acts on B), the normal into the robot nhat_BA, so f_n = -f . nhat_BA; with the
         foot geometry B: +f and -nhat_BA, the same f_n."""
         out = ContactReading() if out is None else out
-        out.clear()
         if self.hydroelastic:
+            out.clear()
             contacts = self.contacts()
             self._fill_reading(out, sum_foot_contacts(contacts, lambda g: self._side_of_id.get(g, -1)))
             for g, _, _, f_W, n_W in contacts:
@@ -418,10 +420,19 @@ class DrakePlant:
                 if j >= 0:
                     out.fn_points_N[k, j] += float(f_W @ n_W)
             return out
+        return self._read_point_contacts(out)
+
+    def _read_point_contacts(self, out: ContactReading) -> ContactReading:
+        """`read_contacts` for point contact: one pass over Drake's point pairs (six binding calls each, the
+        geometries looked up by their int value), every sum in plain Python floats and lists, and the
+        `ContactReading` written by one whole-array assignment per field (no ``clear``, no numpy element
+        access per contact). Per pair: fn = -f . nhat_BA (the same for either order, see `read_contacts`)."""
         res = self._contact_results()
         point_of = self._point_of_id
-        acc = ([0.0] * 7, [0.0] * 7)  # per foot: f_W (3), f_n, sum f_n p (3); plain floats (no numpy per contact)
-        n, fn_points = out.n_contacts, out.fn_points_N
+        n_pts = self._n_points_buf
+        acc = ([0.0] * 7, [0.0] * 7)  # per foot: f_W (3), f_n, sum f_n p (3)
+        fn_points = [[0.0] * n_pts, [0.0] * n_pts]
+        count = [0, 0]
         for i in range(res.num_point_pair_contacts()):
             info = res.point_pair_contact_info(i)
             pp = info.point_pair()
@@ -445,18 +456,20 @@ class DrakePlant:
             a[4] += fn * px
             a[5] += fn * py
             a[6] += fn * pz
-            n[k] += 1
-            fn_points[k, j] += fn
-        (l, r) = acc
-        out.f_W_feet[0] = l[0:3]
-        out.f_W_feet[1] = r[0:3]
+            count[k] += 1
+            fn_points[k][j] += fn
+        (l, r), nan = acc, math.nan
+        out.f_W_feet[:] = (l[0:3], r[0:3])
         out.fn_feet_N[:] = (l[3], r[3])
-        for k, a in enumerate(acc):
-            if a[3] > 1e-9:
-                out.p_W_cop_feet[k] = (a[4] / a[3], a[5] / a[3], a[6] / a[3])
+        out.p_W_cop_feet[:] = [(a[4] / a[3], a[5] / a[3], a[6] / a[3]) if a[3] > 1e-9 else (nan, nan, nan) for a in acc]
         total = l[3] + r[3]
-        if total > 1e-9:
-            out.p_W_cop[:] = ((l[4] + r[4]) / total, (l[5] + r[5]) / total, (l[6] + r[6]) / total)
+        out.p_W_cop[:] = (((l[4] + r[4]) / total, (l[5] + r[5]) / total, (l[6] + r[6]) / total) if total > 1e-9
+                          else (nan, nan, nan))
+        out.n_contacts[:] = count
+        out.fn_points_N[:, :n_pts] = fn_points
+        if n_pts < out.fn_points_N.shape[1]:
+            out.fn_points_N[:, n_pts:] = 0.0
+        out.non_foot_force_N = 0.0
         return out
 
     @staticmethod
