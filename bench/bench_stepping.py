@@ -2,7 +2,8 @@
 TVLQR, swing table, posture table, packed into a WalkingPlanTable), on states where the walking tick re-planned.
 
 For each robot, closed-loop runs in MuJoCo through the Python API: a standing push (the stepping standing
-controller) and a push while walking at 0.3 m/s; at every tick that re-planned, the state (t, q, v) and the plan
+controller; again with the nominal hold posture, ``fit_hold_posture`` off, for the cost of fitting it to the staggered
+stance, recovery_planner.hpp) and a push while walking at 0.3 m/s; at every tick that re-planned, the state (t, q, v) and the plan
 the tick followed before are kept. Each kept state is then re-planned ``--repeats`` times by
 ``RecoveryPlanner.time_replan`` (timed in C++ with the steady clock around replan() alone: no Python inside; and
 the thread's CPU time, which a preempted call does not accrue),
@@ -55,11 +56,11 @@ def collect(plant, robot, ctrl, core, duration_s: float) -> tuple:
     return states, tick_times
 
 
-def standing_states(robot, impulse_Ns: float):
+def standing_states(robot, impulse_Ns: float, **overrides):
     push = PushSpec.named("back", impulse_Ns, 0.5)
     plant = make_plant(robot, "mujoco", disturbances=[push.disturbance(robot)], visual_meshes=False)
     plant.reset(robot.q_nominal)
-    ctrl = standing.SteppingStandingController(robot)
+    ctrl = standing.SteppingStandingController(robot, **overrides)
     return ctrl.ctrl.recovery_planner, collect(plant, robot, ctrl, ctrl.ctrl.core, 3.0)
 
 
@@ -94,8 +95,12 @@ def main(argv=None) -> int:
     for name in args.robots.split(","):
         robot = Robot.load(name)
         stand_Ns, walk_Ns = impulses.get(name, (40.0, 25.0))
-        for kind, (planner, (states, tick_times)) in (("standing", standing_states(robot, stand_Ns)),
-                                                      ("walking", walking_states(robot, walk_Ns))):
+        runs = (("standing", lambda: standing_states(robot, stand_Ns)),
+                # the same push with the nominal hold posture: what fitting it to the staggered stance costs
+                ("standing, hold not fitted", lambda: standing_states(robot, stand_Ns, fit_hold_posture=False)),
+                ("walking", lambda: walking_states(robot, walk_Ns)))
+        for kind, run in runs:
+            planner, (states, tick_times) = run()
             if not states:
                 print(f"| {name} | {kind} | 0 | - | - | - | - | - | - | - | - |")
                 continue

@@ -339,3 +339,45 @@ def test_the_touchdown_capture_point_is_predicted_with_the_zmp_ahead_of_the_heel
     with pytest.raises(ValueError, match="swing_zmp_heel_margin_m"):
         P.CapturePointStepper(params(swing_zmp_heel_margin_m=-0.01))
 
+
+
+@pytest.mark.parametrize("robot_name, dp_left", [("atlas", (-0.35, 0.02)), ("talos", (0.0, 0.3))])
+def test_hold_posture_fitted_to_a_staggered_stance_puts_the_soles_and_com_where_asked(robot_name, dp_left):
+    """fitHoldPosture (hold_posture.hpp) against Pinocchio's own forward kinematics: the left sole moved by dp_left
+    (a step back, a wide step), the COM target the new soles' midpoint; the fitted posture has each sole within
+    5 mm and 0.01 rad of its target and the COM within 2 mm of its own (the damping's pull towards q_ref leaves a
+    few mm); q_ref itself (the nominal posture over that midpoint) misses the moved sole by half the step."""
+    import pinocchio as pin
+
+    from locoqp import _control
+    from locoqp.robots import Robot
+    from locoqp.robots.controllers import walking_controller
+
+    robot = Robot.load(robot_name)
+    model, data = robot.model, robot.model.createData()
+    p_FS = [np.asarray(robot.feet[s].sole_center_F, dtype=float) for s in ("left", "right")]
+
+    def soles_and_com(q):
+        pin.framesForwardKinematics(model, data, q)
+        com = pin.centerOfMass(model, data, q)
+        X = [data.oMf[model.getFrameId(robot.feet[s].frame)] for s in ("left", "right")]
+        return [x.translation + x.rotation @ p for x, p in zip(X, p_FS)], [x.rotation.copy() for x in X], com
+
+    q0 = robot.q_nominal
+    p0, R0, _ = soles_and_com(q0)
+    target = [p0[0] + np.array([dp_left[0], dp_left[1], 0.0]), p0[1]]
+    com_xy = 0.5 * (target[0] + target[1])[:2]
+    q_ref = q0.copy()
+    q_ref[:2] += 0.5 * np.asarray(dp_left)
+    q, iterations, residual = _control.fit_hold_posture(walking_controller(robot).wbc.model, p_FS, target, R0, com_xy,
+                                                        q_ref)
+    p, R, com = soles_and_com(q)
+    for side in range(2):
+        assert np.linalg.norm(p[side] - target[side]) < 5e-3
+        angle = np.linalg.norm(pin.log3(R0[side] @ R[side].T))
+        assert angle < 1e-2
+    assert np.linalg.norm(com[:2] - com_xy) < 2e-3
+    assert residual < 1e-2 and iterations >= 1
+    assert np.all(q[7:] >= model.lowerPositionLimit[7:] - 1e-9) and np.all(q[7:] <= model.upperPositionLimit[7:] + 1e-9)
+    p_ref, _, _ = soles_and_com(q_ref)  # the negative control: the nominal posture does not reach the moved sole
+    assert np.linalg.norm(p_ref[0] - target[0]) > 0.1

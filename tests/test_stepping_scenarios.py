@@ -15,9 +15,11 @@ from locoqp.scenarios.pushes import PushSpec
 # the push preset's demonstration impulse (N s, from each side in turn): above the no-step limit from the back
 # (Talos 22 N s, Atlas 69 N s without a step), within the with-step one in every direction
 PRESET_IMPULSE_NS = {"talos": 35.0, "atlas": 70.0}
-# (direction deg, impulse N s, time s): a quarter of the stride from footstep 2's lift-off, walking at 0.3 m/s, at the
-# issue 17 impulses; without stepping both robots fall from these pushes (Talos towards +y, Atlas towards +x)
-WALK_PUSH = {"talos": (90.0, 25.0, 3.37), "atlas": (0.0, 40.0, 4.09)}
+# (direction deg, impulse N s, time s): walking at 0.3 m/s, at the issue 17 impulses; Talos towards +y a quarter of the
+# stride from footstep 2's lift-off (without stepping it falls), Atlas towards +x at that lift-off. Atlas' walk with
+# stepping is 5 cm lower ([walking] stepping_com_height_m): it holds the push a quarter of the stride on (4.09 s)
+# without a step, and this one with one (without stepping, at 1.05 m, it does not fall from it either)
+WALK_PUSH = {"talos": (90.0, 25.0, 3.37), "atlas": (0.0, 40.0, 3.49)}
 
 
 @pytest.fixture(scope="module", params=["talos", "atlas"])
@@ -97,7 +99,7 @@ def test_a_push_from_the_front_is_recovered_by_a_step_back_placed_from_the_inset
     """Atlas, 85 N s from the front (1.2x its no-step limit): with the touch-down DCM of the step back predicted from a
     stance ZMP at the sole's centre instead of the planned heel edge (swing_zmp_heel_margin_m = the half length,
     heel_inset_on_edge_only; the measured single-support ZMP stays 5-8 cm ahead of that edge), the robot steps back
-    and does not fall. The negative control, the default prediction from the heel edge itself, places the step
+    and does not fall. The negative control, the prediction from the heel edge itself, places the step
     short and falls."""
     from locoqp.scenarios.standing import push_trial
 
@@ -107,5 +109,25 @@ def test_a_push_from_the_front_is_recovered_by_a_step_back_placed_from_the_inset
     inset = push_trial(atlas, push, stepping=True, recover_s=2.0,
                        stepping_overrides={"swing_zmp_heel_margin_m": half_length, "heel_inset_on_edge_only": True})
     assert not inset["fell"] and inset["recovery_steps"] >= 1 and inset["fall_predicted_at_s"] is None
-    edge = push_trial(atlas, push, stepping=True, recover_s=2.0)
+    edge = push_trial(atlas, push, stepping=True, recover_s=2.0,
+                      stepping_overrides={"swing_zmp_heel_margin_m": 0.0, "heel_inset_on_edge_only": False})
     assert edge["fell"]
+
+
+def test_a_step_back_settles_with_the_com_over_the_stance_when_the_hold_posture_is_fitted_to_it():
+    """Atlas, 75 N s from the front (1.1x its no-step limit), the step back placed from the inset heel ZMP: it lands
+    staggered, and with the hold posture fitted to that stance (fit_hold_posture: the soles at their landed poses,
+    the COM over the final ZMP knot) the stance settles with the COM within the trial's 3 cm of its target. The
+    negative control, the nominal hold posture (feet side by side), settles 4 cm off it, a push not recovered."""
+    from locoqp.scenarios.standing import push_trial
+
+    atlas = Robot.load("atlas")
+    push = PushSpec.named("front", 75.0, 0.5)
+    half_length = 0.5 * float(np.ptp(np.asarray(StepLimits.from_robot(atlas).foot_polygon)[:, 0]))
+    # the step back as long as the gait's step (0.4 m), as when this was measured
+    inset = {"swing_zmp_heel_margin_m": half_length, "heel_inset_on_edge_only": True,
+             "max_step_back_m": float(StepLimits.from_robot(atlas).max_step_length_m)}
+    fitted = push_trial(atlas, push, stepping=True, recover_s=2.5, stepping_overrides={**inset, "fit_hold_posture": True})
+    assert fitted["recovered"] and fitted["recovery_steps"] >= 1 and fitted["com_error_m"] < 0.03
+    nominal = push_trial(atlas, push, stepping=True, recover_s=2.5, stepping_overrides={**inset, "fit_hold_posture": False})
+    assert not nominal["fell"] and nominal["settled_at_s"] is not None and nominal["com_error_m"] > 0.03

@@ -55,18 +55,20 @@ def test_a_walking_push_that_falls_is_flagged_before_the_fall():
 ATLAS_SIDE_PUSH = (90.0, 40.0, 3.49)
 
 
-def _widest_recovery_stance_m(duration_s: float = 5.0, **stepping) -> float:
+def _widest_recovery_stance_m(duration_s: float = 5.0, robot: str = "atlas", push=ATLAS_SIDE_PUSH, fell=False,
+                              **stepping) -> float:
     """The widest lateral distance (m, in the heading of the feet) between the two sole centres while both feet are
-    down and the tick follows a recovery plan of its own."""
+    down and the tick follows a recovery plan of its own; the walk (0.3 m/s, 6 steps, the push (direction_deg,
+    impulse_Ns, t_s)) must end fallen or not as `fell` says."""
     from locoqp.robots import Robot
     from locoqp.scenarios.presets import SCENARIOS
     from locoqp.scenarios.runner import run_loop
     from locoqp.scenarios.scenario import Scenario
 
-    direction, impulse, t = ATLAS_SIDE_PUSH
-    opts = ScenarioOptions(robot="atlas", steps=6, speed_mps=0.3, duration_s=duration_s,
+    direction, impulse, t = push
+    opts = ScenarioOptions(robot=robot, steps=6, speed_mps=0.3, duration_s=duration_s,
                            pushes=(PushSpec(direction, impulse, t),))
-    sc = Scenario(SCENARIOS["walk"], opts, robot=Robot.load("atlas"))
+    sc = Scenario(SCENARIOS["walk"], opts, robot=Robot.load(robot))
     sc.prepare()
     ctrl = sc.controller.ctrl
     if stepping:
@@ -82,7 +84,7 @@ def _widest_recovery_stance_m(duration_s: float = 5.0, **stepping) -> float:
         return False
 
     out = run_loop(sc.observed_plant, sc.robot, sc.controller, sc.duration_s, scenario="walk", on_tick=on_tick)
-    assert not out.fell
+    assert out.fell == fell
     return widest[0]
 
 
@@ -107,3 +109,63 @@ def test_a_walking_recovery_width_the_gait_cannot_reach_is_named():
     assert recovery_planner_params(atlas, 1.0, walking_max_step_width_m=0.0).walking_max_step_width_m == 0.0
     with pytest.raises(LocoqpInputError, match="walking_max_step_width_m"):
         recovery_planner_params(atlas, 1.0, walking_max_step_width_m=0.1)  # below the 0.2 m least width
+
+
+# Talos walking at 0.3 m/s, pushed 25 N s from 67.5 deg at phase 0.125 of the stride from footstep 2 (its lift-off
+# 2.896 s + 0.125 x 1.9 s; a cell of the walking push grid): the right foot in flight is re-aimed inwards, then the
+# left foot steps out from the stance that first step left
+TALOS_SECOND_STEP_PUSH = (67.5, 25.0, 3.1335)
+
+
+def test_a_second_recovery_step_from_a_walk_stays_within_the_follow_up_width_and_the_walk_goes_on():
+    """Talos' [walking] max_follow_up_recovery_step_width (0.40 m): the step after the first one of a recovery from
+    a walk. The negative control, that limit off: the second step goes 0.6 m wide (the hips' width) and the walk on
+    from that stance falls (at 8.5 s; before this limit the grid cell fell, README)."""
+    from locoqp.robots import Robot
+
+    limit = Robot.load("talos").walking.max_follow_up_recovery_step_width
+    assert limit == pytest.approx(0.40)
+    assert _widest_recovery_stance_m(9.0, "talos", TALOS_SECOND_STEP_PUSH) <= limit + 0.02
+    assert _widest_recovery_stance_m(9.0, "talos", TALOS_SECOND_STEP_PUSH, fell=True,
+                                     walking_follow_up_max_step_width_m=0.0) > limit + 0.1
+
+
+def test_a_follow_up_recovery_width_below_the_least_step_width_is_named():
+    from locoqp.control.walking import recovery_planner_params
+    from locoqp.errors import LocoqpInputError
+    from locoqp.robots import Robot
+
+    with pytest.raises(LocoqpInputError, match="walking_follow_up_max_step_width_m"):
+        recovery_planner_params(Robot.load("talos"), 0.9, walking_follow_up_max_step_width_m=0.1)  # below 0.16 m
+
+
+def test_the_decision_after_a_check_late_in_a_recovery_swing_is_the_re_aims_best_step():
+    """check() in a recovery swing with less than min_remaining_swing_s left does not re-aim; it no longer chooses
+    the re-aim's step on the tick, lastDecision() does when read: the same decision as a re-plan from that state
+    (the re-aim's swing bounds), not the landing prediction's (the swing time left). No simulation."""
+    from locoqp.robots import Robot
+    from locoqp.scenarios.presets import SCENARIOS
+    from locoqp.scenarios.scenario import Scenario
+
+    robot = Robot.load("talos")
+    sc = Scenario(SCENARIOS["walk"], ScenarioOptions(robot="talos", steps=6, speed_mps=0.3, stepping=True),
+                  robot=robot).prepare()
+    ctrl = sc.controller.ctrl
+    planner, walk = ctrl.recovery_planner, ctrl.core.plan_table
+    q = np.asarray(robot.walking_posture, dtype=float)
+    v = np.zeros(robot.nv)
+    v[1] = 0.8  # the base moving sideways: the DCM well outside the walk's
+    planner.check(walk, 0.5, q, v, False)  # the walk (before its first lift-off): a recovery from a walk
+    rec = planner.replan(walk, 0.5, q, v)
+    lift_off, touch_down = float(rec.steps[0, 1]), float(rec.steps[0, 2])
+    t = touch_down - 0.5 * planner.params.min_remaining_swing_s
+    assert lift_off < t
+    c = planner.check(rec, t, q, v, True)
+    assert c.in_recovery_swing and not c.triggered
+    after_check = planner.last_decision
+    planner.replan(rec, t, q, v)
+    re_aim = planner.last_decision
+    assert after_check.swing_s == pytest.approx(re_aim.swing_s)
+    assert after_check.swing_s >= planner.params.min_remaining_swing_s - 1e-12  # the re-aim's bound, not the 0.05 s left
+    np.testing.assert_allclose(after_check.p_target_W, re_aim.p_target_W, atol=1e-12)
+    assert after_check.steps_to_capture == re_aim.steps_to_capture and after_check.swing_side == re_aim.swing_side

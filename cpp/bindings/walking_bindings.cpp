@@ -95,6 +95,8 @@ void bindWalking(nb::module_& m) {
       .def_rw("stepper", &RP::stepper, "CapturePointStepperParams (locoqp._planning)")
       .def_rw("walking_error_m", &RP::walking_error_m)
       .def_rw("walking_max_step_width_m", &RP::walking_max_step_width_m)
+      .def_rw("walking_follow_up_max_step_width_m", &RP::walking_follow_up_max_step_width_m)
+      .def_rw("follow_up_dcm_outside_m", &RP::follow_up_dcm_outside_m)
       .def_rw("settle_double_support_s", &RP::settle_double_support_s)
       .def_rw("hold_s", &RP::hold_s)
       .def_rw("apex_height_m", &RP::apex_height_m)
@@ -104,6 +106,8 @@ void bindWalking(nb::module_& m) {
       .def_rw("min_replan_interval_s", &RP::min_replan_interval_s)
       .def_rw("reaim_distance_m", &RP::reaim_distance_m)
       .def_rw("fall_prediction_hold_s", &RP::fall_prediction_hold_s)
+      .def_rw("fit_hold_posture", &RP::fit_hold_posture)
+      .def_rw("fit_hold_min_stagger_m", &RP::fit_hold_min_stagger_m)
       .def_rw("Q", &RP::Q)
       .def_rw("R", &RP::R);
 
@@ -118,6 +122,21 @@ void bindWalking(nb::module_& m) {
       .def_ro("capturable", &RecoveryCheck::capturable)
       .def_ro("outside_support", &RecoveryCheck::outside_support)
       .def_ro("triggered", &RecoveryCheck::triggered);
+
+  m.def("fit_hold_posture",
+        [](std::shared_ptr<const RobotModel> model, const std::array<Eigen::Vector3d, 2>& p_FS,
+           const std::array<Eigen::Vector3d, 2>& p_WS, const std::array<Eigen::Matrix3d, 2>& R_WF,
+           const Eigen::Vector2d& com_xy_W, const Eigen::VectorXd& q_ref) {
+          if (!model) throw std::invalid_argument("fit_hold_posture: the model is empty");
+          if (q_ref.size() != model->nq()) throw std::invalid_argument("fit_hold_posture: q_ref must have nq entries");
+          RobotDynamics ws(model);
+          Eigen::VectorXd q;
+          const HoldPostureFit fit = fitHoldPosture(ws, p_FS, {PlannedFootPose{p_WS[0], R_WF[0]},
+                                                               PlannedFootPose{p_WS[1], R_WF[1]}}, com_xy_W, q_ref, q);
+          return nb::make_tuple(q, fit.iterations, fit.residual);
+        },
+        "model"_a, "sole_offset_F"_a, "p_WS"_a, "R_WF"_a, "com_xy_W"_a, "q_ref"_a,
+        "(q, iterations, residual) of the hold posture fitted to the soles' poses and the COM target (hold_posture.hpp)");
 
   nb::class_<RecoveryPlanner>(m, "RecoveryPlanner", "Push recovery by stepping: trigger and re-plan (recovery_planner.hpp)")
       .def(nb::init<std::shared_ptr<const RobotModel>, const std::array<Eigen::Vector3d, 2>&, const Eigen::VectorXd&,

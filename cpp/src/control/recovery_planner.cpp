@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -32,10 +33,28 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& w) {
   return K;
 }
 
-// the stepper of a recovery from a walk: the params' limits, no wider than walking_max_step_width_m
-CapturePointStepperParams walkingStepperParams(const RecoveryPlannerParams& p) {
+// how far x lies beyond the lateral extent of points p[0..n) (m, > 0 outside), across the mean heading of the feet
+// R0, R1 (their x axes): the width a step limits
+double lateralOutside(const Eigen::Vector2d& x, const Eigen::Vector2d* p, int n, const Eigen::Matrix3d& R0,
+                      const Eigen::Matrix3d& R1) {
+  const Eigen::Vector2d heading = (R0.col(0) + R1.col(0)).head<2>();
+  const Eigen::Vector2d across = Eigen::Vector2d(-heading.y(), heading.x()).normalized();
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (int k = 0; k < n; ++k) {
+    const double s = across.dot(p[k]);
+    lo = std::min(lo, s);
+    hi = std::max(hi, s);
+  }
+  const double s = across.dot(x);
+  return std::max(s - hi, lo - s);
+}
+
+// the stepper of a recovery from a walk: the params' limits, no wider than walking_max_step_width_m (and, for its
+// steps after the first, walking_follow_up_max_step_width_m)
+CapturePointStepperParams walkingStepperParams(const RecoveryPlannerParams& p, bool follow_up) {
   CapturePointStepperParams s = p.stepper;
-  if (p.walking_max_step_width_m > 0.0) s.max_step_width_m = std::min(s.max_step_width_m, p.walking_max_step_width_m);
+  for (const double w : {p.walking_max_step_width_m, follow_up ? p.walking_follow_up_max_step_width_m : 0.0})
+    if (w > 0.0) s.max_step_width_m = std::min(s.max_step_width_m, w);
   return s;
 }
 
@@ -56,6 +75,11 @@ void RecoveryPlannerParams::validate() const {
   require("walking_max_step_width_m", walking_max_step_width_m,
           std::isfinite(walking_max_step_width_m) &&
               (walking_max_step_width_m == 0.0 || walking_max_step_width_m > stepper.min_step_width_m));
+  require("walking_follow_up_max_step_width_m", walking_follow_up_max_step_width_m,
+          std::isfinite(walking_follow_up_max_step_width_m) &&
+              (walking_follow_up_max_step_width_m == 0.0 || walking_follow_up_max_step_width_m > stepper.min_step_width_m));
+  require("follow_up_dcm_outside_m", follow_up_dcm_outside_m,
+          std::isfinite(follow_up_dcm_outside_m) && follow_up_dcm_outside_m >= 0.0);
   require("settle_double_support_s", settle_double_support_s,
           std::isfinite(settle_double_support_s) && settle_double_support_s > 0.0);
   require("hold_s", hold_s, std::isfinite(hold_s) && hold_s > 0.0);
@@ -69,15 +93,19 @@ void RecoveryPlannerParams::validate() const {
   require("reaim_distance_m", reaim_distance_m, std::isfinite(reaim_distance_m) && reaim_distance_m >= 0.0);
   require("min_replan_interval_s", min_replan_interval_s,
           std::isfinite(min_replan_interval_s) && min_replan_interval_s >= 0.0);
+  require("fit_hold_min_stagger_m", fit_hold_min_stagger_m,
+          std::isfinite(fit_hold_min_stagger_m) && fit_hold_min_stagger_m >= 0.0);
 }
 
 RecoveryPlanner::RecoveryPlanner(std::shared_ptr<const RobotModel> model,
                                  const std::array<Eigen::Vector3d, 2>& sole_offset_F, const Eigen::VectorXd& q_hold,
                                  const RecoveryPlannerParams& params)
     : model_(std::move(model)), p_FS_(sole_offset_F), q_hold_(q_hold), params_(params), stepper_(params.stepper),
-      walking_stepper_(walkingStepperParams(params)),
+      walking_stepper_(walkingStepperParams(params, false)), follow_up_stepper_(walkingStepperParams(params, true)),
       planner_(params.stepper.com_height_m, plannerSettings(params)) {
   if (!model_) throw std::invalid_argument("RecoveryPlanner: the model is empty");
+  follow_up_narrower_ = params_.walking_follow_up_max_step_width_m > 0.0 &&
+                        params_.walking_follow_up_max_step_width_m < walkingStepperParams(params_, false).max_step_width_m;
   if (model_->num_contact_bodies() < 2)
     throw std::invalid_argument("RecoveryPlanner: the model needs two contact bodies (0: left foot, 1: right foot)");
   if (q_hold_.size() != model_->nq() || !q_hold_.allFinite())
@@ -110,6 +138,7 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
   c.from_walk = from_walk_;
   c.holdable_margin_m = 0.0;
   c.walking_error_m = 0.0;
+  double lateral_outside_m = 0.0;
   if (steps_left) {
     const ZmpPlan& zmp = plan.zmpPlan();
     zmp.sample(std::max(t_s, zmp.startTime()), sample_);
@@ -121,11 +150,16 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
     for (int j = point_begin_[0]; j < point_begin_[2] && n < ConvexPolygon2::kCapacity; ++j) pts_[n++] = P.col(j).head<2>();
     hull_.setHull(pts_.data(), n);
     c.holdable_margin_m = hull_.signedDistance(c.xi_W) - params_.stepper.margin_m;
+    lateral_outside_m = lateralOutside(c.xi_W, pts_.data(), n, dyn.contact_body_rotation(0), dyn.contact_body_rotation(1));
   }
   c.in_recovery_swing = false;
   c.landing_steps_to_capture = -1;
   c.capturable = true;
   c.outside_support = !steps_left && c.holdable_margin_m + params_.stepper.margin_m < 0.0;
+  // standing in the stance a recovery step left (or no recovery yet): the next step chosen follows a first one,
+  // narrow while the DCM is at most follow_up_dcm_outside_m beyond the support's width (see the file comment)
+  if (!plan_is_recovery || !steps_left)
+    follow_up_ = plan_is_recovery && lateral_outside_m <= params_.follow_up_dcm_outside_m;
   if (plan_is_recovery && steps_left) {  // its own DCM is outside until the step is down: re-aim if it must
     const int i = plan.stepInFlight(t_s);
     // No re-choice during the weight shift before the lift-off: choosing the step again there (a push still
@@ -145,8 +179,13 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
     }
     c.landing_steps_to_capture = decision_.steps_to_capture;
     c.capturable = lands_capturing || uncaptured_steps_ < 2;
+    if (rest < params_.min_remaining_swing_s || t_s - last_replan_s_ < params_.min_replan_interval_s) {
+      // no re-aim: lastDecision() chooses the re-aim's step from this query only if it is read
+      query(t_s, plan, dyn, i);
+      deferred_stepper_ = &activeStepper();
+      return c;
+    }
     captureFeasible(t_s, plan, dyn);  // the re-aim below: the best step within the swing bounds
-    if (rest < params_.min_remaining_swing_s || t_s - last_replan_s_ < params_.min_replan_interval_s) return c;
     // does the planned foothold still capture the DCM predicted at the planned touch-down?
     const Eigen::Vector2d target = (s.swing.p0_W + s.swing.dp_W).head<2>();
     const int stance = 1 - s.side;
@@ -170,8 +209,9 @@ const RecoveryCheck& RecoveryPlanner::check(double t_s, const WalkingPlanTable& 
   // (a step that cannot capture does no good while the ankles and hips still might)
   const bool feasible = captureFeasible(t_s, plan, dyn);  // a step, or a chain of them (steps_to_capture)
   c.triggered = feasible || c.holdable_margin_m + params_.stepper.margin_m < 0.0;
-  // after one recovery step that did not capture, the stance may still save it (as in a recovery swing)
-  c.capturable = feasible || (c.outside_support && uncaptured_steps_ == 1);
+  // after one recovery step that did not capture, the stance may still save it (as in a recovery swing); a fall is
+  // predicted with the widest steps this recovery may take (firstStepLimitsCapture)
+  c.capturable = feasible || firstStepLimitsCapture(query_) || (c.outside_support && uncaptured_steps_ == 1);
   return c;
 }
 
@@ -200,24 +240,41 @@ StepQuery& RecoveryPlanner::query(double t_s, const WalkingPlanTable& plan, cons
   return q;
 }
 
+const StepDecision& RecoveryPlanner::decide(CapturePointStepper& s, const StepQuery& q) {
+  deferred_stepper_ = nullptr;
+  decision_ = s.chooseStep(q);
+  return decision_;
+}
+
+const StepDecision& RecoveryPlanner::lastDecision() const {
+  if (deferred_stepper_ != nullptr) {
+    decision_ = deferred_stepper_->chooseStep(query_);
+    deferred_stepper_ = nullptr;
+  }
+  return decision_;
+}
+
 bool RecoveryPlanner::captureFeasible(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn) {
   const int i = plan.stepInFlight(t_s);
-  decision_ = activeStepper().chooseStep(query(t_s, plan, dyn, i));
-  return decision_.steps_to_capture > 0;
+  return decide(activeStepper(), query(t_s, plan, dyn, i)).steps_to_capture > 0;
 }
 
 bool RecoveryPlanner::landingCaptures(double t_s, const WalkingPlanTable& plan, const RobotDynamics& dyn,
                                       int step_in_flight) {
-  decision_ = activeStepper().chooseStep(query(t_s, plan, dyn, step_in_flight, true));
-  return decision_.steps_to_capture > 0;
+  const StepQuery& q = query(t_s, plan, dyn, step_in_flight, true);
+  return decide(activeStepper(), q).steps_to_capture > 0 || firstStepLimitsCapture(q);
+}
+
+bool RecoveryPlanner::firstStepLimitsCapture(const StepQuery& q) {
+  if (&activeStepper() != &follow_up_stepper_ || !follow_up_narrower_) return false;
+  return decide(walking_stepper_, q).steps_to_capture > 0;
 }
 
 std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::replan(double t_s, const WalkingPlanTable& plan,
                                                                 const RobotDynamics& dyn) {
   const int in_flight = plan.stepInFlight(t_s);
   const StepQuery& q = query(t_s, plan, dyn, in_flight);
-  decision_ = activeStepper().chooseStep(q);
-  const StepDecision& d = decision_;
+  const StepDecision& d = decide(activeStepper(), q);
   const int swing = d.swing_side, stance = 1 - swing;
   const Eigen::Vector2d p_st = q.feet[static_cast<std::size_t>(stance)].p_W;
   const Eigen::Vector2d mid = 0.5 * (p_st + d.p_target_W);
@@ -300,11 +357,7 @@ std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::pack(double t_s, const 
   qh[4] = turned.y();
   qh[5] = turned.z();
   qh[6] = turned.w();
-  const int nq = model_->nq(), nv = model_->nv();
-  const Eigen::MatrixXd q_table = qh.transpose().replicate(2, 1);
-  const Eigen::MatrixXd zeros = Eigen::MatrixXd::Zero(2, nv);
-  const Eigen::MatrixXd dq = Eigen::MatrixXd::Zero(1, nv);
-  (void)nq;
+  const int nv = model_->nv();
   std::array<std::vector<PlannedFootPose>, 2> poses;
   for (int side = 0; side < 2; ++side) poses[side].push_back(PlannedFootPose{sole_W_[side], R_WF_[side]});
   for (const PlannedStep& s : steps) {
@@ -314,6 +367,17 @@ std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::pack(double t_s, const 
       poses[side].push_back(p);
     }
   }
+  // a standing recovery into a staggered stance: that posture fitted to it, its COM over the last ZMP knot
+  const Eigen::Vector3d stagger_W = poses[0].back().p_WS - poses[1].back().p_WS;
+  const double stagger_m = std::abs(yawRotation(yaw).col(0).dot(stagger_W));  // along the stance's heading
+  if (params_.fit_hold_posture && !from_walk_ && stagger_m >= params_.fit_hold_min_stagger_m) {
+    if (!hold_ws_) hold_ws_ = std::make_shared<RobotDynamics>(model_);
+    const Eigen::VectorXd q_ref = qh;
+    fitHoldPosture(*hold_ws_, p_FS_, {poses[0].back(), poses[1].back()}, knots.col(knots.cols() - 1), q_ref, qh);
+  }
+  const Eigen::MatrixXd q_table = qh.transpose().replicate(2, 1);
+  const Eigen::MatrixXd zeros = Eigen::MatrixXd::Zero(2, nv);
+  const Eigen::MatrixXd dq = Eigen::MatrixXd::Zero(1, nv);
   const double t_end = times(times.size() - 1);
   const double z_com = dyn.com_position().z();
   const double z_support = 0.5 * (sole_W_[0].z() + sole_W_[1].z());

@@ -454,7 +454,7 @@ def recovery_step_width_m(robot, abduction_fraction: float = RECOVERY_ABDUCTION_
 
 def recovery_planner_params(robot, com_height_m: float, **overrides):
     """``locoqp._control.RecoveryPlannerParams`` of a robot: the step limits of `StepLimits.from_robot` (length,
-    the sole rectangle; backwards as far as forwards; as wide as `recovery_step_width_m`; from a walk at most the [walking] max_recovery_step_width), the LIP at com_height_m, the ZMP LQR's Q = gains.weights.com x I. overrides:
+    the sole rectangle; backwards as far as forwards; as wide as `recovery_step_width_m`; from a walk at most the [walking] max_recovery_step_width, its steps after the first at most max_follow_up_recovery_step_width), the LIP at com_height_m, the ZMP LQR's Q = gains.weights.com x I. overrides:
     fields of the params or of their ``stepper`` (CapturePointStepperParams), by name."""
     L = StepLimits.from_robot(robot)
     sp = _planning.CapturePointStepperParams()
@@ -474,6 +474,7 @@ def recovery_planner_params(robot, com_height_m: float, **overrides):
     rp.apex_height_m = float(L.swing_height_m)
     # a recovery step from a walk: the robot's [walking] max_recovery_step_width (None: no narrower than the above)
     rp.walking_max_step_width_m = float(robot.walking.max_recovery_step_width or 0.0)
+    rp.walking_follow_up_max_step_width_m = float(robot.walking.max_follow_up_recovery_step_width or 0.0)
     rp.Q = float(robot.gains.weights["com"]) * np.eye(2)
     for name, value in overrides.items():
         target = sp if hasattr(sp, name) else rp if hasattr(rp, name) else None

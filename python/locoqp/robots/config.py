@@ -72,6 +72,8 @@ Schema (units: m, rad, N, N m, s; ``[...]`` = table, ``?`` = optional with the d
     max_foot_pitch, max_foot_roll          # rad: steepest foothold slope (default: from the ankle's range)
     com_height_m                           # COM height above the support plane while walking, m
                                            #   (default: from leg reach, locoqp.robots.derived.walking_com_height)
+    stepping_com_height_m                  # ? the same for a walk on flat ground that recovers from pushes by
+                                           #   stepping, m (default: com_height_m; scenarios.walking.walking_com_height)
     toe_off_pitch = 0.0, toe_off_duration_s = 0.3  # heel lift (rad) of the trailing foot when climbing
                                            #   and its duration (0: no toe-off; see planning.toe_off)
     toe_landing_pitch = 0.0                # toes-down pitch (rad) of a foot landing on a lower tread (0: flat)
@@ -172,9 +174,15 @@ class WalkingLimits:
     initial_double_support_s: float | None = None
     final_double_support_s: float | None = None
     com_height_m: float | None = None  # walking COM height above the support plane (None: from leg reach)
+    # m: the walking COM height of a walk on flat ground that recovers from pushes by stepping (None: com_height_m);
+    # a lower one leaves the swing knee a bend for a step the plan did not have
+    stepping_com_height_m: float | None = None
     # m: a push-recovery step taken from a walk at most this wide, between the sole centres (None: as wide as the
     # hips' abduction allows, locoqp.control.walking.recovery_step_width_m; recovery_planner.hpp)
     max_recovery_step_width: float | None = None
+    # m: the steps of such a recovery after its first one at most this wide (None: as the first;
+    # RecoveryPlannerParams.walking_follow_up_max_step_width_m)
+    max_follow_up_recovery_step_width: float | None = None
     toe_off_pitch: float = 0.0  # rad: heel lift of the trailing foot when climbing (0: none; see planning.toe_off)
     toe_off_duration_s: float = 0.3
     toe_landing_pitch: float = 0.0  # rad: toes-down pitch of a foot landing on a lower tread (0: flat landing)

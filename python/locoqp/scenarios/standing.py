@@ -21,6 +21,7 @@ import numpy as np
 from locoqp.control.balance import BalanceController
 from locoqp.control.walking import SteppingOutputs
 from locoqp.control.whole_body import WholeBodyController
+from locoqp.planning.footsteps import StepLimits
 from locoqp.robots.controllers import balance_controller, walking_controller
 from locoqp.robots.robot import convex_hull_2d
 from locoqp.scenarios.pushes import NAMED_DIRECTIONS_DEG, PUSH_DURATION_S, PushSpec
@@ -96,13 +97,24 @@ class StandingController:
         return self.ctrl.wbc
 
 
+def standing_recovery_settings(robot) -> dict:
+    """The `recovery_planner_params` settings of a recovery from standing (a walk's recovery keeps the defaults):
+    the step back placed from a swing ZMP predicted at the stance sole's centre when the plan holds it at the heel
+    edge (swing_zmp_heel_margin_m = the sole's half length, heel_inset_on_edge_only: in single support the measured
+    ZMP stays 5-8 cm ahead of that edge, the stance knee and hip at their torque limits), and the hold posture
+    fitted to the stance the step lands in (fit_hold_posture). README, push section: what each one measured."""
+    poly = np.asarray(StepLimits.from_robot(robot).foot_polygon, dtype=float)
+    return {"swing_zmp_heel_margin_m": float(0.5 * np.ptp(poly[:, 0])), "heel_inset_on_edge_only": True,
+            "fit_hold_posture": True}
+
+
 class SteppingStandingController(SteppingOutputs):
     """Stand with the C++ walking tick on a plan with no step (balance about the nominal COM's x, y), and step
     when a push sends the capture point out of the feet's holdable region (`WalkingController.enable_stepping`):
     one or more recovery steps, re-planned in C++ on the tick, then a stance again.
 
     ``contact_threshold_N``: net normal force above which a foot counts as in contact (default 3 % of the
-    weight); overrides: `recovery_planner_params` fields."""
+    weight); overrides: `recovery_planner_params` fields, over `standing_recovery_settings`."""
 
     def __init__(self, robot, contact_threshold_N: float | None = None, **overrides):
         self.robot = robot
@@ -111,7 +123,8 @@ class SteppingStandingController(SteppingOutputs):
         soles = robot.contact_points_world(q0)
         ground_z = float(np.mean(np.vstack([soles["left"], soles["right"]])[:, 2]))
         self.com_height_m = float(robot.com_nominal_W[2] - ground_z)
-        self.ctrl.enable_stepping(com_height_m=self.com_height_m, q_hold=q0, **overrides)
+        self.ctrl.enable_stepping(com_height_m=self.com_height_m, q_hold=q0,
+                                  **{**standing_recovery_settings(robot), **overrides})
         self.zmp_target = np.array(robot.com_nominal_W[:2], dtype=float)
         self.ctrl.stand(q0, self.zmp_target, 0.0)
         mass = float(np.sum([i.mass for i in robot.model.inertias]))

@@ -144,16 +144,28 @@ def plan_footsteps(robot, route: str, *, steps: int = 10, speed_mps: float = 0.2
     return fp, (tuple(float(g) for g in goal) if goal is not None else achieved_goal)
 
 
-def walking_com_height(robot) -> float:
+def walking_com_height(robot, height_fn=None, stepping: bool = False) -> float:
     """COM height above the support plane for walking (m): ``robot.walking_com_height_m`` (the config's
-    ``[walking] com_height_m``, else derived from leg reach, `locoqp.robots.derived`)."""
+    ``[walking] com_height_m``, else derived from leg reach, `locoqp.robots.derived`); for a walk that recovers
+    from pushes by stepping on flat ground (``stepping``, no terrain ``height_fn``) the config's
+    ``[walking] stepping_com_height_m`` when it gives one.
+
+    Atlas' is 5 cm lower (1.00 m, its bent-knee stance): at 1.05 m its trailing leg left the ground nearly straight
+    (the plan's knee 0.29 rad at lift-off, the pelvis pitched 0.28 rad forward to reach the foot) and a push at that
+    instant straightened it against its 0 rad knee and 0.52 rad hip pitch limits (the walking push grid, README).
+    The other walks keep 1.05 m, the stance knee's torque margin: at 1.02 m 20 cm down the stairs fell, and at
+    1.03 m the walk with an unmodeled 10 kg payload (tests/test_control_payload.py)."""
+    low = getattr(robot.walking, "stepping_com_height_m", None)
+    if stepping and height_fn is None and low is not None:
+        return float(low)
     return float(robot.walking_com_height_m)
 
 
-def build_plan(robot, footsteps, height_fn=None, com_height_m: float | None = None):
+def build_plan(robot, footsteps, height_fn=None, com_height_m: float | None = None, stepping: bool = False):
     """The `WalkingPlan` of a footstep plan (ZMP LQR with the robot's COM weight, swing trajectories, IK posture
-    table started from the robot's walking posture)."""
-    h = walking_com_height(robot) if com_height_m is None else com_height_m
+    table started from the robot's walking posture); at `walking_com_height` (of a walk that recovers by
+    ``stepping`` or not) unless com_height_m is given."""
+    h = walking_com_height(robot, height_fn, stepping) if com_height_m is None else com_height_m
     return WalkingPlan.build(footsteps, PostureIk.from_robot(robot), com_height_m=h, height_fn=height_fn,
                              q_init=robot.walking_posture, zmp_planner=zmp_planner(robot, h))
 
@@ -236,8 +248,9 @@ class WalkingScenarioController(SteppingOutputs):
         self.plant = plant
         self.ctrl = walking_controller(robot, plan, **controller_kwargs)
         self.stepping = bool(stepping)
+        self.com_height_m = float(plan.com_height_m)  # the walk's (and its re-plans', its recovery LIP's) COM height
         if self.stepping:
-            self.ctrl.enable_stepping()
+            self.ctrl.enable_stepping(com_height_m=self.com_height_m)
         self._done_before = []  # step records of plans given up for a recovery (completed ones count)
         self._recovery_end_s = None
         self._replan_retry_at_s = -math.inf  # a failed re-plan to the goal is tried again from this time on (s)
@@ -289,8 +302,8 @@ class WalkingScenarioController(SteppingOutputs):
         try:
             # a recovery step may leave the feet wider apart than the gait: close the stance first (planned from the
             # wide stance as it is, the walk creeps to the goal in dozens of short steps)
-            plan = self.ctrl.plan_to_goal(self.goal, q, v, t, close_wide_stance=True,
-                                          zmp_planner=zmp_planner(self.robot, walking_com_height(self.robot)))
+            plan = self.ctrl.plan_to_goal(self.goal, q, v, t, close_wide_stance=True, com_height_m=self.com_height_m,
+                                          zmp_planner=zmp_planner(self.robot, self.com_height_m))
         except (FootstepPlanningError, PostureIkError):
             self._replan_retry_at_s = t + REPLAN_RETRY_S  # stay in the recovery stance (it balances), try again later
             return
@@ -445,16 +458,16 @@ def prepare_walk(robot, spec, options, plant, stepping: bool | None = None) -> P
     steps = spec.steps if options.steps is None else options.steps
     speed = spec.speed_mps if options.speed_mps is None else options.speed_mps
     goal = spec.goal if options.goal is None else tuple(options.goal)
+    stepping = bool(options.pushes) if stepping is None else stepping
     try:
         fp, goal = plan_footsteps(robot, spec.route, steps=steps, speed_mps=speed, goal=goal, height_fn=height_fn)
-        plan = build_plan(robot, fp, height_fn=height_fn)
+        plan = build_plan(robot, fp, height_fn=height_fn, stepping=stepping)
     except PostureIkError as e:
         raise WalkingScenarioError(f"scenario {spec.name!r}: the walk is out of {robot.name}'s reach: {e}") from None
     except FootstepPlanningError as e:
         raise WalkingScenarioError(f"scenario {spec.name!r}: {e}") from None
     if spec.mud:
         plant.add_disturbance(Drag(tuple(mud_bodies(robot)), MUD_DAMPING_NS_PER_M, MUD_DEPTH_M))
-    stepping = bool(options.pushes) if stepping is None else stepping
     # MuJoCo's plant: its readings carry each point's force (Drake's do not)
     rough = isinstance(plant, Plant) and any(isinstance(p, HeightField) for p in plant.terrain.pieces)
     ctrl = WalkingScenarioController(robot, plant, plan, goal=goal, stepping=stepping,

@@ -23,13 +23,24 @@
 ///     reaim_distance_m from it (a push still acting when the step was planned), if at least
 ///     min_remaining_swing_s of swing is left;
 ///     (the re-aim chooses the best step from now within [min_remaining_swing_s, t_td - t + 0.1 s], captureFeasible);
+///   - the fall prediction of a recovery from a walk after its first step takes the first step's limits when the
+///     narrower ones of the steps after it (walking_follow_up_max_step_width_m) capture with no chain;
 ///   - never within min_replan_interval_s of the last re-plan.
 ///
 /// Step limits: those of params.stepper; a recovery from a walk (the plan had steps that this planner did not make,
 /// and the recovery steps that follow it) at most walking_max_step_width_m wide. A wider recovery step leaves a
 /// stance the walk cannot go on from: the far leg near its abduction limit unloads before its lift-off during the
 /// weight shift of the walk's first step, the DCM overshoots the inner foot and recovery steps cascade (README,
-/// walking push grid).
+/// walking push grid). The steps after the first one (chosen while the tick stands in the stance a recovery step
+/// left) at most walking_follow_up_max_step_width_m wide: the first step from the walk (the swing foot re-aimed, or
+/// a step from double support) takes what the DCM needs when the push is largest; the step after it, against what
+/// the first one left (the DCM near the stance's edge), stays narrow enough to walk on from, the ankles and hips
+/// holding what the narrower step leaves (Talos: the 6 cells of its walking push grid that fell took a 0.6 m
+/// second step after a first one that captured, README), while the DCM is at most follow_up_dcm_outside_m beyond
+/// the stance's width (across the feet's heading: the limit is on the width). Talos' grid cells: the narrow step
+/// recovered with the DCM 1 mm beyond the width (270 deg at phase 0.625), at it (225 / 0.5) and 2 cm within it but
+/// outside the support polygon ahead (315 / 0.5, which fell after the wide step); it fell where the wide one
+/// recovered with the DCM 1.8 and 3.4 cm beyond (292.5 and 270 deg at phase 0.5).
 ///
 /// Re-plan (replan), from t, with the step chosen by CapturePointStepper::chooseStep (the foot on the side the
 /// DCM went to, or the step in flight, placed from the predicted DCM at touch-down, clamped to the step limits):
@@ -44,8 +55,9 @@
 ///   - the swing trajectory (SwingTrajectoryTable): from the sole pose now to the target (yaw of the stance
 ///     foot, level with it), apex_height_m;
 ///   - the posture table: one configuration that holds the legs (the hold posture given at construction, its
-///     base moved over the new stance midpoint and turned to the stance yaw); the swing task and the QP's
-///     COM-ZMP Lyapunov cost do the rest.
+///     base moved over the new stance midpoint and turned to the stance yaw; with fit_hold_posture, for a standing
+///     recovery into a staggered stance, that configuration fitted to the landed soles with its COM over the last
+///     ZMP knot, hold_posture.hpp); the swing task and the QP's COM-ZMP Lyapunov cost do the rest.
 /// standPlan builds the same kind of table with no step: balance about a ZMP target in the current stance.
 ///
 /// Allocation: check() does not allocate. replan() and standPlan() do (the new table's arrays and the ZMP plan's
@@ -57,6 +69,7 @@
 #include <memory>
 #include <vector>
 
+#include "locoqp/control/hold_posture.hpp"
 #include "locoqp/control/robot_dynamics.hpp"
 #include "locoqp/control/walking_plan_table.hpp"
 #include "locoqp/planning/capture_point_stepper.hpp"
@@ -72,6 +85,14 @@ struct RecoveryPlannerParams {
   /// two applies): the walk goes on from the stance it leaves, whose far leg must carry its share of the weight
   /// shift and then swing back in (see the file comment)
   double walking_max_step_width_m = 0.0;
+  /// The steps of a recovery from a walk after its first one (chosen while the tick stands in the stance a recovery
+  /// step left) step at most this wide (m, as walking_max_step_width_m; 0: no narrower than the first; see the
+  /// file comment)
+  double walking_follow_up_max_step_width_m = 0.0;
+  /// that limit applies while the DCM is at most this far outside the lateral extent of both feet's contact points
+  /// (m, >= 0; across their mean heading; farther out: the first step's limits, the stance cannot hold what a
+  /// narrower step leaves)
+  double follow_up_dcm_outside_m = 0.01;
   double settle_double_support_s = 0.3;  ///< ZMP to the new stance midpoint after touch-down (s, > 0)
   double hold_s = 1.0;                   ///< then held there (s, > 0; the plan balances after it)
   double apex_height_m = 0.05;           ///< swing apex above the straight line (m, >= 0)
@@ -80,6 +101,11 @@ struct RecoveryPlannerParams {
   double min_replan_interval_s = 0.05;   ///< (s, >= 0)
   double reaim_distance_m = 0.02;        ///< re-aim a recovery step in flight only beyond this change (m, >= 0)
   double fall_prediction_hold_s = 0.05;  ///< a fall is predicted once no step captures for this long (s, >= 0)
+  /// a standing recovery holds the posture fitted to the stance it lands in (hold_posture.hpp), else q_hold
+  bool fit_hold_posture = false;
+  /// only for a stance whose soles are at least this far apart along its heading (m, >= 0): sideways the nominal
+  /// posture settles the COM over a sole that lands short of its target, the fitted one (to the target) does not
+  double fit_hold_min_stagger_m = 0.1;
   Eigen::Matrix2d Q = Eigen::Matrix2d::Identity();  ///< the ZMP LQR's weights (zmp_planner.hpp)
   Eigen::Matrix2d R = Eigen::Matrix2d::Zero();
   /// Throws std::invalid_argument naming the first field out of range.
@@ -135,7 +161,11 @@ class RecoveryPlanner {
 
   const RobotModel& model() const { return *model_; }
   std::shared_ptr<const RobotModel> modelPtr() const { return model_; }
-  const StepDecision& lastDecision() const { return decision_; }
+  /// The decision of the last call that chose a step (check, captureFeasible, landingCaptures, replan). After a
+  /// check() in a recovery swing that did not re-aim (too little swing left, or within min_replan_interval_s): the
+  /// re-aim's best step (as captureFeasible), chosen here on first use from the query check() stored (the tick
+  /// does not read it: no chooseStep on the tick for a result nobody reads). No allocation.
+  const StepDecision& lastDecision() const;
   const RecoveryCheck& lastCheck() const { return check_; }
   const RecoveryPlannerParams& params() const { return params_; }
   CapturePointStepper& stepper() { return stepper_; }
@@ -158,8 +188,16 @@ class RecoveryPlanner {
   RecoveryPlannerParams params_;
   CapturePointStepper stepper_;
   CapturePointStepper walking_stepper_;  // stepper_'s limits, no wider than walking_max_step_width_m
+  CapturePointStepper follow_up_stepper_;  // walking_stepper_'s, no wider than walking_follow_up_max_step_width_m
   bool from_walk_ = false;               // the current recovery started from a walk
-  CapturePointStepper& activeStepper() { return from_walk_ ? walking_stepper_ : stepper_; }
+  bool follow_up_ = false;               // and has taken its first step
+  bool follow_up_narrower_ = false;      // follow_up_stepper_'s width is below walking_stepper_'s
+  /// A narrow follow-up step (the active stepper) that does not capture: does a step with the first step's limits
+  /// (decision_)? The fall prediction takes the widest steps the recovery may take.
+  bool firstStepLimitsCapture(const StepQuery& q);
+  CapturePointStepper& activeStepper() {
+    return !from_walk_ ? stepper_ : follow_up_ ? follow_up_stepper_ : walking_stepper_;
+  }
   ZmpPlanner planner_;
   std::array<int, 3> point_begin_{};  // contact points of body 0 and 1 in RobotDynamics::contact_positions
   std::array<Eigen::Vector2d, ConvexPolygon2::kCapacity> pts_{};
@@ -167,10 +205,16 @@ class RecoveryPlanner {
   std::array<Eigen::Vector3d, 2> sole_W_{};
   std::array<Eigen::Matrix3d, 2> R_WF_{};
   StepQuery query_;
-  StepDecision decision_;
+  // lastDecision() chooses from query_ with this stepper when set (check()'s deferred re-aim choice); mutable: the
+  // choice is made on first read
+  mutable CapturePointStepper* deferred_stepper_ = nullptr;
+  mutable StepDecision decision_;
+  /// decision_ = s.chooseStep(q) (clears a deferred choice)
+  const StepDecision& decide(CapturePointStepper& s, const StepQuery& q);
   RecoveryCheck check_;
   ZmpPlanSample sample_;
   double last_replan_s_ = -1e300;
+  std::shared_ptr<RobotDynamics> hold_ws_;  // fitHoldPosture's workspace (fit_hold_posture)
   int uncaptured_steps_ = 0;                // recovery steps in flight that neither one nor two steps captured
   double uncaptured_liftoff_s_ = -1e300;    // the lift-off of the last of them (a re-aimed step keeps it)
 };
