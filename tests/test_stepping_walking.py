@@ -59,7 +59,7 @@ def _widest_recovery_stance_m(duration_s: float = 5.0, robot: str = "atlas", pus
                               **stepping) -> float:
     """The widest lateral distance (m, in the heading of the feet) between the two sole centres while both feet are
     down and the tick follows a recovery plan of its own; the walk (0.3 m/s, 6 steps, the push (direction_deg,
-    impulse_Ns, t_s)) must end fallen or not as `fell` says."""
+    impulse_Ns, t_s)) must end fallen or not as `fell` says (None: either)."""
     from locoqp.robots import Robot
     from locoqp.scenarios.presets import SCENARIOS
     from locoqp.scenarios.runner import run_loop
@@ -84,7 +84,8 @@ def _widest_recovery_stance_m(duration_s: float = 5.0, robot: str = "atlas", pus
         return False
 
     out = run_loop(sc.observed_plant, sc.robot, sc.controller, sc.duration_s, scenario="walk", on_tick=on_tick)
-    assert out.fell == fell
+    if fell is not None:
+        assert out.fell == fell
     return widest[0]
 
 
@@ -119,14 +120,15 @@ TALOS_SECOND_STEP_PUSH = (67.5, 25.0, 3.1335)
 
 def test_a_second_recovery_step_from_a_walk_stays_within_the_follow_up_width_and_the_walk_goes_on():
     """Talos' [walking] max_follow_up_recovery_step_width (0.40 m): the step after the first one of a recovery from
-    a walk. The negative control, that limit off: the second step goes 0.6 m wide (the hips' width) and the walk on
-    from that stance falls (at 8.5 s; before this limit the grid cell fell, README)."""
+    a walk. The negative control, that limit off: the second step goes 0.6 m wide (the hips' width). Whether the walk
+    on from that stance then falls depends on the last bits of the arithmetic: it fell at 8.5 s of the 9 s run on an
+    AMD EPYC (AVX2) and did not on an Intel Xeon (AVX-512), so only the width is asserted there."""
     from locoqp.robots import Robot
 
     limit = Robot.load("talos").walking.max_follow_up_recovery_step_width
     assert limit == pytest.approx(0.40)
     assert _widest_recovery_stance_m(9.0, "talos", TALOS_SECOND_STEP_PUSH) <= limit + 0.02
-    assert _widest_recovery_stance_m(9.0, "talos", TALOS_SECOND_STEP_PUSH, fell=True,
+    assert _widest_recovery_stance_m(9.0, "talos", TALOS_SECOND_STEP_PUSH, fell=None,
                                      walking_follow_up_max_step_width_m=0.0) > limit + 0.1
 
 
