@@ -3,12 +3,14 @@
 // the tests and bench/ import it.
 //   benchmark_sequence(qps, settings, repeats, warm_cache, cpu_time, reserve): the C++ QpSolver::solve loop
 //   heap_allocations_in_sequence(qps, settings, reserve): heap allocations made inside solve() (-1 without glibc)
+//   schur_factor_ops(S0, ops): the Schur complement factor's updates (append, remove, update, downdate)
 // The allocation counter interposes malloc / operator new for the code linked into this module only
 // (its own copy of the solver library).
 
 #include <nanobind/nanobind.h>
 #include <nanobind/eigen/dense.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/string.h>
 
 #include <time.h>
 
@@ -19,12 +21,19 @@
 #include <cstdlib>
 #include <new>
 #include <optional>
+#include <memory>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "locoqp/solver/block_diagonal_hessian.hpp"
 #include "locoqp/solver/qp_solver.hpp"
 #include "numpy_convert.hpp"
+#include "../src/solver/schur_factor.hpp"
+
+#ifdef LOCOQP_SOLVER_PROFILE
+extern "C" unsigned long long locoqp_prof[32];  // qp_solver.cpp
+#endif
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -211,7 +220,11 @@ nb::dict benchmarkSequence(const nb::list& qps, std::optional<QpSettings> settin
   reserveFallbacks(solver, reserve);
   const size_t T = qs.size();
   Eigen::MatrixXd times(repeats, static_cast<Eigen::Index>(T));
-  VectorXi status(T), path(T), iters(T);
+  VectorXi status(T), path(T), iters(T), facts(T);
+#ifdef LOCOQP_SOLVER_PROFILE
+  // developer build (profile.hpp): the phase counters of the last repeat's solves, one row per solve
+  Eigen::Matrix<double, Eigen::Dynamic, 32, Eigen::RowMajor> prof(static_cast<Eigen::Index>(T), 32);
+#endif
   VectorXd pres(T), dres(T);
   std::vector<VectorXd> zs(T);
   {
@@ -221,6 +234,9 @@ nb::dict benchmarkSequence(const nb::list& qps, std::optional<QpSettings> settin
       for (size_t t = 0; t < T; ++t) {
         const CppQp& q = qs[t];
         if (warm_cache) g_sink = g_sink + touch(q);
+#ifdef LOCOQP_SOLVER_PROFILE
+        for (int i = 0; i < 32; ++i) locoqp_prof[i] = 0;
+#endif
         const double c0 = cpu_time ? threadCpuSeconds() : 0.0;
         const auto t0 = std::chrono::steady_clock::now();
         const QpResult& res = solver.solve(q.W, q.g, q.A, q.b, q.P, q.f, q.lb, q.ub);
@@ -231,6 +247,10 @@ nb::dict benchmarkSequence(const nb::list& qps, std::optional<QpSettings> settin
           status[t] = static_cast<int>(res.status);
           path[t] = static_cast<int>(res.path);
           iters[t] = res.iterations;
+          facts[t] = res.factorizations;
+#ifdef LOCOQP_SOLVER_PROFILE
+          for (int i = 0; i < 32; ++i) prof(static_cast<Eigen::Index>(t), i) = static_cast<double>(locoqp_prof[i]);
+#endif
           pres[t] = res.primal_residual;
           dres[t] = res.dual_residual;
           zs[t] = res.z();
@@ -243,6 +263,10 @@ nb::dict benchmarkSequence(const nb::list& qps, std::optional<QpSettings> settin
   d["status"] = status;
   d["path"] = path;
   d["iterations"] = iters;
+  d["factorizations"] = facts;
+#ifdef LOCOQP_SOLVER_PROFILE
+  d["profile"] = prof;
+#endif
   d["primal_residual"] = pres;
   d["dual_residual"] = dres;
   nb::list zl;
@@ -272,6 +296,69 @@ long heapAllocationsInSequence(const nb::list& qps, std::optional<QpSettings> se
 }
 
 
+
+// The solver's Schur-complement factor (detail::SchurFactor) through a sequence of updates, as the
+// active-set loop makes them: S0 (m0 x m0, symmetric positive definite) factored from scratch, then each op
+//   ("append", c, s): a new last row/column with off-diagonal entries c (length m) and diagonal s,
+//                     bordered with l = L^-1 c and pivot^2 = s - l'l (as enterRow);
+//   ("remove", k):    row/column k deleted (as dropRow);
+//   ("update", v):    L L' + v v' (as dropBound);  ("downdate", v): L L' - v v' (as enterBound).
+// Returns, per op, (L, ok): the factor (m x m, zero above the diagonal) and whether the op was applied
+// (a downdate that would lose definiteness leaves the factor unchanged and returns false).
+nb::list schurFactorOps(const Arr& S0_in, const nb::list& ops) {
+  MatrixXd S0;
+  copyMatrix(S0_in, "S0", S0);
+  const int m0 = static_cast<int>(S0.rows());
+  if (S0.cols() != m0) throw std::invalid_argument("S0: expected a square matrix");
+  int mmax = m0;
+  for (nb::handle h : ops) {
+    const nb::tuple t = nb::cast<nb::tuple>(h);
+    if (t.size() < 2) throw std::invalid_argument("ops: expected (name, argument[, argument]) tuples");
+    if (nb::cast<std::string>(t[0]) == "append") ++mmax;
+  }
+  locoqp::detail::SchurFactor F;
+  F.reserve(mmax);
+  std::unique_ptr<bool[]> kept(new bool[std::max(m0, 1)]);
+  if (F.factorizeRejectingDependent(S0.data(), m0, m0, 1e-14, kept.get()) != m0)
+    throw std::invalid_argument("S0: expected a positive definite matrix");
+  VectorXd x(std::max(mmax, 1)), scratch(std::max(mmax, 1));
+  nb::list out;
+  for (nb::handle h : ops) {
+    const nb::tuple t = nb::cast<nb::tuple>(h);
+    const std::string op = nb::cast<std::string>(t[0]);
+    const int m = F.size();
+    bool ok = true;
+    if (op == "remove") {
+      const int k = nb::cast<int>(t[1]);
+      if (k < 0 || k >= m) throw std::invalid_argument("remove: expected 0 <= k < m");
+      F.remove(k);
+    } else {
+      VectorXd v;
+      copyVector(nb::cast<Arr>(t[1]), "ops vector", v);
+      if (v.size() != m) throw std::invalid_argument(op + ": expected a vector of the factor's size m");
+      for (int i = 0; i < m; ++i) x[i] = v[i];
+      if (op == "append") {
+        if (t.size() != 3) throw std::invalid_argument("append: expected (\"append\", c, s)");
+        F.forward(x.data());
+        double ll = 0.0;
+        for (int i = 0; i < m; ++i) ll += x[i] * x[i];
+        F.append(x.data(), nb::cast<double>(t[2]) - ll);
+      } else if (op == "update") {
+        F.update(x.data());
+      } else if (op == "downdate") {
+        ok = F.downdate(x.data(), 1e-14, scratch.data());
+      } else {
+        throw std::invalid_argument("ops: unknown op '" + op + "' (expected append, remove, update, downdate)");
+      }
+    }
+    const int mk = F.size();
+    MatrixXd L = MatrixXd::Zero(mk, mk);
+    for (int j = 0; j < mk; ++j)
+      for (int i = j; i < mk; ++i) L(i, j) = F(i, j);
+    out.append(nb::make_tuple(nb::cast(L), ok));
+  }
+  return out;
+}
 }  // namespace
 
 NB_MODULE(_solver_testing, m) {
@@ -286,4 +373,7 @@ NB_MODULE(_solver_testing, m) {
         "reserve"_a = nb::list(),
         "Number of heap allocations made inside solve() over the sequence (-1 where not available), by a solver "
         "sized to the sequence that first reserves the fallback for each (n, n_eq, n_ineq) in reserve");
+  m.def("schur_factor_ops", &schurFactorOps, "S0"_a, "ops"_a,
+        "The solver's Schur-complement Cholesky factor through a list of updates: S0 factored, then each "
+        "(\"append\", c, s), (\"remove\", k), (\"update\", v) or (\"downdate\", v); returns (L, ok) per op");
 }
