@@ -32,7 +32,8 @@ ROOT = Path(__file__).resolve().parents[1]
 STRUCTURED = "locoqp (C++, structured W)"
 DENSE = "locoqp (C++, dense W)"
 # Tolerances chosen by bench/tune_tolerances.py (the loosest that passes the 1e-6 KKT rule on its subset).
-WARM = {STRUCTURED: "yes (previous active set)", DENSE: "yes (previous active set)",
+WARM = {STRUCTURED: "yes (previous active set, recall per size)", DENSE: "yes (previous active set, recall per size)",
+        "locoqp (C++, structured W, no recall)": "yes (previous active set)",
         "ProxQP (C++ dense)": "yes (previous result)", "qpOASES (C++ SQProblem, hot start)": "yes (hot start)",
         "DAQP (C)": "yes (working set)", "DAQP (C, given chol(W))": "yes (working set)",
         "eiquadprog (C++)": "no (API has none)", "eiquadprog (C++, given chol(W)^-1)": "no (API has none)",

@@ -481,3 +481,62 @@ def test_iteration_limit_hands_over_to_proxqp_fallback():
     assert relative_gap(res.z, solve_quadprog(*qp)) < 1e-7
     res = QpSolver(QpSettings(max_iterations=2, use_fallback=False)).solve(*qp)
     assert res.status == QpStatus.IterationLimit and res.path == QpPath.ActiveSet
+
+
+def flickering_contact_sequence(seed, blocks=((2, 1), (1, 1), (1, 1), (1, 1), (1, 3), (3, 1), (1, 1))):
+    """Controller-shaped QPs whose contact set flickers: runs of ticks from a double-support phase and
+    from the single-support phase after it (two QP sizes), interleaved as (double, single) run lengths,
+    each phase's ticks in their own order (each phase varies slowly)."""
+    seq = controller_like_sequence(200, seed=seed, switch_every=100)
+    double, single = iter(seq.qps[40:100]), iter(seq.qps[100:160])
+    out = [next(double) for _ in range(5)]
+    for a, b in blocks * 3:
+        out += [next(double) for _ in range(a)] + [next(single) for _ in range(b)]
+    return out
+
+
+def test_warm_start_recall_restarts_a_flickering_contact_set_from_its_own_last_active_set():
+    """Two QP sizes alternating (a contact on, off, on): with the recall (default) each return to a size
+    starts from that size's last active set; the same optimum as without it, in fewer iterations."""
+    it_recall = it_plain = returns = 0
+    for seed in range(4):
+        qps = flickering_contact_sequence(seed)
+        recall, plain = QpSolver(), QpSolver(QpSettings(warm_start_recall=0))
+        for t, q in enumerate(qps):
+            ra = recall.solve(*q.as_tuple())
+            za, ia = np.array(ra.z), ra.iterations
+            assert ra.status == QpStatus.Optimal and ra.primal_residual <= TOL and ra.dual_residual <= TOL, t
+            rb = plain.solve(*q.as_tuple())
+            assert rb.status == QpStatus.Optimal, t
+            assert relative_gap(za, np.array(rb.z)) < 1e-6, t
+            if t > 0 and q.n != qps[t - 1].n:
+                returns += 1
+                it_recall += ia
+                it_plain += rb.iterations
+    assert returns >= 40
+    assert it_recall < 0.5 * it_plain, (it_recall, it_plain)
+    assert QpSettings().warm_start_recall == 8
+    with pytest.raises(ValueError, match="warm_start_recall"):
+        QpSolver(QpSettings(warm_start_recall=-1)).solve(*qps[0].as_tuple())
+
+
+def test_warm_start_recall_forgets_a_size_not_seen_within_its_window():
+    """A size that returns after more solves than warm_start_recall starts from the previous solve's set,
+    as without the recall: the same iterations, tick by tick, as a solver with the recall off."""
+    qps = flickering_contact_sequence(1, blocks=((1, 3), (3, 1)))
+    short, plain = QpSolver(QpSettings(warm_start_recall=2)), QpSolver(QpSettings(warm_start_recall=0))
+    same = differ = 0
+    for t, q in enumerate(qps):
+        ra, rb = short.solve(*q.as_tuple()), plain.solve(*q.as_tuple())
+        assert ra.status == QpStatus.Optimal and rb.status == QpStatus.Optimal, t
+        if t > 0 and q.n != qps[t - 1].n:
+            # the size last seen 3 + 1 solves ago (past the window of 2) or 1 + 1 ago (within it)
+            gap = 1
+            while t - 1 - gap >= 0 and qps[t - 1 - gap].n != q.n:
+                gap += 1
+            if gap > 2:
+                assert ra.iterations == rb.iterations, t
+                same += 1
+            elif rb.iterations > 0:
+                differ += ra.iterations < rb.iterations
+    assert same >= 5 and differ >= 3, (same, differ)

@@ -92,3 +92,9 @@ set_target_properties(lqbench PROPERTIES BUILD_RPATH "${CMEEL_PREFIX}/lib")
 add_executable(lqrows rows_ab.cpp qp_sequence_file.cpp)
 target_link_libraries(lqrows PRIVATE lq_solver)
 target_compile_options(lqrows PRIVATE -Wall -Wextra -Wno-psabi)
+
+# locoqp with and without the warm-start recall per QP size, side by side (recall_ab.cpp):
+# build/bench-cpp/lqrecall SEQ.bin [repeats]
+add_executable(lqrecall recall_ab.cpp qp_sequence_file.cpp)
+target_link_libraries(lqrecall PRIVATE lq_solver)
+target_compile_options(lqrecall PRIVATE -Wall -Wextra -Wno-psabi)

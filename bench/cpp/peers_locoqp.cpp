@@ -1,7 +1,9 @@
 // locoqp's C++ QpSolver, the call the controller makes, twice: with the structured Hessian the controller
 // builds (low-rank-plus-diagonal and diagonal blocks), and with the same W as one plain dense block (what a
 // user passing their own dense QP gives it). Warm start: the solver's own (previous tick's active set).
-// Two-sided rows (harness --rows two): solveTwoSided with C over its nonzero columns.
+// Two-sided rows (harness --rows two): solveTwoSided with C over its nonzero columns. A third row, the
+// structured W with QpSettings::warm_start_recall = 0 (every size change starts from the previous tick's
+// set, as before the recall), measures the recall side by side.
 #include "locoqp/solver/qp_solver.hpp"
 #include "peer.hpp"
 
@@ -10,8 +12,11 @@ namespace {
 
 class LocoqpPeer : public Peer {
  public:
-  explicit LocoqpPeer(bool dense) : dense_(dense), solver_(kMaxVars, kMaxEq, kMaxIneq) {}
-  std::string name() const override { return dense_ ? "locoqp (C++, dense W)" : "locoqp (C++, structured W)"; }
+  explicit LocoqpPeer(bool dense, bool recall = true)
+      : dense_(dense), recall_(recall), solver_(kMaxVars, kMaxEq, kMaxIneq, settings(recall)) {}
+  std::string name() const override {
+    return dense_ ? "locoqp (C++, dense W)" : recall_ ? "locoqp (C++, structured W)" : "locoqp (C++, structured W, no recall)";
+  }
   void reset() override { solver_.reset(); }
   void prepare(const Qp& qp) override {
     qp_ = &qp;
@@ -41,7 +46,12 @@ class LocoqpPeer : public Peer {
 
  private:
   static constexpr int kMaxVars = 200, kMaxEq = 100, kMaxIneq = 200;
-  bool dense_;
+  static locoqp::QpSettings settings(bool recall) {
+    locoqp::QpSettings s;
+    if (!recall) s.warm_start_recall = 0;
+    return s;
+  }
+  bool dense_, recall_;
   locoqp::QpSolver solver_;
   locoqp::BlockDiagonalHessian W_;
   const Qp* qp_ = nullptr;
@@ -53,6 +63,7 @@ class LocoqpPeer : public Peer {
 void addLocoqpPeers(PeerList& peers) {
   peers.push_back(std::make_unique<LocoqpPeer>(false));
   peers.push_back(std::make_unique<LocoqpPeer>(true));
+  peers.push_back(std::make_unique<LocoqpPeer>(false, false));
 }
 
 }  // namespace lqbench

@@ -234,6 +234,7 @@ NB_MODULE(_solver, m) {
           else if (key == "force_fallback") v.force_fallback = nb::cast<bool>(val);
           else if (key == "fallback_acceptance_tolerance") v.fallback_acceptance_tolerance = nb::cast<double>(val);
           else if (key == "fallback_quick_iterations") v.fallback_quick_iterations = nb::cast<int>(val);
+          else if (key == "warm_start_recall") v.warm_start_recall = nb::cast<int>(val);
           else throw std::invalid_argument("QpSettings has no field '" + key + "'");
         }
         new (s) QpSettings(v);
@@ -255,6 +256,7 @@ NB_MODULE(_solver, m) {
       .def_rw("force_fallback", &QpSettings::force_fallback)
       .def_rw("fallback_acceptance_tolerance", &QpSettings::fallback_acceptance_tolerance)
       .def_rw("fallback_quick_iterations", &QpSettings::fallback_quick_iterations)
+      .def_rw("warm_start_recall", &QpSettings::warm_start_recall)
       .def("__repr__", [](const QpSettings& s) {
         return "QpSettings(max_iterations=" + std::to_string(s.max_iterations) + ", primal_tolerance=" +
                fmt(s.primal_tolerance) + ", dual_tolerance=" + fmt(s.dual_tolerance) +

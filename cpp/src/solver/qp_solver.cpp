@@ -76,6 +76,8 @@ QpSolverImpl::QpSolverImpl(int n_max, int neq_max, int nin_max, const QpSettings
   bulk_fixed.setZero(nmax);
   ws_in.setZero(nin1);
   ws_b.setZero(nmax);
+  ws2_in.setZero(nin1);
+  ws2_b.setZero(nmax);
   S.setZero(mmax, mmax);
   // the fallback's ProxQP workspace for the capacity's sizes (a controller's double-support QP)
   if (st.use_fallback) proxqp.reserve(nmax, neqmax, ninmax);
@@ -98,6 +100,8 @@ void QpSolverImpl::checkSettings(const QpSettings& s) {
     throw std::invalid_argument("QpSettings.dependency_tolerance must be in (0, 1)");
   if (!(s.fallback_tolerance > 0.0)) throw std::invalid_argument("QpSettings.fallback_tolerance must be positive");
   if (s.fallback_max_iterations <= 0) throw std::invalid_argument("QpSettings.fallback_max_iterations must be positive");
+  if (s.warm_start_recall < 0)
+    throw std::invalid_argument("QpSettings.warm_start_recall must be >= 0, got " + std::to_string(s.warm_start_recall));
   if (s.fallback_quick_iterations < 0)
     throw std::invalid_argument("QpSettings.fallback_quick_iterations must be >= 0");
   if (s.bulk_changes < 0) throw std::invalid_argument("QpSettings.bulk_changes must be >= 0, got " + std::to_string(s.bulk_changes));
@@ -296,6 +300,7 @@ const QpResult& QpSolverImpl::solve(const BlockDiagonalHessian& Wh, const Eigen:
   }
 
   // Initial working set: fixed variables, the warm-start guess, the equalities.
+  if (st.warm_start) recallWarmStart();
   const bool use_guess = st.warm_start && ws_have;
   startWorkingSet(use_guess);
 
@@ -392,6 +397,8 @@ const QpResult& QpSolver::solveTwoSided(const BlockDiagonalHessian& W, const Eig
 void QpSolver::reset() {
   impl_->ws_have = false;
   impl_->ws_nin_active = 0;
+  impl_->ws2_have = false;
+  impl_->ws2_nin_active = 0;
 }
 
 void QpSolver::reserveFallback(int n, int n_eq, int n_ineq) {
@@ -426,6 +433,7 @@ void QpSolver::setWarmStart(const Eigen::Ref<const Eigen::VectorXi>& active_ineq
   s.ws_nin_active = static_cast<int>(active_ineq.size());
   s.ws_n = static_cast<int>(bound_state.size());
   s.ws_neq = -1;
+  s.ws_nin = -1;
   s.ws_have = true;
 }
 

@@ -6,13 +6,29 @@
 namespace locoqp {
 
 void QpSolverImpl::saveWarmStart() {
+  // a guess of another size (and not the caller's) is kept as the remembered one
+  if (st.warm_start_recall > 0 && ws_have && ws_neq >= 0 && !warmStartFits(n, neq, nin)) {
+    swapWarmStarts();
+    ws2_age = 0;
+  }
   ws_nin_active = 0;
   for (int k = 0; k < m; ++k)
     if (wrow[k] >= neq) ws_in[ws_nin_active++] = wrow[k] - neq;
   for (int j = 0; j < n; ++j) ws_b[j] = (bst[j] == kLower || bst[j] == kUpper) ? bst[j] : 0;
   ws_n = n;
   ws_neq = neq;
+  ws_nin = nin;
   ws_have = true;
+}
+
+// Before the starting working set: a guess of another size gives way to the remembered one if that one
+// is of this size and at most warm_start_recall solves old (the other size's guess is then remembered).
+void QpSolverImpl::recallWarmStart() {
+  if (ws2_have && ws2_age < std::numeric_limits<int>::max()) ++ws2_age;
+  if (st.warm_start_recall <= 0 || !ws_have || ws_neq < 0 || warmStartFits(n, neq, nin)) return;
+  if (!ws2_have || ws2_age > st.warm_start_recall || !(ws2_n == n && ws2_neq == neq && ws2_nin == nin)) return;
+  swapWarmStarts();
+  ws2_age = 0;
 }
 
 // The paper's warm start (eqs. 20-21): the starting working set is the previous solve's active set

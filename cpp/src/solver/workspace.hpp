@@ -136,7 +136,30 @@ struct QpSolverImpl {
   Eigen::Matrix<signed char, Eigen::Dynamic, 1> ws_b;
   int ws_n = 0;
   int ws_neq = -1;  // n_eq of the solve that left the guess (-1: set by setWarmStart)
+  int ws_nin = -1;  // n_ineq of that solve (-1: set by setWarmStart)
   bool ws_have = false;
+  // The active set of the last solve of another size (n, n_eq, n_ineq): a controller whose contact
+  // set flickers alternates between two QP sizes, and this guess starts the next solve of that size
+  // (QpSettings::warm_start_recall). Swapped with ws_* (Eigen's swap exchanges storage: no allocation).
+  Eigen::VectorXi ws2_in;
+  int ws2_nin_active = 0;
+  Eigen::Matrix<signed char, Eigen::Dynamic, 1> ws2_b;
+  int ws2_n = 0, ws2_neq = -1, ws2_nin = -1;
+  bool ws2_have = false;
+  int ws2_age = 0;  // solves since ws2 was the current guess
+  void swapWarmStarts() {
+    ws_in.swap(ws2_in);
+    ws_b.swap(ws2_b);
+    std::swap(ws_nin_active, ws2_nin_active);
+    std::swap(ws_n, ws2_n);
+    std::swap(ws_neq, ws2_neq);
+    std::swap(ws_nin, ws2_nin);
+    std::swap(ws_have, ws2_have);
+  }
+  bool warmStartFits(int n_, int neq_, int nin_) const { return ws_n == n_ && ws_neq == neq_ && ws_nin == nin_; }
+  // Before the starting working set: if the guess is of another size and the remembered one is of
+  // this size and recent, the remembered one becomes the guess.
+  void recallWarmStart();
 
   int iterations = 0, factorizations = 0;
 

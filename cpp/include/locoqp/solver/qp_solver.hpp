@@ -184,6 +184,14 @@ struct QpSettings {
   /// time, pinned, per-QP median of 3 repeats, side by side): median / p99 / max per QP 187 / 390 / 632 us
   /// with 3, 195 / 463 / 696 us with 5, 434 / 908 / 1749 us with 0; every answer Optimal with each.
   int fallback_quick_iterations = 3;
+  /// Warm start across a size change: the solver remembers the active set of the last solve of a
+  /// size (n, n_eq, n_ineq) other than the current one; a solve of that size within this many solves
+  /// starts from it (its bounds included, no bulk correction) instead of from the previous solve's set.
+  /// A contact set that flickers (a foot's contacts on, off, on) alternates two QP sizes: on the
+  /// recorded Talos push window, ticks of 15-17 iterations each time it returns. 0: off (every size
+  /// change starts from the previous solve's set). A guess is only a starting point: the answer is
+  /// the same QP's optimum to the tolerances. (Appended last, like the members before it.)
+  int warm_start_recall = 8;
 };
 
 /// Result of a solve. Vectors are views into the solver's preallocated storage, valid until the next
