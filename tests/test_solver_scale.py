@@ -269,3 +269,24 @@ def test_the_independent_judge_rejects_wrong_points():
     Ps[0] *= 1e9
     fs[0] *= 1e9
     assert judge(W, g, A, b, Ps, fs, lb, ub, z).ok(1e-8)
+
+
+@pytest.mark.parametrize("size", [8, 11, 38])
+def test_diagonal_block_definiteness_finds_the_small_entry_at_every_position(size):
+    """The smallest diagonal entry (searched four lanes at a time in blocks of 8 or more) is found
+    wherever it sits: in each lane, in the last partial group of four, first or last."""
+    for pos in range(size):
+        d = np.linspace(1.0, 2.0, size)
+        d[pos] = 1e-300
+        H = BlockDiagonalHessian()
+        H.add_diagonal_block(size)
+        H.set_diagonal(0, d)
+        with pytest.raises(ValueError, match=rf"W block 0 .*entry {pos} is 1e-300"):
+            QpSolver().solve(H, np.ones(size))
+    d = np.linspace(1.0, 2.0, size)
+    H = BlockDiagonalHessian()
+    H.add_diagonal_block(size)
+    H.set_diagonal(0, d)
+    res = QpSolver().solve(H, np.ones(size))
+    assert res.status == QpStatus.Optimal
+    np.testing.assert_allclose(res.z, -1.0 / d, rtol=1e-12)

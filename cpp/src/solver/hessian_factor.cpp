@@ -141,9 +141,23 @@ std::string sci(double v) {
 
 int HessianFactor::updateDiagonalOutOfLine(int off, int size, const double* v) { return updateDiagonal(off, size, v); }
 
+LOCOQP_HOT
 void HessianFactor::checkRelativeDiagonal(int bi, int size, const double* d) const {
+  // the smallest entry, four lanes at a time (one chain of dependent minima per lane instead of one in
+  // all; the entries are finite and positive: checked before)
   double dmin = d[0];
-  for (int j = 1; j < size; ++j) dmin = std::min(dmin, d[j]);
+  int j = 1;
+  if (size >= 8) {
+    v4 m;
+    std::memcpy(&m, d, sizeof(m));
+    for (j = 4; j + 4 <= size; j += 4) {
+      v4 v;
+      std::memcpy(&v, d + j, sizeof(v));
+      m = v < m ? v : m;
+    }
+    dmin = std::min(std::min(m[0], m[1]), std::min(m[2], m[3]));
+  }
+  for (; j < size; ++j) dmin = std::min(dmin, d[j]);
   if (!(dmin > pd_floor_)) {
     int j = 0;
     while (d[j] != dmin) ++j;

@@ -332,8 +332,18 @@ struct QpSolverImpl {
   // yet in this solve): only the rows that the residual checks or the pricing need are measured.
   double cachedRowNorm(const double* p, Index ld, int cols, double* cache) const {
     if (*cache < 0.0) {
-      double s = 0.0;
-      for (int j = 0; j < cols; ++j) s += p[j * ld] * p[j * ld];
+      // four partial sums (the row is strided: four independent chains instead of one dependent one)
+      double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+      int j = 0;
+      for (; j + 4 <= cols; j += 4) {
+        const double a0 = p[j * ld], a1 = p[(j + 1) * ld], a2 = p[(j + 2) * ld], a3 = p[(j + 3) * ld];
+        s0 += a0 * a0;
+        s1 += a1 * a1;
+        s2 += a2 * a2;
+        s3 += a3 * a3;
+      }
+      for (; j < cols; ++j) s0 += p[j * ld] * p[j * ld];
+      const double s = (s0 + s1) + (s2 + s3);
       *cache = s > 0.0 ? std::sqrt(s) : 1.0;
     }
     return *cache;
