@@ -7,6 +7,7 @@ import pytest
 
 from locoqp import BlockDiagonalHessian, QpPath, QpSettings, QpSolver, QpStatus
 from locoqp.solver import QpMethod
+from locoqp._solver_testing import heap_allocations_in_sequence
 from locoqp.solver.synthetic import controller_like_sequence, random_qp
 from test_solver_oracles import kkt_residuals, solve_daqp, solve_proxsuite, solve_quadprog
 
@@ -515,6 +516,8 @@ def test_warm_start_recall_restarts_a_flickering_contact_set_from_its_own_last_a
                 it_plain += rb.iterations
     assert returns >= 40
     assert it_recall < 0.5 * it_plain, (it_recall, it_plain)
+    # swapping the remembered and the current guess allocates nothing (-1: no counter without glibc)
+    assert heap_allocations_in_sequence([q.as_tuple() for q in qps]) in (0, -1)
     assert QpSettings().warm_start_recall == 8
     with pytest.raises(ValueError, match="warm_start_recall"):
         QpSolver(QpSettings(warm_start_recall=-1)).solve(*qps[0].as_tuple())
