@@ -344,4 +344,16 @@ MUTATIONS = [
       (("cpp/bindings/mujoco_loop_module.cpp", "    if (t - S.since_s >= S.window_s) {\n",
         "    if (t - S.since_s >= S.window_s - 0.01) {\n"),),
       ("tests/test_plant_compiled_loop.py::test_push_trial_settles_on_the_same_tick_in_both_loops",)),
+    # ---------------------------------------------------------------- Drake: fixed joints merged (Pinocchio / Drake oracles)
+    M("drake-welds-no-parallel-axis", "Drake fixed-joint merge (Pinocchio oracle)",
+      "the merged inertia drops the parallel-axis terms of the two links' centres of mass",
+      (("python/locoqp/simulation/drake_welds.py", "                I += Ii + mi * (float(d @ d) * np.eye(3) - np.outer(d, d))\n",
+        "                I += Ii\n"),),
+      ("tests/test_drake_welds.py::test_merged_urdf_has_the_same_dynamics_in_pinocchio",
+       "tests/test_drake_welds.py::test_talos_merged_in_drake_is_drakes_welded_talos")),
+    M("drake-welds-child-origin-kept", "Drake fixed-joint merge (Pinocchio oracle)",
+      "a joint whose parent was a merged link keeps its origin in that link (not re-expressed in the new parent)",
+      (("python/locoqp/simulation/drake_welds.py", "                _set_origin(j, R @ Rj, R @ pj + p)\n",
+        "                _set_origin(j, Rj, pj)\n"),),
+      ("tests/test_drake_welds.py::test_merged_urdf_has_the_same_dynamics_in_pinocchio",)),
 ]

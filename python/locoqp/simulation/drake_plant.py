@@ -59,11 +59,13 @@ class DrakePlant:
     visual_meshes: add the URDF's visuals, the terrain's, the feet's, payloads' and hoses' and a VTK renderer (video).
     joint_friction: apply the URDF's joint dry friction (``<dynamics friction>``, MuJoCo's frictionloss) as
     `locoqp.simulation.drake_friction` models it; False: none (Drake's own behaviour, for ablations).
+    merge_welds: each URDF fixed joint's child link lumped into its parent (`drake_welds`: the same rigid bodies,
+    Talos' standing step 0.86x the time); False: a Drake weld per fixed joint (for A/B).
     """
 
     def __init__(self, robot, terrain: Terrain | None = None, dt_sim: float = 0.001, control_dt: float | None = None,
                  noise: StateNoise | None = None, payloads=(), disturbances=(), contact: DrakeContactOptions | None = None,
-                 visual_meshes: bool = False, hoses=(), joint_friction: bool = True):
+                 visual_meshes: bool = False, hoses=(), joint_friction: bool = True, merge_welds: bool = True):
         from pydrake.systems.analysis import Simulator
 
         self.control_dt, self.n_substeps = check_rates(dt_sim, control_dt, 0.001, " (a discrete plant at 1 kHz or finer)")
@@ -76,7 +78,8 @@ class DrakePlant:
         if hoses and self.contact_options.approximation == "tamsi":
             raise ValueError("a Hose needs SAP's ball constraint: DrakeContactOptions.approximation must not be 'tamsi'")
         builder, plant, sg, inst, feet, terrain_ids = build_drake_scene(
-            robot, self.terrain, self.contact_options, dt_sim, self.payloads, with_visuals=visual_meshes)
+            robot, self.terrain, self.contact_options, dt_sim, self.payloads, with_visuals=visual_meshes,
+            merge_welds=merge_welds)
         self._hoses = [add_hose(plant, robot, inst, k, h, visual_meshes) for k, h in enumerate(self.hoses)]
         plant.Finalize()
         self._filter_robot_collisions(plant, sg, [inst] + [hz.instance for hz in self._hoses])

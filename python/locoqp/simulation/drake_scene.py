@@ -4,6 +4,8 @@ What the scene contains (the Drake counterpart of `locoqp.simulation.scene`):
 - the URDF, parsed by Drake, with its <visual>, <collision>, <transmission> and <mimic> elements removed
   (Drake rejects <mimic> on 0-DOF joints, e.g. Talos' grippers; transmissions would add actuators of
   their own). The root link becomes a free body (Drake's quaternion floating joint);
+- the URDF's fixed joints merged away (`drake_welds`: each child link lumped into its parent, the same rigid
+  bodies; Drake's tree otherwise keeps a weld and a body per fixed joint, which every step visits);
 - a `JointActuator` per actuated joint, added in ``robot.actuated_joint_names`` order, so the actuation
   input vector u is tau in the robot's order; effort limit max(|lower|, |upper|) (the plant clamps to the
   possibly asymmetric [lower, upper] itself before applying u);
@@ -38,6 +40,7 @@ import numpy as np
 
 from .drake_meshes import height_field_obj, stl_uris_as_obj
 from .drake_render import add_renderer
+from .drake_welds import merge_fixed_joints
 from .scene import locate_frame
 from .terrain import Box, HeightField, Terrain
 
@@ -236,8 +239,11 @@ def add_payloads(plant, robot, instance, payloads, with_visuals: bool) -> None:
 
 
 def build_drake_scene(robot, terrain: Terrain, opts: DrakeContactOptions, dt_sim: float, payloads=(),
-                      with_visuals: bool = False):
-    """(builder, plant, scene_graph, robot instance, {side: [GeometryId]}, terrain geometry ids), plant not finalized."""
+                      with_visuals: bool = False, merge_welds: bool = True):
+    """(builder, plant, scene_graph, robot instance, {side: [GeometryId]}, terrain geometry ids), plant not finalized.
+
+    merge_welds: the URDF's fixed joints merged away (`drake_welds.merge_fixed_joints`: the same rigid bodies,
+    fewer bodies in Drake's tree, a cheaper step); False: every URDF link a Drake body."""
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
     from pydrake.systems.framework import DiagramBuilder
@@ -255,7 +261,8 @@ def build_drake_scene(robot, terrain: Terrain, opts: DrakeContactOptions, dt_sim
     level = drake_log.level
     drake_log.setLevel(logging.ERROR)  # the URDF's joint friction is ignored by Drake: said in the README
     try:
-        (instance,) = Parser(plant).AddModelsFromString(urdf_for_drake(robot.urdf_xml, with_visuals), "urdf")
+        urdf = urdf_for_drake(robot.urdf_xml, with_visuals)
+        (instance,) = Parser(plant).AddModelsFromString(merge_fixed_joints(urdf) if merge_welds else urdf, "urdf")
     finally:
         drake_log.setLevel(level)
     for name, lo, hi in zip(robot.actuated_joint_names, robot.torque_lower, robot.torque_upper):
