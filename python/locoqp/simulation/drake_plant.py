@@ -7,7 +7,8 @@
     plant.foot_contacts()["left"].normal_force_N, plant.cop_W(), plant.com_W()
 
 The scene (contact model, terrain, payloads) is described in `locoqp.simulation.drake_scene`. Stepping is
-Drake's `Simulator` advancing the discrete plant (SAP by default) by dt_sim per discrete update. Contact
+the discrete plant's own update (SAP by default) by dt_sim per update, run directly (as Drake's `Simulator`
+would run it, without its event scheduling; ``simulator_steps=True``: through the Simulator). Contact
 forces are the plant's sampled outputs: those of the last discrete step (use_sampled_output_ports), so
 reading them costs no extra contact solve.
 
@@ -61,11 +62,16 @@ class DrakePlant:
     `locoqp.simulation.drake_friction` models it; False: none (Drake's own behaviour, for ablations).
     merge_welds: each URDF fixed joint's child link lumped into its parent (`drake_welds`: the same rigid bodies,
     Talos' standing step 0.86x the time); False: a Drake weld per fixed joint (for A/B).
+    simulator_steps: step through Drake's `Simulator` (``AdvanceTo``, one per control period); False (default):
+    the plant's discrete update run directly (``ExecuteForcedEvents`` on the plant's context, which in sampled
+    mode runs the same unrestricted update as the Simulator's periodic event: the same state and contact
+    results to the bit, without the Simulator's event scheduling), the time then set to k dt_sim.
     """
 
     def __init__(self, robot, terrain: Terrain | None = None, dt_sim: float = 0.001, control_dt: float | None = None,
                  noise: StateNoise | None = None, payloads=(), disturbances=(), contact: DrakeContactOptions | None = None,
-                 visual_meshes: bool = False, hoses=(), joint_friction: bool = True, merge_welds: bool = True):
+                 visual_meshes: bool = False, hoses=(), joint_friction: bool = True, merge_welds: bool = True,
+                 simulator_steps: bool = False):
         from pydrake.systems.analysis import Simulator
 
         self.control_dt, self.n_substeps = check_rates(dt_sim, control_dt, 0.001, " (a discrete plant at 1 kHz or finer)")
@@ -87,7 +93,9 @@ class DrakePlant:
         self.diagram = builder.Build()
         self.plant, self.scene_graph, self.instance = plant, sg, inst
         self._robot_instances = [inst]
-        self.simulator = Simulator(self.diagram)
+        self.simulator = Simulator(self.diagram)  # (it initializes the state at reset; `step` steps the plant itself)
+        self.simulator_steps = simulator_steps
+        self._execute_step = plant.ExecuteForcedEvents
         self.context = self.simulator.get_mutable_context()
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.map = DrakeStateMap(robot.model, plant, inst, robot.root_link)
@@ -266,15 +274,25 @@ class DrakePlant:
         n0 = self._n_steps * self.n_substeps
         t0 = self.timer()
         try:
-            if self._pushes or self._drags or self.joint_friction is not None:
+            if self.simulator_steps:
+                if self._pushes or self._drags or self.joint_friction is not None:
+                    for i in range(self.n_substeps):
+                        if self._pushes or self._drags:
+                            self._apply_disturbances()
+                        if self.joint_friction is not None:
+                            self.joint_friction.apply(self.plant_context)
+                        self.simulator.AdvanceTo((n0 + i + 1) * self.dt_sim)
+                else:
+                    self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
+            else:  # the plant's own discrete step (its forced unrestricted update), then the time set as AdvanceTo sets it
+                pc, root, execute = self.plant_context, self.context, self._execute_step
                 for i in range(self.n_substeps):
                     if self._pushes or self._drags:
                         self._apply_disturbances()
                     if self.joint_friction is not None:
-                        self.joint_friction.apply(self.plant_context)
-                    self.simulator.AdvanceTo((n0 + i + 1) * self.dt_sim)
-            else:
-                self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
+                        self.joint_friction.apply(pc)
+                    execute(pc, False)
+                    root.SetTime((n0 + i + 1) * self.dt_sim)
         except RuntimeError as e:  # SAP's (or TAMSI's) failure to solve the step's contact problem
             first = str(e).strip().split(". ")[0].splitlines()[0].rstrip(".") if str(e).strip() else type(e).__name__
             raise SimulationDiverged(f"Drake's step failed at t = {self.time:.4f} s: {first}") from None
@@ -448,8 +466,8 @@ class DrakePlant:
                 sign = 1.0
             k, j = kp
             fx, fy, fz = info.contact_force().tolist()
-            nx, ny, nz = pp.nhat_BA_W.tolist()
             px, py, pz = info.contact_point().tolist()
+            nx, ny, nz = pp.nhat_BA_W.tolist()
             fn = -(fx * nx + fy * ny + fz * nz)
             a = acc[k]
             a[0] += sign * fx
