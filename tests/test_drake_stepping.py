@@ -1,5 +1,6 @@
-"""DrakePlant's step run as the plant's own discrete update (the default) against Drake's `Simulator`
-(``simulator_steps=True``): the same states, contact results and times to the bit."""
+"""DrakePlant's fast paths against their general forms, to the bit: the step run as the plant's own discrete
+update (the default) against Drake's `Simulator` (``simulator_steps=True``), and the flat-ground contact read
+(the normal not read) against the read of every pair's normal."""
 
 from __future__ import annotations
 
@@ -42,3 +43,29 @@ def test_the_plants_own_update_steps_as_the_simulator_does():
     via_simulator, direct = runs
     assert np.ptp(via_simulator[:, -6:-3].sum(axis=1)) > 1.0  # (the push moved the contact forces)
     assert np.array_equal(direct, via_simulator)
+
+
+def test_the_flat_ground_contact_read_is_the_general_read():
+    """Talos standing, pushed sideways (the feet roll: 2 to 8 point pairs, each foot as either geometry of its
+    pair): every tick, every field of the flat-ground read equals the general read of the same results."""
+    from locoqp.simulation.drake_plant import DrakePlant
+
+    robot = Robot.load("talos")
+    push = Push(body=robot.root_link, force_N=(0.0, 400.0, 0.0), start_s=0.05, duration_s=0.1)
+    plant = DrakePlant(robot, disturbances=[push])
+    plant.reset(robot.q_nominal, preload=True)
+    assert plant._flat_ground
+    ctrl, flat, general = StandingController(robot), ContactReading(), ContactReading()
+    fields = ("f_W_feet", "fn_feet_N", "p_W_cop_feet", "p_W_cop", "n_contacts", "fn_points_N")
+    counts = set()
+    for _ in range(300):
+        q, v = plant.state()
+        plant._flat_ground = True
+        plant.read_contacts(flat)
+        plant._flat_ground = False
+        plant.read_contacts(general)
+        for f in fields:
+            assert np.array_equal(getattr(flat, f), getattr(general, f), equal_nan=True), f
+        counts.add(int(flat.n_contacts.sum()))
+        plant.step(ctrl.step(plant.time, q, v, flat))
+    assert len(counts) > 2  # (contacts came and went)

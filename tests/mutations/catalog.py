@@ -366,4 +366,8 @@ MUTATIONS = [
       (("python/locoqp/simulation/drake_plant.py", "                        self.joint_friction.apply(pc)\n",
         "                        pass\n"),),
       ("tests/test_drake_stepping.py::test_the_plants_own_update_steps_as_the_simulator_does",)),
+    M("drake-flat-read-sign", "Drake: the flat-ground contact read against the general read",
+      "the flat-ground read flips the normal's sign (fn = -sign f_z)",
+      (("python/locoqp/simulation/drake_plant.py", "                fn = sign * fz\n", "                fn = -sign * fz\n"),),
+      ("tests/test_drake_stepping.py::test_the_flat_ground_contact_read_is_the_general_read",)),
 ]

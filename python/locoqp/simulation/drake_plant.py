@@ -133,6 +133,7 @@ class DrakePlant:
         self._reading = ContactReading()  # foot_contacts' buffer
         # the contact points per foot that _read_point_contacts sums (the rest of fn_points_N stays 0)
         self._n_points_buf = max(len(f.contact_points_F) for f in robot.feet.values())
+        self._flat_ground = not self.terrain.pieces  # the feet touch only the ground half-space (see _read_point_contacts)
         # the feet's geometries as the ints `contacts` names them (GeometryId.get_value()), as MuJoCo's geom ids
         self.foot_geom_ids = {s: np.array(sorted(int(g.get_value()) for g in ids)) for s, ids in feet.items()}
         self._side_of_id = {int(g.get_value()): k for g, k in self._geom_side.items()}
@@ -447,10 +448,14 @@ class DrakePlant:
         """`read_contacts` for point contact: one pass over Drake's point pairs (six binding calls each, the
         geometries looked up by their int value), every sum in plain Python floats and lists, and the
         `ContactReading` written by one whole-array assignment per field (no ``clear``, no numpy element
-        access per contact). Per pair: fn = -f . nhat_BA (the same for either order, see `read_contacts`)."""
+        access per contact). Per pair: fn = -f . nhat_BA (the same for either order, see `read_contacts`); on
+        flat ground (a foot's only possible partner the half-space z <= 0, whose normal in W is exactly +z) the
+        normal is not read: fn = -f_z (the foot A) or +f_z (the foot B), what the dot product gives to the bit
+        (``_flat_ground = False``: always read)."""
         res = self._contact_results()
         point_of = self._point_of_id
         n_pts = self._n_points_buf
+        flat = self._flat_ground
         acc = ([0.0] * 7, [0.0] * 7)  # per foot: f_W (3), f_n, sum f_n p (3)
         fn_points = [[0.0] * n_pts, [0.0] * n_pts]
         count = [0, 0]
@@ -467,8 +472,11 @@ class DrakePlant:
             k, j = kp
             fx, fy, fz = info.contact_force().tolist()
             px, py, pz = info.contact_point().tolist()
-            nx, ny, nz = pp.nhat_BA_W.tolist()
-            fn = -(fx * nx + fy * ny + fz * nz)
+            if flat:  # nhat_BA = +z (the foot A) or -z (the foot B): -f . nhat_BA = sign fz, the same bits
+                fn = sign * fz
+            else:
+                nx, ny, nz = pp.nhat_BA_W.tolist()
+                fn = -(fx * nx + fy * ny + fz * nz)
             a = acc[k]
             a[0] += sign * fx
             a[1] += sign * fy
