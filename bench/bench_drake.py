@@ -7,7 +7,7 @@
     python bench/bench_drake.py --push-check             # Drake at MuJoCo's largest push -20 % / +20 %
     python bench/bench_drake.py --penetration            # the feet's static penetration standing, both simulators
     taskset -c 0 python bench/bench_drake.py --contact-read  # Drake's contact read per tick in parts
-    taskset -c 0 python bench/bench_drake.py --step-cost # Drake's step cost per SAP / contact option
+    taskset -c 0 python bench/bench_drake.py --step-cost # Drake's step cost per SAP / contact option, welds, stepping
     python bench/bench_drake.py --ablate mujoco,mujoco_no_joint_friction,drake,drake_k1e7,drake_tamsi --robots talos
     python bench/bench_drake.py --push-ablate back:21.9,24,28.1 --robots talos   # the push trials traced per variant
     python bench/bench_drake.py --friction-trace back:28.1 --robots talos       # joint friction torques, both plants
@@ -171,19 +171,27 @@ STEP_COST_VARIANTS = {
     "similar": {"approximation": "similar"},
     "tamsi": {"approximation": "tamsi"},
 }
+STEP_COST_PLANT_VARIANTS = {
+    # name: DrakePlant arguments (the default contact options): the ways of stepping the same physics
+    "Drake's welds kept (merge_welds=False)": {"merge_welds": False},
+    "stepped by the Simulator (simulator_steps=True)": {"simulator_steps": True},
+    "welds kept, stepped by the Simulator (212e5a1's plant)": {"merge_welds": False, "simulator_steps": True},
+}
 
 
 def step_cost_table(robots, blocks: int = 6, ticks: int = 100) -> str:
     """The cost of Drake's own step (``last_sim_step_s`` on the thread's CPU clock) standing, per contact
-    option of STEP_COST_VARIANTS: the variants' plants stepped in turn, ``ticks`` at a time, ``blocks`` times
-    (the first block not counted), so that they share the machine's load alike; median and p99, and the
-    ratio of the medians to the default's."""
+    option of STEP_COST_VARIANTS and per way of stepping of STEP_COST_PLANT_VARIANTS: the variants' plants
+    stepped in turn, ``ticks`` at a time, ``blocks`` times (the first block not counted), so that they share
+    the machine's load alike; median and p99, and the ratio of the medians to the default's."""
     lines = ["| robot | contact option | step median (ms) | step p99 (ms) | / default |", "|---|---|---|---|---|"]
+    variants = {name: {"contact": DrakeContactOptions(**fields)} for name, fields in STEP_COST_VARIANTS.items()}
+    variants.update(STEP_COST_PLANT_VARIANTS)
     for r in robots:
         robot = Robot.load(r)
         runs = {}
-        for name, fields in STEP_COST_VARIANTS.items():
-            plant = make_plant(robot, "drake", visual_meshes=False, contact=DrakeContactOptions(**fields))
+        for name, kwargs in variants.items():
+            plant = make_plant(robot, "drake", visual_meshes=False, **kwargs)
             plant.timer = time.thread_time
             plant.reset(robot.q_nominal, preload=True)
             runs[name] = (plant, StandingController(robot), ContactReading(), [])
@@ -569,7 +577,7 @@ def main(argv=None) -> int:
     ap.add_argument("--push-check", action="store_true",
                     help="instead: Drake given MuJoCo's largest push -20 %% and +20 %% per direction (push_check.md)")
     ap.add_argument("--step-cost", action="store_true",
-                    help="instead: the cost of Drake's step standing per SAP / contact option (step_cost.md)")
+                    help="instead: the cost of Drake's step standing per SAP / contact option and way of stepping (step_cost.md)")
     ap.add_argument("--tick-parts", action="store_true",
                     help="instead: one standing tick's parts on the CPU clock, MuJoCo and Drake in turn (tick_parts.md)")
     ap.add_argument("--contact-read", action="store_true",
