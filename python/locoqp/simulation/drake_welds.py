@@ -13,7 +13,8 @@ For a fixed joint J from parent link P to child link C, with X_PC = (R, p) the j
   with origin X_PC X_CV;
 - J and C are removed.
 
-Collisions are not handled (`urdf_for_drake` removes them first). Links then no longer exist in the Drake
+A fixed joint to a link named "world" is kept (Drake's world body: the weld that `DrakeStateMap` then rejects
+with its own message, the root not being free). Collisions are not handled (`urdf_for_drake` removes them first). Links then no longer exist in the Drake
 model by name: the project finds its frames through the Pinocchio model (`drake_scene.drake_body_of`: the child
 body of the frame's moving parent joint), which the merge leaves in place.
 """
@@ -78,7 +79,8 @@ def merge_fixed_joints(xml: str) -> str:
     links = {l.get("name"): l for l in root.findall("link")}
     while True:
         fixed = next((j for j in root.findall("joint") if j.get("type") == "fixed"
-                      and j.find("parent").get("link") in links and j.find("child").get("link") in links), None)
+                      and j.find("parent").get("link") in links and j.find("child").get("link") in links
+                      and j.find("parent").get("link") != "world"), None)
         if fixed is None:
             break
         P, C = links[fixed.find("parent").get("link")], links[fixed.find("child").get("link")]
