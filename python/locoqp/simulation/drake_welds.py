@@ -16,7 +16,9 @@ For a fixed joint J from parent link P to child link C, with X_PC = (R, p) the j
 A fixed joint to a link named "world" is kept (Drake's world body: the weld that `DrakeStateMap` then rejects
 with its own message, the root not being free). Collisions are not handled (`urdf_for_drake` removes them first). Links then no longer exist in the Drake
 model by name: the project finds its frames through the Pinocchio model (`drake_scene.drake_body_of`: the child
-body of the frame's moving parent joint), which the merge leaves in place.
+body of the frame's moving parent joint), which the merge leaves in place. What is defined per Drake body
+follows the composite body: a `Drag` acts at the COM of a listed link's body, for a Talos foot now with its
+sole link's 0.01 kg (the README's mud walk: ZMP RMS +1.5 %).
 """
 
 from __future__ import annotations
