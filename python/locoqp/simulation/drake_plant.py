@@ -7,7 +7,8 @@
     plant.foot_contacts()["left"].normal_force_N, plant.cop_W(), plant.com_W()
 
 The scene (contact model, terrain, payloads) is described in `locoqp.simulation.drake_scene`. Stepping is
-Drake's `Simulator` advancing the discrete plant (SAP by default) by dt_sim per discrete update. Contact
+the discrete plant's own update (SAP by default) by dt_sim per update, run directly (as Drake's `Simulator`
+would run it, without its event scheduling; ``simulator_steps=True``: through the Simulator). Contact
 forces are the plant's sampled outputs: those of the last discrete step (use_sampled_output_ports), so
 reading them costs no extra contact solve.
 
@@ -59,11 +60,18 @@ class DrakePlant:
     visual_meshes: add the URDF's visuals, the terrain's, the feet's, payloads' and hoses' and a VTK renderer (video).
     joint_friction: apply the URDF's joint dry friction (``<dynamics friction>``, MuJoCo's frictionloss) as
     `locoqp.simulation.drake_friction` models it; False: none (Drake's own behaviour, for ablations).
+    merge_welds: each URDF fixed joint's child link lumped into its parent (`drake_welds`: the same rigid bodies,
+    Talos' standing step 0.86x the time); False: a Drake weld per fixed joint (for A/B).
+    simulator_steps: step through Drake's `Simulator` (``AdvanceTo``, one per control period); False (default):
+    the plant's discrete update run directly (``ExecuteForcedEvents`` on the plant's context, which in sampled
+    mode runs the same unrestricted update as the Simulator's periodic event: the same state and contact
+    results to the bit, without the Simulator's event scheduling), the time then set to k dt_sim.
     """
 
     def __init__(self, robot, terrain: Terrain | None = None, dt_sim: float = 0.001, control_dt: float | None = None,
                  noise: StateNoise | None = None, payloads=(), disturbances=(), contact: DrakeContactOptions | None = None,
-                 visual_meshes: bool = False, hoses=(), joint_friction: bool = True):
+                 visual_meshes: bool = False, hoses=(), joint_friction: bool = True, merge_welds: bool = True,
+                 simulator_steps: bool = False):
         from pydrake.systems.analysis import Simulator
 
         self.control_dt, self.n_substeps = check_rates(dt_sim, control_dt, 0.001, " (a discrete plant at 1 kHz or finer)")
@@ -76,7 +84,8 @@ class DrakePlant:
         if hoses and self.contact_options.approximation == "tamsi":
             raise ValueError("a Hose needs SAP's ball constraint: DrakeContactOptions.approximation must not be 'tamsi'")
         builder, plant, sg, inst, feet, terrain_ids = build_drake_scene(
-            robot, self.terrain, self.contact_options, dt_sim, self.payloads, with_visuals=visual_meshes)
+            robot, self.terrain, self.contact_options, dt_sim, self.payloads, with_visuals=visual_meshes,
+            merge_welds=merge_welds)
         self._hoses = [add_hose(plant, robot, inst, k, h, visual_meshes) for k, h in enumerate(self.hoses)]
         plant.Finalize()
         self._filter_robot_collisions(plant, sg, [inst] + [hz.instance for hz in self._hoses])
@@ -84,7 +93,9 @@ class DrakePlant:
         self.diagram = builder.Build()
         self.plant, self.scene_graph, self.instance = plant, sg, inst
         self._robot_instances = [inst]
-        self.simulator = Simulator(self.diagram)
+        self.simulator = Simulator(self.diagram)  # (it initializes the state at reset; `step` steps the plant itself)
+        self.simulator_steps = simulator_steps
+        self._execute_step = plant.ExecuteForcedEvents
         self.context = self.simulator.get_mutable_context()
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.map = DrakeStateMap(robot.model, plant, inst, robot.root_link)
@@ -122,6 +133,7 @@ class DrakePlant:
         self._reading = ContactReading()  # foot_contacts' buffer
         # the contact points per foot that _read_point_contacts sums (the rest of fn_points_N stays 0)
         self._n_points_buf = max(len(f.contact_points_F) for f in robot.feet.values())
+        self._flat_ground = not self.terrain.pieces  # the feet touch only the ground half-space (see _read_point_contacts)
         # the feet's geometries as the ints `contacts` names them (GeometryId.get_value()), as MuJoCo's geom ids
         self.foot_geom_ids = {s: np.array(sorted(int(g.get_value()) for g in ids)) for s, ids in feet.items()}
         self._side_of_id = {int(g.get_value()): k for g, k in self._geom_side.items()}
@@ -263,15 +275,25 @@ class DrakePlant:
         n0 = self._n_steps * self.n_substeps
         t0 = self.timer()
         try:
-            if self._pushes or self._drags or self.joint_friction is not None:
+            if self.simulator_steps:
+                if self._pushes or self._drags or self.joint_friction is not None:
+                    for i in range(self.n_substeps):
+                        if self._pushes or self._drags:
+                            self._apply_disturbances()
+                        if self.joint_friction is not None:
+                            self.joint_friction.apply(self.plant_context)
+                        self.simulator.AdvanceTo((n0 + i + 1) * self.dt_sim)
+                else:
+                    self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
+            else:  # the plant's own discrete step (its forced unrestricted update), then the time set as AdvanceTo sets it
+                pc, root, execute = self.plant_context, self.context, self._execute_step
                 for i in range(self.n_substeps):
                     if self._pushes or self._drags:
                         self._apply_disturbances()
                     if self.joint_friction is not None:
-                        self.joint_friction.apply(self.plant_context)
-                    self.simulator.AdvanceTo((n0 + i + 1) * self.dt_sim)
-            else:
-                self.simulator.AdvanceTo((n0 + self.n_substeps) * self.dt_sim)
+                        self.joint_friction.apply(pc)
+                    execute(pc, False)
+                    root.SetTime((n0 + i + 1) * self.dt_sim)
         except RuntimeError as e:  # SAP's (or TAMSI's) failure to solve the step's contact problem
             first = str(e).strip().split(". ")[0].splitlines()[0].rstrip(".") if str(e).strip() else type(e).__name__
             raise SimulationDiverged(f"Drake's step failed at t = {self.time:.4f} s: {first}") from None
@@ -426,10 +448,14 @@ class DrakePlant:
         """`read_contacts` for point contact: one pass over Drake's point pairs (six binding calls each, the
         geometries looked up by their int value), every sum in plain Python floats and lists, and the
         `ContactReading` written by one whole-array assignment per field (no ``clear``, no numpy element
-        access per contact). Per pair: fn = -f . nhat_BA (the same for either order, see `read_contacts`)."""
+        access per contact). Per pair: fn = -f . nhat_BA (the same for either order, see `read_contacts`); on
+        flat ground (a foot's only possible partner the half-space z <= 0, whose normal in W is exactly +z) the
+        normal is not read: fn = -f_z (the foot A) or +f_z (the foot B), what the dot product gives to the bit
+        (``_flat_ground = False``: always read)."""
         res = self._contact_results()
         point_of = self._point_of_id
         n_pts = self._n_points_buf
+        flat = self._flat_ground
         acc = ([0.0] * 7, [0.0] * 7)  # per foot: f_W (3), f_n, sum f_n p (3)
         fn_points = [[0.0] * n_pts, [0.0] * n_pts]
         count = [0, 0]
@@ -445,9 +471,12 @@ class DrakePlant:
                 sign = 1.0
             k, j = kp
             fx, fy, fz = info.contact_force().tolist()
-            nx, ny, nz = pp.nhat_BA_W.tolist()
             px, py, pz = info.contact_point().tolist()
-            fn = -(fx * nx + fy * ny + fz * nz)
+            if flat:  # nhat_BA = +z (the foot A) or -z (the foot B): -f . nhat_BA = sign fz, the same bits
+                fn = sign * fz
+            else:
+                nx, ny, nz = pp.nhat_BA_W.tolist()
+                fn = -(fx * nx + fy * ny + fz * nz)
             a = acc[k]
             a[0] += sign * fx
             a[1] += sign * fy
