@@ -174,8 +174,18 @@ void HessianFactor::formSchur(int m, const double* R, Eigen::Index ldR, double* 
           ns += supm[r] != 0;
         }
         if (ns == 0) continue;
+        // supported rows that are a run (e.g. the contact forces: the floating-base rows 0..5 only): the
+        // syrk reads R's rows in place, on the run's diagonal block of S, with no gather into Xc and no
+        // scatter from T (each entry of S gets the same sum, rounded the same way, as through T)
         if (2 * ns > m) {  // most rows: no compaction
           syrkColumnsScaledLowerAdd(m, nf, R, ldR, free_cols_.data(), scale, S, ldS);
+          LOCOQP_PROF(13)
+          continue;
+        }
+        const int r_lo = sup_idx_[0], span = sup_idx_[ns - 1] - r_lo + 1;
+        if (span == ns) {  // a run of rows: the compaction's sums, from R in place
+          syrkColumnsRootScaledLowerAdd(ns, nf, R + r_lo, ldR, free_cols_.data(), sqrt_inv_d_.data(),
+                                        S + r_lo + static_cast<Eigen::Index>(r_lo) * ldS, ldS);
           LOCOQP_PROF(13)
           continue;
         }

@@ -129,9 +129,13 @@ void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double*
   }
 }
 
-LOCOQP_MULTIVERSION
-void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const int* cols, const double* scale, double* S,
-                               long lds) {
+namespace {
+// kRoot: scale holds d^-1/2 per column of R (indexed by cols[l]), applied to both factors (the products
+// of the rows scaled first, as syrkLowerAdd of the scaled rows forms them); else 1 / d per listed column
+// (cols' order), applied to one factor.
+template <bool kRoot>
+__attribute__((always_inline)) inline void syrkColumnsScaled(int m, int k, const double* R, long ldr, const int* cols,
+                                                             const double* scale, double* S, long lds) {
   // 8 x 4 register tiles (two vectors of rows times four broadcast columns) below the diagonal
   for (int j0 = 0; j0 < m; j0 += 4) {
     const int nj = m - j0 < 4 ? m - j0 : 4;
@@ -141,15 +145,17 @@ void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const in
       const bool two = ni > 4;
       for (int l = 0; l < k; ++l) {
         const double* col = R + cols[l] * ldr;
-        const double sc = scale[l];
+        const double sc = kRoot ? scale[cols[l]] : scale[l];
         const double* bq = col + j0;
         const double c0 = bq[0] * sc, c1 = bq[1] * sc, c2 = bq[2] * sc, c3 = bq[3] * sc;
         v4d x;
         std::memcpy(&x, col + i0, sizeof(x));
+        if (kRoot) x *= sc;
         fmaTile4(x, c0, c1, c2, c3, a0, a1, a2, a3);
         if (two) {
           v4d y;
           std::memcpy(&y, col + i0 + 4, sizeof(y));
+          if (kRoot) y *= sc;
           fmaTile4(y, c0, c1, c2, c3, b0, b1, b2, b3);
         }
       }
@@ -158,6 +164,19 @@ void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const in
       addLowerTile8x4(acc, acc2, i0, j0, ni, nj, S, lds);
     }
   }
+}
+}  // namespace
+
+LOCOQP_MULTIVERSION
+void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const int* cols, const double* scale, double* S,
+                               long lds) {
+  syrkColumnsScaled<false>(m, k, R, ldr, cols, scale, S, lds);
+}
+
+LOCOQP_MULTIVERSION
+void syrkColumnsRootScaledLowerAdd(int m, int k, const double* R, long ldr, const int* cols, const double* root_scale,
+                                   double* S, long lds) {
+  syrkColumnsScaled<true>(m, k, R, ldr, cols, root_scale, S, lds);
 }
 
 namespace {

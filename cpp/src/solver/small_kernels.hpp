@@ -25,6 +25,12 @@ void syrkLowerAdd(int m, int k, const double* X, long ldx, double alpha, double*
 void syrkColumnsScaledLowerAdd(int m, int k, const double* R, long ldr, const int* cols, const double* scale, double* S,
                                long lds);
 
+/// S(lower) += (R(:, cols) diag(root_scale(cols))) (R(:, cols) diag(root_scale(cols)))': the same sums, in
+/// the same order and roundings, as syrkLowerAdd of the scaled columns added into S (root_scale indexed
+/// by R's column; the rest as syrkColumnsScaledLowerAdd).
+void syrkColumnsRootScaledLowerAdd(int m, int k, const double* R, long ldr, const int* cols, const double* root_scale,
+                                   double* S, long lds);
+
 /// S(lower) += X_+ X_+' - X_- X_-' with X = [X_+ X_-] packed col-major (ldx), X_+ the first kpos
 /// columns, X_- the next kneg. Rows of X must be readable up to round_up(m, 8) (padding zero; not
 /// written to S). Register tiles of 8 rows x 4 columns (a last 4-row one), no gathers or scaling in
