@@ -169,3 +169,53 @@ def test_the_decision_after_a_check_late_in_a_recovery_swing_is_the_re_aims_best
     assert after_check.swing_s >= planner.params.min_remaining_swing_s - 1e-12  # the re-aim's bound, not the 0.05 s left
     np.testing.assert_allclose(after_check.p_target_W, re_aim.p_target_W, atol=1e-12)
     assert after_check.steps_to_capture == re_aim.steps_to_capture and after_check.swing_side == re_aim.swing_side
+
+
+@pytest.mark.parametrize("hold_s", [0.0, 0.5])
+def test_a_standing_recovery_holds_the_zmp_at_the_touchdown_dcm_before_the_stance_midpoint(hold_s):
+    """touchdown_capture_hold_s: from 20 ms after the recovery step's touch-down the ZMP reference sits at the DCM
+    predicted at touch-down (inside the new support: its nearest point there), held for that long, then goes to the
+    midpoint of the two soles over settle_double_support_s. Off (0, the walking default) it goes from the stance sole
+    straight to the midpoint. The oracle: the midpoint of the stance sole and the step's target, the decision's
+    predicted DCM. No simulation."""
+    from locoqp.robots import Robot
+    from locoqp.scenarios.standing import SteppingStandingController
+
+    robot = Robot.load("atlas")
+    ctrl = SteppingStandingController(robot, touchdown_capture_hold_s=hold_s)
+    planner, stand = ctrl.ctrl.recovery_planner, ctrl.ctrl.core.plan_table
+    q = np.asarray(robot.q_nominal, dtype=float)
+    v = np.zeros(robot.nv)
+    v[0] = -0.45  # the base moving back: the DCM behind the heels
+    assert planner.check(stand, 0.0, q, v, False).triggered
+    rec = planner.replan(stand, 0.0, q, v)
+    d = planner.last_decision
+    assert d.capturable  # the DCM at touch-down inside the new support: the held ZMP is that DCM itself
+    td = float(rec.steps[0, 2])
+    ctrl.ctrl.core.set_plan(rec)
+    zmp = lambda t: np.asarray(ctrl.ctrl.references(t)[1], dtype=float)  # noqa: E731
+    p = planner.params
+    t_mid = td + (0.02 + hold_s if hold_s > 0 else 0.0) + p.settle_double_support_s
+    mid = zmp(t_mid + 0.5 * p.hold_s)
+    np.testing.assert_allclose(zmp(t_mid), mid, atol=1e-9)
+    assert np.linalg.norm(d.xi_touchdown_W - mid) > 0.05  # the two references differ by more than the tolerance
+    if hold_s > 0:
+        for t in (td + 0.02, td + 0.02 + 0.5 * hold_s, td + 0.02 + hold_s):
+            np.testing.assert_allclose(zmp(t), d.xi_touchdown_W, atol=1e-9)
+        # negative control: the same state with the setting off is elsewhere at those times
+        off = SteppingStandingController(robot, touchdown_capture_hold_s=0.0)
+        off.ctrl.recovery_planner.check(off.ctrl.core.plan_table, 0.0, q, v, False)
+        off.ctrl.core.set_plan(off.ctrl.recovery_planner.replan(off.ctrl.core.plan_table, 0.0, q, v))
+        assert np.linalg.norm(np.asarray(off.ctrl.references(td + 0.02 + 0.5 * hold_s)[1]) - d.xi_touchdown_W) > 0.02
+    else:
+        z = zmp(td + 0.5 * p.settle_double_support_s)  # halfway from the stance sole's z_s to the midpoint
+        np.testing.assert_allclose(z, 0.5 * (np.asarray(d.zmp_swing_W) + mid), atol=1e-9)
+
+
+def test_a_negative_touchdown_capture_hold_is_named():
+    from locoqp.control.walking import recovery_planner_params
+    from locoqp.errors import LocoqpInputError
+    from locoqp.robots import Robot
+
+    with pytest.raises(LocoqpInputError, match="touchdown_capture_hold_s"):
+        recovery_planner_params(Robot.load("atlas"), 0.9, touchdown_capture_hold_s=-0.1)

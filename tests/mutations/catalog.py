@@ -344,4 +344,9 @@ MUTATIONS = [
       (("cpp/bindings/mujoco_loop_module.cpp", "    if (t - S.since_s >= S.window_s) {\n",
         "    if (t - S.since_s >= S.window_s - 0.01) {\n"),),
       ("tests/test_plant_compiled_loop.py::test_push_trial_settles_on_the_same_tick_in_both_loops",)),
+    # ---------------------------------------------------------------- standing recovery: the ZMP held at the touch-down DCM
+    M("cpp-touchdown-capture-at-midpoint", "recovery plan: the ZMP held at the touch-down DCM",
+      "with touchdown_capture_hold_s the held ZMP is the stance midpoint instead of the predicted DCM (C++)",
+      (("cpp/src/control/recovery_planner.cpp", "    z_cap = hull_.nearestPoint(d.xi_touchdown_W);\n", "    z_cap = mid;\n"),),
+      ("tests/test_stepping_walking.py::test_a_standing_recovery_holds_the_zmp_at_the_touchdown_dcm_before_the_stance_midpoint[0.5]",)),
 ]

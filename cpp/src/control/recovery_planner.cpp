@@ -14,6 +14,8 @@ namespace {
 
 // the shortest swing time a landing is predicted with (s): a step at or past its planned touch-down lands now
 constexpr double kMinLandingTimeS = 1e-3;
+// touchdown_capture_hold_s: the ZMP reference goes from the stance sole to the captured DCM over this (s)
+constexpr double kTouchdownCaptureRampS = 0.02;
 
 void require(const char* name, double value, bool ok) {
   if (!ok) {
@@ -95,6 +97,8 @@ void RecoveryPlannerParams::validate() const {
           std::isfinite(min_replan_interval_s) && min_replan_interval_s >= 0.0);
   require("fit_hold_min_stagger_m", fit_hold_min_stagger_m,
           std::isfinite(fit_hold_min_stagger_m) && fit_hold_min_stagger_m >= 0.0);
+  require("touchdown_capture_hold_s", touchdown_capture_hold_s,
+          std::isfinite(touchdown_capture_hold_s) && touchdown_capture_hold_s >= 0.0);
 }
 
 RecoveryPlanner::RecoveryPlanner(std::shared_ptr<const RobotModel> model,
@@ -283,7 +287,20 @@ std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::replan(double t_s, cons
 
   // ZMP reference knots
   const bool shift = d.shift_s > 1e-6;
-  Eigen::VectorXd times(shift ? 5 : 4);
+  // a standing recovery with touchdown_capture_hold_s: from touch-down the ZMP at the DCM predicted there (inside the
+  // new support shrunk by margin_m), held, then to the midpoint (the DCM stops there instead of running on past a
+  // midpoint it is already beyond: see the file comment)
+  const bool capture = params_.touchdown_capture_hold_s > 0.0 && !from_walk_;
+  const double t_cap = t_td + kTouchdownCaptureRampS, t_cap_end = t_cap + params_.touchdown_capture_hold_s;
+  Eigen::Vector2d z_cap = mid;
+  if (capture) {
+    stepper_.feetPolygon(SolePose2{p_st, d.yaw_target_rad}, SolePose2{d.p_target_W, d.yaw_target_rad}, hull_,
+                         params_.stepper.margin_m);
+    z_cap = hull_.nearestPoint(d.xi_touchdown_W);
+  }
+  const double t_mid = capture ? t_cap_end + params_.settle_double_support_s : t_ds;
+  const double t_last = capture ? t_mid + params_.hold_s : t_end;
+  Eigen::VectorXd times((shift ? 5 : 4) + (capture ? 2 : 0));
   Eigen::Matrix2Xd knots(2, times.size());
   int k = 0;
   if (shift) {
@@ -294,9 +311,15 @@ std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::replan(double t_s, cons
   knots.col(k++) = d.zmp_swing_W;
   times(k) = t_td;
   knots.col(k++) = d.zmp_swing_W;
-  times(k) = t_ds;
+  if (capture) {
+    times(k) = t_cap;
+    knots.col(k++) = z_cap;
+    times(k) = t_cap_end;
+    knots.col(k++) = z_cap;
+  }
+  times(k) = t_mid;
   knots.col(k++) = mid;
-  times(k) = t_end;
+  times(k) = t_last;
   knots.col(k++) = mid;
 
   // the swing: from the sole now to the target, level with the stance sole, at the stance yaw

@@ -48,7 +48,12 @@
 ///     foot and lift-off and is re-aimed from where the sole is now;
 ///   - ZMP reference (piecewise linear): the ZMP now -> z_s on the stance sole (StepDecision::zmp_swing_W) over
 ///     the weight shift, held there until
-///     touch-down, then to the midpoint of the two soles over settle_double_support_s, held for hold_s;
+///     touch-down, then to the midpoint of the two soles over settle_double_support_s, held for hold_s; with
+///     touchdown_capture_hold_s (a standing recovery only) first, 20 ms after touch-down, at the DCM predicted at
+///     touch-down (inside the new support), held for that long: the DCM at touch-down of a large push lies beyond
+///     the midpoint, and a ZMP going straight to the midpoint lets it run on (Atlas stepping back after 110 N s
+///     from the front: 0.39 m behind the start at touch-down, a midpoint 0.28 m behind, a second and further steps
+///     each landing further behind the DCM until the fall; README, push section);
 ///   - the TVLQR: ZmpPlanner::plan (closed form at the constant COM height; the ARE solved once, at
 ///     construction) from the measured COM state x0 = [c; c_dot]; beyond its end the plan balances about the
 ///     final ZMP, i.e. the robot stands in its new stance;
@@ -106,6 +111,10 @@ struct RecoveryPlannerParams {
   /// only for a stance whose soles are at least this far apart along its heading (m, >= 0): sideways the nominal
   /// posture settles the COM over a sole that lands short of its target, the fitted one (to the target) does not
   double fit_hold_min_stagger_m = 0.1;
+  /// a standing recovery: from touch-down the ZMP reference at the DCM predicted there (StepDecision::xi_touchdown_W,
+  /// its nearest point in the new support shrunk by stepper.margin_m), held this long (s, >= 0; 0: off, the ZMP to the
+  /// midpoint at once), then to the midpoint over settle_double_support_s (see the file comment)
+  double touchdown_capture_hold_s = 0.0;
   Eigen::Matrix2d Q = Eigen::Matrix2d::Identity();  ///< the ZMP LQR's weights (zmp_planner.hpp)
   Eigen::Matrix2d R = Eigen::Matrix2d::Zero();
   /// Throws std::invalid_argument naming the first field out of range.
