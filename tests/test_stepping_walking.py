@@ -219,3 +219,29 @@ def test_a_negative_touchdown_capture_hold_is_named():
 
     with pytest.raises(LocoqpInputError, match="touchdown_capture_hold_s"):
         recovery_planner_params(Robot.load("atlas"), 0.9, touchdown_capture_hold_s=-0.1)
+
+
+def test_the_touchdown_capture_is_left_out_for_a_sideways_step_below_its_stagger():
+    """touchdown_capture_min_stagger_m: a sideways step (soles side by side after it) keeps the plain plan, the ZMP
+    from the stance sole straight to the midpoint; with no stagger threshold the same step holds the ZMP at the
+    touch-down DCM (the negative control). No simulation."""
+    from locoqp.robots import Robot
+    from locoqp.scenarios.standing import SteppingStandingController
+
+    robot = Robot.load("atlas")
+    q = np.asarray(robot.q_nominal, dtype=float)
+    v = np.zeros(robot.nv)
+    v[1] = 0.5  # the base moving left: a step of the left foot sideways
+    refs = {}
+    for stagger in (0.1, 0.0):
+        ctrl = SteppingStandingController(robot, touchdown_capture_hold_s=0.5, touchdown_capture_min_stagger_m=stagger)
+        planner, stand = ctrl.ctrl.recovery_planner, ctrl.ctrl.core.plan_table
+        assert planner.check(stand, 0.0, q, v, False).triggered
+        rec = planner.replan(stand, 0.0, q, v)
+        d = planner.last_decision
+        td = float(rec.steps[0, 2])
+        ctrl.ctrl.core.set_plan(rec)
+        refs[stagger] = (np.asarray(ctrl.ctrl.references(td + 0.2)[1], dtype=float), np.asarray(d.xi_touchdown_W))
+    assert d.capturable
+    np.testing.assert_allclose(refs[0.0][0], refs[0.0][1], atol=1e-9)  # no threshold: held at the DCM
+    assert np.linalg.norm(refs[0.1][0] - refs[0.1][1]) > 0.02  # below the threshold: on its way to the midpoint

@@ -109,6 +109,7 @@ void bindWalking(nb::module_& m) {
       .def_rw("fit_hold_posture", &RP::fit_hold_posture)
       .def_rw("fit_hold_min_stagger_m", &RP::fit_hold_min_stagger_m)
       .def_rw("touchdown_capture_hold_s", &RP::touchdown_capture_hold_s)
+      .def_rw("touchdown_capture_min_stagger_m", &RP::touchdown_capture_min_stagger_m)
       .def_rw("Q", &RP::Q)
       .def_rw("R", &RP::R);
 

@@ -99,6 +99,8 @@ void RecoveryPlannerParams::validate() const {
           std::isfinite(fit_hold_min_stagger_m) && fit_hold_min_stagger_m >= 0.0);
   require("touchdown_capture_hold_s", touchdown_capture_hold_s,
           std::isfinite(touchdown_capture_hold_s) && touchdown_capture_hold_s >= 0.0);
+  require("touchdown_capture_min_stagger_m", touchdown_capture_min_stagger_m,
+          std::isfinite(touchdown_capture_min_stagger_m) && touchdown_capture_min_stagger_m >= 0.0);
 }
 
 RecoveryPlanner::RecoveryPlanner(std::shared_ptr<const RobotModel> model,
@@ -290,7 +292,9 @@ std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::replan(double t_s, cons
   // a standing recovery with touchdown_capture_hold_s: from touch-down the ZMP at the DCM predicted there (inside the
   // new support shrunk by margin_m), held, then to the midpoint (the DCM stops there instead of running on past a
   // midpoint it is already beyond: see the file comment)
-  const bool capture = params_.touchdown_capture_hold_s > 0.0 && !from_walk_;
+  const double stagger_m = std::abs(yawRotation(d.yaw_target_rad).col(0).head<2>().dot(d.p_target_W - p_st));
+  const bool capture = params_.touchdown_capture_hold_s > 0.0 && !from_walk_ &&
+                       stagger_m >= params_.touchdown_capture_min_stagger_m;
   const double t_cap = t_td + kTouchdownCaptureRampS, t_cap_end = t_cap + params_.touchdown_capture_hold_s;
   Eigen::Vector2d z_cap = mid;
   if (capture) {
