@@ -106,11 +106,15 @@ def test_a_push_from_the_front_is_recovered_by_a_step_back_placed_from_the_inset
     atlas = Robot.load("atlas")
     push = PushSpec.named("front", 85.0, 0.5)
     half_length = 0.5 * float(np.ptp(np.asarray(StepLimits.from_robot(atlas).foot_polygon)[:, 0]))
+    # the step back as long as the gait's step (0.4 m) and no ZMP held at the touch-down DCM, as when this was measured
+    # (with the standing recovery's longer step and held ZMP the heel-edge prediction recovers 85 N s too)
+    measured = {"max_step_back_m": float(StepLimits.from_robot(atlas).max_step_length_m), "touchdown_capture_hold_s": 0.0}
     inset = push_trial(atlas, push, stepping=True, recover_s=2.0,
-                       stepping_overrides={"swing_zmp_heel_margin_m": half_length, "heel_inset_on_edge_only": True})
+                       stepping_overrides={**measured, "swing_zmp_heel_margin_m": half_length,
+                                           "heel_inset_on_edge_only": True})
     assert not inset["fell"] and inset["recovery_steps"] >= 1 and inset["fall_predicted_at_s"] is None
     edge = push_trial(atlas, push, stepping=True, recover_s=2.0,
-                      stepping_overrides={"swing_zmp_heel_margin_m": 0.0, "heel_inset_on_edge_only": False})
+                      stepping_overrides={**measured, "swing_zmp_heel_margin_m": 0.0, "heel_inset_on_edge_only": False})
     assert edge["fell"]
 
 
@@ -126,8 +130,25 @@ def test_a_step_back_settles_with_the_com_over_the_stance_when_the_hold_posture_
     half_length = 0.5 * float(np.ptp(np.asarray(StepLimits.from_robot(atlas).foot_polygon)[:, 0]))
     # the step back as long as the gait's step (0.4 m), as when this was measured
     inset = {"swing_zmp_heel_margin_m": half_length, "heel_inset_on_edge_only": True,
-             "max_step_back_m": float(StepLimits.from_robot(atlas).max_step_length_m)}
+             "max_step_back_m": float(StepLimits.from_robot(atlas).max_step_length_m), "touchdown_capture_hold_s": 0.0}
     fitted = push_trial(atlas, push, stepping=True, recover_s=2.5, stepping_overrides={**inset, "fit_hold_posture": True})
     assert fitted["recovered"] and fitted["recovery_steps"] >= 1 and fitted["com_error_m"] < 0.03
     nominal = push_trial(atlas, push, stepping=True, recover_s=2.5, stepping_overrides={**inset, "fit_hold_posture": False})
     assert not nominal["fell"] and nominal["settled_at_s"] is not None and nominal["com_error_m"] > 0.03
+
+
+def test_a_step_back_with_the_zmp_held_at_the_touchdown_dcm_recovers_what_either_alone_does_not():
+    """The standing recovery's defaults (standing_recovery_settings): Atlas steps back up to 0.5 m (1.25x its gait's
+    step) and, into the staggered stance, holds the ZMP at the touch-down DCM before the midpoint; it recovers 75 N s
+    and 110 N s from the front. The negative controls: the longer step without the held ZMP falls at 75 N s, the 0.4 m
+    step without it (the settings before) falls at 110 N s."""
+    from locoqp.scenarios.standing import push_trial
+
+    atlas = Robot.load("atlas")
+    off = {"touchdown_capture_hold_s": 0.0}
+    for impulse in (75.0, 110.0):
+        res = push_trial(atlas, PushSpec.named("front", impulse, 0.5), stepping=True)
+        assert res["recovered"] and res["recovery_steps"] >= 1 and res["fall_predicted_at_s"] is None, impulse
+    assert push_trial(atlas, PushSpec.named("front", 75.0, 0.5), stepping=True, stepping_overrides=off)["fell"]
+    short = {**off, "max_step_back_m": float(StepLimits.from_robot(atlas).max_step_length_m)}
+    assert push_trial(atlas, PushSpec.named("front", 110.0, 0.5), stepping=True, stepping_overrides=short)["fell"]

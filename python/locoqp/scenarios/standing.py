@@ -39,6 +39,10 @@ SETTLE_JOINT_RATE_RADPS = 0.2
 DEMO_FRACTION = 0.7
 DEMO_SPACING_S = 4.0  # between the demonstration's pushes (a trial settles within about 2 s of its push)
 DEMO_FIRST_S = 0.5
+# the standing recovery's step back (x the gait's step length: Atlas 0.5 m, Talos 0.375 m) and the time the ZMP is
+# held at the touch-down DCM after a step into a staggered stance (s; README, push section)
+STEP_BACK_FACTOR = 1.25
+TOUCHDOWN_CAPTURE_HOLD_S = 0.6
 
 
 def _own(obj, cls) -> bool:
@@ -102,10 +106,16 @@ def standing_recovery_settings(robot) -> dict:
     the step back placed from a swing ZMP predicted at the stance sole's centre when the plan holds it at the heel
     edge (swing_zmp_heel_margin_m = the sole's half length, heel_inset_on_edge_only: in single support the measured
     ZMP stays 5-8 cm ahead of that edge, the stance knee and hip at their torque limits), and the hold posture
-    fitted to the stance the step lands in (fit_hold_posture). README, push section: what each one measured."""
-    poly = np.asarray(StepLimits.from_robot(robot).foot_polygon, dtype=float)
+    fitted to the stance the step lands in (fit_hold_posture); a step back up to ``STEP_BACK_FACTOR`` x the gait's
+    step length, and into such a staggered stance (soles at least 0.1 m apart along the heading) the ZMP held at the
+    DCM predicted at touch-down for ``TOUCHDOWN_CAPTURE_HOLD_S`` before it goes to the stance midpoint
+    (touchdown_capture_hold_s: the longer step alone fell at pushes the 0.4 m one recovers, the DCM running on past
+    the midpoint). README, push section: what each one measured."""
+    limits = StepLimits.from_robot(robot)
+    poly = np.asarray(limits.foot_polygon, dtype=float)
     return {"swing_zmp_heel_margin_m": float(0.5 * np.ptp(poly[:, 0])), "heel_inset_on_edge_only": True,
-            "fit_hold_posture": True}
+            "fit_hold_posture": True, "max_step_back_m": float(STEP_BACK_FACTOR * limits.max_step_length_m),
+            "touchdown_capture_hold_s": TOUCHDOWN_CAPTURE_HOLD_S, "touchdown_capture_min_stagger_m": 0.1}
 
 
 class SteppingStandingController(SteppingOutputs):
