@@ -292,7 +292,10 @@ std::shared_ptr<const WalkingPlanTable> RecoveryPlanner::replan(double t_s, cons
   // a standing recovery with touchdown_capture_hold_s: from touch-down the ZMP at the DCM predicted there (inside the
   // new support shrunk by margin_m), held, then to the midpoint (the DCM stops there instead of running on past a
   // midpoint it is already beyond: see the file comment)
-  const double stagger_m = std::abs(yawRotation(d.yaw_target_rad).col(0).head<2>().dot(d.p_target_W - p_st));
+  // the stance's stagger along its heading before the step (the swing sole now) or after it (its target)
+  const Eigen::Vector2d heading = yawRotation(d.yaw_target_rad).col(0).head<2>();
+  const double stagger_m = std::max(std::abs(heading.dot(d.p_target_W - p_st)),
+                                    std::abs(heading.dot(q.feet[static_cast<std::size_t>(swing)].p_W - p_st)));
   const bool capture = params_.touchdown_capture_hold_s > 0.0 && !from_walk_ &&
                        stagger_m >= params_.touchdown_capture_min_stagger_m;
   const double t_cap = t_td + kTouchdownCaptureRampS, t_cap_end = t_cap + params_.touchdown_capture_hold_s;

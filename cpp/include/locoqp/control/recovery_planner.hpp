@@ -115,8 +115,9 @@ struct RecoveryPlannerParams {
   /// its nearest point in the new support shrunk by stepper.margin_m), held this long (s, >= 0; 0: off, the ZMP to the
   /// midpoint at once), then to the midpoint over settle_double_support_s (see the file comment)
   double touchdown_capture_hold_s = 0.0;
-  /// only for a step into a stance whose soles are at least this far apart along its heading (m, >= 0): sideways
-  /// the held ZMP cost Atlas pushes it recovered without it (README, push section)
+  /// only for a step into or out of a stance whose soles are at least this far apart along its heading (m, >= 0):
+  /// for a step sideways from side by side the held ZMP cost Atlas pushes it recovered without it; the step that
+  /// brings the feet together again after a step back keeps it (README, push section)
   double touchdown_capture_min_stagger_m = 0.0;
   Eigen::Matrix2d Q = Eigen::Matrix2d::Identity();  ///< the ZMP LQR's weights (zmp_planner.hpp)
   Eigen::Matrix2d R = Eigen::Matrix2d::Zero();
