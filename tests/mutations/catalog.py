@@ -390,4 +390,9 @@ MUTATIONS = [
       "the flat-ground read flips the normal's sign (fn = -sign f_z)",
       (("python/locoqp/simulation/drake_plant.py", "                fn = sign * fz\n", "                fn = -sign * fz\n"),),
       ("tests/test_drake_stepping.py::test_the_flat_ground_contact_read_is_the_general_read",)),
+    # ---------------------------------------------------------------- standing recovery: the ZMP held at the touch-down DCM
+    M("cpp-touchdown-capture-at-midpoint", "recovery plan: the ZMP held at the touch-down DCM",
+      "with touchdown_capture_hold_s the held ZMP is the stance midpoint instead of the predicted DCM (C++)",
+      (("cpp/src/control/recovery_planner.cpp", "    z_cap = hull_.nearestPoint(d.xi_touchdown_W);\n", "    z_cap = mid;\n"),),
+      ("tests/test_stepping_walking.py::test_a_standing_recovery_holds_the_zmp_at_the_touchdown_dcm_before_the_stance_midpoint[0.5]",)),
 ]
