@@ -4,10 +4,13 @@
     PYTHONPATH=python python bench/trace_run.py walk --robot atlas --steps 6 --speed 0.3 --duration 18 \\
         --push-direction 180 --push-phase 0.5 --impulse 40 --stepping
     PYTHONPATH=python python bench/trace_run.py stand --robot atlas --push 180:75@1.0 --stepping --duration 5
+    PYTHONPATH=python python bench/trace_run.py rough --robot atlas --seed 1 --sim drake
 
 The run is built as a sweep trial is (`locoqp.sweeps.adapter.trial_scenario`: the preset, the terrain of
-``--seed`` / ``--amplitude``, the push of the trial's [push] table) and run in the scenario's Python loop with an
-``on_tick`` that copies, per tick t (the loop's own log gives the rest):
+``--seed`` / ``--amplitude``, the push of the trial's [push] table) in the simulator of ``--sim`` (mujoco, the
+default, or drake: the same trial, controller and settings in Drake's plant, whose contact reading fills the same
+fields) and run in the scenario's Python loop with an ``on_tick`` that copies, per tick t (the loop's own log gives
+the rest):
 
 - ``fn_points_N`` (n, 2, P): the measured normal force of each contact point (corner) of [left, right] foot (N);
 - ``fn_feet_N`` (n, 2): the same reading's per-foot normal force (N);
@@ -250,6 +253,8 @@ def main(argv=None) -> int:
     ap.add_argument("--push-phase", type=float, default=0.0, help="gait phase in [0, 1) of the stride, with --impulse")
     ap.add_argument("--push-step", type=int, default=2, help="the stride's first footstep, with --impulse")
     ap.add_argument("--stepping", action="store_true", help="recover from the push by stepping")
+    ap.add_argument("--sim", choices=("mujoco", "drake"), default="mujoco",
+                    help="simulator of the traced run (default mujoco; drake needs the drake extra)")
     ap.add_argument("--out", help="the trace's .npz (default: none written)")
     args = ap.parse_args(argv)
     if args.seed < 0:
@@ -260,7 +265,7 @@ def main(argv=None) -> int:
             ap.error(f"--{name}: expected a finite non-negative number, got {v}")
     if args.out and not os.path.isdir(os.path.dirname(os.path.abspath(args.out))):
         ap.error(f"--out: the folder of {args.out!r} does not exist")
-    options = {"duration_s": args.duration, "steps": args.steps, "speed_mps": args.speed}
+    options = {"duration_s": args.duration, "steps": args.steps, "speed_mps": args.speed, "simulator": args.sim}
     try:
         params = trial_params(args)
     except ValueError as e:

@@ -1,6 +1,7 @@
 """bench/trace_run.py's per-tick trace is the run it traces: on a short flat walk, its corner forces sum to the
 run's per-foot force and its touch-downs are the run's (the same trial run untraced, and the first tick of the
-trace's own forces above the contact threshold after mid swing)."""
+trace's own forces above the contact threshold after mid swing). With ``--sim drake`` it traces the trial in
+Drake's plant: the untraced Drake trial's log, to the bit, and not MuJoCo's."""
 
 from __future__ import annotations
 
@@ -58,3 +59,27 @@ def test_summary_names_each_step_and_the_torque_limits(traced):
     assert "ended by completed" in text
     assert text.count("touch-down ") == 2
     assert "at the torque limit: none" in text
+
+
+def test_sim_drake_traces_the_drake_trial():
+    pytest.importorskip("pydrake", reason="the drake extra (pip install '.[drake]') is part of the test extra")
+    robot = Robot.load("talos")
+    options = {"steps": None, "duration_s": 0.3, "speed_mps": None}
+    params = {"push": {"direction_deg": 180.0, "impulse_Ns": 20.0, "time_s": 0.1, "stepping": 0}}
+    result, tr, _ = trace_run.trace(robot, "stand", params, dict(options, simulator="drake"))
+    untraced = trial_scenario(robot, "stand", params, dict(options, simulator="drake"))
+    log = untraced.run().log.arrays()
+    assert type(untraced.plant).__name__ == "DrakePlant"
+    assert len(tr["t_s"]) == len(log["t_s"]) == 300
+    np.testing.assert_array_equal(tr["f_W_feet"], log["f_W_feet"])
+    np.testing.assert_array_equal(tr["tau"], log["tau"])
+    np.testing.assert_allclose(tr["fn_points_N"].sum(axis=2), tr["fn_feet_N"], rtol=1e-9, atol=1e-6)
+    _, mujoco, _ = trace_run.trace(robot, "stand", params, options)  # the negative control: the default simulator
+    assert np.abs(mujoco["fn_feet_N"] - tr["fn_feet_N"]).max() > 1.0  # N: two contact models, not one run
+
+
+def test_sim_option_rejects_an_unknown_simulator(capsys):
+    with pytest.raises(SystemExit) as e:
+        trace_run.main(["stand", "--sim", "bullet"])
+    assert e.value.code == 2
+    assert "--sim: invalid choice: 'bullet'" in capsys.readouterr().err
