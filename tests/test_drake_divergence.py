@@ -1,5 +1,7 @@
 """A simulated robot that diverges is a fall, in Drake as in MuJoCo: the loop ends with ``fell`` and a reason,
-never with an exception; a run that does not fall is not flagged. Drake's free-body quaternions stay unit."""
+never with an exception; a run that does not fall is not flagged. Drake's free-body quaternions stay unit.
+On a height field (compliant hydroelastic foot spheres) Drake's standing robot sinks about what it sinks on
+flat ground (point contacts), not the 0.5 mm of the fixed modulus that let Atlas' stance foot rock every tick."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from locoqp.scenarios import standing
 from locoqp.scenarios.runner import run_loop
 from locoqp.simulation import Push, make_plant
 from locoqp.simulation.drake_plant import QUATERNION_NORM_TOLERANCE
+from locoqp.simulation.terrain import Terrain
 
 pytest.importorskip("pydrake", reason="the drake extra (pip install '.[drake]') is part of the test extra")
 
@@ -68,3 +71,27 @@ def test_drake_quaternion_stays_unit_while_spinning(atlas):
         assert abs(n - 1.0) <= 2 * QUATERNION_NORM_TOLERANCE
     q1, _ = plant.true_state()
     assert abs(np.linalg.norm(q1[3:7]) - 1.0) <= 2 * QUATERNION_NORM_TOLERANCE
+
+
+def _standing_sink_m(robot, terrain) -> np.ndarray:
+    """Each foot corner's depth below the terrain (m) after 0.3 s of standing in Drake on ``terrain``."""
+    plant = make_plant(robot, "drake", terrain=terrain)
+    plant.reset(robot.q_nominal)
+    out = run_loop(plant, robot, standing.standing_controller(robot), 0.3, scenario="stand")
+    assert not out.fell
+    q, _ = plant.true_state()
+    P = np.concatenate(list(robot.contact_points_world(q).values()))
+    return terrain.height(P[:, 0], P[:, 1]) - P[:, 2]
+
+
+def test_drake_feet_on_a_height_field_sink_about_as_on_flat_ground(atlas):
+    """The robot starts on the height field's flat patch, so both stands are on the plane z = 0: the rough one
+    through the compliant hydroelastic spheres (modulus from the weight: 0.094 mm measured), the flat one
+    through the point contacts (delta = 0.03 mm by construction). With the fixed 3e8 Pa modulus used before,
+    0.58 mm."""
+    delta = make_plant(atlas, "drake").contact_options.static_penetration_m
+    flat = _standing_sink_m(atlas, Terrain.flat())
+    rough = _standing_sink_m(atlas, Terrain.rough(seed=0))
+    assert np.all(flat > 0) and np.all(rough > 0)  # every corner carries
+    assert np.mean(flat) == pytest.approx(delta, rel=0.05)
+    assert delta < np.mean(rough) < 4 * delta, np.mean(rough)

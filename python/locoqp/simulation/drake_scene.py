@@ -20,7 +20,8 @@ What the scene contains (the Drake counterpart of `locoqp.simulation.scene`):
   surface as MuJoCo's (`drake_meshes.height_field_obj`). Drake's point contact would see only a mesh's
   convex hull, so with a height field the contact model is hydroelastic: the terrain is rigid
   hydroelastic and the foot spheres are compliant hydroelastic spheres (modulus
-  `sphere_hydroelastic_modulus_Pa`), each giving a small pressure patch instead of a point;
+  `sphere_hydroelastic_modulus_Pa`, from the robot's weight as the point stiffness is), each giving a small
+  pressure patch instead of a point;
 - payloads (`Payload`) as rigid bodies welded to links; hoses (`Hose`): see `drake_hose`;
 - with visuals (for video): the URDF's visuals, the ground, terrain, feet, payloads, and a VTK renderer.
 
@@ -67,8 +68,15 @@ class DrakeContactOptions:
     relaxation_time_s: SAP's dissipation time scale tau_d (normal force k (phi - tau_d phidot) with phi the
     penetration); hunt_crossley_dissipation_s_per_m: TAMSI's.
     hydroelastic_modulus_Pa, hydro_box_thickness_m, hydro_resolution_m: the compliant foot boxes.
-    sphere_hydroelastic_modulus_Pa: the foot spheres' modulus on a height field (3e8 Pa: a 90 kg robot on
-    8 spheres sinks about 0.2 mm, as with the point contacts).
+    sphere_hydroelastic_modulus_Pa: the foot spheres' modulus E on a height field. None (the default): derived
+    from the robot's weight by `for_weight`, as the point stiffness is: an exact sphere of modulus E pressed d
+    into a rigid plane carries F = pi E d^2 (d << r: the pressure E (depth into the sphere) / r over the cut
+    disk of radius sqrt(2 r d)), so E = W / (n pi delta^2) is the modulus at which it would sink delta: 6.4e10
+    Pa Atlas, 3.9e10 Pa Talos. Drake's tessellated sphere (resolution hint r / 2) carries less at a depth:
+    standing, both robots sink 0.094 mm at it (3.1 delta), against 0.58 / 0.48 mm (Atlas / Talos) with the
+    fixed 3e8 Pa used before. Why (measured, README): at 3e8 Pa the stance foot in single support rocked from
+    its inner to its outer corners and back every 1 ms tick (the ankle roll torque flipping by 150 N m), and
+    Atlas fell on rough seed 1 where MuJoCo walks; from 1e9 Pa up the rocking is gone.
     """
 
     model: str = "point"
@@ -82,7 +90,7 @@ class DrakeContactOptions:
     hydroelastic_modulus_Pa: float = 5.0e6
     hydro_box_thickness_m: float = 0.02
     hydro_resolution_m: float = 0.02
-    sphere_hydroelastic_modulus_Pa: float = 3.0e8
+    sphere_hydroelastic_modulus_Pa: float | None = None
 
     def __post_init__(self):
         if self.model not in ("point", "hydroelastic"):
@@ -94,22 +102,28 @@ class DrakeContactOptions:
             raise ValueError("DrakeContactOptions.sap_near_rigid_threshold must be >= 0 and finite, got "
                              f"{self.sap_near_rigid_threshold!r}")
         for k in ("sphere_radius_m", "point_stiffness_N_per_m", "static_penetration_m", "relaxation_time_s",
-                  "hydroelastic_modulus_Pa", "hydro_box_thickness_m", "hydro_resolution_m"):
+                  "hydroelastic_modulus_Pa", "hydro_box_thickness_m", "hydro_resolution_m",
+                  "sphere_hydroelastic_modulus_Pa"):
             x = getattr(self, k)
-            if x is None and k == "point_stiffness_N_per_m":
+            if x is None and k in ("point_stiffness_N_per_m", "sphere_hydroelastic_modulus_Pa"):
                 continue
             if not (np.isfinite(x) and x > 0):
                 raise ValueError(f"DrakeContactOptions.{k} must be positive and finite, got {x!r}")
 
 
     def for_weight(self, weight_N: float, n_spheres: int) -> "DrakeContactOptions":
-        """These options with the point stiffness resolved: as given, or k = weight_N / (n_spheres delta)."""
-        if self.point_stiffness_N_per_m is not None:
+        """These options with the point stiffness and the spheres' hydroelastic modulus resolved: as given, or
+        k = weight_N / (n_spheres delta) and E = weight_N / (n_spheres pi delta^2)."""
+        if self.point_stiffness_N_per_m is not None and self.sphere_hydroelastic_modulus_Pa is not None:
             return self
         if not (weight_N > 0 and n_spheres > 0):
             raise ValueError(f"DrakeContactOptions.for_weight: weight_N and n_spheres must be positive, got "
                              f"{weight_N!r}, {n_spheres!r}")
-        return replace(self, point_stiffness_N_per_m=float(weight_N) / (n_spheres * self.static_penetration_m))
+        per_sphere_N, delta = float(weight_N) / n_spheres, self.static_penetration_m
+        k = self.point_stiffness_N_per_m
+        E = self.sphere_hydroelastic_modulus_Pa
+        return replace(self, point_stiffness_N_per_m=per_sphere_N / delta if k is None else k,
+                       sphere_hydroelastic_modulus_Pa=per_sphere_N / (np.pi * delta ** 2) if E is None else E)
 
 
 def urdf_for_drake(xml: str, visuals: bool = False) -> str:
