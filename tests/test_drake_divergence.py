@@ -86,12 +86,12 @@ def _standing_sink_m(robot, terrain) -> np.ndarray:
 
 def test_drake_feet_on_a_height_field_sink_about_as_on_flat_ground(atlas):
     """The robot starts on the height field's flat patch, so both stands are on the plane z = 0: the rough one
-    through the compliant hydroelastic spheres (modulus from the weight: 0.094 mm measured), the flat one
+    through the compliant hydroelastic spheres (modulus from the weight: 0.044 mm measured), the flat one
     through the point contacts (delta = 0.03 mm by construction). With the fixed 3e8 Pa modulus used before,
-    0.58 mm."""
+    0.58 mm; with the exact sphere's W / (n pi delta^2), 0.094 mm."""
     delta = make_plant(atlas, "drake").contact_options.static_penetration_m
     flat = _standing_sink_m(atlas, Terrain.flat())
     rough = _standing_sink_m(atlas, Terrain.rough(seed=0))
     assert np.all(flat > 0) and np.all(rough > 0)  # every corner carries
     assert np.mean(flat) == pytest.approx(delta, rel=0.05)
-    assert delta < np.mean(rough) < 4 * delta, np.mean(rough)
+    assert delta < np.mean(rough) < 2 * delta, np.mean(rough)

@@ -252,7 +252,7 @@ MUTATIONS = [
     M("drake-sphere-modulus-fixed", "Drake rough-ground contact stiffness",
       "the foot spheres' hydroelastic modulus is the fixed 3e8 Pa again, not derived from the weight",
       (("python/locoqp/simulation/drake_scene.py",
-        "sphere_hydroelastic_modulus_Pa=per_sphere_N / (np.pi * delta ** 2) if E is None else E)",
+        "sphere_hydroelastic_modulus_Pa=np.pi * per_sphere_N / delta ** 2 if E is None else E)",
         "sphere_hydroelastic_modulus_Pa=3.0e8 if E is None else E)"),),
       ("tests/test_drake_divergence.py::test_drake_feet_on_a_height_field_sink_about_as_on_flat_ground",)),
     M("trace-run-sim-ignored", "trace_run traces the run of its simulator",

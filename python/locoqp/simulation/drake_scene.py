@@ -69,14 +69,15 @@ class DrakeContactOptions:
     penetration); hunt_crossley_dissipation_s_per_m: TAMSI's.
     hydroelastic_modulus_Pa, hydro_box_thickness_m, hydro_resolution_m: the compliant foot boxes.
     sphere_hydroelastic_modulus_Pa: the foot spheres' modulus E on a height field. None (the default): derived
-    from the robot's weight by `for_weight`, as the point stiffness is: an exact sphere of modulus E pressed d
-    into a rigid plane carries F = pi E d^2 (d << r: the pressure E (depth into the sphere) / r over the cut
-    disk of radius sqrt(2 r d)), so E = W / (n pi delta^2) is the modulus at which it would sink delta: 6.4e10
-    Pa Atlas, 3.9e10 Pa Talos. Drake's tessellated sphere (resolution hint r / 2) carries less at a depth:
-    standing, both robots sink 0.094 mm at it (3.1 delta), against 0.58 / 0.48 mm (Atlas / Talos) with the
-    fixed 3e8 Pa used before. Why (measured, README): at 3e8 Pa the stance foot in single support rocked from
-    its inner to its outer corners and back every 1 ms tick (the ankle roll torque flipping by 150 N m), and
-    Atlas fell on rough seed 1 where MuJoCo walks; from 1e9 Pa up the rocking is gone.
+    from the robot's weight by `for_weight`, as the point stiffness is, E = pi W / (n delta^2) (Atlas 6.3e11 Pa,
+    Talos 3.8e11 Pa). An exact sphere of modulus E pressed d into a rigid plane carries F = pi E d^2 (d << r: the
+    pressure E (depth into the sphere) / r over the cut disk of radius sqrt(2 r d)), so W / (n pi delta^2)
+    would sink it delta; Drake's tessellated sphere (resolution hint r / 2) carries less near its tip: standing
+    on the plane, both robots sank 0.094 mm (3.1 delta) at that modulus, and sink 0.044 mm at pi^2 times it
+    (1.5 delta; MuJoCo's own static penetrations are 0.014-0.044 mm), against 0.58 / 0.48 mm (Atlas / Talos)
+    with the fixed 3e8 Pa used before. Why (measured, README): at 3e8 Pa the stance foot in single support
+    rocked from its inner to its outer corners and back every 1 ms tick (the ankle roll torque flipping by
+    about 150 N m), and Atlas fell on rough seed 1 where MuJoCo walks; from 1e9 Pa up the rocking is gone.
     """
 
     model: str = "point"
@@ -113,7 +114,7 @@ class DrakeContactOptions:
 
     def for_weight(self, weight_N: float, n_spheres: int) -> "DrakeContactOptions":
         """These options with the point stiffness and the spheres' hydroelastic modulus resolved: as given, or
-        k = weight_N / (n_spheres delta) and E = weight_N / (n_spheres pi delta^2)."""
+        k = weight_N / (n_spheres delta) and E = pi weight_N / (n_spheres delta^2)."""
         if self.point_stiffness_N_per_m is not None and self.sphere_hydroelastic_modulus_Pa is not None:
             return self
         if not (weight_N > 0 and n_spheres > 0):
@@ -123,7 +124,7 @@ class DrakeContactOptions:
         k = self.point_stiffness_N_per_m
         E = self.sphere_hydroelastic_modulus_Pa
         return replace(self, point_stiffness_N_per_m=per_sphere_N / delta if k is None else k,
-                       sphere_hydroelastic_modulus_Pa=per_sphere_N / (np.pi * delta ** 2) if E is None else E)
+                       sphere_hydroelastic_modulus_Pa=np.pi * per_sphere_N / delta ** 2 if E is None else E)
 
 
 def urdf_for_drake(xml: str, visuals: bool = False) -> str:
