@@ -130,6 +130,44 @@ def test_a_second_recovery_step_from_a_walk_stays_within_the_follow_up_width_and
                                      walking_follow_up_max_step_width_m=0.0) > limit + 0.1
 
 
+# The walking push grid's cell of Talos pushed 25 N s from 135 deg at phase 0 of the stride from footstep 2
+# (sweeps/pushes_walking_stepping_talos.toml): four recovery steps leave the feet 0.63 m apart, and the walk
+# re-planned from there closes that stance first
+TALOS_WIDE_STANCE_CELL = {"push": {"direction_deg": 135.0, "impulse_Ns": 25.0, "phase": 0.0, "step": 2, "stepping": 1}}
+# the walk on from a recovery stance wider than the gait with the gait's first weight shift (1 s)
+NO_WIDE_STANCE_SHIFT = {"wide_stance_initial_double_support_s": None}
+
+
+def _grid_cell_walk(params: dict, walking=None, duration_s: float = 9.0):
+    """The metrics of a walking push grid trial (0.3 m/s, 6 steps) as the sweep runs it, the first duration_s;
+    walking: [walking] values of the robot replaced."""
+    import dataclasses
+
+    from locoqp.robots import Robot
+    from locoqp.sweeps.adapter import trial_scenario
+
+    rob = Robot.load("talos")
+    if walking:
+        rob.walking = dataclasses.replace(rob.walking, **walking)
+    options = {"duration_s": duration_s, "steps": 6, "speed_mps": 0.3}
+    result = trial_scenario(rob, "walk", params, options).prepare().run()
+    assert result.error is None
+    return result.metrics
+
+
+def test_the_walk_on_from_a_wide_recovery_stance_lifts_the_far_foot_early_and_goes_on():
+    """Talos' [walking] wide_stance_initial_double_support_s (0.5 s): the walk re-planned from the 0.63 m stance
+    lifts the far foot while the COM is still on its way to the stance foot, and goes on. The negative control, the
+    gait's 1 s weight shift: the far leg reaches its hip roll limit before the pelvis is over the stance foot and the
+    walk on falls (at 8.35 s; the grid cell fell, README)."""
+    from locoqp.robots import Robot
+
+    assert Robot.load("talos").walking.wide_stance_initial_double_support_s == pytest.approx(0.5)
+    m = _grid_cell_walk(TALOS_WIDE_STANCE_CELL)
+    assert not m.fell and m.recovery_steps >= 3
+    assert _grid_cell_walk(TALOS_WIDE_STANCE_CELL, NO_WIDE_STANCE_SHIFT).fell
+
+
 def test_a_follow_up_recovery_width_below_the_least_step_width_is_named():
     from locoqp.control.walking import recovery_planner_params
     from locoqp.errors import LocoqpInputError

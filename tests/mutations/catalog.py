@@ -344,4 +344,10 @@ MUTATIONS = [
       (("cpp/bindings/mujoco_loop_module.cpp", "    if (t - S.since_s >= S.window_s) {\n",
         "    if (t - S.since_s >= S.window_s - 0.01) {\n"),),
       ("tests/test_plant_compiled_loop.py::test_push_trial_settles_on_the_same_tick_in_both_loops",)),
+    # ---------------------------------------------------------------- walking push recovery: the walk on
+    M("walk-on-wide-stance-full-shift", "walking push recovery: the walk on from a wide recovery stance",
+      "the walk re-planned from a recovery stance wider than the gait keeps the gait's 1 s first weight shift",
+      (("python/locoqp/scenarios/walking.py",
+        "        return StepLimits.from_robot(self.robot, initial_double_support_s=float(ds))\n", "        return limits\n"),),
+      ("tests/test_stepping_walking.py::test_the_walk_on_from_a_wide_recovery_stance_lifts_the_far_foot_early_and_goes_on",)),
 ]

@@ -183,6 +183,10 @@ class WalkingLimits:
     # m: the steps of such a recovery after its first one at most this wide (None: as the first;
     # RecoveryPlannerParams.walking_follow_up_max_step_width_m)
     max_follow_up_recovery_step_width: float | None = None
+    # s: the first weight shift of the walk re-planned to the goal after a recovery that left the feet wider apart
+    # sideways than max_step_width (None: initial_double_support_s); a shorter one lifts the far foot while the COM is
+    # still on its way to the stance foot (locoqp.scenarios.walking)
+    wide_stance_initial_double_support_s: float | None = None
     toe_off_pitch: float = 0.0  # rad: heel lift of the trailing foot when climbing (0: none; see planning.toe_off)
     toe_off_duration_s: float = 0.3
     toe_landing_pitch: float = 0.0  # rad: toes-down pitch of a foot landing on a lower tread (0: flat landing)

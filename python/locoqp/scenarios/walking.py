@@ -303,13 +303,31 @@ class WalkingScenarioController(SteppingOutputs):
             # a recovery step may leave the feet wider apart than the gait: close the stance first (planned from the
             # wide stance as it is, the walk creeps to the goal in dozens of short steps)
             plan = self.ctrl.plan_to_goal(self.goal, q, v, t, close_wide_stance=True, com_height_m=self.com_height_m,
-                                          zmp_planner=zmp_planner(self.robot, self.com_height_m))
+                                          zmp_planner=zmp_planner(self.robot, self.com_height_m),
+                                          limits=self._walk_on_limits(q))
         except (FootstepPlanningError, PostureIkError):
             self._replan_retry_at_s = t + REPLAN_RETRY_S  # stay in the recovery stance (it balances), try again later
             return
         self._done_before.extend(r for r in self.records if r.completed)
         self._track(plan.footsteps)
         self._recovery_end_s = None
+
+    def _walk_on_limits(self, q) -> StepLimits:
+        """The step limits of the walk re-planned after a recovery at q: the robot's, with its [walking]
+        wide_stance_initial_double_support_s as the first weight shift when the feet are farther apart sideways (in
+        the left foot's frame) than max_step_width_m. From a stance that wide the far leg reaches its hip roll limit
+        before the pelvis is over the stance foot (Talos: 0.52 rad with the feet 0.6 m apart, README): its foot lifts
+        off while the COM is still moving toward the stance foot rather than standing over it."""
+        limits = StepLimits.from_robot(self.robot)
+        ds = self.robot.walking.wide_stance_initial_double_support_s
+        if ds is None:
+            return limits
+        left, right = self.ctrl.measured_feet(q)
+        c, s = math.cos(left.yaw), math.sin(left.yaw)
+        d = np.asarray(right.position[:2], dtype=float) - np.asarray(left.position[:2], dtype=float)
+        if s * d[0] - c * d[1] <= limits.max_step_width_m:  # the lateral distance FootstepPlanner._closing_step reads
+            return limits
+        return StepLimits.from_robot(self.robot, initial_double_support_s=float(ds))
 
     def _track(self, fp):
         """Step records and their settle times for the footstep plan ``fp`` (from its first step)."""
