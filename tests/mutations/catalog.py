@@ -406,4 +406,10 @@ MUTATIONS = [
       "with touchdown_capture_hold_s the held ZMP is the stance midpoint instead of the predicted DCM (C++)",
       (("cpp/src/control/recovery_planner.cpp", "    z_cap = hull_.nearestPoint(d.xi_touchdown_W);\n", "    z_cap = mid;\n"),),
       ("tests/test_stepping_walking.py::test_a_standing_recovery_holds_the_zmp_at_the_touchdown_dcm_before_the_stance_midpoint[0.5]",)),
+    # ---------------------------------------------------------------- walking push recovery: the walk on
+    M("walk-on-wide-stance-full-shift", "walking push recovery: the walk on from a wide recovery stance",
+      "the walk re-planned from a recovery stance wider than the gait keeps the gait's 1 s first weight shift",
+      (("python/locoqp/scenarios/walking.py",
+        "        return StepLimits.from_robot(self.robot, initial_double_support_s=float(ds))\n", "        return limits\n"),),
+      ("tests/test_stepping_walking.py::test_the_walk_on_from_a_wide_recovery_stance_lifts_the_far_foot_early_and_goes_on",)),
 ]
