@@ -47,11 +47,23 @@ void check_configuration(const Eigen::Ref<const Eigen::VectorXd>& q, Eigen::Inde
 
 using VectorRef = Eigen::Ref<const Eigen::VectorXd>;
 
-/// The forward passes of RNEA at zero acceleration (C(q, v), Featherstone's RNEA with q_ddot = 0, as pinocchio's
-/// NLEForwardStep) and of the CRBA in the WORLD convention (pinocchio's CrbaWorldConventionForwardStep), in one
-/// visit per joint: the joint's kinematics calc(q, v) gives the placement and motion subspace both passes use, so
-/// they are evaluated once (and liMi composed once) instead of twice. Same operations in the same order as the two
-/// pinocchio passes: the results are the same numbers.
+/// A joint's bias acceleration c(q, v) (pinocchio's jdata.c(), in the joint frame) added to a WORLD-frame spatial
+/// acceleration: X_0i c. Nothing for the joints whose bias is identically zero (revolute, free flyer, ...).
+template <typename Bias>
+void addJointBias(pinocchio::Motion& oa, const pinocchio::SE3& oMi, const Bias& c) {
+  oa += oMi.act(c);
+}
+template <typename S, int O>
+void addJointBias(pinocchio::Motion&, const pinocchio::SE3&, const pinocchio::MotionZeroTpl<S, O>&) {}
+
+/// The forward passes of RNEA at zero acceleration (C(q, v), Featherstone's RNEA with q_ddot = 0) and of the CRBA in
+/// the WORLD convention (pinocchio's CrbaWorldConventionForwardStep), in one visit per joint. The RNEA runs in the
+/// WORLD frame too (spatial vectors at the world origin, as pinocchio's RNEA derivatives do), on what the CRBA pass
+/// computes anyway: the joint's columns of the world Jacobian oS_i = X_0i S_i and its body's inertia oI_i = X_0i I_i:
+///   ov_i = ov_parent + oS_i q_dot_i,   oa_i = oa_parent + ov_i x (oS_i q_dot_i) + X_0i c_i   (oa_0 = -g),
+///   of_i = oI_i oa_i + ov_i x* (oI_i ov_i),
+/// so no spatial transform between parent and child frames (pinocchio's local RNEA applies two per joint, X_i,parent
+/// to v and a, and one in the backward pass). The same quantities up to round-off: the frame changes, not the physics.
 struct FusedForwardStep : pinocchio::fusion::JointUnaryVisitorBase<FusedForwardStep> {
   typedef boost::fusion::vector<const pinocchio::Model&, pinocchio::Data&, const VectorRef&, const VectorRef&> ArgsType;
 
@@ -67,41 +79,46 @@ struct FusedForwardStep : pinocchio::fusion::JointUnaryVisitorBase<FusedForwardS
       data.oMi[i] = data.oMi[parent] * data.liMi[i];
     else
       data.oMi[i] = data.liMi[i];
-    // RNEA: body velocity, bias acceleration (gravity included through a_gf[0] = -g), body force at q_ddot = 0
-    data.v[i] = jdata.v();
-    if (parent > 0) data.v[i] += data.liMi[i].actInv(data.v[parent]);
-    data.a_gf[i] = jdata.c() + (data.v[i] ^ jdata.v());
-    data.a_gf[i] += data.liMi[i].actInv(data.a_gf[parent]);
-    data.f[i] = model.inertias[i] * data.a_gf[i] + model.inertias[i].vxiv(data.v[i]);
     // CRBA (WORLD): the joint's columns of the world Jacobian and its body's inertia in W
-    jmodel.jointExtendedModelCols(data.J) = data.oMi[i].act(jdata.S());
+    auto J_cols = jmodel.jointCols(data.J);
+    J_cols = data.oMi[i].act(jdata.S());
     data.oYcrb[i] = data.oMi[i].act(model.inertias[i]);
+    // RNEA in W: body velocity, bias acceleration (gravity included through oa_gf[0] = -g), body force at q_ddot = 0
+    const pinocchio::Motion vJ_W(J_cols * jmodel.jointVelocitySelector(v));
+    data.ov[i] = data.ov[parent] + vJ_W;
+    data.oa_gf[i] = data.oa_gf[parent] + (data.ov[i] ^ vJ_W);
+    addJointBias(data.oa_gf[i], data.oMi[i], jdata.c());
+    data.of[i] = data.oYcrb[i] * data.oa_gf[i] + data.oYcrb[i].vxiv(data.ov[i]);
   }
 };
 
-/// The backward passes of both, in one visit per joint: pinocchio's own NLEBackwardStep (C's entries of the joint,
-/// the force passed to the parent) and CrbaWorldConventionBackwardStep (the joint's columns of A_G, its rows of H,
-/// the composite inertia passed to the parent). They touch disjoint data, so interleaving them changes nothing.
+/// The backward passes of both, in one visit per joint: the RNEA's in W (the joint's entries of C are
+/// oS_i' of_i, the subtree's force passed on to the parent as is: all forces are at the world origin) and
+/// pinocchio's own CrbaWorldConventionBackwardStep (the joint's columns of A_G, its rows of H, the composite inertia
+/// passed to the parent). They touch disjoint data, so interleaving them changes nothing.
 struct FusedBackwardStep : pinocchio::fusion::JointUnaryVisitorBase<FusedBackwardStep> {
   typedef boost::fusion::vector<const pinocchio::Model&, pinocchio::Data&> ArgsType;
 
   template <typename JointModel>
   static void algo(const pinocchio::JointModelBase<JointModel>& jmodel,
-                   pinocchio::JointDataBase<typename JointModel::JointDataDerived>& jdata, const pinocchio::Model& model,
+                   pinocchio::JointDataBase<typename JointModel::JointDataDerived>&, const pinocchio::Model& model,
                    pinocchio::Data& data) {
-    pinocchio::impl::NLEBackwardStep<double, 0, pinocchio::JointCollectionDefaultTpl>::algo(jmodel, jdata, model, data);
+    const pinocchio::JointIndex i = jmodel.id();
+    const pinocchio::JointIndex parent = model.parents[i];
+    jmodel.jointVelocitySelector(data.nle).noalias() = jmodel.jointCols(data.J).transpose() * data.of[i].toVector();
+    if (parent > 0) data.of[parent] += data.of[i];
     pinocchio::impl::CrbaWorldConventionBackwardStep<double, 0, pinocchio::JointCollectionDefaultTpl>::algo(jmodel, model,
                                                                                                            data);
   }
 };
 
-/// C(q, v) into data.nle and H(q) (upper triangle) into data.M with everything pinocchio::nonLinearEffects followed by
-/// pinocchio::crba(..., Convention::WORLD) leave in data (oMi, liMi, v, a_gf, J, Ag, mass[0], com[0]), in one forward
-/// and one backward pass. For a model without mimic joints (checked by the caller).
+/// C(q, v) into data.nle and H(q) (upper triangle) into data.M, with what pinocchio::crba(..., Convention::WORLD)
+/// leaves in data (oMi, liMi, J, Ag, mass[0], com[0]) and the RNEA's WORLD-frame ov, oa_gf (= oa - g) and of, in one
+/// forward and one backward pass. For a model without mimic joints (checked by the caller).
 void nonlinearEffectsAndWorldCrba(const pinocchio::Model& m, pinocchio::Data& d, const VectorRef& q, const VectorRef& v) {
   d.nle.setZero();
-  d.v[0].setZero();
-  d.a_gf[0] = -m.gravity;
+  d.ov[0].setZero();
+  d.oa_gf[0] = -m.gravity;
   d.oYcrb[0].setZero();
   for (pinocchio::JointIndex i = 1; i < static_cast<pinocchio::JointIndex>(m.njoints); ++i)
     FusedForwardStep::run(m.joints[i], d.joints[i], FusedForwardStep::ArgsType(m, d, q, v));
@@ -193,8 +210,8 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
   check_configuration(q, m.nq);
   check_vector("v", v, m.nv);
 
-  // C(q, v): RNEA with zero acceleration. It leaves the joint velocities data.v and the accelerations
-  // data.a_gf = a_bias - g (in each joint frame, q_ddot = 0, gravity included).
+  // C(q, v): RNEA with zero acceleration. The fused pass runs it in W (data.ov, data.oa_gf = oa_bias - g, data.of);
+  // pinocchio's leaves data.v and data.a_gf in the joint frames (q_ddot = 0, gravity included).
   // H(q) (upper triangle): CRBA in the WORLD convention, which also fills the placements data.oMi, the joint
   // Jacobians data.J, the total mass and COM data.mass[0], data.com[0], and the centroidal momentum
   // matrix data.Ag (about the COM; its linear rows are m J_com).
@@ -235,12 +252,18 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
     L_G_dot_bias_.noalias() = R_WB * d.nle.segment<3>(3);
     L_G_dot_bias_ += (d.oMi[1].translation() - p_WCom_).cross(f_W);
   }
-  // Bias accelerations without gravity (what forwardKinematics(q, v, 0) would give), from RNEA's, for the
-  // contact bodies' joints only (the only ones read below): a_gf[0] = -g and the propagation is linear,
-  // so a_gf[i] = a[i] - X_i0 g, i.e. a[i] = a_gf[i] + X_i0 g.
+  // The contact bodies' joint velocities and bias accelerations without gravity (what forwardKinematics(q, v, 0)
+  // would give), in the joint frames, from RNEA's: the only joints the frame quantities below read. The propagation
+  // is linear and starts at -g, so a = a_gf + g: in W for the fused pass (oa = oa_gf + g, then to the joint frame),
+  // in the joint frame for pinocchio's (a = a_gf + X_i0 g).
   for (int b = 0; b < model_->num_contact_bodies(); ++b) {
     const pinocchio::JointIndex j = m.frames[model_->impl().contact_frame_ids[b]].parentJoint;
-    d.a[j] = d.a_gf[j] + d.oMi[j].actInv(m.gravity);
+    if (m.mimicking_joints.empty()) {
+      d.v[j] = d.oMi[j].actInv(d.ov[j]);
+      d.a[j] = d.oMi[j].actInv(d.oa_gf[j] + m.gravity);
+    } else {
+      d.a[j] = d.a_gf[j] + d.oMi[j].actInv(m.gravity);
+    }
   }
 
   for (int b = 0; b < model_->num_contact_bodies(); ++b) {
