@@ -94,7 +94,7 @@ struct FusedForwardStep : pinocchio::fusion::JointUnaryVisitorBase<FusedForwardS
 
 /// The backward passes of both, in one visit per joint: the RNEA's in W (the joint's entries of C are
 /// oS_i' of_i, the subtree's force passed on to the parent as is: all forces are at the world origin) and
-/// pinocchio's own CrbaWorldConventionBackwardStep (the joint's columns of A_G, its rows of H, the composite inertia
+/// pinocchio's CrbaWorldConventionBackwardStep (the joint's columns of A_G, its rows of H, the composite inertia
 /// passed to the parent). They touch disjoint data, so interleaving them changes nothing.
 struct FusedBackwardStep : pinocchio::fusion::JointUnaryVisitorBase<FusedBackwardStep> {
   typedef boost::fusion::vector<const pinocchio::Model&, pinocchio::Data&> ArgsType;
@@ -105,10 +105,18 @@ struct FusedBackwardStep : pinocchio::fusion::JointUnaryVisitorBase<FusedBackwar
                    pinocchio::Data& data) {
     const pinocchio::JointIndex i = jmodel.id();
     const pinocchio::JointIndex parent = model.parents[i];
-    jmodel.jointVelocitySelector(data.nle).noalias() = jmodel.jointCols(data.J).transpose() * data.of[i].toVector();
+    const auto J_cols = jmodel.jointCols(data.J);
+    jmodel.jointVelocitySelector(data.nle).noalias() = J_cols.transpose() * data.of[i].toVector();
     if (parent > 0) data.of[parent] += data.of[i];
-    pinocchio::impl::CrbaWorldConventionBackwardStep<double, 0, pinocchio::JointCollectionDefaultTpl>::algo(jmodel, model,
-                                                                                                           data);
+    // CrbaWorldConventionBackwardStep's operations: A_G's columns of the joint oI_crb,i oS_i, then H's rows of the joint
+    // oS_i' A_G over its subtree's columns, one fixed-size product per column (pinocchio forms the row block with a
+    // general matrix-vector product of run-time size), then the composite inertia to the parent.
+    auto Ag_cols = jmodel.jointCols(data.Ag);
+    pinocchio::motionSet::inertiaAction(data.oYcrb[i], J_cols, Ag_cols);
+    const int iv = jmodel.idx_v();
+    for (int k = iv; k < iv + data.nvSubtree[i]; ++k)
+      data.M.block<JointModel::NV, 1>(iv, k, jmodel.nv(), 1).noalias() = J_cols.transpose() * data.Ag.col(k);
+    data.oYcrb[parent] += data.oYcrb[i];
   }
 };
 
@@ -273,9 +281,20 @@ void RobotDynamics::update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eig
     d.oMf[f] = X_WF;
     R_WF_[b] = X_WF.rotation();
     p_WF_[b] = X_WF.translation();
+    // The frame Jacobian (LOCAL_WORLD_ALIGNED: F's origin velocity and the angular velocity, in W) from the joint
+    // Jacobians in W (spatial, at W's origin) on the body's support columns: v_F = v_O + w x p_WF. The other columns
+    // keep the zeros of construction (what pinocchio::getFrameJacobian writes there). With mimic joints: pinocchio's.
     Eigen::Matrix<double, 6, Eigen::Dynamic>& J6 = J_WF_[b];
-    J6.setZero();
-    pinocchio::getFrameJacobian(m, d, f, pinocchio::LOCAL_WORLD_ALIGNED, J6);
+    if (m.mimicking_joints.empty()) {
+      for (const int c : support_columns_[b]) {
+        const auto Jc = d.J.col(c);
+        J6.col(c).head<3>() = Jc.head<3>() + Jc.tail<3>().cross(p_WF_[b]);
+        J6.col(c).tail<3>() = Jc.tail<3>();
+      }
+    } else {
+      J6.setZero();
+      pinocchio::getFrameJacobian(m, d, f, pinocchio::LOCAL_WORLD_ALIGNED, J6);
+    }
     const pinocchio::Motion v_F = pinocchio::getFrameVelocity(m, d, f, pinocchio::LOCAL_WORLD_ALIGNED);
     const pinocchio::Motion a_F = pinocchio::getFrameClassicalAcceleration(m, d, f, pinocchio::LOCAL_WORLD_ALIGNED);
     V_WF_.col(b).head<3>() = v_F.linear();
