@@ -15,7 +15,7 @@ targets), the whole-body step's dynamics (``TickInfo.time_model_update_s``: inpu
 frame Jacobians), its QP build (``time_qp_build_s``: posture and swing-foot tasks, the QP's matrices), the solve
 (``time_solve_s``) and the rest of the tick (torque, COM-offset estimate, timing).
 
-    PYTHONPATH=python python bench/bench_walking_tick.py [--robots talos,atlas] [--cpu 1] [--rounds 3] [--json FILE]
+    PYTHONPATH=python python bench/bench_walking_tick.py [--robots talos atlas] [--cpu 1] [--rounds 3] [--json FILE]
 
 Prints median / p99 / max (us) per robot; targets: tick median <= 35 us, p99 <= 80 us; overhead <= 5 us.
 """
@@ -83,7 +83,7 @@ def tick_parts(report, info) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--robots", default="talos,atlas")
+    ap.add_argument("--robots", nargs="+", default=["talos", "atlas"], help="names, space- or comma-separated")
     ap.add_argument("--cpu", type=int, default=1, help="CPU to pin to (-1: no pinning)")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--json", default=None)
@@ -91,7 +91,7 @@ def main() -> None:
     if a.cpu >= 0:
         os.sched_setaffinity(0, {a.cpu})
     out = []
-    for name in a.robots.split(","):
+    for name in [n for arg in a.robots for n in arg.split(",") if n]:
         r = bench_robot(name, a.rounds)
         out.append(r)
         row = lambda k: " / ".join(f"{r[k][x]:.1f}" for x in ("median", "p99", "max"))  # noqa: E731
