@@ -424,15 +424,11 @@ void WholeBodyController::buildQp(const ZmpPlanSample& plan, const Eigen::Ref<co
   b_.head<6>() = -C.head<6>();
 
   // Torque rows, two-sided: tau_min - C_a <= H_a q_ddot - G_a beta <= tau_max - C_a, stored once over the q_ddot and
-  // beta columns (the beta columns are written above; the eta columns are zero and not stored). Column j of
-  // H_a = H[6:, :] is H[6:, j], written on H's structural non-zeros only (RobotDynamics::mass_matrix_column_supports /
-  // _span: j's ancestors' rows and its subtree's contiguous rows); the other entries keep their construction zeros.
-  for (int j = 0; j < nv_; ++j) {
-    for (const int i : dyn_.mass_matrix_column_supports(j))
-      if (i >= 6) P_(i - 6, j) = H(i, j);
-    const int lo = std::max(j, 6), len = j + dyn_.mass_matrix_column_span(j) - lo;
-    if (len > 0) P_.col(j).segment(lo - 6, len) = H.col(j).segment(lo, len);
-  }
+  // beta columns (the beta columns are written above; the eta columns are zero and not stored). H_a = H[6:, :] as one
+  // block copy, a contiguous run of na rows per column: H is the full symmetric matrix with exact zeros off its
+  // structure (RobotDynamics::mass_matrix), so this writes the same values as copying the structural non-zeros alone
+  // (RobotDynamics::mass_matrix_column_supports / _span), without the index lists' indirection.
+  P_.leftCols(nv_) = H.bottomRows(na_);
   f_.head(na_) = params_.tau_max - C.tail(na_);
   f_.tail(na_) = params_.tau_min - C.tail(na_);
 
